@@ -1,0 +1,1 @@
+"""Guidance: references, trackers, closed-loop simulation, export and the ``arpo`` CLI."""

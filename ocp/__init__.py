@@ -1,0 +1,1 @@
+"""Optimal control: transcription of ``dynamics`` models into parametric NLPs and their solution."""
