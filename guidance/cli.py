@@ -1,0 +1,103 @@
+"""The ``arpo`` command line.
+
+Every subcommand turns a project error (``ArpoError``) into one line on stderr and exit
+status 2; an interrupted run exits 130. Tracebacks are shown only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from dynamics import __version__
+from dynamics.errors import ArpoError
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="propagate a chaser and a tumbling target in LEO and plot their relative motion",
+        description=(
+            "Propagate a chaser and an uncontrolled tumbling target about the Earth with "
+            "two-body + J2 gravity and full-body gravity-gradient moments (CVODES), then "
+            "write the trajectory (NPZ, CSV) and plots of the motion in the target's LVLH "
+            "frame, the target's tumble and the conservation errors."
+        ),
+    )
+    p.add_argument(
+        "--out", default="arpo-out/simulate", help="output folder (default: %(default)s)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=1800.0, help="simulated time in s (default: %(default)s)"
+    )
+    p.add_argument(
+        "--step", type=float, default=5.0, help="output sample interval in s (default: %(default)s)"
+    )
+    p.add_argument(
+        "--altitude-km",
+        type=float,
+        default=500.0,
+        help="target circular orbit altitude in km (default: %(default)s)",
+    )
+    p.add_argument(
+        "--tumble-deg-s",
+        type=float,
+        default=3.0,
+        help="target tumble rate magnitude in deg/s (default: %(default)s)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.simulate import SimulateConfig, run_simulate
+
+        cfg = SimulateConfig(
+            duration_s=args.duration,
+            step_s=args.step,
+            altitude_m=args.altitude_km * 1e3,
+            tumble_rate_rad_s=args.tumble_deg_s * 3.141592653589793 / 180.0,
+        )
+        run_simulate(cfg, args.out, plots=not args.no_plots)
+        return 0
+
+    p.set_defaults(handler=run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the ``arpo`` argument parser with all subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="arpo",
+        description="Rendezvous and proximity operations toolkit: models, optimal control, "
+        "guidance.",
+    )
+    parser.add_argument("--version", action="version", version=f"arpo {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
+    _add_simulate(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``arpo`` command; returns the process exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler | None = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help()
+        return 2
+    try:
+        return handler(args)
+    except ArpoError as exc:
+        if args.debug:
+            raise
+        print(f"arpo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("arpo: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
