@@ -31,7 +31,7 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         "--out", default="arpo-out/simulate", help="output folder (default: %(default)s)"
     )
     p.add_argument(
-        "--duration", type=float, default=1800.0, help="simulated time in s (default: %(default)s)"
+        "--duration", type=float, default=5700.0, help="simulated time in s (default: %(default)s)"
     )
     p.add_argument(
         "--step", type=float, default=5.0, help="output sample interval in s (default: %(default)s)"
