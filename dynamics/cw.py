@@ -26,7 +26,8 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
-from dynamics.orbits import MU_EARTH, mean_motion
+from dynamics.gravity import EARTH
+from dynamics.orbits import mean_motion
 from dynamics.validation import as_vector, check_positive
 
 __all__ = [
@@ -128,7 +129,7 @@ class ClohessyWiltshire:
         object.__setattr__(self, "n", check_positive(self.n, "n (mean motion)", "rad/s"))
 
     @classmethod
-    def from_radius(cls, radius: float, mu: float = MU_EARTH) -> ClohessyWiltshire:
+    def from_radius(cls, radius: float, mu: float = EARTH.mu) -> ClohessyWiltshire:
         """CW model for a circular orbit of radius ``radius`` [m]: ``n = sqrt(mu / r^3)``."""
         return cls(mean_motion(check_positive(radius, "radius", "m"), mu))
 

@@ -2,7 +2,8 @@
 
 Elliptic orbits only (``0 <= e < 1``): rendezvous targets are bound. Everything is SI
 (m, s, rad) and expressed in an Earth-centred inertial frame; ``mu`` is the gravitational
-parameter of the central body [m^3/s^2] and is always an argument (default: Earth).
+parameter of the central body [m^3/s^2] and is always an argument (default:
+``dynamics.gravity.EARTH.mu``).
 
 References: Vallado, *Fundamentals of Astrodynamics and Applications*, 4th ed., algorithms
 9 (RV2COE), 10 (COE2RV) and 2 (KepEqtnE); Curtis, *Orbital Mechanics for Engineering
@@ -20,11 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError, StateError
+from dynamics.gravity import EARTH
 from dynamics.validation import as_vector, check_positive
-
-#: Earth's gravitational parameter [m^3/s^2] (WGS-84/EGM, equations.md §3). Provisional:
-#: to be superseded by ``dynamics.gravity.EARTH.mu`` when that module lands.
-MU_EARTH = 3.986004418e14
 
 #: Below this eccentricity (resp. inclination [rad]) the orbit is treated as circular
 #: (resp. equatorial) when converting a Cartesian state to elements.
@@ -33,7 +31,6 @@ SINGULAR_TOL = 1e-11
 _TWO_PI = 2.0 * math.pi
 
 __all__ = [
-    "MU_EARTH",
     "OrbitElements",
     "cartesian_to_elements",
     "eccentric_to_true_anomaly",
@@ -109,14 +106,14 @@ class OrbitElements:
         return OrbitElements(self.a, self.e, self.i, self.raan, self.argp, nu)
 
 
-def mean_motion(a: float, mu: float = MU_EARTH) -> float:
+def mean_motion(a: float, mu: float = EARTH.mu) -> float:
     """Mean motion ``n = sqrt(mu / a^3)`` [rad/s] of an orbit of semi-major axis ``a`` [m]."""
     check_positive(a, "a (semi-major axis)", "m")
     check_positive(mu, "mu", "m^3/s^2")
     return math.sqrt(mu / a**3)
 
 
-def orbital_period(a: float, mu: float = MU_EARTH) -> float:
+def orbital_period(a: float, mu: float = EARTH.mu) -> float:
     """Orbital period ``2 pi / n`` [s]."""
     return _TWO_PI / mean_motion(a, mu)
 
@@ -202,7 +199,7 @@ def _rot_pqw_to_eci(raan: float, i: float, argp: float) -> NDArray[np.float64]:
 
 
 def elements_to_cartesian(
-    el: OrbitElements, mu: float = MU_EARTH
+    el: OrbitElements, mu: float = EARTH.mu
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Inertial position [m] and velocity [m/s] of the orbit ``el`` (Vallado alg. 10, COE2RV).
 
@@ -218,7 +215,7 @@ def elements_to_cartesian(
     return rot @ r_pqw, rot @ v_pqw
 
 
-def cartesian_to_elements(r: Any, v: Any, mu: float = MU_EARTH) -> OrbitElements:
+def cartesian_to_elements(r: Any, v: Any, mu: float = EARTH.mu) -> OrbitElements:
     """Classical elements of the inertial state ``(r [m], v [m/s])`` (Vallado alg. 9, RV2COE).
 
     Singular cases (to :data:`SINGULAR_TOL`): circular orbits get ``argp = 0`` and ``nu`` =
@@ -277,7 +274,7 @@ def cartesian_to_elements(r: Any, v: Any, mu: float = MU_EARTH) -> OrbitElements
     return OrbitElements(a=a, e=e if not circular else 0.0, i=inc, raan=raan, argp=argp, nu=nu)
 
 
-def kepler_propagate(el: OrbitElements, dt: float, mu: float = MU_EARTH) -> OrbitElements:
+def kepler_propagate(el: OrbitElements, dt: float, mu: float = EARTH.mu) -> OrbitElements:
     """Elements after a time ``dt`` [s] of unperturbed two-body motion (analytic).
 
     Advances the mean anomaly by ``n dt`` and solves Kepler's equation (Vallado alg. 8/2).
@@ -292,7 +289,7 @@ def kepler_propagate(el: OrbitElements, dt: float, mu: float = MU_EARTH) -> Orbi
     return el.with_true_anomaly(mean_to_true_anomaly(M1, el.e))
 
 
-def two_body_ode(mu: float = MU_EARTH) -> ca.Function:
+def two_body_ode(mu: float = EARTH.mu) -> ca.Function:
     """Two-body equations of motion as ``ode(x, u, p) -> xdot``.
 
     ``x = [r, v]`` (6; inertial position [m] and velocity [m/s]), ``u`` = additional

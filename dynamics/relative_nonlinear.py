@@ -34,7 +34,8 @@ from typing import Any
 import casadi as ca
 
 from dynamics.errors import ModelParameterError
-from dynamics.orbits import MU_EARTH, mean_motion
+from dynamics.gravity import EARTH
+from dynamics.orbits import mean_motion
 from dynamics.validation import check_positive
 
 __all__ = ["CircularRelativeMotion", "EllipticRelativeMotion", "relative_acceleration"]
@@ -64,7 +65,7 @@ class CircularRelativeMotion:
 
     a: float
     """Radius of the target's circular orbit [m], > 0."""
-    mu: float = MU_EARTH
+    mu: float = EARTH.mu
     """Gravitational parameter [m^3/s^2], > 0."""
 
     state_names = ("x", "y", "z", "vx", "vy", "vz")
@@ -101,7 +102,7 @@ class EllipticRelativeMotion:
     """Semi-major axis of the target's orbit [m], > 0."""
     e: float
     """Eccentricity of the target's orbit, in [0, 1)."""
-    mu: float = MU_EARTH
+    mu: float = EARTH.mu
     """Gravitational parameter [m^3/s^2], > 0."""
 
     state_names = ("x", "y", "z", "vx", "vy", "vz", "nu")

@@ -42,8 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
+from dynamics.gravity import EARTH
 from dynamics.orbits import (
-    MU_EARTH,
     mean_motion,
     mean_to_true_anomaly,
     true_to_mean_anomaly,
@@ -119,7 +119,7 @@ class YamanakaAnkersen:
     """Semi-major axis of the target's orbit [m], > 0."""
     e: float
     """Eccentricity, in [0, 1)."""
-    mu: float = MU_EARTH
+    mu: float = EARTH.mu
     """Gravitational parameter [m^3/s^2], > 0."""
 
     state_names = ("x", "y", "z", "vx", "vy", "vz", "nu")

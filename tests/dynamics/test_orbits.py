@@ -10,8 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from dynamics.errors import ModelParameterError, StateError
+from dynamics.gravity import EARTH
 from dynamics.orbits import (
-    MU_EARTH,
     OrbitElements,
     cartesian_to_elements,
     elements_to_cartesian,
@@ -76,8 +76,8 @@ def test_elements_cartesian_round_trip(seed: int) -> None:
         assert _angle_diff(getattr(back, name), getattr(el, name)) < 1e-10
     # vis-viva and angular momentum as independent checks of elements_to_cartesian
     rn = np.linalg.norm(r)
-    assert float(v @ v) == pytest.approx(MU_EARTH * (2 / rn - 1 / el.a), rel=1e-13)
-    assert np.linalg.norm(np.cross(r, v)) == pytest.approx(math.sqrt(MU_EARTH * el.p), rel=1e-13)
+    assert float(v @ v) == pytest.approx(EARTH.mu * (2 / rn - 1 / el.a), rel=1e-13)
+    assert np.linalg.norm(np.cross(r, v)) == pytest.approx(math.sqrt(EARTH.mu * el.p), rel=1e-13)
 
 
 def test_circular_and_equatorial_conventions() -> None:
@@ -121,7 +121,7 @@ def test_kepler_propagate_matches_two_body_integration() -> None:
     r1, v1 = elements_to_cartesian(kepler_propagate(el, T))
     assert np.linalg.norm(xT[:3] - r1) < 1e-3  # m, over ~2e5 s and 6e7 m of arc
     assert np.linalg.norm(xT[3:] - v1) < 1e-6
-    energy = [0.5 * x[3:] @ x[3:] - MU_EARTH / np.linalg.norm(x[:3]) for x in sol.y.T]
+    energy = [0.5 * x[3:] @ x[3:] - EARTH.mu / np.linalg.norm(x[:3]) for x in sol.y.T]
     assert np.ptp(energy) / abs(energy[0]) < 1e-11
 
 
@@ -140,6 +140,13 @@ def test_two_body_ode_with_thrust_and_casadi_integrator() -> None:
     shift = xf[:3] - r1
     n = mean_motion(el.a)
     assert np.linalg.norm(shift - 0.5 * ua * 60**2) < 4 * np.linalg.norm(ua) * 60**2 * (n * 60)
+
+
+def test_default_mu_is_wgs84_earth() -> None:
+    """The default gravitational parameter is Earth's, 3.986004418e14 m^3/s^2 (equations.md
+    §3): a 7000 km orbit has the period 2 pi sqrt(a^3 / mu) = 5828.52 s."""
+    assert mean_motion(7e6) == math.sqrt(3.986004418e14 / 7e6**3)
+    assert orbital_period(7e6) == pytest.approx(5828.516, abs=1e-3)
 
 
 def test_bad_elements_raise() -> None:

@@ -12,8 +12,8 @@ from scipy.integrate import solve_ivp
 from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import ModelParameterError
 from dynamics.frames import inertial_to_lvlh, lvlh_rotation, lvlh_to_inertial
+from dynamics.gravity import EARTH
 from dynamics.orbits import (
-    MU_EARTH,
     OrbitElements,
     cartesian_to_elements,
     elements_to_cartesian,
@@ -116,7 +116,7 @@ def test_circular_equals_elliptic_with_zero_eccentricity() -> None:
     fc = np.asarray(circ.ode()(X0, u, [])).ravel()
     fe = np.asarray(ell.ode()(np.append(X0, 1.234), u, [])).ravel()
     np.testing.assert_allclose(fe[:6], fc, rtol=1e-12, atol=1e-18)
-    assert fe[6] == pytest.approx(np.sqrt(MU_EARTH / 7e6**3), rel=1e-14)
+    assert fe[6] == pytest.approx(np.sqrt(EARTH.mu / 7e6**3), rel=1e-14)
 
 
 def test_cw_error_is_second_order_in_separation() -> None:
@@ -147,8 +147,8 @@ def test_target_motion_function() -> None:
     r, rd, nd, ndd = (float(v) for v in m.target_motion()(nu))
     p = m.p
     assert r == pytest.approx(p / (1 + 0.25 * np.cos(nu)), rel=1e-15)
-    assert rd == pytest.approx(np.sqrt(MU_EARTH / p) * 0.25 * np.sin(nu), rel=1e-14)
-    assert nd == pytest.approx(np.sqrt(MU_EARTH * p) / r**2, rel=1e-14)
+    assert rd == pytest.approx(np.sqrt(EARTH.mu / p) * 0.25 * np.sin(nu), rel=1e-14)
+    assert nd == pytest.approx(np.sqrt(EARTH.mu * p) / r**2, rel=1e-14)
     h = 1e-3
     nd_p = float(m.target_motion()(nu + h * nd)[2])
     nd_m = float(m.target_motion()(nu - h * nd)[2])
