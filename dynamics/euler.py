@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError, StateError
-from dynamics.so3 import Scalar, Sym, lift, vee
+from dynamics.so3 import Scalar, Sym, SymLike, lift, vee
 from dynamics.validation import as_vector
 
 #: Default margin [rad] to gimbal lock (pitch within 1 deg of +-90 deg is refused). At the
@@ -180,7 +180,7 @@ def binv_321_lecture(Theta: Sym) -> Sym:
     return _binv_321_lecture(Theta)
 
 
-def euler321_rates(Theta: Sym, Om: Sym) -> Sym:
+def euler321_rates(Theta: SymLike, Om: SymLike) -> Any:
     """Euler-angle rates ``Theta' = Binv(Theta) Om`` [rad/s] for body rate ``Om`` [rad/s].
 
     Uses the closed form eq. 18 (22 operations against ~200 for the unsimplified derived
@@ -191,7 +191,7 @@ def euler321_rates(Theta: Sym, Om: Sym) -> Sym:
     return _euler321_rates(Theta, Om)
 
 
-def euler_margin_constraint(Theta: Sym, margin_rad: Scalar = GIMBAL_LOCK_MARGIN_RAD) -> Sym:
+def euler_margin_constraint(Theta: SymLike, margin_rad: Scalar = GIMBAL_LOCK_MARGIN_RAD) -> Any:
     """``cos(theta)^2 - sin(margin)^2``: ``>= 0`` iff the pitch is ``margin_rad`` from gimbal lock.
 
     Smooth; use as a path constraint where a symbolic Euler-angle state must stay valid.

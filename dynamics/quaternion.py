@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.so3 import Scalar, Sym, cos_sqrt_t2, lift, sinc_t2
+from dynamics.so3 import Scalar, Sym, SymLike, cos_sqrt_t2, lift, sinc_t2
 from dynamics.validation import as_vector, check_unit_quaternion, check_unit_vector
 
 # ---------------------------------------------------------------------------------------
@@ -116,7 +116,7 @@ def _mrp_to_quat(sigma: Any) -> Any:
 # ---------------------------------------------------------------------------------------
 
 
-def quat_mul(p: Sym, q: Sym) -> Sym:
+def quat_mul(p: SymLike, q: SymLike) -> Any:
     """Hamilton product ``p ⊗ q = (pw qw - pv.qv, pw qv + qw pv + pv x qv)``."""
     return _quat_mul(p, q)
 
@@ -149,7 +149,7 @@ def rot_to_quat(R: Sym) -> Sym:
     return _rot_to_quat(R)
 
 
-def quat_from_axis_angle(axis: Sym, angle: Scalar) -> Sym:
+def quat_from_axis_angle(axis: SymLike, angle: Scalar) -> Any:
     """``(cos(angle/2), sin(angle/2) axis)`` for a unit ``axis`` and ``angle`` [rad].
 
     A numeric ``axis`` must have unit norm (``ModelParameterError`` otherwise).
@@ -176,7 +176,7 @@ def quat_log(q: Sym) -> Sym:
     return _quat_log(q)
 
 
-def quat_kinematics(q: Sym, Om: Sym) -> Sym:
+def quat_kinematics(q: SymLike, Om: SymLike) -> Any:
     """``q' = q ⊗ (0, Om) / 2`` for body-frame angular velocity ``Om`` [rad/s].
 
     Consistent with ``R' = R Om^`` for ``R = quat_to_rot(q)`` (equations.md §1-2).

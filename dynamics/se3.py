@@ -12,7 +12,17 @@ from typing import Any
 
 import casadi as ca
 
-from dynamics.so3 import Sym, dexp_inv_so3, exp_so3, hat, left_jacobian_so3, lift, log_so3, vee
+from dynamics.so3 import (
+    Sym,
+    SymLike,
+    dexp_inv_so3,
+    exp_so3,
+    hat,
+    left_jacobian_so3,
+    lift,
+    log_so3,
+    vee,
+)
 
 _BOTTOM = ca.DM([[0.0, 0.0, 0.0, 1.0]])
 
@@ -85,7 +95,7 @@ def vee_se3(X: Sym) -> Sym:
     return _vee_se3(X)
 
 
-def se3_from_rb(R: Sym, b: Sym) -> Sym:
+def se3_from_rb(R: SymLike, b: SymLike) -> Any:
     """Pose ``[R b; 0 1]`` from rotation ``R`` (body -> inertial) and position ``b`` [m]."""
     return _se3_from_rb(R, b)
 
@@ -108,7 +118,7 @@ def log_se3(g: Sym) -> Sym:
     return _log_se3(g)
 
 
-def se3_compose(g1: Sym, g2: Sym) -> Sym:
+def se3_compose(g1: SymLike, g2: SymLike) -> Any:
     """Product ``g1 g2 = [R1 R2, R1 b2 + b1; 0 1]``."""
     return _se3_compose(g1, g2)
 

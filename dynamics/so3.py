@@ -21,7 +21,7 @@ Conventions (equations.md §0): ``hat(a) @ c = a x c``; ``R`` maps body to inert
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 import casadi as ca
@@ -31,8 +31,12 @@ from numpy.typing import NDArray
 from dynamics.errors import DimensionError
 from dynamics.validation import as_matrix, as_vector
 
-#: A value every function here accepts and returns in kind: numpy in, numpy out; SX in, SX out.
+#: Argument and result of the one-argument functions: numpy in, numpy out; SX in, SX out ...
 Sym = TypeVar("Sym", NDArray[np.float64], ca.SX, ca.MX, ca.DM)
+#: Any argument of a multi-argument function (arguments may mix kinds, e.g. an SX symbol and
+#: a numpy constant); such functions return ``Any``: the kind of the most symbolic argument
+#: (SX, else MX, else DM, else numpy).
+SymLike = NDArray[Any] | ca.SX | ca.MX | ca.DM | Sequence[float] | float
 #: A scalar argument (angle [rad], interpolation parameter ...).
 Scalar = float | ca.SX | ca.MX | ca.DM
 #: Shape of a formula argument or result: ``()`` scalar, ``(n,)`` vector, ``(n, m)`` matrix.
@@ -368,6 +372,7 @@ __all__ = [
     "LiftedFormula",
     "Scalar",
     "Sym",
+    "SymLike",
     "dexp_inv_so3",
     "exp_so3",
     "hat",
