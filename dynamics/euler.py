@@ -81,7 +81,9 @@ def body_rate_matrix_function(order: str = "zyx") -> ca.Function:
     elif order == "xyz":
         R = _rot_x(Theta[0]) @ _rot_y(Theta[1]) @ _rot_z(Theta[2])
     else:
-        raise ValueError(f"order must be 'zyx' or 'xyz', got {order!r}")
+        raise ModelParameterError(
+            f"order must be 'zyx' (project, Rz Ry Rx) or 'xyz' (lecture eq. 9), got {order!r}"
+        )
     R_dot = ca.reshape(ca.jacobian(ca.vec(R), Theta) @ Theta_dot, 3, 3)
     Om = vee(R.T @ R_dot)
     B = ca.jacobian(Om, Theta_dot)
@@ -208,6 +210,11 @@ def check_euler_margin(
     ``margin_rad`` of +-90 deg, where ``Binv`` (lecture eq. 18) blows up. Returns ``Theta`` as
     a float array of shape ``(3,)``.
     """
+    if isinstance(Theta, ca.SX | ca.MX):
+        raise TypeError(
+            f"check_euler_margin needs numeric angles, got a symbolic {type(Theta).__name__}; "
+            "in an OCP constrain euler_margin_constraint(Theta) >= 0 instead"
+        )
     margin = float(margin_rad)
     if not 0.0 <= margin < math.pi / 2:
         raise ModelParameterError(

@@ -175,6 +175,10 @@ def test_gimbal_lock_is_refused_with_a_pointer_to_quaternions() -> None:
         check_euler_margin([0.0, math.radians(85.0), 0.0], margin_rad=math.radians(10.0))
     with pytest.raises(ModelParameterError, match="margin_rad"):
         check_euler_margin([0.0, 0.0, 0.0], margin_rad=-0.1)
+    with pytest.raises(TypeError, match="euler_margin_constraint"):
+        check_euler_margin(ca.SX.sym("Theta", 3))
+    with pytest.raises(ModelParameterError, match="order"):
+        body_rate_matrix_function("zxz")
 
 
 def test_margin_constraint_sign_and_symbolic_use() -> None:
