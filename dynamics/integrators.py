@@ -54,6 +54,7 @@ __all__ = [
     "cvodes_integrator",
     "explicit_rk_step",
     "integrator_function",
+    "one_step_function",
     "propagate",
     "rk_integrator",
 ]
@@ -293,6 +294,23 @@ def integrator_function(
     return ca.Function(name, ins, outs, names_in, list(INTEGRATOR_OUTPUTS))
 
 
+def one_step_function(
+    name: str, sym: Any, shape: OdeShape, step: Callable[[Any, Any, Any, Any], Any]
+) -> ca.Function:
+    """``casadi.Function`` ``(x, u, p, h) -> x_next`` of a one-step map ``step(x, u, p, h)``.
+
+    Multi-step integrators call it ``n_steps`` times, so the (Python-level) graph of one step
+    is built once: for SX the calls are inlined, for MX they are call nodes.
+    """
+    x, u, p, h = (
+        sym.sym("x", shape.nx),
+        sym.sym("u", shape.nu),
+        sym.sym("p", shape.np),
+        sym.sym("h"),
+    )
+    return ca.Function(name, [x, u, p, h], [step(x, u, p, h)], ["x", "u", "p", "h"], ["x_next"])
+
+
 # --------------------------------------------------------------------------- explicit RK
 
 
@@ -351,12 +369,15 @@ def rk_integrator(
     duration: Any = tf_sym if tf_val is None else tf_val
     h = duration / steps
 
-    def f(x: Any) -> Any:
-        return ode(x, u, p)
-
+    step = one_step_function(
+        f"{name}_step",
+        sym,
+        shape,
+        lambda x, uu, pp, hh: explicit_rk_step(lambda y: ode(y, uu, pp), x, hh, tableau),
+    )
     x = x0
     for _ in range(steps):
-        x = explicit_rk_step(f, x, h, tableau)
+        x = step(x, u, p, h)
     return integrator_function(name, sym, x0, p, u, x, tf_sym)
 
 

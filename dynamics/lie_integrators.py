@@ -1,0 +1,318 @@
+"""Lie-group integrators that keep the attitude on SO(3) / unit quaternions to round-off.
+
+Two integrators, both returning a ``casadi.Function`` with the ``casadi.integrator``
+signature of :mod:`dynamics.integrators` (``x0, z0, p, u, adj_* [, tf] -> xf, ...``), so they
+swap with :func:`~dynamics.integrators.rk_integrator` / CVODES, can be called with SX or MX
+inside an NLP and chained with ``Function.mapaccum``:
+
+* :func:`rkmk_integrator` — Runge–Kutta–Munthe-Kaas (RKMK) for any model whose state holds
+  one attitude block (``vec(R)``, 9 entries column-major, or ``q_wxyz``, 4 entries) plus
+  vector states, in the project's ODE contract ``ode(x, u, p) -> xdot`` with the attitude
+  rows ``R' = R Om^`` or ``q' = 1/2 q ⊗ (0, Om)`` (equations.md §1-2). Writing
+  ``R(t) = R_n exp(theta(t)^)`` the body rate satisfies ``Om = J_r(theta) theta'``, so
+
+      theta' = J_r(theta)^-1 Om(R_n exp(theta), y)                (right-trivialised dexp)
+
+  is integrated with any explicit tableau in the Lie algebra R^3 (together with the vector
+  states ``y``), and every stage and the update use the group exponential:
+  ``R_{n+1} = R_n exp(theta)`` (``q_{n+1} = q_n ⊗ quat_exp(theta)``). The order of the
+  underlying RK method is kept (Munthe-Kaas 1998, Thm 4.1: order ``p`` with the exact
+  ``dexp^-1``). Orthogonality / unit norm is lost only to round-off in the products.
+* :func:`lgvi_rigid_body` — the Lie group variational integrator of Lee, Leok and
+  McClamroch for the attitude dynamics of a rigid body, state ``[vec(R), Om]``; it conserves
+  the inertial angular momentum ``R J Om`` exactly (to round-off) when torque-free and keeps
+  the energy error bounded (symplectic), second order.
+
+References:
+    H. Munthe-Kaas, "Runge–Kutta methods on Lie groups", BIT 38 (1998) 92-111;
+    A. Iserles, H. Munthe-Kaas, S. Nørsett, A. Zanna, "Lie-group methods", Acta Numerica 9
+    (2000) 215-365, sec. 4; T. Lee, M. Leok, N. H. McClamroch, "A Lie group variational
+    integrator for the attitude dynamics of a rigid body with applications to the 3D
+    pendulum", IEEE CCA 2005, eqs. (9)-(11); and "Lie group variational integrators for the
+    full body problem", Comput. Methods Appl. Mech. Engrg. 196 (2007) 2907-2924, eqs. (21)-(23)
+    (forced form).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.integrators import (
+    ButcherTableau,
+    OdeShape,
+    RKMethod,
+    _check_steps,
+    _check_tf,
+    check_ode,
+    integrator_function,
+    one_step_function,
+)
+from dynamics.quaternion import quat_conj, quat_exp, quat_mul
+from dynamics.so3 import exp_so3, right_jacobian_inv_so3, vee
+from dynamics.validation import check_inertia
+
+__all__ = ["ATTITUDE_SIZES", "lgvi_rigid_body", "rkmk_integrator"]
+
+#: Number of state entries of each attitude representation (values as in
+#: ``dynamics.rigid_body.Attitude``): ``vec(R)`` column-major, or scalar-first ``q``.
+ATTITUDE_SIZES: dict[str, int] = {"rotation_matrix": 9, "quaternion": 4}
+
+
+def _parse_attitude(attitude: str | Enum) -> str:
+    value = attitude.value if isinstance(attitude, Enum) else attitude
+    key = str(value).strip().lower()
+    if key not in ATTITUDE_SIZES:
+        raise ModelParameterError(
+            f"attitude = {attitude!r} is invalid: use 'rotation_matrix' (vec(R), 9 entries, "
+            "column-major) or 'quaternion' (q_wxyz, 4 entries), or a "
+            "dynamics.rigid_body.Attitude member"
+        )
+    return key
+
+
+def _attitude_start(attitude_at: int | slice, size: int, nx: int) -> int:
+    if isinstance(attitude_at, slice):
+        start, stop, step = attitude_at.indices(nx)
+        if step != 1 or stop - start != size:
+            raise DimensionError(
+                f"attitude_at = {attitude_at} selects {len(range(start, stop, step))} entries "
+                f"(step {step}); the attitude block has {size} contiguous entries"
+            )
+    elif isinstance(attitude_at, (int, np.integer)) and not isinstance(attitude_at, bool):
+        start = int(attitude_at)
+    else:
+        raise ModelParameterError(
+            f"attitude_at = {attitude_at!r} must be the index of the first attitude entry "
+            "in x (int) or its slice, e.g. model.state_slices['R']"
+        )
+    if start < 0 or start + size > nx:
+        raise DimensionError(
+            f"attitude block [{start}, {start + size}) does not fit in a state of size {nx}"
+        )
+    return start
+
+
+def _check_omega(omega: Any, nx: int, nu: int, npar: int) -> None:
+    if not isinstance(omega, ca.Function) or list(omega.name_in()) != ["x", "u", "p"]:
+        raise ModelParameterError(
+            "omega must be a casadi.Function omega(x, u, p) -> Om (body angular velocity "
+            "[rad/s], 3x1) with inputs named 'x', 'u', 'p'"
+        )
+    sizes = (omega.numel_in(0), omega.numel_in(1), omega.numel_in(2))
+    if sizes != (nx, nu, npar) or omega.n_out() != 1 or omega.numel_out(0) != 3:
+        raise DimensionError(
+            f"omega: inputs of sizes {sizes} and output {omega.size_out(0)}; expected "
+            f"({nx}, {nu}, {npar}) like the ode and a 3x1 output"
+        )
+
+
+def rkmk_integrator(
+    name: str,
+    ode: ca.Function,
+    tf: float | None,
+    n_steps: int = 1,
+    attitude: str | Enum = "rotation_matrix",
+    attitude_at: int | slice = 0,
+    method: RKMethod | str = RKMethod.RK4,
+    omega: ca.Function | None = None,
+) -> ca.Function:
+    """Runge–Kutta–Munthe-Kaas map on SO(3) x R^k with the ``casadi.integrator`` signature.
+
+    Args:
+        name: name of the returned Function.
+        ode: ``ode(x, u, p) -> xdot`` (equations.md §0) whose attitude rows are
+            ``vec(R Om^)`` (``attitude="rotation_matrix"``) or ``1/2 q ⊗ (0, Om)``
+            (``"quaternion"``); any term along ``q`` (norm stabilisation) is ignored.
+        tf: interval duration [s] (> 0), or ``None`` to add a scalar input ``tf`` [s].
+        n_steps: number of equal steps ``h = tf / n_steps``.
+        attitude: ``"rotation_matrix"``, ``"quaternion"`` or a ``rigid_body.Attitude``.
+        attitude_at: index of the first attitude entry in ``x``, or its slice
+            (e.g. ``model.state_slices["R"]``).
+        method: explicit tableau of the Lie-algebra RK scheme (order is kept).
+        omega: optional ``omega(x, u, p) -> Om`` giving the body rate [rad/s]. By default it
+            is read off the ODE: ``Om = vee(R^T R')`` or ``Om = 2 vec(q* ⊗ q')``, exact for
+            ``R`` on SO(3) / unit ``q``, which every stage is. Off the manifold (e.g. an NLP
+            iterate with ``vec(R)`` as decision variables) that reading also responds to the
+            non-orthogonal part of ``R``; passing ``omega`` (e.g. ``x[Om slice]``) makes the
+            map linear in ``R`` like the exact flow, so its Jacobian matches the ODE's in
+            every direction, not only the tangent ones.
+
+    Returns:
+        ``F(x0, z0, p, u, adj_xf, adj_zf, adj_qf[, tf]) -> (xf, ...)``. The attitude of
+        ``xf`` is ``R_n exp(theta)`` / ``q_n ⊗ quat_exp(theta)``: as orthogonal / unit as
+        ``x0``'s up to round-off. ``u``, ``p`` are held over the interval.
+    """
+    shape = check_ode(ode)
+    kind = _parse_attitude(attitude)
+    na = ATTITUDE_SIZES[kind]
+    start = _attitude_start(attitude_at, na, shape.nx)
+    steps = _check_steps(n_steps)
+    tableau = RKMethod.parse(method).tableau
+    tf_val = _check_tf(tf)
+    if omega is not None:
+        _check_omega(omega, *shape)
+    is_sx = ode.is_a("SXFunction") and (omega is None or omega.is_a("SXFunction"))
+    sym: Any = ca.SX if is_sx else ca.MX
+    x0 = sym.sym("x0", shape.nx)
+    p = sym.sym("p", shape.np)
+    u = sym.sym("u", shape.nu)
+    tf_sym = sym.sym("tf") if tf_val is None else None
+    duration: Any = tf_sym if tf_val is None else tf_val
+    h = duration / steps
+    stop = start + na
+
+    def split(x: Any) -> tuple[Any, Any]:
+        return x[start:stop], ca.vertcat(x[:start], x[stop:])
+
+    def join(att: Any, rest: Any) -> Any:
+        return ca.vertcat(rest[:start], att, rest[start:])
+
+    if kind == "rotation_matrix":
+
+        def compose(att: Any, theta: Any) -> Any:
+            return ca.vec(ca.mtimes(ca.reshape(att, 3, 3), exp_so3(theta)))
+
+        def rate_from_ode(att: Any, att_dot: Any) -> Any:
+            return vee(ca.mtimes(ca.reshape(att, 3, 3).T, ca.reshape(att_dot, 3, 3)))
+
+    else:
+
+        def compose(att: Any, theta: Any) -> Any:
+            return quat_mul(att, quat_exp(theta))
+
+        def rate_from_ode(att: Any, att_dot: Any) -> Any:
+            return 2.0 * quat_mul(quat_conj(att), att_dot)[1:4]
+
+    def one_step(x: Any, uu: Any, pp: Any, hh: Any) -> Any:
+        def stage(att: Any, rest: Any) -> tuple[Any, Any]:
+            """Body rate Om and vector-state derivative at a stage point."""
+            xi = join(att, rest)
+            att_dot, rest_dot = split(ode(xi, uu, pp))
+            Om = omega(xi, uu, pp) if omega is not None else rate_from_ode(att, att_dot)
+            return Om, rest_dot
+
+        return _rkmk_step(x, hh, tableau, split, join, compose, stage)
+
+    step = one_step_function(f"{name}_step", sym, shape, one_step)
+    x = x0
+    for _ in range(steps):
+        x = step(x, u, p, h)
+    return integrator_function(name, sym, x0, p, u, x, tf_sym)
+
+
+def _lincomb(terms: Any) -> Any:
+    """``sum_i c_i v_i`` over ``(c_i, v_i)`` pairs (at least one), without a dead ``0 +``."""
+    acc: Any = None
+    for c, v in terms:
+        acc = c * v if acc is None else acc + c * v
+    return acc
+
+
+def _rkmk_step(
+    x: Any,
+    h: Any,
+    tableau: ButcherTableau,
+    split: Any,
+    join: Any,
+    compose: Any,
+    stage: Any,
+) -> Any:
+    """One RKMK step (Iserles et al. 2000, Algorithm 4.2, right-trivialised form)."""
+    att_n, rest_n = split(x)
+    ks: list[Any] = []  # theta' at the stages (Lie algebra, body frame)
+    ls: list[Any] = []  # vector-state derivatives at the stages
+    for i in range(tableau.stages):
+        row = [(a, j) for j, a in enumerate(tableau.a[i][:i]) if a != 0.0]
+        if row:
+            theta = h * _lincomb((a, ks[j]) for a, j in row)
+            rest = rest_n + h * _lincomb((a, ls[j]) for a, j in row)
+            Om, rest_dot = stage(compose(att_n, theta), rest)
+            ks.append(ca.mtimes(right_jacobian_inv_so3(theta), Om))
+        else:  # theta = 0: J_r(0)^-1 = I and the stage is the current point
+            Om, rest_dot = stage(att_n, rest_n)
+            ks.append(Om)
+        ls.append(rest_dot)
+    theta = h * _lincomb((b, k) for b, k in zip(tableau.b, ks, strict=True) if b != 0.0)
+    rest = rest_n + h * _lincomb((b, ell) for b, ell in zip(tableau.b, ls, strict=True) if b != 0.0)
+    return join(compose(att_n, theta), rest)
+
+
+def lgvi_rigid_body(
+    name: str,
+    inertia: Any,
+    tf: float | None,
+    n_steps: int = 1,
+    controlled: bool = True,
+    newton_iterations: int = 6,
+) -> ca.Function:
+    """Lie group variational integrator for rigid-body attitude dynamics (Lee et al.).
+
+    State ``x = [vec(R) (9, column-major), Om (3) rad/s]`` with ``R' = R Om^``,
+    ``J Om' = (J Om) x Om + tau`` (thesis eqs. 2, 4 without gravity). Control
+    ``u = tau`` [N m], body frame, held over the interval (size 0 if ``controlled=False``);
+    no parameters. With ``Pi = J Om`` and ``J_d = tr(J)/2 I - J`` each step solves
+
+        h (Pi_k + h/2 tau)^ = F J_d - J_d F^T          for F = exp(f^) in SO(3),
+        R_{k+1} = R_k F,   Pi_{k+1} = F^T (Pi_k + h/2 tau) + h/2 tau
+
+    (Lee, Leok, McClamroch 2007, eqs. 21-23, with a constant moment). The implicit equation
+    is solved by ``newton_iterations`` Newton steps on ``f`` from ``f = h J^-1 Pi``,
+    unrolled symbolically so the map is an SX Function (use ``h |Om| <~ 1``; the Newton
+    error then is below round-off after 4 iterations). Torque-free, ``R Pi`` and ``|Pi|``
+    are conserved to round-off whatever the Newton accuracy; the method is symplectic,
+    second order.
+
+    Args:
+        name: name of the returned Function.
+        inertia: 3x3 inertia [kg m^2] (or its 3 principal moments), body frame.
+        tf: interval duration [s] (> 0), or ``None`` to add a scalar input ``tf`` [s].
+        n_steps: number of equal steps.
+        controlled: whether ``u`` is the body torque (else ``u`` has size 0).
+        newton_iterations: Newton steps per time step (>= 1).
+
+    Returns:
+        A Function with the ``casadi.integrator`` signature (see dynamics.integrators).
+    """
+    J = check_inertia(inertia)
+    steps = _check_steps(n_steps)
+    iters = _check_steps(newton_iterations)
+    tf_val = _check_tf(tf)
+    Jd = ca.DM(0.5 * np.trace(J) * np.eye(3) - J)
+    Jm = ca.DM(J)
+    Jinv = ca.DM(np.linalg.inv(J))
+
+    f_s = ca.SX.sym("f", 3)
+    target = ca.SX.sym("a", 3)
+    F_s = exp_so3(f_s)
+    residual = vee(ca.mtimes(F_s, Jd) - ca.mtimes(Jd, F_s.T)) - target
+    newton = ca.Function(
+        "lgvi_newton", [f_s, target], [f_s - ca.solve(ca.jacobian(residual, f_s), residual)]
+    )
+
+    x0 = ca.SX.sym("x0", 12)
+    u = ca.SX.sym("u", 3 if controlled else 0)
+    p = ca.SX.sym("p", 0)
+    tf_sym = ca.SX.sym("tf") if tf_val is None else None
+    duration: Any = tf_sym if tf_val is None else tf_val
+    h = duration / steps
+
+    def one_step(x: Any, tau: Any, _p: Any, hh: Any) -> Any:
+        Pi_plus = ca.mtimes(Jm, x[9:12]) + (0.5 * hh * tau if controlled else 0.0)
+        f = hh * ca.mtimes(Jinv, Pi_plus)
+        for _ in range(iters):
+            f = newton(f, hh * Pi_plus)
+        F = exp_so3(f)
+        Pi = ca.mtimes(F.T, Pi_plus) + (0.5 * hh * tau if controlled else 0.0)
+        R = ca.mtimes(ca.reshape(x[0:9], 3, 3), F)
+        return ca.vertcat(ca.vec(R), ca.mtimes(Jinv, Pi))
+
+    step = one_step_function(f"{name}_step", ca.SX, OdeShape(12, u.numel(), 0), one_step)
+    x = x0
+    for _ in range(steps):
+        x = step(x, u, p, h)
+    return integrator_function(name, ca.SX, x0, p, u, x, tf_sym)
