@@ -1,0 +1,733 @@
+"""The transcription engine shared by multiple shooting and collocation.
+
+A :class:`Transcription` (the swappable object: :class:`~ocp.transcription.MultipleShooting`,
+:class:`~ocp.transcription.DirectCollocation`) turns an
+:class:`~ocp.problem.OptimalControlProblem` into a :class:`TranscribedOcp`: ONE parametric
+SX NLP, built once, with an ``nlpsol`` solver attached, solvable many times with new
+parameter values and warm starts, and exportable as a named ``casadi.Function``
+(:meth:`TranscribedOcp.to_function`) for NMPC.
+
+NLP layout (stage order, what fatrop's and HPIPM's structure detection need). On a uniform
+grid ``t_k = k T / N``, ``k = 0 .. N``, with every variable divided by its nominal scale:
+
+    w = [ s_0, c_0,  s_1, c_1,  ...,  s_{N-1}, c_{N-1},  s_N ]
+    s_k = [x_k; T_k]              ("stage state": T_k only with a free horizon)
+    c_k = [u_k; aux_k; v_k]       ("stage control": v_k = transcription's interval
+                                   variables, e.g. collocation states)
+    g  = [ gap_0, G_0,  gap_1, G_1,  ...,  gap_{N-1}, G_{N-1},  G_N ]
+    gap_k = [x_{k+1} - F_k(x_k, u_k, v_k);  T_{k+1} - T_k]          (equalities)
+    G_0   = [initial state; interval equations of 0; path constraints at node 0]
+    G_k   = [interval equations of k; path constraints at node k]
+    G_N   = [state-only path constraints at node N; terminal constraints]
+
+A free horizon ``T`` is a stage state constant across stages (``T_{k+1} = T_k``), so the
+NLP keeps its stage structure; the time scaling is ``h = T_k / N`` inside stage ``k``.
+The objective is a sum of stage terms (Lagrange quadratures) plus terminal terms.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
+from ocp.initial_guess import InitialGuess
+from ocp.problem import (
+    ConstraintKind,
+    CostKind,
+    FixedHorizon,
+    FreeHorizon,
+    OptimalControlProblem,
+    Scaling,
+)
+from ocp.solvers import SolverConfig, SolverKind, _raise_if_option_error
+
+if TYPE_CHECKING:
+    from ocp.result import OcpResult
+
+Arr = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class IntervalPieces:
+    """What a transcription returns for one interval ``[t_k, t_k + h]`` (unscaled SX).
+
+    Attributes:
+        x_end: the state at the end of the interval, ``F_k``.
+        equations: interval equations (= 0), e.g. collocation conditions; may be empty.
+        equation_scale: nominal magnitude of each equation (the NLP sees ``eq / scale``).
+        quadratures: one integral per Lagrange term over the interval.
+    """
+
+    x_end: ca.SX
+    equations: ca.SX
+    equation_scale: Arr
+    quadratures: ca.SX
+
+
+@dataclass
+class _Layout:
+    """Index bookkeeping of the NLP (all arrays index into w or g)."""
+
+    N: int
+    nx: int
+    nu: int
+    na: int
+    nv: int
+    free_T: bool
+    x_idx: list[NDArray[np.int64]] = field(default_factory=list)
+    T_idx: list[int] = field(default_factory=list)
+    u_idx: list[NDArray[np.int64]] = field(default_factory=list)
+    a_idx: list[NDArray[np.int64]] = field(default_factory=list)
+    v_idx: list[NDArray[np.int64]] = field(default_factory=list)
+    w_scale: Arr = field(default_factory=lambda: np.zeros(0))
+    w_group: list[str] = field(default_factory=list)
+    g_scale: Arr = field(default_factory=lambda: np.zeros(0))
+    g_group: list[str] = field(default_factory=list)
+
+
+class Transcription(ABC):
+    """A direct transcription of an OCP on ``N`` uniform intervals (abstract).
+
+    Subclasses implement :meth:`_interval` (the discretised dynamics and quadrature on one
+    interval), :meth:`_n_interval_vars` / :meth:`_interval_taus` (their extra variables
+    and the normalised times at which those variables are guessed) and
+    :meth:`_state_sampler` (states inside an interval, consistent with the scheme).
+    """
+
+    def __init__(self, N: int) -> None:
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+            raise OcpDefinitionError(
+                f"N = {N!r} intervals is invalid: it must be an integer >= 1 (e.g. N=40)"
+            )
+        self.N = int(N)
+
+    # -- scheme-specific hooks ------------------------------------------------------
+    @abstractmethod
+    def _n_interval_vars(self, nx: int) -> int:
+        """Number of extra variables per interval (collocation states ...)."""
+
+    @abstractmethod
+    def _interval_taus(self) -> Arr:
+        """Normalised times in ``[0, 1]`` of the extra variables (one per ``nx`` block)."""
+
+    @abstractmethod
+    def _interval(
+        self,
+        prob: OptimalControlProblem,
+        lagrange: ca.Function,
+        xk: ca.SX,
+        vk: ca.SX,
+        uk: ca.SX,
+        ak: ca.SX,
+        p_ode: ca.SX,
+        pik: ca.SX,
+        tk: ca.SX | float,
+        h: ca.SX | float,
+        T: ca.SX | float,
+    ) -> IntervalPieces:
+        """Discretise ``[t_k, t_k + h]``; ``lagrange(x, u, aux, t, T, p) -> integrands``."""
+
+    @abstractmethod
+    def _state_sampler(self, prob: OptimalControlProblem) -> ca.Function:
+        """``sampler(xk, vk, uk, p_ode, h, tau) -> x(t_k + tau h)`` for ``tau`` in [0, 1]."""
+
+    def describe(self) -> str:
+        """Short human-readable description (used in results and messages)."""
+        return f"{type(self).__name__}(N={self.N})"
+
+    # -- the engine -------------------------------------------------------------------
+    def transcribe(
+        self, problem: OptimalControlProblem, solver: SolverConfig | None = None
+    ) -> TranscribedOcp:
+        """Build the parametric NLP and its solver once (see the module docstring)."""
+        if not isinstance(problem, OptimalControlProblem):
+            raise OcpDefinitionError(
+                f"transcribe() needs an OptimalControlProblem, got {type(problem).__name__}"
+            )
+        return TranscribedOcp(problem, self, solver if solver is not None else SolverConfig.ipopt())
+
+
+def _node_param_vector(prob: OptimalControlProblem, P: ca.SX, N: int, k: int) -> ca.SX:
+    """The stacked parameter vector of node ``k`` (matching ``prob.p``) from the NLP's P."""
+    parts = []
+    off_global = 0
+    sizes_global = sum(par.size for par in prob.parameters if not par.per_node)
+    off_node = sizes_global
+    for par in prob.parameters:
+        if par.per_node:
+            start = off_node + k * par.size
+            parts.append(P[start : start + par.size])
+            off_node += par.size * (N + 1)
+        else:
+            parts.append(P[off_global : off_global + par.size])
+            off_global += par.size
+    return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+
+
+class TranscribedOcp:
+    """A transcribed OCP: one parametric SX NLP with its solver, built once.
+
+    Create it with :meth:`Transcription.transcribe`. Then :meth:`solve` as often as needed
+    with new ``parameters`` and warm starts; :meth:`to_function` exports the solve as a
+    named ``casadi.Function``.
+
+    Attributes:
+        problem: the declaration it was built from (do not modify it afterwards).
+        transcription: the scheme.
+        solver_config: the solver used.
+        N: number of intervals.
+        build_time: seconds spent building the NLP and the solver.
+        nlp: the NLP dict ``{'x', 'p', 'f', 'g'}`` (SX, scaled variables).
+    """
+
+    def __init__(
+        self, problem: OptimalControlProblem, transcription: Transcription, solver: SolverConfig
+    ) -> None:
+        if not isinstance(solver, SolverConfig):
+            raise SolverOptionError(
+                f"solver must be a SolverConfig (e.g. SolverConfig.ipopt()), got {solver!r}"
+            )
+        problem.check_complete()
+        t_start = time.perf_counter()
+        self.problem = problem
+        self.transcription = transcription
+        self.solver_config = solver
+        self.N = transcription.N
+        self.scaling: Scaling = problem.scaling()
+        self._build_nlp()
+        self._solver = self._make_solver(solver)
+        self._warm_solver: ca.Function | None = None
+        self.warm_build_time = 0.0
+        self.build_time = time.perf_counter() - t_start
+
+    # ------------------------------------------------------------------ building
+    @property
+    def free_horizon(self) -> bool:
+        """Whether the horizon length is a decision variable."""
+        return isinstance(self.problem.horizon, FreeHorizon)
+
+    @property
+    def n_parameters(self) -> int:
+        """Length of the NLP parameter vector."""
+        return int(self._P.numel())
+
+    def _build_nlp(self) -> None:
+        prob, N, tr, sc = self.problem, self.N, self.transcription, self.scaling
+        nx, nu, na = prob.nx, prob.nu, prob.n_aux
+        nv = tr._n_interval_vars(nx)
+        free_T = self.free_horizon
+        lay = _Layout(N=N, nx=nx, nu=nu, na=na, nv=nv, free_T=free_T)
+
+        # Parameter vector P: globals then per-node blocks, in declaration order.
+        n_glob = sum(p.size for p in prob.parameters if not p.per_node)
+        n_node = sum(p.size * (N + 1) for p in prob.parameters if p.per_node)
+        P = ca.SX.sym("P", n_glob + n_node)
+        self._P = P
+
+        # Functions of the problem's symbols (evaluated at each node).
+        pvec = prob.p
+        path_in = [prob.x, prob.u, prob.aux, prob.t, prob.T, pvec]
+        path_names = ["x", "u", "aux", "t", "T", "p"]
+        lag_terms = [c for c in prob.costs if c.kind is CostKind.LAGRANGE]
+        lagrange = ca.Function(
+            "lagrange", path_in, [ca.vertcat(*[c.expr for c in lag_terms]) if lag_terms
+                                  else ca.SX(0, 1)], path_names, ["L"]
+        )  # fmt: skip
+        self._lag_terms = lag_terms
+        p_ode_fn = ca.Function("p_ode", [pvec], [prob.ode_parameter], ["p"], ["p_ode"])
+        x0_fn = (
+            ca.Function("x_init", [pvec], [prob.initial_state], ["p"], ["x0"])
+            if prob.initial_state is not None
+            else None
+        )
+        self._x0_fn = x0_fn
+        self._p_ode_fn = p_ode_fn
+
+        Dx, Du, Da, Ts = sc.states, sc.controls, sc.aux, sc.time
+        Dv = np.tile(Dx, nv // nx) if nv else np.zeros(0)
+        DxM, DuM, DaM, DvM = ca.DM(Dx), ca.DM(Du), ca.DM(Da), ca.DM(Dv)
+        hz = prob.horizon
+        T_fixed = hz.T if isinstance(hz, FixedHorizon) else None
+
+        w: list[ca.SX] = []
+        w_lb: list[Arr] = []
+        w_ub: list[Arr] = []
+        w_scale: list[Arr] = []
+        w_group: list[str] = []
+        g: list[ca.SX] = []
+        g_lb: list[Arr] = []
+        g_ub: list[Arr] = []
+        g_scale: list[Arr] = []
+        g_group: list[str] = []
+        n_w = 0
+
+        def add_w(
+            size: int, name: str, lb: Arr, ub: Arr, scale: Arr, group: str
+        ) -> tuple[ca.SX, NDArray[np.int64]]:
+            nonlocal n_w
+            sym = ca.SX.sym(name, size)
+            w.append(sym)
+            w_lb.append(lb / scale if size else np.zeros(0))
+            w_ub.append(ub / scale if size else np.zeros(0))
+            w_scale.append(scale)
+            w_group.extend([group] * size)
+            idx = np.arange(n_w, n_w + size)
+            n_w += size
+            return sym, idx
+
+        def add_g(expr: ca.SX, lb: Arr, ub: Arr, scale: Arr, group: str) -> None:
+            n = int(expr.numel())
+            if n == 0:
+                return
+            g.append(expr / ca.DM(scale))
+            g_lb.append(lb / scale)
+            g_ub.append(ub / scale)
+            g_scale.append(scale)
+            g_group.extend([group] * n)
+
+        path_groups = [c for c in prob.constraints if c.kind is ConstraintKind.PATH]
+        term_groups = [c for c in prob.constraints if c.kind is ConstraintKind.TERMINAL]
+        ua = ca.vertcat(prob.u, prob.aux)
+        path_fns = [
+            (
+                c,
+                ca.Function(c.name, path_in, [c.expr], path_names, ["g"]),
+                bool(ca.depends_on(c.expr, ua)) if ua.numel() else False,
+            )
+            for c in path_groups
+        ]
+
+        # Stage-state variables of node 0.
+        xs, xi = add_w(nx, "x_0", prob.state_lb, prob.state_ub, Dx, "state_bounds")
+        lay.x_idx.append(xi)
+        Tsym: ca.SX | None = None
+        T_lb = np.array([hz.lb]) if isinstance(hz, FreeHorizon) else np.zeros(1)
+        T_ub = np.array([hz.ub]) if isinstance(hz, FreeHorizon) else np.zeros(1)
+        if free_T:
+            Tsym, Ti = add_w(1, "T_0", T_lb, T_ub, np.array([Ts]), "horizon_bounds")
+            lay.T_idx.append(int(Ti[0]))
+        J_terms: list[ca.SX] = [ca.SX(0)] * len(prob.costs)
+        lag_pos = [i for i, c in enumerate(prob.costs) if c.kind is CostKind.LAGRANGE]
+
+        for k in range(N):
+            xk = DxM * xs
+            Tk: ca.SX | float = Ts * Tsym if Tsym is not None else float(T_fixed)  # type: ignore[arg-type]
+            h = Tk / N
+            tk = k * h
+            pik = _node_param_vector(prob, P, N, k)
+            p_ode = p_ode_fn(pik)
+            us, ui = add_w(nu, f"u_{k}", prob.control_lb, prob.control_ub, Du, "control_bounds")
+            as_, ai = add_w(na, f"aux_{k}", prob.aux_lb, prob.aux_ub, Da, "aux_bounds")
+            vs, vi = add_w(nv, f"v_{k}", np.full(nv, -np.inf), np.full(nv, np.inf), Dv,
+                           "interval_variables")  # fmt: skip
+            lay.u_idx.append(ui)
+            lay.a_idx.append(ai)
+            lay.v_idx.append(vi)
+            uk, ak, vk = DuM * us, DaM * as_, DvM * vs
+            pieces = tr._interval(prob, lagrange, xk, vk, uk, ak, p_ode, pik, tk, h, Tk)
+            for j, pos in enumerate(lag_pos):
+                J_terms[pos] = J_terms[pos] + pieces.quadratures[j]
+            # next stage state
+            xs_next, xi_next = add_w(nx, f"x_{k + 1}", prob.state_lb, prob.state_ub, Dx,
+                                     "state_bounds")  # fmt: skip
+            lay.x_idx.append(xi_next)
+            # gap (coefficient +1 on the next stage state: fatrop's convention)
+            add_g(DxM * xs_next - pieces.x_end, np.zeros(nx), np.zeros(nx), Dx, "dynamics")
+            Tsym_next = None
+            if Tsym is not None:
+                Tsym_next, Ti = add_w(1, f"T_{k + 1}", T_lb, T_ub, np.array([Ts]),
+                                      "horizon_bounds")  # fmt: skip
+                lay.T_idx.append(int(Ti[0]))
+                add_g(Ts * (Tsym_next - Tsym), np.zeros(1), np.zeros(1),
+                      np.array([Ts]), "horizon_continuity")  # fmt: skip
+            # stage constraints
+            if k == 0 and x0_fn is not None:
+                add_g(xk - x0_fn(pik), np.zeros(nx), np.zeros(nx), Dx, "initial_state")
+            neq = int(pieces.equations.numel())
+            add_g(pieces.equations, np.zeros(neq), np.zeros(neq), pieces.equation_scale,
+                  "collocation")  # fmt: skip
+            for c, fn, _ in path_fns:
+                add_g(fn(xk, uk, ak, tk, Tk, pik), c.lb, c.ub, c.scale, c.name)
+            xs, Tsym = xs_next, Tsym_next
+
+        # Final node.
+        xN = DxM * xs
+        TN: ca.SX | float = Ts * Tsym if Tsym is not None else float(T_fixed)  # type: ignore[arg-type]
+        piN = _node_param_vector(prob, P, N, N)
+        for c, fn, uses_u in path_fns:
+            if not uses_u:
+                add_g(fn(xN, ca.DM.zeros(nu), ca.DM.zeros(na), TN, TN, piN), c.lb, c.ub,
+                      c.scale, c.name)  # fmt: skip
+        term_in = [prob.x, prob.T, pvec]
+        for c in term_groups:
+            fn = ca.Function(c.name, term_in, [c.expr], ["x", "T", "p"], ["g"])
+            add_g(fn(xN, TN, piN), c.lb, c.ub, c.scale, c.name)
+        for i, term in enumerate(prob.costs):
+            if term.kind is CostKind.MAYER:
+                fn = ca.Function(term.name, term_in, [term.expr], ["x", "T", "p"], ["m"])
+                J_terms[i] = fn(xN, TN, piN)
+            elif term.kind is CostKind.TIME:
+                J_terms[i] = ca.SX(TN)
+        weighted = [term.weight * J_terms[i] for i, term in enumerate(prob.costs)]
+        J = ca.sum1(ca.vertcat(*weighted)) if weighted else ca.SX(0)
+
+        wv = ca.vertcat(*w)
+        gv = ca.vertcat(*g) if g else ca.SX(0, 1)
+        self.nlp = {"x": wv, "p": P, "f": J / sc.cost, "g": gv}
+        self._w_lb = np.concatenate(w_lb)
+        self._w_ub = np.concatenate(w_ub)
+        self._g_lb = np.concatenate(g_lb) if g_lb else np.zeros(0)
+        self._g_ub = np.concatenate(g_ub) if g_ub else np.zeros(0)
+        lay.w_scale = np.concatenate(w_scale)
+        lay.w_group = w_group
+        lay.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
+        lay.g_group = g_group
+        self._layout = lay
+        self._equality = [bool(a == b) for a, b in zip(self._g_lb, self._g_ub, strict=True)]
+        self._cost_fn = ca.Function(
+            f"{prob.name}_cost_terms", [wv, P],
+            [ca.vertcat(*weighted) if weighted else ca.SX(0, 1)], ["w", "p"], ["terms"]
+        )  # fmt: skip
+        self._g_fn = ca.Function(f"{prob.name}_g", [wv, P], [gv], ["w", "p"], ["g"])
+        self._sampler = tr._state_sampler(prob)
+
+    def _make_solver(self, cfg: SolverConfig) -> ca.Function:
+        opts = cfg.nlpsol_options(self._equality if cfg.kind is SolverKind.FATROP else None)
+        try:
+            return ca.nlpsol(f"{self.problem.name}_nlp", cfg.plugin, self.nlp, opts)
+        except RuntimeError as exc:
+            _raise_if_option_error(exc, cfg.kind, cfg.qpsol)
+            raise OcpDefinitionError(
+                f"building the {cfg.plugin} solver failed for {self.transcription.describe()}: "
+                f"{str(exc).strip().splitlines()[-1]}"
+            ) from exc
+
+    def _warm(self) -> ca.Function:
+        cfg = self.solver_config.warm_variant()
+        if cfg is self.solver_config:
+            return self._solver
+        if self._warm_solver is None:
+            t0 = time.perf_counter()
+            self._warm_solver = self._make_solver(cfg)
+            self.warm_build_time = time.perf_counter() - t0
+        return self._warm_solver
+
+    # ------------------------------------------------------------------ parameters
+    def pack_parameters(self, parameters: Mapping[str, Any] | None = None) -> Arr:
+        """The NLP parameter vector from ``{name: value}`` (defaults fill the rest).
+
+        A global parameter takes ``size`` numbers; a per-node one an array of shape
+        ``(size, N + 1)`` (or ``size`` numbers, held over the horizon).
+        """
+        given = dict(parameters or {})
+        known = {p.name for p in self.problem.parameters}
+        unknown = set(given) - known
+        if unknown:
+            raise OcpDefinitionError(
+                f"unknown parameter(s) {sorted(unknown)}; this problem declares "
+                f"{sorted(known) or 'none'}"
+            )
+        glob: list[Arr] = []
+        node: list[Arr] = []
+        for par in self.problem.parameters:
+            val = given.get(par.name, par.default)
+            if val is None:
+                raise OcpDefinitionError(
+                    f"parameter '{par.name}' has no value: pass parameters={{'{par.name}': ...}}"
+                    " or declare it with a default"
+                )
+            arr = np.asarray(val, dtype=float)
+            if par.per_node:
+                if arr.size == par.size:
+                    arr = np.repeat(arr.reshape(par.size, 1), self.N + 1, axis=1)
+                if arr.shape != (par.size, self.N + 1):
+                    raise OcpDefinitionError(
+                        f"parameter '{par.name}' is per node: expected shape "
+                        f"({par.size}, {self.N + 1}) or {par.size} numbers, got {arr.shape}"
+                    )
+                node.append(arr.reshape(-1, order="F"))
+            else:
+                if arr.size != par.size:
+                    raise OcpDefinitionError(
+                        f"parameter '{par.name}': expected {par.size} numbers, got shape "
+                        f"{arr.shape}"
+                    )
+                glob.append(arr.reshape(-1))
+            if not np.all(np.isfinite(arr)):
+                raise OcpDefinitionError(f"parameter '{par.name}' contains NaN or inf")
+        parts = glob + node
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _node_params(self, P: Arr, k: int) -> Arr:
+        fn = ca.Function("pik", [self._P], [_node_param_vector(self.problem, self._P, self.N, k)])
+        return np.asarray(fn(P), dtype=float).reshape(-1)
+
+    # ------------------------------------------------------------------ guesses
+    def horizon_guess(self) -> float:
+        """The horizon used to place guesses (fixed T, or the free horizon's guess) [s]."""
+        hz = self.problem.horizon
+        return hz.T if isinstance(hz, FixedHorizon) else hz.guess  # type: ignore[union-attr]
+
+    def default_guess(self, P: Arr) -> InitialGuess:
+        """Constant initial state (zeros without one), controls at zero clipped to bounds."""
+        T = self.horizon_guess()
+        if self._x0_fn is not None:
+            x0 = np.asarray(self._x0_fn(self._node_params(P, 0)), dtype=float).reshape(-1)
+        else:
+            x0 = np.clip(np.zeros(self.problem.nx), self.problem.state_lb, self.problem.state_ub)
+        return InitialGuess(np.array([0.0, T]), np.column_stack([x0, x0]))
+
+    def guess_vector(self, guess: InitialGuess, T: float | None = None) -> Arr:
+        """Scaled NLP primal vector from an :class:`InitialGuess`."""
+        prob, lay, N = self.problem, self._layout, self.N
+        if guess.states.shape[0] != prob.nx:
+            raise OcpDefinitionError(
+                f"initial guess has {guess.states.shape[0]} states, the problem has {prob.nx}"
+            )
+        if guess.controls is not None and guess.controls.shape[0] != prob.nu:
+            raise OcpDefinitionError(
+                f"initial guess has {guess.controls.shape[0]} controls, the problem has {prob.nu}"
+            )
+        if guess.aux is not None and guess.aux.shape[0] != prob.n_aux:
+            raise OcpDefinitionError(
+                f"initial guess has {guess.aux.shape[0]} aux controls, the problem has "
+                f"{prob.n_aux}"
+            )
+        if T is None:
+            T = guess.horizon if self.free_horizon else self.horizon_guess()
+        if self.free_horizon:
+            hz = prob.horizon
+            T = float(np.clip(T, hz.lb, hz.ub))  # type: ignore[union-attr]
+        w = np.zeros(len(self._w_lb))
+        tau_nodes = np.arange(N + 1) / N
+        Xn = guess.states_at(tau_nodes)
+        tau_mid = (np.arange(N) + 0.5) / N
+        Un = guess.controls_at(tau_mid)
+        An = guess.aux_at(tau_mid)
+        if Un is None:
+            Un = np.repeat(np.clip(0.0, prob.control_lb, prob.control_ub).reshape(-1, 1), N, 1)
+        if An is None:
+            An = np.repeat(np.clip(0.0, prob.aux_lb, prob.aux_ub).reshape(-1, 1), N, 1)
+        taus = self.transcription._interval_taus()
+        for k in range(N + 1):
+            w[lay.x_idx[k]] = Xn[:, k]
+            if lay.free_T:
+                w[lay.T_idx[k]] = T
+        for k in range(N):
+            w[lay.u_idx[k]] = Un[:, k]
+            w[lay.a_idx[k]] = An[:, k]
+            if lay.nv:
+                Xc = guess.states_at((k + taus) / N)
+                w[lay.v_idx[k]] = Xc.reshape(-1, order="F")
+        return w / lay.w_scale
+
+    # ------------------------------------------------------------------ solving
+    def solve(
+        self,
+        parameters: Mapping[str, Any] | None = None,
+        guess: InitialGuess | OcpResult | None = None,
+        *,
+        warm_start: OcpResult | None = None,
+        allow_failure: bool = False,
+    ) -> OcpResult:
+        """Solve the NLP for the given parameter values.
+
+        Args:
+            parameters: ``{name: value}`` for the declared parameters (defaults fill in).
+            guess: an :class:`InitialGuess` or a previous result (its trajectory is used
+                as the primal guess, re-interpolated if it came from another NLP).
+            warm_start: a previous result of THIS NLP: its primal and dual solution start
+                the solver (``x0``, ``lam_x0``, ``lam_g0``; IPOPT in warm-start mode).
+            allow_failure: return a result with ``success=False`` instead of raising.
+
+        Raises:
+            OcpSolveError: when the solver fails and ``allow_failure`` is false; the message
+                has the status, the iteration count, the worst constraint group and a hint.
+        """
+        from ocp.result import OcpResult  # local: result imports this module
+
+        P = self.pack_parameters(parameters)
+        lam_x0 = np.zeros(len(self._w_lb))
+        lam_g0 = np.zeros(len(self._g_lb))
+        solver = self._solver
+        if warm_start is not None:
+            if guess is not None:
+                raise OcpDefinitionError("give either guess= or warm_start=, not both")
+            if not isinstance(warm_start, OcpResult):
+                raise OcpDefinitionError(
+                    f"warm_start must be an OcpResult, got {type(warm_start).__name__}"
+                )
+            if warm_start.nlp is self:
+                w0 = warm_start.w_scaled
+                lam_x0 = warm_start.lam_x
+                lam_g0 = warm_start.lam_g
+                solver = self._warm()
+            else:
+                w0 = self.guess_vector(warm_start.as_guess(), warm_start.T)
+        elif guess is None:
+            w0 = self.guess_vector(self.default_guess(P))
+        elif isinstance(guess, OcpResult):
+            w0 = self.guess_vector(guess.as_guess(), guess.T)
+        elif isinstance(guess, InitialGuess):
+            w0 = self.guess_vector(guess)
+        else:
+            raise OcpDefinitionError(
+                f"guess must be an InitialGuess or an OcpResult, got {type(guess).__name__}"
+            )
+        w0 = np.clip(w0, self._w_lb, self._w_ub)
+        t0 = time.perf_counter()
+        try:
+            sol = solver(
+                x0=w0, p=P, lbx=self._w_lb, ubx=self._w_ub, lbg=self._g_lb, ubg=self._g_ub,
+                lam_x0=lam_x0, lam_g0=lam_g0,
+            )  # fmt: skip
+        except RuntimeError as exc:
+            _raise_if_option_error(exc, self.solver_config.kind, self.solver_config.qpsol)
+            raise OcpSolveError(
+                f"{self.solver_config.plugin} raised during the solve: "
+                f"{str(exc).strip().splitlines()[-1]}",
+                status="exception",
+                iterations=0,
+                worst_group=None,
+                worst_violation=float("nan"),
+            ) from exc
+        solve_time = time.perf_counter() - t0
+        stats = solver.stats()
+        result = OcpResult.from_solution(self, sol, stats, P, solve_time)
+        if not result.success and not allow_failure:
+            result.raise_if_failed()
+        return result
+
+    # ------------------------------------------------------------------ evaluation
+    def violations(self, w_scaled: Arr, P: Arr) -> dict[str, float]:
+        """Maximum violation per named group at a primal point (SI units of each group)."""
+        return self._violations(w_scaled, P)[0]
+
+    def _violations(self, w_scaled: Arr, P: Arr) -> tuple[dict[str, float], dict[str, float]]:
+        """(SI, scaled) maximum violation per group; the scaled one ranks groups fairly."""
+        lay = self._layout
+        si: dict[str, float] = {}
+        scaled: dict[str, float] = {}
+        gval = np.asarray(self._g_fn(w_scaled, P), dtype=float).reshape(-1)
+        vg = np.maximum(np.maximum(self._g_lb - gval, gval - self._g_ub), 0.0)
+        vw = np.maximum(np.maximum(self._w_lb - w_scaled, w_scaled - self._w_ub), 0.0)
+        for groups, v, scale in ((lay.g_group, vg, lay.g_scale), (lay.w_group, vw, lay.w_scale)):
+            for name, vi, sc in zip(groups, v, scale, strict=True):
+                if name == "interval_variables":
+                    continue
+                si[name] = max(si.get(name, 0.0), float(vi * sc))
+                scaled[name] = max(scaled.get(name, 0.0), float(vi))
+        for c in self.problem.constraints:
+            si.setdefault(c.name, 0.0)
+            scaled.setdefault(c.name, 0.0)
+        return si, scaled
+
+    def cost_terms(self, w_scaled: Arr, P: Arr) -> dict[str, float]:
+        """Weighted objective terms by name (they sum to the total cost)."""
+        vals = np.asarray(self._cost_fn(w_scaled, P), dtype=float).reshape(-1)
+        return {c.name: float(v) for c, v in zip(self.problem.costs, vals, strict=True)}
+
+    def unpack(self, w_scaled: Arr) -> dict[str, Any]:
+        """SI-unit arrays ``X (nx, N+1)``, ``U (nu, N)``, ``A (n_aux, N)``, ``V``, ``T``."""
+        lay = self._layout
+        w = np.asarray(w_scaled, dtype=float).reshape(-1) * lay.w_scale
+        X = np.column_stack([w[i] for i in lay.x_idx])
+        U = np.column_stack([w[i] for i in lay.u_idx]) if lay.nu else np.zeros((0, self.N))
+        A = np.column_stack([w[i] for i in lay.a_idx]) if lay.na else np.zeros((0, self.N))
+        V = np.column_stack([w[i] for i in lay.v_idx]) if lay.nv else np.zeros((0, self.N))
+        T = float(w[lay.T_idx[-1]]) if lay.free_T else self.horizon_guess()
+        return {"X": X, "U": U, "A": A, "V": V, "T": T}
+
+    def sample_states(
+        self, X: Arr, U: Arr, V: Arr, T: float, P: Arr, t: Arr
+    ) -> Arr:
+        """States at times ``t`` [s] consistent with the scheme (see the transcription)."""
+        N = self.N
+        h = T / N
+        t = np.asarray(t, dtype=float).reshape(-1)
+        out = np.zeros((self.problem.nx, t.size))
+        for i, ti in enumerate(t):
+            k = int(np.clip(np.floor(ti / h), 0, N - 1))
+            tau = float(np.clip(ti / h - k, 0.0, 1.0))
+            p_ode = np.asarray(self._p_ode_fn(self._node_params(P, k)), dtype=float)
+            out[:, i] = np.asarray(
+                self._sampler(X[:, k], V[:, k] if V.size else np.zeros(0), U[:, k]
+                              if U.size else np.zeros(0), p_ode, h, tau),
+                dtype=float,
+            ).reshape(-1)  # fmt: skip
+        return out
+
+    # ------------------------------------------------------------------ export
+    def to_function(self, name: str | None = None) -> ca.Function:
+        """The solve as a named ``casadi.Function`` (for NMPC and code that owns no Python).
+
+        Inputs: one per declared parameter (its name; per-node ones of shape
+        ``(size, N+1)``), then ``x_guess (nx, N+1)``, ``u_guess (nu, N)``,
+        ``aux_guess (n_aux, N)`` and ``T_guess`` (scalar; ignored with a fixed horizon).
+        Interval variables (collocation states) are guessed by linear interpolation of
+        ``x_guess``. Outputs: ``states (nx, N+1)``, ``controls (nu, N)``,
+        ``aux (n_aux, N)``, ``T``, ``cost`` (SI units). The solver's status is not an
+        output: check ``to_function`` results against the constraints, or use
+        :meth:`solve` where failures raise.
+        """
+        prob, lay, N = self.problem, self._layout, self.N
+        par_syms = []
+        glob: list[ca.MX] = []
+        node: list[ca.MX] = []
+        for par in prob.parameters:
+            if par.per_node:
+                s = ca.MX.sym(par.name, par.size, N + 1)
+                node.append(ca.vec(s))
+            else:
+                s = ca.MX.sym(par.name, par.size)
+                glob.append(s)
+            par_syms.append(s)
+        P = ca.vertcat(*(glob + node)) if (glob or node) else ca.MX(0, 1)
+        xg = ca.MX.sym("x_guess", prob.nx, N + 1)
+        ug = ca.MX.sym("u_guess", prob.nu, N)
+        ag = ca.MX.sym("aux_guess", prob.n_aux, N)
+        Tg = ca.MX.sym("T_guess")
+        taus = self.transcription._interval_taus()
+        parts: list[ca.MX] = []
+        for k in range(N + 1):
+            parts.append(xg[:, k])
+            if lay.free_T:
+                parts.append(Tg)
+            if k < N:
+                parts.append(ug[:, k])
+                parts.append(ag[:, k])
+                for tau in taus:
+                    parts.append((1 - tau) * xg[:, k] + tau * xg[:, k + 1])
+        w0 = ca.vertcat(*parts) / ca.DM(lay.w_scale)
+        w0 = ca.fmin(ca.fmax(w0, ca.DM(self._w_lb)), ca.DM(self._w_ub))
+        sol = self._solver(
+            x0=w0, p=P, lbx=self._w_lb, ubx=self._w_ub, lbg=self._g_lb, ubg=self._g_ub
+        )
+        w = sol["x"] * ca.DM(lay.w_scale)
+        X = ca.horzcat(*[w[int(i[0]) : int(i[-1]) + 1] for i in lay.x_idx])
+        U = (ca.horzcat(*[w[int(i[0]) : int(i[-1]) + 1] for i in lay.u_idx])
+             if lay.nu else ca.MX(0, N))  # fmt: skip
+        A = (ca.horzcat(*[w[int(i[0]) : int(i[-1]) + 1] for i in lay.a_idx])
+             if lay.na else ca.MX(0, N))  # fmt: skip
+        T = w[lay.T_idx[-1]] if lay.free_T else ca.MX(self.horizon_guess())
+        cost = sol["f"] * self.scaling.cost
+        names_in = [p.name for p in prob.parameters] + ["x_guess", "u_guess", "aux_guess",
+                                                        "T_guess"]  # fmt: skip
+        return ca.Function(
+            name or f"{prob.name}_solve",
+            par_syms + [xg, ug, ag, Tg],
+            [X, U, A, T, cost],
+            names_in,
+            ["states", "controls", "aux", "T", "cost"],
+        )
+
+
+__all__ = ["IntervalPieces", "TranscribedOcp", "Transcription"]
