@@ -208,9 +208,77 @@ def full_body_potential(b: Expr, R: Expr, m: Expr, J: Expr, mu: Expr) -> Expr:
     return -mu * m / r - mu / (2.0 * r**3) * (ca.trace(JJ) - 3.0 * quad)
 
 
+def _split_potential(b: Expr, c: Expr, m: Expr, J: Expr, mu: Expr) -> Expr:
+    """``V~(b, c) = -mu m/|b| - mu/(2|b|^3) (tr J - 3 c^T J c/|b|^2)``; ``V = V~(b, R^T b)``."""
+    r = ca.norm_2(b)
+    quad = ca.mtimes([c.T, J, c])
+    return -mu * m / r - mu / (2.0 * r**3) * (ca.trace(J) - 3.0 * quad / r**2)
+
+
 @lru_cache(maxsize=1)
-def _full_body_core() -> ca.Function:
-    """SX Function (b, R, m, J, mu) -> (F_inertial, M_body, V) by AD of the potential.
+def _full_body_partials() -> ca.Function:
+    """SX Function (b, c, m, J, mu) -> (dV~/db, dV~/dc, V~) of ``_split_potential`` (AD)."""
+    b = ca.SX.sym("b", 3)
+    c = ca.SX.sym("c", 3)
+    m = ca.SX.sym("m")
+    J = ca.SX.sym("J", 3, 3)
+    mu = ca.SX.sym("mu")
+    V = _split_potential(b, c, m, J, mu)
+    return ca.Function(
+        "full_body_gravity_partials",
+        [b, c, m, J, mu],
+        [ca.gradient(V, b), ca.gradient(V, c), V],
+        ["b", "c", "m", "J", "mu"],
+        ["dV_db", "dV_dc", "V"],
+    )
+
+
+def full_body_gravity_body_frame(
+    b: Expr, R: Expr, m: Expr, J: Expr, mu: Expr
+) -> tuple[Expr, Expr, Expr]:
+    """``(F_body [N], M_body [N m], V [J])`` of the full-body potential, by AD.
+
+    Differentiates ``V(b, R) = V~(b, c)``, ``c = R^T b`` (``V~`` holds the attitude-free
+    ``r = |b|`` and the body-frame position ``c`` apart), with the chain rule applied exactly:
+
+    - ``dV/db = dV~/db + R dV~/dc``, so ``F_body = -R^T dV/db = -(R^T dV~/db + dV~/dc)``;
+    - ``[dV/dR]_ij = b_i [dV~/dc]_j``, i.e. ``dV/dR = b (dV~/dc)^T``, so thesis eq. 49,
+      ``M = vee((dV/dR)^T R - R^T dV/dR) = vee(g c^T - c g^T)``, is ``M = c x g`` with
+      ``g = dV~/dc`` (because ``(c x g)^ = g c^T - c g^T``).
+
+    Only ``dV~/db`` and ``dV~/dc`` come from AD; this is the same derivative as the literal
+    ``full_body_force_moment_eq49`` (tested equal) but cheaper: in the quaternion 6-DOF
+    ODE 326 instead of 451 SX instructions, its Jacobian 1640 instead of 2927. (Do not
+    fold ``r = |c|`` into ``V~``: ``c x dV~/dc`` would then cancel the point-mass gradient,
+    ~1e3 N times 7e6 m, down to a ~1e-6 N m moment and lose all digits.) Works on
+    SX/MX/numeric inputs; ``m``, ``J``, ``mu`` may be symbolic.
+    """
+    bb = _col3(b, "b")
+    RR = _mat3(R, "R")
+    c = ca.mtimes(RR.T, bb)
+    dVdb, g, V = _full_body_partials()(bb, c, m, _mat3(J, "J"), mu)
+    return -(ca.mtimes(RR.T, dVdb) + g), ca.cross(c, g), V
+
+
+def full_body_force_moment(b: Expr, R: Expr, m: Expr, J: Expr, mu: Expr) -> tuple[Expr, Expr, Expr]:
+    """Force, gravity-gradient moment and potential of the full-body potential, by AD.
+
+    Returns ``(F_inertial [N], M_body [N m], V [J])`` where ``F = -dV/db`` is in the
+    inertial frame (rotate with ``R^T`` for the body frame) and ``M`` is the moment about
+    the centre of mass in the body frame (thesis eq. 49, equations.md §3); computed as in
+    ``full_body_gravity_body_frame``. Accepts symbolic (SX/MX) or numeric inputs; ``m``,
+    ``J`` and ``mu`` may be symbolic too.
+    """
+    bb = _col3(b, "b")
+    RR = _mat3(R, "R")
+    c = ca.mtimes(RR.T, bb)
+    dVdb, g, V = _full_body_partials()(bb, c, m, _mat3(J, "J"), mu)
+    return -(dVdb + ca.mtimes(RR, g)), ca.cross(c, g), V
+
+
+@lru_cache(maxsize=1)
+def _full_body_eq49() -> ca.Function:
+    """SX Function (b, R, m, J, mu) -> (F_inertial, M_body, V), literal thesis eq. 49.
 
     ``F = -dV/db``; ``M = vee((dV/dR)^T R - R^T dV/dR)`` with ``[dV/dR]_ij = dV/dR_ij``
     (thesis eq. 49 with the sign of equations.md §3: for ``R -> R exp(eta^)`` the first
@@ -227,7 +295,7 @@ def _full_body_core() -> ca.Function:
     dVdR = ca.reshape(ca.gradient(V, ca.vec(R)), 3, 3)  # vec/reshape are both column-major
     M = vee(ca.mtimes(dVdR.T, R) - ca.mtimes(R.T, dVdR))
     return ca.Function(
-        "full_body_gravity_core",
+        "full_body_gravity_eq49",
         [b, R, m, J, mu],
         [F, M, V],
         ["b", "R", "m", "J", "mu"],
@@ -235,15 +303,16 @@ def _full_body_core() -> ca.Function:
     )
 
 
-def full_body_force_moment(b: Expr, R: Expr, m: Expr, J: Expr, mu: Expr) -> tuple[Expr, Expr, Expr]:
-    """Force, gravity-gradient moment and potential of the full-body potential, by AD.
+def full_body_force_moment_eq49(
+    b: Expr, R: Expr, m: Expr, J: Expr, mu: Expr
+) -> tuple[Expr, Expr, Expr]:
+    """``(F_inertial, M_body, V)`` by AD of ``V(b, R)`` in all 12 entries of ``(b, R)``.
 
-    Returns ``(F_inertial [N], M_body [N m], V [J])`` where ``F = -dV/db`` is in the
-    inertial frame (rotate with ``R^T`` for the body frame) and ``M`` is the moment about
-    the centre of mass in the body frame (thesis eq. 49, equations.md §3). Accepts symbolic
-    (SX/MX) or numeric inputs; ``m``, ``J`` and ``mu`` may be symbolic too.
+    The literal form of thesis eq. 49 (``M = vee((dV/dR)^T R - R^T dV/dR)``, sign of
+    equations.md §3); kept as the reference for ``full_body_force_moment``, which computes
+    the same derivative more cheaply. Prefer that one inside models.
     """
-    out = _full_body_core()(_col3(b, "b"), _mat3(R, "R"), m, _mat3(J, "J"), mu)
+    out = _full_body_eq49()(_col3(b, "b"), _mat3(R, "R"), m, _mat3(J, "J"), mu)
     return out[0], out[1], out[2]
 
 

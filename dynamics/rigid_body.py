@@ -40,7 +40,7 @@ from dynamics.gravity import (
     EARTH,
     CentralBody,
     GravityModel,
-    full_body_force_moment,
+    full_body_gravity_body_frame,
     j2_acceleration,
     j2_potential,
     point_mass_acceleration,
@@ -270,15 +270,16 @@ class RigidBody6DOF:
         if g is GravityModel.NONE:
             return ca.DM.zeros(3, 1), ca.DM.zeros(3, 1), ca.DM(0.0)
         if g.has_moment:
-            F, M, V = full_body_force_moment(b, R, m, ca.DM(self.params.inertia_kgm2), mu)
+            J = ca.DM(self.params.inertia_kgm2)
+            F_body, M, V = full_body_gravity_body_frame(b, R, m, J, mu)
         else:
-            F = m * point_mass_acceleration(b, mu)
+            F_body = ca.mtimes(R.T, m * point_mass_acceleration(b, mu))
             M = ca.DM.zeros(3, 1)
             V = point_mass_potential(b, mu, m)
         if g.has_j2:
-            F = F + m * j2_acceleration(b, self.central_body)
+            F_body = F_body + ca.mtimes(R.T, m * j2_acceleration(b, self.central_body))
             V = V + j2_potential(b, self.central_body, m)
-        return ca.mtimes(R.T, F), M, V
+        return F_body, M, V
 
     def gravity_function(self) -> ca.Function:
         """``gravity(b, R) -> (F_body, M_body, V)`` of the chosen option (SX)."""

@@ -13,6 +13,8 @@ from dynamics.gravity import (
     CentralBody,
     GravityModel,
     full_body_force_moment,
+    full_body_force_moment_eq49,
+    full_body_gravity_body_frame,
     full_body_gravity_function,
     full_body_potential,
     gravity_gradient_moment_closed_form,
@@ -123,18 +125,32 @@ def test_j2_equator_and_pole_values() -> None:
 
 
 def test_gravity_gradient_moment_ad_equals_closed_form() -> None:
-    """M_g by AD of V (thesis eq. 49, sign of equations.md §3) = 3 mu/r^3 e_b x J e_b."""
+    """M_g by AD of V (thesis eq. 49, sign of equations.md §3) = 3 mu/r^3 e_b x J e_b, for
+    the literal 12-variable AD and for the chain-rule form used by the models.
+
+    Observed worst relative error over 50 random cases: ~1e-15 (both). Asserted: 1e-10."""
     worst = 0.0
-    for b, R, J in _random_cases(25):
-        _, M_ad, _ = full_body_force_moment(b, R, 100.0, J, EARTH.mu)
-        M_cf = _np(gravity_gradient_moment_closed_form(b, R, J, EARTH.mu))
-        err = np.linalg.norm(_np(M_ad) - M_cf) / np.linalg.norm(M_cf)
-        worst = max(worst, err)
-    for b, R, J in _scaled_cases(25):
-        _, M_ad, _ = full_body_force_moment(b, R, 1.0, J, 1.0)
-        M_cf = _np(gravity_gradient_moment_closed_form(b, R, J, 1.0))
-        worst = max(worst, np.linalg.norm(_np(M_ad) - M_cf) / np.linalg.norm(M_cf))
+    cases = [(c, EARTH.mu) for c in _random_cases(25)] + [(c, 1.0) for c in _scaled_cases(25)]
+    for (b, R, J), mu in cases:
+        M_cf = _np(gravity_gradient_moment_closed_form(b, R, J, mu))
+        for fm in (full_body_force_moment, full_body_force_moment_eq49):
+            _, M_ad, _ = fm(b, R, 1.0, J, mu)
+            worst = max(worst, np.linalg.norm(_np(M_ad) - M_cf) / np.linalg.norm(M_cf))
     assert worst < 1e-10
+
+
+def test_chain_rule_form_equals_literal_eq49() -> None:
+    """full_body_force_moment (AD in r and c = R^T b, chain rule exact) equals the literal
+    AD of V over all entries of (b, R) (thesis eq. 49); the body-frame variant is R^T F."""
+    for b, R, J in _scaled_cases(10) + _random_cases(10):
+        F1, M1, V1 = full_body_force_moment(b, R, 2.0, J, 1.0)
+        F2, M2, V2 = full_body_force_moment_eq49(b, R, 2.0, J, 1.0)
+        Fb, Mb, Vb = full_body_gravity_body_frame(b, R, 2.0, J, 1.0)
+        np.testing.assert_allclose(_np(F1), _np(F2), rtol=1e-13)
+        np.testing.assert_allclose(_np(M1), _np(M2), rtol=1e-12, atol=1e-15 * np.linalg.norm(_np(M2)))
+        np.testing.assert_allclose(_np(Fb), R.T @ _np(F1), rtol=1e-12)
+        np.testing.assert_allclose(_np(Mb), _np(M1), rtol=0, atol=0)
+        assert float(V1) == float(Vb) == pytest.approx(float(V2), rel=1e-15)
 
 
 def test_gravity_gradient_moment_sign_by_finite_difference() -> None:
