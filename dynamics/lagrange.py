@@ -34,7 +34,7 @@ import casadi as ca
 
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.quaternion import quat_kinematics, quat_to_rot
-from dynamics.so3 import hat
+from dynamics.so3 import hat, vee
 
 __all__ = [
     "Attitude",
@@ -116,7 +116,7 @@ def christoffel_coriolis(M: ca.SX, q: ca.SX, qdot: ca.SX) -> ca.SX:
     return 0.5 * (mdot + jmq - jmq.T)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LagrangianSystem:
     """Mechanical system in generalised coordinates, from its Lagrangian (equations.md §8).
 
@@ -353,14 +353,16 @@ class LagrangianSystem:
         return ca.Function("ode", [x, self.u, self.p], [xdot], ["x", "u", "p"], ["xdot"])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EulerPoincareSystem:
     """Rigid base body on SO(3) with internal shape coordinates (thesis eqs. 61–69).
 
     The reduced Lagrangian ``ℓ(Om, s, s', p)`` (kinetic energy of base plus internal bodies,
-    minus any potential of the shape) must not depend on the attitude; attitude-dependent
-    potentials enter through ``body_moment`` (e.g. the gravity-gradient moment ``M_g(R)``,
-    equations.md §3), which may use the symbol ``rotation``.
+    minus any potential of the shape alone) must not depend on the attitude. An
+    attitude-dependent potential ``V(R, s, p)`` goes into ``potential`` (written with the
+    symbol ``rotation``): its moment ``M_V = vee((∂V/∂R)ᵀ R − Rᵀ ∂V/∂R)`` (thesis eq. 49 with
+    the sign of equations.md §3) is added to ``τ``, ``−∂V/∂s`` to ``Q_s`` and ``V`` to the
+    energy. Alternatively give the moment itself in ``body_moment``.
 
     State ``x = [attitude, Om, s_kept, s']`` where ``s_kept`` omits the ``cyclic``
     coordinates (those ``ℓ`` does not depend on, e.g. rotor angles). The generalised
@@ -377,7 +379,10 @@ class EulerPoincareSystem:
             on ``omega, shape, shape_rate, u, p`` and ``rotation``.
         shape_force: generalised force ``Q_s`` on the shape coordinates (k) [N m or N];
             may depend on ``omega, shape, shape_rate, u, p``.
-        rotation: 3x3 SX symbol standing for ``R`` (body → inertial) inside ``body_moment``.
+        potential: scalar ``V(R, s, p)`` [J] that breaks the SO(3) symmetry (gravity);
+            may depend on ``rotation``, ``shape`` and ``p``.
+        rotation: 3x3 SX symbol standing for ``R`` (body → inertial) inside
+            ``body_moment`` and ``potential``.
         cyclic: indices of shape coordinates dropped from the state (``ℓ`` must not depend
             on them).
         attitude: attitude parameterisation in the state.
@@ -392,6 +397,7 @@ class EulerPoincareSystem:
     p: ca.SX = field(default_factory=_empty)
     body_moment: ca.SX | None = None
     shape_force: ca.SX | None = None
+    potential: ca.SX | None = None
     rotation: ca.SX | None = None
     cyclic: tuple[int, ...] = ()
     attitude: Attitude = Attitude.QUATERNION
@@ -418,6 +424,7 @@ class EulerPoincareSystem:
         _require_shape(self.lagrangian, (1, 1), "EulerPoincareSystem.lagrangian")
         _require_shape(self.body_moment, (3, 1), "EulerPoincareSystem.body_moment")
         _require_shape(self.shape_force, (k, 1), "EulerPoincareSystem.shape_force")
+        _require_shape(self.potential, (1, 1), "EulerPoincareSystem.potential")
         if self.rotation is not None:
             _require_shape(self.rotation, (3, 3), "EulerPoincareSystem.rotation")
             if not ca.vec(self.rotation).is_valid_input():
@@ -434,9 +441,14 @@ class EulerPoincareSystem:
         _require_independent(
             self.lagrangian, base, "lagrangian",
             "the reduced Lagrangian may depend on omega, shape, shape_rate and p only "
-            "(attitude-dependent potentials go into body_moment)",
+            "(attitude-dependent potentials go into potential or body_moment)",
         )
         rot = [] if self.rotation is None else [ca.vec(self.rotation)]
+        if self.potential is not None:
+            _require_independent(
+                self.potential, [self.shape, self.p, *rot], "potential",
+                "V may depend on rotation, shape and p only",
+            )
         if self.body_moment is not None:
             _require_independent(
                 self.body_moment, [*base, self.u, *rot], "body_moment",
@@ -450,7 +462,7 @@ class EulerPoincareSystem:
         for i in self.cyclic:
             if any(
                 e is not None and ca.depends_on(e, self.shape[i])
-                for e in (self.lagrangian, self.shape_force, self.body_moment)
+                for e in (self.lagrangian, self.shape_force, self.body_moment, self.potential)
             ):
                 raise ModelParameterError(
                     f"shape coordinate {i} ({self.names[i]}) is declared cyclic but the "
@@ -543,20 +555,43 @@ class EulerPoincareSystem:
     def _mass(self) -> ca.SX:
         return ca.jacobian(self._mom, self._v)
 
+    def _at_state(self, expr: ca.SX) -> ca.SX:
+        """Replace the ``rotation`` symbol by ``R`` of the attitude state."""
+        if self.rotation is None:
+            return expr
+        return ca.substitute(expr, ca.vec(self.rotation), ca.vec(self._R_of_x))
+
     @cached_property
-    def _vdot(self) -> ca.SX:
+    def _V(self) -> ca.SX:
+        return ca.SX(0) if self.potential is None else self.potential
+
+    @cached_property
+    def _potential_moment(self) -> ca.SX:
+        """``M_V = vee((∂V/∂R)ᵀ R − Rᵀ ∂V/∂R)`` (thesis eq. 49, equations.md §3 sign)."""
+        if self.potential is None or self.rotation is None:
+            return ca.SX.zeros(3, 1)
+        R = self.rotation
+        dVdR = ca.reshape(ca.gradient(self.potential, ca.vec(R)), 3, 3)
+        return vee(ca.mtimes(dVdR.T, R) - ca.mtimes(R.T, dVdR))
+
+    @cached_property
+    def _rhs(self) -> ca.SX:
+        """``rhs`` of ``M v' = rhs`` (thesis eqs. 63-65, 67-69)."""
         Pi = self._mom[:3]
         tau = ca.SX.zeros(3, 1) if self.body_moment is None else self.body_moment
-        if self.rotation is not None:
-            tau = ca.substitute(tau, ca.vec(self.rotation), ca.vec(self._R_of_x))
+        tau = self._at_state(tau + self._potential_moment)
         Qs = ca.SX.zeros(self.n_shape, 1) if self.shape_force is None else self.shape_force
+        Qs = Qs - self._at_state(ca.gradient(self._V, self.shape))
         rhs = ca.vertcat(
             ca.cross(Pi, self.omega) + tau,
             ca.gradient(self.lagrangian, self.shape) + Qs,
         )
         # d/dt ∂ℓ/∂v = M v' + (∂(∂ℓ/∂v)/∂s) s'
-        rhs -= ca.mtimes(ca.jacobian(self._mom, self.shape), self.shape_rate)
-        return _solve_spd(self._mass, rhs)
+        return rhs - ca.mtimes(ca.jacobian(self._mom, self.shape), self.shape_rate)
+
+    @cached_property
+    def _vdot(self) -> ca.SX:
+        return _solve_spd(self._mass, self._rhs)
 
     @cached_property
     def _attitude_rate(self) -> ca.SX:
@@ -591,14 +626,20 @@ class EulerPoincareSystem:
 
     @cached_property
     def energy(self) -> ca.Function:
-        """Energy ``E = (∂ℓ/∂v)ᵀ v − ℓ`` [J] (the kinetic energy for ``ℓ = T``); ``x, p``."""
-        E = ca.dot(self._mom, self._v) - self.lagrangian
+        """Energy ``E = (∂ℓ/∂v)ᵀ v − ℓ + V`` [J] (``T + V`` for ``ℓ = T``); inputs ``x, p``."""
+        E = ca.dot(self._mom, self._v) - self.lagrangian + self._at_state(self._V)
         return ca.Function("energy", [self.x, self.p], [E], ["x", "p"], ["E"])
 
     @cached_property
     def rotation_matrix(self) -> ca.Function:
         """``R`` (body → inertial) from the state; quaternions are normalised first."""
         return ca.Function("R", [self.x], [self._R_of_x], ["x"], ["R"])
+
+    @cached_property
+    def rhs(self) -> ca.Function:
+        """Right-hand side of ``M(s) v' = rhs``: ``[Π × Om + τ + M_V; ∂ℓ/∂s − ∂V/∂s + Q_s]
+        − (∂²ℓ/∂v∂s) s'`` (thesis eqs. 63-69); inputs ``x, u, p``, output ``rhs``."""
+        return ca.Function("rhs", [self.x, self.u, self.p], [self._rhs], ["x", "u", "p"], ["rhs"])
 
     @cached_property
     def velocity_rate(self) -> ca.Function:

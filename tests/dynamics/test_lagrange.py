@@ -264,6 +264,31 @@ def _heavy_top(attitude: Attitude) -> EulerPoincareSystem:
     )
 
 
+def test_potential_moment_equals_explicit_gravity_moment() -> None:
+    """The moment the builder derives from V(R) = m g e3ᵀ R c, M_V = vee((∂V/∂R)ᵀR − Rᵀ∂V/∂R)
+    (thesis eq. 49, sign of equations.md §3), is the moment of the weight about the pivot,
+    −m g c × (Rᵀ e3): both heavy-top models have the same ode; energy() includes V."""
+    om = ca.SX.sym("om", 3)
+    R = ca.SX.sym("R", 3, 3)
+    ell = 0.5 * ca.dot(om, ca.mtimes(ca.DM(J_TOP), om))
+    V = MASS * GRAV * ca.mtimes(ca.DM([[0, 0, 1]]), ca.mtimes(R, ca.DM(COM)))
+    pot = EulerPoincareSystem(omega=om, shape=ca.SX(0, 1), shape_rate=ca.SX(0, 1),
+                              lagrangian=ell, potential=V, rotation=R)
+    ref = _heavy_top(Attitude.QUATERNION)
+    for _ in range(5):
+        q = RNG.normal(size=4)
+        q /= np.linalg.norm(q)
+        x = np.r_[q, RNG.normal(size=3)]
+        np.testing.assert_allclose(np.array(pot.ode(x, [], [])), np.array(ref.ode(x, [], [])),
+                                   rtol=1e-13, atol=1e-13)
+        Rv = np.array(quat_to_rot(q))
+        E = 0.5 * x[4:] @ J_TOP @ x[4:] + MASS * GRAV * (Rv @ COM)[2]
+        assert abs(float(pot.energy(x, [])) - E) < 1e-13
+        rhs = np.array(pot.rhs(x, [], [])).ravel()
+        np.testing.assert_allclose(J_TOP @ np.array(pot.ode(x, [], [])).ravel()[4:], rhs,
+                                   atol=1e-13)
+
+
 def test_euler_poincare_free_rigid_body_is_euler() -> None:
     """With ℓ = ½ Omᵀ J Om and no moment, thesis eq. (63) is Euler's J Om' = (J Om) × Om."""
     sys = _heavy_top(Attitude.QUATERNION)
