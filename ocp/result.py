@@ -169,10 +169,16 @@ class OcpResult:
         if self.success:
             return self
         worst, val = self.worst_violation
+        ranked = sorted(
+            (k for k, v in self.violations_scaled.items() if v > 0.0),
+            key=lambda k: -self.violations_scaled[k],
+        )
+        others = ", ".join(f"{k} {self.violations[k]:.3g}" for k in ranked[1:4])
         raise OcpSolveError(
             f"{self.nlp.solver_config.plugin} failed on {self.nlp.transcription.describe()}: "
             f"status {self.status!r} after {self.iterations} iterations; "
-            + _hint(self.status, worst, val),
+            + _hint(self.status, worst, val)
+            + (f" (next most violated: {others})" if others else ""),
             status=self.status,
             iterations=self.iterations,
             worst_group=worst,
