@@ -397,6 +397,10 @@ class TranscribedOcp:
             [ca.vertcat(*weighted) if weighted else ca.SX(0, 1)], ["w", "p"], ["terms"]
         )  # fmt: skip
         self._g_fn = ca.Function(f"{prob.name}_g", [wv, P], [gv], ["w", "p"], ["g"])
+        self._pi_fn = ca.Function(
+            "node_params", [P], [ca.horzcat(*[_node_param_vector(prob, P, N, k)
+                                              for k in range(N + 1)])]
+        )  # fmt: skip
         self._sampler = tr._state_sampler(prob)
 
     def _make_solver(self, cfg: SolverConfig) -> ca.Function:
@@ -467,8 +471,13 @@ class TranscribedOcp:
         return np.concatenate(parts) if parts else np.zeros(0)
 
     def _node_params(self, P: Arr, k: int) -> Arr:
-        fn = ca.Function("pik", [self._P], [_node_param_vector(self.problem, self._P, self.N, k)])
-        return np.asarray(fn(P), dtype=float).reshape(-1)
+        """The stacked parameter vector (``prob.p`` layout) of node ``k``."""
+        return self._node_param_matrix(P)[:, k]
+
+    def _node_param_matrix(self, P: Arr) -> Arr:
+        """All nodes' parameter vectors as columns, shape ``(n_p, N + 1)``."""
+        out = np.asarray(self._pi_fn(P), dtype=float)
+        return out.reshape(-1, self.N + 1) if out.size else np.zeros((0, self.N + 1))
 
     # ------------------------------------------------------------------ guesses
     def horizon_guess(self) -> float:
@@ -654,10 +663,11 @@ class TranscribedOcp:
         h = T / N
         t = np.asarray(t, dtype=float).reshape(-1)
         out = np.zeros((self.problem.nx, t.size))
+        Pi = self._node_param_matrix(P)
         for i, ti in enumerate(t):
             k = int(np.clip(np.floor(ti / h), 0, N - 1))
             tau = float(np.clip(ti / h - k, 0.0, 1.0))
-            p_ode = np.asarray(self._p_ode_fn(self._node_params(P, k)), dtype=float)
+            p_ode = np.asarray(self._p_ode_fn(Pi[:, k]), dtype=float)
             out[:, i] = np.asarray(
                 self._sampler(X[:, k], V[:, k] if V.size else np.zeros(0), U[:, k]
                               if U.size else np.zeros(0), p_ode, h, tau),

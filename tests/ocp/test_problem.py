@@ -139,3 +139,28 @@ def test_incomplete_problem_rejected_at_transcription() -> None:
     prob2.set_horizon(1.0)
     with pytest.raises(OcpDefinitionError, match="set_ode_parameter"):
         MultipleShooting(N=4).transcribe(prob2)
+
+
+def test_ode_parameter_fed_from_a_problem_parameter() -> None:
+    """The ODE's p comes from a declared parameter: x' = -k x with u = 0 gives x0 e^{-kT}.
+
+    RK4 (4 substeps of 0.05 s) and Radau d = 3 (order 5 at the nodes, k h <= 0.3) are
+    accurate to a few 1e-7 relative here; sample() follows the same law between nodes.
+    k changes between solves without rebuilding.
+    """
+    x = ca.SX.sym("x", 1)
+    u = ca.SX.sym("u", 1)
+    k = ca.SX.sym("p", 1)
+    decay = ca.Function("decay", [x, u, k], [-k * x + u], ["x", "u", "p"], ["xdot"])
+    for tr in (MultipleShooting(N=10), DirectCollocation(N=10, degree=3)):
+        prob = OptimalControlProblem(decay)
+        prob.set_horizon(2.0)
+        rate = prob.parameter("rate", 1)
+        prob.set_ode_parameter(rate)
+        prob.set_initial_state([3.0])
+        prob.set_control_bounds(0.0, 0.0)
+        nlp = tr.transcribe(prob)
+        for kv in (0.5, 1.5):
+            res = nlp.solve({"rate": kv})
+            t = np.linspace(0.0, 2.0, 9)
+            np.testing.assert_allclose(res.sample(t).states[0], 3.0 * np.exp(-kv * t), rtol=1e-5)
