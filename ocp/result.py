@@ -18,7 +18,7 @@ from ocp.errors import OcpSolveError
 from ocp.initial_guess import InitialGuess
 
 if TYPE_CHECKING:
-    from ocp.transcription.base import TranscribedOcp
+    from ocp.transcription import TranscribedOcp
 
 Arr = NDArray[np.float64]
 

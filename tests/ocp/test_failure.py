@@ -14,8 +14,8 @@ from ocp_cases import T_TRANSFER, X0, XF, min_energy_problem
 from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import SolverError
 from ocp.errors import OcpSolveError
+from ocp.multiple_shooting import MultipleShooting
 from ocp.solvers import SolverConfig
-from ocp.transcription import MultipleShooting
 
 GROUPS = {"initial_state", "rendezvous", "dynamics", "control_bounds"}
 

@@ -13,7 +13,8 @@ import pytest
 from ocp_cases import T_TRANSFER, X0, XF, min_energy_problem
 
 from dynamics.cw import ClohessyWiltshire
-from ocp.transcription import DirectCollocation, MultipleShooting
+from ocp.collocation import DirectCollocation
+from ocp.multiple_shooting import MultipleShooting
 
 
 @pytest.fixture(scope="module")

@@ -30,8 +30,8 @@ import pytest
 from ocp_cases import T_TRANSFER, X0, XF, min_fuel_problem
 
 from dynamics.cw import ClohessyWiltshire
+from ocp.multiple_shooting import MultipleShooting
 from ocp.solvers import SolverConfig
-from ocp.transcription import MultipleShooting
 
 U_LARGE = 0.05  # m/s^2: never active except on the burn intervals at N = 40, 80
 U_SMALL = 0.002  # m/s^2: active during long arcs

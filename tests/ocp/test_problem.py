@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from ocp_cases import double_integrator
 
+from ocp.collocation import DirectCollocation
 from ocp.errors import OcpDefinitionError
+from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import OptimalControlProblem
-from ocp.transcription import DirectCollocation, MultipleShooting
 
 
 def _prob() -> OptimalControlProblem:

@@ -10,11 +10,12 @@ from ocp_cases import STATE_SCALE, T_TRANSFER, X0, XF, double_integrator, min_en
 
 from dynamics.cw import ClohessyWiltshire
 from dynamics.integrators import rk_integrator
+from ocp.collocation import DirectCollocation
 from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import linear_guess
+from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import OptimalControlProblem
 from ocp.solvers import QpSolver, SolverConfig
-from ocp.transcription import DirectCollocation, MultipleShooting
 
 PARAMS = {"x0": X0, "xf": XF}
 

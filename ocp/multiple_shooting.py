@@ -23,7 +23,7 @@ import numpy as np
 from dynamics.integrators import RKMethod, rk_integrator
 from ocp.errors import OcpDefinitionError
 from ocp.problem import OptimalControlProblem
-from ocp.transcription.base import Arr, IntervalPieces, Transcription
+from ocp.transcription import Arr, IntervalPieces, Transcription
 
 
 class MultipleShooting(Transcription):

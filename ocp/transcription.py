@@ -1,7 +1,7 @@
 """The transcription engine shared by multiple shooting and collocation.
 
-A :class:`Transcription` (the swappable object: :class:`~ocp.transcription.MultipleShooting`,
-:class:`~ocp.transcription.DirectCollocation`) turns an
+A :class:`Transcription` (the swappable object: :class:`~ocp.multiple_shooting.MultipleShooting`,
+:class:`~ocp.collocation.DirectCollocation`) turns an
 :class:`~ocp.problem.OptimalControlProblem` into a :class:`TranscribedOcp`: ONE parametric
 SX NLP, built once, with an ``nlpsol`` solver attached, solvable many times with new
 parameter values and warm starts, and exportable as a named ``casadi.Function``

@@ -25,7 +25,7 @@ import numpy as np
 
 from ocp.errors import OcpDefinitionError
 from ocp.problem import OptimalControlProblem
-from ocp.transcription.base import Arr, IntervalPieces, Transcription
+from ocp.transcription import Arr, IntervalPieces, Transcription
 
 
 class CollocationScheme(Enum):
