@@ -25,13 +25,13 @@ Both produce the standard ODE contract ``ode(x, u, p) -> xdot`` (equations.md §
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as ca
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.quaternion import quat_kinematics, quat_to_rot
 from dynamics.so3 import hat, vee
@@ -46,25 +46,6 @@ __all__ = [
 
 def _empty() -> ca.SX:
     return ca.SX(0, 1)
-
-
-class Attitude(enum.Enum):
-    """Attitude parameterisation carried in the state of an ``EulerPoincareSystem``."""
-
-    #: Unit quaternion ``q_wxyz`` (4 states), ``q' = ½ q ⊗ (0, Om)``.
-    QUATERNION = "quaternion"
-    #: Rotation matrix body → inertial stored column-major (9 states), ``R' = R Om^``.
-    ROTATION_MATRIX = "rotation_matrix"
-
-    @property
-    def size(self) -> int:
-        """Number of state entries of the parameterisation."""
-        return 4 if self is Attitude.QUATERNION else 9
-
-    @property
-    def state_name(self) -> str:
-        """Name of the attitude slice in the state layout."""
-        return "q_wxyz" if self is Attitude.QUATERNION else "R_colmajor"
 
 
 def _require_symbol(x: ca.SX, name: str) -> None:

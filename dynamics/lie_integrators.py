@@ -41,6 +41,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.integrators import (
     ButcherTableau,
@@ -56,24 +57,7 @@ from dynamics.quaternion import quat_conj, quat_exp, quat_mul
 from dynamics.so3 import exp_so3, right_jacobian_inv_so3, vee
 from dynamics.validation import check_inertia
 
-__all__ = ["ATTITUDE_SIZES", "lgvi_rigid_body", "rkmk_integrator"]
-
-#: Number of state entries of each attitude representation (values as in
-#: ``dynamics.rigid_body.Attitude``): ``vec(R)`` column-major, or scalar-first ``q``.
-ATTITUDE_SIZES: dict[str, int] = {"rotation_matrix": 9, "quaternion": 4}
-
-
-def _parse_attitude(attitude: str | Enum) -> str:
-    value = attitude.value if isinstance(attitude, Enum) else attitude
-    key = str(value).strip().lower()
-    if key not in ATTITUDE_SIZES:
-        raise ModelParameterError(
-            f"attitude = {attitude!r} is invalid: use 'rotation_matrix' (vec(R), 9 entries, "
-            "column-major) or 'quaternion' (q_wxyz, 4 entries), or a "
-            "dynamics.rigid_body.Attitude member"
-        )
-    return key
-
+__all__ = ["lgvi_rigid_body", "rkmk_integrator"]
 
 def _attitude_start(attitude_at: int | slice, size: int, nx: int) -> int:
     if isinstance(attitude_at, slice):
@@ -130,7 +114,7 @@ def rkmk_integrator(
             (``"quaternion"``); any term along ``q`` (norm stabilisation) is ignored.
         tf: interval duration [s] (> 0), or ``None`` to add a scalar input ``tf`` [s].
         n_steps: number of equal steps ``h = tf / n_steps``.
-        attitude: ``"rotation_matrix"``, ``"quaternion"`` or a ``rigid_body.Attitude``.
+        attitude: ``"rotation_matrix"``, ``"quaternion"`` or a ``dynamics.attitude.Attitude``.
         attitude_at: index of the first attitude entry in ``x``, or its slice
             (e.g. ``model.state_slices["R"]``).
         method: explicit tableau of the Lie-algebra RK scheme (order is kept).
@@ -148,8 +132,8 @@ def rkmk_integrator(
         ``x0``'s up to round-off. ``u``, ``p`` are held over the interval.
     """
     shape = check_ode(ode)
-    kind = _parse_attitude(attitude)
-    na = ATTITUDE_SIZES[kind]
+    kind = Attitude.parse(attitude)
+    na = kind.size
     start = _attitude_start(attitude_at, na, shape.nx)
     steps = _check_steps(n_steps)
     tableau = RKMethod.parse(method).tableau
@@ -172,7 +156,7 @@ def rkmk_integrator(
     def join(att: Any, rest: Any) -> Any:
         return ca.vertcat(rest[:start], att, rest[start:])
 
-    if kind == "rotation_matrix":
+    if kind is Attitude.ROTATION_MATRIX:
 
         def compose(att: Any, theta: Any) -> Any:
             return ca.vec(ca.mtimes(ca.reshape(att, 3, 3), exp_so3(theta)))

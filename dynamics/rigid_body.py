@@ -27,7 +27,6 @@ Inputs of every ODE (contract of equations.md §0, ``ode(x, u, p) -> xdot``):
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -35,6 +34,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import (
     EARTH,
@@ -116,26 +116,6 @@ class RigidBodyParams:
     def inertia_inv(self) -> NDArray[np.float64]:
         """Inverse of the inertia matrix [1/(kg m^2)]."""
         return np.linalg.inv(self.inertia_kgm2)
-
-
-class Attitude(enum.Enum):
-    """Attitude representation of the thesis-form model."""
-
-    ROTATION_MATRIX = "rotation_matrix"
-    QUATERNION = "quaternion"
-
-    @classmethod
-    def parse(cls, value: Attitude | str) -> Attitude:
-        """Return ``value`` as an ``Attitude``; strings are the enum values."""
-        if isinstance(value, Attitude):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"attitude = {value!r} is invalid: use 'rotation_matrix' or 'quaternion' "
-                "(or an Attitude member)"
-            ) from None
 
 
 class RigidBodyState(NamedTuple):

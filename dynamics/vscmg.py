@@ -32,8 +32,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
-from dynamics.lagrange import Attitude, EulerPoincareSystem
+from dynamics.lagrange import EulerPoincareSystem
 from dynamics.validation import (
     as_vector,
     check_inertia,
@@ -316,7 +317,7 @@ class DesignCondition:
 class VscmgSpacecraft:
     """Rigid hub with ``n >= 1`` VSCMG units (thesis §6.5, equations.md §7).
 
-    State (``state_layout``): ``[q_wxyz (4) | R_colmajor (9), omega (3), alpha (n)?,
+    State (``state_layout``): ``[q_wxyz (4) | R (9), omega (3), alpha (n)?,
     gamma (n)?, alpha_dot (n)?, gamma_dot (n)?]``; ``alpha``/``alpha_dot`` are absent in
     ``REACTION_WHEEL`` mode, ``gamma_dot`` in ``CONSTANT_SPEED_CMG`` mode, ``gamma`` unless
     ``include_rotor_angles`` (it is cyclic, thesis eq. 65). ``omega`` is the hub angular
@@ -487,7 +488,7 @@ class VscmgSpacecraft:
 
     def state(self, **values: Any) -> NDArray[np.float64]:
         """Numeric state from named blocks (see ``state_layout``): missing blocks are zero,
-        the attitude defaults to the identity (``R_colmajor`` accepts a 3x3 matrix), a scalar
+        the attitude defaults to the identity (``R`` accepts a 3x3 matrix), a scalar
         fills a per-unit block. Sizes, unit norm and orthogonality are checked."""
         att = self.attitude.state_name
         if att not in values:

@@ -11,8 +11,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
-from dynamics.lagrange import Attitude, EulerPoincareSystem, LagrangianSystem
+from dynamics.lagrange import EulerPoincareSystem, LagrangianSystem
 from dynamics.quaternion import quat_to_rot
 
 GRAV = 9.81

@@ -16,8 +16,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.lagrange import Attitude
 from dynamics.vscmg import Friction, VscmgMode, VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_geometry import (
     PYRAMID_SKEW_ANGLE_RAD,
