@@ -484,6 +484,7 @@ def propagate(
     p: ArrayLike | None = None,
     abstol: float = 1e-10,
     reltol: float = 1e-10,
+    **opts: Any,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Truth propagation with CVODES and sample-and-hold controls.
 
@@ -497,6 +498,9 @@ def propagate(
             the propagated state (feedback, sample-and-hold).
         p: model parameters (``np`` entries); may be omitted only when ``np == 0``.
         abstol, reltol: CVODES tolerances (> 0).
+        **opts: further CVODES options passed to :func:`cvodes_integrator`, e.g.
+            ``linear_multistep_method="adams"`` (drifts less than BDF on conservative
+            rigid-body problems at tight tolerances).
 
     Returns:
         ``(t, X)``: a copy of ``t_grid`` (``N + 1``) and the states ``X`` of shape
@@ -518,7 +522,7 @@ def propagate(
         pv = as_vector(p, shape.np, "p")
 
     if callable(u):
-        F = cvodes_integrator("propagate_step", ode, None, abstol, reltol)
+        F = cvodes_integrator("propagate_step", ode, None, abstol, reltol, **opts)
         X = np.empty((t.size, shape.nx))
         X[0] = x0v
         for k in range(n_int):
@@ -547,7 +551,7 @@ def propagate(
             )
         if not np.all(np.isfinite(U)):
             raise StateError("u contains NaN or inf")
-    F = cvodes_integrator("propagate", ode, t, abstol, reltol)
+    F = cvodes_integrator("propagate", ode, t, abstol, reltol, **opts)
     try:
         xf = F(x0=x0v, p=pv, u=U.T)["xf"]
     except RuntimeError as exc:
