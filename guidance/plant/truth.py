@@ -16,10 +16,17 @@ gravity-gradient moment, for both bodies; the J2 part of the moment is neglected
 which is thesis eqs. 1-4 differentiated through ``v = R nu`` (``v' = R nu' + R Om^ nu``;
 tested equal to ``dynamics.rigid_body.RigidBody6DOF``). This is a model distinct from the
 controllers' (body-frame velocity, relative or CW models): a smooth inertial velocity lets
-CVODES take long steps instead of resolving a 7.5 km/s vector spinning with the tumble,
-and ``R`` is built from ``q / |q|`` so the force ``R R^T``-round trip and the potential
-never see the integrator's quaternion norm drift. After each step both quaternions are
-projected back on the unit sphere (``renormalize_quaternions``).
+CVODES take long steps instead of resolving a 7.5 km/s vector spinning with the tumble;
+gravity is evaluated as an inertial force (no ``R R^T`` round trip) and ``R`` is built from
+``q / |q|``, so neither the force nor the moment sees the integrator's quaternion norm
+drift (without this, a 1e-9 norm drift became a 1e-8 energy drift per orbit). After each
+step both quaternions are projected back on the unit sphere (``renormalize_quaternions``).
+
+Measured (one orbit at 500 km, 51.6 deg, 3 deg/s tumble, Adams 1e-12): relative energy
+drift of each body 2.4e-12 with 60 s samples, 1.4e-11 with 10 s, 1.4e-10 with 1 s (each
+sample restarts CVODES; the drift is the same for both bodies, so the relative state is
+far more accurate: with point-mass gravity it matches the exact nonlinear relative motion
+to 2 um over the orbit at 1 s samples). One ``step`` takes ~0.15-0.35 ms.
 
 State ``x`` (26) = ``[b, q_wxyz, v, Om]`` of the chaser, then of the target;
 control ``u`` (6) = ``[phi_c, tau_c]`` applied to the chaser, body frame (the output of the
@@ -326,8 +333,8 @@ class TruthPlant:
     def _initial_state(self, initial: PlantState | InitialConditions) -> PlantState:
         if isinstance(initial, PlantState):
             x = as_vector(initial.x, 26, "initial.x").copy()
-            for k in (3, 16):
-                check_unit_quaternion(x[k : k + 4], "initial quaternion")
+            for k, who in ((3, "chaser"), (16, "target")):
+                x[k : k + 4] = check_unit_quaternion(x[k : k + 4], f"initial {who} q_wxyz")
             return PlantState.from_vector(initial.t, x)
         if not isinstance(initial, InitialConditions):
             raise ModelParameterError(

@@ -191,7 +191,8 @@ def test_constant_body_thrust_free_space_is_analytic() -> None:
     """Gravity off, non-rotating chaser (Om = 0), constant body force F held over 10
     samples (thesis eqs. 1, 3 with F_g = 0): v(T) = v0 + R F T / m_true and
     b(T) = b0 + v0 T + R F T^2 / (2 m_true), R the fixed attitude. The controller's mass
-    is mismatched by 20 %; the plant must use the true mass. The target is untouched."""
+    is mismatched by 20 %; the plant must use the true mass. A body-frame disturbance on
+    the (non-rotating, identity-attitude) target gives it F_d T / m_t (thesis eq. 5)."""
     cfg = TruthPlantConfig(CHASER, TARGET, gravity=GravityModel.NONE,
                            mismatch=ModelMismatch(chaser_mass_factor=1.2))
     assert cfg.controller_params().chaser.mass_kg == pytest.approx(180.0)
@@ -200,16 +201,19 @@ def test_constant_body_thrust_free_space_is_analytic() -> None:
     plant = TruthPlant(cfg, _free_space_state(R, v0, np.zeros(3)))
     s0 = plant.state
     F = np.array([0.3, -0.2, 0.5])
+    F_d = np.array([0.0, 0.0, 0.5])  # body-frame disturbance force on the target
     dt, n = 2.0, 10
     for _ in range(n):
-        s = plant.step(np.concatenate([F, np.zeros(3)]), dt)
+        s = plant.step(np.concatenate([F, np.zeros(3)]), dt,
+                       disturbance=np.concatenate([np.zeros(6), F_d, np.zeros(3)]))
     T = n * dt
     a = R @ F / CHASER.mass_kg
-    np.testing.assert_allclose(s.chaser.v - v0, a * T, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(s.chaser.v - v0, a * T, rtol=1e-10, atol=1e-11)  # |v0| 7 km/s
     np.testing.assert_allclose(s.chaser.b - s0.chaser.b, v0 * T + 0.5 * a * T**2,
                                rtol=1e-11, atol=1e-9)
     np.testing.assert_allclose(s.chaser.R, R, atol=1e-14)
-    np.testing.assert_allclose(s.target.v, s0.target.v, atol=1e-12)
+    np.testing.assert_allclose(s.target.v - s0.target.v, F_d * T / TARGET.mass_kg,
+                               atol=1e-12)
     assert s.applied is not None
     np.testing.assert_array_equal(s.applied.u_applied, np.concatenate([F, np.zeros(3)]))
 
