@@ -52,7 +52,8 @@ def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
 @dataclass(frozen=True, eq=False)
 class QuaternionPD:
     """Quaternion PD attitude regulator with gyroscopic compensation (Wie, *Space Vehicle
-    Dynamics and Control*, §7.3; Schaub & Junkins, ch. 8).
+    Dynamics and Control*, ch. 7; Schaub & Junkins, *Analytical Mechanics of Space
+    Systems*, ch. 8).
 
     ``L_r = −k_p sgn(δq_w) δq_v − k_d Om + Om × Π``, ``δq = q_ref⁻¹ ⊗ q`` (body error), so
     that by (★) ``J_lock Om' = −k_p sgn(δq_w) δq_v − k_d Om``. Callable as a ``TorqueLaw``.

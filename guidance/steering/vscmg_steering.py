@@ -16,7 +16,7 @@ and with ``Π' = Π × Om + τ_ext`` (eq. 63)
     J_lock(α) Om' + Om × Π = τ_ext + L,      L = −(C α' + D γ'' + G α'')        (★)
 
 ``L`` is the torque the units exert on the spacecraft: what an attitude controller asks
-for when it writes ``J Om' + Om × H = L_r`` (Schaub, Vadali & Junkins 1998, eq. 9 and
+for when it writes ``J Om' + Om × H = L_r`` (Schaub, Vadali & Junkins 1998, equations of motion, and
 Schaub & Junkins, *Analytical Mechanics of Space Systems*, ch. "VSCMG"). For the classical
 unit (gimbal inertia symmetric about ``g``, ``ρ_g = ℓ = 0``) ``D = [I_s β_i]`` (the
 reaction-wheel Jacobian) and, at ``Om = 0``, ``C = [I_s γ'_i (g_i × β_i)]`` (the CMG
@@ -25,7 +25,7 @@ Jacobian, ``h_s,i × g_i`` up to sign); in general ``C`` also carries
 differentiation. The gimbal-acceleration term ``G α''`` is neglected by the steering law
 (as in the paper); the servo (``gimbal_servo``) can hand it to the wheels.
 
-Steering (Schaub et al. 1998, eqs. 40–46). With ``η = (γ'', α')`` (2n) and
+Steering (Schaub et al. 1998, "velocity-based steering law"). With ``η = (γ'', α')`` (2n) and
 ``Q = [D, C]`` the law solves ``Q η = −L_r`` in the weighted minimum-norm sense
 
     η = W Qᵀ (Q W Qᵀ + λ 1)⁻¹ (−L_r),   W = diag(W_s,1..n, W_g,1..n)
@@ -71,7 +71,7 @@ _H2_FLOOR = 1e-30
 class SteeringLaw(enum.Enum):
     """Which unit rates the steering law uses (Schaub et al. 1998)."""
 
-    #: Gimbal rates and rotor accelerations, rotor weights blended by ``δ`` (eq. 46).
+    #: Gimbal rates and rotor accelerations, rotor weights blended by ``δ``.
     VSCMG = "vscmg"
     #: Gimbal rates only: weighted Moore–Penrose (``damping = 0``) or SR inverse.
     CMG = "cmg"
@@ -267,7 +267,7 @@ class VscmgSteering:
         n = self.n
         ws: Any = ca.DM(self.rotor_weight)
         if self.law is SteeringLaw.VSCMG:
-            ws = ws * ca.exp(-self.singularity_gain * delta)  # Schaub et al. eq. 46
+            ws = ws * ca.exp(-self.singularity_gain * delta)  # Schaub et al. 1998 weights
             Q = ca.horzcat(D, C)
             w = ca.vertcat(ws, ca.DM(self.gimbal_weight))
         elif self.law is SteeringLaw.CMG:

@@ -64,7 +64,7 @@ def _settle_rates(steer: VscmgSteering, x: np.ndarray, L: np.ndarray) -> np.ndar
 
 # ------------------------------------------------------------------ Jacobians and exactness
 def test_jacobians_reduce_to_classical_columns(pyramid: VscmgSpacecraft) -> None:
-    """Classical unit at Om = 0 (Schaub et al. 1998, eqs. 8-9): D = [I_s β_i] (wheel
+    """Classical unit at Om = 0 (Schaub et al. 1998, equations of motion): D = [I_s β_i] (wheel
     Jacobian), C = [I_s γ'_i g_i × β_i] (CMG Jacobian) — from the AD momentum map."""
     alpha = np.array([0.3, -0.7, 1.1, 0.2])
     x = pyramid.state(alpha=alpha, gamma_dot=RPM)
@@ -110,10 +110,31 @@ def test_weighted_inverse_realises_torque_through_full_dynamics(
     assert err < 1e-10, err
 
 
+def test_constant_speed_cmg_law_realises_torque() -> None:
+    """Classical constant-speed CMG (VscmgMode.CONSTANT_SPEED_CMG, ideal rotor loop): the
+    CMG law with α' = α'_cmd realises L_r through the full ODE (★); p without the rotor
+    speeds is refused."""
+    cs = VscmgSpacecraft(50.0, HUB_J, pyramid_array(), mode=VscmgMode.CONSTANT_SPEED_CMG)
+    steer = VscmgSteering(cs, law=SteeringLaw.CMG)
+    p = cs.parameters(rotor_speed=RPM)
+    x = cs.state(alpha=[0.1, 0.2, 0.3, 0.4], omega=[0.01, 0.0, -0.02])
+    L = np.array([0.01, 0.0, -0.01])
+    sl = cs.state_slice("alpha_dot")
+    for _ in range(4):
+        x[sl] = steer.command(x, L, p).gimbal_rate
+    cmd = steer.command(x, L, p)
+    assert np.all(cmd.rotor_acceleration == 0.0) and np.all(cmd.rotor_weights == 0.0)
+    u = GimbalRateServo(cs).command(x, cmd.gimbal_rate, cmd.rotor_acceleration, p).u
+    realised = np.asarray(actuator_torque(cs)(x, u, p)).reshape(-1)
+    np.testing.assert_allclose(realised, L, rtol=0, atol=1e-12)
+    with pytest.raises(DimensionError, match="rotor speeds"):
+        steer.command(x, L)
+
+
 def test_reaction_wheel_law_reduces_to_wheel_torques() -> None:
     """Three orthogonal wheels (REACTION_WHEEL mode): γ''_cmd = −L_r / I_s, and the servo's
     wheel torques satisfy the classical equation (J − Σ I_s β βᵀ) Om' + Om × H = −Σ τ_i β_i
-    (Wie, Space Vehicle Dynamics and Control, §7.2) with Om' from the full ODE; the VSCMG
+    (Wie, Space Vehicle Dynamics and Control, ch. 7) with Om' from the full ODE; the VSCMG
     model under the REACTION_WHEEL law keeps its gimbals still."""
     rw = VscmgSpacecraft(
         hub_mass=50.0, hub_inertia=HUB_J, units=orthogonal_wheels(), mode=VscmgMode.REACTION_WHEEL
@@ -156,7 +177,7 @@ def _singular_pyramid(model: VscmgSpacecraft) -> tuple[np.ndarray, float]:
 
 def test_pyramid_singularity_blended_vs_pseudo_inverse(pyramid: VscmgSpacecraft) -> None:
     """Near a CMG singularity of the 54.74° pyramid (found by minimising δ = det(C Cᵀ)/h⁶
-    from near the α = (90, 0, −90, 0)° family; Wie §7.7; Schaub et al. 1998 §IV), a torque
+    from near the α = (90, 0, −90, 0)° family; Wie §7.7; Schaub et al. 1998), a torque
     of 0.01 N m along the singular direction. Measured (offset of α_1 from the singular
     point: 0, 0.01°, 0.1°, 0.3°, 1°, 3°): blended VSCMG law max|α'| = 2e-8, 5.9e-4, 5.9e-3,
     0.018, 0.053, 0.086 rad/s (bounded, asserted <= 0.1) with the torque realised exactly by
