@@ -892,7 +892,4 @@ class Reference:
             )
         nu = _mtv(R, bd)
         nu_dot = _mtv(R, bdd) - _cross(Om, nu)
-        return self.replace(
-            R=R, b=b, Om=Om, nu=nu, Om_dot=Om_dot, nu_dot=nu_dot, frame=frame,
-            rotation_tol=max(self.rotation_tol, UNIT_TOL),
-        )
+        return self.replace(R=R, b=b, Om=Om, nu=nu, Om_dot=Om_dot, nu_dot=nu_dot, frame=frame)
