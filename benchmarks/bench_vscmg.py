@@ -72,7 +72,7 @@ def _bench(n: int, repeat: int, jit: bool, rng: np.random.Generator, nb: int) ->
         gamma_dot=rng.uniform(80.0, 120.0, n),
     )
     u = rng.normal(scale=0.01, size=model.nu)
-    p = np.zeros(model.n_p)
+    p = np.zeros(model.np)
     f_sx = model.ode
     variants: dict[str, ca.Function] = {"SX": f_sx}
     build_s = float("nan")
@@ -86,7 +86,7 @@ def _bench(n: int, repeat: int, jit: bool, rng: np.random.Generator, nb: int) ->
     ref = np.array(f_sx(x, u, p))
     X = x[:, None] + rng.normal(scale=1e-3, size=(model.nx, nb))
     U = np.tile(u[:, None], (1, nb))
-    P = np.zeros((model.n_p, nb))
+    P = np.zeros((model.np, nb))
     rows: list[Row] = []
     for name, f in variants.items():
         if not np.allclose(np.array(f(x, u, p)), ref, rtol=1e-12, atol=1e-12):

@@ -75,6 +75,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynamics.errors import ModelParameterError
+from dynamics.layout import Layout, LayoutMixin
 from dynamics.quaternion import quat_kinematics, quat_to_rot
 from dynamics.validation import (
     as_vector,
@@ -85,23 +86,11 @@ from dynamics.validation import (
 )
 
 FloatArray = NDArray[np.float64]
-#: (name, size) pairs describing a stacked vector.
-Layout = tuple[tuple[str, int], ...]
 
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
 
 _E3 = ca.DM([0.0, 0.0, 1.0])
-
-
-def layout_slices(layout: Layout) -> dict[str, slice]:
-    """Map each name of ``layout`` to its slice in the stacked vector."""
-    out: dict[str, slice] = {}
-    k = 0
-    for name, n in layout:
-        out[name] = slice(k, k + n)
-        k += n
-    return out
 
 
 def parallel_axis_term(mass_kg: float, offset_m: ArrayLike) -> FloatArray:
@@ -235,7 +224,7 @@ class ArposState(NamedTuple):
 
 
 @dataclass(frozen=True)
-class ArposModel:
+class ArposModel(LayoutMixin):
     """Attitude and translation of one ARPOS simulator (thesis eqs. 10-13, equations.md §6).
 
     Attributes:
@@ -279,36 +268,6 @@ class ArposModel:
     def parameter_layout(self) -> Layout:
         """``(name, size)`` of ``p``: tau_ud [N m] body, f_d [N] base (or empty)."""
         return (("tau_ud", 3), ("f_d", 3)) if self.disturbance else ()
-
-    @property
-    def state_slices(self) -> dict[str, slice]:
-        """State block name -> slice of ``x``."""
-        return layout_slices(self.state_layout)
-
-    @property
-    def control_slices(self) -> dict[str, slice]:
-        """Input block name -> slice of ``u``."""
-        return layout_slices(self.control_layout)
-
-    @property
-    def parameter_slices(self) -> dict[str, slice]:
-        """Parameter block name -> slice of ``p``."""
-        return layout_slices(self.parameter_layout)
-
-    @property
-    def nx(self) -> int:
-        """Number of states (15)."""
-        return sum(n for _, n in self.state_layout)
-
-    @property
-    def nu(self) -> int:
-        """Number of inputs (7)."""
-        return sum(n for _, n in self.control_layout)
-
-    @property
-    def np(self) -> int:
-        """Number of parameters (6 with disturbance, else 0)."""
-        return sum(n for _, n in self.parameter_layout)
 
     @property
     def state_names(self) -> tuple[str, ...]:

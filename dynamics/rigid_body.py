@@ -46,6 +46,7 @@ from dynamics.gravity import (
     point_mass_acceleration,
     point_mass_potential,
 )
+from dynamics.layout import Layout, LayoutMixin
 from dynamics.quaternion import quat_kinematics, quat_to_rot, rot_to_quat
 from dynamics.so3 import hat
 from dynamics.validation import (
@@ -57,22 +58,9 @@ from dynamics.validation import (
     check_unit_quaternion,
 )
 
-#: (name, size) pairs describing a stacked vector.
-Layout = tuple[tuple[str, int], ...]
-
 #: Numeric float array (module-level alias: the models' ``np`` property would shadow ``np``
 #: inside class bodies for the type checker).
 FloatArray = NDArray[np.float64]
-
-
-def layout_slices(layout: Layout) -> dict[str, slice]:
-    """Map each name of ``layout`` to its slice in the stacked vector."""
-    out: dict[str, slice] = {}
-    k = 0
-    for name, n in layout:
-        out[name] = slice(k, k + n)
-        k += n
-    return out
 
 
 def sym_class(sym: str) -> Any:
@@ -129,7 +117,7 @@ class RigidBodyState(NamedTuple):
 
 
 @dataclass(frozen=True)
-class RigidBody6DOF:
+class RigidBody6DOF(LayoutMixin):
     """Thesis-form 6-DOF rigid body (thesis eqs. 1-6; equations.md §2).
 
     Attributes:
@@ -191,36 +179,6 @@ class RigidBody6DOF:
     def parameter_layout(self) -> Layout:
         """``(name, size)`` of ``p``: disturbance phi_d [N], tau_d [N m], body frame."""
         return (("phi_d", 3), ("tau_d", 3)) if self.disturbance else ()
-
-    @property
-    def state_slices(self) -> dict[str, slice]:
-        """State block name -> slice of ``x``."""
-        return layout_slices(self.state_layout)
-
-    @property
-    def control_slices(self) -> dict[str, slice]:
-        """Control block name -> slice of ``u``."""
-        return layout_slices(self.control_layout)
-
-    @property
-    def parameter_slices(self) -> dict[str, slice]:
-        """Parameter block name -> slice of ``p``."""
-        return layout_slices(self.parameter_layout)
-
-    @property
-    def nx(self) -> int:
-        """Number of states (13 quaternion, 18 rotation matrix)."""
-        return sum(n for _, n in self.state_layout)
-
-    @property
-    def nu(self) -> int:
-        """Number of controls (6, or 0 if uncontrolled)."""
-        return sum(n for _, n in self.control_layout)
-
-    @property
-    def np(self) -> int:
-        """Number of parameters (6 disturbance entries, or 0)."""
-        return sum(n for _, n in self.parameter_layout)
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -36,14 +36,15 @@ from dynamics.euler import (
     rot_to_euler321,
 )
 from dynamics.gravity import EARTH, n_body_acceleration, n_body_potential
-from dynamics.rigid_body import Layout, RigidBody6DOF, RigidBodyParams, layout_slices, sym_class
+from dynamics.layout import Layout, LayoutMixin
+from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams, sym_class
 from dynamics.validation import as_vector, check_positive
 
 FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class EulerRigidBody:
+class EulerRigidBody(LayoutMixin):
     """Lecture-form 6-DOF model (lecture eqs. 19-22; equations.md §2).
 
     Attributes:
@@ -111,16 +112,6 @@ class EulerRigidBody:
         return tuple((f"r_{i + 1}", 3) for i in range(len(self.gms)))
 
     @property
-    def state_slices(self) -> dict[str, slice]:
-        """State block name -> slice of ``x``."""
-        return layout_slices(self.state_layout)
-
-    @property
-    def control_slices(self) -> dict[str, slice]:
-        """Control block name -> slice of ``u``."""
-        return layout_slices(self.control_layout)
-
-    @property
     def nx(self) -> int:
         """Number of states (12)."""
         return 12
@@ -129,11 +120,6 @@ class EulerRigidBody:
     def nu(self) -> int:
         """Number of controls (6, or 0 if uncontrolled)."""
         return 6 if self.controlled else 0
-
-    @property
-    def np(self) -> int:
-        """Number of parameters (3 per attractor when positions are parameters, else 0)."""
-        return sum(n for _, n in self.parameter_layout)
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.lagrange import EulerPoincareSystem
+from dynamics.layout import LayoutMixin
 from dynamics.validation import (
     as_vector,
     check_inertia,
@@ -314,7 +315,7 @@ class DesignCondition:
 
 
 @dataclass(frozen=True, eq=False)
-class VscmgSpacecraft:
+class VscmgSpacecraft(LayoutMixin):
     """Rigid hub with ``n >= 1`` VSCMG units (thesis §6.5, equations.md §7).
 
     State (``state_layout``): ``[q_wxyz (4) | R (9), omega (3), alpha (n)?,
@@ -434,36 +435,6 @@ class VscmgSpacecraft:
         if self.mode is VscmgMode.CONSTANT_SPEED_CMG:
             lay.append(("rotor_speed", self.n))
         return tuple(lay)
-
-    @staticmethod
-    def _slices(layout: Sequence[tuple[str, int]]) -> dict[str, slice]:
-        out, start = {}, 0
-        for name, size in layout:
-            out[name] = slice(start, start + size)
-            start += size
-        return out
-
-    def state_slice(self, name: str) -> slice:
-        """Slice of the named state block (see ``state_layout``)."""
-        sl = self._slices(self.state_layout)
-        if name not in sl:
-            raise KeyError(f"no state slice {name!r} in mode {self.mode.value}; valid: {list(sl)}")
-        return sl[name]
-
-    @property
-    def nx(self) -> int:
-        """State dimension."""
-        return sum(s for _, s in self.state_layout)
-
-    @property
-    def nu(self) -> int:
-        """Control dimension."""
-        return sum(s for _, s in self.control_layout)
-
-    @property
-    def n_p(self) -> int:
-        """Parameter dimension."""
-        return sum(s for _, s in self.parameter_layout)
 
     def _pack(
         self, layout: Sequence[tuple[str, int]], values: dict[str, Any], what: str

@@ -40,7 +40,7 @@ def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
     (thesis eqs. 63, 66). SX Function ``(x, u, p) -> torque``."""
     x = ca.SX.sym("x", model.nx)
     u = ca.SX.sym("u", model.nu)
-    p = ca.SX.sym("p", model.n_p)
+    p = ca.SX.sym("p", model.np)
     om = model.state_slice("omega")
     Pi = model.momenta(x, p)[0]
     Jl = ca.jacobian(Pi, x)[:, om]
@@ -89,7 +89,7 @@ class QuaternionPD:
         """SX Function ``(x, p) -> torque`` [N m]."""
         m = self.model
         x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.n_p)
+        p = ca.SX.sym("p", m.np)
         q = x[m.state_slice("q_wxyz")]
         om = x[m.state_slice("omega")]
         dq = quat_mul(quat_conj(ca.DM(self.q_ref_wxyz)), q)
@@ -101,7 +101,7 @@ class QuaternionPD:
     def __call__(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``L_r`` at state ``x`` (the time ``t`` [s] is unused; no external moment in Π)."""
         del t
-        return np.asarray(self.function(x, np.zeros(self.model.n_p)), dtype=float).reshape(-1)
+        return np.asarray(self.function(x, np.zeros(self.model.np)), dtype=float).reshape(-1)
 
 
 @dataclass(frozen=True)

@@ -112,7 +112,7 @@ class GimbalRateServo:
         sysm = m.system
         n = m.n
         x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.n_p)
+        p = ca.SX.sym("p", m.np)
         ad_cmd = ca.SX.sym("alpha_dot_cmd", n)
         gdd_cmd = ca.SX.sym("gamma_ddot_cmd", n)
         add_ff = ca.SX.sym("alpha_ddot_ff", n)

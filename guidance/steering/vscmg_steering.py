@@ -96,8 +96,8 @@ def default_parameters(model: VscmgSpacecraft, p: ArrayLike | None) -> NDArray[n
                 "p: a CONSTANT_SPEED_CMG model needs its rotor speeds in p; build it with "
                 "model.parameters(rotor_speed=...)"
             )
-        return np.zeros(model.n_p)
-    return as_vector(p, model.n_p, "p")
+        return np.zeros(model.np)
+    return as_vector(p, model.np, "p")
 
 
 def torque_jacobians(model: VscmgSpacecraft) -> ca.Function:
@@ -110,7 +110,7 @@ def torque_jacobians(model: VscmgSpacecraft) -> ca.Function:
     ``D`` in ``CONSTANT_SPEED_CMG`` mode, taken with respect to the held ``rotor_speed``.
     """
     x = ca.SX.sym("x", model.nx)
-    p = ca.SX.sym("p", model.n_p)
+    p = ca.SX.sym("p", model.np)
     Pi = model.momenta(x, p)[0]
     dPi_dx = ca.jacobian(Pi, x)
     layout = dict(model.state_layout)
@@ -260,7 +260,7 @@ class VscmgSteering:
         rotor_weights, torque_steered)``; ``torque`` is ``L_r`` [N m], body frame."""
         m = self.model
         x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.n_p)
+        p = ca.SX.sym("p", m.np)
         L = ca.SX.sym("torque", 3)
         _, C, D, _ = self.jacobians(x, p)
         delta = self._singularity_expr(C)
@@ -302,7 +302,7 @@ class VscmgSteering:
         """SX Function ``(x, p) -> singularity``: ``δ = det(C Cᵀ)/h⁶`` (dimensionless)."""
         m = self.model
         x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.n_p)
+        p = ca.SX.sym("p", m.np)
         C = self.jacobians(x, p)[1]
         return ca.Function(
             "singularity", [x, p], [self._singularity_expr(C)], ["x", "p"], ["singularity"]
