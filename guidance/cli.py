@@ -65,6 +65,44 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=run)
 
 
+def _add_validate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "validate",
+        help="cross-check the models against Basilisk and closed forms, write validation.md",
+        description=(
+            "Run the validation cases (our models vs Basilisk, which needs the optional "
+            "'validation' extra, and vs analytic solutions) and write validation.md with the "
+            "setup, compared quantities, worst differences, tolerances and pass/fail of each "
+            "case, plus one plot per case. Exit status 1 when a case fails."
+        ),
+    )
+    p.add_argument(
+        "--out", default="arpo-out/validate", help="report folder (default: %(default)s)"
+    )
+    p.add_argument(
+        "--case",
+        action="append",
+        dest="cases",
+        metavar="NAME",
+        help="run only this case (repeatable); default: all",
+    )
+    p.add_argument("--quick", action="store_true", help="shortened durations, same tolerances")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.validation import run_validation
+
+        report = run_validation(
+            Path(args.out), args.cases, progress=lambda m: print(m, flush=True), quick=args.quick
+        )
+        print(report.summary())
+        print(f"[validate] wrote {report.report_path}")
+        return 0 if report.passed else 1
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -76,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
     _add_simulate(sub)
+    _add_validate(sub)
     return parser
 
 

@@ -18,3 +18,18 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 def test_no_command_prints_help_and_fails(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([]) == 2
     assert "simulate" in capsys.readouterr().out
+
+
+def test_validate_unknown_case_is_one_line_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", "--case", "no_such_case", "--out", "/nonexistent/x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_case" in err[0]
+
+
+def test_validate_analytic_case_writes_report(
+    tmp_path, capsys: pytest.CaptureFixture[str]  # type: ignore[no-untyped-def]
+) -> None:
+    out = tmp_path / "val"
+    assert main(["validate", "--case", "cw_min_energy", "--quick", "--out", str(out)]) == 0
+    text = (out / "validation.md").read_text()
+    assert "cw_min_energy" in text and "PASS" in text
