@@ -51,6 +51,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynamics.batched import (
+    exp_so3,
+    log_so3,
+    quat_sign_continuous,
+    quat_to_rot,
+    right_jacobian_inv_so3,
+    right_jacobian_so3,
+    rot_to_quat,
+)
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
 from dynamics.gravity import EARTH
@@ -200,142 +209,6 @@ class TargetOrbit:
 
 
 # ---------------------------------------------------------------------------------------
-# Batched SO(3) / quaternion kernels (leading axis = sample), numpy only.
-# ---------------------------------------------------------------------------------------
-
-#: ``t^2`` [rad^2] below which the Taylor branches of the batched kernels are used.
-_SERIES_T2 = 1e-4
-
-
-def _hat(w: Arr) -> Arr:
-    """``(N, 3) -> (N, 3, 3)`` skew matrices, ``hat(a) c = a x c``."""
-    W = np.zeros(w.shape[:-1] + (3, 3))
-    W[..., 0, 1] = -w[..., 2]
-    W[..., 0, 2] = w[..., 1]
-    W[..., 1, 0] = w[..., 2]
-    W[..., 1, 2] = -w[..., 0]
-    W[..., 2, 0] = -w[..., 1]
-    W[..., 2, 1] = w[..., 0]
-    return W
-
-
-def _coeffs(w: Arr) -> tuple[Arr, Arr, Arr, Arr]:
-    """``sin t / t``, ``(1 - cos t) / t^2``, ``(t - sin t) / t^3``, ``(1 - t/2 cot(t/2)) / t^2``.
-
-    Taylor series below :data:`_SERIES_T2` (errors < 1e-18 there), closed forms above.
-    """
-    t2 = np.einsum("...i,...i->...", w, w)
-    small = t2 < _SERIES_T2
-    tt = np.sqrt(np.where(small, 1.0, t2))
-    t2s = np.where(small, 1.0, t2)
-    a = np.where(small, 1 - t2 / 6 * (1 - t2 / 20), np.sin(tt) / tt)
-    b = np.where(small, 0.5 - t2 / 24 * (1 - t2 / 30), 2 * np.sin(tt / 2) ** 2 / t2s)
-    c = np.where(small, 1 / 6 - t2 / 120 * (1 - t2 / 42), (tt - np.sin(tt)) / (tt * t2s))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d_closed = (1 - (tt / 2) / np.tan(tt / 2)) / t2s
-    d = np.where(small, 1 / 12 + t2 / 720 * (1 + t2 / 42), d_closed)
-    return a, b, c, d
-
-
-def _exp_so3(w: Arr) -> Arr:
-    """Rodrigues ``exp(w^)`` of ``(N, 3)`` rotation vectors [rad] (equations.md §1)."""
-    W = _hat(w)
-    a, b, _, _ = _coeffs(w)
-    return np.eye(3) + a[..., None, None] * W + b[..., None, None] * (W @ W)
-
-
-def _right_jacobian(w: Arr) -> Arr:
-    """``J_r(w) = I - ((1 - cos t)/t^2) w^ + ((t - sin t)/t^3) (w^)^2`` (body rate of exp)."""
-    W = _hat(w)
-    _, b, c, _ = _coeffs(w)
-    return np.eye(3) - b[..., None, None] * W + c[..., None, None] * (W @ W)
-
-
-def _right_jacobian_inv(w: Arr) -> Arr:
-    """``J_r(w)^-1 = I + w^/2 + ((1 - (t/2) cot(t/2)) / t^2) (w^)^2``, ``|w| < 2 pi``."""
-    W = _hat(w)
-    _, _, _, d = _coeffs(w)
-    return np.eye(3) + 0.5 * W + d[..., None, None] * (W @ W)
-
-
-def _rot_to_quat(R: Arr) -> Arr:
-    """``(N, 3, 3) -> (N, 4)`` unit quaternions ``(w, x, y, z)``, ``w >= 0`` (Shepperd/Markley).
-
-    Of the four candidates ``4 q_k q`` the one with the largest ``|q_k|`` is normalised,
-    as in :func:`dynamics.quaternion.rot_to_quat`.
-    """
-    R = np.asarray(R, dtype=float)
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    d = np.stack([tr, R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]], axis=-1)
-    cand = np.stack(
-        [
-            np.stack(
-                [1 + tr, R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
-                 R[..., 1, 0] - R[..., 0, 1]], axis=-1),
-            np.stack(
-                [R[..., 2, 1] - R[..., 1, 2], 1 + 2 * R[..., 0, 0] - tr,
-                 R[..., 0, 1] + R[..., 1, 0], R[..., 0, 2] + R[..., 2, 0]], axis=-1),
-            np.stack(
-                [R[..., 0, 2] - R[..., 2, 0], R[..., 0, 1] + R[..., 1, 0],
-                 1 + 2 * R[..., 1, 1] - tr, R[..., 1, 2] + R[..., 2, 1]], axis=-1),
-            np.stack(
-                [R[..., 1, 0] - R[..., 0, 1], R[..., 0, 2] + R[..., 2, 0],
-                 R[..., 1, 2] + R[..., 2, 1], 1 + 2 * R[..., 2, 2] - tr], axis=-1),
-        ],
-        axis=-2,
-    )
-    idx = np.argmax(d, axis=-1)
-    q = np.take_along_axis(cand, idx[..., None, None], axis=-2)[..., 0, :]
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
-
-
-def _quat_to_rot(q: Arr) -> Arr:
-    """``(N, 4) -> (N, 3, 3)``: rotation (body -> frame) of scalar-first unit quaternions."""
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def _log_so3(R: Arr) -> Arr:
-    """Principal rotation vectors (``|w| <= pi``) of ``(N, 3, 3)`` rotations, via quaternions.
-
-    ``w = 2 atan2(|v|, q_w) v / |v|`` with ``q_w >= 0``: accurate near 0 and near pi.
-    """
-    q = _rot_to_quat(R)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    small = s < 1e-8
-    ang = 2 * np.arctan2(s, q[..., 0])
-    scale = np.where(small, 2.0 / np.where(q[..., 0] > 0, q[..., 0], 1.0),
-                     ang / np.where(small, 1.0, s))
-    return scale[..., None] * v
-
-
-def _sign_continuous(q: Arr) -> Arr:
-    """Flip quaternion signs so consecutive rows have a non-negative dot product."""
-    q = np.array(q, dtype=float)
-    if q.shape[0] == 0:
-        return q
-    if q[0, 0] < 0:
-        q[0] = -q[0]
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    flips = np.cumsum(dots < 0) % 2 == 1
-    q[1:][flips] = -q[1:][flips]
-    return q
-
-
-# ---------------------------------------------------------------------------------------
 # Validation helpers.
 # ---------------------------------------------------------------------------------------
 
@@ -456,7 +329,7 @@ class ReferenceSample:
     @property
     def q_wxyz(self) -> Arr:
         """Scalar-first unit quaternions of ``R`` (body -> frame), sign-continuous, ``(N, 4)``."""
-        return _sign_continuous(_rot_to_quat(self.R))
+        return quat_sign_continuous(rot_to_quat(self.R))
 
     @property
     def velocity(self) -> Arr:
@@ -592,12 +465,12 @@ class Reference:
                     f"Reference.from_arrays: q_wxyz[{k}] has norm {qn[k]:.9g}; unit "
                     "quaternions (w, x, y, z) are required (|norm - 1| <= 1e-6)"
                 )
-            R_arr = _quat_to_rot(q / qn[:, None])
+            R_arr = quat_to_rot(q / qn[:, None])
         else:
             R_arr = _as_array(R, (n, 3, 3), "R")
             if project:
                 _check_rotations(R_arr, UNIT_TOL)
-                R_arr = _quat_to_rot(_rot_to_quat(R_arr))
+                R_arr = quat_to_rot(rot_to_quat(R_arr))
         Om_a = _as_array(Om, (n, 3), "Om")
         nu_a = _as_array(nu, (n, 3), "nu")
 
@@ -674,7 +547,7 @@ class Reference:
         Sign-continuous along the trajectory (consecutive quaternions have a non-negative
         dot product; the first has ``w >= 0``), so they can be interpolated or plotted.
         """
-        return _sign_continuous(_rot_to_quat(self.R))
+        return quat_sign_continuous(rot_to_quat(self.R))
 
     @property
     def velocity(self) -> Arr:
@@ -691,7 +564,7 @@ class Reference:
     def _interval_rotations(self) -> Arr:
         """``Delta_k = log(R_k^T R_{k+1})`` on the branch nearest ``h (Om_k + Om_{k+1}) / 2``."""
         rel = np.swapaxes(self.R[:-1], -1, -2) @ self.R[1:]
-        delta = _log_so3(rel)
+        delta = log_so3(rel)
         h = np.diff(self.t)
         pred = 0.5 * h[:, None] * (self.Om[:-1] + self.Om[1:])
         ang = np.linalg.norm(delta, axis=1)
@@ -743,15 +616,15 @@ class Reference:
         ts, k, h, s = self._locate(t)
         d = self._delta[k]
         m0 = self.Om[k]
-        m1 = _mv(_right_jacobian_inv(d), self.Om[k + 1])
+        m1 = _mv(right_jacobian_inv_so3(d), self.Om[k + 1])
         s2, s3 = s * s, s * s * s
         h10, h01, h11 = s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
         d10, d01, d11 = 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
         hc = h[:, None]
         u = h10[:, None] * hc * m0 + h01[:, None] * d + h11[:, None] * hc * m1
         du = d10[:, None] * m0 + d01[:, None] * d / hc + d11[:, None] * m1
-        R = self.R[k] @ _exp_so3(u)
-        Om = _mv(_right_jacobian(u), du)
+        R = self.R[k] @ exp_so3(u)
+        Om = _mv(right_jacobian_so3(u), du)
         v0 = _mv(self.R[k], self.nu[k])
         v1 = _mv(self.R[k + 1], self.nu[k + 1])
         h00, d00 = 2 * s3 - 3 * s2 + 1, 6 * s2 - 6 * s
@@ -817,7 +690,7 @@ class Reference:
                 other = ~(fwd | bwd)
                 if np.any(other):
                     rel = np.swapaxes(self.R[k[other]], -1, -2) @ self.R[idx[other]]
-                    u[other, col] = _log_so3(rel)
+                    u[other, col] = log_so3(rel)
 
             def diff(x1: Arr, x2: Arr) -> Arr:
                 return (tau2**2 * x1 - tau1**2 * x2) / (tau1 * tau2 * (tau2 - tau1))

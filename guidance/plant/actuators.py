@@ -45,9 +45,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.batched import quat_exp, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.validation import check_positive
-from guidance.plant._quat import q2rot, qexp
 
 __all__ = [
     "ActuatorModel",
@@ -213,7 +213,7 @@ class ActuatorModel:
     @property
     def misalignment_rotation(self) -> Arr:
         """Rotation (3x3) from the commanded to the produced force, body frame."""
-        return q2rot(qexp(np.asarray(self.force_misalignment_rad)))
+        return quat_to_rot(quat_exp(np.asarray(self.force_misalignment_rad)))
 
     def apply(self, u_body: Any, dt: float) -> ActuatorOutput:
         """Actuator output for the command ``u_body = [phi (3) N, tau (3) N m]`` held ``dt`` s.

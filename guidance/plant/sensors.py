@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.batched import quat_exp, quat_mul
 from dynamics.errors import DimensionError, ModelParameterError
-from guidance.plant._quat import qexp, qmul
 from guidance.plant.state import RelativeState
 
 __all__ = ["SensorModel"]
@@ -109,9 +109,9 @@ class SensorModel:
             return x + np.asarray(bias) + np.asarray(sigma) * n[3 * k : 3 * k + 3]
 
         def rot(q: Arr, k: int) -> Arr:
-            dq = qexp(np.asarray(self.attitude_bias_rad)
+            dq = quat_exp(np.asarray(self.attitude_bias_rad)
                       + np.asarray(self.attitude_sigma_rad) * n[3 * k : 3 * k + 3])
-            out = qmul(q, dq)
+            out = quat_mul(q, dq)
             out = out / np.linalg.norm(out)
             return -out if out[0] < 0.0 else out
 

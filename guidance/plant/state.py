@@ -15,8 +15,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.batched import quat_conj, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
-from guidance.plant._quat import q2rot, qconj, qmul, rot2q
 from guidance.plant.actuators import ActuatorOutput
 
 __all__ = ["BodyState", "PlantState", "RelativeState", "body_state", "relative_state"]
@@ -49,7 +49,7 @@ class BodyState(NamedTuple):
 def body_state(x13: Arr) -> BodyState:
     """``BodyState`` of the plant's per-body block ``[b, q_wxyz, v, Om]`` (13, inertial v)."""
     q = x13[3:7]
-    R = q2rot(q)
+    R = quat_to_rot(q)
     v = x13[7:10].copy()
     return BodyState(x13[0:3].copy(), q.copy(), R, v, R.T @ v, x13[10:13].copy())
 
@@ -119,13 +119,13 @@ def relative_state(
     w = lvlh_angular_velocity(target.b, target.v, a_target)
     rho = C.T @ (chaser.b - target.b)
     rho_dot = C.T @ (chaser.v - target.v) - np.cross(w, rho)
-    q_l = rot2q(C)
+    q_l = rot_to_quat(C)
     return RelativeState(
         float(t),
         rho,
         rho_dot,
-        _unit_pos(qmul(qconj(q_l), chaser.q_wxyz)),
-        _unit_pos(qmul(qconj(q_l), target.q_wxyz)),
+        _unit_pos(quat_mul(quat_conj(q_l), chaser.q_wxyz)),
+        _unit_pos(quat_mul(quat_conj(q_l), target.q_wxyz)),
         chaser.Om.copy(),
         target.Om.copy(),
     )

@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynamics import batched
 from dynamics.errors import ModelParameterError, SolverError
 from dynamics.frames import lvlh_angular_velocity, lvlh_rotation, lvlh_to_inertial
 from dynamics.gravity import (
@@ -59,7 +60,6 @@ from dynamics.orbits import OrbitElements, elements_to_cartesian
 from dynamics.quaternion import quat_kinematics, quat_to_rot
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams, TumblingTarget
 from dynamics.validation import as_vector, check_positive, check_unit_quaternion
-from guidance.plant._quat import q2rot, rot2q
 from guidance.plant.actuators import ActuatorModel
 from guidance.plant.mismatch import ControllerParams, ModelMismatch
 from guidance.plant.ports import DockingErrors, DockingPort, docking_errors
@@ -344,19 +344,19 @@ class TruthPlant:
         cb = self._config.central_body
         r_t, v_t = elements_to_cartesian(initial.target_elements(cb), cb.mu)
         C = lvlh_rotation(r_t, v_t)
-        R_t = C @ q2rot(initial.target_q_lvlh_wxyz)
-        q_t = rot2q(R_t)
+        R_t = C @ batched.quat_to_rot(initial.target_q_lvlh_wxyz)
+        q_t = batched.rot_to_quat(R_t)
         x_t = np.concatenate([r_t, q_t, v_t, initial.target_rate_body_rad_s])
         a_t = self._target_acceleration(x_t)
         w = lvlh_angular_velocity(r_t, v_t, a_t)
         r_c, v_c = lvlh_to_inertial(
             r_t, v_t, initial.chaser_position_lvlh_m, initial.chaser_velocity_lvlh_m_s, a_t
         )
-        R_cl = q2rot(initial.chaser_q_lvlh_wxyz)
+        R_cl = batched.quat_to_rot(initial.chaser_q_lvlh_wxyz)
         R_c = C @ R_cl
         Om_c = (R_cl.T @ w if initial.chaser_rate_body_rad_s is None
                 else initial.chaser_rate_body_rad_s)
-        x_c = np.concatenate([r_c, rot2q(R_c), v_c, Om_c])
+        x_c = np.concatenate([r_c, batched.rot_to_quat(R_c), v_c, Om_c])
         return PlantState.from_vector(0.0, np.concatenate([x_c, x_t]))
 
     def reset(self, initial: PlantState | InitialConditions) -> PlantState:

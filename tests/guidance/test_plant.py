@@ -10,11 +10,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from dynamics.batched import quat_positive
 from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import EARTH, GravityModel
 from dynamics.integrators import propagate
-from dynamics.quaternion import quat_exp, quat_log, quat_mul, quat_to_rot, rot_to_quat
+from dynamics.quaternion import quat_conj, quat_exp, quat_log, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.relative_nonlinear import CircularRelativeMotion
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams, TumblingTarget
 from guidance.plant import (
@@ -29,7 +30,6 @@ from guidance.plant import (
     SensorModel,
     TruthPlant,
     TruthPlantConfig,
-    _quat,
     circular_orbit,
 )
 
@@ -82,15 +82,15 @@ def test_plant_ode_is_thesis_form_in_inertial_velocity() -> None:
     chaser = RigidBody6DOF(CHASER, gravity=GravityModel.FULL_BODY_J2)
     target = TumblingTarget(TARGET, gravity=GravityModel.FULL_BODY_J2)
     s = plant.state
-    q_c = _quat.qexp(rng.normal(size=3))
-    s_c = s.chaser._replace(q_wxyz=q_c, R=_quat.q2rot(q_c), Om=rng.normal(size=3) * 0.1)
+    q_c = quat_exp(rng.normal(size=3))
+    s_c = s.chaser._replace(q_wxyz=q_c, R=quat_to_rot(q_c), Om=rng.normal(size=3) * 0.1)
     u, p = rng.normal(size=6), rng.normal(size=12)
     x = np.concatenate([s_c.b, q_c, s_c.v, s_c.Om, s.x[13:26]])
     xdot = np.asarray(plant.ode(x, u, p)).reshape(-1)
     cases: tuple[tuple[RigidBody6DOF, BodyState, np.ndarray, np.ndarray], ...] = (
         (chaser, s_c, u, p[0:6]), (target, s.target, np.zeros(0), p[6:12]))
     for k, (model, body, uu, pp) in enumerate(cases):
-        R = _quat.q2rot(body.q_wxyz)
+        R = quat_to_rot(body.q_wxyz)
         nu = R.T @ body.v
         xth = np.concatenate([body.b, body.q_wxyz, nu, body.Om])
         d = np.asarray(model.ode()(xth, uu, pp)).reshape(-1)
@@ -100,23 +100,6 @@ def test_plant_ode_is_thesis_form_in_inertial_velocity() -> None:
         np.testing.assert_allclose(got[7:10], R @ (d[7:10] + np.cross(body.Om, nu)),
                                    rtol=1e-10, atol=1e-11)
         np.testing.assert_allclose(got[10:13], d[10:13], rtol=1e-12, atol=1e-15)
-
-
-def test_quaternion_helpers_match_dynamics_quaternion() -> None:
-    """The plant's numpy fast paths equal dynamics.quaternion (equations.md §0-1)."""
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        p, q = _quat.qexp(rng.normal(size=3)), _quat.qexp(rng.normal(size=3))
-        np.testing.assert_allclose(_quat.qmul(p, q), np.asarray(quat_mul(p, q)), atol=1e-15)
-        np.testing.assert_allclose(_quat.q2rot(q), np.asarray(quat_to_rot(q)), atol=1e-15)
-        np.testing.assert_allclose(_quat.rot2q(_quat.q2rot(q)), _quat.qpos(q), atol=1e-14)
-        w = rng.normal(size=3)
-        np.testing.assert_allclose(_quat.qexp(w), np.asarray(quat_exp(w)), atol=1e-15)
-        np.testing.assert_allclose(_quat.qlog(q), np.asarray(quat_log(q)), atol=1e-13)
-    np.testing.assert_allclose(_quat.qlog(_quat.qexp(np.array([1e-9, 0, 0]))), [1e-9, 0, 0])
-
-
-# --------------------------------------------------------------------------- invariants
 
 
 def test_energy_and_polar_momentum_conserved_over_one_orbit() -> None:
@@ -148,7 +131,7 @@ def test_energy_and_polar_momentum_conserved_over_one_orbit() -> None:
         assert h_max < tol
         assert plant.t == pytest.approx(PERIOD)
         # the target really tumbles: its attitude moved far from LVLH
-        assert np.linalg.norm(_quat.qlog(plant.relative_state().q_target_to_lvlh)) > 0.5
+        assert np.linalg.norm(quat_log(plant.relative_state().q_target_to_lvlh)) > 0.5
 
 
 def test_relative_motion_cw_and_exact_nonlinear() -> None:
@@ -325,8 +308,8 @@ def test_initial_conditions_round_trip_in_lvlh() -> None:
     """The initial relative state built from LVLH inputs is read back exactly by
     relative_state() (frames: dynamics.frames, transport theorem with the true target
     acceleration); chaser_rate None means LVLH-holding (rate relative to LVLH zero)."""
-    q_cl = _quat.qexp(np.array([0.1, -0.3, 0.2]))
-    q_tl = _quat.qexp(np.array([-0.5, 0.2, 0.9]))
+    q_cl = quat_exp(np.array([0.1, -0.3, 0.2]))
+    q_tl = quat_exp(np.array([-0.5, 0.2, 0.9]))
     ic = InitialConditions(
         circular_orbit(ALT, 0.9, raan_rad=0.3, arg_latitude_rad=1.1),
         (5.0, -30.0, 2.0), (0.01, 0.02, -0.03), chaser_q_lvlh_wxyz=q_cl,
@@ -336,12 +319,12 @@ def test_initial_conditions_round_trip_in_lvlh() -> None:
     rs = plant.relative_state()
     np.testing.assert_allclose(rs.rho, [5.0, -30.0, 2.0], atol=1e-8)
     np.testing.assert_allclose(rs.rho_dot, [0.01, 0.02, -0.03], atol=1e-11)
-    np.testing.assert_allclose(rs.q_chaser_to_lvlh, _quat.qpos(q_cl), atol=1e-14)
-    np.testing.assert_allclose(rs.q_target_to_lvlh, _quat.qpos(q_tl), atol=1e-14)
+    np.testing.assert_allclose(rs.q_chaser_to_lvlh, quat_positive(q_cl), atol=1e-14)
+    np.testing.assert_allclose(rs.q_target_to_lvlh, quat_positive(q_tl), atol=1e-14)
     np.testing.assert_allclose(rs.Om_target, TUMBLE, atol=1e-16)
     C, w = plant.lvlh_frame()
     assert abs(w[0]) > 0.0  # J2 tilts the frame: true (non-Keplerian) LVLH rate
-    np.testing.assert_allclose(rs.Om_chaser, _quat.q2rot(q_cl).T @ w, atol=1e-17)
+    np.testing.assert_allclose(rs.Om_chaser, quat_to_rot(q_cl).T @ w, atol=1e-17)
     np.testing.assert_allclose(np.linalg.norm(plant.state.target.v), math.sqrt(EARTH.mu / A),
                                rtol=1e-14)
     # a bare altitude is a circular equatorial orbit
@@ -373,8 +356,8 @@ def test_sensor_noise_statistics_and_reproducibility() -> None:
         m = sens.measure(truth, rng)
         err[k] = np.concatenate([
             m.rho - truth.rho, m.rho_dot - truth.rho_dot,
-            _quat.qlog(_quat.qmul(_quat.qconj(truth.q_chaser_to_lvlh), m.q_chaser_to_lvlh)),
-            _quat.qlog(_quat.qmul(_quat.qconj(truth.q_target_to_lvlh), m.q_target_to_lvlh)),
+            quat_log(quat_mul(quat_conj(truth.q_chaser_to_lvlh), m.q_chaser_to_lvlh)),
+            quat_log(quat_mul(quat_conj(truth.q_target_to_lvlh), m.q_target_to_lvlh)),
             m.Om_chaser - truth.Om_chaser, m.Om_target - truth.Om_target,
         ])
     bias = np.concatenate([sens.position_bias_m, sens.velocity_bias_m_s,

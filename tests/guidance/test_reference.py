@@ -15,13 +15,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from dynamics import batched
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.orbits import OrbitElements, elements_to_cartesian
-from dynamics.quaternion import quat_to_rot, rot_to_quat
 from dynamics.relative_nonlinear import relative_acceleration
 from dynamics.se3 import exp_se3
-from dynamics.so3 import exp_so3, log_so3, right_jacobian_inv_so3, right_jacobian_so3
-from guidance import reference as rmod
+from dynamics.so3 import exp_so3
 from guidance.reference import (
     Reference,
     ReferenceFrame,
@@ -40,42 +39,11 @@ T_END = 40.0
 
 def _rot_err(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     """Angle [rad] of ``Ra^T Rb`` for stacks of rotations."""
-    return np.linalg.norm(rmod._log_so3(np.swapaxes(Ra, -1, -2) @ Rb), axis=-1)
+    return np.linalg.norm(batched.log_so3(np.swapaxes(Ra, -1, -2) @ Rb), axis=-1)
 
 
 # ---------------------------------------------------------------------------------------
 # Batched kernels against dynamics.so3 / dynamics.quaternion.
-# ---------------------------------------------------------------------------------------
-
-
-def test_batched_kernels_match_dynamics_so3() -> None:
-    """The numpy kernels equal dynamics.so3 / quaternion (Rodrigues, J_r, J_r^-1, log, quat)
-    on random vectors and at the edge cases 0, 1e-6 rad and pi - 1e-7 (equations.md §1)."""
-    rng = np.random.default_rng(1)
-    w = np.concatenate(
-        [rng.normal(size=(30, 3)), 1e-6 * rng.normal(size=(5, 3)), np.zeros((1, 3)),
-         (math.pi - 1e-7) * np.eye(3)]
-    )
-    R = rmod._exp_so3(w)
-    for k in range(len(w)):
-        np.testing.assert_allclose(R[k], exp_so3(w[k]), atol=1e-15)
-        np.testing.assert_allclose(rmod._right_jacobian(w[k:k + 1])[0],
-                                   right_jacobian_so3(w[k]), atol=1e-15)
-        np.testing.assert_allclose(rmod._right_jacobian_inv(w[k:k + 1])[0],
-                                   right_jacobian_inv_so3(w[k]), atol=1e-13)
-        np.testing.assert_allclose(rmod._rot_to_quat(R[k:k + 1])[0], rot_to_quat(R[k]),
-                                   atol=1e-15)
-    logs = rmod._log_so3(R)
-    np.testing.assert_allclose(rmod._exp_so3(logs), R, atol=1e-15)
-    for k in range(len(w) - 3):  # log is 2-valued at exactly pi: check the others directly
-        np.testing.assert_allclose(logs[k], log_so3(R[k]), atol=1e-12)
-    q = rmod._rot_to_quat(R)
-    np.testing.assert_allclose(rmod._quat_to_rot(q), np.array([quat_to_rot(x) for x in q]),
-                               atol=1e-15)
-
-
-# ---------------------------------------------------------------------------------------
-# Analytic references.
 # ---------------------------------------------------------------------------------------
 
 
@@ -121,7 +89,7 @@ def _tumble_rhs(_t: float, x: np.ndarray) -> np.ndarray:
     q, nu, Om = x[0:4], x[7:10], x[10:13]
     w, v = q[0], q[1:]
     qdot = 0.5 * np.concatenate(([-v @ Om], w * Om + np.cross(v, Om)))
-    R = rmod._quat_to_rot(q / np.linalg.norm(q))
+    R = batched.quat_to_rot(q / np.linalg.norm(q))
     return np.concatenate(
         (qdot, R @ nu, np.cross(nu, Om) + F_BODY / MASS,
          np.linalg.solve(J_BODY, np.cross(J_BODY @ Om, Om)))
@@ -166,7 +134,7 @@ def test_tumbling_body_interpolation_orders() -> None:
         mid = np.isclose(np.mod(t_all, h), h / 4)
         tm, xm = t_all[mid], x_all[mid]
         smp = ref.sample(tm)
-        Rm = rmod._quat_to_rot(xm[:, 0:4] / np.linalg.norm(xm[:, 0:4], axis=1)[:, None])
+        Rm = batched.quat_to_rot(xm[:, 0:4] / np.linalg.norm(xm[:, 0:4], axis=1)[:, None])
         errs["R"].append(np.max(_rot_err(Rm, smp.R)))
         errs["b"].append(np.max(np.linalg.norm(smp.b - xm[:, 4:7], axis=1)))
         errs["Om"].append(np.max(np.linalg.norm(smp.Om - xm[:, 10:13], axis=1)))
@@ -211,7 +179,7 @@ def test_fast_spin_more_than_pi_between_knots() -> None:
     assert np.max(_rot_err(truth, ref.sample(tm).R)) < 1e-12
     q = ref.q_wxyz
     assert np.all(np.einsum("ij,ij->i", q[1:], q[:-1]) >= 0)
-    np.testing.assert_allclose(rmod._quat_to_rot(q), ref.R, atol=1e-15)
+    np.testing.assert_allclose(batched.quat_to_rot(q), ref.R, atol=1e-15)
     t_coarse = np.arange(0.0, 10.1, 3.5)
     R_coarse = np.array([exp_so3(tk * Om) for tk in t_coarse])
     m = len(t_coarse)
