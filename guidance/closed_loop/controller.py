@@ -49,6 +49,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.rigid_body import RigidBodyParams
 from dynamics.validation import as_vector, check_nonnegative, check_positive, check_unit_quaternion
@@ -244,56 +245,6 @@ class ZeroController:
         return ControlDecision(np.zeros(CONTROL_SIZE))
 
 
-# ----------------------------------------------------------------------- quaternions
-def _qmul(p: Arr, q: Arr) -> Arr:
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return np.array([
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    ])
-
-
-def _qconj(q: Arr) -> Arr:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def _q2rot(q: Arr) -> Arr:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def _rot2q(R: Arr) -> Arr:
-    """Shepperd's method (the largest of four candidates), ``w >= 0``."""
-    tr = float(np.trace(R))
-    cands = np.array([
-        [1 + tr, R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]],
-        [R[2, 1] - R[1, 2], 1 + 2 * R[0, 0] - tr, R[0, 1] + R[1, 0], R[0, 2] + R[2, 0]],
-        [R[0, 2] - R[2, 0], R[0, 1] + R[1, 0], 1 + 2 * R[1, 1] - tr, R[1, 2] + R[2, 1]],
-        [R[1, 0] - R[0, 1], R[0, 2] + R[2, 0], R[1, 2] + R[2, 1], 1 + 2 * R[2, 2] - tr],
-    ])
-    q = cands[int(np.argmax(np.diag(cands)))]
-    q = q / np.linalg.norm(q)
-    return -q if q[0] < 0.0 else q
-
-
-def _qlog(q: Arr) -> Arr:
-    """Rotation vector [rad] of the shortest rotation of ``q`` (``|w| <= pi``)."""
-    if q[0] < 0.0:
-        q = -q
-    v = q[1:4]
-    s = float(np.linalg.norm(v))
-    if s < 1e-12:
-        return 2.0 * v / q[0]
-    return 2.0 * math.atan2(s, float(q[0])) / s * v
-
-
 # ----------------------------------------------------------------------- PD regulator
 class HoldFrame(enum.Enum):
     """Frame a :class:`HoldPose` is fixed in."""
@@ -356,7 +307,7 @@ def docking_hold_pose(
     T = np.column_stack([-a_t, e_t, np.cross(-a_t, e_t)])
     R_ct = T @ B_c.T
     r = np.asarray(port_target.position_m) + d * a_t - R_ct @ np.asarray(port_chaser.position_m)
-    return HoldPose(r, _rot2q(R_ct), HoldFrame.TARGET_BODY)
+    return HoldPose(r, rot_to_quat(R_ct), HoldFrame.TARGET_BODY)
 
 
 @dataclass(frozen=True)
@@ -472,24 +423,26 @@ class PDRegulator:
         """Stateless: nothing to reset."""
 
     def reference(self, m: RelativeState) -> tuple[Arr, Arr, Arr, Arr, Arr]:
-        """``(rho_r, rho_r', rho_r'', R_r, Om_r)``: the hold pose in LVLH for measurement
+        """``(rho_r, rho_r', rho_r'', q_r, Om_r)``: the hold pose in LVLH for measurement
         ``m`` (class docstring): position [m], velocity [m/s], acceleration [m/s^2] (LVLH),
-        attitude reference body -> LVLH, reference rate w.r.t. inertial [rad/s] (reference
-        body axes)."""
+        attitude (unit quaternion reference body -> LVLH), reference rate w.r.t. inertial
+        [rad/s] (reference body axes)."""
         n = self.mean_motion_rad_s
         w_lvlh = np.array([0.0, 0.0, n])
         h = self.hold
         if h.frame is HoldFrame.LVLH:
-            R_r = _q2rot(h.q_wxyz)
+            q_r = np.array(h.q_wxyz)
             zero = np.zeros(3)
-            return h.position_m.copy(), zero, zero.copy(), R_r, R_r.T @ w_lvlh
-        R_tl = _q2rot(np.asarray(m.q_target_to_lvlh, dtype=float))
-        R_ct = _q2rot(h.q_wxyz)
+            return h.position_m.copy(), zero, zero.copy(), q_r, quat_to_rot(q_r).T @ w_lvlh
+        q_tl = np.asarray(m.q_target_to_lvlh, dtype=float)
+        R_tl = quat_to_rot(q_tl)
         Om_t = np.asarray(m.Om_target, dtype=float)
         w = R_tl @ Om_t - w_lvlh
         rho_r = R_tl @ h.position_m
         rho_r_dot = np.cross(w, rho_r)
-        return rho_r, rho_r_dot, np.cross(w, rho_r_dot), R_tl @ R_ct, R_ct.T @ Om_t
+        q_r = quat_mul(q_tl, h.q_wxyz)
+        return (rho_r, rho_r_dot, np.cross(w, rho_r_dot), q_r,
+                quat_to_rot(h.q_wxyz).T @ Om_t)
 
     def step(self, t: float, measurement: RelativeState) -> ControlDecision:
         """The PD command for ``measurement`` (class docstring)."""
@@ -498,17 +451,18 @@ class PDRegulator:
         n = self.mean_motion_rad_s
         rho = np.asarray(m.rho, dtype=float)
         rho_dot = np.asarray(m.rho_dot, dtype=float)
-        rho_r, rho_r_dot, rho_r_ddot, R_r, Om_r = self.reference(m)
+        rho_r, rho_r_dot, rho_r_ddot, q_r, Om_r = self.reference(m)
         e, e_dot = rho - rho_r, rho_dot - rho_r_dot
         cw = np.array([3.0 * n * n * rho[0] + 2.0 * n * rho_dot[1], -2.0 * n * rho_dot[0],
                        -n * n * rho[2]])
         a = rho_r_ddot - g.kp_position * e - g.kd_position * e_dot - cw
-        R_cl = _q2rot(np.asarray(m.q_chaser_to_lvlh, dtype=float))
-        phi = self.chaser.mass_kg * (R_cl.T @ a)
-        R_e = R_r.T @ R_cl
-        theta = _qlog(_rot2q(R_e))
+        q_cl = np.asarray(m.q_chaser_to_lvlh, dtype=float)
+        phi = self.chaser.mass_kg * (quat_to_rot(q_cl).T @ a)
+        q_e = quat_mul(quat_conj(q_r), q_cl)  # R_e = R_r^T R_cl
+        q_e = q_e / np.linalg.norm(q_e)
+        theta = quat_log(q_e)
         Om_c = np.asarray(m.Om_chaser, dtype=float)
-        w_e = Om_c - R_e.T @ Om_r
+        w_e = Om_c - quat_to_rot(q_e).T @ Om_r
         J = np.asarray(self.chaser.inertia_kgm2)
         tau = J @ (-g.kp_attitude * theta - g.kd_attitude * w_e) + np.cross(Om_c, J @ Om_c)
         stats = {

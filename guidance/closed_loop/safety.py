@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.batched import quat_to_rot
 from dynamics.errors import ModelParameterError
 from dynamics.validation import as_vector, check_positive, check_unit_vector
 from guidance.plant.ports import DockingPort
@@ -30,15 +31,6 @@ from guidance.plant.state import RelativeState
 __all__ = ["ApproachCone", "SafetyMonitor", "SafetyViolation"]
 
 Arr = NDArray[np.float64]
-
-
-def _q2rot(q: Arr) -> Arr:
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 @dataclass(frozen=True)
@@ -138,7 +130,7 @@ class SafetyMonitor:
                 "range", f"range {dist:.6g} m exceeds max_range_m = {self.max_range_m:g} m"
             )
         if self.keep_out_radius_m is not None and dist < self.keep_out_radius_m:
-            r = _q2rot(np.asarray(truth.q_target_to_lvlh, dtype=float)).T @ rho
+            r = quat_to_rot(np.asarray(truth.q_target_to_lvlh, dtype=float)).T @ rho
             if self.approach_cone is None or not self.approach_cone.contains(r):
                 where = ("no approach cone" if self.approach_cone is None
                          else "outside the approach cone")

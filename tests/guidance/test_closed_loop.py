@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dynamics.batched import quat_mul, quat_to_rot, rot_to_quat
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
@@ -50,7 +51,6 @@ from guidance.closed_loop import (
     read_steps_csv,
     run_closed_loop,
 )
-from guidance.closed_loop.controller import _q2rot, _qmul, _rot2q
 from guidance.closed_loop.status import code_of
 from guidance.export.manifest import read_manifest
 from guidance.plant import (
@@ -97,7 +97,7 @@ def _hold_pd(plant: TruthPlant, sample_time: float | None = None) -> PDRegulator
 def _docking_ic() -> InitialConditions:
     """3 m out on the target port axis, 0.36 m off it, 0.1 rad attitude error."""
     stand = docking_hold_pose(PORT_C, PORT_T, 3.0)
-    q0 = _qmul(stand.q_wxyz, np.array([math.cos(0.05), 0.0, math.sin(0.05), 0.0]))
+    q0 = quat_mul(stand.q_wxyz, np.array([math.cos(0.05), 0.0, math.sin(0.05), 0.0]))
     return InitialConditions(ORBIT, stand.position_m + np.array([0.3, 0.0, -0.2]),
                              (0.0, 0.0, 0.0), q0, target_rate_body_rad_s=LVLH_RATE)
 
@@ -128,7 +128,7 @@ def test_pd_hold_converges_and_log_reproduces_delta_v_and_trajectory(tmp_path: P
     assert np.linalg.norm(rel.rho - HOLD) < 1e-4
     assert np.linalg.norm(rel.rho_dot) < 1e-6
     q_ref = np.array([1.0, 0.0, 0.0, 0.0])
-    assert np.linalg.norm(_rot2q(_q2rot(rel.q_chaser_to_lvlh)) - q_ref) < 1e-5
+    assert np.linalg.norm(rot_to_quat(quat_to_rot(rel.q_chaser_to_lvlh)) - q_ref) < 1e-5
 
     log = load_log(tmp_path / "run")
     assert log.torn_lines == 0 and len(log) == 501
@@ -184,8 +184,8 @@ def test_docking_hold_pose_mates_the_ports_on_a_tumbling_target() -> None:
     for standoff, expect in ((0.0, 0.0), (2.0, 2.0)):
         pose = docking_hold_pose(PORT_C, PORT_T, standoff)
         assert pose.frame is HoldFrame.TARGET_BODY
-        ic = InitialConditions(ORBIT, _q2rot(q_tl) @ pose.position_m, (0.0, 0.0, 0.0),
-                               _qmul(q_tl, pose.q_wxyz), (0.0, 0.0, 0.0), q_tl,
+        ic = InitialConditions(ORBIT, quat_to_rot(q_tl) @ pose.position_m, (0.0, 0.0, 0.0),
+                               quat_mul(q_tl, pose.q_wxyz), (0.0, 0.0, 0.0), q_tl,
                                (0.01, -0.02, 0.03))
         e = _plant(ic).docking_errors(PORT_C, PORT_T)
         assert e.position_error_m == pytest.approx(expect, abs=1e-9)
