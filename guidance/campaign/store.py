@@ -25,7 +25,7 @@ import math
 import os
 import platform
 import zipfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -33,7 +33,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from guidance.atomic import atomic_open
+from guidance.atomic import atomic_open, atomic_path
 from guidance.campaign.dispersion import CampaignSpec
 from guidance.campaign.executor import CampaignError, RunOutcome
 
@@ -180,7 +180,18 @@ def _lock(path: Path) -> IO[str] | None:
 
 
 class CampaignStore:
-    """The campaign folder: open with :meth:`open`, record runs, close (context manager)."""
+    """The campaign folder: open with :meth:`open`, record runs, close (context manager).
+
+    Durability: every file is renamed into place complete (atomic), so a killed process
+    never leaves a half-written file under its final name. The index line is fsync'd; the
+    run files are not by default (``fsync_run_files = False``: three fsyncs per run cost
+    about 10 ms on ext4, more than a cheap run): after a *power cut* a run whose index line
+    reached the disk but whose files did not is found unreadable on the next open and
+    redone. Set ``fsync_run_files = True`` to fsync them too.
+    """
+
+    #: Also fsync each run's NPZ and row JSON before renaming them into place.
+    fsync_run_files: bool = False
 
     def __init__(self, root: Path, manifest: dict[str, Any], lock: IO[str] | None) -> None:
         self.root = root
@@ -346,6 +357,17 @@ class CampaignStore:
         self._index = open(self.root / INDEX_NAME, "a", encoding="utf-8")  # noqa: SIM115
 
     # ------------------------------------------------------------------ record
+    @contextlib.contextmanager
+    def _run_file(self, path: Path, mode: str) -> Iterator[IO[Any]]:
+        """Atomic write of a run file; fsync'd only when ``fsync_run_files`` is set."""
+        if self.fsync_run_files:
+            with atomic_open(path, mode) as fh:
+                yield fh
+            return
+        enc = None if "b" in mode else "utf-8"
+        with atomic_path(path) as tmp, open(tmp, mode, encoding=enc) as fh:
+            yield fh
+
     def record(self, outcome: RunOutcome) -> IndexEntry:
         """Persist one finished run: NPZ log, row JSON, then the fsync'd index line."""
         p = outcome.params
@@ -354,7 +376,7 @@ class CampaignStore:
         res = outcome.result
         if outcome.status == "ok" and res is not None and res.arrays:
             log = f"{stem}.npz"
-            with atomic_open(self.root / log, "wb") as fh:
+            with self._run_file(self.root / log, "wb") as fh:
                 np.savez(fh, **res.arrays)
         success = bool(res.success) if (outcome.status == "ok" and res is not None) else False
         row = {
@@ -371,7 +393,7 @@ class CampaignStore:
             "duration_s": outcome.duration_s,
             "worker": outcome.worker,
         }
-        with atomic_open(self.root / f"{stem}.json") as fh:
+        with self._run_file(self.root / f"{stem}.json", "w") as fh:
             json.dump(_json_safe(row), fh, indent=1, sort_keys=True, allow_nan=False)
         entry = IndexEntry(
             run=p.run,

@@ -59,6 +59,8 @@ NAMED_METRICS: dict[str, str] = {
     "terminal_attitude_error_deg": "terminal attitude error [deg]",
     "terminal_rate_error_deg_s": "terminal angular-rate error [deg/s]",
     "solve_time_mean_s": "mean controller solve time per step [s]",
+    "solve_time_median_s": "median controller solve time per step [s]",
+    "solve_time_p95_s": "95th percentile of the controller solve time per step [s]",
     "solve_time_max_s": "longest controller solve time [s]",
     "fallback_count": "steps on the fallback controller [-]",
 }
