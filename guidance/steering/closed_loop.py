@@ -63,12 +63,16 @@ class QuaternionPD:
         kp_Nm: proportional gain [N m], > 0.
         kd_Nms: derivative gain [N m s], > 0.
         q_ref_wxyz: target attitude (unit quaternion, scalar first), identity by default.
+        parameters: the model's parameter vector ``p`` used when called as a ``TorqueLaw``
+            (``tau_ext`` and, in constant-speed-CMG mode, the rotor speeds that enter Π);
+            ``None`` means zeros, which is right only when ``p`` carries no rotor speed.
     """
 
     model: VscmgSpacecraft
     kp_Nm: float
     kd_Nms: float
     q_ref_wxyz: NDArray[np.float64] = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
+    parameters: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, VscmgSpacecraft):
@@ -83,6 +87,10 @@ class QuaternionPD:
         )
         q = check_unit_quaternion(self.q_ref_wxyz, "QuaternionPD.q_ref_wxyz")
         object.__setattr__(self, "q_ref_wxyz", q)
+        p = np.zeros(self.model.np) if self.parameters is None else self.parameters
+        object.__setattr__(
+            self, "parameters", as_vector(p, self.model.np, "QuaternionPD.parameters")
+        )
 
     @cached_property
     def function(self) -> ca.Function:
@@ -99,9 +107,9 @@ class QuaternionPD:
         return ca.Function("quaternion_pd", [x, p], [L], ["x", "p"], ["torque"])
 
     def __call__(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``L_r`` at state ``x`` (the time ``t`` [s] is unused; no external moment in Π)."""
+        """``L_r`` at state ``x`` with ``p = parameters`` (the time ``t`` [s] is unused)."""
         del t
-        return np.asarray(self.function(x, np.zeros(self.model.np)), dtype=float).reshape(-1)
+        return np.asarray(self.function(x, self.parameters), dtype=float).reshape(-1)
 
 
 @dataclass(frozen=True)

@@ -131,6 +131,20 @@ def test_constant_speed_cmg_law_realises_torque() -> None:
         steer.command(x, L)
 
 
+def test_quaternion_pd_uses_rotor_speeds_in_cmg_mode() -> None:
+    """In constant-speed-CMG mode the rotor speeds are parameters and enter Π, hence the
+    PD's gyroscopic term Om × Π: called as a TorqueLaw with ``parameters`` it must equal the
+    symbolic law at the same p (and differ from p = 0 by Om × Π_rotors)."""
+    cs = VscmgSpacecraft(50.0, HUB_J, pyramid_array(), mode=VscmgMode.CONSTANT_SPEED_CMG)
+    p = cs.parameters(rotor_speed=RPM)
+    x = cs.state(alpha=[0.1, 0.2, 0.3, 0.4], omega=[0.01, 0.0, -0.02])
+    pd = QuaternionPD(cs, kp_Nm=0.1, kd_Nms=1.0, parameters=p)
+    ref = np.asarray(pd.function(x, p)).reshape(-1)
+    np.testing.assert_allclose(pd(0.0, x), ref, rtol=0, atol=1e-15)
+    zero_p = QuaternionPD(cs, kp_Nm=0.1, kd_Nms=1.0)
+    assert np.linalg.norm(zero_p(0.0, x) - ref) > 1e-6
+
+
 def test_reaction_wheel_law_reduces_to_wheel_torques() -> None:
     """Three orthogonal wheels (REACTION_WHEEL mode): γ''_cmd = −L_r / I_s, and the servo's
     wheel torques satisfy the classical equation (J − Σ I_s β βᵀ) Om' + Om × H = −Σ τ_i β_i
