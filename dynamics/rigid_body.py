@@ -77,6 +77,41 @@ def _np(value: Any) -> NDArray[np.float64]:
     return np.array(ca.DM(value), dtype=float)
 
 
+def gravity_body_frame(
+    gravity: GravityModel, central_body: CentralBody, b: Any, R: Any, m: Any, J: Any
+) -> tuple[Any, Any, Any]:
+    """``(F_body [N], M_body [N m], V [J])`` of a gravity option on a body at ``(b, R)``.
+
+    ``b`` is the centre-of-mass position [m] (inertial, from the attracting centre), ``R``
+    the attitude (body -> inertial), ``m`` the mass [kg] and ``J`` the inertia about the
+    centre of mass in the body frame [kg m^2] (used only by the full-body options; ``m``
+    and ``J`` may be symbolic). ``F_body`` and ``M_body`` are body-frame (thesis eqs. 3-4,
+    equations.md §3); ``M_body`` is zero unless ``gravity.has_moment``.
+    """
+    mu = central_body.mu
+    if gravity is GravityModel.NONE:
+        return ca.DM.zeros(3, 1), ca.DM.zeros(3, 1), ca.DM(0.0)
+    if gravity.has_moment:
+        F_body, M, V = full_body_gravity_body_frame(b, R, m, J, mu)
+    else:
+        F_body = ca.mtimes(R.T, m * point_mass_acceleration(b, mu))
+        M = ca.DM.zeros(3, 1)
+        V = point_mass_potential(b, mu, m)
+    if gravity.has_j2:
+        F_body = F_body + ca.mtimes(R.T, m * j2_acceleration(b, central_body))
+        V = V + j2_potential(b, central_body, m)
+    return F_body, M, V
+
+
+def translational_rates(R: Any, nu: Any, Om: Any, force_body: Any, m: Any) -> tuple[Any, Any]:
+    """``(b', nu')`` of thesis eqs. 1 and 3: ``b' = R nu``, ``m nu' = m nu x Om + F``.
+
+    ``nu`` [m/s] and ``Om`` [rad/s] are body-frame velocities, ``force_body`` [N] the total
+    body-frame force on the centre of mass, ``m`` the mass [kg].
+    """
+    return ca.mtimes(R, nu), ca.cross(nu, Om) + force_body / m
+
+
 @dataclass(frozen=True, eq=False)
 class RigidBodyParams:
     """Mass properties of a rigid body.
@@ -202,22 +237,14 @@ class RigidBody6DOF(LayoutMixin):
 
     def gravity_terms(self, b: Any, R: Any) -> tuple[Any, Any, Any]:
         """``(F_body [N], M_body [N m], V [J])`` of the gravity option at ``(b, R)``."""
-        m = self.params.mass_kg
-        mu = self.central_body.mu
-        g = self.gravity
-        if g is GravityModel.NONE:
-            return ca.DM.zeros(3, 1), ca.DM.zeros(3, 1), ca.DM(0.0)
-        if g.has_moment:
-            J = ca.DM(self.params.inertia_kgm2)
-            F_body, M, V = full_body_gravity_body_frame(b, R, m, J, mu)
-        else:
-            F_body = ca.mtimes(R.T, m * point_mass_acceleration(b, mu))
-            M = ca.DM.zeros(3, 1)
-            V = point_mass_potential(b, mu, m)
-        if g.has_j2:
-            F_body = F_body + ca.mtimes(R.T, m * j2_acceleration(b, self.central_body))
-            V = V + j2_potential(b, self.central_body, m)
-        return F_body, M, V
+        return gravity_body_frame(
+            self.gravity,
+            self.central_body,
+            b,
+            R,
+            self.params.mass_kg,
+            ca.DM(self.params.inertia_kgm2),
+        )
 
     def gravity_function(self) -> ca.Function:
         """``gravity(b, R) -> (F_body, M_body, V)`` of the chosen option (SX)."""
@@ -248,8 +275,7 @@ class RigidBody6DOF(LayoutMixin):
             ps = self.parameter_slices
             force = force + p[ps["phi_d"]]
             moment = moment + p[ps["tau_d"]]
-        b_dot = ca.mtimes(R, nu)
-        nu_dot = ca.cross(nu, Om) + force / m
+        b_dot, nu_dot = translational_rates(R, nu, Om, force, m)
         Om_dot = ca.mtimes(Jinv, ca.cross(ca.mtimes(J, Om), Om) + moment)
         if self.attitude is Attitude.ROTATION_MATRIX:
             att_dot = ca.vec(ca.mtimes(R, hat(Om)))
