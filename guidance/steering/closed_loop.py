@@ -109,7 +109,8 @@ class QuaternionPD:
     def __call__(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``L_r`` at state ``x`` with ``p = parameters`` (the time ``t`` [s] is unused)."""
         del t
-        return np.asarray(self.function(x, self.parameters), dtype=float).reshape(-1)
+        p = ca.DM(self.parameters if self.parameters is not None else np.zeros(self.model.np))
+        return np.array(self.function(x, p), dtype=np.float64).reshape(-1)
 
 
 @dataclass(frozen=True)
