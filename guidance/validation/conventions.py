@@ -111,6 +111,57 @@ CONVERSIONS: tuple[Conversion, ...] = (
         "time [s]",
         "`t = times() * 1e-9`",
     ),
+    # Reaction wheels (reactionWheelStateEffector, BalancedWheels) - cases_actuators.
+    Conversion(
+        "RW `gsHat_B`, `Js`, `Jt = Jg`, `Omega` [rad/s] (wheel relative to the body)",
+        "`VscmgUnit.spin_axis0` (locked gimbal, `alpha = 0`), `I_s`, `I_t`, `gamma_dot`",
+        "`gsHat_B = beta0`, `Js = I_s`, `Jt = Jg = I_t`, `Omega = gamma_dot`",
+    ),
+    Conversion(
+        "RW `IHubPntBc_B`, `mHub` (balanced wheels carry no mass properties: the hub "
+        "inertia is the total one)",
+        "`hub_inertia` J_b, gimbal `J_g^G`, rotor `I_s, I_t`, masses `m_g + m_r` at `rho_g`",
+        "`IHubPntBc_B = J_b + sum_i [R_gim(0) J_g^G R_gim(0)^T + I_t 1 + (I_s - I_t) b0 b0^T "
+        "+ (m_g + m_r)(|rho_g|^2 1 - rho_g rho_g^T)]`, `mHub = total_mass`",
+    ),
+    Conversion(
+        "`ArrayMotorTorqueMsg.motorTorque` [N m] (written at `t_k`, held over `[t_k, t_k+1]`)",
+        "`u = tau_rotor` (REACTION_WHEEL mode)",
+        "identity (motor torque on the wheel about `gsHat_B`)",
+    ),
+    # VSCMGs (vscmgStateEffector, vscmgBalancedWheels) - cases_actuators.
+    Conversion(
+        "VSCMG frame `{gsHat, gtHat, ggHat}` = (spin, transverse, gimbal); "
+        "`gs(gamma) = cos(gamma) gs0 + sin(gamma) gt0`",
+        "gimbal frame `[g, beta, g x beta]`, `beta(alpha) = cos(alpha) beta0 + sin(alpha) "
+        "(g x beta0)`",
+        "`gsHat0_B = beta0`, `gtHat0_B = g x beta0`, `ggHat_B = g`; then `gsHat = beta`, "
+        "`gtHat = g x beta` at `gamma = alpha`",
+    ),
+    Conversion(
+        "VSCMG `gamma`, `gammaDot` (gimbal angle, rate), `Omega` (wheel relative to gimbal)",
+        "`alpha`, `alpha_dot`, `gamma_dot` [rad, rad/s]",
+        "identity: `gamma = alpha`, `gammaDot = alpha_dot`, `Omega = gamma_dot`",
+    ),
+    Conversion(
+        "VSCMG `IG1, IG2, IG3` (gimbal, about gs, gt, gg), `IW1, IW2, IW3`, `massG`, "
+        "`massW` at `rGB_B` (balanced: W, G, Wc, Gc coincide)",
+        "`gimbal_inertia` J_g^G = diag(J_gg, J_bb, J_tt) in `[g, beta, g x beta]`, "
+        "`I_s`, `I_t`, `m_g`, `m_r`, `rho_g`, rotor offset `l = 0`",
+        "`IG1 = J_bb`, `IG2 = J_tt`, `IG3 = J_gg`, `IW1 = I_s`, `IW2 = IW3 = I_t`, "
+        "`massG = m_g`, `massW = m_r`, `rGB_B = rho_g`; hub `IHubPntBc_B = J_b` (no lumping)",
+    ),
+    Conversion(
+        "`VSCMGArrayTorqueMsg.gimbalTorque`, `.wheelTorque` [N m]",
+        "`u = [tau_gimbal, tau_rotor]` (VSCMG mode)",
+        "identity (gimbal torque about `ggHat`, wheel torque about `gsHat`)",
+    ),
+    Conversion(
+        "spacecraft `totRotEnergy` [J], `totRotAngMomPntC_N` [N m s] (about the system "
+        "centre of mass = hub's when `sum m rho_g = 0`)",
+        "`VscmgSpacecraft.kinetic_energy` `T`, `momenta` `Pi_inertial = R Pi`",
+        "identity",
+    ),
 )
 
 

@@ -42,6 +42,7 @@ __all__ = [
 #: Modules whose import registers cases, in report order.
 CASE_MODULES: tuple[str, ...] = (
     "guidance.validation.cases_basilisk",
+    "guidance.validation.cases_actuators",
     "guidance.validation.cases_analytic",
 )
 
