@@ -30,6 +30,8 @@ NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
 #: Per-cell time limit [s]. 01_dynamics runs in ~3 s in all (kernel start included), so
 #: the execution test is not marked slow; mark a notebook's case slow if it exceeds ~10 s.
 CELL_TIMEOUT_S = 120
+#: Notebooks whose execution takes more than ~10 s here (marked slow; CI still runs them).
+SLOW_NOTEBOOKS = frozenset({"02_vscmg.ipynb"})
 
 
 def _ids(paths: list[Path]) -> list[str]:
@@ -82,7 +84,14 @@ def _kernel_env() -> dict[str, str]:
     return env
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=_ids(NOTEBOOKS))
+@pytest.mark.parametrize(
+    "path",
+    [
+        pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW_NOTEBOOKS else p
+        for p in NOTEBOOKS
+    ],
+    ids=_ids(NOTEBOOKS),
+)
 def test_notebook_executes(path: Path, kernel_dir: Path) -> None:
     """The notebook runs top to bottom without error in a fresh kernel, from notebooks/."""
     nb = nbformat.read(path, as_version=4)
