@@ -97,6 +97,10 @@ class ProgressPrinter:
             self._emit()
             self._last = now
 
+    def restart_clock(self) -> None:
+        """Measure rate and ETA from now (e.g. once the workers are up)."""
+        self._t0 = time.monotonic()
+
     def message(self, text: str) -> None:
         """Print a line of text (ends a redrawn progress line first)."""
         if self._tty:
@@ -204,6 +208,7 @@ def run_campaign(
             try:
                 if printer is not None:
                     printer.message(f"running {len(pending)} runs on {ex.describe()}")
+                    printer.restart_clock()
 
                 def tasks() -> Iterator[RunParams]:
                     for i in pending:
