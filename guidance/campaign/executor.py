@@ -16,7 +16,9 @@ module-level class (a frozen dataclass holding the run's configuration is the na
 choice). CasADi ``Function``/``Opti`` objects cannot be pickled: the run function builds
 its models, integrators and solvers *inside* the worker, on each call (or caches them in a
 module-level dictionary of that worker process). For a remote Dask cluster the project must
-be importable on the workers (same version installed there).
+be importable on the workers (same version installed there). A *script* that starts a
+local pool must guard its entry point with ``if __name__ == "__main__":`` (spawned workers
+import the main module; without the guard each would start a campaign of its own).
 
 A run that raises is not an error of the campaign: :func:`execute_run` turns the exception
 into a failed :class:`RunOutcome` (type, message, traceback summary) in the worker. A worker

@@ -4,8 +4,10 @@ isolated (issue 6). The job is a real closed loop: PD regulation of a 6-DOF rigi
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,9 +53,9 @@ def campaigns(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "local2": {"workers": 2},
         "dask2": {"workers": 2, "dask_local": True},
     }
+    if importlib.util.find_spec("distributed") is None:  # Dask back end not installed
+        del backends["dask2"]
     for name, kwargs in backends.items():
-        if name == "dask2":
-            pytest.importorskip("distributed")
         d = base / name
         run_campaign(spec, FN, d, RUNS, progress=False, plots=(name == "local2"), **kwargs)
         out[name] = d
@@ -63,6 +65,7 @@ def campaigns(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def test_local_pool_and_dask_give_identical_summaries(campaigns: dict[str, Path]) -> None:
     """Issue 6: same seed -> byte-identical summary.csv and stats.csv (sorted by run id) on
     the serial, 1- and 2-process local pool and a 2-process Dask LocalCluster."""
+    pytest.importorskip("distributed")
     ref = _read(campaigns["local2"], "summary.csv")
     assert len(ref.splitlines()) == 1 + 12
     for name, d in campaigns.items():
@@ -171,3 +174,20 @@ def test_bad_return_value_is_a_failed_run(tmp_path: Path) -> None:
 
 def _returns_dict(params: RunParams) -> dict:
     return {"success": True}
+
+
+def test_back_end_selection_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Dask back end is optional: without 'distributed' a clear error names the
+    package; conflicting options are refused."""
+    from guidance.campaign.runner import make_executor
+
+    with pytest.raises(CampaignError, match="either a Dask scheduler address or --dask-local"):
+        make_executor(2, "tcp://127.0.0.1:8786", dask_local=True)
+    with pytest.raises(CampaignError, match="--workers does not apply"):
+        make_executor(2, "tcp://127.0.0.1:8786")
+    with pytest.raises(CampaignError, match="workers must be an integer >= 1"):
+        make_executor(0)
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import fails as if not installed
+    with pytest.raises(CampaignError, match=r"pip install 'dask\[distributed\]'"):
+        make_executor(1, dask_local=True)
+    assert isinstance(make_executor(1), LocalPoolExecutor)  # the local pool needs no Dask
