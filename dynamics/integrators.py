@@ -522,39 +522,44 @@ def propagate(
         pv = as_vector(p, shape.np, "p")
 
     if callable(u):
-        F = cvodes_integrator("propagate_step", ode, None, abstol, reltol, **opts)
-        X = np.empty((t.size, shape.nx))
-        X[0] = x0v
-        for k in range(n_int):
-            uk = as_vector(u(float(t[k]), X[k].copy()), shape.nu, f"u(t={t[k]:g}, x)")
-            try:
-                xf = F(x0=X[k], p=pv, u=uk, tf=t[k + 1] - t[k])["xf"]
-            except RuntimeError as exc:
-                raise SolverError(
-                    f"CVODES failed on [{t[k]:g}, {t[k + 1]:g}] s from x = {X[k]}: {exc}"
-                ) from exc
-            X[k + 1] = np.asarray(xf, dtype=float).reshape(-1)
-        return t.copy(), X
 
-    if u is None:
-        U = np.zeros((n_int, shape.nu))
+        def control(k: int, xk: NDArray[np.float64]) -> NDArray[np.float64]:
+            return as_vector(u(float(t[k]), xk.copy()), shape.nu, f"u(t={t[k]:g}, x)")
+
     else:
-        arr = np.asarray(u, dtype=float)
-        if arr.ndim <= 1:
-            U = np.tile(as_vector(arr, shape.nu, "u"), (n_int, 1))
-        elif arr.shape == (n_int, shape.nu):
-            U = arr
+        if u is None:
+            U = np.zeros((n_int, shape.nu))
         else:
-            raise DimensionError(
-                f"u: expected a vector of {shape.nu} controls or an array of shape "
-                f"({n_int}, {shape.nu}) (one row per interval), got shape {arr.shape}"
-            )
-        if not np.all(np.isfinite(U)):
-            raise StateError("u contains NaN or inf")
-    F = cvodes_integrator("propagate", ode, t, abstol, reltol, **opts)
-    try:
-        xf = F(x0=x0v, p=pv, u=U.T)["xf"]
-    except RuntimeError as exc:
-        raise SolverError(f"CVODES failed propagating over [{t[0]:g}, {t[-1]:g}] s: {exc}") from exc
-    X = np.vstack([x0v, np.asarray(xf, dtype=float).reshape(shape.nx, n_int).T])
+            arr = np.asarray(u, dtype=float)
+            if arr.ndim <= 1:
+                U = np.tile(as_vector(arr, shape.nu, "u"), (n_int, 1))
+            elif arr.shape == (n_int, shape.nu):
+                U = arr
+            else:
+                raise DimensionError(
+                    f"u: expected a vector of {shape.nu} controls or an array of shape "
+                    f"({n_int}, {shape.nu}) (one row per interval), got shape {arr.shape}"
+                )
+            if not np.all(np.isfinite(U)):
+                raise StateError("u contains NaN or inf")
+
+        def control(k: int, xk: NDArray[np.float64]) -> NDArray[np.float64]:
+            del xk
+            return U[k]
+
+    # One CVODES call per interval (restarted at every control switch), not one call with
+    # several output times: the latter is unreliable at tight tolerances when u jumps
+    # (casadi/casadi#3189), and the restart is what sample-and-hold means physically.
+    F = cvodes_integrator("propagate_step", ode, None, abstol, reltol, **opts)
+    X = np.empty((t.size, shape.nx))
+    X[0] = x0v
+    for k in range(n_int):
+        uk = control(k, X[k])
+        try:
+            xf = F(x0=X[k], p=pv, u=uk, tf=t[k + 1] - t[k])["xf"]
+        except RuntimeError as exc:
+            raise SolverError(
+                f"CVODES failed on [{t[k]:g}, {t[k + 1]:g}] s from x = {X[k]}: {exc}"
+            ) from exc
+        X[k + 1] = np.asarray(xf, dtype=float).reshape(-1)
     return t.copy(), X

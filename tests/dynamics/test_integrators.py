@@ -398,3 +398,25 @@ def test_all_methods_build_for_sx_and_mx_models() -> None:
         a = np.asarray(Fm(x0=[1.0, 0.5])["xf"])
         b = np.asarray(Fs(x0=[1.0, 0.5])["xf"])
         assert np.max(np.abs(a - b)) < 1e-15
+
+
+def test_propagate_switching_controls_at_tight_tolerance() -> None:
+    """Sample-and-hold thrust that switches on and off every interval, CVODES at 1e-12:
+    the position is the exact piecewise parabola (b += v h + a h^2 / 2, v += a h) to
+    ~1e-9 m over 100 s. One CVODES call with several output times failed or lost 1e-5 m
+    here (casadi/casadi#3189); propagate restarts the integrator at every switch."""
+    from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+
+    m = RigidBody6DOF(RigidBodyParams(100.0, [10.0, 12.0, 14.0]), disturbance=False)
+    x0 = m.state_from([0.0, 0.0, 0.0], q_wxyz=[1.0, 0.0, 0.0, 0.0])
+    t = np.linspace(0.0, 100.0, 11)
+    U = np.zeros((10, 6))
+    U[::2, 0] = 1.0
+    _, X = propagate(m.ode(), x0, t, u=U, abstol=1e-12, reltol=1e-12)
+    b = v = 0.0
+    for k in range(10):
+        a = U[k, 0] / 100.0
+        b += v * 10.0 + 0.5 * a * 100.0
+        v += a * 10.0
+    assert abs(X[-1, 0] - b) < 1e-8
+    assert abs(X[-1, 7] - v) < 1e-12
