@@ -36,6 +36,7 @@ from dynamics.se3 import exp_se3, log_se3
 from dynamics.so3 import exp_so3, hat, log_so3, vee
 from dynamics.tracking_errors import tracking_errors
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft, VscmgUnit
+from dynamics.vscmg_chaser import VscmgChaser
 from dynamics.yamanaka_ankersen import YamanakaAnkersen
 
 try:
@@ -65,6 +66,7 @@ __all__ = [
     "SolverError",
     "StateError",
     "TumblingTarget",
+    "VscmgChaser",
     "VscmgMode",
     "VscmgSpacecraft",
     "VscmgUnit",
