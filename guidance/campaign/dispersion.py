@@ -452,8 +452,9 @@ class CampaignSpec:
         sweep: grid of swept keys (``Sweep``, or a ``{key: [values]}`` dict).
         common_random_numbers: replicate ``r`` shares its draws across sweep points.
         name: campaign name (reports only).
-        context: JSON-serialisable description of what else defines the runs (e.g. the
-            scenario table without ``[dispersion]``); part of the identity checked on resume.
+        context: JSON-like description of what else defines the runs (e.g. the scenario
+            table without ``[dispersion]``; dates and other non-JSON values are stored as
+            their ``str``); part of the identity checked on resume.
     """
 
     seed: int
@@ -496,7 +497,9 @@ class CampaignSpec:
         if not isinstance(self.name, str):
             raise ScenarioError(f"campaign name must be a string, got {self.name!r}")
         try:
-            ctx = json.loads(json.dumps(dict(self.context), sort_keys=True, allow_nan=False))
+            ctx = json.loads(
+                json.dumps(dict(self.context), sort_keys=True, allow_nan=False, default=str)
+            )
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"campaign context must be JSON-serialisable: {exc}") from None
         object.__setattr__(self, "context", ctx)
