@@ -543,13 +543,26 @@ def propagate(
             if not np.all(np.isfinite(U)):
                 raise StateError("u contains NaN or inf")
 
+        if n_int == 1 or np.all(U == U[0]):
+            # Constant control: one continuous CVODES run with output at the grid points
+            # (no restarts, so no accumulated restart error on long conservative runs).
+            G = cvodes_integrator("propagate", ode, t, abstol, reltol, **opts)
+            try:
+                xf = G(x0=x0v, p=pv, u=np.tile(U[0][:, None], (1, n_int)))["xf"]
+            except RuntimeError as exc:
+                raise SolverError(
+                    f"CVODES failed propagating over [{t[0]:g}, {t[-1]:g}] s: {exc}"
+                ) from exc
+            X = np.vstack([x0v, np.asarray(xf, dtype=float).reshape(shape.nx, n_int).T])
+            return t.copy(), X
+
         def control(k: int, xk: NDArray[np.float64]) -> NDArray[np.float64]:
             del xk
             return U[k]
 
-    # One CVODES call per interval (restarted at every control switch), not one call with
-    # several output times: the latter is unreliable at tight tolerances when u jumps
-    # (casadi/casadi#3189), and the restart is what sample-and-hold means physically.
+    # Switching controls: one CVODES call per interval (restarted at every switch), not one
+    # call with several output times, which is unreliable at tight tolerances when u jumps
+    # (casadi/casadi#3189); the restart is what sample-and-hold means physically.
     F = cvodes_integrator("propagate_step", ode, None, abstol, reltol, **opts)
     X = np.empty((t.size, shape.nx))
     X[0] = x0v
