@@ -1,0 +1,45 @@
+"""Fly the project's guidance inside Basilisk (the Basilisk bridge; needs ``bsk`` to run).
+
+- :class:`ReferenceAdapter`: an exported ``guidance.reference.Reference`` (inertial or
+  target-LVLH frame) as the trackers' ``ReferenceSource`` (``sample_at(t)``).
+- :func:`make_tracker_module`: a Basilisk Python module running ``SE3Tracker`` each task
+  step (``SCStatesMsg`` in, ``CmdForceBodyMsg`` / ``CmdTorqueBodyMsg`` out, for an
+  ``extForceTorque`` effector); :class:`TrackerAttachment` wires it into
+  ``guidance.validation.basilisk_sim.run_basilisk``; :func:`run_tracker_in_basilisk`
+  runs it and returns a :class:`BridgeRun` with the tracking errors.
+- :func:`stated_bound` / :class:`TrackingBound`: the error the tracker guarantees inside
+  Basilisk from its disturbance bounds (uncompensated gravity such as J2, reference
+  interpolation, zero-order hold).
+- :class:`BridgeScenario`, :class:`ApproachSlew`: the LEO approach-and-slew example and its
+  TOML scenario (``scenarios/basilisk_bridge.toml``; ``python -m guidance.bridge FILE``).
+
+Basilisk is imported lazily (inside the functions that run it).
+"""
+
+from guidance.bridge.adapter import ReferenceAdapter, to_tracker_samples
+from guidance.bridge.basilisk_tracker import (
+    BridgeRun,
+    TrackerAttachment,
+    make_tracker_module,
+    run_tracker_in_basilisk,
+    spacecraft_on_reference,
+)
+from guidance.bridge.bounds import TrackingBound, gravity_acceleration, stated_bound
+from guidance.bridge.scenario import ApproachSlew, BridgeResult, BridgeScenario, leo_orbit
+
+__all__ = [
+    "ApproachSlew",
+    "BridgeResult",
+    "BridgeRun",
+    "BridgeScenario",
+    "ReferenceAdapter",
+    "TrackerAttachment",
+    "TrackingBound",
+    "gravity_acceleration",
+    "leo_orbit",
+    "make_tracker_module",
+    "run_tracker_in_basilisk",
+    "spacecraft_on_reference",
+    "stated_bound",
+    "to_tracker_samples",
+]
