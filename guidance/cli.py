@@ -103,6 +103,37 @@ def _add_validate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=run)
 
 
+def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "bridge",
+        help="fly our SE(3) tracker inside a Basilisk simulation along a reference",
+        description=(
+            "Run a Basilisk-bridge scenario (e.g. scenarios/basilisk_bridge.toml): Basilisk "
+            "propagates the chaser (point mass + J2, extForceTorque) while our SE(3) tracker "
+            "runs as a Basilisk Python module following the scenario's reference; prints the "
+            "tracking errors against the stated bound. Needs the 'validation' extra. Exit "
+            "status 1 when an error leaves its bound."
+        ),
+    )
+    p.add_argument("scenario", help="bridge scenario TOML file")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="shorten the run")
+    p.add_argument(
+        "--export-reference", metavar="PATH", default=None, help="write the reference (NPZ)"
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.bridge.__main__ import main as bridge_main
+
+        argv = [args.scenario]
+        if args.duration is not None:
+            argv += ["--duration", str(args.duration)]
+        if args.export_reference:
+            argv += ["--export-reference", args.export_reference]
+        return bridge_main(argv)
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -115,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
     _add_simulate(sub)
     _add_validate(sub)
+    _add_bridge(sub)
     return parser
 
 

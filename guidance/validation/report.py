@@ -20,11 +20,6 @@ from guidance.validation.registry import CaseResult, Status
 
 __all__ = ["ValidationReport", "write_case_plot", "write_report"]
 
-_NOT_COVERED = (
-    "Not covered yet (later slices, same registry): spacecraft with reaction wheels and "
-    "with VSCMGs (`dynamics.vscmg`) against Basilisk's `reactionWheelStateEffector` and "
-    "`vscmgStateEffector`."
-)
 
 
 @dataclass
@@ -164,7 +159,7 @@ def _markdown(report: ValidationReport) -> str:
             f"| [{_cell(c.title)}](#{c.name}) | {c.group} | {c.status.value.upper()} | {ratio} | "
             f"{c.elapsed_s:.2f} |"
         )
-    lines += ["", _NOT_COVERED, "", "## Conventions: Basilisk -> project", ""]
+    lines += ["", "## Conventions: Basilisk -> project", ""]
     lines += ["| Basilisk | project | mapping |", "| --- | --- | --- |"]
     lines += [
         f"| {_cell(r.basilisk)} | {_cell(r.ours)} | {_cell(r.mapping)} |" for r in CONVERSIONS
