@@ -457,7 +457,12 @@ class DockingNmpc:
         P = self.parameters(XT, goal)
         w0 = self._free_drift_guess(xv)
         lbx, ubx = self._bounds_x0(xv[:NX])
-        sol = self._cold(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
+        try:
+            sol = self._cold(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg)
+        except RuntimeError as exc:
+            elapsed = time.perf_counter() - t0
+            return self._solution(None, P, XT, SolveStatus.FAILED, f"ipopt raised: {exc}",
+                                  elapsed, 0.0, elapsed, 0, 0)  # fmt: skip
         st = self._cold.stats()
         w = np.asarray(sol["x"], dtype=float).reshape(-1)
         ok = bool(st.get("success", False)) and bool(np.all(np.isfinite(w)))
@@ -499,7 +504,8 @@ class DockingNmpc:
 
     def _shift(self) -> None:
         lay = self.layout
-        assert self._w is not None  # internal invariant: callers check has_plan
+        if self._w is None:
+            return
         X, U = lay.split(self._w)
         x_last = np.asarray(self.sf.chaser_step(X[:, -1], U[:NU_PHYS, -1])).reshape(-1)
         self._w = lay.shift_w(self._w, x_last)
@@ -565,7 +571,8 @@ class DockingNmpc:
 
     def _feedback_sqp(self, x0: Arr, max_iter: int) -> NmpcSolution:
         qp = self._qp
-        assert qp is not None and self._w is not None and self._P is not None
+        if qp is None or self._w is None or self._P is None:
+            raise OcpDefinitionError("internal: SQP feedback without QP, plan or parameters")
         prep = self._prep_time
         t_start = time.perf_counter()
         data = self._prepared
@@ -579,7 +586,12 @@ class DockingNmpc:
         status, msg = SolveStatus.MAX_ITER, ""
         t_fb0 = time.perf_counter()
         while True:
-            s = qp.feedback(data, x0, lam_x, lam_a)
+            try:
+                s = qp.feedback(data, x0, lam_x, lam_a)
+            except RuntimeError as exc:  # a solver exception is a failed sample, not a crash
+                fb = time.perf_counter() - t_fb0
+                return self._fail(SolveStatus.FAILED, f"QP solver raised: {exc}", prep, fb, it,
+                                  qp_it)  # fmt: skip
             it += 1
             qp_it += max(s.iterations, 0)
             msg = f"hpipm status {s.status}"
@@ -604,13 +616,18 @@ class DockingNmpc:
 
     def _feedback_nlpsol(self, x0: Arr) -> NmpcSolution:
         solver = self._solver
-        assert solver is not None and self._w is not None and self._P is not None
+        if solver is None or self._w is None or self._P is None:
+            raise OcpDefinitionError("internal: NLP feedback without solver, plan or parameters")
         w0 = self._w.copy()
         w0[:NX] = x0
         lbx, ubx = self._bounds_x0(x0)
         t0 = time.perf_counter()
-        sol = solver(x0=w0, p=self._P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
-                     lam_x0=self._lam_x, lam_g0=self._lam_g)  # fmt: skip
+        try:
+            sol = solver(x0=w0, p=self._P, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg,
+                         lam_x0=self._lam_x, lam_g0=self._lam_g)  # fmt: skip
+        except RuntimeError as exc:
+            return self._fail(SolveStatus.FAILED, f"{self.config.mode.value} raised: {exc}",
+                              self._prep_time, time.perf_counter() - t0)  # fmt: skip
         fb = time.perf_counter() - t0
         st = solver.stats()
         w = np.asarray(sol["x"], dtype=float).reshape(-1)
