@@ -1,0 +1,180 @@
+"""Closed-loop tests of the docking NMPC (guidance.nmpc_controller) against the truth plant:
+docking with a tumbling target under noise and model mismatch, the fallback chain
+(shifted plan, then the safe PD hold) never passing NaN, sensor dropouts, setup errors."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dynamics.batched import quat_to_rot
+from dynamics.rigid_body import RigidBodyParams
+from guidance.closed_loop import (
+    ControlStatus,
+    DockingSuccessCriteria,
+    SafetyMonitor,
+    TerminationStatus,
+    run_closed_loop,
+)
+from guidance.closed_loop import ApproachCone as SafetyCone
+from guidance.closed_loop.status import code_of
+from guidance.nmpc_controller import FallbackPolicy, NmpcDockingController, model_state
+from guidance.plant import (
+    ActuatorModel,
+    DockingPort,
+    InitialConditions,
+    ModelMismatch,
+    RelativeState,
+    SensorModel,
+    TruthPlant,
+    TruthPlantConfig,
+    circular_orbit,
+)
+from ocp.nmpc import InfeasibleConfigurationError, NmpcConfig, NmpcMode
+from ocp.nmpc_phases import ApproachPlan
+from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+
+CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
+TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")
+PORT_C = DockingPort((0.8, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), "chaser port")
+PORT_T = DockingPort((0.0, -1.5, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), "target port")
+ORBIT = circular_orbit(500e3, math.radians(51.6))
+TUMBLE = np.radians([0.5, 1.0, 2.0])  # 2.3 deg/s
+KEEP_OUT_R = 5.0
+LIMITS = ActuatorLimits(5.0, 0.5)
+CONS = PathConstraints(KeepOutZone(KEEP_OUT_R, margin_fraction=0.15),
+                       ApproachCone(math.radians(25.0), math.radians(5.0)))  # fmt: skip
+PLAN = ApproachPlan(hold_standoff_m=6.0, approach_speed_m_s=0.05)
+CRITERIA = DockingSuccessCriteria(0.05, 0.03, math.radians(3.0), math.radians(3.0),
+                                  math.radians(1.0), dwell_time_s=3.0)  # fmt: skip
+SAFETY = SafetyMonitor(KEEP_OUT_R, SafetyCone.from_port(PORT_T, math.radians(30.0)), 300.0)
+SENSORS = SensorModel(position_sigma_m=0.01, velocity_sigma_m_s=1e-3, attitude_sigma_rad=1e-3,
+                      rate_sigma_rad_s=1e-4, seed=3)  # fmt: skip
+#: 5 % chaser mass, 5-7 % inertia errors on both bodies (the target's tumble prediction too)
+MISMATCH = ModelMismatch(1.05, (0.93, 1.06, 0.95), 1.0, (1.07, 0.95, 1.04))
+
+
+def _plant(rho: Any = (10.0, -40.0, 5.0), **cfg: Any) -> TruthPlant:
+    ic = InitialConditions(ORBIT, rho, target_rate_body_rad_s=TUMBLE)
+    base: dict[str, Any] = dict(actuators=ActuatorModel(force_max_N=5.0, torque_max_Nm=0.5),
+                                sensors=SENSORS, mismatch=MISMATCH)  # fmt: skip
+    base.update(cfg)
+    return TruthPlant(TruthPlantConfig(CHASER, TARGET, **base), ic)
+
+
+def _controller(plant: TruthPlant, **cfg: Any) -> NmpcDockingController:
+    policy = cfg.pop("policy", None)
+    return NmpcDockingController.for_plant(
+        plant, PORT_C, PORT_T, LIMITS, CONS,
+        NmpcConfig(**{"N": 40, "sample_time_s": 1.0, "mode": NmpcMode.RTI, **cfg}), PLAN,
+        policy,
+    )  # fmt: skip
+
+
+def _cm_outside_corridor(rel: np.ndarray) -> np.ndarray:
+    """Per logged truth row: chaser CM inside the keep-out sphere and outside the 30 deg
+    cone (what SafetyMonitor forbids), recomputed independently from the logged truth."""
+    out = np.zeros(len(rel), dtype=bool)
+    apex, axis = np.asarray(PORT_T.position_m), np.asarray(PORT_T.axis)
+    for i, row in enumerate(rel):
+        rho, q_t = row[0:3], row[10:14]
+        r = quat_to_rot(q_t).T @ rho
+        d = r - apex
+        inside_cone = d @ axis >= np.linalg.norm(d) * math.cos(math.radians(30.0))
+        out[i] = np.linalg.norm(rho) < KEEP_OUT_R and not inside_cone
+    return out
+
+
+def test_nmpc_docks_with_tumbling_target_on_truth_plant() -> None:
+    """THE headline case: the target tumbles at 2.3 deg/s (full-body gravity gradient, J2),
+    the chaser starts 41 m away; 5 N / 0.5 N m per-axis saturation, sensor noise (1 cm,
+    1 mm/s, 1 mrad, 1e-4 rad/s), 5 % mass and 5-7 % inertia mismatch of BOTH bodies in the
+    controller. The RTI NMPC (N = 40 x 1 s) reaches the hold point, switches to the glide
+    slope and docks: every capture criterion (2.5-cm class port error < 5 cm, speed < 3 cm/s,
+    misalignment < 3 deg, rate < 1 deg/s) holds for 3 s on the TRUE plant; the truth never
+    violates the hard keep-out/corridor rule (re-derived from the logged truth here)."""
+    plant = _plant()
+    ctrl = _controller(plant)
+    res = run_closed_loop(plant, ctrl, 600.0, success_criteria=CRITERIA, ports=(PORT_C, PORT_T),
+                          safety=SAFETY, progress=False)  # fmt: skip
+    assert res.status is TerminationStatus.DOCKED, res.reason
+    e = res.final_errors
+    assert e is not None
+    assert e.position_error_m < 0.05 and e.relative_speed_m_s < 0.03
+    assert e.axis_misalignment_rad < math.radians(3.0)
+    assert not np.any(_cm_outside_corridor(res.log["rel_truth"]))
+    assert res.t_end < 400.0
+    # delta-v: at least the straight-line transfer, and bounded (measured: ~5.1 m/s)
+    assert 0.5 < res.delta_v_m_s < 10.0
+    assert res.fallbacks["guard"] == {}
+    statuses = res.fallbacks["controller_status"]
+    assert statuses.get("ok", 0) >= 0.95 * res.steps
+    assert "fallback_safe" not in statuses
+
+
+def test_failing_solver_uses_shifted_plan_then_safe_fallback() -> None:
+    """A QP that can never converge (one interior-point iteration): after the cold start the
+    command comes from the shifted plan for exactly max_shifted_steps samples
+    (FALLBACK_SHIFTED_PLAN), then from the safe PD hold (FALLBACK_SAFE), with the cause in
+    the events; no NaN ever reaches the plant and the loop's guard never fires."""
+    plant = _plant(rho=(6.0, -25.0, 3.0))
+    ctrl = _controller(plant, hpipm_options={"iter_max": 1},
+                       policy=FallbackPolicy(max_shifted_steps=4, retry_every=1000))
+    res = run_closed_loop(plant, ctrl, 20.0, ports=(PORT_C, PORT_T), safety=SAFETY,
+                          progress=False)  # fmt: skip
+    log = res.log
+    st = log["controller_status"][log.commanded_rows].astype(int)
+    shifted = code_of(ControlStatus.FALLBACK_SHIFTED_PLAN)
+    safe = code_of(ControlStatus.FALLBACK_SAFE)
+    assert list(st[:4]) == [shifted] * 4
+    assert np.all(st[4:] == safe) and len(st) == 20
+    assert np.all(np.isfinite(log["u_command"][log.commanded_rows]))
+    assert res.fallbacks["guard"] == {}
+    msgs = [ev["message"] for ev in log.events if ev["kind"] == "controller_event"]
+    assert any("QP failed" in m and "shifted previous plan" in m for m in msgs)
+    assert any("SAFE FALLBACK" in m for m in msgs)
+
+
+def test_nan_measurement_falls_back_to_the_shifted_plan_and_recovers() -> None:
+    """A 3-sample sensor dropout (NaN measurement forwarded to the controller): the shifted
+    plan flies those samples (stated cause), then the NMPC resumes (OK)."""
+    plant = _plant(rho=(6.0, -25.0, 3.0))
+    ctrl = _controller(plant)
+
+    def dropout(k: int, m: RelativeState) -> RelativeState:
+        if 5 <= k < 8:
+            return m._replace(rho=np.full(3, np.nan))
+        return m
+
+    res = run_closed_loop(plant, ctrl, 15.0, ports=(PORT_C, PORT_T), progress=False,
+                          measurement_hook=dropout, forward_nonfinite_measurements=True)
+    st = res.log["controller_status"][res.log.commanded_rows].astype(int)
+    assert list(st[5:8]) == [code_of(ControlStatus.FALLBACK_SHIFTED_PLAN)] * 3
+    assert np.all(st[8:] == code_of(ControlStatus.OK))
+    assert np.all(np.isfinite(res.log["u_command"][res.log.commanded_rows]))
+    msgs = [ev["message"] for ev in res.log.events if ev["kind"] == "controller_event"]
+    assert sum("measurement has NaN/inf" in m for m in msgs) == 3
+
+
+def test_impossible_configuration_is_refused_before_the_first_step() -> None:
+    """0.5 N on 150 kg cannot hold a point 8 m from a target tumbling at 2.3 deg/s
+    (needs ~1.4e-2 m/s^2, has 3.3e-3): reset raises InfeasibleConfigurationError, so the
+    run stops before any command is applied."""
+    plant = _plant()
+    ctrl = NmpcDockingController.for_plant(plant, PORT_C, PORT_T, ActuatorLimits(0.5, 0.5),
+                                           CONS, NmpcConfig(N=20), PLAN)  # fmt: skip
+    with pytest.raises(InfeasibleConfigurationError, match="cannot follow the tumbling"):
+        run_closed_loop(plant, ctrl, 10.0, progress=False)
+    assert plant.t == 0.0
+
+
+def test_model_state_is_a_reordering() -> None:
+    """The measurement's fields map one-to-one onto the DockingModel layout."""
+    m = RelativeState(0.0, np.arange(3.0), np.arange(3.0, 6.0), np.array([1.0, 0, 0, 0]),
+                      np.array([0.0, 1, 0, 0]), np.arange(6.0, 9.0), np.arange(9.0, 12.0))
+    x = model_state(m)
+    assert np.array_equal(x, np.concatenate([np.arange(6.0), [1, 0, 0, 0], np.arange(6.0, 9.0),
+                                             [0, 1, 0, 0], np.arange(9.0, 12.0)]))
