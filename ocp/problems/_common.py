@@ -1,0 +1,330 @@
+"""Pieces shared by the problem families: discretisation spec, horizon spec, re-simulation.
+
+Everything here is SI. The problem builders (:mod:`ocp.problems.docking`,
+:mod:`ocp.problems.slew`, :mod:`ocp.problems.transfer`) take a :class:`Discretisation` and a
+:class:`Horizon` and re-simulate their optimal controls with CVODES through
+:func:`resimulate` (sample-and-hold on the NLP's own intervals, refined between nodes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.gravity import EARTH
+from dynamics.integrators import RKMethod, propagate
+from ocp.collocation import CollocationScheme, DirectCollocation
+from ocp.errors import OcpDefinitionError
+from ocp.multiple_shooting import MultipleShooting
+from ocp.problem import OptimalControlProblem
+from ocp.solvers import SolverConfig
+from ocp.transcription import Transcription
+
+Arr = NDArray[np.float64]
+
+#: IPOPT settings used by the problem builders unless a SolverConfig is given: tight
+#: tolerance, adaptive barrier (fewer iterations on these problems) and a generous limit.
+DEFAULT_IPOPT: dict[str, Any] = {"tol": 1e-8, "max_iter": 1000, "mu_strategy": "adaptive"}
+
+
+def default_solver() -> SolverConfig:
+    """IPOPT with :data:`DEFAULT_IPOPT`."""
+    return SolverConfig.ipopt(DEFAULT_IPOPT)
+
+
+class TranscriptionMethod(Enum):
+    """Which direct transcription to use."""
+
+    MULTIPLE_SHOOTING = "multiple_shooting"  #: RK map per interval (ocp.MultipleShooting)
+    COLLOCATION = "collocation"  #: orthogonal collocation (ocp.DirectCollocation)
+
+    @classmethod
+    def parse(cls, value: TranscriptionMethod | str) -> TranscriptionMethod:
+        """Member from a member or its value (case-insensitive)."""
+        if isinstance(value, TranscriptionMethod):
+            return value
+        try:
+            return cls(str(value).strip().lower())
+        except ValueError:
+            raise OcpDefinitionError(
+                f"Discretisation.method = {value!r} is invalid: use 'multiple_shooting' or "
+                "'collocation'"
+            ) from None
+
+
+def _finite(value: Any, label: str, unit: str) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise OcpDefinitionError(f"{label} = {value!r} {unit} must be finite")
+    return v
+
+
+def _int_at_least(value: Any, lo: int, label: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
+        raise OcpDefinitionError(f"{label} = {value!r} is invalid: it must be an integer >= {lo}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """How the continuous problem becomes an NLP.
+
+    Attributes:
+        N: number of uniform intervals (>= 1); controls are constant on each.
+        method: multiple shooting or direct collocation.
+        n_substeps: RK steps per interval (multiple shooting), >= 1.
+        rk_method: explicit RK method name (multiple shooting), e.g. ``'rk4'``.
+        degree: collocation polynomial degree, 1..5.
+        scheme: collocation points, ``'radau'`` or ``'legendre'``.
+    """
+
+    N: int = 40
+    method: TranscriptionMethod | str = TranscriptionMethod.MULTIPLE_SHOOTING
+    n_substeps: int = 4
+    rk_method: str = "rk4"
+    degree: int = 3
+    scheme: str = "radau"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "N", _int_at_least(self.N, 1, "Discretisation.N"))
+        object.__setattr__(self, "method", TranscriptionMethod.parse(self.method))
+        object.__setattr__(
+            self, "n_substeps", _int_at_least(self.n_substeps, 1, "Discretisation.n_substeps")
+        )
+        try:
+            RKMethod.parse(self.rk_method)
+        except ValueError as exc:
+            raise OcpDefinitionError(f"Discretisation.rk_method: {exc}") from exc
+        deg = _int_at_least(self.degree, 1, "Discretisation.degree")
+        if deg > 5:
+            raise OcpDefinitionError(f"Discretisation.degree = {deg} is invalid: use 1..5")
+        object.__setattr__(self, "degree", deg)
+        try:
+            CollocationScheme(str(self.scheme).lower())
+        except ValueError:
+            raise OcpDefinitionError(
+                f"Discretisation.scheme = {self.scheme!r} is invalid: use 'radau' or 'legendre'"
+            ) from None
+
+    def transcription(self) -> Transcription:
+        """The :class:`~ocp.transcription.Transcription` object this spec describes."""
+        if self.method is TranscriptionMethod.MULTIPLE_SHOOTING:
+            return MultipleShooting(self.N, n_substeps=self.n_substeps, method=self.rk_method)
+        return DirectCollocation(self.N, degree=self.degree, scheme=self.scheme)
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Fixed or free horizon length [s].
+
+    Build with :meth:`fixed` or :meth:`free`. A free horizon is optimised in
+    ``[lower_s, upper_s]``; ``guess_s`` (optional) starts the solver.
+
+    Attributes:
+        fixed_s: the fixed length [s] (``None`` for a free horizon).
+        lower_s, upper_s: bounds of a free horizon [s], ``0 < lower_s <= upper_s``.
+        guess_s: initial guess of a free horizon [s] (``None``: the problem estimates one).
+    """
+
+    fixed_s: float | None = None
+    lower_s: float | None = None
+    upper_s: float | None = None
+    guess_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.fixed_s is not None:
+            if self.lower_s is not None or self.upper_s is not None or self.guess_s is not None:
+                raise OcpDefinitionError(
+                    "Horizon: give either fixed_s or (lower_s, upper_s[, guess_s]), not both"
+                )
+            T = float(self.fixed_s)
+            if not math.isfinite(T) or T <= 0.0:
+                raise OcpDefinitionError(
+                    f"Horizon.fixed_s = {self.fixed_s!r} s is invalid: it must be finite and > 0"
+                )
+            object.__setattr__(self, "fixed_s", T)
+            return
+        if self.lower_s is None or self.upper_s is None:
+            raise OcpDefinitionError(
+                "Horizon: give fixed_s, or both lower_s and upper_s for a free horizon"
+            )
+        lo, hi = float(self.lower_s), float(self.upper_s)
+        if not (math.isfinite(lo) and lo > 0.0):
+            raise OcpDefinitionError(
+                f"Horizon.lower_s = {self.lower_s!r} s is invalid: it must be finite and > 0"
+            )
+        if not (math.isfinite(hi) and hi >= lo):
+            raise OcpDefinitionError(
+                f"Horizon.upper_s = {self.upper_s!r} s is invalid: it must be finite and >= "
+                f"lower_s = {lo:g} s"
+            )
+        object.__setattr__(self, "lower_s", lo)
+        object.__setattr__(self, "upper_s", hi)
+        if self.guess_s is not None:
+            g = float(self.guess_s)
+            if not (math.isfinite(g) and lo <= g <= hi):
+                raise OcpDefinitionError(
+                    f"Horizon.guess_s = {self.guess_s!r} s is invalid: it must lie in "
+                    f"[lower_s, upper_s] = [{lo:g}, {hi:g}] s"
+                )
+            object.__setattr__(self, "guess_s", g)
+
+    @classmethod
+    def fixed(cls, T_s: float) -> Horizon:
+        """A fixed horizon of ``T_s`` seconds."""
+        return cls(fixed_s=T_s)
+
+    @classmethod
+    def free(cls, lower_s: float, upper_s: float, guess_s: float | None = None) -> Horizon:
+        """A free horizon in ``[lower_s, upper_s]`` seconds."""
+        return cls(lower_s=lower_s, upper_s=upper_s, guess_s=guess_s)
+
+    @property
+    def is_free(self) -> bool:
+        """Whether the horizon length is a decision variable."""
+        return self.fixed_s is None
+
+    def apply(self, prob: OptimalControlProblem, guess_s: float) -> None:
+        """Set this horizon on ``prob``; ``guess_s`` is used when no guess was given."""
+        if self.fixed_s is not None:
+            prob.set_horizon(self.fixed_s)
+            return
+        lo, hi = float(self.lower_s), float(self.upper_s)  # type: ignore[arg-type]
+        g = self.guess_s if self.guess_s is not None else float(np.clip(guess_s, lo, hi))
+        prob.set_free_horizon(lo, hi, g)
+
+
+class LimitKind(Enum):
+    """Shape of an actuator limit."""
+
+    PER_AXIS = "per_axis"  #: ``|u_i| <= u_max_i`` on each body axis (a box)
+    NORM = "norm"  #: ``|u|_2 <= u_max`` (a ball)
+
+    @classmethod
+    def parse(cls, value: LimitKind | str, label: str) -> LimitKind:
+        """Member from a member or its value."""
+        if isinstance(value, LimitKind):
+            return value
+        try:
+            return cls(str(value).strip().lower())
+        except ValueError:
+            raise OcpDefinitionError(
+                f"{label} = {value!r} is invalid: use 'per_axis' or 'norm'"
+            ) from None
+
+
+@dataclass(frozen=True)
+class TargetOrbit:
+    """The target's Keplerian orbit.
+
+    Attributes:
+        semi_major_axis_m: semi-major axis (the radius of a circular orbit) [m], > 0.
+        eccentricity: in ``[0, 1)``; ``> 0`` adds the true anomaly to the state.
+        true_anomaly_rad: the target's true anomaly at ``t = 0`` [rad] (eccentric only).
+        mu_m3_s2: gravitational parameter [m^3/s^2] (Earth by default).
+    """
+
+    semi_major_axis_m: float
+    eccentricity: float = 0.0
+    true_anomaly_rad: float = 0.0
+    mu_m3_s2: float = EARTH.mu
+
+    def __post_init__(self) -> None:
+        a = float(self.semi_major_axis_m)
+        if not math.isfinite(a) or a <= 0.0:
+            raise OcpDefinitionError(
+                f"TargetOrbit.semi_major_axis_m = {self.semi_major_axis_m!r} m is invalid: "
+                "it must be finite and > 0"
+            )
+        e = float(self.eccentricity)
+        if not math.isfinite(e) or not 0.0 <= e < 1.0:
+            raise OcpDefinitionError(
+                f"TargetOrbit.eccentricity = {self.eccentricity!r} is invalid: it must be in "
+                "[0, 1)"
+            )
+        mu = float(self.mu_m3_s2)
+        if not math.isfinite(mu) or mu <= 0.0:
+            raise OcpDefinitionError(f"TargetOrbit.mu_m3_s2 = {self.mu_m3_s2!r} must be > 0")
+        if a * (1.0 - e) <= 0.0:
+            raise OcpDefinitionError("TargetOrbit: perigee radius a (1 - e) must be > 0")
+        object.__setattr__(self, "semi_major_axis_m", a)
+        object.__setattr__(self, "eccentricity", e)
+        object.__setattr__(
+            self, "true_anomaly_rad",
+            _finite(self.true_anomaly_rad, "TargetOrbit.true_anomaly_rad", "rad"),
+        )  # fmt: skip
+        object.__setattr__(self, "mu_m3_s2", mu)
+
+    @classmethod
+    def circular(cls, radius_m: float, mu_m3_s2: float = EARTH.mu) -> TargetOrbit:
+        """A circular orbit of radius ``radius_m`` [m]."""
+        return cls(semi_major_axis_m=radius_m, mu_m3_s2=mu_m3_s2)
+
+    @property
+    def mean_motion(self) -> float:
+        """``sqrt(mu / a^3)`` [rad/s]."""
+        return math.sqrt(self.mu_m3_s2 / self.semi_major_axis_m**3)
+
+
+
+def fine_grid(T: float, N: int, per_interval: int) -> Arr:
+    """Uniform grid on ``[0, T]`` with ``per_interval`` steps inside each of ``N`` intervals."""
+    return np.linspace(0.0, T, N * per_interval + 1)
+
+
+def resimulate(
+    ode: ca.Function,
+    x0: Any,
+    T: float,
+    U: Arr,
+    p: Any = None,
+    per_interval: int = 10,
+    abstol: float = 1e-10,
+    reltol: float = 1e-10,
+) -> tuple[Arr, Arr, Arr]:
+    """Re-simulate piecewise-constant controls with CVODES on a refined grid.
+
+    Args:
+        ode: ``ode(x, u, p) -> xdot``.
+        x0: initial state.
+        T: horizon [s]; the controls ``U`` (``(nu, N)``) are held on ``[k T/N, (k+1) T/N)``.
+        p: the ODE parameter (``None`` when empty).
+        per_interval: output points inside each interval (>= 1).
+
+    Returns:
+        ``(t, X, Uf)``: the refined grid ``(M+1,)``, the CVODES states ``(nx, M+1)`` and the
+        control held on each refined step ``(nu, M)``.
+    """
+    U = np.asarray(U, dtype=float)
+    N = U.shape[1]
+    t = fine_grid(T, N, per_interval)
+    Uf = np.repeat(U, per_interval, axis=1)
+    dt = T / (N * per_interval)
+
+    def held(tk: float, _x: Arr) -> Arr:
+        return Uf[:, min(int(round(tk / dt)), Uf.shape[1] - 1)]
+
+    # a callable control restarts CVODES at every grid point: the BDF history never spans
+    # a control discontinuity (one integrator over the whole grid fails its error test at
+    # bang-bang switches with tight tolerances)
+    _, X = propagate(ode, x0, t, u=held, p=p, abstol=abstol, reltol=reltol)
+    return t, X.T, Uf
+
+
+__all__ = [
+    "DEFAULT_IPOPT",
+    "Discretisation",
+    "Horizon",
+    "LimitKind",
+    "TargetOrbit",
+    "TranscriptionMethod",
+    "default_solver",
+    "fine_grid",
+    "resimulate",
+]

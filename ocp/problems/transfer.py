@@ -1,0 +1,402 @@
+"""Translational transfers in the target's LVLH frame: CW or exact nonlinear relative motion.
+
+:class:`TransferProblem` builds ONE parametric NLP (initial and final LVLH states are
+parameters) for a point-mass chaser with an acceleration control ``u`` [m/s^2] (LVLH):
+
+- model ``'cw'``: Clohessy-Wiltshire (:mod:`dynamics.cw`, circular orbit);
+- model ``'nonlinear'``: exact two-body relative motion (:mod:`dynamics.relative_nonlinear`),
+  circular (state ``[rho, v]``) or eccentric (state ``[rho, v, nu]``, the true anomaly
+  carried along, its initial value the parameter ``nu0``).
+
+Objectives (weighted sum; each term in its own units, so choose weights accordingly):
+``time_weight T`` [s], ``energy_weight int |u|^2 dt`` [m^2/s^3] (the cost of
+``ClohessyWiltshire.min_energy_transfer``), ``fuel_weight int |u| dt`` [m/s] with the L2
+norm (Euclidean delta-v, slack ``s >= |u|_2``) or the L1 norm (per-axis thrusters, slacks
+``-s <= u <= s``). Thrust bound per axis or on the norm. Typical uses: fixed-time minimum
+energy, bounded-thrust minimum fuel, free-time minimum time.
+
+The initial guess is the analytic CW minimum-energy transfer (:func:`ocp.problems.guesses.
+cw_min_energy_guess`) for the horizon guess (for minimum time, twice the bang-bang
+double-integrator time ``2 sqrt(|dr|_inf / a_max)``); :meth:`TransferProblem.verify`
+re-simulates the controls with CVODES.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.cw import ClohessyWiltshire
+from dynamics.relative_nonlinear import CircularRelativeMotion, EllipticRelativeMotion
+from dynamics.validation import as_vector
+from dynamics.yamanaka_ankersen import YamanakaAnkersen
+from ocp.errors import OcpDefinitionError
+from ocp.initial_guess import InitialGuess
+from ocp.problem import OptimalControlProblem
+from ocp.problems._common import (
+    Discretisation,
+    Horizon,
+    LimitKind,
+    TargetOrbit,
+    default_solver,
+    resimulate,
+)
+from ocp.problems.guesses import cw_min_energy_guess
+from ocp.result import OcpResult
+from ocp.solvers import SolverConfig
+from ocp.transcription import TranscribedOcp
+
+Arr = NDArray[np.float64]
+
+#: Nominal scales of the LVLH state [m, m/s] used unless the spec's states are larger.
+MIN_POSITION_SCALE = 10.0
+MIN_VELOCITY_SCALE = 0.01
+
+
+@dataclass(frozen=True)
+class TransferObjective:
+    """``J = time_weight T + energy_weight int |u|^2 dt + fuel_weight int |u|_norm dt``.
+
+    Attributes:
+        time_weight: weight of ``T`` [s].
+        energy_weight: weight of ``int |u|_2^2 dt`` [m^2/s^3].
+        fuel_weight: weight of ``int |u| dt`` [m/s].
+        fuel_norm: ``'l2'`` (Euclidean delta-v) or ``'l1'`` (sum of per-axis delta-v).
+    """
+
+    time_weight: float = 0.0
+    energy_weight: float = 1.0
+    fuel_weight: float = 0.0
+    fuel_norm: str = "l2"
+
+    def __post_init__(self) -> None:
+        for name in ("time_weight", "energy_weight", "fuel_weight"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or v < 0.0:
+                raise OcpDefinitionError(
+                    f"objective.{name} = {getattr(self, name)!r} must be finite and >= 0"
+                )
+            object.__setattr__(self, name, v)
+        if self.time_weight == self.energy_weight == self.fuel_weight == 0.0:
+            raise OcpDefinitionError("objective: all weights are 0")
+        norm = str(self.fuel_norm).strip().lower()
+        if norm not in ("l1", "l2"):
+            raise OcpDefinitionError(
+                f"objective.fuel_norm = {self.fuel_norm!r} is invalid: use 'l1' or 'l2'"
+            )
+        object.__setattr__(self, "fuel_norm", norm)
+
+    @classmethod
+    def minimum_energy(cls) -> TransferObjective:
+        """``int |u|^2 dt``."""
+        return cls(energy_weight=1.0)
+
+    @classmethod
+    def minimum_fuel(cls, norm: str = "l2") -> TransferObjective:
+        """``int |u| dt`` (L2 or L1)."""
+        return cls(energy_weight=0.0, fuel_weight=1.0, fuel_norm=norm)
+
+    @classmethod
+    def minimum_time(cls) -> TransferObjective:
+        """``T``."""
+        return cls(time_weight=1.0, energy_weight=0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class TransferSpec:
+    """A relative-motion transfer ``x0 -> xf`` (module docstring). SI units, LVLH.
+
+    Attributes:
+        orbit: the target's orbit (CW needs ``eccentricity == 0``).
+        x0, xf: initial / final LVLH state ``[x, y, z, vx, vy, vz]`` [m, m/s].
+        horizon: fixed or free.
+        objective: weighted objective.
+        accel_max_m_s2: thrust acceleration bound (one number or 3 per-axis values), or
+            ``None`` (unbounded; not allowed with a time objective).
+        accel_limit: ``'per_axis'`` or ``'norm'``.
+        model: ``'cw'`` or ``'nonlinear'``.
+        discretisation: N, method.
+    """
+
+    orbit: TargetOrbit
+    x0: Any
+    xf: Any
+    horizon: Horizon
+    objective: TransferObjective = field(default_factory=TransferObjective.minimum_energy)
+    accel_max_m_s2: Any = None
+    accel_limit: LimitKind | str = LimitKind.PER_AXIS
+    model: str = "nonlinear"
+    discretisation: Discretisation = field(default_factory=Discretisation)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.orbit, TargetOrbit):
+            raise OcpDefinitionError("TransferSpec.orbit must be a TargetOrbit")
+        if not isinstance(self.horizon, Horizon):
+            raise OcpDefinitionError("TransferSpec.horizon must be a Horizon")
+        if not isinstance(self.discretisation, Discretisation):
+            raise OcpDefinitionError("TransferSpec.discretisation must be a Discretisation")
+        x0 = np.array(as_vector(self.x0, 6, "TransferSpec.x0"))
+        xf = np.array(as_vector(self.xf, 6, "TransferSpec.xf"))
+        x0.setflags(write=False)
+        xf.setflags(write=False)
+        object.__setattr__(self, "x0", x0)
+        object.__setattr__(self, "xf", xf)
+        model = str(self.model).strip().lower()
+        if model not in ("cw", "nonlinear"):
+            raise OcpDefinitionError(
+                f"TransferSpec.model = {self.model!r} is invalid: use 'cw' or 'nonlinear'"
+            )
+        if model == "cw" and self.orbit.eccentricity > 0.0:
+            raise OcpDefinitionError(
+                "TransferSpec.model = 'cw' needs a circular orbit (orbit.eccentricity = 0)"
+            )
+        object.__setattr__(self, "model", model)
+        kind = LimitKind.parse(self.accel_limit, "TransferSpec.accel_limit")
+        object.__setattr__(self, "accel_limit", kind)
+        if self.accel_max_m_s2 is not None:
+            arr = np.asarray(self.accel_max_m_s2, dtype=float).reshape(-1)
+            if kind is LimitKind.NORM and arr.size != 1:
+                raise OcpDefinitionError("TransferSpec.accel_max_m_s2: a norm bound is 1 number")
+            if arr.size == 1:
+                arr = np.full(3, float(arr[0]))
+            if arr.size != 3 or np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
+                raise OcpDefinitionError(
+                    f"TransferSpec.accel_max_m_s2 = {self.accel_max_m_s2!r} is invalid: one "
+                    "number or 3 values, each finite and > 0 [m/s^2]"
+                )
+            arr.setflags(write=False)
+            object.__setattr__(self, "accel_max_m_s2", arr)
+        if self.objective.time_weight > 0.0:
+            if not self.horizon.is_free:
+                raise OcpDefinitionError(
+                    "TransferSpec.objective has a time term but the horizon is fixed: use "
+                    "Horizon.free(lower_s, upper_s)"
+                )
+            if self.accel_max_m_s2 is None:
+                raise OcpDefinitionError(
+                    "TransferSpec.accel_max_m_s2 is required with a time objective (without a "
+                    "thrust bound the minimum time is 0)"
+                )
+
+    @property
+    def eccentric(self) -> bool:
+        """Nonlinear model about an eccentric orbit (state carries the true anomaly)."""
+        return self.model == "nonlinear" and self.orbit.eccentricity > 0.0
+
+
+def transfer_ode(spec: TransferSpec) -> ca.Function:
+    """The ODE of the spec's model (``x`` LVLH state [+ nu], ``u`` acceleration)."""
+    o = spec.orbit
+    if spec.model == "cw":
+        return ClohessyWiltshire(o.mean_motion).ode()
+    if spec.eccentric:
+        return EllipticRelativeMotion(o.semi_major_axis_m, o.eccentricity, o.mu_m3_s2).ode()
+    return CircularRelativeMotion(o.semi_major_axis_m, o.mu_m3_s2).ode()
+
+
+@dataclass(frozen=True, eq=False)
+class TransferVerification:
+    """A transfer re-simulated with CVODES (sample-and-hold controls).
+
+    Attributes:
+        t, X: refined grid [s] and CVODES states.
+        terminal_position_error_m, terminal_velocity_error_m_s: ``|x(T) - xf|`` parts.
+        thrust_margin_m_s2: min of ``limit - |u|`` (``inf`` without a bound).
+        node_deviation_m: max ``|rho_CVODES - rho_NLP|`` over the nodes.
+        delta_v_l2_m_s, delta_v_l1_m_s: ``int |u|_2 dt`` and ``int |u|_1 dt`` [m/s].
+    """
+
+    t: Arr
+    X: Arr
+    terminal_position_error_m: float
+    terminal_velocity_error_m_s: float
+    thrust_margin_m_s2: float
+    node_deviation_m: float
+    delta_v_l2_m_s: float
+    delta_v_l1_m_s: float
+
+
+class TransferProblem:
+    """Transfer NLP (built once; ``x0``, ``xf`` [, ``nu0``] are parameters), solve, verify."""
+
+    def __init__(self, spec: TransferSpec, solver: SolverConfig | None = None) -> None:
+        if not isinstance(spec, TransferSpec):
+            raise OcpDefinitionError(f"TransferProblem needs a TransferSpec, got {type(spec)}")
+        self.spec = spec
+        self.ode = transfer_ode(spec)
+        self.cw = ClohessyWiltshire(spec.orbit.mean_motion)
+        self.T_guess = self._horizon_guess()
+        nx = 7 if spec.eccentric else 6
+        names = ("x", "y", "z", "vx", "vy", "vz") + (("nu",) if spec.eccentric else ())
+        prob = OptimalControlProblem(self.ode, state_names=names,
+                                     control_names=("ux", "uy", "uz"), name="transfer")  # fmt: skip
+        x0 = prob.parameter("x0", 6, default=spec.x0)
+        xf = prob.parameter("xf", 6, default=spec.xf)
+        if spec.eccentric:
+            nu0 = prob.parameter("nu0", 1, default=[spec.orbit.true_anomaly_rad])
+            prob.set_initial_state(ca.vertcat(x0, nu0))
+        else:
+            prob.set_initial_state(x0)
+        spec.horizon.apply(prob, self.T_guess)
+        pos_s, vel_s = self._scales()
+        sc_vec = np.array([pos_s] * 3 + [vel_s] * 3)
+        prob.add_terminal_constraint("rendezvous", prob.x[0:6] - xf, 0.0, 0.0, scale=sc_vec)
+        u = prob.u
+        amax = spec.accel_max_m_s2
+        if amax is not None:
+            prob.set_control_bounds(-amax, amax)
+            if spec.accel_limit is LimitKind.NORM:
+                prob.add_path_constraint("thrust_norm", ca.sumsqr(u) / amax[0] ** 2, ub=1.0)
+        u_nom = float(amax[0]) if amax is not None else self._accel_scale()
+        obj = spec.objective
+        if obj.time_weight > 0.0:
+            prob.add_minimum_time("time", weight=obj.time_weight)
+        if obj.energy_weight > 0.0:
+            prob.add_lagrange_term("energy", ca.sumsqr(u), weight=obj.energy_weight)
+        if obj.fuel_weight > 0.0:
+            ub = None if amax is None else (amax if obj.fuel_norm == "l1"
+                                            else math.sqrt(3.0) * float(np.max(amax)))  # fmt: skip
+            if obj.fuel_norm == "l1":
+                s = prob.auxiliary_control("s", 3, lb=0.0, ub=ub)
+                prob.add_path_constraint("slack_pos", u - s, ub=0.0, scale=u_nom)
+                prob.add_path_constraint("slack_neg", -u - s, ub=0.0, scale=u_nom)
+                prob.add_lagrange_term("fuel", ca.sum1(s), weight=obj.fuel_weight)
+            else:
+                s = prob.auxiliary_control("s", 1, lb=0.0, ub=ub)
+                prob.add_path_constraint("thrust_cone", (ca.sumsqr(u) - s**2) / u_nom**2, ub=0.0)
+                prob.add_lagrange_term("fuel", s, weight=obj.fuel_weight)
+        states = list(sc_vec) + ([1.0] if spec.eccentric else [])
+        cost = self._cost_scale(u_nom)
+        prob.set_scaling(states=states, controls=u_nom, aux=u_nom if prob.n_aux else None,
+                         time=self.T_guess, cost=cost)  # fmt: skip
+        self.problem = prob
+        self.nx = nx
+        self.nlp: TranscribedOcp = spec.discretisation.transcription().transcribe(
+            prob, solver if solver is not None else default_solver()
+        )
+        self.build_time = self.nlp.build_time
+
+    # ------------------------------------------------------------------ scales, guesses
+    def _scales(self) -> tuple[float, float]:
+        s = self.spec
+        pos = max(MIN_POSITION_SCALE, float(np.max(np.abs(np.concatenate([s.x0[:3], s.xf[:3]])))))
+        vel = max(MIN_VELOCITY_SCALE, float(np.max(np.abs(np.concatenate([s.x0[3:], s.xf[3:]])))),
+                  pos / self.T_guess)  # fmt: skip
+        return pos, vel
+
+    def _accel_scale(self) -> float:
+        pos, _ = self._scales()
+        return max(4.0 * pos / self.T_guess**2, 1e-6)
+
+    def _cost_scale(self, u_nom: float) -> float:
+        obj, T = self.spec.objective, self.T_guess
+        terms = [obj.time_weight * T, obj.energy_weight * u_nom**2 * T,
+                 obj.fuel_weight * u_nom * T]  # fmt: skip
+        return max(max(terms), 1e-12)
+
+    def bang_bang_time(self) -> float:
+        """``2 sqrt(|dr|_inf / a_min)``: rest-to-rest double-integrator time per axis [s]."""
+        s = self.spec
+        if s.accel_max_m_s2 is None:
+            raise OcpDefinitionError("bang_bang_time needs accel_max_m_s2")
+        dr = np.abs(s.xf[:3] - s.x0[:3])
+        return float(np.max(2.0 * np.sqrt(dr / s.accel_max_m_s2)))
+
+    def _horizon_guess(self) -> float:
+        hz = self.spec.horizon
+        if hz.fixed_s is not None:
+            return hz.fixed_s
+        if hz.guess_s is not None:
+            return hz.guess_s
+        if self.spec.accel_max_m_s2 is not None:
+            T = 2.0 * self.bang_bang_time()
+        else:
+            T = 0.5 * (float(hz.lower_s) + float(hz.upper_s))  # type: ignore[arg-type]
+        return float(np.clip(T, hz.lower_s, hz.upper_s))
+
+    def guess(self, x0: Any = None, xf: Any = None, T: float | None = None) -> InitialGuess:
+        """CW minimum-energy transfer (controls clipped to the bound; nu propagated)."""
+        a = self.spec.x0 if x0 is None else as_vector(x0, 6, "x0")
+        b = self.spec.xf if xf is None else as_vector(xf, 6, "xf")
+        T = self.T_guess if T is None else float(T)
+        g = cw_min_energy_guess(self.cw, a, b, T)
+        U = g.controls
+        if self.spec.accel_max_m_s2 is not None and U is not None:
+            amax = self.spec.accel_max_m_s2
+            U = np.clip(U, -amax[:, None], amax[:, None])
+        X = g.states
+        if self.spec.eccentric:
+            o = self.spec.orbit
+            ya = YamanakaAnkersen(o.semi_major_axis_m, o.eccentricity, o.mu_m3_s2)
+            nu = np.array([ya.true_anomaly_after(o.true_anomaly_rad, ti) for ti in g.t])
+            X = np.vstack([X, nu[None, :]])
+        return InitialGuess(g.t, X, U)
+
+    # ------------------------------------------------------------------ solve / verify
+    def parameters(
+        self, x0: Any = None, xf: Any = None, nu0: float | None = None
+    ) -> dict[str, Any]:
+        """Parameter dict (spec values where not given)."""
+        out: dict[str, Any] = {
+            "x0": self.spec.x0 if x0 is None else as_vector(x0, 6, "x0"),
+            "xf": self.spec.xf if xf is None else as_vector(xf, 6, "xf"),
+        }
+        if self.spec.eccentric:
+            out["nu0"] = [self.spec.orbit.true_anomaly_rad if nu0 is None else float(nu0)]
+        return out
+
+    def solve(
+        self,
+        x0: Any = None,
+        xf: Any = None,
+        *,
+        guess: InitialGuess | OcpResult | None = None,
+        warm_start: OcpResult | None = None,
+        allow_failure: bool = False,
+    ) -> OcpResult:
+        """Solve for ``x0 -> xf`` (spec values by default) from the CW guess or a warm start."""
+        pars = self.parameters(x0, xf)
+        if warm_start is not None:
+            return self.nlp.solve(pars, warm_start=warm_start, allow_failure=allow_failure)
+        g = guess if guess is not None else self.guess(pars["x0"], pars["xf"])
+        return self.nlp.solve(pars, guess=g, allow_failure=allow_failure)
+
+    def verify(self, result: OcpResult, per_interval: int = 10) -> TransferVerification:
+        """Re-simulate with CVODES; terminal errors, thrust margin, delta-v."""
+        t, X, Uf = resimulate(self.ode, result.X[:, 0], result.T, result.U,
+                              per_interval=per_interval)  # fmt: skip
+        Pv = result.nlp._node_params(result.parameters, 0)
+        xf = Pv[6:12]
+        amax = self.spec.accel_max_m_s2
+        if amax is None:
+            margin = math.inf
+        elif self.spec.accel_limit is LimitKind.NORM:
+            margin = float(amax[0] - np.max(np.linalg.norm(result.U, axis=0)))
+        else:
+            margin = float(np.min(amax[:, None] - np.abs(result.U)))
+        h = result.T / result.nlp.N
+        idx = np.arange(result.nlp.N + 1) * per_interval
+        return TransferVerification(
+            t=t,
+            X=X,
+            terminal_position_error_m=float(np.linalg.norm(X[0:3, -1] - xf[0:3])),
+            terminal_velocity_error_m_s=float(np.linalg.norm(X[3:6, -1] - xf[3:6])),
+            thrust_margin_m_s2=margin,
+            node_deviation_m=float(np.max(np.linalg.norm(X[0:3, idx] - result.X[0:3], axis=0))),
+            delta_v_l2_m_s=float(np.sum(np.linalg.norm(result.U, axis=0)) * h),
+            delta_v_l1_m_s=float(np.sum(np.abs(result.U)) * h),
+        )
+
+
+__all__ = [
+    "TransferObjective",
+    "TransferProblem",
+    "TransferSpec",
+    "TransferVerification",
+    "transfer_ode",
+]

@@ -1,0 +1,260 @@
+"""Docking to a tumbling, uncontrolled target (ocp.problems.docking).
+
+The case: target (800 kg, J = diag(600, 800, 500) kg m^2) on a 400 km circular orbit,
+tumbling at 2.3 deg/s (body rate (0.5, 2, 1) deg/s, off the principal axes, so it nutates);
+chaser (200 kg, J = diag(30, 35, 25) kg m^2) 61 m away at rest, body-fixed thrust 5 N and
+torque 0.5 N m per axis; keep-out sphere of 8 m around the target, 20 deg approach cone
+about the target's rotating docking axis for the last 30 % of the nodes. Exact nonlinear
+relative motion, N = 40.
+
+Verified, not just converged: the optimal piecewise-constant controls are re-simulated with
+CVODES (rtol = atol = 1e-10) on a grid 20 x finer than the NLP's, and every constraint is
+measured there, BETWEEN the nodes: keep-out (true, uninflated sphere), cone (true
+half-angle), "outside the keep-out OR inside the cone" over the whole horizon, actuator
+limits, and the terminal port-to-port errors (the docking conditions of
+``guidance.plant.ports``: positions equal, relative velocity zero, axes anti-parallel, roll
+references aligned, inertial rates equal).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dynamics.errors import ModelParameterError
+from dynamics.integrators import propagate
+from dynamics.quaternion import quat_from_axis_angle, quat_to_rot
+from dynamics.rigid_body import RigidBodyParams
+from ocp import OcpResult
+from ocp.errors import OcpDefinitionError
+from ocp.problems import (
+    ActuatorLimits,
+    ApproachCone,
+    ChaserInitialState,
+    Discretisation,
+    DockingObjective,
+    DockingProblem,
+    DockingSpec,
+    Horizon,
+    KeepOutZone,
+    PathConstraints,
+    PortGeometry,
+    TargetInitialState,
+    TargetOrbit,
+)
+from ocp.problems.docking_model import DockingModel
+
+TUMBLE = np.deg2rad([0.5, 2.0, 1.0])  # rad/s, target body axes (|w| = 2.29 deg/s)
+Q_TARGET = np.asarray(quat_from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.4), dtype=float)
+R_START = np.array([10.0, -60.0, 5.0])  # m, LVLH (61 m behind and above)
+
+#: Tolerances of the CVODES verification (SI). Constraints are enforced at the nodes to
+#: IPOPT's 1e-8; between the nodes the NLP's margins (3 % keep-out inflation, 1 deg cone
+#: tightening) must absorb the motion, so the TRUE constraints hold with margin >= -tol.
+#: The terminal errors are those of RK4 (2 substeps per interval) against CVODES: ~1 mm
+#: after the spin-up of the minimum-time case (body rates ~0.3 rad/s, h = 1.25 s).
+TOL_CONSTRAINT = 1e-6  # m (keep-out), N, N m
+TOL_POSITION = 5e-3  # m (docking mechanisms capture within a few cm)
+TOL_CONE = TOL_POSITION  # m: the cone's apex is the docking point
+TOL_VELOCITY = 5e-4  # m/s
+TOL_ANGLE = math.radians(0.01)
+TOL_RATE = 1e-5  # rad/s
+
+
+def make_spec(**changes: Any) -> DockingSpec:
+    """The module's docking case; keyword arguments replace spec fields."""
+    spec = DockingSpec(
+        orbit=TargetOrbit.circular(6778e3),
+        chaser=RigidBodyParams(200.0, np.diag([30.0, 35.0, 25.0]), "chaser"),
+        target=RigidBodyParams(800.0, np.diag([600.0, 800.0, 500.0]), "target"),
+        chaser_state=ChaserInitialState(R_START),
+        target_state=TargetInitialState(Q_TARGET, TUMBLE),
+        chaser_port=PortGeometry([0.8, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], "chaser_port"),
+        target_port=PortGeometry([0.0, 1.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], "target_port"),
+        actuators=ActuatorLimits(thrust_max_N=5.0, torque_max_Nm=0.5),
+        horizon=Horizon.fixed(200.0),
+        objective=DockingObjective.minimum_energy(),
+        constraints=PathConstraints(KeepOutZone(8.0), ApproachCone(math.radians(20.0))),
+        discretisation=Discretisation(N=40, n_substeps=2),
+    )
+    return dataclasses.replace(spec, **changes) if changes else spec
+
+
+def assert_verified(problem: DockingProblem, result: OcpResult) -> dict[str, float]:
+    """Every margin of the CVODES re-simulation within tolerance; returns the figures."""
+    v = problem.verify(result, per_interval=20)
+    assert v.keep_out_margin_m >= -TOL_CONSTRAINT, v.summary()
+    assert v.cone_margin_m >= -TOL_CONE, v.summary()
+    assert v.safety_margin_m >= -TOL_CONE, v.summary()
+    assert v.thrust_margin_N >= -TOL_CONSTRAINT and v.torque_margin_Nm >= -TOL_CONSTRAINT
+    assert v.terminal_position_error_m <= TOL_POSITION, v.summary()
+    assert v.terminal_velocity_error_m_s <= TOL_VELOCITY, v.summary()
+    assert v.terminal_axis_error_rad <= TOL_ANGLE and v.terminal_roll_error_rad <= TOL_ANGLE
+    assert v.terminal_rate_error_rad_s <= TOL_RATE, v.summary()
+    assert v.quaternion_norm_error <= 1e-5  # RK4 does not preserve |q|: drift ~h^4
+    return {"keep_out": v.keep_out_margin_m, "cone": v.cone_margin_m,
+            "position": v.terminal_position_error_m}  # fmt: skip
+
+
+# ------------------------------------------------------------------ the model
+def test_model_tumble_is_torque_free_in_inertial_space() -> None:
+    """Attitudes are relative to the rotating LVLH frame, rates inertial (docking_model).
+
+    Without torques each body's inertial angular momentum ``C(t) R J Om`` is conserved
+    (Euler's equations, equations.md §2), with ``C(t) = Rz(n t)`` for a circular orbit. A
+    missing ``-R^T w_L`` term in the quaternion kinematics would make it precess at the
+    orbit rate (0.0011 rad/s: ~0.3 relative after 300 s; the test allows 1e-6).
+    """
+    spec = make_spec()
+    m = DockingModel(6778e3, 0.0, spec.orbit.mu_m3_s2, spec.chaser, spec.target,
+                     spec.chaser_port.as_tuple(), spec.target_port.as_tuple())  # fmt: skip
+    x0 = np.concatenate([R_START, np.zeros(3), [1, 0, 0, 0], [0.01, -0.02, 0.03], Q_TARGET,
+                         TUMBLE])  # fmt: skip
+    t = np.array([0.0, 150.0, 300.0])
+    _, X = propagate(m.ode(), x0, t)
+    n = m.mean_motion
+
+    def Rz(a: float) -> np.ndarray:
+        return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
+    bodies = ((slice(13, 17), spec.target.inertia_kgm2), (slice(6, 10), spec.chaser.inertia_kgm2))
+    for sl, J in bodies:
+        om = slice(sl.stop, sl.stop + 3)
+        H = [Rz(n * tk) @ np.asarray(quat_to_rot(X[k, sl] / np.linalg.norm(X[k, sl]))) @ J
+             @ X[k, om] for k, tk in enumerate(t)]  # fmt: skip
+        for Hk in H[1:]:
+            assert np.linalg.norm(Hk - H[0]) <= 1e-6 * np.linalg.norm(H[0])
+
+
+def test_docked_state_satisfies_the_docking_conditions() -> None:
+    """``docked_chaser_state`` (chaser rigidly attached, model docstring) zeroes every
+    terminal residual: port positions, LVLH port velocity, attitude error, rate sync."""
+    spec = make_spec()
+    m = DockingModel(6778e3, 0.0, spec.orbit.mu_m3_s2, spec.chaser, spec.target,
+                     spec.chaser_port.as_tuple(), spec.target_port.as_tuple())  # fmt: skip
+    x = np.concatenate([np.zeros(13), Q_TARGET, TUMBLE])
+    x[0:13] = m.docked_chaser_state(Q_TARGET, TUMBLE)
+    g = m.geometry_function(x=x)
+    for key in ("d", "d_dot", "att_err", "rate_err"):
+        np.testing.assert_allclose(np.asarray(g[key]).ravel(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(g["a_c"]).ravel(), -np.asarray(g["a_t"]).ravel(),
+                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(np.asarray(g["e_c"]).ravel(), np.asarray(g["e_t"]).ravel(),
+                               atol=1e-12)  # fmt: skip
+
+
+# ------------------------------------------------------------------ solved and verified
+@pytest.mark.slow
+def test_min_time_docking_to_tumbling_target_is_verified_between_nodes() -> None:
+    """Minimum-time docking by homotopy (fixed-T minimum energy, then free T), verified.
+
+    Measured (2-core CI class, loaded): T* = 100.4 s (homotopy stage at T_h = 200 s, i.e.
+    twice the rest-to-rest bang-bang estimate 100.06 s of the port distance), 43 + 69
+    IPOPT iterations; keep-out margin +0.24 m (the NLP's 3 % inflation), cone margin
+    -9e-5 m (at the docking point itself), terminal port error ~1e-4 m, velocity 2e-6 m/s,
+    axis/roll 1e-4 deg, rate 7e-8 rad/s. The minimum time rides the thrust bounds.
+    """
+    spec = make_spec(horizon=Horizon.free(20.0, 1000.0), objective=DockingObjective.minimum_time())
+    prob = DockingProblem(spec)
+    res = prob.solve()
+    assert len(prob.last_stages) == 2 and prob.last_stages[0].success
+    T_h = prob.last_stages[0].T
+    assert res.success and res.T < T_h
+    assert_verified(prob, res)
+    # bang-bang: most thrust components saturate
+    sat = np.mean(np.abs(res.U[0:3]) > 0.99 * 5.0)
+    assert sat > 0.5
+
+
+@pytest.mark.slow
+def test_multiple_shooting_and_collocation_agree_and_resolve_without_rebuild() -> None:
+    """Fixed-horizon minimum energy: RK4 multiple shooting and Radau collocation (both
+    N = 40, independent transcriptions of the same OCP) reach the same optimum to the
+    discretisation accuracy (piecewise-constant controls on the same grid; the state
+    discretisations differ at O(h^4) / O(h^5)); then a new chaser state and tumble re-solve
+    the SAME NLP, warm-started (the NMPC path: x0 is a parameter).
+
+    Measured: J_MS = 30.9564, J_DC = 30.9564 (relative difference ~3e-6), node positions
+    within 1e-3 m; the warm re-solve takes fewer iterations than the cold solve.
+    """
+    spec = make_spec()
+    ms = DockingProblem(spec)
+    r_ms = ms.solve()
+    assert_verified(ms, r_ms)
+    dc = DockingProblem(make_spec(discretisation=Discretisation(N=40, method="collocation")))
+    r_dc = dc.solve(guess=r_ms)  # start from the MS optimum: the question is where DC stops
+    assert r_dc.success
+    np.testing.assert_allclose(r_dc.cost, r_ms.cost, rtol=1e-4)
+    assert np.max(np.abs(r_dc.X[0:3] - r_ms.X[0:3])) < 0.05
+    assert_verified(dc, r_dc)
+    nlp = ms.nlp
+    moved = ChaserInitialState(R_START + np.array([3.0, -2.0, 1.0]), [0.01, 0.0, 0.0])
+    faster = TargetInitialState(Q_TARGET, 1.1 * TUMBLE)
+    r_new = ms.solve(moved, faster, warm_start=r_ms)
+    assert ms.nlp is nlp and r_new.success
+    np.testing.assert_allclose(r_new.X[0:3, 0], moved.position_lvlh_m)
+    assert_verified(ms, r_new)
+
+
+# ------------------------------------------------------------------ bad input
+@pytest.mark.parametrize("angle_deg", [0.0, 90.0, 120.0, -10.0, float("nan")])
+def test_cone_half_angle_outside_open_interval_is_rejected(angle_deg: float) -> None:
+    """Approach cone half-angle must lie in (0, 90 deg) exclusive."""
+    with pytest.raises(OcpDefinitionError, match="approach_cone.half_angle_rad"):
+        ApproachCone(math.radians(angle_deg))
+
+
+def test_keep_out_not_smaller_than_initial_separation_is_rejected() -> None:
+    """The chaser must start outside the keep-out region (61 m start)."""
+    with pytest.raises(OcpDefinitionError, match=r"keep_out.semi_axes_m.*initial separation"):
+        make_spec(constraints=PathConstraints(KeepOutZone(62.0)))
+    with pytest.raises(OcpDefinitionError, match="keep_out.semi_axes_m"):
+        KeepOutZone(-1.0)
+
+
+def test_bad_discretisation_and_horizon_are_rejected() -> None:
+    """N < 1, non-positive fixed horizon, free horizon with lb <= 0 or ub < lb."""
+    with pytest.raises(OcpDefinitionError, match="Discretisation.N"):
+        Discretisation(N=0)
+    with pytest.raises(OcpDefinitionError, match="Discretisation.N"):
+        Discretisation(N=2.5)  # type: ignore[arg-type]
+    with pytest.raises(OcpDefinitionError, match="Horizon.fixed_s"):
+        Horizon.fixed(0.0)
+    with pytest.raises(OcpDefinitionError, match="Horizon.fixed_s"):
+        Horizon.fixed(-5.0)
+    with pytest.raises(OcpDefinitionError, match="Horizon.lower_s"):
+        Horizon.free(0.0, 10.0)
+    with pytest.raises(OcpDefinitionError, match="Horizon.upper_s"):
+        Horizon.free(10.0, 5.0)
+
+
+def test_inconsistent_ports_are_rejected_naming_the_field() -> None:
+    """Port axes must be unit vectors and roll references perpendicular to them."""
+    with pytest.raises(ModelParameterError, match="target_port.axis"):
+        PortGeometry([0, 1.5, 0], [0, 2.0, 0], [0, 0, 1], "target_port")
+    with pytest.raises(ModelParameterError, match="chaser_port.roll_reference"):
+        PortGeometry([0.8, 0, 0], [1, 0, 0], [0.6, 0.8, 0], "chaser_port")
+    with pytest.raises(ModelParameterError, match="roll_reference.*not perpendicular"):
+        PortGeometry([0.8, 0, 0], [1, 0, 0], [0.1, 0, 0.99498743710662], "chaser_port")
+
+
+def test_other_inconsistent_specs_are_rejected() -> None:
+    """Time objective on a fixed horizon; CW on an eccentric orbit; bad limits/phases."""
+    with pytest.raises(OcpDefinitionError, match="objective has a time term"):
+        make_spec(objective=DockingObjective.minimum_time())
+    with pytest.raises(OcpDefinitionError, match="model = 'cw'"):
+        make_spec(model="cw", orbit=TargetOrbit(7000e3, 0.05))
+    with pytest.raises(OcpDefinitionError, match="ActuatorLimits.thrust_max_N"):
+        ActuatorLimits(thrust_max_N=[1.0, 2.0, 3.0], torque_max_Nm=0.5, thrust_limit="norm")
+    with pytest.raises(OcpDefinitionError, match="ActuatorLimits.torque_max_Nm"):
+        ActuatorLimits(thrust_max_N=1.0, torque_max_Nm=0.0)
+    with pytest.raises(OcpDefinitionError, match="final_phase_fraction"):
+        PathConstraints(final_phase_fraction=1.0)
+    with pytest.raises(OcpDefinitionError, match="objective: all weights are 0"):
+        DockingObjective(0.0, 0.0, 0.0)
+    with pytest.raises(OcpDefinitionError, match="TargetOrbit.eccentricity"):
+        TargetOrbit(7000e3, 1.2)
