@@ -19,7 +19,8 @@ bounds of ``x_0``, in one of the :class:`NmpcMode` modes:
 * ``RTI``: real-time iteration, ONE Gauss-Newton SQP step per sample: the preparation
   (linearisation at the shifted plan, :meth:`DockingNmpc.prepare`) runs before the
   measurement arrives, the feedback (:meth:`DockingNmpc.feedback`) is one HPIPM QP solve;
-* ``SQP``: the same Gauss-Newton SQP iterated to convergence (warm-started, full steps);
+* ``SQP``: the same Gauss-Newton SQP iterated to convergence (warm-started; backtracking
+  on the exact L1 merit function);
 * ``IPOPT``: IPOPT (exact Hessian) warm-started in primal and dual variables, adaptive
   barrier, CPU-time limit = the deadline;
 * ``FATROP``: fatrop with automatic structure detection, warm-started.
@@ -112,7 +113,7 @@ class NmpcConfig:
         cone_apex_offset_m: the NMPC's cone apex sits this far behind the target port, so
             the docking point is strictly inside it [m] (>= 0).
         sqp_max_iter, sqp_tol: SQP mode: iteration limit and step tolerance (max-norm of
-            the step in SI units).
+            the step scaled by nominal magnitudes: 1 m, 0.1 m/s, 1, 0.01 rad/s, the limits).
         hpipm_options: HPIPM options overriding :data:`ocp.nmpc_qp.HPIPM_DEFAULTS`.
         ipopt_options: IPOPT options overriding :data:`IPOPT_WARM` for the per-sample solve.
         deadline_s: solve-time budget per sample [s] (``None``: the sample time). IPOPT and
@@ -130,8 +131,8 @@ class NmpcConfig:
     mode: NmpcMode = NmpcMode.RTI
     weights: NmpcWeights = field(default_factory=NmpcWeights)
     cone_apex_offset_m: float = 0.2
-    sqp_max_iter: int = 8
-    sqp_tol: float = 1e-5
+    sqp_max_iter: int = 10
+    sqp_tol: float = 1e-4
     hpipm_options: Mapping[str, Any] = field(default_factory=dict)
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
     deadline_s: float | None = None
@@ -361,6 +362,8 @@ class DockingNmpc:
                            "mu_init": 1e-4, "warm_start_init_point": True},
             })  # fmt: skip
         self._eval = self._evaluation_function()
+        self._merit = self._merit_function()
+        self._w_scale = self._step_scale()
         # state of the receding horizon
         self._w: Arr | None = None
         self._lam_x = np.zeros(self.layout.nw)
@@ -385,6 +388,23 @@ class DockingNmpc:
             chaser_gravity_gradient=spec.chaser_gravity_gradient,
         )  # fmt: skip
         return cls(model, spec.actuators, spec.constraints, config)
+
+    def _merit_function(self) -> ca.Function:
+        """``phi(w, P, x0, mu) = f + mu (|gaps|_1 + |x_0 - x0|_1 + soft-row violations)``."""
+        w, P, g = self.nlp["x"], self.nlp["p"], self.nlp["g"]
+        x0 = ca.SX.sym("x0", NX)
+        mu = ca.SX.sym("mu")
+        viol = ca.sum1(ca.fmax(ca.DM(self._lbg) - g, 0) + ca.fmax(g - ca.DM(self._ubg), 0))
+        viol = viol + ca.sum1(ca.fabs(w[:NX] - x0))
+        return ca.Function("nmpc_merit", [w, P, x0, mu], [self.nlp["f"] + mu * viol])
+
+    def _step_scale(self) -> Arr:
+        """Nominal magnitudes of the variables for the SQP step test (SI)."""
+        xs = np.concatenate([np.ones(3), 0.1 * np.ones(3), np.ones(4), 0.01 * np.ones(3)])
+        us = np.concatenate([self.sf.u_ub[:NU_PHYS], np.ones(self.sf.ns)])
+        X = np.repeat(xs[:, None], self.N + 1, axis=1)
+        U = np.repeat(us[:, None], self.N, axis=1)
+        return self.layout.join(X, U)
 
     def _evaluation_function(self) -> ca.Function:
         lay, sf = self.layout, self.sf
@@ -583,6 +603,7 @@ class DockingNmpc:
         w = self._w
         lam_x, lam_a = self._lam_x, self._lam_g
         it, qp_it = 0, 0
+        mu = 0.0
         status, msg = SolveStatus.MAX_ITER, ""
         t_fb0 = time.perf_counter()
         while True:
@@ -598,12 +619,24 @@ class DockingNmpc:
             if not s.success:
                 fb = time.perf_counter() - t_fb0
                 return self._fail(SolveStatus.FAILED, f"QP failed: {msg}", prep, fb, it, qp_it)
-            w = w + s.dw
-            lam_x, lam_a = s.lam_x, s.lam_a
-            if max_iter == 1:
+            if max_iter == 1:  # RTI: one full Gauss-Newton step
+                w = w + s.dw
+                lam_x, lam_a = s.lam_x, s.lam_a
                 status = SolveStatus.CONVERGED
                 break
-            if float(np.max(np.abs(s.dw))) < self.config.sqp_tol:
+            # SQP: backtracking on the exact L1 merit (Nocedal & Wright, sec. 18.3)
+            mu = max(mu, 2.0 * float(np.max(np.abs(s.lam_a), initial=0.0)), 1.0)
+            phi0 = float(self._merit(w, self._P, x0, mu))
+            alpha = 1.0
+            for _ in range(6):
+                if float(self._merit(w + alpha * s.dw, self._P, x0, mu)) < phi0:
+                    break
+                alpha *= 0.5
+            w = w + alpha * s.dw
+            lam_x = lam_x + alpha * (s.lam_x - lam_x)
+            lam_a = lam_a + alpha * (s.lam_a - lam_a)
+            step = float(np.max(np.abs(alpha * s.dw) / self._w_scale))
+            if step < self.config.sqp_tol:
                 status = SolveStatus.CONVERGED
                 break
             if it >= max_iter or time.perf_counter() - t_start > self.config.deadline:

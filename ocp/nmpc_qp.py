@@ -273,7 +273,7 @@ class QpSolution:
 #: HPIPM settings: 'speed_abs' mode (absolute tolerances, no residual recomputation) and
 #: moderate tolerances; the RTI only needs a step accurate to the linearisation error.
 HPIPM_DEFAULTS: dict[str, Any] = {
-    "mode": "speed",
+    "mode": "speed_abs",
     "iter_max": 40,
     "res_g_max": 1e-6,
     "res_b_max": 1e-7,

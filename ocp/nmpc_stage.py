@@ -37,7 +37,7 @@ Stage ``k`` returns
   <= 1`` for a norm thrust limit (hard: it involves the control only);
 * the least-squares residual ``r_k`` (cost ``1/2 |r_k|^2``)::
 
-      r_k = [sqrt(w_p) e_p, sqrt(w_v) e_v, sqrt(w_a) att_err, sqrt(w_w) rate_err,
+      r_k = [sqrt(w_p) h(e_p) e_p, sqrt(w_v) e_v, sqrt(w_a) att_err, sqrt(w_w) rate_err,
              sqrt(w_F) F / F_max, sqrt(w_tau) tau / tau_max, sqrt(w_s2) s]
 
   with the port error in the TARGET BODY frame ``e_p = R_t^T d - s_goal a_t`` [m] (``d =
@@ -91,7 +91,10 @@ class NmpcWeights:
 
     Units: ``position`` per m^2 of port error, ``velocity`` per (m/s)^2, ``attitude`` per
     unit of the quaternion vector part squared (``~ (angle / 2)^2``), ``rate`` per
-    (rad/s)^2, ``thrust`` / ``torque`` per unit of the normalised control squared. The
+    (rad/s)^2; ``position_huber_m`` = ``L`` makes the stage position cost pseudo-Huber,
+    ``w_p |e|^2 L / sqrt(L^2 + |e|^2)`` (quadratic within ``L``, linear beyond: far from the
+    goal the plan cruises at a bounded speed instead of saturating the thrusters; 0 turns
+    it off), ``thrust`` / ``torque`` per unit of the normalised control squared. The
     ``terminal_*`` weights act on node ``N``. ``keep_out_l1`` / ``cone_l1`` are the exact
     penalties on the slacks (they must exceed the constraint multipliers for the soft
     constraint to hold exactly when it can), ``*_l2`` small quadratic terms that keep the
@@ -99,6 +102,7 @@ class NmpcWeights:
     """
 
     position: float = 1.0
+    position_huber_m: float = 5.0
     velocity: float = 20.0
     attitude: float = 20.0
     rate: float = 200.0
@@ -256,7 +260,9 @@ def build_stage_functions(
         return ca.sqrt(w[_W[name]])
 
     e_p, e_v, e_a, e_w = errors(x, p)
-    r = ca.vertcat(sq("position") * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
+    L = w[_W["position_huber_m"]]
+    huber = ca.if_else(L > 0, ca.sqrt(L) / (L**2 + ca.sumsqr(e_p)) ** 0.25, 1.0)
+    r = ca.vertcat(sq("position") * huber * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
                    sq("rate") * e_w, sq("thrust") * F / ca.DM(Fm),
                    sq("torque") * tau / ca.DM(Tm))  # fmt: skip
     lin = ca.SX(0)
@@ -314,7 +320,9 @@ def build_stage_functions(
 
     # margins to the TRUE (uninflated, untightened) zone and cone, for the statistics
     geo = node(x, p)
-    inf = ca.DM(math.inf)
+    inf = ca.SX(ca.DM(math.inf))
+    ko_m: ca.SX
+    cone_m: ca.SX
     if ko is not None:
         lvl_true = keep_out_level(ko, x[sl["rho"]], geo["rho_t"], 0.0)
         ko_m = (ca.sqrt(lvl_true) - 1.0) * float(np.min(ko.semi_axes_m))

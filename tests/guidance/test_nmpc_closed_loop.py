@@ -12,6 +12,7 @@ import pytest
 
 from dynamics.batched import quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
+from guidance.closed_loop import ApproachCone as SafetyCone
 from guidance.closed_loop import (
     ControlStatus,
     DockingSuccessCriteria,
@@ -19,7 +20,6 @@ from guidance.closed_loop import (
     TerminationStatus,
     run_closed_loop,
 )
-from guidance.closed_loop import ApproachCone as SafetyCone
 from guidance.closed_loop.status import code_of
 from guidance.nmpc_controller import FallbackPolicy, NmpcDockingController, model_state
 from guidance.plant import (

@@ -9,6 +9,7 @@ in tests/guidance/test_nmpc_closed_loop.py.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -217,7 +218,7 @@ def test_bad_configuration_raises() -> None:
         nmpc.parameters(np.zeros((7, N + 1)), NmpcGoal.constant(N - 1, 1.0, False, False))
 
 
-def test_jit_compiles_once_and_matches(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_jit_compiles_once_and_matches(tmp_path: Path) -> None:
     """The JIT layer compiles a function once per hash (second build loads from the cache)
     and gives the same numbers as the interpreted function."""
     x = ca.SX.sym("x", 3)

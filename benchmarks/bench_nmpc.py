@@ -1,0 +1,225 @@
+"""Step latency of the 6-DOF docking NMPC (ocp.nmpc): N = 20, 40, 80; RTI / SQP / IPOPT;
+with and without JIT; against the same NMPC written with do-mpc.
+
+Run: ``python benchmarks/bench_nmpc.py [--N 20 40 80] [--steps 80] [--no-jit] [--no-dompc]``.
+
+Scenario (the one of tests/ocp/test_nmpc.py): chaser 150 kg at (10, -40, 5) m in the LVLH
+frame of a target tumbling at 2.3 deg/s, 5 N / 0.5 N m per axis, keep-out sphere and
+approach cone (soft), hold point 6 m out on the port axis; every controller flies
+``--steps`` samples of 1 s in closed loop on the NMPC's own model (same RK4 map), from
+the same cold start, so each one solves the same sequence of problems.
+
+Reported per configuration: build time (JIT compilation included, or cache load), and
+over the run the median / p95 / max of
+
+* ``latency``: time from the measurement to the command (RTI: the feedback QP only; the
+  preparation ran the sample before; SQP/IPOPT: the whole solve);
+* ``step``: preparation + feedback (what one sample costs the CPU).
+
+do-mpc (``pip install do-mpc``; benchmark-only, skipped with a message when missing) is
+given the same discrete RK4 model, horizon, least-squares cost, target prediction
+(time-varying parameters), actuator bounds and soft keep-out; ``make_step`` is timed
+(IPOPT, its own warm start from the previous solution). The ratio do-mpc / ours is
+printed. The machine is shared (2 cores): figures are noisy (+-30 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from dynamics.rigid_body import RigidBodyParams
+from ocp.nmpc import DockingNmpc, NmpcConfig, NmpcMode
+from ocp.nmpc_phases import ApproachPlan, ApproachScheduler
+from ocp.nmpc_stage import N_PER_NODE, NmpcWeights
+from ocp.problems.docking_model import DockingModel
+from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+
+CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
+TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")
+MODEL = DockingModel(
+    6378137.0 + 500e3, 0.0, 3.986004418e14, CHASER, TARGET,
+    (np.array([0.8, 0, 0]), np.array([1.0, 0, 0]), np.array([0, 0, 1.0])),
+    (np.array([0, -1.5, 0]), np.array([0, -1.0, 0]), np.array([0, 0, 1.0])),
+)  # fmt: skip
+ACT = ActuatorLimits(5.0, 0.5)
+KO = KeepOutZone(5.0, margin_fraction=0.15)
+CONS = PathConstraints(KO, ApproachCone(math.radians(25.0), math.radians(5.0)))
+X0 = np.concatenate([[10.0, -40.0, 5.0], np.zeros(3), [1.0, 0, 0, 0], [0, 0, MODEL.mean_motion],
+                     [1.0, 0, 0, 0], np.radians([0.5, 1.0, 2.0])])  # fmt: skip
+
+
+@dataclass
+class Row:
+    """One configuration's figures (seconds)."""
+
+    name: str
+    N: int
+    build: float
+    latency: list[float]
+    step: list[float]
+    note: str = ""
+
+
+def _stats(v: list[float]) -> tuple[float, float, float]:
+    a = np.asarray(v) * 1e3
+    return float(np.median(a)), float(np.percentile(a, 95)), float(np.max(a))
+
+
+def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    xc = np.asarray(nmpc.sf.chaser_step(x[:13], u)).reshape(-1)
+    xc[6:10] /= np.linalg.norm(xc[6:10])
+    return np.concatenate([xc, nmpc.predict_target(x[13:20])[:, 1]])
+
+
+def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int) -> Row:
+    """Closed loop on the own model; the first (cold) sample is excluded."""
+    t0 = time.perf_counter()
+    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=mode, jit=jit)
+    nmpc = DockingNmpc(MODEL, ACT, CONS, cfg)
+    build = time.perf_counter() - t0
+    sch = ApproachScheduler(ApproachPlan(), MODEL, N, 1.0, KO, math.radians(25.0))
+    x, t = X0.copy(), 0.0
+    lat: list[float] = []
+    stp: list[float] = []
+    fails = 0
+    sch.update(t, x)
+    sol = nmpc.initialize(x, sch.goal(t))
+    for _ in range(steps):
+        x = _advance(nmpc, x, sol.u)
+        t += 1.0
+        sch.update(t, x)
+        nmpc.prepare(sch.goal(t), x[13:20])  # (in the controller: right after the last command)
+        sol = nmpc.feedback(x)
+        fails += not sol.success
+        lat.append(sol.feedback_time_s)
+        stp.append(sol.preparation_time_s + sol.feedback_time_s)
+    name = f"{mode.value}{' +jit' if jit else ''}"
+    note = f"jit {nmpc.jit_build_time_s:.1f} s" if jit else ""
+    if fails:
+        note += f" {fails} failed samples"
+    return Row(name, N, build, lat, stp, note.strip())
+
+
+def run_dompc(N: int, steps: int) -> Row | None:
+    """The same NMPC in do-mpc (module docstring); ``None`` if do-mpc is not installed."""
+    try:
+        import do_mpc
+    except ImportError:
+        print("do-mpc not installed: skipping the do-mpc comparison "
+              "(pip install 'do-mpc==5.1.2' to run it)", file=sys.stderr)  # fmt: skip
+        return None
+    ref = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, mode=NmpcMode.IPOPT))
+    sf = ref.sf
+    wts = NmpcWeights().vector()
+    t0 = time.perf_counter()
+    model = do_mpc.model.Model("discrete", "SX")
+    x = model.set_variable("_x", "x", (13, 1))
+    u = model.set_variable("_u", "u", (6, 1))
+    p = model.set_variable("_tvp", "p", (N_PER_NODE, 1))
+    p1 = model.set_variable("_tvp", "p_next", (N_PER_NODE, 1))
+    model.set_rhs("x", sf.chaser_step(x, u))
+    model.setup()
+    mpc = do_mpc.controller.MPC(model)
+    mpc.settings.n_horizon = N
+    mpc.settings.t_step = 1.0
+    mpc.settings.store_full_solution = False
+    mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+                                "ipopt.mu_strategy": "adaptive", "ipopt.tol": 1e-6}  # fmt: skip
+    zero_s = ca.DM.zeros(sf.ns)
+    _, c, r, _ = sf.stage(x, ca.vertcat(u, zero_s), p, p1, wts)
+    rN = sf.terminal(x, p, wts)
+    mpc.set_objective(lterm=0.5 * ca.sumsqr(r), mterm=0.5 * ca.sumsqr(rN))
+    mpc.set_rterm(u=0.0)
+    lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])
+    mpc.bounds["lower", "_u", "u"] = -lim
+    mpc.bounds["upper", "_u", "u"] = lim
+    # keep-out (first soft row of c, evaluated at the next node as in ours), soft, L1
+    mpc.set_nl_cons("keep_out", -c[0], ub=0.0, soft_constraint=True,
+                    penalty_term_cons=NmpcWeights().keep_out_l1)  # fmt: skip
+    tvp = mpc.get_tvp_template()
+    sch = ApproachScheduler(ApproachPlan(), MODEL, N, 1.0, KO, math.radians(25.0))
+    xs, t = X0.copy(), 0.0
+
+    def params(xv: np.ndarray, tt: float) -> np.ndarray:
+        XT = ref.predict_target(xv[13:20])
+        return np.vstack([XT, sch.goal(tt).rows(N)])
+
+    state: dict[str, Any] = {"Pn": params(xs, t)}
+
+    def tvp_fun(_t: float) -> Any:
+        Pn = state["Pn"]
+        for k in range(N + 1):
+            tvp["_tvp", k, "p"] = Pn[:, min(k, N)]
+            tvp["_tvp", k, "p_next"] = Pn[:, min(k + 1, N)]
+        return tvp
+
+    mpc.set_tvp_fun(tvp_fun)
+    mpc.setup()
+    build = time.perf_counter() - t0
+    sch.update(t, xs)
+    state["Pn"] = params(xs, t)
+    mpc.x0 = xs[:13]
+    mpc.set_initial_guess()
+    uu = np.asarray(mpc.make_step(xs[:13].reshape(-1, 1))).reshape(-1)  # cold
+    lat: list[float] = []
+    for _ in range(steps):
+        xs = _advance(ref, xs, uu)
+        t += 1.0
+        sch.update(t, xs)
+        state["Pn"] = params(xs, t)
+        t1 = time.perf_counter()
+        uu = np.asarray(mpc.make_step(xs[:13].reshape(-1, 1))).reshape(-1)
+        lat.append(time.perf_counter() - t1)
+    return Row("do-mpc (ipopt)", N, build, lat, lat, "discrete RK4, soft keep-out")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark and print the table and the ratios."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--N", type=int, nargs="+", default=[20, 40, 80])
+    ap.add_argument("--steps", type=int, default=80)
+    ap.add_argument("--modes", nargs="+", default=["rti", "sqp", "ipopt"])
+    ap.add_argument("--no-jit", action="store_true")
+    ap.add_argument("--no-dompc", action="store_true")
+    args = ap.parse_args(argv)
+    rows: list[Row] = []
+    for N in args.N:
+        for m in args.modes:
+            mode = NmpcMode(m)
+            rows.append(run_ours(N, mode, False, args.steps))
+            if not args.no_jit and mode in (NmpcMode.RTI, NmpcMode.SQP):
+                rows.append(run_ours(N, mode, True, args.steps))
+        if not args.no_dompc:
+            r = run_dompc(N, args.steps)
+            if r is not None:
+                rows.append(r)
+    head = (f"{'N':>3} {'controller':<15} {'build s':>8}  {'latency med/p95/max ms':>24}  "
+            f"{'step med/p95/max ms':>22}  note")  # fmt: skip
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        lm, lp, lx = _stats(r.latency)
+        sm, sp, sx = _stats(r.step)
+        print(f"{r.N:>3} {r.name:<15} {r.build:>8.2f}  {lm:>7.2f} {lp:>7.2f} {lx:>8.2f}  "
+              f"{sm:>6.2f} {sp:>7.2f} {sx:>7.2f}  {r.note}")  # fmt: skip
+    for N in args.N:
+        dm = [r for r in rows if r.N == N and r.name.startswith("do-mpc")]
+        if not dm:
+            continue
+        ref = float(np.median(dm[0].latency))
+        for r in rows:
+            if r.N == N and not r.name.startswith("do-mpc"):
+                print(f"N = {N}: do-mpc / {r.name}: latency x{ref / np.median(r.latency):.1f}, "
+                      f"step x{ref / np.median(r.step):.1f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
