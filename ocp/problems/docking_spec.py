@@ -355,8 +355,14 @@ class DockingObjective:
         return cls(time_weight=1.0, energy_weight=regularisation)
 
     @classmethod
-    def minimum_fuel(cls, regularisation: float = 0.0) -> DockingObjective:
-        """L1 thrust impulse (+ ``regularisation`` x energy)."""
+    def minimum_fuel(cls, regularisation: float = 0.01) -> DockingObjective:
+        """L1 thrust impulse + ``regularisation`` x energy.
+
+        The torque does not enter the fuel, so without a small energy term the attitude
+        motion is unpenalised (non-unique, fast rotations): on the tests' case IPOPT then
+        needs 351 iterations instead of 51 and RK4 with 2 substeps loses accuracy (4 cm
+        terminal error against CVODES instead of 4 mm). 0.01 changes the fuel by ~1 %.
+        """
         return cls(fuel_weight=1.0, energy_weight=regularisation)
 
     @classmethod

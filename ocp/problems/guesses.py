@@ -269,7 +269,7 @@ def docking_guess(
     X[:, sl["q_c"]] = Qc
     Rc = np.array([np.asarray(quat_to_rot(q), dtype=float) for q in Qc])
     if model.eccentric:
-        th_dot = np.gradient(Xc[:, sl["nu"]], t)
+        th_dot = np.gradient(Xc[:, sl["nu"].start], t)
     else:
         th_dot = np.full(n_samples, model.mean_motion)
     w_L = np.column_stack([np.zeros(n_samples), np.zeros(n_samples), th_dot])

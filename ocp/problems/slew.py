@@ -463,6 +463,16 @@ def vscmg_servo_model_full(sc: VscmgSpacecraft) -> ca.Function:
                        ["xdot", "tau"])  # fmt: skip
 
 
+def _rk4_step(ode: ca.Function, x: ca.SX, u: ca.SX, h: ca.SX) -> ca.SX:
+    """One classic RK4 step of ``ode`` (empty parameter) from ``x`` over ``h``."""
+    p = ca.DM.zeros(ode.numel_in(2))
+    k1 = ode(x, u, p)
+    k2 = ode(x + 0.5 * h * k1, u, p)
+    k3 = ode(x + 0.5 * h * k2, u, p)
+    k4 = ode(x + h * k3, u, p)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def _xdot_only(model: ca.Function) -> ca.Function:
     x, u, p = (ca.SX.sym(nm, model.size_in(i)) for i, nm in enumerate(("x", "u", "p")))
     return ca.Function("ode", [x, u, p], [model(x, u, p)[0]], ["x", "u", "p"], ["xdot"])
@@ -578,7 +588,9 @@ class VscmgSlew:
 
     The NLP's controls are the servo accelerations ``[alpha'', Omega']``
     (:func:`vscmg_servo_model`); the motor torques are path constraints
-    ``motor_torques`` (``|tau| <= tau_max``). Gimbal rates and rotor speeds are state
+    ``motor_torques`` (``|tau| <= tau_max`` at each interval's start) and
+    ``motor_torques_end`` (at its end, state predicted by one RK4 step), since the torque
+    depends on the state. Gimbal rates and rotor speeds are state
     bounds; with piecewise-constant accelerations they are piecewise linear, so the node
     bounds hold between the nodes too.
     """
@@ -614,6 +626,12 @@ class VscmgSlew:
                                           np.full(n, spec.rotor_torque_max_Nm)])  # fmt: skip
         tau = self.model(prob.x, prob.u, ca.DM.zeros(sc.np))[1]
         prob.add_path_constraint("motor_torques", tau / ca.DM(self.torque_max), -1.0, 1.0)
+        # the torque depends on the state, which moves inside an interval: bound it at the
+        # interval's end too (state predicted by one RK4 step over h = T / N)
+        x_end = _rk4_step(self.ode, prob.x, prob.u, prob.T / spec.discretisation.N)
+        tau_end = self.model(x_end, prob.u, ca.DM.zeros(sc.np))[1]
+        prob.add_path_constraint("motor_torques_end", tau_end / ca.DM(self.torque_max),
+                                 -1.0, 1.0)  # fmt: skip
         prob.add_terminal_constraint("attitude", attitude_error(qf, prob.x[0:4]), 0.0, 0.0,
                                      scale=1e-2)  # fmt: skip
         prob.add_terminal_constraint("hub_rest", prob.x[4:7], 0.0, 0.0, scale=1e-2)

@@ -152,11 +152,12 @@ def test_docked_state_satisfies_the_docking_conditions() -> None:
 def test_min_time_docking_to_tumbling_target_is_verified_between_nodes() -> None:
     """Minimum-time docking by homotopy (fixed-T minimum energy, then free T), verified.
 
-    Measured (2-core CI class, loaded): T* = 100.4 s (homotopy stage at T_h = 200 s, i.e.
-    twice the rest-to-rest bang-bang estimate 100.06 s of the port distance), 43 + 69
-    IPOPT iterations; keep-out margin +0.24 m (the NLP's 3 % inflation), cone margin
-    -9e-5 m (at the docking point itself), terminal port error ~1e-4 m, velocity 2e-6 m/s,
-    axis/roll 1e-4 deg, rate 7e-8 rad/s. The minimum time rides the thrust bounds.
+    Measured (2-core machine, loaded): T* = 100.3 s (homotopy stage at T_h = 200.1 s,
+    twice the rest-to-rest bang-bang estimate 100.06 s for the port distance), 42 + 55
+    IPOPT iterations (1.1 + 1.5 s; build of both NLPs 6.6 s); keep-out margin +0.24 m
+    (the NLP's 3 % inflation), cone margin -1.3e-3 m (at the docking point: it is the
+    terminal position error), terminal port error 1.4 mm, velocity 3e-5 m/s, axis 1e-3 deg,
+    roll 7e-4 deg, rate 9e-7 rad/s. 97 % of the thrust samples are saturated (bang-bang).
     """
     spec = make_spec(horizon=Horizon.free(20.0, 1000.0), objective=DockingObjective.minimum_time())
     prob = DockingProblem(spec)
@@ -178,26 +179,77 @@ def test_multiple_shooting_and_collocation_agree_and_resolve_without_rebuild() -
     discretisations differ at O(h^4) / O(h^5)); then a new chaser state and tumble re-solve
     the SAME NLP, warm-started (the NMPC path: x0 is a parameter).
 
-    Measured: J_MS = 30.9564, J_DC = 30.9564 (relative difference ~3e-6), node positions
-    within 1e-3 m; the warm re-solve takes fewer iterations than the cold solve.
+    Both start from the same docking guess (cold). Measured: J_MS = 30.956405 (45 IPOPT
+    iterations, 1.1 s; build 2.9 s), J_DC = 30.956400 (105 iterations, 4.0 s; build 1.0 s):
+    relative difference 2e-7, node positions within 3e-6 m. The warm re-solve from a moved
+    chaser (3.7 m, 1 cm/s) and a 10 % faster tumble takes 16 iterations (0.4 s) against 52
+    cold.
     """
     spec = make_spec()
     ms = DockingProblem(spec)
     r_ms = ms.solve()
     assert_verified(ms, r_ms)
     dc = DockingProblem(make_spec(discretisation=Discretisation(N=40, method="collocation")))
-    r_dc = dc.solve(guess=r_ms)  # start from the MS optimum: the question is where DC stops
+    r_dc = dc.solve()
     assert r_dc.success
-    np.testing.assert_allclose(r_dc.cost, r_ms.cost, rtol=1e-4)
-    assert np.max(np.abs(r_dc.X[0:3] - r_ms.X[0:3])) < 0.05
+    np.testing.assert_allclose(r_dc.cost, r_ms.cost, rtol=1e-5)
+    assert np.max(np.abs(r_dc.X[0:3] - r_ms.X[0:3])) < 1e-3
     assert_verified(dc, r_dc)
     nlp = ms.nlp
     moved = ChaserInitialState(R_START + np.array([3.0, -2.0, 1.0]), [0.01, 0.0, 0.0])
     faster = TargetInitialState(Q_TARGET, 1.1 * TUMBLE)
     r_new = ms.solve(moved, faster, warm_start=r_ms)
-    assert ms.nlp is nlp and r_new.success
+    assert ms.nlp is nlp and r_new.success and r_new.iterations < r_ms.iterations
     np.testing.assert_allclose(r_new.X[0:3, 0], moved.position_lvlh_m)
     assert_verified(ms, r_new)
+
+
+@pytest.mark.slow
+def test_min_fuel_docking_uses_no_more_fuel_than_the_energy_optimum() -> None:
+    """Minimum L1 fuel (slacks ``-s <= F <= s``, with the default 1 % energy
+    regularisation) by homotopy from the minimum-energy solution on the same horizon. The
+    energy optimum is a feasible point of the fuel problem, so the fuel optimum's objective
+    cannot exceed the fuel objective evaluated there; slacks are tight (the reported fuel
+    equals ``int sum |F_i| / F_max dt``); the solution is verified with CVODES.
+
+    Measured: fuel 56.5 s x 5 N = 282 N s (1.41 m/s) vs 98.4 s x 5 N at the energy
+    optimum; 50 + 51 IPOPT iterations; terminal port error 4 mm (RK4, 2 substeps).
+    """
+    prob = DockingProblem(make_spec(objective=DockingObjective.minimum_fuel()))
+    res = prob.solve()
+    energy_stage = prob.last_stages[0]
+    h = res.T / prob.N
+    fuel_at = {r: float(np.sum(np.abs(r.U[0:3])) * h / 5.0) for r in (energy_stage, res)}
+    np.testing.assert_allclose(res.cost_terms["fuel"], fuel_at[res], rtol=1e-6)
+    reg = prob.spec.objective.energy_weight
+    assert res.cost <= fuel_at[energy_stage] + reg * energy_stage.cost
+    assert fuel_at[res] < 0.9 * fuel_at[energy_stage]
+    assert_verified(prob, res)
+
+
+@pytest.mark.slow
+def test_eccentric_orbit_gravity_gradient_ellipsoid_and_norm_limits() -> None:
+    """The other model options in one solve, verified between the nodes: eccentric target
+    orbit (e = 0.05, true anomaly in the state), gravity-gradient moments on both bodies
+    (equations.md §3), an ellipsoidal keep-out zone fixed in the TUMBLING target's body
+    frame (9 x 6 x 7 m), 25 deg cone, and norm (ball) limits on thrust (8 N) and torque
+    (0.8 N m). Measured: 136 IPOPT iterations; keep-out margin +0.06 m, terminal port
+    error 4e-5 m.
+    """
+    spec = make_spec(
+        orbit=TargetOrbit(7000e3, 0.05, 0.5), target_gravity_gradient=True,
+        chaser_gravity_gradient=True,
+        constraints=PathConstraints(KeepOutZone([9.0, 6.0, 7.0], frame="target_body"),
+                                    ApproachCone(math.radians(25.0))),
+        actuators=ActuatorLimits(8.0, 0.8, thrust_limit="norm", torque_limit="norm"),
+        discretisation=Discretisation(N=30, n_substeps=2),
+    )  # fmt: skip
+    prob = DockingProblem(spec)
+    assert prob.model.nx == 21 and prob.model.eccentric
+    res = prob.solve()
+    assert res.success
+    assert_verified(prob, res)
+    assert np.max(np.linalg.norm(res.U[0:3], axis=0)) <= 8.0 * (1 + 1e-7)
 
 
 # ------------------------------------------------------------------ bad input

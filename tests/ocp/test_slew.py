@@ -51,7 +51,8 @@ def test_time_optimal_180_deg_roll_beats_eigenaxis_bilimoria_wie() -> None:
     three torques and is about 8.5 % faster for a 180 deg roll.
 
     Normalised case J = 1, tau = 1, theta = pi: eigenaxis 3.5449; measured T* = 3.2442
-    (N = 40), 8.5 % faster, verified by CVODES (terminal attitude error ~1e-7 rad).
+    (N = 40, 60 IPOPT iterations, 0.2 s), 8.5 % faster, verified by CVODES (terminal
+    attitude error 1e-7 rad); 97 % of the torque samples saturated. (N = 80: 3.2431.)
     """
     slew, res = _min_time_slew((1.0, 0.0, 0.0), math.pi, 1.0, 1.0)
     T_eig = 2.0 * math.sqrt(math.pi * 1.0 / 1.0)
@@ -72,7 +73,8 @@ def test_time_optimal_slew_about_a_skew_axis_beats_eigenaxis() -> None:
     Two eigenaxis benchmarks: the body-axis formula ``2 sqrt(theta J / tau)`` = 32.36 s and
     the eigenaxis manoeuvre about ``e`` itself with the largest feasible torque along it
     (``tau / max|e_i|``: the z torque saturates), ``2 sqrt(theta J max|e_i| / tau)`` =
-    28.98 s. Measured T* = 26.69 s (N = 40), 8 % faster than the latter; CVODES verified.
+    28.98 s. Measured T* = 26.685 s (N = 40, 28 iterations), 7.9 % faster than the latter;
+    CVODES verified (attitude error 1e-7 rad).
     """
     J, tau, theta = 50.0, 0.5, math.radians(150.0)
     e = np.array([1.0, 2.0, 3.0]) / math.sqrt(14.0)
@@ -93,7 +95,8 @@ def test_min_energy_rest_to_rest_slew_is_the_cubic_geodesic() -> None:
     angle profile (a Riemannian cubic: Noakes, Heinzinger & Paden, IMA J. Math. Control
     Inf. 6, 1989; Crouch & Silva Leite, J. Dyn. Control Syst. 1, 1995), with cost
     ``12 j^2 theta^2 / T^3``. The NLP normalises by tau_max^2; piecewise-constant torques
-    can only cost more, by O(h^2): measured +0.13 % at N = 40, +0.03 % at N = 80.
+    can only cost more, by O(h^2): measured +6.3e-4 at N = 40, +1.6e-4 at N = 80 (ratio
+    4.0), 6 IPOPT iterations each.
     """
     j, tau, theta, T = 20.0, 1.0, math.radians(90.0), 30.0
     J_star = 12.0 * j**2 * theta**2 / T**3 / tau**2
@@ -108,8 +111,8 @@ def test_min_energy_rest_to_rest_slew_is_the_cubic_geodesic() -> None:
         gaps.append((res.cost - J_star) / J_star)
         v = slew.verify(res)
         assert v.attitude_error_rad < 1e-6
-    assert 0.0 < gaps[1] < gaps[0] < 5e-3
-    assert 2.5 < gaps[0] / gaps[1] < 5.5  # O(h^2)
+    assert 0.0 < gaps[1] < gaps[0] < 2e-3
+    assert 3.0 < gaps[0] / gaps[1] < 5.0  # O(h^2)
 
 
 def test_slew_specs_reject_bad_input() -> None:
@@ -165,9 +168,11 @@ def test_vscmg_pyramid_min_time_slew_verified_and_transcriptions_agree() -> None
     Verified with CVODES through the FULL Euler-Poincare model: terminal attitude and rest,
     gimbal-rate bound (exact between nodes: rates are piecewise linear), the inertial
     angular momentum stays zero (no external moment, thesis eq. 66), and multiple shooting
-    and Radau collocation give the same minimum time. Measured: T* = 2.778 s (N = 20: MS and
-    DC agree to 1e-6), motor-torque margin between nodes -0.06 N m (the torque is bounded
-    at the nodes only; it depends on the state inside an interval).
+    and Radau collocation (both cold, from the SLERP guess) give the same minimum time.
+    Measured: T* = 2.8217 s (N = 20; MS 30 iterations, DC 28; relative difference 1.5e-5),
+    terminal attitude error 3e-5 rad (MS) / 3e-7 rad (DC), momentum drift 5e-7 N m s;
+    the motor torques, bounded at both ends of each interval, exceed 1 N m between them by
+    at most 0.027 N m (2.7 %).
     """
     sc = _pyramid()
     spec = VscmgSlewSpec(
@@ -187,12 +192,13 @@ def test_vscmg_pyramid_min_time_slew_verified_and_transcriptions_agree() -> None
     assert v.extra["momentum_drift"] < 1e-5  # N m s, of h = 6 N m s per rotor
     m_nodes = np.array([float(ms.measure(r_ms.X[7:11, k])) for k in range(r_ms.X.shape[1])])
     assert np.min(m_nodes) > 0.3 - 1e-6 and v.extra["singularity_min"] > 0.25
-    assert v.torque_margin > -0.15  # between-node excursion of the state-dependent torque
+    assert v.torque_margin > -0.05  # between-node excursion of the state-dependent torque
     dc = VscmgSlew(dataclasses.replace(spec, discretisation=Discretisation(N=20,
                                                                            method="collocation")))
-    r_dc = dc.solve(guess=r_ms)
+    r_dc = dc.solve()
     assert r_dc.success
-    np.testing.assert_allclose(r_dc.T, r_ms.T, rtol=1e-3)
+    np.testing.assert_allclose(r_dc.T, r_ms.T, rtol=1e-4)
+    assert dc.verify(r_dc).attitude_error_rad < 1e-5
 
 
 def test_singularity_measure_vanishes_at_the_saturation_singularity() -> None:
