@@ -27,9 +27,13 @@ Constraints, all named groups of the NLP:
 Phases: see :class:`~ocp.problems.docking_spec.PathConstraints` (fixed fraction of the
 nodes; the switch time scales with a free horizon).
 
-Minimum time uses a homotopy: minimum energy at a fixed, generous horizon ``T_h`` (from the
-actuator authority; enlarged and retried if infeasible), then the free-time problem from
-that solution. Initial guesses come from :func:`ocp.problems.guesses.docking_guess`.
+Every objective other than pure energy on a fixed horizon (minimum time, minimum fuel,
+weighted sums) is solved by a homotopy: minimum energy at a fixed horizon ``T_h`` (the
+fixed horizon, the free horizon's guess, or twice the bang-bang estimate of
+:meth:`DockingProblem.estimate_horizon`; enlarged by 1.5 and retried if infeasible), then
+the requested problem from that solution. The first guess comes from
+:func:`ocp.problems.guesses.docking_guess`; no case-specific tuning is needed for the
+tests' cases (minimum time, fuel, energy; eccentric orbit; ellipsoid keep-out).
 
 :meth:`DockingProblem.verify` re-simulates the optimal piecewise-constant controls with
 CVODES on a grid refined between the nodes and reports every constraint's margin there

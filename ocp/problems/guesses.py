@@ -10,11 +10,15 @@ transcription interpolates to its nodes), so one guess serves any ``N`` and sche
   classical benchmark of Bilimoria & Wie 1993).
 - :func:`cw_min_energy_guess`: the analytic Clohessy-Wiltshire minimum-energy transfer
   (``dynamics.cw``), sampled.
-- :func:`docking_guess`: the docking approach built in the target's rotating body frame
-  from the target tumble propagated by CVODES: a keep-out-respecting arc to a staging point
-  on the target's port axis, a straight final approach along that axis, the chaser's
-  attitude SLERPed (relative to the target) to the docking attitude, and the controls from
-  inverse dynamics of that path.
+- :func:`docking_guess`: from the target tumble propagated by CVODES, an arc in LVLH around
+  the keep-out sphere (radius and direction interpolated) to where a staging point on the
+  target's port axis will be at the phase switch, then a straight final approach along the
+  rotating port axis (in the target's body frame, so inside the cone); the chaser attitude
+  SLERPed in LVLH to the docking attitude predicted at the switch, then held docked
+  relative to the tumbling target; rates from the quaternion path and controls from
+  inverse dynamics (clipped to the limits). Building phase 1 in LVLH rather than in the
+  target frame avoids a guess that swirls with the tumble: on the tests' case IPOPT needs
+  32 iterations from it against 406 from the target-frame version.
 """
 
 from __future__ import annotations
@@ -210,6 +214,9 @@ def docking_guess(
     n_samples: int = 301,
 ) -> InitialGuess:
     """Docking approach guess (module docstring) for the state layout of ``model``.
+
+    Velocities and rates are finite differences of the sampled path; the state at
+    ``t = 0`` is ``x0`` exactly.
 
     Args:
         model: the docking model.
