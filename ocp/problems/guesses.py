@@ -17,8 +17,8 @@ transcription interpolates to its nodes), so one guess serves any ``N`` and sche
   SLERPed in LVLH to the docking attitude predicted at the switch, then held docked
   relative to the tumbling target; rates from the quaternion path and controls from
   inverse dynamics (clipped to the limits). Building phase 1 in LVLH rather than in the
-  target frame avoids a guess that swirls with the tumble: on the tests' case IPOPT needs
-  32 iterations from it against 406 from the target-frame version.
+  target frame avoids a guess that swirls with the tumble (with the keep-out sphere written
+  in LVLH as well, that took the tests' energy case from 406 IPOPT iterations to 32).
 """
 
 from __future__ import annotations
