@@ -178,3 +178,17 @@ def test_model_state_is_a_reordering() -> None:
     x = model_state(m)
     assert np.array_equal(x, np.concatenate([np.arange(6.0), [1, 0, 0, 0], np.arange(6.0, 9.0),
                                              [0, 1, 0, 0], np.arange(9.0, 12.0)]))
+
+
+def test_sample_time_shorter_than_the_solver_is_reported() -> None:
+    """A deadline no solver can meet (1 us): every RTI sample still commands its QP step
+    (the step is usable) but is flagged: ``deadline_missed`` = 1 in the stats and a
+    'deadline missed' event with the measured solve time."""
+    plant = _plant(rho=(6.0, -25.0, 3.0))
+    ctrl = _controller(plant, deadline_s=1e-6)
+    res = run_closed_loop(plant, ctrl, 5.0, ports=(PORT_C, PORT_T), progress=False)
+    st = res.log["controller_status"][res.log.commanded_rows].astype(int)
+    assert np.all(st == code_of(ControlStatus.OK))
+    msgs = [ev["message"] for ev in res.log.events if ev["kind"] == "controller_event"]
+    assert sum("deadline missed" in m for m in msgs) == 5
+    assert ctrl.last_solution is not None and ctrl.last_solution.deadline_missed
