@@ -271,13 +271,13 @@ class NmpcDockingController:
         if self._safe_mode:
             self._since_retry += 1
             if self._since_retry < self.policy.retry_every:
-                return self._fallback(t, x, "safe fallback active", events, None, retry=False)
+                return self._fallback(t, x, "safe fallback active", events, None)
             self._since_retry = 0
             self.nmpc.reset()
             sol = self.nmpc.initialize(x, self.scheduler.goal(t))
             if not sol.success:
                 return self._fallback(t, x, f"re-initialisation failed: {sol.message}", events,
-                                      sol, retry=False)  # fmt: skip
+                                      sol)  # fmt: skip
             events.append(f"NMPC re-initialised after the safe fallback ({sol.iterations} "
                           "iterations); NMPC in control again")  # fmt: skip
             self._safe_mode = False
@@ -319,7 +319,7 @@ class NmpcDockingController:
 
     def _fallback(
         self, t: float, x: Arr | None, cause: str, events: list[str],
-        sol: NmpcSolution | None, retry: bool = True,
+        sol: NmpcSolution | None,
     ) -> ControlDecision:
         self._failures += 1
         plan_ok = self.nmpc.has_plan and self._failures <= self.policy.max_shifted_steps and (
