@@ -134,6 +134,60 @@ def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.set_defaults(handler=run)
 
 
+def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "animate",
+        help="3-D animation of an approach (GIF, or MP4 with ffmpeg)",
+        description=(
+            "Render a 3-D animation of the approach in a closed-loop run folder: target and "
+            "chaser bodies with their axes and docking ports, the approach cone and keep-out "
+            "sphere, the chaser's path and thrust, with a time/range/speed overlay and a "
+            "camera that zooms in as the range shrinks. The output's suffix picks the "
+            "format: .gif (always) or .mp4/.mov/.mkv (needs ffmpeg on PATH)."
+        ),
+    )
+    p.add_argument("dir", metavar="DIR", help="closed-loop run folder (steps.csv, manifest.json)")
+    p.add_argument(
+        "--out", default=None, metavar="FILE", help="output file (default: DIR/approach.gif)"
+    )
+    p.add_argument(
+        "--frame",
+        choices=("lvlh", "target"),
+        default="lvlh",
+        help="display frame: the target's LVLH frame, or its body frame, where the target "
+        "stands still (default: %(default)s)",
+    )
+    p.add_argument("--fps", type=int, default=20, help="frames per second (default: %(default)s)")
+    p.add_argument(
+        "--frames", type=int, default=200, help="most frames of motion (default: %(default)s)"
+    )
+    p.add_argument("--dpi", type=int, default=100, help="resolution (default: %(default)s)")
+    p.add_argument(
+        "--hold", type=float, default=1.5, metavar="S",
+        help="seconds on the final state at the end (default: %(default)s)",
+    )
+    p.add_argument(
+        "--fixed-view", action="store_true", help="one fixed view instead of the zooming camera"
+    )
+    p.add_argument("--still", metavar="PNG", default=None, help="also write the last frame as PNG")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.animate import AnimationOptions, animate, load_approach, render_still
+
+        frames = load_approach(args.dir, args.frame)
+        opts = AnimationOptions(fps=args.fps, max_frames=args.frames, dpi=args.dpi,
+                                hold_s=args.hold, zoom=not args.fixed_view)
+        out = Path(args.out) if args.out else Path(args.dir) / "approach.gif"
+        animate(frames, out, opts, progress=lambda m: print(m, flush=True))
+        if args.still:
+            print(f"[animate] wrote {render_still(frames, args.still, options=opts)}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -147,6 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_validate(sub)
     _add_bridge(sub)
+    _add_animate(sub)
     return parser
 
 
