@@ -12,8 +12,10 @@ the same cold start, so each one solves the same sequence of problems.
 Reported per configuration: build time (JIT compilation included, or cache load), and
 over the run the median / p95 / max of
 
-* ``latency``: time from the measurement to the command (RTI: the feedback QP only; the
-  preparation ran the sample before; SQP/IPOPT: the whole solve);
+* ``latency``: time from the measurement to the command (RTI: the feedback QP only, the
+  preparation ran the sample before; ``rti-sens``: the QP is solved in the preparation for
+  the predicted state and the feedback is the Riccati correction ``K (x - x_pred)``;
+  SQP/IPOPT: the whole solve);
 * ``step``: preparation + feedback (what one sample costs the CPU).
 
 do-mpc (``pip install do-mpc``; benchmark-only, skipped with a message when missing) is
@@ -36,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.rigid_body import RigidBodyParams
-from ocp.nmpc import DockingNmpc, NmpcConfig, NmpcMode
+from ocp.nmpc import DockingNmpc, NmpcConfig, NmpcMode, RtiFeedback
 from ocp.nmpc_phases import ApproachPlan, ApproachScheduler
 from ocp.nmpc_stage import N_PER_NODE, NmpcWeights
 from ocp.problems.docking_model import DockingModel
@@ -79,10 +81,11 @@ def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.concatenate([xc, nmpc.predict_target(x[13:20])[:, 1]])
 
 
-def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int) -> Row:
+def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) -> Row:
     """Closed loop on the own model; the first (cold) sample is excluded."""
     t0 = time.perf_counter()
-    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=mode, jit=jit)
+    fb = RtiFeedback.SENSITIVITY if sens else RtiFeedback.QP
+    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=mode, jit=jit, rti_feedback=fb)
     nmpc = DockingNmpc(MODEL, ACT, CONS, cfg)
     build = time.perf_counter() - t0
     sch = ApproachScheduler(ApproachPlan(), MODEL, N, 1.0, KO, math.radians(25.0))
@@ -101,7 +104,7 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int) -> Row:
         fails += not sol.success
         lat.append(sol.feedback_time_s)
         stp.append(sol.preparation_time_s + sol.feedback_time_s)
-    name = f"{mode.value}{' +jit' if jit else ''}"
+    name = f"{mode.value}{'-sens' if sens else ''}{' +jit' if jit else ''}"
     note = f"jit {nmpc.jit_build_time_s:.1f} s" if jit else ""
     if fails:
         note += f" {fails} failed samples"
@@ -186,17 +189,18 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, nargs="+", default=[20, 40, 80])
     ap.add_argument("--steps", type=int, default=80)
-    ap.add_argument("--modes", nargs="+", default=["rti", "sqp", "ipopt"])
+    ap.add_argument("--modes", nargs="+", default=["rti", "rti-sens", "sqp", "ipopt"])
     ap.add_argument("--no-jit", action="store_true")
     ap.add_argument("--no-dompc", action="store_true")
     args = ap.parse_args(argv)
     rows: list[Row] = []
     for N in args.N:
         for m in args.modes:
-            mode = NmpcMode(m)
-            rows.append(run_ours(N, mode, False, args.steps))
+            sens = m == "rti-sens"
+            mode = NmpcMode("rti" if sens else m)
+            rows.append(run_ours(N, mode, False, args.steps, sens))
             if not args.no_jit and mode in (NmpcMode.RTI, NmpcMode.SQP):
-                rows.append(run_ours(N, mode, True, args.steps))
+                rows.append(run_ours(N, mode, True, args.steps, sens))
         if not args.no_dompc:
             r = run_dompc(N, args.steps)
             if r is not None:

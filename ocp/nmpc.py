@@ -47,7 +47,14 @@ from numpy.typing import NDArray
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.nmpc_jit import JitOptions
-from ocp.nmpc_qp import GaussNewtonQp, QpData, build_nlp, nlp_bounds, nlp_layout
+from ocp.nmpc_qp import (
+    GaussNewtonQp,
+    QpData,
+    build_nlp,
+    nlp_bounds,
+    nlp_layout,
+    riccati_gains,
+)
 from ocp.nmpc_stage import (
     N_PER_NODE,
     NU_PHYS,
@@ -73,6 +80,17 @@ class NmpcMode(Enum):
     SQP = "sqp"
     IPOPT = "ipopt"
     FATROP = "fatrop"
+
+
+class RtiFeedback(Enum):
+    """What the RTI's feedback phase computes once the measurement is known."""
+
+    QP = "qp"  #: solve the prepared QP with the measured initial state (HPIPM)
+    SENSITIVITY = "sensitivity"
+    """The QP is solved in the PREPARATION for the predicted initial state; the feedback is
+    its first-order correction ``du = K (x_meas - x_pred)`` from the Riccati gains of the
+    QP with its active set frozen (tangential predictor): microseconds of latency, exact to
+    first order while the active set does not change."""
 
 
 class SolveStatus(Enum):
@@ -114,6 +132,7 @@ class NmpcConfig:
             the docking point is strictly inside it [m] (>= 0).
         sqp_max_iter, sqp_tol: SQP mode: iteration limit and step tolerance (max-norm of
             the step scaled by nominal magnitudes: 1 m, 0.1 m/s, 1, 0.01 rad/s, the limits).
+        rti_feedback: :class:`RtiFeedback` (RTI mode only).
         hpipm_options: HPIPM options overriding :data:`ocp.nmpc_qp.HPIPM_DEFAULTS`.
         ipopt_options: IPOPT options overriding :data:`IPOPT_WARM` for the per-sample solve.
         deadline_s: solve-time budget per sample [s] (``None``: the sample time). IPOPT and
@@ -133,6 +152,7 @@ class NmpcConfig:
     cone_apex_offset_m: float = 0.2
     sqp_max_iter: int = 10
     sqp_tol: float = 1e-4
+    rti_feedback: RtiFeedback = RtiFeedback.QP
     hpipm_options: Mapping[str, Any] = field(default_factory=dict)
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
     deadline_s: float | None = None
@@ -159,6 +179,14 @@ class NmpcConfig:
                 raise OcpDefinitionError(
                     f"NmpcConfig.mode = {self.mode!r} is invalid: use one of "
                     f"{[m.value for m in NmpcMode]}"
+                ) from None
+        if not isinstance(self.rti_feedback, RtiFeedback):
+            try:
+                object.__setattr__(self, "rti_feedback", RtiFeedback(str(self.rti_feedback)))
+            except ValueError:
+                raise OcpDefinitionError(
+                    f"NmpcConfig.rti_feedback = {self.rti_feedback!r} is invalid: use one of "
+                    f"{[b.value for b in RtiFeedback]}"
                 ) from None
         if not isinstance(self.weights, NmpcWeights):
             raise OcpDefinitionError("NmpcConfig.weights must be NmpcWeights")
@@ -371,6 +399,8 @@ class DockingNmpc:
         self._P: Arr | None = None
         self._XT: Arr | None = None
         self._prepared: QpData | None = None
+        self._sens: tuple[Any, Arr, QpData] | None = None
+        self._sens_status = ""
         self._prep_time = 0.0
         self.plan_age = 0
         self.build_time_s = time.perf_counter() - t0
@@ -520,6 +550,7 @@ class DockingNmpc:
         """Forget the plan (the next :meth:`step` or :meth:`feedback` starts cold)."""
         self._w = None
         self._prepared = None
+        self._sens = None
         self.plan_age = 0
 
     def _shift(self) -> None:
@@ -553,8 +584,38 @@ class DockingNmpc:
             if self.plan_age >= self.N:
                 self._w = None  # exhausted
             elif self._qp is not None:
-                self._prepared = self._qp.prepare(self._w, self._P)
+                if self._sensitivity_mode:
+                    self._prepare_sensitivity()
+                else:
+                    self._prepared = self._qp.prepare(self._w, self._P)
         self._prep_time = time.perf_counter() - t0
+
+    @property
+    def _sensitivity_mode(self) -> bool:
+        return (self.config.mode is NmpcMode.RTI
+                and self.config.rti_feedback is RtiFeedback.SENSITIVITY)  # fmt: skip
+
+    def _prepare_sensitivity(self) -> None:
+        """RTI preparation of the sensitivity feedback: linearise, solve the QP for the
+        predicted initial state, Riccati gains with the active set frozen."""
+        qp, w, P = self._qp, self._w, self._P
+        if qp is None or w is None or P is None:
+            return
+        self._sens = None
+        data = qp.prepare(w, P, blocks=True)
+        try:
+            sol = qp.feedback(data, w[:NX], self._lam_x, self._lam_g)
+        except RuntimeError:
+            return
+        if not sol.success or data.blocks is None:
+            self._sens_status = f"QP at the predicted state failed: hpipm status {sol.status}"
+            return
+        _, U = self.layout.split(w + sol.dw)
+        lo, hi = self.sf.u_lb, self.sf.u_ub
+        tol = 1e-4 * np.where(np.isfinite(hi), np.abs(hi), 1.0)[:, None] + 1e-8
+        active = (U <= lo[:, None] + tol) | (U >= hi[:, None] - tol)
+        K = riccati_gains(data.blocks, NX, ~active.T)
+        self._sens = (sol, K, data)
 
     def step(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:
         """Prepare (from the measured target in ``x``) and solve in one call.
@@ -584,6 +645,8 @@ class DockingNmpc:
             sol = self.initialize(xv, goal)
             return sol
         mode = self.config.mode
+        if self._sensitivity_mode:
+            return self._feedback_sensitivity(xv[:NX])
         if mode is NmpcMode.RTI or mode is NmpcMode.SQP:
             return self._feedback_sqp(xv[:NX], 1 if mode is NmpcMode.RTI else
                                       self.config.sqp_max_iter)  # fmt: skip
@@ -646,6 +709,49 @@ class DockingNmpc:
         self._w, self._lam_x, self._lam_g = w, lam_x, lam_a
         self.plan_age = 0
         return self._solution(w, self._P, self._XT, status, msg, prep + fb, prep, fb, it, qp_it)
+
+    def _feedback_sensitivity(self, x0: Arr) -> NmpcSolution:
+        """``u = u*(x_pred) + K_0 (x0 - x_pred)``, then the plan corrected along the horizon
+        by the same linear feedback (``dx_{k+1} = A_k dx_k + B_k K_k dx_k``)."""
+        if self._w is None or self._P is None:
+            raise OcpDefinitionError("internal: sensitivity feedback without a plan")
+        if self._sens is None:  # not prepared for this plan (e.g. after an initialisation)
+            tp = time.perf_counter()
+            self._prepare_sensitivity()
+            self._prep_time += time.perf_counter() - tp
+        if self._sens is None:
+            return self._fail(SolveStatus.FAILED, self._sens_status or "QP failed",
+                              self._prep_time)  # fmt: skip
+        t0 = time.perf_counter()
+        sol, K, data = self._sens
+        lay, w = self.layout, self._w
+        dx = x0 - w[:NX]
+        lo, hi = self.sf.u_lb, self.sf.u_ub
+        w_star = w + sol.dw
+        u0 = np.clip(w_star[lay.u_index(0)] + K[0] @ dx, lo, hi)[:NU_PHYS]
+        latency = time.perf_counter() - t0
+        A, B = data.blocks[0], data.blocks[1]  # type: ignore[index]
+        dX = np.zeros((NX, self.N + 1))
+        dU = np.zeros((self.sf.nu, self.N))
+        for k in range(self.N):
+            dX[:, k] = dx
+            dU[:, k] = K[k] @ dx
+            dx = A[k] @ dx + B[k] @ dU[:, k]
+        dX[:, self.N] = dx
+        w_new = w_star + lay.join(dX, dU)
+        X, U = lay.split(w_new)
+        U = np.clip(U, lo[:, None], hi[:, None])
+        w_new = lay.join(X, U)
+        w_new[lay.u_index(0)][:NU_PHYS] = u0
+        fb = time.perf_counter() - t0
+        self._w, self._lam_x, self._lam_g = w_new, sol.lam_x, sol.lam_a
+        self._sens = None
+        self.plan_age = 0
+        prep = self._prep_time
+        out = self._solution(w_new, self._P, self._XT, SolveStatus.CONVERGED,
+                             f"hpipm status {sol.status} (at the predicted state)", prep + fb,
+                             prep, latency, 1, max(sol.iterations, 0))  # fmt: skip
+        return out
 
     def _feedback_nlpsol(self, x0: Arr) -> NmpcSolution:
         solver = self._solver
@@ -809,5 +915,6 @@ __all__ = [
     "NmpcMode",
     "NmpcSolution",
     "ReachabilityReport",
+    "RtiFeedback",
     "SolveStatus",
 ]

@@ -234,7 +234,7 @@ def _assembly(sf: StageFunctions, lay: NlpLayout) -> ca.Function:
                        names, ["H", "g", "A", "lba", "uba", "lbx", "ubx"])  # fmt: skip
 
 
-@dataclass
+@dataclass(eq=False)
 class QpData:
     """A prepared QP (CasADi DMs, passed to the solver without conversion)."""
 
@@ -247,6 +247,42 @@ class QpData:
     ubx: Arr
     cost: float
     w: Arr
+    blocks: tuple[Arr, Arr, Arr, Arr] | None = None
+
+
+def riccati_gains(
+    blocks: tuple[Arr, Arr, Arr, Arr], nx: int, free: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """Feedback gains ``K_k`` (``du_k = K_k dx_k``) of the QP's equality-constrained part:
+    the discrete Riccati recursion (Bellman's principle on the LQ problem of the Gauss-Newton
+    QP) with the inputs marked not ``free`` (``(N, nu)``: at an active bound) held fixed.
+
+    This is the first-order sensitivity of the QP solution with respect to the initial
+    state, with the active set frozen (the tangential predictor of Diehl et al. 2005,
+    Zavala & Biegler 2009), exact while the active set does not change.
+
+    Returns ``K`` of shape ``(N, nu, nx)`` (zero rows for the fixed inputs).
+    """
+    A, B, Hs, P = blocks
+    N, nu = B.shape[0], B.shape[2]
+    K = np.zeros((N, nu, nx))
+    P = 0.5 * (P + P.T)
+    for k in range(N - 1, -1, -1):
+        f = np.nonzero(free[k])[0]
+        Q, S, R = Hs[k][:nx, :nx], Hs[k][nx:, :nx], Hs[k][nx:, nx:]
+        Ak = A[k]
+        PA = P @ Ak
+        if f.size:
+            Bf = B[k][:, f]
+            M = R[np.ix_(f, f)] + Bf.T @ P @ Bf + 1e-9 * np.eye(f.size)
+            G = S[f] + Bf.T @ PA
+            Kf = -np.linalg.solve(M, G)
+            K[k][f] = Kf
+            P = Q + Ak.T @ PA + G.T @ Kf
+        else:
+            P = Q + Ak.T @ PA
+        P = 0.5 * (P + P.T)
+    return K
 
 
 @dataclass(frozen=True)
@@ -328,6 +364,10 @@ class GaussNewtonQp:
         self.prepare_fn = ca.Function("nmpc_prepare", [wv, P], [*out, cost],
                                       ["w", "P"], ["H", "g", "A", "lba", "uba", "lbx", "ubx",
                                                    "cost"])  # fmt: skip
+        # the same plus the per-stage blocks, for the Riccati sensitivity (riccati_gains)
+        self.prepare_blocks_fn = ca.Function(
+            "nmpc_prepare_blocks", [wv, P], [*out, cost, lin[1], lin[2], lin[6], tl[0]],
+        )  # fmt: skip
         Hsp = asm.sparsity_out(0)
         Asp = asm.sparsity_out(2)
         opts = dict(HPIPM_DEFAULTS)
@@ -341,11 +381,25 @@ class GaussNewtonQp:
             ) from exc
         self.build_time_s = time.perf_counter() - t0
 
-    def prepare(self, w: Arr, P: Arr) -> QpData:
-        """Linearise at ``w`` (before the measurement is known)."""
-        H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
-        return QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
+    def prepare(self, w: Arr, P: Arr, blocks: bool = False) -> QpData:
+        """Linearise at ``w`` (before the measurement is known); ``blocks`` also returns the
+        per-stage ``A_k``, ``B_k``, Hessian blocks (for :func:`riccati_gains`)."""
+        if not blocks:
+            H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
+            return QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
+                          np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
+        H, g, A, lba, uba, lbx, ubx, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
+        lay = self.lay
+        N, nx, nu, nz = lay.N, lay.nx, lay.nu, lay.nz
+        data = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
                       float(cost), w)  # fmt: skip
+        data.blocks = (
+            np.asarray(Ab).reshape(nx, N, nx).transpose(1, 0, 2),
+            np.asarray(Bb).reshape(nx, N, nu).transpose(1, 0, 2),
+            np.asarray(Hb).reshape(nz, N, nz).transpose(1, 0, 2),
+            np.asarray(HN),
+        )
+        return data
 
     def feedback(
         self, data: QpData, x0: Arr, lam_x0: Arr | None = None, lam_a0: Arr | None = None
@@ -388,5 +442,6 @@ __all__ = [
     "build_nlp",
     "nlp_bounds",
     "nlp_layout",
+    "riccati_gains",
     "stage_linearisation",
 ]

@@ -33,7 +33,7 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
-from ocp.nmpc import InfeasibleConfigurationError, NmpcConfig, NmpcMode
+from ocp.nmpc import InfeasibleConfigurationError, NmpcConfig, NmpcMode, RtiFeedback
 from ocp.nmpc_phases import ApproachPlan
 from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
@@ -88,16 +88,20 @@ def _cm_outside_corridor(rel: np.ndarray) -> np.ndarray:
     return out
 
 
-def test_nmpc_docks_with_tumbling_target_on_truth_plant() -> None:
+@pytest.mark.parametrize("feedback", [RtiFeedback.QP, RtiFeedback.SENSITIVITY])
+def test_nmpc_docks_with_tumbling_target_on_truth_plant(feedback: RtiFeedback) -> None:
     """THE headline case: the target tumbles at 2.3 deg/s (full-body gravity gradient, J2),
     the chaser starts 41 m away; 5 N / 0.5 N m per-axis saturation, sensor noise (1 cm,
     1 mm/s, 1 mrad, 1e-4 rad/s), 5 % mass and 5-7 % inertia mismatch of BOTH bodies in the
     controller. The RTI NMPC (N = 40 x 1 s) reaches the hold point, switches to the glide
     slope and docks: every capture criterion (2.5-cm class port error < 5 cm, speed < 3 cm/s,
     misalignment < 3 deg, rate < 1 deg/s) holds for 3 s on the TRUE plant; the truth never
-    violates the hard keep-out/corridor rule (re-derived from the logged truth here)."""
+    violates the hard keep-out/corridor rule (re-derived from the logged truth here).
+    Both RTI feedbacks: the QP at the measured state, and the Riccati sensitivity of the QP
+    solved for the predicted state (measured: 2.5 cm / 9 mm/s / 0.55 deg at 223 s, and
+    1.0 cm / 6 mm/s / 0.16 deg at 181 s, delta-v 5.1 and 4.0 m/s)."""
     plant = _plant()
-    ctrl = _controller(plant)
+    ctrl = _controller(plant, rti_feedback=feedback)
     res = run_closed_loop(plant, ctrl, 600.0, success_criteria=CRITERIA, ports=(PORT_C, PORT_T),
                           safety=SAFETY, progress=False)  # fmt: skip
     assert res.status is TerminationStatus.DOCKED, res.reason

@@ -23,6 +23,7 @@ from ocp.nmpc import (
     NmpcConfig,
     NmpcGoal,
     NmpcMode,
+    RtiFeedback,
     SolveStatus,
 )
 from ocp.nmpc_jit import JitOptions, compile_function
@@ -236,3 +237,37 @@ def test_jit_compiles_once_and_matches(tmp_path: Path) -> None:
     assert not a.cached and b.cached and a.library == b.library
     v = np.array([0.3, -1.2, 2.0])
     assert np.allclose(np.asarray(b.function(v)), np.asarray(f(v)), rtol=1e-14, atol=0.0)
+
+
+def test_sensitivity_feedback_is_the_qp_solution_to_first_order() -> None:
+    """The RTI sensitivity feedback u*(x_pred) + K_0 (x - x_pred) (Riccati gains of the QP
+    with its active set frozen: the tangential predictor, Diehl et al. 2005) equals the QP
+    solved at the measured state while the active set does not change: the QP is then
+    linear-quadratic in the perturbation, so for state errors of 10 cm / 2 mm/s and 1 cm /
+    0.2 mm/s the commands agree to 1e-6 N (measured 6e-8 and 4e-9: solver tolerance), and
+    no QP runs in the latency path."""
+    tight = {"mode": "robust", "res_g_max": 1e-8, "res_b_max": 1e-8, "res_d_max": 1e-8,
+             "res_m_max": 1e-8, "iter_max": 100}  # fmt: skip
+    cfg = dict(N=N, mode=NmpcMode.RTI, hpipm_options=tight)
+    qp_nmpc = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(**cfg))  # type: ignore[arg-type]
+    sens = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(rti_feedback=RtiFeedback.SENSITIVITY,
+                                                    **cfg))  # type: ignore[arg-type]
+    goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
+    x = _x0((2.0, -9.0, 1.0))
+    qp_nmpc.initialize(x, goal)
+    sens.initialize(x, goal)
+    diffs = []
+    direction = np.zeros(20)
+    direction[0:3] = [1.0, -0.5, 0.3]  # position error [m]
+    direction[3:6] = [0.02, 0.01, -0.01]  # velocity error [m/s]
+    for eps in (1e-1, 1e-2):
+        for nm in (qp_nmpc, sens):
+            nm.prepare(goal, x[13:20], shift=False)
+        xm = x.copy()
+        xm[:13] = qp_nmpc.plan[0][:, 0] + eps * direction[:13]  # type: ignore[index]
+        a = qp_nmpc.feedback(xm)
+        b = sens.feedback(xm)
+        assert a.success and b.success
+        assert b.feedback_time_s < a.feedback_time_s  # no QP in the latency path
+        diffs.append(float(np.max(np.abs(a.u - b.u))))
+    assert max(diffs) < 1e-6, diffs
