@@ -6,7 +6,12 @@ steps of an explicit RK method from :func:`dynamics.integrators.rk_integrator`; 
 ``x_{k+1} - F(x_k, u_k)`` is an equality of the NLP (Bock & Plitt 1984; Betts,
 *Practical Methods for Optimal Control*, 2nd ed., sec. 4.7). Lagrange terms are integrated
 by the same RK map as quadrature states ``q' = L(x, u, aux, t, T, p)`` (and ``s' = 1`` for
-the time since ``t_k``), so cost and dynamics have the same order of accuracy.
+the time since ``t_k``), so cost and dynamics have the same order of accuracy. A term that
+depends on neither ``x`` nor ``t`` (e.g. the control energy ``|u|^2``) is constant on the
+interval and is integrated exactly as ``h L`` instead: the same value (every RK method's
+weights sum to 1), without carrying it through the RK stages, which would make the
+objective, its gradient and the Hessian of the Lagrangian several times larger (measured
+on the CW transfer at N = 800: 5x the objective's and 8x the Hessian's SX instructions).
 
 A custom one-step map (e.g. a Lie-group integrator that keeps a quaternion on the unit
 sphere) plugs in through ``step``: a ``casadi.Function`` with inputs named
@@ -64,7 +69,9 @@ class MultipleShooting(Transcription):
                     f"output xf; got {step!r}"
                 )
         self.step = step
-        self._cache: dict[int, ca.Function] = {}
+        # id(lagrange) -> (lagrange, RK map, rows of L integrated through the map); the
+        # Function is kept so that its id cannot be reused by another one while cached.
+        self._cache: dict[int, tuple[ca.Function, ca.Function, tuple[int, ...]]] = {}
 
     def describe(self) -> str:
         """E.g. ``MultipleShooting(N=40, rk4 x 4)``."""
@@ -77,27 +84,40 @@ class MultipleShooting(Transcription):
     def _interval_taus(self) -> Arr:
         return np.zeros(0)
 
-    def _augmented_map(self, prob: OptimalControlProblem, lagrange: ca.Function) -> ca.Function:
-        """RK map of ``[x; q; s]`` with ``q' = L``, ``s' = 1`` (physical time, tf input)."""
+    def _augmented_map(
+        self, prob: OptimalControlProblem, lagrange: ca.Function
+    ) -> tuple[ca.Function, tuple[int, ...]]:
+        """RK map of ``[x; q; s]`` with ``q' = L_D``, ``s' = 1`` (physical time, tf input).
+
+        ``L_D`` are the rows of ``L`` that depend on ``x`` or ``t`` (returned as indices);
+        the other rows are constant on the interval and integrated exactly by the caller.
+        """
         key = id(lagrange)
-        if key in self._cache:
-            return self._cache[key]
-        nx, nL = prob.nx, lagrange.numel_out(0)
+        cached = self._cache.get(key)
+        if cached is not None and cached[0] is lagrange:
+            return cached[1], cached[2]
+        nx = prob.nx
         npi = int(prob.p.numel())
-        x = ca.SX.sym("x", nx + (nL + 1 if nL else 0))
+        xs = ca.SX.sym("x", nx)
         ua = ca.SX.sym("u", prob.nu + prob.n_aux)
         pa = ca.SX.sym("p", prob.np_ode + npi + 2)
-        xs, u, aux = x[:nx], ua[: prob.nu], ua[prob.nu :]
+        u, aux = ua[: prob.nu], ua[prob.nu :]
         p_ode, pi = pa[: prob.np_ode], pa[prob.np_ode : prob.np_ode + npi]
         t0, T = pa[-2], pa[-1]
+        s = ca.SX.sym("s")
+        L = lagrange(xs, u, aux, t0 + s, T, pi)
+        xt = ca.vertcat(xs, s)
+        rows = tuple(i for i in range(L.numel()) if ca.depends_on(L[i], xt))
         xdot = prob.ode(xs, u, p_ode)
-        if nL:
-            s = x[-1]
-            xdot = ca.vertcat(xdot, lagrange(xs, u, aux, t0 + s, T, pi), 1)
+        x = xs
+        if rows:
+            q = ca.SX.sym("q", len(rows))
+            x = ca.vertcat(xs, q, s)
+            xdot = ca.vertcat(xdot, L[list(rows)], 1)
         ode_aug = ca.Function("ode_aug", [x, ua, pa], [xdot], ["x", "u", "p"], ["xdot"])
         F = rk_integrator(f"{prob.name}_interval", ode_aug, None, self.n_substeps, self.method)
-        self._cache[key] = F
-        return F
+        self._cache[key] = (lagrange, F, rows)
+        return F, rows
 
     def _interval(
         self,
@@ -123,10 +143,17 @@ class MultipleShooting(Transcription):
             else:
                 quad = ca.SX(0, 1)
             return IntervalPieces(x_end, ca.SX(0, 1), np.zeros(0), quad)
-        F = self._augmented_map(prob, lagrange)
-        x_start = ca.vertcat(xk, ca.DM.zeros(nL + 1)) if nL else xk
+        F, rows = self._augmented_map(prob, lagrange)
+        nD = len(rows)
+        x_start = ca.vertcat(xk, ca.DM.zeros(nD + 1)) if nD else xk
         xf = F(x0=x_start, p=ca.vertcat(p_ode, pik, tk, T), u=ca.vertcat(uk, ak), tf=h)["xf"]
-        quad = xf[nx : nx + nL] if nL else ca.SX(0, 1)
+        if nL == 0:
+            return IntervalPieces(xf[:nx], ca.SX(0, 1), np.zeros(0), ca.SX(0, 1))
+        # rows constant on the interval (no x, no t): exact integral h L
+        L_k = lagrange(xk, uk, ak, tk, T, pik) if nD < nL else ca.SX(0, 1)
+        parts: list[ca.SX] = [xf[nx + rows.index(i)] if i in rows else h * L_k[i]
+                              for i in range(nL)]  # fmt: skip
+        quad = ca.vertcat(*parts)
         return IntervalPieces(xf[:nx], ca.SX(0, 1), np.zeros(0), quad)
 
     def _state_sampler(self, prob: OptimalControlProblem) -> ca.Function:
