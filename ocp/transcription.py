@@ -391,6 +391,7 @@ class TranscribedOcp:
         lay.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
         lay.g_group = g_group
         self._layout = lay
+        self._index_tables(lay)
         self._equality = [bool(a == b) for a, b in zip(self._g_lb, self._g_ub, strict=True)]
         self._cost_fn = ca.Function(
             f"{prob.name}_cost_terms", [wv, P],
@@ -402,6 +403,34 @@ class TranscribedOcp:
                                               for k in range(N + 1)])]
         )  # fmt: skip
         self._sampler = tr._state_sampler(prob)
+
+    def _index_tables(self, lay: _Layout) -> None:
+        """Index arrays for the per-solve bookkeeping (unpacking, guesses, violations).
+
+        Built once so that :meth:`unpack`, :meth:`guess_vector` and :meth:`_violations`
+        are a few NumPy operations per solve instead of Python loops over the nodes and
+        over every NLP entry (at N = 800 those loops cost as much as a third of IPOPT's
+        time on a CW transfer).
+        """
+
+        def table(idx: list[NDArray[np.int64]], n: int) -> NDArray[np.int64]:
+            return np.array(idx, dtype=np.int64).reshape(len(idx), n)
+
+        self._x_tab = table(lay.x_idx, lay.nx)  # (N+1, nx)
+        self._u_tab = table(lay.u_idx, lay.nu)  # (N, nu)
+        self._a_tab = table(lay.a_idx, lay.na)
+        self._v_tab = table(lay.v_idx, lay.nv)
+        self._T_tab = np.array(lay.T_idx, dtype=np.int64)
+        order: dict[str, tuple[list[int], list[int]]] = {}
+        for i, name in enumerate(lay.g_group):
+            order.setdefault(name, ([], []))[0].append(i)
+        for i, name in enumerate(lay.w_group):
+            order.setdefault(name, ([], []))[1].append(i)
+        self._groups = [
+            (name, np.array(gi, dtype=np.int64), np.array(wi, dtype=np.int64))
+            for name, (gi, wi) in order.items()
+            if name != "interval_variables"
+        ]
 
     def _make_solver(self, cfg: SolverConfig) -> ca.Function:
         opts = cfg.nlpsol_options(self._equality if cfg.kind is SolverKind.FATROP else None)
@@ -526,14 +555,13 @@ class TranscribedOcp:
         if An is None:
             An = np.repeat(np.clip(0.0, prob.aux_lb, prob.aux_ub).reshape(-1, 1), N, 1)
         taus = self.transcription._interval_taus()
-        for k in range(N + 1):
-            w[lay.x_idx[k]] = Xn[:, k]
-            if lay.free_T:
-                w[lay.T_idx[k]] = T
-        for k in range(N):
-            w[lay.u_idx[k]] = Un[:, k]
-            w[lay.a_idx[k]] = An[:, k]
-            if lay.nv:
+        w[self._x_tab] = Xn.T
+        if lay.free_T:
+            w[self._T_tab] = T
+        w[self._u_tab] = Un.T
+        w[self._a_tab] = An.T
+        if lay.nv:
+            for k in range(N):
                 Xc = guess.states_at((k + taus) / N)
                 w[lay.v_idx[k]] = Xc.reshape(-1, order="F")
         return w / lay.w_scale
@@ -625,15 +653,17 @@ class TranscribedOcp:
         lay = self._layout
         si: dict[str, float] = {}
         scaled: dict[str, float] = {}
+        w_scaled = np.asarray(w_scaled, dtype=float).reshape(-1)
         gval = np.asarray(self._g_fn(w_scaled, P), dtype=float).reshape(-1)
         vg = np.maximum(np.maximum(self._g_lb - gval, gval - self._g_ub), 0.0)
         vw = np.maximum(np.maximum(self._w_lb - w_scaled, w_scaled - self._w_ub), 0.0)
-        for groups, v, scale in ((lay.g_group, vg, lay.g_scale), (lay.w_group, vw, lay.w_scale)):
-            for name, vi, sc in zip(groups, v, scale, strict=True):
-                if name == "interval_variables":
-                    continue
-                si[name] = max(si.get(name, 0.0), float(vi * sc))
-                scaled[name] = max(scaled.get(name, 0.0), float(vi))
+        vg_si, vw_si = vg * lay.g_scale, vw * lay.w_scale
+        # fmax ignores NaN entries (a NaN never ranks as the worst violation), initial 0
+        for name, gi, wi in self._groups:
+            si[name] = float(max(np.fmax.reduce(vg_si[gi], initial=0.0),
+                                 np.fmax.reduce(vw_si[wi], initial=0.0)))  # fmt: skip
+            scaled[name] = float(max(np.fmax.reduce(vg[gi], initial=0.0),
+                                     np.fmax.reduce(vw[wi], initial=0.0)))  # fmt: skip
         for c in self.problem.constraints:
             si.setdefault(c.name, 0.0)
             scaled.setdefault(c.name, 0.0)
@@ -648,10 +678,10 @@ class TranscribedOcp:
         """SI-unit arrays ``X (nx, N+1)``, ``U (nu, N)``, ``A (n_aux, N)``, ``V``, ``T``."""
         lay = self._layout
         w = np.asarray(w_scaled, dtype=float).reshape(-1) * lay.w_scale
-        X = np.column_stack([w[i] for i in lay.x_idx])
-        U = np.column_stack([w[i] for i in lay.u_idx]) if lay.nu else np.zeros((0, self.N))
-        A = np.column_stack([w[i] for i in lay.a_idx]) if lay.na else np.zeros((0, self.N))
-        V = np.column_stack([w[i] for i in lay.v_idx]) if lay.nv else np.zeros((0, self.N))
+        X = w[self._x_tab].T
+        U = w[self._u_tab].T
+        A = w[self._a_tab].T
+        V = w[self._v_tab].T
         T = float(w[lay.T_idx[-1]]) if lay.free_T else self.horizon_guess()
         return {"X": X, "U": U, "A": A, "V": V, "T": T}
 
