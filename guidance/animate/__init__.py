@@ -8,19 +8,10 @@
   :func:`load_approach` (picks the loader), :func:`frames_from_states`,
   :func:`frames_from_reference`.
 - :mod:`~guidance.animate.scene`: the geometry (boxes, axes, ports, cone, sphere, arrows).
-- :mod:`~guidance.animate.animate`: :func:`animate` (GIF with Pillow, MP4 with ffmpeg),
+- :mod:`~guidance.animate.render`: :func:`animate` (GIF with Pillow, MP4 with ffmpeg),
   :func:`render_still` (one frame as PNG), :class:`AnimationOptions`.
 """
 
-from guidance.animate.animate import (
-    AnimationOptions,
-    AnimationResult,
-    animate,
-    camera_path,
-    ffmpeg_available,
-    frame_indices,
-    render_still,
-)
 from guidance.animate.approach import ApproachFrames, DisplayFrame
 from guidance.animate.loaders import (
     frames_from_reference,
@@ -28,6 +19,15 @@ from guidance.animate.loaders import (
     load_approach,
     load_closed_loop,
     load_solve,
+)
+from guidance.animate.render import (
+    AnimationOptions,
+    AnimationResult,
+    animate,
+    camera_path,
+    ffmpeg_available,
+    frame_indices,
+    render_still,
 )
 
 __all__ = [

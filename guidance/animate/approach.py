@@ -1,7 +1,7 @@
 """One time series of an approach, in the frame it is shown in: what the animation draws.
 
 Both loaders (:mod:`guidance.animate.loaders`: a closed-loop run folder, a solve output
-folder) produce an :class:`ApproachFrames`; the renderer (:mod:`guidance.animate.animate`)
+folder) produce an :class:`ApproachFrames`; the renderer (:mod:`guidance.animate.render`)
 consumes nothing else.
 
 The display frame (:class:`DisplayFrame`) is centred on the TARGET's centre of mass:
@@ -66,7 +66,7 @@ def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool = True) -
             f"ApproachFrames.{name}: expected shape {shape}, got {arr.shape}"
         )
     if finite and not np.all(np.isfinite(arr)):
-        bad = int(np.argwhere(~np.isfinite(arr.reshape(shape[0], -1)).any(axis=1))[0, 0])
+        bad = int(np.flatnonzero((~np.isfinite(arr.reshape(shape[0], -1))).any(axis=1))[0])
         raise StateError(
             f"ApproachFrames.{name}: NaN or inf at sample {bad}; positions and attitudes "
             "must be finite (drop the bad samples first)"

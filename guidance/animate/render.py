@@ -43,6 +43,7 @@ from mpl_toolkits.mplot3d import proj3d
 from mpl_toolkits.mplot3d.art3d import Line3D, Poly3DCollection
 from mpl_toolkits.mplot3d.axes3d import Axes3D
 from numpy.typing import NDArray
+from PIL import Image
 
 from dynamics.errors import ModelParameterError
 from dynamics.validation import check_nonnegative, check_positive
@@ -534,10 +535,26 @@ def _share(path: Path) -> None:
         pass
 
 
+class _PaletteGifWriter(PillowWriter):
+    """Pillow GIF writer that keeps each frame as a 256-colour palette image as soon as it
+    is grabbed (what GIF stores anyway): a third of the memory of the RGB frames that
+    ``PillowWriter`` holds until the end (~110 MB instead of ~330 MB for 230 frames of
+    800 x 600 px)."""
+
+    _frames: list[Image.Image]  # PillowWriter's frame list (set in setup)
+
+    def grab_frame(self, **savefig_kwargs: Any) -> None:
+        super().grab_frame(**savefig_kwargs)
+        im = self._frames[-1]
+        if im.mode == "RGB":
+            self._frames[-1] = im.quantize(256, method=Image.Quantize.MEDIANCUT,
+                                           dither=Image.Dither.NONE)
+
+
 def _writer(path: Path, fps: int) -> tuple[Any, str]:
     suffix = path.suffix.lower()
     if suffix in GIF_SUFFIXES:
-        return PillowWriter(fps=fps), "pillow"
+        return _PaletteGifWriter(fps=fps), "pillow"
     if suffix in VIDEO_SUFFIXES:
         if not ffmpeg_available():
             raise ModelParameterError(
