@@ -158,7 +158,9 @@ def load_closed_loop(
     (what acted on the chaser, after saturation and misalignment). Ports come from the
     manifest's ``ports``, the keep-out radius and approach cone from its ``safety``; box
     sizes from its ``metadata`` keys ``chaser_box_m`` / ``target_box_m`` [m] if present,
-    else from the port positions (:func:`~guidance.animate.scene.box_from_ports`).
+    else from the port positions (:func:`~guidance.animate.scene.box_from_ports`). The
+    outcome shown is the manifest's status (``"incomplete"`` for a run whose manifest still
+    says ``running``: killed, or not finished yet).
 
     Raises:
         ExportFormatError: the folder is missing, is not a run folder, or holds no sample.
@@ -191,6 +193,8 @@ def load_closed_loop(
         half = _num(cone.get("half_angle_rad"))
         apex, axis = cone.get("apex_m"), cone.get("axis")
     status = str(man.get("status", ""))
+    if status == "running":  # the manifest of a killed or still-running run
+        status = "incomplete"
     title = f"{man.get('controller', 'closed loop')} run  {d.name}"
     try:
         return frames_from_states(
