@@ -263,15 +263,16 @@ def test_approach_frames_validation() -> None:
 def test_closed_loop_lvlh_frames_match_the_plant_relative_state(docking_run: Path) -> None:
     """LVLH frames computed by the loader from the inertial truth (dynamics.frames) equal
     the plant's own logged relative state (guidance.plant.state.relative_state): position
-    to 1e-9 m, the target's attitude in LVLH to 1e-12, the velocity to 1e-6 m/s (the
-    plant's LVLH rate includes the J2 out-of-plane term, the loader's is Keplerian)."""
+    to 1e-9 m, the target's attitude in LVLH to 1e-12, the velocity to 1e-5 m/s (the
+    plant's LVLH rate includes the J2 out-of-plane term, the loader's is Keplerian:
+    measured ~1e-6 m/s at 10-25 m)."""
     fr = load_closed_loop(docking_run, "lvlh")
     log = load_log(docking_run)
     rel = log["rel_truth"]
     assert len(fr) == len(log) and fr.frame is DisplayFrame.LVLH
     assert np.max(np.abs(fr.chaser_pos_m - rel[:, 0:3])) < 1e-9
     assert fr.chaser_vel_m_s is not None
-    assert np.max(np.abs(fr.chaser_vel_m_s - rel[:, 3:6])) < 1e-6
+    assert np.max(np.abs(fr.chaser_vel_m_s - rel[:, 3:6])) < 1e-5
     assert np.max(np.abs(fr.target_R - quat_to_rot(rel[:, 10:14]))) < 1e-12
     assert np.max(np.abs(fr.chaser_R - quat_to_rot(rel[:, 6:10]))) < 1e-12
     assert fr.keep_out_radius_m == 5.0 and fr.cone_half_angle_rad == pytest.approx(0.8)
