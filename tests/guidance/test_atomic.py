@@ -33,3 +33,22 @@ def test_atomic_path_with_numpy(tmp_path: Path) -> None:
     with atomic_path(dest) as tmp:
         np.savez(tmp, a=np.arange(3))
     np.testing.assert_array_equal(np.load(dest)["a"], np.arange(3))
+
+
+def test_atomic_files_get_ordinary_permissions(tmp_path: Path) -> None:
+    """A new file is readable by others as with open() (0666 minus the umask), not 0600 as
+    mkstemp makes it; a replaced file keeps its permissions."""
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        dest = tmp_path / "p.txt"
+        with atomic_open(dest) as fh:
+            fh.write("x")
+        assert dest.stat().st_mode & 0o777 == 0o644
+        os.chmod(dest, 0o600)
+        with atomic_open(dest) as fh:
+            fh.write("y")
+        assert dest.stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(mask)
