@@ -18,12 +18,18 @@ bounds of ``x_0``, in one of the :class:`NmpcMode` modes:
 
 * ``RTI``: real-time iteration, ONE Gauss-Newton SQP step per sample: the preparation
   (linearisation at the shifted plan, :meth:`DockingNmpc.prepare`) runs before the
-  measurement arrives, the feedback (:meth:`DockingNmpc.feedback`) is one HPIPM QP solve;
+  measurement arrives, the feedback (:meth:`DockingNmpc.feedback`) is one HPIPM QP solve
+  with the measured initial state, or (``RtiFeedback.SENSITIVITY``) the QP is solved in the
+  preparation for the predicted state and the feedback is its Riccati correction;
 * ``SQP``: the same Gauss-Newton SQP iterated to convergence (warm-started; backtracking
   on the exact L1 merit function);
 * ``IPOPT``: IPOPT (exact Hessian) warm-started in primal and dual variables, adaptive
   barrier, CPU-time limit = the deadline;
 * ``FATROP``: fatrop with automatic structure detection, warm-started.
+
+Optional JIT (``NmpcConfig.jit``): the per-stage linearisation of the RTI/SQP preparation is
+compiled once and cached by a hash of its C code (:mod:`ocp.nmpc_jit`); one stage function
+mapped over the horizon, so the build time does not grow with ``N``.
 
 The first solve (:meth:`DockingNmpc.initialize`) and any re-initialisation after the plan is
 exhausted is a cold IPOPT solve from a free-drift guess. A failed or timed-out solve never
