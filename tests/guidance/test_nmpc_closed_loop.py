@@ -94,12 +94,13 @@ def test_nmpc_docks_with_tumbling_target_on_truth_plant(feedback: RtiFeedback) -
     the chaser starts 41 m away; 5 N / 0.5 N m per-axis saturation, sensor noise (1 cm,
     1 mm/s, 1 mrad, 1e-4 rad/s), 5 % mass and 5-7 % inertia mismatch of BOTH bodies in the
     controller. The RTI NMPC (N = 40 x 1 s) reaches the hold point, switches to the glide
-    slope and docks: every capture criterion (2.5-cm class port error < 5 cm, speed < 3 cm/s,
+    slope and docks: every capture criterion (port error < 5 cm, speed < 3 cm/s,
     misalignment < 3 deg, rate < 1 deg/s) holds for 3 s on the TRUE plant; the truth never
     violates the hard keep-out/corridor rule (re-derived from the logged truth here).
     Both RTI feedbacks: the QP at the measured state, and the Riccati sensitivity of the QP
-    solved for the predicted state (measured: 2.5 cm / 9 mm/s / 0.55 deg at 223 s, and
-    1.0 cm / 6 mm/s / 0.16 deg at 181 s, delta-v 5.1 and 4.0 m/s)."""
+    solved for the predicted state (measured: 0.65 cm / 8.6 mm/s / 0.06 deg at 256 s,
+    delta-v 6.2 m/s; and 1.0 cm / 6.1 mm/s / 0.16 deg at 181 s, delta-v 4.0 m/s; most of
+    the delta-v holds the chaser on the hold point that turns with the target)."""
     plant = _plant()
     ctrl = _controller(plant, rti_feedback=feedback)
     res = run_closed_loop(plant, ctrl, 600.0, success_criteria=CRITERIA, ports=(PORT_C, PORT_T),
@@ -111,7 +112,7 @@ def test_nmpc_docks_with_tumbling_target_on_truth_plant(feedback: RtiFeedback) -
     assert e.axis_misalignment_rad < math.radians(3.0)
     assert not np.any(_cm_outside_corridor(res.log["rel_truth"]))
     assert res.t_end < 400.0
-    # delta-v: at least the straight-line transfer, and bounded (measured: ~5.1 m/s)
+    # delta-v: at least the straight-line transfer, and bounded (measured: 4.0-6.2 m/s)
     assert 0.5 < res.delta_v_m_s < 10.0
     assert res.fallbacks["guard"] == {}
     statuses = res.fallbacks["controller_status"]
