@@ -23,8 +23,8 @@ bounds of ``x_0``, in one of the :class:`NmpcMode` modes:
   preparation for the predicted state and the feedback is its Riccati correction;
 * ``SQP``: the same Gauss-Newton SQP iterated to convergence (warm-started; backtracking
   on the exact L1 merit function);
-* ``IPOPT``: IPOPT (exact Hessian) warm-started in primal and dual variables, adaptive
-  barrier, CPU-time limit = the deadline;
+* ``IPOPT``: IPOPT warm-started in primal and dual variables, adaptive barrier, CPU-time
+  limit = the deadline, exact Hessian (Gauss-Newton optional: ``ipopt_gauss_newton``);
 * ``FATROP``: fatrop with automatic structure detection, warm-started.
 
 Optional JIT (``NmpcConfig.jit``): the per-stage linearisation of the RTI/SQP preparation is
@@ -57,6 +57,7 @@ from ocp.nmpc_qp import (
     GaussNewtonQp,
     QpData,
     build_nlp,
+    gauss_newton_hessian,
     nlp_bounds,
     nlp_layout,
     riccati_gains,
@@ -141,6 +142,11 @@ class NmpcConfig:
         rti_feedback: :class:`RtiFeedback` (RTI mode only).
         hpipm_options: HPIPM options overriding :data:`ocp.nmpc_qp.HPIPM_DEFAULTS`.
         ipopt_options: IPOPT options overriding :data:`IPOPT_WARM` for the per-sample solve.
+        ipopt_gauss_newton: the per-sample IPOPT solve uses the Gauss-Newton Hessian of the
+            least-squares cost (:func:`ocp.nmpc_qp.gauss_newton_hessian`: 0.16 ms per
+            evaluation at N = 40 instead of 6.8 ms for the exact SX Hessian, but it converges
+            only linearly where the residuals are large: in the closed-loop docking case 11
+            samples hit IPOPT's iteration limit, none with the exact Hessian, the default).
         deadline_s: solve-time budget per sample [s] (``None``: the sample time). IPOPT and
             fatrop stop at it (``TIMEOUT``); SQP stops iterating (``MAX_ITER``); an RTI
             over the deadline is reported (``deadline_missed``), its command still used.
@@ -161,6 +167,7 @@ class NmpcConfig:
     rti_feedback: RtiFeedback = RtiFeedback.QP
     hpipm_options: Mapping[str, Any] = field(default_factory=dict)
     ipopt_options: Mapping[str, Any] = field(default_factory=dict)
+    ipopt_gauss_newton: bool = False
     deadline_s: float | None = None
     jit: bool = False
     jit_options: JitOptions = field(default_factory=JitOptions)
@@ -386,8 +393,10 @@ class DockingNmpc:
             opts = dict(IPOPT_WARM)
             opts.update(cfg.ipopt_options)
             opts["max_cpu_time"] = cfg.deadline
-            self._solver = ca.nlpsol("nmpc_ipopt", "ipopt", self.nlp,
-                                     {"ipopt": opts, "print_time": False})  # fmt: skip
+            plugin: dict[str, Any] = {"ipopt": opts, "print_time": False}
+            if cfg.ipopt_gauss_newton:
+                plugin["hess_lag"] = gauss_newton_hessian(self.sf, self.layout, self.nlp)
+            self._solver = ca.nlpsol("nmpc_ipopt", "ipopt", self.nlp, plugin)
         else:
             eq = [bool(a == b) for a, b in zip(self._lbg, self._ubg, strict=True)]
             self._solver = ca.nlpsol("nmpc_fatrop", "fatrop", self.nlp, {

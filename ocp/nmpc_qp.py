@@ -145,6 +145,26 @@ def build_nlp(sf: StageFunctions, lay: NlpLayout) -> dict[str, ca.SX]:
     return {"x": w, "p": P, "f": J, "g": ca.vertcat(*g)}
 
 
+def gauss_newton_hessian(sf: StageFunctions, lay: NlpLayout, nlp: dict[str, ca.SX]) -> ca.Function:
+    """Gauss-Newton Hessian of the Lagrangian for ``nlpsol``'s ``hess_lag`` option:
+    ``lam_f J_r' J_r`` (upper triangle; ``J_r`` the Jacobian of all stacked least-squares
+    residuals; the constraint curvature and the residual curvature are dropped). Positive
+    semi-definite, and ~40x cheaper to evaluate than the exact SX Hessian of this NLP."""
+    w, P = nlp["x"], nlp["p"]
+    nwt = NmpcWeights.size()
+    Pn = ca.reshape(P[nwt:], N_PER_NODE, lay.N + 1)
+    wts = P[:nwt]
+    rs = [sf.stage(w[lay.x_index(k)], w[lay.u_index(k)], Pn[:, k], Pn[:, k + 1], wts)[2]
+          for k in range(lay.N)]  # fmt: skip
+    rs.append(sf.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts))
+    J = ca.jacobian(ca.vertcat(*rs), w)
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", lay.ng)
+    H = lam_f * ca.triu(ca.mtimes(J.T, J))
+    return ca.Function("nlp_hess_l", [w, P, lam_f, lam_g], [H],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
+
+
 def nlp_bounds(sf: StageFunctions, lay: NlpLayout) -> tuple[Arr, Arr, Arr, Arr]:
     """``(lbx, ubx, lbg, ubg)``; ``x_0``'s bounds are set per solve."""
     lbx = np.full(lay.nw, -np.inf)
@@ -440,6 +460,7 @@ __all__ = [
     "QpData",
     "QpSolution",
     "build_nlp",
+    "gauss_newton_hessian",
     "nlp_bounds",
     "nlp_layout",
     "riccati_gains",
