@@ -1,0 +1,472 @@
+"""The sections of a scenario file, per problem family (docking, transfer, slew).
+
+Each ``[table]`` of a scenario TOML file is a :class:`~guidance.scenario.schema.Section`;
+the key names carry their user units (``altitude_km``, ``rate_deg_s``, ``half_angle_deg``),
+which :func:`~guidance.scenario.schema.read_section` converts to SI once. The same objects
+generate ``docs/scenario-schema.md`` (:mod:`guidance.scenario.docs`), so the documentation
+cannot drift from the loader.
+
+Frames (equations.md §0): LVLH of the target (x radial outward, y along-track, z orbit
+normal); quaternions scalar first ``(w, x, y, z)``, body -> frame; body rates are w.r.t.
+inertial space in body axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+from dynamics.gravity import EARTH
+from guidance.scenario.schema import Key, KeyType, Section
+
+__all__ = [
+    "COMMON_OPTIONAL",
+    "DOCKING_SECTIONS",
+    "IGNORED_TABLES",
+    "KIND_SECTIONS",
+    "SCENARIO",
+    "SLEW_SECTIONS",
+    "TRANSFER_SECTIONS",
+]
+
+DEG = math.pi / 180.0
+KM = 1000.0
+
+F, I, B, S, C, V, T = (KeyType.FLOAT, KeyType.INT, KeyType.BOOL, KeyType.STR, KeyType.CHOICE,
+                       KeyType.VECTOR, KeyType.TABLE)  # fmt: skip
+
+#: Tables a scenario may carry that this loader does not read (``arpo campaign`` does).
+IGNORED_TABLES = ("dispersion",)
+
+# ------------------------------------------------------------------------------ common
+SCENARIO = Section(
+    "scenario",
+    (
+        Key("kind", C, "problem family", choices=("docking", "transfer", "slew")),
+        Key("name", S, "scenario name written into every export (default: the file's stem)",
+            default=None),
+        Key("description", S, "free text copied into the manifest", default=None),
+        Key("epoch_utc", S, "UTC time of t = 0, ISO-8601 (`2025-03-01T12:00:00Z`); needed "
+            "for the CCSDS OEM/AEM files (without it they are not written)", default=None),
+    ),
+    "What the scenario is. `kind` selects the problem family and so the other tables.",
+)
+
+ORBIT = Section(
+    "orbit",
+    (
+        Key("altitude_km", F, "altitude of the target's orbit above the Earth's equatorial "
+            "radius: a = 6378.137 km + altitude_km", "km", KM, minimum=0.0,
+            exclusive_minimum=True),
+        Key("semi_major_axis_km", F, "semi-major axis of the target's orbit", "km", KM,
+            minimum=0.0, exclusive_minimum=True),
+        Key("eccentricity", F, "eccentricity (> 0 needs `relative_motion = \"nonlinear\"`)",
+            default=0.0, minimum=0.0, maximum=1.0, exclusive_maximum=True),
+        Key("inclination_deg", F, "inclination (places the LVLH frame in inertial space for "
+            "the OEM/AEM)", "deg", DEG, 0.0, minimum=0.0, maximum=180.0),
+        Key("raan_deg", F, "right ascension of the ascending node", "deg", DEG, 0.0,
+            minimum=-360.0, maximum=360.0),
+        Key("arg_perigee_deg", F, "argument of perigee (circular orbit: adds to the true "
+            "anomaly, i.e. the argument of latitude)", "deg", DEG, 0.0, minimum=-360.0,
+            maximum=360.0),
+        Key("true_anomaly_deg", F, "target's true anomaly at t = 0", "deg", DEG, 0.0,
+            minimum=-360.0, maximum=360.0),
+        Key("mu_m3_s2", F, "gravitational parameter of the Earth", "m^3/s^2", 1.0, EARTH.mu,
+            minimum=0.0, exclusive_minimum=True),
+    ),
+    "The target's Keplerian orbit; its LVLH frame is the frame of the relative motion.",
+    one_of=(("altitude_km", "semi_major_axis_km"),),
+)
+
+HORIZON = Section(
+    "horizon",
+    (
+        Key("fixed_s", F, "fixed horizon length", "s", minimum=0.0, exclusive_minimum=True),
+        Key("lower_s", F, "free horizon: lower bound", "s", minimum=0.0, exclusive_minimum=True),
+        Key("upper_s", F, "free horizon: upper bound", "s", minimum=0.0, exclusive_minimum=True),
+        Key("guess_s", F, "free horizon: initial guess (default: the problem estimates one)",
+            "s", default=None, minimum=0.0, exclusive_minimum=True),
+    ),
+    "Give `fixed_s`, or `lower_s` and `upper_s` for a free horizon (a time objective needs "
+    "a free horizon).",
+    exclusive=(("fixed_s", "lower_s"), ("fixed_s", "upper_s"), ("fixed_s", "guess_s")),
+)
+
+DISCRETISATION = Section(
+    "discretisation",
+    (
+        Key("N", I, "number of control intervals (controls constant on each)", default=40,
+            minimum=1),
+        Key("method", C, "transcription", default="multiple_shooting",
+            choices=("multiple_shooting", "collocation")),
+        Key("n_substeps", I, "RK steps per interval (multiple shooting)", default=4, minimum=1),
+        Key("rk_method", C, "explicit RK method (multiple shooting)", default="rk4",
+            choices=("euler", "midpoint", "heun", "rk3", "rk4", "rk38")),
+        Key("degree", I, "collocation polynomial degree", default=3, minimum=1, maximum=5),
+        Key("scheme", C, "collocation points", default="radau", choices=("radau", "legendre")),
+    ),
+    "How the continuous problem becomes an NLP.",
+    required=False,
+)
+
+SOLVER = Section(
+    "solver",
+    (
+        Key("name", C, "NLP solver", default="ipopt", choices=("ipopt", "fatrop", "sqp")),
+        Key("qpsol", C, "QP solver of `sqp`", default=None,
+            choices=("hpipm", "qpoases", "osqp", "qrqp")),
+        Key("options", T, "the solver's own options as a table (IPOPT: `max_iter`, `tol`, "
+            "...); unknown names are rejected. IPOPT starts from tol 1e-8, max_iter 1000, "
+            "mu_strategy adaptive", default=None),
+    ),
+    "The NLP solver (`ocp.solvers.SolverConfig`).",
+    required=False,
+)
+
+OUTPUT = Section(
+    "output",
+    (
+        Key("plots", B, "write the PNG plots", default=True),
+        Key("knots_per_interval", I, "reference knots per NLP interval (the exported "
+            "reference samples the solution this finely)", default=4, minimum=1, maximum=50),
+        Key("ccsds", B, "write the CCSDS OEM/AEM files (needs `[scenario] epoch_utc`)",
+            default=True),
+    ),
+    "What `arpo solve` writes besides `reference.npz`, `reference.csv` and `manifest.json`.",
+    required=False,
+)
+
+# ------------------------------------------------------------------------------ docking
+DOCKING_CHASER = Section(
+    "chaser",
+    (
+        Key("name", S, "chaser name (OBJECT_NAME of the CCSDS files)", default="chaser"),
+        Key("mass_kg", F, "mass", "kg", minimum=0.0, exclusive_minimum=True),
+        Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+        Key("position_lvlh_m", V, "initial centre of mass relative to the target's, LVLH",
+            "m", sizes=(3,)),
+        Key("velocity_lvlh_m_s", V, "initial velocity as seen in the rotating LVLH frame",
+            "m/s", default=[0.0, 0.0, 0.0], sizes=(3,)),
+        Key("q_lvlh_wxyz", V, "initial attitude, body -> LVLH, unit quaternion scalar first",
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
+        Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space, body axes",
+            "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "The controlled chaser and its state at t = 0.",
+)
+
+DOCKING_TARGET = Section(
+    "target",
+    (
+        Key("name", S, "target name", default="target"),
+        Key("mass_kg", F, "mass", "kg", minimum=0.0, exclusive_minimum=True),
+        Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+        Key("q_lvlh_wxyz", V, "attitude at t = 0, body -> LVLH, unit quaternion scalar first",
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
+        Key("rate_deg_s", V, "tumble: angular velocity w.r.t. inertial space, body axes",
+            "deg/s", DEG, sizes=(3,)),
+        Key("tumble_rate_deg_s", F, "tumble given as a magnitude (with `tumble_axis`)",
+            "deg/s", DEG, minimum=0.0),
+        Key("tumble_axis", V, "body-axis direction of the tumble (normalised)",
+            default=[0.0, 0.0, 1.0], sizes=(3,)),
+    ),
+    "The uncontrolled, tumbling target (torque-free; optionally gravity gradient).",
+    exclusive=(("rate_deg_s", "tumble_axis"),),
+    one_of=(("rate_deg_s", "tumble_rate_deg_s"),),
+)
+
+
+def _port(owner: str) -> Section:
+    return Section(
+        f"ports.{owner}",
+        (
+            Key("position_m", V, f"port centre relative to the {owner}'s centre of mass, "
+                "body axes", "m", sizes=(3,)),
+            Key("axis", V, "outward port axis, body axes (normalised; not zero)", sizes=(3,)),
+            Key("roll_reference", V, "roll reference on the port face, body axes "
+                "(normalised; perpendicular to `axis`)", sizes=(3,)),
+        ),
+        f"The {owner}'s docking port. Docked: ports coincide, axes anti-parallel, roll "
+        "references aligned, equal inertial rates.",
+    )
+
+
+PORT_CHASER = _port("chaser")
+PORT_TARGET = _port("target")
+
+DOCKING_ACTUATORS = Section(
+    "actuators",
+    (
+        Key("thrust_max_N", V, "body-fixed thrust limit: one number (all axes) or 3 per axis",
+            "N", sizes=(1, 3), minimum=0.0, exclusive_minimum=True),
+        Key("torque_max_Nm", V, "body torque limit: one number or 3 per axis", "N m",
+            sizes=(1, 3), minimum=0.0, exclusive_minimum=True),
+        Key("thrust_limit", C, "shape of the thrust limit", default="per_axis",
+            choices=("per_axis", "norm")),
+        Key("torque_limit", C, "shape of the torque limit", default="per_axis",
+            choices=("per_axis", "norm")),
+    ),
+    "Chaser actuator limits (body axes). A `norm` limit takes one number.",
+)
+
+KEEP_OUT = Section(
+    "keep_out",
+    (
+        Key("radius_m", F, "keep-out sphere radius about the target's centre of mass (for "
+            "the chaser's); must be smaller than the initial separation", "m", minimum=0.0,
+            exclusive_minimum=True),
+        Key("semi_axes_m", V, "keep-out ellipsoid semi-axes", "m", sizes=(3,), minimum=0.0,
+            exclusive_minimum=True),
+        Key("frame", C, "frame of the ellipsoid's axes", default="target_body",
+            choices=("target_body", "lvlh")),
+        Key("margin_fraction", F, "NLP inflation of the semi-axes so the motion between the "
+            "nodes keeps out of the true region", default=0.03, minimum=0.0, maximum=0.5),
+    ),
+    "Keep-out region, enforced before the final (cone) phase.",
+    required=False,
+    one_of=(("radius_m", "semi_axes_m"),),
+)
+
+APPROACH_CONE = Section(
+    "approach_cone",
+    (
+        Key("half_angle_deg", F, "cone half-angle about the target port's (rotating) axis, "
+            "apex at the target port", "deg", DEG, minimum=0.0, maximum=90.0,
+            exclusive_minimum=True, exclusive_maximum=True),
+        Key("margin_deg", F, "NLP tightening of the half-angle", "deg", DEG, 1.0, minimum=0.0),
+        Key("smoothing_m", F, "smoothing length of the cone constraint at its apex", "m",
+            default=1e-3, minimum=0.0, exclusive_minimum=True),
+        Key("final_phase_fraction", F, "fraction of the nodes in the final phase (cone "
+            "enforced; the keep-out holds before)", default=0.3, minimum=0.0, maximum=1.0,
+            exclusive_minimum=True, exclusive_maximum=True),
+    ),
+    "Approach corridor for the final phase.",
+    required=False,
+)
+
+DOCKING_OBJECTIVE = Section(
+    "objective",
+    (
+        Key("type", C, "what to minimise (each term in seconds: time T, L1 thrust impulse / "
+            "F_max, normalised control energy)",
+            choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
+        Key("regularisation", F, "energy weight added to minimum_time (default 0) or "
+            "minimum_fuel (default 0.01)", default=None, minimum=0.0),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
+    ),
+    "The objective (`ocp.problems.DockingObjective`).",
+)
+
+DOCKING_MODEL = Section(
+    "model",
+    (
+        Key("relative_motion", C, "translation model (`cw` needs a circular orbit)",
+            default="nonlinear", choices=("nonlinear", "cw")),
+        Key("target_gravity_gradient", B, "gravity-gradient moment on the target's tumble",
+            default=False),
+        Key("chaser_gravity_gradient", B, "gravity-gradient moment on the chaser",
+            default=False),
+    ),
+    "Model options.",
+    required=False,
+)
+
+DOCKING_VERIFICATION = Section(
+    "verification",
+    (
+        Key("per_interval", I, "CVODES output points per NLP interval", default=20, minimum=1),
+        Key("capture_radius_m", F, "the cone margin is measured where the port-to-port "
+            "distance exceeds this (the cone's apex is the docking point)", "m", default=0.01,
+            minimum=0.0),
+        Key("position_tolerance_m", F, "terminal port position error allowed", "m",
+            default=0.01, minimum=0.0, exclusive_minimum=True),
+        Key("velocity_tolerance_m_s", F, "terminal port velocity error allowed", "m/s",
+            default=1e-3, minimum=0.0, exclusive_minimum=True),
+        Key("angle_tolerance_deg", F, "terminal axis and roll errors allowed", "deg", DEG,
+            0.1, minimum=0.0, exclusive_minimum=True),
+    ),
+    "Pass criteria of the CVODES re-simulation between the nodes. Path constraints "
+    "(keep-out, cone, limits) must hold with margin >= -1e-6 (relative to the limit for "
+    "actuators).",
+    required=False,
+)
+
+# ------------------------------------------------------------------------------ transfer
+TRANSFER_CHASER = Section(
+    "chaser",
+    (
+        Key("name", S, "chaser name (OBJECT_NAME of the OEM)", default="chaser"),
+        Key("mass_kg", F, "mass (thrust limit -> acceleration; feed-forward force)", "kg",
+            minimum=0.0, exclusive_minimum=True),
+        Key("position_lvlh_m", V, "initial position relative to the target, LVLH", "m",
+            sizes=(3,)),
+        Key("velocity_lvlh_m_s", V, "initial velocity seen in LVLH", "m/s",
+            default=[0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "The chaser (a point mass) and its state at t = 0.",
+)
+
+TRANSFER_TARGET = Section(
+    "target",
+    (Key("name", S, "target name", default="target"),),
+    "The target whose LVLH frame the transfer is written in.",
+    required=False,
+)
+
+TRANSFER_FINAL = Section(
+    "final",
+    (
+        Key("position_lvlh_m", V, "final position relative to the target, LVLH", "m",
+            sizes=(3,)),
+        Key("velocity_lvlh_m_s", V, "final velocity seen in LVLH", "m/s",
+            default=[0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "The state to reach at the end of the horizon.",
+)
+
+TRANSFER_ACTUATORS = Section(
+    "actuators",
+    (
+        Key("thrust_max_N", V, "thrust limit, LVLH axes: one number or 3 per axis (absent: "
+            "unbounded; needed by a time objective)", "N", default=None, sizes=(1, 3),
+            minimum=0.0, exclusive_minimum=True),
+        Key("thrust_limit", C, "shape of the thrust limit", default="per_axis",
+            choices=("per_axis", "norm")),
+    ),
+    "Thrust limits (divided by the mass for the acceleration bound).",
+    required=False,
+)
+
+TRANSFER_OBJECTIVE = Section(
+    "objective",
+    (
+        Key("type", C, "what to minimise: T [s], int |u|^2 dt [m^2/s^3] or int |u| dt [m/s] "
+            "(u the thrust acceleration)",
+            choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
+        Key("fuel_norm", C, "norm of the fuel term: Euclidean or per-axis", default="l2",
+            choices=("l1", "l2")),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0),
+    ),
+    "The objective (`ocp.problems.TransferObjective`).",
+)
+
+TRANSFER_MODEL = Section(
+    "model",
+    (
+        Key("relative_motion", C, "relative-motion model (`cw` needs a circular orbit)",
+            default="nonlinear", choices=("nonlinear", "cw")),
+    ),
+    "Model options.",
+    required=False,
+)
+
+TRANSFER_VERIFICATION = Section(
+    "verification",
+    (
+        Key("per_interval", I, "CVODES output points per NLP interval", default=10, minimum=1),
+        Key("position_tolerance_m", F, "terminal position error allowed", "m", default=0.1,
+            minimum=0.0, exclusive_minimum=True),
+        Key("velocity_tolerance_m_s", F, "terminal velocity error allowed", "m/s",
+            default=1e-3, minimum=0.0, exclusive_minimum=True),
+    ),
+    "Pass criteria of the CVODES re-simulation.",
+    required=False,
+)
+
+# ------------------------------------------------------------------------------ slew
+SLEW_SPACECRAFT = Section(
+    "spacecraft",
+    (
+        Key("name", S, "spacecraft name (OBJECT_NAME of the AEM)", default="chaser"),
+        Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+    ),
+    "The rigid spacecraft (attitude only).",
+)
+
+SLEW_INITIAL = Section(
+    "initial",
+    (
+        Key("q_wxyz", V, "initial attitude, body -> inertial, unit quaternion scalar first",
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
+        Key("rate_deg_s", V, "initial body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "Attitude and rate at t = 0.",
+    required=False,
+)
+
+SLEW_FINAL = Section(
+    "final",
+    (
+        Key("q_wxyz", V, "final attitude, body -> inertial, unit quaternion scalar first",
+            sizes=(4,)),
+        Key("rotation_axis", V, "or: the final attitude as a rotation of the initial one "
+            "about this body axis (normalised)", sizes=(3,)),
+        Key("rotation_deg", F, "... by this angle", "deg", DEG, minimum=-360.0, maximum=360.0),
+        Key("rate_deg_s", V, "final body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "Attitude and rate to reach: `q_wxyz`, or `rotation_axis` with `rotation_deg`.",
+    exclusive=(("q_wxyz", "rotation_axis"), ("q_wxyz", "rotation_deg")),
+)
+
+SLEW_ACTUATORS = Section(
+    "actuators",
+    (
+        Key("torque_max_Nm", V, "per-axis torque limit: one number or 3", "N m", sizes=(1, 3),
+            minimum=0.0, exclusive_minimum=True),
+    ),
+    "Torque limits (body axes).",
+)
+
+SLEW_OBJECTIVE = Section(
+    "objective",
+    (
+        Key("type", C, "what to minimise: T [s] or int sum (tau_i / tau_max_i)^2 dt [s]",
+            choices=("minimum_time", "minimum_energy", "weighted")),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
+    ),
+    "The objective (`ocp.problems.SlewObjective`).",
+)
+
+SLEW_VERIFICATION = Section(
+    "verification",
+    (
+        Key("per_interval", I, "CVODES output points per NLP interval", default=10, minimum=1),
+        Key("attitude_tolerance_deg", F, "terminal attitude error allowed", "deg", DEG, 0.01,
+            minimum=0.0, exclusive_minimum=True),
+        Key("rate_tolerance_deg_s", F, "terminal rate error allowed", "deg/s", DEG, 0.01,
+            minimum=0.0, exclusive_minimum=True),
+    ),
+    "Pass criteria of the CVODES re-simulation.",
+    required=False,
+)
+
+#: Optional tables every kind accepts.
+COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
+
+DOCKING_SECTIONS: tuple[Section, ...] = (
+    SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
+    DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION,
+)  # fmt: skip
+TRANSFER_SECTIONS: tuple[Section, ...] = (
+    SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,
+    TRANSFER_OBJECTIVE, HORIZON, TRANSFER_MODEL, *COMMON_OPTIONAL, TRANSFER_VERIFICATION,
+)  # fmt: skip
+SLEW_SECTIONS: tuple[Section, ...] = (
+    SCENARIO, SLEW_SPACECRAFT, SLEW_INITIAL, SLEW_FINAL, SLEW_ACTUATORS, SLEW_OBJECTIVE,
+    HORIZON, *COMMON_OPTIONAL, SLEW_VERIFICATION,
+)  # fmt: skip
+
+#: Sections of each kind, in the order of the documentation.
+KIND_SECTIONS: dict[str, tuple[Section, ...]] = {
+    "docking": DOCKING_SECTIONS,
+    "transfer": TRANSFER_SECTIONS,
+    "slew": SLEW_SECTIONS,
+}
