@@ -188,6 +188,74 @@ def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p.set_defaults(handler=run)
 
 
+def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "solve",
+        help="solve a scenario's optimal-control problem, verify it, export the reference",
+        description=(
+            "Load a scenario TOML file (docking to a tumbling target, LVLH transfer or "
+            "attitude slew; see docs/scenario-schema.md), build and solve its optimal-control "
+            "problem, re-simulate the optimal controls with CVODES and check every constraint "
+            "margin between the nodes, then write reference.npz, reference.csv, "
+            "manifest.json, the CCSDS OEM/AEM (when the scenario has an epoch) and PNG plots. "
+            "Exit status 1 when the solve fails (the manifest records why; no reference is "
+            "written) or a verification check fails."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file (e.g. scenarios/docking_tumbling.toml)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: arpo-out/<scenario file name>)")
+    p.add_argument("--N", type=int, default=None, metavar="N",
+                   help="override [discretisation] N (control intervals)")
+    p.add_argument("--solver", choices=("ipopt", "fatrop", "sqp"), default=None,
+                   help="override [solver] name (another solver starts from its defaults)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.scenario import load_scenario
+        from guidance.solve import solve_scenario
+
+        scenario = load_scenario(args.scenario)
+        if args.N is not None or args.solver is not None:
+            scenario = scenario.with_overrides(N=args.N, solver=args.solver)
+        out = args.out or str(Path("arpo-out") / Path(args.scenario).stem)
+        outcome = solve_scenario(
+            scenario, out, progress=lambda m: print(m, flush=True),
+            plots=False if args.no_plots else None,
+        )
+        return outcome.exit_code
+
+    p.set_defaults(handler=run)
+
+
+def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "export",
+        help="convert a reference saved by 'arpo solve' to CSV, NPZ, CCSDS OEM or AEM",
+        description=(
+            "Read RESULT_DIR/reference.npz and RESULT_DIR/manifest.json written by "
+            "'arpo solve' and write the reference in another format: csv, npz, oem (chaser "
+            "inertial position and velocity) or aem (chaser attitude). OEM and AEM need the "
+            "scenario's epoch_utc."
+        ),
+    )
+    p.add_argument("result_dir", help="folder written by 'arpo solve'")
+    p.add_argument("--to", required=True, choices=("csv", "npz", "oem", "aem"),
+                   help="output format")
+    p.add_argument("--out", required=True, metavar="FILE", help="output file")
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.solve import convert_result
+
+        path = convert_result(args.result_dir, args.to, args.out)
+        print(f"[export] wrote {path}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -202,6 +270,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_validate(sub)
     _add_bridge(sub)
     _add_animate(sub)
+    _add_solve(sub)
+    _add_export(sub)
     return parser
 
 
