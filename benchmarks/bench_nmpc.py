@@ -18,7 +18,7 @@ over the run the median / p95 / max of
   SQP/IPOPT: the whole solve);
 * ``step``: preparation + feedback (what one sample costs the CPU).
 
-do-mpc (``pip install do-mpc``; benchmark-only, skipped with a message when missing) is
+do-mpc (requirement ``do-mpc==5.1.2``, benchmark-only; skipped with a message when missing) is
 given the same discrete RK4 model, horizon, least-squares cost, target prediction
 (time-varying parameters), actuator bounds and soft keep-out; ``make_step`` is timed
 (IPOPT, its own warm start from the previous solution). The ratio do-mpc / ours is
