@@ -48,7 +48,13 @@ from guidance.export import (
     write_oem,
 )
 from guidance.export.errors import ExportFormatError
-from guidance.reference import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.reference import (
+    ARRAY_FIELDS,
+    Reference,
+    ReferenceFrame,
+    ReferenceMetadata,
+    TargetOrbit,
+)
 from guidance.scenario import Scenario
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
 from ocp.result import OcpResult
@@ -56,6 +62,7 @@ from ocp.result import OcpResult
 __all__ = [
     "EXPORT_FORMATS",
     "convert_result",
+    "interval_consistency",
     "knot_grid",
     "reference_from_docking_result",
     "reference_from_result",
@@ -75,6 +82,27 @@ def knot_grid(result: OcpResult, per_interval: int) -> tuple[Arr, NDArray[np.int
     t = np.linspace(0.0, result.T, n)
     k = np.minimum(np.arange(n) // per_interval, N - 1)
     return t, k
+
+
+def interval_consistency(ref: Reference, per_interval: int) -> dict[str, float]:
+    """Worst :meth:`Reference.consistency_error` residuals over the control intervals.
+
+    Each interval's ``per_interval`` knots (those holding its control) are checked on their
+    own: the motion is smooth there, so the residuals are the finite-difference truncation
+    O(h^2) of the knot spacing. Across the intervals the controls jump (bang-bang), and the
+    residuals of the whole reference are O(h x jump) there, which says nothing about its
+    consistency.
+    """
+    n = (len(ref) - 1) // per_interval
+    worst = {"Om_rad_s": 0.0, "nu_m_s": 0.0, "Om_dot_rad_s2": 0.0, "nu_dot_m_s2": 0.0}
+    if per_interval < 2:
+        return worst
+    for k in range(n):
+        sl = slice(k * per_interval, (k + 1) * per_interval)
+        c = ref.replace(**{f: getattr(ref, f)[sl] for f in ARRAY_FIELDS}).consistency_error()
+        for key in worst:
+            worst[key] = max(worst[key], float(getattr(c, key)))
+    return worst
 
 
 def _metadata(scenario: Scenario) -> ReferenceMetadata:

@@ -39,7 +39,7 @@ from dynamics.errors import ArpoError
 from guidance.export import write_aem, write_csv, write_manifest, write_npz, write_oem
 from guidance.reference import Reference
 from guidance.scenario import Scenario, ScenarioKind
-from guidance.solve.export_result import reference_from_result
+from guidance.solve.export_result import interval_consistency, reference_from_result
 from ocp.errors import OcpSolveError
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
 from ocp.result import OcpResult
@@ -410,8 +410,15 @@ def solve_scenario(
     cons = ref.consistency_error()
     manifest["reference"] = {
         "frame": ref.frame.value, "knots": len(ref), "t_span_s": list(ref.t_span),
-        "consistency": {"Om_rad_s": cons.Om_rad_s, "nu_m_s": cons.nu_m_s,
-                        "Om_dot_rad_s2": cons.Om_dot_rad_s2, "nu_dot_m_s2": cons.nu_dot_m_s2},
+        "knots_per_interval": scenario.output.knots_per_interval,
+        "consistency_within_intervals": interval_consistency(
+            ref, scenario.output.knots_per_interval),
+        "consistency_all_knots": {"Om_rad_s": cons.Om_rad_s, "nu_m_s": cons.nu_m_s,
+                                  "Om_dot_rad_s2": cons.Om_dot_rad_s2,
+                                  "nu_dot_m_s2": cons.nu_dot_m_s2},
+        "consistency_note": "finite-difference residuals of g' = g xi and of xi' at the "
+        "knots (Reference.consistency_error); within an interval (constant control) they "
+        "are O(h^2) truncation, across the control switches O(h x jump)",
     }  # fmt: skip
     written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem") if k in files)
     progress(f"[export] {written}: {len(ref)} knots over {ref.t_span[1]:.4g} s"

@@ -60,14 +60,15 @@ def test_every_shipped_scenario_loads(name: str) -> None:
 
 def test_docking_scenario_values_are_si() -> None:
     """The docking file's numbers reach the spec converted: a = R_E + 400 km, the tumble
-    (0.5, 2, 1) deg/s in rad/s, the 20 deg cone and its 1 deg margin in rad; the ports and
-    limits as written; the keep-out sphere of 8 m fixed in the target body."""
+    2.3 deg/s about (0.5, 2, 1) in rad/s, the 20 deg cone and its 1 deg margin in rad; the
+    ports and limits as written; the keep-out sphere of 8 m fixed in the target body."""
     sc = load_scenario(DOCKING)
     s = sc.spec
     assert isinstance(s, DockingSpec)
     assert s.orbit.semi_major_axis_m == EARTH.radius + 400e3 and s.orbit.eccentricity == 0.0
-    np.testing.assert_allclose(s.target_state.omega_body_rad_s, np.radians([0.5, 2.0, 1.0]),
-                               rtol=1e-15)  # fmt: skip
+    w = np.array([0.5, 2.0, 1.0])
+    np.testing.assert_allclose(s.target_state.omega_body_rad_s,
+                               np.radians(2.3) * w / np.linalg.norm(w), rtol=1e-15)
     cone = s.constraints.approach_cone
     assert cone is not None and cone.half_angle_rad == pytest.approx(math.radians(20.0))
     assert cone.margin_rad == pytest.approx(math.radians(1.0))
@@ -119,18 +120,22 @@ def test_dispersion_table_is_accepted_and_ignored() -> None:
 
 def test_overrides_revalidate_and_tumble_as_magnitude() -> None:
     """``with_overrides`` reloads from the raw table (N, solver); a tumble given as a
-    magnitude and axis equals the vector form."""
+    vector equals the magnitude-and-axis form; giving both forms is an error."""
     sc = load_scenario(DOCKING)
     other = sc.with_overrides(N=12, solver="fatrop")
     assert other.spec.discretisation.N == 12 and other.solver.plugin == "fatrop"
     assert sc.spec.discretisation.N == 40  # the original is unchanged
     raw = _docking_raw()
     w = np.array([0.5, 2.0, 1.0])
-    del raw["target"]["rate_deg_s"]
-    raw["target"].update(tumble_rate_deg_s=float(np.linalg.norm(w)), tumble_axis=list(w))
+    both = copy.deepcopy(raw)
+    both["target"]["rate_deg_s"] = list(w)
+    _reject(both, r"\[target\]: give at most one of rate_deg_s, tumble_axis")
+    del raw["target"]["tumble_rate_deg_s"], raw["target"]["tumble_axis"]
+    raw["target"]["rate_deg_s"] = list(2.3 * w / np.linalg.norm(w))
     s2 = scenario_from_dict(raw, "x.toml").spec
-    assert isinstance(s2, DockingSpec)
-    np.testing.assert_allclose(s2.target_state.omega_body_rad_s, np.radians(w), rtol=1e-14)
+    assert isinstance(s2, DockingSpec) and isinstance(sc.spec, DockingSpec)
+    np.testing.assert_allclose(s2.target_state.omega_body_rad_s,
+                               sc.spec.target_state.omega_body_rad_s, rtol=1e-14)
 
 
 # ------------------------------------------------------------------------------ rejections
