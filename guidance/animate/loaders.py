@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics import batched
 from dynamics.batched import quat_to_rot
 from dynamics.errors import ArpoError
 from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
@@ -56,7 +57,11 @@ __all__ = [
 ]
 
 #: Files of an ``arpo solve`` output folder that the animation reads.
-SOLVE_FILES = {"reference": "reference.npz", "manifest": "manifest.json"}
+SOLVE_FILES = {
+    "reference": "reference.npz",
+    "manifest": "manifest.json",
+    "target": "target_attitude.npz",
+}
 
 Arr = NDArray[np.float64]
 
@@ -287,8 +292,8 @@ def load_solve(
     """The approach of an ``arpo solve`` output folder (module docstring), in ``frame``.
 
     ``target_R_lvlh`` is the target body -> LVLH rotation at each knot of the reference
-    ``(N, 3, 3)``; it is required because the solve output does not record the target's
-    attitude (the reference is the chaser's).
+    ``(N, 3, 3)``; by default it is read from the folder's ``target_attitude.npz`` (the
+    target's predicted tumble that ``arpo solve`` writes for docking scenarios).
 
     Raises:
         ExportFormatError: the folder is missing or not a solve output, its reference cannot
@@ -303,6 +308,15 @@ def load_solve(
     ref = read_npz(npz)
     man_path = d / SOLVE_FILES["manifest"]
     manifest: Mapping[str, Any] = read_manifest(man_path) if man_path.is_file() else {}
+    tgt = d / SOLVE_FILES["target"]
+    if target_R_lvlh is None and tgt.is_file():
+        with np.load(tgt) as data:
+            t_tgt, q_tgt = np.asarray(data["t_s"]), np.asarray(data["q_lvlh_wxyz"])
+        if t_tgt.shape != ref.t.shape or np.max(np.abs(t_tgt - ref.t)) > 1e-9:
+            raise ExportFormatError(
+                f"{tgt}: its time grid does not match {npz.name}'s knots; re-run arpo solve"
+            )
+        target_R_lvlh = batched.quat_to_rot(q_tgt)
     if target_R_lvlh is None:
         raise ExportFormatError(
             f"{d}: this solve output has no target attitude history ({npz.name} holds the "

@@ -140,6 +140,24 @@ def _mtv(M: Arr, v: Arr) -> Arr:
     return np.einsum("nji,nj->ni", M, v)
 
 
+def target_attitude_from_docking_result(
+    problem: DockingProblem,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> tuple[Arr, Arr, Arr]:
+    """The target's predicted tumble at the knots of :func:`reference_from_docking_result`.
+
+    Returns ``(t [s], q_wxyz (N, 4) target body -> LVLH, Om (N, 3) inertial rate in target
+    body axes [rad/s])``: the uncontrolled target states of the docking OCP, needed to draw
+    or check the approach relative to the target (e.g. ``arpo animate``).
+    """
+    m = knots_per_interval or scenario.output.knots_per_interval
+    t, X, _ = _samples(result, m)
+    sl = problem.model.slices
+    return t, X[sl["q_t"]].T.copy(), X[sl["Om_t"]].T.copy()
+
+
 def reference_from_docking_result(
     problem: DockingProblem,
     result: OcpResult,

@@ -36,10 +36,15 @@ from typing import Any
 import numpy as np
 
 from dynamics.errors import ArpoError
+from guidance.atomic import atomic_path
 from guidance.export import write_aem, write_csv, write_manifest, write_npz, write_oem
 from guidance.reference import Reference
 from guidance.scenario import Scenario, ScenarioKind
-from guidance.solve.export_result import interval_consistency, reference_from_result
+from guidance.solve.export_result import (
+    interval_consistency,
+    reference_from_result,
+    target_attitude_from_docking_result,
+)
 from ocp.errors import OcpSolveError
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
 from ocp.result import OcpResult
@@ -51,7 +56,8 @@ Progress = Callable[[str], None]
 
 #: File names ``arpo solve`` writes (removed at the start of a run in the same folder).
 OUTPUT_NAMES = (
-    "manifest.json", "reference.npz", "reference.csv", "chaser.oem", "chaser.aem",
+    "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
+    "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
     "thrust.png", "slew.png",
 )  # fmt: skip
@@ -324,6 +330,17 @@ def _manifest_head(scenario: Scenario) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------ driver
+def _write_target_attitude(
+    path: Path, problem: Any, result: Any, scenario: Scenario
+) -> Path:
+    """``target_attitude.npz``: ``t_s``, ``q_lvlh_wxyz`` (target body -> LVLH) and
+    ``omega_body_rad_s`` (inertial rate, target axes) at the reference's knots."""
+    t, q, om = target_attitude_from_docking_result(problem, result, scenario)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, t_s=t, q_lvlh_wxyz=q, omega_body_rad_s=om)
+    return path
+
+
 def solve_scenario(
     scenario: Scenario,
     out_dir: str | Path,
@@ -398,6 +415,9 @@ def solve_scenario(
     ref = reference_from_result(problem, result, scenario)
     files["npz"] = write_npz(out / "reference.npz", ref)
     files["csv"] = write_csv(out / "reference.csv", ref)
+    if scenario.kind is ScenarioKind.DOCKING:
+        files["target"] = _write_target_attitude(out / "target_attitude.npz", problem, result,
+                                                 scenario)
     notes = ""
     if scenario.output.ccsds and scenario.epoch_utc is not None:
         if scenario.kind is not ScenarioKind.SLEW:

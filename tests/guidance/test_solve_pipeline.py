@@ -215,7 +215,8 @@ def test_docking_solves_and_every_margin_holds_between_the_nodes(docking: SolveO
     names = sorted(p.name for p in oc.out_dir.iterdir())
     assert names == sorted(["approach.png", "chaser.aem", "chaser.oem", "controls.png",
                             "docking_errors.png", "manifest.json", "margins.png",
-                            "reference.csv", "reference.npz"])  # fmt: skip
+                            "reference.csv", "reference.npz",
+                            "target_attitude.npz"])  # fmt: skip
     for name in ("chaser.oem", "chaser.aem"):
         assert ccsds_ndm.from_file(str(oc.out_dir / name)).validate(strict=True) is None
 
@@ -241,6 +242,26 @@ def test_docking_reference_rates_are_relative_to_lvlh(docking: SolveOutcome) -> 
     assert r8[0] < 0.25 * 1.1e-3  # below the orbit rate a frame slip would add (measured 1.4e-4)
     aem = read_aem(oc.out_dir / "chaser.aem")
     np.testing.assert_allclose(aem.q_wxyz, inertial.q_wxyz, rtol=0, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: Path) -> None:
+    """target_attitude.npz holds the OCP's target tumble at the reference knots (unit
+    quaternions, the grid of reference.npz); with it `arpo animate` draws the solve output,
+    and at T the chaser port sits on the (tumbling) target port: range < 5 mm."""
+    from guidance.animate import load_solve
+
+    with np.load(docking.out_dir / "target_attitude.npz") as d:
+        q, t = d["q_lvlh_wxyz"], d["t_s"]
+    assert docking.reference is not None
+    np.testing.assert_allclose(t, docking.reference.t, rtol=0, atol=0)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
+    frames = load_solve(docking.out_dir)
+    assert frames.range_m[-1] < 5e-3 < frames.range_m[0]
+    out = tmp_path / "a.gif"
+    assert main(["animate", str(docking.out_dir), "--out", str(out), "--frames", "4",
+                 "--dpi", "30", "--hold", "0"]) == 0
+    assert out.stat().st_size > 0
 
 
 # ------------------------------------------------------------------------------ export
