@@ -256,6 +256,85 @@ def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.set_defaults(handler=run)
 
 
+def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="Monte-Carlo dispersions of a docking scenario flown in closed loop",
+        description=(
+            "Run the Monte-Carlo campaign declared by the scenario's [dispersion] table "
+            "(seed, parameter distributions, optional sweep): each run sets its drawn values "
+            "in the scenario and flies the docking in closed loop (NMPC on the truth plant, "
+            "or tracking of the solved reference with --mode track). Runs execute on a local "
+            "process pool, a Dask LocalCluster (--dask-local) or an existing Dask scheduler; "
+            "each result is saved as it finishes, so running the same command again resumes "
+            "an interrupted campaign and a larger --runs extends it. Writes summary.csv, "
+            "stats.csv, summary.json and plots into the folder and prints the summary. Exit "
+            "status 0 when the campaign completed (failed runs are listed), 2 on bad input."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file with a [dispersion] table "
+                   "(e.g. scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("--runs", type=int, required=True, metavar="N",
+                   help="runs (replicates per sweep point)")
+    p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (created or "
+                   "resumed)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="worker processes (default: the number of cores)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, metavar="ADDR",
+                       help="address of a running Dask scheduler (tcp://host:8786)")
+    where.add_argument("--dask-local", action="store_true",
+                       help="run on a Dask LocalCluster of --workers processes")
+    p.add_argument("--mode", choices=("nmpc", "track"), default="nmpc",
+                   help="closed-loop controller (default: %(default)s)")
+    p.add_argument("--t-final", type=float, default=None, metavar="S",
+                   help="simulated time limit per run in s (default: the scenario's)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the runs recorded as failed (raised)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from dynamics.errors import ScenarioError
+        from guidance.campaign import run_campaign
+        from guidance.campaign.docking_run import docking_campaign, failed_and_undocked
+        from guidance.campaign.store import read_rows
+
+        if args.runs < 1:
+            raise ScenarioError(f"--runs must be >= 1, got {args.runs}")
+        if args.workers is not None and args.workers < 1:
+            raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+        spec, run_fn = docking_campaign(args.scenario, args.mode, args.t_final)
+        summary = run_campaign(
+            spec, run_fn, args.out, args.runs, workers=args.workers,
+            scheduler=args.scheduler, dask_local=args.dask_local,
+            progress=not args.no_progress, retry_failed=args.retry_failed,
+            plots=not args.no_plots,
+        )  # fmt: skip
+        print(summary.format())
+        rows = [r for r in read_rows(args.out) if int(r["run"]) < summary.total_runs]
+        failed, undocked = failed_and_undocked(rows)
+        if failed:
+            print(f"failed runs ({len(failed)}): {', '.join(map(str, failed))}")
+        if undocked:
+            print(f"runs that did not dock ({len(undocked)}): {', '.join(map(str, undocked))}")
+        if summary.completed:
+            rate = sum(float(r.get("duration_s", 0.0)) for r in rows) / summary.completed
+            print(f"compute time: {summary.compute_time_s:.0f} s in the workers "
+                  f"({rate:.1f} s a run)")  # fmt: skip
+        out = Path(args.out)
+        for name in ("summary.csv", "stats.csv", "summary.json"):
+            print(f"[campaign] wrote {out / name}")
+        if not args.no_plots:
+            for png in sorted((out / "plots").glob("*.png")):
+                print(f"[campaign] wrote {png}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -272,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_animate(sub)
     _add_solve(sub)
     _add_export(sub)
+    _add_campaign(sub)
     return parser
 
 
