@@ -40,8 +40,9 @@ inertial space in body axes. A "vector" of 9 numbers is a 3x3 matrix written row
 
 Errors. Every problem is reported on one line naming the file and the key
 (`file.toml: [approach_cone] half_angle_deg = 95 deg is out of range: valid (0, 90) deg`);
-unknown keys and tables are errors with the closest valid name. A `[{ignored}]` table
-(read by `arpo campaign`) is accepted and ignored by `arpo solve`.
+unknown keys and tables are errors with the closest valid name. A `[dispersion]` table
+(read by `arpo campaign`) and a `[closed_loop]` table (read by `arpo nmpc`, `arpo track` and
+`arpo campaign`, below) are accepted and ignored by `arpo solve`.
 
 Outputs of `arpo solve` (all written atomically): `reference.npz`, `reference.csv`,
 `manifest.json` (scenario, versions, solver statistics, cost breakdown, verification
@@ -62,9 +63,13 @@ _KIND_TEXT = {
 
 def schema_document() -> str:
     """The full text of ``docs/scenario-schema.md``."""
+    from guidance.missions.scenario_closed_loop import CLOSED_LOOP_DOC, CLOSED_LOOP_SECTIONS
+
     parts = [_INTRO.format(ignored=", ".join(IGNORED_TABLES))]
     for kind, sections in KIND_SECTIONS.items():
         parts += [f"## `kind = \"{kind}\"`", "", _KIND_TEXT[kind], "", schema_markdown(sections)]
+    parts += ["## `[closed_loop]`: closed-loop runs of a docking scenario", "", CLOSED_LOOP_DOC,
+              "", schema_markdown(CLOSED_LOOP_SECTIONS)]
     return "\n".join(parts).rstrip("\n") + "\n"
 
 

@@ -34,8 +34,10 @@ KM = 1000.0
 F, I, B, S, C, V, T = (KeyType.FLOAT, KeyType.INT, KeyType.BOOL, KeyType.STR, KeyType.CHOICE,
                        KeyType.VECTOR, KeyType.TABLE)  # fmt: skip
 
-#: Tables a scenario may carry that this loader does not read (``arpo campaign`` does).
-IGNORED_TABLES = ("dispersion",)
+#: Tables a scenario may carry that this loader does not read (``arpo campaign`` reads
+#: ``[dispersion]``; ``arpo nmpc``/``arpo track`` read ``[closed_loop]``, see
+#: :mod:`guidance.missions.scenario_closed_loop`).
+IGNORED_TABLES = ("dispersion", "closed_loop")
 
 # ------------------------------------------------------------------------------ common
 SCENARIO = Section(
