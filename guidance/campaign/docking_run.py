@@ -174,10 +174,9 @@ class DockingRun:
         """The validated :class:`~guidance.scenario.Scenario` of a run (or of ``values``)."""
         from guidance.scenario import scenario_from_dict
 
-        if isinstance(params, RunParams):
-            values, where = params.values, f"{self.source} (run {params.run})"
-        else:
-            values, where = params, self.source
+        values: Mapping[str, Any] = params.values if isinstance(params, RunParams) else params
+        where = f"{self.source} (run {params.run})" if isinstance(params, RunParams) else (
+            self.source)
         return scenario_from_dict(self.table(values), where)
 
     def __call__(self, params: RunParams) -> RunResult:
@@ -203,10 +202,13 @@ def check_campaign(spec: CampaignSpec, run_fn: DockingRun) -> None:
 
     Raises:
         ScenarioError: a dispersion or sweep key names no entry of the scenario, or a
-            swept or first drawn value makes the scenario invalid (before any run starts).
+            swept or first drawn value makes the scenario or its ``[closed_loop]`` table
+            invalid (before any run starts).
     """
+    from guidance.missions import closed_loop_config
+
     for i in range(spec.n_points):
-        run_fn.scenario_for(spec.run_params(i))
+        closed_loop_config(run_fn.scenario_for(spec.run_params(i)))
 
 
 def _read(scenario: str | os.PathLike[str] | Mapping[str, Any]) -> tuple[dict[str, Any], str]:

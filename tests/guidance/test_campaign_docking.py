@@ -5,7 +5,6 @@ pool and a Dask LocalCluster giving identical tables."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from collections.abc import Mapping
@@ -19,12 +18,12 @@ from dynamics.errors import ScenarioError
 from guidance.campaign import NAMED_METRICS, CampaignSpec, run_campaign
 from guidance.campaign.docking_run import (
     DockingRun,
-    check_campaign,
     docking_campaign,
     override_scenario,
     run_seed,
 )
 from guidance.cli import main
+from guidance.missions import closed_loop_config
 from guidance.scenario import read_toml
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "docking_tumbling.toml"
@@ -82,8 +81,9 @@ def test_toml_writer_round_trips_the_shipped_scenario(tmp_path: Path) -> None:
 
 def test_shipped_dispersion_table_is_valid_and_reaches_the_scenario() -> None:
     """scenarios/docking_tumbling.toml [dispersion]: every key names a scenario entry,
-    the draws are in the file's units (deg/s, kg, m) and reach the loaded spec: the target's
-    inertial rate has magnitude tumble_rate_deg_s * pi/180 (loader, equations.md §0 SI)."""
+    the draws are in the file's units (deg/s, kg, m) and reach the loaded spec and the
+    closed-loop models: the target's inertial rate has magnitude tumble_rate_deg_s * pi/180
+    (loader, equations.md §0 SI), the sensor sigma in rad, the mismatch factors as drawn."""
     spec, fn = docking_campaign(SCENARIO)
     assert spec.name == "docking_tumbling" and spec.parameters
     assert "dispersion" not in fn.scenario and spec.context["scenario"] == fn.scenario
@@ -102,6 +102,14 @@ def test_shipped_dispersion_table_is_valid_and_reaches_the_scenario() -> None:
             if key in p.values:
                 pos = np.asarray(sc.spec.chaser_state.position_lvlh_m, dtype=float)
                 assert pos[j] == pytest.approx(float(p[key]))
+        # the [closed_loop] draws reach the closed loop's sensor and mismatch models
+        cl = closed_loop_config(sc)
+        key = "closed_loop.sensors.attitude_sigma_deg"
+        assert np.allclose(cl.sensors.attitude_sigma_rad, math.radians(float(p[key])))
+        key = "closed_loop.mismatch.chaser_inertia_factor.1"
+        assert np.asarray(cl.mismatch.chaser_inertia_factor)[1] == pytest.approx(float(p[key]))
+        key = "closed_loop.mismatch.chaser_mass_factor"
+        assert cl.mismatch.chaser_mass_factor == pytest.approx(float(p[key]))
 
 
 def test_indexed_override_sets_one_component_only() -> None:
@@ -177,3 +185,85 @@ def test_docking_run_is_picklable_plain_data() -> None:
         DockingRun(RAW, mode="pd")
     with pytest.raises(ScenarioError, match="must be > 0"):
         DockingRun(RAW, t_final_s=0.0)
+
+
+# ------------------------------------------------------------------ real closed-loop runs
+#: A reduced campaign: 2 runs of the shipped docking's closed loop cut to T_SHORT seconds
+#: (a few seconds of compute each), dispersing the tumble and the starting position.
+T_SHORT = 12.0
+SMALL = {
+    "seed": 11,
+    "parameters": {
+        "target.tumble_rate_deg_s": {"dist": "normal", "mean": 2.3, "std": 0.3, "low": 1.0},
+        "chaser.position_lvlh_m.1": {"dist": "uniform", "low": -25.0, "high": -20.0},
+        "chaser.mass_kg": {"dist": "uniform", "low": 190.0, "high": 210.0},
+    },
+}
+#: Columns of summary.csv that are wall-clock measurements (differ from run to run).
+TIMING = ("solve_time_", "setup_time_s", "wall_time_s")
+
+
+def _deterministic(csv_text: str) -> list[list[str]]:
+    import csv
+    import io
+
+    rows = list(csv.reader(io.StringIO(csv_text)))
+    keep = [j for j, h in enumerate(rows[0]) if not any(t in h for t in TIMING)]
+    return [[r[j] for j in keep] for r in rows]
+
+
+@pytest.fixture(scope="module")
+def small_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path, Any, Any]:
+    spec, fn = docking_campaign(_with_dispersion(SMALL), t_final_s=T_SHORT)
+    out = tmp_path_factory.mktemp("docking") / "local"
+    summary = run_campaign(spec, fn, out, 2, workers=2, progress=False, plots=True)
+    return summary, out, spec, fn
+
+
+@pytest.mark.slow
+def test_tiny_docking_campaign_reports_the_named_metrics(
+    small_campaign: tuple[Any, Path, Any, Any],
+) -> None:
+    """Two real closed-loop runs (NMPC on the truth plant, cut at 12 s) on the local pool:
+    both return, the summary has the delta-v, terminal errors, solve-time and fallback
+    statistics; the saved trajectory starts at the drawn position (|rho(0)| = |(10, y, 5)|
+    with y the run's draw) and its cumulative delta-v ends at the run's delta_v_m_s."""
+    summary, out, spec, _ = small_campaign
+    assert summary.completed == 2 and summary.failed == 0, summary.failures
+    for name in ("delta_v_m_s", "terminal_position_error_m", "terminal_velocity_error_m_s",
+                 "terminal_attitude_error_deg", "terminal_rate_error_deg_s",
+                 "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s",
+                 "solve_time_max_s", "fallback_count"):  # fmt: skip
+        assert name in summary.metrics and name in NAMED_METRICS
+        assert summary.metrics[name].count == 2
+    assert summary.fallback_total is not None
+    # |phi| <= 5 sqrt(3) N (5 N per body axis), m >= 190 kg: dv <= 5 sqrt(3) T / 190
+    assert 0.0 < summary.metrics["delta_v_m_s"].max <= 5.0 * math.sqrt(3.0) * T_SHORT / 190.0
+    assert summary.metrics["solve_time_max_s"].max > 0.0
+    assert (out / "summary.csv").exists() and (out / "stats.csv").exists()
+    assert (out / "plots" / "histograms.png").exists()
+    for i in range(2):
+        p = spec.run_params(i)
+        row = json.loads((out / "runs" / f"run_{i:06d}.json").read_text())
+        assert row["params"] == pytest.approx(p.values)
+        assert row["metrics"]["seed"] == run_seed(p)
+        log = np.load(out / "runs" / f"run_{i:06d}.npz")
+        y = float(p["chaser.position_lvlh_m.1"])
+        assert log["range_m"][0] == pytest.approx(math.hypot(10.0, y, 5.0), rel=1e-9)
+        assert log["t"][-1] <= T_SHORT + 1e-9
+        assert log["delta_v_m_s"][-1] == pytest.approx(row["metrics"]["delta_v_m_s"])
+
+
+@pytest.mark.slow
+def test_tiny_docking_campaign_on_dask_gives_identical_summary(
+    small_campaign: tuple[Any, Path, Any, Any], tmp_path: Path
+) -> None:
+    """The same campaign on a 2-worker Dask LocalCluster: summary.csv identical to the
+    local pool's except the wall-clock solve-time columns (same seeds, same runs)."""
+    pytest.importorskip("distributed")
+    _, out, spec, fn = small_campaign
+    run_campaign(spec, fn, tmp_path / "dask", 2, workers=2, dask_local=True, progress=False,
+                 plots=False)  # fmt: skip
+    ref = _deterministic((out / "summary.csv").read_text())
+    got = _deterministic((tmp_path / "dask" / "summary.csv").read_text())
+    assert len(ref) == 3 and got == ref
