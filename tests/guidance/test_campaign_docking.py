@@ -214,8 +214,10 @@ def _deterministic(csv_text: str) -> list[list[str]]:
 
 @pytest.fixture(scope="module")
 def small_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path, Any, Any]:
-    spec, fn = docking_campaign(_with_dispersion(SMALL), t_final_s=T_SHORT)
-    out = tmp_path_factory.mktemp("docking") / "local"
+    base = tmp_path_factory.mktemp("docking")
+    path = _write(base, _with_dispersion(SMALL), "small.toml")
+    spec, fn = docking_campaign(path, t_final_s=T_SHORT)
+    out = base / "local"
     summary = run_campaign(spec, fn, out, 2, workers=2, progress=False, plots=True)
     return summary, out, spec, fn
 
@@ -267,3 +269,22 @@ def test_tiny_docking_campaign_on_dask_gives_identical_summary(
     ref = _deterministic((out / "summary.csv").read_text())
     got = _deterministic((tmp_path / "dask" / "summary.csv").read_text())
     assert len(ref) == 3 and got == ref
+
+
+@pytest.mark.slow
+def test_cli_prints_the_summary_of_a_finished_campaign(
+    small_campaign: tuple[Any, Path, Any, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`arpo campaign` on the finished folder with the same scenario file and options:
+    nothing to rerun (resume), exit 0, the summary printed with the Wilson interval, the
+    metric table, fallbacks, the undocked runs and the written files."""
+    _, out, _, fn = small_campaign
+    code = main(["campaign", fn.source, "--runs", "2", "--out", str(out), "--t-final",
+                 str(T_SHORT), "--no-progress"])  # fmt: skip
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "2/2 runs finished" in text and "95% Wilson CI" in text
+    for name in ("delta_v_m_s", "terminal_position_error_m", "solve_time_p95_s"):
+        assert name in text
+    assert "fallbacks:" in text and "runs that did not dock (2): 0, 1" in text
+    assert f"wrote {out / 'plots' / 'histograms.png'}" in text
