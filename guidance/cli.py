@@ -335,6 +335,75 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=run)
 
 
+_CLOSED_LOOP_TEXT = {
+    "nmpc": (
+        "fly a docking scenario in closed loop with the NMPC on the truth plant",
+        "Fly the docking scenario's chaser to the tumbling target in closed loop: the docking "
+        "NMPC (real-time iteration by default; [closed_loop.nmpc]) against the truth plant "
+        "(two rigid bodies, two-body + J2 + gravity gradient, CVODES) with the sensor noise, "
+        "actuator effects and model mismatch of the scenario's [closed_loop] table. Writes "
+        "the run log (steps.csv, events.jsonl, snapshot.npz, manifest.json), summary.json "
+        "and PNG plots into --out, prints progress lines and a summary. Exit status 0 when "
+        "docked (the [closed_loop.success] criteria held on the truth for the dwell time), 1 "
+        "when not (timed out, safety abort), 2 on bad input.",
+    ),
+    "track": (
+        "solve the docking OCP, then track its reference with the SE(3) tracker in closed loop",
+        "Solve the docking scenario's OCP (with [closed_loop.track] ocp_limit_fraction of the "
+        "actuator limits), then fly its reference in closed loop on the truth plant with the "
+        "geometric SE(3) tracker; the tracker sees only the noisy relative measurement and "
+        "the target's Keplerian orbit, from which it rebuilds the chaser's inertial state. "
+        "After the reference ends it holds the docked pose on the measured target. Same "
+        "outputs and exit status as arpo nmpc (1 also when the OCP does not converge).",
+    ),
+}
+
+
+def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], mode: str) -> None:
+    short, long = _CLOSED_LOOP_TEXT[mode]
+    p = sub.add_parser(mode, help=short, description=long)
+    p.add_argument("scenario", help="docking scenario TOML file (e.g. "
+                   "scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("--out", required=True, metavar="DIR", help="run folder (created)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time limit in s (default: [closed_loop] duration_s)")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="sensor-noise seed (default: [closed_loop.sensors] seed)")
+    if mode == "nmpc":
+        p.add_argument("--mode", choices=("rti", "sqp", "ipopt"), default=None,
+                       help="NMPC solve per sample (default: [closed_loop.nmpc] mode)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from dynamics.errors import SolverError
+        from guidance.missions import run_closed_loop_scenario, with_closed_loop_values
+        from guidance.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        if getattr(args, "mode", None) is not None:
+            scenario = with_closed_loop_values(scenario, {"nmpc.mode": args.mode})
+        try:
+            outcome = run_closed_loop_scenario(
+                scenario, Path(args.out), mode, seed=args.seed,
+                progress=not args.no_progress, t_final_s=args.duration,
+            )  # fmt: skip
+        except SolverError as exc:
+            print(f"arpo {mode}: {exc}", file=sys.stderr)
+            return 1
+        if not args.no_plots:
+            from guidance.missions.plots import plot_mission
+
+            for png in plot_mission(outcome).values():
+                print(f"[plots] wrote {png}")
+        print(outcome.summary_text())
+        return outcome.exit_code
+
+    p.set_defaults(handler=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
     parser = argparse.ArgumentParser(
@@ -352,6 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_solve(sub)
     _add_export(sub)
     _add_campaign(sub)
+    _add_closed_loop(sub, "nmpc")
+    _add_closed_loop(sub, "track")
     return parser
 
 

@@ -28,6 +28,7 @@ from guidance.missions.scenario_closed_loop import (
     TrackSettings,
     closed_loop_config,
     hold_standoff_for,
+    with_closed_loop_values,
 )
 
 __all__ = [
@@ -44,4 +45,5 @@ __all__ = [
     "keep_out_margins",
     "run_closed_loop_scenario",
     "summary_text",
+    "with_closed_loop_values",
 ]

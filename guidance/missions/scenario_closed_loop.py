@@ -65,6 +65,7 @@ __all__ = [
     "TrackSettings",
     "closed_loop_config",
     "hold_standoff_for",
+    "with_closed_loop_values",
 ]
 
 DEG = math.pi / 180.0
@@ -229,11 +230,11 @@ CL_TRACK = Section(
             "the `[actuators]` limits (the rest is the feedback's margin)", default=0.8,
             minimum=0.0, maximum=1.0, exclusive_minimum=True),
         Key("position_frequency_rad_s", F, "translational natural frequency of the tracker",
-            "rad/s", default=0.15, minimum=0.0, exclusive_minimum=True),
+            "rad/s", default=0.3, minimum=0.0, exclusive_minimum=True),
         Key("position_damping", F, "translational damping ratio", default=1.0, minimum=0.0,
             exclusive_minimum=True),
         Key("attitude_frequency_rad_s", F, "rotational natural frequency", "rad/s",
-            default=0.3, minimum=0.0, exclusive_minimum=True),
+            default=0.5, minimum=0.0, exclusive_minimum=True),
         Key("attitude_damping", F, "rotational damping ratio", default=1.0, minimum=0.0,
             exclusive_minimum=True),
         Key("translation_frame", C, "frame in which the position error obeys the linear law",
@@ -433,8 +434,8 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         )  # fmt: skip
     ac = sub["actuators"]
     lim = spec.actuators
-    per_axis_f = lim.thrust_limit.value == "per_axis"
-    per_axis_t = lim.torque_limit.value == "per_axis"
+    per_axis_f = str(getattr(lim.thrust_limit, "value", lim.thrust_limit)) == "per_axis"
+    per_axis_t = str(getattr(lim.torque_limit, "value", lim.torque_limit)) == "per_axis"
     thrust = np.asarray(lim.thrust_max_N, dtype=float)
     torque = np.asarray(lim.torque_max_Nm, dtype=float)
     with at("[closed_loop.actuators]"):
@@ -526,6 +527,29 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
     )  # fmt: skip
 
 
+def with_closed_loop_values(scenario: Scenario, values: Mapping[str, Any]) -> Scenario:
+    """``scenario`` with ``[closed_loop]`` entries replaced: keys are dotted paths below the
+    table (``"nmpc.mode"``, ``"duration_s"``), values in the file's units. Validated again
+    (the loader, then :func:`closed_loop_config`: errors name the key)."""
+    import copy
+
+    from guidance.scenario import scenario_from_dict
+
+    raw = copy.deepcopy(scenario.raw)
+    table = raw.setdefault("closed_loop", {})
+    for key, value in values.items():
+        *parents, last = key.split(".")
+        node = table
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f"[closed_loop] {key}: {part!r} is not a table")
+        node[last] = value
+    out = scenario_from_dict(raw, scenario.source)
+    closed_loop_config(out)
+    return out
+
+
 class _Reraise:
     """Context manager: a constructor's ``ArpoError``/``ValueError`` becomes a
     ``ScenarioError`` naming the TOML table or key."""
@@ -536,9 +560,8 @@ class _Reraise:
     def __enter__(self) -> None:
         return None
 
-    def __exit__(self, tp: Any, exc: BaseException | None, tb: Any) -> bool:
+    def __exit__(self, tp: Any, exc: BaseException | None, tb: Any) -> None:
         if exc is None or isinstance(exc, ScenarioError):
-            return False
+            return
         if isinstance(exc, ArpoError | ValueError):
             raise ScenarioError(f"{_loc(self.source, self.where)}: {exc}") from exc
-        return False
