@@ -1,0 +1,369 @@
+"""Closed-loop docking missions from the shipped scenario (guidance.missions): ``arpo nmpc``
+(the NMPC on the truth plant) and ``arpo track`` (OCP reference + SE(3) tracker), their
+metrics against the log, the plots, the command line and the ``[closed_loop]`` checks."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dynamics.batched import quat_to_rot
+from dynamics.errors import ScenarioError
+from dynamics.gravity import GravityModel
+from guidance.cli import main
+from guidance.closed_loop import ControlStatus, TerminationStatus, load_log
+from guidance.closed_loop.status import code_of
+from guidance.missions import (
+    METRIC_KEYS,
+    MissionOutcome,
+    build_plant,
+    closed_loop_config,
+    run_closed_loop_scenario,
+    with_closed_loop_values,
+)
+from guidance.missions.plots import PLOT_NAMES, plot_mission
+from guidance.missions.track import reconstruct_inertial_state, target_hold_sample
+from guidance.plant import SensorModel
+from guidance.reference import TargetOrbit
+from guidance.scenario import Scenario, load_scenario, scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "docking_tumbling.toml"
+
+#: Keys the Monte-Carlo campaign summary relies on.
+REQUIRED_METRICS = (
+    "delta_v_m_s", "time_to_dock_s", "docked", "terminal_position_error_m",
+    "terminal_velocity_error_m_s", "terminal_attitude_error_deg", "terminal_rate_error_deg_s",
+    "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
+    "fallback_count", "min_keep_out_margin_m",
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return load_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def nmpc_run(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> MissionOutcome:
+    out = tmp_path_factory.mktemp("nmpc_run")
+    return run_closed_loop_scenario(scenario, out, "nmpc", progress=False)
+
+
+def _with(scenario: Scenario, **tables: dict[str, Any]) -> Scenario:
+    raw = copy.deepcopy(scenario.raw)
+    for name, values in tables.items():
+        node = raw.setdefault("closed_loop", {})
+        if name != "closed_loop":
+            node = node.setdefault(name, {})
+        node.update(values)
+    return scenario_from_dict(raw, "s.toml")
+
+
+def _corridor_violations(x_truth: np.ndarray, scenario: Scenario, half_angle_deg: float) -> int:
+    """Rows where the chaser CM is inside the keep-out sphere and outside the corridor,
+    derived from the INERTIAL truth states (target body frame ``r = R_t^T (b_c - b_t)``,
+    no LVLH involved), independently of the safety monitor."""
+    spec: Any = scenario.spec
+    radius = float(np.max(spec.constraints.keep_out.semi_axes_m))
+    apex = np.asarray(spec.target_port.position_m)
+    axis = np.asarray(spec.target_port.axis)
+    bad = 0
+    for row in x_truth:
+        if not np.all(np.isfinite(row)):
+            continue
+        R_t = quat_to_rot(row[16:20] / np.linalg.norm(row[16:20]))
+        r = R_t.T @ (row[0:3] - row[13:16])
+        d = r - apex
+        inside = d @ axis >= np.linalg.norm(d) * math.cos(math.radians(half_angle_deg))
+        bad += int(np.linalg.norm(r) < radius and not inside)
+    return bad
+
+
+# ----------------------------------------------------------------------------- nmpc
+def test_shipped_scenario_docks_under_arpo_nmpc(nmpc_run: MissionOutcome,
+                                                scenario: Scenario) -> None:  # fmt: skip
+    """The headline: the shipped scenario (200 kg chaser 61 m out, target tumbling at
+    2.3 deg/s about an off-principal axis, 5 N / 0.5 N m per axis, sensor noise 1 cm /
+    1 mm/s / 1 mrad / 1e-4 rad/s, 5 % mass and 5-7 % inertia mismatch of both bodies)
+    docks under the RTI NMPC on the truth plant (two-body + J2 + full-body gravity,
+    equations.md §2-3): every [closed_loop.success] limit holds on the TRUE port errors
+    at the end, and the chaser's CM never enters the 8 m keep-out sphere outside the
+    30 deg corridor (re-derived from the inertial truth). Measured: docked at 228 s,
+    port error 1.5 cm, 8.1 mm/s, 0.14 deg, delta-v 4.4 m/s, RTI step median ~10 ms."""
+    r = nmpc_run.result
+    assert r.status is TerminationStatus.DOCKED, r.reason
+    crit = closed_loop_config(scenario).success
+    e = r.final_errors
+    assert e is not None
+    assert e.position_error_m <= crit.max_position_error_m
+    assert e.relative_speed_m_s <= crit.max_relative_speed_m_s
+    assert e.axis_misalignment_rad <= crit.max_axis_misalignment_rad
+    assert abs(e.roll_error_rad) <= crit.max_roll_error_rad
+    assert e.angular_rate_rad_s <= crit.max_angular_rate_rad_s
+    assert _corridor_violations(r.log["x_truth"], scenario, 30.0) == 0
+    assert r.t_end < 400.0
+    assert 0.5 < r.delta_v_m_s < 10.0
+    assert nmpc_run.exit_code == 0
+
+
+def test_metrics_are_consistent_with_the_log(nmpc_run: MissionOutcome,
+                                             scenario: Scenario) -> None:  # fmt: skip
+    """Every metric the campaign summary uses is present and a float, and each one is
+    recomputed from the logged rows: delta-v = sum |phi_applied| dt / m_true (the
+    impulse actually delivered, thesis eq. 3 integrated), the docking time, the terminal
+    port errors of the last row, the solve-time statistics of the controller-time column,
+    the fallback count from the status column, and the keep-out margin from the TRUE
+    relative positions (equations.md §0 frames)."""
+    m = nmpc_run.metrics()
+    for key in (*REQUIRED_METRICS, *METRIC_KEYS):
+        assert key in m and isinstance(m[key], float), key
+    log = nmpc_run.result.log
+    rows = log.commanded_rows
+    dt = nmpc_run.result.sample_time
+    mass = float(scenario.spec.chaser.mass_kg)  # type: ignore[union-attr]
+    dv = float(np.sum(np.linalg.norm(log["u_applied"][rows, 0:3], axis=1)) * dt / mass)
+    assert m["delta_v_m_s"] == pytest.approx(dv, rel=1e-12)
+    assert m["docked"] == 1.0
+    assert m["time_to_dock_s"] == pytest.approx(float(log["t_s"][-1]))
+    assert m["terminal_position_error_m"] == pytest.approx(log.column("dock.position_error_m")[-1])
+    assert m["terminal_velocity_error_m_s"] == pytest.approx(
+        log.column("dock.relative_speed_m_s")[-1])
+    assert m["terminal_rate_error_deg_s"] == pytest.approx(
+        math.degrees(log.column("dock.angular_rate_rad_s")[-1]))
+    # the full docking-attitude error is at least the axis misalignment (a rotation moves
+    # a unit vector by at most its angle)
+    assert m["terminal_attitude_error_deg"] >= m["terminal_axis_misalignment_deg"] - 1e-9
+    ct = log["time_controller_s"][rows]
+    assert m["solve_time_median_s"] == pytest.approx(float(np.median(ct)))
+    assert m["solve_time_p95_s"] == pytest.approx(float(np.percentile(ct, 95.0)))
+    assert m["solve_time_max_s"] == pytest.approx(float(np.max(ct)))
+    assert m["solve_time_mean_s"] == pytest.approx(float(np.mean(ct)))
+    fb = np.isin(log["controller_status"][rows], [code_of(ControlStatus.FALLBACK_SAFE),
+                                                  code_of(ControlStatus.FALLBACK_SHIFTED_PLAN)])
+    assert m["fallback_count"] == float(np.sum(fb))
+    rel = log["rel_truth"]
+    cfg = closed_loop_config(scenario)
+    assert cfg.safety is not None and cfg.safety.approach_cone is not None
+    radius = cfg.safety.keep_out_radius_m
+    assert radius == 8.0
+    margins = [np.linalg.norm(row[0:3]) - radius for row in rel
+               if not cfg.safety.approach_cone.contains(quat_to_rot(row[10:14]).T @ row[0:3])]
+    assert m["min_keep_out_margin_m"] == pytest.approx(min(margins))
+    assert m["min_keep_out_margin_m"] > 0.0
+
+
+def test_run_folder_holds_the_log_summary_and_plots(nmpc_run: MissionOutcome) -> None:
+    """The run folder is a closed-loop log folder (``load_log`` reads back the same rows),
+    ``summary.json`` carries the same metrics, and the four plots are PNG files."""
+    out = nmpc_run.out_dir
+    assert out is not None
+    for name in ("steps.csv", "events.jsonl", "snapshot.npz", "manifest.json", "summary.json"):
+        assert (out / name).is_file(), name
+    log = load_log(out)
+    assert np.array_equal(log.rows, nmpc_run.result.log.rows, equal_nan=True)
+    assert log.manifest is not None and log.manifest["status"] == "docked"
+    assert log.manifest["metadata"]["mode"] == "nmpc"
+    doc = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert doc["status"] == "docked" and doc["seed"] == 3
+    for key in REQUIRED_METRICS:
+        if key != "time_to_dock_s" or nmpc_run.docked:
+            assert doc["metrics"][key] == pytest.approx(nmpc_run.metrics()[key]), key
+    pngs = plot_mission(nmpc_run)
+    assert set(pngs) == set(PLOT_NAMES)
+    for p in pngs.values():
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000
+
+
+def test_seed_overrides_the_sensor_noise_and_memory_runs_write_nothing(
+    scenario: Scenario, tmp_path: Path
+) -> None:
+    """``seed`` replaces [closed_loop.sensors] seed: the first logged measurement error is
+    exactly the first draws of a generator with that seed (SensorModel: position noise =
+    sigma n[0:3]); ``out_dir=None`` logs in memory and writes no file."""
+    out = run_closed_loop_scenario(scenario, None, "nmpc", seed=11, progress=False,
+                                   t_final_s=3.0)  # fmt: skip
+    assert out.out_dir is None and out.files == {}
+    assert out.config.sensors.seed == 11
+    log = out.result.log
+    err = log["meas"][0, 0:3] - log["rel_truth"][0, 0:3]
+    n = np.random.default_rng(11).standard_normal(18)
+    assert np.allclose(err, 0.01 * n[0:3], atol=1e-12)
+    assert out.result.status is TerminationStatus.TIMED_OUT
+    assert math.isnan(out.metrics()["time_to_dock_s"]) and out.metrics()["docked"] == 0.0
+    assert out.exit_code == 1
+
+
+# ----------------------------------------------------------------------------- track
+def test_state_reconstruction_matches_the_truth_on_a_keplerian_target(scenario: Scenario) -> None:
+    """The tracker's inertial state rebuilt from the relative measurement and the target's
+    Keplerian orbit (transport theorem, b = r_t + C rho, v = v_t + C (rho' + w x rho);
+    equations.md §0 LVLH) equals the plant's true chaser state when the truth target IS
+    Keplerian (point-mass gravity, perfect sensor), after 60 s of free drift: position to
+    1 mm (of 6.8e6 m), velocity to 1e-6 m/s, attitude exactly up to round-off; and the
+    docked-hold reference is kinematically consistent, b_r' = R_r nu_r (thesis eq. 8), by
+    central differences of the rigid attachment to the target."""
+    sc = with_closed_loop_values(scenario, {"truth_gravity": "point_mass"})
+    cfg = closed_loop_config(sc)
+    cfg = dataclasses.replace(cfg, sensors=SensorModel())
+    plant = build_plant(cfg, sc)
+    assert plant.config.gravity is GravityModel.POINT_MASS
+    for _ in range(60):
+        plant.step(np.zeros(6), 1.0)
+    orbit = TargetOrbit(sc.orbit_elements)  # type: ignore[arg-type]
+    m = plant.measure()
+    x, tgt = reconstruct_inertial_state(m, orbit)
+    true = plant.state.chaser
+    assert np.linalg.norm(x[0:3] - true.b) < 1e-3
+    R = quat_to_rot(x[3:7])
+    assert np.linalg.norm(R @ x[7:10] - true.v) < 1e-6
+    assert np.allclose(R, true.R, atol=1e-9)
+    assert np.allclose(x[10:13], true.Om)
+    assert np.linalg.norm(tgt[0:3] - plant.state.target.b) < 1e-3
+    pc, pt = cfg.ports
+    target = sc.spec.target  # type: ignore[union-attr]
+    h = 0.05
+    s0 = target_hold_sample(m, orbit, target, pc, pt)
+    plant.step(np.zeros(6), h)
+    sp = target_hold_sample(plant.measure(), orbit, target, pc, pt)
+    # trapezoidal differences over [t, t + h]: b_r' = R_r nu_r and
+    # (R_r nu_r)' = R_r (nu_r' + Om_r x nu_r) (thesis eqs. 7-8)
+    fd = (sp.b_r - s0.b_r) / h
+    mid = 0.5 * (s0.R_r @ s0.nu_r + sp.R_r @ sp.nu_r)
+    assert np.linalg.norm(fd - mid) < 1e-4
+    acc = [s.R_r @ (s.nu_r_dot + np.cross(s.Om_r, s.nu_r)) for s in (s0, sp)]
+    fd_v = (sp.R_r @ sp.nu_r - s0.R_r @ s0.nu_r) / h
+    assert np.linalg.norm(fd_v - 0.5 * (acc[0] + acc[1])) < 1e-4
+    fd_R = s0.R_r.T @ (sp.R_r - s0.R_r) / h  # ~ Om_r^ (R_r' = R_r Om_r^)
+    Om_fd = 0.5 * np.array([fd_R[2, 1] - fd_R[1, 2], fd_R[0, 2] - fd_R[2, 0],
+                            fd_R[1, 0] - fd_R[0, 1]])
+    assert np.linalg.norm(Om_fd - 0.5 * (s0.Om_r + sp.Om_r)) < 1e-5
+
+
+@pytest.mark.slow
+def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: Path) -> None:
+    """``arpo track``: the docking OCP solved on 80 % of the actuator limits (minimum time,
+    T = 114 s), its reference tracked by the SE(3) tracker (thesis Table 3, rates 0.3 /
+    0.5 1/s) on the state rebuilt from the noisy relative measurement, then the docked
+    hold on the measured target: the TRUE port errors meet every success criterion
+    (dwell 3 s) with the same noise and mismatch as the NMPC, no keep-out violation
+    outside the corridor. Measured: docked at 117 s, 1.8 cm, 4.9 mm/s, 0.38 deg, delta-v
+    4.0 m/s, tracker step ~0.7 ms; the OCP build + solve (~21 s) dominates the wall time."""
+    out = run_closed_loop_scenario(scenario, tmp_path / "track", "track", progress=False)
+    r = out.result
+    assert r.status is TerminationStatus.DOCKED, r.reason
+    crit = out.config.success
+    e = r.final_errors
+    assert e is not None
+    assert e.position_error_m <= crit.max_position_error_m
+    assert e.relative_speed_m_s <= crit.max_relative_speed_m_s
+    assert e.axis_misalignment_rad <= crit.max_axis_misalignment_rad
+    assert _corridor_violations(r.log["x_truth"], scenario, 30.0) == 0
+    m = out.metrics()
+    assert all(isinstance(m[k], float) for k in REQUIRED_METRICS)
+    assert m["fallback_count"] == 0.0 and m["min_keep_out_margin_m"] > 0.0
+    # the tracker followed the reference: its own position error stayed below 10 cm
+    trk = r.log.stat("tracking_position_error_m")
+    assert np.nanmax(trk[5:]) < 0.10
+    assert any("reference ended" in ev["message"] for ev in r.log.events)
+    assert (tmp_path / "track" / "summary.json").is_file()
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_cli_summary_and_exit_status(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``arpo nmpc`` with a 20 s limit cannot dock from 61 m: exit 1 and the summary block
+    (status, errors with their limits, delta-v, solve times, fallbacks); the run folder
+    holds the log and the summary."""
+    out = tmp_path / "cli"
+    rc = main(["nmpc", str(SCENARIO), "--out", str(out), "--duration", "20", "--seed", "5",
+               "--no-plots", "--no-progress"])  # fmt: skip
+    assert rc == 1
+    text = capsys.readouterr().out
+    assert "[summary] docking_tumbling, mode nmpc: NOT DOCKED (timed_out)" in text
+    for label in ("port error", "(limit 5 cm)", "delta-v", "solve time", "median", "p95",
+                  "fallbacks", "keep-out margin"):  # fmt: skip
+        assert label in text, label
+    assert (out / "steps.csv").is_file() and (out / "summary.json").is_file()
+    assert json.loads((out / "summary.json").read_text())["seed"] == 5
+
+
+def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Bad input is one error line and exit 2: a negative duration, a bad [closed_loop]
+    value (the key is named) and a slew scenario (closed loops need a docking one)."""
+    assert main(["nmpc", str(SCENARIO), "--out", str(tmp_path / "a"), "--duration", "-5",
+                 "--no-plots"]) == 2  # fmt: skip
+    assert "t_final_s = -5.0 must be a number > 0" in capsys.readouterr().err
+    text = SCENARIO.read_text(encoding="utf-8").replace("position_sigma_m = 0.01",
+                                                        "position_sigma_m = -0.01")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text, encoding="utf-8")
+    assert main(["track", str(bad), "--out", str(tmp_path / "b"), "--no-plots"]) == 2
+    assert "[closed_loop.sensors] position_sigma_m[0] = -0.01" in capsys.readouterr().err
+    slew = ROOT / "scenarios" / "min_time_slew.toml"
+    assert main(["nmpc", str(slew), "--out", str(tmp_path / "c"), "--no-plots"]) == 2
+    assert "need a docking scenario" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- schema
+@pytest.mark.parametrize(
+    ("tables", "match"),
+    [
+        ({"sensors": {"position_sigma_m": [0.01, -1.0, 0.0]}},
+         r"\[closed_loop.sensors\] position_sigma_m\[1\] = -1.0 m is out of range"),
+        ({"nmpc": {"mode": "rtj"}}, r"\[closed_loop.nmpc\] mode = 'rtj' .*did you mean 'rti'"),
+        ({"nmpc": {"hold_standoff_m": 3.0}},
+         r"\[closed_loop.nmpc\] hold_standoff_m = 3 m puts the hold point inside the keep-out"),
+        ({"actuators": {"min_impulse_bit_Ns": 8.0}},
+         r"\[closed_loop.actuators\] min_impulse_bit_Ns: dt = 1 s is shorter than the minimum"),
+        ({"safety": {"max_range_m": 40.0}},
+         r"\[closed_loop.safety\] max_range_m = 40 m is not beyond the initial separation"),
+        ({"closed_loop": {"sample_time_s": 5.0, "duration_s": 2.0}},
+         r"\[closed_loop\] sample_time_s = 5 s is longer than duration_s = 2 s"),
+        ({"success": {"max_postion_error_m": 0.1}},
+         r"\[closed_loop.success\]: unknown key 'max_postion_error_m'; did you mean "
+         r"'max_position_error_m'"),
+        ({"mismatch": {"chaser_inertia_factor": [0.1, 0.1, 5.0]}},
+         r"\[closed_loop.mismatch\]: .*impossible inertia"),
+        ({"track": {"ocp_limit_fraction": 1.5}},
+         r"\[closed_loop.track\] ocp_limit_fraction = 1.5 is out of range: valid \(0, 1\]"),
+    ],
+)  # fmt: skip
+def test_bad_closed_loop_values_are_rejected_with_the_key(
+    scenario: Scenario, tables: dict[str, dict[str, Any]], match: str
+) -> None:
+    """Each bad [closed_loop] value is one ScenarioError naming the file and the key
+    (the schema's ranges and choices, and the cross-checks: a hold point inside the
+    keep-out zone, a minimum impulse bit longer than a sample at the thrust limit
+    (5 N x 1 s < 8 N s), a range limit inside the starting distance, an inertia that
+    breaks the triangle inequality)."""
+    with pytest.raises(ScenarioError, match=f"s.toml: {match}"):
+        closed_loop_config(_with(scenario, **tables))
+
+
+def test_unknown_closed_loop_table_and_defaults(scenario: Scenario) -> None:
+    """A misspelt sub-table is refused with the closest name; without [closed_loop] every
+    key takes its documented default (perfect sensor, no mismatch, RTI N = 40, automatic
+    hold point just outside the inflated keep-out: CM at >= 1.1 x 8.24 m)."""
+    raw = copy.deepcopy(scenario.raw)
+    raw["closed_loop"]["sensor"] = {"position_sigma_m": 0.1}
+    with pytest.raises(ScenarioError, match=r"unknown table 'sensor'; did you mean "
+                                            r"\[closed_loop.sensors\]"):  # fmt: skip
+        closed_loop_config(scenario_from_dict(raw, "s.toml"))
+    raw = copy.deepcopy(scenario.raw)
+    del raw["closed_loop"]
+    cfg = closed_loop_config(scenario_from_dict(raw, "s.toml"))
+    assert cfg.sensors.is_perfect and cfg.mismatch.chaser_mass_factor == 1.0
+    assert cfg.nmpc.config.N == 40 and cfg.nmpc.config.mode.value == "rti"
+    assert cfg.sample_time_s == 1.0 and cfg.duration_s == 600.0
+    # hold CM = target port (1.5 m) + standoff + chaser port (0.8 m), along +y of the target
+    cm = 1.5 + cfg.nmpc.plan.hold_standoff_m + 0.8
+    assert cm >= 1.1 * 8.0 * 1.03 and cm - 0.1 < 1.1 * 8.0 * 1.03
+    with pytest.raises(ScenarioError, match="mode = 'warp' is not a closed-loop mode"):
+        run_closed_loop_scenario(scenario, None, "warp", progress=False)
