@@ -31,7 +31,10 @@ NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
 #: the execution test is not marked slow; mark a notebook's case slow if it exceeds ~10 s.
 CELL_TIMEOUT_S = 120
 #: Notebooks whose execution takes more than ~10 s here (marked slow; CI still runs them).
-SLOW_NOTEBOOKS = frozenset({"02_vscmg.ipynb"})
+SLOW_NOTEBOOKS = frozenset({
+    "02_vscmg.ipynb", "03_rendezvous_ocp.ipynb", "04_nmpc_closed_loop.ipynb",
+    "06_monte_carlo.ipynb",
+})
 
 
 def _ids(paths: list[Path]) -> list[str]:
