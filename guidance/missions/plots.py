@@ -4,7 +4,8 @@ Every curve comes from the run's log (``guidance.closed_loop.log``): the TRUE st
 port errors at the samples, the commands and the actuator outputs held over each sample.
 
 - ``trajectory.png``: left, the chaser's centre of mass in the target's LVLH frame (3-D)
-  with the keep-out sphere of the safety monitor, start and end marked; right, the same
+  with the keep-out sphere of the safety monitor, start and end marked (and, in track
+  mode, the OCP reference it tracked); right, the same
   path seen in the TARGET BODY frame (where the keep-out sphere and the docking corridor
   are fixed), projected on the plane of the target port axis;
 - ``docking_errors.png``: port-to-port distance, closing speed, axis misalignment and
@@ -33,6 +34,7 @@ from dynamics.batched import quat_to_rot
 from guidance.atomic import atomic_path
 from guidance.closed_loop import ControlStatus, GuardCause
 from guidance.closed_loop.status import code_of
+from guidance.reference import ReferenceFrame
 
 __all__ = [
     "PLOT_NAMES",
@@ -101,6 +103,11 @@ def plot_trajectory(outcome: Any, path: Path) -> Path:
     fig = Figure(figsize=(13.0, 6.0))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax.plot(rho[:, 0], rho[:, 1], rho[:, 2], color="tab:blue", lw=1.5, label="chaser CM (truth)")
+    ref = getattr(outcome, "reference", None)
+    if ref is not None and ref.frame is ReferenceFrame.TARGET_LVLH:
+        rb = np.asarray(ref.b)
+        ax.plot(rb[:, 0], rb[:, 1], rb[:, 2], "--", color="0.4", lw=1.0,
+                label="OCP reference (tracked)")  # fmt: skip
     ax.scatter(*rho[0], color="tab:green", s=30, label="start")
     ax.scatter(*rho[-1], color="k", marker="x", s=40, label="end")
     ax.scatter(0.0, 0.0, 0.0, color="tab:red", marker="*", s=60, label="target CM")

@@ -17,7 +17,8 @@ and its ``[closed_loop]`` table (:mod:`guidance.missions.scenario_closed_loop`):
 3. :func:`~guidance.closed_loop.run_closed_loop` with the success criteria and the safety
    monitor, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
    ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
-   metrics of :meth:`MissionOutcome.metrics`) next to the log.
+   metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
+   tracked reference (``tracked_reference.npz``, ``guidance.export.write_npz`` format).
 
 The plots are written by :func:`guidance.missions.plots.plot_mission` (the CLI does it
 unless ``--no-plots``).
@@ -48,6 +49,7 @@ from guidance.closed_loop import (
 from guidance.export.manifest import to_jsonable
 from guidance.missions.scenario_closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.plant import TruthPlant, TruthPlantConfig
+from guidance.reference import Reference
 from guidance.scenario import Scenario
 
 __all__ = [
@@ -132,6 +134,8 @@ class MissionOutcome:
         wall_time_s: the whole call [s].
         files: written files by role (``'summary'``, ``'manifest'``, ``'steps'``, ...).
         notes: setup facts for the summary (e.g. the OCP's horizon).
+        reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
+            ``None`` for the NMPC.
     """
 
     result: ClosedLoopResult
@@ -143,6 +147,7 @@ class MissionOutcome:
     wall_time_s: float
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    reference: Reference | None = None
 
     @property
     def docked(self) -> bool:
@@ -268,6 +273,19 @@ def summary_text(outcome: MissionOutcome) -> str:
     return "\n".join(lines)
 
 
+#: Files of an earlier mission in the same folder, removed first (the closed-loop log
+#: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
+STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
+               "docking_errors.png", "commands.png", "solve_times.png")
+
+
+def _clean(out: Path) -> None:
+    for name in STALE_NAMES:
+        path = out / name
+        if path.is_file():
+            path.unlink()
+
+
 def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
     r = outcome.result
     doc = {
@@ -333,6 +351,8 @@ def run_closed_loop_scenario(
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
     out = None if out_dir is None else Path(out_dir)
+    if out is not None:
+        _clean(out)
     plant = build_plant(config, scenario)
     t0 = time.perf_counter()
     controller, notes = _controller(mode, scenario, config, plant, progress)
@@ -347,10 +367,16 @@ def run_closed_loop_scenario(
         success_criteria=config.success, ports=config.ports, log_path=out,
         progress=progress, safety=config.safety, metadata=metadata,
     )  # fmt: skip
+    reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
-                             time.perf_counter() - wall0, {}, notes)  # fmt: skip
+                             time.perf_counter() - wall0, {}, notes,
+                             reference if isinstance(reference, Reference) else None)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
+        if outcome.reference is not None:
+            from guidance.export import write_npz
+
+            files["reference"] = write_npz(out / "tracked_reference.npz", outcome.reference)
         for key, name in (("manifest", "manifest.json"), ("steps", "steps.csv"),
                           ("events", "events.jsonl"), ("snapshot", "snapshot.npz")):
             if (out / name).is_file():

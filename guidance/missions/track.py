@@ -47,6 +47,7 @@ differ exactly where the feedback asked for more than the thrusters have.
 from __future__ import annotations
 
 import copy
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -115,7 +116,8 @@ def solve_docking_reference(
     build = time.perf_counter() - t0
     if progress:
         print(f"[track] docking OCP built in {build:.1f} s; solving with "
-              f"{limit_fraction:.0%} of the actuator limits ...", flush=True)  # fmt: skip
+              f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+              flush=True)  # fmt: skip
     t0 = time.perf_counter()
     try:
         result = problem.solve(allow_failure=True)
@@ -135,7 +137,8 @@ def solve_docking_reference(
             "iterations": float(iters), "cost": float(result.cost)}  # fmt: skip
     if progress:
         print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
-              f"T = {result.T:.4g} s, {len(ref)} reference knots", flush=True)  # fmt: skip
+              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
+              flush=True)  # fmt: skip
     return ref, info
 
 

@@ -280,8 +280,10 @@ def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: P
 def test_cli_summary_and_exit_status(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """``arpo nmpc`` with a 20 s limit cannot dock from 61 m: exit 1 and the summary block
     (status, errors with their limits, delta-v, solve times, fallbacks); the run folder
-    holds the log and the summary."""
+    holds the log and the summary, and no plot of an earlier run in the same folder."""
     out = tmp_path / "cli"
+    out.mkdir()
+    (out / "trajectory.png").write_bytes(b"stale plot of an earlier run")
     rc = main(["nmpc", str(SCENARIO), "--out", str(out), "--duration", "20", "--seed", "5",
                "--no-plots", "--no-progress"])  # fmt: skip
     assert rc == 1
@@ -291,6 +293,7 @@ def test_cli_summary_and_exit_status(tmp_path: Path, capsys: pytest.CaptureFixtu
                   "fallbacks", "keep-out margin"):  # fmt: skip
         assert label in text, label
     assert (out / "steps.csv").is_file() and (out / "summary.json").is_file()
+    assert not (out / "trajectory.png").exists()  # removed: --no-plots writes none
     assert json.loads((out / "summary.json").read_text())["seed"] == 5
 
 
