@@ -139,14 +139,19 @@ def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "animate",
         help="3-D animation of an approach (GIF, or MP4 with ffmpeg)",
         description=(
-            "Render a 3-D animation of the approach in a closed-loop run folder: target and "
+            "Render a 3-D animation of the approach in a closed-loop run folder (arpo nmpc / "
+            "arpo track) or an arpo solve output folder: target and "
             "chaser bodies with their axes and docking ports, the approach cone and keep-out "
             "sphere, the chaser's path and thrust, with a time/range/speed overlay and a "
             "camera that zooms in as the range shrinks. The output's suffix picks the "
             "format: .gif (always) or .mp4/.mov/.mkv (needs ffmpeg on PATH)."
         ),
     )
-    p.add_argument("dir", metavar="DIR", help="closed-loop run folder (steps.csv, manifest.json)")
+    p.add_argument(
+        "dir",
+        metavar="DIR",
+        help="closed-loop run folder (steps.csv, manifest.json) or arpo solve output folder",
+    )
     p.add_argument(
         "--out", default=None, metavar="FILE", help="output file (default: DIR/approach.gif)"
     )
