@@ -419,15 +419,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"arpo {__version__}")
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
+    # Listed in the order a newcomer uses them: solve, fly, look, scale up, check.
+    _add_solve(sub)
+    _add_export(sub)
+    _add_closed_loop(sub, "nmpc")
+    _add_closed_loop(sub, "track")
+    _add_animate(sub)
+    _add_campaign(sub)
     _add_simulate(sub)
     _add_validate(sub)
     _add_bridge(sub)
-    _add_animate(sub)
-    _add_solve(sub)
-    _add_export(sub)
-    _add_campaign(sub)
-    _add_closed_loop(sub, "nmpc")
-    _add_closed_loop(sub, "track")
     return parser
 
 
