@@ -203,7 +203,12 @@ def test_mrp_definition_and_round_trip(w: np.ndarray) -> None:
     q = quat_exp(w)
     sigma = quat_to_mrp(q)
     if t > 0:
-        np.testing.assert_allclose(sigma, w / t * math.tan(t / 4), atol=1e-14)
+        expected = w / t * math.tan(t / 4)
+        if abs(t - math.pi) < 1e-9:
+            # At exactly 180 deg both MRP sets have unit norm and are the same rotation:
+            # the shortest set is defined only up to sign there.
+            expected = expected * np.sign(expected @ sigma)
+        np.testing.assert_allclose(sigma, expected, atol=1e-14)
     assert np.linalg.norm(sigma) <= 1.0 + 1e-15
     _same_rotation(mrp_to_quat(sigma), q, 1e-14)
 
