@@ -71,7 +71,13 @@ from guidance.validation.conventions import (
     sigma_bn_from_quat,
 )
 from guidance.validation.propagation import DEFAULT_ABSTOL, DEFAULT_RELTOL, propagate_adams
-from guidance.validation.registry import Case, CaseResult, Comparison, Series, register
+from guidance.validation.registry import (
+    Case,
+    CaseResult,
+    Comparison,
+    basilisk_comparisons,
+    register,
+)
 from guidance.validation.setups import TUMBLE_INERTIA, fmt_mat, fmt_vec
 
 Arr = NDArray[np.float64]
@@ -653,22 +659,7 @@ def _compare(
     X = setup.ours(traj.t)
     diff = _differences(setup.sc, X, traj)
     est = _bsk_differences(coarse, traj)
-    comps = []
-    for key, (tol, why) in tolerances.items():
-        quantity, unit = _QUANTITIES[key]
-        eff = None if effects is None or key not in effects else float(np.max(effects[key]))
-        comps.append(
-            Comparison(
-                quantity=quantity,
-                unit=unit,
-                worst=float(np.max(diff[key])),
-                tolerance=tol,
-                justification=why,
-                series=Series(traj.t, diff[key], y_label=f"{key} difference [{unit}]"),
-                estimate=float(np.max(est[key])) / 15.0,
-                effect=eff,
-            )
-        )
+    comps = basilisk_comparisons(traj.t, diff, est, tolerances, _QUANTITIES, effects)
     return comps, traj.t
 
 

@@ -44,7 +44,13 @@ from guidance.validation.basilisk_sim import (
 )
 from guidance.validation.conventions import attitude_error_angle, quat_from_sigma_bn
 from guidance.validation.propagation import DEFAULT_ABSTOL, DEFAULT_RELTOL, propagate_adams
-from guidance.validation.registry import Case, CaseResult, Comparison, Series, register
+from guidance.validation.registry import (
+    Case,
+    CaseResult,
+    Comparison,
+    basilisk_comparisons,
+    register,
+)
 from guidance.validation.setups import GG_INERTIA, LEO, TUMBLE_INERTIA, fmt_mat, fmt_vec
 
 Arr = NDArray[np.float64]
@@ -127,22 +133,7 @@ def _compare_run(
     _, X = _ours(craft, gravity, traj.t)
     diff = rigid_body_differences(X, traj)
     est = _bsk_differences(coarse, traj)
-    out = []
-    for key, (tol, why) in tolerances.items():
-        quantity, unit = _QUANTITIES[key]
-        eff = None if effects is None or key not in effects else float(np.max(effects[key]))
-        out.append(
-            Comparison(
-                quantity=quantity,
-                unit=unit,
-                worst=float(np.max(diff[key])),
-                tolerance=tol,
-                justification=why,
-                series=Series(traj.t, diff[key], y_label=f"{key} difference [{unit}]"),
-                estimate=float(np.max(est[key])) / 15.0,
-                effect=eff,
-            )
-        )
+    out = basilisk_comparisons(traj.t, diff, est, tolerances, _QUANTITIES, effects)
     return out, X, traj
 
 

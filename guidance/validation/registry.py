@@ -17,7 +17,7 @@ from __future__ import annotations
 import enum
 import importlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -111,6 +111,40 @@ class Comparison:
         if not math.isfinite(self.worst):
             return math.inf
         return self.worst / self.tolerance
+
+
+def basilisk_comparisons(
+    t: NDArray[np.float64],
+    diff: Mapping[str, NDArray[np.float64]],
+    estimate: Mapping[str, NDArray[np.float64]],
+    tolerances: Mapping[str, tuple[float, str]],
+    quantities: Mapping[str, tuple[str, str]],
+    effects: Mapping[str, NDArray[np.float64]] | None = None,
+) -> list[Comparison]:
+    """One :class:`Comparison` per entry of ``tolerances`` for a Basilisk case.
+
+    ``diff[key]`` is the per-sample difference ours vs Basilisk, ``estimate[key]`` the
+    difference between Basilisk at steps h and 2h (its RK4 error estimate is that / 15,
+    Richardson), ``quantities[key] = (description, unit)`` and ``effects[key]`` the size of
+    the physical effect under test (optional).
+    """
+    out = []
+    for key, (tol, why) in tolerances.items():
+        quantity, unit = quantities[key]
+        eff = None if effects is None or key not in effects else float(np.max(effects[key]))
+        out.append(
+            Comparison(
+                quantity=quantity,
+                unit=unit,
+                worst=float(np.max(diff[key])),
+                tolerance=tol,
+                justification=why,
+                series=Series(t, diff[key], y_label=f"{key} difference [{unit}]"),
+                estimate=float(np.max(estimate[key])) / 15.0,
+                effect=eff,
+            )
+        )
+    return out
 
 
 @dataclass
