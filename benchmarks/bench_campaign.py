@@ -1,7 +1,7 @@
 """Campaign throughput: local process pool with 1 and 2 workers, and the Dask overhead.
 
 Run: ``python benchmarks/bench_campaign.py [--small 20] [--large 60] [--no-dask]``. The job is
-the demo closed loop of ``guidance.campaign.demo`` (PD regulation of a 6-DOF rigid body,
+the demo closed loop of ``guidance.apps.campaign.demo`` (PD regulation of a 6-DOF rigid body,
 thesis eqs. 1-6, 80 CVODES sample-and-hold intervals, about 20-30 ms of compute), run as a
 whole campaign (``run_campaign``: persistence of every run, no plots) into a temporary
 folder. Each back end runs two campaign sizes; the slope ``(T_large - T_small) / (N_large
@@ -24,9 +24,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from guidance.campaign import Executor, SerialExecutor, run_campaign
-from guidance.campaign.demo import PDRegulationRun, demo_spec
-from guidance.campaign.executor import DaskExecutor, LocalPoolExecutor
+from guidance.apps.campaign import Executor, SerialExecutor, run_campaign
+from guidance.apps.campaign.demo import PDRegulationRun, demo_spec
+from guidance.apps.campaign.executor import DaskExecutor, LocalPoolExecutor
 
 
 def _timed(make: Callable[[], Executor], n: int, root: Path, tag: str) -> tuple[float, float]:

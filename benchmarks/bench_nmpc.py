@@ -1,4 +1,5 @@
-"""Step latency of the 6-DOF docking NMPC (ocp.nmpc): N = 20, 40, 80; RTI / SQP / IPOPT;
+"""Step latency of the 6-DOF docking NMPC
+(ocp.problems.docking.nmpc): N = 20, 40, 80; RTI / SQP / IPOPT;
 with and without JIT; against the same NMPC written with do-mpc.
 
 Run: ``python benchmarks/bench_nmpc.py [--N 20 40 80] [--steps 80] [--no-jit] [--no-dompc]``.
@@ -38,11 +39,11 @@ import casadi as ca
 import numpy as np
 
 from dynamics.rigid_body import RigidBodyParams
-from ocp.nmpc import DockingNmpc, NmpcConfig, NmpcMode, RtiFeedback
-from ocp.nmpc_phases import ApproachPlan, ApproachScheduler
-from ocp.nmpc_stage import N_PER_NODE, NmpcWeights
-from ocp.problems.docking_model import DockingModel
-from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from guidance.control.phases import ApproachPlan, ApproachScheduler
+from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcMode, RtiFeedback
+from ocp.problems.docking.nmpc_stage import N_PER_NODE, NmpcWeights
+from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")

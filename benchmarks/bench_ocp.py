@@ -77,7 +77,7 @@ from ocp.problems import (
     TransferSpec,
 )
 from ocp.problems._common import DEFAULT_IPOPT
-from ocp.problems.docking import cone_expression, keep_out_level
+from ocp.problems.docking.problem import cone_expression, keep_out_level
 from ocp.solvers import IPOPT_DEFAULTS
 
 #: Relative cost agreement required between a peer and the toolkit.

@@ -24,7 +24,8 @@ import numpy as np
 
 from dynamics.vscmg import VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_geometry import SMALLSAT_UNIT, pyramid_array
-from guidance.steering import GimbalRateServo, VscmgSteering
+from guidance.control.steering.gimbal_servo import GimbalRateServo
+from guidance.control.steering.vscmg_steering import VscmgSteering
 
 JIT_OPTS: dict[str, Any] = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"]}}
 

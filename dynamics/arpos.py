@@ -72,9 +72,10 @@ from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
 from dynamics.layout import Layout, LayoutMixin
 from dynamics.quaternion import quat_kinematics, quat_to_rot
 from dynamics.validation import (
@@ -85,15 +86,13 @@ from dynamics.validation import (
     check_unit_quaternion,
 )
 
-FloatArray = NDArray[np.float64]
-
 #: Standard gravity [m/s^2].
 STANDARD_GRAVITY = 9.80665
 
 _E3 = ca.DM([0.0, 0.0, 1.0])
 
 
-def parallel_axis_term(mass_kg: float, offset_m: ArrayLike) -> FloatArray:
+def parallel_axis_term(mass_kg: float, offset_m: ArrayLike) -> Arr:
     """``m (|r|^2 I - r r^T)`` [kg m^2]: inertia of a point mass ``m`` at ``r`` about the origin."""
     r = as_vector(offset_m, 3, "offset_m")
     return float(mass_kg) * (float(r @ r) * np.eye(3) - np.outer(r, r))
@@ -197,14 +196,14 @@ class ArposParams:
         )
 
     @property
-    def inertia_cm_kgm2(self) -> FloatArray:
+    def inertia_cm_kgm2(self) -> Arr:
         """Inertia about the body's own CM [kg m^2] (parallel-axis theorem)."""
         return np.asarray(self.inertia_support_kgm2) - parallel_axis_term(
             self.body_mass_kg, self.cm_offset_m
         )
 
     @property
-    def translational_mass_kg(self) -> FloatArray:
+    def translational_mass_kg(self) -> Arr:
         """Diagonal of ``M = diag(m_xy, m_xy, m_z)`` [kg] (module docstring)."""
         mxy = self.base_mass_kg + self.body_mass_kg
         mz = self.vertical_stage_mass_kg + self.body_mass_kg
@@ -214,13 +213,13 @@ class ArposParams:
 class ArposState(NamedTuple):
     """Numeric ARPOS state, unpacked (module docstring for frames and units)."""
 
-    q_g: FloatArray
-    R_g: FloatArray
-    Om_g: FloatArray
+    q_g: Arr
+    R_g: Arr
+    Om_g: Arr
     psi: float
     psi_dot: float
-    b_g: FloatArray
-    nu_g: FloatArray
+    b_g: Arr
+    nu_g: Arr
 
 
 @dataclass(frozen=True)
@@ -403,7 +402,7 @@ class ArposModel(LayoutMixin):
         psi_dot: float = 0.0,
         b_g: ArrayLike = (0.0, 0.0, 0.0),
         nu_g: ArrayLike = (0.0, 0.0, 0.0),
-    ) -> FloatArray:
+    ) -> Arr:
         """Stack a validated numeric state (units and frames: module docstring).
 
         Raises:

@@ -11,7 +11,8 @@ and run in microseconds, for post-processing, interpolation and per-step plant b
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+
+from dynamics.hints import Arr
 
 __all__ = [
     "SERIES_T2",
@@ -30,7 +31,6 @@ __all__ = [
     "rot_to_quat",
 ]
 
-Arr = NDArray[np.float64]
 
 #: ``t^2`` [rad^2] below which the Taylor branches of the batched kernels are used.
 SERIES_T2 = 1e-4

@@ -23,10 +23,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH
+from dynamics.hints import Arr
 from dynamics.orbits import mean_motion
 from dynamics.validation import as_vector, check_positive
 
@@ -36,7 +36,6 @@ __all__ = [
     "TwoImpulseTransfer",
 ]
 
-Arr = NDArray[np.float64]
 
 #: Gauss-Legendre nodes/weights on [-1, 1] for the Gramian quadrature. The integrand is a
 #: trigonometric polynomial of frequency <= 2n times a polynomial of degree <= 2; on

@@ -46,6 +46,7 @@ from dynamics.gravity import (
     point_mass_acceleration,
     point_mass_potential,
 )
+from dynamics.hints import Arr
 from dynamics.layout import Layout, LayoutMixin
 from dynamics.quaternion import quat_kinematics, quat_to_rot, rot_to_quat
 from dynamics.so3 import hat
@@ -60,7 +61,6 @@ from dynamics.validation import (
 
 #: Numeric float array (module-level alias: the models' ``np`` property would shadow ``np``
 #: inside class bodies for the type checker).
-FloatArray = NDArray[np.float64]
 
 
 def sym_class(sym: str) -> Any:
@@ -144,11 +144,11 @@ class RigidBodyParams:
 class RigidBodyState(NamedTuple):
     """Numeric state of a rigid body, unpacked (SI, frames as in the module docstring)."""
 
-    b: FloatArray
-    R: FloatArray
-    q_wxyz: FloatArray
-    nu: FloatArray
-    Om: FloatArray
+    b: Arr
+    R: Arr
+    q_wxyz: Arr
+    nu: Arr
+    Om: Arr
 
 
 @dataclass(frozen=True)
@@ -338,7 +338,7 @@ class RigidBody6DOF(LayoutMixin):
         q_wxyz: ArrayLike | None = None,
         nu: ArrayLike = (0.0, 0.0, 0.0),
         Om: ArrayLike = (0.0, 0.0, 0.0),
-    ) -> FloatArray:
+    ) -> Arr:
         """Stack a validated numeric state. Give exactly one of ``R`` or ``q_wxyz``.
 
         Args:

@@ -25,7 +25,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import ModelParameterError, StateError
 from dynamics.euler import (
@@ -36,11 +36,10 @@ from dynamics.euler import (
     rot_to_euler321,
 )
 from dynamics.gravity import EARTH, n_body_acceleration, n_body_potential
+from dynamics.hints import Arr
 from dynamics.layout import Layout, LayoutMixin
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams, sym_class
 from dynamics.validation import as_vector, check_positive
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -190,7 +189,7 @@ class EulerRigidBody(LayoutMixin):
         return ca.Function("angular_momentum", [x], [H], ["x"], ["H_inertial"])
 
     # ------------------------------------------------------------------ numeric helpers
-    def check_state(self, x: ArrayLike) -> FloatArray:
+    def check_state(self, x: ArrayLike) -> Arr:
         """Validate a numeric state: finite, 12 entries, pitch not within
         ``gimbal_margin_rad`` of +-90 deg.
 
@@ -215,7 +214,7 @@ class EulerRigidBody(LayoutMixin):
         Theta: ArrayLike = (0.0, 0.0, 0.0),
         v: ArrayLike = (0.0, 0.0, 0.0),
         omega: ArrayLike = (0.0, 0.0, 0.0),
-    ) -> FloatArray:
+    ) -> Arr:
         """Stack and validate ``x = [r, Theta, v, omega]`` (see ``check_state``)."""
         x = np.concatenate(
             [
@@ -227,14 +226,14 @@ class EulerRigidBody(LayoutMixin):
         )
         return self.check_state(x)
 
-    def to_6dof_state(self, x: ArrayLike, model: RigidBody6DOF) -> FloatArray:
+    def to_6dof_state(self, x: ArrayLike, model: RigidBody6DOF) -> Arr:
         """Convert to the state of a thesis-form ``model``: ``b = r``, ``R = R(Theta)``,
         ``nu = R^T v``, ``Om = omega`` (same physical motion)."""
         xv = self.check_state(x)
         R = np.array(ca.DM(euler321_to_rot(xv[3:6])), dtype=float)
         return model.state_from(b=xv[0:3], R=R, nu=R.T @ xv[6:9], Om=xv[9:12])
 
-    def from_6dof_state(self, model: RigidBody6DOF, x6: ArrayLike) -> FloatArray:
+    def from_6dof_state(self, model: RigidBody6DOF, x6: ArrayLike) -> Arr:
         """Inverse of ``to_6dof_state``: ``Theta = euler321(R)``, ``v = R nu``. Raises
         ``StateError`` if the attitude is within the margin of gimbal lock."""
         st = model.unpack(x6)

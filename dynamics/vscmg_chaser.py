@@ -52,11 +52,12 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import EARTH, CentralBody, GravityModel
+from dynamics.hints import Arr
 from dynamics.layout import Layout, LayoutMixin
 from dynamics.quaternion import quat_to_rot, rot_to_quat
 from dynamics.rigid_body import gravity_body_frame, translational_rates
@@ -70,7 +71,6 @@ BALANCE_TOL_M = 1e-9
 
 #: Numeric float array (module alias: the models' ``np`` property shadows ``np`` in class
 #: bodies for the type checker).
-FloatArray = NDArray[np.float64]
 
 
 def _sx(v: Any) -> ca.SX:
@@ -363,7 +363,7 @@ class VscmgChaser(LayoutMixin):
         q_wxyz: ArrayLike | None = None,
         v: ArrayLike | None = None,
         **internal: Any,
-    ) -> FloatArray:
+    ) -> Arr:
         """Validated numeric state from named blocks.
 
         Args:
@@ -415,7 +415,7 @@ class VscmgChaser(LayoutMixin):
         na = self.attitude.size
         return np.concatenate([bv, xv[:na], nuv, xv[na:]])
 
-    def control(self, phi_c: ArrayLike = (0.0, 0.0, 0.0), **torques: Any) -> FloatArray:
+    def control(self, phi_c: ArrayLike = (0.0, 0.0, 0.0), **torques: Any) -> Arr:
         """Numeric ``u`` from ``phi_c`` [N] (body frame) and ``tau_gimbal``/``tau_rotor``
         [N m] as the mode has them (missing: zero; a scalar fills every unit)."""
         valid = [k for k, _ in self.spacecraft.control_layout]
@@ -429,7 +429,7 @@ class VscmgChaser(LayoutMixin):
             [as_vector(phi_c, 3, "control.phi_c"), self.spacecraft.control(**torques)]
         )
 
-    def parameters(self, **values: Any) -> FloatArray:
+    def parameters(self, **values: Any) -> Arr:
         """Numeric ``p`` from ``phi_d`` [N], ``tau_d`` [N m] (body frame) and, in
         ``CONSTANT_SPEED_CMG`` mode, ``rotor_speed`` [rad/s] (missing: zero)."""
         names = [k for k, _ in self.parameter_layout]
@@ -447,7 +447,7 @@ class VscmgChaser(LayoutMixin):
                 parts.append(as_vector(value, size, f"parameters.{name}"))
         return np.concatenate(parts) if parts else np.zeros(0)
 
-    def split(self, x: ArrayLike) -> dict[str, FloatArray]:
+    def split(self, x: ArrayLike) -> dict[str, Arr]:
         """Named blocks of a numeric state (``state_layout`` names, ``R`` as 3x3), plus
         ``R`` (3x3) and ``v = R nu`` (inertial velocity); no attitude checks."""
         xv = as_vector(x, self.nx, "x")

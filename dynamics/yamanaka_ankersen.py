@@ -39,10 +39,10 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH
+from dynamics.hints import Arr
 from dynamics.orbits import (
     mean_motion,
     mean_to_true_anomaly,
@@ -52,7 +52,6 @@ from dynamics.validation import as_vector, check_positive
 
 __all__ = ["YamanakaAnkersen", "th_fundamental_matrix", "ya_stm"]
 
-Arr = NDArray[np.float64]
 
 
 def _check_e(e: float) -> float:

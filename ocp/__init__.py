@@ -15,15 +15,6 @@ from ocp.collocation import CollocationScheme, DirectCollocation, collocation_co
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess, constant_guess, guess_from_functions, linear_guess
 from ocp.multiple_shooting import MultipleShooting
-from ocp.nmpc import (
-    DockingNmpc,
-    InfeasibleConfigurationError,
-    NmpcConfig,
-    NmpcGoal,
-    NmpcMode,
-    NmpcSolution,
-    RtiFeedback,
-)
 from ocp.problem import (
     ConstraintGroup,
     ConstraintKind,
@@ -46,24 +37,17 @@ __all__ = [
     "CostKind",
     "CostTerm",
     "DirectCollocation",
-    "DockingNmpc",
     "FixedHorizon",
     "FreeHorizon",
-    "InfeasibleConfigurationError",
     "InitialGuess",
     "IntervalPieces",
     "MultipleShooting",
-    "NmpcConfig",
-    "NmpcGoal",
-    "NmpcMode",
-    "NmpcSolution",
     "OcpDefinitionError",
     "OcpResult",
     "OcpSolveError",
     "OptimalControlProblem",
     "Parameter",
     "QpSolver",
-    "RtiFeedback",
     "SampledTrajectory",
     "Scaling",
     "SolverConfig",

@@ -12,15 +12,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from dynamics.hints import Arr
 from ocp.errors import OcpSolveError
 from ocp.initial_guess import InitialGuess
 
 if TYPE_CHECKING:
     from ocp.transcription import TranscribedOcp
 
-Arr = NDArray[np.float64]
 
 _INFEASIBLE = ("infeasib", "restoration", "local_infeasibility", "search_direction")
 _ITERATIONS = ("maximum_iterations", "max_iter", "cputime", "wall")

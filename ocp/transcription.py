@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import (
@@ -52,7 +53,6 @@ from ocp.solvers import SolverConfig, SolverKind, _raise_if_option_error
 if TYPE_CHECKING:
     from ocp.result import OcpResult
 
-Arr = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -31,4 +31,4 @@ def test_pyproject_finds_all_three_packages() -> None:
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
     include = cfg["tool"]["setuptools"]["packages"]["find"]["include"]
     assert {"dynamics*", "ocp*", "guidance*"} <= set(include)
-    assert cfg["project"]["scripts"]["arpo"] == "guidance.cli:main"
+    assert cfg["project"]["scripts"]["arpo"] == "guidance.apps.cli:main"

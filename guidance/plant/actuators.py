@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from dynamics.batched import quat_exp, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, StateError
+from dynamics.hints import Arr
 from dynamics.validation import check_positive
 
 __all__ = [
@@ -56,7 +57,6 @@ __all__ = [
     "NonFiniteCommandError",
 ]
 
-Arr = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
 

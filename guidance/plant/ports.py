@@ -29,15 +29,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
 from dynamics.validation import as_vector, check_unit_vector
 from guidance.plant.state import BodyState
 
 __all__ = ["DockingErrors", "DockingPort", "docking_errors"]
 
-Arr = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
 

@@ -23,15 +23,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.batched import quat_exp, quat_mul
 from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.hints import Arr
 from guidance.plant.state import RelativeState
 
 __all__ = ["SensorModel"]
 
-Arr = NDArray[np.float64]
 Vec3 = tuple[float, float, float]
 
 

@@ -13,15 +13,14 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.batched import quat_conj, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
+from dynamics.hints import Arr
 from guidance.plant.actuators import ActuatorOutput
 
 __all__ = ["BodyState", "PlantState", "RelativeState", "body_state", "relative_state"]
 
-Arr = NDArray[np.float64]
 
 
 class BodyState(NamedTuple):

@@ -42,7 +42,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics import batched
 from dynamics.errors import ModelParameterError, SolverError
@@ -55,6 +55,7 @@ from dynamics.gravity import (
     j2_acceleration,
     point_mass_acceleration,
 )
+from dynamics.hints import Arr
 from dynamics.integrators import cvodes_integrator
 from dynamics.orbits import OrbitElements, elements_to_cartesian
 from dynamics.quaternion import quat_kinematics, quat_to_rot
@@ -75,7 +76,6 @@ __all__ = [
     "plant_ode",
 ]
 
-Arr = NDArray[np.float64]
 
 #: Number of integrators (one per distinct sample period) a plant keeps.
 MAX_CACHED_INTEGRATORS = 8

@@ -63,7 +63,7 @@ _KIND_TEXT = {
 
 def schema_document() -> str:
     """The full text of ``docs/scenario-schema.md``."""
-    from guidance.missions.scenario_closed_loop import CLOSED_LOOP_DOC, CLOSED_LOOP_SECTIONS
+    from guidance.scenario.closed_loop import CLOSED_LOOP_DOC, CLOSED_LOOP_SECTIONS
 
     parts = [_INTRO.format(ignored=", ".join(IGNORED_TABLES))]
     for kind, sections in KIND_SECTIONS.items():
@@ -80,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args:
         sys.stdout.write(text)
         return 0
-    from guidance.atomic import atomic_open
+    from guidance.io.atomic import atomic_open
 
     with atomic_open(Path(args[0]), "w") as fh:
         fh.write(text)

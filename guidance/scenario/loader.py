@@ -28,10 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.errors import ArpoError, ScenarioError
 from dynamics.gravity import EARTH
+from dynamics.hints import Arr
 from dynamics.orbits import OrbitElements
 from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
@@ -68,7 +68,6 @@ __all__ = [
     "scenario_from_dict",
 ]
 
-Arr = NDArray[np.float64]
 
 #: Tolerance on ``| |q| - 1 |`` of a quaternion written in a scenario (then normalised).
 QUATERNION_TOL = 1e-6
@@ -611,7 +610,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
     solver, solver_name = _solver(table, source)
     epoch = head["epoch_utc"]
     if epoch is not None:
-        from guidance.reference import normalize_epoch_utc
+        from guidance.reference.trajectory import normalize_epoch_utc
 
         with _at(source, "[scenario] epoch_utc"):
             epoch = normalize_epoch_utc(epoch)

@@ -36,7 +36,7 @@ F, I, B, S, C, V, T = (KeyType.FLOAT, KeyType.INT, KeyType.BOOL, KeyType.STR, Ke
 
 #: Tables a scenario may carry that this loader does not read (``arpo campaign`` reads
 #: ``[dispersion]``; ``arpo nmpc``/``arpo track`` read ``[closed_loop]``, see
-#: :mod:`guidance.missions.scenario_closed_loop`).
+#: :mod:`guidance.scenario.closed_loop`).
 IGNORED_TABLES = ("dispersion", "closed_loop")
 
 # ------------------------------------------------------------------------------ common

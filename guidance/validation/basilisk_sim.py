@@ -29,14 +29,13 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH, CentralBody
+from dynamics.hints import Arr
 from dynamics.validation import as_vector, check_inertia, check_positive
 from guidance.validation.conventions import basilisk_to_ours
-
-Arr = NDArray[np.float64]
 
 __all__ = [
     "BASILISK_MISSING",

@@ -53,9 +53,10 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft
 from dynamics.vscmg_geometry import SMALLSAT_UNIT, orthogonal_wheels, pyramid_array
@@ -79,8 +80,6 @@ from guidance.validation.registry import (
     register,
 )
 from guidance.validation.setups import TUMBLE_INERTIA, fmt_mat, fmt_vec
-
-Arr = NDArray[np.float64]
 
 __all__ = [
     "ACTUATOR_UNIT",

@@ -18,11 +18,11 @@ import math
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from dynamics.cw import ClohessyWiltshire
 from dynamics.gravity import EARTH, GravityModel
+from dynamics.hints import Arr
 from dynamics.orbits import elements_to_cartesian, orbital_period
 from dynamics.quaternion import quat_to_rot, rot_to_quat
 from dynamics.relative_nonlinear import CircularRelativeMotion
@@ -31,8 +31,6 @@ from guidance.validation.conventions import attitude_error_angle, quat_from_sigm
 from guidance.validation.propagation import DEFAULT_ABSTOL, DEFAULT_RELTOL, propagate_adams
 from guidance.validation.registry import Case, CaseResult, Comparison, Series, register
 from guidance.validation.setups import GG_INERTIA, LEO, TUMBLE_INERTIA, fmt_mat, fmt_vec
-
-Arr = NDArray[np.float64]
 
 __all__ = [
     "axisymmetric_closed_form",

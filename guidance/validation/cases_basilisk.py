@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.gravity import (
     EARTH,
@@ -30,6 +29,7 @@ from dynamics.gravity import (
     j2_acceleration,
     point_mass_acceleration,
 )
+from dynamics.hints import Arr
 from dynamics.orbits import elements_to_cartesian, orbital_period
 from dynamics.quaternion import quat_kinematics, quat_to_mrp, quat_to_rot
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
@@ -52,8 +52,6 @@ from guidance.validation.registry import (
     register,
 )
 from guidance.validation.setups import GG_INERTIA, LEO, TUMBLE_INERTIA, fmt_mat, fmt_vec
-
-Arr = NDArray[np.float64]
 
 __all__ = [
     "case_conventions",

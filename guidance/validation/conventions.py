@@ -25,12 +25,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import DimensionError
+from dynamics.hints import Arr
 from dynamics.quaternion import mrp_to_quat, quat_to_mrp, quat_to_rot
-
-Arr = NDArray[np.float64]
 
 __all__ = [
     "CONVERSIONS",

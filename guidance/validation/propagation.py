@@ -14,13 +14,12 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dynamics.errors import SolverError
+from dynamics.hints import Arr
 from dynamics.integrators import check_ode, cvodes_integrator
 from dynamics.validation import as_vector
-
-Arr = NDArray[np.float64]
 
 __all__ = ["DEFAULT_ABSTOL", "DEFAULT_RELTOL", "propagate_adams"]
 

@@ -24,8 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
-
-Arr = NDArray[np.float64]
+from dynamics.hints import Arr
 
 __all__ = [
     "CASE_MODULES",

@@ -1,6 +1,6 @@
 """The validation report: ``validation.md`` plus one PNG of the differences per case.
 
-Every file is written atomically (``guidance.atomic``): a reader never sees a half-written
+Every file is written atomically (``guidance.io.atomic``): a reader never sees a half-written
 report, and an interrupted run leaves the previous report in place.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from guidance.atomic import atomic_open, atomic_path
+from guidance.io.atomic import atomic_open, atomic_path
 from guidance.validation.conventions import CONVERSIONS
 from guidance.validation.registry import CaseResult, Status
 

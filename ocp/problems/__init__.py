@@ -23,9 +23,9 @@ from ocp.problems._common import (
     TranscriptionMethod,
     resimulate,
 )
-from ocp.problems.docking import DockingProblem, DockingVerification
-from ocp.problems.docking_model import DockingModel, RelativeMotionModel
-from ocp.problems.docking_spec import (
+from ocp.problems.docking.model import DockingModel, RelativeMotionModel
+from ocp.problems.docking.problem import DockingProblem, DockingVerification
+from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
     ChaserInitialState,

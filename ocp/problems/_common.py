@@ -15,9 +15,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.gravity import EARTH
+from dynamics.hints import Arr
 from dynamics.integrators import RKMethod, propagate
 from ocp.collocation import CollocationScheme, DirectCollocation
 from ocp.errors import OcpDefinitionError
@@ -25,8 +25,6 @@ from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import OptimalControlProblem
 from ocp.solvers import SolverConfig
 from ocp.transcription import Transcription
-
-Arr = NDArray[np.float64]
 
 #: IPOPT settings used by the problem builders unless a SolverConfig is given: tight
 #: tolerance, adaptive barrier (fewer iterations on these problems) and a generous limit.

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.cw import ClohessyWiltshire
+from dynamics.hints import Arr
 from dynamics.integrators import propagate
 from dynamics.quaternion import quat_conj, quat_exp, quat_log, quat_mul, quat_to_rot
 from dynamics.validation import as_vector, check_inertia, check_unit_quaternion
@@ -38,9 +38,8 @@ from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 
 if TYPE_CHECKING:
-    from ocp.problems.docking_model import DockingModel
+    from ocp.problems.docking.model import DockingModel
 
-Arr = NDArray[np.float64]
 
 
 def smoothstep(s: Arr) -> Arr:

@@ -34,10 +34,10 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.attitude import Attitude
 from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
 from dynamics.quaternion import quat_conj, quat_kinematics, quat_mul
 from dynamics.validation import as_vector, check_inertia, check_unit_quaternion
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft
@@ -55,8 +55,6 @@ from ocp.problems.guesses import (
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 from ocp.transcription import TranscribedOcp
-
-Arr = NDArray[np.float64]
 
 
 def _frozen(a: Any) -> Arr:

@@ -29,9 +29,9 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import NDArray
 
 from dynamics.cw import ClohessyWiltshire
+from dynamics.hints import Arr
 from dynamics.relative_nonlinear import CircularRelativeMotion, EllipticRelativeMotion
 from dynamics.validation import as_vector
 from dynamics.yamanaka_ankersen import YamanakaAnkersen
@@ -50,8 +50,6 @@ from ocp.problems.guesses import cw_min_energy_guess
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 from ocp.transcription import TranscribedOcp
-
-Arr = NDArray[np.float64]
 
 #: Nominal scales of the LVLH state [m, m/s] used unless the spec's states are larger.
 MIN_POSITION_SCALE = 10.0

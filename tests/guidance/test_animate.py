@@ -1,4 +1,4 @@
-"""Tests of the approach animation (guidance.animate): scene geometry (box corners and faces
+"""Tests of the approach animation (guidance.apps.animate): scene geometry (box corners and faces
 turn with R, the homogeneous-box inertia inverted, the cone's apex on the target port and its
 axis turning with the target, the keep-out sphere), the loaders' frames checked against the
 closed loop's own independent computations (the plant's LVLH relative state, the port errors
@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-import guidance.animate.render as anim_mod
+import guidance.apps.animate.render as anim_mod
 from dynamics.batched import exp_so3, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
-from guidance.animate import (
+from guidance.apps.animate import (
     AnimationOptions,
     ApproachFrames,
     DisplayFrame,
@@ -35,7 +35,7 @@ from guidance.animate import (
     load_solve,
     render_still,
 )
-from guidance.animate.scene import (
+from guidance.apps.animate.scene import (
     BOX_FACES,
     arrow_head,
     body_axes,
@@ -48,20 +48,10 @@ from guidance.animate.scene import (
     port_disc,
     sphere_wireframe,
 )
-from guidance.cli import main
-from guidance.closed_loop import (
-    ApproachCone,
-    DockingSuccessCriteria,
-    PDGains,
-    PDRegulator,
-    SafetyMonitor,
-    TerminationStatus,
-    docking_hold_pose,
-    load_log,
-    run_closed_loop,
-)
-from guidance.export import write_manifest, write_npz
-from guidance.export.errors import ExportFormatError
+from guidance.apps.cli import main
+from guidance.control.base import PDGains, PDRegulator, docking_hold_pose
+from guidance.io.export import write_manifest, write_npz
+from guidance.io.export.errors import ExportFormatError
 from guidance.plant import (
     DockingPort,
     InitialConditions,
@@ -69,7 +59,12 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
-from guidance.reference import Reference, ReferenceFrame, TargetOrbit
+from guidance.reference.trajectory import Reference, ReferenceFrame, TargetOrbit
+from guidance.sim.log import load_log
+from guidance.sim.loop import run_closed_loop
+from guidance.sim.safety import ApproachCone, SafetyMonitor
+from guidance.sim.status import TerminationStatus
+from guidance.sim.success import DockingSuccessCriteria
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")

@@ -15,14 +15,14 @@ from dynamics.arpos import ArposModel, ArposParams
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import EARTH, GravityModel
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
-from guidance.arpos_control import (
+from guidance.control.arpos import (
     ArposAttitudeLaw,
     ArposHeadingLaw,
     ArposTranslationLaw,
     TargetMotion,
     spacecraft_rate_derivative,
 )
-from guidance.arpos_sim import attitude_hold_torque, simulate_arpos_mimicking
+from guidance.sim.arpos_loop import attitude_hold_torque, simulate_arpos_mimicking
 
 J_S = np.array([[1.2, 0.05, 0.0], [0.05, 1.5, 0.02], [0.0, 0.02, 1.8]])  # spacecraft, about CM
 RHO = np.array([0.002, -0.001, 0.01])

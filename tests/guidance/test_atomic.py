@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from guidance.atomic import atomic_open, atomic_path
+from guidance.io.atomic import atomic_open, atomic_path
 
 
 def test_atomic_open_replaces_on_success(tmp_path: Path) -> None:

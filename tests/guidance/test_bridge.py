@@ -1,4 +1,4 @@
-"""The Basilisk bridge (guidance.bridge): our SE(3) tracker flying a chaser inside Basilisk.
+"""The Basilisk bridge (guidance.apps.bridge): our SE(3) tracker flying a chaser inside Basilisk.
 
 Without Basilisk: the ``Reference`` -> ``trackers.ReferenceSample`` adapter (equations.md
 §5: ``R_r`` body -> inertial, ``g_r' = g_r xi_r``) for inertial and target-LVLH references and
@@ -24,20 +24,14 @@ import pytest
 from dynamics.errors import ModelParameterError, ScenarioError, StateError
 from dynamics.gravity import EARTH, GravityModel
 from dynamics.orbits import OrbitElements
-from guidance.bridge import (
-    ApproachSlew,
-    BridgeResult,
-    BridgeScenario,
-    ReferenceAdapter,
-    gravity_acceleration,
-    stated_bound,
-    to_tracker_samples,
-)
-from guidance.bridge.__main__ import main
-from guidance.bridge.bounds import transient_response
-from guidance.export import read_npz, write_npz
-from guidance.reference import Reference, ReferenceFrame
-from guidance.trackers import ReferenceSource, SE3Tracker, SE3TrackerGains
+from guidance.apps.bridge.__main__ import main
+from guidance.apps.bridge.bounds import gravity_acceleration, stated_bound, transient_response
+from guidance.apps.bridge.scenario import ApproachSlew, BridgeResult, BridgeScenario
+from guidance.control.se3_tracker import SE3Tracker, SE3TrackerGains
+from guidance.io.export import read_npz, write_npz
+from guidance.reference.adapter import ReferenceAdapter, to_tracker_samples
+from guidance.reference.protocol import ReferenceSource
+from guidance.reference.trajectory import Reference, ReferenceFrame
 from guidance.validation.basilisk_sim import BasiliskGravity, BasiliskRun, module_available
 
 BSK_REASON = "Basilisk (PyPI bsk) not installed: pip install 'arpo-toolkit[validation]'"
@@ -234,7 +228,7 @@ def test_scenario_errors(tmp_path: Path) -> None:
 
 
 def test_cli_exports_the_reference(tmp_path: Path) -> None:
-    """`python -m guidance.bridge FILE --export-reference PATH` writes a readable NPZ."""
+    """`python -m guidance.apps.bridge FILE --export-reference PATH` writes a readable NPZ."""
     out = tmp_path / "approach.npz"
     assert main([str(SCENARIO), "--export-reference", str(out)]) == 0
     ref = read_npz(out)
@@ -295,7 +289,7 @@ def test_module_timing_and_guards(scen: BridgeScenario, flown: BridgeResult) -> 
     """One command per task step, the first at t = 0 from the initial state (zero-order hold
     without delay); a tracker without reference and a run past the reference's end are
     refused."""
-    from guidance.bridge import make_tracker_module, run_tracker_in_basilisk
+    from guidance.apps.bridge.basilisk_tracker import make_tracker_module, run_tracker_in_basilisk
 
     r = flown.run
     n_steps = round(20.0 / scen.step_s)

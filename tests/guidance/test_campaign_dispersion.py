@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from dynamics.errors import ScenarioError
-from guidance.campaign import (
+from guidance.apps.campaign import (
     CampaignSpec,
     Fixed,
     Normal,
@@ -19,7 +19,7 @@ from guidance.campaign import (
     apply_overrides,
     parse_distribution,
 )
-from guidance.campaign.demo import DEMO_NOMINAL, demo_spec
+from guidance.apps.campaign.demo import DEMO_NOMINAL, demo_spec
 
 TABLE = {
     "seed": 11,

@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 
 from dynamics.errors import ScenarioError
-from guidance.campaign import NAMED_METRICS, CampaignSpec, run_campaign
-from guidance.campaign.docking_run import (
+from guidance.apps.campaign import NAMED_METRICS, CampaignSpec, run_campaign
+from guidance.apps.campaign.docking_run import (
     DockingRun,
     docking_campaign,
     override_scenario,
     run_seed,
 )
-from guidance.cli import main
-from guidance.missions import closed_loop_config
+from guidance.apps.cli import main
 from guidance.scenario import read_toml
+from guidance.scenario.closed_loop import closed_loop_config
 
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "docking_tumbling.toml"
 RAW = read_toml(SCENARIO)

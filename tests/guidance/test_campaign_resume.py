@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from guidance.campaign import CampaignError, CampaignStore, SerialExecutor, run_campaign
-from guidance.campaign.demo import PDRegulationRun, demo_spec
+from guidance.apps.campaign import CampaignError, CampaignStore, SerialExecutor, run_campaign
+from guidance.apps.campaign.demo import PDRegulationRun, demo_spec
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -63,7 +63,7 @@ def test_sigkill_then_resume_loses_nothing(tmp_path: Path) -> None:
     cmd = [
         sys.executable,
         "-m",
-        "guidance.campaign.demo",
+        "guidance.apps.campaign.demo",
         "--out",
         str(d),
         "--runs",
@@ -173,7 +173,7 @@ def test_folder_of_another_campaign_is_refused(tmp_path: Path) -> None:
     )
     other = demo_spec(4).to_dict()
     other["parameters"]["chaser.mass_kg"]["high"] = 130.0
-    from guidance.campaign import CampaignSpec
+    from guidance.apps.campaign import CampaignSpec
 
     changed = CampaignSpec(seed=4, parameters=other["parameters"], name=other["name"])
     with pytest.raises(

@@ -1,6 +1,6 @@
 """Campaign execution on every back end: identical results, failures recorded, crashes
 isolated (issue 6). The job is a real closed loop: PD regulation of a 6-DOF rigid body
-(thesis eqs. 1-6) propagated with CVODES (guidance.campaign.demo)."""
+(thesis eqs. 1-6) propagated with CVODES (guidance.apps.campaign.demo)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from guidance.campaign import (
+from guidance.apps.campaign import (
     CampaignError,
     LocalPoolExecutor,
     RunParams,
@@ -23,7 +23,7 @@ from guidance.campaign import (
     SerialExecutor,
     run_campaign,
 )
-from guidance.campaign.demo import PDRegulationRun, demo_spec
+from guidance.apps.campaign.demo import PDRegulationRun, demo_spec
 
 SWEEP = {"controller.kp_scale": [0.25, 1.0, 4.0]}
 RUNS = 4  # per sweep point: 12 runs
@@ -179,7 +179,7 @@ def _returns_dict(params: RunParams) -> dict:
 def test_back_end_selection_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     """The Dask back end is optional: without 'distributed' a clear error names the
     package; conflicting options are refused."""
-    from guidance.campaign.runner import make_executor
+    from guidance.apps.campaign.runner import make_executor
 
     with pytest.raises(CampaignError, match="either a Dask scheduler address or --dask-local"):
         make_executor(2, "tcp://127.0.0.1:8786", dask_local=True)

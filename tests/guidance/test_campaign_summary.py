@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from guidance.campaign import NAMED_METRICS, summarize_campaign, wilson_interval
-from guidance.campaign.runner import ProgressPrinter
-from guidance.campaign.summary import (
+from guidance.apps.campaign import NAMED_METRICS, summarize_campaign, wilson_interval
+from guidance.apps.campaign.runner import ProgressPrinter
+from guidance.apps.campaign.summary import (
     MetricStats,
     stats_csv_text,
     summarize_rows,
@@ -120,8 +120,8 @@ def test_csv_tables_are_deterministic_and_complete() -> None:
 def test_progress_printer_lines() -> None:
     buf = io.StringIO()
     pp = ProgressPrinter(10, already_done=4, stream=buf, interval_s=0.0, label="t")
-    from guidance.campaign import RunOutcome
-    from guidance.campaign.demo import demo_spec
+    from guidance.apps.campaign import RunOutcome
+    from guidance.apps.campaign.demo import demo_spec
 
     pp.update(RunOutcome(demo_spec(1).run_params(4), "failed", error="x"), running=2)
     pp.close()
@@ -131,8 +131,8 @@ def test_progress_printer_lines() -> None:
 
 def test_summarize_campaign_rebuilds_tables(tmp_path: Path) -> None:
     """Tables rebuilt from a folder alone equal those the run wrote."""
-    from guidance.campaign import SerialExecutor, run_campaign
-    from guidance.campaign.demo import PDRegulationRun, demo_spec
+    from guidance.apps.campaign import SerialExecutor, run_campaign
+    from guidance.apps.campaign.demo import PDRegulationRun, demo_spec
 
     spec = demo_spec(2, {"controller.kp_scale": [0.25, 1.0]})
     s1 = run_campaign(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from dynamics import __version__
-from guidance.cli import main
+from guidance.apps.cli import main
 
 
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,4 +1,4 @@
-"""Tests of the sampled closed loop (guidance.closed_loop): PD regulation against the truth
+"""Tests of the sampled closed loop (guidance.sim): PD regulation against the truth
 plant (convergence, the designed second-order response, delta-v and trajectory re-derived
 from the log), the guard (NaN, exceptions, dropouts never reach the plant), the
 incremental log surviving SIGKILL and KeyboardInterrupt, termination statuses, and bad
@@ -25,34 +25,19 @@ from dynamics.batched import quat_mul, quat_to_rot, rot_to_quat
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
-from guidance.closed_loop import (
-    ApproachCone,
-    CommandSource,
+from guidance.control.base import (
     ControlDecision,
     ControlStatus,
-    DockingSuccessCriteria,
-    GuardCause,
     HoldFrame,
     HoldPose,
-    LineProgress,
     PDGains,
     PDRegulator,
-    ProgressInfo,
-    SafetyMonitor,
-    SuccessMonitor,
-    TerminationStatus,
     ZeroController,
     docking_hold_pose,
-    load_log,
     measurement_from_vector,
     measurement_vector,
-    read_events,
-    read_snapshot,
-    read_steps_csv,
-    run_closed_loop,
 )
-from guidance.closed_loop.status import code_of
-from guidance.export.manifest import read_manifest
+from guidance.io.export.manifest import read_manifest
 from guidance.plant import (
     ActuatorModel,
     DockingErrors,
@@ -64,6 +49,12 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
+from guidance.sim.log import load_log, read_events, read_snapshot, read_steps_csv
+from guidance.sim.loop import run_closed_loop
+from guidance.sim.progress import LineProgress, ProgressInfo
+from guidance.sim.safety import ApproachCone, SafetyMonitor
+from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_of
+from guidance.sim.success import DockingSuccessCriteria, SuccessMonitor
 
 REPO = Path(__file__).resolve().parents[2]
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
@@ -322,7 +313,8 @@ import math, sys, time
 import numpy as np
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
-from guidance.closed_loop import HoldPose, LogOptions, PDGains, PDRegulator, run_closed_loop
+from guidance.control.base import HoldPose, PDGains, PDRegulator
+from guidance.sim import LogOptions, run_closed_loop
 from guidance.plant import InitialConditions, TruthPlant, TruthPlantConfig, circular_orbit
 
 n = EARTH.mean_motion(EARTH.radius + 500e3)

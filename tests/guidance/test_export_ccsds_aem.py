@@ -17,8 +17,8 @@ import pytest
 from dynamics.errors import ModelParameterError
 from dynamics.orbits import OrbitElements
 from dynamics.so3 import exp_so3
-from guidance.export import ExportFormatError, read_aem, write_aem
-from guidance.reference import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.io.export import ExportFormatError, read_aem, write_aem
+from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
 
 EPOCH = "2025-03-01T12:00:00Z"
 ELEMENTS = OrbitElements(6_878_137.0, 0.01, math.radians(51.6), 0.3, 0.2, 1.0)

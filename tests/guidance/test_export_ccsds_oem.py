@@ -19,8 +19,8 @@ import pytest
 from dynamics.errors import ModelParameterError
 from dynamics.orbits import OrbitElements, elements_to_cartesian, kepler_propagate
 from dynamics.so3 import exp_so3
-from guidance.export import ExportFormatError, read_oem, write_oem
-from guidance.reference import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.io.export import ExportFormatError, read_oem, write_oem
+from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
 
 MU = 3.986004418e14
 EPOCH = "2025-03-01T12:00:00.25Z"

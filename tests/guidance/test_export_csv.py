@@ -11,8 +11,8 @@ import pytest
 from dynamics.orbits import OrbitElements
 from dynamics.quaternion import quat_to_rot
 from dynamics.so3 import exp_so3
-from guidance.export import CSV_COLUMNS, ExportFormatError, read_csv, write_csv
-from guidance.reference import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.io.export import CSV_COLUMNS, ExportFormatError, read_csv, write_csv
+from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
 
 
 def _drifting_spinner(frame: ReferenceFrame = ReferenceFrame.TARGET_LVLH) -> Reference:

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dynamics.errors import ModelParameterError
-from guidance.export import ExportFormatError, package_versions, read_manifest, write_manifest
-from guidance.reference import ReferenceFrame
+from guidance.io.export import ExportFormatError, package_versions, read_manifest, write_manifest
+from guidance.reference.trajectory import ReferenceFrame
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ import pytest
 
 from dynamics.orbits import OrbitElements
 from dynamics.so3 import exp_so3
-from guidance.export import ExportFormatError, read_npz, write_npz
-from guidance.export import npz as npz_mod
-from guidance.reference import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.io.export import ExportFormatError, read_npz, write_npz
+from guidance.io.export import npz as npz_mod
+from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
 
 
 def _drifting_spinner(frame: ReferenceFrame = ReferenceFrame.TARGET_LVLH) -> Reference:

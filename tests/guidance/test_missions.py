@@ -1,4 +1,4 @@
-"""Closed-loop docking missions from the shipped scenario (guidance.missions): ``arpo nmpc``
+"""Closed-loop docking missions from the shipped scenario (guidance.apps.missions): ``arpo nmpc``
 (the NMPC on the truth plant) and ``arpo track`` (OCP reference + SE(3) tracker), their
 metrics against the log, the plots, the command line and the ``[closed_loop]`` checks."""
 
@@ -17,22 +17,22 @@ import pytest
 from dynamics.batched import quat_to_rot
 from dynamics.errors import ScenarioError
 from dynamics.gravity import GravityModel
-from guidance.cli import main
-from guidance.closed_loop import ControlStatus, TerminationStatus, load_log
-from guidance.closed_loop.status import code_of
-from guidance.missions import (
+from guidance.apps.cli import main
+from guidance.apps.missions.plots import PLOT_NAMES, plot_mission
+from guidance.apps.missions.run import (
     METRIC_KEYS,
     MissionOutcome,
     build_plant,
-    closed_loop_config,
     run_closed_loop_scenario,
-    with_closed_loop_values,
 )
-from guidance.missions.plots import PLOT_NAMES, plot_mission
-from guidance.missions.track import reconstruct_inertial_state, target_hold_sample
+from guidance.apps.missions.track import reconstruct_inertial_state, target_hold_sample
+from guidance.control.base import ControlStatus
 from guidance.plant import SensorModel
-from guidance.reference import TargetOrbit
+from guidance.reference.trajectory import TargetOrbit
 from guidance.scenario import Scenario, load_scenario, scenario_from_dict
+from guidance.scenario.closed_loop import closed_loop_config, with_closed_loop_values
+from guidance.sim.log import load_log
+from guidance.sim.status import TerminationStatus, code_of
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "docking_tumbling.toml"

@@ -1,4 +1,4 @@
-"""Closed-loop tests of the docking NMPC (guidance.nmpc_controller) against the truth plant:
+"""Closed-loop tests of the docking NMPC (guidance.control.nmpc) against the truth plant:
 docking with a tumbling target under noise and model mismatch, the fallback chain
 (shifted plan, then the safe PD hold) never passing NaN, sensor dropouts, setup errors."""
 
@@ -12,16 +12,9 @@ import pytest
 
 from dynamics.batched import quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
-from guidance.closed_loop import ApproachCone as SafetyCone
-from guidance.closed_loop import (
-    ControlStatus,
-    DockingSuccessCriteria,
-    SafetyMonitor,
-    TerminationStatus,
-    run_closed_loop,
-)
-from guidance.closed_loop.status import code_of
-from guidance.nmpc_controller import FallbackPolicy, NmpcDockingController, model_state
+from guidance.control.base import ControlStatus
+from guidance.control.nmpc import FallbackPolicy, NmpcDockingController, model_state
+from guidance.control.phases import ApproachPlan
 from guidance.plant import (
     ActuatorModel,
     DockingPort,
@@ -33,9 +26,18 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
-from ocp.nmpc import InfeasibleConfigurationError, NmpcConfig, NmpcMode, RtiFeedback
-from ocp.nmpc_phases import ApproachPlan
-from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from guidance.sim.loop import run_closed_loop
+from guidance.sim.safety import ApproachCone as SafetyCone
+from guidance.sim.safety import SafetyMonitor
+from guidance.sim.status import TerminationStatus, code_of
+from guidance.sim.success import DockingSuccessCriteria
+from ocp.problems.docking.nmpc import (
+    InfeasibleConfigurationError,
+    NmpcConfig,
+    NmpcMode,
+    RtiFeedback,
+)
+from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")

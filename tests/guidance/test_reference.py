@@ -21,7 +21,7 @@ from dynamics.orbits import OrbitElements, elements_to_cartesian
 from dynamics.relative_nonlinear import relative_acceleration
 from dynamics.se3 import exp_se3
 from dynamics.so3 import exp_so3
-from guidance.reference import (
+from guidance.reference.trajectory import (
     Reference,
     ReferenceFrame,
     ReferenceMetadata,

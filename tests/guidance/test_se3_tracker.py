@@ -1,4 +1,4 @@
-"""Tests of guidance.trackers: the geometric SE(3) tracker on the thesis-form rigid body.
+"""Tests of guidance.control: the geometric SE(3) tracker on the thesis-form rigid body.
 
 Every closed-loop run integrates the plant ``RigidBody6DOF`` (thesis eqs. 1-6) with the
 tracker's law substituted (continuous time, CVODES), against analytic references with
@@ -27,18 +27,16 @@ from dynamics.gravity import EARTH, GravityModel
 from dynamics.integrators import propagate
 from dynamics.rigid_body import Attitude, RigidBody6DOF, RigidBodyParams
 from dynamics.so3 import exp_so3, hat, log_so3
-from guidance.trackers import (
+from guidance.control.se3_analysis import impulse_l1_norms, second_order_rate
+from guidance.control.se3_tracker import (
     ActuatorLimits,
-    AnalyticReference,
-    ReferenceSample,
     SE3Tracker,
     SE3TrackerGains,
     TranslationErrorFrame,
-    closed_loop_ode,
-    impulse_l1_norms,
-    second_order_rate,
-    simulate_closed_loop,
 )
+from guidance.reference.analytic import AnalyticReference
+from guidance.reference.protocol import ReferenceSample
+from guidance.sim.continuous import closed_loop_ode, simulate_closed_loop
 
 MASS = 200.0
 INERTIA = np.array([[80.0, 2.0, -1.0], [2.0, 100.0, 3.0], [-1.0, 3.0, 120.0]])

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from guidance.cli import main
+from guidance.apps.cli import main
 
 
 def test_simulate_cli_writes_files_and_conserves(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""``arpo solve`` / ``arpo export`` end to end on the shipped scenarios (guidance.solve).
+"""``arpo solve`` / ``arpo export`` end to end on the shipped scenarios (guidance.apps.solve).
 
 For each family the run writes every file, the CVODES re-simulation passes every check
 (margins >= 0 up to the solver tolerance, terminal errors within the scenario's bounds),
@@ -30,12 +30,12 @@ import ccsds_ndm
 import numpy as np
 import pytest
 
-from guidance.cli import main
-from guidance.export import read_aem, read_csv, read_manifest, read_npz, read_oem
-from guidance.reference import ARRAY_FIELDS, Reference, ReferenceFrame
+from guidance.apps.cli import main
+from guidance.apps.solve import SolveOutcome, reference_from_result, solve_scenario
+from guidance.apps.solve.export_result import knot_grid
+from guidance.io.export import read_aem, read_csv, read_manifest, read_npz, read_oem
+from guidance.reference.trajectory import ARRAY_FIELDS, Reference, ReferenceFrame
 from guidance.scenario import load_scenario
-from guidance.solve import SolveOutcome, reference_from_result, solve_scenario
-from guidance.solve.export_result import knot_grid
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
@@ -249,7 +249,7 @@ def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: 
     """target_attitude.npz holds the OCP's target tumble at the reference knots (unit
     quaternions, the grid of reference.npz); with it `arpo animate` draws the solve output,
     and at T the chaser port sits on the (tumbling) target port: range < 5 mm."""
-    from guidance.animate import load_solve
+    from guidance.apps.animate import load_solve
 
     with np.load(docking.out_dir / "target_attitude.npz") as d:
         q, t = d["q_lvlh_wxyz"], d["t_s"]

@@ -2,7 +2,7 @@
 J. Astronaut. Sci. 46(3); equations.md §7).
 
 The realised torque is always measured from the full Lagrangian dynamics
-(``VscmgSpacecraft.ode``) through (★) of ``guidance.steering.vscmg_steering``:
+(``VscmgSpacecraft.ode``) through (★) of ``guidance.control.steering.vscmg_steering``:
 ``L = J_lock Om' + Om × Π − τ_ext`` (thesis eq. 63), never from the steering's own Jacobians.
 """
 
@@ -18,9 +18,9 @@ from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.integrators import cvodes_integrator
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft
 from dynamics.vscmg_geometry import SMALLSAT_UNIT, orthogonal_wheels, pyramid_array
-from guidance.steering.closed_loop import QuaternionPD, actuator_torque, simulate_steering
-from guidance.steering.gimbal_servo import GimbalRateServo
-from guidance.steering.vscmg_steering import SteeringLaw, VscmgSteering
+from guidance.control.steering.gimbal_servo import GimbalRateServo
+from guidance.control.steering.vscmg_steering import SteeringLaw, VscmgSteering
+from guidance.sim.steering_loop import QuaternionPD, actuator_torque, simulate_steering
 
 HUB_J = np.array([[10.0, 0.2, -0.1], [0.2, 12.0, 0.3], [-0.1, 0.3, 8.0]])
 RPM = 100.0  # rotor speed [rad/s]; I_s = 0.02 kg m^2 -> h = 2 N m s per unit

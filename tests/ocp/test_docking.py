@@ -46,7 +46,7 @@ from ocp.problems import (
     TargetInitialState,
     TargetOrbit,
 )
-from ocp.problems.docking_model import DockingModel
+from ocp.problems.docking.model import DockingModel
 
 TUMBLE = np.deg2rad([0.5, 2.0, 1.0])  # rad/s, target body axes (|w| = 2.29 deg/s)
 Q_TARGET = np.asarray(quat_from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.4), dtype=float)

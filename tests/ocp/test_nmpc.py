@@ -1,4 +1,5 @@
-"""Tests of the docking NMPC (ocp.nmpc): docking on its own prediction model, the fixed point
+"""Tests of the docking NMPC (ocp.problems.docking.nmpc):
+docking on its own prediction model, the fixed point
 of the real-time iteration, warm starts, failure handling, the authority check, JIT cache.
 
 The plant of these tests is the NMPC's own model (its RK4 map and target prediction), so
@@ -16,8 +17,10 @@ import numpy as np
 import pytest
 
 from dynamics.rigid_body import RigidBodyParams
+from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
 from ocp.errors import OcpDefinitionError
-from ocp.nmpc import (
+from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.nmpc import (
     DockingNmpc,
     InfeasibleConfigurationError,
     NmpcConfig,
@@ -26,10 +29,8 @@ from ocp.nmpc import (
     RtiFeedback,
     SolveStatus,
 )
-from ocp.nmpc_jit import JitOptions, compile_function
-from ocp.nmpc_phases import ApproachPlan, ApproachScheduler, DockingPhase
-from ocp.problems.docking_model import DockingModel
-from ocp.problems.docking_spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from ocp.rhc.jit import JitOptions, compile_function
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")

@@ -1,0 +1,158 @@
+"""Campaign plots (matplotlib, Agg, written atomically as PNG).
+
+- ``histograms.png``: histogram of each named metric present (``NAMED_METRICS``; the first
+  numeric metrics otherwise), successful and unsuccessful runs stacked;
+- ``terminal_errors.png``: terminal position error against terminal attitude error (or
+  velocity error), one marker per run, coloured by success;
+- ``success_vs_<key>.png``: for each swept key, the success rate at each of its values
+  (marginal over the other swept keys) with 95 % Wilson error bars.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from guidance.apps.campaign.summary import (
+    NAMED_METRICS,
+    CampaignSummary,
+    metric_names,
+    wilson_interval,
+)
+from guidance.io.atomic import atomic_path
+
+__all__ = ["plot_campaign"]
+
+_OK = "tab:blue"
+_BAD = "tab:red"
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    return path
+
+
+def _values(rows: Sequence[Mapping[str, Any]], name: str) -> tuple[np.ndarray, np.ndarray]:
+    v, s = [], []
+    for r in rows:
+        x = r["metrics"].get(name)
+        if isinstance(x, int | float) and not (isinstance(x, float) and math.isnan(x)):
+            v.append(float(x))
+            s.append(bool(r["success"]))
+    return np.asarray(v), np.asarray(s, dtype=bool)
+
+
+def _histograms(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+    names = [m for m in metric_names(rows) if m in NAMED_METRICS] or metric_names(rows)[:6]
+    names = [m for m in names if _values(rows, m)[0].size]
+    if not names:
+        return None
+    ncol = min(3, len(names))
+    nrow = math.ceil(len(names) / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.2 * nrow), layout="constrained")
+    for j, m in enumerate(names):
+        ax = fig.add_subplot(nrow, ncol, j + 1)
+        v, s = _values(rows, m)
+        bins = np.histogram_bin_edges(v, bins=min(30, max(5, int(np.sqrt(v.size)) + 1)))
+        ax.hist(
+            [v[s], v[~s]],
+            bins=[float(b) for b in bins],
+            stacked=True,
+            color=[_OK, _BAD],
+            label=["success", "no success"],
+        )
+        ax.set_xlabel(NAMED_METRICS.get(m, m), fontsize=8)
+        ax.set_ylabel("runs")
+        ax.set_title(m, fontsize=9)
+        if j == 0:
+            ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def _terminal_scatter(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+    xname = "terminal_position_error_m"
+    for yname in ("terminal_attitude_error_deg", "terminal_velocity_error_m_s"):
+        pairs = [
+            (float(r["metrics"][xname]), float(r["metrics"][yname]), bool(r["success"]))
+            for r in rows
+            if isinstance(r["metrics"].get(xname), int | float)
+            and isinstance(r["metrics"].get(yname), int | float)
+        ]
+        if pairs:
+            break
+    else:
+        return None
+    a = np.asarray([(x, y) for x, y, _ in pairs])
+    s = np.asarray([k for _, _, k in pairs], dtype=bool)
+    fig = Figure(figsize=(5.5, 4.2), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.scatter(a[s, 0], a[s, 1], s=12, color=_OK, label="success")
+    ax.scatter(a[~s, 0], a[~s, 1], s=12, color=_BAD, marker="x", label="no success")
+    ax.set_xlabel(NAMED_METRICS[xname])
+    ax.set_ylabel(NAMED_METRICS[yname])
+    positive = bool(np.all(a > 0))
+    if positive and a.size and a.max() / a.min() > 100.0:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.legend(fontsize=8)
+    ax.set_title("terminal errors")
+    return _save(fig, path)
+
+
+def _success_vs(rows: Sequence[Mapping[str, Any]], key: str, path: Path) -> Path:
+    groups: dict[Any, list[bool]] = {}
+    for r in rows:
+        groups.setdefault(r["params"].get(key), []).append(bool(r["success"]))
+    labels = list(groups)
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in labels)
+    if numeric:
+        labels.sort()
+    x = np.asarray(labels, dtype=float) if numeric else np.arange(len(labels), dtype=float)
+    n = np.asarray([len(groups[v]) for v in labels])
+    k = np.asarray([sum(groups[v]) for v in labels])
+    rate = k / n
+    ci = np.asarray([wilson_interval(int(ki), int(ni)) for ki, ni in zip(k, n, strict=True)])
+    fig = Figure(figsize=(5.5, 4.0), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.errorbar(
+        x,
+        rate,
+        yerr=[rate - ci[:, 0], ci[:, 1] - rate],
+        fmt="o-" if numeric else "o",
+        capsize=4,
+        color=_OK,
+    )
+    for xi, ri, ni in zip(x, rate, n, strict=True):
+        ax.annotate(f"n={ni}", (xi, ri), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    if not numeric:
+        ax.set_xticks(x, [str(v) for v in labels])
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel(key)
+    ax.set_ylabel("success rate (95% Wilson CI)")
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_campaign(
+    summary: CampaignSummary, rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike[str]
+) -> list[Path]:
+    """Write the campaign plots (module docstring) into ``out_dir``; return their paths."""
+    root = Path(out_dir)
+    ok_rows = [r for r in rows if r["status"] == "ok"]
+    out = [
+        _histograms(ok_rows, root / "histograms.png"),
+        _terminal_scatter(ok_rows, root / "terminal_errors.png"),
+    ]
+    for key in summary.sweep_keys:
+        safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in key)
+        out.append(_success_vs(rows, key, root / f"success_vs_{safe}.png"))
+    return [p for p in out if p is not None]

@@ -1,0 +1,457 @@
+"""The ``arpo`` command line.
+
+Every subcommand turns a project error (``ArpoError``) into one line on stderr and exit
+status 2; an interrupted run exits 130. Tracebacks are shown only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from dynamics import __version__
+from dynamics.errors import ArpoError
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="propagate a chaser and a tumbling target in LEO and plot their relative motion",
+        description=(
+            "Propagate a chaser and an uncontrolled tumbling target about the Earth with "
+            "two-body + J2 gravity and full-body gravity-gradient moments (CVODES), then "
+            "write the trajectory (NPZ, CSV) and plots of the motion in the target's LVLH "
+            "frame, the target's tumble and the conservation errors."
+        ),
+    )
+    p.add_argument(
+        "--out", default="arpo-out/simulate", help="output folder (default: %(default)s)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=5700.0, help="simulated time in s (default: %(default)s)"
+    )
+    p.add_argument(
+        "--step", type=float, default=5.0, help="output sample interval in s (default: %(default)s)"
+    )
+    p.add_argument(
+        "--altitude-km",
+        type=float,
+        default=500.0,
+        help="target circular orbit altitude in km (default: %(default)s)",
+    )
+    p.add_argument(
+        "--tumble-deg-s",
+        type=float,
+        default=3.0,
+        help="target tumble rate magnitude in deg/s (default: %(default)s)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.apps.simulate import SimulateConfig, run_simulate
+
+        cfg = SimulateConfig(
+            duration_s=args.duration,
+            step_s=args.step,
+            altitude_m=args.altitude_km * 1e3,
+            tumble_rate_rad_s=args.tumble_deg_s * 3.141592653589793 / 180.0,
+        )
+        run_simulate(cfg, args.out, plots=not args.no_plots)
+        return 0
+
+    p.set_defaults(handler=run)
+
+
+def _add_validate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "validate",
+        help="cross-check the models against Basilisk and closed forms, write validation.md",
+        description=(
+            "Run the validation cases (our models vs Basilisk, which needs the optional "
+            "'validation' extra, and vs analytic solutions) and write validation.md with the "
+            "setup, compared quantities, worst differences, tolerances and pass/fail of each "
+            "case, plus one plot per case. Exit status 1 when a case fails."
+        ),
+    )
+    p.add_argument(
+        "--out", default="arpo-out/validate", help="report folder (default: %(default)s)"
+    )
+    p.add_argument(
+        "--case",
+        action="append",
+        dest="cases",
+        metavar="NAME",
+        help="run only this case (repeatable); default: all",
+    )
+    p.add_argument("--quick", action="store_true", help="shortened durations, same tolerances")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.validation import run_validation
+
+        report = run_validation(
+            Path(args.out), args.cases, progress=lambda m: print(m, flush=True), quick=args.quick
+        )
+        print(report.summary())
+        print(f"[validate] wrote {report.report_path}")
+        return 0 if report.passed else 1
+
+    p.set_defaults(handler=run)
+
+
+def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "bridge",
+        help="fly our SE(3) tracker inside a Basilisk simulation along a reference",
+        description=(
+            "Run a Basilisk-bridge scenario (e.g. scenarios/basilisk_bridge.toml): Basilisk "
+            "propagates the chaser (point mass + J2, extForceTorque) while our SE(3) tracker "
+            "runs as a Basilisk Python module following the scenario's reference; prints the "
+            "tracking errors against the stated bound. Needs the 'validation' extra. Exit "
+            "status 1 when an error leaves its bound."
+        ),
+    )
+    p.add_argument("scenario", help="bridge scenario TOML file")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="shorten the run")
+    p.add_argument(
+        "--export-reference", metavar="PATH", default=None, help="write the reference (NPZ)"
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.apps.bridge.__main__ import main as bridge_main
+
+        argv = [args.scenario]
+        if args.duration is not None:
+            argv += ["--duration", str(args.duration)]
+        if args.export_reference:
+            argv += ["--export-reference", args.export_reference]
+        return bridge_main(argv)
+
+    p.set_defaults(handler=run)
+
+
+def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "animate",
+        help="3-D animation of an approach (GIF, or MP4 with ffmpeg)",
+        description=(
+            "Render a 3-D animation of the approach in a closed-loop run folder (arpo nmpc / "
+            "arpo track) or an arpo solve output folder: target and "
+            "chaser bodies with their axes and docking ports, the approach cone and keep-out "
+            "sphere, the chaser's path and thrust, with a time/range/speed overlay and a "
+            "camera that zooms in as the range shrinks. The output's suffix picks the "
+            "format: .gif (always) or .mp4/.mov/.mkv (needs ffmpeg on PATH)."
+        ),
+    )
+    p.add_argument(
+        "dir",
+        metavar="DIR",
+        help="closed-loop run folder (steps.csv, manifest.json) or arpo solve output folder",
+    )
+    p.add_argument(
+        "--out", default=None, metavar="FILE", help="output file (default: DIR/approach.gif)"
+    )
+    p.add_argument(
+        "--frame",
+        choices=("lvlh", "target"),
+        default="lvlh",
+        help="display frame: the target's LVLH frame, or its body frame, where the target "
+        "stands still (default: %(default)s)",
+    )
+    p.add_argument("--fps", type=int, default=20, help="frames per second (default: %(default)s)")
+    p.add_argument(
+        "--frames", type=int, default=200, help="most frames of motion (default: %(default)s)"
+    )
+    p.add_argument("--dpi", type=int, default=100, help="resolution (default: %(default)s)")
+    p.add_argument(
+        "--hold", type=float, default=1.5, metavar="S",
+        help="seconds on the final state at the end (default: %(default)s)",
+    )
+    p.add_argument(
+        "--fixed-view", action="store_true", help="one fixed view instead of the zooming camera"
+    )
+    p.add_argument("--still", metavar="PNG", default=None, help="also write the last frame as PNG")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.apps.animate import AnimationOptions, animate, load_approach, render_still
+
+        frames = load_approach(args.dir, args.frame)
+        opts = AnimationOptions(fps=args.fps, max_frames=args.frames, dpi=args.dpi,
+                                hold_s=args.hold, zoom=not args.fixed_view)
+        out = Path(args.out) if args.out else Path(args.dir) / "approach.gif"
+        animate(frames, out, opts, progress=lambda m: print(m, flush=True))
+        if args.still:
+            print(f"[animate] wrote {render_still(frames, args.still, options=opts)}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
+def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "solve",
+        help="solve a scenario's optimal-control problem, verify it, export the reference",
+        description=(
+            "Load a scenario TOML file (docking to a tumbling target, LVLH transfer or "
+            "attitude slew; see docs/scenario-schema.md), build and solve its optimal-control "
+            "problem, re-simulate the optimal controls with CVODES and check every constraint "
+            "margin between the nodes, then write reference.npz, reference.csv, "
+            "manifest.json, the CCSDS OEM/AEM (when the scenario has an epoch) and PNG plots. "
+            "Exit status 1 when the solve fails (the manifest records why; no reference is "
+            "written) or a verification check fails."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file (e.g. scenarios/docking_tumbling.toml)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: arpo-out/<scenario file name>)")
+    p.add_argument("--N", type=int, default=None, metavar="N",
+                   help="override [discretisation] N (control intervals)")
+    p.add_argument("--solver", choices=("ipopt", "fatrop", "sqp"), default=None,
+                   help="override [solver] name (another solver starts from its defaults)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from guidance.apps.solve import solve_scenario
+        from guidance.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        if args.N is not None or args.solver is not None:
+            scenario = scenario.with_overrides(N=args.N, solver=args.solver)
+        out = args.out or str(Path("arpo-out") / Path(args.scenario).stem)
+        outcome = solve_scenario(
+            scenario, out, progress=lambda m: print(m, flush=True),
+            plots=False if args.no_plots else None,
+        )
+        return outcome.exit_code
+
+    p.set_defaults(handler=run)
+
+
+def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "export",
+        help="convert a reference saved by 'arpo solve' to CSV, NPZ, CCSDS OEM or AEM",
+        description=(
+            "Read RESULT_DIR/reference.npz and RESULT_DIR/manifest.json written by "
+            "'arpo solve' and write the reference in another format: csv, npz, oem (chaser "
+            "inertial position and velocity) or aem (chaser attitude). OEM and AEM need the "
+            "scenario's epoch_utc."
+        ),
+    )
+    p.add_argument("result_dir", help="folder written by 'arpo solve'")
+    p.add_argument("--to", required=True, choices=("csv", "npz", "oem", "aem"),
+                   help="output format")
+    p.add_argument("--out", required=True, metavar="FILE", help="output file")
+
+    def run(args: argparse.Namespace) -> int:
+        from guidance.apps.solve import convert_result
+
+        path = convert_result(args.result_dir, args.to, args.out)
+        print(f"[export] wrote {path}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
+def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="Monte-Carlo dispersions of a docking scenario flown in closed loop",
+        description=(
+            "Run the Monte-Carlo campaign declared by the scenario's [dispersion] table "
+            "(seed, parameter distributions, optional sweep): each run sets its drawn values "
+            "in the scenario and flies the docking in closed loop (NMPC on the truth plant, "
+            "or tracking of the solved reference with --mode track). Runs execute on a local "
+            "process pool, a Dask LocalCluster (--dask-local) or an existing Dask scheduler; "
+            "each result is saved as it finishes, so running the same command again resumes "
+            "an interrupted campaign and a larger --runs extends it. Writes summary.csv, "
+            "stats.csv, summary.json and plots into the folder and prints the summary. Exit "
+            "status 0 when the campaign completed (failed runs are listed), 2 on bad input."
+        ),
+    )
+    p.add_argument("scenario", help="scenario TOML file with a [dispersion] table "
+                   "(e.g. scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("--runs", type=int, required=True, metavar="N",
+                   help="runs (replicates per sweep point)")
+    p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (created or "
+                   "resumed)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="worker processes (default: the number of cores)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, metavar="ADDR",
+                       help="address of a running Dask scheduler (tcp://host:8786)")
+    where.add_argument("--dask-local", action="store_true",
+                       help="run on a Dask LocalCluster of --workers processes")
+    p.add_argument("--mode", choices=("nmpc", "track"), default="nmpc",
+                   help="closed-loop controller (default: %(default)s)")
+    p.add_argument("--t-final", type=float, default=None, metavar="S",
+                   help="simulated time limit per run in s (default: the scenario's)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the runs recorded as failed (raised)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from dynamics.errors import ScenarioError
+        from guidance.apps.campaign import run_campaign
+        from guidance.apps.campaign.docking_run import docking_campaign, failed_and_undocked
+        from guidance.apps.campaign.store import read_rows
+
+        if args.runs < 1:
+            raise ScenarioError(f"--runs must be >= 1, got {args.runs}")
+        if args.workers is not None and args.workers < 1:
+            raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+        spec, run_fn = docking_campaign(args.scenario, args.mode, args.t_final)
+        summary = run_campaign(
+            spec, run_fn, args.out, args.runs, workers=args.workers,
+            scheduler=args.scheduler, dask_local=args.dask_local,
+            progress=not args.no_progress, retry_failed=args.retry_failed,
+            plots=not args.no_plots,
+        )  # fmt: skip
+        print(summary.format())
+        rows = [r for r in read_rows(args.out) if int(r["run"]) < summary.total_runs]
+        failed, undocked = failed_and_undocked(rows)
+        if failed:
+            print(f"failed runs ({len(failed)}): {', '.join(map(str, failed))}")
+        if undocked:
+            print(f"runs that did not dock ({len(undocked)}): {', '.join(map(str, undocked))}")
+        if summary.completed:
+            rate = sum(float(r.get("duration_s", 0.0)) for r in rows) / summary.completed
+            print(f"compute time: {summary.compute_time_s:.0f} s in the workers "
+                  f"({rate:.1f} s a run)")  # fmt: skip
+        out = Path(args.out)
+        for name in ("summary.csv", "stats.csv", "summary.json"):
+            print(f"[campaign] wrote {out / name}")
+        if not args.no_plots:
+            for png in sorted((out / "plots").glob("*.png")):
+                print(f"[campaign] wrote {png}")
+        return 0
+
+    p.set_defaults(handler=run)
+
+
+_CLOSED_LOOP_TEXT = {
+    "nmpc": (
+        "fly a docking scenario in closed loop with the NMPC on the truth plant",
+        "Fly the docking scenario's chaser to the tumbling target in closed loop: the docking "
+        "NMPC (real-time iteration by default; [closed_loop.nmpc]) against the truth plant "
+        "(two rigid bodies, two-body + J2 + gravity gradient, CVODES) with the sensor noise, "
+        "actuator effects and model mismatch of the scenario's [closed_loop] table. Writes "
+        "the run log (steps.csv, events.jsonl, snapshot.npz, manifest.json), summary.json "
+        "and PNG plots into --out, prints progress lines and a summary. Exit status 0 when "
+        "docked (the [closed_loop.success] criteria held on the truth for the dwell time), 1 "
+        "when not (timed out, safety abort), 2 on bad input.",
+    ),
+    "track": (
+        "solve the docking OCP, then track its reference with the SE(3) tracker in closed loop",
+        "Solve the docking scenario's OCP (with [closed_loop.track] ocp_limit_fraction of the "
+        "actuator limits), then fly its reference in closed loop on the truth plant with the "
+        "geometric SE(3) tracker; the tracker sees only the noisy relative measurement and "
+        "the target's Keplerian orbit, from which it rebuilds the chaser's inertial state. "
+        "After the reference ends it holds the docked pose on the measured target. Same "
+        "outputs and exit status as arpo nmpc (1 also when the OCP does not converge).",
+    ),
+}
+
+
+def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], mode: str) -> None:
+    short, long = _CLOSED_LOOP_TEXT[mode]
+    p = sub.add_parser(mode, help=short, description=long)
+    p.add_argument("scenario", help="docking scenario TOML file (e.g. "
+                   "scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("--out", required=True, metavar="DIR", help="run folder (created)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time limit in s (default: [closed_loop] duration_s)")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="sensor-noise seed (default: [closed_loop.sensors] seed)")
+    if mode == "nmpc":
+        p.add_argument("--mode", choices=("rti", "sqp", "ipopt"), default=None,
+                       help="NMPC solve per sample (default: [closed_loop.nmpc] mode)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from dynamics.errors import SolverError
+        from guidance.apps.missions.run import run_closed_loop_scenario
+        from guidance.scenario import load_scenario
+        from guidance.scenario.closed_loop import with_closed_loop_values
+
+        scenario = load_scenario(args.scenario)
+        if getattr(args, "mode", None) is not None:
+            scenario = with_closed_loop_values(scenario, {"nmpc.mode": args.mode})
+        try:
+            outcome = run_closed_loop_scenario(
+                scenario, Path(args.out), mode, seed=args.seed,
+                progress=not args.no_progress, t_final_s=args.duration,
+            )  # fmt: skip
+        except SolverError as exc:
+            print(f"arpo {mode}: {exc}", file=sys.stderr)
+            return 1
+        if not args.no_plots:
+            from guidance.apps.missions.plots import plot_mission
+
+            for png in plot_mission(outcome).values():
+                print(f"[plots] wrote {png}")
+        print(outcome.summary_text())
+        return outcome.exit_code
+
+    p.set_defaults(handler=run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the ``arpo`` argument parser with all subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="arpo",
+        description="Rendezvous and proximity operations toolkit: models, optimal control, "
+        "guidance.",
+    )
+    parser.add_argument("--version", action="version", version=f"arpo {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
+    # Listed in the order a newcomer uses them: solve, fly, look, scale up, check.
+    _add_solve(sub)
+    _add_export(sub)
+    _add_closed_loop(sub, "nmpc")
+    _add_closed_loop(sub, "track")
+    _add_animate(sub)
+    _add_campaign(sub)
+    _add_simulate(sub)
+    _add_validate(sub)
+    _add_bridge(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``arpo`` command; returns the process exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler | None = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help()
+        return 2
+    try:
+        return handler(args)
+    except ArpoError as exc:
+        if args.debug:
+            raise
+        print(f"arpo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("arpo: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,380 @@
+"""Fly a docking scenario in closed loop on the truth plant: ``arpo nmpc`` / ``arpo track``.
+
+:func:`run_closed_loop_scenario` builds, from a docking :class:`~guidance.scenario.Scenario`
+and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
+
+1. the truth plant (:class:`~guidance.plant.TruthPlant`): TRUE mass properties of
+   ``[chaser]``/``[target]``, the initial states of the scenario, the ``[actuators]`` limits
+   plus the closed-loop actuator effects, the sensor model (seed overridable), the
+   mass-property mismatch the controllers see;
+2. the controller of the mode:
+
+   * ``"nmpc"``: :class:`~guidance.control.nmpc.NmpcDockingController` (RTI by default)
+     on the mismatched model, with the scenario's keep-out zone and approach cone;
+   * ``"track"``: the scenario's docking OCP solved with a fraction of the actuator limits,
+     its reference followed by the SE(3) tracker (:mod:`guidance.apps.missions.track`);
+
+3. :func:`~guidance.sim.run_closed_loop` with the success criteria and the safety
+   monitor, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
+   ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
+   metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
+   tracked reference (``tracked_reference.npz``, ``guidance.io.export.write_npz`` format).
+
+The plots are written by :func:`guidance.apps.missions.plots.plot_mission` (the CLI does it
+unless ``--no-plots``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
+from dynamics.errors import ScenarioError
+from guidance.control.base import Controller, ControlStatus, docking_hold_pose
+from guidance.io.atomic import atomic_open
+from guidance.io.export.manifest import to_jsonable
+from guidance.plant import TruthPlant, TruthPlantConfig
+from guidance.reference.trajectory import Reference
+from guidance.scenario import Scenario
+from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
+from guidance.sim.loop import ClosedLoopResult, run_closed_loop
+from guidance.sim.status import TerminationStatus
+
+__all__ = [
+    "METRIC_KEYS",
+    "MODES",
+    "MissionOutcome",
+    "build_plant",
+    "keep_out_margins",
+    "run_closed_loop_scenario",
+    "summary_text",
+]
+
+#: Closed-loop modes.
+MODES = ("nmpc", "track")
+
+#: Keys of :meth:`MissionOutcome.metrics` (all floats; NaN where undefined).
+METRIC_KEYS = (
+    "docked", "time_to_dock_s", "t_end_s", "steps", "delta_v_m_s",
+    "terminal_position_error_m", "terminal_velocity_error_m_s",
+    "terminal_attitude_error_deg", "terminal_axis_misalignment_deg",
+    "terminal_roll_error_deg", "terminal_rate_error_deg_s",
+    "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
+    "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
+)  # fmt: skip
+
+_FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
+
+
+def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
+    """The truth plant of a scenario's closed loop (module docstring, step 1)."""
+    spec: Any = scenario.spec
+    cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
+                           actuators=config.actuators, sensors=config.sensors,
+                           mismatch=config.mismatch)  # fmt: skip
+    return TruthPlant(cfg, config.initial)
+
+
+def keep_out_margins(rel_truth: np.ndarray, config: ClosedLoopConfig) -> np.ndarray:
+    """Per logged row: ``|rho| - R_keep_out`` [m] where the keep-out rule applies (the
+    chaser's CM outside the safety corridor), ``+inf`` inside the corridor, NaN for rows
+    without a finite state; all ``+inf`` without a keep-out check. Recomputed from the
+    logged TRUE relative state (``rel_truth``: rho = [0:3], q_target_to_lvlh = [10:14])."""
+    rel = np.asarray(rel_truth, dtype=float)
+    out = np.full(rel.shape[0], np.inf)
+    s = config.safety
+    if s is None or s.keep_out_radius_m is None:
+        return out
+    for i, row in enumerate(rel):
+        rho, q_t = row[0:3], row[10:14]
+        if not (np.all(np.isfinite(rho)) and np.all(np.isfinite(q_t))):
+            out[i] = np.nan
+            continue
+        r = quat_to_rot(q_t / np.linalg.norm(q_t)).T @ rho
+        if s.approach_cone is not None and s.approach_cone.contains(r):
+            continue
+        out[i] = float(np.linalg.norm(rho)) - s.keep_out_radius_m
+    return out
+
+
+def _attitude_error_rad(result: ClosedLoopResult, config: ClosedLoopConfig) -> float:
+    """Rotation angle [rad] between the chaser's final attitude and the docked one (mated
+    ports on the TRUE target: ``R_t R_ct``, :func:`~guidance.sim.docking_hold_pose`)."""
+    st = result.final_state
+    q_ct = docking_hold_pose(*config.ports).q_wxyz
+    q_ref = quat_mul(st.target.q_wxyz, q_ct)
+    q_e = quat_mul(quat_conj(q_ref), st.chaser.q_wxyz)
+    return float(np.linalg.norm(quat_log(q_e / np.linalg.norm(q_e))))
+
+
+@dataclass(frozen=True, eq=False)
+class MissionOutcome:
+    """What :func:`run_closed_loop_scenario` did.
+
+    Attributes:
+        result: the closed loop's result (status, final errors, timing, the log).
+        out_dir: the run folder (``None``: logged in memory only).
+        mode: ``"nmpc"`` or ``"track"``.
+        scenario: the scenario flown.
+        config: its validated ``[closed_loop]`` (with the seed used).
+        setup_time_s: building the controller (NMPC build and cold start, or the OCP
+            solve of the track mode) [s].
+        wall_time_s: the whole call [s].
+        files: written files by role (``'summary'``, ``'manifest'``, ``'steps'``, ...).
+        notes: setup facts for the summary (e.g. the OCP's horizon).
+        reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
+            ``None`` for the NMPC.
+    """
+
+    result: ClosedLoopResult
+    out_dir: Path | None
+    mode: str
+    scenario: Scenario
+    config: ClosedLoopConfig
+    setup_time_s: float
+    wall_time_s: float
+    files: dict[str, Path] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    reference: Reference | None = None
+
+    @property
+    def docked(self) -> bool:
+        """True when the run ended docked."""
+        return self.result.status is TerminationStatus.DOCKED
+
+    @property
+    def exit_code(self) -> int:
+        """0 docked, 1 otherwise (``arpo nmpc`` / ``arpo track`` exit status)."""
+        return 0 if self.docked else 1
+
+    def metrics(self) -> dict[str, float]:
+        """Scalar figures of the run (:data:`METRIC_KEYS`), SI except ``_deg`` keys.
+
+        ``delta_v_m_s`` is the loop's ``sum |phi_applied| dt / m_true``; ``time_to_dock_s``
+        the docking time after the start (NaN if not docked); ``terminal_*`` the TRUE port
+        errors at the last sample (attitude: the rotation angle to the docked attitude);
+        ``solve_time_*`` the wall time of the controller calls (one per step: NMPC
+        feedback + preparation, or the tracker law); ``fallback_count`` the commanded steps
+        whose command was not the controller's nominal one (shifted plan, safe fallback,
+        or replaced by the loop's guard); ``min_keep_out_margin_m`` the smallest
+        ``|rho| - R_keep_out`` on the TRUE trajectory where the keep-out rule applies
+        (:func:`keep_out_margins`; negative = violation; NaN without a keep-out check).
+        """
+        r = self.result
+        e = r.final_errors
+        ctl = r.timing.get("controller", {})
+        statuses = r.fallbacks.get("controller_status", {})
+        guards = int(sum(r.fallbacks.get("guard", {}).values()))
+        margins = keep_out_margins(r.log["rel_truth"], self.config)
+        finite = margins[np.isfinite(margins)]
+        has_ko = self.config.safety is not None and self.config.safety.keep_out_radius_m
+        nan = math.nan
+        out: dict[str, float] = {
+            "docked": 1.0 if self.docked else 0.0,
+            "time_to_dock_s": (r.t_end - r.t_start) if self.docked else nan,
+            "t_end_s": float(r.t_end),
+            "steps": float(r.steps),
+            "delta_v_m_s": float(r.delta_v_m_s),
+            "terminal_position_error_m": e.position_error_m if e else nan,
+            "terminal_velocity_error_m_s": e.relative_speed_m_s if e else nan,
+            "terminal_attitude_error_deg": math.degrees(_attitude_error_rad(r, self.config)),
+            "terminal_axis_misalignment_deg": math.degrees(e.axis_misalignment_rad) if e
+            else nan,
+            "terminal_roll_error_deg": math.degrees(abs(e.roll_error_rad)) if e else nan,
+            "terminal_rate_error_deg_s": math.degrees(e.angular_rate_rad_s) if e else nan,
+            "solve_time_mean_s": float(ctl.get("mean", nan)),
+            "solve_time_median_s": float(ctl.get("median", nan)),
+            "solve_time_p95_s": float(ctl.get("p95", nan)),
+            "solve_time_max_s": float(ctl.get("max", nan)),
+            "fallback_count": float(sum(int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES)
+                                    + guards),
+            "guard_count": float(guards),
+            "min_keep_out_margin_m": (float(np.min(finite)) if (has_ko and finite.size)
+                                      else nan),
+            "setup_time_s": float(self.setup_time_s),
+            "wall_time_s": float(self.wall_time_s),
+        }  # fmt: skip
+        return out
+
+    def summary_text(self) -> str:
+        """The summary block printed by ``arpo nmpc`` / ``arpo track``."""
+        return summary_text(self)
+
+
+def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant,
+                progress: bool) -> tuple[Controller, tuple[str, ...]]:  # fmt: skip
+    spec: Any = scenario.spec
+    if mode == "nmpc":
+        from guidance.control.nmpc import NmpcDockingController
+
+        pc, pt = config.ports
+        ctrl = NmpcDockingController.for_plant(plant, pc, pt, spec.actuators, spec.constraints,
+                                               config.nmpc.config, config.nmpc.plan)
+        cfg = config.nmpc.config
+        note = (f"NMPC {cfg.mode.value} (N = {cfg.N} x {cfg.sample_time_s:g} s), hold point "
+                f"{config.nmpc.plan.hold_standoff_m:g} m out on the port axis, built in "
+                f"{ctrl.nmpc.build_time_s:.1f} s")  # fmt: skip
+        return ctrl, (note,)
+    from guidance.apps.missions.track import tracking_controller
+
+    return tracking_controller(scenario, config, plant, progress)
+
+
+def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
+    return "n/a" if not math.isfinite(v) else format(v * scale, spec)
+
+
+def summary_text(outcome: MissionOutcome) -> str:
+    """Multi-line summary of a run: outcome, final errors against the criteria, delta-v,
+    solve times, fallbacks, keep-out margin, files."""
+    r, m, c = outcome.result, outcome.metrics(), outcome.config.success
+    verdict = "DOCKED" if outcome.docked else f"NOT DOCKED ({r.status.value})"
+    lines = [
+        f"[summary] {outcome.scenario.name}, mode {outcome.mode}: {verdict}",
+        f"  reason            {r.reason}",
+        f"  time to dock      {_fmt(m['time_to_dock_s'], spec='.1f')} s "
+        f"(run ended at t = {r.t_end:.1f} s, {r.steps} steps of {r.sample_time:g} s)",
+        f"  port error        {_fmt(m['terminal_position_error_m'], 100.0)} cm "
+        f"(limit {c.max_position_error_m * 100:.3g} cm)",
+        f"  relative speed    {_fmt(m['terminal_velocity_error_m_s'], 1e3)} mm/s "
+        f"(limit {c.max_relative_speed_m_s * 1e3:.3g} mm/s)",
+        f"  axis misalignment {_fmt(m['terminal_axis_misalignment_deg'])} deg "
+        f"(limit {math.degrees(c.max_axis_misalignment_rad):.3g} deg); roll "
+        f"{_fmt(m['terminal_roll_error_deg'])} deg (limit "
+        f"{math.degrees(c.max_roll_error_rad):.3g} deg); attitude "
+        f"{_fmt(m['terminal_attitude_error_deg'])} deg",
+        f"  relative rate     {_fmt(m['terminal_rate_error_deg_s'])} deg/s "
+        f"(limit {math.degrees(c.max_angular_rate_rad_s):.3g} deg/s)",
+        f"  delta-v           {m['delta_v_m_s']:.3f} m/s",
+        f"  solve time        median {_fmt(m['solve_time_median_s'], 1e3)} ms, p95 "
+        f"{_fmt(m['solve_time_p95_s'], 1e3)} ms, max {_fmt(m['solve_time_max_s'], 1e3)} ms "
+        f"(sample time {r.sample_time * 1e3:g} ms)",
+        f"  fallbacks         {int(m['fallback_count'])} steps (loop guard "
+        f"{int(m['guard_count'])})",
+        f"  keep-out margin   {_fmt(m['min_keep_out_margin_m'], spec='.3f')} m (smallest "
+        "|rho| - R outside the corridor, truth)",
+        f"  wall time         {m['wall_time_s']:.1f} s (setup {m['setup_time_s']:.1f} s)",
+    ]  # fmt: skip
+    lines += [f"  note              {n}" for n in outcome.notes]
+    if outcome.out_dir is not None:
+        lines.append(f"  run folder        {outcome.out_dir}")
+    return "\n".join(lines)
+
+
+#: Files of an earlier mission in the same folder, removed first (the closed-loop log
+#: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
+STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
+               "docking_errors.png", "commands.png", "solve_times.png")
+
+
+def _clean(out: Path) -> None:
+    for name in STALE_NAMES:
+        path = out / name
+        if path.is_file():
+            path.unlink()
+
+
+def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
+    r = outcome.result
+    doc = {
+        "kind": "closed_loop_mission",
+        "scenario": outcome.scenario.name,
+        "source": outcome.scenario.source,
+        "mode": outcome.mode,
+        "status": r.status.value,
+        "reason": r.reason,
+        "seed": outcome.config.sensors.seed,
+        "metrics": outcome.metrics(),
+        "notes": list(outcome.notes),
+        "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
+    }
+    with atomic_open(path, "w") as fh:
+        json.dump(to_jsonable(doc, "summary"), fh, indent=2)
+        fh.write("\n")
+    return path
+
+
+def run_closed_loop_scenario(
+    scenario: Scenario,
+    out_dir: Path | None,
+    mode: str = "nmpc",
+    *,
+    seed: int | None = None,
+    progress: bool = True,
+    t_final_s: float | None = None,
+) -> MissionOutcome:
+    """Fly ``scenario`` in closed loop on the truth plant (module docstring).
+
+    Args:
+        scenario: a docking scenario (its ``[closed_loop]`` table is read here).
+        out_dir: run folder for the log and ``summary.json`` (created); ``None`` logs in
+            memory only and writes nothing.
+        mode: ``"nmpc"`` or ``"track"``.
+        seed: replaces ``[closed_loop.sensors] seed`` (the sensor noise).
+        progress: print the closed loop's progress lines (and the setup lines) to stderr.
+        t_final_s: simulated time limit [s] (default ``[closed_loop] duration_s``).
+
+    Returns:
+        The :class:`MissionOutcome`; a run that does not dock returns normally
+        (``outcome.docked`` False, the reason in ``outcome.result.reason``).
+
+    Raises:
+        ScenarioError: not a docking scenario, a bad ``[closed_loop]`` value (the key is
+            named), an unknown mode, a bad ``seed`` or ``t_final_s``.
+        InfeasibleConfigurationError: the NMPC's authority check failed (before any step).
+        SolverError: track mode: the docking OCP did not converge.
+    """
+    wall0 = time.perf_counter()
+    if mode not in MODES:
+        raise ScenarioError(f"mode = {mode!r} is not a closed-loop mode: use one of "
+                            f"{', '.join(repr(m) for m in MODES)}")  # fmt: skip
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
+                             or seed < 0):  # fmt: skip
+        raise ScenarioError(f"seed = {seed!r} must be an integer >= 0")
+    config = closed_loop_config(scenario).with_seed(None if seed is None else int(seed))
+    duration = config.duration_s
+    if t_final_s is not None:
+        if isinstance(t_final_s, bool) or not isinstance(t_final_s, int | float) or not (
+                math.isfinite(t_final_s) and t_final_s > 0.0):
+            raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
+        duration = float(t_final_s)
+    out = None if out_dir is None else Path(out_dir)
+    if out is not None:
+        _clean(out)
+    plant = build_plant(config, scenario)
+    t0 = time.perf_counter()
+    controller, notes = _controller(mode, scenario, config, plant, progress)
+    setup = time.perf_counter() - t0
+    metadata = {
+        "scenario": scenario.name, "source": scenario.source, "mode": mode,
+        "seed": config.sensors.seed, "closed_loop_table": dict(config.table),
+        "notes": list(notes),
+    }  # fmt: skip
+    result = run_closed_loop(
+        plant, controller, duration, config.sample_time_s,
+        success_criteria=config.success, ports=config.ports, log_path=out,
+        progress=progress, safety=config.safety, metadata=metadata,
+    )  # fmt: skip
+    reference = getattr(controller, "reference", None)
+    outcome = MissionOutcome(result, out, mode, scenario, config, setup,
+                             time.perf_counter() - wall0, {}, notes,
+                             reference if isinstance(reference, Reference) else None)
+    if out is not None:
+        files = {"summary": _write_summary(out / "summary.json", outcome)}
+        if outcome.reference is not None:
+            from guidance.io.export import write_npz
+
+            files["reference"] = write_npz(out / "tracked_reference.npz", outcome.reference)
+        for key, name in (("manifest", "manifest.json"), ("steps", "steps.csv"),
+                          ("events", "events.jsonl"), ("snapshot", "snapshot.npz")):
+            if (out / name).is_file():
+                files[key] = out / name
+        outcome.files.update(files)
+    return outcome

@@ -1,0 +1,318 @@
+"""Mode ``track``: solve the docking OCP, then follow its reference with the SE(3) tracker.
+
+1. **Reference.** The scenario's docking OCP (``ocp.problems.DockingProblem``, the
+   scenario's objective, constraints and solver) is solved with the actuator limits scaled
+   by ``[closed_loop.track] ocp_limit_fraction`` (0.8 by default): a minimum-time plan
+   saturates its thrusters, and a tracker flying it on the true limits would have no
+   authority left for feedback. The solution becomes a ``TARGET_LVLH``
+   :class:`~guidance.reference.Reference` (:func:`guidance.apps.solve.reference_from_result`),
+   sampled in the inertial frame at the controller's sample instants through
+   :class:`~guidance.reference.adapter.ReferenceAdapter` (exact transport-theorem map with the
+   reference's Keplerian :class:`~guidance.reference.TargetOrbit`).
+2. **State reconstruction.** The SE(3) tracker works on the chaser's INERTIAL state
+   ``(b, R, nu, Om)`` (thesis eqs. 1-4), but a real chaser only has its relative navigation
+   (the noisy :class:`~guidance.plant.RelativeState` in the target's LVLH frame) and the
+   target's known orbit. :class:`ReferenceTrackingController` therefore never reads the
+   plant's state; it rebuilds the chaser's inertial state from the measurement and the SAME
+   Keplerian target orbit the reference was converted with (``r_t, v_t, C, w`` at ``t``):
+
+       b  = r_t + C rho                   v = v_t + C (rho' + w x rho)
+       R  = C R_cl                        nu = R^T v,   Om = Om_c (measured, body)
+
+   The true target follows two-body + J2 gravity, so its inertial position drifts from the
+   Keplerian one (tens of metres over a minute) -- but the reconstructed state and the
+   reference are placed with the same orbit, so the RELATIVE geometry the tracker acts on is
+   the measured one; the tracker's gravity cancellation (point mass + gravity-gradient moment
+   at the reconstructed position) then misses only the differential J2 between the two
+   vehicles (~1e-8 m/s^2 per metre of separation).
+3. **After the reference.** Past its last knot (the OCP's docking time) the reference is
+   the docked pose rigidly attached to the MEASURED target: with ``(r_h, R_ct)`` the mated
+   pose in the target body frame (:func:`~guidance.sim.docking_hold_pose`),
+   ``R_t = C R_tl`` and the torque-free tumble ``Om_t' = J_t^-1 (J_t Om_t) x Om_t`` (the
+   controller's target inertia):
+
+       R_r = R_t R_ct,   b_r = r_t + R_t r_h,   Om_r = R_ct^T Om_t,   Om_r' = R_ct^T Om_t'
+       b_r' = v_t + R_t (Om_t x r_h)
+       b_r'' = a_t + R_t (Om_t' x r_h + Om_t x (Om_t x r_h))
+       nu_r = R_r^T b_r',   nu_r' = R_r^T b_r'' - Om_r x nu_r
+
+   so the chaser keeps its port on the tumbling target's until the success criteria have
+   held for the dwell time.
+
+The tracker's command is not saturated by the tracker: the truth plant's actuator model
+clips it (the log's ``saturated`` flags show where), so the commanded and applied forces
+differ exactly where the feedback asked for more than the thrusters have.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dynamics.batched import quat_to_rot
+from dynamics.errors import ModelParameterError, SolverError
+from dynamics.gravity import GravityModel
+from dynamics.hints import Arr
+from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+from guidance.control.base import (
+    MEASUREMENT_SIZE,
+    ControlDecision,
+    ControlStatus,
+    docking_hold_pose,
+    measurement_is_finite,
+)
+from guidance.control.se3_tracker import SE3Tracker
+from guidance.plant import DockingPort, RelativeState, TruthPlant
+from guidance.reference.adapter import ReferenceAdapter
+from guidance.reference.protocol import ReferenceSample
+from guidance.reference.trajectory import Reference, TargetOrbit
+from guidance.scenario import Scenario, scenario_from_dict
+from guidance.scenario.closed_loop import ClosedLoopConfig
+
+__all__ = [
+    "ReferenceTrackingController",
+    "reconstruct_inertial_state",
+    "solve_docking_reference",
+    "target_hold_sample",
+    "tracking_controller",
+]
+
+
+
+def _scaled(value: Any, factor: float) -> Any:
+    if isinstance(value, list):
+        return [float(v) * factor for v in value]
+    return float(value) * factor
+
+
+def solve_docking_reference(
+    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False
+) -> tuple[Reference, dict[str, float]]:
+    """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
+    limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
+    ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
+
+    Raises:
+        SolverError: the OCP did not converge (the solver's report in the message).
+    """
+    from guidance.apps.solve.export_result import reference_from_result
+    from guidance.apps.solve.pipeline import build_problem
+
+    sc = scenario
+    if limit_fraction != 1.0:
+        raw = copy.deepcopy(scenario.raw)
+        act = raw.get("actuators", {})
+        for key in ("thrust_max_N", "torque_max_Nm"):
+            if key in act:
+                act[key] = _scaled(act[key], limit_fraction)
+        sc = scenario_from_dict(raw, scenario.source)
+    t0 = time.perf_counter()
+    problem = build_problem(sc)
+    build = time.perf_counter() - t0
+    if progress:
+        print(f"[track] docking OCP built in {build:.1f} s; solving with "
+              f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+              flush=True)  # fmt: skip
+    t0 = time.perf_counter()
+    try:
+        result = problem.solve(allow_failure=True)
+    except Exception as exc:  # the OCP's own error, with its report
+        raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
+                          f"failed: {exc}") from exc
+    solve = time.perf_counter() - t0
+    if not result.success:
+        raise SolverError(
+            f"{scenario.source or scenario.name}: the docking OCP of arpo track did not "
+            f"converge ({getattr(result, 'status', '')}, {result.iterations} iterations); "
+            "no reference to track"
+        )
+    ref = reference_from_result(problem, result, sc)
+    iters = sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
+    info = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
+            "iterations": float(iters), "cost": float(result.cost)}  # fmt: skip
+    if progress:
+        print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
+              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
+              flush=True)  # fmt: skip
+    return ref, info
+
+
+def reconstruct_inertial_state(m: RelativeState, orbit: TargetOrbit) -> tuple[Arr, Arr]:
+    """``(x, target)``: the chaser's inertial state ``x = [b, q_wxyz, nu, Om]`` (13, the
+    quaternion layout of ``RigidBody6DOF``) rebuilt from the relative measurement ``m`` and
+    the target's Keplerian ``orbit`` at ``m.t`` (module docstring, step 2), and the
+    target's ``[r_t, v_t, a_t]`` (9) from the orbit."""
+    r, v, a, C, w, _ = orbit.kinematics(float(m.t))
+    r, v, a, C, w = r[0], v[0], a[0], C[0], w[0]
+    rho = np.asarray(m.rho, dtype=float)
+    rho_dot = np.asarray(m.rho_dot, dtype=float)
+    b = r + C @ rho
+    vel = v + C @ (rho_dot + np.cross(w, rho))
+    q_cl = np.asarray(m.q_chaser_to_lvlh, dtype=float)
+    q_cl = q_cl / np.linalg.norm(q_cl)
+    q_l = _rot_to_quat(C)
+    q = _quat_mul(q_l, q_cl)
+    R = quat_to_rot(q)
+    x = np.concatenate([b, q, R.T @ vel, np.asarray(m.Om_chaser, dtype=float)])
+    return x, np.concatenate([r, v, a])
+
+
+def _rot_to_quat(R: Arr) -> Arr:
+    from dynamics.batched import rot_to_quat
+
+    return np.asarray(rot_to_quat(R), dtype=float)
+
+
+def _quat_mul(p: Arr, q: Arr) -> Arr:
+    from dynamics.batched import quat_mul
+
+    out = np.asarray(quat_mul(p, q), dtype=float)
+    return out / np.linalg.norm(out)
+
+
+def target_hold_sample(
+    m: RelativeState, orbit: TargetOrbit, target: RigidBodyParams,
+    port_chaser: DockingPort, port_target: DockingPort,
+) -> ReferenceSample:  # fmt: skip
+    """The docked pose rigidly attached to the measured target, as an inertial
+    :class:`~guidance.control.ReferenceSample` (module docstring, step 3)."""
+    r, v, a, C, _, _ = orbit.kinematics(float(m.t))
+    r, v, a, C = r[0], v[0], a[0], C[0]
+    R_t = C @ quat_to_rot(np.asarray(m.q_target_to_lvlh, dtype=float))
+    Om_t = np.asarray(m.Om_target, dtype=float)
+    J = np.asarray(target.inertia_kgm2, dtype=float)
+    Om_t_dot = np.linalg.solve(J, np.cross(J @ Om_t, Om_t))
+    hold = docking_hold_pose(port_chaser, port_target, 0.0)
+    r_h = np.asarray(hold.position_m)
+    R_ct = quat_to_rot(np.asarray(hold.q_wxyz))
+    R_r = R_t @ R_ct
+    b_r = r + R_t @ r_h
+    b_dot = v + R_t @ np.cross(Om_t, r_h)
+    b_ddot = a + R_t @ (np.cross(Om_t_dot, r_h) + np.cross(Om_t, np.cross(Om_t, r_h)))
+    Om_r = R_ct.T @ Om_t
+    nu_r = R_r.T @ b_dot
+    return ReferenceSample(R_r, b_r, Om_r, nu_r, R_ct.T @ Om_t_dot,
+                           R_r.T @ b_ddot - np.cross(Om_r, nu_r))  # fmt: skip
+
+
+@dataclass
+class ReferenceTrackingController:
+    """The SE(3) tracker as a closed-loop :class:`~guidance.sim.Controller`
+    (module docstring): measured relative state -> reconstructed inertial state -> tracker
+    law against the OCP reference, then against the docked pose on the measured target.
+
+    Attributes:
+        tracker: the SE(3) tracker (its model: the controller's chaser mass properties).
+        reference: the docking reference (``TARGET_LVLH`` with its ``target_orbit``).
+        target: the controller's target mass properties (tumble prediction of the hold).
+        ports: ``(chaser port, target port)``.
+        sample_time: the design sample period [s].
+    """
+
+    tracker: SE3Tracker
+    reference: Reference
+    target: RigidBodyParams
+    ports: tuple[DockingPort, DockingPort]
+    sample_time: float
+
+    measurement_size = MEASUREMENT_SIZE
+
+    def __post_init__(self) -> None:
+        orbit = self.reference.target_orbit
+        if orbit is None:
+            raise ModelParameterError(
+                "ReferenceTrackingController: the reference has no target_orbit (needed to "
+                "place the measured relative state in inertial space)"
+            )
+        self.orbit: TargetOrbit = orbit
+        self.adapter = ReferenceAdapter(self.reference)
+        self.t_end = float(self.reference.t_span[1])
+        self._cache: dict[int, ReferenceSample] = {}
+        self._t0 = 0.0
+        self._holding = False
+
+    def reset(self, t0: float, measurement: RelativeState) -> None:
+        """Sample the reference in the inertial frame at every sample instant within its
+        span at once (the per-step lookup is then free)."""
+        self._t0 = float(t0)
+        self._holding = False
+        t_lo, t_hi = self.reference.t_span
+        k = np.arange(0, int(np.floor((t_hi - t0) / self.sample_time + 1e-9)) + 1)
+        ts = t0 + k * self.sample_time
+        ts = ts[(ts >= t_lo) & (ts <= t_hi)]
+        self._cache = {}
+        if ts.size:
+            from guidance.reference.adapter import to_tracker_samples
+
+            for tk, s in zip(ts, to_tracker_samples(self.adapter.sample_inertial(ts)),
+                             strict=True):  # fmt: skip
+                self._cache[self._key(float(tk))] = s
+
+    def _key(self, t: float) -> int:
+        return int(round((t - self._t0) / self.sample_time * 1e6))
+
+    def reference_sample(self, t: float, m: RelativeState) -> tuple[ReferenceSample, bool]:
+        """``(sample, holding)``: the reference at ``t`` (inertial), and whether it is the
+        docked hold on the measured target (past the reference's end)."""
+        if t <= self.t_end + 1e-9:
+            s = self._cache.get(self._key(t))
+            if s is None:
+                s = self.adapter.sample_at(min(max(t, self.reference.t_span[0]), self.t_end))
+            return s, False
+        return target_hold_sample(m, self.orbit, self.target, *self.ports), True
+
+    def step(self, t: float, measurement: RelativeState) -> ControlDecision:
+        """The tracker's command for ``[t, t + h)``."""
+        t0 = time.perf_counter()
+        if not measurement_is_finite(measurement):
+            return ControlDecision(np.zeros(6), ControlStatus.FALLBACK_SAFE,
+                                   {"solve_time_s": time.perf_counter() - t0},
+                                   ("measurement has NaN/inf: zero command (free drift)",))
+        x, _ = reconstruct_inertial_state(measurement, self.orbit)
+        sample, holding = self.reference_sample(float(t), measurement)
+        events: list[str] = []
+        if holding and not self._holding:
+            events.append(f"reference ended at t = {self.t_end:g} s: holding the docked pose "
+                          "on the measured target")  # fmt: skip
+        self._holding = holding
+        u = self.tracker.control(x, sample)
+        err = self.tracker.errors(x, sample)
+        stats = {
+            "solve_time_s": time.perf_counter() - t0,
+            "phase": 1.0 if holding else 0.0,
+            "tracking_position_error_m": float(np.linalg.norm(err["x_err"])),
+            "tracking_velocity_error_m_s": float(np.linalg.norm(err["upsilon"])),
+            "tracking_attitude_error_rad": float(
+                np.arcsin(min(1.0, float(np.linalg.norm(err["e_R"]))))),
+        }  # fmt: skip
+        return ControlDecision(u, ControlStatus.OK, stats, events)
+
+
+def tracking_controller(
+    scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant, progress: bool = False
+) -> tuple[ReferenceTrackingController, tuple[str, ...]]:
+    """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes."""
+    ts = config.track
+    ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress)
+    params = plant.config.controller_params()
+    model = RigidBody6DOF(params.chaser, gravity=GravityModel.FULL_BODY,
+                          central_body=plant.config.central_body)  # fmt: skip
+    tracker = SE3Tracker(model, ts.gains, compensate_gravity=True,
+                         translation_frame=ts.translation_frame)  # fmt: skip
+    ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
+                                       config.sample_time_s)  # fmt: skip
+    rates = tracker.rates()
+    notes = (
+        f"OCP ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
+        f"(build {info['build_s']:.1f} s, {int(info['iterations'])} iterations): docking "
+        f"time T = {info['T_s']:.4g} s",
+        f"SE(3) tracker ({ts.translation_frame.value}): rates {rates.translational:.3g} / "
+        f"{rates.attitude_local:.3g} 1/s (translation / attitude)",
+    )
+    return ctrl, notes
+

@@ -1,0 +1,285 @@
+"""Optimal-control results as :class:`~guidance.reference.Reference` trajectories.
+
+The OCP solution is sampled on ``knots_per_interval`` knots per NLP interval
+(:meth:`ocp.OcpResult.sample`: the transcription's own interpolation, so the knots are the
+NLP trajectory); the control of each knot is the one held on the interval that STARTS
+there (zero-order hold; the last knot takes the last interval's), and the accelerations
+are the model's right-hand side at the knot with that control.
+
+Docking (:func:`reference_from_docking_result`), pose in the target's LVLH frame. The OCP
+state (:mod:`ocp.problems.docking.model`) carries the chaser attitude ``R`` body -> LVLH and
+its angular velocity ``Om_I`` w.r.t. INERTIAL space, but a ``Reference``'s ``Om`` is
+relative to the frame of its pose (``R' = R Om^``, equations.md §5), so with the LVLH rate
+``w`` and ``w'`` (LVLH components, :meth:`guidance.reference.TargetOrbit.kinematics`) and
+``w_B = R^T w``:
+
+    Om_L = Om_I - w_B,          Om_L' = Om_I' + Om_L x w_B - R^T w'
+    b = rho,   nu = R^T rho',   nu' = R^T rho'' - Om_L x nu
+
+(the same relations as :meth:`Reference.to_frame`); force = the body-fixed thrust [N],
+moment = the body torque [N m].
+
+Transfer (:func:`reference_from_transfer_result`): translation only; the attitude is
+LVLH-aligned (``R = I``, ``Om = 0`` relative to LVLH), ``nu = rho'``, force = ``m u``
+(LVLH = body axes), moment 0 (the small torque that keeps an LVLH-aligned attitude,
+``w x J w``, is not modelled).
+
+Slew (:func:`reference_from_slew_result`): attitude only, INERTIAL frame, ``R`` body ->
+inertial, ``Om`` the body rate; position and velocity are zero (no orbit in a slew
+scenario: do not export it to OEM); moment = the torque.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.batched import quat_to_rot
+from dynamics.hints import Arr
+from guidance.io.export import read_manifest, read_npz, write_aem, write_csv, write_npz, write_oem
+from guidance.io.export.errors import ExportFormatError
+from guidance.reference.trajectory import (
+    ARRAY_FIELDS,
+    Reference,
+    ReferenceFrame,
+    ReferenceMetadata,
+    TargetOrbit,
+)
+from guidance.scenario import Scenario
+from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.result import OcpResult
+
+__all__ = [
+    "EXPORT_FORMATS",
+    "convert_result",
+    "interval_consistency",
+    "knot_grid",
+    "reference_from_docking_result",
+    "reference_from_result",
+    "reference_from_slew_result",
+    "reference_from_transfer_result",
+    "reference_target_orbit",
+]
+
+
+
+def knot_grid(result: OcpResult, per_interval: int) -> tuple[Arr, NDArray[np.intp]]:
+    """``(t, k)``: ``per_interval`` uniform knots per interval on ``[0, T]`` and the index
+    of the control interval held at each knot (the interval starting there)."""
+    N = result.nlp.N
+    n = N * per_interval + 1
+    t = np.linspace(0.0, result.T, n)
+    k = np.minimum(np.arange(n) // per_interval, N - 1)
+    return t, k
+
+
+def interval_consistency(ref: Reference, per_interval: int) -> dict[str, float]:
+    """Worst :meth:`Reference.consistency_error` residuals over the control intervals.
+
+    Each interval's ``per_interval`` knots (those holding its control) are checked on their
+    own: the motion is smooth there, so the residuals are the finite-difference truncation
+    O(h^2) of the knot spacing. Across the intervals the controls jump (bang-bang), and the
+    residuals of the whole reference are O(h x jump) there, which says nothing about its
+    consistency.
+    """
+    n = (len(ref) - 1) // per_interval
+    worst = {"Om_rad_s": 0.0, "nu_m_s": 0.0, "Om_dot_rad_s2": 0.0, "nu_dot_m_s2": 0.0}
+    if per_interval < 2:
+        return worst
+    for k in range(n):
+        sl = slice(k * per_interval, (k + 1) * per_interval)
+        c = ref.replace(**{f: getattr(ref, f)[sl] for f in ARRAY_FIELDS}).consistency_error()
+        for key in worst:
+            worst[key] = max(worst[key], float(getattr(c, key)))
+    return worst
+
+
+def _metadata(scenario: Scenario) -> ReferenceMetadata:
+    return ReferenceMetadata(
+        scenario=scenario.name, epoch_utc=scenario.epoch_utc,
+        chaser=scenario.chaser_name or "chaser", target=scenario.target_name or "target",
+    )  # fmt: skip
+
+
+def reference_target_orbit(scenario: Scenario) -> TargetOrbit | None:
+    """The target's orbit of a docking or transfer scenario (elements at ``t = 0``)."""
+    if scenario.orbit_elements is None:
+        return None
+    return TargetOrbit(scenario.orbit_elements, 0.0, scenario.mu_m3_s2)
+
+
+def _rhs(ode: Any, X: Arr, U: Arr) -> Arr:
+    """``ode(x, u, p)`` at every column of ``X`` with the matching column of ``U``."""
+    n = X.shape[1]
+    f = ode.map(n)
+    return np.asarray(f(X, U, np.zeros((ode.size1_in(2), n))), dtype=float)
+
+
+def _samples(result: OcpResult, per_interval: int) -> tuple[Arr, Arr, Arr]:
+    t, k = knot_grid(result, per_interval)
+    X = result.sample(t).states
+    return t, X, result.U[:, k]
+
+
+def _cross(a: Arr, b: Arr) -> Arr:
+    return np.cross(a, b)
+
+
+def _mtv(M: Arr, v: Arr) -> Arr:
+    return np.einsum("nji,nj->ni", M, v)
+
+
+def target_attitude_from_docking_result(
+    problem: DockingProblem,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> tuple[Arr, Arr, Arr]:
+    """The target's predicted tumble at the knots of :func:`reference_from_docking_result`.
+
+    Returns ``(t [s], q_wxyz (N, 4) target body -> LVLH, Om (N, 3) inertial rate in target
+    body axes [rad/s])``: the uncontrolled target states of the docking OCP, needed to draw
+    or check the approach relative to the target (e.g. ``arpo animate``).
+    """
+    m = knots_per_interval or scenario.output.knots_per_interval
+    t, X, _ = _samples(result, m)
+    sl = problem.model.slices
+    return t, X[sl["q_t"]].T.copy(), X[sl["Om_t"]].T.copy()
+
+
+def reference_from_docking_result(
+    problem: DockingProblem,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> Reference:
+    """The chaser's reference (``TARGET_LVLH``) of a docking solution (module docstring)."""
+    m = knots_per_interval or scenario.output.knots_per_interval
+    t, X, U = _samples(result, m)
+    sl = problem.model.slices
+    orbit = reference_target_orbit(scenario)
+    if orbit is None:  # pragma: no cover - a docking scenario always has an orbit
+        raise ValueError("a docking reference needs the scenario's orbit")
+    q = X[sl["q_c"]].T
+    q = q / np.linalg.norm(q, axis=1)[:, None]
+    R = quat_to_rot(q)
+    xdot = _rhs(problem.ode, X, U)
+    _, _, _, _, w, w_dot = orbit.kinematics(t)
+    w_B = _mtv(R, w)
+    Om_I, Om_I_dot = X[sl["Om_c"]].T, xdot[sl["Om_c"]].T
+    Om_L = Om_I - w_B
+    Om_L_dot = Om_I_dot + _cross(Om_L, w_B) - _mtv(R, w_dot)
+    nu = _mtv(R, X[sl["v"]].T)
+    nu_dot = _mtv(R, xdot[sl["v"]].T) - _cross(Om_L, nu)
+    return Reference.from_arrays(
+        t, X[sl["rho"]].T, Om_L, nu, q_wxyz=q, Om_dot=Om_L_dot, nu_dot=nu_dot,
+        force=U[0:3].T, moment=U[3:6].T, frame=ReferenceFrame.TARGET_LVLH,
+        target_orbit=orbit, metadata=_metadata(scenario),
+    )  # fmt: skip
+
+
+def reference_from_transfer_result(
+    problem: TransferProblem,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> Reference:
+    """The chaser's reference (``TARGET_LVLH``, LVLH-aligned attitude) of a transfer."""
+    m = knots_per_interval or scenario.output.knots_per_interval
+    t, X, U = _samples(result, m)
+    orbit = reference_target_orbit(scenario)
+    xdot = _rhs(problem.ode, X, U)
+    n = t.size
+    zeros = np.zeros((n, 3))
+    mass = scenario.chaser_mass_kg or 0.0
+    return Reference.from_arrays(
+        t, X[0:3].T, zeros, X[3:6].T, R=np.repeat(np.eye(3)[None], n, axis=0),
+        Om_dot=zeros, nu_dot=xdot[3:6].T, force=mass * U.T, moment=zeros,
+        frame=ReferenceFrame.TARGET_LVLH, target_orbit=orbit, metadata=_metadata(scenario),
+    )  # fmt: skip
+
+
+def reference_from_slew_result(
+    problem: RigidBodySlew,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> Reference:
+    """The spacecraft's attitude reference (``INERTIAL``, zero position) of a slew."""
+    m = knots_per_interval or scenario.output.knots_per_interval
+    t, X, U = _samples(result, m)
+    xdot = _rhs(problem.ode, X, U)
+    q = X[0:4].T
+    q = q / np.linalg.norm(q, axis=1)[:, None]
+    zeros = np.zeros((t.size, 3))
+    return Reference.from_arrays(
+        t, zeros, X[4:7].T, zeros, q_wxyz=q, Om_dot=xdot[4:7].T, nu_dot=zeros, force=zeros,
+        moment=U.T, frame=ReferenceFrame.INERTIAL, metadata=_metadata(scenario),
+    )  # fmt: skip
+
+
+def reference_from_result(
+    problem: DockingProblem | TransferProblem | RigidBodySlew,
+    result: OcpResult,
+    scenario: Scenario,
+    knots_per_interval: int | None = None,
+) -> Reference:
+    """Dispatch on the problem's family."""
+    if isinstance(problem, DockingProblem):
+        return reference_from_docking_result(problem, result, scenario, knots_per_interval)
+    if isinstance(problem, TransferProblem):
+        return reference_from_transfer_result(problem, result, scenario, knots_per_interval)
+    return reference_from_slew_result(problem, result, scenario, knots_per_interval)
+
+
+#: Formats of ``arpo export --to``.
+EXPORT_FORMATS = ("csv", "npz", "oem", "aem")
+
+
+def convert_result(
+    result_dir: str | os.PathLike[str], to: str, out: str | os.PathLike[str]
+) -> Path:
+    """Write the reference saved by ``arpo solve`` in ``result_dir`` as ``to`` into ``out``.
+
+    Reads ``reference.npz`` and ``manifest.json``. ``to`` is one of :data:`EXPORT_FORMATS`;
+    ``oem`` needs a trajectory (not a slew: its reference is attitude only) and ``aem`` an
+    attitude (not a transfer: its attitude is the LVLH-aligned convention, not data); both
+    need the scenario's ``epoch_utc``. Raises ``ExportFormatError`` (no manifest, no
+    reference after a failed solve, a format the reference cannot fill, an unknown format)
+    or ``ModelParameterError`` (no epoch), each one line.
+    """
+    src = Path(result_dir)
+    fmt = str(to).lower()
+    if fmt not in EXPORT_FORMATS:
+        raise ExportFormatError(f"export: --to {to!r} is not one of {', '.join(EXPORT_FORMATS)}")
+    man_path, npz_path = src / "manifest.json", src / "reference.npz"
+    if not man_path.is_file():
+        raise ExportFormatError(f"{src}: no manifest.json: not a folder written by 'arpo solve'")
+    manifest = read_manifest(man_path)
+    if not npz_path.is_file():
+        why = manifest.get("failure") or "reference.npz is missing"
+        raise ExportFormatError(f"{src}: no reference to export (the solve failed: {why})")
+    kind = (manifest.get("scenario") or {}).get("kind")
+    if fmt == "oem" and kind == "slew":
+        raise ExportFormatError(
+            f"{src}: a slew reference is attitude only (no trajectory): export it as aem, "
+            "csv or npz"
+        )
+    if fmt == "aem" and kind == "transfer":
+        raise ExportFormatError(
+            f"{src}: a transfer reference has no attitude of its own (LVLH-aligned by "
+            "convention): export it as oem, csv or npz"
+        )
+    ref = read_npz(npz_path)
+    dest = Path(out)
+    if fmt == "csv":
+        return write_csv(dest, ref)
+    if fmt == "npz":
+        return write_npz(dest, ref)
+    if fmt == "oem":
+        return write_oem(dest, ref)
+    return write_aem(dest, ref)

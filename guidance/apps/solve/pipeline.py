@@ -1,0 +1,466 @@
+"""``arpo solve``: build, solve, verify, export and plot one scenario.
+
+:func:`solve_scenario` runs the phases of a scenario's problem family and prints ONE line
+per phase (what was done, how long it took, the figures that matter):
+
+1. ``build``: the transcribed NLP(s) (:class:`~ocp.problems.DockingProblem`,
+   :class:`~ocp.problems.TransferProblem` or :class:`~ocp.problems.RigidBodySlew`);
+2. ``solve``: every NLP solved (the docking homotopy has several), iterations, cost and
+   its terms, the horizon. A failed solve prints the solver's report on one line (status,
+   iterations, the most violated constraint groups by name and a hint), writes
+   ``manifest.json`` recording the failure and NO reference, and the outcome's
+   :attr:`SolveOutcome.exit_code` is 1;
+3. ``verify``: the optimal controls re-simulated with CVODES between the nodes; every
+   margin (keep-out, approach cone, actuator limits, terminal errors) against the
+   scenario's ``[verification]`` tolerances (exit code 1 if one fails; the files are
+   written anyway so the failure can be inspected);
+4. ``export``: ``reference.npz``, ``reference.csv`` and, with ``[scenario] epoch_utc``,
+   ``chaser.oem`` (docking, transfer) and ``chaser.aem`` (docking, slew);
+5. ``plots``: the PNGs of :mod:`guidance.apps.solve.plots`;
+
+then ``manifest.json`` (scenario, versions, solver statistics, cost breakdown,
+verification margins, files). Every file is written atomically. Outputs of an earlier run
+in the same folder with these names are removed first, so a failed run never leaves an
+old reference behind.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dynamics.errors import ArpoError
+from guidance.apps.solve.export_result import (
+    interval_consistency,
+    reference_from_result,
+    target_attitude_from_docking_result,
+)
+from guidance.io.atomic import atomic_path
+from guidance.io.export import write_aem, write_csv, write_manifest, write_npz, write_oem
+from guidance.reference.trajectory import Reference
+from guidance.scenario import Scenario, ScenarioKind
+from ocp.errors import OcpSolveError
+from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.result import OcpResult
+
+__all__ = ["OUTPUT_NAMES", "Check", "SolveOutcome", "solve_scenario"]
+
+Problem = DockingProblem | TransferProblem | RigidBodySlew
+Progress = Callable[[str], None]
+
+#: File names ``arpo solve`` writes (removed at the start of a run in the same folder).
+OUTPUT_NAMES = (
+    "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
+    "chaser.aem",
+    "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
+    "thrust.png", "slew.png",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Check:
+    """One verification figure against its pass criterion.
+
+    Attributes:
+        value: the measured value (SI, unit in :attr:`unit`).
+        bound: the criterion's bound.
+        kind: ``'margin'`` (pass if ``value >= bound``) or ``'error'`` (pass if
+            ``value <= bound``).
+        unit: the unit of ``value`` and ``bound``.
+    """
+
+    value: float
+    bound: float
+    kind: str
+    unit: str
+
+    @property
+    def ok(self) -> bool:
+        """Whether the criterion holds."""
+        if self.kind == "margin":
+            return self.value >= self.bound
+        return self.value <= self.bound
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-able form for the manifest."""
+        return {"value": self.value, "bound": self.bound, "kind": self.kind, "unit": self.unit,
+                "ok": self.ok}  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class SolveOutcome:
+    """What :func:`solve_scenario` did.
+
+    Attributes:
+        scenario: the scenario solved.
+        problem: the problem object (its NLPs, ``verify``).
+        out_dir: the output folder.
+        success: the (last) NLP converged.
+        verified: every verification check passed (``False`` when not solved).
+        result: the final OCP result (``None`` if the solve raised before returning one).
+        stages: every NLP solve of the run, in order.
+        verification: the problem's verification object (``None`` if not solved).
+        checks: verification figures by name.
+        reference: the exported reference (``None`` if not solved).
+        files: written files by role (``'npz'``, ``'csv'``, ``'oem'``, ``'aem'``,
+            ``'manifest'``, plot names).
+        failure: the solver's one-line failure report, or ``None``.
+        timings: seconds per phase.
+        manifest: the manifest as written.
+    """
+
+    scenario: Scenario
+    problem: Problem
+    out_dir: Path
+    success: bool
+    verified: bool
+    result: OcpResult | None
+    stages: tuple[OcpResult, ...]
+    verification: Any
+    checks: dict[str, Check]
+    reference: Reference | None
+    files: dict[str, Path]
+    failure: str | None
+    timings: dict[str, float]
+    manifest: dict[str, Any] = field(repr=False)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when solved and verified, 1 otherwise (the ``arpo solve`` exit status)."""
+        return 0 if self.success and self.verified else 1
+
+
+# ------------------------------------------------------------------------------ phases
+def build_problem(scenario: Scenario) -> Problem:
+    """The problem object of the scenario's family (transcribes its NLP(s))."""
+    spec: Any = scenario.spec
+    if scenario.kind is ScenarioKind.DOCKING:
+        return DockingProblem(spec, scenario.solver)
+    if scenario.kind is ScenarioKind.TRANSFER:
+        return TransferProblem(spec, scenario.solver)
+    return RigidBodySlew(spec, scenario.solver)
+
+
+def _describe_build(problem: Problem) -> str:
+    tr = problem.nlp.transcription.describe()
+    if isinstance(problem, DockingProblem):
+        extra = " + the minimum-energy homotopy NLP" if problem.homotopy_nlp is not None else ""
+        return f"docking NLP ({tr}, {problem.model.nx} states, 6 controls){extra}"
+    if isinstance(problem, TransferProblem):
+        return f"transfer NLP ({tr}, {problem.spec.model} relative motion)"
+    return f"rigid-body slew NLP ({tr})"
+
+
+def _stage_label(problem: Problem, k: int, n: int) -> str:
+    if isinstance(problem, DockingProblem) and problem.homotopy_nlp is not None and k < n - 1:
+        return "homotopy (minimum energy, fixed T)"
+    return "final" if n > 1 else "NLP"
+
+
+def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
+    parts = []
+    for k, r in enumerate(stages):
+        label = _stage_label(problem, k, len(stages))
+        parts.append(f"{label}: {r.iterations} it, {r.solve_time:.2f} s, T = {r.T:.4g} s"
+                     + ("" if r.success else f" ({r.status})"))  # fmt: skip
+    return "; ".join(parts)
+
+
+def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None]:
+    """Run the solve; ``(result, stages, failure report)``."""
+    try:
+        result = problem.solve(allow_failure=True)
+    except OcpSolveError as exc:
+        stages = tuple(getattr(problem, "last_stages", ()))
+        return (stages[-1] if stages else None), stages, str(exc)
+    stages = tuple(getattr(problem, "last_stages", ())) or (result,)
+    if not result.success:
+        try:
+            result.raise_if_failed()
+        except OcpSolveError as exc:
+            return result, stages, str(exc)
+    return result, stages, None
+
+
+def _limit_check(margin: float, limit: float, tol: float, unit: str) -> Check:
+    return Check(margin, -tol * limit, "margin", unit)
+
+
+def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict[str, Check]:
+    crit = scenario.verification
+    tol = crit.constraint_tolerance
+    spec = problem.spec
+    G = problem.model.geometry_function
+    dist = np.array([float(np.linalg.norm(np.asarray(G(x=v.X[:, k])["d"])))
+                     for k in range(v.X.shape[1])])  # fmt: skip
+    far = dist > crit.capture_radius_m
+    out: dict[str, Check] = {}
+    cons = spec.constraints
+    if cons.keep_out is not None:
+        out["keep_out_margin"] = Check(v.keep_out_margin_m, -tol, "margin", "m")
+    if cons.approach_cone is not None:
+        cone = v.cone_margin_t[far & np.isfinite(v.cone_margin_t)]
+        out["cone_margin"] = Check(float(np.min(cone)) if cone.size else math.inf, -tol,
+                                   "margin", "m")  # fmt: skip
+    act = spec.actuators
+    out["thrust_margin"] = _limit_check(v.thrust_margin_N, float(np.max(act.thrust_max_N)),
+                                        tol, "N")  # fmt: skip
+    out["torque_margin"] = _limit_check(v.torque_margin_Nm, float(np.max(act.torque_max_Nm)),
+                                        tol, "N m")  # fmt: skip
+    out["terminal_position_error"] = Check(v.terminal_position_error_m,
+                                           crit.position_tolerance_m, "error", "m")
+    out["terminal_velocity_error"] = Check(v.terminal_velocity_error_m_s,
+                                           crit.velocity_tolerance_m_s, "error", "m/s")
+    out["terminal_axis_error"] = Check(v.terminal_axis_error_rad, crit.angle_tolerance_rad,
+                                       "error", "rad")  # fmt: skip
+    out["terminal_roll_error"] = Check(v.terminal_roll_error_rad, crit.angle_tolerance_rad,
+                                       "error", "rad")  # fmt: skip
+    return out
+
+
+def _transfer_checks(problem: TransferProblem, v: Any, scenario: Scenario) -> dict[str, Check]:
+    crit = scenario.verification
+    out: dict[str, Check] = {}
+    amax = problem.spec.accel_max_m_s2
+    if amax is not None:
+        mass = scenario.chaser_mass_kg or 1.0
+        out["thrust_margin"] = _limit_check(v.thrust_margin_m_s2 * mass,
+                                            float(np.max(amax)) * mass,
+                                            crit.constraint_tolerance, "N")  # fmt: skip
+    out["terminal_position_error"] = Check(v.terminal_position_error_m,
+                                           crit.position_tolerance_m, "error", "m")
+    out["terminal_velocity_error"] = Check(v.terminal_velocity_error_m_s,
+                                           crit.velocity_tolerance_m_s, "error", "m/s")
+    return out
+
+
+def _slew_checks(problem: RigidBodySlew, v: Any, scenario: Scenario) -> dict[str, Check]:
+    crit = scenario.verification
+    tm = float(np.max(problem.spec.torque_max_Nm))
+    return {
+        "torque_margin": _limit_check(v.torque_margin, tm, crit.constraint_tolerance, "N m"),
+        "terminal_attitude_error": Check(v.attitude_error_rad, crit.angle_tolerance_rad,
+                                         "error", "rad"),
+        "terminal_rate_error": Check(v.rate_error_rad_s, crit.rate_tolerance_rad_s, "error",
+                                     "rad/s"),
+    }  # fmt: skip
+
+
+def _verify(
+    problem: Problem, result: OcpResult, scenario: Scenario
+) -> tuple[Any, dict[str, Check]]:
+    n = scenario.verification.per_interval
+    if isinstance(problem, DockingProblem):
+        v = problem.verify(result, per_interval=n)
+        return v, _docking_checks(problem, v, scenario)
+    if isinstance(problem, TransferProblem):
+        vt = problem.verify(result, per_interval=n)
+        return vt, _transfer_checks(problem, vt, scenario)
+    vs = problem.verify(result, per_interval=n)
+    return vs, _slew_checks(problem, vs, scenario)
+
+
+_LABELS = {
+    "keep_out_margin": "keep-out", "cone_margin": "cone",
+    "thrust_margin": "thrust", "torque_margin": "torque",
+    "terminal_position_error": "terminal position", "terminal_velocity_error": "velocity",
+    "terminal_axis_error": "axis", "terminal_roll_error": "roll",
+    "terminal_attitude_error": "terminal attitude", "terminal_rate_error": "rate",
+}  # fmt: skip
+
+
+def _fmt_check(name: str, c: Check) -> str:
+    value, unit = c.value, c.unit
+    if unit == "rad":
+        value, unit = math.degrees(value), "deg"
+    elif unit == "rad/s":
+        value, unit = math.degrees(value), "deg/s"
+    sign = "+" if c.kind == "margin" and value >= 0 else ""
+    flag = "" if c.ok else " (FAIL)"
+    return f"{_LABELS.get(name, name)} {sign}{value:.3g} {unit}{flag}"
+
+
+def _checks_text(checks: dict[str, Check], scenario: Scenario) -> str:
+    margins = [f for n, c in checks.items() if c.kind == "margin" for f in [_fmt_check(n, c)]]
+    errors = [f for n, c in checks.items() if c.kind == "error" for f in [_fmt_check(n, c)]]
+    cone_note = ""
+    if "cone_margin" in checks:
+        cap = scenario.verification.capture_radius_m
+        cone_note = f" (cone until the ports are {cap:g} m apart)"
+    return f"margins {', '.join(margins)}{cone_note}; errors {', '.join(errors)}"
+
+
+def _stage_stats(problem: Problem, stages: tuple[OcpResult, ...]) -> list[dict[str, Any]]:
+    out = []
+    for k, r in enumerate(stages):
+        worst, val = r.worst_violation
+        out.append({
+            "stage": _stage_label(problem, k, len(stages)), "status": r.status,
+            "success": r.success, "iterations": r.iterations, "solve_time_s": r.solve_time,
+            "horizon_s": r.T, "cost": r.cost, "cost_terms": r.cost_terms,
+            "worst_violation": {"group": worst, "value": val},
+        })  # fmt: skip
+    return out
+
+
+def _clean(out: Path) -> None:
+    for name in OUTPUT_NAMES:
+        p = out / name
+        if p.is_file():
+            p.unlink()
+
+
+def _manifest_head(scenario: Scenario) -> dict[str, Any]:
+    return {
+        "scenario": {
+            "name": scenario.name, "kind": scenario.kind.value,
+            "description": scenario.description, "source": scenario.source,
+            "epoch_utc": scenario.epoch_utc,
+        },
+        "scenario_table": scenario.raw,
+        "solver": {"name": scenario.solver_name, "plugin": scenario.solver.plugin,
+                   "options": dict(scenario.solver.options)},
+    }  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ driver
+def _write_target_attitude(
+    path: Path, problem: Any, result: Any, scenario: Scenario
+) -> Path:
+    """``target_attitude.npz``: ``t_s``, ``q_lvlh_wxyz`` (target body -> LVLH) and
+    ``omega_body_rad_s`` (inertial rate, target axes) at the reference's knots."""
+    t, q, om = target_attitude_from_docking_result(problem, result, scenario)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, t_s=t, q_lvlh_wxyz=q, omega_body_rad_s=om)
+    return path
+
+
+def solve_scenario(
+    scenario: Scenario,
+    out_dir: str | Path,
+    progress: Progress = print,
+    plots: bool | None = None,
+) -> SolveOutcome:
+    """Build, solve, verify, export and plot ``scenario`` into ``out_dir`` (module docstring).
+
+    ``plots`` overrides ``[output] plots``. Returns the :class:`SolveOutcome`; a failed
+    solve does not raise (its report is in :attr:`SolveOutcome.failure` and the manifest).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _clean(out)
+    timings: dict[str, float] = {}
+    files: dict[str, Path] = {}
+    manifest: dict[str, Any] = _manifest_head(scenario)
+
+    t0 = time.perf_counter()
+    problem = build_problem(scenario)
+    timings["build"] = time.perf_counter() - t0
+    progress(f"[build] {_describe_build(problem)}: {timings['build']:.1f} s")
+
+    t0 = time.perf_counter()
+    result, stages, failure = _solve(problem)
+    timings["solve"] = time.perf_counter() - t0
+    manifest["solver_stats"] = _stage_stats(problem, stages)
+    manifest["build_time_s"] = timings["build"]
+
+    def finish(outcome_kw: dict[str, Any]) -> SolveOutcome:
+        manifest["timings_s"] = timings
+        manifest["files"] = {k: p.name for k, p in files.items()}
+        path = out / "manifest.json"
+        doc = write_manifest(path, manifest)
+        files["manifest"] = path
+        return SolveOutcome(scenario=scenario, problem=problem, out_dir=out, files=files,
+                            timings=timings, manifest=doc, stages=stages,
+                            **outcome_kw)  # fmt: skip
+
+    if failure is not None or result is None:
+        report = failure or "the solver returned no result"
+        manifest.update(success=False, verified=False, failure=report)
+        progress(f"[solve] FAILED after {timings['solve']:.1f} s: {report}")
+        oc = finish(dict(success=False, verified=False, result=result, verification=None,
+                         checks={}, reference=None, failure=report))  # fmt: skip
+        progress(f"[done] no reference written; the failure is recorded in "
+                 f"{oc.files['manifest']}")  # fmt: skip
+        return oc
+    iters = sum(r.iterations for r in stages)
+    terms = ", ".join(f"{k} {v:.6g}" for k, v in result.cost_terms.items())
+    detail = f" ({_stages_text(problem, stages)})" if len(stages) > 1 else ""
+    progress(f"[solve] converged in {timings['solve']:.1f} s, {iters} iterations{detail}; "
+             f"cost {result.cost:.6g} [{terms}]; T = {result.T:.5g} s")  # fmt: skip
+    manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
+    manifest["horizon_s"] = result.T
+    manifest["violations"] = result.violations
+
+    t0 = time.perf_counter()
+    verification, checks = _verify(problem, result, scenario)
+    timings["verify"] = time.perf_counter() - t0
+    verified = all(c.ok for c in checks.values())
+    progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "
+             f"{_checks_text(checks, scenario)}: {'PASS' if verified else 'FAIL'} "
+             f"({timings['verify']:.1f} s)")  # fmt: skip
+    manifest["verification"] = {
+        "per_interval": scenario.verification.per_interval,
+        "passed": verified,
+        "checks": {k: c.as_dict() for k, c in checks.items()},
+    }
+
+    t0 = time.perf_counter()
+    ref = reference_from_result(problem, result, scenario)
+    files["npz"] = write_npz(out / "reference.npz", ref)
+    files["csv"] = write_csv(out / "reference.csv", ref)
+    if scenario.kind is ScenarioKind.DOCKING:
+        files["target"] = _write_target_attitude(out / "target_attitude.npz", problem, result,
+                                                 scenario)
+    notes = ""
+    if scenario.output.ccsds and scenario.epoch_utc is not None:
+        if scenario.kind is not ScenarioKind.SLEW:
+            files["oem"] = write_oem(out / "chaser.oem", ref)
+        if scenario.kind is not ScenarioKind.TRANSFER:
+            files["aem"] = write_aem(out / "chaser.aem", ref)
+    elif scenario.output.ccsds:
+        notes = " (no CCSDS files: [scenario] epoch_utc is not set)"
+    timings["export"] = time.perf_counter() - t0
+    cons = ref.consistency_error()
+    manifest["reference"] = {
+        "frame": ref.frame.value, "knots": len(ref), "t_span_s": list(ref.t_span),
+        "knots_per_interval": scenario.output.knots_per_interval,
+        "consistency_within_intervals": interval_consistency(
+            ref, scenario.output.knots_per_interval),
+        "consistency_all_knots": {"Om_rad_s": cons.Om_rad_s, "nu_m_s": cons.nu_m_s,
+                                  "Om_dot_rad_s2": cons.Om_dot_rad_s2,
+                                  "nu_dot_m_s2": cons.nu_dot_m_s2},
+        "consistency_note": "finite-difference residuals of g' = g xi and of xi' at the "
+        "knots (Reference.consistency_error); within an interval (constant control) they "
+        "are O(h^2) truncation, across the control switches O(h x jump)",
+    }  # fmt: skip
+    written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem") if k in files)
+    progress(f"[export] {written}: {len(ref)} knots over {ref.t_span[1]:.4g} s"
+             f"{notes} ({timings['export']:.1f} s)")  # fmt: skip
+
+    if scenario.output.plots if plots is None else plots:
+        from guidance.apps.solve.plots import plot_solution
+
+        t0 = time.perf_counter()
+        try:
+            pngs = plot_solution(problem, result, verification, ref, scenario, out)
+        except (ArpoError, ValueError, RuntimeError) as exc:  # a plot must not lose the run
+            pngs = {}
+            progress(f"[plots] FAILED: {exc}")
+        timings["plots"] = time.perf_counter() - t0
+        files.update(pngs)
+        if pngs:
+            progress(f"[plots] {', '.join(p.name for p in pngs.values())} "
+                     f"({timings['plots']:.1f} s)")  # fmt: skip
+
+    manifest.update(success=True, verified=verified, failure=None)
+    oc = finish(dict(success=True, verified=verified, result=result,
+                     verification=verification, checks=checks, reference=ref, failure=None))
+    progress(f"[done] {oc.files['manifest']}; verified: {'yes' if verified else 'NO'}")
+    return oc

@@ -1,0 +1,368 @@
+"""The docking NMPC as a closed-loop controller: measurement adapter, phases, fallbacks.
+
+:class:`NmpcDockingController` implements the :class:`~guidance.sim.Controller`
+contract around :class:`ocp.problems.docking.nmpc.DockingNmpc`:
+
+* the measurement (:class:`~guidance.plant.RelativeState`: chaser relative to the target in
+  the target's LVLH frame) becomes the NMPC state in the
+  :class:`~ocp.problems.docking.model.DockingModel` layout
+  ``[rho, v, q_c, Om_c, q_t, Om_t]`` (:func:`model_state`; the fields have the same frames);
+* the approach phases and the time-varying goal come from
+  :class:`guidance.control.phases.ApproachScheduler` (hold point, glide slope, docking point);
+* real-time split: after the command of sample ``t`` is decided, the NMPC is prepared for
+  ``t + h`` (shift, target prediction from the measured target propagated one sample,
+  linearisation), so the next :meth:`step` only runs the feedback (its time is the
+  latency, ``feedback_time_s`` in the stats);
+* failure handling, never a NaN or garbage command:
+
+  1. the solve failed or timed out (or the measurement has NaN/inf, when the loop forwards
+     such measurements): the SHIFTED PREVIOUS PLAN is used while it lasts, at most
+     ``FallbackPolicy.max_shifted_steps`` samples (``ControlStatus.FALLBACK_SHIFTED_PLAN``);
+  2. then the stated SAFE fallback (``ControlStatus.FALLBACK_SAFE``): a
+     :class:`~guidance.sim.PDRegulator` towards the hold point
+     ``FallbackPolicy.safe_standoff_m`` out on the target port axis (outside the keep-out
+     zone), or zero command (free drift) when the measurement itself is unusable; the NMPC
+     is re-initialised (cold) every ``retry_every`` samples and takes over again when a
+     solve succeeds;
+
+  every such event is returned with its cause in ``ControlDecision.events``;
+* setup checks (:meth:`reset`): the authority check of
+  :meth:`DockingNmpc.check_reachability` raises ``InfeasibleConfigurationError`` for an
+  impossible configuration (the loop then aborts before the first step, logged) and its
+  warnings become events of the first step; a solve slower than the sample time is
+  reported (``deadline_missed`` stat and an event).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
+from dynamics.rigid_body import RigidBodyParams
+from guidance.control.base import (
+    CONTROL_SIZE,
+    MEASUREMENT_SIZE,
+    ControlDecision,
+    ControlStatus,
+    PDGains,
+    PDRegulator,
+    docking_hold_pose,
+    measurement_is_finite,
+)
+from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
+from guidance.plant.ports import DockingPort
+from guidance.plant.state import RelativeState
+from guidance.plant.truth import TruthPlant
+from ocp.problems.docking.model import DockingModel, RelativeMotionModel
+from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
+from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
+
+__all__ = [
+    "FallbackPolicy",
+    "NmpcDockingController",
+    "docking_model_for_plant",
+    "model_state",
+]
+
+
+
+def model_state(m: RelativeState) -> Arr:
+    """The DockingModel state ``[rho, v, q_c, Om_c, q_t, Om_t]`` (20) of a measurement.
+
+    ``v`` is ``rho_dot`` (rate seen in the rotating LVLH frame), the quaternions are body ->
+    LVLH and the rates inertial in body axes in both conventions, so this is a reordering.
+    """
+    return np.concatenate([
+        np.asarray(m.rho, dtype=float), np.asarray(m.rho_dot, dtype=float),
+        np.asarray(m.q_chaser_to_lvlh, dtype=float), np.asarray(m.Om_chaser, dtype=float),
+        np.asarray(m.q_target_to_lvlh, dtype=float), np.asarray(m.Om_target, dtype=float),
+    ])  # fmt: skip
+
+
+def _port_tuple(p: DockingPort) -> tuple[Arr, Arr, Arr]:
+    return (np.array(p.position_m, dtype=float), np.array(p.axis, dtype=float),
+            np.array(p.roll_reference, dtype=float))  # fmt: skip
+
+
+def docking_model_for_plant(
+    plant: TruthPlant,
+    port_chaser: DockingPort,
+    port_target: DockingPort,
+    translation: RelativeMotionModel = RelativeMotionModel.NONLINEAR,
+) -> DockingModel:
+    """The controller's :class:`DockingModel` for a truth plant: the plant's CONTROLLER mass
+    properties (``config.controller_params()``, i.e. with the configured mismatch), a
+    circular target orbit of the target's current semi-major axis (vis-viva), the ports."""
+    params = plant.config.controller_params()
+    tg = plant.state.target
+    mu = plant.config.central_body.mu
+    r, v = float(np.linalg.norm(tg.b)), float(np.linalg.norm(tg.v))
+    a = 1.0 / (2.0 / r - v * v / mu)
+    return DockingModel(a, 0.0, mu, params.chaser, params.target, _port_tuple(port_chaser),
+                        _port_tuple(port_target), translation)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FallbackPolicy:
+    """What the controller does when the NMPC cannot give a new plan.
+
+    Attributes:
+        max_shifted_steps: samples the shifted previous plan may be used (<= N - 1).
+        retry_every: in the safe fallback, re-initialise the NMPC every this many samples.
+        safe_standoff_m: hold point of the safe PD regulator: chaser port this far out on
+            the target port axis [m] (``None``: the approach plan's hold standoff).
+        safe_gains: PD gains of the safe regulator.
+    """
+
+    max_shifted_steps: int = 10
+    retry_every: int = 5
+    safe_standoff_m: float | None = None
+    safe_gains: PDGains = field(default_factory=lambda: PDGains(0.05, 1.0, 0.3, 1.0))
+
+    def __post_init__(self) -> None:
+        for name in ("max_shifted_steps", "retry_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ModelParameterError(f"FallbackPolicy.{name} = {v!r} must be an int >= 1")
+        if self.safe_standoff_m is not None and not float(self.safe_standoff_m) > 0.0:
+            raise ModelParameterError("FallbackPolicy.safe_standoff_m must be > 0")
+
+
+class NmpcDockingController:
+    """Closed-loop docking controller built on :class:`DockingNmpc` (module docstring).
+
+    Args:
+        nmpc: the NMPC (its sample time is the controller's).
+        port_chaser, port_target: the docking ports (for the safe fallback's hold pose).
+        plan: the approach phases.
+        chaser: the controller's chaser mass properties (for the safe PD regulator).
+        policy: the fallback policy.
+        check_reachability: run the authority check in :meth:`reset`.
+    """
+
+    measurement_size = MEASUREMENT_SIZE
+    control_size = CONTROL_SIZE
+
+    def __init__(
+        self,
+        nmpc: DockingNmpc,
+        port_chaser: DockingPort,
+        port_target: DockingPort,
+        plan: ApproachPlan | None = None,
+        chaser: RigidBodyParams | None = None,
+        policy: FallbackPolicy | None = None,
+        check_reachability: bool = True,
+    ) -> None:
+        if not isinstance(nmpc, DockingNmpc):
+            raise ModelParameterError(f"nmpc must be a DockingNmpc, got {type(nmpc).__name__}")
+        self.nmpc = nmpc
+        self.plan = plan if plan is not None else ApproachPlan()
+        self.policy = policy if policy is not None else FallbackPolicy()
+        cons = nmpc.constraints
+        cone = cons.approach_cone
+        self.scheduler = ApproachScheduler(
+            self.plan, nmpc.model, nmpc.N, nmpc.sample_time_s, cons.keep_out,
+            cone.half_angle_rad if cone is not None else None,
+        )  # fmt: skip
+        standoff = (self.policy.safe_standoff_m if self.policy.safe_standoff_m is not None
+                    else self.plan.hold_standoff_m)  # fmt: skip
+        self.safe = PDRegulator(
+            chaser if chaser is not None else nmpc.model.chaser,
+            docking_hold_pose(port_chaser, port_target, standoff),
+            self.policy.safe_gains, nmpc.model.mean_motion,
+        )  # fmt: skip
+        self.check = check_reachability
+        self._pending: list[str] = []
+        self._failures = 0
+        self._safe_mode = False
+        self._since_retry = 0
+        self.last_solution: NmpcSolution | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def for_plant(
+        cls,
+        plant: TruthPlant,
+        port_chaser: DockingPort,
+        port_target: DockingPort,
+        actuators: ActuatorLimits,
+        constraints: PathConstraints,
+        config: NmpcConfig | None = None,
+        plan: ApproachPlan | None = None,
+        policy: FallbackPolicy | None = None,
+    ) -> NmpcDockingController:
+        """Build the NMPC on :func:`docking_model_for_plant` and wrap it."""
+        model = docking_model_for_plant(plant, port_chaser, port_target)
+        nmpc = DockingNmpc(model, actuators, constraints, config)
+        return cls(nmpc, port_chaser, port_target, plan, model.chaser, policy)
+
+    @property
+    def sample_time(self) -> float:
+        """The NMPC's sample period [s] (its prediction model's interval)."""
+        return self.nmpc.sample_time_s
+
+    @property
+    def phase(self) -> DockingPhase:
+        """Current approach phase."""
+        return self.scheduler.phase
+
+    # ------------------------------------------------------------------ contract
+    def reset(self, t0: float, measurement: RelativeState) -> None:
+        """Check the configuration, initialise the plan (cold solve) and prepare ``t0 + h``.
+
+        Raises:
+            InfeasibleConfigurationError: the authority check failed (see
+                :meth:`DockingNmpc.check_reachability`).
+            ModelParameterError: the first measurement is not finite.
+        """
+        if not measurement_is_finite(measurement):
+            raise ModelParameterError("the first measurement has NaN/inf: cannot initialise")
+        x = model_state(measurement)
+        self._pending = []
+        if self.check:
+            rep = self.nmpc.check_reachability(x, self.plan.hold_standoff_m)
+            self._pending += [f"setup warning: {w}" for w in rep.warnings]
+        self.scheduler.reset()
+        self.nmpc.reset()
+        self._failures = 0
+        self._safe_mode = False
+        self._since_retry = 0
+        sol = self.nmpc.initialize(x, self.scheduler.goal(t0))
+        self.last_solution = sol
+        if not sol.success:
+            self._pending.append(f"cold initialisation failed ({sol.message}); will retry")
+            self._failures = self.policy.max_shifted_steps + 1
+            self._safe_mode = True
+        else:
+            self._pending.append(
+                f"NMPC initialised: {sol.iterations} IPOPT iterations, "
+                f"{sol.solve_time_s * 1e3:.0f} ms; build {self.nmpc.build_time_s:.2f} s"
+            )
+        self._prepare_next(t0, x, sol)
+
+    def _prepare_next(self, t: float, x: Arr, sol: NmpcSolution | None) -> None:
+        h = self.nmpc.sample_time_s
+        xt = None
+        if np.all(np.isfinite(x[13:20])):  # the MEASURED target, propagated one sample
+            xt = self.nmpc.predict_target(x[13:20])[:, 1]
+        elif sol is not None and np.all(np.isfinite(sol.XT[:, 1])):
+            xt = sol.XT[:, 1]  # no measurement: the previous prediction
+        if xt is None:
+            return  # nothing to predict from: the next step prepares itself
+        self.nmpc.prepare(self.scheduler.goal(t + h), xt)
+
+    def step(self, t: float, measurement: RelativeState) -> ControlDecision:
+        """The command for ``[t, t + h)`` (module docstring)."""
+        events, self._pending = self._pending, []
+        x = model_state(measurement)
+        if not np.all(np.isfinite(x)):
+            bad = "measurement has NaN/inf"
+            return self._fallback(t, None, bad, events, None)
+        phase_before = self.scheduler.phase
+        events += self.scheduler.update(t, x)
+        if self.scheduler.phase is not phase_before and self.nmpc.has_plan:
+            # the prepared sample used the old phase's goal: re-prepare without shifting
+            self.nmpc.prepare(self.scheduler.goal(t), x[13:20], shift=False)
+        if self._safe_mode:
+            self._since_retry += 1
+            if self._since_retry < self.policy.retry_every:
+                return self._fallback(t, x, "safe fallback active", events, None)
+            self._since_retry = 0
+            self.nmpc.reset()
+            sol = self.nmpc.initialize(x, self.scheduler.goal(t))
+            if not sol.success:
+                return self._fallback(t, x, f"re-initialisation failed: {sol.message}", events,
+                                      sol)  # fmt: skip
+            events.append(f"NMPC re-initialised after the safe fallback ({sol.iterations} "
+                          "iterations); NMPC in control again")  # fmt: skip
+            self._safe_mode = False
+            self._failures = 0
+        elif not self.nmpc.has_plan:
+            sol = self.nmpc.initialize(x, self.scheduler.goal(t))
+        else:
+            sol = self.nmpc.feedback(x)
+        self.last_solution = sol
+        if not sol.success:
+            return self._fallback(t, x, f"NMPC solve {sol.status.value}: {sol.message}", events,
+                                  sol)  # fmt: skip
+        if self._failures:
+            events.append(f"NMPC solve succeeded again after {self._failures} failed samples")
+        self._failures = 0
+        status = ControlStatus.OK
+        if sol.status is SolveStatus.MAX_ITER:
+            status = ControlStatus.SUBOPTIMAL
+        if sol.deadline_missed:
+            events.append(f"deadline missed: solve {sol.solve_time_s * 1e3:.1f} ms > "
+                          f"{self.nmpc.config.deadline * 1e3:.0f} ms")  # fmt: skip
+        decision = self._decision(sol.u, status, sol, events)
+        self._prepare_next(t, x, sol)
+        return decision
+
+    # ------------------------------------------------------------------ helpers
+    def _decision(
+        self, u: Arr, status: ControlStatus, sol: NmpcSolution | None, events: list[str],
+        extra: dict[str, Any] | None = None,
+    ) -> ControlDecision:
+        stats: dict[str, Any] = sol.stats() if sol is not None else {}
+        stats["phase"] = float(list(DockingPhase).index(self.scheduler.phase))
+        stats["consecutive_failures"] = float(self._failures)
+        stats.update(extra or {})
+        pred = None
+        if sol is not None and sol.success:
+            pred = np.vstack([sol.X[:, : self.nmpc.N], sol.U]).T
+        return ControlDecision(np.asarray(u, dtype=float), status, stats, events, pred)
+
+    def _fallback(
+        self, t: float, x: Arr | None, cause: str, events: list[str],
+        sol: NmpcSolution | None,
+    ) -> ControlDecision:
+        self._failures += 1
+        plan_ok = self.nmpc.has_plan and self._failures <= self.policy.max_shifted_steps and (
+            not self._safe_mode)
+        if plan_ok:
+            plan = self.nmpc.plan
+            U = plan[1] if plan is not None else np.zeros((CONTROL_SIZE, 1))
+            u = np.clip(np.nan_to_num(U[:, 0]), self.nmpc.sf.u_lb[:6], self.nmpc.sf.u_ub[:6])
+            events.append(f"{cause}; using the shifted previous plan (sample "
+                          f"{self._failures} of {self.policy.max_shifted_steps}, plan age "
+                          f"{self.nmpc.plan_age})")  # fmt: skip
+            decision = self._decision(u, ControlStatus.FALLBACK_SHIFTED_PLAN, sol, events,
+                                      {"fallback_plan_age": float(self.nmpc.plan_age)})
+            # keep shifting the plan so the next sample uses (and warm-starts from) it
+            if x is not None:
+                self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s),
+                                  self.nmpc.predict_target(x[13:20])[:, 1])  # fmt: skip
+            else:
+                XT = self.nmpc.plan_target
+                if XT is not None:
+                    self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s), XT[:, 1])
+            return decision
+        if not self._safe_mode:
+            self._safe_mode = True
+            self._since_retry = 0
+            events.append(f"{cause}; shifted plan exhausted: SAFE FALLBACK (PD hold at "
+                          f"{np.round(self.safe.hold.position_m, 2).tolist()} m, target "
+                          "body)")  # fmt: skip
+        elif cause != "safe fallback active":
+            events.append(cause)
+        if x is None:
+            events.append("no usable measurement: zero command (free drift)")
+            return self._decision(np.zeros(CONTROL_SIZE), ControlStatus.FALLBACK_SAFE, None,
+                                  events)  # fmt: skip
+        m = _measurement_of(t, x)
+        pd = self.safe.step(t, m)
+        u = np.clip(np.asarray(pd.u_body), self.nmpc.sf.u_lb[:6], self.nmpc.sf.u_ub[:6])
+        if not np.all(np.isfinite(u)):
+            u = np.zeros(CONTROL_SIZE)
+            events.append("safe PD command not finite: zero command (free drift)")
+        return self._decision(u, ControlStatus.FALLBACK_SAFE, None, events,
+                              {k: float(v) for k, v in pd.stats.items()})
+
+
+def _measurement_of(t: float, x: Arr) -> RelativeState:
+    return RelativeState(float(t), x[0:3], x[3:6], x[6:10], x[13:17], x[10:13], x[17:20])
+

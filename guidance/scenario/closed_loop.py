@@ -1,0 +1,571 @@
+"""The ``[closed_loop]`` table of a docking scenario: truth plant, sensors, controller, criteria.
+
+``arpo nmpc`` and ``arpo track`` fly a docking scenario in closed loop on the truth plant
+(:mod:`guidance.plant`). Everything the scenario's OCP tables do not say lives in an
+optional ``[closed_loop]`` table and its sub-tables (every key has a default, so a docking
+scenario without the table runs too):
+
+* ``[closed_loop]``: sample time, simulated duration, the truth plant's gravity;
+* ``[closed_loop.sensors]``: relative-navigation noise and bias, seed
+  (:class:`~guidance.plant.SensorModel`);
+* ``[closed_loop.actuators]``: minimum impulse bits and thrust misalignment on top of the
+  ``[actuators]`` limits (:class:`~guidance.plant.ActuatorModel`);
+* ``[closed_loop.mismatch]``: the controllers' mass-property errors
+  (:class:`~guidance.plant.ModelMismatch`);
+* ``[closed_loop.success]``: the docking mechanism's capture envelope, checked on the TRUE
+  port errors (:class:`~guidance.sim.DockingSuccessCriteria`);
+* ``[closed_loop.safety]``: the truth safety monitor (keep-out sphere of ``[keep_out]`` with
+  an approach corridor, range limit; :class:`~guidance.sim.SafetyMonitor`);
+* ``[closed_loop.nmpc]``: the NMPC
+  (:class:`~ocp.problems.docking.nmpc.NmpcConfig`) and its approach plan
+  (:class:`~guidance.control.phases.ApproachPlan`);
+* ``[closed_loop.track]``: the OCP-reference tracker (:class:`~guidance.control.SE3Tracker`).
+
+:func:`closed_loop_config` reads and validates it into a :class:`ClosedLoopConfig` (SI);
+every error is one :class:`~dynamics.errors.ScenarioError` naming the file and the key
+(``file.toml: [closed_loop.sensors] position_sigma_m[0] = -1 is out of range ...``),
+including the cross-checks the loader cannot do (a hold point inside the keep-out zone, a
+sample time shorter than one impulse bit, a range limit inside the starting distance).
+The same :class:`~guidance.scenario.schema.Section` objects generate the
+``[closed_loop]`` part of ``docs/scenario-schema.md``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dynamics.errors import ArpoError, ScenarioError
+from dynamics.gravity import GravityModel
+from guidance.control.base import docking_hold_pose
+from guidance.control.phases import ApproachPlan
+from guidance.control.se3_tracker import SE3TrackerGains, TranslationErrorFrame
+from guidance.plant import (
+    ActuatorModel,
+    DockingPort,
+    InitialConditions,
+    ModelMismatch,
+    SensorModel,
+)
+from guidance.scenario import Scenario, ScenarioKind
+from guidance.scenario.schema import Key, KeyType, Section, read_section
+from guidance.sim.safety import ApproachCone as SafetyCone
+from guidance.sim.safety import SafetyMonitor
+from guidance.sim.success import DockingSuccessCriteria
+from ocp.problems import DockingSpec
+from ocp.problems.docking.nmpc import NmpcConfig, NmpcMode, RtiFeedback
+
+__all__ = [
+    "CLOSED_LOOP_DOC",
+    "CLOSED_LOOP_SECTIONS",
+    "ClosedLoopConfig",
+    "NmpcSettings",
+    "TrackSettings",
+    "closed_loop_config",
+    "hold_standoff_for",
+    "with_closed_loop_values",
+]
+
+DEG = math.pi / 180.0
+F, I, C, V = KeyType.FLOAT, KeyType.INT, KeyType.CHOICE, KeyType.VECTOR
+
+#: Clearance factor of the automatic NMPC hold point: its chaser CM sits at this multiple
+#: of the (inflated) keep-out level, i.e. ~10 % outside the NLP's keep-out surface.
+AUTO_HOLD_CLEARANCE = 1.1
+
+CLOSED_LOOP = Section(
+    "closed_loop",
+    (
+        Key("sample_time_s", F, "controller sample period (zero-order hold on the plant)",
+            "s", default=1.0, minimum=0.0, exclusive_minimum=True),
+        Key("duration_s", F, "simulated time limit: the run times out if not docked by then",
+            "s", default=600.0, minimum=0.0, exclusive_minimum=True),
+        Key("truth_gravity", C, "gravity of the truth plant on both bodies (equations.md §3)",
+            default="full_body_j2", choices=tuple(g.value for g in GravityModel)),
+    ),
+    "Closed-loop runs of the docking (`arpo nmpc`, `arpo track`, `arpo campaign`) on the "
+    "truth plant (two rigid bodies in inertial space, CVODES). Optional: every key of every "
+    "`[closed_loop.*]` table has a default.",
+    required=False,
+)
+
+CL_SENSORS = Section(
+    "closed_loop.sensors",
+    (
+        Key("position_sigma_m", V, "relative position noise (1 sigma), LVLH, one value or "
+            "x, y, z", "m", default=0.0, minimum=0.0, sizes=(1, 3)),
+        Key("position_bias_m", V, "relative position bias, LVLH", "m", default=0.0,
+            sizes=(1, 3)),
+        Key("velocity_sigma_m_s", V, "relative velocity noise (1 sigma), LVLH", "m/s",
+            default=0.0, minimum=0.0, sizes=(1, 3)),
+        Key("velocity_bias_m_s", V, "relative velocity bias, LVLH", "m/s", default=0.0,
+            sizes=(1, 3)),
+        Key("attitude_sigma_deg", V, "attitude noise (1 sigma, rotation vector in the body "
+            "frame) of the chaser and the target", "deg", DEG, default=0.0, minimum=0.0,
+            sizes=(1, 3)),
+        Key("attitude_bias_deg", V, "attitude bias (rotation vector, body frame)", "deg", DEG,
+            default=0.0, sizes=(1, 3)),
+        Key("rate_sigma_deg_s", V, "body-rate noise (1 sigma) of the chaser and the target",
+            "deg/s", DEG, default=0.0, minimum=0.0, sizes=(1, 3)),
+        Key("rate_bias_deg_s", V, "body-rate bias", "deg/s", DEG, default=0.0, sizes=(1, 3)),
+        Key("seed", I, "seed of the noise generator (`--seed` and campaigns override it)",
+            default=0, minimum=0),
+    ),
+    "Relative-navigation sensor (`guidance.plant.SensorModel`): Gaussian noise plus a "
+    "constant bias on every measured quantity; the default is a perfect sensor.",
+    required=False,
+)
+
+CL_ACTUATORS = Section(
+    "closed_loop.actuators",
+    (
+        Key("min_impulse_bit_Ns", F, "thruster minimum impulse bit, per body axis (none: "
+            "any impulse)", "N s", default=None, minimum=0.0, exclusive_minimum=True),
+        Key("min_angular_impulse_bit_Nms", F, "minimum angular impulse, per body axis",
+            "N m s", default=None, minimum=0.0, exclusive_minimum=True),
+        Key("min_impulse_rule", C, "a sub-bit impulse is dropped, or rounded to 0 or one bit",
+            default="drop", choices=("drop", "round")),
+        Key("force_misalignment_deg", V, "rotation vector from the commanded to the produced "
+            "force, body frame", "deg", DEG, default=[0.0, 0.0, 0.0], sizes=(3,)),
+        Key("thrust_lever_arm_m", V, "offset of the thrust line from the centre of mass, body "
+            "frame (parasitic moment)", "m", default=[0.0, 0.0, 0.0], sizes=(3,)),
+    ),
+    "Truth actuator effects on top of the `[actuators]` saturation limits "
+    "(`guidance.plant.ActuatorModel`).",
+    required=False,
+)
+
+CL_MISMATCH = Section(
+    "closed_loop.mismatch",
+    (
+        Key("chaser_mass_factor", F, "controller's chaser mass / true mass", default=1.0,
+            minimum=0.0, exclusive_minimum=True),
+        Key("chaser_inertia_factor", V, "controller's chaser inertia factor(s): one, or per "
+            "body axis", default=1.0, minimum=0.0, exclusive_minimum=True, sizes=(1, 3)),
+        Key("target_mass_factor", F, "controller's target mass / true mass", default=1.0,
+            minimum=0.0, exclusive_minimum=True),
+        Key("target_inertia_factor", V, "controller's target inertia factor(s) (the tumble "
+            "prediction uses them)", default=1.0, minimum=0.0, exclusive_minimum=True,
+            sizes=(1, 3)),
+    ),
+    "Model mismatch (`guidance.plant.ModelMismatch`): the plant integrates the true mass "
+    "properties of `[chaser]`/`[target]`, the controllers see these factors applied "
+    "(`J_ctrl = S J S`, `S = diag(sqrt(f))`).",
+    required=False,
+)
+
+CL_SUCCESS = Section(
+    "closed_loop.success",
+    (
+        Key("max_position_error_m", F, "port-to-port distance", "m", default=0.05,
+            minimum=0.0, exclusive_minimum=True),
+        Key("max_relative_speed_m_s", F, "port closing speed seen from the target", "m/s",
+            default=0.03, minimum=0.0, exclusive_minimum=True),
+        Key("max_axis_misalignment_deg", F, "angle between the chaser port axis and the "
+            "reversed target port axis", "deg", DEG, default=3.0, minimum=0.0, maximum=180.0,
+            exclusive_minimum=True),
+        Key("max_roll_error_deg", F, "roll about the target port axis", "deg", DEG,
+            default=3.0, minimum=0.0, maximum=180.0, exclusive_minimum=True),
+        Key("max_angular_rate_deg_s", F, "chaser rate relative to the target", "deg/s", DEG,
+            default=1.0, minimum=0.0, exclusive_minimum=True),
+        Key("dwell_time_s", F, "how long every criterion must hold", "s", default=3.0,
+            minimum=0.0),
+    ),
+    "Docking success (`guidance.sim.DockingSuccessCriteria`), evaluated on the TRUE "
+    "port-to-port errors at every sample: docked once every limit held for the dwell time.",
+    required=False,
+)
+
+CL_SAFETY = Section(
+    "closed_loop.safety",
+    (
+        Key("keep_out", KeyType.BOOL, "abort when the chaser's CM enters the `[keep_out]` "
+            "sphere outside the corridor (an ellipsoid counts as its largest semi-axis)",
+            default=True),
+        Key("corridor_half_angle_deg", F, "half-angle of the approach corridor (apex at the "
+            "target port, about its axis) inside which the keep-out sphere may be entered",
+            "deg", DEG, default=30.0, minimum=0.0, maximum=90.0, exclusive_minimum=True),
+        Key("max_range_m", F, "abort beyond this distance between the centres of mass (none: "
+            "unlimited)", "m", default=500.0, minimum=0.0, exclusive_minimum=True),
+    ),
+    "Truth safety monitor (`guidance.sim.SafetyMonitor`): a violation ends the run "
+    "(`safety_abort`).",
+    required=False,
+)
+
+CL_NMPC = Section(
+    "closed_loop.nmpc",
+    (
+        Key("N", I, "horizon intervals (of `[closed_loop] sample_time_s` each)", default=40,
+            minimum=2),
+        Key("mode", C, "per-sample solve: real-time iteration, SQP to convergence, "
+            "warm-started IPOPT or fatrop", default="rti",
+            choices=tuple(m.value for m in NmpcMode)),
+        Key("rti_feedback", C, "RTI feedback: the QP at the measured state, or the "
+            "Riccati sensitivity of the QP prepared for the predicted state", default="qp",
+            choices=tuple(f.value for f in RtiFeedback)),
+        Key("n_substeps", I, "RK4 steps per interval of the prediction model", default=1,
+            minimum=1, maximum=4),
+        Key("hold_standoff_m", F, "hold point: chaser port this far out on the target port "
+            "axis (none: just outside the keep-out zone)", "m", default=None, minimum=0.0,
+            exclusive_minimum=True),
+        Key("approach_speed_m_s", F, "glide-slope closing speed from the hold point", "m/s",
+            default=0.05, minimum=0.0, exclusive_minimum=True),
+        Key("deadline_s", F, "solve-time budget per sample (none: the sample time)", "s",
+            default=None, minimum=0.0, exclusive_minimum=True),
+    ),
+    "The NMPC of `arpo nmpc` (`guidance.control.nmpc.NmpcDockingController`, "
+    "`ocp.problems.docking.nmpc.NmpcConfig`, `guidance.control.phases.ApproachPlan`): "
+    "hold point outside the keep-out "
+    "zone, then a glide slope inside the approach cone; built on the mismatched mass "
+    "properties.",
+    required=False,
+)
+
+CL_TRACK = Section(
+    "closed_loop.track",
+    (
+        Key("ocp_limit_fraction", F, "the OCP of `arpo track` is solved with this fraction of "
+            "the `[actuators]` limits (the rest is the feedback's margin)", default=0.8,
+            minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        Key("position_frequency_rad_s", F, "translational natural frequency of the tracker",
+            "rad/s", default=0.3, minimum=0.0, exclusive_minimum=True),
+        Key("position_damping", F, "translational damping ratio", default=1.0, minimum=0.0,
+            exclusive_minimum=True),
+        Key("attitude_frequency_rad_s", F, "rotational natural frequency", "rad/s",
+            default=0.5, minimum=0.0, exclusive_minimum=True),
+        Key("attitude_damping", F, "rotational damping ratio", default=1.0, minimum=0.0,
+            exclusive_minimum=True),
+        Key("translation_frame", C, "frame in which the position error obeys the linear law",
+            default="reference_body", choices=tuple(f.value for f in TranslationErrorFrame)),
+    ),
+    "The tracker of `arpo track` (`guidance.control.SE3Tracker`): it follows the solved "
+    "docking reference, then holds the docked pose on the measured target.",
+    required=False,
+)
+
+#: Every section of the ``[closed_loop]`` table, in documentation order.
+CLOSED_LOOP_SECTIONS: tuple[Section, ...] = (
+    CLOSED_LOOP, CL_SENSORS, CL_ACTUATORS, CL_MISMATCH, CL_SUCCESS, CL_SAFETY, CL_NMPC,
+    CL_TRACK,
+)  # fmt: skip
+
+#: Introduction of the ``[closed_loop]`` part of ``docs/scenario-schema.md``.
+CLOSED_LOOP_DOC = (
+    "Docking scenarios may carry a `[closed_loop]` table for the closed-loop commands "
+    "`arpo nmpc SCENARIO --out DIR` (the NMPC on the truth plant) and `arpo track SCENARIO "
+    "--out DIR` (solve the OCP, then track its reference with the SE(3) tracker). `arpo solve` "
+    "ignores it. The initial states, ports, actuator limits, keep-out zone and approach cone "
+    "come from the tables above. A run folder holds the closed-loop log (`steps.csv`, "
+    "`events.jsonl`, `snapshot.npz`, `manifest.json`), `summary.json` (the metrics) and PNG "
+    "plots; `arpo animate DIR` animates it."
+)
+
+_SUBS = {s.name.split(".", 1)[1]: s for s in CLOSED_LOOP_SECTIONS if "." in s.name}
+
+
+# ------------------------------------------------------------------------------ config
+@dataclass(frozen=True)
+class NmpcSettings:
+    """``[closed_loop.nmpc]`` as objects.
+
+    Attributes:
+        config: the NMPC configuration (sample time = ``[closed_loop] sample_time_s``).
+        plan: the approach plan (hold standoff resolved).
+    """
+
+    config: NmpcConfig
+    plan: ApproachPlan
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """``[closed_loop.track]`` as objects.
+
+    Attributes:
+        ocp_limit_fraction: the OCP's actuator limits as a fraction of the true ones.
+        gains: SE(3) tracker gains (natural frequencies and damping).
+        translation_frame: the tracker's translational error frame.
+    """
+
+    ocp_limit_fraction: float
+    gains: SE3TrackerGains
+    translation_frame: TranslationErrorFrame
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopConfig:
+    """A docking scenario's closed loop, validated (SI; module docstring).
+
+    Attributes:
+        sample_time_s: controller sample period [s].
+        duration_s: simulated time limit [s].
+        gravity: the truth plant's gravity model.
+        sensors: the sensor model (its seed from the file).
+        actuators: the truth actuator model (limits of ``[actuators]`` + effects).
+        mismatch: the controllers' mass-property factors.
+        success: docking success criteria.
+        safety: the truth safety monitor (``None``: no check).
+        nmpc: NMPC settings.
+        track: tracker settings.
+        ports: ``(chaser port, target port)`` in their body frames.
+        initial: the plant's initial conditions (``[orbit]``, ``[chaser]``, ``[target]``).
+        table: the ``[closed_loop]`` table as given (for the manifest).
+    """
+
+    sample_time_s: float
+    duration_s: float
+    gravity: GravityModel
+    sensors: SensorModel
+    actuators: ActuatorModel
+    mismatch: ModelMismatch
+    success: DockingSuccessCriteria
+    safety: SafetyMonitor | None
+    nmpc: NmpcSettings
+    track: TrackSettings
+    ports: tuple[DockingPort, DockingPort]
+    initial: InitialConditions
+    table: Mapping[str, Any]
+
+    def with_seed(self, seed: int | None) -> ClosedLoopConfig:
+        """The same configuration with the sensor seed replaced (``None``: unchanged)."""
+        if seed is None:
+            return self
+        from dataclasses import replace
+
+        try:
+            sensors = replace(self.sensors, seed=seed)
+        except ArpoError as exc:
+            raise ScenarioError(f"seed = {seed!r}: {exc}") from exc
+        return replace(self, sensors=sensors)
+
+
+def _loc(source: str, where: str) -> str:
+    return f"{source}: {where}" if source else where
+
+
+def _ports(spec: DockingSpec) -> tuple[DockingPort, DockingPort]:
+    pc, pt = spec.chaser_port, spec.target_port
+    return (DockingPort(pc.position_m, pc.axis, pc.roll_reference, "chaser port"),
+            DockingPort(pt.position_m, pt.axis, pt.roll_reference, "target port"))  # fmt: skip
+
+
+def _keep_out_level(spec: DockingSpec, standoff_m: float) -> float:
+    """Keep-out level ``sqrt(sum (c_i / s_i)^2)`` of the NMPC hold point's chaser CM ``c``
+    (target body frame; the docked attitude), ``inf`` without a keep-out zone."""
+    ko = spec.constraints.keep_out
+    if ko is None:
+        return math.inf
+    pc, pt = _ports(spec)
+    c = np.asarray(docking_hold_pose(pc, pt, standoff_m).position_m)
+    return float(np.sqrt(np.sum((c / np.asarray(ko.semi_axes_m)) ** 2)))
+
+
+def hold_standoff_for(spec: DockingSpec) -> float:
+    """The automatic NMPC hold standoff [m]: the smallest multiple of 0.1 m (>= 1 m) that puts
+    the hold point's chaser CM at :data:`AUTO_HOLD_CLEARANCE` times the NLP's inflated
+    keep-out surface (1 m without a keep-out zone)."""
+    ko = spec.constraints.keep_out
+    if ko is None:
+        return 1.0
+    need = (1.0 + ko.margin_fraction) * AUTO_HOLD_CLEARANCE
+    s = 1.0
+    for _ in range(10_000):
+        if _keep_out_level(spec, s) >= need:
+            return round(s, 1)
+        s += 0.1
+    raise ScenarioError(  # pragma: no cover - a keep-out zone of kilometres
+        "[closed_loop.nmpc] hold_standoff_m: no hold point within 1 km clears the keep-out "
+        "zone; give hold_standoff_m"
+    )
+
+
+def _check_subtables(table: Mapping[str, Any], source: str) -> None:
+    for key, value in table.items():
+        if isinstance(value, Mapping) and key not in _SUBS:
+            hint = difflib.get_close_matches(key, list(_SUBS), n=1, cutoff=0.5)
+            extra = f"; did you mean [closed_loop.{hint[0]}]?" if hint else ""
+            raise ScenarioError(
+                f"{_loc(source, '[closed_loop]')}: unknown table {key!r}{extra} (valid: "
+                f"{', '.join(f'[closed_loop.{s}]' for s in _SUBS)})"
+            )
+
+
+def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
+    """Read and validate the ``[closed_loop]`` table of a docking ``scenario`` (module
+    docstring).
+
+    Raises:
+        ScenarioError: not a docking scenario, or a bad value (one line naming the file and
+            the ``[closed_loop.*] key``).
+    """
+    source = scenario.source
+    if scenario.kind is not ScenarioKind.DOCKING or not isinstance(scenario.spec, DockingSpec):
+        raise ScenarioError(
+            f"{_loc(source, '[scenario] kind')} = {scenario.kind.value!r}: closed-loop runs "
+            "need a docking scenario (kind = \"docking\")"
+        )
+    spec = scenario.spec
+    table = scenario.raw.get("closed_loop")
+    if table is None:
+        table = {}
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"{_loc(source, '[closed_loop]')} must be a table")
+    _check_subtables(table, source)
+    top = read_section(table, CLOSED_LOOP, source)
+    sub = {name: read_section(table.get(name), s, source) for name, s in _SUBS.items()}
+    dt, duration = top["sample_time_s"], top["duration_s"]
+    if dt > duration:
+        raise ScenarioError(
+            f"{_loc(source, '[closed_loop] sample_time_s')} = {dt:g} s is longer than "
+            f"duration_s = {duration:g} s"
+        )
+
+    def at(where: str) -> Any:
+        return _Reraise(source, where)
+
+    se = sub["sensors"]
+    with at("[closed_loop.sensors]"):
+        sensors = SensorModel(
+            se["position_sigma_m"], se["position_bias_m"], se["velocity_sigma_m_s"],
+            se["velocity_bias_m_s"], se["attitude_sigma_deg"], se["attitude_bias_deg"],
+            se["rate_sigma_deg_s"], se["rate_bias_deg_s"], se["seed"],
+        )  # fmt: skip
+    ac = sub["actuators"]
+    lim = spec.actuators
+    per_axis_f = str(getattr(lim.thrust_limit, "value", lim.thrust_limit)) == "per_axis"
+    per_axis_t = str(getattr(lim.torque_limit, "value", lim.torque_limit)) == "per_axis"
+    thrust = np.asarray(lim.thrust_max_N, dtype=float)
+    torque = np.asarray(lim.torque_max_Nm, dtype=float)
+    with at("[closed_loop.actuators]"):
+        actuators = ActuatorModel(
+            force_max_N=thrust if per_axis_f else None,
+            torque_max_Nm=torque if per_axis_t else None,
+            force_norm_max_N=None if per_axis_f else float(thrust.reshape(-1)[0]),
+            torque_norm_max_Nm=None if per_axis_t else float(torque.reshape(-1)[0]),
+            min_impulse_bit_Ns=ac["min_impulse_bit_Ns"],
+            min_angular_impulse_bit_Nms=ac["min_angular_impulse_bit_Nms"],
+            min_impulse_rule=ac["min_impulse_rule"],
+            force_misalignment_rad=ac["force_misalignment_deg"],
+            thrust_lever_arm_m=ac["thrust_lever_arm_m"],
+        )  # fmt: skip
+    for key in ("min_impulse_bit_Ns", "min_angular_impulse_bit_Nms"):
+        if ac[key] is not None:
+            with at(f"[closed_loop.actuators] {key}"):
+                actuators.apply(np.zeros(6), dt)  # one bit must fit in a sample at the limit
+    mi = sub["mismatch"]
+    with at("[closed_loop.mismatch]"):
+        mismatch = ModelMismatch(mi["chaser_mass_factor"], mi["chaser_inertia_factor"],
+                                 mi["target_mass_factor"], mi["target_inertia_factor"])
+        mismatch.controller_params(spec.chaser, spec.target)  # inertia triangle inequality
+    su = sub["success"]
+    success = DockingSuccessCriteria(
+        su["max_position_error_m"], su["max_relative_speed_m_s"],
+        su["max_axis_misalignment_deg"], su["max_roll_error_deg"],
+        su["max_angular_rate_deg_s"], su["dwell_time_s"],
+    )  # fmt: skip
+    ports = _ports(spec)
+    sa = sub["safety"]
+    ko = spec.constraints.keep_out
+    radius = float(np.max(ko.semi_axes_m)) if (ko is not None and sa["keep_out"]) else None
+    rng = sa["max_range_m"]
+    sep = float(np.linalg.norm(spec.chaser_state.position_lvlh_m))
+    if rng is not None and rng <= sep:
+        raise ScenarioError(
+            f"{_loc(source, '[closed_loop.safety] max_range_m')} = {rng:g} m is not beyond the "
+            f"initial separation {sep:.6g} m ([chaser] position_lvlh_m)"
+        )
+    if radius is not None and rng is not None and rng <= radius:
+        raise ScenarioError(
+            f"{_loc(source, '[closed_loop.safety] max_range_m')} = {rng:g} m must exceed the "
+            f"keep-out radius {radius:g} m"
+        )
+    safety = None
+    if radius is not None or rng is not None:
+        cone = SafetyCone.from_port(ports[1], sa["corridor_half_angle_deg"])
+        safety = SafetyMonitor(radius, cone if radius is not None else None, rng)
+    nm = sub["nmpc"]
+    standoff = nm["hold_standoff_m"] if nm["hold_standoff_m"] is not None else (
+        hold_standoff_for(spec))
+    if ko is not None:
+        level = _keep_out_level(spec, standoff)
+        if level <= 1.0 + ko.margin_fraction:
+            raise ScenarioError(
+                f"{_loc(source, '[closed_loop.nmpc] hold_standoff_m')} = {standoff:g} m puts "
+                f"the hold point inside the keep-out zone (level {level:.3g} <= "
+                f"{1.0 + ko.margin_fraction:g} of [keep_out], inflated by margin_fraction); "
+                f"use at least {hold_standoff_for(spec):g} m or omit it (automatic)"
+            )
+    with at("[closed_loop.nmpc]"):
+        nmpc = NmpcSettings(
+            NmpcConfig(N=nm["N"], sample_time_s=dt, n_substeps=nm["n_substeps"],
+                       mode=NmpcMode(nm["mode"]), rti_feedback=RtiFeedback(nm["rti_feedback"]),
+                       deadline_s=nm["deadline_s"]),
+            ApproachPlan(hold_standoff_m=standoff, approach_speed_m_s=nm["approach_speed_m_s"]),
+        )  # fmt: skip
+    tr = sub["track"]
+    track = TrackSettings(
+        tr["ocp_limit_fraction"],
+        SE3TrackerGains.from_natural_frequencies(
+            tr["position_frequency_rad_s"], tr["position_damping"],
+            tr["attitude_frequency_rad_s"], tr["attitude_damping"]),
+        TranslationErrorFrame(tr["translation_frame"]),
+    )  # fmt: skip
+    if scenario.orbit_elements is None:  # pragma: no cover - docking scenarios have an orbit
+        raise ScenarioError(f"{_loc(source, '[orbit]')} is missing")
+    cs, ts = spec.chaser_state, spec.target_state
+    initial = InitialConditions(
+        scenario.orbit_elements, cs.position_lvlh_m, cs.velocity_lvlh_m_s, cs.q_lvlh_wxyz,
+        cs.omega_body_rad_s, ts.q_lvlh_wxyz, ts.omega_body_rad_s,
+    )  # fmt: skip
+    return ClosedLoopConfig(
+        sample_time_s=dt, duration_s=duration, gravity=GravityModel(top["truth_gravity"]),
+        sensors=sensors, actuators=actuators, mismatch=mismatch, success=success,
+        safety=safety, nmpc=nmpc, track=track, ports=ports, initial=initial,
+        table=dict(table),
+    )  # fmt: skip
+
+
+def with_closed_loop_values(scenario: Scenario, values: Mapping[str, Any]) -> Scenario:
+    """``scenario`` with ``[closed_loop]`` entries replaced: keys are dotted paths below the
+    table (``"nmpc.mode"``, ``"duration_s"``), values in the file's units. Validated again
+    (the loader, then :func:`closed_loop_config`: errors name the key)."""
+    import copy
+
+    from guidance.scenario import scenario_from_dict
+
+    raw = copy.deepcopy(scenario.raw)
+    table = raw.setdefault("closed_loop", {})
+    for key, value in values.items():
+        *parents, last = key.split(".")
+        node = table
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f"[closed_loop] {key}: {part!r} is not a table")
+        node[last] = value
+    out = scenario_from_dict(raw, scenario.source)
+    closed_loop_config(out)
+    return out
+
+
+class _Reraise:
+    """Context manager: a constructor's ``ArpoError``/``ValueError`` becomes a
+    ``ScenarioError`` naming the TOML table or key."""
+
+    def __init__(self, source: str, where: str) -> None:
+        self.source, self.where = source, where
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, tp: Any, exc: BaseException | None, tb: Any) -> None:
+        if exc is None or isinstance(exc, ScenarioError):
+            return
+        if isinstance(exc, ArpoError | ValueError):
+            raise ScenarioError(f"{_loc(self.source, self.where)}: {exc}") from exc

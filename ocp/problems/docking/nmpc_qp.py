@@ -1,0 +1,467 @@
+"""The NMPC's NLP and its Gauss-Newton QP (real-time iteration), built once.
+
+Layout (stage order, what HPIPM's and fatrop's structure detection need), ``k = 0 .. N-1``::
+
+    w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]
+    g = [gap_0, c_0, gap_1, c_1, ..., gap_{N-1}, c_{N-1}],   gap_k = x_{k+1} - F(x_k, u_k)
+
+The initial state is imposed through the bounds of ``x_0`` (``lbx = ubx = x_meas``), so
+the NLP and the QP have the same constraint rows and the same multipliers. The NLP
+parameter is ``P = [weights; vec(P_nodes)]`` (:mod:`ocp.problems.docking.nmpc_stage`).
+
+Real-time iteration (Diehl, Bock, Schloeder 2005; Gros et al. 2020): the QP in the step
+``dw`` at a linearisation point ``w`` is
+
+    min  1/2 dw' H dw + g' dw
+    s.t. dx_{k+1} - A_k dx_k - B_k du_k = F(x_k, u_k) - x_{k+1}
+         c_lb - c_k <= C_k [dx_k; du_k] <= c_ub - c_k
+         u_lb - u_k <= du_k <= u_ub - u_k,     dx_0 = x_meas - x_0
+
+with the Gauss-Newton Hessian ``H = blockdiag(J_k' J_k, J_N' J_N)`` of the least-squares
+residuals (positive semi-definite by construction, no constraint curvature) and
+``g = J' r + dl/du``. Everything but ``dx_0`` is known before the measurement arrives:
+:meth:`GaussNewtonQp.prepare` linearises (one call of a mapped stage function and of an
+assembly function), :meth:`GaussNewtonQp.feedback` sets the ``dx_0`` bounds and solves
+the QP with HPIPM (Frison & Diehl 2020) through ``casadi.conic``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from dynamics.hints import Arr
+from ocp.errors import OcpDefinitionError
+from ocp.problems.docking.nmpc_stage import N_PER_NODE, NX, NmpcWeights, StageFunctions
+from ocp.rhc.jit import CompiledFunction, JitOptions, compile_function
+
+
+@dataclass(frozen=True)
+class NlpLayout:
+    """Indices of the stage blocks in ``w`` and ``g``.
+
+    Attributes:
+        N, nx, nu, nc: horizon and stage sizes.
+        nw, ng, npar: lengths of ``w``, ``g`` and ``P``.
+    """
+
+    N: int
+    nx: int
+    nu: int
+    nc: int
+
+    @property
+    def nz(self) -> int:
+        """``nx + nu``: one stage's variables."""
+        return self.nx + self.nu
+
+    @property
+    def nw(self) -> int:
+        """Length of ``w``."""
+        return self.N * self.nz + self.nx
+
+    @property
+    def ng(self) -> int:
+        """Length of ``g``."""
+        return self.N * (self.nx + self.nc)
+
+    @property
+    def npar(self) -> int:
+        """Length of ``P``."""
+        return NmpcWeights.size() + N_PER_NODE * (self.N + 1)
+
+    def x_index(self, k: int) -> slice:
+        """Slice of ``x_k`` in ``w``."""
+        return slice(k * self.nz, k * self.nz + self.nx)
+
+    def u_index(self, k: int) -> slice:
+        """Slice of ``u_k`` in ``w``."""
+        return slice(k * self.nz + self.nx, (k + 1) * self.nz)
+
+    def split(self, w: Arr) -> tuple[Arr, Arr]:
+        """``(X (nx, N+1), U (nu, N))`` from ``w``."""
+        w = np.asarray(w, dtype=float).reshape(-1)
+        stages = w[: self.N * self.nz].reshape(self.N, self.nz).T
+        X = np.column_stack([stages[: self.nx], w[self.N * self.nz :]])
+        return X, stages[self.nx :]
+
+    def join(self, X: Arr, U: Arr) -> Arr:
+        """Inverse of :meth:`split`."""
+        stages = np.vstack([X[:, : self.N], U]).T.reshape(-1)
+        return np.concatenate([stages, X[:, self.N]])
+
+    def shift_w(self, w: Arr, x_last: Arr) -> Arr:
+        """Stage blocks moved one stage earlier; the last control repeated, ``x_N = x_last``."""
+        out = np.empty_like(w)
+        nz, N = self.nz, self.N
+        out[: (N - 1) * nz] = w[nz : N * nz]
+        out[(N - 1) * nz : (N - 1) * nz + self.nx] = w[N * nz :]
+        out[(N - 1) * nz + self.nx : N * nz] = w[(N - 1) * nz + self.nx : N * nz]
+        out[N * nz :] = x_last
+        return out
+
+    def shift_lam_x(self, lam: Arr) -> Arr:
+        """Bound multipliers shifted like ``w`` (the last node's repeated)."""
+        return self.shift_w(lam, lam[self.N * self.nz :])
+
+    def shift_lam_g(self, lam: Arr) -> Arr:
+        """Constraint multipliers moved one stage earlier; the last stage's repeated."""
+        m = self.nx + self.nc
+        out = np.empty_like(lam)
+        out[: -m] = lam[m:]
+        out[-m:] = lam[-m:]
+        return out
+
+
+def nlp_layout(sf: StageFunctions, N: int) -> NlpLayout:
+    """The layout of the NLP built from ``sf``."""
+    return NlpLayout(N=int(N), nx=NX, nu=sf.nu, nc=sf.nc)
+
+
+def build_nlp(sf: StageFunctions, lay: NlpLayout) -> dict[str, ca.SX]:
+    """The NLP ``{'x': w, 'p': P, 'f': J, 'g': g}`` in SX (module docstring)."""
+    w = ca.SX.sym("w", lay.nw)
+    P = ca.SX.sym("P", lay.npar)
+    nwt = NmpcWeights.size()
+    wts = P[:nwt]
+    Pn = ca.reshape(P[nwt:], N_PER_NODE, lay.N + 1)
+    J = ca.SX(0)
+    g: list[ca.SX] = []
+    for k in range(lay.N):
+        xk = w[lay.x_index(k)]
+        uk = w[lay.u_index(k)]
+        xn, c, r, lin = sf.stage(xk, uk, Pn[:, k], Pn[:, k + 1], wts)
+        J = J + 0.5 * ca.sumsqr(r) + lin
+        g.append(w[lay.x_index(k + 1)] - xn)
+        g.append(c)
+    rN = sf.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts)
+    J = J + 0.5 * ca.sumsqr(rN)
+    return {"x": w, "p": P, "f": J, "g": ca.vertcat(*g)}
+
+
+def gauss_newton_hessian(sf: StageFunctions, lay: NlpLayout, nlp: dict[str, ca.SX]) -> ca.Function:
+    """Gauss-Newton Hessian of the Lagrangian for ``nlpsol``'s ``hess_lag`` option:
+    ``lam_f J_r' J_r`` (upper triangle; ``J_r`` the Jacobian of all stacked least-squares
+    residuals; the constraint curvature and the residual curvature are dropped). Positive
+    semi-definite, and ~40x cheaper to evaluate than the exact SX Hessian of this NLP."""
+    w, P = nlp["x"], nlp["p"]
+    nwt = NmpcWeights.size()
+    Pn = ca.reshape(P[nwt:], N_PER_NODE, lay.N + 1)
+    wts = P[:nwt]
+    rs = [sf.stage(w[lay.x_index(k)], w[lay.u_index(k)], Pn[:, k], Pn[:, k + 1], wts)[2]
+          for k in range(lay.N)]  # fmt: skip
+    rs.append(sf.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts))
+    J = ca.jacobian(ca.vertcat(*rs), w)
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", lay.ng)
+    H = lam_f * ca.triu(ca.mtimes(J.T, J))
+    return ca.Function("nlp_hess_l", [w, P, lam_f, lam_g], [H],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
+
+
+def nlp_bounds(sf: StageFunctions, lay: NlpLayout) -> tuple[Arr, Arr, Arr, Arr]:
+    """``(lbx, ubx, lbg, ubg)``; ``x_0``'s bounds are set per solve."""
+    lbx = np.full(lay.nw, -np.inf)
+    ubx = np.full(lay.nw, np.inf)
+    for k in range(lay.N):
+        lbx[lay.u_index(k)] = sf.u_lb
+        ubx[lay.u_index(k)] = sf.u_ub
+    stage_lb = np.concatenate([np.zeros(lay.nx), sf.c_lb])
+    stage_ub = np.concatenate([np.zeros(lay.nx), sf.c_ub])
+    return lbx, ubx, np.tile(stage_lb, lay.N), np.tile(stage_ub, lay.N)
+
+
+def stage_linearisation(sf: StageFunctions) -> tuple[ca.Function, ca.Function]:
+    """``stage_lin(x, u, p, p_next, w) -> (x_next, A, B, c, Cx, Cu, H, h, f)`` and
+    ``terminal_lin(x, p, w) -> (H_N, h_N, f_N)``: dense Jacobians and the Gauss-Newton
+    Hessian / gradient of one stage (``H = J'J``, ``h = J'r + dl/dz``, ``z = [x; u]``)."""
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", sf.nu)
+    p = ca.SX.sym("p", N_PER_NODE)
+    p1 = ca.SX.sym("p_next", N_PER_NODE)
+    w = ca.SX.sym("w", NmpcWeights.size())
+    z = ca.vertcat(x, u)
+    xn, c, r, lin = sf.stage(x, u, p, p1, w)
+    Jr = ca.jacobian(r, z)
+    H = ca.densify(ca.mtimes(Jr.T, Jr))
+    h = ca.densify(ca.mtimes(Jr.T, r) + ca.gradient(lin, z))
+    f = 0.5 * ca.sumsqr(r) + lin
+    outs = [xn, ca.densify(ca.jacobian(xn, x)), ca.densify(ca.jacobian(xn, u)), c,
+            ca.densify(ca.jacobian(c, x)), ca.densify(ca.jacobian(c, u)), H, h, f]
+    stage_lin = ca.Function("nmpc_stage_lin", [x, u, p, p1, w], outs,
+                            ["x", "u", "p", "p_next", "w"],
+                            ["x_next", "A", "B", "c", "Cx", "Cu", "H", "h", "f"])  # fmt: skip
+    rN = sf.terminal(x, p, w)
+    JN = ca.jacobian(rN, x)
+    term_lin = ca.Function(
+        "nmpc_terminal_lin", [x, p, w],
+        [ca.densify(ca.mtimes(JN.T, JN)), ca.densify(ca.mtimes(JN.T, rN)), 0.5 * ca.sumsqr(rN)],
+        ["x", "p", "w"], ["H", "h", "f"],
+    )  # fmt: skip
+    return stage_lin, term_lin
+
+
+def _assembly(sf: StageFunctions, lay: NlpLayout) -> ca.Function:
+    """SX data movement: per-stage blocks -> sparse QP matrices and bounds."""
+    N, nx, nu, nc, nz = lay.N, lay.nx, lay.nu, lay.nc, lay.nz
+    Xn = ca.SX.sym("Xn", nx, N)
+    A = ca.SX.sym("A", nx, nx * N)
+    B = ca.SX.sym("B", nx, nu * N)
+    C = ca.SX.sym("C", nc, N)
+    Cx = ca.SX.sym("Cx", nc, nx * N)
+    Cu = ca.SX.sym("Cu", nc, nu * N)
+    Hs = ca.SX.sym("Hs", nz, nz * N)
+    hs = ca.SX.sym("hs", nz, N)
+    HN = ca.SX.sym("HN", nx, nx)
+    hN = ca.SX.sym("hN", nx)
+    w = ca.SX.sym("w", lay.nw)
+    H = ca.diagcat(*[Hs[:, k * nz : (k + 1) * nz] for k in range(N)], HN)
+    g = ca.vertcat(*[hs[:, k] for k in range(N)], hN)
+    Aq = ca.SX(lay.ng, lay.nw)
+    lba: list[ca.SX] = []
+    uba: list[ca.SX] = []
+    eye = ca.SX(ca.DM.eye(nx))
+    for k in range(N):
+        r0 = k * (nx + nc)
+        xs, us, xs1 = lay.x_index(k), lay.u_index(k), lay.x_index(k + 1)
+        Aq[r0 : r0 + nx, xs] = -A[:, k * nx : (k + 1) * nx]
+        Aq[r0 : r0 + nx, us] = -B[:, k * nu : (k + 1) * nu]
+        Aq[r0 : r0 + nx, xs1] = eye
+        gap = Xn[:, k] - w[xs1]
+        lba.append(gap)
+        uba.append(gap)
+        if nc:
+            Aq[r0 + nx : r0 + nx + nc, xs] = Cx[:, k * nx : (k + 1) * nx]
+            Aq[r0 + nx : r0 + nx + nc, us] = Cu[:, k * nu : (k + 1) * nu]
+            lba.append(ca.DM(sf.c_lb) - C[:, k])
+            uba.append(ca.DM(sf.c_ub) - C[:, k])
+    lbx = ca.SX(-ca.inf * ca.DM.ones(lay.nw))
+    ubx = ca.SX(ca.inf * ca.DM.ones(lay.nw))
+    for k in range(N):
+        us = lay.u_index(k)
+        lbx[us] = ca.DM(sf.u_lb) - w[us]
+        ubx[us] = ca.DM(sf.u_ub) - w[us]
+    ins = [Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, w]
+    names = ["Xn", "As", "Bs", "Cs", "Cxs", "Cus", "Hs", "hs", "HN", "hN", "w"]
+    return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba),
+                                                 lbx, ubx],
+                       names, ["H", "g", "A", "lba", "uba", "lbx", "ubx"])  # fmt: skip
+
+
+@dataclass(eq=False)
+class QpData:
+    """A prepared QP (CasADi DMs, passed to the solver without conversion)."""
+
+    H: ca.DM
+    g: ca.DM
+    A: ca.DM
+    lba: ca.DM
+    uba: ca.DM
+    lbx: Arr
+    ubx: Arr
+    cost: float
+    w: Arr
+    blocks: tuple[Arr, Arr, Arr, Arr] | None = None
+
+
+def riccati_gains(
+    blocks: tuple[Arr, Arr, Arr, Arr], nx: int, free: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """Feedback gains ``K_k`` (``du_k = K_k dx_k``) of the QP's equality-constrained part:
+    the discrete Riccati recursion (Bellman's principle on the LQ problem of the Gauss-Newton
+    QP) with the inputs marked not ``free`` (``(N, nu)``: at an active bound) held fixed.
+
+    This is the first-order sensitivity of the QP solution with respect to the initial
+    state, with the active set frozen (the tangential predictor of Diehl et al. 2005,
+    Zavala & Biegler 2009), exact while the active set does not change.
+
+    Returns ``K`` of shape ``(N, nu, nx)`` (zero rows for the fixed inputs).
+    """
+    A, B, Hs, P = blocks
+    N, nu = B.shape[0], B.shape[2]
+    K = np.zeros((N, nu, nx))
+    P = 0.5 * (P + P.T)
+    for k in range(N - 1, -1, -1):
+        f = np.nonzero(free[k])[0]
+        Q, S, R = Hs[k][:nx, :nx], Hs[k][nx:, :nx], Hs[k][nx:, nx:]
+        Ak = A[k]
+        PA = P @ Ak
+        if f.size:
+            Bf = B[k][:, f]
+            M = R[np.ix_(f, f)] + Bf.T @ P @ Bf + 1e-9 * np.eye(f.size)
+            G = S[f] + Bf.T @ PA
+            Kf = -np.linalg.solve(M, G)
+            K[k][f] = Kf
+            P = Q + Ak.T @ PA + G.T @ Kf
+        else:
+            P = Q + Ak.T @ PA
+        P = 0.5 * (P + P.T)
+    return K
+
+
+@dataclass(frozen=True)
+class QpSolution:
+    """One QP solve.
+
+    Attributes:
+        dw: the step; lam_x, lam_a: multipliers of the bounds and rows.
+        success: the QP solver's verdict; status: its return status text.
+        iterations: interior-point iterations; time_s: wall time of the solver call [s].
+        objective: QP objective at ``dw``.
+    """
+
+    dw: Arr
+    lam_x: Arr
+    lam_a: Arr
+    success: bool
+    status: str
+    iterations: int
+    time_s: float
+    objective: float
+
+
+#: HPIPM settings: 'speed_abs' mode (absolute tolerances, no residual recomputation) and
+#: moderate tolerances; the RTI only needs a step accurate to the linearisation error.
+HPIPM_DEFAULTS: dict[str, Any] = {
+    "mode": "speed_abs",
+    "iter_max": 40,
+    "res_g_max": 1e-6,
+    "res_b_max": 1e-7,
+    "res_d_max": 1e-7,
+    "res_m_max": 1e-7,
+}
+
+
+class GaussNewtonQp:
+    """Preparation (linearise, assemble) and feedback (solve) of the RTI QP.
+
+    Args:
+        sf: stage functions; lay: layout.
+        hpipm_options: overrides of :data:`HPIPM_DEFAULTS` (HPIPM's own option names).
+        jit: compile the stage linearisation (cached by hash) when given.
+
+    Attributes:
+        build_time_s: build time (JIT compilation included) [s].
+        compiled: the compiled stage functions (empty without JIT).
+    """
+
+    def __init__(
+        self,
+        sf: StageFunctions,
+        lay: NlpLayout,
+        hpipm_options: dict[str, Any] | None = None,
+        jit: JitOptions | None = None,
+    ) -> None:
+        t0 = time.perf_counter()
+        self.sf, self.lay = sf, lay
+        stage_lin, term_lin = stage_linearisation(sf)
+        self.compiled: tuple[CompiledFunction, ...] = ()
+        if jit is not None:
+            cs = compile_function(stage_lin, jit)
+            ct = compile_function(term_lin, jit)
+            self.compiled = (cs, ct)
+            stage_lin, term_lin = cs.function, ct.function
+        N, nwt = lay.N, NmpcWeights.size()
+        wv = ca.MX.sym("w", lay.nw)
+        P = ca.MX.sym("P", lay.npar)
+        wts = P[:nwt]
+        Pn = ca.reshape(P[nwt:], N_PER_NODE, N + 1)
+        stages = ca.reshape(wv[: N * lay.nz], lay.nz, N)
+        Xs, Us = stages[: lay.nx, :], stages[lay.nx :, :]
+        xN = wv[N * lay.nz :]
+        lin = stage_lin.map(N)(Xs, Us, Pn[:, :N], Pn[:, 1:], ca.repmat(wts, 1, N))
+        tl = term_lin(xN, Pn[:, N], wts)
+        asm = _assembly(sf, lay)
+        out = asm(lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7], tl[0], tl[1],
+                  wv)  # fmt: skip
+        cost = ca.sum2(lin[8]) + tl[2]
+        self.prepare_fn = ca.Function("nmpc_prepare", [wv, P], [*out, cost],
+                                      ["w", "P"], ["H", "g", "A", "lba", "uba", "lbx", "ubx",
+                                                   "cost"])  # fmt: skip
+        # the same plus the per-stage blocks, for the Riccati sensitivity (riccati_gains)
+        self.prepare_blocks_fn = ca.Function(
+            "nmpc_prepare_blocks", [wv, P], [*out, cost, lin[1], lin[2], lin[6], tl[0]],
+        )  # fmt: skip
+        Hsp = asm.sparsity_out(0)
+        Asp = asm.sparsity_out(2)
+        opts = dict(HPIPM_DEFAULTS)
+        opts.update(hpipm_options or {})
+        try:
+            self.qp = ca.conic("nmpc_qp", "hpipm", {"h": Hsp, "a": Asp},
+                               {"error_on_fail": False, "hpipm": opts})  # fmt: skip
+        except RuntimeError as exc:
+            raise OcpDefinitionError(
+                f"building the HPIPM QP solver failed: {str(exc).strip().splitlines()[-1]}"
+            ) from exc
+        self.build_time_s = time.perf_counter() - t0
+
+    def prepare(self, w: Arr, P: Arr, blocks: bool = False) -> QpData:
+        """Linearise at ``w`` (before the measurement is known); ``blocks`` also returns the
+        per-stage ``A_k``, ``B_k``, Hessian blocks (for :func:`riccati_gains`)."""
+        if not blocks:
+            H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
+            return QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
+                          np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
+        H, g, A, lba, uba, lbx, ubx, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
+        lay = self.lay
+        N, nx, nu, nz = lay.N, lay.nx, lay.nu, lay.nz
+        data = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
+                      float(cost), w)  # fmt: skip
+        data.blocks = (
+            np.asarray(Ab).reshape(nx, N, nx).transpose(1, 0, 2),
+            np.asarray(Bb).reshape(nx, N, nu).transpose(1, 0, 2),
+            np.asarray(Hb).reshape(nz, N, nz).transpose(1, 0, 2),
+            np.asarray(HN),
+        )
+        return data
+
+    def feedback(
+        self, data: QpData, x0: Arr, lam_x0: Arr | None = None, lam_a0: Arr | None = None
+    ) -> QpSolution:
+        """Solve the prepared QP with ``dx_0 = x0 - x_0``."""
+        d0 = np.asarray(x0, dtype=float) - data.w[: self.lay.nx]
+        lbx, ubx = data.lbx, data.ubx
+        lbx[: self.lay.nx] = d0
+        ubx[: self.lay.nx] = d0
+        args: dict[str, Any] = {"h": data.H, "g": data.g, "a": data.A, "lba": data.lba,
+                                "uba": data.uba, "lbx": lbx, "ubx": ubx}  # fmt: skip
+        if lam_x0 is not None:
+            args["lam_x0"] = lam_x0
+        if lam_a0 is not None:
+            args["lam_a0"] = lam_a0
+        t0 = time.perf_counter()
+        sol = self.qp(**args)
+        dt = time.perf_counter() - t0
+        st = self.qp.stats()
+        dw = np.array(sol["x"]).reshape(-1)
+        ok = bool(st.get("success", False)) and bool(np.all(np.isfinite(dw)))
+        return QpSolution(
+            dw=dw,
+            lam_x=np.array(sol["lam_x"]).reshape(-1),
+            lam_a=np.array(sol["lam_a"]).reshape(-1),
+            success=ok,
+            status=str(st.get("return_status", "unknown")),
+            iterations=int(st.get("iter_count", -1)),
+            time_s=dt,
+            objective=float(sol["cost"]),
+        )
+
+
+__all__ = [
+    "GaussNewtonQp",
+    "HPIPM_DEFAULTS",
+    "NlpLayout",
+    "QpData",
+    "QpSolution",
+    "build_nlp",
+    "gauss_newton_hessian",
+    "nlp_bounds",
+    "nlp_layout",
+    "riccati_gains",
+    "stage_linearisation",
+]

@@ -1,0 +1,370 @@
+"""Stage functions of the docking NMPC: one interval of the receding-horizon OCP.
+
+The docking NMPC (:mod:`ocp.problems.docking.nmpc`) is built from the pieces of one stage ``k`` of a
+multiple-shooting transcription (Bock & Plitt 1984) on a uniform grid of ``N`` intervals of
+length ``h`` (the controller's sample period):
+
+* the chaser state ``x_k`` (13) = ``[rho, v, q_c, Om_c]`` of
+  :class:`~ocp.problems.docking.model.DockingModel` (LVLH of the target; quaternion chaser
+  body -> LVLH; inertial body rates);
+* the stage control ``u_k = [F (3) N, tau (3) N m, s (n_s)]``: body-fixed thrust and torque
+  held over the interval, and one slack per soft constraint (keep-out, approach cone);
+* per-node parameters ``p_k`` (:data:`PER_NODE_LAYOUT`): the target's predicted attitude and
+  rate, the goal standoff ``s_goal`` [m] of the chaser port along the target port axis and
+  its rate [m/s], and the 0/1 switches of the keep-out and of the cone at that node.
+
+The target is uncontrolled and its tumble does not depend on the chaser, so it is not a
+decision variable: :attr:`StageFunctions.target_prediction` propagates the measured target
+state over the horizon once per sample (RK4, ``target_substeps`` steps per interval) and the
+result enters the NLP as per-node parameters. The QP of a real-time iteration then has
+13 states per stage instead of 20 (the Riccati recursion costs ``(nx + nu)^3`` per stage).
+
+Stage ``k`` returns
+
+* ``x_next = F(x_k, F_k, tau_k)``: RK4 (``n_substeps`` steps) of the chaser part of
+  :meth:`DockingModel.ode` (the dynamics of the chaser do not depend on the target);
+* ``c_k`` (>= 0): the soft constraints at node ``k + 1``, evaluated on ``x_next`` so that
+  every node ``1 .. N`` is constrained with the slack of the interval that leads to it
+  (stage structure kept: ``c_k`` depends on ``x_k, u_k`` only)::
+
+      keep-out:  on * (level(rho) - 1) + (1 - on) + s_ko    >= 0
+      cone:      on * cone(a_t, d + delta a_t) / 1 m + (1 - on) + s_cone >= 0
+
+  with ``level`` = :func:`ocp.problems.docking.keep_out_level` (>= 1 outside the inflated
+  ellipsoid) and ``cone`` = :func:`ocp.problems.docking.cone_expression` evaluated with its
+  apex moved ``delta`` = ``cone_apex_offset_m`` behind the target port (so that the docking
+  point ``d = 0`` itself is strictly inside and can be regulated to); plus ``|F|^2 / F_max^2
+  <= 1`` for a norm thrust limit (hard: it involves the control only);
+* the least-squares residual ``r_k`` (cost ``1/2 |r_k|^2``)::
+
+      r_k = [sqrt(w_p) h(e_p) e_p, sqrt(w_v) e_v, sqrt(w_a) att_err, sqrt(w_w) rate_err,
+             sqrt(w_F) F / F_max, sqrt(w_tau) tau / tau_max, sqrt(w_s2) s]
+
+  with the port error in the TARGET BODY frame ``e_p = R_t^T d - s_goal a_t`` [m] (``d =
+  P_c - P_t``, ``a_t`` the target port axis in target axes), its rate seen from the target
+  ``e_v = R_t^T d' - w_t x (R_t^T d) - s_goal' a_t`` [m/s] (``w_t`` the target's rate w.r.t.
+  LVLH), the docking attitude error (vector part of ``q*^-1 q_t^-1 q_c``) and the rate error
+  ``R_c Om_c - R_t Om_t`` [rad/s] (:meth:`DockingModel.geometry`);
+* the exact L1 penalty ``l_k = rho_ko s_ko + rho_cone s_cone`` (linear in the slacks).
+
+The terminal residual ``r_N`` has the first four blocks with the terminal weights.
+All weights are one global NLP parameter vector (:class:`NmpcWeights`), so they can be
+re-tuned between solves without rebuilding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import casadi as ca
+import numpy as np
+
+from dynamics.hints import Arr
+from dynamics.integrators import rk_integrator
+from dynamics.quaternion import quat_to_rot
+from ocp.errors import OcpDefinitionError
+from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.problem import cone_expression, keep_out_level
+from ocp.problems.docking.spec import ActuatorLimits, LimitKind, PathConstraints
+
+#: (name, size) of the per-node parameter column ``p_k``.
+PER_NODE_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("q_t", 4), ("Om_t", 3), ("standoff", 1), ("standoff_rate", 1),
+    ("keep_out_active", 1), ("cone_active", 1),
+)  # fmt: skip
+
+#: Length of ``p_k``.
+N_PER_NODE = sum(n for _, n in PER_NODE_LAYOUT)
+#: Number of chaser states (``rho, v, q_c, Om_c``).
+NX = 13
+#: Number of physical controls (``F, tau``).
+NU_PHYS = 6
+#: Slice of the target state ``[q_t, Om_t]`` inside the DockingModel state.
+TARGET_SLICE = slice(13, 20)
+
+
+@dataclass(frozen=True)
+class NmpcWeights:
+    """Weights of the NMPC's least-squares cost (module docstring); all >= 0.
+
+    Units: ``position`` per m^2 of port error, ``velocity`` per (m/s)^2, ``attitude`` per
+    unit of the quaternion vector part squared (``~ (angle / 2)^2``), ``rate`` per
+    (rad/s)^2; ``position_huber_m`` = ``L`` makes the stage position cost pseudo-Huber,
+    ``w_p |e|^2 L / sqrt(L^2 + |e|^2)`` (quadratic within ``L``, linear beyond: far from the
+    goal the plan cruises at a bounded speed instead of saturating the thrusters; 0 turns
+    it off), ``thrust`` / ``torque`` per unit of the normalised control squared. The
+    ``terminal_*`` weights act on node ``N``. ``keep_out_l1`` / ``cone_l1`` are the exact
+    penalties on the slacks (they must exceed the constraint multipliers for the soft
+    constraint to hold exactly when it can), ``*_l2`` small quadratic terms that keep the
+    QP's Hessian positive definite in the slacks.
+    """
+
+    position: float = 1.0
+    position_huber_m: float = 5.0
+    velocity: float = 20.0
+    attitude: float = 20.0
+    rate: float = 200.0
+    thrust: float = 0.5
+    torque: float = 0.5
+    terminal_position: float = 20.0
+    terminal_velocity: float = 200.0
+    terminal_attitude: float = 200.0
+    terminal_rate: float = 2000.0
+    keep_out_l1: float = 1.0e3
+    keep_out_l2: float = 1.0e2
+    cone_l1: float = 1.0e3
+    cone_l2: float = 1.0e2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = float(getattr(self, f.name))
+            if not math.isfinite(v) or v < 0.0:
+                raise OcpDefinitionError(
+                    f"NmpcWeights.{f.name} = {getattr(self, f.name)!r} is invalid: it must be "
+                    "finite and >= 0"
+                )
+            object.__setattr__(self, f.name, v)
+
+    def vector(self) -> Arr:
+        """The weights in field order (the NLP parameter ``weights``)."""
+        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
+
+    @classmethod
+    def size(cls) -> int:
+        """Number of weights."""
+        return len(fields(cls))
+
+
+_W = {f.name: i for i, f in enumerate(fields(NmpcWeights))}
+
+
+@dataclass(frozen=True, eq=False)
+class StageFunctions:
+    """The SX functions of one stage and of the terminal node (module docstring).
+
+    Attributes:
+        stage: ``stage(x, u, p, p_next, w) -> (x_next, c, r, l)``.
+        terminal: ``terminal(x, p, w) -> r_N``.
+        chaser_step: ``chaser_step(x, u) -> x_next`` (the RK map alone, for shifting).
+        target_prediction: ``target_prediction(xt0) -> XT (7, N + 1)`` of the target state
+            ``[q_t, Om_t]`` on the nodes.
+        margins: ``margins(x, p) -> (keep_out_m, cone_m)`` at a node: radial distance of the
+            chaser CM outside the TRUE keep-out zone [m] and signed distance of the chaser
+            port inside the TRUE approach cone [m] (``+inf`` without the constraint).
+        nu: stage control size ``6 + n_s``; ns: number of slacks; nc: constraint rows;
+        nr: stage residual size; nr_terminal: terminal residual size.
+        soft_names: names of the soft constraints, in slack order.
+        c_lb, c_ub: bounds of ``c``.
+        u_lb, u_ub: bounds of ``u`` (thrust/torque limits, slacks >= 0).
+    """
+
+    stage: ca.Function
+    terminal: ca.Function
+    chaser_step: ca.Function
+    target_prediction: ca.Function
+    margins: ca.Function
+    nu: int
+    ns: int
+    nc: int
+    nr: int
+    nr_terminal: int
+    soft_names: tuple[str, ...]
+    c_lb: Arr
+    c_ub: Arr
+    u_lb: Arr
+    u_ub: Arr
+
+
+def _chaser_ode(model: DockingModel) -> ca.Function:
+    """The chaser part of ``model.ode()`` (checked independent of the target state)."""
+    ode = model.ode()
+    xc = ca.SX.sym("x", NX)
+    xt = ca.SX.sym("xt", 7)
+    u = ca.SX.sym("u", NU_PHYS)
+    xdot = ode(ca.vertcat(xc, xt), u, ca.SX(0, 1))
+    xd = xdot[:NX]
+    if ca.depends_on(xd, xt):
+        raise OcpDefinitionError(
+            "the chaser dynamics of this DockingModel depend on the target state; the NMPC "
+            "predicts the target outside the NLP and needs them decoupled"
+        )
+    return ca.Function("chaser_ode", [xc, u, ca.SX(0, 1)], [xd], ["x", "u", "p"], ["xdot"])
+
+
+def _target_ode(model: DockingModel) -> ca.Function:
+    ode = model.ode()
+    xc = ca.SX.sym("x", NX)
+    xt = ca.SX.sym("x", 7)
+    xdot = ode(ca.vertcat(xc, xt), ca.SX.zeros(NU_PHYS), ca.SX(0, 1))[TARGET_SLICE]
+    xdot = ca.substitute(xdot, xc, ca.SX.zeros(NX))
+    return ca.Function("target_ode", [xt, ca.SX(0, 1), ca.SX(0, 1)], [xdot],
+                       ["x", "u", "p"], ["xdot"])  # fmt: skip
+
+
+def build_stage_functions(
+    model: DockingModel,
+    actuators: ActuatorLimits,
+    constraints: PathConstraints,
+    N: int,
+    dt: float,
+    n_substeps: int,
+    target_substeps: int,
+    cone_apex_offset_m: float,
+) -> StageFunctions:
+    """Build the stage, terminal, shift, target-prediction and margin functions.
+
+    Raises:
+        OcpDefinitionError: an eccentric orbit (the NMPC uses a circular target orbit), or a
+            model whose chaser dynamics depend on the target.
+    """
+    if model.eccentric:
+        raise OcpDefinitionError(
+            f"the docking NMPC supports circular target orbits only (eccentricity "
+            f"{model.eccentricity:g}); use a circular DockingModel"
+        )
+    ko, cone = constraints.keep_out, constraints.approach_cone
+    soft_names = tuple(n for n, c in (("keep_out", ko), ("approach_cone", cone)) if c is not None)
+    ns = len(soft_names)
+    nu = NU_PHYS + ns
+    Fm = np.asarray(actuators.thrust_max_N, dtype=float)
+    Tm = np.asarray(actuators.torque_max_Nm, dtype=float)
+
+    step = rk_integrator("chaser_rk4", _chaser_ode(model), float(dt), int(n_substeps))
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", nu)
+    p = ca.SX.sym("p", N_PER_NODE)
+    p1 = ca.SX.sym("p_next", N_PER_NODE)
+    w = ca.SX.sym("w", NmpcWeights.size())
+    F, tau, s = u[0:3], u[3:6], u[6:]
+    x_next = step(x0=x, u=u[:NU_PHYS], p=ca.SX(0, 1))["xf"]
+
+    sl = model.slices
+    a_t_body = ca.DM(model.target_port[1])
+
+    def node(xc: ca.SX, pk: ca.SX) -> dict[str, ca.SX]:
+        return model.geometry(ca.vertcat(xc, pk[0:7]))
+
+    def errors(xc: ca.SX, pk: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        geo = node(xc, pk)
+        Rt = quat_to_rot(pk[0:4])
+        w_L = ca.vertcat(0, 0, model.mean_motion)
+        w_t = pk[4:7] - ca.mtimes(Rt.T, w_L)
+        d_t = geo["d_t"]
+        e_p = d_t - pk[7] * a_t_body
+        e_v = ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, d_t) - pk[8] * a_t_body
+        return e_p, e_v, geo["att_err"], geo["rate_err"]
+
+    def sq(name: str) -> ca.SX:
+        return ca.sqrt(w[_W[name]])
+
+    e_p, e_v, e_a, e_w = errors(x, p)
+    L = w[_W["position_huber_m"]]
+    huber = ca.if_else(L > 0, ca.sqrt(L) / (L**2 + ca.sumsqr(e_p)) ** 0.25, 1.0)
+    r = ca.vertcat(sq("position") * huber * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
+                   sq("rate") * e_w, sq("thrust") * F / ca.DM(Fm),
+                   sq("torque") * tau / ca.DM(Tm))  # fmt: skip
+    lin = ca.SX(0)
+    c_rows: list[ca.SX] = []
+    c_lb: list[float] = []
+    c_ub: list[float] = []
+    geo1 = node(x_next, p1)
+    j = 0
+    if ko is not None:
+        lvl = keep_out_level(ko, x_next[sl["rho"]], geo1["rho_t"], ko.margin_fraction)
+        on = p1[9]
+        c_rows.append(on * (lvl - 1.0) + (1.0 - on) + s[j])
+        r = ca.vertcat(r, sq("keep_out_l2") * s[j])
+        lin = lin + w[_W["keep_out_l1"]] * s[j]
+        j += 1
+    if cone is not None:
+        on = p1[10]
+        d_shift = geo1["d"] + cone_apex_offset_m * geo1["a_t"]
+        c_rows.append(on * cone_expression(cone, geo1["a_t"], d_shift) + (1.0 - on) + s[j])
+        r = ca.vertcat(r, sq("cone_l2") * s[j])
+        lin = lin + w[_W["cone_l1"]] * s[j]
+        j += 1
+    c_lb += [0.0] * ns
+    c_ub += [math.inf] * ns
+    if actuators.thrust_limit is LimitKind.NORM:
+        c_rows.append(ca.sumsqr(F) / Fm[0] ** 2)
+        c_lb.append(-math.inf)
+        c_ub.append(1.0)
+    if actuators.torque_limit is LimitKind.NORM:
+        c_rows.append(ca.sumsqr(tau) / Tm[0] ** 2)
+        c_lb.append(-math.inf)
+        c_ub.append(1.0)
+    c = ca.vertcat(*c_rows) if c_rows else ca.SX(0, 1)
+    stage = ca.Function("nmpc_stage", [x, u, p, p1, w], [x_next, c, r, lin],
+                        ["x", "u", "p", "p_next", "w"], ["x_next", "c", "r", "l"])  # fmt: skip
+
+    e_p, e_v, e_a, e_w = errors(x, p)
+    rN = ca.vertcat(sq("terminal_position") * e_p, sq("terminal_velocity") * e_v,
+                    sq("terminal_attitude") * e_a, sq("terminal_rate") * e_w)  # fmt: skip
+    terminal = ca.Function("nmpc_terminal", [x, p, w], [rN], ["x", "p", "w"], ["r"])
+    uu = ca.SX.sym("uphys", NU_PHYS)
+    chaser_step = ca.Function("nmpc_shift", [x, uu], [step(x0=x, u=uu, p=ca.SX(0, 1))["xf"]],
+                              ["x", "u"], ["x_next"])  # fmt: skip
+
+    # target prediction: RK4 with target_substeps per interval, accumulated over N
+    tstep = rk_integrator("target_rk4", _target_ode(model), float(dt), int(target_substeps))
+    xt = ca.SX.sym("xt", 7)
+    xt_next = tstep(x0=xt, u=ca.SX(0, 1), p=ca.SX(0, 1))["xf"]
+    xt_next = ca.vertcat(xt_next[0:4] / ca.norm_2(xt_next[0:4]), xt_next[4:7])
+    tstep_fn = ca.Function("target_step", [xt], [xt_next])
+    acc = tstep_fn.mapaccum("target_accum", int(N))
+    xt0 = ca.MX.sym("xt0", 7)
+    target_prediction = ca.Function("target_prediction", [xt0], [ca.horzcat(xt0, acc(xt0))],
+                                    ["xt0"], ["XT"])  # fmt: skip
+
+    # margins to the TRUE (uninflated, untightened) zone and cone, for the statistics
+    geo = node(x, p)
+    inf = ca.SX(ca.DM(math.inf))
+    ko_m: ca.SX
+    cone_m: ca.SX
+    if ko is not None:
+        lvl_true = keep_out_level(ko, x[sl["rho"]], geo["rho_t"], 0.0)
+        ko_m = (ca.sqrt(lvl_true) - 1.0) * float(np.min(ko.semi_axes_m))
+    else:
+        ko_m = inf
+    if cone is not None:
+        a_t, d = geo["a_t"], geo["d"]
+        ad = ca.dot(a_t, d)
+        perp = ca.norm_2(d - ad * a_t)
+        th = cone.half_angle_rad
+        cone_m = math.sin(th) * ad - math.cos(th) * perp
+    else:
+        cone_m = inf
+    margins = ca.Function("nmpc_margins", [x, p], [ko_m, cone_m], ["x", "p"],
+                          ["keep_out_m", "cone_m"])  # fmt: skip
+
+    u_lb = np.concatenate([-Fm, -Tm, np.zeros(ns)])
+    u_ub = np.concatenate([Fm, Tm, np.full(ns, math.inf)])
+    return StageFunctions(
+        stage=stage,
+        terminal=terminal,
+        chaser_step=chaser_step,
+        target_prediction=target_prediction,
+        margins=margins,
+        nu=nu,
+        ns=ns,
+        nc=int(c.numel()),
+        nr=int(r.numel()),
+        nr_terminal=int(rN.numel()),
+        soft_names=soft_names,
+        c_lb=np.asarray(c_lb, dtype=float),
+        c_ub=np.asarray(c_ub, dtype=float),
+        u_lb=u_lb,
+        u_ub=u_ub,
+    )
+
+
+__all__ = [
+    "N_PER_NODE",
+    "NX",
+    "NU_PHYS",
+    "PER_NODE_LAYOUT",
+    "NmpcWeights",
+    "StageFunctions",
+    "build_stage_functions",
+]

@@ -1,0 +1,540 @@
+"""Docking to a tumbling, uncontrolled target (6-DOF): builder, solve, CVODES verification.
+
+:class:`DockingProblem` turns a :class:`~ocp.problems.docking.spec.DockingSpec` into ONE
+parametric NLP, built once (plus, for objectives other than pure energy, one homotopy NLP:
+minimum energy with the horizon pinned to a parameter). The full initial state, the
+target's tumble included, is the NLP parameter ``x0`` and the phase switches are per-node
+parameters, so a new chaser state or tumble re-solves without rebuilding (what NMPC needs).
+
+The model (:mod:`ocp.problems.docking.model`): chaser translation in the target's LVLH
+frame (exact nonlinear relative motion by default, CW optional), chaser and target attitude
+quaternions relative to LVLH with inertial body rates (inertially correct Euler equations),
+BODY-FIXED thrust (LVLH acceleration ``R_c F / m``), body torques, the target's tumble
+propagated inside the OCP (torque-free, optional gravity gradient).
+
+Constraints, all named groups of the NLP:
+
+- ``port_position``, ``port_velocity`` (terminal): ``P_c - P_t = 0`` and its LVLH rate 0;
+- ``docking_attitude`` (terminal): vector part of ``q*^-1 q_t^-1 q_c`` = 0, i.e. chaser port
+  axis anti-parallel to the target's and roll references aligned;
+- ``rate_sync`` (terminal): equal inertial angular velocities ``R_c Om_c = R_t Om_t``;
+- ``keep_out`` (path, first phase): chaser CM outside the (inflated) keep-out ellipsoid;
+- ``approach_cone`` (path, final phase): chaser port inside the (tightened) cone about the
+  target port's rotating axis, apex at the target port;
+- thrust and torque limits: control bounds (per-axis) or ``thrust_norm`` / ``torque_norm``;
+- ``fuel_slack_pos`` / ``fuel_slack_neg`` with a fuel objective (``-s <= F <= s``).
+
+Phases: see :class:`~ocp.problems.docking.spec.PathConstraints` (fixed fraction of the
+nodes; the switch time scales with a free horizon).
+
+Every objective other than pure energy on a fixed horizon (minimum time, minimum fuel,
+weighted sums) is solved by a homotopy: minimum energy at a fixed horizon ``T_h`` (the
+fixed horizon, the free horizon's guess, or twice the bang-bang estimate of
+:meth:`DockingProblem.estimate_horizon`; enlarged by 1.5 and retried if infeasible), then
+the requested problem from that solution. The first guess comes from
+:func:`ocp.problems.guesses.docking_guess`; no case-specific tuning is needed for the
+tests' cases (minimum time, fuel, energy; eccentric orbit; ellipsoid keep-out).
+
+:meth:`DockingProblem.verify` re-simulates the optimal piecewise-constant controls with
+CVODES on a grid refined between the nodes and reports every constraint's margin there
+(keep-out included) and the terminal port errors.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from dynamics.hints import Arr
+from ocp.errors import OcpDefinitionError, OcpSolveError
+from ocp.initial_guess import InitialGuess
+from ocp.problem import OptimalControlProblem
+from ocp.problems._common import default_solver, resimulate
+from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
+from ocp.problems.docking.spec import (
+    ActuatorLimits,
+    ApproachCone,
+    ChaserInitialState,
+    DockingSpec,
+    KeepOutFrame,
+    KeepOutZone,
+    LimitKind,
+    TargetInitialState,
+)
+from ocp.problems.guesses import docking_guess
+from ocp.result import OcpResult
+from ocp.solvers import SolverConfig
+from ocp.transcription import TranscribedOcp
+
+#: Factor applied to the rest-to-rest bang-bang time estimate for the homotopy horizon.
+HOMOTOPY_HORIZON_FACTOR = 2.0
+#: Growth of the homotopy horizon after an infeasible attempt, and the number of attempts.
+HOMOTOPY_GROWTH = 1.5
+HOMOTOPY_ATTEMPTS = 4
+
+
+def keep_out_level(ko: KeepOutZone, rho_l: ca.SX, rho_t: ca.SX, inflate: float) -> ca.SX:
+    """``sum_i (c_i / (s_i (1 + inflate)))^2`` (>= 1 outside) for the zone's frame.
+
+    A sphere uses the LVLH position (same norm, and no dependence on the target's
+    quaternion, whose norm is only preserved to the integration accuracy).
+    """
+    body = ko.frame is KeepOutFrame.TARGET_BODY and not ko.is_sphere
+    c = rho_t if body else rho_l
+    s = ca.DM(ko.semi_axes_m * (1.0 + inflate))
+    return ca.sumsqr(c / s)
+
+
+def cone_expression(cone: ApproachCone, a_t: ca.SX, d: ca.SX) -> ca.SX:
+    """Smooth inner cone ``a.d - cos(th') sqrt(|d|^2 + eps^2)`` (>= 0 inside) [m].
+
+    ``th' = half_angle - margin``. Since ``sqrt(|d|^2 + eps^2) >= |d|`` the feasible set is
+    strictly inside the true cone (it excludes only a cap of length ``~eps / tan(th')`` at
+    the apex, where the cone is not enforced anyway: node N is the docking point).
+    """
+    c = math.cos(cone.half_angle_rad - cone.margin_rad)
+    eps = cone.smoothing_m
+    return ca.dot(a_t, d) - c * ca.sqrt(ca.sumsqr(d) + eps**2)
+
+
+def cone_distance(half_angle: float, a: Arr, d: Arr) -> Arr:
+    """Signed Euclidean distance [m] of points ``d`` (rows) to the cone surface (> 0 inside).
+
+    ``|d| sin(theta - phi) = sin(theta) (a.d) - cos(theta) |d_perp|`` with ``phi`` the
+    angle between ``a`` and ``d`` (exact for points with ``phi < theta + pi/2``).
+    """
+    ad = np.einsum("ki,ki->k", a, d)
+    perp = np.linalg.norm(d - ad[:, None] * a, axis=1)
+    return np.sin(half_angle) * ad - np.cos(half_angle) * perp
+
+
+@dataclass(frozen=True, eq=False)
+class DockingVerification:
+    """Margins of a docking solution re-simulated with CVODES between the nodes.
+
+    Margins are >= 0 when the constraint holds (negative: violated by that much).
+
+    Attributes:
+        t: refined time grid [s].
+        X: CVODES states on ``t``, ``(nx, len(t))``.
+        keep_out_margin_m: min over the keep-out phase ``[0, t_{k_s}]`` of the
+            radial margin ``(sqrt(sum (c_i/s_i)^2) - 1) min_i s_i`` (exact distance for a
+            sphere) to the TRUE (uninflated) zone [m]; ``inf`` without a keep-out.
+        cone_margin_m: min over the final phase ``[t_{k_s}, T]`` of the signed distance
+            of the chaser port to the TRUE cone surface [m]; ``inf`` without a cone.
+        safety_margin_m: min over the whole horizon of ``max(keep-out, cone)`` margins:
+            outside the keep-out OR inside the corridor (covers the phase switch).
+        keep_out_margin_t, cone_margin_t: the margins on ``t`` (``inf`` where inactive).
+        thrust_margin_N, torque_margin_Nm: min of ``limit - |u|`` (per axis or norm).
+        terminal_position_error_m: ``|P_c - P_t|`` at ``T``.
+        terminal_velocity_error_m_s: ``|d'|`` at ``T`` (LVLH rate).
+        terminal_axis_error_rad: angle between ``R_c a_c`` and ``-R_t a_t`` at ``T``.
+        terminal_roll_error_rad: angle of ``R_c e_c`` from ``R_t e_t`` about the axis.
+        terminal_rate_error_rad_s: ``|R_c Om_c - R_t Om_t|`` at ``T``.
+        node_position_deviation_m: max ``|rho_CVODES - rho_NLP|`` over the nodes.
+        node_attitude_deviation_rad: max rotation angle between CVODES and NLP chaser
+            attitudes over the nodes.
+        quaternion_norm_error: max ``| |q| - 1 |`` of the NLP node states.
+    """
+
+    t: Arr
+    X: Arr
+    keep_out_margin_m: float
+    cone_margin_m: float
+    safety_margin_m: float
+    keep_out_margin_t: Arr
+    cone_margin_t: Arr
+    thrust_margin_N: float
+    torque_margin_Nm: float
+    terminal_position_error_m: float
+    terminal_velocity_error_m_s: float
+    terminal_axis_error_rad: float
+    terminal_roll_error_rad: float
+    terminal_rate_error_rad_s: float
+    node_position_deviation_m: float
+    node_attitude_deviation_rad: float
+    quaternion_norm_error: float
+
+    def summary(self) -> str:
+        """One line per figure."""
+        return (
+            f"keep-out margin {self.keep_out_margin_m:.4g} m, cone margin "
+            f"{self.cone_margin_m:.4g} m, safety margin {self.safety_margin_m:.4g} m, "
+            f"thrust margin {self.thrust_margin_N:.3g} N, torque margin "
+            f"{self.torque_margin_Nm:.3g} N m; terminal: position "
+            f"{self.terminal_position_error_m:.3g} m, velocity "
+            f"{self.terminal_velocity_error_m_s:.3g} m/s, axis "
+            f"{math.degrees(self.terminal_axis_error_rad):.3g} deg, roll "
+            f"{math.degrees(self.terminal_roll_error_rad):.3g} deg, rate "
+            f"{self.terminal_rate_error_rad_s:.3g} rad/s; CVODES vs NLP nodes: "
+            f"{self.node_position_deviation_m:.3g} m, "
+            f"{math.degrees(self.node_attitude_deviation_rad):.3g} deg"
+        )
+
+
+def _angle(u: Arr, v: Arr) -> float:
+    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(u @ v))
+
+
+class DockingProblem:
+    """Docking to a tumbling target: the transcribed NLP(s), ``solve`` and ``verify``.
+
+    Args:
+        spec: the problem specification.
+        solver: NLP solver (IPOPT with :data:`ocp.problems._common.DEFAULT_IPOPT` by
+            default).
+
+    Attributes:
+        spec: the specification.
+        model: the symbolic model.
+        nlp: the transcribed NLP of the requested objective.
+        homotopy_nlp: minimum energy with the horizon pinned to the parameter ``T_pin``
+            (``None`` when the objective is pure energy on a fixed horizon).
+        T_estimate: rest-to-rest bang-bang horizon estimate [s] (:meth:`estimate_horizon`).
+        build_time: seconds spent building all NLPs.
+        last_stages: the results of every NLP solved by the last :meth:`solve`.
+    """
+
+    def __init__(self, spec: DockingSpec, solver: SolverConfig | None = None) -> None:
+        if not isinstance(spec, DockingSpec):
+            raise OcpDefinitionError(f"DockingProblem needs a DockingSpec, got {type(spec)}")
+        self.spec = spec
+        self.solver = solver if solver is not None else default_solver()
+        self.model = DockingModel(
+            semi_major_axis_m=spec.orbit.semi_major_axis_m,
+            eccentricity=spec.orbit.eccentricity,
+            mu=spec.orbit.mu_m3_s2,
+            chaser=spec.chaser,
+            target=spec.target,
+            chaser_port=spec.chaser_port.as_tuple(),
+            target_port=spec.target_port.as_tuple(),
+            translation=spec.model,  # type: ignore[arg-type]
+            target_gravity_gradient=spec.target_gravity_gradient,
+            chaser_gravity_gradient=spec.chaser_gravity_gradient,
+        )
+        self.ode = self.model.ode()
+        self.N = spec.discretisation.N
+        self.k_switch = self._switch_node()
+        self.T_estimate = self.estimate_horizon()
+        t0 = time.perf_counter()
+        obj = spec.objective
+        self.nlp: TranscribedOcp = self._build(pinned=False)
+        self.homotopy_nlp: TranscribedOcp | None = None
+        if not (obj.is_pure_energy and not spec.horizon.is_free):
+            self.homotopy_nlp = self._build(pinned=True)
+        self.build_time = time.perf_counter() - t0
+        self.last_stages: tuple[OcpResult, ...] = ()
+
+    # ------------------------------------------------------------------ horizon
+    def _switch_node(self) -> int:
+        f = self.spec.constraints.final_phase_fraction
+        return int(np.clip(round((1.0 - f) * self.N), 1, max(self.N - 1, 1)))
+
+    def estimate_horizon(self, x0: Arr | None = None) -> float:
+        """Rest-to-rest bang-bang time for the port distance and the attitude change [s].
+
+        ``max(2 sqrt(D / a), 2 sqrt(pi / alpha))`` with ``D`` the initial port distance,
+        ``a`` the smallest per-axis thrust acceleration and ``alpha`` the smallest angular
+        acceleration; a lower estimate of the time the docking needs (keep-out detour,
+        cone and tumble synchronisation come on top).
+        """
+        act: ActuatorLimits = self.spec.actuators
+        x = self.initial_state() if x0 is None else x0
+        g = self.model.geometry_function(x=x)
+        D = max(float(np.linalg.norm(np.asarray(g["d"]))), 1e-3)
+        a = float(np.min(act.thrust_max_N)) / self.spec.chaser.mass_kg
+        J = self.spec.chaser.inertia_kgm2
+        alpha = float(np.min(act.torque_max_Nm)) / float(np.max(np.linalg.eigvalsh(J)))
+        return max(2.0 * math.sqrt(D / a), 2.0 * math.sqrt(math.pi / alpha))
+
+    def _homotopy_horizon(self) -> float:
+        hz = self.spec.horizon
+        if not hz.is_free:
+            return float(hz.fixed_s)  # type: ignore[arg-type]
+        if hz.guess_s is not None:
+            return hz.guess_s
+        T = HOMOTOPY_HORIZON_FACTOR * self.T_estimate
+        return float(np.clip(T, hz.lower_s, hz.upper_s))
+
+    # ------------------------------------------------------------------ building
+    def _scales(self) -> tuple[Arr, Arr]:
+        spec, sl = self.spec, self.model.slices
+        sep = max(spec.initial_separation_m, 1.0)
+        a = float(np.min(spec.actuators.thrust_max_N)) / spec.chaser.mass_kg
+        v_nom = max(math.sqrt(a * sep) / 2.0, 0.01)
+        w_nom = max(float(np.linalg.norm(spec.target_state.omega_body_rad_s)), 0.01)
+        xs = np.ones(self.model.nx)
+        xs[sl["rho"]] = sep / 2.0
+        xs[sl["v"]] = v_nom
+        xs[sl["Om_c"]] = w_nom
+        xs[sl["Om_t"]] = w_nom
+        us = np.concatenate([spec.actuators.thrust_max_N, spec.actuators.torque_max_Nm])
+        return xs, us
+
+    def _build(self, pinned: bool) -> TranscribedOcp:
+        spec, model = self.spec, self.model
+        act, cons = spec.actuators, spec.constraints
+        prob = OptimalControlProblem(
+            self.ode, state_names=model.state_names, control_names=CONTROL_NAMES,
+            name="docking_homotopy" if pinned else "docking",
+        )  # fmt: skip
+        x0 = prob.parameter("x0", model.nx)
+        ko_on = prob.parameter("keep_out_active", 1, per_node=True,
+                               default=self.default_switches()[0])  # fmt: skip
+        cone_on = prob.parameter("cone_active", 1, per_node=True,
+                                 default=self.default_switches()[1])  # fmt: skip
+        prob.set_initial_state(x0)
+        T_h = self._homotopy_horizon()
+        if pinned:
+            hz = spec.horizon
+            lo = min(hz.lower_s or T_h, T_h) * 0.01
+            hi = max(hz.upper_s or T_h, T_h) * HOMOTOPY_GROWTH**HOMOTOPY_ATTEMPTS * 2.0
+            prob.set_free_horizon(lo, hi, T_h)
+            T_pin = prob.parameter("T_pin", 1, default=T_h)
+            prob.add_terminal_constraint("horizon_pin", (prob.T - T_pin) / T_h, 0.0, 0.0)
+        else:
+            spec.horizon.apply(prob, T_h)
+        Fm, Tm = act.thrust_max_N, act.torque_max_Nm
+        prob.set_control_bounds(-np.concatenate([Fm, Tm]), np.concatenate([Fm, Tm]))
+        F, tau = prob.u[0:3], prob.u[3:6]
+        if act.thrust_limit is LimitKind.NORM:
+            prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / Fm[0] ** 2, ub=1.0)
+        if act.torque_limit is LimitKind.NORM:
+            prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / Tm[0] ** 2, ub=1.0)
+        geo = model.geometry(prob.x)
+        pos_scale = 0.1
+        prob.add_terminal_constraint("port_position", geo["d"], 0.0, 0.0, scale=pos_scale)
+        prob.add_terminal_constraint("port_velocity", geo["d_dot"], 0.0, 0.0, scale=0.01)
+        prob.add_terminal_constraint("docking_attitude", geo["att_err"], 0.0, 0.0, scale=0.01)
+        prob.add_terminal_constraint("rate_sync", geo["rate_err"], 0.0, 0.0, scale=0.01)
+        if cons.keep_out is not None:
+            ko = cons.keep_out
+            lvl = keep_out_level(ko, prob.x[model.slices["rho"]], geo["rho_t"], ko.margin_fraction)
+            prob.add_path_constraint("keep_out", ko_on * (lvl - 1.0) + (1 - ko_on), lb=0.0)
+        if cons.approach_cone is not None:
+            cone = cons.approach_cone
+            expr = cone_expression(cone, geo["a_t"], geo["d"])
+            prob.add_path_constraint("approach_cone", cone_on * expr + (1 - cone_on), lb=0.0)
+        obj = spec.objective
+        energy = ca.sumsqr(F / ca.DM(Fm)) + ca.sumsqr(tau / ca.DM(Tm))
+        if pinned:
+            prob.add_lagrange_term("energy", energy)
+        else:
+            if obj.time_weight > 0.0:
+                prob.add_minimum_time("time", weight=obj.time_weight)
+            if obj.fuel_weight > 0.0:
+                s = prob.auxiliary_control("s", 3, lb=0.0, ub=Fm)
+                prob.add_path_constraint("fuel_slack_pos", F - s, ub=0.0, scale=Fm)
+                prob.add_path_constraint("fuel_slack_neg", -F - s, ub=0.0, scale=Fm)
+                prob.add_lagrange_term("fuel", ca.sum1(s / ca.DM(Fm)), weight=obj.fuel_weight)
+            if obj.energy_weight > 0.0:
+                prob.add_lagrange_term("energy", energy, weight=obj.energy_weight)
+        xs, us = self._scales()
+        prob.set_scaling(states=xs, controls=us, aux=Fm if prob.n_aux else None,
+                         time=T_h, cost=T_h)  # fmt: skip
+        return spec.discretisation.transcription().transcribe(prob, self.solver)
+
+    # ------------------------------------------------------------------ parameters
+    def default_switches(self) -> tuple[Arr, Arr]:
+        """Per-node ``(keep_out_active, cone_active)`` of shape ``(1, N + 1)`` (0/1)."""
+        N, ks = self.N, self.k_switch
+        k = np.arange(N + 1)
+        ko = ((k >= 1) & (k <= ks)).astype(float)
+        cone = ((k >= ks) & (k < N)).astype(float)
+        return ko.reshape(1, -1), cone.reshape(1, -1)
+
+    def initial_state(
+        self,
+        chaser_state: ChaserInitialState | None = None,
+        target_state: TargetInitialState | None = None,
+        true_anomaly_rad: float | None = None,
+    ) -> Arr:
+        """The NLP state vector at ``t = 0`` (spec values where not given)."""
+        cs = chaser_state if chaser_state is not None else self.spec.chaser_state
+        ts = target_state if target_state is not None else self.spec.target_state
+        parts = [cs.position_lvlh_m, cs.velocity_lvlh_m_s, cs.q_lvlh_wxyz, cs.omega_body_rad_s,
+                 ts.q_lvlh_wxyz, ts.omega_body_rad_s]  # fmt: skip
+        if self.model.eccentric:
+            nu = self.spec.orbit.true_anomaly_rad if true_anomaly_rad is None else true_anomaly_rad
+            parts.append(np.array([nu]))
+        return np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
+
+    def parameters(self, x0: Arr, T_pin: float | None = None) -> dict[str, Any]:
+        """The parameter dict of a solve from ``x0``."""
+        ko, cone = self.default_switches()
+        out: dict[str, Any] = {"x0": x0, "keep_out_active": ko, "cone_active": cone}
+        if T_pin is not None:
+            out["T_pin"] = np.array([T_pin])
+        return out
+
+    def guess(self, x0: Arr, T: float) -> InitialGuess:
+        """The docking guess of :func:`ocp.problems.guesses.docking_guess` for ``T`` [s]."""
+        ko = self.spec.constraints.keep_out
+        radius = None
+        if ko is not None:
+            radius = float(np.max(ko.semi_axes_m)) * (1.0 + ko.margin_fraction)
+        return docking_guess(
+            self.model, x0, T, keep_out_radius=radius,
+            final_phase_fraction=self.spec.constraints.final_phase_fraction,
+            thrust_max=self.spec.actuators.thrust_max_N,
+            torque_max=self.spec.actuators.torque_max_Nm,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ solving
+    def solve(
+        self,
+        chaser_state: ChaserInitialState | None = None,
+        target_state: TargetInitialState | None = None,
+        *,
+        x0: Arr | None = None,
+        guess: InitialGuess | OcpResult | None = None,
+        warm_start: OcpResult | None = None,
+        allow_failure: bool = False,
+    ) -> OcpResult:
+        """Solve from the spec's (or the given) initial states; returns the OcpResult.
+
+        Without ``guess``/``warm_start``: the homotopy of the module docstring (minimum
+        energy at a fixed horizon, enlarged on infeasibility, then the requested
+        objective). With ``warm_start`` (a previous result of :attr:`nlp`): one warm
+        solve of :attr:`nlp` (the NMPC path). All NLPs solved are in :attr:`last_stages`.
+
+        Raises:
+            OcpSolveError: if the final solve fails and ``allow_failure`` is false.
+        """
+        x = self.initial_state(chaser_state, target_state) if x0 is None else np.asarray(
+            x0, dtype=float
+        ).reshape(-1)
+        if x.size != self.model.nx:
+            raise OcpDefinitionError(f"x0: expected {self.model.nx} values, got {x.size}")
+        if warm_start is not None:
+            res = self.nlp.solve(self.parameters(x), warm_start=warm_start,
+                                 allow_failure=allow_failure)  # fmt: skip
+            self.last_stages = (res,)
+            return res
+        if guess is not None or self.homotopy_nlp is None:
+            g = guess if guess is not None else self.guess(x, self._homotopy_horizon())
+            res = self.nlp.solve(self.parameters(x), guess=g, allow_failure=allow_failure)
+            self.last_stages = (res,)
+            return res
+        stages: list[OcpResult] = []
+        T_h = self._homotopy_horizon()
+        stage1: OcpResult | None = None
+        for _ in range(HOMOTOPY_ATTEMPTS):
+            r = self.homotopy_nlp.solve(self.parameters(x, T_h), guess=self.guess(x, T_h),
+                                        allow_failure=True)  # fmt: skip
+            stages.append(r)
+            if r.success:
+                stage1 = r
+                break
+            T_h *= HOMOTOPY_GROWTH
+        if stage1 is None:
+            self.last_stages = tuple(stages)
+            return stages[-1] if allow_failure else stages[-1].raise_if_failed()
+        hz = self.spec.horizon
+        if hz.lower_s is not None and hz.upper_s is not None:
+            if not hz.lower_s <= stage1.T <= hz.upper_s:
+                self.last_stages = tuple(stages)
+                raise OcpSolveError(
+                    f"the homotopy needed a horizon of {stage1.T:.6g} s, outside the free "
+                    f"horizon bounds [{hz.lower_s:g}, {hz.upper_s:g}] s: raise "
+                    "Horizon.upper_s or the actuator limits",
+                    status="homotopy_horizon", iterations=stage1.iterations,
+                    worst_group="horizon_bounds", worst_violation=stage1.T - hz.upper_s,
+                )  # fmt: skip
+        res = self.nlp.solve(self.parameters(x), guess=stage1, allow_failure=allow_failure)
+        stages.append(res)
+        self.last_stages = tuple(stages)
+        return res
+
+    # ------------------------------------------------------------------ verification
+    def verify(self, result: OcpResult, per_interval: int = 20) -> DockingVerification:
+        """Re-simulate ``result``'s controls with CVODES and measure every margin.
+
+        The controls (piecewise constant on the NLP's intervals) drive the same ODE from
+        the same initial state (``result.X[:, 0]``), output on ``per_interval`` points per
+        interval; margins are measured against the TRUE (uninflated / untightened)
+        keep-out and cone (see :class:`DockingVerification`).
+        """
+        spec, model, sl = self.spec, self.model, self.model.slices
+        T, N = result.T, result.nlp.N
+        t, X, _ = resimulate(self.ode, result.X[:, 0], T, result.U, per_interval=per_interval)
+        G = model.geometry_function
+        geo = [G(x=X[:, k]) for k in range(X.shape[1])]
+
+        def col(name: str) -> Arr:
+            return np.array([np.asarray(g[name], dtype=float).reshape(-1) for g in geo])
+
+        t_nodes = np.linspace(0.0, T, N + 1)
+        ks = self.k_switch
+        in_ko = t <= t_nodes[ks] + 1e-9 * T
+        in_cone = t >= t_nodes[ks] - 1e-9 * T
+        ko_t = np.full(t.size, np.inf)
+        cone_t = np.full(t.size, np.inf)
+        cons = spec.constraints
+        if cons.keep_out is not None:
+            ko = cons.keep_out
+            c = col("rho_t") if ko.frame is KeepOutFrame.TARGET_BODY else X[sl["rho"]].T
+            lvl = np.sqrt(np.sum((c / ko.semi_axes_m) ** 2, axis=1))
+            ko_t = (lvl - 1.0) * float(np.min(ko.semi_axes_m))
+        if cons.approach_cone is not None:
+            cone_t = cone_distance(cons.approach_cone.half_angle_rad, col("a_t"), col("d"))
+        ko_m = float(np.min(ko_t[in_ko])) if cons.keep_out is not None else math.inf
+        cone_m = float(np.min(cone_t[in_cone])) if cons.approach_cone is not None else math.inf
+        safety = float(np.min(np.maximum(ko_t, cone_t)))
+        act = spec.actuators
+        F, tau = result.U[0:3], result.U[3:6]
+        thr = self._limit_margin(F, act.thrust_max_N, LimitKind(act.thrust_limit))
+        tq = self._limit_margin(tau, act.torque_max_Nm, LimitKind(act.torque_limit))
+        gT = geo[-1]
+        a_c, a_t = (np.asarray(gT[k], dtype=float).reshape(3) for k in ("a_c", "a_t"))
+        e_c, e_t = (np.asarray(gT[k], dtype=float).reshape(3) for k in ("e_c", "e_t"))
+        e_cp = e_c - (e_c @ a_t) * a_t
+        roll = abs(math.atan2(float(np.cross(e_t, e_cp) @ a_t), float(e_t @ e_cp)))
+        idx = np.arange(N + 1) * per_interval
+        dpos = np.max(np.linalg.norm(X[sl["rho"]][:, idx] - result.X[sl["rho"]], axis=0))
+        q_sim, q_nlp = X[sl["q_c"]][:, idx], result.X[sl["q_c"]]
+        dots = np.abs(np.sum(q_sim * q_nlp, axis=0)) / (
+            np.linalg.norm(q_sim, axis=0) * np.linalg.norm(q_nlp, axis=0)
+        )
+        datt = float(np.max(2.0 * np.arccos(np.clip(dots, -1.0, 1.0))))
+        qn = max(float(np.max(np.abs(np.linalg.norm(result.X[sl[k]], axis=0) - 1.0)))
+                 for k in ("q_c", "q_t"))  # fmt: skip
+        return DockingVerification(
+            t=t,
+            X=X,
+            keep_out_margin_m=ko_m,
+            cone_margin_m=cone_m,
+            safety_margin_m=safety,
+            keep_out_margin_t=np.where(in_ko, ko_t, np.inf),
+            cone_margin_t=np.where(in_cone, cone_t, np.inf),
+            thrust_margin_N=thr,
+            torque_margin_Nm=tq,
+            terminal_position_error_m=float(np.linalg.norm(np.asarray(gT["d"]))),
+            terminal_velocity_error_m_s=float(np.linalg.norm(np.asarray(gT["d_dot"]))),
+            terminal_axis_error_rad=_angle(a_c, -a_t),
+            terminal_roll_error_rad=roll,
+            terminal_rate_error_rad_s=float(np.linalg.norm(np.asarray(gT["rate_err"]))),
+            node_position_deviation_m=float(dpos),
+            node_attitude_deviation_rad=datt,
+            quaternion_norm_error=qn,
+        )
+
+    @staticmethod
+    def _limit_margin(U: Arr, limit: Arr, kind: LimitKind) -> float:
+        if kind is LimitKind.NORM:
+            return float(limit[0] - np.max(np.linalg.norm(U, axis=0)))
+        return float(np.min(limit[:, None] - np.abs(U)))
+
+
+__all__ = [
+    "DockingProblem",
+    "DockingVerification",
+    "cone_distance",
+    "cone_expression",
+    "keep_out_level",
+]

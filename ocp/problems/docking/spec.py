@@ -1,0 +1,480 @@
+"""The docking problem's specification: frozen, validated dataclasses (SI units).
+
+One :class:`DockingSpec` says everything :class:`~ocp.problems.docking.DockingProblem`
+needs: the target orbit, both bodies' mass properties, the initial states, the docking
+ports, the actuator limits, the path constraints, the objective, the horizon, the
+discretisation and the model options. The guidance layer fills these from TOML scenario
+files (degrees and km converted at that boundary). Every check raises a project exception
+(``OcpDefinitionError`` for problem data, ``ModelParameterError`` / ``StateError`` from
+:mod:`dynamics.validation` for vectors and quaternions; all subclass ``ValueError``) whose
+message names the offending field.
+
+Frames: LVLH of the target (equations.md §0), target body, chaser body. Attitudes are
+quaternions body -> LVLH (scalar first); angular velocities are w.r.t. INERTIAL space in
+the body's own axes (see :mod:`ocp.problems.docking.model`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
+from dynamics.quaternion import quat_to_rot
+from dynamics.rigid_body import RigidBodyParams
+from dynamics.validation import as_vector, check_unit_quaternion, check_unit_vector
+from ocp.errors import OcpDefinitionError
+from ocp.problems._common import Discretisation, Horizon, LimitKind, TargetOrbit
+from ocp.problems.docking.model import RelativeMotionModel
+
+#: Tolerance on ``|axis . roll_reference|`` for a port's roll reference to count as ⟂.
+PORT_ORTHOGONALITY_TOL = 1e-6
+
+
+def _frozen(a: Any) -> Arr:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+class KeepOutFrame(Enum):
+    """Frame in which the keep-out ellipsoid's semi-axes are fixed."""
+
+    TARGET_BODY = "target_body"  #: rotates with the tumbling target
+    LVLH = "lvlh"  #: fixed in the orbital frame
+
+    @classmethod
+    def parse(cls, value: KeepOutFrame | str) -> KeepOutFrame:
+        """Member from a member or its value."""
+        if isinstance(value, KeepOutFrame):
+            return value
+        try:
+            return cls(str(value).strip().lower())
+        except ValueError:
+            raise OcpDefinitionError(
+                f"KeepOutZone.frame = {value!r} is invalid: use 'target_body' or 'lvlh'"
+            ) from None
+
+
+@dataclass(frozen=True, eq=False)
+class TargetInitialState:
+    """The target's attitude and tumble at ``t = 0``.
+
+    Attributes:
+        q_lvlh_wxyz: attitude, target body -> LVLH, unit quaternion (scalar first).
+        omega_body_rad_s: angular velocity w.r.t. inertial space, target body axes [rad/s].
+    """
+
+    q_lvlh_wxyz: Any
+    omega_body_rad_s: Any
+
+    def __post_init__(self) -> None:
+        q = check_unit_quaternion(self.q_lvlh_wxyz, "TargetInitialState.q_lvlh_wxyz")
+        w = as_vector(self.omega_body_rad_s, 3, "TargetInitialState.omega_body_rad_s")
+        object.__setattr__(self, "q_lvlh_wxyz", _frozen(q))
+        object.__setattr__(self, "omega_body_rad_s", _frozen(w))
+
+
+@dataclass(frozen=True, eq=False)
+class ChaserInitialState:
+    """The chaser's state at ``t = 0``, relative to the target.
+
+    Attributes:
+        position_lvlh_m: centre of mass relative to the target's, LVLH [m].
+        velocity_lvlh_m_s: its rate as seen in the rotating LVLH frame, LVLH [m/s].
+        q_lvlh_wxyz: attitude, chaser body -> LVLH, unit quaternion (scalar first).
+        omega_body_rad_s: angular velocity w.r.t. inertial space, chaser body axes [rad/s].
+    """
+
+    position_lvlh_m: Any
+    velocity_lvlh_m_s: Any = field(default_factory=lambda: np.zeros(3))
+    q_lvlh_wxyz: Any = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    omega_body_rad_s: Any = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        r = as_vector(self.position_lvlh_m, 3, "ChaserInitialState.position_lvlh_m")
+        v = as_vector(self.velocity_lvlh_m_s, 3, "ChaserInitialState.velocity_lvlh_m_s")
+        q = check_unit_quaternion(self.q_lvlh_wxyz, "ChaserInitialState.q_lvlh_wxyz")
+        w = as_vector(self.omega_body_rad_s, 3, "ChaserInitialState.omega_body_rad_s")
+        for name, val in (("position_lvlh_m", r), ("velocity_lvlh_m_s", v), ("q_lvlh_wxyz", q),
+                          ("omega_body_rad_s", w)):  # fmt: skip
+            object.__setattr__(self, name, _frozen(val))
+
+
+@dataclass(frozen=True, eq=False)
+class PortGeometry:
+    """A docking port fixed in its body (body axes; convention of ``guidance.plant.ports``).
+
+    Attributes:
+        position_m: port centre relative to the body's centre of mass [m].
+        axis: unit outward axis (the direction the port faces).
+        roll_reference: unit vector on the port face, perpendicular to ``axis``.
+        label: name used in error messages (``'chaser_port'``, ``'target_port'``).
+    """
+
+    position_m: Any
+    axis: Any
+    roll_reference: Any
+    label: str = "port"
+
+    def __post_init__(self) -> None:
+        p = as_vector(self.position_m, 3, f"{self.label}.position_m")
+        a = check_unit_vector(self.axis, f"{self.label}.axis")
+        e = check_unit_vector(self.roll_reference, f"{self.label}.roll_reference")
+        dot = float(a @ e)
+        if abs(dot) > PORT_ORTHOGONALITY_TOL:
+            raise ModelParameterError(
+                f"{self.label}.roll_reference = {e.tolist()} is not perpendicular to "
+                f"{self.label}.axis = {a.tolist()} (dot = {dot:.3g}, tolerance "
+                f"{PORT_ORTHOGONALITY_TOL:g}); give a vector on the port face (remove its "
+                "component along the axis)"
+            )
+        e = e - dot * a
+        e = e / np.linalg.norm(e)
+        for name, val in (("position_m", p), ("axis", a), ("roll_reference", e)):
+            object.__setattr__(self, name, _frozen(val))
+
+    def as_tuple(self) -> tuple[Arr, Arr, Arr]:
+        """``(position_m, axis, roll_reference)``."""
+        return (np.array(self.position_m), np.array(self.axis), np.array(self.roll_reference))
+
+
+def _limit_vector(value: Any, kind: LimitKind, label: str, unit: str) -> Arr:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if kind is LimitKind.NORM and arr.size != 1:
+        raise OcpDefinitionError(
+            f"{label} = {value!r}: a 'norm' limit is one number [{unit}], got {arr.size}"
+        )
+    if arr.size == 1:
+        arr = np.full(3, float(arr[0]))
+    if arr.size != 3 or np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise OcpDefinitionError(
+            f"{label} = {value!r} is invalid: give one number or 3 per-axis values, each "
+            f"finite and > 0 [{unit}]"
+        )
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class ActuatorLimits:
+    """Chaser actuator limits, body axes.
+
+    Attributes:
+        thrust_max_N: body-fixed thrust limit [N]: one number or 3 per-axis values
+            (``thrust_limit='per_axis'``), one number for ``'norm'``.
+        torque_max_Nm: body torque limit [N m], same convention.
+        thrust_limit: ``'per_axis'`` (box) or ``'norm'`` (ball).
+        torque_limit: ``'per_axis'`` or ``'norm'``.
+    """
+
+    thrust_max_N: Any
+    torque_max_Nm: Any
+    thrust_limit: LimitKind | str = LimitKind.PER_AXIS
+    torque_limit: LimitKind | str = LimitKind.PER_AXIS
+
+    def __post_init__(self) -> None:
+        tk = LimitKind.parse(self.thrust_limit, "ActuatorLimits.thrust_limit")
+        qk = LimitKind.parse(self.torque_limit, "ActuatorLimits.torque_limit")
+        object.__setattr__(self, "thrust_limit", tk)
+        object.__setattr__(self, "torque_limit", qk)
+        F = _limit_vector(self.thrust_max_N, tk, "ActuatorLimits.thrust_max_N", "N")
+        tau = _limit_vector(self.torque_max_Nm, qk, "ActuatorLimits.torque_max_Nm", "N m")
+        object.__setattr__(self, "thrust_max_N", _frozen(F))
+        object.__setattr__(self, "torque_max_Nm", _frozen(tau))
+
+
+@dataclass(frozen=True, eq=False)
+class KeepOutZone:
+    """Keep-out ellipsoid (or sphere) around the target's centre of mass, for the chaser's.
+
+    The chaser's centre of mass ``c`` (in ``frame``) must satisfy
+    ``sum_i (c_i / s_i)^2 >= 1`` during the first phase (choose ``s`` to include the
+    chaser's own size). The NLP enforces it with the semi-axes inflated by
+    ``1 + margin_fraction`` so that the re-simulated motion BETWEEN the nodes keeps out of
+    the true ellipsoid.
+
+    Attributes:
+        semi_axes_m: one radius (sphere) or 3 semi-axes [m], > 0.
+        frame: ``'target_body'`` (rotates with the tumble) or ``'lvlh'``.
+        margin_fraction: NLP inflation of the semi-axes, in ``[0, 0.5]``.
+    """
+
+    semi_axes_m: Any
+    frame: KeepOutFrame | str = KeepOutFrame.TARGET_BODY
+    margin_fraction: float = 0.03
+
+    def __post_init__(self) -> None:
+        arr = np.asarray(self.semi_axes_m, dtype=float).reshape(-1)
+        if arr.size == 1:
+            arr = np.full(3, float(arr[0]))
+        if arr.size != 3 or np.any(~np.isfinite(arr)) or np.any(arr <= 0.0):
+            raise OcpDefinitionError(
+                f"keep_out.semi_axes_m = {self.semi_axes_m!r} is invalid: give one radius or 3 "
+                "semi-axes, each finite and > 0 [m]"
+            )
+        object.__setattr__(self, "semi_axes_m", _frozen(arr))
+        object.__setattr__(self, "frame", KeepOutFrame.parse(self.frame))
+        mf = float(self.margin_fraction)
+        if not math.isfinite(mf) or not 0.0 <= mf <= 0.5:
+            raise OcpDefinitionError(
+                f"keep_out.margin_fraction = {self.margin_fraction!r} is invalid: use [0, 0.5]"
+            )
+        object.__setattr__(self, "margin_fraction", mf)
+
+    @property
+    def is_sphere(self) -> bool:
+        """All semi-axes equal."""
+        return bool(np.ptp(self.semi_axes_m) == 0.0)
+
+
+@dataclass(frozen=True)
+class ApproachCone:
+    """Approach cone about the target port's (rotating) axis, for the final phase.
+
+    The chaser's port ``P_c`` must lie in the cone with apex at the target port ``P_t``,
+    axis ``R_t a_t`` and half-angle ``half_angle_rad``. The NLP uses the half-angle
+    reduced by ``margin_rad`` (so that the motion between nodes stays inside) and the
+    smooth inner form ``a.d >= cos(theta') sqrt(|d|^2 + eps^2)``, ``eps = smoothing_m``
+    (inside the true cone; it excludes a cap of ``~eps / tan(theta')`` at the apex, so the
+    last node before docking must be at least that far from the target port).
+
+    Attributes:
+        half_angle_rad: in ``(0, pi/2)`` [rad].
+        margin_rad: NLP tightening in ``[0, half_angle_rad)`` [rad].
+        smoothing_m: ``eps`` [m], > 0.
+    """
+
+    half_angle_rad: float
+    margin_rad: float = math.radians(1.0)
+    smoothing_m: float = 1e-3
+
+    def __post_init__(self) -> None:
+        th = float(self.half_angle_rad)
+        if not math.isfinite(th) or not 0.0 < th < math.pi / 2:
+            raise OcpDefinitionError(
+                f"approach_cone.half_angle_rad = {self.half_angle_rad!r} rad "
+                f"({math.degrees(th) if math.isfinite(th) else th:.6g} deg) is invalid: it "
+                "must lie in (0, 90 deg) exclusive (give radians)"
+            )
+        mr = float(self.margin_rad)
+        if not math.isfinite(mr) or not 0.0 <= mr < th:
+            raise OcpDefinitionError(
+                f"approach_cone.margin_rad = {self.margin_rad!r} rad is invalid: it must be in "
+                f"[0, half_angle_rad = {th:.6g})"
+            )
+        eps = float(self.smoothing_m)
+        if not math.isfinite(eps) or eps <= 0.0:
+            raise OcpDefinitionError(
+                f"approach_cone.smoothing_m = {self.smoothing_m!r} m must be finite and > 0"
+            )
+        object.__setattr__(self, "half_angle_rad", th)
+        object.__setattr__(self, "margin_rad", mr)
+        object.__setattr__(self, "smoothing_m", eps)
+
+
+@dataclass(frozen=True)
+class PathConstraints:
+    """Keep-out region (first phase) and approach cone (final phase).
+
+    The horizon's nodes are split into two phases by ``final_phase_fraction``: with
+    ``k_s = round((1 - f) N)`` the keep-out is enforced at nodes ``1 .. k_s`` and the
+    cone at nodes ``k_s .. N - 1`` (node ``N`` is the docking point, fixed by the terminal
+    constraints). Both hold at the switch node ``k_s``: the chaser enters the corridor
+    before it enters the keep-out region, so "outside the keep-out OR inside the cone"
+    holds over the whole horizon, the switch included. With a free horizon the switching
+    time scales with ``T``. The switches
+    are per-node NLP parameters, so they can change between solves without rebuilding.
+
+    Attributes:
+        keep_out: the keep-out region, or ``None``.
+        approach_cone: the cone, or ``None``.
+        final_phase_fraction: fraction of the nodes in the final phase, in ``(0, 1)``.
+    """
+
+    keep_out: KeepOutZone | None = None
+    approach_cone: ApproachCone | None = None
+    final_phase_fraction: float = 0.3
+
+    def __post_init__(self) -> None:
+        f = float(self.final_phase_fraction)
+        if not math.isfinite(f) or not 0.0 < f < 1.0:
+            raise OcpDefinitionError(
+                f"constraints.final_phase_fraction = {self.final_phase_fraction!r} is "
+                "invalid: it must lie in (0, 1)"
+            )
+        object.__setattr__(self, "final_phase_fraction", f)
+        if self.keep_out is not None and not isinstance(self.keep_out, KeepOutZone):
+            raise OcpDefinitionError("constraints.keep_out must be a KeepOutZone or None")
+        if self.approach_cone is not None and not isinstance(self.approach_cone, ApproachCone):
+            raise OcpDefinitionError("constraints.approach_cone must be an ApproachCone or None")
+
+
+@dataclass(frozen=True)
+class DockingObjective:
+    """Weighted objective; every term is in seconds so the weights are pure numbers.
+
+    ``J = time_weight T + fuel_weight int sum_i |F_i| / F_max_i dt
+    + energy_weight int (sum_i (F_i / F_max_i)^2 + sum_i (tau_i / tau_max_i)^2) dt``.
+
+    The fuel term is the L1 (per-axis thruster) impulse normalised by the limits, written
+    with slacks ``-s <= F <= s``; multiply by ``F_max`` for N s. Use the factories for the
+    pure objectives.
+
+    Attributes:
+        time_weight, fuel_weight, energy_weight: >= 0, at least one > 0.
+    """
+
+    time_weight: float = 0.0
+    fuel_weight: float = 0.0
+    energy_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("time_weight", "fuel_weight", "energy_weight"):
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or v < 0.0:
+                raise OcpDefinitionError(
+                    f"objective.{name} = {getattr(self, name)!r} is invalid: it must be "
+                    "finite and >= 0"
+                )
+            object.__setattr__(self, name, v)
+        if self.time_weight == self.fuel_weight == self.energy_weight == 0.0:
+            raise OcpDefinitionError(
+                "objective: all weights are 0; set time_weight, fuel_weight or energy_weight"
+            )
+
+    @classmethod
+    def minimum_time(cls, regularisation: float = 0.0) -> DockingObjective:
+        """``T`` (+ ``regularisation`` x energy)."""
+        return cls(time_weight=1.0, energy_weight=regularisation)
+
+    @classmethod
+    def minimum_fuel(cls, regularisation: float = 0.01) -> DockingObjective:
+        """L1 thrust impulse + ``regularisation`` x energy.
+
+        The torque does not enter the fuel, so without a small energy term the attitude
+        motion is unpenalised (non-unique, fast rotations): on the tests' case IPOPT then
+        needs 351 iterations instead of 51 and RK4 with 2 substeps loses accuracy (4 cm
+        terminal error against CVODES instead of 4 mm). 0.01 changes the fuel by ~1 %.
+        """
+        return cls(fuel_weight=1.0, energy_weight=regularisation)
+
+    @classmethod
+    def minimum_energy(cls) -> DockingObjective:
+        """Normalised control energy."""
+        return cls(energy_weight=1.0)
+
+    @property
+    def is_pure_energy(self) -> bool:
+        """Only the energy term."""
+        return self.time_weight == 0.0 and self.fuel_weight == 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class DockingSpec:
+    """Complete specification of a docking problem (module docstring; SI units).
+
+    Attributes:
+        orbit: the target's orbit.
+        chaser, target: mass properties (mass [kg], inertia about the CM in body axes
+            [kg m^2]).
+        chaser_state, target_state: initial states.
+        chaser_port, target_port: the docking ports.
+        actuators: chaser thrust/torque limits.
+        horizon: fixed or free horizon.
+        objective: the weighted objective.
+        constraints: keep-out region and approach cone.
+        discretisation: N, transcription method, substeps/degree.
+        model: ``'nonlinear'`` (default, exact two-body) or ``'cw'`` (circular only).
+        target_gravity_gradient: gravity-gradient moment on the target's tumble.
+        chaser_gravity_gradient: gravity-gradient moment on the chaser.
+    """
+
+    orbit: TargetOrbit
+    chaser: RigidBodyParams
+    target: RigidBodyParams
+    chaser_state: ChaserInitialState
+    target_state: TargetInitialState
+    chaser_port: PortGeometry
+    target_port: PortGeometry
+    actuators: ActuatorLimits
+    horizon: Horizon
+    objective: DockingObjective = field(default_factory=DockingObjective.minimum_energy)
+    constraints: PathConstraints = field(default_factory=PathConstraints)
+    discretisation: Discretisation = field(default_factory=Discretisation)
+    model: RelativeMotionModel | str = RelativeMotionModel.NONLINEAR
+    target_gravity_gradient: bool = False
+    chaser_gravity_gradient: bool = False
+
+    def __post_init__(self) -> None:
+        checks: tuple[tuple[str, type], ...] = (
+            ("orbit", TargetOrbit), ("chaser", RigidBodyParams), ("target", RigidBodyParams),
+            ("chaser_state", ChaserInitialState), ("target_state", TargetInitialState),
+            ("chaser_port", PortGeometry), ("target_port", PortGeometry),
+            ("actuators", ActuatorLimits), ("horizon", Horizon),
+            ("objective", DockingObjective), ("constraints", PathConstraints),
+            ("discretisation", Discretisation),
+        )  # fmt: skip
+        for name, cls in checks:
+            if not isinstance(getattr(self, name), cls):
+                raise OcpDefinitionError(
+                    f"DockingSpec.{name} must be a {cls.__name__}, got "
+                    f"{type(getattr(self, name)).__name__}"
+                )
+        model = RelativeMotionModel.parse(self.model)
+        object.__setattr__(self, "model", model)
+        if model is RelativeMotionModel.CW and self.orbit.eccentricity > 0.0:
+            raise OcpDefinitionError(
+                f"DockingSpec.model = 'cw' needs a circular orbit, but orbit.eccentricity = "
+                f"{self.orbit.eccentricity:g}; use model='nonlinear'"
+            )
+        if self.objective.time_weight > 0.0 and not self.horizon.is_free:
+            raise OcpDefinitionError(
+                "DockingSpec.objective has a time term but the horizon is fixed: use "
+                "Horizon.free(lower_s, upper_s)"
+            )
+        ko = self.constraints.keep_out
+        if ko is not None:
+            self._check_keep_out(ko)
+
+    def _check_keep_out(self, ko: KeepOutZone) -> None:
+        rho = np.asarray(self.chaser_state.position_lvlh_m, dtype=float)
+        if ko.frame is KeepOutFrame.TARGET_BODY:
+            Rt = np.asarray(quat_to_rot(self.target_state.q_lvlh_wxyz), dtype=float)
+            c = Rt.T @ rho
+        else:
+            c = rho
+        level = float(np.sqrt(np.sum((c / ko.semi_axes_m) ** 2)))
+        if level * (1.0 - 1e-12) <= 1.0 + ko.margin_fraction:
+            sep = float(np.linalg.norm(rho))
+            raise OcpDefinitionError(
+                f"keep_out.semi_axes_m = {ko.semi_axes_m.tolist()} m is too large: the "
+                f"chaser starts {sep:.6g} m from the target, inside the keep-out region "
+                f"(inflated by margin_fraction = {ko.margin_fraction:g}); the keep-out radius "
+                "must be smaller than the initial separation"
+            )
+
+    @property
+    def initial_separation_m(self) -> float:
+        """``|rho(0)|`` [m]."""
+        return float(np.linalg.norm(self.chaser_state.position_lvlh_m))
+
+
+__all__ = [
+    "ActuatorLimits",
+    "ApproachCone",
+    "ChaserInitialState",
+    "DockingObjective",
+    "DockingSpec",
+    "KeepOutFrame",
+    "KeepOutZone",
+    "LimitKind",
+    "PathConstraints",
+    "PortGeometry",
+    "TargetInitialState",
+    "TargetOrbit",
+]

@@ -1,0 +1,3 @@
+"""Receding-horizon machinery shared by the NMPC controllers: compiled stage functions
+(:mod:`.jit`).
+"""
