@@ -1,4 +1,4 @@
-"""Truth plant for closed-loop rendezvous simulation (issue 5, section 2).
+"""Truth plant for closed-loop rendezvous simulation.
 
 The high-fidelity two-vehicle plant (:mod:`~guidance.plant.truth`), its actuator model
 (:mod:`~guidance.plant.actuators`), relative-navigation sensor model

@@ -1,4 +1,4 @@
-"""Dispersion specs: validation, sampling laws, sweeps and reproducible seeding (issue 6)."""
+"""Dispersion specs: validation, sampling laws, sweeps and reproducible seeding."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte-Carlo campaigns of the tumbling-target docking (issue 6): the scenario's
+"""Monte-Carlo campaigns of the tumbling-target docking: the scenario's
 ``[dispersion]`` table, the overrides reaching the scenario and the plant, bad keys refused
 before any run, and tiny real closed-loop campaigns (NMPC on the truth plant) on the local
 pool and a Dask LocalCluster giving identical tables."""

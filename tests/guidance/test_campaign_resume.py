@@ -1,6 +1,6 @@
 """Nothing lost: a campaign killed with SIGKILL resumes, every run exactly once, no file
 corrupt; torn index lines, stale temporaries and corrupt logs are repaired; a folder of
-another campaign is refused (issue 6)."""
+another campaign is refused."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def _check_folder(d: Path, total: int) -> list[dict]:
 
 
 def test_sigkill_then_resume_loses_nothing(tmp_path: Path) -> None:
-    """Issue 6: start an 80-run campaign (2 worker processes) in its own process group,
+    """Start an 80-run campaign (2 worker processes) in its own process group,
     SIGKILL the whole group once runs are being recorded, run the same command again: it
     completes, every run exactly once, no corrupt file, and summary.csv is identical to an
     uninterrupted campaign's."""

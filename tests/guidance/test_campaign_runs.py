@@ -1,5 +1,5 @@
 """Campaign execution on every back end: identical results, failures recorded, crashes
-isolated (issue 6). The job is a real closed loop: PD regulation of a 6-DOF rigid body
+isolated. The job is a real closed loop: PD regulation of a 6-DOF rigid body
 (thesis eqs. 1-6) propagated with CVODES (guidance.apps.campaign.demo)."""
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def campaigns(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def test_local_pool_and_dask_give_identical_summaries(campaigns: dict[str, Path]) -> None:
-    """Issue 6: same seed -> byte-identical summary.csv and stats.csv (sorted by run id) on
+    """Same seed -> byte-identical summary.csv and stats.csv (sorted by run id) on
     the serial, 1- and 2-process local pool and a 2-process Dask LocalCluster."""
     pytest.importorskip("distributed")
     ref = _read(campaigns["local2"], "summary.csv")

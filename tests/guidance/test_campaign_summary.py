@@ -1,4 +1,4 @@
-"""Campaign statistics and tables: Wilson interval, percentiles, CSV, progress (issue 6)."""
+"""Campaign statistics and tables: Wilson interval, percentiles, CSV, progress."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""3-D animation of an approach (issue 5, section 4): ``arpo animate DIR --out FILE``.
+"""3-D animation of an approach: ``arpo animate DIR --out FILE``.
 
 - :mod:`~guidance.apps.animate.approach`: :class:`ApproachFrames`, the one time series the
   renderer consumes (chaser pose, target attitude, thrust, ports, cone, keep-out sphere, in
