@@ -18,6 +18,8 @@ is ``2d``, Radau's ``2d - 1``.
 
 from __future__ import annotations
 
+import functools
+import operator
 from enum import Enum
 
 import casadi as ca
@@ -128,7 +130,7 @@ class DirectCollocation(Transcription):
                 quad = quad + self.b[r - 1] * h * lagrange(
                     Xs[r], uk, ak, tk + self.tau[r - 1] * h, T, pik
                 )
-        x_end = sum(self.D[j] * Xs[j] for j in range(d + 1))
+        x_end = functools.reduce(operator.add, (self.D[j] * Xs[j] for j in range(d + 1)))
         scale = np.tile(prob.scaling().states, d)
         return IntervalPieces(x_end, ca.vertcat(*eqs), scale, quad)
 

@@ -720,7 +720,7 @@ def case_reaction_wheels(quick: bool = False) -> CaseResult:
     """Three orthogonal reaction wheels under a schedule of motor torques (120 s)."""
     setup = _rw_setup()
     run = BasiliskRun(duration_s=40.0 if quick else 120.0, step_s=0.01, sample_s=1.0)
-    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s, dtype=np.float64)
     X = setup.ours(t)
     Y = setup.ours(t, TorqueSchedule.constant(np.zeros(setup.sc.nu)))
     effects = _ours_vs_ours(setup.sc, X, Y)
@@ -832,7 +832,7 @@ def _vscmg_effects(setup: _Setup, t: Arr) -> dict[str, Arr]:
 
 def _vscmg_case(name: str, title: str, setup: _Setup, quick: bool, note: str) -> CaseResult:
     run = BasiliskRun(duration_s=30.0 if quick else 120.0, step_s=0.0025, sample_s=1.0)
-    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s, dtype=np.float64)
     comps, _ = _compare(setup, run, _vscmg_tolerances(), _vscmg_effects(setup, t))
     hub, units = vscmg_mapping(setup.sc)
     u0 = units[0]

@@ -278,7 +278,7 @@ def plot_docking(
             a_.set_ylabel(f"{label} margin [m]")
             a_.set_xlim(0.0, T)
             a_.grid(alpha=0.3)
-            sel = active & (dist > cap) if label == "cone" else active
+            sel = np.asarray(active & (dist > cap) if label == "cone" else active, dtype=bool)
             worst = float(np.min(raw[sel])) if sel.any() else math.nan
             where = f" (ports > {cap * 1e3:g} mm apart)" if label == "cone" else ""
             a_.set_title(f"{label}: minimum {worst:+.3g} m while enforced{where}",
