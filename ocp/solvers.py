@@ -8,6 +8,7 @@ than deep inside a solve. Build one with the factories::
     SolverConfig.ipopt(options={"max_iter": 200})          # default solver, MUMPS
     SolverConfig.fatrop()                                  # structure detection 'auto'
     SolverConfig.sqp(qpsol=QpSolver.HPIPM)                 # sqpmethod + structured QP
+    QpConfig.hpipm({"iter_max": 40})                       # a QP solver on its own (RTI)
 
 ``options`` are the solver's own options (IPOPT's ``tol``, fatrop's ``mu_init``,
 sqpmethod's ``max_iter``); ``plugin_options`` are CasADi's ``nlpsol`` options common to
@@ -376,9 +377,51 @@ def _suggestions(text: str) -> str:
     return " Did you mean one of " + ", ".join(names[:5]) + "?"
 
 
+@dataclass(frozen=True)
+class QpConfig:
+    """A QP solver on its own (CasADi ``conic``), e.g. the QP of a real-time iteration;
+    validated on construction like the QP of :meth:`SolverConfig.sqp` (an unknown option
+    name raises :class:`~ocp.errors.SolverOptionError`).
+
+    Attributes:
+        solver: the QP solver plugin.
+        options: its CasADi ``conic`` options, as for ``SolverConfig.qpsol_options`` (for
+            HPIPM its own options sit under ``"hpipm"`` and are checked by name).
+    """
+
+    solver: QpSolver = QpSolver.HPIPM
+    options: Mapping[str, Any] = field(default_factory=lambda: dict(QP_DEFAULTS[QpSolver.HPIPM]))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.solver, QpSolver):
+            raise SolverOptionError(
+                f"solver = {self.solver!r} is not a QpSolver; use one of "
+                f"{[q.name for q in QpSolver]} (e.g. QpSolver.HPIPM)"
+            )
+        if not isinstance(self.options, Mapping):
+            raise SolverOptionError(
+                f"options must be a mapping, got {type(self.options).__name__}"
+            )
+        # the same check as the QP of an sqpmethod (a structured test problem: HPIPM
+        # cannot be built on a problem without stages)
+        SolverConfig(kind=SolverKind.SQP, options=dict(SQP_DEFAULTS), qpsol=self.solver,
+                     qpsol_options=self.options)  # fmt: skip
+
+    @classmethod
+    def hpipm(cls, options: Mapping[str, Any] | None = None) -> QpConfig:
+        """HPIPM with its own ``options`` (``mode``, ``iter_max``, ``res_g_max`` ...)."""
+        own = {"hpipm": dict(options or {})}
+        return cls(QpSolver.HPIPM, _merge(QP_DEFAULTS[QpSolver.HPIPM], own))
+
+    def conic_options(self) -> dict[str, Any]:
+        """The option dict for ``casadi.conic``."""
+        return {k: _plain(v) for k, v in self.options.items()}
+
+
 __all__ = [
     "FATROP_DEFAULTS",
     "IPOPT_DEFAULTS",
+    "QpConfig",
     "QpSolver",
     "SQP_DEFAULTS",
     "SolverConfig",
