@@ -181,6 +181,24 @@ def _angle(u: Arr, v: Arr) -> float:
     return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(u @ v))
 
 
+def docking_model(spec: DockingSpec) -> DockingModel:
+    """The symbolic :class:`DockingModel` of a specification: its target orbit, both
+    vehicles' mass properties, the ports, the relative-motion model and the gravity-gradient
+    switches (what the one-shot OCP and any NMPC built on the spec share)."""
+    return DockingModel(
+        semi_major_axis_m=spec.orbit.semi_major_axis_m,
+        eccentricity=spec.orbit.eccentricity,
+        mu=spec.orbit.mu_m3_s2,
+        chaser=spec.chaser,
+        target=spec.target,
+        chaser_port=spec.chaser_port.as_tuple(),
+        target_port=spec.target_port.as_tuple(),
+        translation=spec.model,  # type: ignore[arg-type]
+        target_gravity_gradient=spec.target_gravity_gradient,
+        chaser_gravity_gradient=spec.chaser_gravity_gradient,
+    )
+
+
 class DockingProblem:
     """Docking to a tumbling target: the transcribed NLP(s), ``solve`` and ``verify``.
 
@@ -205,18 +223,7 @@ class DockingProblem:
             raise OcpDefinitionError(f"DockingProblem needs a DockingSpec, got {type(spec)}")
         self.spec = spec
         self.solver = solver if solver is not None else default_solver()
-        self.model = DockingModel(
-            semi_major_axis_m=spec.orbit.semi_major_axis_m,
-            eccentricity=spec.orbit.eccentricity,
-            mu=spec.orbit.mu_m3_s2,
-            chaser=spec.chaser,
-            target=spec.target,
-            chaser_port=spec.chaser_port.as_tuple(),
-            target_port=spec.target_port.as_tuple(),
-            translation=spec.model,  # type: ignore[arg-type]
-            target_gravity_gradient=spec.target_gravity_gradient,
-            chaser_gravity_gradient=spec.chaser_gravity_gradient,
-        )
+        self.model = docking_model(spec)
         self.ode = self.model.ode()
         self.N = spec.discretisation.N
         self.k_switch = self._switch_node()
@@ -536,5 +543,6 @@ __all__ = [
     "DockingVerification",
     "cone_distance",
     "cone_expression",
+    "docking_model",
     "keep_out_level",
 ]
