@@ -42,7 +42,15 @@ from dynamics.rigid_body import RigidBodyParams
 from guidance.control.phases import ApproachPlan, ApproachScheduler
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcMode, RtiFeedback
-from ocp.problems.docking.nmpc_stage import N_PER_NODE, NmpcWeights
+from ocp.problems.docking.nmpc_stage import (
+    CHASER_SLICE,
+    CHASER_STATE,
+    N_PER_NODE,
+    NU_PHYS,
+    NX,
+    TARGET_SLICE,
+    NmpcWeights,
+)
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
@@ -77,9 +85,12 @@ def _stats(v: list[float]) -> tuple[float, float, float]:
 
 
 def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    xc = np.asarray(nmpc.sf.chaser_step(x[:13], u)).reshape(-1)
-    xc[6:10] /= np.linalg.norm(xc[6:10])
-    return np.concatenate([xc, nmpc.predict_target(x[13:20])[:, 1]])
+    xc = np.asarray(nmpc.sf.chaser_step(x[CHASER_SLICE], u)).reshape(-1)
+    xc[CHASER_STATE["q_c"]] /= np.linalg.norm(xc[CHASER_STATE["q_c"]])
+    out = x.copy()
+    out[CHASER_SLICE] = xc
+    out[TARGET_SLICE] = nmpc.predict_target(x[TARGET_SLICE])[:, 1]
+    return out
 
 
 def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) -> Row:
@@ -100,7 +111,8 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) 
         x = _advance(nmpc, x, sol.u)
         t += 1.0
         sch.update(t, x)
-        nmpc.prepare(sch.goal(t), x[13:20])  # (in the controller: right after the last command)
+        # (in the controller: right after the last command)
+        nmpc.prepare(sch.goal(t), x[TARGET_SLICE])
         sol = nmpc.feedback(x)
         fails += not sol.success
         lat.append(sol.feedback_time_s)
@@ -125,8 +137,8 @@ def run_dompc(N: int, steps: int) -> Row | None:
     wts = NmpcWeights().vector()
     t0 = time.perf_counter()
     model = do_mpc.model.Model("discrete", "SX")
-    x = model.set_variable("_x", "x", (13, 1))
-    u = model.set_variable("_u", "u", (6, 1))
+    x = model.set_variable("_x", "x", (NX, 1))
+    u = model.set_variable("_u", "u", (NU_PHYS, 1))
     p = model.set_variable("_tvp", "p", (N_PER_NODE, 1))
     p1 = model.set_variable("_tvp", "p_next", (N_PER_NODE, 1))
     model.set_rhs("x", sf.chaser_step(x, u))
@@ -153,7 +165,7 @@ def run_dompc(N: int, steps: int) -> Row | None:
     xs, t = X0.copy(), 0.0
 
     def params(xv: np.ndarray, tt: float) -> np.ndarray:
-        XT = ref.predict_target(xv[13:20])
+        XT = ref.predict_target(xv[TARGET_SLICE])
         return np.vstack([XT, sch.goal(tt).rows(N)])
 
     state: dict[str, Any] = {"Pn": params(xs, t)}
@@ -170,9 +182,9 @@ def run_dompc(N: int, steps: int) -> Row | None:
     build = time.perf_counter() - t0
     sch.update(t, xs)
     state["Pn"] = params(xs, t)
-    mpc.x0 = xs[:13]
+    mpc.x0 = xs[CHASER_SLICE]
     mpc.set_initial_guess()
-    uu = np.asarray(mpc.make_step(xs[:13].reshape(-1, 1))).reshape(-1)  # cold
+    uu = np.asarray(mpc.make_step(xs[CHASER_SLICE].reshape(-1, 1))).reshape(-1)  # cold
     lat: list[float] = []
     for _ in range(steps):
         xs = _advance(ref, xs, uu)
@@ -180,7 +192,7 @@ def run_dompc(N: int, steps: int) -> Row | None:
         sch.update(t, xs)
         state["Pn"] = params(xs, t)
         t1 = time.perf_counter()
-        uu = np.asarray(mpc.make_step(xs[:13].reshape(-1, 1))).reshape(-1)
+        uu = np.asarray(mpc.make_step(xs[CHASER_SLICE].reshape(-1, 1))).reshape(-1)
         lat.append(time.perf_counter() - t1)
     return Row("do-mpc (ipopt)", N, build, lat, lat, "discrete RK4, soft keep-out")
 

@@ -59,9 +59,11 @@ TIERS: dict[str, list[list[str]]] = {
         ["spec"],
         ["problem"],
         ["nmpc_stage"],
-        ["nmpc_qp"],
+        ["nmpc_types"],
+        ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
     ],
+    "ocp.rhc": [["jit", "layout"], ["gauss_newton"]],
     "guidance": [
         ["reference"],
         ["io"],

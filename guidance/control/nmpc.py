@@ -57,8 +57,9 @@ from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhas
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState
 from guidance.plant.truth import TruthPlant
-from ocp.problems.docking.model import DockingModel, RelativeMotionModel
+from ocp.problems.docking.model import STATE_LAYOUT, DockingModel, RelativeMotionModel
 from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
+from ocp.problems.docking.nmpc_stage import MODEL_STATE, TARGET_SLICE
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
 __all__ = [
@@ -68,6 +69,11 @@ __all__ = [
     "model_state",
 ]
 
+#: The :class:`RelativeState` field of each DockingModel state block (same frames).
+_MEASURED: dict[str, str] = {
+    "rho": "rho", "v": "rho_dot", "q_c": "q_chaser_to_lvlh", "Om_c": "Om_chaser",
+    "q_t": "q_target_to_lvlh", "Om_t": "Om_target",
+}  # fmt: skip
 
 
 def model_state(m: RelativeState) -> Arr:
@@ -76,11 +82,8 @@ def model_state(m: RelativeState) -> Arr:
     ``v`` is ``rho_dot`` (rate seen in the rotating LVLH frame), the quaternions are body ->
     LVLH and the rates inertial in body axes in both conventions, so this is a reordering.
     """
-    return np.concatenate([
-        np.asarray(m.rho, dtype=float), np.asarray(m.rho_dot, dtype=float),
-        np.asarray(m.q_chaser_to_lvlh, dtype=float), np.asarray(m.Om_chaser, dtype=float),
-        np.asarray(m.q_target_to_lvlh, dtype=float), np.asarray(m.Om_target, dtype=float),
-    ])  # fmt: skip
+    return np.concatenate([np.asarray(getattr(m, _MEASURED[name]), dtype=float).reshape(n)
+                           for name, n in STATE_LAYOUT])  # fmt: skip
 
 
 def _port_tuple(p: DockingPort) -> tuple[Arr, Arr, Arr]:
@@ -247,8 +250,8 @@ class NmpcDockingController:
     def _prepare_next(self, t: float, x: Arr, sol: NmpcSolution | None) -> None:
         h = self.nmpc.sample_time_s
         xt = None
-        if np.all(np.isfinite(x[13:20])):  # the MEASURED target, propagated one sample
-            xt = self.nmpc.predict_target(x[13:20])[:, 1]
+        if np.all(np.isfinite(x[TARGET_SLICE])):  # the MEASURED target, propagated one sample
+            xt = self.nmpc.predict_target(x[TARGET_SLICE])[:, 1]
         elif sol is not None and np.all(np.isfinite(sol.XT[:, 1])):
             xt = sol.XT[:, 1]  # no measurement: the previous prediction
         if xt is None:
@@ -266,7 +269,7 @@ class NmpcDockingController:
         events += self.scheduler.update(t, x)
         if self.scheduler.phase is not phase_before and self.nmpc.has_plan:
             # the prepared sample used the old phase's goal: re-prepare without shifting
-            self.nmpc.prepare(self.scheduler.goal(t), x[13:20], shift=False)
+            self.nmpc.prepare(self.scheduler.goal(t), x[TARGET_SLICE], shift=False)
         if self._safe_mode:
             self._since_retry += 1
             if self._since_retry < self.policy.retry_every:
@@ -326,7 +329,7 @@ class NmpcDockingController:
         if plan_ok:
             plan = self.nmpc.plan
             U = plan[1] if plan is not None else np.zeros((CONTROL_SIZE, 1))
-            u = np.clip(np.nan_to_num(U[:, 0]), self.nmpc.sf.u_lb[:6], self.nmpc.sf.u_ub[:6])
+            u = self.nmpc.clip_command(U[:, 0])
             events.append(f"{cause}; using the shifted previous plan (sample "
                           f"{self._failures} of {self.policy.max_shifted_steps}, plan age "
                           f"{self.nmpc.plan_age})")  # fmt: skip
@@ -335,7 +338,7 @@ class NmpcDockingController:
             # keep shifting the plan so the next sample uses (and warm-starts from) it
             if x is not None:
                 self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s),
-                                  self.nmpc.predict_target(x[13:20])[:, 1])  # fmt: skip
+                                  self.nmpc.predict_target(x[TARGET_SLICE])[:, 1])  # fmt: skip
             else:
                 XT = self.nmpc.plan_target
                 if XT is not None:
@@ -355,7 +358,7 @@ class NmpcDockingController:
                                   events)  # fmt: skip
         m = _measurement_of(t, x)
         pd = self.safe.step(t, m)
-        u = np.clip(np.asarray(pd.u_body), self.nmpc.sf.u_lb[:6], self.nmpc.sf.u_ub[:6])
+        u = np.clip(np.asarray(pd.u_body, dtype=float), *self.nmpc.command_bounds)
         if not np.all(np.isfinite(u)):
             u = np.zeros(CONTROL_SIZE)
             events.append("safe PD command not finite: zero command (free drift)")
@@ -364,5 +367,7 @@ class NmpcDockingController:
 
 
 def _measurement_of(t: float, x: Arr) -> RelativeState:
-    return RelativeState(float(t), x[0:3], x[3:6], x[6:10], x[13:17], x[10:13], x[17:20])
+    """The inverse of :func:`model_state` (a measurement at ``t`` [s])."""
+    return RelativeState(float(t), **{field: x[MODEL_STATE[name]]
+                                      for name, field in _MEASURED.items()})  # fmt: skip
 

@@ -2,7 +2,7 @@
 
 The receding-horizon NMPC (:mod:`ocp.problems.docking.nmpc`) tracks a time-varying goal: the
 chaser port at ``s_goal(t)`` along the rotating target port axis
-(:class:`~ocp.problems.docking.nmpc.NmpcGoal`). This module
+(:class:`~ocp.problems.docking.nmpc_types.NmpcGoal`). This module
 turns a simple two-phase approach into that goal:
 
 1. ``APPROACH``: go to the hold point ``s_goal = hold_standoff_m`` (outside the keep-out
@@ -30,7 +30,7 @@ from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
-from ocp.problems.docking.nmpc import NmpcGoal
+from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import KeepOutZone
 
 
@@ -122,8 +122,9 @@ class ApproachScheduler:
         d_dot = np.asarray(g["d_dot"], dtype=float).reshape(3)
         q_err = np.asarray(g["q_err"], dtype=float).reshape(4)
         xv = np.asarray(x, dtype=float)
-        Rt = np.asarray(quat_to_rot(xv[13:17]), dtype=float)
-        w_t = xv[17:20] - Rt.T @ np.array([0.0, 0.0, self.model.mean_motion])
+        sl = self.model.slices
+        Rt = np.asarray(quat_to_rot(xv[sl["q_t"]]), dtype=float)
+        w_t = xv[sl["Om_t"]] - Rt.T @ np.array([0.0, 0.0, self.model.mean_motion])
         d_t = Rt.T @ d
         ev = float(np.linalg.norm(Rt.T @ d_dot - np.cross(w_t, d_t)))
         ep = float(np.linalg.norm(d - self.plan.hold_standoff_m * a_t))

@@ -36,6 +36,7 @@ from ocp.problems.docking.nmpc import (
     NmpcConfig,
     NmpcMode,
     RtiFeedback,
+    rti_qp,
 )
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
@@ -128,7 +129,7 @@ def test_failing_solver_uses_shifted_plan_then_safe_fallback() -> None:
     (FALLBACK_SHIFTED_PLAN), then from the safe PD hold (FALLBACK_SAFE), with the cause in
     the events; no NaN ever reaches the plant and the loop's guard never fires."""
     plant = _plant(rho=(6.0, -25.0, 3.0))
-    ctrl = _controller(plant, hpipm_options={"iter_max": 1},
+    ctrl = _controller(plant, qp=rti_qp({"iter_max": 1}),
                        policy=FallbackPolicy(max_shifted_steps=4, retry_every=1000))
     res = run_closed_loop(plant, ctrl, 20.0, ports=(PORT_C, PORT_T), safety=SAFETY,
                           progress=False)  # fmt: skip

@@ -18,7 +18,7 @@ import pytest
 
 from dynamics.rigid_body import RigidBodyParams
 from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
-from ocp.errors import OcpDefinitionError
+from ocp.errors import OcpDefinitionError, SolverOptionError
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc import (
     DockingNmpc,
@@ -28,9 +28,19 @@ from ocp.problems.docking.nmpc import (
     NmpcMode,
     RtiFeedback,
     SolveStatus,
+    rti_qp,
+)
+from ocp.problems.docking.nmpc_stage import CHASER_SLICE, CHASER_STATE, MODEL_STATE, TARGET_SLICE
+from ocp.problems.docking.nmpc_strategies import (
+    RealTimeIteration,
+    SensitivityRti,
+    SequentialQp,
+    WarmNlpsol,
 )
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 from ocp.rhc.jit import JitOptions, compile_function
+from ocp.rhc.layout import PrimalDual, StageLayout
+from ocp.solvers import SolverConfig
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")
@@ -60,9 +70,12 @@ def rti() -> DockingNmpc:
 
 def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """One sample of the NMPC's own model: chaser RK4 map, target prediction."""
-    xc = np.asarray(nmpc.sf.chaser_step(x[:13], u)).reshape(-1)
-    xc[6:10] /= np.linalg.norm(xc[6:10])
-    return np.concatenate([xc, nmpc.predict_target(x[13:20])[:, 1]])
+    xc = np.asarray(nmpc.sf.chaser_step(x[CHASER_SLICE], u)).reshape(-1)
+    xc[CHASER_STATE["q_c"]] /= np.linalg.norm(xc[CHASER_STATE["q_c"]])
+    out = x.copy()
+    out[CHASER_SLICE] = xc
+    out[TARGET_SLICE] = nmpc.predict_target(x[TARGET_SLICE])[:, 1]
+    return out
 
 
 def _errors(x: np.ndarray) -> tuple[float, float, float]:
@@ -93,7 +106,7 @@ def test_rti_docks_on_its_own_model(rti: DockingNmpc) -> None:
         x = _advance(rti, x, sol.u)
         t += 1.0
         d, speed, axis = _errors(x)
-        r = float(np.linalg.norm(x[:3]))
+        r = float(np.linalg.norm(x[MODEL_STATE["rho"]]))
         if sch.phase is DockingPhase.APPROACH:
             assert r > KEEP_OUT.semi_axes_m[0]
         if d < 0.02 and sch.phase is DockingPhase.FINAL:
@@ -113,7 +126,7 @@ def test_rti_fixed_point_is_the_full_solution() -> None:
     the default 'speed_abs' settings leave ~1 % of the limit)."""
     tight = {"mode": "robust", "res_g_max": 1e-8, "res_b_max": 1e-8, "res_d_max": 1e-8,
              "res_m_max": 1e-8, "iter_max": 100}  # fmt: skip
-    rti = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, mode=NmpcMode.RTI, hpipm_options=tight))
+    rti = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, mode=NmpcMode.RTI, qp=rti_qp(tight)))
     x = _x0((3.0, -12.0, 2.0))
     goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
     full = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, mode=NmpcMode.IPOPT))
@@ -121,16 +134,19 @@ def test_rti_fixed_point_is_the_full_solution() -> None:
     assert ref.success
     first = rti.initialize(x, goal)
     # perturb the plan: RTI iterations must bring it back to the same fixed point
-    rti._w = rti._w + 0.01 * np.sin(np.arange(rti.layout.nw))  # type: ignore[operator]
+    it = rti._plan
+    assert it is not None
+    rti._plan = PrimalDual(it.w + 0.01 * np.sin(np.arange(rti.layout.nw)), it.lam_x, it.lam_g)
     costs = []
     for _ in range(30):
-        rti.prepare(goal, x[13:20], shift=False)
+        rti.prepare(goal, x[TARGET_SLICE], shift=False)
         sol = rti.feedback(x)
         assert sol.success
         costs.append(sol.cost)
     lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])[:, None]
     assert np.max(np.abs(sol.U - ref.U) / lim) < 1e-3
-    assert np.max(np.abs(sol.X[0:3] - ref.X[0:3])) < 1e-3  # m
+    rho = CHASER_STATE["rho"]
+    assert np.max(np.abs(sol.X[rho] - ref.X[rho])) < 1e-3  # m
     assert abs(sol.cost - ref.cost) < 1e-5 * ref.cost
     assert abs(costs[-1] - costs[-2]) < 1e-9 * ref.cost  # a fixed point
     assert first.success
@@ -160,7 +176,7 @@ def test_forced_failure_returns_the_shifted_plan_never_nan(rti: DockingNmpc) -> 
     FAILED, the command is the shifted previous plan's (finite, within limits), the plan
     age grows, and after N samples the plan is exhausted."""
     bad = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, mode=NmpcMode.RTI,
-                                                   hpipm_options={"iter_max": 1}))  # fmt: skip
+                                                   qp=rti_qp({"iter_max": 1})))  # fmt: skip
     goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
     x = _x0()
     init = bad.initialize(x, goal)
@@ -177,7 +193,7 @@ def test_forced_failure_returns_the_shifted_plan_never_nan(rti: DockingNmpc) -> 
         assert sol.plan_age == k
     assert np.allclose(bad.plan[1][:, 0], plan_U[:, 3])  # type: ignore[index]
     for _ in range(N):
-        bad.prepare(goal, x[13:20])
+        bad.prepare(goal, x[TARGET_SLICE])
     assert not bad.has_plan
 
 
@@ -186,9 +202,9 @@ def test_nonfinite_state_is_a_failed_sample(rti: DockingNmpc) -> None:
     goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
     rti.reset()
     rti.initialize(_x0(), goal)
-    rti.prepare(goal, _x0()[13:20])
+    rti.prepare(goal, _x0()[TARGET_SLICE])
     x = _x0()
-    x[2] = np.nan
+    x[MODEL_STATE["rho"].start + 2] = np.nan
     sol = rti.feedback(x)
     assert not sol.success and np.all(np.isfinite(sol.u))
 
@@ -240,35 +256,113 @@ def test_jit_compiles_once_and_matches(tmp_path: Path) -> None:
     assert np.allclose(np.asarray(b.function(v)), np.asarray(f(v)), rtol=1e-14, atol=0.0)
 
 
-def test_sensitivity_feedback_is_the_qp_solution_to_first_order() -> None:
+def test_sensitivity_feedback_is_the_qp_solution_to_first_order(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """The RTI sensitivity feedback u*(x_pred) + K_0 (x - x_pred) (Riccati gains of the QP
     with its active set frozen: the tangential predictor, Diehl et al. 2005) equals the QP
     solved at the measured state while the active set does not change: the QP is then
     linear-quadratic in the perturbation, so for state errors of 10 cm / 2 mm/s and 1 cm /
     0.2 mm/s the commands agree to 1e-6 N (measured 6e-8 and 4e-9: solver tolerance), and
-    no QP runs in the latency path."""
+    no QP runs in the latency path (the QP solver is disabled during the feedback)."""
     tight = {"mode": "robust", "res_g_max": 1e-8, "res_b_max": 1e-8, "res_d_max": 1e-8,
              "res_m_max": 1e-8, "iter_max": 100}  # fmt: skip
-    cfg = dict(N=N, mode=NmpcMode.RTI, hpipm_options=tight)
+    cfg = dict(N=N, mode=NmpcMode.RTI, qp=rti_qp(tight))
     qp_nmpc = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(**cfg))  # type: ignore[arg-type]
     sens = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(rti_feedback=RtiFeedback.SENSITIVITY,
                                                     **cfg))  # type: ignore[arg-type]
+    assert isinstance(sens.strategy, SensitivityRti)
     goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
     x = _x0((2.0, -9.0, 1.0))
     qp_nmpc.initialize(x, goal)
     sens.initialize(x, goal)
     diffs = []
     direction = np.zeros(20)
-    direction[0:3] = [1.0, -0.5, 0.3]  # position error [m]
-    direction[3:6] = [0.02, 0.01, -0.01]  # velocity error [m/s]
+    direction[MODEL_STATE["rho"]] = [1.0, -0.5, 0.3]  # position error [m]
+    direction[MODEL_STATE["v"]] = [0.02, 0.01, -0.01]  # velocity error [m/s]
+
+    def no_qp(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a QP was solved in the sensitivity feedback")
+
     for eps in (1e-1, 1e-2):
         for nm in (qp_nmpc, sens):
-            nm.prepare(goal, x[13:20], shift=False)
+            nm.prepare(goal, x[TARGET_SLICE], shift=False)
         xm = x.copy()
-        xm[:13] = qp_nmpc.plan[0][:, 0] + eps * direction[:13]  # type: ignore[index]
+        xm[CHASER_SLICE] = qp_nmpc.plan[0][:, 0] + eps * direction[CHASER_SLICE]  # type: ignore[index]
         a = qp_nmpc.feedback(xm)
-        b = sens.feedback(xm)
+        with monkeypatch.context() as mp:
+            mp.setattr(sens.strategy.qp, "feedback", no_qp)
+            b = sens.feedback(xm)
         assert a.success and b.success
-        assert b.feedback_time_s < a.feedback_time_s  # no QP in the latency path
         diffs.append(float(np.max(np.abs(a.u - b.u))))
     assert max(diffs) < 1e-6, diffs
+
+
+@pytest.mark.parametrize(
+    ("mode", "feedback", "strategy"),
+    [
+        (NmpcMode.RTI, RtiFeedback.QP, RealTimeIteration),
+        (NmpcMode.RTI, RtiFeedback.SENSITIVITY, SensitivityRti),
+        (NmpcMode.SQP, RtiFeedback.QP, SequentialQp),
+        (NmpcMode.IPOPT, RtiFeedback.QP, WarmNlpsol),
+        (NmpcMode.FATROP, RtiFeedback.QP, WarmNlpsol),
+    ],
+)
+def test_each_mode_has_its_strategy(mode: NmpcMode, feedback: RtiFeedback, strategy: type) -> None:
+    """The controller picks one strategy object per mode at construction."""
+    nmpc = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=4, mode=mode, rti_feedback=feedback))
+    assert isinstance(nmpc.strategy, strategy)
+
+
+def test_solver_options_are_typed_and_checked() -> None:
+    """Solver options go through SolverConfig / QpConfig: an unknown HPIPM option is
+    rejected by name, a solver of the wrong kind for the mode is refused."""
+    with pytest.raises(SolverOptionError, match="iter_maxx"):
+        rti_qp({"iter_maxx": 3})
+    with pytest.raises(OcpDefinitionError, match="FATROP"):
+        NmpcConfig(mode=NmpcMode.FATROP, solver=SolverConfig.ipopt())
+    with pytest.raises(OcpDefinitionError, match="qp="):
+        NmpcConfig(mode=NmpcMode.RTI, solver=SolverConfig.ipopt())
+    cfg = NmpcConfig(mode=NmpcMode.IPOPT, solver=SolverConfig.ipopt({"max_iter": 7}))
+    assert cfg.solver is not None and cfg.solver.options["max_iter"] == 7
+
+
+def test_fatrop_mode_solves_the_same_sample_as_ipopt() -> None:
+    """The FATROP strategy (structure detection 'auto', warm start from the shifted plan)
+    converges on a warm sample to the same first command as the IPOPT strategy: both solve
+    the same NLP to a KKT tolerance of 1e-6 from the same start."""
+    goal = NmpcGoal.constant(15, 6.0, keep_out=True, cone=False)
+    x = _x0()
+    sols = []
+    for mode in (NmpcMode.IPOPT, NmpcMode.FATROP):
+        nmpc = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=15, mode=mode))
+        assert nmpc.initialize(x, goal).success
+        sols.append(nmpc.step(x, goal))
+    ipopt, fatrop = sols
+    assert fatrop.success and fatrop.status is SolveStatus.CONVERGED, fatrop.message
+    assert np.allclose(fatrop.u, ipopt.u, atol=1e-3)
+
+
+def test_stage_layout_shift_moves_every_block_one_interval() -> None:
+    """The generic receding-horizon layout (ocp.rhc.layout): split/join are inverse, and the
+    shift moves x_{k+1}, u_{k+1} to stage k, repeats the last control, appends the new
+    x_N; the row multipliers move by one stage and the last stage's is repeated."""
+    lay = StageLayout(N=4, nx=2, nu=3, nc=1, n_node=2, n_global=1)
+    X = np.arange(2.0 * 5).reshape(2, 5)
+    U = 100.0 + np.arange(3.0 * 4).reshape(3, 4)
+    w = lay.join(X, U)
+    assert lay.nw == w.size == 4 * 5 + 2
+    X2, U2 = lay.split(w)
+    assert np.array_equal(X2, X) and np.array_equal(U2, U)
+    x_new = np.array([-1.0, -2.0])
+    Xs, Us = lay.split(lay.shift_w(w, x_new))
+    assert np.array_equal(Xs[:, :4], X[:, 1:]) and np.array_equal(Xs[:, 4], x_new)
+    assert np.array_equal(Us[:, :3], U[:, 1:]) and np.array_equal(Us[:, 3], U[:, 3])
+    lam_g = np.arange(float(lay.ng))
+    shifted = lay.shift_lam_g(lam_g)
+    m = lay.nx + lay.nc
+    assert np.array_equal(shifted[:-m], lam_g[m:]) and np.array_equal(shifted[-m:], lam_g[-m:])
+    nodes = np.arange(2.0 * 5).reshape(2, 5)
+    P = lay.join_parameters([7.0], nodes)
+    assert P.size == lay.npar and P[0] == 7.0
+    assert np.array_equal(lay.node_parameters(P), nodes)

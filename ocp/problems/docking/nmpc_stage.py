@@ -62,26 +62,64 @@ import numpy as np
 
 from dynamics.hints import Arr
 from dynamics.integrators import rk_integrator
+from dynamics.layout import Layout, layout_slices
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
-from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.model import STATE_LAYOUT, DockingModel
 from ocp.problems.docking.problem import cone_expression, keep_out_level
 from ocp.problems.docking.spec import ActuatorLimits, LimitKind, PathConstraints
+from ocp.rhc.layout import StageLayout
+
+
+def _span(slices: dict[str, slice], first: str, last: str) -> slice:
+    """The slice from block ``first`` to block ``last`` (inclusive) of a layout."""
+    return slice(slices[first].start, slices[last].stop)
+
+
+#: Slices of the blocks of the :class:`DockingModel` state (circular orbit).
+MODEL_STATE = layout_slices(STATE_LAYOUT)
+#: The chaser state ``x_k`` of the NLP: the blocks ``rho, v, q_c, Om_c`` of the model state.
+CHASER_LAYOUT: Layout = tuple(b for b in STATE_LAYOUT if b[0] in ("rho", "v", "q_c", "Om_c"))
+#: The target state ``[q_t, Om_t]``, predicted outside the NLP.
+TARGET_LAYOUT: Layout = tuple(b for b in STATE_LAYOUT if b[0] in ("q_t", "Om_t"))
+#: Slices of the chaser blocks in ``x_k``; of the target blocks in ``[q_t, Om_t]``.
+CHASER_STATE = layout_slices(CHASER_LAYOUT)
+TARGET_STATE = layout_slices(TARGET_LAYOUT)
+#: The chaser and the target parts of the DockingModel state.
+CHASER_SLICE = _span(MODEL_STATE, "rho", "Om_c")
+TARGET_SLICE = _span(MODEL_STATE, "q_t", "Om_t")
+#: Number of chaser states (``rho, v, q_c, Om_c``).
+NX = sum(n for _, n in CHASER_LAYOUT)
+#: Number of target states (``q_t, Om_t``).
+NXT = sum(n for _, n in TARGET_LAYOUT)
+#: Size of the full DockingModel state.
+NX_MODEL = sum(n for _, n in STATE_LAYOUT)
+
+#: (name, size) of the physical stage control (body axes); the slacks follow it in ``u_k``.
+CONTROL_LAYOUT: Layout = (("F", 3), ("tau", 3))
+CONTROL = layout_slices(CONTROL_LAYOUT)
+#: Number of physical controls (``F, tau``).
+NU_PHYS = sum(n for _, n in CONTROL_LAYOUT)
 
 #: (name, size) of the per-node parameter column ``p_k``.
-PER_NODE_LAYOUT: tuple[tuple[str, int], ...] = (
+PER_NODE_LAYOUT: Layout = (
     ("q_t", 4), ("Om_t", 3), ("standoff", 1), ("standoff_rate", 1),
     ("keep_out_active", 1), ("cone_active", 1),
 )  # fmt: skip
-
+NODE = layout_slices(PER_NODE_LAYOUT)
+#: The target prediction ``[q_t, Om_t]`` inside ``p_k``; the goal rows after it.
+NODE_TARGET = _span(NODE, "q_t", "Om_t")
+NODE_GOAL = _span(NODE, "standoff", "cone_active")
 #: Length of ``p_k``.
 N_PER_NODE = sum(n for _, n in PER_NODE_LAYOUT)
-#: Number of chaser states (``rho, v, q_c, Om_c``).
-NX = 13
-#: Number of physical controls (``F, tau``).
-NU_PHYS = 6
-#: Slice of the target state ``[q_t, Om_t]`` inside the DockingModel state.
-TARGET_SLICE = slice(13, 20)
+
+
+def model_state(xc: ca.SX, xt: ca.SX) -> ca.SX:
+    """The DockingModel state (circular orbit) from its chaser and target parts."""
+    x = ca.SX.zeros(NX_MODEL)
+    x[CHASER_SLICE] = xc
+    x[TARGET_SLICE] = xt
+    return x
 
 
 @dataclass(frozen=True)
@@ -175,15 +213,21 @@ class StageFunctions:
     u_lb: Arr
     u_ub: Arr
 
+    def layout(self, N: int) -> StageLayout:
+        """The stage-ordered layout of the NLP on ``N`` intervals (:mod:`ocp.rhc.layout`):
+        chaser states, stage controls, constraint rows, per-node parameters, weights."""
+        return StageLayout(N=int(N), nx=NX, nu=self.nu, nc=self.nc, n_node=N_PER_NODE,
+                           n_global=NmpcWeights.size())  # fmt: skip
+
 
 def _chaser_ode(model: DockingModel) -> ca.Function:
     """The chaser part of ``model.ode()`` (checked independent of the target state)."""
     ode = model.ode()
     xc = ca.SX.sym("x", NX)
-    xt = ca.SX.sym("xt", 7)
+    xt = ca.SX.sym("xt", NXT)
     u = ca.SX.sym("u", NU_PHYS)
-    xdot = ode(ca.vertcat(xc, xt), u, ca.SX(0, 1))
-    xd = xdot[:NX]
+    xdot = ode(model_state(xc, xt), u, ca.SX(0, 1))
+    xd = xdot[CHASER_SLICE]
     if ca.depends_on(xd, xt):
         raise OcpDefinitionError(
             "the chaser dynamics of this DockingModel depend on the target state; the NMPC "
@@ -195,8 +239,8 @@ def _chaser_ode(model: DockingModel) -> ca.Function:
 def _target_ode(model: DockingModel) -> ca.Function:
     ode = model.ode()
     xc = ca.SX.sym("x", NX)
-    xt = ca.SX.sym("x", 7)
-    xdot = ode(ca.vertcat(xc, xt), ca.SX.zeros(NU_PHYS), ca.SX(0, 1))[TARGET_SLICE]
+    xt = ca.SX.sym("x", NXT)
+    xdot = ode(model_state(xc, xt), ca.SX.zeros(NU_PHYS), ca.SX(0, 1))[TARGET_SLICE]
     xdot = ca.substitute(xdot, xc, ca.SX.zeros(NX))
     return ca.Function("target_ode", [xt, ca.SX(0, 1), ca.SX(0, 1)], [xdot],
                        ["x", "u", "p"], ["xdot"])  # fmt: skip
@@ -236,23 +280,23 @@ def build_stage_functions(
     p = ca.SX.sym("p", N_PER_NODE)
     p1 = ca.SX.sym("p_next", N_PER_NODE)
     w = ca.SX.sym("w", NmpcWeights.size())
-    F, tau, s = u[0:3], u[3:6], u[6:]
+    F, tau, s = u[CONTROL["F"]], u[CONTROL["tau"]], u[NU_PHYS:]
     x_next = step(x0=x, u=u[:NU_PHYS], p=ca.SX(0, 1))["xf"]
 
-    sl = model.slices
     a_t_body = ca.DM(model.target_port[1])
 
     def node(xc: ca.SX, pk: ca.SX) -> dict[str, ca.SX]:
-        return model.geometry(ca.vertcat(xc, pk[0:7]))
+        return model.geometry(model_state(xc, pk[NODE_TARGET]))
 
     def errors(xc: ca.SX, pk: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         geo = node(xc, pk)
-        Rt = quat_to_rot(pk[0:4])
+        Rt = quat_to_rot(pk[NODE["q_t"]])
         w_L = ca.vertcat(0, 0, model.mean_motion)
-        w_t = pk[4:7] - ca.mtimes(Rt.T, w_L)
+        w_t = pk[NODE["Om_t"]] - ca.mtimes(Rt.T, w_L)
         d_t = geo["d_t"]
-        e_p = d_t - pk[7] * a_t_body
-        e_v = ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, d_t) - pk[8] * a_t_body
+        e_p = d_t - pk[NODE["standoff"]] * a_t_body
+        e_v = (ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, d_t)
+               - pk[NODE["standoff_rate"]] * a_t_body)  # fmt: skip
         return e_p, e_v, geo["att_err"], geo["rate_err"]
 
     def sq(name: str) -> ca.SX:
@@ -271,14 +315,14 @@ def build_stage_functions(
     geo1 = node(x_next, p1)
     j = 0
     if ko is not None:
-        lvl = keep_out_level(ko, x_next[sl["rho"]], geo1["rho_t"], ko.margin_fraction)
-        on = p1[9]
+        lvl = keep_out_level(ko, x_next[CHASER_STATE["rho"]], geo1["rho_t"], ko.margin_fraction)
+        on = p1[NODE["keep_out_active"]]
         c_rows.append(on * (lvl - 1.0) + (1.0 - on) + s[j])
         r = ca.vertcat(r, sq("keep_out_l2") * s[j])
         lin = lin + w[_W["keep_out_l1"]] * s[j]
         j += 1
     if cone is not None:
-        on = p1[10]
+        on = p1[NODE["cone_active"]]
         d_shift = geo1["d"] + cone_apex_offset_m * geo1["a_t"]
         c_rows.append(on * cone_expression(cone, geo1["a_t"], d_shift) + (1.0 - on) + s[j])
         r = ca.vertcat(r, sq("cone_l2") * s[j])
@@ -308,12 +352,13 @@ def build_stage_functions(
 
     # target prediction: RK4 with target_substeps per interval, accumulated over N
     tstep = rk_integrator("target_rk4", _target_ode(model), float(dt), int(target_substeps))
-    xt = ca.SX.sym("xt", 7)
+    xt = ca.SX.sym("xt", NXT)
     xt_next = tstep(x0=xt, u=ca.SX(0, 1), p=ca.SX(0, 1))["xf"]
-    xt_next = ca.vertcat(xt_next[0:4] / ca.norm_2(xt_next[0:4]), xt_next[4:7])
+    q_next = xt_next[TARGET_STATE["q_t"]]
+    xt_next[TARGET_STATE["q_t"]] = q_next / ca.norm_2(q_next)
     tstep_fn = ca.Function("target_step", [xt], [xt_next])
     acc = tstep_fn.mapaccum("target_accum", int(N))
-    xt0 = ca.MX.sym("xt0", 7)
+    xt0 = ca.MX.sym("xt0", NXT)
     target_prediction = ca.Function("target_prediction", [xt0], [ca.horzcat(xt0, acc(xt0))],
                                     ["xt0"], ["XT"])  # fmt: skip
 
@@ -323,7 +368,7 @@ def build_stage_functions(
     ko_m: ca.SX
     cone_m: ca.SX
     if ko is not None:
-        lvl_true = keep_out_level(ko, x[sl["rho"]], geo["rho_t"], 0.0)
+        lvl_true = keep_out_level(ko, x[CHASER_STATE["rho"]], geo["rho_t"], 0.0)
         ko_m = (ca.sqrt(lvl_true) - 1.0) * float(np.min(ko.semi_axes_m))
     else:
         ko_m = inf
@@ -360,10 +405,25 @@ def build_stage_functions(
 
 
 __all__ = [
+    "CHASER_STATE",
+    "CHASER_LAYOUT",
+    "CHASER_SLICE",
+    "CONTROL",
+    "CONTROL_LAYOUT",
+    "MODEL_STATE",
+    "NODE",
+    "NODE_GOAL",
+    "NODE_TARGET",
     "N_PER_NODE",
     "NX",
+    "NXT",
+    "NX_MODEL",
     "NU_PHYS",
     "PER_NODE_LAYOUT",
+    "TARGET_STATE",
+    "TARGET_LAYOUT",
+    "TARGET_SLICE",
+    "model_state",
     "NmpcWeights",
     "StageFunctions",
     "build_stage_functions",

@@ -1,13 +1,10 @@
-"""The NMPC's NLP and its Gauss-Newton QP (real-time iteration), built once.
+"""A least-squares stage OCP as one NLP, and its Gauss-Newton QP (real-time iteration).
 
-Layout (stage order, what HPIPM's and fatrop's structure detection need), ``k = 0 .. N-1``::
-
-    w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]
-    g = [gap_0, c_0, gap_1, c_1, ..., gap_{N-1}, c_{N-1}],   gap_k = x_{k+1} - F(x_k, u_k)
-
-The initial state is imposed through the bounds of ``x_0`` (``lbx = ubx = x_meas``), so
-the NLP and the QP have the same constraint rows and the same multipliers. The NLP
-parameter is ``P = [weights; vec(P_nodes)]`` (:mod:`ocp.problems.docking.nmpc_stage`).
+The problem is given stage by stage (:class:`StageOcp`): ``stage(x, u, p, p_next, w) ->
+(x_next, c, r, l)`` (the shooting map, path constraints ``c_lb <= c <= c_ub``, the
+least-squares residual ``r`` with cost ``1/2 |r|^2`` and a cost ``l`` linear in the
+controls, e.g. an exact penalty on slacks) and ``terminal(x, p, w) -> r_N``, with ``p`` the
+per-node and ``w`` the global parameters, in the layout of :class:`ocp.rhc.layout.StageLayout`.
 
 Real-time iteration (Diehl, Bock, Schloeder 2005; Gros et al. 2020): the QP in the step
 ``dw`` at a linearisation point ``w`` is
@@ -22,14 +19,14 @@ residuals (positive semi-definite by construction, no constraint curvature) and
 ``g = J' r + dl/du``. Everything but ``dx_0`` is known before the measurement arrives:
 :meth:`GaussNewtonQp.prepare` linearises (one call of a mapped stage function and of an
 assembly function), :meth:`GaussNewtonQp.feedback` sets the ``dx_0`` bounds and solves
-the QP with HPIPM (Frison & Diehl 2020) through ``casadi.conic``.
+the QP (HPIPM, Frison & Diehl 2020, through ``casadi.conic``).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -37,125 +34,87 @@ from numpy.typing import NDArray
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
-from ocp.problems.docking.nmpc_stage import N_PER_NODE, NX, NmpcWeights, StageFunctions
 from ocp.rhc.jit import CompiledFunction, JitOptions, compile_function
+from ocp.rhc.layout import StageLayout
+from ocp.solvers import QpConfig
+
+__all__ = [
+    "GaussNewtonQp",
+    "QpData",
+    "QpSolution",
+    "StageOcp",
+    "build_nlp",
+    "gauss_newton_hessian",
+    "l1_merit_function",
+    "nlp_bounds",
+    "riccati_gains",
+    "stage_linearisation",
+]
 
 
-@dataclass(frozen=True)
-class NlpLayout:
-    """Indices of the stage blocks in ``w`` and ``g``.
-
-    Attributes:
-        N, nx, nu, nc: horizon and stage sizes.
-        nw, ng, npar: lengths of ``w``, ``g`` and ``P``.
-    """
-
-    N: int
-    nx: int
-    nu: int
-    nc: int
-
-    @property
-    def nz(self) -> int:
-        """``nx + nu``: one stage's variables."""
-        return self.nx + self.nu
-
-    @property
-    def nw(self) -> int:
-        """Length of ``w``."""
-        return self.N * self.nz + self.nx
+class StageOcp(Protocol):
+    """What the generic receding-horizon pieces need of a stage-wise least-squares OCP."""
 
     @property
-    def ng(self) -> int:
-        """Length of ``g``."""
-        return self.N * (self.nx + self.nc)
+    def stage(self) -> ca.Function:
+        """``stage(x, u, p, p_next, w) -> (x_next, c, r, l)``."""
+        ...
 
     @property
-    def npar(self) -> int:
-        """Length of ``P``."""
-        return NmpcWeights.size() + N_PER_NODE * (self.N + 1)
+    def terminal(self) -> ca.Function:
+        """``terminal(x, p, w) -> r_N``."""
+        ...
 
-    def x_index(self, k: int) -> slice:
-        """Slice of ``x_k`` in ``w``."""
-        return slice(k * self.nz, k * self.nz + self.nx)
+    @property
+    def c_lb(self) -> Arr:
+        """Lower bounds of ``c``."""
+        ...
 
-    def u_index(self, k: int) -> slice:
-        """Slice of ``u_k`` in ``w``."""
-        return slice(k * self.nz + self.nx, (k + 1) * self.nz)
+    @property
+    def c_ub(self) -> Arr:
+        """Upper bounds of ``c``."""
+        ...
 
-    def split(self, w: Arr) -> tuple[Arr, Arr]:
-        """``(X (nx, N+1), U (nu, N))`` from ``w``."""
-        w = np.asarray(w, dtype=float).reshape(-1)
-        stages = w[: self.N * self.nz].reshape(self.N, self.nz).T
-        X = np.column_stack([stages[: self.nx], w[self.N * self.nz :]])
-        return X, stages[self.nx :]
+    @property
+    def u_lb(self) -> Arr:
+        """Lower bounds of ``u``."""
+        ...
 
-    def join(self, X: Arr, U: Arr) -> Arr:
-        """Inverse of :meth:`split`."""
-        stages = np.vstack([X[:, : self.N], U]).T.reshape(-1)
-        return np.concatenate([stages, X[:, self.N]])
-
-    def shift_w(self, w: Arr, x_last: Arr) -> Arr:
-        """Stage blocks moved one stage earlier; the last control repeated, ``x_N = x_last``."""
-        out = np.empty_like(w)
-        nz, N = self.nz, self.N
-        out[: (N - 1) * nz] = w[nz : N * nz]
-        out[(N - 1) * nz : (N - 1) * nz + self.nx] = w[N * nz :]
-        out[(N - 1) * nz + self.nx : N * nz] = w[(N - 1) * nz + self.nx : N * nz]
-        out[N * nz :] = x_last
-        return out
-
-    def shift_lam_x(self, lam: Arr) -> Arr:
-        """Bound multipliers shifted like ``w`` (the last node's repeated)."""
-        return self.shift_w(lam, lam[self.N * self.nz :])
-
-    def shift_lam_g(self, lam: Arr) -> Arr:
-        """Constraint multipliers moved one stage earlier; the last stage's repeated."""
-        m = self.nx + self.nc
-        out = np.empty_like(lam)
-        out[: -m] = lam[m:]
-        out[-m:] = lam[-m:]
-        return out
+    @property
+    def u_ub(self) -> Arr:
+        """Upper bounds of ``u``."""
+        ...
 
 
-def nlp_layout(sf: StageFunctions, N: int) -> NlpLayout:
-    """The layout of the NLP built from ``sf``."""
-    return NlpLayout(N=int(N), nx=NX, nu=sf.nu, nc=sf.nc)
-
-
-def build_nlp(sf: StageFunctions, lay: NlpLayout) -> dict[str, ca.SX]:
-    """The NLP ``{'x': w, 'p': P, 'f': J, 'g': g}`` in SX (module docstring)."""
+def build_nlp(ocp: StageOcp, lay: StageLayout) -> dict[str, ca.SX]:
+    """The NLP ``{'x': w, 'p': P, 'f': J, 'g': g}`` in SX (stage order, ``x_0`` free: it is
+    fixed by its bounds)."""
     w = ca.SX.sym("w", lay.nw)
     P = ca.SX.sym("P", lay.npar)
-    nwt = NmpcWeights.size()
-    wts = P[:nwt]
-    Pn = ca.reshape(P[nwt:], N_PER_NODE, lay.N + 1)
+    wts, Pn = lay.split_parameters(P)
     J = ca.SX(0)
     g: list[ca.SX] = []
     for k in range(lay.N):
-        xk = w[lay.x_index(k)]
-        uk = w[lay.u_index(k)]
-        xn, c, r, lin = sf.stage(xk, uk, Pn[:, k], Pn[:, k + 1], wts)
+        xn, c, r, lin = ocp.stage(w[lay.x_index(k)], w[lay.u_index(k)], Pn[:, k], Pn[:, k + 1],
+                                  wts)  # fmt: skip
         J = J + 0.5 * ca.sumsqr(r) + lin
         g.append(w[lay.x_index(k + 1)] - xn)
         g.append(c)
-    rN = sf.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts)
+    rN = ocp.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts)
     J = J + 0.5 * ca.sumsqr(rN)
     return {"x": w, "p": P, "f": J, "g": ca.vertcat(*g)}
 
 
-def gauss_newton_hessian(sf: StageFunctions, lay: NlpLayout, nlp: dict[str, ca.SX]) -> ca.Function:
+def gauss_newton_hessian(ocp: StageOcp, lay: StageLayout, nlp: dict[str, ca.SX]) -> ca.Function:
     """Gauss-Newton Hessian of the Lagrangian for ``nlpsol``'s ``hess_lag`` option:
     ``lam_f J_r' J_r`` (upper triangle; ``J_r`` the Jacobian of all stacked least-squares
     residuals; the constraint curvature and the residual curvature are dropped). Positive
-    semi-definite, and ~40x cheaper to evaluate than the exact SX Hessian of this NLP."""
+    semi-definite, and much cheaper to evaluate than the exact SX Hessian."""
     w, P = nlp["x"], nlp["p"]
-    nwt = NmpcWeights.size()
-    Pn = ca.reshape(P[nwt:], N_PER_NODE, lay.N + 1)
-    wts = P[:nwt]
-    rs = [sf.stage(w[lay.x_index(k)], w[lay.u_index(k)], Pn[:, k], Pn[:, k + 1], wts)[2]
+    wts, Pn = lay.split_parameters(P)
+    rs = [ocp.stage(w[lay.x_index(k)], w[lay.u_index(k)], Pn[:, k], Pn[:, k + 1], wts)[2]
           for k in range(lay.N)]  # fmt: skip
-    rs.append(sf.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts))
+    rs.append(ocp.terminal(w[lay.x_index(lay.N)], Pn[:, lay.N], wts))
     J = ca.jacobian(ca.vertcat(*rs), w)
     lam_f = ca.SX.sym("lam_f")
     lam_g = ca.SX.sym("lam_g", lay.ng)
@@ -164,29 +123,30 @@ def gauss_newton_hessian(sf: StageFunctions, lay: NlpLayout, nlp: dict[str, ca.S
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])  # fmt: skip
 
 
-def nlp_bounds(sf: StageFunctions, lay: NlpLayout) -> tuple[Arr, Arr, Arr, Arr]:
-    """``(lbx, ubx, lbg, ubg)``; ``x_0``'s bounds are set per solve."""
+def nlp_bounds(ocp: StageOcp, lay: StageLayout) -> tuple[Arr, Arr, Arr, Arr]:
+    """``(lbx, ubx, lbg, ubg)``; ``x_0``'s bounds are set per solve
+    (:meth:`StageLayout.bounds_x0`)."""
     lbx = np.full(lay.nw, -np.inf)
     ubx = np.full(lay.nw, np.inf)
     for k in range(lay.N):
-        lbx[lay.u_index(k)] = sf.u_lb
-        ubx[lay.u_index(k)] = sf.u_ub
-    stage_lb = np.concatenate([np.zeros(lay.nx), sf.c_lb])
-    stage_ub = np.concatenate([np.zeros(lay.nx), sf.c_ub])
+        lbx[lay.u_index(k)] = ocp.u_lb
+        ubx[lay.u_index(k)] = ocp.u_ub
+    stage_lb = np.concatenate([np.zeros(lay.nx), ocp.c_lb])
+    stage_ub = np.concatenate([np.zeros(lay.nx), ocp.c_ub])
     return lbx, ubx, np.tile(stage_lb, lay.N), np.tile(stage_ub, lay.N)
 
 
-def stage_linearisation(sf: StageFunctions) -> tuple[ca.Function, ca.Function]:
+def stage_linearisation(ocp: StageOcp, lay: StageLayout) -> tuple[ca.Function, ca.Function]:
     """``stage_lin(x, u, p, p_next, w) -> (x_next, A, B, c, Cx, Cu, H, h, f)`` and
     ``terminal_lin(x, p, w) -> (H_N, h_N, f_N)``: dense Jacobians and the Gauss-Newton
     Hessian / gradient of one stage (``H = J'J``, ``h = J'r + dl/dz``, ``z = [x; u]``)."""
-    x = ca.SX.sym("x", NX)
-    u = ca.SX.sym("u", sf.nu)
-    p = ca.SX.sym("p", N_PER_NODE)
-    p1 = ca.SX.sym("p_next", N_PER_NODE)
-    w = ca.SX.sym("w", NmpcWeights.size())
+    x = ca.SX.sym("x", lay.nx)
+    u = ca.SX.sym("u", lay.nu)
+    p = ca.SX.sym("p", lay.n_node)
+    p1 = ca.SX.sym("p_next", lay.n_node)
+    w = ca.SX.sym("w", lay.n_global)
     z = ca.vertcat(x, u)
-    xn, c, r, lin = sf.stage(x, u, p, p1, w)
+    xn, c, r, lin = ocp.stage(x, u, p, p1, w)
     Jr = ca.jacobian(r, z)
     H = ca.densify(ca.mtimes(Jr.T, Jr))
     h = ca.densify(ca.mtimes(Jr.T, r) + ca.gradient(lin, z))
@@ -196,7 +156,7 @@ def stage_linearisation(sf: StageFunctions) -> tuple[ca.Function, ca.Function]:
     stage_lin = ca.Function("nmpc_stage_lin", [x, u, p, p1, w], outs,
                             ["x", "u", "p", "p_next", "w"],
                             ["x_next", "A", "B", "c", "Cx", "Cu", "H", "h", "f"])  # fmt: skip
-    rN = sf.terminal(x, p, w)
+    rN = ocp.terminal(x, p, w)
     JN = ca.jacobian(rN, x)
     term_lin = ca.Function(
         "nmpc_terminal_lin", [x, p, w],
@@ -206,7 +166,7 @@ def stage_linearisation(sf: StageFunctions) -> tuple[ca.Function, ca.Function]:
     return stage_lin, term_lin
 
 
-def _assembly(sf: StageFunctions, lay: NlpLayout) -> ca.Function:
+def _assembly(ocp: StageOcp, lay: StageLayout) -> ca.Function:
     """SX data movement: per-stage blocks -> sparse QP matrices and bounds."""
     N, nx, nu, nc, nz = lay.N, lay.nx, lay.nu, lay.nc, lay.nz
     Xn = ca.SX.sym("Xn", nx, N)
@@ -238,14 +198,14 @@ def _assembly(sf: StageFunctions, lay: NlpLayout) -> ca.Function:
         if nc:
             Aq[r0 + nx : r0 + nx + nc, xs] = Cx[:, k * nx : (k + 1) * nx]
             Aq[r0 + nx : r0 + nx + nc, us] = Cu[:, k * nu : (k + 1) * nu]
-            lba.append(ca.DM(sf.c_lb) - C[:, k])
-            uba.append(ca.DM(sf.c_ub) - C[:, k])
+            lba.append(ca.DM(ocp.c_lb) - C[:, k])
+            uba.append(ca.DM(ocp.c_ub) - C[:, k])
     lbx = ca.SX(-ca.inf * ca.DM.ones(lay.nw))
     ubx = ca.SX(ca.inf * ca.DM.ones(lay.nw))
     for k in range(N):
         us = lay.u_index(k)
-        lbx[us] = ca.DM(sf.u_lb) - w[us]
-        ubx[us] = ca.DM(sf.u_ub) - w[us]
+        lbx[us] = ca.DM(ocp.u_lb) - w[us]
+        ubx[us] = ca.DM(ocp.u_ub) - w[us]
     ins = [Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, w]
     names = ["Xn", "As", "Bs", "Cs", "Cxs", "Cus", "Hs", "hs", "HN", "hN", "w"]
     return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba),
@@ -255,7 +215,8 @@ def _assembly(sf: StageFunctions, lay: NlpLayout) -> ca.Function:
 
 @dataclass(eq=False)
 class QpData:
-    """A prepared QP (CasADi DMs, passed to the solver without conversion)."""
+    """A prepared QP (CasADi DMs, passed to the solver without conversion); ``blocks`` are
+    the per-stage ``(A_k, B_k, H_k, H_N)`` when asked for (:func:`riccati_gains`)."""
 
     H: ca.DM
     g: ca.DM
@@ -325,24 +286,12 @@ class QpSolution:
     objective: float
 
 
-#: HPIPM settings: 'speed_abs' mode (absolute tolerances, no residual recomputation) and
-#: moderate tolerances; the RTI only needs a step accurate to the linearisation error.
-HPIPM_DEFAULTS: dict[str, Any] = {
-    "mode": "speed_abs",
-    "iter_max": 40,
-    "res_g_max": 1e-6,
-    "res_b_max": 1e-7,
-    "res_d_max": 1e-7,
-    "res_m_max": 1e-7,
-}
-
-
 class GaussNewtonQp:
     """Preparation (linearise, assemble) and feedback (solve) of the RTI QP.
 
     Args:
-        sf: stage functions; lay: layout.
-        hpipm_options: overrides of :data:`HPIPM_DEFAULTS` (HPIPM's own option names).
+        ocp: the stage functions; lay: their layout.
+        qp: the QP solver (a structured one: HPIPM).
         jit: compile the stage linearisation (cached by hash) when given.
 
     Attributes:
@@ -352,31 +301,31 @@ class GaussNewtonQp:
 
     def __init__(
         self,
-        sf: StageFunctions,
-        lay: NlpLayout,
-        hpipm_options: dict[str, Any] | None = None,
+        ocp: StageOcp,
+        lay: StageLayout,
+        qp: QpConfig | None = None,
         jit: JitOptions | None = None,
     ) -> None:
         t0 = time.perf_counter()
-        self.sf, self.lay = sf, lay
-        stage_lin, term_lin = stage_linearisation(sf)
+        self.lay = lay
+        qp = qp if qp is not None else QpConfig.hpipm()
+        stage_lin, term_lin = stage_linearisation(ocp, lay)
         self.compiled: tuple[CompiledFunction, ...] = ()
         if jit is not None:
             cs = compile_function(stage_lin, jit)
             ct = compile_function(term_lin, jit)
             self.compiled = (cs, ct)
             stage_lin, term_lin = cs.function, ct.function
-        N, nwt = lay.N, NmpcWeights.size()
+        N = lay.N
         wv = ca.MX.sym("w", lay.nw)
         P = ca.MX.sym("P", lay.npar)
-        wts = P[:nwt]
-        Pn = ca.reshape(P[nwt:], N_PER_NODE, N + 1)
+        wts, Pn = lay.split_parameters(P)
         stages = ca.reshape(wv[: N * lay.nz], lay.nz, N)
         Xs, Us = stages[: lay.nx, :], stages[lay.nx :, :]
         xN = wv[N * lay.nz :]
         lin = stage_lin.map(N)(Xs, Us, Pn[:, :N], Pn[:, 1:], ca.repmat(wts, 1, N))
         tl = term_lin(xN, Pn[:, N], wts)
-        asm = _assembly(sf, lay)
+        asm = _assembly(ocp, lay)
         out = asm(lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7], tl[0], tl[1],
                   wv)  # fmt: skip
         cost = ca.sum2(lin[8]) + tl[2]
@@ -389,14 +338,13 @@ class GaussNewtonQp:
         )  # fmt: skip
         Hsp = asm.sparsity_out(0)
         Asp = asm.sparsity_out(2)
-        opts = dict(HPIPM_DEFAULTS)
-        opts.update(hpipm_options or {})
         try:
-            self.qp = ca.conic("nmpc_qp", "hpipm", {"h": Hsp, "a": Asp},
-                               {"error_on_fail": False, "hpipm": opts})  # fmt: skip
+            self.qp = ca.conic("nmpc_qp", qp.solver.value, {"h": Hsp, "a": Asp},
+                               qp.conic_options())  # fmt: skip
         except RuntimeError as exc:
             raise OcpDefinitionError(
-                f"building the HPIPM QP solver failed: {str(exc).strip().splitlines()[-1]}"
+                f"building the {qp.solver.value} QP solver failed: "
+                f"{str(exc).strip().splitlines()[-1]}"
             ) from exc
         self.build_time_s = time.perf_counter() - t0
 
@@ -424,10 +372,11 @@ class GaussNewtonQp:
         self, data: QpData, x0: Arr, lam_x0: Arr | None = None, lam_a0: Arr | None = None
     ) -> QpSolution:
         """Solve the prepared QP with ``dx_0 = x0 - x_0``."""
-        d0 = np.asarray(x0, dtype=float) - data.w[: self.lay.nx]
+        x0_index = self.lay.x_index(0)
+        d0 = np.asarray(x0, dtype=float) - data.w[x0_index]
         lbx, ubx = data.lbx, data.ubx
-        lbx[: self.lay.nx] = d0
-        ubx[: self.lay.nx] = d0
+        lbx[x0_index] = d0
+        ubx[x0_index] = d0
         args: dict[str, Any] = {"h": data.H, "g": data.g, "a": data.A, "lba": data.lba,
                                 "uba": data.uba, "lbx": lbx, "ubx": ubx}  # fmt: skip
         if lam_x0 is not None:
@@ -452,16 +401,12 @@ class GaussNewtonQp:
         )
 
 
-__all__ = [
-    "GaussNewtonQp",
-    "HPIPM_DEFAULTS",
-    "NlpLayout",
-    "QpData",
-    "QpSolution",
-    "build_nlp",
-    "gauss_newton_hessian",
-    "nlp_bounds",
-    "nlp_layout",
-    "riccati_gains",
-    "stage_linearisation",
-]
+def l1_merit_function(nlp: dict[str, ca.SX], lay: StageLayout, lbg: Arr, ubg: Arr) -> ca.Function:
+    """The exact L1 merit function of the NLP with ``x_0`` fixed to ``x0`` (Nocedal & Wright,
+    sec. 18.3): ``phi(w, P, x0, mu) = f + mu (|gaps|_1 + |x_0 - x0|_1 + row violations)``."""
+    w, P, g = nlp["x"], nlp["p"], nlp["g"]
+    x0 = ca.SX.sym("x0", lay.nx)
+    mu = ca.SX.sym("mu")
+    viol = ca.sum1(ca.fmax(ca.DM(lbg) - g, 0) + ca.fmax(g - ca.DM(ubg), 0))
+    viol = viol + ca.sum1(ca.fabs(w[lay.x_index(0)] - x0))
+    return ca.Function("nmpc_merit", [w, P, x0, mu], [nlp["f"] + mu * viol])

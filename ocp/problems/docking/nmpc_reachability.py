@@ -1,0 +1,133 @@
+"""Rough authority check of a docking NMPC configuration before it flies.
+
+Can the thrust hold the chaser at the hold point rigidly attached to the tumbling target
+(centripetal + Euler acceleration of that point, plus the orbital differential
+acceleration ``3 n^2 |c|`` of Clohessy-Wiltshire), can the torque rotate it with the
+target at the docked attitude (Euler's equations, ``J dOm + Om x J Om``), and is the
+horizon longer than the rest-to-rest (bang-bang) time of the final approach?
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.hints import Arr
+from dynamics.quaternion import quat_to_rot
+from ocp.errors import OcpDefinitionError
+from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.nmpc_stage import MODEL_STATE, NX_MODEL
+from ocp.problems.docking.nmpc_types import InfeasibleConfigurationError
+from ocp.problems.docking.spec import ActuatorLimits
+
+__all__ = ["ReachabilityReport", "check_model_state", "check_reachability"]
+
+
+@dataclass(frozen=True)
+class ReachabilityReport:
+    """Rough authority check of a docking configuration (:func:`check_reachability`).
+
+    Attributes:
+        required_acceleration_m_s2: acceleration to hold the chaser at the hold point
+            rigidly attached to the tumbling target [m/s^2].
+        available_acceleration_m_s2: smallest per-axis thrust acceleration [m/s^2].
+        required_torque_Nm: torque to rotate with the target at the docked attitude [N m].
+        available_torque_Nm: smallest per-axis torque [N m].
+        final_approach_time_s: rest-to-rest time over the hold standoff with the thrust [s].
+        approach_time_s: rest-to-rest time over the current port distance [s].
+        horizon_s: the NMPC horizon [s].
+        warnings: texts of the non-fatal findings.
+    """
+
+    required_acceleration_m_s2: float
+    available_acceleration_m_s2: float
+    required_torque_Nm: float
+    available_torque_Nm: float
+    final_approach_time_s: float
+    approach_time_s: float
+    horizon_s: float
+    warnings: tuple[str, ...]
+
+
+def check_model_state(x: Arr) -> Arr:
+    """``x`` as a flat float array of the DockingModel state (circular orbit)."""
+    xv = np.asarray(x, dtype=float).reshape(-1)
+    if xv.size != NX_MODEL:
+        raise OcpDefinitionError(
+            f"state: expected the {NX_MODEL} DockingModel entries [{', '.join(MODEL_STATE)}], "
+            f"got {xv.size}"
+        )
+    return xv
+
+
+def check_reachability(
+    model: DockingModel,
+    actuators: ActuatorLimits,
+    horizon_s: float,
+    x: Arr,
+    hold_standoff_m: float,
+    margin: float = 0.5,
+) -> ReachabilityReport:
+    """Rough authority check at the DockingModel state ``x`` for a hold point
+    ``hold_standoff_m`` out on the target port axis [m] (module docstring).
+
+    Raises :class:`InfeasibleConfigurationError` when the thrust (or torque) cannot even
+    hold the chaser at the hold point rigidly attached to the tumbling target, or when the
+    horizon ``horizon_s`` [s] is shorter than the rest-to-rest time of the final approach
+    (the plan could not stop at the port: it would overshoot). Returns the figures and
+    warnings (required > ``margin`` x available; horizon shorter than the rest-to-rest time
+    over the current port distance: the terminal cost must carry the approach).
+    """
+    xv = check_model_state(x)
+    m = model
+    q_t, Om_t = xv[MODEL_STATE["q_t"]], xv[MODEL_STATE["Om_t"]]
+    Rs = m.docked_rotation
+    r_t, a_t, _ = m.target_port
+    c = r_t - Rs @ m.chaser_port[0] + hold_standoff_m * a_t
+    Jt = np.asarray(m.target.inertia_kgm2)
+    dOm_t = np.linalg.solve(Jt, np.cross(Jt @ Om_t, Om_t))
+    Rt = np.asarray(quat_to_rot(q_t), dtype=float)
+    w_t = Om_t - Rt.T @ np.array([0.0, 0.0, m.mean_motion])
+    acc = float(np.linalg.norm(np.cross(w_t, np.cross(w_t, c)) + np.cross(dOm_t, c)))
+    acc += 3.0 * m.mean_motion**2 * float(np.linalg.norm(c))  # orbital differential
+    a_av = float(np.min(actuators.thrust_max_N)) / m.chaser.mass_kg
+    Jc = np.asarray(m.chaser.inertia_kgm2)
+    Om_c = Rs.T @ Om_t
+    torque = float(np.linalg.norm(Jc @ (Rs.T @ dOm_t) + np.cross(Om_c, Jc @ Om_c)))
+    t_av = float(np.min(actuators.torque_max_Nm))
+    T = float(horizon_s)
+    t_final = 2.0 * math.sqrt(max(hold_standoff_m, 1e-9) / a_av)
+    g = m.geometry_function(x=xv)
+    D = float(np.linalg.norm(np.asarray(g["d"])))
+    t_app = 2.0 * math.sqrt(D / a_av)
+    if acc > a_av:
+        raise InfeasibleConfigurationError(
+            f"the thrust cannot follow the tumbling target: holding the point "
+            f"{hold_standoff_m:g} m out on the port axis needs {acc:.3g} m/s^2, the thrust "
+            f"gives at most {a_av:.3g} m/s^2 per axis (|Om_t| = {np.linalg.norm(Om_t):.3g} "
+            "rad/s); raise thrust_max_N, shorten the standoff or wait for a slower tumble"
+        )
+    if torque > t_av:
+        raise InfeasibleConfigurationError(
+            f"the torque cannot rotate the chaser with the target: {torque:.3g} N m needed, "
+            f"{t_av:.3g} N m available per axis; raise torque_max_Nm"
+        )
+    if T < t_final:
+        raise InfeasibleConfigurationError(
+            f"horizon N * h = {T:g} s is shorter than the rest-to-rest time {t_final:.3g} s "
+            f"of the final approach ({hold_standoff_m:g} m at {a_av:.3g} m/s^2): the plan "
+            "could not stop at the port; raise N or the sample time"
+        )
+    warns: list[str] = []
+    if acc > margin * a_av:
+        warns.append(f"little thrust margin: holding the tumbling hold point needs "
+                     f"{acc:.3g} of {a_av:.3g} m/s^2")  # fmt: skip
+    if torque > margin * t_av:
+        warns.append(f"little torque margin: {torque:.3g} of {t_av:.3g} N m")
+    if T < t_app:
+        warns.append(f"horizon {T:g} s < rest-to-rest time {t_app:.3g} s over the current "
+                     f"port distance {D:.3g} m: the goal lies beyond the horizon and the "
+                     "terminal cost carries the approach")  # fmt: skip
+    return ReachabilityReport(acc, a_av, torque, t_av, t_final, t_app, T, tuple(warns))
