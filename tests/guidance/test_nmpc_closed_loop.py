@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from dynamics.batched import quat_to_rot
+from dynamics.layout import layout_slices
 from dynamics.rigid_body import RigidBodyParams
-from guidance.control.base import ControlStatus
+from guidance.control.base import MEASUREMENT_FIELDS, ControlStatus
 from guidance.control.nmpc import FallbackPolicy, NmpcDockingController, model_state
 from guidance.control.phases import ApproachPlan
 from guidance.plant import (
@@ -58,6 +59,8 @@ SENSORS = SensorModel(position_sigma_m=0.01, velocity_sigma_m_s=1e-3, attitude_s
                       rate_sigma_rad_s=1e-4, seed=3)  # fmt: skip
 #: 5 % chaser mass, 5-7 % inertia errors on both bodies (the target's tumble prediction too)
 MISMATCH = ModelMismatch(1.05, (0.93, 1.06, 0.95), 1.0, (1.07, 0.95, 1.04))
+#: Slices of the logged relative state (``rel_truth``: the measurement layout).
+_REL = layout_slices(MEASUREMENT_FIELDS)
 
 
 def _plant(rho: Any = (10.0, -40.0, 5.0), **cfg: Any) -> TruthPlant:
@@ -83,7 +86,7 @@ def _cm_outside_corridor(rel: np.ndarray) -> np.ndarray:
     out = np.zeros(len(rel), dtype=bool)
     apex, axis = np.asarray(PORT_T.position_m), np.asarray(PORT_T.axis)
     for i, row in enumerate(rel):
-        rho, q_t = row[0:3], row[10:14]
+        rho, q_t = row[_REL["rho"]], row[_REL["q_target_to_lvlh"]]
         r = quat_to_rot(q_t).T @ rho
         d = r - apex
         inside_cone = d @ axis >= np.linalg.norm(d) * math.cos(math.radians(30.0))
