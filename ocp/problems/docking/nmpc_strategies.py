@@ -380,8 +380,8 @@ def make_strategy(
         if config.rti_feedback is RtiFeedback.SENSITIVITY:
             return SensitivityRti(qp, lay, sf.u_lb, sf.u_ub), jit_s
         return RealTimeIteration(qp), jit_s
-    solver = config.solver
-    if solver is None:  # NmpcConfig sets the mode's default
+    solver = config.sample_solver
+    if solver is None:
         raise OcpDefinitionError(f"internal: no solver configured for mode {mode.value!r}")
     equality: list[bool] | None = None
     extra: dict[str, Any] = {}

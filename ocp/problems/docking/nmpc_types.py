@@ -223,7 +223,6 @@ class NmpcConfig:
         ):
             raise OcpDefinitionError("NmpcConfig.cold_solver must be an IPOPT SolverConfig")
         if self.solver is None:
-            object.__setattr__(self, "solver", _default_solver(self.mode))
             return
         kind = _KIND.get(self.mode)
         if kind is None:
@@ -236,6 +235,12 @@ class NmpcConfig:
                 f"NmpcConfig.solver must be a SolverConfig of kind {kind.name} for mode "
                 f"{self.mode.value!r}, got {self.solver!r}"
             )
+
+    @property
+    def sample_solver(self) -> SolverConfig | None:
+        """The per-sample NLP solver of the IPOPT / fatrop modes: :attr:`solver`, or the
+        mode's default (``None`` for the RTI / SQP modes, which solve QPs)."""
+        return self.solver if self.solver is not None else _default_solver(self.mode)
 
     @property
     def horizon_s(self) -> float:
