@@ -5,14 +5,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 from scipy.spatial.transform import Rotation
 
 from dynamics.arpos import ArposModel, ArposParams, heading_rotation, parallel_axis_term
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.integrators import cvodes_integrator
 from dynamics.so3 import hat
 
-TOL = 1e-12
 J_CM = np.array([[1.2, 0.05, -0.02], [0.05, 1.5, 0.03], [-0.02, 0.03, 1.8]])
 RHO = np.array([0.003, -0.002, 0.012])
 Q0 = Rotation.from_rotvec([0.3, -0.2, 0.4]).as_quat()[[3, 0, 1, 2]]  # scalar first
@@ -21,22 +20,6 @@ OM0 = np.array([0.3, -0.2, 0.5])
 
 def params(rho: np.ndarray = RHO, **kw: float) -> ArposParams:
     return ArposParams.from_cm_inertia(J_CM, 20.0, rho, 50.0, 5.0, **kw)
-
-
-def run(model: ArposModel, x0: np.ndarray, t: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """CVODES (Adams, non-stiff: conserves invariants better than BDF at 1e-12), constant u."""
-    F = cvodes_integrator(
-        "truth",
-        model.ode(),
-        t,
-        abstol=TOL,
-        reltol=TOL,
-        linear_multistep_method="adams",
-        nonlinear_solver_iteration="functional",
-        max_num_steps=200000,
-    )
-    xf = F(x0=x0, u=np.tile(np.reshape(u, (-1, 1)), (1, t.size - 1)), p=np.zeros(model.np))["xf"]
-    return np.vstack([x0, np.asarray(xf).T])
 
 
 def invariants(model: ArposModel, X: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -55,7 +38,7 @@ def test_balanced_body_conserves_lab_momentum_and_energy(psi_dot0: float, tau_ps
     x0 = m.state_from(q_g=Q0, Om_g=OM0, psi=0.2, psi_dot=psi_dot0)
     t = np.linspace(0.0, 20.0, 41)
     u = np.r_[np.zeros(6), tau_psi]
-    X = run(m, x0, t, u)
+    X = truth(m.ode(), x0, t, u)
     E, Pi, Gam, w = invariants(m, X)
     # measured (abstol = reltol = 1e-12, 20 s): ~1e-12 / 3e-11 with psi' = 0, ~1e-9 while
     # the base spins up to 1.6 rad/s
@@ -78,7 +61,7 @@ def test_pendulum_energy_conserved_with_cm_offset(tau_psi: float) -> None:
     m = ArposModel(params())
     x0 = m.state_from(q_g=Q0, Om_g=OM0, psi_dot=0.2)
     t = np.linspace(0.0, 20.0, 41)
-    X = run(m, x0, t, np.r_[np.zeros(6), tau_psi])
+    X = truth(m.ode(), x0, t, np.r_[np.zeros(6), tau_psi])
     E, Pi, Gam, _ = invariants(m, X)
     scale = 0.5 * OM0 @ J_CM @ OM0 + 20.0 * 9.80665 * np.linalg.norm(RHO)
     # measured: ~2e-11 (relative) for both
@@ -100,7 +83,7 @@ def test_small_oscillation_frequency_and_inverted_growth(sign: float) -> None:
     m = ArposModel(P)
     omega = np.sqrt(mb * g * d / (1.0 + mb * d * d))
     t = np.linspace(0.0, 6.0 * 2 * np.pi / omega, 3001)
-    X = run(m, m.state_from(Om_g=[1e-4, 0, 0]), t, np.zeros(7))
+    X = truth(m.ode(), m.state_from(Om_g=[1e-4, 0, 0]), t, np.zeros(7))
     wx = X[:, m.state_slices["Om_g"]][:, 0]
     if sign > 0:
         k = np.nonzero(np.diff(np.sign(wx)) != 0)[0]
@@ -109,7 +92,7 @@ def test_small_oscillation_frequency_and_inverted_growth(sign: float) -> None:
         assert abs(measured / omega - 1.0) < 1e-5
     else:
         t2 = np.linspace(0.0, 8.0 / omega, 401)
-        X2 = run(m, m.state_from(Om_g=[1e-6, 0, 0]), t2, np.zeros(7))
+        X2 = truth(m.ode(), m.state_from(Om_g=[1e-6, 0, 0]), t2, np.zeros(7))
         wx2 = X2[:, m.state_slices["Om_g"]][:, 0]
         # w_x = w0 cosh(omega t) for the linearised inverted pendulum
         assert np.allclose(wx2, 1e-6 * np.cosh(omega * t2), rtol=1e-4)
@@ -142,7 +125,7 @@ def test_base_translation_quadratic_and_rotating_frame() -> None:
     f = np.array([3.0, -2.0, 1.5])
     x0 = m.state_from(q_g=Q0, Om_g=OM0, psi=0.7, b_g=[1, 2, 0], nu_g=[0.1, -0.05, 0.02])
     t = np.linspace(0.0, 5.0, 11)
-    X = run(m, x0, t, np.r_[0, 0, 0, f, 0])
+    X = truth(m.ode(), x0, t, np.r_[0, 0, 0, f, 0])
     Rpsi = np.array(ca.DM(heading_rotation(0.7)))
     assert np.allclose(P.translational_mass_kg, [70.0, 70.0, 30.0])
     v0 = Rpsi @ x0[m.state_slices["nu_g"]]
@@ -153,7 +136,7 @@ def test_base_translation_quadratic_and_rotating_frame() -> None:
     )
     assert np.max(np.abs(X[:, m.state_slices["b_g"]] - expect)) < 1e-9
     x1 = m.state_from(psi_dot=0.8, nu_g=[0.1, -0.05, 0.02])
-    X1 = run(m, x1, t, np.zeros(7))
+    X1 = truth(m.ode(), x1, t, np.zeros(7))
     vlab = np.array([np.array(ca.DM(m.lab_velocity(ca.DM(xk)))).ravel() for xk in X1])
     assert np.max(np.abs(vlab - vlab[0])) < 1e-10
     assert np.max(np.abs(X1[:, m.state_slices["nu_g"]] - x1[m.state_slices["nu_g"]])) > 0.05
@@ -170,7 +153,7 @@ def test_base_acceleration_moment_effective_gravity() -> None:
     t = np.linspace(0.0, 10.0, 21)
     mA = ArposModel(P, base_acceleration_torque=True)
     x0 = mA.state_from(q_g=Q0, Om_g=OM0, psi=0.4)
-    X = run(mA, x0, t, u)
+    X = truth(mA.ode(), x0, t, u)
     E, _, Gam, w = invariants(mA, X)
     a_lab = np.array(ca.DM(heading_rotation(0.4))) @ (f / P.translational_mass_kg)
     Rlab = [np.array(ca.DM(mA.attitude_lab(ca.DM(xk)))) for xk in X]
@@ -183,7 +166,7 @@ def test_base_acceleration_moment_effective_gravity() -> None:
     )
     assert np.max(np.abs(E_eff - E_eff[0])) < 1e-9 * abs(E_eff[0])
     assert np.max(np.abs(E - E[0])) > 1e-4
-    X0 = run(ArposModel(P), x0, t, u)
+    X0 = truth(ArposModel(P).ode(), x0, t, u)
     E0 = invariants(ArposModel(P), X0)[0]
     assert np.max(np.abs(E0 - E0[0])) < 1e-9 * abs(E0[0])
 

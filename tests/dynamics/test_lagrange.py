@@ -10,6 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
@@ -18,19 +19,6 @@ from dynamics.quaternion import quat_to_rot
 
 GRAV = 9.81
 RNG = np.random.default_rng(20240607)
-
-
-def _integrate(ode: ca.Function, x0: np.ndarray, t_grid: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """CVODES at abstol = reltol = 1e-12; returns the states at ``t_grid[1:]`` (nx x N)."""
-    x = ca.SX.sym("x", ode.size1_in(0))
-    pp = ca.SX.sym("p", ode.size1_in(2))
-    u0 = ca.DM.zeros(ode.size1_in(1))
-    dae = {"x": x, "p": pp, "ode": ode(x, u0, pp)}
-    F = ca.integrator(
-        "F", "cvodes", dae, float(t_grid[0]), [float(t) for t in t_grid[1:]],
-        {"abstol": 1e-12, "reltol": 1e-12, "max_num_steps": 100000},
-    )
-    return np.array(F(x0=x0, p=p)["xf"])
 
 
 # ----------------------------------------------------------------------- double pendulum
@@ -152,12 +140,12 @@ def test_double_pendulum_conserves_energy_chaotic_run() -> None:
     sys = _double_pendulum()
     x0 = np.array([2.0, -1.5, 0.5, 1.0])
     t = np.linspace(0.0, 10.0, 41)
-    X = _integrate(sys.ode, x0, t, np.zeros(0))
-    E = np.array([float(sys.energy(X[:, k], [])) for k in range(X.shape[1])])
+    X = truth(sys.ode, x0, t)
+    E = np.array([float(sys.energy(xk, [])) for xk in X])
     E0 = float(sys.energy(x0, []))
     scale = (M1 + M2) * GRAV * (L1 + L2)
     assert np.max(np.abs(E - E0)) / scale < 1e-8
-    assert np.max(np.abs(np.diff(X[0]))) > 0.1  # it moved
+    assert np.max(np.abs(np.diff(X[:, 0]))) > 0.1  # it moved
 
 
 def test_power_balance_with_input_and_damping() -> None:
@@ -322,7 +310,7 @@ def test_heavy_top_conserves_energy_and_vertical_momentum(attitude: Attitude) ->
     att0 = q0 if attitude is Attitude.QUATERNION else R0.reshape(-1, order="F")
     x0 = np.r_[att0, w0]
     t = np.linspace(0.0, 8.0, 33)
-    X = _integrate(sys.ode, x0, t, np.zeros(0))
+    X = truth(sys.ode, x0, t)
 
     def invariants(xk: np.ndarray) -> tuple[float, float]:
         R = np.array(sys.rotation_matrix(xk))
@@ -331,11 +319,11 @@ def test_heavy_top_conserves_energy_and_vertical_momentum(attitude: Attitude) ->
         return E, (R @ J_TOP @ w)[2]
 
     E0, h0 = invariants(x0)
-    errs = np.array([np.subtract(invariants(X[:, k]), (E0, h0)) for k in range(X.shape[1])])
+    errs = np.array([np.subtract(invariants(xk), (E0, h0)) for xk in X])
     assert np.max(np.abs(errs[:, 0])) / abs(E0) < 1e-8
     assert np.max(np.abs(errs[:, 1])) / abs(h0) < 1e-8
-    Pi = np.array(sys.momenta(X[:, -1], [])[0]).ravel()
-    np.testing.assert_allclose(Pi, J_TOP @ X[-3:, -1], rtol=1e-14)
+    Pi = np.array(sys.momenta(X[-1], [])[0]).ravel()
+    np.testing.assert_allclose(Pi, J_TOP @ X[-1, -3:], rtol=1e-14)
 
 
 def test_quaternion_and_rotation_matrix_agree() -> None:
@@ -345,12 +333,12 @@ def test_quaternion_and_rotation_matrix_agree() -> None:
     q0 = np.array([0.9, 0.1, -0.3, 0.2])
     q0 /= np.linalg.norm(q0)
     w0 = np.array([1.0, -0.5, 3.0])
-    Xq = _integrate(_heavy_top(Attitude.QUATERNION).ode, np.r_[q0, w0], t, np.zeros(0))
+    Xq = truth(_heavy_top(Attitude.QUATERNION).ode, np.r_[q0, w0], t)
     R0 = np.array(quat_to_rot(q0)).reshape(-1, order="F")
     sysR = _heavy_top(Attitude.ROTATION_MATRIX)
-    XR = _integrate(sysR.ode, np.r_[R0, w0], t, np.zeros(0))
-    Rq = np.array(_heavy_top(Attitude.QUATERNION).rotation_matrix(Xq[:, -1]))
-    RR = np.array(sysR.rotation_matrix(XR[:, -1]))
+    XR = truth(sysR.ode, np.r_[R0, w0], t)
+    Rq = np.array(_heavy_top(Attitude.QUATERNION).rotation_matrix(Xq[-1]))
+    RR = np.array(sysR.rotation_matrix(XR[-1]))
     assert np.max(np.abs(Rq - RR)) < 5e-8  # measured ≈ 6e-9
     assert np.max(np.abs(RR.T @ RR - np.eye(3))) < 1e-9
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
-import casadi as ca
 import numpy as np
 import pytest
+from propagation import dop853
 from scipy.integrate import solve_ivp
 
 from dynamics.cw import ClohessyWiltshire
@@ -24,20 +22,6 @@ from dynamics.orbits import (
 from dynamics.relative_nonlinear import CircularRelativeMotion, EllipticRelativeMotion
 
 X0 = np.array([-300.0, 1200.0, 80.0, 0.2, -0.1, 0.05])  # LVLH [m, m/s]
-
-
-def _rhs(f: ca.Function, u: np.ndarray | None = None) -> Callable[[float, np.ndarray], np.ndarray]:
-    g = f.expand()
-    nu = f.size1_in(1)
-    uu = np.zeros(nu) if u is None else u
-    return lambda t, x: np.asarray(g(x, uu, [])).ravel()
-
-
-def _integrate(f: ca.Function, x0: np.ndarray, ts: np.ndarray,
-               u: np.ndarray | None = None) -> np.ndarray:
-    sol = solve_ivp(_rhs(f, u), (0.0, ts[-1]), x0, t_eval=ts, method="DOP853",
-                    rtol=1e-12, atol=1e-10)
-    return sol.y.T
 
 
 def _kepler_truth(target: OrbitElements, rel0: np.ndarray, ts: np.ndarray) -> np.ndarray:
@@ -60,7 +44,7 @@ def test_circular_matches_two_kepler_orbits() -> None:
     model = CircularRelativeMotion(a=target.a)
     ts = np.linspace(0.0, orbital_period(target.a), 13)
     truth = _kepler_truth(target, X0, ts)
-    sim = _integrate(model.ode(), X0, ts)
+    sim = dop853(model.ode(), X0, ts)
     assert np.max(np.abs(sim[:, :3] - truth[:, :3])) < 1e-6
     assert np.max(np.abs(sim[:, 3:] - truth[:, 3:])) < 1e-9
 
@@ -74,7 +58,7 @@ def test_elliptic_matches_two_kepler_orbits(e: float) -> None:
     model = EllipticRelativeMotion(a=target.a, e=e)
     ts = np.linspace(0.0, orbital_period(target.a), 13)
     truth = _kepler_truth(target, X0, ts)
-    sim = _integrate(model.ode(), np.append(X0, target.nu), ts)
+    sim = dop853(model.ode(), np.append(X0, target.nu), ts)
     assert np.max(np.abs(sim[:, :3] - truth[:, :3])) < 1e-6
     assert np.max(np.abs(sim[:, 3:6] - truth[:, 3:])) < 1e-9
     nus = np.array([kepler_propagate(target, t).nu for t in ts])
@@ -90,7 +74,7 @@ def test_elliptic_with_thrust_matches_inertial_integration() -> None:
     model = EllipticRelativeMotion(a=target.a, e=target.e)
     T = 0.5 * orbital_period(target.a)
     ts = np.linspace(0.0, T, 5)
-    sim = _integrate(model.ode(), np.append(X0, target.nu), ts, u)
+    sim = dop853(model.ode(), np.append(X0, target.nu), ts, u)
     r_t, v_t = elements_to_cartesian(target)
     xc0 = np.concatenate(lvlh_to_inertial(r_t, v_t, X0[:3], X0[3:]))
     f = two_body_ode().expand()
@@ -130,7 +114,7 @@ def test_cw_error_is_second_order_in_separation() -> None:
     errs = []
     for scale in (1.0, 0.5, 0.25):
         x0 = scale * X0
-        sim = _integrate(model.ode(), x0, ts)
+        sim = dop853(model.ode(), x0, ts)
         lin = np.array([cw.stm(t) @ x0 for t in ts])
         errs.append(np.max(np.linalg.norm(sim[:, :3] - lin[:, :3], axis=1)))
     ratios = [errs[0] / errs[1], errs[1] / errs[2]]

@@ -5,19 +5,17 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 from scipy.spatial.transform import Rotation
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.gravity import EARTH, CentralBody, GravityModel
-from dynamics.integrators import cvodes_integrator
 from dynamics.rigid_body import (
     Attitude,
     RigidBody6DOF,
     RigidBodyParams,
     TumblingTarget,
 )
-
-TOL = 1e-12  # CVODES abstol = reltol for the conservation tests
 
 # Asymmetric inertia with products of inertia (principal moments ~ 9.3, 21.0, 26.7 kg m^2)
 J_ASYM = np.array([[10.0, 1.2, -0.8], [1.2, 20.0, 0.5], [-0.8, 0.5, 26.0]])
@@ -26,34 +24,6 @@ R0 = Rotation.from_rotvec([0.3, -0.5, 0.9]).as_matrix()
 OM0 = np.array([0.2, -0.3, 0.15])  # |Om| = 0.39 rad/s, near the unstable middle axis mix
 
 BOTH = [Attitude.QUATERNION, Attitude.ROTATION_MATRIX]
-
-
-def propagate(
-    ode: ca.Function,
-    x0: np.ndarray,
-    grid: np.ndarray,
-    u: np.ndarray | None = None,
-    p: np.ndarray | None = None,
-    abstol: float = TOL,
-    reltol: float = TOL,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Truth propagation with CVODES, Adams method (non-stiff; at 1e-12 it conserves the
-    invariants ~10x better than the default BDF), constant u and p on the whole grid."""
-    nu, n_p = ode.size1_in("u"), ode.size1_in("p")
-    F = cvodes_integrator(
-        "truth",
-        ode,
-        grid,
-        abstol=abstol,
-        reltol=reltol,
-        linear_multistep_method="adams",
-        nonlinear_solver_iteration="functional",
-        max_num_steps=200000,
-    )
-    uu = np.zeros(nu) if u is None else u
-    pp = np.zeros(n_p) if p is None else p
-    xf = F(x0=x0, u=np.tile(uu.reshape(-1, 1), (1, grid.size - 1)), p=pp)["xf"]
-    return grid, np.vstack([x0, np.asarray(xf).T])
 
 
 def _series(f: ca.Function, X: np.ndarray, out: str | None = None) -> np.ndarray:
@@ -176,7 +146,8 @@ def test_torque_free_conservation(attitude: Attitude) -> None:
     """
     model = TumblingTarget(PARAMS, attitude=attitude, disturbance=False)
     x0 = model.state_from([10.0, -5.0, 2.0], R=R0, nu=[0.3, -0.1, 0.2], Om=OM0)
-    t, X = propagate(model.ode(), x0, np.linspace(0.0, 300.0, 31), abstol=TOL, reltol=TOL)
+    t = np.linspace(0.0, 300.0, 31)
+    X = truth(model.ode(), x0, t)
     H = _series(model.spin_angular_momentum_inertial(), X)
     E = _series(model.energy(), X, "E")
     p = _series(model.linear_momentum_inertial(), X)
@@ -196,15 +167,8 @@ def test_axisymmetric_free_precession_analytic() -> None:
     model = RigidBody6DOF(RigidBodyParams(50.0, [I, I, I3]), disturbance=False)
     Om0 = np.array([0.1, 0.0, 0.4])
     x0 = model.state_from(np.zeros(3), q_wxyz=[1, 0, 0, 0], Om=Om0)
-    t, X = propagate(
-        model.ode(),
-        x0,
-        np.linspace(0, 100.0, 11),
-        u=np.zeros(6),
-        p=np.zeros(0),
-        abstol=TOL,
-        reltol=TOL,
-    )
+    t = np.linspace(0, 100.0, 11)
+    X = truth(model.ode(), x0, t, u=np.zeros(6), p=np.zeros(0))
     lam = (I3 - I) * Om0[2] / I
     # sign: Om1' = -lam Om2, Om2' = lam Om1 with J Om' = (J Om) x Om
     expected = np.column_stack([0.1 * np.cos(lam * t), 0.1 * np.sin(lam * t), 0.4 + 0 * t])
@@ -228,8 +192,8 @@ def test_rotation_matrix_and_quaternion_models_agree() -> None:
     )
     grid = np.linspace(0.0, 1000.0, 11)
     u = np.array([0.5, 0.0, -0.2, 1e-3, 0.0, 2e-3])
-    _, Xq = propagate(mq.ode(), mq.state_from(**args), grid, u=u, abstol=TOL, reltol=TOL)
-    _, Xr = propagate(mr.ode(), mr.state_from(**args), grid, u=u, abstol=TOL, reltol=TOL)
+    Xq = truth(mq.ode(), mq.state_from(**args), grid, u=u)
+    Xr = truth(mr.ode(), mr.state_from(**args), grid, u=u)
     for k in range(grid.size):
         sq, sr = mq.unpack(Xq[k]), mr.unpack(Xr[k])
         assert np.max(np.abs(sq.R - sr.R)) < 1e-8
@@ -266,7 +230,7 @@ def test_coupled_orbit_attitude_conservation_strong_coupling() -> None:
         x0 = model.state_from(
             [3.0, 0.0, 0.0], R=R0, nu=R0.T @ np.array([0.0, 0.55, 0.1]), Om=[0.05, -0.1, 0.2]
         )
-        _, X = propagate(model.ode(), x0, np.linspace(0.0, 40.0, 41), abstol=TOL, reltol=TOL)
+        X = truth(model.ode(), x0, np.linspace(0.0, 40.0, 41))
         E = _series(model.energy(), X, "E")
         H = _series(model.inertial_angular_momentum(), X)
         Hs = _series(model.spin_angular_momentum_inertial(), X)
@@ -290,9 +254,7 @@ def test_full_body_energy_conserved_in_leo() -> None:
     x0 = model.state_from(
         [r, 0, 0], R=R0, nu=R0.T @ np.array([0, v * np.cos(1.2), v * np.sin(1.2)]), Om=OM0
     )
-    _, X = propagate(
-        model.ode(), x0, np.linspace(0.0, 2000.0, 21), u=np.zeros(6), abstol=TOL, reltol=TOL
-    )
+    X = truth(model.ode(), x0, np.linspace(0.0, 2000.0, 21), u=np.zeros(6))
     E = _series(model.energy(), X, "E")
     H = _series(model.inertial_angular_momentum(), X)
     assert _rel_drift(E) < 2e-9
@@ -310,9 +272,7 @@ def test_point_mass_orbit_is_keplerian() -> None:
     v = np.sqrt(EARTH.mu / r)
     period = 2 * np.pi / EARTH.mean_motion(r)
     x0 = model.state_from([r, 0, 0], R=R0, nu=R0.T @ np.array([0.0, v, 0.0]), Om=OM0)
-    _, X = propagate(
-        model.ode(), x0, np.linspace(0.0, period, 9), u=np.zeros(6), abstol=TOL, reltol=TOL
-    )
+    X = truth(model.ode(), x0, np.linspace(0.0, period, 9), u=np.zeros(6))
     np.testing.assert_allclose(np.linalg.norm(X[:, :3], axis=1), r, rtol=1e-8)
     assert np.linalg.norm(X[-1, :3] - x0[:3]) < 0.5
 
@@ -323,9 +283,7 @@ def test_quaternion_norm_stabilisation() -> None:
     model = RigidBody6DOF(PARAMS, quaternion_norm_gain=0.5, disturbance=False)
     x0 = model.state_from(np.zeros(3), R=R0, Om=OM0)
     x0[3:7] *= 1.05
-    _, X = propagate(
-        model.ode(), x0, np.linspace(0.0, 30.0, 4), u=np.zeros(6), abstol=TOL, reltol=TOL
-    )
+    X = truth(model.ode(), x0, np.linspace(0.0, 30.0, 4), u=np.zeros(6))
     assert abs(np.linalg.norm(X[-1, 3:7]) - 1.0) < 1e-5
     with pytest.raises(ModelParameterError, match="quaternion_norm_gain"):
         RigidBody6DOF(PARAMS, quaternion_norm_gain=-1.0)

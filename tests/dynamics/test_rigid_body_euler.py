@@ -2,36 +2,18 @@
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 
 from dynamics.errors import ModelParameterError, StateError
 from dynamics.gravity import EARTH, GravityModel
-from dynamics.integrators import cvodes_integrator
 from dynamics.quaternion import quat_from_axis_angle
 from dynamics.rigid_body import Attitude, RigidBody6DOF, RigidBodyParams
 from dynamics.rigid_body_euler import EulerRigidBody
 
 J = np.array([[12.0, 0.5, -0.3], [0.5, 18.0, 0.2], [-0.3, 0.2, 22.0]])
 PARAMS = RigidBodyParams(80.0, J, name="lecture craft")
-TOL = 1e-12
-
-
-def _truth(ode: ca.Function, x0: np.ndarray, grid: np.ndarray, u: np.ndarray, p: np.ndarray):
-    """CVODES (Adams, 1e-12) on ``grid`` with constant u and p; rows are states."""
-    F = cvodes_integrator(
-        "truth",
-        ode,
-        grid,
-        abstol=TOL,
-        reltol=TOL,
-        linear_multistep_method="adams",
-        nonlinear_solver_iteration="functional",
-        max_num_steps=200000,
-    )
-    U = np.tile(np.reshape(u, (-1, 1)), (1, grid.size - 1))
-    return np.vstack([x0, np.asarray(F(x0=x0, u=U, p=p)["xf"]).T])
 
 
 def test_agrees_with_quaternion_model() -> None:
@@ -54,8 +36,8 @@ def test_agrees_with_quaternion_model() -> None:
     )
     tau = np.array([0.02, -0.01, 0.015])
     grid = np.linspace(0.0, 60.0, 13)
-    XL = _truth(lec.ode(), x0, grid, np.r_[0.0, 0.0, 0.0, tau], np.zeros(0))
-    XQ = _truth(quat.ode(), lec.to_6dof_state(x0, quat), grid, np.r_[0.0, 0.0, 0.0, tau], [])
+    XL = truth(lec.ode(), x0, grid, np.r_[0.0, 0.0, 0.0, tau], np.zeros(0))
+    XQ = truth(quat.ode(), lec.to_6dof_state(x0, quat), grid, np.r_[0.0, 0.0, 0.0, tau], [])
     for xl, xq in zip(XL, XQ, strict=True):
         assert abs(np.degrees(xl[4])) < 75.0
         xq_from_l = lec.to_6dof_state(xl, quat)
@@ -93,7 +75,7 @@ def test_energy_conserved_two_fixed_attractors() -> None:
     x0 = model.state_from(
         r=[rr, 0, 0], Theta=[0.1, 0.2, 0.3], v=[0, 7.4e3, 500.0], omega=[0.01, 0.02, -0.015]
     )
-    X = _truth(model.ode(), x0, np.linspace(0, 200.0, 11), np.zeros(6), np.zeros(0))
+    X = truth(model.ode(), x0, np.linspace(0, 200.0, 11), np.zeros(6), np.zeros(0))
     E = np.asarray(model.energy().map(X.shape[0])(X.T, np.zeros((0, X.shape[0])))[0]).ravel()
     assert np.max(np.abs(E - E[0])) / abs(E[0]) < 1e-11
 

@@ -14,21 +14,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.gravity import EARTH, CentralBody, GravityModel
-from dynamics.integrators import propagate
 from dynamics.quaternion import quat_to_rot
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_chaser import VscmgChaser
 from dynamics.vscmg_geometry import pyramid_array
 
-TOL = 1e-12
-ADAMS: dict[str, Any] = dict(
-    abstol=TOL, reltol=TOL, linear_multistep_method="adams", max_num_steps=200000
-)
 HUB_J = np.array([[12.0, 0.3, -0.2], [0.3, 14.0, 0.4], [-0.2, 0.4, 10.0]])
 
 
@@ -58,14 +54,14 @@ def _pyramid_chaser(**kw: Any) -> VscmgChaser:
 
 
 def _run(ode: ca.Function, x0: np.ndarray, grid: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """propagate (CVODES Adams, 1e-12) with row k of U held on [t_k, t_k+1]; through the
+    """truth (CVODES Adams, 1e-12) with row k of U held on [t_k, t_k+1]; through the
     callable path (one integrator call per interval): a single multi-point CVODES call with
     discontinuous u fails or loses accuracy at 1e-12 (casadi/casadi#3189)."""
 
     def law(t: float, _x: np.ndarray) -> np.ndarray:
         return U[int(np.searchsorted(grid, t, side="right")) - 1]
 
-    return propagate(ode, x0, grid, u=law, **ADAMS)[1]
+    return truth(ode, x0, grid, u=law)
 
 
 def _series(f: ca.Function, X: np.ndarray, p: np.ndarray, out: str) -> np.ndarray:
@@ -227,7 +223,7 @@ def test_translation_with_fixed_attitude_matches_rigid_body(gravity: GravityMode
     assert np.max(np.linalg.norm(X[:, sl["b"]] - Xr[:, :3], axis=1)) < 1e-10 * r
     assert np.max(np.linalg.norm(v_ch - vr, axis=1)) < 1e-10 * np.linalg.norm(v0)
     # the thrust did move the orbit: the unforced rigid body ends far away
-    _, X0 = propagate(rb.ode(), xr0, grid, u=np.zeros(6), **ADAMS)
+    X0 = truth(rb.ode(), xr0, grid)
     assert np.linalg.norm(X0[-1, :3] - Xr[-1, :3]) > 100.0
 
 
@@ -458,7 +454,7 @@ def test_thrust_rotates_with_attitude_spun_up_by_vscmg() -> None:
     b0, v0 = np.array([1.0, 2.0, -1.0]), np.array([0.1, 0.0, -0.05])
     x0 = ch.state(b=b0, v=v0)
     u1 = ch.control(tau_rotor=tau)
-    _, X1 = propagate(ch.ode, x0, grid1, u=u1, **ADAMS)
+    X1 = truth(ch.ode, x0, grid1, u=u1)
     psi1_t = -tau * grid1**2 / (2 * J_eff)
 
     def psi(X: np.ndarray) -> np.ndarray:
@@ -466,7 +462,7 @@ def test_thrust_rotates_with_attitude_spun_up_by_vscmg() -> None:
         return np.unwrap(2 * np.arctan2(q[:, 3], q[:, 0]))
 
     np.testing.assert_allclose(psi(X1), psi1_t, atol=1e-9)
-    _, X2 = propagate(ch.ode, X1[-1], grid2, u=ch.control(phi_c=[f, 0.0, 0.0]), **ADAMS)
+    X2 = truth(ch.ode, X1[-1], grid2, u=ch.control(phi_c=[f, 0.0, 0.0]))
     w = -tau * t1 / J_eff
     ps1 = psi1_t[-1]
     s = grid2 - t1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from propagation import dop853
 
 from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import ModelParameterError
@@ -16,13 +16,6 @@ from dynamics.yamanaka_ankersen import YamanakaAnkersen, th_fundamental_matrix, 
 X0 = np.array([-300.0, 1200.0, 80.0, 0.2, -0.1, 0.05])
 
 
-def _integrate(f: ca.Function, x0: np.ndarray, T: float) -> np.ndarray:
-    g = f.expand()
-    sol = solve_ivp(lambda t, x: np.asarray(g(x, np.zeros(3), [])).ravel(), (0.0, T), x0,
-                    method="DOP853", rtol=1e-12, atol=1e-10)
-    return np.asarray(sol.y[:, -1])
-
-
 @pytest.mark.parametrize(("e", "nu0", "frac"), [(0.3, 0.7, 1.4), (0.05, 4.0, 0.3),
                                                 (0.7, 3.0, 2.2)])
 def test_stm_equals_integrated_linear_model(e: float, nu0: float, frac: float) -> None:
@@ -31,7 +24,7 @@ def test_stm_equals_integrated_linear_model(e: float, nu0: float, frac: float) -
     independently), over up to 2.2 orbits and e up to 0.7."""
     ya = YamanakaAnkersen(a=8e6, e=e)
     T = frac * orbital_period(ya.a)
-    xT = _integrate(ya.ode(), np.append(X0, nu0), T)
+    xT = dop853(ya.ode(), np.append(X0, nu0), [0.0, T])[-1]
     X1, nu1 = ya.propagate(X0, nu0, T)
     assert nu1 == pytest.approx(xT[6], abs=1e-10)
     np.testing.assert_allclose(X1[:3], xT[:3], rtol=0, atol=1e-6)
@@ -105,7 +98,7 @@ def test_error_against_nonlinear_is_second_order() -> None:
     nu0 = 1.0
     errs = []
     for s in (1.0, 0.5, 0.25):
-        xnl = _integrate(nl.ode(), np.append(s * X0, nu0), T)
+        xnl = dop853(nl.ode(), np.append(s * X0, nu0), [0.0, T])[-1]
         xya, _ = ya.propagate(s * X0, nu0, T)
         errs.append(float(np.linalg.norm(xnl[:3] - xya[:3])))
     assert errs[0] > 1e-3
