@@ -17,8 +17,8 @@ repository ignores every ``build/``).
 Why pdoc and not Sphinx autodoc: the docstrings are Markdown with Google sections, which
 pdoc renders as written, while Sphinx would parse them as reStructuredText and warn on
 constructs that are correct Markdown; pdoc needs no ``conf.py`` nor one stub file per
-module to keep in step with the tree (it walks the packages); and it builds the whole
-reference in about ten seconds of CPU.
+module to keep in step with the tree (this script lists the modules); and it renders the
+whole reference in under twenty seconds of CPU (17 s here for 137 modules).
 """
 
 from __future__ import annotations
