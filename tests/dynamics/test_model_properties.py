@@ -11,10 +11,11 @@ every check by adding one row.
 3. Attitude manifolds are invariant: at ``|q| = 1``, ``d/dt |q|^2 = 2 q . q' = 0`` for
    ``q' = 1/2 q (x) (0, Om)``; at ``R in SO(3)``, ``d/dt (R^T R) = R'^T R + R^T R' = 0``
    for ``R' = R Om^`` (equations.md §1). Checked on the vector field itself, pointwise.
-4. First integrals of the free flow (no input, no disturbance, no gravity), integrated with
-   CVODES (Adams, ``abstol = reltol = 1e-12``): energy, angular momentum and linear momentum
-   where the physics conserves them, and the attitude constraint along the flow. Each
-   invariant names its law.
+4. First integrals of the free flow (no input, no disturbance; the vehicle models without
+   orbital gravity), integrated with CVODES (Adams, ``abstol = reltol = 1e-12``): energy
+   (or the Jacobi integral of the relative-motion models), angular momentum and linear
+   momentum where the physics conserves them, and the attitude constraint along the flow.
+   Each invariant names its law.
 """
 
 from __future__ import annotations
