@@ -4,12 +4,11 @@ Two truths, both on a model's ``ode(x, u, p) -> xdot`` Function:
 
 - :func:`truth`: CVODES through ``dynamics.integrators.propagate`` (sample-and-hold
   controls), by default the Adams method with functional iteration at
-  ``abstol = reltol = 1e-12``. On conservative rigid-body problems at tight tolerances the
-  non-stiff Adams method keeps the first integrals about ten times better than the default
-  BDF (Hindmarsh et al., *SUNDIALS*, ACM TOMS 31, 2005, section 2.1 on the choice of
-  method).
+  ``abstol = reltol = 1e-12``: the non-stiff method of CVODES (Hindmarsh et al., SUNDIALS,
+  ACM TOMS 31, 2005), which on these conservative rigid-body problems keeps the first
+  integrals about ten times better than the default BDF.
 - :func:`dop853`: SciPy's explicit Dormand-Prince 8(5,3) pair (Hairer, Norsett & Wanner,
-  *Solving ODEs I*, section II.10), an integrator independent of CasADi's, for the
+  *Solving ODEs I*, 2nd ed., ch. II), an integrator independent of CasADi's, for the
   relative-motion models compared with Kepler propagation.
 
 States come back one row per time, ``(len(grid), nx)``, with the initial state first (the

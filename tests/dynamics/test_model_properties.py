@@ -534,7 +534,7 @@ CASES: list[Case] = [
             Invariant(
                 "J",
                 "Jacobi integral in the uniformly rotating LVLH frame "
-                "(Szebehely, Theory of Orbits, 1967, ch. 1)",
+                "(Szebehely, Theory of Orbits, 1967)",
                 circular_jacobi,
             ),
         ),
