@@ -15,6 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import pytest
+from propagation import truth
 
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError, StateError
@@ -186,12 +187,12 @@ def _run(
         power += ca.dot(tg, x[sc.state_slice("alpha_dot")])
     if sc.mode is not VscmgMode.CONSTANT_SPEED_CMG:
         power += ca.dot(tr, x[sc.state_slice("gamma_dot")])
-    dae = {"x": ca.vertcat(x, t, W), "ode": ca.vertcat(xdot, 1, power)}
+    # the state augmented with time and the work done, as an ode(x, u, p) without u and p
+    z, u0, p0 = ca.vertcat(x, t, W), ca.SX.sym("u", 0), ca.SX.sym("p", 0)
+    aug = ca.Function("aug", [z, u0, p0], [ca.vertcat(xdot, 1, power)], ["x", "u", "p"],
+                      ["xdot"])
     grid = np.linspace(0.0, t_end, n_out)
-    F = ca.integrator("F", "cvodes", dae, 0.0, list(grid[1:]),
-                      {"abstol": 1e-12, "reltol": 1e-12, "max_num_steps": 200000})
-    X = np.array(F(x0=np.r_[x0, 0.0, 0.0])["xf"])
-    X = np.column_stack([np.r_[x0, 0.0, 0.0], X])
+    X = truth(aug, np.r_[x0, 0.0, 0.0], grid).T
     p = sc.parameters()
     out = {"X": X[: sc.nx], "W": X[-1]}
     mom = [sc.momenta(X[: sc.nx, k], p) for k in range(X.shape[1])]
