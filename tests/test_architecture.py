@@ -72,11 +72,13 @@ TIERS: dict[str, list[list[str]]] = {
         ["apps"],
     ],
     "guidance.control": [
-        ["base", "se3_analysis", "phases", "arpos", "steering"],
+        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
+        ["pd"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log"],
+        ["runner"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.apps": [

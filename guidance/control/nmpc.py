@@ -48,11 +48,9 @@ from guidance.control.base import (
     MEASUREMENT_SIZE,
     ControlDecision,
     ControlStatus,
-    PDGains,
-    PDRegulator,
-    docking_hold_pose,
     measurement_is_finite,
 )
+from guidance.control.pd import PDGains, PDRegulator, docking_hold_pose
 from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState

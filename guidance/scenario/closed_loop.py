@@ -42,7 +42,7 @@ import numpy as np
 
 from dynamics.errors import ArpoError, ScenarioError
 from dynamics.gravity import GravityModel
-from guidance.control.base import docking_hold_pose
+from guidance.control.pd import docking_hold_pose
 from guidance.control.phases import ApproachPlan
 from guidance.control.se3_tracker import SE3TrackerGains, TranslationErrorFrame
 from guidance.plant import (

@@ -1,12 +1,16 @@
 """Closed-loop simulation: a plant, a controller, a log.
 
-- :mod:`.loop`: the sampled closed loop on the truth plant (guarded: no NaN or exception
-  ever reaches the plant) and :class:`ClosedLoopResult`;
+- :mod:`.runner`: :class:`ClosedLoopRun`, the one sampled closed loop (guard: no NaN or
+  exception ever reaches the plant; incremental log; monitors; progress) for any plant
+  adapter (:class:`SampledPlant`) and controller;
+- :mod:`.loop`: the docking loop on the truth plant (:func:`run_closed_loop`, its adapter
+  and monitors) and :class:`ClosedLoopResult`;
 - :mod:`.log`, :mod:`.progress`, :mod:`.status`: incremental crash-tolerant logs, progress
   reporting, status codes;
 - :mod:`.safety`, :mod:`.success`: the safety monitor and docking success criteria;
-- :mod:`.continuous`, :mod:`.steering_loop`, :mod:`.arpos_loop`: the continuous-time tracker
-  loop, the VSCMG steering loop and the ARPOS simulator loop.
+- :mod:`.steering_loop`, :mod:`.arpos_loop`: the VSCMG and ARPOS plant adapters fed to
+  the same runner; :mod:`.continuous`: the continuous-time tracker loop (one ODE, no
+  sampling).
 """
 
 from __future__ import annotations
@@ -29,12 +33,26 @@ from guidance.sim.log import (
 from guidance.sim.loop import (
     PLANT_STATE_SIZE,
     ClosedLoopResult,
+    DockingChecks,
+    PlantInputs,
+    TruthPlantAdapter,
     run_closed_loop,
 )
 from guidance.sim.progress import (
     LineProgress,
     ProgressInfo,
     ProgressReporter,
+)
+from guidance.sim.runner import (
+    ClosedLoopRun,
+    GuardOptions,
+    GuardPolicy,
+    Monitor,
+    RecordOptions,
+    RunOutcome,
+    SampledPlant,
+    Schedule,
+    Verdict,
 )
 from guidance.sim.safety import (
     ApproachCone,
@@ -62,24 +80,36 @@ __all__ = [
     "COLUMN_GROUPS",
     "ClosedLoopLog",
     "ClosedLoopResult",
+    "ClosedLoopRun",
     "CommandSource",
     "CriterionResult",
+    "DockingChecks",
     "DockingSuccessCriteria",
     "FILES",
     "GuardCause",
+    "GuardOptions",
+    "GuardPolicy",
     "LineProgress",
     "LogOptions",
+    "Monitor",
     "PLANT_STATE_SIZE",
+    "PlantInputs",
     "ProgressInfo",
     "ProgressReporter",
+    "RecordOptions",
     "RunLogger",
+    "RunOutcome",
     "SNAPSHOT_FORMAT",
     "STEPS_FORMAT",
     "SafetyMonitor",
     "SafetyViolation",
+    "SampledPlant",
+    "Schedule",
     "SuccessEvaluation",
     "SuccessMonitor",
     "TerminationStatus",
+    "TruthPlantAdapter",
+    "Verdict",
     "code_of",
     "code_table",
     "group_slices",

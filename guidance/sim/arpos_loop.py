@@ -34,41 +34,16 @@ from numpy.typing import ArrayLike
 from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.hints import Arr
 from dynamics.integrators import propagate
-from dynamics.quaternion import quat_conj, quat_mul, quat_to_rot
+from dynamics.quaternion import quat_to_rot
 from dynamics.rigid_body import Attitude, RigidBody6DOF
 from dynamics.so3 import vee
-from dynamics.validation import as_vector, check_nonnegative, check_rotation
+from dynamics.validation import as_vector, check_rotation
 from guidance.control.arpos import ArposAttitudeLaw, ArposHeadingLaw, ArposTranslationLaw
+from guidance.control.attitude import SpacecraftTorque
 from guidance.io.atomic import atomic_path
 
 #: ``f(t)`` of a symbolic scalar time [s], returning a CasADi expression.
 TimeFunction = Callable[[Any], Any]
-#: ``tau_c(t, x_s)`` [N m], body frame, of symbolic time and spacecraft state.
-SpacecraftTorque = Callable[[Any, Any], Any]
-
-
-def attitude_hold_torque(
-    spacecraft: RigidBody6DOF, q_ref_wxyz: ArrayLike, kp: float, kd: float
-) -> SpacecraftTorque:
-    """A simple reference for the spacecraft: PD hold of a fixed inertial attitude,
-    ``tau_c = -kp sgn(dq_w) dq_v - kd Om`` with ``dq = q_ref^* (x) q`` (Wie & Barba 1985).
-
-    Args:
-        spacecraft: the (quaternion-attitude) spacecraft model.
-        q_ref_wxyz: reference attitude (body -> inertial), unit quaternion.
-        kp [N m], kd [N m s]: gains >= 0.
-    """
-    kp = check_nonnegative(kp, "kp", "N m")
-    kd = check_nonnegative(kd, "kd", "N m s")
-    q_ref = ca.DM(np.asarray(quat_conj(np.asarray(as_vector(q_ref_wxyz, 4, "q_ref_wxyz")))))
-    sl = spacecraft.state_slices
-
-    def torque(t: Any, x_s: Any) -> Any:
-        dq = quat_mul(q_ref, x_s[sl["q_wxyz"]])
-        sgn = ca.if_else(dq[0] < 0, -1.0, 1.0)
-        return -kp * sgn * dq[1:4] - kd * x_s[sl["Om"]]
-
-    return torque
 
 
 @dataclass(frozen=True, eq=False)

@@ -94,6 +94,7 @@ __all__ = [
     "read_events",
     "read_snapshot",
     "read_steps_csv",
+    "slices_of",
 ]
 
 
@@ -164,18 +165,28 @@ COLUMNS: tuple[str, ...] = tuple(
 _STATS_COLUMN = "stats_json"
 
 
-def group_slices() -> dict[str, slice | int]:
-    """Column index (scalar group) or slice (vector group) of each group in a row."""
+def slices_of(columns: Sequence[str]) -> dict[str, slice | int]:
+    """Column index (scalar group: a name without ``.``) or slice (vector group: consecutive
+    names ``group.sub``) of each group of a row with these ``columns``."""
     out: dict[str, slice | int] = {}
     k = 0
-    for group, subs in COLUMN_GROUPS:
-        if subs is None:
+    while k < len(columns):
+        group, dot, _ = columns[k].partition(".")
+        if not dot:
             out[group] = k
             k += 1
-        else:
-            out[group] = slice(k, k + len(subs))
-            k += len(subs)
+            continue
+        j = k
+        while j < len(columns) and columns[j].partition(".")[0] == group:
+            j += 1
+        out[group] = slice(k, j)
+        k = j
     return out
+
+
+def group_slices() -> dict[str, slice | int]:
+    """Column index (scalar group) or slice (vector group) of each group in a docking row."""
+    return slices_of(COLUMNS)
 
 
 _SLICES = group_slices()
@@ -202,6 +213,8 @@ class ClosedLoopLog:
         manifest: the manifest, if one was read.
         torn_lines: lines dropped because the file ended inside them (0 or 1 per file).
         header: the snapshot header (run constants), if read from one.
+        columns: names of the numeric columns (:data:`COLUMNS` for the docking loop; other
+            plants of :class:`guidance.sim.runner.ClosedLoopRun` log their own).
     """
 
     rows: Arr
@@ -211,24 +224,33 @@ class ClosedLoopLog:
     manifest: dict[str, Any] | None = None
     torn_lines: int = 0
     header: dict[str, Any] | None = None
+    columns: tuple[str, ...] = COLUMNS
+    _slices: dict[str, slice | int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "columns", tuple(self.columns))
+        object.__setattr__(self, "_slices",
+                           _SLICES if self.columns == COLUMNS else slices_of(self.columns))
 
     def __len__(self) -> int:
         return int(self.rows.shape[0])
 
     def __getitem__(self, group: str) -> Arr:
-        """Columns of ``group`` (:data:`COLUMN_GROUPS`): ``(N,)`` or ``(N, n)``."""
+        """Columns of ``group`` (:data:`COLUMN_GROUPS` for the docking loop): ``(N,)`` or
+        ``(N, n)``."""
+        slices = self._slices
         try:
-            sl = _SLICES[group]
+            sl = slices[group]
         except KeyError:
             raise KeyError(
-                f"unknown log group {group!r}; groups are {list(_SLICES)}"
+                f"unknown log group {group!r}; groups are {list(slices)}"
             ) from None
         return self.rows[:, sl]
 
     def column(self, name: str) -> Arr:
         """One column by its full name (:data:`COLUMNS`, e.g. ``"u_applied.phi_N_x"``)."""
         try:
-            return self.rows[:, COLUMNS.index(name)]
+            return self.rows[:, self.columns.index(name)]
         except ValueError:
             raise KeyError(f"unknown log column {name!r}") from None
 
@@ -285,14 +307,16 @@ class RunLogger:
     """
 
     def __init__(self, path: str | os.PathLike[str] | None, options: LogOptions | None = None,
-                 header: Mapping[str, Any] | None = None) -> None:
+                 header: Mapping[str, Any] | None = None,
+                 columns: Sequence[str] = COLUMNS) -> None:
         self.path = None if path is None else Path(path)
         self.options = options if options is not None else LogOptions()
         if not isinstance(self.options, LogOptions):
             raise ModelParameterError(
                 f"log options must be LogOptions, got {type(self.options).__name__}"
             )
-        self.header: dict[str, Any] = {"format": SNAPSHOT_FORMAT, "columns": list(COLUMNS),
+        self.columns = tuple(columns)
+        self.header: dict[str, Any] = {"format": SNAPSHOT_FORMAT, "columns": list(self.columns),
                                        **to_jsonable(dict(header or {}), "header")}
         self._rows: list[Arr] = []
         self._stats: list[str] = []
@@ -319,7 +343,7 @@ class RunLogger:
         self.path.mkdir(parents=True, exist_ok=True)
         self._csv = open(self.path / FILES["steps"], "w", encoding="utf-8", newline="")
         self._csv.write(f"# format: {STEPS_FORMAT}\n")
-        self._csv.write(",".join((*COLUMNS, _STATS_COLUMN)) + "\n")
+        self._csv.write(",".join((*self.columns, _STATS_COLUMN)) + "\n")
         self._csv.flush()
         self._jsonl = open(self.path / FILES["events"], "w", encoding="utf-8", newline="")
         snap = self.path / FILES["snapshot"]
@@ -328,11 +352,13 @@ class RunLogger:
 
     def record(self, row: Arr, stats: Mapping[str, Any] | None = None,
                prediction: Arr | None = None) -> None:
-        """Append one row (``len(COLUMNS)`` floats) with its stats and prediction."""
+        """Append one row (``len(columns)`` floats) with its stats and prediction."""
         t0 = time.perf_counter()
         r = np.array(row, dtype=float).reshape(-1)
-        if r.size != len(COLUMNS):
-            raise ModelParameterError(f"log row has {r.size} entries, expected {len(COLUMNS)}")
+        if r.size != len(self.columns):
+            raise ModelParameterError(
+                f"log row has {r.size} entries, expected {len(self.columns)}"
+            )
         sd = dict(stats or {})
         sj = _stats_json(sd)
         k = len(self._rows)
@@ -385,13 +411,13 @@ class RunLogger:
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         data = (np.concatenate([p.reshape(-1) for p in preds]) if preds
                 else np.zeros(0))
-        rows = (np.vstack(self._rows) if self._rows else np.zeros((0, len(COLUMNS))))
+        rows = (np.vstack(self._rows) if self._rows else np.zeros((0, len(self.columns))))
         dest = self.path / FILES["snapshot"]
         with atomic_open(dest, "wb") as fh:
             np.savez(
                 fh,  # type: ignore[arg-type]
                 header=np.array(json.dumps(self.header, allow_nan=False)),
-                columns=np.array(COLUMNS),
+                columns=np.array(self.columns),
                 rows=rows,
                 stats_json=np.array(self._stats, dtype=str),
                 prediction_k=np.array(ks, dtype=np.int64),
@@ -438,9 +464,10 @@ class RunLogger:
 
     def to_log(self, manifest: dict[str, Any] | None = None) -> ClosedLoopLog:
         """The log so far as a :class:`ClosedLoopLog`."""
-        rows = np.vstack(self._rows) if self._rows else np.zeros((0, len(COLUMNS)))
+        rows = np.vstack(self._rows) if self._rows else np.zeros((0, len(self.columns)))
         return ClosedLoopLog(rows, tuple(self._stats_dicts), tuple(self._events),
-                             dict(self._predictions), manifest, 0, dict(self.header))
+                             dict(self._predictions), manifest, 0, dict(self.header),
+                             self.columns)
 
 
 # ----------------------------------------------------------------------- readers
@@ -454,9 +481,10 @@ def _split_complete(text: str) -> tuple[list[str], int]:
 
 
 def read_steps_csv(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str], columns: Sequence[str] = COLUMNS,
 ) -> tuple[Arr, tuple[dict[str, Any], ...], int]:
-    """Read ``steps.csv``: ``(rows (N, len(COLUMNS)), stats per row, torn lines)``.
+    """Read ``steps.csv``: ``(rows (N, len(columns)), stats per row, torn lines)``;
+    ``columns`` are the expected numeric columns (the docking loop's by default).
 
     A last line cut short (the process was killed while writing it) is dropped and counted
     in ``torn``; any other malformed line raises ``ExportFormatError``.
@@ -475,11 +503,11 @@ def read_steps_csv(
     if len(lines) < 2:
         raise ExportFormatError(f"{src}: the header row is missing")
     header = lines[1].split(",")
-    if header != [*COLUMNS, _STATS_COLUMN]:
+    if header != [*columns, _STATS_COLUMN]:
         raise ExportFormatError(f"{src}: unexpected columns (format {STEPS_FORMAT} expected)")
     rows: list[list[float]] = []
     stats: list[dict[str, Any]] = []
-    n = len(COLUMNS)
+    n = len(columns)
     body = lines[2:]
     for i, line in enumerate(body):
         try:
@@ -520,8 +548,10 @@ def read_events(path: str | os.PathLike[str]) -> tuple[tuple[dict[str, Any], ...
     return tuple(out), torn
 
 
-def read_snapshot(path: str | os.PathLike[str]) -> ClosedLoopLog:
-    """Read ``snapshot.npz`` (``ExportFormatError`` if it is not one)."""
+def read_snapshot(path: str | os.PathLike[str],
+                  columns: Sequence[str] = COLUMNS) -> ClosedLoopLog:
+    """Read ``snapshot.npz`` with the expected numeric ``columns`` (``ExportFormatError``
+    if it is not one)."""
     src = Path(path)
     try:
         with np.load(src, allow_pickle=False) as data:
@@ -530,9 +560,9 @@ def read_snapshot(path: str | os.PathLike[str]) -> ClosedLoopLog:
                 raise ExportFormatError(
                     f"{src}: format tag {header.get('format')!r}, expected {SNAPSHOT_FORMAT!r}"
                 )
-            if tuple(str(c) for c in data["columns"]) != COLUMNS:
+            if tuple(str(c) for c in data["columns"]) != tuple(columns):
                 raise ExportFormatError(f"{src}: unexpected columns")
-            rows = np.array(data["rows"], dtype=float).reshape(-1, len(COLUMNS))
+            rows = np.array(data["rows"], dtype=float).reshape(-1, len(columns))
             stats = tuple(json.loads(str(s)) for s in data["stats_json"])
             ks = data["prediction_k"]
             offs = data["prediction_offsets"]
@@ -546,15 +576,17 @@ def read_snapshot(path: str | os.PathLike[str]) -> ClosedLoopLog:
         raise
     except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
         raise ExportFormatError(f"{src}: not a readable closed-loop snapshot: {exc}") from exc
-    return ClosedLoopLog(rows, stats, (), preds, None, 0, header)
+    return ClosedLoopLog(rows, stats, (), preds, None, 0, header, tuple(columns))
 
 
-def load_log(directory: str | os.PathLike[str]) -> ClosedLoopLog:
+def load_log(directory: str | os.PathLike[str],
+             columns: Sequence[str] = COLUMNS) -> ClosedLoopLog:
     """Load a run directory: rows and stats from ``steps.csv`` (the most complete record),
     events from ``events.jsonl``, predictions and header from ``snapshot.npz`` and the
-    manifest when those exist. Works on the directory of a killed run."""
+    manifest when those exist. Works on the directory of a killed run. ``columns``: the
+    plant's numeric columns (the docking loop's by default)."""
     d = Path(directory)
-    rows, stats, torn = read_steps_csv(d / FILES["steps"])
+    rows, stats, torn = read_steps_csv(d / FILES["steps"], columns)
     events: tuple[dict[str, Any], ...] = ()
     ev_file = d / FILES["events"]
     if ev_file.exists():
@@ -564,13 +596,13 @@ def load_log(directory: str | os.PathLike[str]) -> ClosedLoopLog:
     header = None
     snap = d / FILES["snapshot"]
     if snap.exists():
-        s = read_snapshot(snap)
+        s = read_snapshot(snap, columns)
         preds, header = s.predictions, s.header
     manifest = None
     man = d / FILES["manifest"]
     if man.exists():
         manifest = read_manifest(man)
-    return ClosedLoopLog(rows, stats, events, preds, manifest, torn, header)
+    return ClosedLoopLog(rows, stats, events, preds, manifest, torn, header, tuple(columns))
 
 
 def summary_stats(values: Sequence[float] | Arr) -> dict[str, float]:

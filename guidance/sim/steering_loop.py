@@ -11,9 +11,7 @@ The torque realised on the spacecraft is measured from the full dynamics by (★
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -21,17 +19,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from dynamics.errors import ModelParameterError, SolverError, StateError
 from dynamics.integrators import cvodes_integrator
-from dynamics.quaternion import quat_conj, quat_mul
-from dynamics.validation import as_vector, check_positive, check_unit_quaternion
+from dynamics.validation import as_vector
 from dynamics.vscmg import VscmgSpacecraft
+from guidance.control.attitude import TorqueLaw
 from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering, default_parameters
 
-__all__ = ["QuaternionPD", "SteeringRun", "TorqueLaw", "actuator_torque", "simulate_steering"]
-
-#: A torque command ``L_r(t [s], x) -> (3,)`` [N m], body frame.
-TorqueLaw = Callable[[float, NDArray[np.float64]], ArrayLike]
-
+__all__ = ["SteeringRun", "actuator_torque", "simulate_steering"]
 
 def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
     """Torque the units exert on the spacecraft, from the full dynamics (★ of
@@ -47,70 +41,6 @@ def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
     wd = model.ode(x, u, p)[om]
     L = ca.mtimes(Jl, wd) + ca.cross(x[om], Pi) - p[:3]
     return ca.Function("actuator_torque", [x, u, p], [L], ["x", "u", "p"], ["torque"])
-
-
-@dataclass(frozen=True, eq=False)
-class QuaternionPD:
-    """Quaternion PD attitude regulator with gyroscopic compensation (Wie, *Space Vehicle
-    Dynamics and Control*, ch. 7; Schaub & Junkins, *Analytical Mechanics of Space
-    Systems*, ch. 8).
-
-    ``L_r = −k_p sgn(δq_w) δq_v − k_d Om + Om × Π``, ``δq = q_ref⁻¹ ⊗ q`` (body error), so
-    that by (★) ``J_lock Om' = −k_p sgn(δq_w) δq_v − k_d Om``. Callable as a ``TorqueLaw``.
-
-    Attributes:
-        model: the spacecraft (quaternion attitude).
-        kp_Nm: proportional gain [N m], > 0.
-        kd_Nms: derivative gain [N m s], > 0.
-        q_ref_wxyz: target attitude (unit quaternion, scalar first), identity by default.
-        parameters: the model's parameter vector ``p`` used when called as a ``TorqueLaw``
-            (``tau_ext`` and, in constant-speed-CMG mode, the rotor speeds that enter Π);
-            ``None`` means zeros, which is right only when ``p`` carries no rotor speed.
-    """
-
-    model: VscmgSpacecraft
-    kp_Nm: float
-    kd_Nms: float
-    q_ref_wxyz: NDArray[np.float64] = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
-    parameters: NDArray[np.float64] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.model, VscmgSpacecraft):
-            raise ModelParameterError("QuaternionPD.model must be a VscmgSpacecraft")
-        if "q_wxyz" not in dict(self.model.state_layout):
-            raise ModelParameterError(
-                "QuaternionPD needs a model with Attitude.QUATERNION (state block q_wxyz)"
-            )
-        object.__setattr__(self, "kp_Nm", check_positive(self.kp_Nm, "QuaternionPD.kp_Nm", "N m"))
-        object.__setattr__(
-            self, "kd_Nms", check_positive(self.kd_Nms, "QuaternionPD.kd_Nms", "N m s")
-        )
-        q = check_unit_quaternion(self.q_ref_wxyz, "QuaternionPD.q_ref_wxyz")
-        object.__setattr__(self, "q_ref_wxyz", q)
-        p = np.zeros(self.model.np) if self.parameters is None else self.parameters
-        object.__setattr__(
-            self, "parameters", as_vector(p, self.model.np, "QuaternionPD.parameters")
-        )
-
-    @cached_property
-    def function(self) -> ca.Function:
-        """SX Function ``(x, p) -> torque`` [N m]."""
-        m = self.model
-        x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.np)
-        q = x[m.state_slice("q_wxyz")]
-        om = x[m.state_slice("omega")]
-        dq = quat_mul(quat_conj(ca.DM(self.q_ref_wxyz)), q)
-        sgn = ca.if_else(dq[0] >= 0, 1.0, -1.0)
-        Pi = m.momenta(x, p)[0]
-        L = -self.kp_Nm * sgn * dq[1:] - self.kd_Nms * om + ca.cross(om, Pi)
-        return ca.Function("quaternion_pd", [x, p], [L], ["x", "p"], ["torque"])
-
-    def __call__(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``L_r`` at state ``x`` with ``p = parameters`` (the time ``t`` [s] is unused)."""
-        del t
-        p = ca.DM(self.parameters if self.parameters is not None else np.zeros(self.model.np))
-        return np.array(self.function(x, p), dtype=np.float64).reshape(-1)
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ from guidance.apps.animate.scene import (
     sphere_wireframe,
 )
 from guidance.apps.cli import main
-from guidance.control.base import PDGains, PDRegulator, docking_hold_pose
+from guidance.control.pd import PDGains, PDRegulator, docking_hold_pose
 from guidance.io.export import write_manifest, write_npz
 from guidance.io.export.errors import ExportFormatError
 from guidance.plant import (
@@ -61,7 +61,8 @@ from guidance.plant import (
 )
 from guidance.reference.trajectory import Reference, ReferenceFrame, TargetOrbit
 from guidance.sim.log import load_log
-from guidance.sim.loop import run_closed_loop
+from guidance.sim.loop import DockingChecks, run_closed_loop
+from guidance.sim.runner import RecordOptions
 from guidance.sim.safety import ApproachCone, SafetyMonitor
 from guidance.sim.status import TerminationStatus
 from guidance.sim.success import DockingSuccessCriteria
@@ -116,9 +117,10 @@ def docking_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
                        PDGains(0.06, 1.0, 0.3, 1.0), N_MEAN)
     crit = DockingSuccessCriteria(0.05, 0.02, math.radians(2.0), math.radians(2.0),
                                   math.radians(0.5), dwell_time_s=3.0)
-    res = run_closed_loop(plant, ctrl, 400.0, 1.0, crit, (PORT_C, PORT_T), log_path=d,
-                          progress=False,
-                          safety=SafetyMonitor(5.0, ApproachCone.from_port(PORT_T, 0.8)))
+    res = run_closed_loop(plant, ctrl, 400.0, 1.0,
+                          checks=DockingChecks((PORT_C, PORT_T), crit, SafetyMonitor(
+                              5.0, ApproachCone.from_port(PORT_T, 0.8))),
+                          record=RecordOptions(d, progress=False))
     assert res.status is TerminationStatus.DOCKED
     return d
 

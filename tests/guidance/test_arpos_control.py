@@ -22,7 +22,8 @@ from guidance.control.arpos import (
     TargetMotion,
     spacecraft_rate_derivative,
 )
-from guidance.sim.arpos_loop import attitude_hold_torque, simulate_arpos_mimicking
+from guidance.control.attitude import attitude_hold_torque
+from guidance.sim.arpos_loop import simulate_arpos_mimicking
 
 J_S = np.array([[1.2, 0.05, 0.0], [0.05, 1.5, 0.02], [0.0, 0.02, 1.8]])  # spacecraft, about CM
 RHO = np.array([0.002, -0.001, 0.01])

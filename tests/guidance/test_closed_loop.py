@@ -28,15 +28,11 @@ from dynamics.rigid_body import RigidBodyParams
 from guidance.control.base import (
     ControlDecision,
     ControlStatus,
-    HoldFrame,
-    HoldPose,
-    PDGains,
-    PDRegulator,
     ZeroController,
-    docking_hold_pose,
     measurement_from_vector,
     measurement_vector,
 )
+from guidance.control.pd import HoldFrame, HoldPose, PDGains, PDRegulator, docking_hold_pose
 from guidance.io.export.manifest import read_manifest
 from guidance.plant import (
     ActuatorModel,
@@ -50,8 +46,9 @@ from guidance.plant import (
     circular_orbit,
 )
 from guidance.sim.log import load_log, read_events, read_snapshot, read_steps_csv
-from guidance.sim.loop import run_closed_loop
+from guidance.sim.loop import DockingChecks, PlantInputs, run_closed_loop
 from guidance.sim.progress import LineProgress, ProgressInfo
+from guidance.sim.runner import GuardOptions, RecordOptions
 from guidance.sim.safety import ApproachCone, SafetyMonitor
 from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_of
 from guidance.sim.success import DockingSuccessCriteria, SuccessMonitor
@@ -96,6 +93,7 @@ def _docking_ic() -> InitialConditions:
 CRITERIA = DockingSuccessCriteria(0.02, 0.01, math.radians(1.0), math.radians(1.0),
                                   math.radians(0.1), dwell_time_s=5.0)
 SAFETY = SafetyMonitor(10.0, ApproachCone.from_port(PORT_T, math.radians(30.0)))
+QUIET = RecordOptions(progress=False)
 
 
 # --------------------------------------------------------------------------- regulation
@@ -110,8 +108,8 @@ def test_pd_hold_converges_and_log_reproduces_delta_v_and_trajectory(tmp_path: P
     ic = _hold_ic()
     plant = _plant(ic, actuators=ActuatorModel(force_max_N=3.0),
                    mismatch=ModelMismatch(1.05, 0.95))
-    res = run_closed_loop(plant, _hold_pd(plant), 500.0, 1.0, log_path=tmp_path / "run",
-                          progress=False)
+    res = run_closed_loop(plant, _hold_pd(plant), 500.0, 1.0,
+                          record=RecordOptions(tmp_path / "run", progress=False))
     assert res.status is TerminationStatus.TIMED_OUT
     assert res.steps == 500 and res.t_end == pytest.approx(500.0)
     rel = plant.relative_state()
@@ -156,7 +154,7 @@ def test_pd_response_matches_critically_damped_design_first_order_in_dt() -> Non
     dev = []
     for dt in (1.0, 0.25):
         plant = _plant(_hold_ic())
-        res = run_closed_loop(plant, _hold_pd(plant), 120.0, dt, progress=False)
+        res = run_closed_loop(plant, _hold_pd(plant), 120.0, dt, record=QUIET)
         t = res.log["t_s"][:, None]
         e = res.log["rel_truth"][:, 0:3] - HOLD
         e0, v0 = e[0], res.log["rel_truth"][0, 3:6]
@@ -245,8 +243,10 @@ def test_guard_never_passes_nan_or_exceptions_to_the_plant(tmp_path: Path,
         return m
 
     fb = _hold_pd(plant) if with_fallback else None
-    res = run_closed_loop(plant, ctrl, 25.0, 1.0, log_path=tmp_path / "g", progress=False,
-                          fallback=fb, measurement_hook=hook)
+    res = run_closed_loop(plant, ctrl, 25.0, 1.0,
+                          record=RecordOptions(tmp_path / "g", progress=False),
+                          guard=GuardOptions(fallback=fb),
+                          inputs=PlantInputs(measurement_hook=hook))
     assert res.status is TerminationStatus.TIMED_OUT and res.steps == 25
     assert len(plant.received) == 25
     assert all(np.all(np.isfinite(u)) for u in plant.received)
@@ -299,8 +299,9 @@ def test_forwarded_dropout_reaches_controller_but_not_plant() -> None:
     def hook(k: int, m: RelativeState) -> RelativeState:
         return m._replace(rho_dot=np.full(3, np.nan)) if k == 2 else m
 
-    res = run_closed_loop(plant, _hold_pd(plant), 4.0, 1.0, progress=False,
-                          measurement_hook=hook, forward_nonfinite_measurements=True)
+    res = run_closed_loop(plant, _hold_pd(plant), 4.0, 1.0, record=QUIET,
+                          inputs=PlantInputs(measurement_hook=hook),
+                          guard=GuardOptions(forward_nonfinite_measurements=True))
     assert res.log["guard"][2] == code_of(GuardCause.COMMAND_NONFINITE)
     assert np.all(plant.received[2] == 0.0)
     assert all(np.all(np.isfinite(u)) for u in plant.received)
@@ -313,8 +314,8 @@ import math, sys, time
 import numpy as np
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
-from guidance.control.base import HoldPose, PDGains, PDRegulator
-from guidance.sim import LogOptions, run_closed_loop
+from guidance.control.pd import HoldPose, PDGains, PDRegulator
+from guidance.sim import LogOptions, RecordOptions, run_closed_loop
 from guidance.plant import InitialConditions, TruthPlant, TruthPlantConfig, circular_orbit
 
 n = EARTH.mean_motion(EARTH.radius + 500e3)
@@ -333,8 +334,9 @@ class Slow:
         d = pd.step(t, m)
         return type(d)(d.u_body, d.status, d.stats, (), np.arange(6.0) + t)
 
-run_closed_loop(plant, Slow(), 1e6, 1.0, log_path=sys.argv[1], progress=False,
-                log_options=LogOptions(snapshot_every_steps=7, snapshot_min_interval_s=0.0))
+run_closed_loop(plant, Slow(), 1e6, 1.0, record=RecordOptions(
+    sys.argv[1], LogOptions(snapshot_every_steps=7, snapshot_min_interval_s=0.0),
+    progress=False))
 """
 
 
@@ -422,7 +424,7 @@ def test_keyboard_interrupt_writes_manifest_and_snapshot(tmp_path: Path) -> None
     plant = _plant(_hold_ic())
     with pytest.raises(KeyboardInterrupt):
         run_closed_loop(plant, _Interrupting(_hold_pd(plant), 7), 100.0, 1.0,
-                        log_path=tmp_path / "i", progress=False)
+                        record=RecordOptions(tmp_path / "i", progress=False))
     log = load_log(tmp_path / "i")
     assert len(log) == 7
     assert log.manifest is not None and log.manifest["status"] == "interrupted"
@@ -444,8 +446,9 @@ def test_error_outside_the_controller_is_logged_and_raised(tmp_path: Path) -> No
 
     plant = _plant(_hold_ic())
     with pytest.raises(ValueError, match="exhausted"):
-        run_closed_loop(plant, _hold_pd(plant), 10.0, 1.0, log_path=tmp_path / "e",
-                        progress=False, disturbance=disturbance)
+        run_closed_loop(plant, _hold_pd(plant), 10.0, 1.0,
+                        record=RecordOptions(tmp_path / "e", progress=False),
+                        inputs=PlantInputs(disturbance=disturbance))
     log = load_log(tmp_path / "e")
     assert len(log) == 3
     assert log.manifest is not None and log.manifest["status"] == "error"
@@ -463,8 +466,9 @@ def test_docking_pd_meets_criteria_and_docks(tmp_path: Path) -> None:
     plant = _plant(_docking_ic(), mismatch=ModelMismatch(1.05, 0.95))
     ctrl = PDRegulator(plant.controller_params().chaser, docking_hold_pose(PORT_C, PORT_T),
                        GAINS, N_MEAN)
-    res = run_closed_loop(plant, ctrl, 300.0, 1.0, CRITERIA, (PORT_C, PORT_T),
-                          log_path=tmp_path / "d", progress=False, safety=SAFETY)
+    res = run_closed_loop(plant, ctrl, 300.0, 1.0,
+                          checks=DockingChecks((PORT_C, PORT_T), CRITERIA, SAFETY),
+                          record=RecordOptions(tmp_path / "d", progress=False))
     assert res.status is TerminationStatus.DOCKED and res.success
     assert res.final_errors is not None and CRITERIA.is_met(res.final_errors)
     assert res.log["dock"][0, 17] > 3.0  # started 3 m out
@@ -484,8 +488,8 @@ def test_too_short_t_final_times_out() -> None:
     plant = _plant(_docking_ic())
     ctrl = PDRegulator(plant.controller_params().chaser, docking_hold_pose(PORT_C, PORT_T),
                        GAINS, N_MEAN)
-    res = run_closed_loop(plant, ctrl, 20.0, 1.0, CRITERIA, (PORT_C, PORT_T),
-                          progress=False, safety=SAFETY)
+    res = run_closed_loop(plant, ctrl, 20.0, 1.0,
+                          checks=DockingChecks((PORT_C, PORT_T), CRITERIA, SAFETY), record=QUIET)
     assert res.status is TerminationStatus.TIMED_OUT and not res.success
     assert res.t_end == pytest.approx(20.0) and res.steps == 20
     assert res.final_evaluation is not None and not res.final_evaluation.all_met
@@ -497,7 +501,8 @@ def test_keep_out_violation_outside_cone_aborts() -> None:
     plant = _plant(InitialConditions(ORBIT, (14.0, 0.0, 0.0), target_rate_body_rad_s=LVLH_RATE))
     ctrl = PDRegulator(plant.controller_params().chaser, HoldPose((3.0, 0.0, 0.0)), GAINS,
                        N_MEAN)
-    res = run_closed_loop(plant, ctrl, 300.0, 1.0, progress=False, safety=SAFETY)
+    res = run_closed_loop(plant, ctrl, 300.0, 1.0, checks=DockingChecks(safety=SAFETY),
+                          record=QUIET)
     assert res.status is TerminationStatus.SAFETY_ABORT
     assert "keep_out" in res.reason
     r = np.linalg.norm(res.log["rel_truth"][:, 0:3], axis=1)
@@ -521,7 +526,7 @@ def test_controller_abort_stops_before_applying() -> None:
             return ControlDecision(np.zeros(6))
 
     plant = _SpyPlant(TruthPlantConfig(CHASER, TARGET), _hold_ic())
-    res = run_closed_loop(plant, Aborter(), 100.0, progress=False)
+    res = run_closed_loop(plant, Aborter(), 100.0, record=QUIET)
     assert res.status is TerminationStatus.CONTROLLER_ABORT
     assert "corridor lost" in res.reason
     assert res.steps == 4 and len(plant.received) == 4 and res.t_end == pytest.approx(8.0)
@@ -546,22 +551,24 @@ def test_bad_input_raises_named_errors_before_the_run(tmp_path: Path) -> None:
     )
     for kwargs, match in cases:
         with pytest.raises(ModelParameterError, match=match):
-            run_closed_loop(plant, pd, progress=False, log_path=tmp_path / "x", **kwargs)
+            run_closed_loop(plant, pd, record=RecordOptions(tmp_path / "x", progress=False),
+                            **kwargs)
     with pytest.raises(ModelParameterError, match="differs from"):
-        run_closed_loop(plant, _hold_pd(plant, 0.5), 10.0, 1.0, progress=False)
+        run_closed_loop(plant, _hold_pd(plant, 0.5), 10.0, 1.0, record=QUIET)
 
     class Wrong(ZeroController):
         measurement_size = 13
 
     with pytest.raises(DimensionError, match="size 13"):
-        run_closed_loop(plant, Wrong(), 10.0, 1.0, progress=False)
+        run_closed_loop(plant, Wrong(), 10.0, 1.0, record=QUIET)
     with pytest.raises(ModelParameterError, match="ports"):
-        run_closed_loop(plant, pd, 10.0, 1.0, CRITERIA, progress=False)
+        run_closed_loop(plant, pd, 10.0, 1.0, checks=DockingChecks(success_criteria=CRITERIA),
+                        record=QUIET)
     with pytest.raises(ModelParameterError, match="not a Controller"):
-        run_closed_loop(plant, object(), 10.0, 1.0, progress=False)  # type: ignore[arg-type]
+        run_closed_loop(plant, object(), 10.0, 1.0, record=QUIET)  # type: ignore[arg-type]
     plant.step(np.zeros(6), 1.0)
     with pytest.raises(ModelParameterError, match="not after"):
-        run_closed_loop(plant, pd, 0.5, 1.0, progress=False)
+        run_closed_loop(plant, pd, 0.5, 1.0, record=QUIET)
     assert not (tmp_path / "x").exists()
     with pytest.raises(DimensionError, match="6 entries"):
         ControlDecision(np.zeros(5))
@@ -639,7 +646,7 @@ def test_progress_is_throttled_and_pluggable() -> None:
     every, never = Rec(0.0), Rec(1e9)
     for rec in (every, never):
         plant = _plant(_hold_ic())
-        run_closed_loop(plant, _hold_pd(plant), 10.0, 1.0, progress=rec)
+        run_closed_loop(plant, _hold_pd(plant), 10.0, 1.0, record=RecordOptions(progress=rec))
     assert len(every.updates) == 10 and len(never.updates) == 1
     assert every.closed[0].status == "timed_out" and every.closed[0].fraction == 1.0
     assert every.updates[-1].range_m == pytest.approx(float(np.linalg.norm(
@@ -655,8 +662,8 @@ def test_manifest_reports_timing_and_overhead(tmp_path: Path) -> None:
     statistics per step (counts = steps; no wall-clock assertion), and the run's JSON
     files are standard JSON."""
     plant = _plant(_hold_ic())
-    res = run_closed_loop(plant, _hold_pd(plant), 30.0, 1.0, log_path=tmp_path / "t",
-                          progress=False)
+    res = run_closed_loop(plant, _hold_pd(plant), 30.0, 1.0,
+                          record=RecordOptions(tmp_path / "t", progress=False))
     man = json.loads((tmp_path / "t" / "manifest.json").read_text())
     for name in ("controller", "plant", "loop_overhead"):
         assert man["timing_s"][name]["count"] == 30

@@ -26,7 +26,8 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
-from guidance.sim.loop import run_closed_loop
+from guidance.sim.loop import DockingChecks, PlantInputs, run_closed_loop
+from guidance.sim.runner import GuardOptions, RecordOptions
 from guidance.sim.safety import ApproachCone as SafetyCone
 from guidance.sim.safety import SafetyMonitor
 from guidance.sim.status import TerminationStatus, code_of
@@ -53,6 +54,7 @@ PLAN = ApproachPlan(hold_standoff_m=6.0, approach_speed_m_s=0.05)
 CRITERIA = DockingSuccessCriteria(0.05, 0.03, math.radians(3.0), math.radians(3.0),
                                   math.radians(1.0), dwell_time_s=3.0)  # fmt: skip
 SAFETY = SafetyMonitor(KEEP_OUT_R, SafetyCone.from_port(PORT_T, math.radians(30.0)), 300.0)
+QUIET = RecordOptions(progress=False)
 SENSORS = SensorModel(position_sigma_m=0.01, velocity_sigma_m_s=1e-3, attitude_sigma_rad=1e-3,
                       rate_sigma_rad_s=1e-4, seed=3)  # fmt: skip
 #: 5 % chaser mass, 5-7 % inertia errors on both bodies (the target's tumble prediction too)
@@ -105,8 +107,9 @@ def test_nmpc_docks_with_tumbling_target_on_truth_plant(feedback: RtiFeedback) -
     the delta-v holds the chaser on the hold point that turns with the target)."""
     plant = _plant()
     ctrl = _controller(plant, rti_feedback=feedback)
-    res = run_closed_loop(plant, ctrl, 600.0, success_criteria=CRITERIA, ports=(PORT_C, PORT_T),
-                          safety=SAFETY, progress=False)  # fmt: skip
+    res = run_closed_loop(plant, ctrl, 600.0,
+                          checks=DockingChecks((PORT_C, PORT_T), CRITERIA, SAFETY),
+                          record=QUIET)  # fmt: skip
     assert res.status is TerminationStatus.DOCKED, res.reason
     e = res.final_errors
     assert e is not None
@@ -130,8 +133,8 @@ def test_failing_solver_uses_shifted_plan_then_safe_fallback() -> None:
     plant = _plant(rho=(6.0, -25.0, 3.0))
     ctrl = _controller(plant, hpipm_options={"iter_max": 1},
                        policy=FallbackPolicy(max_shifted_steps=4, retry_every=1000))
-    res = run_closed_loop(plant, ctrl, 20.0, ports=(PORT_C, PORT_T), safety=SAFETY,
-                          progress=False)  # fmt: skip
+    res = run_closed_loop(plant, ctrl, 20.0, checks=DockingChecks((PORT_C, PORT_T), safety=SAFETY),
+                          record=QUIET)  # fmt: skip
     log = res.log
     st = log["controller_status"][log.commanded_rows].astype(int)
     shifted = code_of(ControlStatus.FALLBACK_SHIFTED_PLAN)
@@ -156,8 +159,9 @@ def test_nan_measurement_falls_back_to_the_shifted_plan_and_recovers() -> None:
             return m._replace(rho=np.full(3, np.nan))
         return m
 
-    res = run_closed_loop(plant, ctrl, 15.0, ports=(PORT_C, PORT_T), progress=False,
-                          measurement_hook=dropout, forward_nonfinite_measurements=True)
+    res = run_closed_loop(plant, ctrl, 15.0, checks=DockingChecks((PORT_C, PORT_T)),
+                          record=QUIET, inputs=PlantInputs(measurement_hook=dropout),
+                          guard=GuardOptions(forward_nonfinite_measurements=True))
     st = res.log["controller_status"][res.log.commanded_rows].astype(int)
     assert list(st[5:8]) == [code_of(ControlStatus.FALLBACK_SHIFTED_PLAN)] * 3
     assert np.all(st[8:] == code_of(ControlStatus.OK))
@@ -174,7 +178,7 @@ def test_impossible_configuration_is_refused_before_the_first_step() -> None:
     ctrl = NmpcDockingController.for_plant(plant, PORT_C, PORT_T, ActuatorLimits(0.5, 0.5),
                                            CONS, NmpcConfig(N=20), PLAN)  # fmt: skip
     with pytest.raises(InfeasibleConfigurationError, match="cannot follow the tumbling"):
-        run_closed_loop(plant, ctrl, 10.0, progress=False)
+        run_closed_loop(plant, ctrl, 10.0, record=QUIET)
     assert plant.t == 0.0
 
 
@@ -193,7 +197,7 @@ def test_sample_time_shorter_than_the_solver_is_reported() -> None:
     'deadline missed' event with the measured solve time."""
     plant = _plant(rho=(6.0, -25.0, 3.0))
     ctrl = _controller(plant, deadline_s=1e-6)
-    res = run_closed_loop(plant, ctrl, 5.0, ports=(PORT_C, PORT_T), progress=False)
+    res = run_closed_loop(plant, ctrl, 5.0, checks=DockingChecks((PORT_C, PORT_T)), record=QUIET)
     st = res.log["controller_status"][res.log.commanded_rows].astype(int)
     assert np.all(st == code_of(ControlStatus.OK))
     msgs = [ev["message"] for ev in res.log.events if ev["kind"] == "controller_event"]

@@ -18,9 +18,10 @@ from dynamics.errors import DimensionError, ModelParameterError
 from dynamics.integrators import cvodes_integrator
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft
 from dynamics.vscmg_geometry import SMALLSAT_UNIT, orthogonal_wheels, pyramid_array
+from guidance.control.attitude import QuaternionPD
 from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import SteeringLaw, VscmgSteering
-from guidance.sim.steering_loop import QuaternionPD, actuator_torque, simulate_steering
+from guidance.sim.steering_loop import actuator_torque, simulate_steering
 
 HUB_J = np.array([[10.0, 0.2, -0.1], [0.2, 12.0, 0.3], [-0.1, 0.3, 8.0]])
 RPM = 100.0  # rotor speed [rad/s]; I_s = 0.02 kg m^2 -> h = 2 N m s per unit

@@ -175,7 +175,7 @@ def load_closed_loop(
     if not (d / FILES["steps"]).is_file():
         raise ExportFormatError(
             f"{d}: not a closed-loop run folder (no {FILES['steps']}; write one with "
-            "guidance.sim.run_closed_loop(..., log_path=DIR))"
+            "guidance.sim.run_closed_loop(..., record=RecordOptions(DIR)))"
         )
     log = load_log(d)
     x = log["x_truth"]

@@ -37,14 +37,16 @@ import numpy as np
 
 from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
 from dynamics.errors import ScenarioError
-from guidance.control.base import Controller, ControlStatus, docking_hold_pose
+from guidance.control.base import Controller, ControlStatus
+from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
 from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
-from guidance.sim.loop import ClosedLoopResult, run_closed_loop
+from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
+from guidance.sim.runner import RecordOptions
 from guidance.sim.status import TerminationStatus
 
 __all__ = [
@@ -106,7 +108,7 @@ def keep_out_margins(rel_truth: np.ndarray, config: ClosedLoopConfig) -> np.ndar
 
 def _attitude_error_rad(result: ClosedLoopResult, config: ClosedLoopConfig) -> float:
     """Rotation angle [rad] between the chaser's final attitude and the docked one (mated
-    ports on the TRUE target: ``R_t R_ct``, :func:`~guidance.sim.docking_hold_pose`)."""
+    ports on the TRUE target: ``R_t R_ct``, :func:`~guidance.control.pd.docking_hold_pose`)."""
     st = result.final_state
     q_ct = docking_hold_pose(*config.ports).q_wxyz
     q_ref = quat_mul(st.target.q_wxyz, q_ct)
@@ -359,8 +361,8 @@ def run_closed_loop_scenario(
     }  # fmt: skip
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
-        success_criteria=config.success, ports=config.ports, log_path=out,
-        progress=progress, safety=config.safety, metadata=metadata,
+        checks=DockingChecks(config.ports, config.success, config.safety),
+        record=RecordOptions(out, progress=progress, metadata=metadata),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,

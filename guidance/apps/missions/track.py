@@ -27,7 +27,7 @@
    vehicles (~1e-8 m/s^2 per metre of separation).
 3. **After the reference.** Past its last knot (the OCP's docking time) the reference is
    the docked pose rigidly attached to the MEASURED target: with ``(r_h, R_ct)`` the mated
-   pose in the target body frame (:func:`~guidance.sim.docking_hold_pose`),
+   pose in the target body frame (:func:`~guidance.control.pd.docking_hold_pose`),
    ``R_t = C R_tl`` and the torque-free tumble ``Om_t' = J_t^-1 (J_t Om_t) x Om_t`` (the
    controller's target inertia):
 
@@ -63,9 +63,9 @@ from guidance.control.base import (
     MEASUREMENT_SIZE,
     ControlDecision,
     ControlStatus,
-    docking_hold_pose,
     measurement_is_finite,
 )
+from guidance.control.pd import docking_hold_pose
 from guidance.control.se3_tracker import SE3Tracker
 from guidance.plant import DockingPort, RelativeState, TruthPlant
 from guidance.reference.adapter import ReferenceAdapter
@@ -202,7 +202,7 @@ def target_hold_sample(
 
 @dataclass
 class ReferenceTrackingController:
-    """The SE(3) tracker as a closed-loop :class:`~guidance.sim.Controller`
+    """The SE(3) tracker as a closed-loop :class:`~guidance.control.base.Controller`
     (module docstring): measured relative state -> reconstructed inertial state -> tracker
     law against the OCP reference, then against the docked pose on the measured target.
 
