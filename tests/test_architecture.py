@@ -73,7 +73,7 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
-        ["pd"],
+        ["pd", "steering_chain"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
