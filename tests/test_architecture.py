@@ -73,12 +73,13 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
-        ["pd", "steering_chain"],
+        ["pd", "steering_chain", "arpos_mimicking"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log"],
         ["runner"],
+        ["state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.apps": [

@@ -1,28 +1,28 @@
 """Closed loop: a chaser ARPOS simulator mimicking an orbiting chaser spacecraft
 (thesis ch. 4; equations.md §6).
 
-One combined ODE is integrated by CVODES (``dynamics.integrators.propagate``), so the
-control laws act continuously (no sample-and-hold) and the closed-loop error equations hold
-to the integrator's tolerance::
+The controller is :class:`~guidance.control.arpos_mimicking.ArposMimicking` (attitude,
+heading and translation laws); the plant is :class:`ArposPlant`, the combined state::
 
     z = [x_s (spacecraft, dynamics.rigid_body quaternion layout, 13),
-         x_g (ARPOS, dynamics.arpos layout, 15), t (clock, 1)]
+         x_a (ARPOS, dynamics.arpos layout, 15), t (clock, 1)]
 
-- The **spacecraft** is a thesis-form ``RigidBody6DOF`` (use a full-body gravity option for
-  the gravity-gradient moment ``M_g``) driven by ``tau_c = spacecraft_torque(t, x_s)``
-  (a given profile, or a simple reference via ``attitude_hold_torque``) and no force; a
-  ``TumblingTarget`` (uncontrolled) can be mimicked as well.
-- The **ARPOS** attitude stage follows ``ArposAttitudeLaw`` with ``Om_s`` and the exact
-  ``Om_s'`` of the spacecraft ODE (thesis eq. 14: gravity gradient, control and disturbance
-  included); the base heading follows ``ArposHeadingLaw`` (reference rate ``psi_r'(t)``,
-  default 0 as in thesis eq. 16); the base translation follows ``ArposTranslationLaw``,
-  holding the offset ``p`` from a target simulator whose lab position ``b0_g(t)`` is given
-  (velocity and acceleration by automatic differentiation).
+propagated by CVODES: the mimicked spacecraft
+(:class:`~guidance.control.arpos_mimicking.MimickedSpacecraft`, driven by its own torque,
+e.g. :func:`~guidance.control.attitude.attitude_hold_torque`) and the ARPOS under the
+controller's law. Both are fed to :class:`~guidance.sim.runner.ClosedLoopRun`, which
+samples the loop at the output times, guards (:attr:`GuardPolicy.RAISE`) and logs it.
+
+The laws act continuously: :class:`ArposPlant` closes the loop inside its ODE with the
+controller's own law Function (``ArposMimicking.function``), without sample-and-hold, so
+the closed-loop error equations (``J_b e' = -L e``, Theorem 1; the translation's
+second-order response) hold to the integrator's tolerance. The command the runner passes
+at ``t_k`` is that law's value at ``z_k`` (guarded, logged), which is what the ODE applies
+at ``t_k``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,19 +31,26 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.errors import DimensionError
 from dynamics.hints import Arr
 from dynamics.integrators import propagate
-from dynamics.quaternion import quat_to_rot
-from dynamics.rigid_body import Attitude, RigidBody6DOF
-from dynamics.so3 import vee
-from dynamics.validation import as_vector, check_rotation
+from dynamics.rigid_body import RigidBody6DOF
+from dynamics.validation import as_vector
 from guidance.control.arpos import ArposAttitudeLaw, ArposHeadingLaw, ArposTranslationLaw
+from guidance.control.arpos_mimicking import ArposMimicking, MimickedSpacecraft, TimeFunction
 from guidance.control.attitude import SpacecraftTorque
 from guidance.io.atomic import atomic_path
+from guidance.sim.runner import (
+    ClosedLoopRun,
+    GuardOptions,
+    GuardPolicy,
+    RecordOptions,
+    Sample,
+    Schedule,
+)
+from guidance.sim.state_plant import StatePlant
 
-#: ``f(t)`` of a symbolic scalar time [s], returning a CasADi expression.
-TimeFunction = Callable[[Any], Any]
+__all__ = ["ArposPlant", "ArposSimResult", "simulate_arpos_mimicking"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,13 +123,71 @@ class ArposSimResult:
         return out
 
 
-def _time_vector(fn: TimeFunction | None, t: Any, name: str, size: int) -> Any:
-    if fn is None:
-        return ca.SX.zeros(size, 1)
-    val = ca.SX(fn(t))
-    if val.numel() != size:
-        raise DimensionError(f"{name}(t) must return {size} entries, got shape {val.shape}")
-    return ca.reshape(val, size, 1)
+class ArposPlant(StatePlant):
+    """The mimicked spacecraft and the ARPOS, ``z = [x_s, x_a, t]``, as a
+    :class:`~guidance.sim.runner.SampledPlant` (:class:`~guidance.sim.state_plant.StatePlant`;
+    module docstring): ``z' = [x_s'(t, x_s), x_a'(x_a, law(z), p_a), 1]`` with the
+    controller's law inside the ODE (continuous feedback).
+
+    Since the feedback is inside the ODE, the trajectory does not depend on the sampled
+    commands: :meth:`prepare` integrates it over the whole schedule in ONE CVODES run
+    (output at the samples) and :meth:`apply` steps along it. Restarting CVODES at every
+    sample instead accumulates the integrator's error at each restart (measured: 3.7e-7 m
+    over 3000 samples at tol 1e-10 in the translation response, against 1.4e-8 m for one
+    run), which would hide the exactness of the error equations.
+
+    Log columns: ``k``, ``t_s`` [s], ``x`` (``z``), ``u`` (the law's
+    ``[tau_u, f, tau_psi]`` at ``t_k``).
+
+    Args:
+        controller: the ARPOS laws (its ``function`` is embedded).
+        z0: ``z`` at ``t0`` [s]; arpos_disturbance: the ARPOS model's ``p`` (constant).
+        abstol, reltol: CVODES tolerances.
+    """
+
+    def __init__(self, controller: ArposMimicking, z0: ArrayLike, t0: float,
+                 arpos_disturbance: ArrayLike | None = None, abstol: float = 1e-10,
+                 reltol: float = 1e-10) -> None:
+        model, ms = controller.model, controller.mimicked
+        pa = (as_vector(arpos_disturbance, model.np, "arpos_disturbance")
+              if arpos_disturbance is not None else np.zeros(model.np))
+        ns = ms.nx
+        z = ca.SX.sym("z", controller.measurement_size)
+        x_s, x_a, t = z[:ns], z[ns : ns + model.nx], z[ns + model.nx]
+        xa_dot = model.xdot(x_a, controller.function(z), ca.DM(pa))
+        ode = ca.Function("arpos_closed_loop", [z, ca.SX(0, 1), ca.SX(0, 1)],
+                          [ca.vertcat(ms.xdot(t, x_s), xa_dot, 1.0)], ["x", "u", "p"],
+                          ["xdot"])
+        super().__init__(ode, z0, np.zeros(0), t0, controller.control_size,
+                         (("u", controller.control_size),), abstol, reltol, "arpos_step")
+        self._trajectory = np.zeros((0, z.numel()))
+
+    def prepare(self, schedule: Schedule) -> None:
+        """Integrate the closed loop over the whole schedule in one CVODES run (outputs at
+        the samples; class docstring)."""
+        super().prepare(schedule)
+        times = schedule.times
+        if times is None:
+            times = schedule.t_start + schedule.interval(0) * np.arange(schedule.n_steps + 1)
+        _, self._trajectory = propagate(self.ode, self.x, times, abstol=self.abstol,
+                                        reltol=self.reltol)
+
+    def apply(self, command: Arr, dt: float) -> None:
+        """Advance to the next sample of the continuous trajectory (the law, inside the
+        ODE, is what acted; ``command`` is its value at ``t_k``)."""
+        self._k += 1
+        self.x = self._trajectory[self._k].copy()
+        self._t = float(self._times[self._k]) if self._times is not None else self._t + dt
+
+    def fill_row(self, row: Arr, sample: Sample) -> None:
+        """The law's value at ``t_k``."""
+        if sample.command is not None:
+            self.put(row, "u", sample.command)
+
+    def header(self) -> dict[str, Any]:
+        """The layouts."""
+        return {"measurement_layout": "z = [x_s (13), x_a (15), t]",
+                "control_layout": "[tau_u (3) N m, f (3) N, tau_psi (1) N m]"}
 
 
 def simulate_arpos_mimicking(
@@ -150,7 +215,7 @@ def simulate_arpos_mimicking(
         spacecraft: quaternion-attitude ``RigidBody6DOF`` (controlled or not).
         x_spacecraft0: spacecraft state at ``t_grid[0]``.
         x_arpos0: ARPOS state at ``t_grid[0]``.
-        t_grid: output times [s], strictly increasing.
+        t_grid: output times [s], strictly increasing (the runner's samples).
         spacecraft_torque: ``tau_c(t, x_s)`` [N m] (CasADi expression); None -> 0.
         spacecraft_disturbance: the spacecraft model's ``p = [phi_d, tau_d]`` (constant).
         target_position: ``b0_g(t)`` [m], lab, of the target simulator; None -> at rest at 0.
@@ -165,90 +230,30 @@ def simulate_arpos_mimicking(
         ModelParameterError: laws on different models, rotation-matrix spacecraft, torque
             given for an uncontrolled spacecraft.
         DimensionError: wrong sizes.
+        StateError: the law gave NaN/inf (never propagated).
     """
+    mimicked = MimickedSpacecraft(spacecraft, spacecraft_torque, spacecraft_disturbance)
     model = attitude_law.model
-    if translation_law.model is not model:
-        raise ModelParameterError("attitude_law and translation_law must share one ArposModel")
-    if not isinstance(spacecraft, RigidBody6DOF):
-        raise ModelParameterError(
-            f"spacecraft must be a RigidBody6DOF, got {type(spacecraft).__name__}"
-        )
-    if spacecraft.attitude is not Attitude.QUATERNION:
-        raise ModelParameterError("spacecraft must use Attitude.QUATERNION")
-    if spacecraft_torque is not None and not spacecraft.controlled:
-        raise ModelParameterError("spacecraft_torque given for an uncontrolled spacecraft")
-    heading = heading_law if heading_law is not None else ArposHeadingLaw(model, 1.0)
-    if heading.model is not model:
-        raise ModelParameterError("heading_law must use the same ArposModel as the other laws")
-
     xs0 = as_vector(x_spacecraft0, spacecraft.nx, "x_spacecraft0")
     xa0 = as_vector(x_arpos0, model.nx, "x_arpos0")
-    ps = (
-        as_vector(spacecraft_disturbance, spacecraft.np, "spacecraft_disturbance")
-        if spacecraft_disturbance is not None
-        else np.zeros(spacecraft.np)
-    )
-    pa = (
-        as_vector(arpos_disturbance, model.np, "arpos_disturbance")
-        if arpos_disturbance is not None
-        else np.zeros(model.np)
-    )
     t_arr = np.asarray(t_grid, dtype=float)
     if t_arr.ndim != 1 or t_arr.size < 2:
         raise DimensionError(f"t_grid: expected >= 2 times, got shape {t_arr.shape}")
-
-    sl_s = spacecraft.state_slices
-    R_s0 = np.array(ca.DM(quat_to_rot(xs0[sl_s["q_wxyz"]])), dtype=float)
-    R_a0 = np.array(ca.DM(model.attitude_lab(ca.DM(xa0))), dtype=float)
     if attitude_offset is None:
-        R_off = R_a0 @ R_s0.T
-    else:
-        R_off = check_rotation(attitude_offset, "attitude_offset")
-
-    # ---- symbolic closed loop
-    x_s = ca.SX.sym("x_s", spacecraft.nx)
-    x_a = ca.SX.sym("x_a", model.nx)
-    t = ca.SX.sym("t")
-    tau_c = _time_vector(
-        (lambda tt: spacecraft_torque(tt, x_s)) if spacecraft_torque is not None else None,
-        t,
-        "spacecraft_torque",
-        3,
-    )
-    u_s = ca.vertcat(ca.SX.zeros(3, 1), tau_c) if spacecraft.controlled else ca.SX(0, 1)
-    xs_dot = spacecraft.xdot(x_s, u_s, ca.DM(ps))
-    Om_s = x_s[sl_s["Om"]]
-    Om_s_dot = xs_dot[sl_s["Om"]]
-    R_d = ca.mtimes(ca.DM(R_off), quat_to_rot(x_s[sl_s["q_wxyz"]]))
-
-    b0 = _time_vector(target_position, t, "target_position", 3)
-    v0 = ca.jacobian(b0, t)
-    a0 = ca.jacobian(v0, t)
-    f = translation_law.force(x_a, b0, v0, a0)
-    psi_r_dot = _time_vector(heading_rate_ref, t, "heading_rate_ref", 1)
-    psi_r_ddot = ca.jacobian(psi_r_dot, t)
-    tau_psi = heading.torque(x_a, psi_r_dot, psi_r_ddot)
-    tau_u = attitude_law.torque(x_a, Om_s, Om_s_dot, R_d, f)
-    xa_dot = model.xdot(x_a, ca.vertcat(tau_u, f, tau_psi), ca.DM(pa))
-    z = ca.vertcat(x_s, x_a, t)
-    ode = ca.Function(
-        "arpos_closed_loop",
-        [z, ca.SX(0, 1), ca.SX(0, 1)],
-        [ca.vertcat(xs_dot, xa_dot, 1.0)],
-        ["x", "u", "p"],
-        ["xdot"],
-    )
-    z0 = np.concatenate([xs0, xa0, [t_arr[0]]])
-    tt, Z = propagate(ode, z0, t_arr, abstol=abstol, reltol=reltol)
-
-    # ---- outputs along the trajectory
-    e = model.total_rate(x_a) - Om_s
-    e_W, _, V = attitude_law.errors(x_a, Om_s, R_d)
-    Q = ca.mtimes(R_d.T, model.attitude_lab(x_a))
-    angle = ca.atan2(0.5 * ca.norm_2(vee(Q - Q.T)), 0.5 * (ca.trace(Q) - 1.0))
-    pos_err = x_a[model.state_slices["b_g"]] - b0 - ca.DM(np.asarray(translation_law.offset_p_m))
-    out = ca.Function("arpos_outputs", [z], [e, e_W, angle, V, pos_err, tau_u, f, tau_psi, tau_c])
-    vals = [np.asarray(v, dtype=float) for v in out.map(tt.size)(Z.T)]
+        R_s0 = np.array(ca.DM(mimicked.rotation(ca.DM(xs0))), dtype=float)
+        R_a0 = np.array(ca.DM(model.attitude_lab(ca.DM(xa0))), dtype=float)
+        attitude_offset = R_a0 @ R_s0.T
+    controller = ArposMimicking(attitude_law, translation_law, mimicked, attitude_offset,
+                                target_position=target_position, heading_law=heading_law,
+                                heading_rate_ref=heading_rate_ref)
+    schedule = Schedule.grid(t_arr)
+    z0 = np.concatenate([xs0, xa0, [schedule.t_start]])
+    plant = ArposPlant(controller, z0, schedule.t_start, arpos_disturbance, abstol, reltol)
+    run = ClosedLoopRun(plant, controller, schedule, guard=GuardOptions(policy=GuardPolicy.RAISE),
+                        record=RecordOptions(progress=False)).run()
+    tt = plant.column(run.log, "t_s").reshape(-1)
+    Z = plant.column(run.log, "x")
+    vals = [np.asarray(v, dtype=float) for v in controller.diagnostics.map(tt.size)(Z.T)]
     ns = spacecraft.nx
     return ArposSimResult(
         t=tt,
@@ -265,5 +270,5 @@ def simulate_arpos_mimicking(
         tau_c=vals[8].T,
         rate_bound=attitude_law.rate_bound,
         asymptotic_rate=attitude_law.asymptotic_rate,
-        attitude_offset=R_off,
+        attitude_offset=controller.attitude_offset,
     )

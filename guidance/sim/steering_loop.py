@@ -20,16 +20,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dynamics.errors import ModelParameterError, SolverError
+from dynamics.errors import ModelParameterError
 from dynamics.hints import Arr
-from dynamics.integrators import cvodes_integrator
-from dynamics.validation import as_vector
 from dynamics.vscmg import VscmgSpacecraft
 from guidance.control.attitude import TorqueLaw
 from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering, default_parameters
 from guidance.control.steering_chain import SteeringChain
-from guidance.sim.log import ClosedLoopLog, slices_of
+from guidance.sim.log import ClosedLoopLog
 from guidance.sim.runner import (
     ClosedLoopRun,
     GuardOptions,
@@ -38,6 +36,7 @@ from guidance.sim.runner import (
     Sample,
     Schedule,
 )
+from guidance.sim.state_plant import StatePlant
 
 __all__ = ["SteeringRun", "VscmgPlant", "actuator_torque", "simulate_steering"]
 
@@ -86,19 +85,17 @@ class SteeringRun:
     u: NDArray[np.float64]
 
 
-def _names(group: str, n: int) -> list[str]:
-    return [f"{group}.{i}" for i in range(n)]
-
-
-class VscmgPlant:
-    """The full VSCMG spacecraft as a :class:`~guidance.sim.runner.SampledPlant`: the
-    state ``x`` is measured exactly, the unit torques ``u`` are held over each interval and
-    CVODES propagates ``model.ode``; the realised torque (★) is measured at both ends of the
-    interval.
+class VscmgPlant(StatePlant):
+    """The full VSCMG spacecraft as a :class:`~guidance.sim.runner.SampledPlant`
+    (:class:`~guidance.sim.state_plant.StatePlant`): the state ``x`` is measured exactly,
+    the unit torques ``u`` are held over each interval while CVODES propagates
+    ``model.ode``; the realised torque (★) is measured at both ends of the interval.
 
     Log columns: ``k``, ``t_s`` [s], ``x`` (nx), ``torque_command`` (3) [N m],
     ``torque_realised``, ``torque_realised_end`` (3) [N m], ``gimbal_rate_cmd`` (n) [rad/s],
-    ``rotor_accel_cmd`` (n) [rad/s^2], ``singularity``, ``u`` (nu) [N m] (body frame).
+    ``rotor_accel_cmd`` (n) [rad/s^2], ``singularity``, ``u`` (nu) [N m] (body frame);
+    the commands come from the decisions' stats
+    (:class:`~guidance.control.steering_chain.SteeringChain`).
 
     Args:
         model: the spacecraft; x0: its state at ``t0`` [s]; p: its parameters.
@@ -107,125 +104,57 @@ class VscmgPlant:
 
     def __init__(self, model: VscmgSpacecraft, x0: ArrayLike, p: ArrayLike | None = None,
                  t0: float = 0.0, abstol: float = 1e-10, reltol: float = 1e-10) -> None:
-        self.model = model
-        self.x = as_vector(x0, model.nx, "x0")
-        self.parameters = default_parameters(model, p)
-        self._t = float(t0)
-        self._k = 0
-        self._times: Arr | None = None
-        self.abstol, self.reltol = abstol, reltol
-        self._F = cvodes_integrator("steering_step", model.ode, None, abstol, reltol)
-        self._torque = actuator_torque(model)
-        n, nx, nu = model.n, model.nx, model.nu
-        self.log_columns: tuple[str, ...] = tuple(
-            ["k", "t_s", *_names("x", nx), *_names("torque_command", 3),
-             *_names("torque_realised", 3), *_names("torque_realised_end", 3),
-             *_names("gimbal_rate_cmd", n), *_names("rotor_accel_cmd", n), "singularity",
-             *_names("u", nu)]
+        n = model.n
+        super().__init__(
+            model.ode, x0, default_parameters(model, p), t0, model.nu,
+            (("torque_command", 3), ("torque_realised", 3), ("torque_realised_end", 3),
+             ("gimbal_rate_cmd", n), ("rotor_accel_cmd", n), ("singularity", 1),
+             ("u", model.nu)),
+            abstol, reltol, "steering_step",
         )
-        self._slices = {g: (sl if isinstance(sl, slice) else slice(sl, sl + 1))
-                        for g, sl in slices_of(self.log_columns).items()}
+        self.model = model
+        self._torque = actuator_torque(model)
 
-    @property
-    def t(self) -> float:
-        """Plant clock [s]."""
-        return self._t
-
-    @property
-    def measurement_size(self) -> int:
-        """``model.nx``."""
-        return int(self.model.nx)
-
-    @property
-    def control_size(self) -> int:
-        """``model.nu``."""
-        return int(self.model.nu)
-
-    def prepare(self, schedule: Schedule) -> None:
-        """Keep the grid, so the clock lands on its instants exactly."""
-        self._times = schedule.times
-
-    def truth(self) -> Arr:
-        """The state at the current time."""
-        return self.x.copy()
-
-    def measure(self, k: int) -> Arr:
-        """The state (exact)."""
-        return self.x.copy()
-
-    def nonfinite_fields(self, measurement: Any) -> list[str]:
-        """``["x"]`` when the state holds NaN/inf."""
-        return [] if np.all(np.isfinite(measurement)) else ["x"]
-
-    def apply(self, command: Arr, dt: float) -> tuple[Arr, Arr]:
-        """Propagate over ``dt`` [s] with ``u`` held; the realised torque at both ends."""
-        t0 = self._t
+    def outcome(self, x0: Arr, x1: Arr, command: Arr) -> tuple[Arr, Arr]:
+        """The realised torque at ``t_k`` and at ``t_{k+1}⁻`` with ``u_k`` held [N m]."""
         pv = self.parameters
-        try:
-            xf = self._F(x0=self.x, p=pv, u=command, tf=dt)["xf"]
-        except RuntimeError as exc:
-            raise SolverError(f"CVODES failed on [{t0:g}, {t0 + dt:g}] s: {exc}") from exc
-        x1 = np.asarray(xf, dtype=float).reshape(-1)
-        Lr = np.asarray(self._torque(self.x, command, pv), dtype=float).reshape(-1)
+        Lr = np.asarray(self._torque(x0, command, pv), dtype=float).reshape(-1)
         Le = np.asarray(self._torque(x1, command, pv), dtype=float).reshape(-1)
-        self.x = x1
-        self._k += 1
-        self._t = float(self._times[self._k]) if self._times is not None else t0 + dt
         return Lr, Le
 
-    def _put(self, row: Arr, group: str, value: Any) -> None:
-        row[self._slices[group]] = value
-
-    def log_row(self, sample: Sample) -> Arr:
-        """A row of :attr:`log_columns` (class docstring)."""
-        row = np.full(len(self.log_columns), np.nan)
-        self._put(row, "k", sample.k)
-        self._put(row, "t_s", sample.t)
-        self._put(row, "x", sample.truth)
+    def fill_row(self, row: Arr, sample: Sample) -> None:
+        """The chain's commands and the realised torques (class docstring)."""
         g = sample.call
-        if g is not None and g.decision is not None and sample.command is not None:
-            st = g.decision.stats
-            self._put(row, "torque_command", st["torque_command_Nm"])
-            self._put(row, "gimbal_rate_cmd", st["gimbal_rate_cmd_rad_s"])
-            self._put(row, "rotor_accel_cmd", st["rotor_accel_cmd_rad_s2"])
-            self._put(row, "singularity", st["singularity"])
-            self._put(row, "u", sample.command)
-            Lr, Le = sample.outcome
-            self._put(row, "torque_realised", Lr)
-            self._put(row, "torque_realised_end", Le)
-        return row
-
-    def progress_range(self) -> float:
-        """Not a distance: NaN."""
-        return float("nan")
+        if g is None or g.decision is None or sample.command is None:
+            return
+        st = g.decision.stats
+        self.put(row, "torque_command", st["torque_command_Nm"])
+        self.put(row, "gimbal_rate_cmd", st["gimbal_rate_cmd_rad_s"])
+        self.put(row, "rotor_accel_cmd", st["rotor_accel_cmd_rad_s2"])
+        self.put(row, "singularity", st["singularity"])
+        self.put(row, "u", sample.command)
+        Lr, Le = sample.outcome
+        self.put(row, "torque_realised", Lr)
+        self.put(row, "torque_realised_end", Le)
 
     def header(self) -> dict[str, Any]:
         """The layouts."""
         return {"measurement_layout": "the full VSCMG state x (dynamics.vscmg)",
                 "control_layout": f"unit torques u ({self.model.nu}) [N m]"}
 
-    def manifest(self, final: bool) -> dict[str, Any]:
-        """Nothing beyond the runner's."""
-        return {}
-
     def run_log(self, log: ClosedLoopLog) -> SteeringRun:
         """The :class:`SteeringRun` of a finished run's log."""
-        rows = log.rows
-
-        def col(group: str, last: bool = False) -> NDArray[np.float64]:
-            sl = self._slices[group]
-            return np.array(rows[:, sl] if last else rows[:-1, sl], dtype=float)
-
+        col = self.column
         return SteeringRun(
-            t=col("t_s", True).reshape(-1),
-            x=col("x", True),
-            torque_command=col("torque_command"),
-            torque_realised=col("torque_realised"),
-            torque_realised_end=col("torque_realised_end"),
-            gimbal_rate_cmd=col("gimbal_rate_cmd"),
-            rotor_accel_cmd=col("rotor_accel_cmd"),
-            singularity=col("singularity").reshape(-1),
-            u=col("u"),
+            t=col(log, "t_s").reshape(-1),
+            x=col(log, "x"),
+            torque_command=col(log, "torque_command", False),
+            torque_realised=col(log, "torque_realised", False),
+            torque_realised_end=col(log, "torque_realised_end", False),
+            gimbal_rate_cmd=col(log, "gimbal_rate_cmd", False),
+            rotor_accel_cmd=col(log, "rotor_accel_cmd", False),
+            singularity=col(log, "singularity", False).reshape(-1),
+            u=col(log, "u", False),
         )
 
 
