@@ -78,8 +78,9 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log"],
-        ["runner"],
-        ["state_plant"],
+        ["schedule", "options"],
+        ["protocol"],
+        ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.apps": [

@@ -38,27 +38,20 @@ from guidance.sim.loop import (
     TruthPlantAdapter,
     run_closed_loop,
 )
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
 from guidance.sim.progress import (
     LineProgress,
     ProgressInfo,
     ProgressReporter,
 )
-from guidance.sim.runner import (
-    ClosedLoopRun,
-    GuardOptions,
-    GuardPolicy,
-    Monitor,
-    RecordOptions,
-    RunOutcome,
-    SampledPlant,
-    Schedule,
-    Verdict,
-)
+from guidance.sim.protocol import Monitor, SampledPlant, Verdict
+from guidance.sim.runner import ClosedLoopRun, RunOutcome
 from guidance.sim.safety import (
     ApproachCone,
     SafetyMonitor,
     SafetyViolation,
 )
+from guidance.sim.schedule import Schedule
 from guidance.sim.status import (
     CommandSource,
     GuardCause,

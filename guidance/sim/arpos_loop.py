@@ -11,7 +11,8 @@ propagated by CVODES: the mimicked spacecraft
 (:class:`~guidance.control.arpos_mimicking.MimickedSpacecraft`, driven by its own torque,
 e.g. :func:`~guidance.control.attitude.attitude_hold_torque`) and the ARPOS under the
 controller's law. Both are fed to :class:`~guidance.sim.runner.ClosedLoopRun`, which
-samples the loop at the output times, guards (:attr:`GuardPolicy.RAISE`) and logs it.
+samples the loop at the output times, guards
+(:attr:`~guidance.sim.options.GuardPolicy.RAISE`) and logs it.
 
 The laws act continuously: :class:`ArposPlant` closes the loop inside its ODE with the
 controller's own law Function (``ArposMimicking.function``), without sample-and-hold, so
@@ -40,14 +41,10 @@ from guidance.control.arpos import ArposAttitudeLaw, ArposHeadingLaw, ArposTrans
 from guidance.control.arpos_mimicking import ArposMimicking, MimickedSpacecraft, TimeFunction
 from guidance.control.attitude import SpacecraftTorque
 from guidance.io.atomic import atomic_path
-from guidance.sim.runner import (
-    ClosedLoopRun,
-    GuardOptions,
-    GuardPolicy,
-    RecordOptions,
-    Sample,
-    Schedule,
-)
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
+from guidance.sim.protocol import Sample
+from guidance.sim.runner import ClosedLoopRun
+from guidance.sim.schedule import Schedule
 from guidance.sim.state_plant import StatePlant
 
 __all__ = ["ArposPlant", "ArposSimResult", "simulate_arpos_mimicking"]
@@ -125,7 +122,7 @@ class ArposSimResult:
 
 class ArposPlant(StatePlant):
     """The mimicked spacecraft and the ARPOS, ``z = [x_s, x_a, t]``, as a
-    :class:`~guidance.sim.runner.SampledPlant` (:class:`~guidance.sim.state_plant.StatePlant`;
+    :class:`~guidance.sim.protocol.SampledPlant` (:class:`~guidance.sim.state_plant.StatePlant`;
     module docstring): ``z' = [x_s'(t, x_s), x_a'(x_a, law(z), p_a), 1]`` with the
     controller's law inside the ODE (continuous feedback).
 

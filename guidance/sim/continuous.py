@@ -6,6 +6,13 @@ state as a clock (``t' = 1``), so the result keeps the project's ODE contract
 ``ode(x, u, p) -> xdot`` (equations.md §0) with ``x = [x_plant, t]``, ``u`` of size 0 and
 ``p`` the plant's constant disturbance ``[phi_d, tau_d]`` (body frame), and runs in
 ``dynamics.integrators.cvodes_integrator`` unchanged.
+
+Why this is not a :class:`~guidance.sim.runner.ClosedLoopRun`: nothing here is sampled.
+The law is part of the ODE, there is no command held over an interval, no measurement, no
+guard decision and no log to write: the whole loop is one ``casadi.Function`` integrated in
+one CVODES run (and usable symbolically, e.g. to linearise the closed loop). It is the
+sample-free reference the sampled loops are compared with (the SE(3) tracker's stated
+exponential rates hold for it exactly).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The docking closed loop: a controller against the truth plant, guarded and logged.
 
 :func:`run_closed_loop` feeds :class:`TruthPlantAdapter` (the truth plant of
-:mod:`guidance.plant` as a :class:`~guidance.sim.runner.SampledPlant`) and the docking
+:mod:`guidance.plant` as a :class:`~guidance.sim.protocol.SampledPlant`) and the docking
 monitors to :class:`~guidance.sim.runner.ClosedLoopRun`. At each sample ``t_k = t_0 + k dt``
 (``k = 0, 1, ...``) the run
 
@@ -45,18 +45,11 @@ from guidance.plant.ports import DockingErrors, DockingPort
 from guidance.plant.state import PlantState, RelativeState
 from guidance.plant.truth import TruthPlant
 from guidance.sim.log import COLUMNS, ClosedLoopLog, group_slices
-from guidance.sim.runner import (
-    ClosedLoopRun,
-    EventSink,
-    GuardOptions,
-    Monitor,
-    RecordOptions,
-    Sample,
-    Schedule,
-    Verdict,
-    resolve_sample_time,
-)
+from guidance.sim.options import GuardOptions, RecordOptions
+from guidance.sim.protocol import EventSink, Monitor, Sample, Verdict
+from guidance.sim.runner import ClosedLoopRun
 from guidance.sim.safety import SafetyMonitor
+from guidance.sim.schedule import Schedule, resolve_sample_time
 from guidance.sim.status import GuardCause, TerminationStatus, code_of
 from guidance.sim.success import DockingSuccessCriteria, SuccessEvaluation, SuccessMonitor
 
@@ -223,7 +216,7 @@ class DockingTruth(NamedTuple):
 
 # ----------------------------------------------------------------------- monitors
 class SuccessCheck:
-    """The docking success criteria as a :class:`~guidance.sim.runner.Monitor`: DOCKED once
+    """The docking success criteria as a :class:`~guidance.sim.protocol.Monitor`: DOCKED once
     every limit held for the dwell time; logs ``criteria_met`` / ``criteria_lost``."""
 
     def __init__(self, criteria: DockingSuccessCriteria) -> None:
@@ -252,7 +245,7 @@ class SuccessCheck:
 
 
 class SafetyCheck:
-    """The truth safety monitor as a :class:`~guidance.sim.runner.Monitor`: SAFETY_ABORT at
+    """The truth safety monitor as a :class:`~guidance.sim.protocol.Monitor`: SAFETY_ABORT at
     the first violation."""
 
     def __init__(self, safety: SafetyMonitor) -> None:
@@ -269,7 +262,7 @@ class SafetyCheck:
 
 # ----------------------------------------------------------------------- the plant
 class TruthPlantAdapter:
-    """The truth plant as a :class:`~guidance.sim.runner.SampledPlant`: measurement a
+    """The truth plant as a :class:`~guidance.sim.protocol.SampledPlant`: measurement a
     :class:`RelativeState` (:data:`~guidance.control.base.MEASUREMENT_FIELDS`), command
     ``[phi_c (3) N, tau_c (3) N m]`` chaser body frame, log rows of :data:`COLUMNS`.
 
@@ -466,9 +459,9 @@ def run_closed_loop(
             agree.
         checks: ports, success criteria, safety monitor (:class:`DockingChecks`).
         guard: fallback controller, dropout forwarding
-            (:class:`~guidance.sim.runner.GuardOptions`).
+            (:class:`~guidance.sim.options.GuardOptions`).
         record: log directory, log cadence, progress, manifest metadata
-            (:class:`~guidance.sim.runner.RecordOptions`; progress lines by default).
+            (:class:`~guidance.sim.options.RecordOptions`; progress lines by default).
         inputs: noise generator, measurement hook, disturbance (:class:`PlantInputs`).
 
     Raises:

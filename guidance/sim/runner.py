@@ -12,9 +12,9 @@ instants and optional termination :class:`Monitor` s. At each sample ``t_k`` the
    value that is not a :class:`~guidance.control.base.ControlDecision` (or one of the wrong
    size) or a command with NaN/inf never reaches the plant. The run substitutes the
    fallback controller's command (same guard), else a zero command, and logs an event with
-   the cause; with :attr:`GuardPolicy.RAISE` it raises instead (a simulator whose plant
-   has no meaningful "free drift"). A decision with ``ControlStatus.ABORT`` ends the run
-   (not applied);
+   the cause; with :attr:`~guidance.sim.options.GuardPolicy.RAISE` it raises instead (a
+   simulator whose plant has no meaningful "free drift"). A decision with
+   ``ControlStatus.ABORT`` ends the run (not applied);
 4. applies the command with ``plant.apply(u, dt_k)`` (held over ``[t_k, t_{k+1})``) and
    logs the row the plant builds (:mod:`guidance.sim.log`), and reports progress
    (:mod:`guidance.sim.progress`).
@@ -29,335 +29,28 @@ with the final snapshot. Use :meth:`ClosedLoopRun.run`, or drive it with
 from __future__ import annotations
 
 import contextlib
-import enum
 import math
-import os
 import time
 import traceback
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr
-from dynamics.validation import check_positive
 from guidance.control.base import ControlDecision, ControlStatus, SampledController
-from guidance.sim.log import FILES, ClosedLoopLog, LogOptions, RunLogger, summary_stats
-from guidance.sim.progress import LineProgress, ProgressInfo, ProgressReporter
+from guidance.sim.log import FILES, ClosedLoopLog, RunLogger, summary_stats
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
+from guidance.sim.progress import ProgressInfo
+from guidance.sim.protocol import EventSink, GuardedCall, Monitor, Sample, SampledPlant, Verdict
+from guidance.sim.schedule import Schedule
 from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_table
 
-__all__ = [
-    "ClosedLoopRun",
-    "EventSink",
-    "GuardOptions",
-    "GuardPolicy",
-    "GuardedCall",
-    "Monitor",
-    "RecordOptions",
-    "RunOutcome",
-    "Sample",
-    "SampledPlant",
-    "Schedule",
-    "Verdict",
-    "resolve_sample_time",
-]
-
-#: ``(k, t [s], kind, message, cause=..., **extra)``: append an event to the run's log.
-EventSink = Callable[..., Any]
-
-
-# ----------------------------------------------------------------------- what is run
-@dataclass(frozen=True)
-class Schedule:
-    """The sampling instants ``t_0 < t_1 < ... < t_N`` of a run [s].
-
-    Build with :meth:`uniform` (``t_k = t_0 + k dt``, the plant clock advanced by exactly
-    ``dt`` per step) or :meth:`grid` (given instants).
-
-    Attributes:
-        t_start: ``t_0`` [s].
-        t_final: planned end [s]; the last command is applied at the last sample before it.
-        n_steps: number of commands at most (``N``).
-        sample_time: ``dt`` [s] of a uniform schedule (``None`` for a grid).
-        times: the instants of a grid schedule (``None`` when uniform).
-    """
-
-    t_start: float
-    t_final: float
-    n_steps: int
-    sample_time: float | None = None
-    times: Arr | None = field(default=None, repr=False)
-
-    @classmethod
-    def uniform(cls, t_start: float, t_final: float, sample_time: float) -> Schedule:
-        """Samples every ``sample_time`` [s] from ``t_start`` until ``t_final`` [s]: the run
-        ends at ``t_0 + ceil((t_final - t_0) / dt) dt``.
-
-        Raises:
-            ModelParameterError: ``t_final`` or ``sample_time`` not finite and > 0, or
-                ``t_final`` not after ``t_start``.
-        """
-        t_final = cls.check_final(t_start, t_final)
-        dt = check_positive(sample_time, "sample_time", "s")
-        n = max(1, math.ceil((t_final - t_start) / dt - 1e-9))
-        return cls(float(t_start), t_final, n, dt)
-
-    @staticmethod
-    def check_final(t_start: float, t_final: float) -> float:
-        """``t_final`` [s] as a float, if finite, > 0 and after ``t_start`` [s].
-
-        Raises:
-            ModelParameterError: otherwise.
-        """
-        t_final = check_positive(t_final, "t_final", "s")
-        if t_final <= t_start:
-            raise ModelParameterError(
-                f"t_final = {t_final:g} s is not after the plant's time {t_start:g} s; "
-                "t_final is the final plant time (not a duration from now)"
-            )
-        return t_final
-
-    @classmethod
-    def grid(cls, times: ArrayLike) -> Schedule:
-        """Samples at ``times`` [s] (at least two, finite, strictly increasing).
-
-        Raises:
-            ModelParameterError: fewer than two times, a non-finite or non-increasing one.
-        """
-        t = np.asarray(times, dtype=float).reshape(-1)
-        if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-            raise ModelParameterError(
-                "t_grid must hold at least two finite, strictly increasing times [s]"
-            )
-        t = t.copy()
-        t.setflags(write=False)
-        return cls(float(t[0]), float(t[-1]), int(t.size - 1), None, t)
-
-    def interval(self, k: int) -> float:
-        """``t_{k+1} - t_k`` [s]."""
-        if self.times is not None:
-            return float(self.times[k + 1] - self.times[k])
-        return float(self.sample_time or 0.0)
-
-    @property
-    def max_interval(self) -> float:
-        """Longest step [s]."""
-        if self.times is None:
-            return float(self.sample_time or 0.0)
-        return float(np.max(np.diff(self.times)))
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """A monitor's decision that the run ends.
-
-    Attributes:
-        status: the termination status.
-        reason: why, in words (with the numbers).
-    """
-
-    status: TerminationStatus
-    reason: str
-
-
-@runtime_checkable
-class Monitor(Protocol):
-    """Checks the truth at every sample before the controller is called."""
-
-    def check(self, k: int, t: float, truth: Any, events: EventSink) -> Verdict | None:
-        """``None`` to go on, a :class:`Verdict` to end the run at sample ``k`` (time ``t``
-        [s]); ``truth`` is what ``plant.truth()`` returned; ``events`` logs an event."""
-        ...
-
-
-@dataclass(eq=False)
-class GuardedCall:
-    """Result of one guarded controller call.
-
-    Attributes:
-        decision: the decision, if the controller returned a valid one.
-        u_controller: its command as returned (NaN when none).
-        cause: why the guard rejected it (:attr:`GuardCause.NONE`: accepted).
-        message: the rejection in words; detail: the traceback of an exception.
-        elapsed: wall time of the call [s].
-        error: the exception the controller raised, if it did.
-    """
-
-    decision: ControlDecision | None
-    u_controller: Arr
-    cause: GuardCause = GuardCause.NONE
-    message: str = ""
-    detail: str = ""
-    elapsed: float = 0.0
-    error: Exception | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class Sample:
-    """Everything the runner knows about one sample, given to ``plant.log_row``.
-
-    Attributes:
-        k: sample index; t: its time [s].
-        truth: what ``plant.truth()`` returned at ``t``.
-        measurement: the measurement given to the controller (``None`` on a final row
-            without one).
-        call: the guarded controller call (``None`` on a final row without one).
-        command: the command sent to the plant (``None``: not applied, final row).
-        source: where the command came from (``None``: not applied).
-        outcome: what ``plant.apply`` returned (``None``: not applied).
-        time_controller_s, time_plant_s, time_loop_s: wall times [s] (loop: NaN on a
-            final row).
-    """
-
-    k: int
-    t: float
-    truth: Any
-    measurement: Any = None
-    call: GuardedCall | None = None
-    command: Arr | None = None
-    source: CommandSource | None = None
-    outcome: Any = None
-    time_controller_s: float = math.nan
-    time_plant_s: float = math.nan
-    time_loop_s: float = math.nan
-
-
-@runtime_checkable
-class SampledPlant(Protocol):
-    """What :class:`ClosedLoopRun` drives: a plant and the layout of its log.
-
-    An adapter may also set ``timeout_note: str``, appended to the reason of a run that
-    reaches the end of its schedule (e.g. ``" without docking"``).
-    """
-
-    @property
-    def t(self) -> float:
-        """Plant clock [s]."""
-        ...
-
-    @property
-    def measurement_size(self) -> int:
-        """Entries of the measurement vector a controller receives."""
-        ...
-
-    @property
-    def control_size(self) -> int:
-        """Entries of the command the plant takes."""
-        ...
-
-    @property
-    def log_columns(self) -> tuple[str, ...]:
-        """Names of the numeric columns of :meth:`log_row` (``group`` or ``group.sub``)."""
-        ...
-
-    def prepare(self, schedule: Schedule) -> None:
-        """Check the schedule is realisable and build what is needed, before the run."""
-        ...
-
-    def truth(self) -> Any:
-        """The true state at the current time (for monitors and the log)."""
-        ...
-
-    def measure(self, k: int) -> Any:
-        """The measurement at sample ``k`` (the current time)."""
-        ...
-
-    def nonfinite_fields(self, measurement: Any) -> list[str]:
-        """Names of the measurement's parts holding NaN/inf (empty when finite)."""
-        ...
-
-    def apply(self, command: Arr, dt: float) -> Any:
-        """Hold ``command`` over ``dt`` [s]; the outcome (actuator output) is logged."""
-        ...
-
-    def log_row(self, sample: Sample) -> Arr:
-        """One log row (``len(log_columns)`` floats) for ``sample``."""
-        ...
-
-    def progress_range(self) -> float:
-        """The distance reported by progress lines [m] (NaN when not meaningful)."""
-        ...
-
-    def header(self) -> dict[str, Any]:
-        """Run constants of the plant for the log header and manifest (JSON-able)."""
-        ...
-
-    def manifest(self, final: bool) -> dict[str, Any]:
-        """The plant's part of the manifest (``final``: the run has ended)."""
-        ...
-
-
-class GuardPolicy(enum.Enum):
-    """What the guard does with a rejected command."""
-
-    SUBSTITUTE = "substitute"
-    """Apply the fallback controller's command, else zero, and log the cause."""
-    RAISE = "raise"
-    """Raise: ``StateError`` (NaN/inf, invalid decision), or the controller's exception."""
-
-
-@dataclass(frozen=True, eq=False)
-class GuardOptions:
-    """How the guard treats a failing controller.
-
-    Attributes:
-        fallback: controller used when the guard rejects the controller's output (its own
-            output is guarded too; then zero command). It is reset with the controller and
-            called only when needed, so it should be memoryless (e.g. a hold
-            :class:`~guidance.control.pd.PDRegulator`).
-        forward_nonfinite_measurements: give a measurement with NaN/inf to the controller
-            anyway (for controllers that handle dropouts, e.g. by propagating a plan).
-        policy: :class:`GuardPolicy`.
-    """
-
-    fallback: SampledController | None = None
-    forward_nonfinite_measurements: bool = False
-    policy: GuardPolicy = GuardPolicy.SUBSTITUTE
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.policy, GuardPolicy):
-            raise ModelParameterError(
-                f"GuardOptions.policy must be a GuardPolicy, got {self.policy!r}"
-            )
-        if self.fallback is not None and self.policy is GuardPolicy.RAISE:
-            raise ModelParameterError(
-                "GuardOptions: a fallback controller is never used with GuardPolicy.RAISE"
-            )
-
-
-@dataclass(frozen=True, eq=False)
-class RecordOptions:
-    """Where a run is recorded.
-
-    Attributes:
-        log_path: run directory for the incremental log (``None``: memory only).
-        log_options: snapshot cadence (:class:`~guidance.sim.log.LogOptions`).
-        progress: ``True`` prints progress lines to stderr (:class:`LineProgress`), ``False``
-            nothing, or a ``ProgressReporter``.
-        metadata: extra JSON-able content for the manifest (e.g. the scenario).
-    """
-
-    log_path: str | os.PathLike[str] | None = None
-    log_options: LogOptions | None = None
-    progress: bool | ProgressReporter = True
-    metadata: Mapping[str, Any] = field(default_factory=dict)
-
-    def reporter(self) -> ProgressReporter | None:
-        """The progress reporter these options ask for."""
-        if self.progress is True:
-            return LineProgress()
-        if self.progress is False or self.progress is None:
-            return None
-        if not isinstance(self.progress, ProgressReporter):
-            raise ModelParameterError(
-                "progress must be True, False or an object with update(info) and close(info)"
-            )
-        return self.progress
+__all__ = ["ClosedLoopRun", "RunOutcome"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -391,33 +84,6 @@ class RunOutcome:
 
 
 # ----------------------------------------------------------------------- helpers
-def resolve_sample_time(controller: Any, sample_time: float | None) -> float:
-    """The run's ``dt`` [s]: ``sample_time``, else ``controller.sample_time``; both given
-    must agree (the controller's is the period its model was designed for).
-
-    Raises:
-        ModelParameterError: neither given, one not finite and > 0, or they differ.
-    """
-    cs = getattr(controller, "sample_time", None)
-    if sample_time is None:
-        if cs is None:
-            raise ModelParameterError(
-                f"{type(controller).__name__}.sample_time is None (any rate): give "
-                "run_closed_loop(..., sample_time=dt) (a uniform Schedule) in seconds"
-            )
-        return check_positive(cs, f"{type(controller).__name__}.sample_time", "s")
-    dt = check_positive(sample_time, "sample_time", "s")
-    if cs is not None:
-        cs = check_positive(cs, f"{type(controller).__name__}.sample_time", "s")
-        if abs(cs - dt) > 1e-12 * max(cs, dt):
-            raise ModelParameterError(
-                f"sample_time = {dt:g} s differs from {type(controller).__name__}.sample_time "
-                f"= {cs:g} s, the period its model was designed for; pass sample_time=None "
-                "or the controller's period"
-            )
-    return dt
-
-
 def _check_controller(ctrl: Any, name: str, plant: SampledPlant) -> None:
     if not isinstance(ctrl, SampledController):
         raise ModelParameterError(

@@ -1,7 +1,7 @@
 """A plant whose state is measured exactly and propagated by CVODES, for the runner.
 
 :class:`StatePlant` is the part the VSCMG and ARPOS simulators share as
-:class:`~guidance.sim.runner.SampledPlant` adapters: the measurement is the state vector
+:class:`~guidance.sim.protocol.SampledPlant` adapters: the measurement is the state vector
 itself, the command is held over each interval (sample-and-hold) while CVODES integrates
 ``ode(x, u, p)`` (the project's ODE contract, equations.md §0), the clock lands exactly on
 the instants of a grid schedule, and the log row is ``k``, ``t_s`` [s], ``x`` followed by
@@ -22,7 +22,8 @@ from dynamics.hints import Arr
 from dynamics.integrators import cvodes_integrator
 from dynamics.validation import as_vector
 from guidance.sim.log import ClosedLoopLog, slices_of
-from guidance.sim.runner import Sample, Schedule
+from guidance.sim.protocol import Sample
+from guidance.sim.schedule import Schedule
 
 __all__ = ["StatePlant"]
 

@@ -4,8 +4,9 @@ The controller is :class:`~guidance.control.steering_chain.SteeringChain` (torqu
 steering → servo, unit torques ``u_k`` at each ``t_k``); the plant is
 :class:`VscmgPlant`, which propagates ``VscmgSpacecraft.ode`` with CVODES, ``u_k`` held
 over ``[t_k, t_{k+1})`` (sample-and-hold). Both are fed to
-:class:`~guidance.sim.runner.ClosedLoopRun` (guard with :attr:`GuardPolicy.RAISE`: a
-non-finite command raises ``StateError`` and is never propagated).
+:class:`~guidance.sim.runner.ClosedLoopRun` (guard with
+:attr:`~guidance.sim.options.GuardPolicy.RAISE`: a non-finite command raises ``StateError``
+and is never propagated).
 
 The torque realised on the spacecraft is measured from the full dynamics by (★) of
 ``vscmg_steering``: ``L = J_lock(α) Om' + Om × Π − τ_ext`` with ``Om'`` from the ODE.
@@ -28,14 +29,10 @@ from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering, default_parameters
 from guidance.control.steering_chain import SteeringChain
 from guidance.sim.log import ClosedLoopLog
-from guidance.sim.runner import (
-    ClosedLoopRun,
-    GuardOptions,
-    GuardPolicy,
-    RecordOptions,
-    Sample,
-    Schedule,
-)
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
+from guidance.sim.protocol import Sample
+from guidance.sim.runner import ClosedLoopRun
+from guidance.sim.schedule import Schedule
 from guidance.sim.state_plant import StatePlant
 
 __all__ = ["SteeringRun", "VscmgPlant", "actuator_torque", "simulate_steering"]
@@ -86,7 +83,7 @@ class SteeringRun:
 
 
 class VscmgPlant(StatePlant):
-    """The full VSCMG spacecraft as a :class:`~guidance.sim.runner.SampledPlant`
+    """The full VSCMG spacecraft as a :class:`~guidance.sim.protocol.SampledPlant`
     (:class:`~guidance.sim.state_plant.StatePlant`): the state ``x`` is measured exactly,
     the unit torques ``u`` are held over each interval while CVODES propagates
     ``model.ode``; the realised torque (★) is measured at both ends of the interval.

@@ -62,7 +62,7 @@ from guidance.plant import (
 from guidance.reference.trajectory import Reference, ReferenceFrame, TargetOrbit
 from guidance.sim.log import load_log
 from guidance.sim.loop import DockingChecks, run_closed_loop
-from guidance.sim.runner import RecordOptions
+from guidance.sim.options import RecordOptions
 from guidance.sim.safety import ApproachCone, SafetyMonitor
 from guidance.sim.status import TerminationStatus
 from guidance.sim.success import DockingSuccessCriteria

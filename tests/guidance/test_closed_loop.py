@@ -47,8 +47,8 @@ from guidance.plant import (
 )
 from guidance.sim.log import load_log, read_events, read_snapshot, read_steps_csv
 from guidance.sim.loop import DockingChecks, PlantInputs, run_closed_loop
+from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.progress import LineProgress, ProgressInfo
-from guidance.sim.runner import GuardOptions, RecordOptions
 from guidance.sim.safety import ApproachCone, SafetyMonitor
 from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_of
 from guidance.sim.success import DockingSuccessCriteria, SuccessMonitor

@@ -27,7 +27,7 @@ from guidance.plant import (
     circular_orbit,
 )
 from guidance.sim.loop import DockingChecks, PlantInputs, run_closed_loop
-from guidance.sim.runner import GuardOptions, RecordOptions
+from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.safety import ApproachCone as SafetyCone
 from guidance.sim.safety import SafetyMonitor
 from guidance.sim.status import TerminationStatus, code_of

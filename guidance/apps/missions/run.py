@@ -46,7 +46,7 @@ from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
-from guidance.sim.runner import RecordOptions
+from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
 
 __all__ = [
