@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from dynamics.batched import quat_mul, quat_to_rot, rot_to_quat
-from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.gravity import EARTH
 from dynamics.rigid_body import RigidBodyParams
 from guidance.control.base import (
@@ -45,11 +45,13 @@ from guidance.plant import (
     TruthPlantConfig,
     circular_orbit,
 )
-from guidance.sim.log import load_log, read_events, read_snapshot, read_steps_csv
-from guidance.sim.loop import DockingChecks, PlantInputs, run_closed_loop
-from guidance.sim.options import GuardOptions, RecordOptions
+from guidance.sim.log import COLUMNS, load_log, read_events, read_snapshot, read_steps_csv
+from guidance.sim.loop import DockingChecks, PlantInputs, TruthPlantAdapter, run_closed_loop
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
 from guidance.sim.progress import LineProgress, ProgressInfo
+from guidance.sim.runner import ClosedLoopRun
 from guidance.sim.safety import ApproachCone, SafetyMonitor
+from guidance.sim.schedule import Schedule
 from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_of
 from guidance.sim.success import DockingSuccessCriteria, SuccessMonitor
 
@@ -672,3 +674,57 @@ def test_manifest_reports_timing_and_overhead(tmp_path: Path) -> None:
     assert res.timing["loop_overhead"]["median"] > 0.0
     assert man["files"] == {"steps": "steps.csv", "events": "events.jsonl",
                             "snapshot": "snapshot.npz"}
+
+
+# --------------------------------------------------------------------------- the runner
+
+
+def test_runner_driven_step_by_step_equals_run_closed_loop() -> None:
+    """ClosedLoopRun driven with step() / finalise() on the truth-plant adapter gives the
+    same log, row for row, as run_closed_loop (noise-free plant: deterministic); finalise()
+    before the end is refused, and step() after the end is a no-op returning False."""
+    plant_a = _plant(_hold_ic())
+    ref = run_closed_loop(plant_a, _hold_pd(plant_a), 12.0, 1.0, record=QUIET)
+    plant_b = _plant(_hold_ic())
+    adapter = TruthPlantAdapter(plant_b)
+    run = ClosedLoopRun(adapter, _hold_pd(plant_b), Schedule.uniform(0.0, 12.0, 1.0),
+                        record=QUIET)
+    with pytest.raises(ModelParameterError, match="has not ended"):
+        run.finalise()
+    n = 0
+    while run.step():
+        n += 1
+    assert n == 12 and not run.step()
+    out = run.finalise()
+    assert out.status is ref.status is TerminationStatus.TIMED_OUT
+    assert out.steps == ref.steps == 12
+    cols = [i for i, c in enumerate(COLUMNS) if not c.startswith("time_")]
+    assert np.array_equal(out.log.rows[:, cols], ref.log.rows[:, cols], equal_nan=True)
+
+
+def test_guard_policy_raise_stops_on_a_nan_command() -> None:
+    """With GuardPolicy.RAISE a NaN command raises StateError before the plant moves (the
+    plant time stays at the sample); a controller exception propagates as itself."""
+
+    class NanAt2:
+        sample_time = None
+
+        def reset(self, t0: float, m: RelativeState) -> None:
+            pass
+
+        def step(self, t: float, m: RelativeState) -> ControlDecision:
+            if t >= 2.0:
+                return ControlDecision(np.full(6, np.nan))
+            return ControlDecision(np.zeros(6))
+
+    plant = _SpyPlant(TruthPlantConfig(CHASER, TARGET), _hold_ic())
+    raising = GuardOptions(policy=GuardPolicy.RAISE)
+    with pytest.raises(StateError, match="NaN/inf"):
+        run_closed_loop(plant, NanAt2(), 10.0, 1.0, guard=raising, record=QUIET)
+    assert len(plant.received) == 2 and plant.t == pytest.approx(2.0)
+    plant = _plant(_hold_ic())
+    flaky = _FlakyController(_hold_pd(plant), set(), {1}, set())
+    with pytest.raises(RuntimeError, match="solver blew up at k=1"):
+        run_closed_loop(plant, flaky, 10.0, 1.0, guard=raising, record=QUIET)
+    with pytest.raises(ModelParameterError, match="never used"):
+        GuardOptions(fallback=_hold_pd(plant), policy=GuardPolicy.RAISE)
