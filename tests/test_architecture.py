@@ -74,11 +74,15 @@ TIERS: dict[str, list[list[str]]] = {
         ["apps"],
     ],
     "guidance.control": [
-        ["base", "se3_analysis", "phases", "arpos", "steering"],
+        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
+        ["pd", "steering_chain", "arpos_mimicking"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log"],
+        ["schedule", "options"],
+        ["protocol"],
+        ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.apps": [

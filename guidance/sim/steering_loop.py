@@ -1,9 +1,12 @@
 """Closed loop: torque command → VSCMG steering → gimbal servo → full VSCMG dynamics (CVODES).
 
-At every sampling instant ``t_k`` the torque law gives ``L_r(t_k, x_k)``, the steering law
-turns it into ``(α'_cmd, γ''_cmd)`` with its singularity measure ``δ``, the servo turns those
-into unit torques ``u_k`` through the model's own mass matrix, and CVODES propagates
-``VscmgSpacecraft.ode`` with ``u_k`` held over ``[t_k, t_{k+1})`` (sample-and-hold).
+The controller is :class:`~guidance.control.steering_chain.SteeringChain` (torque law →
+steering → servo, unit torques ``u_k`` at each ``t_k``); the plant is
+:class:`VscmgPlant`, which propagates ``VscmgSpacecraft.ode`` with CVODES, ``u_k`` held
+over ``[t_k, t_{k+1})`` (sample-and-hold). Both are fed to
+:class:`~guidance.sim.runner.ClosedLoopRun` (guard with
+:attr:`~guidance.sim.options.GuardPolicy.RAISE`: a non-finite command raises ``StateError``
+and is never propagated).
 
 The torque realised on the spacecraft is measured from the full dynamics by (★) of
 ``vscmg_steering``: ``L = J_lock(α) Om' + Om × Π − τ_ext`` with ``Om'`` from the ODE.
@@ -11,26 +14,28 @@ The torque realised on the spacecraft is measured from the full dynamics by (★
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dynamics.errors import ModelParameterError, SolverError, StateError
-from dynamics.integrators import cvodes_integrator
-from dynamics.quaternion import quat_conj, quat_mul
-from dynamics.validation import as_vector, check_positive, check_unit_quaternion
+from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
 from dynamics.vscmg import VscmgSpacecraft
+from guidance.control.attitude import TorqueLaw
 from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering, default_parameters
+from guidance.control.steering_chain import SteeringChain
+from guidance.sim.log import ClosedLoopLog
+from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
+from guidance.sim.protocol import Sample
+from guidance.sim.runner import ClosedLoopRun
+from guidance.sim.schedule import Schedule
+from guidance.sim.state_plant import StatePlant
 
-__all__ = ["QuaternionPD", "SteeringRun", "TorqueLaw", "actuator_torque", "simulate_steering"]
-
-#: A torque command ``L_r(t [s], x) -> (3,)`` [N m], body frame.
-TorqueLaw = Callable[[float, NDArray[np.float64]], ArrayLike]
+__all__ = ["SteeringRun", "VscmgPlant", "actuator_torque", "simulate_steering"]
 
 
 def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
@@ -47,70 +52,6 @@ def actuator_torque(model: VscmgSpacecraft) -> ca.Function:
     wd = model.ode(x, u, p)[om]
     L = ca.mtimes(Jl, wd) + ca.cross(x[om], Pi) - p[:3]
     return ca.Function("actuator_torque", [x, u, p], [L], ["x", "u", "p"], ["torque"])
-
-
-@dataclass(frozen=True, eq=False)
-class QuaternionPD:
-    """Quaternion PD attitude regulator with gyroscopic compensation (Wie, *Space Vehicle
-    Dynamics and Control*, ch. 7; Schaub & Junkins, *Analytical Mechanics of Space
-    Systems*, ch. 8).
-
-    ``L_r = −k_p sgn(δq_w) δq_v − k_d Om + Om × Π``, ``δq = q_ref⁻¹ ⊗ q`` (body error), so
-    that by (★) ``J_lock Om' = −k_p sgn(δq_w) δq_v − k_d Om``. Callable as a ``TorqueLaw``.
-
-    Attributes:
-        model: the spacecraft (quaternion attitude).
-        kp_Nm: proportional gain [N m], > 0.
-        kd_Nms: derivative gain [N m s], > 0.
-        q_ref_wxyz: target attitude (unit quaternion, scalar first), identity by default.
-        parameters: the model's parameter vector ``p`` used when called as a ``TorqueLaw``
-            (``tau_ext`` and, in constant-speed-CMG mode, the rotor speeds that enter Π);
-            ``None`` means zeros, which is right only when ``p`` carries no rotor speed.
-    """
-
-    model: VscmgSpacecraft
-    kp_Nm: float
-    kd_Nms: float
-    q_ref_wxyz: NDArray[np.float64] = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
-    parameters: NDArray[np.float64] | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.model, VscmgSpacecraft):
-            raise ModelParameterError("QuaternionPD.model must be a VscmgSpacecraft")
-        if "q_wxyz" not in dict(self.model.state_layout):
-            raise ModelParameterError(
-                "QuaternionPD needs a model with Attitude.QUATERNION (state block q_wxyz)"
-            )
-        object.__setattr__(self, "kp_Nm", check_positive(self.kp_Nm, "QuaternionPD.kp_Nm", "N m"))
-        object.__setattr__(
-            self, "kd_Nms", check_positive(self.kd_Nms, "QuaternionPD.kd_Nms", "N m s")
-        )
-        q = check_unit_quaternion(self.q_ref_wxyz, "QuaternionPD.q_ref_wxyz")
-        object.__setattr__(self, "q_ref_wxyz", q)
-        p = np.zeros(self.model.np) if self.parameters is None else self.parameters
-        object.__setattr__(
-            self, "parameters", as_vector(p, self.model.np, "QuaternionPD.parameters")
-        )
-
-    @cached_property
-    def function(self) -> ca.Function:
-        """SX Function ``(x, p) -> torque`` [N m]."""
-        m = self.model
-        x = ca.SX.sym("x", m.nx)
-        p = ca.SX.sym("p", m.np)
-        q = x[m.state_slice("q_wxyz")]
-        om = x[m.state_slice("omega")]
-        dq = quat_mul(quat_conj(ca.DM(self.q_ref_wxyz)), q)
-        sgn = ca.if_else(dq[0] >= 0, 1.0, -1.0)
-        Pi = m.momenta(x, p)[0]
-        L = -self.kp_Nm * sgn * dq[1:] - self.kd_Nms * om + ca.cross(om, Pi)
-        return ca.Function("quaternion_pd", [x, p], [L], ["x", "p"], ["torque"])
-
-    def __call__(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``L_r`` at state ``x`` with ``p = parameters`` (the time ``t`` [s] is unused)."""
-        del t
-        p = ca.DM(self.parameters if self.parameters is not None else np.zeros(self.model.np))
-        return np.array(self.function(x, p), dtype=np.float64).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -141,6 +82,79 @@ class SteeringRun:
     u: NDArray[np.float64]
 
 
+class VscmgPlant(StatePlant):
+    """The full VSCMG spacecraft as a :class:`~guidance.sim.protocol.SampledPlant`
+    (:class:`~guidance.sim.state_plant.StatePlant`): the state ``x`` is measured exactly,
+    the unit torques ``u`` are held over each interval while CVODES propagates
+    ``model.ode``; the realised torque (★) is measured at both ends of the interval.
+
+    Log columns: ``k``, ``t_s`` [s], ``x`` (nx), ``torque_command`` (3) [N m],
+    ``torque_realised``, ``torque_realised_end`` (3) [N m], ``gimbal_rate_cmd`` (n) [rad/s],
+    ``rotor_accel_cmd`` (n) [rad/s^2], ``singularity``, ``u`` (nu) [N m] (body frame);
+    the commands come from the decisions' stats
+    (:class:`~guidance.control.steering_chain.SteeringChain`).
+
+    Args:
+        model: the spacecraft; x0: its state at ``t0`` [s]; p: its parameters.
+        abstol, reltol: CVODES tolerances.
+    """
+
+    def __init__(self, model: VscmgSpacecraft, x0: ArrayLike, p: ArrayLike | None = None,
+                 t0: float = 0.0, abstol: float = 1e-10, reltol: float = 1e-10) -> None:
+        n = model.n
+        super().__init__(
+            model.ode, x0, default_parameters(model, p), t0, model.nu,
+            (("torque_command", 3), ("torque_realised", 3), ("torque_realised_end", 3),
+             ("gimbal_rate_cmd", n), ("rotor_accel_cmd", n), ("singularity", 1),
+             ("u", model.nu)),
+            abstol, reltol, "steering_step",
+        )
+        self.model = model
+        self._torque = actuator_torque(model)
+
+    def outcome(self, x0: Arr, x1: Arr, command: Arr) -> tuple[Arr, Arr]:
+        """The realised torque at ``t_k`` and at ``t_{k+1}⁻`` with ``u_k`` held [N m]."""
+        pv = self.parameters
+        Lr = np.asarray(self._torque(x0, command, pv), dtype=float).reshape(-1)
+        Le = np.asarray(self._torque(x1, command, pv), dtype=float).reshape(-1)
+        return Lr, Le
+
+    def fill_row(self, row: Arr, sample: Sample) -> None:
+        """The chain's commands and the realised torques (class docstring)."""
+        g = sample.call
+        if g is None or g.decision is None or sample.command is None:
+            return
+        st = g.decision.stats
+        self.put(row, "torque_command", st["torque_command_Nm"])
+        self.put(row, "gimbal_rate_cmd", st["gimbal_rate_cmd_rad_s"])
+        self.put(row, "rotor_accel_cmd", st["rotor_accel_cmd_rad_s2"])
+        self.put(row, "singularity", st["singularity"])
+        self.put(row, "u", sample.command)
+        Lr, Le = sample.outcome
+        self.put(row, "torque_realised", Lr)
+        self.put(row, "torque_realised_end", Le)
+
+    def header(self) -> dict[str, Any]:
+        """The layouts."""
+        return {"measurement_layout": "the full VSCMG state x (dynamics.vscmg)",
+                "control_layout": f"unit torques u ({self.model.nu}) [N m]"}
+
+    def run_log(self, log: ClosedLoopLog) -> SteeringRun:
+        """The :class:`SteeringRun` of a finished run's log."""
+        col = self.column
+        return SteeringRun(
+            t=col(log, "t_s").reshape(-1),
+            x=col(log, "x"),
+            torque_command=col(log, "torque_command", False),
+            torque_realised=col(log, "torque_realised", False),
+            torque_realised_end=col(log, "torque_realised_end", False),
+            gimbal_rate_cmd=col(log, "gimbal_rate_cmd", False),
+            rotor_accel_cmd=col(log, "rotor_accel_cmd", False),
+            singularity=col(log, "singularity", False).reshape(-1),
+            u=col(log, "u", False),
+        )
+
+
 def simulate_steering(
     steering: VscmgSteering,
     servo: GimbalRateServo,
@@ -152,7 +166,9 @@ def simulate_steering(
     abstol: float = 1e-10,
     reltol: float = 1e-10,
 ) -> SteeringRun:
-    """Propagate torque law → steering → servo → ``model.ode`` with CVODES, sample-and-hold.
+    """Propagate torque law → steering → servo → ``model.ode`` with CVODES, sample-and-hold:
+    a :class:`~guidance.control.steering_chain.SteeringChain` against a :class:`VscmgPlant`
+    in :class:`~guidance.sim.runner.ClosedLoopRun`.
 
     Args:
         steering, servo: built on the same ``VscmgSpacecraft`` object.
@@ -169,18 +185,9 @@ def simulate_steering(
         StateError: a NaN/inf command (never passed to the plant).
         SolverError: CVODES failed on an interval.
     """
-    model = steering.model
-    if servo.model is not model:
-        raise ModelParameterError(
-            "simulate_steering: steering.model and servo.model must be the same "
-            "VscmgSpacecraft object"
-        )
-    t = np.asarray(t_grid, dtype=float).reshape(-1)
-    if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-        raise ModelParameterError(
-            "t_grid must hold at least two finite, strictly increasing times [s]"
-        )
-    dt_max = float(np.max(np.diff(t)))
+    chain = SteeringChain(steering, servo, torque_law, p, feedforward)
+    schedule = Schedule.grid(t_grid)
+    dt_max = schedule.max_interval
     if servo.bandwidth_rad_s * dt_max > 1.0:
         raise ModelParameterError(
             f"servo bandwidth k = {servo.bandwidth_rad_s:g} rad/s with a sampling step of "
@@ -188,49 +195,7 @@ def simulate_steering(
             "sample-and-hold rate loop overshoots (unstable beyond 2); lower the bandwidth "
             f"or use a step <= {1.0 / servo.bandwidth_rad_s:g} s"
         )
-    xk = as_vector(x0, model.nx, "x0")
-    pv = default_parameters(model, p)
-    n, N = model.n, t.size - 1
-    F = cvodes_integrator("steering_step", model.ode, None, abstol, reltol)
-    torque = actuator_torque(model)
-    X = np.empty((N + 1, model.nx))
-    X[0] = xk
-    Lc, Lr, Le = (np.empty((N, 3)) for _ in range(3))
-    A, Gd, U = np.empty((N, n)), np.empty((N, n)), np.empty((N, model.nu))
-    S = np.empty(N)
-    prev: NDArray[np.float64] | None = None
-    for k in range(N):
-        dt = t[k + 1] - t[k]
-        L = as_vector(torque_law(float(t[k]), X[k].copy()), 3, f"torque_law(t={t[k]:g}, x)")
-        cmd = steering.command(X[k], L, pv)
-        ff = np.zeros(n) if (prev is None or not feedforward) else (cmd.gimbal_rate - prev) / (
-            t[k] - t[k - 1]
-        )
-        prev = cmd.gimbal_rate
-        sc = servo.command(X[k], cmd.gimbal_rate, cmd.rotor_acceleration, pv, ff)
-        if not (np.all(np.isfinite(sc.u)) and np.isfinite(cmd.singularity)):
-            raise StateError(
-                f"steering/servo produced a non-finite command at t = {t[k]:g} s "
-                f"(δ = {cmd.singularity:g}); the plant was not propagated"
-            )
-        try:
-            xf = F(x0=X[k], p=pv, u=sc.u, tf=dt)["xf"]
-        except RuntimeError as exc:
-            raise SolverError(f"CVODES failed on [{t[k]:g}, {t[k + 1]:g}] s: {exc}") from exc
-        X[k + 1] = np.asarray(xf, dtype=float).reshape(-1)
-        Lc[k], A[k], Gd[k], S[k], U[k] = L, cmd.gimbal_rate, cmd.rotor_acceleration, (
-            cmd.singularity
-        ), sc.u
-        Lr[k] = np.asarray(torque(X[k], sc.u, pv), dtype=float).reshape(-1)
-        Le[k] = np.asarray(torque(X[k + 1], sc.u, pv), dtype=float).reshape(-1)
-    return SteeringRun(
-        t=t.copy(),
-        x=X,
-        torque_command=Lc,
-        torque_realised=Lr,
-        torque_realised_end=Le,
-        gimbal_rate_cmd=A,
-        rotor_accel_cmd=Gd,
-        singularity=S,
-        u=U,
-    )
+    plant = VscmgPlant(steering.model, x0, chain.parameters, schedule.t_start, abstol, reltol)
+    run = ClosedLoopRun(plant, chain, schedule, guard=GuardOptions(policy=GuardPolicy.RAISE),
+                        record=RecordOptions(progress=False))
+    return plant.run_log(run.run().log)
