@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess
+from ocp.nlp_cache import BuildReport, cached_nlpsol
 from ocp.problem import (
     ConstraintKind,
     CostKind,
@@ -145,14 +146,23 @@ class Transcription(ABC):
 
     # -- the engine -------------------------------------------------------------------
     def transcribe(
-        self, problem: OptimalControlProblem, solver: SolverConfig | None = None
+        self,
+        problem: OptimalControlProblem,
+        solver: SolverConfig | None = None,
+        *,
+        cache: bool | None = None,
     ) -> TranscribedOcp:
-        """Build the parametric NLP and its solver once (see the module docstring)."""
+        """Build the parametric NLP and its solver once (see the module docstring).
+
+        ``cache``: load/store the solver in the persistent build cache
+        (:mod:`ocp.nlp_cache`); ``None`` follows :func:`ocp.cache.cache_enabled`.
+        """
         if not isinstance(problem, OptimalControlProblem):
             raise OcpDefinitionError(
                 f"transcribe() needs an OptimalControlProblem, got {type(problem).__name__}"
             )
-        return TranscribedOcp(problem, self, solver if solver is not None else SolverConfig.ipopt())
+        cfg = solver if solver is not None else SolverConfig.ipopt()
+        return TranscribedOcp(problem, self, cfg, cache=cache)
 
 
 def _node_param_vector(prob: OptimalControlProblem, P: ca.SX, N: int, k: int) -> ca.SX:
@@ -185,11 +195,18 @@ class TranscribedOcp:
         solver_config: the solver used.
         N: number of intervals.
         build_time: seconds spent building the NLP and the solver.
+        build_report: how the solver was obtained (built or loaded from the build cache,
+            :class:`~ocp.nlp_cache.BuildReport`).
         nlp: the NLP dict ``{'x', 'p', 'f', 'g'}`` (SX, scaled variables).
     """
 
     def __init__(
-        self, problem: OptimalControlProblem, transcription: Transcription, solver: SolverConfig
+        self,
+        problem: OptimalControlProblem,
+        transcription: Transcription,
+        solver: SolverConfig,
+        *,
+        cache: bool | None = None,
     ) -> None:
         if not isinstance(solver, SolverConfig):
             raise SolverOptionError(
@@ -202,8 +219,9 @@ class TranscribedOcp:
         self.solver_config = solver
         self.N = transcription.N
         self.scaling: Scaling = problem.scaling()
+        self._cache = cache
         self._build_nlp()
-        self._solver = self._make_solver(solver)
+        self._solver, self.build_report = self._make_solver(solver)
         self._warm_solver: ca.Function | None = None
         self.warm_build_time = 0.0
         self.build_time = time.perf_counter() - t_start
@@ -432,10 +450,11 @@ class TranscribedOcp:
             if name != "interval_variables"
         ]
 
-    def _make_solver(self, cfg: SolverConfig) -> ca.Function:
+    def _make_solver(self, cfg: SolverConfig) -> tuple[ca.Function, BuildReport]:
         opts = cfg.nlpsol_options(self._equality if cfg.kind is SolverKind.FATROP else None)
+        name = f"{self.problem.name}_nlp"
         try:
-            return ca.nlpsol(f"{self.problem.name}_nlp", cfg.plugin, self.nlp, opts)
+            return cached_nlpsol(name, cfg.plugin, self.nlp, opts, enabled=self._cache)
         except RuntimeError as exc:
             _raise_if_option_error(exc, cfg.kind, cfg.qpsol)
             raise OcpDefinitionError(
@@ -449,7 +468,7 @@ class TranscribedOcp:
             return self._solver
         if self._warm_solver is None:
             t0 = time.perf_counter()
-            self._warm_solver = self._make_solver(cfg)
+            self._warm_solver, _ = self._make_solver(cfg)
             self.warm_build_time = time.perf_counter() - t0
         return self._warm_solver
 

@@ -46,8 +46,8 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "ocp": [
         ["errors"],
-        ["solvers", "problem", "initial_guess"],
-        ["result"],
+        ["solvers", "problem", "initial_guess", "cache"],
+        ["result", "nlp_cache"],
         ["transcription"],
         ["multiple_shooting", "collocation"],
         ["rhc"],

@@ -215,6 +215,9 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--solver", choices=("ipopt", "fatrop", "sqp"), default=None,
                    help="override [solver] name (another solver starts from its defaults)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-cache", action="store_true",
+                   help="build the NLP solvers afresh: do not load or store them in the build "
+                   "cache ($ARPO_CACHE, default ~/.cache/arpo)")  # fmt: skip
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -228,7 +231,7 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         out = args.out or str(Path("arpo-out") / Path(args.scenario).stem)
         outcome = solve_scenario(
             scenario, out, progress=lambda m: print(m, flush=True),
-            plots=False if args.no_plots else None,
+            plots=False if args.no_plots else None, cache=False if args.no_cache else None,
         )
         return outcome.exit_code
 

@@ -3,15 +3,22 @@
 CasADi's ``jit`` option recompiles on every build. For the NMPC only the per-stage
 functions are compiled (one stage, mapped over the horizon: the build time does not grow
 with ``N``, see the project's performance notes), and the library is cached under a file
-name that is the SHA-256 of the generated C source and of the compiler flags, so a second
-build of the same problem loads it in milliseconds. Any change of the model, the
+name that is the SHA-256 of the generated C source and of the compiler and its flags, so a
+second build of the same problem loads it in milliseconds. Any change of the model, the
 weights' layout or the constraints changes the source and therefore the hash.
+
+The libraries live in the private per-user store of :mod:`ocp.cache` (``<cache>/jit``,
+mode 0700), each with a record (toolkit and CasADi versions, compiler, flags, SHA-256 of
+the library). A library is loaded only if the folder and the file are the user's own and
+private and its bytes match the record; anything else (planted, truncated, compiled with
+other flags) is recompiled and replaced. Compilation happens in a private temporary
+folder inside the store and the library is moved into place with ``os.replace``, so a
+concurrent build never loads a partial file.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 import shutil
 import subprocess
 import tempfile
@@ -21,10 +28,13 @@ from pathlib import Path
 
 import casadi as ca
 
+from ocp.cache import ArtefactStore, cache_root
 from ocp.errors import OcpDefinitionError
 
-#: Default cache directory (``$ARPO_JIT_CACHE`` overrides it).
-DEFAULT_CACHE = Path(os.environ.get("ARPO_JIT_CACHE", Path(tempfile.gettempdir()) / "arpo_jit"))
+
+def default_cache_dir() -> Path:
+    """The cache root of :func:`ocp.cache.cache_root` (``$ARPO_CACHE`` moves it)."""
+    return cache_root()
 
 
 @dataclass(frozen=True)
@@ -32,12 +42,13 @@ class JitOptions:
     """How to compile.
 
     Attributes:
-        cache_dir: where compiled libraries are kept (created if missing).
+        cache_dir: the cache root (libraries go to its private ``jit`` folder); ``None``:
+            :func:`ocp.cache.cache_root`, read when compiling.
         compiler: C compiler executable.
         flags: compiler flags (``-O2`` builds quickly; ``-O3`` gains little here).
     """
 
-    cache_dir: Path = DEFAULT_CACHE
+    cache_dir: Path | None = None
     compiler: str = "gcc"
     flags: tuple[str, ...] = ("-O2",)
 
@@ -60,14 +71,16 @@ class CompiledFunction:
 
 
 def compile_function(fn: ca.Function, options: JitOptions | None = None) -> CompiledFunction:
-    """Generate C code for ``fn``, compile it (unless cached) and load it.
+    """Generate C code for ``fn``, compile it (unless a trusted copy is cached) and load it.
 
     Raises:
         OcpDefinitionError: no compiler, or compilation failed (the compiler's message).
+        ocp.cache.CacheSecurityError: the cache folder is not private to this user.
     """
     opts = options or JitOptions()
     t0 = time.perf_counter()
-    if shutil.which(opts.compiler) is None:
+    compiler = shutil.which(opts.compiler)
+    if compiler is None:
         raise OcpDefinitionError(
             f"JIT needs a C compiler: {opts.compiler!r} was not found on PATH; install one "
             "(e.g. apt-get install gcc) or build the NMPC with jit=False"
@@ -77,15 +90,16 @@ def compile_function(fn: ca.Function, options: JitOptions | None = None) -> Comp
     cg.add(fn)
     src = cg.dump()
     key = hashlib.sha256((src + "\0" + opts.compiler + " ".join(opts.flags)).encode()).hexdigest()
-    cache = Path(opts.cache_dir)
-    cache.mkdir(parents=True, exist_ok=True)
-    lib = cache / f"{name}_{key[:24]}.so"
-    cached = lib.exists()
-    if not cached:
-        with tempfile.TemporaryDirectory(dir=cache) as tmp:
+    store = ArtefactStore("jit", root=opts.cache_dir)
+    lib_name = f"{name}_{key[:24]}.so"
+    made_with = {"compiler": opts.compiler, "compiler_path": compiler, "flags": list(opts.flags)}
+    lib, _ = store.verified_path(lib_name, key, made_with)
+    cached = lib is not None
+    if lib is None:
+        with tempfile.TemporaryDirectory(dir=store.directory) as tmp:
             c_file = Path(tmp) / f"{name}.c"
             c_file.write_text(src)
-            out = Path(tmp) / lib.name
+            out = Path(tmp) / lib_name
             cmd = [opts.compiler, *opts.flags, "-fPIC", "-shared", str(c_file), "-o", str(out),
                    "-lm"]  # fmt: skip
             proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -93,9 +107,9 @@ def compile_function(fn: ca.Function, options: JitOptions | None = None) -> Comp
                 raise OcpDefinitionError(
                     f"compiling {name} failed ({' '.join(cmd)}): {proc.stderr.strip()[-500:]}"
                 )
-            os.replace(out, lib)  # atomic: a concurrent build never loads a partial file
+            lib = store.write_file(lib_name, key, out, made_with)
     loaded = ca.external(name, str(lib))
     return CompiledFunction(loaded, lib, cached, time.perf_counter() - t0)
 
 
-__all__ = ["DEFAULT_CACHE", "CompiledFunction", "JitOptions", "compile_function"]
+__all__ = ["CompiledFunction", "JitOptions", "compile_function", "default_cache_dir"]

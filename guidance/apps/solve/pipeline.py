@@ -4,7 +4,9 @@
 per phase (what was done, how long it took, the figures that matter):
 
 1. ``build``: the transcribed NLP(s) (:class:`~ocp.problems.DockingProblem`,
-   :class:`~ocp.problems.TransferProblem` or :class:`~ocp.problems.RigidBodySlew`);
+   :class:`~ocp.problems.TransferProblem` or :class:`~ocp.problems.RigidBodySlew`), each
+   solver "built in X s" or "loaded from cache in Y s" (the build cache of
+   :mod:`ocp.nlp_cache`; ``cache=False`` bypasses it);
 2. ``solve``: every NLP solved (the docking homotopy has several), iterations, cost and
    its terms, the horizon. A failed solve prints the solver's report on one line (status,
    iterations, the most violated constraint groups by name and a hint), writes
@@ -45,7 +47,9 @@ from guidance.io.atomic import atomic_path
 from guidance.io.export import write_aem, write_csv, write_manifest, write_npz, write_oem
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario, ScenarioKind
+from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
+from ocp.nlp_cache import BuildReport
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
 from ocp.result import OcpResult
 
@@ -155,6 +159,12 @@ def _describe_build(problem: Problem) -> str:
     if isinstance(problem, TransferProblem):
         return f"transfer NLP ({tr}, {problem.spec.model} relative motion)"
     return f"rigid-body slew NLP ({tr})"
+
+
+def _build_reports(problem: Problem) -> list[BuildReport]:
+    """How each NLP solver of ``problem`` was obtained (built or loaded from the cache)."""
+    nlps = [problem.nlp, getattr(problem, "homotopy_nlp", None)]
+    return [n.build_report for n in nlps if n is not None]
 
 
 def _stage_label(problem: Problem, k: int, n: int) -> str:
@@ -346,11 +356,15 @@ def solve_scenario(
     out_dir: str | Path,
     progress: Progress = print,
     plots: bool | None = None,
+    cache: bool | None = None,
 ) -> SolveOutcome:
     """Build, solve, verify, export and plot ``scenario`` into ``out_dir`` (module docstring).
 
-    ``plots`` overrides ``[output] plots``. Returns the :class:`SolveOutcome`; a failed
-    solve does not raise (its report is in :attr:`SolveOutcome.failure` and the manifest).
+    ``plots`` overrides ``[output] plots``; ``cache=False`` builds every NLP solver afresh
+    (no load from, no store to the build cache), ``True`` uses the cache, ``None`` follows
+    :func:`ocp.cache.cache_enabled` (on unless ``$ARPO_NO_CACHE`` is set). Returns the
+    :class:`SolveOutcome`; a failed solve does not raise (its report is in
+    :attr:`SolveOutcome.failure` and the manifest).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -360,15 +374,20 @@ def solve_scenario(
     manifest: dict[str, Any] = _manifest_head(scenario)
 
     t0 = time.perf_counter()
-    problem = build_problem(scenario)
+    use_cache = cache_enabled() if cache is None else cache
+    with caching(use_cache):
+        problem = build_problem(scenario)
     timings["build"] = time.perf_counter() - t0
-    progress(f"[build] {_describe_build(problem)}: {timings['build']:.1f} s")
+    reports = _build_reports(problem)
+    progress(f"[build] {_describe_build(problem)}: {timings['build']:.1f} s "
+             f"({'; '.join(f'{r.name} {r.describe()}' for r in reports)})")  # fmt: skip
 
     t0 = time.perf_counter()
     result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
     manifest["solver_stats"] = _stage_stats(problem, stages)
     manifest["build_time_s"] = timings["build"]
+    manifest["build"] = {"cache": use_cache, "solvers": [r.as_dict() for r in reports]}
 
     def finish(outcome_kw: dict[str, Any]) -> SolveOutcome:
         manifest["timings_s"] = timings
