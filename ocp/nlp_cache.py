@@ -17,6 +17,11 @@ time is below :data:`STORE_IF_LOAD_BELOW` of its build time (the Python graph co
 and the derivative generation that a hit saves), i.e. for NLPs whose build is dominated by
 graph construction rather than by their derivatives; the :class:`BuildReport` says which.
 Solvers built with CasADi's ``jit`` option are never cached.
+
+Computing the key serialises the NLP graph (about 0.4 s for the docking NLP). When a solver
+is judged not worth storing, a small "skip" artefact is stored instead under a cheap
+pre-key (:func:`size_key`: name, plugin, options, versions and the NLP's sizes and
+instruction count), so the next build of that structure goes straight to ``nlpsol``.
 """
 
 from __future__ import annotations
@@ -88,6 +93,19 @@ def structure_key(
     return h.hexdigest()
 
 
+def size_key(
+    name: str, plugin: str, nlp: Mapping[str, Any], options: Mapping[str, Any]
+) -> str:
+    """SHA-256 (hex) of what :func:`structure_key` hashes, with the NLP graph replaced by
+    its sizes and instruction count (cheap; used only to skip NLPs not worth caching)."""
+    fn = ca.Function("nlp_structure", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])
+    context = {"name": name, "plugin": plugin, "options": options,
+               "toolkit": TOOLKIT_VERSION, "casadi": CASADI_VERSION,
+               "sizes": [fn.nnz_in(0), fn.nnz_in(1), fn.nnz_out(1)],
+               "instructions": int(fn.n_instructions()), "nodes": int(fn.n_nodes())}  # fmt: skip
+    return hashlib.sha256(json.dumps(context, sort_keys=True, default=repr).encode()).hexdigest()
+
+
 def derivative_instructions(solver: ca.Function) -> int:
     """Instructions of the solver's own functions (NLP, gradient, Jacobian, Hessian)."""
     total = 0
@@ -121,6 +139,13 @@ def cached_nlpsol(
         note = "cache off" if not use else "not cached: jit-compiled"
         return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
     store = ArtefactStore("nlp")
+    pre = size_key(name, plugin, nlp, opts)
+    skip_file = f"{name}_{pre[:32]}.skip"
+    skip, _ = store.read(skip_file, pre, {"plugin": plugin})
+    if skip is not None:
+        solver = ca.nlpsol(name, plugin, dict(nlp), opts)
+        note = json.loads(skip.decode("utf-8")).get("note", "not cached") + " (measured before)"
+        return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
     key = structure_key(name, plugin, nlp, opts)
     file = f"{name}_{key[:32]}.casadi"
     made_with = {"plugin": plugin}
@@ -142,6 +167,7 @@ def cached_nlpsol(
         return solver, BuildReport(name, "built", time.perf_counter() - t0, key, True, note)
     note = (f"not cached: loading its {n_instr / 1e6:.1f} M instructions would take "
             f"~{load_s:.2g} s, building {build_s:.2g} s")  # fmt: skip
+    store.write(skip_file, pre, json.dumps({"note": note}).encode("utf-8"), {"plugin": plugin})
     return solver, BuildReport(name, "built", build_s, key, False, note)
 
 
@@ -151,5 +177,6 @@ __all__ = [
     "BuildReport",
     "cached_nlpsol",
     "derivative_instructions",
+    "size_key",
     "structure_key",
 ]

@@ -81,6 +81,22 @@ def test_a_parameter_change_hits_and_a_structural_change_misses(cache_dir: Path)
         assert other.build_report.key != first.build_report.key
 
 
+def test_solver_not_worth_caching_is_skipped_without_hashing_its_graph(
+    cache_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(nlp_cache, "LOAD_S_PER_INSTRUCTION", 1.0)  # loading "would be slow"
+    first = _build()
+    assert not first.build_report.stored and "not cached" in first.build_report.note
+    assert not any(p.suffix == ".casadi" for p in (cache_dir / "nlp").iterdir())
+
+    def no_hash(*args: Any) -> str:
+        raise AssertionError("the structure key was computed for a skipped NLP")
+
+    monkeypatch.setattr(nlp_cache, "structure_key", no_hash)
+    again = _build()
+    assert again.build_report.source == "built" and "measured before" in again.build_report.note
+
+
 def test_no_cache_switch_neither_loads_nor_stores(cache_dir: Path) -> None:
     with caching(False):
         nlp = _build()
