@@ -144,7 +144,7 @@ def cached_nlpsol(
     skip, _ = store.read(skip_file, pre, {"plugin": plugin})
     if skip is not None:
         solver = ca.nlpsol(name, plugin, dict(nlp), opts)
-        note = json.loads(skip.decode("utf-8")).get("note", "not cached") + " (measured before)"
+        note = json.loads(skip.decode("utf-8")).get("note", "not cached") + " (judged at an earlier build)"
         return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
     key = structure_key(name, plugin, nlp, opts)
     file = f"{name}_{key[:32]}.casadi"
@@ -166,7 +166,7 @@ def cached_nlpsol(
         note = "cached" if why.endswith("absent") else f"cached; previous copy refused: {why}"
         return solver, BuildReport(name, "built", time.perf_counter() - t0, key, True, note)
     note = (f"not cached: loading its {n_instr / 1e6:.1f} M instructions would take "
-            f"~{load_s:.2g} s, building {build_s:.2g} s")  # fmt: skip
+            f"~{load_s:.2g} s, more than half of building them")  # fmt: skip
     store.write(skip_file, pre, json.dumps({"note": note}).encode("utf-8"), {"plugin": plugin})
     return solver, BuildReport(name, "built", build_s, key, False, note)
 
