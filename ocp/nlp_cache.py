@@ -144,7 +144,8 @@ def cached_nlpsol(
     skip, _ = store.read(skip_file, pre, {"plugin": plugin})
     if skip is not None:
         solver = ca.nlpsol(name, plugin, dict(nlp), opts)
-        note = json.loads(skip.decode("utf-8")).get("note", "not cached") + " (judged at an earlier build)"
+        why = json.loads(skip.decode("utf-8")).get("note", "not cached")
+        note = f"{why} (judged at an earlier build)"
         return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
     key = structure_key(name, plugin, nlp, opts)
     file = f"{name}_{key[:32]}.casadi"

@@ -94,7 +94,8 @@ def test_solver_not_worth_caching_is_skipped_without_hashing_its_graph(
 
     monkeypatch.setattr(nlp_cache, "structure_key", no_hash)
     again = _build()
-    assert again.build_report.source == "built" and "judged at an earlier build" in again.build_report.note
+    assert again.build_report.source == "built"
+    assert "judged at an earlier build" in again.build_report.note
 
 
 def test_no_cache_switch_neither_loads_nor_stores(cache_dir: Path) -> None:
