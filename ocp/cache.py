@@ -10,9 +10,9 @@ could have written it:
   and its sub-folders are created with mode 0700.
 - Before anything is read, every folder from the root down is checked
   (:func:`check_private_dir`): owned by the current user, not writable by group or
-  others, and no component of the path is a symbolic link owned by another user (root's
-  are accepted). A folder that fails raises :class:`CacheSecurityError`, one line naming
-  the path and the fix.
+  others, no component of the path is a symbolic link owned by another user (root's
+  are accepted), and no folder above it lets another user rename its entries. A folder
+  that fails raises :class:`CacheSecurityError`, one line naming the path and the fix.
 - Every artefact ``A`` has a record ``A.json`` (:class:`ArtefactRecord`): what it is, its
   key, the toolkit and CasADi versions, how it was made (compiler and flags for compiled
   code) and the SHA-256 and size of its bytes. A file that is not a regular file owned by
@@ -110,9 +110,11 @@ def _fix_hint(path: Path) -> str:
 def check_private_dir(path: Path) -> None:
     """Raise :class:`CacheSecurityError` unless ``path`` is a folder only this user can write.
 
-    Checks (POSIX; on Windows only the symbolic links): no component of ``path`` is a
-    symbolic link owned by another user than this one or root; the folder itself exists,
-    is owned by this user and is not writable by group or others.
+    Checks (POSIX only): no component of ``path`` is a symbolic link owned by another user
+    than this one or root; every folder above it belongs to this user or root and, if
+    group or others may write it, has the sticky bit (as ``/tmp``), so nobody else can
+    rename the cache away and put theirs in its place; the folder itself exists, is owned
+    by this user and is not writable by group or others.
     """
     uid = _uid()
     path = Path(path).absolute()
@@ -121,10 +123,21 @@ def check_private_dir(path: Path) -> None:
             st = os.lstat(comp)
         except FileNotFoundError:
             continue
-        if stat.S_ISLNK(st.st_mode) and uid is not None and st.st_uid not in (uid, 0):
+        if uid is None:
+            continue
+        if stat.S_ISLNK(st.st_mode) and st.st_uid not in (uid, 0):
             raise CacheSecurityError(
                 f"build cache {path} is not safe: {comp} is a symbolic link owned by uid "
                 f"{st.st_uid}, not you (uid {uid}); {_fix_hint(path)}"
+            )
+        if comp != path and stat.S_ISDIR(st.st_mode) and (
+            st.st_uid not in (uid, 0)
+            or (st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) and not st.st_mode & stat.S_ISVTX)
+        ):
+            raise CacheSecurityError(
+                f"build cache {path} is not safe: {comp} (owner uid {st.st_uid}, mode "
+                f"{stat.S_IMODE(st.st_mode):04o}) lets someone else rename the folders in it; "
+                f"{_fix_hint(path)}"
             )
     try:
         st = os.stat(path)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import re
 import stat
 from collections.abc import Iterator
 from pathlib import Path
@@ -157,7 +158,9 @@ def test_cache_folder_owned_by_another_user_is_refused(
     _build()
     real = os.getuid()
     monkeypatch.setattr(os, "getuid", lambda: real + 1)
-    with pytest.raises(CacheSecurityError, match=f"{cache_dir}.*owned by uid {real}.*ARPO_CACHE"):
+    # (as a user, the folders above the cache are "someone else's" too: either is refused)
+    where = re.escape(str(cache_dir))
+    with pytest.raises(CacheSecurityError, match=f"{where}.*uid {real}.*ARPO_CACHE"):
         _build()
 
 
@@ -190,6 +193,19 @@ def test_symlink_owned_by_someone_else_is_refused(
     monkeypatch.setattr(os, "lstat", lstat)
     with pytest.raises(CacheSecurityError, match="symbolic link owned by uid"):
         ArtefactStore("nlp")
+
+
+def test_cache_inside_a_folder_others_may_write_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)  # no sticky bit: anyone could swap the cache folder
+    monkeypatch.setenv("ARPO_CACHE", str(shared / "cache"))
+    with pytest.raises(CacheSecurityError, match="shared.*lets someone else rename"):
+        ArtefactStore("nlp")
+    os.chmod(shared, 0o1777)  # sticky, as /tmp: accepted
+    assert ArtefactStore("nlp").directory == shared / "cache" / "nlp"
 
 
 def test_record_of_another_casadi_version_is_a_miss(cache_dir: Path) -> None:

@@ -8,6 +8,7 @@ library it ends up with against the interpreted function.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import stat
 from pathlib import Path
@@ -85,7 +86,7 @@ def test_cache_folder_of_another_user_is_refused(
     compile_function(F, JitOptions(cache_dir=tmp_path))
     real = os.getuid()
     monkeypatch.setattr(os, "getuid", lambda: real + 1)
-    with pytest.raises(CacheSecurityError, match=f"{tmp_path}.*owned by uid {real}"):
+    with pytest.raises(CacheSecurityError, match=f"{re.escape(str(tmp_path))}.*uid {real}"):
         compile_function(F, JitOptions(cache_dir=tmp_path))
 
 
