@@ -12,11 +12,12 @@ The artefact is the solver Function serialised with its derivative functions
 (``Function.serialize``), loaded with ``Function.deserialize`` after the checks of
 :class:`ocp.cache.ArtefactStore`. Loading is not free: with CasADi 3.8 deserialising an SX
 Function costs about :data:`LOAD_S_PER_INSTRUCTION` per instruction, roughly twice what
-``nlpsol`` spends generating it. A solver is therefore stored only when its estimated load
-time is below :data:`STORE_IF_LOAD_BELOW` of its build time (the Python graph construction
-and the derivative generation that a hit saves), i.e. for NLPs whose build is dominated by
-graph construction rather than by their derivatives; the :class:`BuildReport` says which.
-Solvers built with CasADi's ``jit`` option are never cached.
+``nlpsol`` spends generating it. A hit saves only the ``nlpsol`` call (the NLP graph is
+built in Python either way: the key hashes it, and the transcription evaluates it), so a
+solver is stored only when its estimated load time is below :data:`STORE_IF_LOAD_BELOW`
+of that call, i.e. for NLPs whose solver set-up costs more than their instruction count
+suggests; the :class:`BuildReport` says which (``benchmarks/bench_build_cache.py``
+measures both sides). Solvers built with CasADi's ``jit`` option are never cached.
 
 Computing the key serialises the NLP graph (about 0.4 s for the docking NLP). When a solver
 is judged not worth storing, a small "skip" artefact is stored instead under a cheap
