@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.hints import Arr
+from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess
 from ocp.nlp_cache import BuildReport, cached_nlpsol
@@ -219,7 +220,8 @@ class TranscribedOcp:
         self.solver_config = solver
         self.N = transcription.N
         self.scaling: Scaling = problem.scaling()
-        self._cache = cache
+        # resolved now, so that a solver built later (the warm variant) follows the same choice
+        self._cache = cache_enabled() if cache is None else bool(cache)
         self._build_nlp()
         self._solver, self.build_report = self._make_solver(solver)
         self._warm_solver: ca.Function | None = None

@@ -107,6 +107,10 @@ def test_no_cache_switch_neither_loads_nor_stores(cache_dir: Path) -> None:
     off = MultipleShooting(N=20, n_substeps=2).transcribe(min_energy_problem(CW, J_REF),
                                                          cache=False)  # fmt: skip
     assert off.build_report.note == "cache off"
+    # the warm-start solver, built at the first warm solve, follows the same choice
+    first = off.solve({"x0": X0, "xf": XF})
+    off.solve({"x0": X0, "xf": XF}, warm_start=first)
+    assert not (cache_dir / "nlp").exists()
 
 
 def test_truncated_artefact_is_rebuilt_not_loaded(cache_dir: Path) -> None:
