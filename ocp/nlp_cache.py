@@ -36,7 +36,13 @@ from typing import Any
 
 import casadi as ca
 
-from ocp.cache import CASADI_VERSION, TOOLKIT_VERSION, ArtefactStore, cache_enabled
+from ocp.cache import (
+    CASADI_VERSION,
+    TOOLKIT_VERSION,
+    ArtefactStore,
+    CacheSecurityError,
+    cache_enabled,
+)
 
 #: Deserialisation cost per SX instruction [s], measured with CasADi 3.8.2 on a 2-core
 #: x86-64 machine (2.5-2.9 us for NLPs of 7e4 to 1e7 derivative instructions).
@@ -130,7 +136,9 @@ def cached_nlpsol(
 
     Raises:
         RuntimeError: from ``casadi.nlpsol`` (bad options ...), unchanged.
-        ocp.cache.CacheSecurityError: the cache folder is not private to this user.
+        ocp.cache.CacheSecurityError: the cache folder is not private to this user. Any
+            other failure of the cache (no folder can be made, a full disk) only skips it,
+            with the reason in the report's note.
     """
     t0 = time.perf_counter()
     use = cache_enabled() if enabled is None else bool(enabled)
@@ -139,7 +147,14 @@ def cached_nlpsol(
         solver = ca.nlpsol(name, plugin, dict(nlp), opts)
         note = "cache off" if not use else "not cached: jit-compiled"
         return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
-    store = ArtefactStore("nlp")
+    try:
+        store = ArtefactStore("nlp")
+    except CacheSecurityError:
+        raise
+    except OSError as exc:  # e.g. a read-only home: build, say why nothing was cached
+        solver = ca.nlpsol(name, plugin, dict(nlp), opts)
+        note = f"cache unavailable: {exc}"
+        return solver, BuildReport(name, "built", time.perf_counter() - t0, None, False, note)
     pre = size_key(name, plugin, nlp, opts)
     skip_file = f"{name}_{pre[:32]}.skip"
     skip, _ = store.read(skip_file, pre, {"plugin": plugin})
@@ -164,13 +179,27 @@ def cached_nlpsol(
     n_instr = derivative_instructions(solver)
     load_s = n_instr * LOAD_S_PER_INSTRUCTION
     if load_s < STORE_IF_LOAD_BELOW * build_s:
-        store.write(file, key, solver.serialize().encode("utf-8"), made_with)
+        failed = _write(store, file, key, solver.serialize().encode("utf-8"), made_with)
         note = "cached" if why.endswith("absent") else f"cached; previous copy refused: {why}"
-        return solver, BuildReport(name, "built", time.perf_counter() - t0, key, True, note)
+        note = failed or note
+        return solver, BuildReport(name, "built", time.perf_counter() - t0, key, not failed, note)
     note = (f"not cached: loading its {n_instr / 1e6:.1f} M instructions would take "
             f"~{load_s:.2g} s, more than half of building them")  # fmt: skip
-    store.write(skip_file, pre, json.dumps({"note": note}).encode("utf-8"), {"plugin": plugin})
+    _write(store, skip_file, pre, json.dumps({"note": note}).encode("utf-8"), {"plugin": plugin})
     return solver, BuildReport(name, "built", build_s, key, False, note)
+
+
+def _write(
+    store: ArtefactStore, name: str, key: str, data: bytes, made_with: dict[str, Any]
+) -> str:
+    """Store an artefact; ``''`` on success, else why not (a full disk must not fail a build)."""
+    try:
+        store.write(name, key, data, made_with)
+    except CacheSecurityError:
+        raise
+    except OSError as exc:
+        return f"not cached: writing {store.path(name)} failed ({exc})"
+    return ""
 
 
 __all__ = [

@@ -113,6 +113,19 @@ def test_no_cache_switch_neither_loads_nor_stores(cache_dir: Path) -> None:
     assert not (cache_dir / "nlp").exists()
 
 
+def test_unusable_cache_location_builds_and_says_why(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("ARPO_CACHE", str(blocker / "cache"))
+    with caching(True):
+        nlp = _build()
+    assert nlp.build_report.source == "built"
+    assert nlp.build_report.note.startswith("cache unavailable")
+    assert nlp.solve({"x0": X0, "xf": XF}).success
+
+
 def test_truncated_artefact_is_rebuilt_not_loaded(cache_dir: Path) -> None:
     _build()
     art = _artefact(cache_dir)
