@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import enum
-
 from dynamics.errors import ModelParameterError
+from dynamics.hints import ParseableEnum
 
 __all__ = ["Attitude"]
 
 
-class Attitude(enum.Enum):
+class Attitude(ParseableEnum, error=ModelParameterError, label="attitude"):
     """How a model stores the rotation body -> inertial (or body -> LVLH) in its state.
 
     - ``QUATERNION``: unit quaternion ``q_wxyz`` (4 entries, scalar first, Hamilton),
@@ -29,17 +28,3 @@ class Attitude(enum.Enum):
     def state_name(self) -> str:
         """Name of the attitude block in state layouts: ``q_wxyz`` or ``R``."""
         return "q_wxyz" if self is Attitude.QUATERNION else "R"
-
-    @classmethod
-    def parse(cls, value: Attitude | str | enum.Enum) -> Attitude:
-        """Return ``value`` as an ``Attitude``; strings (any case) are the enum values."""
-        if isinstance(value, Attitude):
-            return value
-        raw = value.value if isinstance(value, enum.Enum) else value
-        try:
-            return cls(str(raw).strip().lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"attitude = {value!r} is invalid: use 'rotation_matrix' (vec(R), 9 entries, "
-                "column-major) or 'quaternion' (q_wxyz, 4 entries), or an Attitude member"
-            ) from None

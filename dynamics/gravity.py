@@ -15,7 +15,6 @@ for cross-checking and for users who want them (``gravity_gradient_moment_closed
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -25,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.hints import ParseableEnum
 from dynamics.so3 import vee
 from dynamics.validation import check_inertia, check_nonnegative, check_positive
 
@@ -66,7 +66,10 @@ class CentralBody:
 EARTH = CentralBody(mu=3.986004418e14, radius=6378137.0, j2=1.08262668e-3, name="Earth")
 
 
-class GravityModel(enum.Enum):
+class GravityModel(
+    ParseableEnum, error=ModelParameterError, label="gravity",
+    invalid="{label} = {value!r} is not a gravity model",
+):
     """Which gravity acts on a rigid body (equations.md §3).
 
     - ``NONE``: no gravity (free rigid body).
@@ -83,20 +86,6 @@ class GravityModel(enum.Enum):
     J2 = "j2"
     FULL_BODY = "full_body"
     FULL_BODY_J2 = "full_body_j2"
-
-    @classmethod
-    def parse(cls, value: GravityModel | str) -> GravityModel:
-        """Return ``value`` as a ``GravityModel``; strings are the enum values."""
-        if isinstance(value, GravityModel):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            valid = ", ".join(repr(m.value) for m in cls)
-            raise ModelParameterError(
-                f"gravity = {value!r} is not a gravity model; valid: {valid} "
-                "(or a GravityModel member)"
-            ) from None
 
     @property
     def has_moment(self) -> bool:

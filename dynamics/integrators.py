@@ -34,7 +34,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any, NamedTuple
 
 import casadi as ca
@@ -42,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dynamics.errors import DimensionError, ModelParameterError, SolverError, StateError
+from dynamics.hints import ParseableEnum
 from dynamics.validation import as_vector, check_positive
 
 __all__ = [
@@ -162,8 +162,15 @@ _TABLEAUX: dict[str, ButcherTableau] = {
 _ALIASES = {"rk2": "midpoint", "rk1": "euler", "kutta3": "rk3", "rk3/8": "rk38", "3/8": "rk38"}
 
 
-class RKMethod(str, Enum):
-    """Explicit Runge–Kutta methods available by name (Hairer et al. 1993, sec. II.1)."""
+class RKMethod(
+    str, ParseableEnum, error=ModelParameterError, label="method",
+    invalid="unknown Runge-Kutta method {value!r}", aliases=_ALIASES,
+):
+    """Explicit Runge–Kutta methods available by name (Hairer et al. 1993, sec. II.1).
+
+    ``RKMethod.parse`` accepts a member, a member value (any case) or the aliases ``rk2``
+    (midpoint), ``rk1`` (Euler), ``kutta3`` (RK3) and ``3/8`` / ``rk3/8`` (RK38).
+    """
 
     EULER = "euler"
     MIDPOINT = "midpoint"
@@ -176,27 +183,6 @@ class RKMethod(str, Enum):
     def tableau(self) -> ButcherTableau:
         """The method's Butcher tableau."""
         return _TABLEAUX[self.value]
-
-    @classmethod
-    def parse(cls, method: RKMethod | str) -> RKMethod:
-        """Return the enum member for ``method`` (a member or a case-insensitive name).
-
-        Accepted names are the member values plus the aliases ``rk2`` (midpoint), ``rk1``
-        (Euler), ``kutta3`` (RK3) and ``3/8`` / ``rk3/8`` (RK38).
-        """
-        if isinstance(method, cls):
-            return method
-        if isinstance(method, str):
-            key = method.strip().lower()
-            key = _ALIASES.get(key, key)
-            for member in cls:
-                if member.value == key:
-                    return member
-        valid = ", ".join(repr(m.value) for m in cls)
-        raise ModelParameterError(
-            f"unknown Runge-Kutta method {method!r}; valid: {valid} "
-            f"(aliases: {', '.join(repr(a) for a in _ALIASES)}) or an RKMethod member"
-        )
 
 
 # --------------------------------------------------------------------------- ODE contract

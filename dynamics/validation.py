@@ -13,14 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
+from dynamics.hints import format_array
 
 #: Default tolerance for unit-norm and orthogonality checks of numeric inputs.
 UNIT_TOL = 1e-6
-
-
-def _fmt(value: Any) -> str:
-    arr = np.asarray(value, dtype=float)
-    return np.array2string(arr, precision=6, separator=", ", suppress_small=False)
 
 
 def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:
@@ -34,7 +30,9 @@ def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:
             f"{name}: expected a vector of length {size}, got shape {np.shape(value)}"
         )
     if not np.all(np.isfinite(arr)):
-        raise StateError(f"{name}: contains NaN or inf: {_fmt(arr)}; all entries must be finite")
+        raise StateError(
+            f"{name}: contains NaN or inf: {format_array(arr)}; all entries must be finite"
+        )
     return arr
 
 
@@ -85,24 +83,24 @@ def check_inertia(value: Any, name: str = "inertia", rtol: float = 1e-9) -> NDAr
             f"{name}: expected a 3x3 matrix or 3 principal moments, got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise ModelParameterError(f"{name} contains NaN or inf: {_fmt(arr)}")
+        raise ModelParameterError(f"{name} contains NaN or inf: {format_array(arr)}")
     scale = max(float(np.max(np.abs(arr))), 1e-300)
     if np.max(np.abs(arr - arr.T)) > rtol * scale:
         raise ModelParameterError(
-            f"{name} = {_fmt(arr)} is not symmetric; an inertia matrix must equal its "
+            f"{name} = {format_array(arr)} is not symmetric; an inertia matrix must equal its "
             "transpose (did you swap a product of inertia's sign in one entry?)"
         )
     arr = 0.5 * (arr + arr.T)
     eig = np.linalg.eigvalsh(arr)
     if eig[0] <= 0.0:
         raise ModelParameterError(
-            f"{name} = {_fmt(arr)} is not positive definite (principal moments {_fmt(eig)} "
-            "kg m^2); every principal moment must be > 0"
+            f"{name} = {format_array(arr)} is not positive definite (principal moments "
+            f"{format_array(eig)} kg m^2); every principal moment must be > 0"
         )
     tol = rtol * scale
     if eig[0] + eig[1] < eig[2] - tol:
         raise ModelParameterError(
-            f"{name} has principal moments {_fmt(eig)} kg m^2 that violate the triangle "
+            f"{name} has principal moments {format_array(eig)} kg m^2 that violate the triangle "
             "inequality J1 + J2 >= J3; no rigid body has this inertia (check units and "
             "that the matrix is about the centre of mass)"
         )
@@ -115,7 +113,7 @@ def check_unit_vector(value: Any, name: str, tol: float = UNIT_TOL) -> NDArray[n
     n = float(np.linalg.norm(v))
     if abs(n - 1.0) > tol:
         raise ModelParameterError(
-            f"{name} = {_fmt(v)} has norm {n:.9g}; a unit vector is required "
+            f"{name} = {format_array(v)} has norm {n:.9g}; a unit vector is required "
             f"(|norm - 1| <= {tol:g}); normalise it first"
         )
     return v / n
@@ -129,7 +127,7 @@ def check_unit_quaternion(
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > tol:
         raise StateError(
-            f"{name} = {_fmt(q)} has norm {n:.9g}; a unit quaternion (w, x, y, z) is "
+            f"{name} = {format_array(q)} has norm {n:.9g}; a unit quaternion (w, x, y, z) is "
             f"required (|norm - 1| <= {tol:g}); normalise it first"
         )
     return q / n

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from dynamics.attitude import Attitude
 from dynamics.errors import DimensionError, ModelParameterError
+from dynamics.hints import format_array, frozen_array
 from dynamics.lagrange import EulerPoincareSystem
 from dynamics.layout import LayoutMixin
 from dynamics.validation import (
@@ -61,16 +62,6 @@ _PER_UNIT = frozenset(
 
 #: Tolerance on ``|g · β0|`` for the spin axis to count as orthogonal to the gimbal axis.
 ORTHOGONALITY_TOL = 1e-6
-
-
-def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def _fmt(a: Any) -> str:
-    return np.array2string(np.asarray(a, dtype=float), precision=6, separator=", ")
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,9 +100,9 @@ class VscmgUnit:
         dot = float(g @ b0)
         if abs(dot) > ORTHOGONALITY_TOL:
             raise ModelParameterError(
-                f"VscmgUnit.spin_axis0 = {_fmt(b0)} is not orthogonal to gimbal_axis = "
-                f"{_fmt(g)} (g · β0 = {dot:.3g}, tolerance {ORTHOGONALITY_TOL:g}); the rotor "
-                "spin axis must be perpendicular to the gimbal axis (thesis eq. 27): remove "
+                f"VscmgUnit.spin_axis0 = {format_array(b0)} is not orthogonal to gimbal_axis = "
+                f"{format_array(g)} (g · β0 = {dot:.3g}, tolerance {ORTHOGONALITY_TOL:g}); the "
+                "rotor spin axis must be perpendicular to the gimbal axis (thesis eq. 27): remove "
                 "its component along g"
             )
         b0 = b0 - (g @ b0) * g
@@ -142,9 +133,9 @@ class VscmgUnit:
         ell = float(self.rotor_offset)
         if not math.isfinite(ell):
             raise ModelParameterError(f"VscmgUnit.rotor_offset = {ell!r} m must be finite")
-        object.__setattr__(self, "gimbal_axis", _frozen(g))
-        object.__setattr__(self, "spin_axis0", _frozen(b0))
-        object.__setattr__(self, "gimbal_inertia", _frozen(Jg))
+        object.__setattr__(self, "gimbal_axis", frozen_array(g))
+        object.__setattr__(self, "spin_axis0", frozen_array(b0))
+        object.__setattr__(self, "gimbal_inertia", frozen_array(Jg))
         object.__setattr__(self, "rotor_spin_inertia", i_s)
         object.__setattr__(self, "rotor_transverse_inertia", i_t)
         object.__setattr__(
@@ -153,7 +144,7 @@ class VscmgUnit:
         object.__setattr__(
             self, "rotor_mass", check_nonnegative(self.rotor_mass, "VscmgUnit.rotor_mass", "kg")
         )
-        object.__setattr__(self, "gimbal_position", _frozen(rho))
+        object.__setattr__(self, "gimbal_position", frozen_array(rho))
         object.__setattr__(self, "rotor_offset", ell)
 
     # ------------------------------------------------------------- geometry
@@ -352,7 +343,7 @@ class VscmgSpacecraft(LayoutMixin):
         object.__setattr__(
             self, "hub_mass", check_positive(self.hub_mass, "VscmgSpacecraft.hub_mass", "kg")
         )
-        J = _frozen(check_inertia(self.hub_inertia, "VscmgSpacecraft.hub_inertia"))
+        J = frozen_array(check_inertia(self.hub_inertia, "VscmgSpacecraft.hub_inertia"))
         object.__setattr__(self, "hub_inertia", J)
         if isinstance(self.units, VscmgUnit):
             raise DimensionError(

@@ -65,7 +65,6 @@ of ``dynamics.arpos``) with ``x_g = b_g - b0_g`` gives
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -75,7 +74,7 @@ import numpy as np
 
 from dynamics.arpos import ArposModel, heading_rotation
 from dynamics.errors import DimensionError, ModelParameterError
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.so3 import vee
 from dynamics.validation import as_vector, check_nonnegative, check_positive
 
@@ -256,25 +255,12 @@ class ArposAttitudeLaw:
         )
 
 
-class TargetMotion(enum.Enum):
+class TargetMotion(ParseableEnum, error=ModelParameterError, label="target_motion"):
     """Which form of the translational law (thesis eqs. 24-26)."""
 
     ACCELERATING = "accelerating"  # eq. 24, uses v0_g and v0_g'
     CONSTANT_VELOCITY = "constant_velocity"  # eq. 25, assumes v0_g' = 0
     STATIONARY = "stationary"  # eq. 26, assumes v0_g' = v0_g = 0
-
-    @classmethod
-    def parse(cls, value: TargetMotion | str) -> TargetMotion:
-        """Return ``value`` as a ``TargetMotion``; strings are the enum values."""
-        if isinstance(value, TargetMotion):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            valid = ", ".join(repr(m.value) for m in cls)
-            raise ModelParameterError(
-                f"target_motion = {value!r} is invalid; valid: {valid}"
-            ) from None
 
 
 @dataclass(frozen=True, eq=False)

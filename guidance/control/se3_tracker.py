@@ -54,7 +54,6 @@ reach it form a set of measure zero; a certified rate from ``t = 0`` in ``Psi < 
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any, NamedTuple
@@ -65,7 +64,7 @@ from numpy.typing import ArrayLike
 
 from dynamics.errors import ModelParameterError, StateError
 from dynamics.gravity import GravityModel
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.rigid_body import Attitude, RigidBody6DOF
 from dynamics.so3 import vee
 from dynamics.tracking_errors import tracking_errors
@@ -94,26 +93,13 @@ _ERROR_OUTPUTS = ("x_err", "Q", "upsilon", "omega", "e_R", "Psi")
 
 
 
-class TranslationErrorFrame(enum.Enum):
+class TranslationErrorFrame(ParseableEnum, error=ModelParameterError, label="translation_frame"):
     """Frame in which the translational error obeys the linear law (module docstring)."""
 
     REFERENCE_BODY = "reference_body"
     """``x'' + k_v x' + k_x x = 0`` for ``x = R_r^T (b - b_r)`` (thesis Table 3)."""
     INERTIAL = "inertial"
     """``a'' + k_v a' + k_x a = 0`` for ``a = b - b_r`` (inertial)."""
-
-    @classmethod
-    def parse(cls, value: TranslationErrorFrame | str) -> TranslationErrorFrame:
-        """Return ``value`` as a member; strings are the enum values."""
-        if isinstance(value, TranslationErrorFrame):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"translation_frame = {value!r} is invalid: use 'reference_body' or "
-                "'inertial' (or a TranslationErrorFrame member)"
-            ) from None
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,6 @@ flight computer); step 5 gives ``u_applied`` (what the plant integrates, unknown
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -47,7 +46,7 @@ from numpy.typing import NDArray
 
 from dynamics.batched import quat_exp, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.validation import check_positive
 
 __all__ = [
@@ -64,26 +63,13 @@ class NonFiniteCommandError(StateError):
     """A command given to the plant contains NaN or inf (never integrated)."""
 
 
-class MinImpulseRule(enum.Enum):
+class MinImpulseRule(ParseableEnum, error=ModelParameterError, label="min_impulse_rule"):
     """What happens to a command whose impulse over the sample is below the bit."""
 
     DROP = "drop"
     """Sub-bit impulses are set to zero."""
     ROUND = "round"
     """Sub-bit impulses are rounded to the nearer of 0 and one bit (ties go to the bit)."""
-
-    @classmethod
-    def parse(cls, value: MinImpulseRule | str) -> MinImpulseRule:
-        """Return ``value`` as a member; strings are the member values."""
-        if isinstance(value, MinImpulseRule):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"min_impulse_rule = {value!r} is invalid: use 'drop' or 'round' "
-                "(or a MinImpulseRule member)"
-            ) from None
 
 
 class ActuatorOutput(NamedTuple):

@@ -36,7 +36,6 @@ actuator model, held over the sample: sample-and-hold); parameter ``p`` (12) =
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,7 +54,7 @@ from dynamics.gravity import (
     j2_acceleration,
     point_mass_acceleration,
 )
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.integrators import cvodes_integrator
 from dynamics.orbits import OrbitElements, elements_to_cartesian
 from dynamics.quaternion import quat_kinematics, quat_to_rot
@@ -81,7 +80,7 @@ __all__ = [
 MAX_CACHED_INTEGRATORS = 8
 
 
-class MultistepMethod(enum.Enum):
+class MultistepMethod(ParseableEnum, error=ModelParameterError, label="method"):
     """CVODES linear multistep method."""
 
     ADAMS = "adams"
@@ -89,18 +88,6 @@ class MultistepMethod(enum.Enum):
     BDF at tight tolerances on these problems)."""
     BDF = "bdf"
     """Backward differentiation with Newton iteration (stiff)."""
-
-    @classmethod
-    def parse(cls, value: MultistepMethod | str) -> MultistepMethod:
-        """Return ``value`` as a member; strings are the member values."""
-        if isinstance(value, MultistepMethod):
-            return value
-        try:
-            return cls(str(value).lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"method = {value!r} is invalid: use 'adams' or 'bdf' (or a MultistepMethod)"
-            ) from None
 
 
 @dataclass(frozen=True, eq=False)

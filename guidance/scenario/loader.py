@@ -31,7 +31,7 @@ import numpy as np
 
 from dynamics.errors import ArpoError, ScenarioError
 from dynamics.gravity import EARTH
-from dynamics.hints import Arr
+from dynamics.hints import Arr, format_array
 from dynamics.orbits import OrbitElements
 from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
@@ -194,15 +194,11 @@ def _at(source: str, where: str) -> Iterator[None]:
         raise ScenarioError(f"{_loc(source, where)}: {exc}") from exc
 
 
-def _fmt(v: Any) -> str:
-    return np.array2string(np.asarray(v, dtype=float), precision=6, separator=", ")
-
-
 def _unit_quaternion(q: Arr, source: str, where: str) -> Arr:
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > QUATERNION_TOL:
         raise ScenarioError(
-            f"{_loc(source, where)} = {_fmt(q)} has norm {n:.9g}; give a unit quaternion "
+            f"{_loc(source, where)} = {format_array(q)} has norm {n:.9g}; give a unit quaternion "
             f"(w, x, y, z), scalar first (|norm - 1| <= {QUATERNION_TOL:g})"
         )
     return q / n
@@ -211,7 +207,7 @@ def _unit_quaternion(q: Arr, source: str, where: str) -> Arr:
 def _direction(v: Arr, source: str, where: str) -> Arr:
     n = float(np.linalg.norm(v))
     if n <= 1e-12:
-        raise ScenarioError(f"{_loc(source, where)} = {_fmt(v)} is zero; give a direction")
+        raise ScenarioError(f"{_loc(source, where)} = {format_array(v)} is zero; give a direction")
     return v / n
 
 
@@ -378,9 +374,9 @@ def _port(raw: Mapping[str, Any], section: Section, source: str) -> PortGeometry
     if abs(dot) > PORT_TOL:
         ang = math.degrees(math.acos(max(-1.0, min(1.0, dot))))
         raise ScenarioError(
-            f"{_loc(source, f'[{name}] roll_reference')} = {_fmt(d['roll_reference'])} is not "
-            f"perpendicular to axis = {_fmt(d['axis'])} (angle {ang:.4g} deg, must be 90); "
-            "give a direction on the port face"
+            f"{_loc(source, f'[{name}] roll_reference')} = {format_array(d['roll_reference'])} "
+            f"is not perpendicular to axis = {format_array(d['axis'])} (angle {ang:.4g} deg, "
+            "must be 90); give a direction on the port face"
         )
     with _at(source, f"[{name}]"):
         return PortGeometry(d["position_m"], axis, roll, name)
@@ -428,7 +424,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             k["frame"] == "target_body") else rho
         level = float(np.sqrt(np.sum((c_frame / axes) ** 2)))
         if level <= 1.0 + 1e-12:  # inside or on the surface
-            size = f"{k['radius_m']:g} m" if key == "radius_m" else f"{_fmt(axes)} m"
+            size = f"{k['radius_m']:g} m" if key == "radius_m" else f"{format_array(axes)} m"
             raise ScenarioError(
                 f"{_loc(source, f'[keep_out] {key}')} = {size} is not smaller than the initial "
                 f"separation {sep:.6g} m ([chaser] position_lvlh_m): the chaser would start "

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from dynamics.gravity import EARTH
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.integrators import RKMethod, propagate
 from ocp.collocation import CollocationScheme, DirectCollocation
 from ocp.errors import OcpDefinitionError
@@ -36,24 +35,11 @@ def default_solver() -> SolverConfig:
     return SolverConfig.ipopt(DEFAULT_IPOPT)
 
 
-class TranscriptionMethod(Enum):
+class TranscriptionMethod(ParseableEnum, error=OcpDefinitionError, label="Discretisation.method"):
     """Which direct transcription to use."""
 
     MULTIPLE_SHOOTING = "multiple_shooting"  #: RK map per interval (ocp.MultipleShooting)
     COLLOCATION = "collocation"  #: orthogonal collocation (ocp.DirectCollocation)
-
-    @classmethod
-    def parse(cls, value: TranscriptionMethod | str) -> TranscriptionMethod:
-        """Member from a member or its value (case-insensitive)."""
-        if isinstance(value, TranscriptionMethod):
-            return value
-        try:
-            return cls(str(value).strip().lower())
-        except ValueError:
-            raise OcpDefinitionError(
-                f"Discretisation.method = {value!r} is invalid: use 'multiple_shooting' or "
-                "'collocation'"
-            ) from None
 
 
 def _finite(value: Any, label: str, unit: str) -> float:
@@ -198,23 +184,11 @@ class Horizon:
         prob.set_free_horizon(lo, hi, g)
 
 
-class LimitKind(Enum):
+class LimitKind(ParseableEnum, error=OcpDefinitionError, label="limit kind"):
     """Shape of an actuator limit."""
 
     PER_AXIS = "per_axis"  #: ``|u_i| <= u_max_i`` on each body axis (a box)
     NORM = "norm"  #: ``|u|_2 <= u_max`` (a ball)
-
-    @classmethod
-    def parse(cls, value: LimitKind | str, label: str) -> LimitKind:
-        """Member from a member or its value."""
-        if isinstance(value, LimitKind):
-            return value
-        try:
-            return cls(str(value).strip().lower())
-        except ValueError:
-            raise OcpDefinitionError(
-                f"{label} = {value!r} is invalid: use 'per_axis' or 'norm'"
-            ) from None
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ seconds, the thrust in newtons in the chaser body frame.
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.validation import UNIT_TOL, as_vector, check_positive, check_unit_vector
 from guidance.plant.ports import DockingPort
 
@@ -34,25 +33,16 @@ __all__ = ["ApproachFrames", "DisplayFrame"]
 
 
 
-class DisplayFrame(enum.Enum):
+class DisplayFrame(
+    ParseableEnum, error=ModelParameterError, label="display frame",
+    invalid="{label} {value!r} is unknown",
+):
     """Frame the approach is drawn in (module docstring)."""
 
     LVLH = "lvlh"
     """Target's LVLH frame, origin at the target's centre of mass."""
     TARGET = "target"
     """Target body frame, origin at the target's centre of mass (the target stands still)."""
-
-    @classmethod
-    def parse(cls, value: DisplayFrame | str) -> DisplayFrame:
-        """The member named by ``value`` (``"lvlh"`` or ``"target"``, any case)."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(str(value).strip().lower())
-        except ValueError:
-            raise ModelParameterError(
-                f"display frame {value!r} is not one of {[f.value for f in cls]}"
-            ) from None
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool = True) -> Arr:

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
 from functools import cached_property
 
 import casadi as ca
@@ -59,10 +58,11 @@ import numpy as np
 
 from dynamics.cw import ClohessyWiltshire
 from dynamics.gravity import gravity_gradient_moment_closed_form
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.quaternion import quat_conj, quat_kinematics, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.relative_nonlinear import EllipticRelativeMotion, relative_acceleration
 from dynamics.rigid_body import RigidBodyParams
+from ocp.errors import OcpDefinitionError
 
 #: (name, size) of the state blocks of a circular-orbit model (module docstring).
 STATE_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -73,25 +73,11 @@ STATE_LAYOUT: tuple[tuple[str, int], ...] = (
 CONTROL_NAMES: tuple[str, ...] = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
 
 
-class RelativeMotionModel(Enum):
+class RelativeMotionModel(ParseableEnum, error=OcpDefinitionError, label="DockingSpec.model"):
     """Translational model of the chaser relative to the target."""
 
     NONLINEAR = "nonlinear"  #: exact two-body relative motion (circular or eccentric)
     CW = "cw"  #: Clohessy-Wiltshire (circular orbit only)
-
-    @classmethod
-    def parse(cls, value: RelativeMotionModel | str) -> RelativeMotionModel:
-        """Member from a member or its value."""
-        if isinstance(value, RelativeMotionModel):
-            return value
-        try:
-            return cls(str(value).strip().lower())
-        except ValueError:
-            from ocp.errors import OcpDefinitionError
-
-            raise OcpDefinitionError(
-                f"DockingSpec.model = {value!r} is invalid: use 'nonlinear' or 'cw'"
-            ) from None
 
 
 def docked_relative_rotation(a_c: Arr, e_c: Arr, a_t: Arr, e_t: Arr) -> Arr:

@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any
 
 import numpy as np
 
 from dynamics.errors import ModelParameterError
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum, frozen_array
 from dynamics.quaternion import quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
 from dynamics.validation import as_vector, check_unit_quaternion, check_unit_vector
@@ -36,29 +35,11 @@ from ocp.problems.docking.model import RelativeMotionModel
 PORT_ORTHOGONALITY_TOL = 1e-6
 
 
-def _frozen(a: Any) -> Arr:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
-
-
-class KeepOutFrame(Enum):
+class KeepOutFrame(ParseableEnum, error=OcpDefinitionError, label="KeepOutZone.frame"):
     """Frame in which the keep-out ellipsoid's semi-axes are fixed."""
 
     TARGET_BODY = "target_body"  #: rotates with the tumbling target
     LVLH = "lvlh"  #: fixed in the orbital frame
-
-    @classmethod
-    def parse(cls, value: KeepOutFrame | str) -> KeepOutFrame:
-        """Member from a member or its value."""
-        if isinstance(value, KeepOutFrame):
-            return value
-        try:
-            return cls(str(value).strip().lower())
-        except ValueError:
-            raise OcpDefinitionError(
-                f"KeepOutZone.frame = {value!r} is invalid: use 'target_body' or 'lvlh'"
-            ) from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,8 +57,8 @@ class TargetInitialState:
     def __post_init__(self) -> None:
         q = check_unit_quaternion(self.q_lvlh_wxyz, "TargetInitialState.q_lvlh_wxyz")
         w = as_vector(self.omega_body_rad_s, 3, "TargetInitialState.omega_body_rad_s")
-        object.__setattr__(self, "q_lvlh_wxyz", _frozen(q))
-        object.__setattr__(self, "omega_body_rad_s", _frozen(w))
+        object.__setattr__(self, "q_lvlh_wxyz", frozen_array(q))
+        object.__setattr__(self, "omega_body_rad_s", frozen_array(w))
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +84,7 @@ class ChaserInitialState:
         w = as_vector(self.omega_body_rad_s, 3, "ChaserInitialState.omega_body_rad_s")
         for name, val in (("position_lvlh_m", r), ("velocity_lvlh_m_s", v), ("q_lvlh_wxyz", q),
                           ("omega_body_rad_s", w)):  # fmt: skip
-            object.__setattr__(self, name, _frozen(val))
+            object.__setattr__(self, name, frozen_array(val))
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,7 +118,7 @@ class PortGeometry:
         e = e - dot * a
         e = e / np.linalg.norm(e)
         for name, val in (("position_m", p), ("axis", a), ("roll_reference", e)):
-            object.__setattr__(self, name, _frozen(val))
+            object.__setattr__(self, name, frozen_array(val))
 
     def as_tuple(self) -> tuple[Arr, Arr, Arr]:
         """``(position_m, axis, roll_reference)``."""
@@ -184,8 +165,8 @@ class ActuatorLimits:
         object.__setattr__(self, "torque_limit", qk)
         F = _limit_vector(self.thrust_max_N, tk, "ActuatorLimits.thrust_max_N", "N")
         tau = _limit_vector(self.torque_max_Nm, qk, "ActuatorLimits.torque_max_Nm", "N m")
-        object.__setattr__(self, "thrust_max_N", _frozen(F))
-        object.__setattr__(self, "torque_max_Nm", _frozen(tau))
+        object.__setattr__(self, "thrust_max_N", frozen_array(F))
+        object.__setattr__(self, "torque_max_Nm", frozen_array(tau))
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,7 +198,7 @@ class KeepOutZone:
                 f"keep_out.semi_axes_m = {self.semi_axes_m!r} is invalid: give one radius or 3 "
                 "semi-axes, each finite and > 0 [m]"
             )
-        object.__setattr__(self, "semi_axes_m", _frozen(arr))
+        object.__setattr__(self, "semi_axes_m", frozen_array(arr))
         object.__setattr__(self, "frame", KeepOutFrame.parse(self.frame))
         mf = float(self.margin_fraction)
         if not math.isfinite(mf) or not 0.0 <= mf <= 0.5:
