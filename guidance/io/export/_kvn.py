@@ -55,6 +55,30 @@ def comment_lines(comments: Iterable[str]) -> list[str]:
     return out
 
 
+def header_lines(
+    version_key: str,
+    version: str,
+    comments: Iterable[str],
+    *,
+    creation: str | None,
+    originator: str,
+    message_id: str | None,
+) -> list[str]:
+    """The header of a KVN message (OEM CCSDS 502.0-B-3 §5.2.2, AEM CCSDS 504.0-B-2 §4.2.2).
+
+    ``KEY_VERS = version`` (``version_key`` is ``CCSDS_OEM_VERS`` or ``CCSDS_AEM_VERS``),
+    the ``COMMENT`` lines, ``CREATION_DATE`` (``creation``, UTC; now if ``None``),
+    ``ORIGINATOR`` and, if given, ``MESSAGE_ID``. Values are checked by :func:`kvn_value`.
+    """
+    lines = [kvn_line(version_key, version)]
+    lines += comment_lines(comments)
+    lines += [kvn_line("CREATION_DATE", creation_date(creation)),
+              kvn_line("ORIGINATOR", kvn_value(originator, "originator"))]  # fmt: skip
+    if message_id is not None:
+        lines.append(kvn_line("MESSAGE_ID", kvn_value(message_id, "message_id")))
+    return lines
+
+
 @dataclass
 class KvnSegment:
     """One ``META_START``/``META_STOP`` block and the data lines that follow it."""

@@ -40,7 +40,7 @@ from dynamics.errors import ModelParameterError
 from guidance.io.atomic import atomic_open
 from guidance.io.export._kvn import (
     comment_lines,
-    creation_date,
+    header_lines,
     kvn_line,
     kvn_value,
     parse_data,
@@ -128,12 +128,10 @@ def write_aem(
     oid = kvn_value(object_id if object_id is not None else name, "object_id")
     stamps = [offset_utc(epoch, t) for t in inertial.t]
     q = inertial.q_wxyz
-    lines = [kvn_line("CCSDS_AEM_VERS", AEM_VERSION)]
-    lines += comment_lines([*source_comments(ref), *comments])
-    lines += [kvn_line("CREATION_DATE", creation_date(creation)),
-              kvn_line("ORIGINATOR", kvn_value(originator, "originator"))]
-    if message_id is not None:
-        lines.append(kvn_line("MESSAGE_ID", kvn_value(message_id, "message_id")))
+    lines = header_lines(
+        "CCSDS_AEM_VERS", AEM_VERSION, [*source_comments(ref), *comments],
+        creation=creation, originator=originator, message_id=message_id,
+    )
     lines += ["", "META_START"]
     lines += comment_lines(_convention_comments(ref_frame_a, frame_b))
     lines += [

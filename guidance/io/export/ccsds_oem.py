@@ -37,8 +37,7 @@ from numpy.typing import NDArray
 from dynamics.errors import ModelParameterError
 from guidance.io.atomic import atomic_open
 from guidance.io.export._kvn import (
-    comment_lines,
-    creation_date,
+    header_lines,
     kvn_line,
     kvn_value,
     parse_data,
@@ -119,12 +118,10 @@ def write_oem(
     stamps = [offset_utc(epoch, t) for t in inertial.t]
     pos_km = inertial.b / 1000.0
     vel_km_s = inertial.velocity / 1000.0
-    lines = [kvn_line("CCSDS_OEM_VERS", OEM_VERSION)]
-    lines += comment_lines([*source_comments(ref), *comments])
-    lines += [kvn_line("CREATION_DATE", creation_date(creation)),
-              kvn_line("ORIGINATOR", kvn_value(originator, "originator"))]
-    if message_id is not None:
-        lines.append(kvn_line("MESSAGE_ID", kvn_value(message_id, "message_id")))
+    lines = header_lines(
+        "CCSDS_OEM_VERS", OEM_VERSION, [*source_comments(ref), *comments],
+        creation=creation, originator=originator, message_id=message_id,
+    )
     lines += [
         "",
         "META_START",
