@@ -30,7 +30,6 @@ kills its worker is identified and recorded as failed while the others complete.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import math
 import multiprocessing
 import os
 import pickle
@@ -515,10 +514,3 @@ def _import_distributed() -> Any:
             " (the local process pool works without it)"
         ) from exc
     return distributed
-
-
-def eta_seconds(done: int, remaining: int, elapsed_s: float) -> float:
-    """Remaining time at the mean rate so far (``inf`` before the first completion)."""
-    if done <= 0:
-        return math.inf
-    return remaining * elapsed_s / done

@@ -54,8 +54,3 @@ def format_utc(seconds: Fraction, digits: int = TIME_DIGITS) -> str:
 def offset_utc(epoch_utc: str, t_s: float, digits: int = TIME_DIGITS) -> str:
     """The time ``t_s`` [s] after ``epoch_utc``, formatted by :func:`format_utc`."""
     return format_utc(parse_utc(epoch_utc, "epoch_utc") + Fraction(float(t_s)), digits)
-
-
-def seconds_between(start_utc: str, stop_utc: str) -> float:
-    """``stop - start`` [s] of two UTC time strings (exact, then rounded to float)."""
-    return float(parse_utc(stop_utc) - parse_utc(start_utc))
