@@ -1,0 +1,281 @@
+"""VSCMG slew (:class:`VscmgSlew`): a hub with ``n`` VSCMG units (a 4-unit pyramid in the
+tests), rest to rest.
+
+State ``[q, Om, alpha (n), alpha' (n), Omega (n)]`` (``Omega = gamma'`` rotor speeds
+[rad/s]), motor torques ``[tau_gimbal (n), tau_rotor (n)]`` [N m] bounded; gimbal-rate and
+rotor-speed bounds, and a singularity measure ``m(alpha) = det(C C^T)``,
+``C = [t_1 .. t_n]``, ``t_i = g_i x beta_i(alpha_i)`` (the unit output-torque directions of
+the gimbals; ``m = 0`` at a CMG singularity) kept above a floor (constraint) and/or rewarded
+(cost ``w int 1 / (m + eps) dt``). The NLP uses the compact dynamics of
+:mod:`ocp.problems.slew.vscmg_model`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from dynamics.hints import Arr, frozen_array
+from dynamics.integrators import RKMethod, explicit_rk_step
+from dynamics.validation import as_vector, check_unit_quaternion
+from dynamics.vscmg import VscmgSpacecraft
+from ocp.errors import OcpDefinitionError
+from ocp.initial_guess import InitialGuess
+from ocp.problem import OptimalControlProblem
+from ocp.problems._common import Discretisation, Horizon
+from ocp.problems.guesses import slerp, smoothstep
+from ocp.problems.slew.common import (
+    SlewObjective,
+    SlewProblem,
+    SlewVerification,
+    attitude_error,
+    per_axis_bound,
+)
+from ocp.problems.slew.vscmg_model import (
+    check_compact,
+    vscmg_servo_model,
+    vscmg_servo_model_full,
+    vscmg_singularity_measure,
+    xdot_only,
+)
+from ocp.result import OcpResult
+from ocp.solvers import SolverConfig
+
+__all__ = ["VscmgSlew", "VscmgSlewSpec"]
+
+
+@dataclass(frozen=True, eq=False)
+class VscmgSlewSpec:
+    """A rest-to-rest VSCMG slew (module docstring); attitudes hub body -> inertial.
+
+    Attributes:
+        spacecraft: the hub and its units (VSCMG mode, quaternion attitude, no offsets,
+            diagonal gimbal inertias).
+        q0_wxyz, qf_wxyz: initial / final hub attitude.
+        rotor_speed0_rad_s: initial rotor speeds (one number or n) [rad/s].
+        gimbal_rate_max_rad_s: ``|alpha'_i| <=`` this [rad/s].
+        rotor_speed_bounds_rad_s: ``(min, max)`` of every rotor speed [rad/s].
+        gimbal_torque_max_Nm, rotor_torque_max_Nm: motor torque bounds [N m].
+        horizon: fixed or free.
+        gimbal0_rad: initial gimbal angles (one number or n) [rad].
+        gimbal_accel_max_rad_s2: servo limit on ``|alpha''|`` [rad/s^2].
+        rotor_accel_max_rad_s2: servo limit on ``|Omega'|`` [rad/s^2].
+        singularity_floor: lower bound on ``m(alpha)`` at the nodes, or ``None``.
+        singularity_weight: weight ``w`` of ``int 1 / (m + 0.01) dt`` (0: none).
+        objective: time / energy weights; the energy is the normalised effort of the
+            motor torques and the servo accelerations,
+            ``int [sum (tau / tau_max)^2 + sum (u / u_max)^2] dt`` [s].
+        discretisation: N, method.
+    """
+
+    spacecraft: VscmgSpacecraft
+    q0_wxyz: Any
+    qf_wxyz: Any
+    rotor_speed0_rad_s: Any
+    gimbal_rate_max_rad_s: float
+    rotor_speed_bounds_rad_s: tuple[float, float]
+    gimbal_torque_max_Nm: float
+    rotor_torque_max_Nm: float
+    horizon: Horizon
+    gimbal0_rad: Any = 0.0
+    gimbal_accel_max_rad_s2: float = 10.0
+    rotor_accel_max_rad_s2: float = 100.0
+    singularity_floor: float | None = None
+    singularity_weight: float = 0.0
+    objective: SlewObjective = field(default_factory=SlewObjective.minimum_energy)
+    discretisation: Discretisation = field(default_factory=lambda: Discretisation(N=30))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.spacecraft, VscmgSpacecraft):
+            raise OcpDefinitionError("VscmgSlewSpec.spacecraft must be a VscmgSpacecraft")
+        check_compact(self.spacecraft)
+        n = self.spacecraft.n
+        w0 = np.broadcast_to(np.asarray(self.rotor_speed0_rad_s, dtype=float), (n,))
+        a0 = np.broadcast_to(np.asarray(self.gimbal0_rad, dtype=float), (n,))
+        checked = {
+            "q0_wxyz": check_unit_quaternion(self.q0_wxyz, "VscmgSlewSpec.q0_wxyz"),
+            "qf_wxyz": check_unit_quaternion(self.qf_wxyz, "VscmgSlewSpec.qf_wxyz"),
+            "rotor_speed0_rad_s": as_vector(w0, n, "VscmgSlewSpec.rotor_speed0_rad_s"),
+            "gimbal0_rad": as_vector(a0, n, "VscmgSlewSpec.gimbal0_rad"),
+        }
+        for name, value in checked.items():
+            object.__setattr__(self, name, frozen_array(value))
+        for name, unit in (("gimbal_rate_max_rad_s", "rad/s"), ("gimbal_torque_max_Nm", "N m"),
+                           ("rotor_torque_max_Nm", "N m"), ("gimbal_accel_max_rad_s2", "rad/s^2"),
+                           ("rotor_accel_max_rad_s2", "rad/s^2")):  # fmt: skip
+            val = per_axis_bound(getattr(self, name), f"VscmgSlewSpec.{name}", unit, 1)[0]
+            object.__setattr__(self, name, float(val))
+        lo, hi = (float(v) for v in self.rotor_speed_bounds_rad_s)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise OcpDefinitionError(
+                f"VscmgSlewSpec.rotor_speed_bounds_rad_s = {self.rotor_speed_bounds_rad_s!r} "
+                "is invalid: need finite min < max [rad/s]"
+            )
+        if np.any(w0 < lo) or np.any(w0 > hi):
+            raise OcpDefinitionError(
+                f"VscmgSlewSpec.rotor_speed0_rad_s = {w0.tolist()} is outside "
+                f"rotor_speed_bounds_rad_s = ({lo:g}, {hi:g})"
+            )
+        object.__setattr__(self, "rotor_speed_bounds_rad_s", (lo, hi))
+        if self.singularity_floor is not None:
+            f = float(self.singularity_floor)
+            if not math.isfinite(f) or f < 0.0:
+                raise OcpDefinitionError(
+                    f"VscmgSlewSpec.singularity_floor = {self.singularity_floor!r} must be >= 0"
+                )
+            object.__setattr__(self, "singularity_floor", f)
+        sw = float(self.singularity_weight)
+        if not math.isfinite(sw) or sw < 0.0:
+            raise OcpDefinitionError(
+                f"VscmgSlewSpec.singularity_weight = {self.singularity_weight!r} must be >= 0"
+            )
+        object.__setattr__(self, "singularity_weight", sw)
+        if not isinstance(self.horizon, Horizon):
+            raise OcpDefinitionError("VscmgSlewSpec.horizon must be a Horizon")
+        self.objective.check_horizon(self.horizon, "VscmgSlewSpec")
+
+
+
+class VscmgSlew(SlewProblem):
+    """VSCMG slew: NLP built once (``x0`` and ``qf`` are parameters that :meth:`solve` may
+    override by name), solve, verify.
+
+    The NLP's controls are the servo accelerations ``[alpha'', Omega']``
+    (:func:`vscmg_servo_model`); the motor torques are path constraints
+    ``motor_torques`` (``|tau| <= tau_max`` at each interval's start) and
+    ``motor_torques_end`` (at its end, state predicted by one RK4 step), since the torque
+    depends on the state. Gimbal rates and rotor speeds are state
+    bounds; with piecewise-constant accelerations they are piecewise linear, so the node
+    bounds hold between the nodes too.
+    """
+
+    def __init__(self, spec: VscmgSlewSpec, solver: SolverConfig | None = None) -> None:
+        if not isinstance(spec, VscmgSlewSpec):
+            raise OcpDefinitionError(f"VscmgSlew needs a VscmgSlewSpec, got {type(spec)}")
+        self.spec = spec
+        sc = spec.spacecraft
+        n = sc.n
+        self.n = n
+        self.model = vscmg_servo_model(sc)
+        self.ode = xdot_only(self.model)
+        self.measure = vscmg_singularity_measure(sc)
+        self.T_guess = self._horizon_guess()
+        controls = tuple(f"alpha_ddot{i}" for i in range(n)) + tuple(
+            f"Omega_dot{i}" for i in range(n))  # fmt: skip
+        prob = OptimalControlProblem(self.ode, control_names=controls, name="vscmg_slew")
+        x0 = prob.parameter("x0", sc.nx, default=self.initial_state())
+        qf = prob.parameter("qf", 4, default=spec.qf_wxyz)
+        prob.set_initial_state(x0)
+        prob.set_ode_parameter(np.zeros(sc.np))
+        spec.horizon.apply(prob, self.T_guess)
+        lo, hi = spec.rotor_speed_bounds_rad_s
+        gr = spec.gimbal_rate_max_rad_s
+        lb = np.concatenate([np.full(7 + n, -np.inf), np.full(n, -gr), np.full(n, lo)])
+        ub = np.concatenate([np.full(7 + n, np.inf), np.full(n, gr), np.full(n, hi)])
+        prob.set_state_bounds(lb, ub)
+        amax = np.concatenate([np.full(n, spec.gimbal_accel_max_rad_s2),
+                               np.full(n, spec.rotor_accel_max_rad_s2)])  # fmt: skip
+        prob.set_control_bounds(-amax, amax)
+        self.torque_max = np.concatenate([np.full(n, spec.gimbal_torque_max_Nm),
+                                          np.full(n, spec.rotor_torque_max_Nm)])  # fmt: skip
+        tau = self.model(prob.x, prob.u, ca.DM.zeros(sc.np))[1]
+        prob.add_path_constraint("motor_torques", tau / ca.DM(self.torque_max), -1.0, 1.0)
+        # the torque depends on the state, which moves inside an interval: bound it at the
+        # interval's end too (state predicted by one RK4 step over h = T / N)
+        p0 = ca.DM.zeros(sc.np)
+        x_end = explicit_rk_step(lambda y: self.ode(y, prob.u, p0), prob.x,
+                                 prob.T / spec.discretisation.N, RKMethod.RK4.tableau)
+        tau_end = self.model(x_end, prob.u, ca.DM.zeros(sc.np))[1]
+        prob.add_path_constraint("motor_torques_end", tau_end / ca.DM(self.torque_max),
+                                 -1.0, 1.0)  # fmt: skip
+        prob.add_terminal_constraint("attitude", attitude_error(qf, prob.x[0:4]), 0.0, 0.0,
+                                     scale=1e-2)  # fmt: skip
+        prob.add_terminal_constraint("hub_rest", prob.x[4:7], 0.0, 0.0, scale=1e-2)
+        prob.add_terminal_constraint("gimbals_rest", prob.x[7 + n : 7 + 2 * n], 0.0, 0.0,
+                                     scale=1e-2)  # fmt: skip
+        m = self.measure(prob.x[7 : 7 + n])
+        if spec.singularity_floor is not None:
+            prob.add_path_constraint("singularity", m, lb=spec.singularity_floor)
+        obj = spec.objective
+        if obj.time_weight > 0.0:
+            prob.add_minimum_time("time", weight=obj.time_weight)
+        if obj.energy_weight > 0.0:
+            effort = ca.sumsqr(tau / ca.DM(self.torque_max)) + ca.sumsqr(prob.u / ca.DM(amax))
+            prob.add_lagrange_term("energy", effort, weight=obj.energy_weight)
+        if spec.singularity_weight > 0.0:
+            prob.add_lagrange_term("singularity_penalty", 1.0 / (m + 0.01),
+                                   weight=spec.singularity_weight)  # fmt: skip
+        w_rot = max(abs(lo), abs(hi))
+        xs = np.concatenate([np.ones(4), np.full(3, 0.05), np.ones(n), np.full(n, gr),
+                             np.full(n, w_rot)])  # fmt: skip
+        prob.set_scaling(states=xs, controls=amax / 10.0, time=self.T_guess, cost=self.T_guess)
+        self._transcribe(prob, spec.discretisation, solver)
+
+    def initial_state(self) -> Arr:
+        """``[q0, 0, alpha0, 0, Omega0]``."""
+        s = self.spec
+        return np.concatenate([s.q0_wxyz, np.zeros(3), s.gimbal0_rad, np.zeros(self.n),
+                               s.rotor_speed0_rad_s])  # fmt: skip
+
+    def _horizon_guess(self) -> float:
+        hz = self.spec.horizon
+        given = self._horizon_guess_of(hz)
+        if given is not None:
+            return given
+        return 0.5 * (float(hz.lower_s) + float(hz.upper_s))  # type: ignore[arg-type]
+
+    def guess(self) -> InitialGuess:
+        """Hub attitude SLERP (smoothstep), gimbals and rotor speeds held."""
+        s = self.spec
+        T = self.T_guess
+        t = np.linspace(0.0, T, 101)
+        Q = slerp(s.q0_wxyz, s.qf_wxyz, smoothstep(t / T))
+        X = np.repeat(self.initial_state()[:, None], t.size, axis=1)
+        X[0:4] = Q.T
+        return InitialGuess(t, X)
+
+    def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
+        """Re-simulate with CVODES through the FULL Euler-Poincare model.
+
+        The accelerations are held per interval; the motor torques follow from
+        :func:`vscmg_servo_model_full` (the generic model, not the NLP's compact one).
+        ``torque_margin`` is ``min(tau_max - |tau|)`` on the refined grid [N m];
+        ``extra``: ``gimbal_rate_margin`` [rad/s], ``rotor_speed_margin`` [rad/s],
+        ``singularity_min`` (min of ``m`` on the refined grid), ``momentum_drift``
+        (max ``|R Pi - R0 Pi0|`` [N m s]: zero without external moment, thesis eq. 66),
+        ``hub_rate_error`` [rad/s], ``gimbal_rate_error`` [rad/s] at ``T``.
+        """
+        s, n = self.spec, self.n
+        sc = s.spacecraft
+        p = np.zeros(sc.np)
+        full = vscmg_servo_model_full(sc)
+        sim = self.resimulate(xdot_only(full), result, per_interval, p)
+        X, Uf = sim.X, sim.U
+        lo, hi = s.rotor_speed_bounds_rad_s
+        ald, Og = X[7 + n : 7 + 2 * n], X[7 + 2 * n :]
+        ms = np.array([float(self.measure(X[7 : 7 + n, k])) for k in range(X.shape[1])])
+        mom = sc.momenta
+        H = np.array([np.asarray(mom(X[:, k], p)[1], dtype=float).reshape(3)
+                      for k in range(X.shape[1])])  # fmt: skip
+        taus = np.array([np.asarray(full(X[:, k], Uf[:, min(k, Uf.shape[1] - 1)], p)[1],
+                                    dtype=float).reshape(-1) for k in range(X.shape[1])])
+        extra = {
+            "gimbal_rate_margin": float(s.gimbal_rate_max_rad_s - np.max(np.abs(ald))),
+            "rotor_speed_margin": float(min(np.min(Og - lo), np.min(hi - Og))),
+            "singularity_min": float(np.min(ms)),
+            "momentum_drift": float(np.max(np.linalg.norm(H - H[0], axis=1))),
+            "hub_rate_error": float(np.linalg.norm(X[4:7, -1])),
+            "gimbal_rate_error": float(np.max(np.abs(ald[:, -1]))),
+        }
+        return SlewVerification(
+            t=sim.t, X=X,
+            attitude_error_rad=sim.attitude_error_rad(),
+            rate_error_rad_s=float(np.linalg.norm(X[4:7, -1])),
+            torque_margin=float(np.min(self.torque_max[None, :] - np.abs(taus))),
+            node_deviation=sim.node_deviation,
+            extra=extra,
+        )  # fmt: skip
