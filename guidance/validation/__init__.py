@@ -7,7 +7,9 @@ convention table, and a PNG of the differences per case. Cases needing Basilisk 
 
 Modules: ``registry`` (case/result types, ``register``), ``conventions`` (Basilisk <->
 project state mapping), ``basilisk_sim`` (Basilisk builders), ``cases_basilisk``,
-``cases_analytic``, ``report``, ``runner``.
+``cases_actuators`` (reaction wheels and VSCMGs: ``cases_wheels``, ``cases_vscmg``, on
+``actuator_mapping``, ``actuator_basilisk``, ``actuator_setup``), ``cases_analytic``,
+``report``, ``runner``.
 """
 
 from guidance.validation.conventions import CONVERSIONS, basilisk_to_ours, ours_to_basilisk

@@ -26,7 +26,6 @@ from guidance.validation.basilisk_sim import BasiliskRun, module_available
 from guidance.validation.cases_actuators import (
     ACTUATOR_UNIT,
     TorqueSchedule,
-    _rw_setup,
     case_actuator_conventions,
     case_reaction_wheels,
     case_vscmg_torque_free,
@@ -35,6 +34,7 @@ from guidance.validation.cases_actuators import (
     reaction_wheel_mapping,
     vscmg_mapping,
 )
+from guidance.validation.cases_wheels import rw_setup
 from guidance.validation.conventions import CONVERSIONS
 from guidance.validation.registry import CaseResult, Comparison, Status, get_case
 from guidance.validation.setups import TUMBLE_INERTIA
@@ -227,7 +227,7 @@ def test_commands_are_held_over_the_following_step() -> None:
     """Zero-order hold without delay: a torque switched at t = 1 s acts on [1, 2] s in
     Basilisk exactly as in the project's segment-wise run (a one-step shift would change the
     wheel speed by u h / Js = 0.5 rad/s)."""
-    base = _rw_setup()
+    base = rw_setup()
     setup = replace(
         base,
         schedule=TorqueSchedule(
