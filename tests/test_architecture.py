@@ -54,6 +54,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["problems"],
     ],
     "ocp.problems": [["_common"], ["guesses"], ["transfer", "slew", "docking"]],
+    "ocp.problems.slew": [["common"], ["rigid", "vscmg_model"], ["vscmg"]],
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
@@ -70,6 +71,11 @@ TIERS: dict[str, list[list[str]]] = {
         ["sim"],
         ["scenario"],
         ["apps"],
+    ],
+    "guidance.reference": [
+        ["metadata", "target_orbit", "protocol"],
+        ["trajectory"],
+        ["analytic", "adapter"],
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering"],

@@ -1,7 +1,10 @@
 """Reference trajectories: what the chaser follows.
 
 - :mod:`.trajectory`: :class:`Reference` (``g_r(t) in SE(3)``, ``xi_r``, feed-forward, C1
-  interpolation on SO(3) x R^3), the target orbit and inertial <-> target-LVLH conversion;
+  interpolation on SO(3) x R^3) and inertial <-> target-LVLH conversion;
+- :mod:`.target_orbit`: :class:`TargetOrbit`, the target's Keplerian orbit (its LVLH frame
+  at any time);
+- :mod:`.metadata`: :class:`ReferenceMetadata` (names, UTC epoch) written to every export;
 - :mod:`.protocol`: what a tracker needs from a reference (typing protocols);
 - :mod:`.analytic`: closed-form references with exact twists;
 - :mod:`.adapter`: a :class:`Reference` as a tracker's reference source.
@@ -16,19 +19,18 @@ from guidance.reference.adapter import (
 from guidance.reference.analytic import (
     AnalyticReference,
 )
+from guidance.reference.metadata import ReferenceMetadata, normalize_epoch_utc
 from guidance.reference.protocol import (
     ReferenceSource,
     SymbolicReferenceSource,
     validate_sample,
 )
+from guidance.reference.target_orbit import TargetOrbit
 from guidance.reference.trajectory import (
     Consistency,
     Reference,
     ReferenceFrame,
-    ReferenceMetadata,
     ReferenceSample,
-    TargetOrbit,
-    normalize_epoch_utc,
 )
 
 __all__ = [

@@ -41,10 +41,7 @@ the tests check them against those modules.
 
 from __future__ import annotations
 
-import datetime
 import enum
-import math
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,20 +58,19 @@ from dynamics.batched import (
     rot_to_quat,
 )
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
-from dynamics.gravity import EARTH
 from dynamics.hints import Arr
-from dynamics.orbits import OrbitElements, elements_to_cartesian, kepler_propagate
 from dynamics.validation import UNIT_TOL, check_positive
+from guidance.reference.metadata import ReferenceMetadata
+from guidance.reference.target_orbit import TargetOrbit
 
 __all__ = [
     "Consistency",
     "Reference",
     "ReferenceFrame",
-    "ReferenceMetadata",
     "ReferenceSample",
+    # the types of Reference.metadata and Reference.target_orbit, re-exported
+    "ReferenceMetadata",
     "TargetOrbit",
-    "normalize_epoch_utc",
 ]
 
 
@@ -89,123 +85,6 @@ class ReferenceFrame(enum.Enum):
     """Earth-centred inertial (the frame of :mod:`dynamics.orbits`)."""
     TARGET_LVLH = "target_lvlh"
     """Target's LVLH frame: x radial outward, y along-track, z orbit normal (equations.md §0)."""
-
-
-# ---------------------------------------------------------------------------------------
-# Metadata.
-# ---------------------------------------------------------------------------------------
-
-_EPOCH_RE = re.compile(
-    r"^(\d{4})-(\d{2})-(\d{2})T(\d{2}):(\d{2}):(\d{2})(\.\d+)?(Z|[+-]\d{2}:\d{2})?$"
-)
-
-
-def normalize_epoch_utc(epoch: str) -> str:
-    """Validate an ISO-8601 UTC time ``YYYY-MM-DDThh:mm:ss[.f...][Z|+00:00]``.
-
-    Returns it with a trailing ``Z`` (no offset: read as UTC). Offsets other than
-    ``+00:00`` are refused (convert to UTC first). Raises ``ModelParameterError``.
-    """
-    m = _EPOCH_RE.match(epoch.strip()) if isinstance(epoch, str) else None
-    if m is None:
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} is not an ISO-8601 UTC time; expected "
-            "'YYYY-MM-DDThh:mm:ss[.fff]Z', e.g. '2025-03-01T12:00:00Z'"
-        )
-    if m.group(8) not in (None, "Z", "+00:00", "-00:00"):
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} has the UTC offset {m.group(8)}; give the time in UTC "
-            "(ending in 'Z')"
-        )
-    body = epoch.strip()[: m.end(7) if m.group(7) else m.end(6)]
-    try:
-        datetime.datetime.fromisoformat(body[:19])
-    except ValueError as exc:
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} is not a valid calendar date and time "
-            "(leap seconds, :60, are not supported)"
-        ) from exc
-    return body + "Z"
-
-
-@dataclass(frozen=True)
-class ReferenceMetadata:
-    """Descriptive data carried with a :class:`Reference` and written to every export."""
-
-    scenario: str = ""
-    """Name of the scenario that produced the reference."""
-    epoch_utc: str | None = None
-    """UTC time of ``t = 0`` (ISO-8601, e.g. ``'2025-03-01T12:00:00Z'``); required by the
-    CCSDS exports, optional otherwise. Normalised to end with ``Z``."""
-    chaser: str = "chaser"
-    """Name of the chaser (the body whose reference this is; OBJECT_NAME in CCSDS)."""
-    target: str = "target"
-    """Name of the target (whose LVLH frame a ``TARGET_LVLH`` reference uses)."""
-
-    def __post_init__(self) -> None:
-        for name in ("scenario", "chaser", "target"):
-            if not isinstance(getattr(self, name), str):
-                raise ModelParameterError(
-                    f"ReferenceMetadata.{name} = {getattr(self, name)!r} must be a string"
-                )
-        if self.epoch_utc is not None:
-            object.__setattr__(self, "epoch_utc", normalize_epoch_utc(self.epoch_utc))
-
-
-@dataclass(frozen=True)
-class TargetOrbit:
-    """Keplerian orbit of the target, enough to place its LVLH frame at any time.
-
-    The elements hold at time ``t_elements_s`` on the reference's time axis (seconds after
-    :attr:`ReferenceMetadata.epoch_utc`); other times follow by
-    :func:`dynamics.orbits.kepler_propagate` (unperturbed two-body motion).
-    """
-
-    elements: OrbitElements
-    """Target's classical elements at ``t = t_elements_s`` (Earth-centred inertial)."""
-    t_elements_s: float = 0.0
-    """Reference time [s] at which ``elements`` hold (the epoch offset)."""
-    mu: float = EARTH.mu
-    """Gravitational parameter of the central body [m^3/s^2]."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.elements, OrbitElements):
-            raise ModelParameterError(
-                f"TargetOrbit.elements must be a dynamics.orbits.OrbitElements, got "
-                f"{type(self.elements).__name__}"
-            )
-        t0 = float(self.t_elements_s)
-        if not math.isfinite(t0):
-            raise ModelParameterError(f"TargetOrbit.t_elements_s = {t0!r} s must be finite")
-        object.__setattr__(self, "t_elements_s", t0)
-        object.__setattr__(self, "mu", check_positive(self.mu, "TargetOrbit.mu", "m^3/s^2"))
-
-    def kinematics(self, t: ArrayLike) -> tuple[Arr, Arr, Arr, Arr, Arr, Arr]:
-        """Target and LVLH-frame kinematics at reference times ``t`` [s] (1-D, N values).
-
-        Returns ``(r, v, a, C, w, w_dot)``: inertial position [m], velocity [m/s] and
-        Keplerian acceleration ``-mu r / |r|^3`` [m/s^2] (each ``(N, 3)``); the LVLH ->
-        inertial rotation ``C`` ``(N, 3, 3)`` (:func:`dynamics.frames.lvlh_rotation`); the
-        frame's angular velocity ``w = [0, 0, |h| / r^2]`` [rad/s] and its derivative
-        ``w_dot = [0, 0, -2 |h| (r . v) / r^4]`` [rad/s^2], LVLH components.
-        """
-        ts = np.atleast_1d(np.asarray(t, dtype=float))
-        n = ts.size
-        r = np.empty((n, 3))
-        v = np.empty((n, 3))
-        C = np.empty((n, 3, 3))
-        w = np.empty((n, 3))
-        for k, tk in enumerate(ts):
-            el = kepler_propagate(self.elements, float(tk) - self.t_elements_s, self.mu)
-            r[k], v[k] = elements_to_cartesian(el, self.mu)
-            C[k] = lvlh_rotation(r[k], v[k])
-            w[k] = lvlh_angular_velocity(r[k], v[k])
-        rn = np.linalg.norm(r, axis=1)
-        a = -self.mu * r / rn[:, None] ** 3
-        hn = np.linalg.norm(np.cross(r, v), axis=1)
-        w_dot = np.zeros((n, 3))
-        w_dot[:, 2] = -2.0 * hn * np.einsum("ij,ij->i", r, v) / rn**4
-        return r, v, a, C, w, w_dot
 
 
 # ---------------------------------------------------------------------------------------

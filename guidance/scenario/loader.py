@@ -606,7 +606,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
     solver, solver_name = _solver(table, source)
     epoch = head["epoch_utc"]
     if epoch is not None:
-        from guidance.reference.trajectory import normalize_epoch_utc
+        from guidance.reference.metadata import normalize_epoch_utc
 
         with _at(source, "[scenario] epoch_utc"):
             epoch = normalize_epoch_utc(epoch)

@@ -21,13 +21,9 @@ from dynamics.orbits import OrbitElements, elements_to_cartesian
 from dynamics.relative_nonlinear import relative_acceleration
 from dynamics.se3 import exp_se3
 from dynamics.so3 import exp_so3
-from guidance.reference.trajectory import (
-    Reference,
-    ReferenceFrame,
-    ReferenceMetadata,
-    TargetOrbit,
-    normalize_epoch_utc,
-)
+from guidance.reference.metadata import ReferenceMetadata, normalize_epoch_utc
+from guidance.reference.target_orbit import TargetOrbit
+from guidance.reference.trajectory import Reference, ReferenceFrame
 
 MU = 3.986004418e14
 J_BODY = np.diag([10.0, 15.0, 22.0])  # kg m^2
