@@ -405,14 +405,9 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     pc = _port(raw, sec.PORT_CHASER, source)
     pt = _port(raw, sec.PORT_TARGET, source)
     a = _read(raw, sec.DOCKING_ACTUATORS, source)
-    for lim, kind in (("thrust_max_N", "thrust_limit"), ("torque_max_Nm", "torque_limit")):
-        if a[kind] == "norm" and a[lim].size != 1:
-            raise ScenarioError(
-                f"{_loc(source, f'[actuators] {lim}')}: a 'norm' {kind} takes one number, got "
-                f"{a[lim].size}"
-            )
-    act = ActuatorLimits(a["thrust_max_N"], a["torque_max_Nm"], a["thrust_limit"],
-                         a["torque_limit"])  # fmt: skip
+    with _at(source, "[actuators]"):
+        act = ActuatorLimits(a["thrust_max_N"], a["torque_max_Nm"], a["thrust_limit"],
+                             a["torque_limit"])  # fmt: skip
     keep_out, ko_key = None, "[keep_out]"
     if "keep_out" in raw:
         k = _read(raw, sec.KEEP_OUT, source)

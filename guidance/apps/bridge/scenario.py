@@ -20,7 +20,6 @@ of ``scenarios/basilisk_bridge.toml``; :meth:`BridgeScenario.run` flies it and r
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -46,6 +45,7 @@ from guidance.control.se3_tracker import SE3Tracker, SE3TrackerGains, Translatio
 from guidance.reference.adapter import ReferenceAdapter
 from guidance.reference.analytic import AnalyticReference
 from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.scenario.loader import read_toml
 from guidance.validation.basilisk_sim import BasiliskGravity, BasiliskRun
 
 __all__ = ["ApproachSlew", "BridgeResult", "BridgeScenario", "leo_orbit"]
@@ -202,18 +202,6 @@ class BridgeResult:
         ]
 
 
-def _toml_module() -> Any:
-    """``tomllib`` (Python >= 3.11) or its backport ``tomli``."""
-    for name in ("tomllib", "tomli"):
-        try:
-            return importlib.import_module(name)
-        except ModuleNotFoundError:
-            continue
-    raise ScenarioError(  # pragma: no cover - Python 3.10 without tomli
-        "reading a TOML scenario needs Python >= 3.11 (tomllib) or the tomli package"
-    )
-
-
 def _vec3(d: dict[str, Any], key: str, default: Any) -> tuple[float, float, float]:
     v = as_vector(d.get(key, default), 3, key)
     return (float(v[0]), float(v[1]), float(v[2]))
@@ -319,11 +307,7 @@ class BridgeScenario:
         ``ScenarioError`` naming them.
         """
         src = Path(path)
-        toml = _toml_module()
-        try:
-            data = toml.loads(src.read_text(encoding="utf-8"))
-        except (OSError, toml.TOMLDecodeError) as exc:
-            raise ScenarioError(f"{src}: cannot read the scenario: {exc}") from exc
+        data = read_toml(src)
         allowed = {
             "chaser": {"mass_kg", "inertia_kgm2"},
             "orbit": {"altitude_km", "inclination_deg", "raan_deg", "arg_latitude_deg"},
