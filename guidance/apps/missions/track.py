@@ -46,11 +46,9 @@ differ exactly where the feedback asked for more than the thrusters have.
 
 from __future__ import annotations
 
-import copy
 import sys
 import time
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -71,8 +69,9 @@ from guidance.plant import DockingPort, RelativeState, TruthPlant
 from guidance.reference.adapter import ReferenceAdapter
 from guidance.reference.protocol import ReferenceSample
 from guidance.reference.trajectory import Reference, TargetOrbit
-from guidance.scenario import Scenario, scenario_from_dict
+from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig
+from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
 
 __all__ = [
     "ReferenceTrackingController",
@@ -84,10 +83,19 @@ __all__ = [
 
 
 
-def _scaled(value: Any, factor: float) -> Any:
-    if isinstance(value, list):
-        return [float(v) * factor for v in value]
-    return float(value) * factor
+def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
+    """``limits`` with the thrust [N] and torque [N m] bounds multiplied by ``factor``
+    (validated again by :class:`~ocp.problems.ActuatorLimits`)."""
+
+    def scale(values: Arr, kind: LimitKind) -> Arr | float:
+        # a 'norm' limit is stored as 3 equal entries but given as one number
+        return float(values[0]) * factor if kind is LimitKind.NORM else values * factor
+
+    return replace(
+        limits,
+        thrust_max_N=scale(limits.thrust_max_N, LimitKind.parse(limits.thrust_limit)),
+        torque_max_Nm=scale(limits.torque_max_Nm, LimitKind.parse(limits.torque_limit)),
+    )
 
 
 def solve_docking_reference(
@@ -105,12 +113,14 @@ def solve_docking_reference(
 
     sc = scenario
     if limit_fraction != 1.0:
-        raw = copy.deepcopy(scenario.raw)
-        act = raw.get("actuators", {})
-        for key in ("thrust_max_N", "torque_max_Nm"):
-            if key in act:
-                act[key] = _scaled(act[key], limit_fraction)
-        sc = scenario_from_dict(raw, scenario.source)
+        spec = scenario.spec
+        if not isinstance(spec, DockingSpec):
+            raise ModelParameterError(
+                f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
+                f"got a {type(spec).__name__}"
+            )
+        limits = _scaled_limits(spec.actuators, limit_fraction)
+        sc = replace(scenario, spec=replace(spec, actuators=limits))
     t0 = time.perf_counter()
     problem = build_problem(sc)
     build = time.perf_counter() - t0
