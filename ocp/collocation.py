@@ -19,6 +19,7 @@ is ``2d``, Radau's ``2d - 1``.
 from __future__ import annotations
 
 from enum import Enum
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -128,7 +129,7 @@ class DirectCollocation(Transcription):
                 quad = quad + self.b[r - 1] * h * lagrange(
                     Xs[r], uk, ak, tk + self.tau[r - 1] * h, T, pik
                 )
-        x_end = sum(self.D[j] * Xs[j] for j in range(d + 1))
+        x_end: Any = sum(self.D[j] * Xs[j] for j in range(d + 1))
         scale = np.tile(prob.scaling().states, d)
         return IntervalPieces(x_end, ca.vertcat(*eqs), scale, quad)
 

@@ -116,7 +116,7 @@ def simulate(cfg: SimulateConfig) -> SimulateResult:
     xc0 = chaser.state_from(r_c, R=C, nu=C.T @ v_c, Om=om_lvlh)
     xt0 = target.state_from(r_t, R=C, nu=C.T @ v_t, Om=cfg.tumble_rate_rad_s * axis)
 
-    t_grid = np.arange(0.0, cfg.duration_s + 0.5 * cfg.step_s, cfg.step_s)
+    t_grid = np.arange(0.0, cfg.duration_s + 0.5 * cfg.step_s, cfg.step_s, dtype=np.float64)
     _, Xc = propagate(chaser.ode(), xc0, t_grid, u=np.zeros(6), abstol=1e-9, reltol=1e-12)
     _, Xt = propagate(target.ode(), xt0, t_grid, abstol=1e-9, reltol=1e-12)
 

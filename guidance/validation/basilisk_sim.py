@@ -192,6 +192,11 @@ class BasiliskRun:
         n = math.floor(self.duration_s * _NS / self.sample_ns + 1e-9)
         return n * self.sample_ns
 
+    @property
+    def sample_times(self) -> Arr:
+        """The recorded sample times [s], ``0, sample_s, ..., stop_ns`` (as the recorder)."""
+        return np.arange(0.0, self.stop_ns / _NS + 1e-9, self.sample_s, dtype=np.float64)
+
     def with_step(self, step_s: float) -> BasiliskRun:
         """The same run with another task step (e.g. doubled, for a step-halving estimate)."""
         return BasiliskRun(

@@ -223,7 +223,7 @@ def case_axisymmetric_nutation(quick: bool = False) -> CaseResult:
     q0 = quat_from_sigma_bn(np.array([0.3, -0.1, 0.2]))
     R0 = np.asarray(quat_to_rot(q0), dtype=float)
     T = 200.0 if quick else 600.0
-    t = np.arange(0.0, T + 0.5, 1.0)
+    t = np.arange(0.0, T + 0.5, 1.0, dtype=np.float64)
     model = RigidBody6DOF(
         RigidBodyParams(50.0, np.diag([I1, I1, I3])),
         gravity=GravityModel.NONE,
@@ -311,7 +311,7 @@ def case_conservation(quick: bool = False) -> CaseResult:
         disturbance=False,
     )
     q0 = quat_from_sigma_bn(np.array([0.1, 0.2, -0.3]))
-    t1 = np.arange(0.0, (200.0 if quick else 600.0) + 0.5, 1.0)
+    t1 = np.arange(0.0, (200.0 if quick else 600.0) + 0.5, 1.0, dtype=np.float64)
     X1 = propagate_adams(
         free.ode(), free.state_from(np.zeros(3), q_wxyz=q0, Om=(0.1, 0.3, -0.05)), t1
     )
@@ -326,7 +326,7 @@ def case_conservation(quick: bool = False) -> CaseResult:
     r0, v0 = elements_to_cartesian(LEO, EARTH.mu)
     R0 = np.asarray(quat_to_rot(q0), dtype=float)
     period = orbital_period(LEO.a, EARTH.mu)
-    t2 = np.arange(0.0, (0.25 if quick else 1.0) * period, 10.0)
+    t2 = np.arange(0.0, (0.25 if quick else 1.0) * period, 10.0, dtype=np.float64)
     X2 = propagate_adams(
         orbit.ode(), orbit.state_from(r0, q_wxyz=q0, nu=R0.T @ v0, Om=(0.001, -0.002, 0.0015)), t2
     )

@@ -338,7 +338,7 @@ def case_gravity_gradient(quick: bool = False) -> CaseResult:
     duration = 0.25 * period if quick else period
     run = BasiliskRun(duration_s=duration, step_s=0.1, sample_s=10.0)
     # Size of the effect under test: the same body without the GG torque (point mass).
-    traj_t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    traj_t = run.sample_times
     _, X_gg = _ours(craft, GravityModel.FULL_BODY, traj_t)
     _, X_pm = _ours(craft, GravityModel.POINT_MASS, traj_t)
     effects = {
@@ -392,7 +392,7 @@ def case_j2_orbit(quick: bool = False) -> CaseResult:
     )
     n_orbits = 0.5 if quick else 3.0
     run = BasiliskRun(duration_s=n_orbits * period, step_s=0.5, sample_s=10.0)
-    traj_t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    traj_t = run.sample_times
     _, X_j2 = _ours(craft, GravityModel.J2, traj_t)
     _, X_pm = _ours(craft, GravityModel.POINT_MASS, traj_t)
     effects = {

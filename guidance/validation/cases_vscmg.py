@@ -109,7 +109,7 @@ def _vscmg_effects(setup: ActuatorSetup, t: Arr) -> dict[str, Arr]:
 
 def _vscmg_case(name: str, title: str, setup: ActuatorSetup, quick: bool, note: str) -> CaseResult:
     run = BasiliskRun(duration_s=30.0 if quick else 120.0, step_s=0.0025, sample_s=1.0)
-    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    t = run.sample_times
     comps, _ = compare_with_basilisk(setup, run, _vscmg_tolerances(), _vscmg_effects(setup, t))
     hub, units = vscmg_mapping(setup.sc)
     u0 = units[0]

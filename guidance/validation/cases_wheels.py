@@ -50,7 +50,7 @@ def case_reaction_wheels(quick: bool = False) -> CaseResult:
     """Three orthogonal reaction wheels under a schedule of motor torques (120 s)."""
     setup = rw_setup()
     run = BasiliskRun(duration_s=40.0 if quick else 120.0, step_s=0.01, sample_s=1.0)
-    t = np.arange(0.0, run.stop_ns / 1e9 + 1e-9, run.sample_s)
+    t = run.sample_times
     X = setup.ours(t)
     Y = setup.ours(t, TorqueSchedule.constant(np.zeros(setup.sc.nu)))
     effects = attitude_rate_differences(setup.sc, X, Y)
