@@ -150,6 +150,26 @@ def _command_module(write: Callable[[float, int], None]) -> Any:
     return _ScheduleModule()
 
 
+def _wire(
+    sim: Any, spacecraft: Any, task_name: str, effector: Any, command_in: Any,
+    command_msg: Any, output_msg: Any, write: Callable[[float, int], None], sample_ns: int,
+    keep: list[Any],
+) -> Any:  # fmt: skip
+    """Attach ``effector`` to ``spacecraft`` and the task, fed by ``command_msg`` (written
+    by ``write`` each task step, :func:`_command_module`, added before the effector) and
+    with ``output_msg`` recorded every ``sample_ns``; returns the recorder. The Basilisk
+    objects are appended to ``keep`` (SWIG objects must outlive the simulation)."""
+    module = _command_module(write)
+    command_in.subscribeTo(command_msg)
+    spacecraft.addStateEffector(effector)
+    sim.AddModelToTask(task_name, module)
+    sim.AddModelToTask(task_name, effector)
+    recorder = output_msg.recorder(sample_ns)
+    sim.AddModelToTask(task_name, recorder)
+    keep += [effector, command_msg, module, write]
+    return recorder
+
+
 def _padded(values: Arr) -> list[float]:
     out = [0.0] * _MAX_EFF
     out[: values.size] = [float(a) for a in values]
@@ -204,14 +224,9 @@ class ReactionWheelAttachment:
             payload.motorTorque = _padded(self.schedule.at(t))
             msg.write(payload, t_ns)
 
-        module = _command_module(write)
-        eff.rwMotorCmdInMsg.subscribeTo(msg)
-        spacecraft.addStateEffector(eff)
-        sim.AddModelToTask(task_name, module)
-        sim.AddModelToTask(task_name, eff)
-        self._rec = eff.rwSpeedOutMsg.recorder(self.sample_ns)
-        sim.AddModelToTask(task_name, self._rec)
-        self._keep += [eff, msg, payload, module, write]
+        self._rec = _wire(sim, spacecraft, task_name, eff, eff.rwMotorCmdInMsg, msg,
+                          eff.rwSpeedOutMsg, write, self.sample_ns, self._keep)  # fmt: skip
+        self._keep.append(payload)
 
     def collect(self) -> dict[str, Arr]:
         """``{"wheel_speeds": (N, n)}`` [rad/s]."""
@@ -282,15 +297,10 @@ class VscmgAttachment:
             payload.wheelTorque = _padded(u[n:])
             msg.write(payload, t_ns)
 
-        module = _command_module(write)
-        eff.cmdsInMsg.subscribeTo(msg)
-        spacecraft.addStateEffector(eff)
-        sim.AddModelToTask(task_name, module)
-        sim.AddModelToTask(task_name, eff)
-        self._rec = eff.speedOutMsg.recorder(self.sample_ns)
-        sim.AddModelToTask(task_name, self._rec)
+        self._rec = _wire(sim, spacecraft, task_name, eff, eff.cmdsInMsg, msg, eff.speedOutMsg,
+                          write, self.sample_ns, self._keep)  # fmt: skip
+        self._keep.append(payload)
         self.effector = eff
-        self._keep += [eff, msg, payload, module, write]
 
     def collect(self) -> dict[str, Arr]:
         """``gimbal_angles`` [rad], ``gimbal_rates``, ``wheel_speeds`` [rad/s], ``(N, n)``."""
