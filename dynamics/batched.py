@@ -19,6 +19,8 @@ __all__ = [
     "exp_so3",
     "hat",
     "log_so3",
+    "mat_t_vec",
+    "mat_vec",
     "quat_conj",
     "quat_exp",
     "quat_log",
@@ -34,6 +36,16 @@ __all__ = [
 
 #: ``t^2`` [rad^2] below which the Taylor branches of the batched kernels are used.
 SERIES_T2 = 1e-4
+
+
+def mat_vec(M: Arr, v: Arr) -> Arr:
+    """``M v`` per sample: ``(..., 3, 3) x (..., 3) -> (..., 3)`` (e.g. body -> frame)."""
+    return np.einsum("...ij,...j->...i", M, v)
+
+
+def mat_t_vec(M: Arr, v: Arr) -> Arr:
+    """``M^T v`` per sample: ``(..., 3, 3) x (..., 3) -> (..., 3)`` (e.g. frame -> body)."""
+    return np.einsum("...ji,...j->...i", M, v)
 
 
 def hat(w: Arr) -> Arr:

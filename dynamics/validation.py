@@ -144,3 +144,56 @@ def check_rotation(value: Any, name: str = "R", tol: float = UNIT_TOL) -> NDArra
             "(e.g. via a quaternion) or check the row/column order"
         )
     return R
+
+
+def as_samples(
+    value: Any, shape: tuple[int, ...], name: str, *, finite: bool = True,
+    sample: str = "sample", fix: str = "",
+) -> NDArray[np.float64]:  # fmt: skip
+    """``value`` as a read-only float array of exactly ``shape``, axis 0 running over the
+    samples (time knots, nodes) of a trajectory.
+
+    Raises:
+        DimensionError: not numbers, or another shape.
+        StateError: (``finite``) NaN or inf, naming the first bad ``sample``; ``fix`` is
+            appended to that message.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name}: expected numbers, got {value!r} ({exc})") from exc
+    if arr.shape != shape:
+        raise DimensionError(
+            f"{name}: expected shape {shape}, got {arr.shape}"
+            + (f" (one row per {sample})" if len(shape) > 1 else "")
+        )
+    if finite and not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero((~np.isfinite(arr.reshape(shape[0], -1))).any(axis=1))[0])
+        raise StateError(
+            f"{name}: NaN or inf at {sample} {bad}; all entries must be finite{fix}"
+        )
+    arr.setflags(write=False)
+    return arr
+
+
+def check_rotations(
+    R: NDArray[np.float64], name: str = "R", tol: float = UNIT_TOL, *,
+    sample: str = "sample", fix: str = "",
+) -> None:  # fmt: skip
+    """Require every ``R[k]`` of an ``(N, 3, 3)`` array to be a proper rotation
+    (``|R^T R - I|_max <= tol``, ``det R > 0``); the error names the first bad ``k``, how
+    many fail, and ends with ``fix``.
+
+    Raises:
+        StateError: some ``R[k]`` is not a rotation matrix.
+    """
+    err = np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)), axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = np.flatnonzero((err > tol) | (det <= 0.0))
+    if bad.size:
+        k = int(bad[0])
+        raise StateError(
+            f"{name}[{k}] is not a rotation matrix: max|R^T R - I| = {err[k]:.3g} "
+            f"(tolerance {tol:g}), det R = {det[k]:.6g} (must be +1); {bad.size} {sample}(s) "
+            f"fail{fix}"
+        )

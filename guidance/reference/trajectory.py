@@ -51,6 +51,8 @@ from numpy.typing import ArrayLike, NDArray
 from dynamics.batched import (
     exp_so3,
     log_so3,
+    mat_t_vec,
+    mat_vec,
     quat_sign_continuous,
     quat_to_rot,
     right_jacobian_inv_so3,
@@ -59,7 +61,7 @@ from dynamics.batched import (
 )
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr
-from dynamics.validation import UNIT_TOL, check_positive
+from dynamics.validation import UNIT_TOL, as_samples, check_positive, check_rotations
 from guidance.reference.metadata import ReferenceMetadata
 from guidance.reference.target_orbit import TargetOrbit
 
@@ -93,34 +95,13 @@ class ReferenceFrame(enum.Enum):
 
 
 def _as_array(value: Any, shape: tuple[int, ...], name: str) -> Arr:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"Reference.{name}: expected numbers, got {value!r}") from exc
-    if arr.shape != shape:
-        raise DimensionError(
-            f"Reference.{name}: expected shape {shape}, got {arr.shape}"
-            + (" (one row per time knot)" if len(shape) > 1 else "")
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr.reshape(shape[0], -1)))[0, 0]
-        raise StateError(f"Reference.{name}: NaN or inf at knot {bad}; all entries must be finite")
-    arr.setflags(write=False)
-    return arr
+    return as_samples(value, shape, f"Reference.{name}", sample="knot")
 
 
 def _check_rotations(R: Arr, tol: float) -> None:
-    err = np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)), axis=(1, 2))
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((err > tol) | (det <= 0.0))
-    if bad.size:
-        k = int(bad[0])
-        raise StateError(
-            f"Reference.R[{k}] is not a rotation matrix: max|R^T R - I| = {err[k]:.3g} "
-            f"(tolerance {tol:g}), det R = {det[k]:.6g} (must be +1); {bad.size} knot(s) "
-            "fail. Re-orthonormalise (e.g. build from quaternions with "
-            "Reference.from_arrays(q_wxyz=...)) or check the row/column order"
-        )
+    check_rotations(R, "Reference.R", tol, sample="knot", fix=(
+        ". Re-orthonormalise (e.g. build from quaternions with "
+        "Reference.from_arrays(q_wxyz=...)) or check the row/column order"))  # fmt: skip
 
 
 def _check_times(t: Arr) -> None:
@@ -138,18 +119,7 @@ def _check_times(t: Arr) -> None:
         )
 
 
-def _cross(a: Arr, b: Arr) -> Arr:
-    return np.cross(a, b)
 
-
-def _mv(M: Arr, v: Arr) -> Arr:
-    """Batched matrix-vector product ``(N, 3, 3) x (N, 3) -> (N, 3)``."""
-    return np.einsum("...ij,...j->...i", M, v)
-
-
-def _mtv(M: Arr, v: Arr) -> Arr:
-    """Batched ``M^T v``."""
-    return np.einsum("...ji,...j->...i", M, v)
 
 
 # ---------------------------------------------------------------------------------------
@@ -213,7 +183,7 @@ class ReferenceSample:
     @property
     def velocity(self) -> Arr:
         """``b' = R nu`` [m/s], frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu)
+        return mat_vec(self.R, self.nu)
 
 
 # ---------------------------------------------------------------------------------------
@@ -431,12 +401,12 @@ class Reference:
     @property
     def velocity(self) -> Arr:
         """``b_r' = R_r nu_r`` [m/s] in frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu)
+        return mat_vec(self.R, self.nu)
 
     @property
     def acceleration(self) -> Arr:
         """``b_r'' = R_r (nu_r' + Om_r x nu_r)`` [m/s^2] in frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu_dot + _cross(self.Om, self.nu))
+        return mat_vec(self.R, self.nu_dot + np.cross(self.Om, self.nu))
 
     # -- interpolation -----------------------------------------------------------------
 
@@ -495,7 +465,7 @@ class Reference:
         ts, k, h, s = self._locate(t)
         d = self._delta[k]
         m0 = self.Om[k]
-        m1 = _mv(right_jacobian_inv_so3(d), self.Om[k + 1])
+        m1 = mat_vec(right_jacobian_inv_so3(d), self.Om[k + 1])
         s2, s3 = s * s, s * s * s
         h10, h01, h11 = s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
         d10, d01, d11 = 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
@@ -503,15 +473,15 @@ class Reference:
         u = h10[:, None] * hc * m0 + h01[:, None] * d + h11[:, None] * hc * m1
         du = d10[:, None] * m0 + d01[:, None] * d / hc + d11[:, None] * m1
         R = self.R[k] @ exp_so3(u)
-        Om = _mv(right_jacobian_so3(u), du)
-        v0 = _mv(self.R[k], self.nu[k])
-        v1 = _mv(self.R[k + 1], self.nu[k + 1])
+        Om = mat_vec(right_jacobian_so3(u), du)
+        v0 = mat_vec(self.R[k], self.nu[k])
+        v1 = mat_vec(self.R[k + 1], self.nu[k + 1])
         h00, d00 = 2 * s3 - 3 * s2 + 1, 6 * s2 - 6 * s
         b = (h00[:, None] * self.b[k] + h10[:, None] * hc * v0
              + h01[:, None] * self.b[k + 1] + h11[:, None] * hc * v1)
         bdot = (d00[:, None] * self.b[k] / hc + d10[:, None] * v0
                 - d00[:, None] * self.b[k + 1] / hc + d11[:, None] * v1)
-        nu = _mtv(R, bdot)
+        nu = mat_t_vec(R, bdot)
 
         def lin(x: Arr) -> Arr:
             return (1 - s)[:, None] * x[k] + s[:, None] * x[k + 1]
@@ -578,7 +548,7 @@ class Reference:
             bd = diff(self.b[i1] - self.b, self.b[i2] - self.b)
             omd = diff(self.Om[i1] - self.Om, self.Om[i2] - self.Om)
             nud = diff(self.nu[i1] - self.nu, self.nu[i2] - self.nu)
-        nu_fd = _mtv(self.R, bd)
+        nu_fd = mat_t_vec(self.R, bd)
 
         def worst(a: Arr, b: Arr) -> float:
             return float(np.max(np.linalg.norm(a - b, axis=1)))
@@ -623,25 +593,25 @@ class Reference:
             R_I, b_I = self.R, self.b
             vel_I, acc_I = self.velocity, self.acceleration
             R = Ct @ R_I
-            b = _mv(Ct, b_I - r_t)
-            rel_v = _mv(Ct, vel_I - v_t)
-            bd = rel_v - _cross(w, b)
-            bdd = _mv(Ct, acc_I - a_t) - _cross(w, rel_v) - _cross(w_dot, b) - _cross(w, bd)
-            w_B, wd_B = _mtv(R, w), _mtv(R, w_dot)
+            b = mat_vec(Ct, b_I - r_t)
+            rel_v = mat_vec(Ct, vel_I - v_t)
+            bd = rel_v - np.cross(w, b)
+            bdd = (mat_vec(Ct, acc_I - a_t) - np.cross(w, rel_v) - np.cross(w_dot, b)
+                   - np.cross(w, bd))  # fmt: skip
+            w_B, wd_B = mat_t_vec(R, w), mat_t_vec(R, w_dot)
             Om = self.Om - w_B
-            Om_dot = self.Om_dot + _cross(Om, w_B) - wd_B
+            Om_dot = self.Om_dot + np.cross(Om, w_B) - wd_B
         else:
             R_L, b_L = self.R, self.b
             bd_L, bdd_L = self.velocity, self.acceleration
             R = C @ R_L
-            b = r_t + _mv(C, b_L)
-            w_B, wd_B = _mtv(R_L, w), _mtv(R_L, w_dot)
+            b = r_t + mat_vec(C, b_L)
+            w_B, wd_B = mat_t_vec(R_L, w), mat_t_vec(R_L, w_dot)
             Om = self.Om + w_B
-            Om_dot = self.Om_dot - _cross(self.Om, w_B) + wd_B
-            bd = v_t + _mv(C, bd_L + _cross(w, b_L))
-            bdd = a_t + _mv(
-                C, bdd_L + _cross(w_dot, b_L) + 2 * _cross(w, bd_L) + _cross(w, _cross(w, b_L))
-            )
-        nu = _mtv(R, bd)
-        nu_dot = _mtv(R, bdd) - _cross(Om, nu)
+            Om_dot = self.Om_dot - np.cross(self.Om, w_B) + wd_B
+            bd = v_t + mat_vec(C, bd_L + np.cross(w, b_L))
+            bdd = a_t + mat_vec(C, bdd_L + np.cross(w_dot, b_L) + 2 * np.cross(w, bd_L)
+                                + np.cross(w, np.cross(w, b_L)))  # fmt: skip
+        nu = mat_t_vec(R, bd)
+        nu_dot = mat_t_vec(R, bdd) - np.cross(Om, nu)
         return self.replace(R=R, b=b, Om=Om, nu=nu, Om_dot=Om_dot, nu_dot=nu_dot, frame=frame)

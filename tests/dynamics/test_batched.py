@@ -69,3 +69,15 @@ def test_sign_continuity_and_round_trips() -> None:
     v = _rotvecs(30)
     v = v[np.linalg.norm(v, axis=1) < np.pi - 1e-8]  # log is the principal branch
     np.testing.assert_allclose(B.log_so3(B.exp_so3(v)), v, atol=1e-9)
+
+
+def test_rotating_vectors_per_sample() -> None:
+    """``mat_vec`` / ``mat_t_vec`` equal ``R_k v_k`` / ``R_k^T v_k`` sample by sample, and
+    undo each other on rotations."""
+    R = B.exp_so3(_rotvecs(20))
+    v = RNG.normal(size=(20, 3))
+    pairs = list(zip(R, v, strict=True))
+    np.testing.assert_allclose(B.mat_vec(R, v), [Rk @ vk for Rk, vk in pairs], atol=1e-15)
+    np.testing.assert_allclose(B.mat_t_vec(R, v), [Rk.T @ vk for Rk, vk in pairs], atol=1e-15)
+    np.testing.assert_allclose(B.mat_t_vec(R, B.mat_vec(R, v)), v, atol=1e-14)
+    np.testing.assert_allclose(B.mat_vec(R[0], v[0]), R[0] @ v[0], atol=1e-15)

@@ -26,7 +26,13 @@ import numpy as np
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr, ParseableEnum
-from dynamics.validation import UNIT_TOL, as_vector, check_positive, check_unit_vector
+from dynamics.validation import (
+    as_samples,
+    as_vector,
+    check_positive,
+    check_rotations,
+    check_unit_vector,
+)
 from guidance.plant.ports import DockingPort
 
 __all__ = ["ApproachFrames", "DisplayFrame"]
@@ -46,34 +52,8 @@ class DisplayFrame(
 
 
 def _array(value: Any, shape: tuple[int, ...], name: str, finite: bool = True) -> Arr:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"ApproachFrames.{name}: not numbers ({exc})") from exc
-    if arr.shape != shape:
-        raise DimensionError(
-            f"ApproachFrames.{name}: expected shape {shape}, got {arr.shape}"
-        )
-    if finite and not np.all(np.isfinite(arr)):
-        bad = int(np.flatnonzero((~np.isfinite(arr.reshape(shape[0], -1))).any(axis=1))[0])
-        raise StateError(
-            f"ApproachFrames.{name}: NaN or inf at sample {bad}; positions and attitudes "
-            "must be finite (drop the bad samples first)"
-        )
-    arr.setflags(write=False)
-    return arr
-
-
-def _check_rotations(R: Arr, name: str) -> None:
-    err = np.max(np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)), axis=(1, 2))
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((err > UNIT_TOL) | (det <= 0.0))
-    if bad.size:
-        k = int(bad[0])
-        raise StateError(
-            f"ApproachFrames.{name}[{k}] is not a rotation matrix: max|R^T R - I| = "
-            f"{err[k]:.3g} (tolerance {UNIT_TOL:g}), det = {det[k]:.6g}"
-        )
+    return as_samples(value, shape, f"ApproachFrames.{name}", finite=finite,
+                      fix=" (drop the bad samples first)")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,7 +122,7 @@ class ApproachFrames:
         s(self, "chaser_pos_m", _array(self.chaser_pos_m, (n, 3), "chaser_pos_m"))
         for name in ("chaser_R", "target_R"):
             R = _array(getattr(self, name), (n, 3, 3), name)
-            _check_rotations(R, name)
+            check_rotations(R, f"ApproachFrames.{name}")
             s(self, name, R)
         s(self, "thrust_body_N", _array(self.thrust_body_N, (n, 3), "thrust_body_N",
                                         finite=False))

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.batched import quat_to_rot
+from dynamics.batched import mat_t_vec, quat_to_rot
 from dynamics.hints import Arr
 from guidance.io.export import read_manifest, read_npz, write_aem, write_csv, write_npz, write_oem
 from guidance.io.export.errors import ExportFormatError
@@ -125,14 +125,6 @@ def _samples(result: OcpResult, per_interval: int) -> tuple[Arr, Arr, Arr]:
     return t, X, result.U[:, k]
 
 
-def _cross(a: Arr, b: Arr) -> Arr:
-    return np.cross(a, b)
-
-
-def _mtv(M: Arr, v: Arr) -> Arr:
-    return np.einsum("nji,nj->ni", M, v)
-
-
 def target_attitude_from_docking_result(
     problem: DockingProblem,
     result: OcpResult,
@@ -169,12 +161,12 @@ def reference_from_docking_result(
     R = quat_to_rot(q)
     xdot = _rhs(problem.ode, X, U)
     _, _, _, _, w, w_dot = orbit.kinematics(t)
-    w_B = _mtv(R, w)
+    w_B = mat_t_vec(R, w)
     Om_I, Om_I_dot = X[sl["Om_c"]].T, xdot[sl["Om_c"]].T
     Om_L = Om_I - w_B
-    Om_L_dot = Om_I_dot + _cross(Om_L, w_B) - _mtv(R, w_dot)
-    nu = _mtv(R, X[sl["v"]].T)
-    nu_dot = _mtv(R, xdot[sl["v"]].T) - _cross(Om_L, nu)
+    Om_L_dot = Om_I_dot + np.cross(Om_L, w_B) - mat_t_vec(R, w_dot)
+    nu = mat_t_vec(R, X[sl["v"]].T)
+    nu_dot = mat_t_vec(R, xdot[sl["v"]].T) - np.cross(Om_L, nu)
     return Reference.from_arrays(
         t, X[sl["rho"]].T, Om_L, nu, q_wxyz=q, Om_dot=Om_L_dot, nu_dot=nu_dot,
         force=U[0:3].T, moment=U[3:6].T, frame=ReferenceFrame.TARGET_LVLH,
