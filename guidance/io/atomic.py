@@ -60,3 +60,22 @@ def atomic_open(
         yield fh
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def save_figure(
+    fig: Any, path: str | os.PathLike[str], dpi: int = 110, tight_layout: bool = True
+) -> Path:
+    """Write a matplotlib ``Figure`` atomically (format from the suffix of ``path``).
+
+    The figure gets an Agg canvas (figures built with ``matplotlib.figure.Figure``, without
+    pyplot, have none), is laid out tightly unless ``tight_layout`` is false, and is saved
+    at ``dpi`` dots per inch. Returns ``path``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    if tight_layout:
+        fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi)
+    return Path(path)

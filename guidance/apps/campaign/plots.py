@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from guidance.apps.campaign.summary import (
@@ -26,19 +25,12 @@ from guidance.apps.campaign.summary import (
     metric_names,
     wilson_interval,
 )
-from guidance.io.atomic import atomic_path
+from guidance.io.atomic import save_figure
 
 __all__ = ["plot_campaign"]
 
 _OK = "tab:blue"
 _BAD = "tab:red"
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    return path
 
 
 def _values(rows: Sequence[Mapping[str, Any]], name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +67,7 @@ def _histograms(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
         ax.set_title(m, fontsize=9)
         if j == 0:
             ax.legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path, tight_layout=False)
 
 
 def _terminal_scatter(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
@@ -105,7 +97,7 @@ def _terminal_scatter(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | N
         ax.set_yscale("log")
     ax.legend(fontsize=8)
     ax.set_title("terminal errors")
-    return _save(fig, path)
+    return save_figure(fig, path, tight_layout=False)
 
 
 def _success_vs(rows: Sequence[Mapping[str, Any]], key: str, path: Path) -> Path:
@@ -139,7 +131,7 @@ def _success_vs(rows: Sequence[Mapping[str, Any]], key: str, path: Path) -> Path
     ax.set_xlabel(key)
     ax.set_ylabel("success rate (95% Wilson CI)")
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path, tight_layout=False)
 
 
 def plot_campaign(

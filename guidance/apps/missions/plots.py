@@ -26,13 +26,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from dynamics.batched import quat_to_rot
 from dynamics.hints import Arr
+from guidance.apps.solve.plots import equal_3d
 from guidance.control.base import ControlStatus
-from guidance.io.atomic import atomic_path
+from guidance.io.atomic import save_figure
 from guidance.reference.trajectory import ReferenceFrame
 from guidance.sim.status import GuardCause, code_of
 
@@ -57,14 +57,6 @@ PLOT_NAMES = {
 }
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    return path
-
-
 def _title(outcome: Any) -> str:
     r = outcome.result
     verdict = (f"docked at t = {r.t_end:.0f} s" if outcome.docked
@@ -79,15 +71,6 @@ def _sphere(ax: Any, radius: float, color: str = "tab:red") -> None:
     y = radius * np.outer(np.sin(u), np.sin(v))
     z = radius * np.outer(np.ones_like(u), np.cos(v))
     ax.plot_wireframe(x, y, z, color=color, alpha=0.25, lw=0.5, rstride=2, cstride=2)
-
-
-def _equal_3d(ax: Any, pts: Arr) -> None:
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    c, r = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0 * 1.05 + 1e-9
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
 def plot_trajectory(outcome: Any, path: Path) -> Path:
@@ -115,7 +98,7 @@ def plot_trajectory(outcome: Any, path: Path) -> Path:
         _sphere(ax, radius)
         ax.plot([], [], color="tab:red", alpha=0.5, lw=1.0, label=f"keep-out {radius:g} m")
         pts = np.vstack([pts, radius * np.eye(3), -radius * np.eye(3)])
-    _equal_3d(ax, pts)
+    equal_3d(ax, pts)
     ax.set_xlabel("x radial [m]")
     ax.set_ylabel("y along-track [m]")
     ax.set_zlabel("z orbit normal [m]")
@@ -157,7 +140,7 @@ def plot_trajectory(outcome: Any, path: Path) -> Path:
     ax2.grid(True, alpha=0.3)
     ax2.legend(loc="upper left", fontsize=8)
     fig.suptitle(_title(outcome))
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _met_spans(t: Arr, met: Arr) -> list[tuple[float, float]]:
@@ -234,7 +217,7 @@ def plot_docking_errors(outcome: Any, path: Path) -> Path:
         ax.legend(loc="upper right", fontsize=8)
     axs[-1].set_xlabel("t [s]")
     fig.suptitle(_title(outcome) + " — TRUE port errors")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _limit_lines(ax: Any, lim: Arr | float | None, color: str) -> None:
@@ -281,7 +264,7 @@ def plot_commands(outcome: Any, path: Path) -> Path:
             if i == 0:
                 ax.legend(loc="upper right", fontsize=8)
     fig.suptitle(_title(outcome) + " — chaser commands (zero-order hold)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_solve_times(outcome: Any, path: Path) -> Path:
@@ -321,7 +304,7 @@ def plot_solve_times(outcome: Any, path: Path) -> Path:
     _phase_lines(ax, outcome)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.suptitle(_title(outcome) + " — controller time per step")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_mission(outcome: Any, out_dir: Path | None = None) -> dict[str, Path]:

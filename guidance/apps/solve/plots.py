@@ -29,30 +29,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from dynamics.batched import quat_to_rot
 from dynamics.hints import Arr
-from guidance.io.atomic import atomic_path
+from guidance.io.atomic import save_figure
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from ocp.problems import DockingProblem, KeepOutFrame, LimitKind, RigidBodySlew, TransferProblem
 from ocp.problems.docking.problem import cone_distance
 from ocp.result import OcpResult
 
-__all__ = ["plot_docking", "plot_slew", "plot_solution", "plot_transfer"]
+__all__ = ["equal_3d", "plot_docking", "plot_slew", "plot_solution", "plot_transfer"]
 
 AXES = ("x", "y", "z")
 COLORS = ("tab:blue", "tab:orange", "tab:green")
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    return path
 
 
 def _steps(ax: Any, t_nodes: Arr, U: Arr, labels: tuple[str, ...]) -> None:
@@ -73,7 +65,9 @@ def _limits(ax: Any, limit: Arr, kind: LimitKind, unit: str) -> None:
                        label=f"{AXES[i]} limit ±{lim:g} {unit}" if sg > 0 else None)  # fmt: skip
 
 
-def _equal_3d(ax: Any, pts: Arr) -> None:
+def equal_3d(ax: Any, pts: Arr) -> None:
+    """Equal, 5 % padded scales on the three axes of a 3-D ``ax`` around the points
+    ``pts`` ``(N, 3)`` (so that distances read the same in every direction)."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c, r = (lo + hi) / 2.0, float(np.max(hi - lo)) / 2.0 * 1.05 + 1e-9
     ax.set_xlim(c[0] - r, c[0] + r)
@@ -160,7 +154,7 @@ def plot_docking(
     ax.set_xlabel("x radial [m]")
     ax.set_ylabel("y along-track [m]")
     ax.set_zlabel("z orbit normal [m]")
-    _equal_3d(ax, np.vstack(pts))
+    equal_3d(ax, np.vstack(pts))
     ax.set_title("Approach in the target's LVLH frame\n(keep-out and cone drawn at t = T: "
                  "they turn with the target)", fontsize=10)  # fmt: skip
     ax.legend(loc="upper left", fontsize=7.5)
@@ -198,7 +192,7 @@ def plot_docking(
     bx.set_title("Approach corridor, target body frame (where the cone is fixed)\n"
                  "chaser port relative to the target port", fontsize=10)  # fmt: skip
     bx.legend(loc="upper left", fontsize=8)
-    files["approach"] = _save(fig, out / "approach.png")
+    files["approach"] = save_figure(fig, out / "approach.png")
 
     # ---------------------------------------------------------------- controls.png
     act = spec.actuators
@@ -219,7 +213,7 @@ def plot_docking(
     axs[0].set_title(f"Body-fixed thrust and torque (piecewise constant on {problem.N} "
                      "intervals)")
     axs[1].set_xlabel("time [s]")
-    files["controls"] = _save(fig, out / "controls.png")
+    files["controls"] = save_figure(fig, out / "controls.png")
 
     # ---------------------------------------------------------------- docking_errors.png
     def angle(u: Arr, w: Arr) -> Arr:
@@ -251,11 +245,11 @@ def plot_docking(
         a_.axvline(t_sw, color="0.5", ls=":", lw=1.0)
         a_.set_xlim(0.0, T)
         a_.grid(alpha=0.3, which="both")
-    files["docking_errors"] = _save(fig, out / "docking_errors.png")
+    files["docking_errors"] = save_figure(fig, out / "docking_errors.png")
 
     # ---------------------------------------------------------------- margins.png
     cap = scenario.verification.capture_radius_m
-    panels: list[tuple[str, Arr, Arr]] = []
+    panels: list[tuple[str, Arr, NDArray[np.bool_]]] = []  # (label, margin [m], enforced)
     if ko is not None:
         c_ko = g["rho_t"] if ko.frame is KeepOutFrame.TARGET_BODY else rho
         raw = (np.sqrt(np.sum((c_ko / ko.semi_axes_m) ** 2, axis=1)) - 1.0) * float(
@@ -293,7 +287,7 @@ def plot_docking(
         axs[-1].set_xlabel("time [s]")
         fig.suptitle("Margins to the true keep-out and cone surfaces [m] (> 0: satisfied; "
                      "symmetric log scale, linear within ±1 mm)", fontsize=10)  # fmt: skip
-        files["margins"] = _save(fig, out / "margins.png")
+        files["margins"] = save_figure(fig, out / "margins.png")
     return files
 
 
@@ -328,7 +322,7 @@ def plot_transfer(
             ax.legend(fontsize=8)
     fig.suptitle(f"{scenario.name}: {spec.model} relative motion, T = {result.T:.4g} s, "
                  f"delta-v {v.delta_v_l2_m_s:.4g} m/s")  # fmt: skip
-    files["trajectory"] = _save(fig, out / "trajectory.png")
+    files["trajectory"] = save_figure(fig, out / "trajectory.png")
 
     mass = scenario.chaser_mass_kg or 1.0
     fig = Figure(figsize=(10.5, 4.2))
@@ -349,7 +343,7 @@ def plot_transfer(
                  f"{problem.nlp.N} intervals")  # fmt: skip
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    files["thrust"] = _save(fig, out / "thrust.png")
+    files["thrust"] = save_figure(fig, out / "thrust.png")
     return files
 
 
@@ -386,7 +380,7 @@ def plot_slew(
         a_.grid(alpha=0.3)
     for a_ in axs[1:]:
         a_.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return {"slew": _save(fig, out / "slew.png")}
+    return {"slew": save_figure(fig, out / "slew.png")}
 
 
 def plot_solution(
