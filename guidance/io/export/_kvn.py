@@ -12,15 +12,19 @@ from __future__ import annotations
 
 import datetime
 import math
+import os
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
+from guidance.io.atomic import atomic_open
 from guidance.io.export._time import parse_utc
 from guidance.io.export.errors import ExportFormatError
 
@@ -285,3 +289,63 @@ def seconds_since(secs: Sequence[Fraction], epoch_utc: str) -> NDArray[np.float6
     """Seconds [s] of exact UTC times ``secs`` after ``epoch_utc``."""
     e = parse_utc(epoch_utc, "epoch_utc")
     return np.array([float(s - e) for s in secs], dtype=float)
+
+
+def write_message(path: str | os.PathLike[str], lines: Sequence[str]) -> Path:
+    """Write the lines of a KVN message atomically as ASCII, one per line; returns the path."""
+    with atomic_open(path, "w", encoding="ascii") as fh:
+        fh.write("\n".join(lines) + "\n")
+    return Path(path)
+
+
+def read_message(path: str | os.PathLike[str]) -> tuple[Path, str]:
+    """``(path, text)`` of a KVN file (``ExportFormatError`` unless readable ASCII)."""
+    src = Path(path)
+    try:
+        return src, src.read_text(encoding="ascii")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ExportFormatError(f"{src}: cannot be read as ASCII text: {exc}") from exc
+
+
+def single_segment(msg: KvnMessage, source: str, reader: str) -> KvnSegment:
+    """The one segment of ``msg`` (``ExportFormatError`` naming ``reader`` otherwise)."""
+    if len(msg.segments) != 1:
+        raise ExportFormatError(
+            f"{source}: {len(msg.segments)} segments; {reader} reads single-segment messages"
+        )
+    return msg.segments[0]
+
+
+@dataclass(frozen=True)
+class KvnEphemeris:
+    """What a single-segment ephemeris message (OEM, AEM) read back holds besides its data."""
+
+    header: dict[str, str]
+    """Header keywords (``CREATION_DATE``, ``ORIGINATOR`` ...), without the version."""
+    metadata: dict[str, str]
+    """Metadata keywords of the segment (``OBJECT_NAME``, ``START_TIME`` ...)."""
+    comments: tuple[str, ...]
+    """Header, metadata and data comments, in order."""
+    version: str
+    """The version line's value (``CCSDS_OEM_VERS``, ``CCSDS_AEM_VERS``)."""
+    epochs: tuple[str, ...]
+    """Time tag of each data line, as written."""
+    _seconds: tuple[Fraction, ...]
+
+    def seconds_since(self, epoch_utc: str) -> NDArray[np.float64]:
+        """Time of each line [s] after ``epoch_utc`` (ISO-8601 UTC), exact to 1e-12 s."""
+        return seconds_since(self._seconds, epoch_utc)
+
+
+def ephemeris_fields(
+    msg: KvnMessage, seg: KvnSegment, epochs: Sequence[str], secs: Sequence[Fraction]
+) -> dict[str, Any]:
+    """The :class:`KvnEphemeris` fields of a parsed message, as keyword arguments."""
+    return {
+        "header": dict(msg.header),
+        "metadata": dict(seg.metadata),
+        "comments": tuple(msg.header_comments + seg.metadata_comments + seg.data_comments),
+        "version": msg.version,
+        "epochs": tuple(epochs),
+        "_seconds": tuple(secs),
+    }

@@ -30,22 +30,24 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
-from guidance.io.atomic import atomic_open
 from guidance.io.export._kvn import (
+    KvnEphemeris,
     comment_lines,
+    ephemeris_fields,
     header_lines,
     kvn_line,
     kvn_value,
     parse_data,
     parse_kvn,
-    seconds_since,
+    read_message,
+    single_segment,
+    write_message,
 )
 from guidance.io.export._time import offset_utc
 from guidance.io.export.ccsds_oem import OEM_FRAMES, require_epoch, source_comments
@@ -152,36 +154,21 @@ def write_aem(
         w, x, y, z = (repr(float(c)) for c in qk)
         lines.append(f"{stamp} {x} {y} {z} {w}")
     lines += ["DATA_STOP"]
-    with atomic_open(path, "w", encoding="ascii") as fh:
-        fh.write("\n".join(lines) + "\n")
-    return Path(path)
+    return write_message(path, lines)
 
 
 @dataclass(frozen=True)
-class AemEphemeris:
-    """The content of a single-segment quaternion AEM, in the project's convention."""
+class AemEphemeris(KvnEphemeris):
+    """The content of a single-segment quaternion AEM, in the project's convention (header,
+    metadata with ``REF_FRAME_A``, ``REF_FRAME_B``, ``START_TIME`` ..., comments,
+    ``CCSDS_AEM_VERS``, epochs: :class:`~guidance.io.export._kvn.KvnEphemeris`)."""
 
-    header: dict[str, str]
-    """Header keywords, without the version."""
-    metadata: dict[str, str]
-    """Metadata keywords (``REF_FRAME_A``, ``REF_FRAME_B``, ``START_TIME`` ...)."""
-    comments: tuple[str, ...]
-    """Header, metadata and data comments, in order."""
-    version: str
-    """``CCSDS_AEM_VERS``."""
-    epochs: tuple[str, ...]
-    """Time tag of each data line, as written."""
     q_wxyz: NDArray[np.float64]
     """``(N, 4)`` scalar-first Hamilton unit quaternions whose ``R(q)`` maps
     ``REF_FRAME_B`` components to ``REF_FRAME_A`` components (body -> inertial for
     ``A = EME2000``, ``B = SC_BODY_1``), whatever direction and scalar placement the file used."""
     q_file: NDArray[np.float64]
     """``(N, 4)`` the four numbers of each data line, as written."""
-    _seconds: tuple[Fraction, ...]
-
-    def seconds_since(self, epoch_utc: str) -> NDArray[np.float64]:
-        """Time of each line [s] after ``epoch_utc`` (ISO-8601 UTC), exact to 1e-12 s."""
-        return seconds_since(self._seconds, epoch_utc)
 
 
 def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
@@ -191,11 +178,7 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
     type, non-unit quaternions (``| |Q| - 1 | > 1e-9``), non-increasing epochs or data
     outside ``START_TIME`` .. ``STOP_TIME``.
     """
-    src = Path(path)
-    try:
-        text = src.read_text(encoding="ascii")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ExportFormatError(f"{src}: cannot be read as ASCII text: {exc}") from exc
+    src, text = read_message(path)
     first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
     version = first.partition("=")[2].strip()
     if version not in AEM_VERSIONS:
@@ -205,11 +188,7 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
         header_keys=_HEADER_KEYS[version], required_header=("CREATION_DATE", "ORIGINATOR"),
         meta_keys=_META_KEYS[version], required_meta=_REQUIRED_META[version], data_block=True,
     )
-    if len(msg.segments) != 1:
-        raise ExportFormatError(
-            f"{src}: {len(msg.segments)} segments; read_aem reads single-segment messages"
-        )
-    seg = msg.segments[0]
+    seg = single_segment(msg, str(src), "read_aem")
     meta = seg.metadata
     if meta["ATTITUDE_TYPE"] != "QUATERNION":
         raise ExportFormatError(
@@ -241,13 +220,4 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
     q = values[:, [0, 1, 2, 3]] if scalar_first else values[:, [3, 0, 1, 2]]
     if inverse:
         q = q * np.array([1.0, -1.0, -1.0, -1.0])
-    return AemEphemeris(
-        header=dict(msg.header),
-        metadata=dict(meta),
-        comments=tuple(msg.header_comments + seg.metadata_comments + seg.data_comments),
-        version=msg.version,
-        epochs=tuple(epochs),
-        q_wxyz=q,
-        q_file=values,
-        _seconds=tuple(secs),
-    )
+    return AemEphemeris(**ephemeris_fields(msg, seg, epochs, secs), q_wxyz=q, q_file=values)

@@ -28,21 +28,23 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError
-from guidance.io.atomic import atomic_open
 from guidance.io.export._kvn import (
+    KvnEphemeris,
+    ephemeris_fields,
     header_lines,
     kvn_line,
     kvn_value,
     parse_data,
     parse_kvn,
-    seconds_since,
+    read_message,
+    single_segment,
+    write_message,
 )
 from guidance.io.export._time import offset_utc
 from guidance.io.export.errors import ExportFormatError
@@ -139,34 +141,19 @@ def write_oem(
     ]
     for stamp, p, v in zip(stamps, pos_km, vel_km_s, strict=True):
         lines.append(" ".join([stamp, *(repr(float(x)) for x in (*p, *v))]))
-    with atomic_open(path, "w", encoding="ascii") as fh:
-        fh.write("\n".join(lines) + "\n")
-    return Path(path)
+    return write_message(path, lines)
 
 
 @dataclass(frozen=True)
-class OemEphemeris:
-    """The content of a single-segment OEM, in SI units."""
+class OemEphemeris(KvnEphemeris):
+    """The content of a single-segment OEM, in SI units (header, metadata with
+    ``OBJECT_NAME``, ``REF_FRAME``, ``START_TIME`` ..., comments, ``CCSDS_OEM_VERS``, epochs:
+    :class:`~guidance.io.export._kvn.KvnEphemeris`)."""
 
-    header: dict[str, str]
-    """Header keywords (``CREATION_DATE``, ``ORIGINATOR`` ...), without the version."""
-    metadata: dict[str, str]
-    """Metadata keywords (``OBJECT_NAME``, ``REF_FRAME``, ``START_TIME`` ...)."""
-    comments: tuple[str, ...]
-    """Header and metadata comments, in order."""
-    version: str
-    """``CCSDS_OEM_VERS``."""
-    epochs: tuple[str, ...]
-    """Time tag of each data line, as written."""
     position_m: NDArray[np.float64]
     """Position [m], ``(N, 3)``, in ``metadata['REF_FRAME']`` centred on ``CENTER_NAME``."""
     velocity_m_s: NDArray[np.float64]
     """Velocity [m/s], ``(N, 3)``."""
-    _seconds: tuple[Fraction, ...]
-
-    def seconds_since(self, epoch_utc: str) -> NDArray[np.float64]:
-        """Time of each line [s] after ``epoch_utc`` (ISO-8601 UTC), exact to 1e-12 s."""
-        return seconds_since(self._seconds, epoch_utc)
 
 
 def read_oem(path: str | os.PathLike[str]) -> OemEphemeris:
@@ -176,21 +163,13 @@ def read_oem(path: str | os.PathLike[str]) -> OemEphemeris:
     ``START_TIME`` .. ``STOP_TIME``, non-increasing epochs, wrong field counts. Data lines
     with accelerations (9 numbers) are accepted and the accelerations ignored.
     """
-    src = Path(path)
-    try:
-        text = src.read_text(encoding="ascii")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ExportFormatError(f"{src}: cannot be read as ASCII text: {exc}") from exc
+    src, text = read_message(path)
     msg = parse_kvn(
         text, source=str(src), version_key="CCSDS_OEM_VERS", versions=("1.0", "2.0", "3.0"),
         header_keys=_HEADER_KEYS, required_header=("CREATION_DATE", "ORIGINATOR"),
         meta_keys=_META_KEYS, required_meta=_REQUIRED_META, data_block=False,
     )
-    if len(msg.segments) != 1:
-        raise ExportFormatError(
-            f"{src}: {len(msg.segments)} segments; read_oem reads single-segment messages"
-        )
-    seg = msg.segments[0]
+    seg = single_segment(msg, str(src), "read_oem")
     ncols = len(seg.data[0][1]) - 1
     if ncols not in (6, 9):
         raise ExportFormatError(
@@ -199,12 +178,7 @@ def read_oem(path: str | os.PathLike[str]) -> OemEphemeris:
         )
     epochs, secs, values = parse_data(seg, ncols, str(src))
     return OemEphemeris(
-        header=dict(msg.header),
-        metadata=dict(seg.metadata),
-        comments=tuple(msg.header_comments + seg.metadata_comments + seg.data_comments),
-        version=msg.version,
-        epochs=tuple(epochs),
+        **ephemeris_fields(msg, seg, epochs, secs),
         position_m=values[:, 0:3] * 1000.0,
         velocity_m_s=values[:, 3:6] * 1000.0,
-        _seconds=tuple(secs),
     )
