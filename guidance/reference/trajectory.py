@@ -151,59 +151,13 @@ class Consistency:
 
 
 @dataclass(frozen=True, eq=False)
-class ReferenceSample:
-    """A :class:`Reference` evaluated at arbitrary times (leading axis = sample, N)."""
+class _KnotArrays:
+    """The arrays of a reference at ``N`` times (one row per time): pose, body velocity,
+    its rate and the feed-forward; shared by :class:`Reference` (at its knots) and
+    :class:`ReferenceSample` (at sample times)."""
 
     t: Arr
-    """Sample times [s], ``(N,)``."""
-    R: Arr
-    """Rotation body -> frame, ``(N, 3, 3)``."""
-    b: Arr
-    """Position [m], frame components, ``(N, 3)``."""
-    Om: Arr
-    """Body angular velocity relative to the frame [rad/s], body frame, ``(N, 3)``."""
-    nu: Arr
-    """Body translational velocity [m/s], body frame, ``(N, 3)``."""
-    Om_dot: Arr
-    """``Om'`` [rad/s^2], ``(N, 3)``."""
-    nu_dot: Arr
-    """``nu'`` [m/s^2], ``(N, 3)``."""
-    force: Arr
-    """Feed-forward force [N], body frame, ``(N, 3)``."""
-    moment: Arr
-    """Feed-forward moment [N m], body frame, ``(N, 3)``."""
-    frame: ReferenceFrame
-    """Frame of ``R`` and ``b``."""
-
-    @property
-    def q_wxyz(self) -> Arr:
-        """Scalar-first unit quaternions of ``R`` (body -> frame), sign-continuous, ``(N, 4)``."""
-        return quat_sign_continuous(rot_to_quat(self.R))
-
-    @property
-    def velocity(self) -> Arr:
-        """``b' = R nu`` [m/s], frame components, ``(N, 3)``."""
-        return mat_vec(self.R, self.nu)
-
-
-# ---------------------------------------------------------------------------------------
-# The reference.
-# ---------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """Reference trajectory ``g_r(t) in SE(3)``, ``xi_r(t) in se(3)`` with feed-forward.
-
-    Arrays have one row per knot (N >= 2) and are stored read-only. Construction validates
-    shapes (``DimensionError``), finiteness, strictly increasing ``t`` and rotation matrices
-    (``StateError``), and that a ``TARGET_LVLH`` reference has a :class:`TargetOrbit`
-    (``ModelParameterError``). Use :meth:`from_arrays` to build from quaternions, with
-    defaults for the optional arrays. Equality (``==``) is exact on every array and field.
-    """
-
-    t: Arr
-    """Knot times [s] after ``metadata.epoch_utc``, strictly increasing, ``(N,)``."""
+    """Times [s] after ``metadata.epoch_utc``, ``(N,)``."""
     R: Arr
     """``R_r``: rotation body -> frame, ``(N, 3, 3)``."""
     b: Arr
@@ -220,6 +174,51 @@ class Reference:
     """Feed-forward force [N], body frame, ``(N, 3)``."""
     moment: Arr
     """Feed-forward moment [N m], body frame, ``(N, 3)``."""
+
+    @property
+    def q_wxyz(self) -> Arr:
+        """Scalar-first unit quaternions of ``R`` (body -> frame), ``(N, 4)``.
+
+        Sign-continuous along the trajectory (consecutive quaternions have a non-negative
+        dot product; the first has ``w >= 0``), so they can be interpolated or plotted.
+        """
+        return quat_sign_continuous(rot_to_quat(self.R))
+
+    @property
+    def velocity(self) -> Arr:
+        """``b_r' = R_r nu_r`` [m/s] in frame components, ``(N, 3)``."""
+        return mat_vec(self.R, self.nu)
+
+    @property
+    def acceleration(self) -> Arr:
+        """``b_r'' = R_r (nu_r' + Om_r x nu_r)`` [m/s^2] in frame components, ``(N, 3)``."""
+        return mat_vec(self.R, self.nu_dot + np.cross(self.Om, self.nu))
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceSample(_KnotArrays):
+    """A :class:`Reference` evaluated at arbitrary times (leading axis = sample, N)."""
+
+    frame: ReferenceFrame
+    """Frame of ``R`` and ``b``."""
+
+
+# ---------------------------------------------------------------------------------------
+# The reference.
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Reference(_KnotArrays):
+    """Reference trajectory ``g_r(t) in SE(3)``, ``xi_r(t) in se(3)`` with feed-forward.
+
+    Arrays have one row per knot (N >= 2) and are stored read-only. Construction validates
+    shapes (``DimensionError``), finiteness, strictly increasing ``t`` and rotation matrices
+    (``StateError``), and that a ``TARGET_LVLH`` reference has a :class:`TargetOrbit`
+    (``ModelParameterError``). Use :meth:`from_arrays` to build from quaternions, with
+    defaults for the optional arrays. Equality (``==``) is exact on every array and field.
+    """
+
     frame: ReferenceFrame = ReferenceFrame.INERTIAL
     """Frame of the pose (see :class:`ReferenceFrame`)."""
     target_orbit: TargetOrbit | None = None
@@ -388,25 +387,6 @@ class Reference:
     def t_span(self) -> tuple[float, float]:
         """``(t_0, t_end)`` [s]."""
         return float(self.t[0]), float(self.t[-1])
-
-    @property
-    def q_wxyz(self) -> Arr:
-        """Scalar-first unit quaternions of ``R`` (body -> frame), ``(N, 4)``.
-
-        Sign-continuous along the trajectory (consecutive quaternions have a non-negative
-        dot product; the first has ``w >= 0``), so they can be interpolated or plotted.
-        """
-        return quat_sign_continuous(rot_to_quat(self.R))
-
-    @property
-    def velocity(self) -> Arr:
-        """``b_r' = R_r nu_r`` [m/s] in frame components, ``(N, 3)``."""
-        return mat_vec(self.R, self.nu)
-
-    @property
-    def acceleration(self) -> Arr:
-        """``b_r'' = R_r (nu_r' + Om_r x nu_r)`` [m/s^2] in frame components, ``(N, 3)``."""
-        return mat_vec(self.R, self.nu_dot + np.cross(self.Om, self.nu))
 
     # -- interpolation -----------------------------------------------------------------
 
