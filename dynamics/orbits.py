@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from dynamics.errors import ModelParameterError, StateError
 from dynamics.gravity import EARTH
-from dynamics.validation import as_vector, check_positive
+from dynamics.validation import as_vector, check_eccentricity, check_positive
 
 #: Below this eccentricity (resp. inclination [rad]) the orbit is treated as circular
 #: (resp. equatorial) when converting a Cartesian state to elements.
@@ -70,12 +70,7 @@ class OrbitElements:
 
     def __post_init__(self) -> None:
         check_positive(self.a, "a (semi-major axis)", "m")
-        e = float(self.e)
-        if not math.isfinite(e) or e < 0.0 or e >= 1.0:
-            raise ModelParameterError(
-                f"e (eccentricity) = {self.e!r} is invalid: it must be in [0, 1) "
-                "(only bound, elliptic orbits are supported)"
-            )
+        check_eccentricity(self.e)
         inc = float(self.i)
         if not math.isfinite(inc) or inc < 0.0 or inc > math.pi:
             raise ModelParameterError(
@@ -118,20 +113,13 @@ def orbital_period(a: float, mu: float = EARTH.mu) -> float:
     return _TWO_PI / mean_motion(a, mu)
 
 
-def _check_e(e: float) -> float:
-    e = float(e)
-    if not math.isfinite(e) or e < 0.0 or e >= 1.0:
-        raise ModelParameterError(f"e (eccentricity) = {e!r} is invalid: it must be in [0, 1)")
-    return e
-
-
 def true_to_eccentric_anomaly(nu: float, e: float) -> float:
     """Eccentric anomaly E [rad] of true anomaly ``nu`` [rad], continuous in ``nu``.
 
     ``tan(E/2) = sqrt((1-e)/(1+e)) tan(nu/2)``, unwrapped so that ``E`` and ``nu`` lie in
     the same revolution (``E = nu`` at every multiple of pi).
     """
-    e = _check_e(e)
+    e = check_eccentricity(e)
     k = math.floor((nu + math.pi) / _TWO_PI)
     nu_w = nu - k * _TWO_PI  # in [-pi, pi)
     E_w = 2.0 * math.atan2(math.sqrt(1.0 - e) * math.sin(nu_w / 2.0),
@@ -141,7 +129,7 @@ def true_to_eccentric_anomaly(nu: float, e: float) -> float:
 
 def eccentric_to_true_anomaly(E: float, e: float) -> float:
     """True anomaly [rad] of eccentric anomaly ``E`` [rad], continuous (same revolution)."""
-    e = _check_e(e)
+    e = check_eccentricity(e)
     k = math.floor((E + math.pi) / _TWO_PI)
     E_w = E - k * _TWO_PI
     nu_w = 2.0 * math.atan2(math.sqrt(1.0 + e) * math.sin(E_w / 2.0),
@@ -162,7 +150,7 @@ def solve_kepler(M: float, e: float, tol: float = 1e-15, max_iter: int = 50) -> 
     anomaly, converging quadratically; the result is continuous in ``M`` (same revolution).
     Raises ``StateError`` if it does not converge (it always does for ``0 <= e < 1``).
     """
-    e = _check_e(e)
+    e = check_eccentricity(e)
     if not math.isfinite(M):
         raise StateError(f"mean anomaly M = {M!r} must be finite")
     k = math.floor((M + math.pi) / _TWO_PI)

@@ -33,10 +33,9 @@ from typing import Any
 
 import casadi as ca
 
-from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH
 from dynamics.orbits import mean_motion
-from dynamics.validation import check_positive
+from dynamics.validation import check_eccentricity, check_positive
 
 __all__ = ["CircularRelativeMotion", "EllipticRelativeMotion", "relative_acceleration"]
 
@@ -111,12 +110,7 @@ class EllipticRelativeMotion:
     def __post_init__(self) -> None:
         object.__setattr__(self, "a", check_positive(self.a, "a (semi-major axis)", "m"))
         object.__setattr__(self, "mu", check_positive(self.mu, "mu", "m^3/s^2"))
-        e = float(self.e)
-        if not math.isfinite(e) or e < 0.0 or e >= 1.0:
-            raise ModelParameterError(
-                f"e (eccentricity) = {self.e!r} is invalid: it must be in [0, 1)"
-            )
-        object.__setattr__(self, "e", e)
+        object.__setattr__(self, "e", check_eccentricity(self.e))
 
     @property
     def p(self) -> float:

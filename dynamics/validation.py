@@ -68,6 +68,18 @@ def check_nonnegative(value: float, name: str, unit: str = "") -> float:
     return v
 
 
+def check_eccentricity(value: float, name: str = "e (eccentricity)") -> float:
+    """Require a finite eccentricity in ``[0, 1)`` (a bound, elliptic orbit); returns it as
+    float."""
+    e = float(value)
+    if not np.isfinite(e) or e < 0.0 or e >= 1.0:
+        raise ModelParameterError(
+            f"{name} = {value!r} is invalid: it must be in [0, 1) (only bound, elliptic orbits "
+            "are supported)"
+        )
+    return e
+
+
 def check_inertia(value: Any, name: str = "inertia", rtol: float = 1e-9) -> NDArray[np.float64]:
     """Validate a 3x3 inertia matrix about the centre of mass [kg m^2].
 

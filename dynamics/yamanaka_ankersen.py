@@ -40,7 +40,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH
 from dynamics.hints import Arr
 from dynamics.orbits import (
@@ -48,17 +47,10 @@ from dynamics.orbits import (
     mean_to_true_anomaly,
     true_to_mean_anomaly,
 )
-from dynamics.validation import as_vector, check_positive
+from dynamics.validation import as_vector, check_eccentricity, check_positive
 
 __all__ = ["YamanakaAnkersen", "th_fundamental_matrix", "ya_stm"]
 
-
-
-def _check_e(e: float) -> float:
-    e = float(e)
-    if not math.isfinite(e) or e < 0.0 or e >= 1.0:
-        raise ModelParameterError(f"e (eccentricity) = {e!r} is invalid: it must be in [0, 1)")
-    return e
 
 
 def th_fundamental_matrix(e: float, nu: float, J: float) -> Arr:
@@ -67,7 +59,7 @@ def th_fundamental_matrix(e: float, nu: float, J: float) -> Arr:
     ``nu`` true anomaly [rad], ``J = integral_{nu_ref}^{nu} dnu / (1 + e cos nu)^2`` (any
     fixed reference); module docstring, after Yamanaka & Ankersen (2002).
     """
-    e = _check_e(e)
+    e = check_eccentricity(e)
     rho = 1.0 + e * math.cos(nu)
     s = rho * math.sin(nu)
     c = rho * math.cos(nu)
@@ -90,7 +82,7 @@ def ya_stm(e: float, nu0: float, nu1: float) -> Arr:
     exceed 2 pi (several revolutions) or be negative. ``J`` is obtained exactly from the
     mean-anomaly difference, ``J = (M1 - M0) / (1 - e^2)^(3/2)``.
     """
-    e = _check_e(e)
+    e = check_eccentricity(e)
     nu0, nu1 = float(nu0), float(nu1)
     J = (true_to_mean_anomaly(nu1, e) - true_to_mean_anomaly(nu0, e)) / (1 - e**2) ** 1.5
     P1 = th_fundamental_matrix(e, nu1, J)
@@ -127,7 +119,7 @@ class YamanakaAnkersen:
     def __post_init__(self) -> None:
         object.__setattr__(self, "a", check_positive(self.a, "a (semi-major axis)", "m"))
         object.__setattr__(self, "mu", check_positive(self.mu, "mu", "m^3/s^2"))
-        object.__setattr__(self, "e", _check_e(self.e))
+        object.__setattr__(self, "e", check_eccentricity(self.e))
 
     @property
     def p(self) -> float:
