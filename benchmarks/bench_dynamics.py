@@ -10,28 +10,14 @@ JIT compiles the SX Function with the system C compiler (casadi ``jit=True``, ``
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
-from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
+from timing import median_us
 
 from dynamics.gravity import GravityModel
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
-
-
-def _median_us(fn: Callable[[], object], repeat: int) -> float:
-    for _ in range(min(50, repeat)):
-        fn()
-    samples = []
-    batch = 20
-    for _ in range(max(1, repeat // batch)):
-        t0 = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        samples.append((time.perf_counter() - t0) / batch)
-    return statistics.median(samples) * 1e6
 
 
 def main() -> None:
@@ -100,8 +86,8 @@ def main() -> None:
             and np.allclose(Jv, ref_J, rtol=1e-10, atol=1e-12)
         ):
             raise SystemExit(f"variant {name} disagrees with SX: benchmark invalid")
-        t_f = _median_us(lambda f=f: f(x, u, p), args.repeat)
-        t_j = _median_us(lambda jac=jac: jac(x, u, p), args.repeat)
+        t_f = median_us(lambda f=f: f(x, u, p), args.repeat)
+        t_j = median_us(lambda jac=jac: jac(x, u, p), args.repeat)
         rows.append((name, t_f, t_j))
 
     print(f"6-DOF quaternion chaser, full-body + J2 gravity: nx={model.nx}, nu={model.nu}")
@@ -121,7 +107,7 @@ def main() -> None:
     print(f"batched over {nb} states with Function.map (per state):")
     for name, (_, jac) in variants.items():
         jm = jac.map(nb)
-        t = _median_us(lambda jm=jm: jm(X, U, P), max(20, args.repeat // 100)) / nb
+        t = median_us(lambda jm=jm: jm(X, U, P), max(20, args.repeat // 100)) / nb
         print(f"{name:<10} jac {t:>8.3f} us/state")
     if not args.no_jit:
         print(f"JIT build (ode + jac): {build_s:.1f} s")

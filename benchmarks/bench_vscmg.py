@@ -14,13 +14,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import statistics
 import time
-from collections.abc import Callable
 from typing import Any
 
 import casadi as ca
 import numpy as np
+from timing import median_us
 
 from dynamics.vscmg import VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_geometry import SMALLSAT_UNIT, pyramid_array
@@ -28,19 +27,6 @@ from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering
 
 JIT_OPTS: dict[str, Any] = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"]}}
-
-
-def _median_us(fn: Callable[[], object], repeat: int) -> float:
-    for _ in range(min(50, repeat)):
-        fn()
-    samples = []
-    batch = 20
-    for _ in range(max(1, repeat // batch)):
-        t0 = time.perf_counter()
-        for _ in range(batch):
-            fn()
-        samples.append((time.perf_counter() - t0) / batch)
-    return statistics.median(samples) * 1e6
 
 
 def _units(n: int) -> tuple[VscmgUnit, ...]:
@@ -100,8 +86,8 @@ def _bench(n: int, repeat: int, jit: bool, rng: np.random.Generator, nb: int) ->
         def batched(fm: ca.Function = fm) -> object:
             return fm(X, U, P)
 
-        t_single = _median_us(single, repeat)
-        t_batch = _median_us(batched, max(20, repeat // 100)) / nb
+        t_single = median_us(single, repeat)
+        t_batch = median_us(batched, max(20, repeat // 100)) / nb
         rows.append((n, model.nx, name, t_single, t_batch, 0.0 if name == "SX" else build_s))
     steer, servo = VscmgSteering(model), GimbalRateServo(model)
     L = np.array([0.01, -0.02, 0.005])
@@ -111,7 +97,7 @@ def _bench(n: int, repeat: int, jit: bool, rng: np.random.Generator, nb: int) ->
         ad, gdd = steer.function(x, p, L)[:2]
         servo.function(x, p, ad, gdd, ff)
 
-    rows.append((n, model.nx, "steer+servo", _median_us(control, repeat // 4), math.nan, 0.0))
+    rows.append((n, model.nx, "steer+servo", median_us(control, repeat // 4), math.nan, 0.0))
     return rows
 
 
