@@ -13,14 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
+from dynamics.hints import format_array
 
 #: Default tolerance for unit-norm and orthogonality checks of numeric inputs.
 UNIT_TOL = 1e-6
-
-
-def _fmt(value: Any) -> str:
-    arr = np.asarray(value, dtype=float)
-    return np.array2string(arr, precision=6, separator=", ", suppress_small=False)
 
 
 def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:
@@ -34,7 +30,9 @@ def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:
             f"{name}: expected a vector of length {size}, got shape {np.shape(value)}"
         )
     if not np.all(np.isfinite(arr)):
-        raise StateError(f"{name}: contains NaN or inf: {_fmt(arr)}; all entries must be finite")
+        raise StateError(
+            f"{name}: contains NaN or inf: {format_array(arr)}; all entries must be finite"
+        )
     return arr
 
 
@@ -70,6 +68,18 @@ def check_nonnegative(value: float, name: str, unit: str = "") -> float:
     return v
 
 
+def check_eccentricity(value: float, name: str = "e (eccentricity)") -> float:
+    """Require a finite eccentricity in ``[0, 1)`` (a bound, elliptic orbit); returns it as
+    float."""
+    e = float(value)
+    if not np.isfinite(e) or e < 0.0 or e >= 1.0:
+        raise ModelParameterError(
+            f"{name} = {value!r} is invalid: it must be in [0, 1) (only bound, elliptic orbits "
+            "are supported)"
+        )
+    return e
+
+
 def check_inertia(value: Any, name: str = "inertia", rtol: float = 1e-9) -> NDArray[np.float64]:
     """Validate a 3x3 inertia matrix about the centre of mass [kg m^2].
 
@@ -85,24 +95,24 @@ def check_inertia(value: Any, name: str = "inertia", rtol: float = 1e-9) -> NDAr
             f"{name}: expected a 3x3 matrix or 3 principal moments, got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise ModelParameterError(f"{name} contains NaN or inf: {_fmt(arr)}")
+        raise ModelParameterError(f"{name} contains NaN or inf: {format_array(arr)}")
     scale = max(float(np.max(np.abs(arr))), 1e-300)
     if np.max(np.abs(arr - arr.T)) > rtol * scale:
         raise ModelParameterError(
-            f"{name} = {_fmt(arr)} is not symmetric; an inertia matrix must equal its "
+            f"{name} = {format_array(arr)} is not symmetric; an inertia matrix must equal its "
             "transpose (did you swap a product of inertia's sign in one entry?)"
         )
     arr = 0.5 * (arr + arr.T)
     eig = np.linalg.eigvalsh(arr)
     if eig[0] <= 0.0:
         raise ModelParameterError(
-            f"{name} = {_fmt(arr)} is not positive definite (principal moments {_fmt(eig)} "
-            "kg m^2); every principal moment must be > 0"
+            f"{name} = {format_array(arr)} is not positive definite (principal moments "
+            f"{format_array(eig)} kg m^2); every principal moment must be > 0"
         )
     tol = rtol * scale
     if eig[0] + eig[1] < eig[2] - tol:
         raise ModelParameterError(
-            f"{name} has principal moments {_fmt(eig)} kg m^2 that violate the triangle "
+            f"{name} has principal moments {format_array(eig)} kg m^2 that violate the triangle "
             "inequality J1 + J2 >= J3; no rigid body has this inertia (check units and "
             "that the matrix is about the centre of mass)"
         )
@@ -115,7 +125,7 @@ def check_unit_vector(value: Any, name: str, tol: float = UNIT_TOL) -> NDArray[n
     n = float(np.linalg.norm(v))
     if abs(n - 1.0) > tol:
         raise ModelParameterError(
-            f"{name} = {_fmt(v)} has norm {n:.9g}; a unit vector is required "
+            f"{name} = {format_array(v)} has norm {n:.9g}; a unit vector is required "
             f"(|norm - 1| <= {tol:g}); normalise it first"
         )
     return v / n
@@ -129,7 +139,7 @@ def check_unit_quaternion(
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > tol:
         raise StateError(
-            f"{name} = {_fmt(q)} has norm {n:.9g}; a unit quaternion (w, x, y, z) is "
+            f"{name} = {format_array(q)} has norm {n:.9g}; a unit quaternion (w, x, y, z) is "
             f"required (|norm - 1| <= {tol:g}); normalise it first"
         )
     return q / n
@@ -146,3 +156,56 @@ def check_rotation(value: Any, name: str = "R", tol: float = UNIT_TOL) -> NDArra
             "(e.g. via a quaternion) or check the row/column order"
         )
     return R
+
+
+def as_samples(
+    value: Any, shape: tuple[int, ...], name: str, *, finite: bool = True,
+    sample: str = "sample", fix: str = "",
+) -> NDArray[np.float64]:  # fmt: skip
+    """``value`` as a read-only float array of exactly ``shape``, axis 0 running over the
+    samples (time knots, nodes) of a trajectory.
+
+    Raises:
+        DimensionError: not numbers, or another shape.
+        StateError: (``finite``) NaN or inf, naming the first bad ``sample``; ``fix`` is
+            appended to that message.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name}: expected numbers, got {value!r} ({exc})") from exc
+    if arr.shape != shape:
+        raise DimensionError(
+            f"{name}: expected shape {shape}, got {arr.shape}"
+            + (f" (one row per {sample})" if len(shape) > 1 else "")
+        )
+    if finite and not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero((~np.isfinite(arr.reshape(shape[0], -1))).any(axis=1))[0])
+        raise StateError(
+            f"{name}: NaN or inf at {sample} {bad}; all entries must be finite{fix}"
+        )
+    arr.setflags(write=False)
+    return arr
+
+
+def check_rotations(
+    R: NDArray[np.float64], name: str = "R", tol: float = UNIT_TOL, *,
+    sample: str = "sample", fix: str = "",
+) -> None:  # fmt: skip
+    """Require every ``R[k]`` of an ``(N, 3, 3)`` array to be a proper rotation
+    (``|R^T R - I|_max <= tol``, ``det R > 0``); the error names the first bad ``k``, how
+    many fail, and ends with ``fix``.
+
+    Raises:
+        StateError: some ``R[k]`` is not a rotation matrix.
+    """
+    err = np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)), axis=(1, 2))
+    det = np.linalg.det(R)
+    bad = np.flatnonzero((err > tol) | (det <= 0.0))
+    if bad.size:
+        k = int(bad[0])
+        raise StateError(
+            f"{name}[{k}] is not a rotation matrix: max|R^T R - I| = {err[k]:.3g} "
+            f"(tolerance {tol:g}), det R = {det[k]:.6g} (must be +1); {bad.size} {sample}(s) "
+            f"fail{fix}"
+        )

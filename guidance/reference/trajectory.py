@@ -41,10 +41,7 @@ the tests check them against those modules.
 
 from __future__ import annotations
 
-import datetime
 import enum
-import math
-import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +51,8 @@ from numpy.typing import ArrayLike, NDArray
 from dynamics.batched import (
     exp_so3,
     log_so3,
+    mat_t_vec,
+    mat_vec,
     quat_sign_continuous,
     quat_to_rot,
     right_jacobian_inv_so3,
@@ -61,20 +60,19 @@ from dynamics.batched import (
     rot_to_quat,
 )
 from dynamics.errors import DimensionError, ModelParameterError, StateError
-from dynamics.frames import lvlh_angular_velocity, lvlh_rotation
-from dynamics.gravity import EARTH
 from dynamics.hints import Arr
-from dynamics.orbits import OrbitElements, elements_to_cartesian, kepler_propagate
-from dynamics.validation import UNIT_TOL, check_positive
+from dynamics.validation import UNIT_TOL, as_samples, check_positive, check_rotations
+from guidance.reference.metadata import ReferenceMetadata
+from guidance.reference.target_orbit import TargetOrbit
 
 __all__ = [
     "Consistency",
     "Reference",
     "ReferenceFrame",
-    "ReferenceMetadata",
     "ReferenceSample",
+    # the types of Reference.metadata and Reference.target_orbit, re-exported
+    "ReferenceMetadata",
     "TargetOrbit",
-    "normalize_epoch_utc",
 ]
 
 
@@ -92,156 +90,18 @@ class ReferenceFrame(enum.Enum):
 
 
 # ---------------------------------------------------------------------------------------
-# Metadata.
-# ---------------------------------------------------------------------------------------
-
-_EPOCH_RE = re.compile(
-    r"^(\d{4})-(\d{2})-(\d{2})T(\d{2}):(\d{2}):(\d{2})(\.\d+)?(Z|[+-]\d{2}:\d{2})?$"
-)
-
-
-def normalize_epoch_utc(epoch: str) -> str:
-    """Validate an ISO-8601 UTC time ``YYYY-MM-DDThh:mm:ss[.f...][Z|+00:00]``.
-
-    Returns it with a trailing ``Z`` (no offset: read as UTC). Offsets other than
-    ``+00:00`` are refused (convert to UTC first). Raises ``ModelParameterError``.
-    """
-    m = _EPOCH_RE.match(epoch.strip()) if isinstance(epoch, str) else None
-    if m is None:
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} is not an ISO-8601 UTC time; expected "
-            "'YYYY-MM-DDThh:mm:ss[.fff]Z', e.g. '2025-03-01T12:00:00Z'"
-        )
-    if m.group(8) not in (None, "Z", "+00:00", "-00:00"):
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} has the UTC offset {m.group(8)}; give the time in UTC "
-            "(ending in 'Z')"
-        )
-    body = epoch.strip()[: m.end(7) if m.group(7) else m.end(6)]
-    try:
-        datetime.datetime.fromisoformat(body[:19])
-    except ValueError as exc:
-        raise ModelParameterError(
-            f"epoch_utc = {epoch!r} is not a valid calendar date and time "
-            "(leap seconds, :60, are not supported)"
-        ) from exc
-    return body + "Z"
-
-
-@dataclass(frozen=True)
-class ReferenceMetadata:
-    """Descriptive data carried with a :class:`Reference` and written to every export."""
-
-    scenario: str = ""
-    """Name of the scenario that produced the reference."""
-    epoch_utc: str | None = None
-    """UTC time of ``t = 0`` (ISO-8601, e.g. ``'2025-03-01T12:00:00Z'``); required by the
-    CCSDS exports, optional otherwise. Normalised to end with ``Z``."""
-    chaser: str = "chaser"
-    """Name of the chaser (the body whose reference this is; OBJECT_NAME in CCSDS)."""
-    target: str = "target"
-    """Name of the target (whose LVLH frame a ``TARGET_LVLH`` reference uses)."""
-
-    def __post_init__(self) -> None:
-        for name in ("scenario", "chaser", "target"):
-            if not isinstance(getattr(self, name), str):
-                raise ModelParameterError(
-                    f"ReferenceMetadata.{name} = {getattr(self, name)!r} must be a string"
-                )
-        if self.epoch_utc is not None:
-            object.__setattr__(self, "epoch_utc", normalize_epoch_utc(self.epoch_utc))
-
-
-@dataclass(frozen=True)
-class TargetOrbit:
-    """Keplerian orbit of the target, enough to place its LVLH frame at any time.
-
-    The elements hold at time ``t_elements_s`` on the reference's time axis (seconds after
-    :attr:`ReferenceMetadata.epoch_utc`); other times follow by
-    :func:`dynamics.orbits.kepler_propagate` (unperturbed two-body motion).
-    """
-
-    elements: OrbitElements
-    """Target's classical elements at ``t = t_elements_s`` (Earth-centred inertial)."""
-    t_elements_s: float = 0.0
-    """Reference time [s] at which ``elements`` hold (the epoch offset)."""
-    mu: float = EARTH.mu
-    """Gravitational parameter of the central body [m^3/s^2]."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.elements, OrbitElements):
-            raise ModelParameterError(
-                f"TargetOrbit.elements must be a dynamics.orbits.OrbitElements, got "
-                f"{type(self.elements).__name__}"
-            )
-        t0 = float(self.t_elements_s)
-        if not math.isfinite(t0):
-            raise ModelParameterError(f"TargetOrbit.t_elements_s = {t0!r} s must be finite")
-        object.__setattr__(self, "t_elements_s", t0)
-        object.__setattr__(self, "mu", check_positive(self.mu, "TargetOrbit.mu", "m^3/s^2"))
-
-    def kinematics(self, t: ArrayLike) -> tuple[Arr, Arr, Arr, Arr, Arr, Arr]:
-        """Target and LVLH-frame kinematics at reference times ``t`` [s] (1-D, N values).
-
-        Returns ``(r, v, a, C, w, w_dot)``: inertial position [m], velocity [m/s] and
-        Keplerian acceleration ``-mu r / |r|^3`` [m/s^2] (each ``(N, 3)``); the LVLH ->
-        inertial rotation ``C`` ``(N, 3, 3)`` (:func:`dynamics.frames.lvlh_rotation`); the
-        frame's angular velocity ``w = [0, 0, |h| / r^2]`` [rad/s] and its derivative
-        ``w_dot = [0, 0, -2 |h| (r . v) / r^4]`` [rad/s^2], LVLH components.
-        """
-        ts = np.atleast_1d(np.asarray(t, dtype=float))
-        n = ts.size
-        r = np.empty((n, 3))
-        v = np.empty((n, 3))
-        C = np.empty((n, 3, 3))
-        w = np.empty((n, 3))
-        for k, tk in enumerate(ts):
-            el = kepler_propagate(self.elements, float(tk) - self.t_elements_s, self.mu)
-            r[k], v[k] = elements_to_cartesian(el, self.mu)
-            C[k] = lvlh_rotation(r[k], v[k])
-            w[k] = lvlh_angular_velocity(r[k], v[k])
-        rn = np.linalg.norm(r, axis=1)
-        a = -self.mu * r / rn[:, None] ** 3
-        hn = np.linalg.norm(np.cross(r, v), axis=1)
-        w_dot = np.zeros((n, 3))
-        w_dot[:, 2] = -2.0 * hn * np.einsum("ij,ij->i", r, v) / rn**4
-        return r, v, a, C, w, w_dot
-
-
-# ---------------------------------------------------------------------------------------
 # Validation helpers.
 # ---------------------------------------------------------------------------------------
 
 
 def _as_array(value: Any, shape: tuple[int, ...], name: str) -> Arr:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"Reference.{name}: expected numbers, got {value!r}") from exc
-    if arr.shape != shape:
-        raise DimensionError(
-            f"Reference.{name}: expected shape {shape}, got {arr.shape}"
-            + (" (one row per time knot)" if len(shape) > 1 else "")
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr.reshape(shape[0], -1)))[0, 0]
-        raise StateError(f"Reference.{name}: NaN or inf at knot {bad}; all entries must be finite")
-    arr.setflags(write=False)
-    return arr
+    return as_samples(value, shape, f"Reference.{name}", sample="knot")
 
 
 def _check_rotations(R: Arr, tol: float) -> None:
-    err = np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)), axis=(1, 2))
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((err > tol) | (det <= 0.0))
-    if bad.size:
-        k = int(bad[0])
-        raise StateError(
-            f"Reference.R[{k}] is not a rotation matrix: max|R^T R - I| = {err[k]:.3g} "
-            f"(tolerance {tol:g}), det R = {det[k]:.6g} (must be +1); {bad.size} knot(s) "
-            "fail. Re-orthonormalise (e.g. build from quaternions with "
-            "Reference.from_arrays(q_wxyz=...)) or check the row/column order"
-        )
+    check_rotations(R, "Reference.R", tol, sample="knot", fix=(
+        ". Re-orthonormalise (e.g. build from quaternions with "
+        "Reference.from_arrays(q_wxyz=...)) or check the row/column order"))  # fmt: skip
 
 
 def _check_times(t: Arr) -> None:
@@ -259,18 +119,7 @@ def _check_times(t: Arr) -> None:
         )
 
 
-def _cross(a: Arr, b: Arr) -> Arr:
-    return np.cross(a, b)
 
-
-def _mv(M: Arr, v: Arr) -> Arr:
-    """Batched matrix-vector product ``(N, 3, 3) x (N, 3) -> (N, 3)``."""
-    return np.einsum("...ij,...j->...i", M, v)
-
-
-def _mtv(M: Arr, v: Arr) -> Arr:
-    """Batched ``M^T v``."""
-    return np.einsum("...ji,...j->...i", M, v)
 
 
 # ---------------------------------------------------------------------------------------
@@ -302,59 +151,13 @@ class Consistency:
 
 
 @dataclass(frozen=True, eq=False)
-class ReferenceSample:
-    """A :class:`Reference` evaluated at arbitrary times (leading axis = sample, N)."""
+class _KnotArrays:
+    """The arrays of a reference at ``N`` times (one row per time): pose, body velocity,
+    its rate and the feed-forward; shared by :class:`Reference` (at its knots) and
+    :class:`ReferenceSample` (at sample times)."""
 
     t: Arr
-    """Sample times [s], ``(N,)``."""
-    R: Arr
-    """Rotation body -> frame, ``(N, 3, 3)``."""
-    b: Arr
-    """Position [m], frame components, ``(N, 3)``."""
-    Om: Arr
-    """Body angular velocity relative to the frame [rad/s], body frame, ``(N, 3)``."""
-    nu: Arr
-    """Body translational velocity [m/s], body frame, ``(N, 3)``."""
-    Om_dot: Arr
-    """``Om'`` [rad/s^2], ``(N, 3)``."""
-    nu_dot: Arr
-    """``nu'`` [m/s^2], ``(N, 3)``."""
-    force: Arr
-    """Feed-forward force [N], body frame, ``(N, 3)``."""
-    moment: Arr
-    """Feed-forward moment [N m], body frame, ``(N, 3)``."""
-    frame: ReferenceFrame
-    """Frame of ``R`` and ``b``."""
-
-    @property
-    def q_wxyz(self) -> Arr:
-        """Scalar-first unit quaternions of ``R`` (body -> frame), sign-continuous, ``(N, 4)``."""
-        return quat_sign_continuous(rot_to_quat(self.R))
-
-    @property
-    def velocity(self) -> Arr:
-        """``b' = R nu`` [m/s], frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu)
-
-
-# ---------------------------------------------------------------------------------------
-# The reference.
-# ---------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """Reference trajectory ``g_r(t) in SE(3)``, ``xi_r(t) in se(3)`` with feed-forward.
-
-    Arrays have one row per knot (N >= 2) and are stored read-only. Construction validates
-    shapes (``DimensionError``), finiteness, strictly increasing ``t`` and rotation matrices
-    (``StateError``), and that a ``TARGET_LVLH`` reference has a :class:`TargetOrbit`
-    (``ModelParameterError``). Use :meth:`from_arrays` to build from quaternions, with
-    defaults for the optional arrays. Equality (``==``) is exact on every array and field.
-    """
-
-    t: Arr
-    """Knot times [s] after ``metadata.epoch_utc``, strictly increasing, ``(N,)``."""
+    """Times [s] after ``metadata.epoch_utc``, ``(N,)``."""
     R: Arr
     """``R_r``: rotation body -> frame, ``(N, 3, 3)``."""
     b: Arr
@@ -371,6 +174,51 @@ class Reference:
     """Feed-forward force [N], body frame, ``(N, 3)``."""
     moment: Arr
     """Feed-forward moment [N m], body frame, ``(N, 3)``."""
+
+    @property
+    def q_wxyz(self) -> Arr:
+        """Scalar-first unit quaternions of ``R`` (body -> frame), ``(N, 4)``.
+
+        Sign-continuous along the trajectory (consecutive quaternions have a non-negative
+        dot product; the first has ``w >= 0``), so they can be interpolated or plotted.
+        """
+        return quat_sign_continuous(rot_to_quat(self.R))
+
+    @property
+    def velocity(self) -> Arr:
+        """``b_r' = R_r nu_r`` [m/s] in frame components, ``(N, 3)``."""
+        return mat_vec(self.R, self.nu)
+
+    @property
+    def acceleration(self) -> Arr:
+        """``b_r'' = R_r (nu_r' + Om_r x nu_r)`` [m/s^2] in frame components, ``(N, 3)``."""
+        return mat_vec(self.R, self.nu_dot + np.cross(self.Om, self.nu))
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceSample(_KnotArrays):
+    """A :class:`Reference` evaluated at arbitrary times (leading axis = sample, N)."""
+
+    frame: ReferenceFrame
+    """Frame of ``R`` and ``b``."""
+
+
+# ---------------------------------------------------------------------------------------
+# The reference.
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Reference(_KnotArrays):
+    """Reference trajectory ``g_r(t) in SE(3)``, ``xi_r(t) in se(3)`` with feed-forward.
+
+    Arrays have one row per knot (N >= 2) and are stored read-only. Construction validates
+    shapes (``DimensionError``), finiteness, strictly increasing ``t`` and rotation matrices
+    (``StateError``), and that a ``TARGET_LVLH`` reference has a :class:`TargetOrbit`
+    (``ModelParameterError``). Use :meth:`from_arrays` to build from quaternions, with
+    defaults for the optional arrays. Equality (``==``) is exact on every array and field.
+    """
+
     frame: ReferenceFrame = ReferenceFrame.INERTIAL
     """Frame of the pose (see :class:`ReferenceFrame`)."""
     target_orbit: TargetOrbit | None = None
@@ -540,25 +388,6 @@ class Reference:
         """``(t_0, t_end)`` [s]."""
         return float(self.t[0]), float(self.t[-1])
 
-    @property
-    def q_wxyz(self) -> Arr:
-        """Scalar-first unit quaternions of ``R`` (body -> frame), ``(N, 4)``.
-
-        Sign-continuous along the trajectory (consecutive quaternions have a non-negative
-        dot product; the first has ``w >= 0``), so they can be interpolated or plotted.
-        """
-        return quat_sign_continuous(rot_to_quat(self.R))
-
-    @property
-    def velocity(self) -> Arr:
-        """``b_r' = R_r nu_r`` [m/s] in frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu)
-
-    @property
-    def acceleration(self) -> Arr:
-        """``b_r'' = R_r (nu_r' + Om_r x nu_r)`` [m/s^2] in frame components, ``(N, 3)``."""
-        return _mv(self.R, self.nu_dot + _cross(self.Om, self.nu))
-
     # -- interpolation -----------------------------------------------------------------
 
     def _interval_rotations(self) -> Arr:
@@ -616,7 +445,7 @@ class Reference:
         ts, k, h, s = self._locate(t)
         d = self._delta[k]
         m0 = self.Om[k]
-        m1 = _mv(right_jacobian_inv_so3(d), self.Om[k + 1])
+        m1 = mat_vec(right_jacobian_inv_so3(d), self.Om[k + 1])
         s2, s3 = s * s, s * s * s
         h10, h01, h11 = s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
         d10, d01, d11 = 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
@@ -624,15 +453,15 @@ class Reference:
         u = h10[:, None] * hc * m0 + h01[:, None] * d + h11[:, None] * hc * m1
         du = d10[:, None] * m0 + d01[:, None] * d / hc + d11[:, None] * m1
         R = self.R[k] @ exp_so3(u)
-        Om = _mv(right_jacobian_so3(u), du)
-        v0 = _mv(self.R[k], self.nu[k])
-        v1 = _mv(self.R[k + 1], self.nu[k + 1])
+        Om = mat_vec(right_jacobian_so3(u), du)
+        v0 = mat_vec(self.R[k], self.nu[k])
+        v1 = mat_vec(self.R[k + 1], self.nu[k + 1])
         h00, d00 = 2 * s3 - 3 * s2 + 1, 6 * s2 - 6 * s
         b = (h00[:, None] * self.b[k] + h10[:, None] * hc * v0
              + h01[:, None] * self.b[k + 1] + h11[:, None] * hc * v1)
         bdot = (d00[:, None] * self.b[k] / hc + d10[:, None] * v0
                 - d00[:, None] * self.b[k + 1] / hc + d11[:, None] * v1)
-        nu = _mtv(R, bdot)
+        nu = mat_t_vec(R, bdot)
 
         def lin(x: Arr) -> Arr:
             return (1 - s)[:, None] * x[k] + s[:, None] * x[k + 1]
@@ -699,7 +528,7 @@ class Reference:
             bd = diff(self.b[i1] - self.b, self.b[i2] - self.b)
             omd = diff(self.Om[i1] - self.Om, self.Om[i2] - self.Om)
             nud = diff(self.nu[i1] - self.nu, self.nu[i2] - self.nu)
-        nu_fd = _mtv(self.R, bd)
+        nu_fd = mat_t_vec(self.R, bd)
 
         def worst(a: Arr, b: Arr) -> float:
             return float(np.max(np.linalg.norm(a - b, axis=1)))
@@ -744,25 +573,25 @@ class Reference:
             R_I, b_I = self.R, self.b
             vel_I, acc_I = self.velocity, self.acceleration
             R = Ct @ R_I
-            b = _mv(Ct, b_I - r_t)
-            rel_v = _mv(Ct, vel_I - v_t)
-            bd = rel_v - _cross(w, b)
-            bdd = _mv(Ct, acc_I - a_t) - _cross(w, rel_v) - _cross(w_dot, b) - _cross(w, bd)
-            w_B, wd_B = _mtv(R, w), _mtv(R, w_dot)
+            b = mat_vec(Ct, b_I - r_t)
+            rel_v = mat_vec(Ct, vel_I - v_t)
+            bd = rel_v - np.cross(w, b)
+            bdd = (mat_vec(Ct, acc_I - a_t) - np.cross(w, rel_v) - np.cross(w_dot, b)
+                   - np.cross(w, bd))  # fmt: skip
+            w_B, wd_B = mat_t_vec(R, w), mat_t_vec(R, w_dot)
             Om = self.Om - w_B
-            Om_dot = self.Om_dot + _cross(Om, w_B) - wd_B
+            Om_dot = self.Om_dot + np.cross(Om, w_B) - wd_B
         else:
             R_L, b_L = self.R, self.b
             bd_L, bdd_L = self.velocity, self.acceleration
             R = C @ R_L
-            b = r_t + _mv(C, b_L)
-            w_B, wd_B = _mtv(R_L, w), _mtv(R_L, w_dot)
+            b = r_t + mat_vec(C, b_L)
+            w_B, wd_B = mat_t_vec(R_L, w), mat_t_vec(R_L, w_dot)
             Om = self.Om + w_B
-            Om_dot = self.Om_dot - _cross(self.Om, w_B) + wd_B
-            bd = v_t + _mv(C, bd_L + _cross(w, b_L))
-            bdd = a_t + _mv(
-                C, bdd_L + _cross(w_dot, b_L) + 2 * _cross(w, bd_L) + _cross(w, _cross(w, b_L))
-            )
-        nu = _mtv(R, bd)
-        nu_dot = _mtv(R, bdd) - _cross(Om, nu)
+            Om_dot = self.Om_dot - np.cross(self.Om, w_B) + wd_B
+            bd = v_t + mat_vec(C, bd_L + np.cross(w, b_L))
+            bdd = a_t + mat_vec(C, bdd_L + np.cross(w_dot, b_L) + 2 * np.cross(w, bd_L)
+                                + np.cross(w, np.cross(w, b_L)))  # fmt: skip
+        nu = mat_t_vec(R, bd)
+        nu_dot = mat_t_vec(R, bdd) - np.cross(Om, nu)
         return self.replace(R=R, b=b, Om=Om, nu=nu, Om_dot=Om_dot, nu_dot=nu_dot, frame=frame)
