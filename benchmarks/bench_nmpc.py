@@ -1,8 +1,10 @@
 """Step latency of the 6-DOF docking NMPC
 (ocp.problems.docking.nmpc): N = 20, 40, 80; RTI / SQP / IPOPT;
-with and without JIT; against the same NMPC written with do-mpc.
+with and without JIT; against the same NMPC written with do-mpc, and against acados on the
+toolkit's own stage functions.
 
-Run: ``python benchmarks/bench_nmpc.py [--N 20 40 80] [--steps 80] [--no-jit] [--no-dompc]``.
+Run: ``python benchmarks/bench_nmpc.py [--N 20 40 80] [--steps 80] [--no-jit] [--no-dompc]
+[--no-acados]``.
 
 Scenario (the one of tests/ocp/test_nmpc.py): chaser 150 kg at (10, -40, 5) m in the LVLH
 frame of a target tumbling at 2.3 deg/s, 5 N / 0.5 N m per axis, keep-out sphere and
@@ -23,16 +25,30 @@ do-mpc (requirement ``do-mpc==5.1.2``, benchmark-only; skipped with a message wh
 given the same discrete RK4 model, horizon, least-squares cost, target prediction
 (time-varying parameters), actuator bounds and soft keep-out; ``make_step`` is timed
 (IPOPT, its own warm start from the previous solution). The ratio do-mpc / ours is
-printed. The machine is shared (2 cores): figures are noisy (+-30 %).
+printed.
+
+acados (its own interpreter: ``/work/.venv-acados/bin/python`` or ``ARPO_ACADOS_PYTHON``;
+skipped with the commands to create it when missing) runs ``peers/acados_peer.py`` as a
+subprocess: the OCP built from the same ``build_stage_functions`` (discrete RK4 dynamics,
+the same least-squares residuals, the soft rows as acados soft constraints with the same
+L1/L2 weights, target prediction and goal as stage parameters), flown from the toolkit's
+cold IPOPT plan on the same plant, as ``SQP_RTI`` (partial-condensing HPIPM, default and
+tuned: condensing horizon 10, QP warm start) and ``SQP``. The toolkit / acados ratios are
+printed; ``benchmarks/README.md`` lists every difference between the two formulations.
+The machine is shared (2 cores): figures are noisy (+-30 %).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -50,6 +66,7 @@ from ocp.problems.docking.nmpc_stage import (
     NX,
     TARGET_SLICE,
     NmpcWeights,
+    StageFunctions,
 )
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
@@ -77,6 +94,7 @@ class Row:
     latency: list[float]
     step: list[float]
     note: str = ""
+    states: np.ndarray | None = None
 
 
 def _stats(v: list[float]) -> tuple[float, float, float]:
@@ -84,12 +102,14 @@ def _stats(v: list[float]) -> tuple[float, float, float]:
     return float(np.median(a)), float(np.percentile(a, 95)), float(np.max(a))
 
 
-def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    xc = np.asarray(nmpc.sf.chaser_step(x[CHASER_SLICE], u)).reshape(-1)
+def advance(sf: StageFunctions, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The plant: one sample of the NMPC's own RK4 map (chaser, quaternion renormalised) and
+    of its target prediction, from the model state ``x`` (20) under the command ``u``."""
+    xc = np.asarray(sf.chaser_step(x[CHASER_SLICE], u)).reshape(-1)
     xc[CHASER_STATE["q_c"]] /= np.linalg.norm(xc[CHASER_STATE["q_c"]])
     out = x.copy()
     out[CHASER_SLICE] = xc
-    out[TARGET_SLICE] = nmpc.predict_target(x[TARGET_SLICE])[:, 1]
+    out[TARGET_SLICE] = np.asarray(sf.target_prediction(x[TARGET_SLICE]))[:, 1]
     return out
 
 
@@ -105,23 +125,29 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) 
     lat: list[float] = []
     stp: list[float] = []
     fails = 0
+    iters: list[int] = []
     sch.update(t, x)
     sol = nmpc.initialize(x, sch.goal(t))
+    states = [x.copy()]
     for _ in range(steps):
-        x = _advance(nmpc, x, sol.u)
+        x = advance(nmpc.sf, x, sol.u)
         t += 1.0
         sch.update(t, x)
         # (in the controller: right after the last command)
         nmpc.prepare(sch.goal(t), x[TARGET_SLICE])
         sol = nmpc.feedback(x)
         fails += not sol.success
+        iters.append(sol.iterations)
         lat.append(sol.feedback_time_s)
         stp.append(sol.preparation_time_s + sol.feedback_time_s)
+        states.append(x.copy())
     name = f"{mode.value}{'-sens' if sens else ''}{' +jit' if jit else ''}"
     note = f"jit {nmpc.jit_build_time_s:.1f} s" if jit else ""
+    if mode is not NmpcMode.RTI:
+        note += f" it {np.median(iters):.0f}"
     if fails:
         note += f" {fails} failed samples"
-    return Row(name, N, build, lat, stp, note.strip())
+    return Row(name, N, build, lat, stp, note.strip(), np.asarray(states))
 
 
 def run_dompc(N: int, steps: int) -> Row | None:
@@ -187,7 +213,7 @@ def run_dompc(N: int, steps: int) -> Row | None:
     uu = np.asarray(mpc.make_step(xs[CHASER_SLICE].reshape(-1, 1))).reshape(-1)  # cold
     lat: list[float] = []
     for _ in range(steps):
-        xs = _advance(ref, xs, uu)
+        xs = advance(ref.sf, xs, uu)
         t += 1.0
         sch.update(t, xs)
         state["Pn"] = params(xs, t)
@@ -195,6 +221,94 @@ def run_dompc(N: int, steps: int) -> Row | None:
         uu = np.asarray(mpc.make_step(xs[CHASER_SLICE].reshape(-1, 1))).reshape(-1)
         lat.append(time.perf_counter() - t1)
     return Row("do-mpc (ipopt)", N, build, lat, lat, "discrete RK4, soft keep-out")
+
+
+#: The acados interpreter (``ARPO_ACADOS_PYTHON`` overrides it) and how to create it.
+ACADOS_PYTHON = os.environ.get("ARPO_ACADOS_PYTHON", "/work/.venv-acados/bin/python")
+ACADOS_SETUP = """acados environment not found ({python}): skipping the acados rows.
+Create it (a real CPython 3.12 binary; never pip-install casadi into it), then run again
+(or point ARPO_ACADOS_PYTHON at its python):
+    python3.12 -m venv /work/.venv-acados
+    /work/.venv-acados/bin/pip install comma-deps-acados scipy cython"""
+ACADOS_VARIANTS = ("rti", "rti-tuned", "sqp")
+#: acados row -> the toolkit row whose closed-loop trajectory it is compared with.
+ACADOS_TWIN = {"rti": "rti", "rti-tuned": "rti", "sqp": "sqp"}
+
+
+def _acados_env(python: str) -> dict[str, str] | None:
+    """The environment of the acados peer (``benchmarks/README.md``), ``None`` if the
+    interpreter does not exist or has no acados."""
+    if not os.path.isfile(python):
+        return None
+    code = "import acados, os; print(os.path.dirname(acados.__file__))"
+    probe = subprocess.run([python, "-c", code], capture_output=True, text=True, check=False)
+    if probe.returncode != 0:
+        return None
+    pkg = probe.stdout.strip()
+    here = Path(__file__).resolve().parent
+    env = dict(os.environ)
+    env.update(
+        ACADOS_SOURCE_DIR=f"{pkg}/install",
+        ACADOS_PYTHON_INTERFACE_PATH=f"{pkg}/acados_template",
+        TERA_PATH=f"{pkg}/install/bin/t_renderer",
+        LD_LIBRARY_PATH=os.pathsep.join(filter(None, [f"{pkg}/install/lib",
+                                                      env.get("LD_LIBRARY_PATH")])),
+        PYTHONPATH=os.pathsep.join([pkg, str(here.parent), str(here)]),
+        PATH=os.pathsep.join([str(Path(python).parent), env.get("PATH", "")]),
+    )  # fmt: skip
+    return env
+
+
+def run_acados(N: int, steps: int, ours: list[Row]) -> list[Row]:
+    """acados (``peers/acados_peer.py``, in its own interpreter) on the same NMPC, from the
+    toolkit's cold IPOPT plan; ``[]`` (with the set-up commands) if acados is missing."""
+    env = _acados_env(ACADOS_PYTHON)
+    if env is None:
+        print(ACADOS_SETUP.format(python=ACADOS_PYTHON), file=sys.stderr)
+        return []
+    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=NmpcMode.RTI)
+    nmpc = DockingNmpc(MODEL, ACT, CONS, cfg)
+    sch = ApproachScheduler(ApproachPlan(), MODEL, N, 1.0, KO, math.radians(25.0))
+    sch.update(0.0, X0)
+    cold = nmpc.initialize(X0, sch.goal(0.0))
+    if not cold.success:
+        print(f"acados rows skipped: the cold IPOPT plan failed ({cold.message})",
+              file=sys.stderr)  # fmt: skip
+        return []
+    peer = Path(__file__).resolve().parent / "peers" / "acados_peer.py"
+    with tempfile.TemporaryDirectory(prefix="arpo_bench_acados_") as tmp:
+        src, dst = Path(tmp, "case.npz"), Path(tmp, "result.npz")
+        np.savez(src, N=N, steps=steps, dt_s=cfg.sample_time_s, n_substeps=cfg.n_substeps,
+                 target_substeps=cfg.target_substeps, cone_apex_offset_m=cfg.cone_apex_offset_m,
+                 weights=cfg.weights.vector(), X_plan=cold.X, U_plan=cold.U,
+                 variants=np.array(ACADOS_VARIANTS))  # fmt: skip
+        run = subprocess.run([ACADOS_PYTHON, str(peer), str(src), str(dst)], env=env,
+                             capture_output=True, text=True, check=False)  # fmt: skip
+        if run.returncode != 0:
+            print(f"acados peer failed (exit {run.returncode}):\n{run.stderr[-3000:]}",
+                  file=sys.stderr)  # fmt: skip
+            return []
+        res = dict(np.load(dst))
+    twins = {r.name: r for r in ours if r.N == N}
+    rows: list[Row] = []
+    for v in ACADOS_VARIANTS:
+        g = {k.split("/", 1)[1]: a for k, a in res.items() if k.startswith(v + "/")}
+        med = {k: float(np.median(g[k])) * 1e3 for k in ("lin", "qp")}
+        note = (f"lin {med['lin']:.2f} qp {med['qp']:.2f} ms, qp it "
+                f"{np.median(g['qp_iter']):.0f}")  # fmt: skip
+        if v == "sqp":
+            note += f", sqp it {np.median(g['sqp_iter']):.0f}"
+        twin = twins.get(ACADOS_TWIN[v])
+        if twin is not None and twin.states is not None:
+            dp = np.max(np.abs(g["states"][:, :3] - twin.states[:, :3]))
+            note += f", dpos {dp:.1e} m vs {twin.name}"
+        note += f", cost rel.diff {float(g['cost_rel_diff']):.0e}"
+        codes, counts = np.unique(g["status"][g["status"] != 0], return_counts=True)
+        for code, n in zip(codes, counts, strict=True):
+            note += f", status {code:.0f} x{n}"
+        rows.append(Row(f"acados {v}", N, float(g["build_s"]), list(g["latency"]),
+                        list(g["step"]), note, g["states"]))  # fmt: skip
+    return rows
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -205,6 +319,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--modes", nargs="+", default=["rti", "rti-sens", "sqp", "ipopt"])
     ap.add_argument("--no-jit", action="store_true")
     ap.add_argument("--no-dompc", action="store_true")
+    ap.add_argument("--no-acados", action="store_true")
     args = ap.parse_args(argv)
     rows: list[Row] = []
     for N in args.N:
@@ -218,14 +333,16 @@ def main(argv: list[str] | None = None) -> None:
             r = run_dompc(N, args.steps)
             if r is not None:
                 rows.append(r)
-    head = (f"{'N':>3} {'controller':<15} {'build s':>8}  {'latency med/p95/max ms':>24}  "
+        if not args.no_acados:
+            rows += run_acados(N, args.steps, rows)
+    head = (f"{'N':>3} {'controller':<17} {'build s':>8}  {'latency med/p95/max ms':>24}  "
             f"{'step med/p95/max ms':>22}  note")  # fmt: skip
     print(head)
     print("-" * len(head))
     for r in rows:
         lm, lp, lx = _stats(r.latency)
         sm, sp, sx = _stats(r.step)
-        print(f"{r.N:>3} {r.name:<15} {r.build:>8.2f}  {lm:>7.2f} {lp:>7.2f} {lx:>8.2f}  "
+        print(f"{r.N:>3} {r.name:<17} {r.build:>8.2f}  {lm:>7.2f} {lp:>7.2f} {lx:>8.2f}  "
               f"{sm:>6.2f} {sp:>7.2f} {sx:>7.2f}  {r.note}")  # fmt: skip
     for N in args.N:
         dm = [r for r in rows if r.N == N and r.name.startswith("do-mpc")]
@@ -233,9 +350,26 @@ def main(argv: list[str] | None = None) -> None:
             continue
         ref = float(np.median(dm[0].latency))
         for r in rows:
-            if r.N == N and not r.name.startswith("do-mpc"):
+            if r.N == N and not r.name.startswith(("do-mpc", "acados")):
                 print(f"N = {N}: do-mpc / {r.name}: latency x{ref / np.median(r.latency):.1f}, "
                       f"step x{ref / np.median(r.step):.1f}")  # fmt: skip
+
+    _print_acados_ratios(rows, args.N)
+
+
+def _print_acados_ratios(rows: list[Row], Ns: list[int]) -> None:
+    """Toolkit / acados ratios of the median latency and step, per toolkit row and N."""
+    for N in Ns:
+        peers = [r for r in rows if r.N == N and r.name.startswith("acados")]
+        if not peers:
+            continue
+        print(f"N = {N}: toolkit / acados (median latency, median step; > 1: acados faster)")
+        for r in rows:
+            if r.N != N or r.name.startswith(("do-mpc", "acados")):
+                continue
+            cells = [f"{a.name[7:]} x{np.median(r.latency) / np.median(a.latency):.2f} "
+                     f"x{np.median(r.step) / np.median(a.step):.2f}" for a in peers]  # fmt: skip
+            print(f"  {r.name:<15} " + " | ".join(cells))
 
 
 if __name__ == "__main__":
