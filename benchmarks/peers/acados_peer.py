@@ -78,10 +78,10 @@ VARIANTS: dict[str, tuple[str, int | None, int]] = {
 #: the cap; equality, inequality and complementarity keep acados' ``1e-6``).
 SQP_MAX_ITER = 10
 SQP_TOL_STAT = 1e-2
-#: Upper bound of the one-sided soft rows ``h >= 0``: acados needs a finite one, and this
-#: version does not mask ``1e9`` (its ``ACADOS_POS_INFTY``): with it HPIPM stalls at its
-#: iteration limit; ``1e4`` is far above the rows' range (``level ~ (|rho| / r)^2``,
-#: about 50 at 40 m from a 5 m zone) and HPIPM converges in 10-13 iterations.
+#: Upper bound of the one-sided soft rows ``h >= 0``: acados needs a finite one. With
+#: ``1e9`` (its ``ACADOS_POS_INFTY``) or ``1e12`` HPIPM stalls at its 50-iteration limit on
+#: this problem; with ``1e4`` or ``1e6`` it converges in 10-13 iterations. ``1e4`` is far
+#: above the rows' range (``level ~ (|rho| / r)^2``, at most ~51 in the 40-sample run).
 H_UPPER = 1.0e4
 
 
