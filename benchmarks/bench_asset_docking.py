@@ -156,15 +156,9 @@ def ports_residual(case: TumblingDockingCase) -> ca.Function:
     return ca.Function("ports_residual", [x], [g], ["x"], ["g"])
 
 
-def units(case: TumblingDockingCase) -> dict[str, float]:
-    """ASSET's nondimensional units (L, T, V, F, tau) used as the toolkit's scaling."""
-    L, T, M = case.length_unit_m, case.time_unit_s, case.mass_unit_kg
-    return {"L": L, "T": T, "V": L / T, "F": M * L / T**2, "tau": M * L**2 / T**2}
-
-
 def declare(case: TumblingDockingCase, form: int = 1) -> OptimalControlProblem:
     """The docking OCP through the generic API (module docstring); ``form`` as ASSET's."""
-    un = units(case)
+    un = case.units
     prob = OptimalControlProblem(docking_ode(case, form), name="asset_docking")
     prob.set_free_horizon(1.0, case.horizon_max_s, case.guess_horizon_s)
     prob.set_initial_state(case.x0 if form == 1 else case.x0[0:13])

@@ -7,9 +7,9 @@ uncontrolled tumbling target", IFAC ACA 2013, in the form of ASSET's example
 * chaser translation: Clohessy-Wiltshire in the target's LVLH frame (``x`` radial, ``y``
   along-track, ``z`` orbit normal) about a circular orbit of radius 7071 km,
   ``r'' = CW(r, r') + R(q) F / m``, ``m = 100 kg``;
-* chaser attitude: ``q' = q (x) (0, w) / 2``, ``J w' = (J w) x w + tau``; target attitude
-  torque free, ``J p' ...`` the same without ``tau``; both ``J = diag(1000, 2000, 1000)
-  kg m^2``, the attitude propagated as if the LVLH frame did not rotate (as in the paper);
+* chaser attitude: ``q' = q (x) (0, w) / 2``, ``J w' = (J w) x w + tau``; the target's
+  attitude ``p``, ``phi`` the same equations without torque; both ``J = diag(1000, 2000,
+  1000) kg m^2``, propagated as if the LVLH frame did not rotate (as in the paper);
 * controls: body-frame thrust ``|F_i| <= 0.1 N`` and torque ``|tau_i| <= 1 N m`` per axis;
 * keep-out: ``|r| >= 2 m`` on the whole path;
 * terminal set (6 equalities, the paper's): the chaser's docking port ``r + R(q) d``
@@ -18,11 +18,13 @@ uncontrolled tumbling target", IFAC ACA 2013, in the form of ASSET's example
   frames; nothing else (the ports end up facing each other because of the keep-out);
 * objective: minimum final time ``t_f``.
 
-ASSET solves it with its LGL3 collocation (third-order Legendre-Gauss-Lobatto: node and
-mid-point per segment, Hermite-Simpson's order) on 384 segments, block-constant controls,
+ASSET solves it with its LGL3 collocation (third-order Legendre-Gauss-Lobatto, i.e.
+compressed Hermite-Simpson: a cubic per segment, states at the segment ends, the defect at
+the mid-point) on 384 segments, block-constant controls (one per segment),
 PSIOPT's default tolerances (KKT, equality, inequality and barrier tolerance 1e-6 in its
 nondimensional units ``L* = 10 m``, ``T* = 30 s``, ``M* = 10 kg``) and bound fraction
-0.995, from the trajectory integrated with a constant control for 200 s. Two forms, as in
+0.995, from the trajectory integrated (ASSET's adaptive integrator; the example's form 1
+uses its fixed step) with a constant control for 200 s. Two forms, as in
 the example: ``form=1`` keeps the target in the state (20 states, the paper's), ``form=2``
 removes it and interpolates its precomputed motion in the terminal condition (13 states,
 ``t_f <= 600 s``).
@@ -109,6 +111,14 @@ class TumblingDockingCase:
         return math.sqrt(self.mu_m3s2 / self.orbit_radius_m**3)
 
     @property
+    def units(self) -> dict[str, float]:
+        """ASSET's units: ``L`` [m], ``T`` [s], ``V`` [m/s], ``F`` [N], ``tau`` [N m],
+        ``J`` [kg m^2], ``mu`` [m^3/s^2] (the toolkit's scaling uses the same)."""
+        L, T, M = self.length_unit_m, self.time_unit_s, self.mass_unit_kg
+        return {"L": L, "T": T, "V": L / T, "F": M * L / T**2, "tau": M * L**2 / T**2,
+                "J": M * L**2, "mu": L**3 / T**2}  # fmt: skip
+
+    @property
     def x0(self) -> Arr:
         """Initial state ``[r, v, q_wxyz, w, p_wxyz, phi]`` (20), the paper's order."""
         return np.concatenate(
@@ -123,15 +133,9 @@ _CHASER_ASSET = [0, 1, 2, 3, 4, 5, 7, 8, 9, 6, 10, 11, 12]  # ASSET[i] = ours[_C
 _TARGET_ASSET = [14, 15, 16, 13, 17, 18, 19]
 
 
-def _units(case: TumblingDockingCase) -> dict[str, float]:
-    L, T, M = case.length_unit_m, case.time_unit_s, case.mass_unit_kg
-    return {"L": L, "T": T, "V": L / T, "F": M * L / T**2, "tau": M * L**2 / T**2,
-            "J": M * L**2, "mu": L**3 / T**2}  # fmt: skip
-
-
 def _to_asset(case: TumblingDockingCase, x: Arr, form: int) -> Arr:
     """Our SI state (20) -> ASSET's nondimensional state (20 or 13), scalar-last quaternions."""
-    u = _units(case)
+    u = case.units
     scale = np.array([u["L"]] * 3 + [u["V"]] * 3 + [1.0] * 4 + [1 / u["T"]] * 3)
     chaser = x[_CHASER_ASSET] / scale
     if form == 2:
@@ -142,7 +146,7 @@ def _to_asset(case: TumblingDockingCase, x: Arr, form: int) -> Arr:
 
 def _from_asset(case: TumblingDockingCase, traj: Arr, form: int) -> tuple[Arr, Arr, Arr]:
     """ASSET's trajectory rows ``[x, t, u]`` -> ``(t [s], X (n, 13 or 20), U (n, 6))`` in SI."""
-    u = _units(case)
+    u = case.units
     nx = 13 if form == 2 else 20
     t = traj[:, nx] * u["T"]
     a = traj[:, :nx]
@@ -162,7 +166,7 @@ def _build_phase(case: TumblingDockingCase, form: int) -> Any:
 
     vf = ast.VectorFunctions
     oc = ast.OptimalControl
-    u = _units(case)
+    u = case.units
     n = math.sqrt(case.mu_m3s2 / u["mu"] / (case.orbit_radius_m / u["L"]) ** 3)
     m = case.chaser_mass_kg / case.mass_unit_kg
     Jc = np.array(case.chaser_inertia_kgm2) / u["J"]
