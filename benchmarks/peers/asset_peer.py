@@ -9,7 +9,7 @@ uncontrolled tumbling target", IFAC ACA 2013, in the form of ASSET's example
   ``r'' = CW(r, r') + R(q) F / m``, ``m = 100 kg``;
 * chaser attitude: ``q' = q (x) (0, w) / 2``, ``J w' = (J w) x w + tau``; the target's
   attitude ``p``, ``phi`` the same equations without torque; both ``J = diag(1000, 2000,
-  1000) kg m^2``, propagated as if the LVLH frame did not rotate (as in the paper);
+  1000) kg m^2``, propagated as if the LVLH frame did not rotate (as in ASSET's example);
 * controls: body-frame thrust ``|F_i| <= 0.1 N`` and torque ``|tau_i| <= 1 N m`` per axis;
 * keep-out: ``|r| >= 2 m`` on the whole path;
 * terminal set (6 equalities, the paper's): the chaser's docking port ``r + R(q) d``
