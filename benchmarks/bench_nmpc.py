@@ -192,7 +192,7 @@ def run_dompc(N: int, steps: int) -> Row | None:
 
     def params(xv: np.ndarray, tt: float) -> np.ndarray:
         XT = ref.predict_target(xv[TARGET_SLICE])
-        return np.vstack([XT, sch.goal(tt).rows(N)])
+        return np.hstack([XT, sch.goal(tt).rows(N)]).T  # do-mpc's tvp: one column per node
 
     state: dict[str, Any] = {"Pn": params(xs, t)}
 

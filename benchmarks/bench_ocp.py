@@ -143,10 +143,11 @@ class Ours:
 
 
 def _guess_arrays(nlp: Any, guess: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The toolkit's initial guess as node arrays (exactly the primal point it starts from)."""
+    """The toolkit's initial guess as node arrays (exactly the primal point it starts from),
+    one column per node as the peers' common case takes them (``OcpCase``)."""
     w0 = np.clip(nlp.guess_vector(guess), nlp._w_lb, nlp._w_ub)
     parts = nlp.unpack(w0)
-    return parts["X"], parts["U"]
+    return parts["X"].T, parts["U"].T
 
 
 def cw_case(N: int = 40) -> tuple[OcpCase, Ours]:
@@ -297,7 +298,7 @@ class Toolkit:
         dt, r = _timed(lambda: self.ours.solve(self.prob))
         self.last = r
         self.outside.append(dt - r.solve_time)
-        return PeerSolution(r.X, r.U, r.iterations, r.success, r.status, dt)
+        return PeerSolution(r.X.T, r.U.T, r.iterations, r.success, r.status, dt)  # peers' layout
 
     def warm(self, repeat: int) -> tuple[list[float], int]:
         """``repeat`` timed warm re-solves from the last result (after one untimed one,

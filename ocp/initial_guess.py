@@ -25,13 +25,16 @@ from numpy.typing import NDArray
 from ocp.errors import OcpDefinitionError
 
 
-def _as_2d(value: Any, rows: int | None, cols: int, label: str) -> NDArray[np.float64]:
+def _as_2d(value: Any, rows: int, label: str) -> NDArray[np.float64]:
+    """``value`` as a ``(rows, d)`` array, one row per time sample (a 1-D array is ``d = 1``)."""
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 1:
-        arr = arr.reshape(1, -1)
-    if arr.ndim != 2 or arr.shape[1] != cols or (rows is not None and arr.shape[0] != rows):
-        want = f"({rows if rows is not None else 'n'}, {cols})"
-        raise OcpDefinitionError(f"{label}: expected shape {want}, got {np.shape(value)}")
+        arr = arr.reshape(-1, 1)
+    if arr.ndim != 2 or arr.shape[0] != rows:
+        raise OcpDefinitionError(
+            f"{label}: expected shape ({rows}, d), one row per time sample, got "
+            f"{np.shape(value)}"
+        )
     if not np.all(np.isfinite(arr)):
         raise OcpDefinitionError(f"{label} contains NaN or inf")
     return arr
@@ -43,9 +46,9 @@ class InitialGuess:
 
     Attributes:
         t: time grid, shape ``(m,)``, from 0 to the guessed horizon ``t[-1]``.
-        states: shape ``(nx, m)``.
-        controls: shape ``(nu, m)`` or ``None`` (then zeros, clipped to the bounds).
-        aux: shape ``(n_aux, m)`` or ``None`` (then zeros, clipped to the bounds).
+        states: shape ``(m, nx)``, one row per time sample.
+        controls: shape ``(m, nu)`` or ``None`` (then zeros, clipped to the bounds).
+        aux: shape ``(m, n_aux)`` or ``None`` (then zeros, clipped to the bounds).
     """
 
     t: NDArray[np.float64]
@@ -60,13 +63,13 @@ class InitialGuess:
                 "initial guess: t must start at 0, increase strictly and have >= 2 points"
             )
         object.__setattr__(self, "t", t)
-        object.__setattr__(self, "states", _as_2d(self.states, None, t.size, "guess states"))
+        object.__setattr__(self, "states", _as_2d(self.states, t.size, "guess states"))
         if self.controls is not None:
             object.__setattr__(
-                self, "controls", _as_2d(self.controls, None, t.size, "guess controls")
+                self, "controls", _as_2d(self.controls, t.size, "guess controls")
             )
         if self.aux is not None:
-            object.__setattr__(self, "aux", _as_2d(self.aux, None, t.size, "guess aux"))
+            object.__setattr__(self, "aux", _as_2d(self.aux, t.size, "guess aux"))
 
     @property
     def horizon(self) -> float:
@@ -75,20 +78,24 @@ class InitialGuess:
 
     def _interp(self, values: NDArray[np.float64], tau: NDArray[np.float64]) -> NDArray[np.float64]:
         s = self.t / self.t[-1]
-        return np.vstack([np.interp(tau, s, row) for row in values]) if values.size else (
-            np.zeros((0, tau.size))
-        )
+        out = np.empty((tau.size, values.shape[1]))
+        for j in range(values.shape[1]):
+            out[:, j] = np.interp(tau, s, values[:, j])
+        return out
 
     def states_at(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        """States at normalised times ``tau = t / T`` in ``[0, 1]`` (component-wise linear)."""
+        """States at normalised times ``tau = t / T`` in ``[0, 1]`` (component-wise linear).
+
+        Returns shape ``(len(tau), nx)``.
+        """
         return self._interp(self.states, np.asarray(tau, dtype=float))
 
     def controls_at(self, tau: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Controls at normalised times, or ``None`` if the guess has none."""
+        """Controls at normalised times, ``(len(tau), nu)``, or ``None`` if the guess has none."""
         return None if self.controls is None else self._interp(self.controls, np.asarray(tau))
 
     def aux_at(self, tau: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Auxiliary controls at normalised times, or ``None`` if the guess has none."""
+        """Auxiliary controls at normalised times, ``(len(tau), n_aux)``, or ``None``."""
         return None if self.aux is None else self._interp(self.aux, np.asarray(tau))
 
 
@@ -106,9 +113,9 @@ def linear_guess(
     Tv = float(T)
     if not np.isfinite(Tv) or Tv <= 0.0:
         raise OcpDefinitionError(f"linear_guess: T = {T!r} s must be finite and > 0")
-    u = None if controls is None else np.repeat(np.asarray(controls, float).reshape(-1, 1), 2, 1)
-    w = None if aux is None else np.repeat(np.asarray(aux, float).reshape(-1, 1), 2, 1)
-    return InitialGuess(np.array([0.0, Tv]), np.column_stack([a, b]), u, w)
+    u = None if controls is None else np.repeat(np.asarray(controls, float).reshape(1, -1), 2, 0)
+    w = None if aux is None else np.repeat(np.asarray(aux, float).reshape(1, -1), 2, 0)
+    return InitialGuess(np.array([0.0, Tv]), np.vstack([a, b]), u, w)
 
 
 def constant_guess(x0: Any, T: float) -> InitialGuess:
@@ -136,7 +143,7 @@ def guess_from_functions(
     t = np.linspace(0.0, Tv, int(n_samples))
 
     def sample(fn: Callable[[float], Any]) -> NDArray[np.float64]:
-        return np.column_stack([np.asarray(fn(float(ti)), dtype=float).reshape(-1) for ti in t])
+        return np.vstack([np.asarray(fn(float(ti)), dtype=float).reshape(-1) for ti in t])
 
     return InitialGuess(
         t,

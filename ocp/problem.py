@@ -74,7 +74,8 @@ class Parameter:
         name: identifier, used as the key of ``parameters=`` and as a ``to_function`` input.
         size: number of scalar entries per node.
         per_node: ``True`` for a time-varying parameter with one value per grid node
-            (a reference trajectory: value array of shape ``(size, N + 1)``); ``False`` for
+            (a reference trajectory: value array of shape ``(N + 1, size)``, one row per
+            node); ``False`` for
             a single value over the horizon.
         symbol: the ``SX`` symbol to use in expressions.
         default: value used when a solve does not give one (``None``: must be given).
@@ -364,7 +365,7 @@ class OptimalControlProblem:
     ) -> ca.SX:
         """Declare a parameter; returns its ``SX`` symbol (size ``size``) for expressions.
 
-        A per-node parameter takes a value array of shape ``(size, N + 1)`` at solve time
+        A per-node parameter takes a value array of shape ``(N + 1, size)`` at solve time
         (its symbol stands for the value at the node being evaluated; on interval ``k`` the
         value of node ``k`` is used).
         """

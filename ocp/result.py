@@ -27,7 +27,14 @@ _NUMERIC = ("invalid_number", "nan", "inf")
 
 
 class SampledTrajectory(NamedTuple):
-    """States and controls sampled on a time grid ``t`` [s]."""
+    """States and controls sampled on a time grid ``t`` [s], one row per sample.
+
+    Attributes:
+        t: sample times, shape ``(m,)`` [s].
+        states: shape ``(m, nx)``.
+        controls: shape ``(m, nu)`` (piecewise constant: the interval's value).
+        aux: shape ``(m, n_aux)``.
+    """
 
     t: Arr
     states: Arr
@@ -73,9 +80,9 @@ class OcpResult:
     Attributes:
         nlp: the transcribed problem that produced it (used for warm starts and sampling).
         t: node times, shape ``(N+1,)`` [s].
-        X: states at the nodes, shape ``(nx, N+1)``.
-        U: ODE controls per interval (piecewise constant), shape ``(nu, N)``.
-        aux: auxiliary controls per interval, shape ``(n_aux, N)``.
+        X: states at the nodes, shape ``(N+1, nx)`` (row ``k`` is node ``k``).
+        U: ODE controls per interval (piecewise constant), shape ``(N, nu)``.
+        aux: auxiliary controls per interval, shape ``(N, n_aux)``.
         T: horizon length [s].
         success: whether the solver reported convergence.
         status: the solver's return status.
@@ -91,7 +98,7 @@ class OcpResult:
         violations_scaled: the same in the NLP's scaled units (what the solver sees).
         parameters: the NLP parameter vector used.
         w_scaled, lam_x, lam_g: the raw scaled primal and dual solution (warm starts).
-        V: the transcription's interval variables (collocation states), ``(nv, N)``.
+        V: the transcription's interval variables (collocation states), ``(N, nv)``.
     """
 
     nlp: TranscribedOcp
@@ -205,7 +212,7 @@ class OcpResult:
         N = self.nlp.N
         k = np.clip(np.floor(ts / (self.T / N)).astype(int), 0, N - 1)
         states = self.nlp.sample_states(self.X, self.U, self.V, self.T, self.parameters, ts)
-        return SampledTrajectory(ts, states, self.U[:, k], self.aux[:, k])
+        return SampledTrajectory(ts, states, self.U[k], self.aux[k])
 
     def as_guess(self) -> InitialGuess:
         """This trajectory as an :class:`InitialGuess` (for another N, scheme or problem).
@@ -217,7 +224,7 @@ class OcpResult:
         tt = np.concatenate([[0.0], (np.arange(N) + 0.5) * self.T / N, [self.T]])
 
         def held(M: Arr) -> Arr | None:
-            return np.column_stack([M[:, :1], M, M[:, -1:]]) if M.shape[0] else None
+            return np.vstack([M[:1], M, M[-1:]]) if M.shape[1] else None
 
         return InitialGuess(tt, self.sample(tt).states, held(self.U), held(self.aux))
 

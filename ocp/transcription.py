@@ -479,7 +479,8 @@ class TranscribedOcp:
         """The NLP parameter vector from ``{name: value}`` (defaults fill the rest).
 
         A global parameter takes ``size`` numbers; a per-node one an array of shape
-        ``(size, N + 1)`` (or ``size`` numbers, held over the horizon).
+        ``(N + 1, size)``, row ``k`` for node ``k`` (or ``size`` numbers, held over the
+        horizon; a scalar per-node parameter also takes ``N + 1`` numbers).
         """
         given = dict(parameters or {})
         known = {p.name for p in self.problem.parameters}
@@ -501,13 +502,16 @@ class TranscribedOcp:
             arr = np.asarray(val, dtype=float)
             if par.per_node:
                 if arr.size == par.size:
-                    arr = np.repeat(arr.reshape(par.size, 1), self.N + 1, axis=1)
-                if arr.shape != (par.size, self.N + 1):
+                    arr = np.repeat(arr.reshape(1, par.size), self.N + 1, axis=0)
+                elif arr.ndim == 1 and par.size == 1:
+                    arr = arr.reshape(-1, 1)
+                if arr.shape != (self.N + 1, par.size):
                     raise OcpDefinitionError(
                         f"parameter '{par.name}' is per node: expected shape "
-                        f"({par.size}, {self.N + 1}) or {par.size} numbers, got {arr.shape}"
+                        f"({self.N + 1}, {par.size}), one row per node, or {par.size} "
+                        f"numbers, got {arr.shape}"
                     )
-                node.append(arr.reshape(-1, order="F"))
+                node.append(arr.reshape(-1))
             else:
                 if arr.size != par.size:
                     raise OcpDefinitionError(
@@ -542,23 +546,25 @@ class TranscribedOcp:
             x0 = np.asarray(self._x0_fn(self._node_params(P, 0)), dtype=float).reshape(-1)
         else:
             x0 = np.clip(np.zeros(self.problem.nx), self.problem.state_lb, self.problem.state_ub)
-        return InitialGuess(np.array([0.0, T]), np.column_stack([x0, x0]))
+        return InitialGuess(np.array([0.0, T]), np.vstack([x0, x0]))
 
     def guess_vector(self, guess: InitialGuess, T: float | None = None) -> Arr:
         """Scaled NLP primal vector from an :class:`InitialGuess`."""
         prob, lay, N = self.problem, self._layout, self.N
-        if guess.states.shape[0] != prob.nx:
+        if guess.states.shape[1] != prob.nx:
             raise OcpDefinitionError(
-                f"initial guess has {guess.states.shape[0]} states, the problem has {prob.nx}"
+                f"initial guess has {guess.states.shape[1]} states (columns), the problem has "
+                f"{prob.nx}"
             )
-        if guess.controls is not None and guess.controls.shape[0] != prob.nu:
+        if guess.controls is not None and guess.controls.shape[1] != prob.nu:
             raise OcpDefinitionError(
-                f"initial guess has {guess.controls.shape[0]} controls, the problem has {prob.nu}"
+                f"initial guess has {guess.controls.shape[1]} controls (columns), the problem "
+                f"has {prob.nu}"
             )
-        if guess.aux is not None and guess.aux.shape[0] != prob.n_aux:
+        if guess.aux is not None and guess.aux.shape[1] != prob.n_aux:
             raise OcpDefinitionError(
-                f"initial guess has {guess.aux.shape[0]} aux controls, the problem has "
-                f"{prob.n_aux}"
+                f"initial guess has {guess.aux.shape[1]} aux controls (columns), the problem "
+                f"has {prob.n_aux}"
             )
         if T is None:
             T = guess.horizon if self.free_horizon else self.horizon_guess()
@@ -572,19 +578,19 @@ class TranscribedOcp:
         Un = guess.controls_at(tau_mid)
         An = guess.aux_at(tau_mid)
         if Un is None:
-            Un = np.repeat(np.clip(0.0, prob.control_lb, prob.control_ub).reshape(-1, 1), N, 1)
+            Un = np.repeat(np.clip(0.0, prob.control_lb, prob.control_ub).reshape(1, -1), N, 0)
         if An is None:
-            An = np.repeat(np.clip(0.0, prob.aux_lb, prob.aux_ub).reshape(-1, 1), N, 1)
+            An = np.repeat(np.clip(0.0, prob.aux_lb, prob.aux_ub).reshape(1, -1), N, 0)
         taus = self.transcription._interval_taus()
-        w[self._x_tab] = Xn.T
+        w[self._x_tab] = Xn
         if lay.free_T:
             w[self._T_tab] = T
-        w[self._u_tab] = Un.T
-        w[self._a_tab] = An.T
+        w[self._u_tab] = Un
+        w[self._a_tab] = An
         if lay.nv:
             for k in range(N):
                 Xc = guess.states_at((k + taus) / N)
-                w[lay.v_idx[k]] = Xc.reshape(-1, order="F")
+                w[lay.v_idx[k]] = Xc.reshape(-1)
         return w / lay.w_scale
 
     # ------------------------------------------------------------------ solving
@@ -696,31 +702,38 @@ class TranscribedOcp:
         return {c.name: float(v) for c, v in zip(self.problem.costs, vals, strict=True)}
 
     def unpack(self, w_scaled: Arr) -> dict[str, Any]:
-        """SI-unit arrays ``X (nx, N+1)``, ``U (nu, N)``, ``A (n_aux, N)``, ``V``, ``T``."""
+        """SI-unit arrays ``X (N+1, nx)``, ``U (N, nu)``, ``A (N, n_aux)``, ``V (N, nv)``, ``T``.
+
+        One row per node (``X``) or interval (``U``, ``A``, ``V``).
+        """
         lay = self._layout
         w = np.asarray(w_scaled, dtype=float).reshape(-1) * lay.w_scale
-        X = w[self._x_tab].T
-        U = w[self._u_tab].T
-        A = w[self._a_tab].T
-        V = w[self._v_tab].T
+        X = w[self._x_tab]
+        U = w[self._u_tab]
+        A = w[self._a_tab]
+        V = w[self._v_tab]
         T = float(w[lay.T_idx[-1]]) if lay.free_T else self.horizon_guess()
         return {"X": X, "U": U, "A": A, "V": V, "T": T}
 
     def sample_states(
         self, X: Arr, U: Arr, V: Arr, T: float, P: Arr, t: Arr
     ) -> Arr:
-        """States at times ``t`` [s] consistent with the scheme (see the transcription)."""
+        """States at times ``t`` [s] consistent with the scheme (see the transcription).
+
+        ``X (N+1, nx)``, ``U (N, nu)``, ``V (N, nv)`` as in :meth:`unpack`; returns shape
+        ``(len(t), nx)``.
+        """
         N = self.N
         h = T / N
         t = np.asarray(t, dtype=float).reshape(-1)
-        out = np.zeros((self.problem.nx, t.size))
+        out = np.zeros((t.size, self.problem.nx))
         Pi = self._node_param_matrix(P)
         for i, ti in enumerate(t):
             k = int(np.clip(np.floor(ti / h), 0, N - 1))
             tau = float(np.clip(ti / h - k, 0.0, 1.0))
             p_ode = np.asarray(self._p_ode_fn(Pi[:, k]), dtype=float)
-            out[:, i] = np.asarray(
-                self._sampler(X[:, k], V[:, k] if V.size else np.zeros(0), U[:, k]
+            out[i] = np.asarray(
+                self._sampler(X[k], V[k] if V.size else np.zeros(0), U[k]
                               if U.size else np.zeros(0), p_ode, h, tau),
                 dtype=float,
             ).reshape(-1)  # fmt: skip
@@ -731,11 +744,12 @@ class TranscribedOcp:
         """The solve as a named ``casadi.Function`` (for NMPC and code that owns no Python).
 
         Inputs: one per declared parameter (its name; per-node ones of shape
-        ``(size, N+1)``), then ``x_guess (nx, N+1)``, ``u_guess (nu, N)``,
-        ``aux_guess (n_aux, N)`` and ``T_guess`` (scalar; ignored with a fixed horizon).
+        ``(N+1, size)``), then ``x_guess (N+1, nx)``, ``u_guess (N, nu)``,
+        ``aux_guess (N, n_aux)`` and ``T_guess`` (scalar; ignored with a fixed horizon).
         Interval variables (collocation states) are guessed by linear interpolation of
-        ``x_guess``. Outputs: ``states (nx, N+1)``, ``controls (nu, N)``,
-        ``aux (n_aux, N)``, ``T``, ``cost`` (SI units). The solver's status is not an
+        ``x_guess``. Outputs: ``states (N+1, nx)``, ``controls (N, nu)``,
+        ``aux (N, n_aux)``, ``T``, ``cost`` (SI units); one row per node or interval, as
+        in :class:`~ocp.result.OcpResult`. The solver's status is not an
         output: check ``to_function`` results against the constraints, or use
         :meth:`solve` where failures raise.
         """
@@ -745,16 +759,18 @@ class TranscribedOcp:
         node: list[ca.MX] = []
         for par in prob.parameters:
             if par.per_node:
-                s = ca.MX.sym(par.name, par.size, N + 1)
-                node.append(ca.vec(s))
+                s = ca.MX.sym(par.name, N + 1, par.size)
+                node.append(ca.vec(s.T))
             else:
                 s = ca.MX.sym(par.name, par.size)
                 glob.append(s)
             par_syms.append(s)
         P = ca.vertcat(*(glob + node)) if (glob or node) else ca.MX(0, 1)
-        xg = ca.MX.sym("x_guess", prob.nx, N + 1)
-        ug = ca.MX.sym("u_guess", prob.nu, N)
-        ag = ca.MX.sym("aux_guess", prob.n_aux, N)
+        # the NLP's natural layout is one column per node: transpose once at the boundary
+        xg_in = ca.MX.sym("x_guess", N + 1, prob.nx)
+        ug_in = ca.MX.sym("u_guess", N, prob.nu)
+        ag_in = ca.MX.sym("aux_guess", N, prob.n_aux)
+        xg, ug, ag = xg_in.T, ug_in.T, ag_in.T
         Tg = ca.MX.sym("T_guess")
         taus = self.transcription._interval_taus()
         parts: list[ca.MX] = []
@@ -784,8 +800,8 @@ class TranscribedOcp:
                                                         "T_guess"]  # fmt: skip
         return ca.Function(
             name or f"{prob.name}_solve",
-            par_syms + [xg, ug, ag, Tg],
-            [X, U, A, T, cost],
+            par_syms + [xg_in, ug_in, ag_in, Tg],
+            [X.T, U.T, A.T, T, cost],
             names_in,
             ["states", "controls", "aux", "T", "cost"],
         )

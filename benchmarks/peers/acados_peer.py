@@ -102,10 +102,12 @@ class PeerCase:
 
     @classmethod
     def load(cls, path: str) -> PeerCase:
+        """The case file holds the plan one row per node (the toolkit's convention); here it
+        is kept one column per node, as acados' per-stage ``set``/``get`` reads it."""
         d = np.load(path)
         return cls(int(d["N"]), int(d["steps"]), float(d["dt_s"]), int(d["n_substeps"]),
                    int(d["target_substeps"]), float(d["cone_apex_offset_m"]), d["weights"],
-                   d["X_plan"], d["U_plan"], tuple(str(v) for v in d["variants"]))  # fmt: skip
+                   d["X_plan"].T, d["U_plan"].T, tuple(str(v) for v in d["variants"]))  # fmt: skip
 
 
 def stage_functions(case: PeerCase) -> StageFunctions:
@@ -238,7 +240,7 @@ def fly(case: PeerCase, sf: StageFunctions, solver: Any, rti: bool) -> dict[str,
         Xs[:, N] = np.asarray(sf.chaser_step(X[:, N], U[:, N - 1])).reshape(-1)
         Us = np.concatenate([U[:, 1:], U[:, -1:]], axis=1)
         XT = np.asarray(sf.target_prediction(xs[TARGET_SLICE]))
-        Pn = np.vstack([XT, goal.rows(N)])
+        Pn = np.vstack([XT, goal.rows(N).T])  # one column per node
         for k in range(N):
             solver.set(k, "x", Xs[:, k])
             solver.set(k, "u", Us[:, k])

@@ -249,9 +249,9 @@ class NmpcDockingController:
         h = self.nmpc.sample_time_s
         xt = None
         if np.all(np.isfinite(x[TARGET_SLICE])):  # the MEASURED target, propagated one sample
-            xt = self.nmpc.predict_target(x[TARGET_SLICE])[:, 1]
-        elif sol is not None and np.all(np.isfinite(sol.XT[:, 1])):
-            xt = sol.XT[:, 1]  # no measurement: the previous prediction
+            xt = self.nmpc.predict_target(x[TARGET_SLICE])[1]
+        elif sol is not None and np.all(np.isfinite(sol.XT[1])):
+            xt = sol.XT[1]  # no measurement: the previous prediction
         if xt is None:
             return  # nothing to predict from: the next step prepares itself
         self.nmpc.prepare(self.scheduler.goal(t + h), xt)
@@ -314,7 +314,7 @@ class NmpcDockingController:
         stats.update(extra or {})
         pred = None
         if sol is not None and sol.success:
-            pred = np.vstack([sol.X[:, : self.nmpc.N], sol.U]).T
+            pred = np.hstack([sol.X[: self.nmpc.N], sol.U])
         return ControlDecision(np.asarray(u, dtype=float), status, stats, events, pred)
 
     def _fallback(
@@ -326,8 +326,8 @@ class NmpcDockingController:
             not self._safe_mode)
         if plan_ok:
             plan = self.nmpc.plan
-            U = plan[1] if plan is not None else np.zeros((CONTROL_SIZE, 1))
-            u = self.nmpc.clip_command(U[:, 0])
+            U = plan[1] if plan is not None else np.zeros((1, CONTROL_SIZE))
+            u = self.nmpc.clip_command(U[0])
             events.append(f"{cause}; using the shifted previous plan (sample "
                           f"{self._failures} of {self.policy.max_shifted_steps}, plan age "
                           f"{self.nmpc.plan_age})")  # fmt: skip
@@ -336,11 +336,11 @@ class NmpcDockingController:
             # keep shifting the plan so the next sample uses (and warm-starts from) it
             if x is not None:
                 self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s),
-                                  self.nmpc.predict_target(x[TARGET_SLICE])[:, 1])  # fmt: skip
+                                  self.nmpc.predict_target(x[TARGET_SLICE])[1])  # fmt: skip
             else:
                 XT = self.nmpc.plan_target
                 if XT is not None:
-                    self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s), XT[:, 1])
+                    self.nmpc.prepare(self.scheduler.goal(t + self.nmpc.sample_time_s), XT[1])
             return decision
         if not self._safe_mode:
             self._safe_mode = True

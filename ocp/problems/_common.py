@@ -265,28 +265,29 @@ def resimulate(
     Args:
         ode: ``ode(x, u, p) -> xdot``.
         x0: initial state.
-        T: horizon [s]; the controls ``U`` (``(nu, N)``) are held on ``[k T/N, (k+1) T/N)``.
+        T: horizon [s]; the controls ``U`` (``(N, nu)``, row ``k`` for interval ``k``) are
+            held on ``[k T/N, (k+1) T/N)``.
         p: the ODE parameter (``None`` when empty).
         per_interval: output points inside each interval (>= 1).
 
     Returns:
-        ``(t, X, Uf)``: the refined grid ``(M+1,)``, the CVODES states ``(nx, M+1)`` and the
-        control held on each refined step ``(nu, M)``.
+        ``(t, X, Uf)``: the refined grid ``(M+1,)``, the CVODES states ``(M+1, nx)`` and the
+        control held on each refined step ``(M, nu)``.
     """
     U = np.asarray(U, dtype=float)
-    N = U.shape[1]
+    N = U.shape[0]
     t = fine_grid(T, N, per_interval)
-    Uf = np.repeat(U, per_interval, axis=1)
+    Uf = np.repeat(U, per_interval, axis=0)
     dt = T / (N * per_interval)
 
     def held(tk: float, _x: Arr) -> Arr:
-        return Uf[:, min(int(round(tk / dt)), Uf.shape[1] - 1)]
+        return Uf[min(int(round(tk / dt)), Uf.shape[0] - 1)]
 
     # a callable control restarts CVODES at every grid point: the BDF history never spans
     # a control discontinuity (one integrator over the whole grid fails its error test at
     # bang-bang switches with tight tolerances)
     _, X = propagate(ode, x0, t, u=held, p=p, abstol=abstol, reltol=reltol)
-    return t, X.T, Uf
+    return t, X, Uf
 
 
 __all__ = [

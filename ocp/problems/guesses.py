@@ -76,7 +76,7 @@ def attitude_slerp_guess(q0: Any, q1: Any, T: float, n_samples: int = 101) -> In
     t = np.linspace(0.0, T, n_samples)
     Q = slerp(q0, q1, smoothstep(t / T))
     Om = body_rates_from_quaternions(t, Q)
-    return InitialGuess(t, np.vstack([Q.T, Om.T]))
+    return InitialGuess(t, np.hstack([Q, Om]))
 
 
 def _positive(value: float, label: str) -> float:
@@ -148,7 +148,7 @@ def eigenaxis_slew(
     Om = np.outer(w, e)
     tau = np.outer(acc, Je) - (w**2)[:, None] * gyro[None, :]
     tau = np.clip(tau, -tmax, tmax)
-    guess = InitialGuess(t, np.vstack([Q.T, Om.T]), tau.T)
+    guess = InitialGuess(t, np.hstack([Q, Om]), tau)
     return EigenaxisSlew(axis=e, angle_rad=theta, alpha=alpha, T=T, guess=guess)
 
 
@@ -170,7 +170,7 @@ def cw_min_energy_guess(
     X[0] = as_vector(x0, 6, "x0")
     for k in range(n_samples - 1):
         X[k + 1] = Phi @ X[k] + G @ (0.5 * (U[k] + U[k + 1]))
-    return InitialGuess(t, X.T, U.T)
+    return InitialGuess(t, X, U)
 
 
 def _unit(v: Arr) -> Arr:
@@ -282,7 +282,7 @@ def docking_guess(
     X[:, sl["Om_c"]] = w_rel + np.einsum("kji,kj->ki", Rc, w_L)
     X[0] = x0
     U = _docking_inverse_dynamics(model, t, X, thrust_max, torque_max)
-    return InitialGuess(t, X.T, U.T)
+    return InitialGuess(t, X, U)
 
 
 def _docking_inverse_dynamics(

@@ -202,7 +202,7 @@ class TransferVerification:
     """A transfer re-simulated with CVODES (sample-and-hold controls).
 
     Attributes:
-        t, X: refined grid [s] and CVODES states.
+        t, X: refined grid ``(M+1,)`` [s] and CVODES states ``(M+1, nx)``.
         terminal_position_error_m, terminal_velocity_error_m_s: ``|x(T) - xf|`` parts.
         thrust_margin_m_s2: min of ``limit - |u|`` (``inf`` without a bound).
         node_deviation_m: max ``|rho_CVODES - rho_NLP|`` over the nodes.
@@ -326,13 +326,13 @@ class TransferProblem:
         U = g.controls
         if self.spec.accel_max_m_s2 is not None and U is not None:
             amax = self.spec.accel_max_m_s2
-            U = np.clip(U, -amax[:, None], amax[:, None])
+            U = np.clip(U, -amax, amax)
         X = g.states
         if self.spec.eccentric:
             o = self.spec.orbit
             ya = YamanakaAnkersen(o.semi_major_axis_m, o.eccentricity, o.mu_m3_s2)
             nu = np.array([ya.true_anomaly_after(o.true_anomaly_rad, ti) for ti in g.t])
-            X = np.vstack([X, nu[None, :]])
+            X = np.hstack([X, nu[:, None]])
         return InitialGuess(g.t, X, U)
 
     # ------------------------------------------------------------------ solve / verify
@@ -366,7 +366,7 @@ class TransferProblem:
 
     def verify(self, result: OcpResult, per_interval: int = 10) -> TransferVerification:
         """Re-simulate with CVODES; terminal errors, thrust margin, delta-v."""
-        t, X, Uf = resimulate(self.ode, result.X[:, 0], result.T, result.U,
+        t, X, Uf = resimulate(self.ode, result.X[0], result.T, result.U,
                               per_interval=per_interval)  # fmt: skip
         Pv = result.nlp._node_params(result.parameters, 0)
         xf = Pv[6:12]
@@ -374,19 +374,19 @@ class TransferProblem:
         if amax is None:
             margin = math.inf
         elif self.spec.accel_limit is LimitKind.NORM:
-            margin = float(amax[0] - np.max(np.linalg.norm(result.U, axis=0)))
+            margin = float(amax[0] - np.max(np.linalg.norm(result.U, axis=1)))
         else:
-            margin = float(np.min(amax[:, None] - np.abs(result.U)))
+            margin = float(np.min(amax - np.abs(result.U)))
         h = result.T / result.nlp.N
         idx = np.arange(result.nlp.N + 1) * per_interval
         return TransferVerification(
             t=t,
             X=X,
-            terminal_position_error_m=float(np.linalg.norm(X[0:3, -1] - xf[0:3])),
-            terminal_velocity_error_m_s=float(np.linalg.norm(X[3:6, -1] - xf[3:6])),
+            terminal_position_error_m=float(np.linalg.norm(X[-1, 0:3] - xf[0:3])),
+            terminal_velocity_error_m_s=float(np.linalg.norm(X[-1, 3:6] - xf[3:6])),
             thrust_margin_m_s2=margin,
-            node_deviation_m=float(np.max(np.linalg.norm(X[0:3, idx] - result.X[0:3], axis=0))),
-            delta_v_l2_m_s=float(np.sum(np.linalg.norm(result.U, axis=0)) * h),
+            node_deviation_m=float(np.max(np.linalg.norm(X[idx, 0:3] - result.X[:, 0:3], axis=1))),
+            delta_v_l2_m_s=float(np.sum(np.linalg.norm(result.U, axis=1)) * h),
             delta_v_l1_m_s=float(np.sum(np.abs(result.U)) * h),
         )
 

@@ -7,10 +7,13 @@ are laid out stage by stage (what HPIPM's and fatrop's structure detection need)
     w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N]
     g = [gap_0, c_0, gap_1, c_1, ..., gap_{N-1}, c_{N-1}],   gap_k = x_{k+1} - F(x_k, u_k)
 
-and the parameter vector is ``P = [global (n_global); vec(P_nodes) (n_node x (N + 1))]``
-(column ``k`` of ``P_nodes`` belongs to node ``k``). The initial state is imposed through
-the bounds of ``x_0``. Between two samples the plan is shifted by one interval (Diehl,
-Bock, Schloeder 2005, sec. 4: the "shift" initialisation of the real-time iteration).
+and the parameter vector is ``P = [global (n_global); p_0; p_1; ...; p_N]`` with ``p_k``
+the ``n_node`` per-node parameters of node ``k``. The numeric boundary follows the project's
+convention (one row per node: plans ``X (N+1, nx)``, ``U (N, nu)``, per-node parameters
+``(N+1, n_node)``); the symbolic split keeps CasADi's column per node. The initial state
+is imposed through the bounds of ``x_0``. Between two samples the plan is shifted by one
+interval (Diehl, Bock, Schloeder 2005, sec. 4: the "shift" initialisation of the real-time
+iteration).
 """
 
 from __future__ import annotations
@@ -36,8 +39,8 @@ class StageLayout:
     Attributes:
         N: horizon intervals.
         nx, nu, nc: state, control and path-constraint rows of one stage.
-        n_node: per-node parameters (one column per node ``0 .. N``).
-        n_global: global parameters (ahead of the per-node columns in ``P``).
+        n_node: per-node parameters (``n_node`` numbers for each node ``0 .. N``).
+        n_global: global parameters (ahead of the per-node blocks in ``P``).
     """
 
     N: int
@@ -76,29 +79,32 @@ class StageLayout:
         return slice(k * self.nz + self.nx, (k + 1) * self.nz)
 
     def split(self, w: Arr) -> tuple[Arr, Arr]:
-        """``(X (nx, N+1), U (nu, N))`` from ``w``."""
+        """``(X (N+1, nx), U (N, nu))`` from ``w``: one row per node / interval."""
         w = np.asarray(w, dtype=float).reshape(-1)
-        stages = w[: self.N * self.nz].reshape(self.N, self.nz).T
-        X = np.column_stack([stages[: self.nx], w[self.N * self.nz :]])
-        return X, stages[self.nx :]
+        stages = w[: self.N * self.nz].reshape(self.N, self.nz)
+        X = np.vstack([stages[:, : self.nx], w[self.N * self.nz :]])
+        return X, stages[:, self.nx :]
 
     def join(self, X: Arr, U: Arr) -> Arr:
-        """Inverse of :meth:`split`."""
-        stages = np.vstack([X[:, : self.N], U]).T.reshape(-1)
-        return np.concatenate([stages, X[:, self.N]])
+        """Inverse of :meth:`split`: ``w`` from ``X (N+1, nx)`` and ``U (N, nu)``."""
+        stages = np.hstack([X[: self.N], U]).reshape(-1)
+        return np.concatenate([stages, X[self.N]])
 
     def split_parameters(self, P: Sym) -> tuple[Sym, Sym]:
-        """``(global (n_global), P_nodes (n_node, N + 1))`` of a symbolic ``P``."""
+        """``(global (n_global), P_nodes (n_node, N + 1))`` of a symbolic ``P``.
+
+        Symbolic (inside the NLP): column ``k`` of ``P_nodes`` is node ``k``.
+        """
         return P[: self.n_global], ca.reshape(P[self.n_global :], self.n_node, self.N + 1)
 
     def join_parameters(self, glob: Arr, nodes: Arr) -> Arr:
-        """``P`` from the global parameters and the per-node columns ``(n_node, N + 1)``."""
+        """``P`` from the global parameters and the per-node rows ``(N + 1, n_node)``."""
         return np.concatenate([np.asarray(glob, dtype=float).reshape(-1),
-                               np.asarray(nodes, dtype=float).reshape(-1, order="F")])  # fmt: skip
+                               np.asarray(nodes, dtype=float).reshape(-1)])  # fmt: skip
 
     def node_parameters(self, P: Arr) -> Arr:
-        """The per-node columns ``(n_node, N + 1)`` of a numeric ``P``."""
-        return np.asarray(P, dtype=float)[self.n_global :].reshape(self.n_node, -1, order="F")
+        """The per-node rows ``(N + 1, n_node)`` of a numeric ``P`` (row ``k``: node ``k``)."""
+        return np.asarray(P, dtype=float)[self.n_global :].reshape(-1, self.n_node)
 
     def shift_w(self, w: Arr, x_last: Arr) -> Arr:
         """Stage blocks moved one stage earlier; the last control repeated, ``x_N = x_last``."""

@@ -120,7 +120,7 @@ def test_transfer_solves_verifies_and_exports(transfer: SolveOutcome) -> None:
     spec = oc.scenario.spec
     np.testing.assert_allclose(ref.b[0], spec.x0[:3], atol=1e-9)  # type: ignore[union-attr]
     np.testing.assert_allclose(ref.b[-1], spec.xf[:3], atol=1e-6)  # type: ignore[union-attr]
-    np.testing.assert_allclose(ref.force, 150.0 * oc.result.U[:, knot_grid(oc.result, 4)[1]].T)
+    np.testing.assert_allclose(ref.force, 150.0 * oc.result.U[knot_grid(oc.result, 4)[1]])
     _assert_second_order(oc, floor=1e-9)
 
 
@@ -186,8 +186,8 @@ def test_slew_reference_is_consistent(tmp_path: Path) -> None:
     ref, res = oc.reference, oc.result
     assert ref is not None and res is not None and ref.frame is ReferenceFrame.INERTIAL
     t, k = knot_grid(res, 4)
-    np.testing.assert_allclose(ref.Om, res.sample(t).states[4:7].T, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(ref.moment, res.U[:, k].T)
+    np.testing.assert_allclose(ref.Om, res.sample(t).states[:, 4:7], rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(ref.moment, res.U[k])
     assert not np.any(ref.b) and not np.any(ref.force)
 
 
@@ -235,9 +235,9 @@ def test_docking_reference_rates_are_relative_to_lvlh(docking: SolveOutcome) -> 
     X = oc.result.sample(t).states
     sl = oc.problem.model.slices  # type: ignore[union-attr]
     inertial = ref.to_frame(ReferenceFrame.INERTIAL)
-    np.testing.assert_allclose(inertial.Om, X[sl["Om_c"]].T, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(ref.b, X[sl["rho"]].T, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(ref.moment, oc.result.U[3:6, knot_grid(oc.result, 4)[1]].T)
+    np.testing.assert_allclose(inertial.Om, X[:, sl["Om_c"]], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.b, X[:, sl["rho"]], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.moment, oc.result.U[knot_grid(oc.result, 4)[1], 3:6])
     r8 = _assert_second_order(oc, floor=1e-9)
     assert r8[0] < 0.25 * 1.1e-3  # below the orbit rate a frame slip would add (measured 1.4e-4)
     aem = read_aem(oc.out_dir / "chaser.aem")

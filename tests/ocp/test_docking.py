@@ -167,7 +167,7 @@ def test_min_time_docking_to_tumbling_target_is_verified_between_nodes() -> None
     assert res.success and res.T < T_h
     assert_verified(prob, res)
     # bang-bang: most thrust components saturate
-    sat = np.mean(np.abs(res.U[0:3]) > 0.99 * 5.0)
+    sat = np.mean(np.abs(res.U[:, 0:3]) > 0.99 * 5.0)
     assert sat > 0.5
 
 
@@ -193,14 +193,14 @@ def test_multiple_shooting_and_collocation_agree_and_resolve_without_rebuild() -
     r_dc = dc.solve()
     assert r_dc.success
     np.testing.assert_allclose(r_dc.cost, r_ms.cost, rtol=1e-5)
-    assert np.max(np.abs(r_dc.X[0:3] - r_ms.X[0:3])) < 1e-3
+    assert np.max(np.abs(r_dc.X[:, 0:3] - r_ms.X[:, 0:3])) < 1e-3
     assert_verified(dc, r_dc)
     nlp = ms.nlp
     moved = ChaserInitialState(R_START + np.array([3.0, -2.0, 1.0]), [0.01, 0.0, 0.0])
     faster = TargetInitialState(Q_TARGET, 1.1 * TUMBLE)
     r_new = ms.solve(moved, faster, warm_start=r_ms)
     assert ms.nlp is nlp and r_new.success and r_new.iterations < r_ms.iterations
-    np.testing.assert_allclose(r_new.X[0:3, 0], moved.position_lvlh_m)
+    np.testing.assert_allclose(r_new.X[0, 0:3], moved.position_lvlh_m)
     assert_verified(ms, r_new)
 
 
@@ -219,7 +219,7 @@ def test_min_fuel_docking_uses_no_more_fuel_than_the_energy_optimum() -> None:
     res = prob.solve()
     energy_stage = prob.last_stages[0]
     h = res.T / prob.N
-    fuel_at = {r: float(np.sum(np.abs(r.U[0:3])) * h / 5.0) for r in (energy_stage, res)}
+    fuel_at = {r: float(np.sum(np.abs(r.U[:, 0:3])) * h / 5.0) for r in (energy_stage, res)}
     np.testing.assert_allclose(res.cost_terms["fuel"], fuel_at[res], rtol=1e-6)
     reg = prob.spec.objective.energy_weight
     assert res.cost <= fuel_at[energy_stage] + reg * energy_stage.cost
@@ -249,7 +249,7 @@ def test_eccentric_orbit_gravity_gradient_ellipsoid_and_norm_limits() -> None:
     res = prob.solve()
     assert res.success
     assert_verified(prob, res)
-    assert np.max(np.linalg.norm(res.U[0:3], axis=0)) <= 8.0 * (1 + 1e-7)
+    assert np.max(np.linalg.norm(res.U[:, 0:3], axis=1)) <= 8.0 * (1 + 1e-7)
 
 
 # ------------------------------------------------------------------ bad input

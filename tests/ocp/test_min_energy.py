@@ -86,6 +86,6 @@ def test_optimal_control_matches_analytic_profile(cw: ClohessyWiltshire, referen
         {"x0": X0, "xf": XF}
     )
     t_mid = (np.arange(N) + 0.5) * T_TRANSFER / N
-    u_ref = me.control(t_mid).T
+    u_ref = me.control(t_mid)
     err = np.max(np.abs(res.U - u_ref)) / np.max(np.abs(u_ref))
     assert err < 1e-3

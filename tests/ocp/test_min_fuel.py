@@ -89,7 +89,7 @@ def test_euclidean_fuel_approaches_two_impulse_from_above(
         assert res.violations["rendezvous"] < 1e-6
         assert res.violations["thrust_cone"] < 1e-6
         # s >= |u| holds to the solver tolerance, so fuel is an honest delta-v
-        dv_actual = float(np.sum(np.linalg.norm(res.U, axis=0)) * h)
+        dv_actual = float(np.sum(np.linalg.norm(res.U, axis=1)) * h)
         np.testing.assert_allclose(dv_actual, res.cost, rtol=1e-5)
         assert dv2 * (1 - 1e-6) <= res.cost <= ub * (1 + 1e-6), (dv2, res.cost, ub)
         costs[N] = res.cost

@@ -74,7 +74,7 @@ def _advance(nmpc: DockingNmpc, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     xc[CHASER_STATE["q_c"]] /= np.linalg.norm(xc[CHASER_STATE["q_c"]])
     out = x.copy()
     out[CHASER_SLICE] = xc
-    out[TARGET_SLICE] = nmpc.predict_target(x[TARGET_SLICE])[:, 1]
+    out[TARGET_SLICE] = nmpc.predict_target(x[TARGET_SLICE])[1]
     return out
 
 
@@ -143,10 +143,10 @@ def test_rti_fixed_point_is_the_full_solution() -> None:
         sol = rti.feedback(x)
         assert sol.success
         costs.append(sol.cost)
-    lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])[:, None]
+    lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])
     assert np.max(np.abs(sol.U - ref.U) / lim) < 1e-3
     rho = CHASER_STATE["rho"]
-    assert np.max(np.abs(sol.X[rho] - ref.X[rho])) < 1e-3  # m
+    assert np.max(np.abs(sol.X[:, rho] - ref.X[:, rho])) < 1e-3  # m
     assert abs(sol.cost - ref.cost) < 1e-5 * ref.cost
     assert abs(costs[-1] - costs[-2]) < 1e-9 * ref.cost  # a fixed point
     assert first.success
@@ -183,15 +183,15 @@ def test_forced_failure_returns_the_shifted_plan_never_nan(rti: DockingNmpc) -> 
     assert init.success
     plan_U = init.U.copy()
     for k in range(1, 4):
-        x = _advance(bad, x, bad.plan[1][:, 0])  # type: ignore[index]
+        x = _advance(bad, x, bad.plan[1][0])  # type: ignore[index]
         sol = bad.step(x, goal)
         assert not sol.success and sol.status is SolveStatus.FAILED
         assert np.all(np.isfinite(sol.u))
         lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])
-        assert np.allclose(sol.u, np.clip(plan_U[:, k], -lim, lim), rtol=0.0, atol=1e-12)
+        assert np.allclose(sol.u, np.clip(plan_U[k], -lim, lim), rtol=0.0, atol=1e-12)
         assert np.all(np.abs(sol.u[:3]) <= 5.0 + 1e-9) and np.all(np.abs(sol.u[3:]) <= 0.5)
         assert sol.plan_age == k
-    assert np.allclose(bad.plan[1][:, 0], plan_U[:, 3])  # type: ignore[index]
+    assert np.allclose(bad.plan[1][0], plan_U[3])  # type: ignore[index]
     for _ in range(N):
         bad.prepare(goal, x[TARGET_SLICE])
     assert not bad.has_plan
@@ -288,7 +288,7 @@ def test_sensitivity_feedback_is_the_qp_solution_to_first_order(
         for nm in (qp_nmpc, sens):
             nm.prepare(goal, x[TARGET_SLICE], shift=False)
         xm = x.copy()
-        xm[CHASER_SLICE] = qp_nmpc.plan[0][:, 0] + eps * direction[CHASER_SLICE]  # type: ignore[index]
+        xm[CHASER_SLICE] = qp_nmpc.plan[0][0] + eps * direction[CHASER_SLICE]  # type: ignore[index]
         a = qp_nmpc.feedback(xm)
         with monkeypatch.context() as mp:
             mp.setattr(sens.strategy.qp, "feedback", no_qp)
@@ -348,21 +348,21 @@ def test_stage_layout_shift_moves_every_block_one_interval() -> None:
     shift moves x_{k+1}, u_{k+1} to stage k, repeats the last control, appends the new
     x_N; the row multipliers move by one stage and the last stage's is repeated."""
     lay = StageLayout(N=4, nx=2, nu=3, nc=1, n_node=2, n_global=1)
-    X = np.arange(2.0 * 5).reshape(2, 5)
-    U = 100.0 + np.arange(3.0 * 4).reshape(3, 4)
+    X = np.arange(2.0 * 5).reshape(5, 2)
+    U = 100.0 + np.arange(3.0 * 4).reshape(4, 3)
     w = lay.join(X, U)
     assert lay.nw == w.size == 4 * 5 + 2
     X2, U2 = lay.split(w)
     assert np.array_equal(X2, X) and np.array_equal(U2, U)
     x_new = np.array([-1.0, -2.0])
     Xs, Us = lay.split(lay.shift_w(w, x_new))
-    assert np.array_equal(Xs[:, :4], X[:, 1:]) and np.array_equal(Xs[:, 4], x_new)
-    assert np.array_equal(Us[:, :3], U[:, 1:]) and np.array_equal(Us[:, 3], U[:, 3])
+    assert np.array_equal(Xs[:4], X[1:]) and np.array_equal(Xs[4], x_new)
+    assert np.array_equal(Us[:3], U[1:]) and np.array_equal(Us[3], U[3])
     lam_g = np.arange(float(lay.ng))
     shifted = lay.shift_lam_g(lam_g)
     m = lay.nx + lay.nc
     assert np.array_equal(shifted[:-m], lam_g[m:]) and np.array_equal(shifted[-m:], lam_g[-m:])
-    nodes = np.arange(2.0 * 5).reshape(2, 5)
+    nodes = np.arange(2.0 * 5).reshape(5, 2)
     P = lay.join_parameters([7.0], nodes)
     assert P.size == lay.npar and P[0] == 7.0
     assert np.array_equal(lay.node_parameters(P), nodes)

@@ -104,7 +104,7 @@ def test_function_constraints_are_called_by_input_name() -> None:
     prob.add_lagrange_term("energy", prob.u[0] ** 2)
     res = MultipleShooting(N=10).transcribe(prob).solve()
     assert res.success
-    assert np.max(res.X[1]) <= 0.5 + 1e-7
+    assert np.max(res.X[:, 1]) <= 0.5 + 1e-7
     with pytest.raises(OcpDefinitionError, match="not one of"):
         prob.add_path_constraint("bad", ca.Function("f", [x], [x], ["state"], ["o"]), ub=1.0)
 
@@ -121,9 +121,9 @@ def test_parameter_values_checked_at_solve() -> None:
         nlp.solve()
     with pytest.raises(OcpDefinitionError, match=r"unknown parameter\(s\) \['gaol'\]"):
         nlp.solve({"goal": [1.0, 0.0], "gaol": 1.0})
-    with pytest.raises(OcpDefinitionError, match=r"expected shape \(1, 5\)"):
-        nlp.solve({"goal": [1.0, 0.0], "ref": np.zeros((1, 3))})
-    res = nlp.solve({"goal": [1.0, 0.0], "ref": np.linspace(0.0, 1.0, 5).reshape(1, 5)})
+    with pytest.raises(OcpDefinitionError, match=r"expected shape \(5, 1\)"):
+        nlp.solve({"goal": [1.0, 0.0], "ref": np.zeros((3, 1))})
+    res = nlp.solve({"goal": [1.0, 0.0], "ref": np.linspace(0.0, 1.0, 5).reshape(5, 1)})
     assert res.success
 
 
@@ -164,4 +164,4 @@ def test_ode_parameter_fed_from_a_problem_parameter() -> None:
         for kv in (0.5, 1.5):
             res = nlp.solve({"rate": kv})
             t = np.linspace(0.0, 2.0, 9)
-            np.testing.assert_allclose(res.sample(t).states[0], 3.0 * np.exp(-kv * t), rtol=1e-5)
+            np.testing.assert_allclose(res.sample(t).states[:, 0], 3.0 * np.exp(-kv * t), rtol=1e-5)

@@ -31,8 +31,8 @@ def _closed_form(cw: ClohessyWiltshire, res, t: np.ndarray) -> np.ndarray:
     out = []
     for ti in t:
         k = min(int(ti // h), res.nlp.N - 1)
-        out.append(cw.propagate(res.X[:, k], ti - k * h, res.U[:, k]))
-    return np.column_stack(out)
+        out.append(cw.propagate(res.X[k], ti - k * h, res.U[k]))
+    return np.array(out)
 
 
 def test_sample_multiple_shooting_matches_closed_form(cw, energy_prob) -> None:
@@ -44,12 +44,12 @@ def test_sample_multiple_shooting_matches_closed_form(cw, energy_prob) -> None:
     res = MultipleShooting(N=40, n_substeps=2).transcribe(energy_prob).solve(PARAMS)
     t = np.linspace(0.0, T_TRANSFER, 97)
     smp = res.sample(t)
-    err = np.abs(smp.states - _closed_form(cw, res, t)) / STATE_SCALE[:, None]
+    err = np.abs(smp.states - _closed_form(cw, res, t)) / STATE_SCALE
     assert np.max(err) < 1e-8
     k = np.minimum((t // (T_TRANSFER / 40)).astype(int), 39)
-    np.testing.assert_array_equal(smp.controls, res.U[:, k])
+    np.testing.assert_array_equal(smp.controls, res.U[k])
     np.testing.assert_allclose(res.sample([0.0, T_TRANSFER]).states,
-                               res.X[:, [0, -1]], atol=1e-9)  # fmt: skip
+                               res.X[[0, -1]], atol=1e-9)  # fmt: skip
     with pytest.raises(OcpDefinitionError, match=r"sample times must lie in \[0, T\]"):
         res.sample([T_TRANSFER + 10.0])
 
@@ -63,7 +63,7 @@ def test_sample_collocation_polynomial(cw, energy_prob, scheme: str, degree: int
     )
     np.testing.assert_allclose(res.sample(res.t).states, res.X, atol=1e-9)
     t = np.linspace(0.0, T_TRANSFER, 161)
-    err = np.abs(res.sample(t).states - _closed_form(cw, res, t)) / STATE_SCALE[:, None]
+    err = np.abs(res.sample(t).states - _closed_form(cw, res, t)) / STATE_SCALE
     assert np.max(err) < 1e-6
 
 

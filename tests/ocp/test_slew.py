@@ -190,7 +190,7 @@ def test_vscmg_pyramid_min_time_slew_verified_and_transcriptions_agree() -> None
     assert v.attitude_error_rad < 1e-4 and v.extra["hub_rate_error"] < 1e-4
     assert v.extra["gimbal_rate_margin"] > -1e-6 and v.extra["rotor_speed_margin"] > 0.0
     assert v.extra["momentum_drift"] < 1e-5  # N m s, of h = 6 N m s per rotor
-    m_nodes = np.array([float(ms.measure(r_ms.X[7:11, k])) for k in range(r_ms.X.shape[1])])
+    m_nodes = np.array([float(ms.measure(xk[7:11])) for xk in r_ms.X])
     assert np.min(m_nodes) > 0.3 - 1e-6 and v.extra["singularity_min"] > 0.25
     assert v.torque_margin > -0.05  # between-node excursion of the state-dependent torque
     dc = VscmgSlew(dataclasses.replace(spec, discretisation=Discretisation(N=20,

@@ -91,17 +91,17 @@ def test_guess_and_unpack_place_every_block_where_the_layout_says() -> None:
     horizon (one T per stage) and with collocation's interval states (linear in time
     between the nodes, as the guess is)."""
     t = np.linspace(0.0, T_FINAL, N + 1)
-    X = np.vstack([np.linspace(0.3, 0.0, N + 1), np.linspace(-0.2, 0.0, N + 1)])
+    X = np.column_stack([np.linspace(0.3, 0.0, N + 1), np.linspace(-0.2, 0.0, N + 1)])
     tm = (np.arange(N) + 0.5) * T_FINAL / N
-    U = np.sin(tm)[None, :] * 0.4
+    U = np.sin(tm)[:, None] * 0.4
     A = np.abs(U)
     tt = np.concatenate([[0.0], tm, [T_FINAL]])
 
     def held(M: np.ndarray) -> np.ndarray:
-        return np.column_stack([M[:, :1], M, M[:, -1:]])
+        return np.vstack([M[:1], M, M[-1:]])
 
-    guess = InitialGuess(tt, np.vstack([np.interp(tt, t, X[i]) for i in range(2)]), held(U),
-                         held(A))  # fmt: skip
+    guess = InitialGuess(tt, np.column_stack([np.interp(tt, t, X[:, i]) for i in range(2)]),
+                         held(U), held(A))  # fmt: skip
     for tr in (MultipleShooting(N=N, n_substeps=2), DirectCollocation(N=N, degree=2)):
         nlp = tr.transcribe(_problem(free_horizon=True))
         parts = nlp.unpack(nlp.guess_vector(guess, T_FINAL))
@@ -111,7 +111,7 @@ def test_guess_and_unpack_place_every_block_where_the_layout_says() -> None:
         assert parts["T"] == T_FINAL
         if parts["V"].size:
             taus = tr._interval_taus()
-            Vk = parts["V"].reshape(2, len(taus), N, order="F")
+            Vk = parts["V"].reshape(N, len(taus), 2)
             for j, tau in enumerate(taus):
-                mid = X[:, :-1] + tau * (X[:, 1:] - X[:, :-1])
+                mid = X[:-1] + tau * (X[1:] - X[:-1])
                 np.testing.assert_allclose(Vk[:, j, :], mid, atol=1e-12)

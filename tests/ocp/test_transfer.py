@@ -82,7 +82,7 @@ def test_eccentric_min_energy_converges_to_the_linear_time_varying_optimum() -> 
                             discretisation=Discretisation(N=N, n_substeps=2))  # fmt: skip
         prob = TransferProblem(spec)
         res = prob.solve()
-        assert res.success and res.X.shape[0] == 7  # true anomaly carried in the state
+        assert res.success and res.X.shape[1] == 7  # true anomaly carried in the state
         assert prob.verify(res).terminal_position_error_m < 1e-4
         gaps.append((res.cost - J_lin) / J_lin)
     assert 0.0 < gaps[1] < gaps[0] < 3e-3

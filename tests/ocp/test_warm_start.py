@@ -61,8 +61,8 @@ def test_new_parameters_without_rebuilding(cw: ClohessyWiltshire) -> None:
         res = nlp.solve({"x0": x0, "xf": xf})
         exact = cw.min_energy_transfer(x0, xf, T_TRANSFER).cost
         assert 0.0 < (res.cost - exact) / exact < 1e-3
-        np.testing.assert_allclose(res.X[:, 0], x0, atol=1e-8)
-        np.testing.assert_allclose(res.X[:, -1], xf, atol=1e-6)
+        np.testing.assert_allclose(res.X[0], x0, atol=1e-8)
+        np.testing.assert_allclose(res.X[-1], xf, atol=1e-6)
     assert nlp._solver is solver_before
 
 
@@ -81,8 +81,8 @@ def test_to_function_reproduces_solve(cw: ClohessyWiltshire) -> None:
     assert fn.name_in() == ["x0", "xf", "x_guess", "u_guess", "aux_guess", "T_guess"]
     assert fn.name_out() == ["states", "controls", "aux", "T", "cost"]
     xf2 = XF + np.array([0.0, 50.0, 10.0, 0.0, 0.0, 0.0])
-    out = fn(x0=X0, xf=xf2, x_guess=np.zeros((6, 21)), u_guess=np.zeros((3, 20)),
-             aux_guess=np.zeros((0, 20)), T_guess=T_TRANSFER)  # fmt: skip
+    out = fn(x0=X0, xf=xf2, x_guess=np.zeros((21, 6)), u_guess=np.zeros((20, 3)),
+             aux_guess=np.zeros((20, 0)), T_guess=T_TRANSFER)  # fmt: skip
     res = nlp.solve({"x0": X0, "xf": xf2})
     np.testing.assert_allclose(float(out["cost"]), res.cost, rtol=1e-9)
     np.testing.assert_allclose(np.asarray(out["states"]), res.X, atol=1e-6)

@@ -113,16 +113,17 @@ def reference_target_orbit(scenario: Scenario) -> TargetOrbit | None:
 
 
 def _rhs(ode: Any, X: Arr, U: Arr) -> Arr:
-    """``ode(x, u, p)`` at every column of ``X`` with the matching column of ``U``."""
-    n = X.shape[1]
+    """``ode(x, u, p)`` at every row of ``X (n, nx)`` with the matching row of ``U (n, nu)``;
+    returns ``(n, nx)`` (the mapped CasADi Function takes one column per sample)."""
+    n = X.shape[0]
     f = ode.map(n)
-    return np.asarray(f(X, U, np.zeros((ode.size1_in(2), n))), dtype=float)
+    return np.asarray(f(X.T, U.T, np.zeros((ode.size1_in(2), n))), dtype=float).T
 
 
 def _samples(result: OcpResult, per_interval: int) -> tuple[Arr, Arr, Arr]:
     t, k = knot_grid(result, per_interval)
     X = result.sample(t).states
-    return t, X, result.U[:, k]
+    return t, X, result.U[k]
 
 
 def target_attitude_from_docking_result(
@@ -140,7 +141,7 @@ def target_attitude_from_docking_result(
     m = knots_per_interval or scenario.output.knots_per_interval
     t, X, _ = _samples(result, m)
     sl = problem.model.slices
-    return t, X[sl["q_t"]].T.copy(), X[sl["Om_t"]].T.copy()
+    return t, X[:, sl["q_t"]].copy(), X[:, sl["Om_t"]].copy()
 
 
 def reference_from_docking_result(
@@ -156,20 +157,20 @@ def reference_from_docking_result(
     orbit = reference_target_orbit(scenario)
     if orbit is None:  # pragma: no cover - a docking scenario always has an orbit
         raise ValueError("a docking reference needs the scenario's orbit")
-    q = X[sl["q_c"]].T
+    q = X[:, sl["q_c"]]
     q = q / np.linalg.norm(q, axis=1)[:, None]
     R = quat_to_rot(q)
     xdot = _rhs(problem.ode, X, U)
     _, _, _, _, w, w_dot = orbit.kinematics(t)
     w_B = mat_t_vec(R, w)
-    Om_I, Om_I_dot = X[sl["Om_c"]].T, xdot[sl["Om_c"]].T
+    Om_I, Om_I_dot = X[:, sl["Om_c"]], xdot[:, sl["Om_c"]]
     Om_L = Om_I - w_B
     Om_L_dot = Om_I_dot + np.cross(Om_L, w_B) - mat_t_vec(R, w_dot)
-    nu = mat_t_vec(R, X[sl["v"]].T)
-    nu_dot = mat_t_vec(R, xdot[sl["v"]].T) - np.cross(Om_L, nu)
+    nu = mat_t_vec(R, X[:, sl["v"]])
+    nu_dot = mat_t_vec(R, xdot[:, sl["v"]]) - np.cross(Om_L, nu)
     return Reference.from_arrays(
-        t, X[sl["rho"]].T, Om_L, nu, q_wxyz=q, Om_dot=Om_L_dot, nu_dot=nu_dot,
-        force=U[0:3].T, moment=U[3:6].T, frame=ReferenceFrame.TARGET_LVLH,
+        t, X[:, sl["rho"]], Om_L, nu, q_wxyz=q, Om_dot=Om_L_dot, nu_dot=nu_dot,
+        force=U[:, 0:3], moment=U[:, 3:6], frame=ReferenceFrame.TARGET_LVLH,
         target_orbit=orbit, metadata=_metadata(scenario),
     )  # fmt: skip
 
@@ -189,8 +190,8 @@ def reference_from_transfer_result(
     zeros = np.zeros((n, 3))
     mass = scenario.chaser_mass_kg or 0.0
     return Reference.from_arrays(
-        t, X[0:3].T, zeros, X[3:6].T, R=np.repeat(np.eye(3)[None], n, axis=0),
-        Om_dot=zeros, nu_dot=xdot[3:6].T, force=mass * U.T, moment=zeros,
+        t, X[:, 0:3], zeros, X[:, 3:6], R=np.repeat(np.eye(3)[None], n, axis=0),
+        Om_dot=zeros, nu_dot=xdot[:, 3:6], force=mass * U, moment=zeros,
         frame=ReferenceFrame.TARGET_LVLH, target_orbit=orbit, metadata=_metadata(scenario),
     )  # fmt: skip
 
@@ -205,12 +206,12 @@ def reference_from_slew_result(
     m = knots_per_interval or scenario.output.knots_per_interval
     t, X, U = _samples(result, m)
     xdot = _rhs(problem.ode, X, U)
-    q = X[0:4].T
+    q = X[:, 0:4]
     q = q / np.linalg.norm(q, axis=1)[:, None]
     zeros = np.zeros((t.size, 3))
     return Reference.from_arrays(
-        t, zeros, X[4:7].T, zeros, q_wxyz=q, Om_dot=xdot[4:7].T, nu_dot=zeros, force=zeros,
-        moment=U.T, frame=ReferenceFrame.INERTIAL, metadata=_metadata(scenario),
+        t, zeros, X[:, 4:7], zeros, q_wxyz=q, Om_dot=xdot[:, 4:7], nu_dot=zeros, force=zeros,
+        moment=U, frame=ReferenceFrame.INERTIAL, metadata=_metadata(scenario),
     )  # fmt: skip
 
 

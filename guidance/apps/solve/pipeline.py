@@ -207,8 +207,7 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
     tol = crit.constraint_tolerance
     spec = problem.spec
     G = problem.model.geometry_function
-    dist = np.array([float(np.linalg.norm(np.asarray(G(x=v.X[:, k])["d"])))
-                     for k in range(v.X.shape[1])])  # fmt: skip
+    dist = np.array([float(np.linalg.norm(np.asarray(G(x=xk)["d"]))) for xk in v.X])
     far = dist > crit.capture_radius_m
     out: dict[str, Check] = {}
     cons = spec.constraints

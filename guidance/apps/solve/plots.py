@@ -48,8 +48,9 @@ COLORS = ("tab:blue", "tab:orange", "tab:green")
 
 
 def _steps(ax: Any, t_nodes: Arr, U: Arr, labels: tuple[str, ...]) -> None:
-    for i in range(U.shape[0]):
-        ax.stairs(U[i], t_nodes, color=COLORS[i % 3], label=labels[i], baseline=None, lw=1.4)
+    """Piecewise-constant controls ``U (N, nu)`` on the node times ``t_nodes (N+1,)``."""
+    for i in range(U.shape[1]):
+        ax.stairs(U[:, i], t_nodes, color=COLORS[i % 3], label=labels[i], baseline=None, lw=1.4)
 
 
 def _limits(ax: Any, limit: Arr, kind: LimitKind, unit: str) -> None:
@@ -105,8 +106,8 @@ def _cone(ax: Any, apex: Arr, axis: Arr, half_angle: float, length: float, label
 
 # ------------------------------------------------------------------------------ docking
 def _docking_geometry(problem: DockingProblem, X: Arr) -> dict[str, Arr]:
-    G = problem.model.geometry_function.map(X.shape[1])
-    out = G(x=X)
+    G = problem.model.geometry_function.map(X.shape[0])
+    out = G(x=X.T)  # the mapped Function takes one column per sample
     return {k: np.asarray(v, dtype=float).T for k, v in out.items()}
 
 
@@ -127,8 +128,8 @@ def plot_docking(
     cons = spec.constraints
     ko, cone = cons.keep_out, cons.approach_cone
     files: dict[str, Path] = {}
-    Rt = quat_to_rot(X[sl["q_t"]].T / np.linalg.norm(X[sl["q_t"]], axis=0)[:, None])
-    rho = X[sl["rho"]].T
+    Rt = quat_to_rot(X[:, sl["q_t"]] / np.linalg.norm(X[:, sl["q_t"]], axis=1)[:, None])
+    rho = X[:, sl["rho"]]
 
     # ---------------------------------------------------------------- approach.png
     fig = Figure(figsize=(13.5, 6.4))
@@ -200,8 +201,8 @@ def plot_docking(
     fig = Figure(figsize=(10.5, 6.4))
     axs = [fig.add_subplot(2, 1, i + 1) for i in range(2)]
     for ax_, U, lim, kind, name, unit in (
-        (axs[0], result.U[0:3], act.thrust_max_N, LimitKind(act.thrust_limit), "F", "N"),
-        (axs[1], result.U[3:6], act.torque_max_Nm, LimitKind(act.torque_limit), "tau", "N m"),
+        (axs[0], result.U[:, 0:3], act.thrust_max_N, LimitKind(act.thrust_limit), "F", "N"),
+        (axs[1], result.U[:, 3:6], act.torque_max_Nm, LimitKind(act.torque_limit), "tau", "N m"),
     ):
         _steps(ax_, tn, U, tuple(f"{name}_{a} (body)" for a in AXES))
         _limits(ax_, lim, kind, unit)
@@ -309,9 +310,9 @@ def plot_transfer(
              (1, 2, "y along-track [m]", "z orbit normal [m]"))  # fmt: skip
     for i, (h, w, xl, yl) in enumerate(views):
         ax = fig.add_subplot(1, 2, i + 1)
-        ax.plot(X[h], X[w], color="tab:blue", lw=1.5, label="CVODES (optimal controls)")
-        ax.plot(Xn[h], Xn[w], "o", color="tab:blue", ms=3, mfc="none", label="NLP nodes")
-        ax.plot(X[h, 0], X[w, 0], "s", color="tab:green", label="start")
+        ax.plot(X[:, h], X[:, w], color="tab:blue", lw=1.5, label="CVODES (optimal controls)")
+        ax.plot(Xn[:, h], Xn[:, w], "o", color="tab:blue", ms=3, mfc="none", label="NLP nodes")
+        ax.plot(X[0, h], X[0, w], "s", color="tab:green", label="start")
         ax.plot(spec.xf[h], spec.xf[w], "*", color="k", ms=10, label="target point")
         ax.plot(0.0, 0.0, "+", color="tab:red", ms=10, label="target (LVLH origin)")
         ax.set_xlabel(xl)
@@ -331,7 +332,7 @@ def plot_transfer(
     _steps(ax, result.t, F, tuple(f"F_{a} (LVLH)" for a in AXES))
     norm_limit = LimitKind(spec.accel_limit) is LimitKind.NORM
     if norm_limit:  # with a per-axis limit |F| may exceed the number: do not draw it there
-        ax.stairs(np.linalg.norm(F, axis=0), result.t, color="k", lw=0.9, baseline=None,
+        ax.stairs(np.linalg.norm(F, axis=1), result.t, color="k", lw=0.9, baseline=None,
                   label="|F|")  # fmt: skip
     if spec.accel_max_m_s2 is not None:
         _limits(ax, spec.accel_max_m_s2 * mass, LimitKind(spec.accel_limit), "N")
@@ -359,7 +360,7 @@ def plot_slew(
     v = verification
     spec = problem.spec
     t, X = v.t, v.X
-    q = X[0:4].T / np.linalg.norm(X[0:4], axis=0)[:, None]
+    q = X[:, 0:4] / np.linalg.norm(X[:, 0:4], axis=1)[:, None]
     ang = np.degrees(2.0 * np.arccos(np.clip(np.abs(q @ spec.qf_wxyz), 0.0, 1.0)))
     fig = Figure(figsize=(10.0, 8.0))
     axs = [fig.add_subplot(3, 1, i + 1) for i in range(3)]
@@ -369,7 +370,7 @@ def plot_slew(
     axs[0].set_title(f"{scenario.name}: T = {result.T:.4g} s{eig}; final error "
                      f"{math.degrees(v.attitude_error_rad):.2g} deg (CVODES)")  # fmt: skip
     for i in range(3):
-        axs[1].plot(t, np.degrees(X[4 + i]), color=COLORS[i], label=f"Om_{AXES[i]}")
+        axs[1].plot(t, np.degrees(X[:, 4 + i]), color=COLORS[i], label=f"Om_{AXES[i]}")
     axs[1].set_ylabel("body rate [deg/s]")
     _steps(axs[2], result.t, result.U, tuple(f"tau_{a}" for a in AXES))
     _limits(axs[2], spec.torque_max_Nm, LimitKind.PER_AXIS, "N m")

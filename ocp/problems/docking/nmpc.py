@@ -191,12 +191,13 @@ class DockingNmpc:
         self.strategy.invalidate()
 
     def predict_target(self, xt: Arr) -> Arr:
-        """Target ``[q_t, Om_t]`` on the nodes, ``(7, N + 1)``, from its state ``xt`` now."""
-        return np.asarray(self.sf.target_prediction(np.asarray(xt, dtype=float)), dtype=float)
+        """Target ``[q_t, Om_t]`` on the nodes, ``(N + 1, 7)``, from its state ``xt`` now."""
+        XT = self.sf.target_prediction(np.asarray(xt, dtype=float))  # CasADi: (7, N + 1)
+        return np.asarray(XT, dtype=float).T
 
     def parameters(self, XT: Arr, goal: NmpcGoal) -> Arr:
-        """The NLP parameter vector for a target prediction and a goal."""
-        return self.layout.join_parameters(self._weights, np.vstack([XT, goal.rows(self.N)]))
+        """The NLP parameter vector for a target prediction ``XT (N + 1, 7)`` and a goal."""
+        return self.layout.join_parameters(self._weights, np.hstack([XT, goal.rows(self.N)]))
 
     @property
     def command_bounds(self) -> tuple[Arr, Arr]:
@@ -215,15 +216,15 @@ class DockingNmpc:
 
     @property
     def plan(self) -> tuple[Arr, Arr] | None:
-        """The current (possibly shifted) plan ``(X, U)``, or ``None``."""
+        """The current (possibly shifted) plan ``(X (N + 1, 13), U (N, 6))``, or ``None``."""
         if self._plan is None:
             return None
         X, U = self.layout.split(self._plan.w)
-        return X, U[:NU_PHYS]
+        return X, U[:, :NU_PHYS]
 
     @property
     def plan_target(self) -> Arr | None:
-        """The target prediction ``(7, N + 1)`` of the prepared sample, or ``None``."""
+        """The target prediction ``(N + 1, 7)`` of the prepared sample, or ``None``."""
         return self._XT
 
     def reset(self) -> None:
@@ -236,16 +237,16 @@ class DockingNmpc:
         if self._plan is None:
             return
         X, U = self.layout.split(self._plan.w)
-        x_last = np.asarray(self.sf.chaser_step(X[:, -1], U[:NU_PHYS, -1])).reshape(-1)
+        x_last = np.asarray(self.sf.chaser_step(X[-1], U[-1, :NU_PHYS])).reshape(-1)
         self._plan = self._plan.shifted(self.layout, x_last)
 
     # ------------------------------------------------------------------ solving
     def _free_drift_guess(self, x0: Arr) -> Arr:
-        X = np.zeros((NX, self.N + 1))
-        X[:, 0] = x0
+        X = np.zeros((self.N + 1, NX))
+        X[0] = x0
         for k in range(self.N):
-            X[:, k + 1] = np.asarray(self.sf.chaser_step(X[:, k], np.zeros(NU_PHYS))).reshape(-1)
-        return self.layout.join(X, np.zeros((self.sf.nu, self.N)))
+            X[k + 1] = np.asarray(self.sf.chaser_step(X[k], np.zeros(NU_PHYS))).reshape(-1)
+        return self.layout.join(X, np.zeros((self.N, self.sf.nu)))
 
     def initialize(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:
         """Cold solve (IPOPT from a free-drift guess) at state ``x`` (20, DockingModel layout)."""
@@ -365,19 +366,19 @@ class DockingNmpc:
         nan = math.nan
         if plan is not None and P is not None:
             X, U = lay.split(plan)
-            u = self.clip_command(U[:NU_PHYS, 0])
+            u = self.clip_command(U[0, :NU_PHYS])
             f, gap, ko, cone, slack = (float(v) for v in self._eval(plan, P))
         else:
-            X = np.full((NX, self.N + 1), nan)
-            U = np.full((self.sf.nu, self.N), nan)
+            X = np.full((self.N + 1, NX), nan)
+            U = np.full((self.N, self.sf.nu), nan)
             u = np.zeros(NU_PHYS)
             f = gap = ko = cone = slack = nan
         return NmpcSolution(
             u=u, success=success, status=status, message=message, solve_time_s=total,
             preparation_time_s=prep, feedback_time_s=fb, iterations=it, qp_iterations=qp_it,
             cost=f, max_gap=gap, keep_out_margin_m=ko, cone_margin_m=cone, max_slack=slack,
-            plan_age=self.plan_age, X=X, U=U[:NU_PHYS],
-            XT=XT if XT is not None else np.full((NXT, self.N + 1), nan),
+            plan_age=self.plan_age, X=X, U=U[:, :NU_PHYS],
+            XT=XT if XT is not None else np.full((self.N + 1, NXT), nan),
             deadline_missed=total > self.config.deadline,
         )  # fmt: skip
 

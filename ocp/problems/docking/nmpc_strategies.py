@@ -261,9 +261,9 @@ class SensitivityRti:
             return
         _, U = lay.split(plan.w + sol.dw)
         lo, hi = self.u_lb, self.u_ub
-        tol = 1e-4 * np.where(np.isfinite(hi), np.abs(hi), 1.0)[:, None] + 1e-8
-        active = (U <= lo[:, None] + tol) | (U >= hi[:, None] - tol)
-        K = riccati_gains(data.blocks, lay.nx, ~active.T)
+        tol = 1e-4 * np.where(np.isfinite(hi), np.abs(hi), 1.0) + 1e-8
+        active = (U <= lo + tol) | (U >= hi - tol)
+        K = riccati_gains(data.blocks, lay.nx, ~active)
         self._sens = (sol, K, data)
 
     def feedback(self, plan: PrimalDual, P: Arr, x0: Arr) -> Outcome:
@@ -285,15 +285,15 @@ class SensitivityRti:
         u0 = np.clip(w_star[lay.u_index(0)] + K[0] @ dx, lo, hi)[:NU_PHYS]
         latency = time.perf_counter() - t0
         A, B = data.blocks[0], data.blocks[1]  # type: ignore[index]
-        dX = np.zeros((lay.nx, lay.N + 1))
-        dU = np.zeros((lay.nu, lay.N))
+        dX = np.zeros((lay.N + 1, lay.nx))
+        dU = np.zeros((lay.N, lay.nu))
         for k in range(lay.N):
-            dX[:, k] = dx
-            dU[:, k] = K[k] @ dx
-            dx = A[k] @ dx + B[k] @ dU[:, k]
-        dX[:, lay.N] = dx
+            dX[k] = dx
+            dU[k] = K[k] @ dx
+            dx = A[k] @ dx + B[k] @ dU[k]
+        dX[lay.N] = dx
         X, U = lay.split(w_star + lay.join(dX, dU))
-        U = np.clip(U, lo[:, None], hi[:, None])
+        U = np.clip(U, lo, hi)
         w_new = lay.join(X, U)
         w_new[lay.u_index(0)][:NU_PHYS] = u0
         fb = time.perf_counter() - t0
@@ -357,8 +357,8 @@ def step_scale(sf: StageFunctions, lay: StageLayout) -> Arr:
     for name, sl in CHASER_STATE.items():
         xs[sl] = STEP_SCALE[name]
     us = np.concatenate([sf.u_ub[:NU_PHYS], np.ones(sf.ns)])
-    return lay.join(np.repeat(xs[:, None], lay.N + 1, axis=1),
-                    np.repeat(us[:, None], lay.N, axis=1))  # fmt: skip
+    return lay.join(np.repeat(xs[None, :], lay.N + 1, axis=0),
+                    np.repeat(us[None, :], lay.N, axis=0))  # fmt: skip
 
 
 def make_strategy(

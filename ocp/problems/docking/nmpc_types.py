@@ -282,15 +282,17 @@ class NmpcGoal:
 
     @classmethod
     def from_node_parameters(cls, Pn: Arr) -> NmpcGoal:
-        """The goal held in the per-node parameter columns ``Pn`` (``PER_NODE_LAYOUT``)."""
-        return cls(*(np.asarray(Pn[NODE[name]], dtype=float).reshape(-1) for name in _GOAL_ROWS))
+        """The goal held in the per-node parameters ``Pn (N + 1, n_node)`` (``PER_NODE_LAYOUT``)."""
+        return cls(*(np.asarray(Pn[:, NODE[name]], dtype=float).reshape(-1)
+                     for name in _GOAL_ROWS))  # fmt: skip
 
     def rows(self, N: int) -> Arr:
-        """The goal rows of ``p_k`` (``PER_NODE_LAYOUT``), shape ``(4, N + 1)``."""
-        out = np.vstack([np.asarray(a, dtype=float).reshape(-1) for a in
-                         (self.standoff_m, self.standoff_rate_m_s, self.keep_out_active,
-                          self.cone_active)])  # fmt: skip
-        if out.shape != (NODE_GOAL.stop - NODE_GOAL.start, N + 1) or not np.all(
+        """The goal entries of ``p_k`` (``PER_NODE_LAYOUT``), shape ``(N + 1, 4)``, one row
+        per node."""
+        out = np.column_stack([np.asarray(a, dtype=float).reshape(-1) for a in
+                               (self.standoff_m, self.standoff_rate_m_s, self.keep_out_active,
+                                self.cone_active)])  # fmt: skip
+        if out.shape != (N + 1, NODE_GOAL.stop - NODE_GOAL.start) or not np.all(
             np.isfinite(out)
         ):
             raise OcpDefinitionError(
@@ -317,7 +319,8 @@ class NmpcSolution:
             the TRUE keep-out zone / cone [m] (``inf`` when inactive).
         max_slack: largest soft-constraint slack of the plan.
         plan_age: samples since the last successful solve (0 after a success).
-        X, U: the plan (13 x (N+1) chaser states, 6 x N controls); XT: target prediction.
+        X, U: the plan, chaser states ``(N+1, 13)`` and controls ``(N, 6)``, one row per
+            node / interval; XT: target prediction ``(N+1, 7)``.
         deadline_missed: ``solve_time_s`` exceeded the deadline.
     """
 

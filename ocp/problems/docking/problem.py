@@ -121,7 +121,7 @@ class DockingVerification:
 
     Attributes:
         t: refined time grid [s].
-        X: CVODES states on ``t``, ``(nx, len(t))``.
+        X: CVODES states on ``t``, ``(len(t), nx)``.
         keep_out_margin_m: min over the keep-out phase ``[0, t_{k_s}]`` of the
             radial margin ``(sqrt(sum (c_i/s_i)^2) - 1) min_i s_i`` (exact distance for a
             sphere) to the TRUE (uninflated) zone [m]; ``inf`` without a keep-out.
@@ -348,12 +348,12 @@ class DockingProblem:
 
     # ------------------------------------------------------------------ parameters
     def default_switches(self) -> tuple[Arr, Arr]:
-        """Per-node ``(keep_out_active, cone_active)`` of shape ``(1, N + 1)`` (0/1)."""
+        """Per-node ``(keep_out_active, cone_active)`` of shape ``(N + 1, 1)`` (0/1)."""
         N, ks = self.N, self.k_switch
         k = np.arange(N + 1)
         ko = ((k >= 1) & (k <= ks)).astype(float)
         cone = ((k >= ks) & (k < N)).astype(float)
-        return ko.reshape(1, -1), cone.reshape(1, -1)
+        return ko.reshape(-1, 1), cone.reshape(-1, 1)
 
     def initial_state(
         self,
@@ -463,15 +463,15 @@ class DockingProblem:
         """Re-simulate ``result``'s controls with CVODES and measure every margin.
 
         The controls (piecewise constant on the NLP's intervals) drive the same ODE from
-        the same initial state (``result.X[:, 0]``), output on ``per_interval`` points per
+        the same initial state (``result.X[0]``), output on ``per_interval`` points per
         interval; margins are measured against the TRUE (uninflated / untightened)
         keep-out and cone (see :class:`DockingVerification`).
         """
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
-        t, X, _ = resimulate(self.ode, result.X[:, 0], T, result.U, per_interval=per_interval)
+        t, X, _ = resimulate(self.ode, result.X[0], T, result.U, per_interval=per_interval)
         G = model.geometry_function
-        geo = [G(x=X[:, k]) for k in range(X.shape[1])]
+        geo = [G(x=xk) for xk in X]
 
         def col(name: str) -> Arr:
             return np.array([np.asarray(g[name], dtype=float).reshape(-1) for g in geo])
@@ -485,7 +485,7 @@ class DockingProblem:
         cons = spec.constraints
         if cons.keep_out is not None:
             ko = cons.keep_out
-            c = col("rho_t") if ko.frame is KeepOutFrame.TARGET_BODY else X[sl["rho"]].T
+            c = col("rho_t") if ko.frame is KeepOutFrame.TARGET_BODY else X[:, sl["rho"]]
             lvl = np.sqrt(np.sum((c / ko.semi_axes_m) ** 2, axis=1))
             ko_t = (lvl - 1.0) * float(np.min(ko.semi_axes_m))
         if cons.approach_cone is not None:
@@ -494,7 +494,7 @@ class DockingProblem:
         cone_m = float(np.min(cone_t[in_cone])) if cons.approach_cone is not None else math.inf
         safety = float(np.min(np.maximum(ko_t, cone_t)))
         act = spec.actuators
-        F, tau = result.U[0:3], result.U[3:6]
+        F, tau = result.U[:, 0:3], result.U[:, 3:6]
         thr = self._limit_margin(F, act.thrust_max_N, LimitKind(act.thrust_limit))
         tq = self._limit_margin(tau, act.torque_max_Nm, LimitKind(act.torque_limit))
         gT = geo[-1]
@@ -503,13 +503,13 @@ class DockingProblem:
         e_cp = e_c - (e_c @ a_t) * a_t
         roll = abs(math.atan2(float(np.cross(e_t, e_cp) @ a_t), float(e_t @ e_cp)))
         idx = np.arange(N + 1) * per_interval
-        dpos = np.max(np.linalg.norm(X[sl["rho"]][:, idx] - result.X[sl["rho"]], axis=0))
-        q_sim, q_nlp = X[sl["q_c"]][:, idx], result.X[sl["q_c"]]
-        dots = np.abs(np.sum(q_sim * q_nlp, axis=0)) / (
-            np.linalg.norm(q_sim, axis=0) * np.linalg.norm(q_nlp, axis=0)
+        dpos = np.max(np.linalg.norm(X[idx, sl["rho"]] - result.X[:, sl["rho"]], axis=1))
+        q_sim, q_nlp = X[idx, sl["q_c"]], result.X[:, sl["q_c"]]
+        dots = np.abs(np.sum(q_sim * q_nlp, axis=1)) / (
+            np.linalg.norm(q_sim, axis=1) * np.linalg.norm(q_nlp, axis=1)
         )
         datt = float(np.max(2.0 * np.arccos(np.clip(dots, -1.0, 1.0))))
-        qn = max(float(np.max(np.abs(np.linalg.norm(result.X[sl[k]], axis=0) - 1.0)))
+        qn = max(float(np.max(np.abs(np.linalg.norm(result.X[:, sl[k]], axis=1) - 1.0)))
                  for k in ("q_c", "q_t"))  # fmt: skip
         return DockingVerification(
             t=t,
@@ -534,8 +534,8 @@ class DockingProblem:
     @staticmethod
     def _limit_margin(U: Arr, limit: Arr, kind: LimitKind) -> float:
         if kind is LimitKind.NORM:
-            return float(limit[0] - np.max(np.linalg.norm(U, axis=0)))
-        return float(np.min(limit[:, None] - np.abs(U)))
+            return float(limit[0] - np.max(np.linalg.norm(U, axis=1)))
+        return float(np.min(limit - np.abs(U)))
 
 
 __all__ = [

@@ -100,7 +100,7 @@ class SlewVerification:
     """A slew re-simulated with CVODES (sample-and-hold controls).
 
     Attributes:
-        t, X: refined grid [s] and CVODES states.
+        t, X: refined grid ``(M+1,)`` [s] and CVODES states ``(M+1, nx)``.
         attitude_error_rad: rotation angle between ``q(T)`` and ``q_f``.
         rate_error_rad_s: ``|Om(T) - Om_f|`` (0 when the final rate is free).
         torque_margin: min of ``limit - |u|`` over the control components with bounds.
@@ -122,8 +122,8 @@ class Resimulation:
     """An optimal slew re-simulated by :meth:`SlewProblem.resimulate`.
 
     Attributes:
-        t, X, U: refined grid [s] ``(M+1,)``, CVODES states ``(nx, M+1)`` and the control
-            held on each refined step ``(nu, M)``.
+        t, X, U: refined grid [s] ``(M+1,)``, CVODES states ``(M+1, nx)`` and the control
+            held on each refined step ``(M, nu)``.
         parameters: the NLP parameters of the solve, by name.
         node_deviation: max ``|x_CVODES - x_NLP|`` over the nodes (all components).
     """
@@ -136,7 +136,7 @@ class Resimulation:
 
     def attitude_error_rad(self) -> float:
         """Rotation angle [rad] between the final attitude and the parameter ``qf``."""
-        return rotation_angle(self.X[0:4, -1], self.parameters["qf"])
+        return rotation_angle(self.X[-1, 0:4], self.parameters["qf"])
 
 
 class SlewProblem:
@@ -196,7 +196,7 @@ class SlewProblem:
         ode: ca.Function, result: OcpResult, per_interval: int, p: Any = None
     ) -> Resimulation:
         """Re-simulate ``result``'s controls through ``ode`` with CVODES (sample and hold)."""
-        t, X, U = resimulate(ode, result.X[:, 0], result.T, result.U, p=p,
+        t, X, U = resimulate(ode, result.X[0], result.T, result.U, p=p,
                              per_interval=per_interval)  # fmt: skip
         P = result.nlp._node_params(result.parameters, 0)
         pars: dict[str, Arr] = {}
@@ -205,5 +205,5 @@ class SlewProblem:
             pars[par.name] = np.asarray(P[k : k + par.size], dtype=float).reshape(-1)
             k += par.size
         idx = np.arange(result.nlp.N + 1) * per_interval
-        dev = float(np.max(np.abs(X[:, idx] - result.X)))
+        dev = float(np.max(np.abs(X[idx] - result.X)))
         return Resimulation(t=t, X=X, U=U, parameters=pars, node_deviation=dev)

@@ -191,8 +191,8 @@ class RigidBodySlew(SlewProblem):
         T = g.horizon
         off = np.argsort(np.abs(self.eigenaxis.axis))[:2]
         for k, i in enumerate(off):
-            U[i] += symmetry_breaking * tm[i] * np.sin(2.0 * np.pi * (k + 1) * g.t / T)
-        U = np.clip(U, -tm[:, None], tm[:, None])
+            U[:, i] += symmetry_breaking * tm[i] * np.sin(2.0 * np.pi * (k + 1) * g.t / T)
+        U = np.clip(U, -tm, tm)
         return InitialGuess(g.t, g.states, U)
 
     def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
@@ -200,13 +200,13 @@ class RigidBodySlew(SlewProblem):
         sim = self.resimulate(self.ode, result, per_interval)
         rate_err = 0.0
         if "omegaf" in sim.parameters:
-            rate_err = float(np.linalg.norm(sim.X[4:7, -1] - sim.parameters["omegaf"]))
+            rate_err = float(np.linalg.norm(sim.X[-1, 4:7] - sim.parameters["omegaf"]))
         tm = self.spec.torque_max_Nm
         return SlewVerification(
             t=sim.t, X=sim.X,
             attitude_error_rad=sim.attitude_error_rad(),
             rate_error_rad_s=rate_err,
-            torque_margin=float(np.min(tm[:, None] - np.abs(result.U))),
+            torque_margin=float(np.min(tm - np.abs(result.U))),
             node_deviation=sim.node_deviation,
             extra={},
         )  # fmt: skip

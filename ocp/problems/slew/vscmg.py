@@ -234,8 +234,8 @@ class VscmgSlew(SlewProblem):
         T = self.T_guess
         t = np.linspace(0.0, T, 101)
         Q = slerp(s.q0_wxyz, s.qf_wxyz, smoothstep(t / T))
-        X = np.repeat(self.initial_state()[:, None], t.size, axis=1)
-        X[0:4] = Q.T
+        X = np.repeat(self.initial_state()[None, :], t.size, axis=0)
+        X[:, 0:4] = Q
         return InitialGuess(t, X)
 
     def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
@@ -256,25 +256,24 @@ class VscmgSlew(SlewProblem):
         sim = self.resimulate(xdot_only(full), result, per_interval, p)
         X, Uf = sim.X, sim.U
         lo, hi = s.rotor_speed_bounds_rad_s
-        ald, Og = X[7 + n : 7 + 2 * n], X[7 + 2 * n :]
-        ms = np.array([float(self.measure(X[7 : 7 + n, k])) for k in range(X.shape[1])])
+        ald, Og = X[:, 7 + n : 7 + 2 * n], X[:, 7 + 2 * n :]
+        ms = np.array([float(self.measure(xk[7 : 7 + n])) for xk in X])
         mom = sc.momenta
-        H = np.array([np.asarray(mom(X[:, k], p)[1], dtype=float).reshape(3)
-                      for k in range(X.shape[1])])  # fmt: skip
-        taus = np.array([np.asarray(full(X[:, k], Uf[:, min(k, Uf.shape[1] - 1)], p)[1],
-                                    dtype=float).reshape(-1) for k in range(X.shape[1])])
+        H = np.array([np.asarray(mom(xk, p)[1], dtype=float).reshape(3) for xk in X])
+        taus = np.array([np.asarray(full(xk, Uf[min(k, Uf.shape[0] - 1)], p)[1],
+                                    dtype=float).reshape(-1) for k, xk in enumerate(X)])
         extra = {
             "gimbal_rate_margin": float(s.gimbal_rate_max_rad_s - np.max(np.abs(ald))),
             "rotor_speed_margin": float(min(np.min(Og - lo), np.min(hi - Og))),
             "singularity_min": float(np.min(ms)),
             "momentum_drift": float(np.max(np.linalg.norm(H - H[0], axis=1))),
-            "hub_rate_error": float(np.linalg.norm(X[4:7, -1])),
-            "gimbal_rate_error": float(np.max(np.abs(ald[:, -1]))),
+            "hub_rate_error": float(np.linalg.norm(X[-1, 4:7])),
+            "gimbal_rate_error": float(np.max(np.abs(ald[-1]))),
         }
         return SlewVerification(
             t=sim.t, X=X,
             attitude_error_rad=sim.attitude_error_rad(),
-            rate_error_rad_s=float(np.linalg.norm(X[4:7, -1])),
+            rate_error_rad_s=float(np.linalg.norm(X[-1, 4:7])),
             torque_margin=float(np.min(self.torque_max[None, :] - np.abs(taus))),
             node_deviation=sim.node_deviation,
             extra=extra,
