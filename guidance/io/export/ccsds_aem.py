@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from fractions import Fraction  # noqa: F401  (the inherited field KvnEphemeris._seconds names it)
 from pathlib import Path
 
 import numpy as np
