@@ -4,7 +4,7 @@ Run from the repository root (the toolkit importable: ``pip install -e ".[bench]
 ``PYTHONPATH=.``)::
 
     python benchmarks/bench_build_modes.py [--N 40,80] [--problems docking,cw]
-                                           [--variants flat-sx,mx-serial,...]
+                                           [--variants flat-sx,mx-serial,...] [--repeat 3]
 
 The problem is the docking case of ``bench_ocp.py`` (``docking_case``: the
 ``DockingProblem`` spec of tests/ocp/test_docking.py, 20 states, RK4 x 2 per interval) and,
@@ -30,12 +30,14 @@ same guess with the same IPOPT options. Only how the NLP is built differs:
   ``hess_lag``; gradient and constraint Jacobian by AD over the map as above.
 
 Every variant runs in its own child process (one after the other), so its peak resident
-memory (``VmHWM``, see ``_peak_rss_mb``) and its timings are its own: ``graph`` (building the NLP
-expressions), ``nlpsol`` (solver creation: derivative generation, and for the JIT rows
-the C compilation), one cold ``solve`` with its iteration count, and the time IPOPT spent
-in CasADi's function evaluations (the sum of ``t_wall_nlp_*`` of ``solver.stats()``) vs
-the rest (IPOPT itself: linear algebra with MUMPS, mostly). ``compile`` of a JIT row is
-its build time (graph + nlpsol) minus that of the same row without JIT (an estimate).
+memory (``VmHWM``, see ``_peak_rss_mb``) and its timings are its own: ``graph`` (building
+the NLP expressions; the JIT rows compile their stage Functions here), ``nlpsol`` (solver
+creation: derivative generation, and for the JIT rows the compilation of the derivative
+Functions), ``--repeat`` cold solves from the same guess (median wall and process CPU
+time, iteration count), and per iteration the time IPOPT spent in CasADi's function
+evaluations (the sum of ``t_wall_nlp_*`` of ``solver.stats()``) vs the rest (IPOPT
+itself: linear algebra with MUMPS, mostly). ``compile`` of a JIT row is its build time
+(graph + nlpsol) minus that of the same row without JIT (an estimate).
 Costs must agree with ``flat-sx``'s to 1e-6 relative. The machine is shared: figures are
 noisy (+-30 %); compare ratios within one run.
 """
@@ -46,6 +48,7 @@ import argparse
 import json
 import os
 import pickle
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -224,25 +227,39 @@ def _inequality_rows(nx: int, nc: int, N: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- child side
-def run_child(case_file: str, variant: str) -> dict[str, Any]:
-    """Build and solve one variant; the figures as a JSON-ready dict."""
+def run_child(case_file: str, variant: str, repeat: int) -> dict[str, Any]:
+    """Build one variant, solve it ``repeat`` times cold; the figures as a JSON-ready dict.
+
+    Solve figures are medians over the solves (wall and process CPU time [s], IPOPT's
+    ``t_wall_*`` stats); the solution and iteration count are the last solve's (every
+    solve starts from the same point, so they are the same).
+    """
     with open(case_file, "rb") as fh:
         case: OcpCase = pickle.load(fh)
     b = build(case, VARIANTS[variant])
-    t0 = time.perf_counter()
-    sol = b.solver(**b.args)
-    solve_s = time.perf_counter() - t0
-    st = b.solver.stats()
+    walls, cpus, totals, funs = [], [], [], []
+    per_fun: dict[str, list[float]] = {}
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        sol = b.solver(**b.args)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+        st = b.solver.stats()
+        nlp_t = {key[len("t_wall_nlp_"):]: float(val) for key, val in st.items()
+                 if key.startswith("t_wall_nlp_") and isinstance(val, float)}  # fmt: skip
+        for key, val in nlp_t.items():
+            per_fun.setdefault(key, []).append(val)
+        funs.append(sum(nlp_t.values()))
+        totals.append(float(st.get("t_wall_total", walls[-1])))
     w = np.asarray(sol["x"], dtype=float).reshape(-1)
     W = np.concatenate([w, np.zeros(case.nu)]).reshape(case.N + 1, case.nx + case.nu).T
     X = W[: case.nx] * case.x_scale[:, None]
     U = W[case.nx :, : case.N] * case.u_scale[:, None]
-    per_fun = {key[len("t_wall_nlp_"):]: float(val) for key, val in st.items()
-               if key.startswith("t_wall_nlp_") and isinstance(val, float)}  # fmt: skip
-    t_fun = sum(per_fun.values())
-    return {"rss_mb": _peak_rss_mb(), "per_fun_s": per_fun, "graph_s": b.graph_s,
-            "nlpsol_s": b.nlpsol_s, "solve_s": solve_s,
-            "ipopt_s": float(st.get("t_wall_total", solve_s)), "fun_s": t_fun,
+    med = statistics.median
+    return {"rss_mb": _peak_rss_mb(), "graph_s": b.graph_s, "nlpsol_s": b.nlpsol_s,
+            "solve_s": med(walls), "first_solve_s": walls[0], "cpu_s": med(cpus),
+            "ipopt_s": med(totals), "fun_s": med(funs),
+            "per_fun_s": {key: med(val) for key, val in per_fun.items()},
             "iter": int(st.get("iter_count", -1)), "status": str(st.get("return_status")),
             "success": bool(st.get("success")), "cost": case.cost(U),
             "viol": case.violation(X, U)}  # fmt: skip
@@ -264,10 +281,10 @@ def _peak_rss_mb() -> float:
 
 
 # --------------------------------------------------------------------------- parent side
-def run_variant(case_file: str, variant: str) -> dict[str, Any]:
+def run_variant(case_file: str, variant: str, repeat: int) -> dict[str, Any]:
     """Run one variant in a child process; its figures and peak RSS [MB]."""
     cmd = [sys.executable, os.path.abspath(__file__), "--child", variant, "--case-file",
-           case_file]  # fmt: skip
+           case_file, "--repeat", str(repeat)]  # fmt: skip
     with tempfile.TemporaryFile() as out:
         proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.PIPE)
         _, status, ru = os.wait4(proc.pid, 0)
@@ -291,8 +308,10 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
     ref = rows.get("flat-sx", {})
     print(f"\n{title}")
     head = (f"{'variant':<17} {'graph s':>7} {'nlpsol s':>8} {'compile s':>9} {'build s':>7} "
-            f"{'solve s':>7} {'iter':>4} {'ms/it':>6} {'fun ms/it':>9} {'ipopt ms/it':>11} "
-            f"{'MB':>6} {'x build':>7} {'x solve':>7} {'x total':>7} {'x MB':>5}  cost rel.diff")
+            f"{'solve s':>7} {'cpu s':>6} {'iter':>4} {'ms/it':>6} {'fun ms/it':>9} "
+            f"{'ipopt ms/it':>11} "
+            f"{'MB':>6} {'x build':>7} {'x solve':>7} {'x cpu':>5} {'x total':>7} {'x MB':>5}  "
+            "cost rel.diff")
     print(head)
     print("-" * len(head))
     for name, r in rows.items():
@@ -308,12 +327,14 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
         fun_ms = 1e3 * r["fun_s"] / it
         rest_ms = 1e3 * (r["ipopt_s"] - r["fun_s"]) / it
         line = (f"{name:<17} {r['graph_s']:7.2f} {r['nlpsol_s']:8.2f} {comp:>9} {build_s:7.2f} "
-                f"{r['solve_s']:7.3f} {r['iter']:4d} {1e3 * r['solve_s'] / it:6.1f} "
+                f"{r['solve_s']:7.3f} {r['cpu_s']:6.3f} {r['iter']:4d} "
+                f"{1e3 * r['solve_s'] / it:6.1f} "
                 f"{fun_ms:9.1f} {rest_ms:11.1f} {r['rss_mb']:6.0f}")
         if "graph_s" in ref:
             rb = ref["graph_s"] + ref["nlpsol_s"]
             d = abs(r["cost"] - ref["cost"]) / abs(ref["cost"])
             line += (f" {_ratio(build_s, rb):>7} {_ratio(r['solve_s'], ref['solve_s']):>7} "
+                     f"{_ratio(r['cpu_s'], ref['cpu_s']):>5} "
                      f"{_ratio(build_s + r['solve_s'], rb + ref['solve_s']):>7} "
                      f"{_ratio(r['rss_mb'], ref['rss_mb']):>5}  {d:.1e}"
                      + ("" if d <= COST_RTOL and r["success"] else f" DISAGREES ({r['status']})"))
@@ -333,11 +354,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--N", default="40,80", help="comma-separated interval counts")
     ap.add_argument("--problems", default="docking", help="docking,cw")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=",".join(VARIANTS))
+    ap.add_argument("--repeat", type=int, default=3, help="cold solves per variant (median)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--case-file", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
-        print(json.dumps(run_child(a.case_file, a.child)))
+        print(json.dumps(run_child(a.case_file, a.child, a.repeat)))
         return
     from bench_ocp import cw_case, docking_case
 
@@ -355,7 +377,7 @@ def main(argv: list[str] | None = None) -> None:
                     pickle.dump(case, fh)
                 rows: dict[str, dict[str, Any]] = {}
                 for v in variants:
-                    rows[v] = run_variant(case_file, v)
+                    rows[v] = run_variant(case_file, v, a.repeat)
                     print(f"  {prob} N={N} {v}: done", file=sys.stderr, flush=True)
             print_table(f"{case.name}: RK4 x {case.n_substeps}, {case.nx} states, "
                         f"{case.nu} controls (ratios x to flat-sx)", rows)  # fmt: skip
