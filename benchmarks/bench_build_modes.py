@@ -6,6 +6,8 @@ Run from the repository root (the toolkit importable: ``pip install -e ".[bench]
     python benchmarks/bench_build_modes.py [--N 40,80] [--problems docking,cw]
                                            [--variants flat-sx,mx-serial,...] [--repeat 3]
 
+The default run leaves out the fatrop rows (``--variants`` names them).
+
 The problem is the docking case of ``bench_ocp.py`` (``docking_case``: the
 ``DockingProblem`` spec of tests/ocp/test_docking.py, 20 states, RK4 x 2 per interval) and,
 optionally, its CW transfer. Every variant solves the SAME NLP: multiple shooting in the
@@ -28,6 +30,10 @@ same guess with the same IPOPT options. Only how the NLP is built differs:
   block: ``H_k = hess_{(x_k, u_k)} (sigma l_k - lam_gap_k' x_next_k + lam_c_k' c_k)``,
   one SX Function mapped over the N stages, plus the terminal block, given to IPOPT as
   ``hess_lag``; gradient and constraint Jacobian by AD over the map as above.
+* ``fatrop-flat-sx``, ``fatrop-mx-serial`` (``-jit``): the flat and the mapped NLP solved by
+  fatrop (``structure_detection: auto``, the ``lbg == ubg`` rows as equalities, the same
+  tolerance); another solver, so other iterates, but the same NLP and optimum. Its
+  ``t_wall_*`` stats are read like IPOPT's.
 
 Every variant runs in its own child process (one after the other), so its peak resident
 memory (``VmHWM``, see ``_peak_rss_mb``) and its timings are its own: ``graph`` (building
@@ -77,6 +83,7 @@ class Variant:
     expand: bool = False
     jit: bool = False
     block_hessian: bool = False
+    solver: str = "ipopt"  # or "fatrop" (structure detection "auto")
 
 
 VARIANTS: dict[str, Variant] = {
@@ -87,9 +94,13 @@ VARIANTS: dict[str, Variant] = {
     "mx-serial-jit": Variant(ca.MX, "serial", jit=True),
     "hess-blocks": Variant(ca.MX, "serial", block_hessian=True),
     "hess-blocks-jit": Variant(ca.MX, "serial", jit=True, block_hessian=True),
+    "fatrop-flat-sx": Variant(ca.SX, "serial", solver="fatrop"),
+    "fatrop-mx-serial": Variant(ca.MX, "serial", solver="fatrop"),
+    "fatrop-mx-serial-jit": Variant(ca.MX, "serial", jit=True, solver="fatrop"),
 }
 #: For the compile-time estimate: JIT row -> the same row without JIT.
-JIT_BASE = {"mx-serial-jit": "mx-serial", "hess-blocks-jit": "hess-blocks"}
+JIT_BASE = {"mx-serial-jit": "mx-serial", "hess-blocks-jit": "hess-blocks",
+            "fatrop-mx-serial-jit": "fatrop-mx-serial"}
 
 
 # ------------------------------------------------------------------------ stage functions
@@ -194,9 +205,7 @@ def build(case: OcpCase, v: Variant) -> Built:
         H = ca.diagcat(*blocks)
         names = (["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
         opts["hess_lag"] = ca.Function("nlp_hess_l", [wm, Pm, lam_f, lam_g], [H], *names)
-    t1 = time.perf_counter()
-    solver = ca.nlpsol("nlp", "ipopt", nlp, opts)
-    t2 = time.perf_counter()
+    t_nlp = time.perf_counter()  # the NLP's expressions are built
     lbw = np.concatenate([np.tile(np.concatenate([np.full(nx, -np.inf), case.u_lb / case.u_scale]),
                                   N), np.full(nx, -np.inf)])  # fmt: skip
     ubw = np.concatenate([np.tile(np.concatenate([np.full(nx, np.inf), case.u_ub / case.u_scale]),
@@ -211,7 +220,14 @@ def build(case: OcpCase, v: Variant) -> Built:
     Pv = np.concatenate([case.x0, *[pc.active for pc in case.path]])
     args = {"x0": np.clip(wg, lbw, ubw), "p": Pv, "lbx": lbw, "ubx": ubw, "lbg": lbg,
             "ubg": ubg}  # fmt: skip
-    return Built(solver, args, t1 - t0, t2 - t1)
+    if v.solver == "fatrop":
+        opts = {"print_time": False, "structure_detection": "auto",
+                "equality": [bool(e) for e in lbg == ubg],
+                "fatrop": {"print_level": 0, "tol": case.ipopt.get("tol", 1e-8)}}  # fmt: skip
+    t1 = time.perf_counter()
+    solver = ca.nlpsol("nlp", v.solver, nlp, opts)
+    t2 = time.perf_counter()
+    return Built(solver, args, t_nlp - t0, t2 - t1)  # bounds and guess (numpy) not counted
 
 
 def _inequality_rows(nx: int, nc: int, N: int) -> np.ndarray:
@@ -307,7 +323,7 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
     """One table per problem and N, with ratios to ``flat-sx``."""
     ref = rows.get("flat-sx", {})
     print(f"\n{title}")
-    head = (f"{'variant':<17} {'graph s':>7} {'nlpsol s':>8} {'compile s':>9} {'build s':>7} "
+    head = (f"{'variant':<20} {'graph s':>7} {'nlpsol s':>8} {'compile s':>9} {'build s':>7} "
             f"{'solve s':>7} {'cpu s':>6} {'iter':>4} {'ms/it':>6} {'fun ms/it':>9} "
             f"{'ipopt ms/it':>11} "
             f"{'MB':>6} {'x build':>7} {'x solve':>7} {'x cpu':>5} {'x total':>7} {'x MB':>5}  "
@@ -316,7 +332,7 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
     print("-" * len(head))
     for name, r in rows.items():
         if "error" in r:
-            print(f"{name:<17} FAILED: {r['error']}")
+            print(f"{name:<20} FAILED: {r['error']}")
             continue
         build_s = r["graph_s"] + r["nlpsol_s"]
         it = max(r["iter"], 1)
@@ -326,7 +342,7 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
             comp = f"{build_s - base['graph_s'] - base['nlpsol_s']:.2f}"
         fun_ms = 1e3 * r["fun_s"] / it
         rest_ms = 1e3 * (r["ipopt_s"] - r["fun_s"]) / it
-        line = (f"{name:<17} {r['graph_s']:7.2f} {r['nlpsol_s']:8.2f} {comp:>9} {build_s:7.2f} "
+        line = (f"{name:<20} {r['graph_s']:7.2f} {r['nlpsol_s']:8.2f} {comp:>9} {build_s:7.2f} "
                 f"{r['solve_s']:7.3f} {r['cpu_s']:6.3f} {r['iter']:4d} "
                 f"{1e3 * r['solve_s'] / it:6.1f} "
                 f"{fun_ms:9.1f} {rest_ms:11.1f} {r['rss_mb']:6.0f}")
@@ -345,7 +361,7 @@ def print_table(title: str, rows: dict[str, dict[str, Any]]) -> None:
         if "per_fun_s" in r:
             it = max(r["iter"], 1)
             vals = " ".join(f"{f}={1e3 * r['per_fun_s'].get(f, 0.0) / it:.1f}" for f in funs)
-            print(f"  {name:<17} {vals}")
+            print(f"  {name:<20} {vals}")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -353,7 +369,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--N", default="40,80", help="comma-separated interval counts")
     ap.add_argument("--problems", default="docking", help="docking,cw")
-    ap.add_argument("--variants", default=",".join(VARIANTS), help=",".join(VARIANTS))
+    ap.add_argument("--variants", default=",".join(v for v in VARIANTS if "fatrop" not in v),
+                    help=",".join(VARIANTS))  # fmt: skip
     ap.add_argument("--repeat", type=int, default=3, help="cold solves per variant (median)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--case-file", help=argparse.SUPPRESS)
@@ -382,7 +399,8 @@ def main(argv: list[str] | None = None) -> None:
             print_table(f"{case.name}: RK4 x {case.n_substeps}, {case.nx} states, "
                         f"{case.nu} controls (ratios x to flat-sx)", rows)  # fmt: skip
     print(f"\ncosts must agree with flat-sx's to {COST_RTOL:g} relative; 'fun' is the time in "
-          "CasADi's function evaluations (t_wall_nlp_*), 'ipopt' the rest of IPOPT's time")
+          "CasADi's function evaluations (t_wall_nlp_*), 'ipopt' the rest of the solver's "
+          "(IPOPT's or fatrop's) time")
 
 
 if __name__ == "__main__":
