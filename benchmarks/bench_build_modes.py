@@ -194,11 +194,10 @@ def build(case: OcpCase, v: Variant) -> Built:
         Wm = ca.reshape(wm[: blk * N], blk, N)
         # multipliers in the order of g
         n0 = 2 * nx + nc
-        lam_gap = ca.horzcat(lam_g[:nx], ca.reshape(lam_g[n0 : n0 + (nx + nc) * (N - 1)],
-                                                     nx + nc, N - 1)[:nx, :])  # fmt: skip
-        lam_c = ca.horzcat(lam_g[2 * nx : n0], ca.reshape(lam_g[n0 : n0 + (nx + nc) * (N - 1)],
-                                                          nx + nc, N - 1)[nx:, :])  # fmt: skip
         tail = n0 + (nx + nc) * (N - 1)
+        lam_stages = ca.reshape(lam_g[n0:tail], nx + nc, N - 1)  # [gap_k; c_k], k = 1..N-1
+        lam_gap = ca.horzcat(lam_g[:nx], lam_stages[:nx, :])
+        lam_c = ca.horzcat(lam_g[2 * nx : n0], lam_stages[nx:, :])
         Hb = Hs.map(N, v.map_mode)(Wm[:nx, :], Wm[nx:, :], onm[:, :N], lam_f, lam_gap, lam_c)
         HT = Ht(wm[blk * N :], onm[:, N], lam_g[tail : tail + nc], lam_g[tail + nc :])
         blocks = [Hb[:, k * blk : (k + 1) * blk] for k in range(N)] + [HT]
