@@ -9,7 +9,7 @@ Run from the repository root (the toolkit importable: ``pip install -e ".[bench]
 The default run leaves out the fatrop rows (``--variants`` names them).
 
 The problem is the docking case of ``bench_ocp.py`` (``docking_case``: the
-``DockingProblem`` spec of tests/ocp/test_docking.py, 20 states, RK4 x 2 per interval) and,
+``DockingProblem`` spec of tests/ocp/problems/test_docking.py, 20 states, RK4 x 2 per interval) and,
 optionally, its CW transfer. Every variant solves the SAME NLP: multiple shooting in the
 toolkit's layout and scaling (``peers/casadi_sx.py``: ``w = [x_0, u_0, ..., x_N]`` scaled,
 ``g = [gap_0, x_0 - x0, c_0, gap_1, c_1, ..., gap_{N-1}, c_{N-1}, c_N, g_T]``), from the

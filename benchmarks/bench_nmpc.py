@@ -6,7 +6,7 @@ toolkit's own stage functions.
 Run: ``python benchmarks/bench_nmpc.py [--N 20 40 80] [--steps 80] [--no-jit] [--no-dompc]
 [--no-acados]``.
 
-Scenario (the one of tests/ocp/test_nmpc.py): chaser 150 kg at (10, -40, 5) m in the LVLH
+Scenario (the one of tests/ocp/problems/test_nmpc.py): chaser 150 kg at (10, -40, 5) m in the LVLH
 frame of a target tumbling at 2.3 deg/s, 5 N / 0.5 N m per axis, keep-out sphere and
 approach cone (soft), hold point 6 m out on the port axis; every controller flies
 ``--steps`` samples of 1 s in closed loop on the NMPC's own model (same RK4 map), from

@@ -14,7 +14,7 @@ Problems (the same data as the tests):
   ``model='cw'``): 1.5 km behind, 100 m above, 50 m out of plane -> 100 m behind, at rest,
   T = 2400 s, 400 km circular orbit; N = 40, RK4 x 2 per interval; a convex QP (IPOPT: one
   iteration), so the figures measure per-solve overhead.
-* ``docking``: the main case of tests/ocp/test_docking.py (``DockingProblem``): 20 states
+* ``docking``: the main case of tests/ocp/problems/test_docking.py (``DockingProblem``): 20 states
   (chaser and tumbling target, quaternions, body-fixed thrust coupling attitude and
   translation, exact nonlinear relative motion), fixed T = 200 s minimum energy, keep-out
   sphere for the first 70 % of the nodes, approach cone for the last 30 % (per-node phase
@@ -98,7 +98,7 @@ CW_X0 = np.array([100.0, -1500.0, 50.0, 0.0, 0.0, 0.0])  # m, m/s (tests/ocp/ocp
 CW_XF = np.array([0.0, -100.0, 0.0, 0.0, 0.0, 0.0])
 CW_T = 2400.0  # s
 
-# tests/ocp/test_docking.py make_spec()
+# tests/ocp/problems/test_docking.py make_spec()
 TUMBLE = np.deg2rad([0.5, 2.0, 1.0])  # rad/s, target body axes
 Q_TARGET = np.asarray(quat_from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.4), dtype=float)
 R_START = np.array([10.0, -60.0, 5.0])  # m, LVLH
@@ -116,7 +116,7 @@ def cw_spec(N: int = 40) -> TransferSpec:
 
 
 def docking_spec(N: int = 40) -> DockingSpec:
-    """The main docking case of tests/ocp/test_docking.py."""
+    """The main docking case of tests/ocp/problems/test_docking.py."""
     return DockingSpec(
         orbit=LEO,
         chaser=RigidBodyParams(200.0, np.diag([30.0, 35.0, 25.0]), "chaser"),

@@ -29,7 +29,8 @@ Interpolation (:meth:`Reference.sample`), on SO(3) x R^3, piecewise between knot
 * ``Om'``, ``nu'``, force and moment: linear in ``t`` between knots (exact at knots).
 
 Accuracy for a smooth trajectory: pose error O(h^4), body-velocity error O(h^3),
-acceleration and feed-forward error O(h^2) (measured in ``tests/guidance/test_reference.py``).
+acceleration and feed-forward error O(h^2) (measured in
+``tests/guidance/reference/test_reference.py``).
 ``Delta_k`` is taken on the branch closest to the trapezoidal rotation
 ``h (Om_k + Om_{k+1}) / 2``, so knots more than ``pi`` of rotation apart are still
 interpolated correctly as long as each interval turns by less than ``2 pi``.

@@ -4,7 +4,7 @@ Regenerate after changing :mod:`guidance.scenario.sections`::
 
     python -m guidance.scenario.docs docs/scenario-schema.md
 
-``tests/guidance/test_scenario_docs.py`` fails when the committed file differs from
+``tests/guidance/scenario/test_scenario_schema.py`` fails when the committed file differs from
 :func:`schema_document`.
 """
 

@@ -167,7 +167,8 @@ def _markdown(report: ValidationReport) -> str:
     lines += [
         "",
         "The mapping is itself tested (case `conventions` and "
-        "`tests/guidance/test_validation_conventions.py`): `R(mrp_to_quat(sigma))` equals "
+        "`tests/guidance/validation/test_validation_conventions.py`): "
+        "`R(mrp_to_quat(sigma))` equals "
         "Basilisk's `MRP2C(sigma)` transposed, to round-off.",
         "",
         "## Cases",

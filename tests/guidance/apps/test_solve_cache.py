@@ -17,7 +17,7 @@ from guidance.apps.solve import solve_scenario
 from guidance.io.export import read_manifest
 from guidance.scenario import load_scenario
 
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "cw_transfer.toml"
+SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "cw_transfer.toml"
 
 
 def test_second_solve_loads_the_solver_and_says_so(

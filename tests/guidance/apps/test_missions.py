@@ -34,7 +34,7 @@ from guidance.scenario.closed_loop import closed_loop_config, with_closed_loop_v
 from guidance.sim.log import load_log
 from guidance.sim.status import TerminationStatus, code_of
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SCENARIO = ROOT / "scenarios" / "docking_tumbling.toml"
 
 #: Keys the Monte-Carlo campaign summary relies on.

@@ -4,7 +4,7 @@ of the real-time iteration, warm starts, failure handling, the authority check, 
 
 The plant of these tests is the NMPC's own model (its RK4 map and target prediction), so
 they check the controller's logic and numerics; the closed loop against the truth plant is
-in tests/guidance/test_nmpc_closed_loop.py.
+in tests/guidance/control/test_nmpc_closed_loop.py.
 """
 
 from __future__ import annotations

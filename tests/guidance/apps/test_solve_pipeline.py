@@ -37,7 +37,7 @@ from guidance.io.export import read_aem, read_csv, read_manifest, read_npz, read
 from guidance.reference.trajectory import ARRAY_FIELDS, Reference, ReferenceFrame
 from guidance.scenario import load_scenario
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SCENARIOS = ROOT / "scenarios"
 PHASES = ("[build]", "[solve]", "[verify]", "[export]", "[plots]", "[done]")
 

@@ -26,7 +26,7 @@ from guidance.apps.cli import main
 from guidance.scenario import read_toml
 from guidance.scenario.closed_loop import closed_loop_config
 
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "docking_tumbling.toml"
+SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
 RAW = read_toml(SCENARIO)
 
 

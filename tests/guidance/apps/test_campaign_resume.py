@@ -19,7 +19,7 @@ import pytest
 from guidance.apps.campaign import CampaignError, CampaignStore, SerialExecutor, run_campaign
 from guidance.apps.campaign.demo import PDRegulationRun, demo_spec
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _index_lines(d: Path) -> list[str]:

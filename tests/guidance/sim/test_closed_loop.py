@@ -55,7 +55,7 @@ from guidance.sim.schedule import Schedule
 from guidance.sim.status import CommandSource, GuardCause, TerminationStatus, code_of
 from guidance.sim.success import DockingSuccessCriteria, SuccessMonitor
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
 TARGET = RigidBodyParams(800.0, (300.0, 450.0, 600.0), "target")
 ALT = 500e3

@@ -25,7 +25,7 @@ from guidance.scenario import ScenarioKind, load_scenario, read_toml, scenario_f
 from guidance.scenario.docs import schema_document
 from ocp.problems import DockingSpec, KeepOutFrame, RigidSlewSpec, TransferSpec
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 SCENARIOS = ROOT / "scenarios"
 SHIPPED = ("docking_tumbling.toml", "cw_transfer.toml", "min_time_slew.toml")
 DOCKING = SCENARIOS / "docking_tumbling.toml"

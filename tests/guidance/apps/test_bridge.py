@@ -36,7 +36,7 @@ from guidance.validation.basilisk_sim import BasiliskGravity, BasiliskRun, modul
 
 BSK_REASON = "Basilisk (PyPI bsk) not installed: pip install 'arpo-toolkit[validation]'"
 needs_bsk = pytest.mark.skipif(not module_available("Basilisk"), reason=BSK_REASON)
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "basilisk_bridge.toml"
+SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "basilisk_bridge.toml"
 
 
 @pytest.fixture(scope="module")
