@@ -92,7 +92,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.apps": [
-        ["solve", "simulate", "animate", "bridge"],
+        ["solve", "simulate", "animate", "bridge", "examples"],
         ["missions"],
         ["campaign"],
         ["cli"],

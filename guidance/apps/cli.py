@@ -12,8 +12,15 @@ from collections.abc import Callable, Sequence
 
 from dynamics import __version__
 from dynamics.errors import ArpoError
+from guidance.apps.examples import add_examples_parser, add_schema_parser
 
 Handler = Callable[[argparse.Namespace], int]
+
+#: Help of every SCENARIO argument: a path or the name of a shipped scenario.
+_SCENARIO_HELP = (
+    "scenario TOML file, or the name of a shipped scenario (e.g. {example}; "
+    "'arpo examples list')"
+)
 
 
 def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -108,14 +115,15 @@ def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "bridge",
         help="fly our SE(3) tracker inside a Basilisk simulation along a reference",
         description=(
-            "Run a Basilisk-bridge scenario (e.g. scenarios/basilisk_bridge.toml): Basilisk "
+            "Run a Basilisk-bridge scenario (e.g. the shipped basilisk_bridge): Basilisk "
             "propagates the chaser (point mass + J2, extForceTorque) while our SE(3) tracker "
             "runs as a Basilisk Python module following the scenario's reference; prints the "
             "tracking errors against the stated bound. Needs the 'validation' extra. Exit "
             "status 1 when an error leaves its bound."
         ),
     )
-    p.add_argument("scenario", help="bridge scenario TOML file")
+    p.add_argument("scenario", help="bridge scenario: "
+                   + _SCENARIO_HELP.format(example="basilisk_bridge"))  # fmt: skip
     p.add_argument("--duration", type=float, default=None, metavar="S", help="shorten the run")
     p.add_argument(
         "--export-reference", metavar="PATH", default=None, help="write the reference (NPZ)"
@@ -199,7 +207,7 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         help="solve a scenario's optimal-control problem, verify it, export the reference",
         description=(
             "Load a scenario TOML file (docking to a tumbling target, LVLH transfer or "
-            "attitude slew; see docs/scenario-schema.md), build and solve its optimal-control "
+            "attitude slew; 'arpo schema' lists every key), build and solve its optimal-control "
             "problem, re-simulate the optimal controls with CVODES and check every constraint "
             "margin between the nodes, then write reference.npz, reference.csv, "
             "manifest.json, the CCSDS OEM/AEM (when the scenario has an epoch) and PNG plots. "
@@ -207,7 +215,7 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "written) or a verification check fails."
         ),
     )
-    p.add_argument("scenario", help="scenario TOML file (e.g. scenarios/docking_tumbling.toml)")
+    p.add_argument("scenario", help=_SCENARIO_HELP.format(example="docking_tumbling"))
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: arpo-out/<scenario file name>)")
     p.add_argument("--N", type=int, default=None, metavar="N",
@@ -224,11 +232,13 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
         from guidance.apps.solve import solve_scenario
         from guidance.scenario import load_scenario
+        from guidance.scenario.shipped import resolve_scenario
 
-        scenario = load_scenario(args.scenario)
+        path = resolve_scenario(args.scenario)
+        scenario = load_scenario(path)
         if args.N is not None or args.solver is not None:
             scenario = scenario.with_overrides(N=args.N, solver=args.solver)
-        out = args.out or str(Path("arpo-out") / Path(args.scenario).stem)
+        out = args.out or str(Path("arpo-out") / path.stem)
         outcome = solve_scenario(
             scenario, out, progress=lambda m: print(m, flush=True),
             plots=False if args.no_plots else None, cache=False if args.no_cache else None,
@@ -280,8 +290,8 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
             "status 0 when the campaign completed (failed runs are listed), 2 on bad input."
         ),
     )
-    p.add_argument("scenario", help="scenario TOML file with a [dispersion] table "
-                   "(e.g. scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("scenario", help="with a [dispersion] table: "
+                   + _SCENARIO_HELP.format(example="docking_tumbling"))  # fmt: skip
     p.add_argument("--runs", type=int, required=True, metavar="N",
                    help="runs (replicates per sweep point)")
     p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (created or "
@@ -309,12 +319,13 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         from guidance.apps.campaign import run_campaign
         from guidance.apps.campaign.docking_run import docking_campaign, failed_and_undocked
         from guidance.apps.campaign.store import read_rows
+        from guidance.scenario.shipped import resolve_scenario
 
         if args.runs < 1:
             raise ScenarioError(f"--runs must be >= 1, got {args.runs}")
         if args.workers is not None and args.workers < 1:
             raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
-        spec, run_fn = docking_campaign(args.scenario, args.mode, args.t_final)
+        spec, run_fn = docking_campaign(resolve_scenario(args.scenario), args.mode, args.t_final)
         summary = run_campaign(
             spec, run_fn, args.out, args.runs, workers=args.workers,
             scheduler=args.scheduler, dask_local=args.dask_local,
@@ -370,8 +381,8 @@ _CLOSED_LOOP_TEXT = {
 def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], mode: str) -> None:
     short, long = _CLOSED_LOOP_TEXT[mode]
     p = sub.add_parser(mode, help=short, description=long)
-    p.add_argument("scenario", help="docking scenario TOML file (e.g. "
-                   "scenarios/docking_tumbling.toml)")  # fmt: skip
+    p.add_argument("scenario", help="docking scenario: "
+                   + _SCENARIO_HELP.format(example="docking_tumbling"))  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="run folder (created)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated time limit in s (default: [closed_loop] duration_s)")
@@ -390,8 +401,9 @@ def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], m
         from guidance.apps.missions.run import run_closed_loop_scenario
         from guidance.scenario import load_scenario
         from guidance.scenario.closed_loop import with_closed_loop_values
+        from guidance.scenario.shipped import resolve_scenario
 
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(resolve_scenario(args.scenario))
         if getattr(args, "mode", None) is not None:
             scenario = with_closed_loop_values(scenario, {"nmpc.mode": args.mode})
         try:
@@ -433,6 +445,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_validate(sub)
     _add_bridge(sub)
+    add_examples_parser(sub)
+    add_schema_parser(sub)
     return parser
 
 

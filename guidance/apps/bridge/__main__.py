@@ -18,14 +18,15 @@ from dynamics.errors import ArpoError
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m guidance.apps.bridge", description=__doc__)
-    parser.add_argument("scenario", help="scenario TOML (e.g. scenarios/basilisk_bridge.toml)")
+    parser.add_argument("scenario", help="scenario TOML, or a shipped name (basilisk_bridge)")
     parser.add_argument("--export-reference", metavar="PATH", default=None)
     parser.add_argument("--duration", type=float, default=None, metavar="S")
     args = parser.parse_args(argv)
     from guidance.apps.bridge.scenario import BridgeScenario
+    from guidance.scenario.shipped import resolve_scenario
 
     try:
-        scen = BridgeScenario.from_toml(args.scenario)
+        scen = BridgeScenario.from_toml(resolve_scenario(args.scenario))
         if args.duration is not None:
             scen = scen.with_options(duration_s=args.duration)
         if args.export_reference:
