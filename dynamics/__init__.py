@@ -10,8 +10,6 @@ The most used names are re-exported here; each module documents the rest.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 from dynamics.attitude import Attitude
 from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import (
@@ -39,10 +37,10 @@ from dynamics.vscmg import VscmgMode, VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_chaser import VscmgChaser
 from dynamics.yamanaka_ankersen import YamanakaAnkersen
 
-try:
-    __version__ = version("arpo-toolkit")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
+#: The toolkit's version, written only here: ``pyproject.toml`` reads it (setuptools
+#: ``dynamic`` version, parsed without importing), ``arpo --version`` prints it and every
+#: manifest records it, so a source checkout and the installed wheel report the same one.
+__version__ = "0.2.0"
 
 __all__ = [
     "EARTH",

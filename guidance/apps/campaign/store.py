@@ -33,6 +33,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from dynamics import __version__
 from guidance.apps.campaign.dispersion import CampaignSpec
 from guidance.apps.campaign.executor import CampaignError, RunOutcome
 from guidance.io.atomic import atomic_open, atomic_path
@@ -71,8 +72,9 @@ def _json_safe(value: Any) -> Any:
 
 
 def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for dist in ("arpo-toolkit", "numpy", "casadi", "dask", "distributed"):
+    out = {"python": platform.python_version(), "platform": platform.platform(),
+           "arpo-toolkit": __version__}  # fmt: skip
+    for dist in ("numpy", "casadi", "dask", "distributed"):
         with contextlib.suppress(PackageNotFoundError):
             out[dist] = version(dist)
     return out

@@ -5,8 +5,8 @@
 
 * ``format``: ``"arpo-manifest/1"``;
 * ``created_utc``: the UTC time of writing (ISO-8601, ``Z``);
-* ``versions``: ``arpo`` (the installed ``arpo-toolkit`` distribution, ``null`` when run
-  from a source tree that is not installed), ``casadi``, ``numpy``, ``scipy``, ``python``
+* ``versions``: ``arpo`` (``dynamics.__version__``, the toolkit's one version, the same
+  from a source tree and from the installed wheel), ``casadi``, ``numpy``, ``scipy``, ``python``
   and ``platform`` (:func:`package_versions`).
 
 Values are converted to JSON by :func:`to_jsonable`: mappings, sequences, numpy arrays and
@@ -26,12 +26,12 @@ import os
 import platform
 import sys
 from collections.abc import Mapping
-from importlib import metadata as importlib_metadata
 from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
 
+from dynamics import __version__
 from dynamics.errors import ModelParameterError
 from guidance.io.atomic import atomic_open
 from guidance.io.export.errors import ExportFormatError
@@ -50,20 +50,13 @@ MANIFEST_FORMAT = "arpo-manifest/1"
 _RESERVED = ("format", "created_utc", "versions")
 
 
-def _dist_version(name: str) -> str | None:
-    try:
-        return importlib_metadata.version(name)
-    except importlib_metadata.PackageNotFoundError:
-        return None
-
-
 def package_versions() -> dict[str, str | None]:
-    """Versions of the toolkit and its numerical stack (``None`` if not installed)."""
+    """Versions of the toolkit and its numerical stack."""
     import casadi
     import scipy
 
     return {
-        "arpo": _dist_version("arpo-toolkit"),
+        "arpo": __version__,
         "casadi": str(getattr(casadi, "__version__", None) or casadi.CasadiMeta.version()),
         "numpy": str(np.__version__),
         "scipy": str(scipy.__version__),

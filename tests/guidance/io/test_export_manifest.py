@@ -11,6 +11,7 @@ import casadi
 import numpy as np
 import pytest
 
+from dynamics import __version__
 from dynamics.errors import ModelParameterError
 from guidance.io.export import ExportFormatError, package_versions, read_manifest, write_manifest
 from guidance.reference.trajectory import ReferenceFrame
@@ -49,7 +50,7 @@ def test_manifest_round_trip_and_versions(tmp_path: Path) -> None:
     assert doc["versions"]["numpy"] == np.__version__
     assert doc["versions"]["casadi"] == casadi.__version__
     assert doc["versions"]["python"] == platform.python_version()
-    assert "arpo" in doc["versions"]
+    assert doc["versions"]["arpo"] == __version__  # the one version, also from a checkout
     assert doc["scenario"] == {"name": "docking-01", "frame": "target_lvlh"}
     assert doc["solver_stats"] == {"iterations": 42, "status": "Solve_Succeeded", "time_s": 1.25}
     assert doc["costs"] == {"total": 3.5, "terms": [1.0, 2.5]}
