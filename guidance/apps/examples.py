@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+# `sub` is annotated without type parameters: the API reference (pdoc) evaluates the
+# annotations, and argparse._SubParsersAction is not subscriptable at run time.
 # The scenario modules import the problem families (CasADi): they are imported when a
 # command runs, not when the parser is built, so `arpo --help` stays instant.
 
@@ -27,7 +29,7 @@ def examples_table() -> str:
     return "\n".join(f"{r.name:<{width}}  {r.description}" for r in rows)
 
 
-def add_examples_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_examples_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``arpo examples list|copy``."""
     p = sub.add_parser(
         "examples",
@@ -63,7 +65,7 @@ def add_examples_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]
     p.set_defaults(handler=run)
 
 
-def add_schema_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def add_schema_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``arpo schema [--out FILE]``."""
     p = sub.add_parser(
         "schema",
