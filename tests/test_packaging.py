@@ -42,21 +42,25 @@ def _package_folders() -> set[str]:
     }
 
 
-def test_pyproject_lists_every_package_and_maps_the_scenarios() -> None:
-    """``packages`` is a list (``packages.find`` cannot see the mapped data package): it has
-    to name every package folder, or the wheel silently lacks it."""
+def test_pyproject_lists_every_package_and_maps_the_data_folders() -> None:
+    """``packages`` is a list (``packages.find`` cannot see the mapped data packages): it
+    has to name every package folder, or the wheel silently lacks it."""
+    from guidance.apps.examples import NOTEBOOK_PACKAGE
     from guidance.scenario.shipped import DATA_PACKAGE
 
+    data = {DATA_PACKAGE: "scenarios", NOTEBOOK_PACKAGE: "notebooks"}
     cfg = _setuptools()
     listed = set(cfg["packages"])
-    assert listed - {DATA_PACKAGE} == _package_folders(), (
+    assert listed - set(data) == _package_folders(), (
         "pyproject [tool.setuptools] packages differs from the package folders: "
         f"missing {sorted(_package_folders() - listed)}, extra "
-        f"{sorted(listed - {DATA_PACKAGE} - _package_folders())}"
+        f"{sorted(listed - set(data) - _package_folders())}"
     )
-    assert cfg["package-dir"] == {DATA_PACKAGE: "scenarios"}
+    assert set(data) <= listed
+    assert cfg["package-dir"] == data
     assert cfg["package-data"][DATA_PACKAGE] == ["*.toml"]
-    assert any((ROOT / "scenarios").glob("*.toml"))
+    assert cfg["package-data"][NOTEBOOK_PACKAGE] == ["*.ipynb"]
+    assert any((ROOT / "scenarios").glob("*.toml")) and any((ROOT / "notebooks").glob("*.ipynb"))
 
 
 def test_version_has_one_source() -> None:

@@ -1,11 +1,11 @@
-"""The built wheel holds every module and every shipped scenario of the checkout.
+"""The built wheel holds every module, shipped scenario and notebook of the checkout.
 
 The wheel is built with ``pip wheel`` (PEP 517, isolated build environment, as a user's
 ``pip install .`` does) from a copy of the files an sdist carries, into a temporary folder,
 so the checkout gets no ``build/`` or ``*.egg-info``. Its contents are compared with the
-checkout's file lists, so a module or scenario that the packaging misses fails here and not
-on a user's machine. It takes about 6 s (not marked slow). ``.ci/run`` then installs the
-wheel outside the checkout and runs the commands on a copied example.
+checkout's file lists, so a module, scenario or notebook that the packaging misses fails
+here and not on a user's machine. It takes about 6 s (not marked slow). ``.ci/run`` then
+installs the wheel outside the checkout and runs the commands on a copied example.
 """
 
 from __future__ import annotations
@@ -21,12 +21,13 @@ from pathlib import Path
 import pytest
 
 import dynamics
+from guidance.apps.examples import NOTEBOOK_PACKAGE
 from guidance.scenario.shipped import DATA_PACKAGE
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("dynamics", "ocp", "guidance")
 #: The files and folders a build needs (what the sdist holds besides docs and tests).
-BUILD_INPUTS = ("pyproject.toml", "README.md", "LICENSE", "scenarios", *PACKAGES)
+BUILD_INPUTS = ("pyproject.toml", "README.md", "LICENSE", "scenarios", "notebooks", *PACKAGES)
 
 
 def _checkout_modules() -> set[str]:
@@ -71,16 +72,22 @@ def test_wheel_holds_every_module(wheel: zipfile.ZipFile) -> None:
     assert {f"{top}/py.typed" for top in PACKAGES} <= names
 
 
-def test_wheel_holds_every_shipped_scenario_byte_for_byte(wheel: zipfile.ZipFile) -> None:
-    folder = DATA_PACKAGE.replace(".", "/")
-    shipped = sorted((ROOT / "scenarios").glob("*.toml"))
+@pytest.mark.parametrize(
+    ("package", "folder", "pattern"),
+    [(DATA_PACKAGE, "scenarios", "*.toml"), (NOTEBOOK_PACKAGE, "notebooks", "*.ipynb")],
+)
+def test_wheel_holds_every_shipped_file_byte_for_byte(
+    wheel: zipfile.ZipFile, package: str, folder: str, pattern: str
+) -> None:
+    inside = package.replace(".", "/")
+    shipped = sorted((ROOT / folder).glob(pattern))
     assert shipped
-    in_wheel = sorted(n for n in wheel.namelist() if n.startswith(folder + "/"))
-    assert in_wheel == [f"{folder}/{p.name}" for p in shipped]
+    in_wheel = sorted(n for n in wheel.namelist() if n.startswith(inside + "/"))
+    assert in_wheel == [f"{inside}/{p.name}" for p in shipped]
     for path in shipped:
-        assert wheel.read(f"{folder}/{path.name}") == path.read_bytes(), path.name
-    # The repository layout stays: no scenarios/ folder at the top of site-packages.
-    assert not [n for n in wheel.namelist() if n.startswith("scenarios/")]
+        assert wheel.read(f"{inside}/{path.name}") == path.read_bytes(), path.name
+    # The repository layout stays: no such folder at the top of site-packages.
+    assert not [n for n in wheel.namelist() if n.startswith(folder + "/")]
 
 
 def test_wheel_metadata_version_entry_point_and_urls(wheel: zipfile.ZipFile) -> None:

@@ -3,7 +3,8 @@
 The repository's top-level ``scenarios/*.toml`` are the only copy. The wheel carries them
 as package data of ``guidance.scenario.data`` (``pyproject.toml`` maps that package onto
 ``scenarios/`` with ``package-dir``), read through :mod:`importlib.resources`; in a source
-checkout that is not installed the folder itself is used. A shipped scenario's *name* is its
+checkout that is not installed the folder itself is used
+(:func:`guidance.io.package_data.data_folder`). A shipped scenario's *name* is its
 file name without ``.toml`` (``docking_tumbling``).
 
 Every command that takes a SCENARIO accepts a path or a shipped name
@@ -14,17 +15,14 @@ them and copy one to a folder to edit (:func:`shipped_scenarios`, :func:`copy_sh
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 from dynamics.errors import ScenarioError
-from guidance.io.atomic import atomic_open
+from guidance.io.package_data import ShippedFile, copy_out, data_folder
 from guidance.scenario.loader import read_toml
 
 __all__ = [
     "DATA_PACKAGE",
-    "ShippedScenario",
     "copy_shipped",
     "resolve_scenario",
     "shipped_names",
@@ -37,38 +35,9 @@ DATA_PACKAGE = "guidance.scenario.data"
 _SUFFIX = ".toml"
 
 
-@dataclass(frozen=True)
-class ShippedScenario:
-    """One shipped scenario file.
-
-    Attributes:
-        name: the file name without ``.toml``; what commands accept in place of a path.
-        path: the file on disk (inside the installed package, or the checkout's
-            ``scenarios/``).
-        description: one line: ``[scenario] description``, else the file's first line
-            of text (its leading comment).
-    """
-
-    name: str
-    path: Path
-    description: str
-
-
 def _root() -> Path:
     """The folder holding the shipped files (installed package data, else the checkout's)."""
-    # The data package has no __init__.py: reach it through its parent, a regular package,
-    # whose files() is a plain folder for a file-system install.
-    parent, _, leaf = DATA_PACKAGE.rpartition(".")
-    root = resources.files(parent) / leaf
-    if not root.is_dir():
-        # A source checkout on sys.path: the mapped folder is the repository's scenarios/.
-        root = Path(__file__).resolve().parents[2] / "scenarios"
-    if not isinstance(root, Path) or not root.is_dir():
-        raise ScenarioError(
-            f"the shipped scenarios ({DATA_PACKAGE}) are not a folder on disk ({root!s}); "
-            "install arpo-toolkit from its wheel or sdist unpacked (pip does) and retry"
-        )
-    return root
+    return data_folder(DATA_PACKAGE, "scenarios")
 
 
 def _description(path: Path) -> str:
@@ -83,10 +52,11 @@ def _description(path: Path) -> str:
     return "(no description)"
 
 
-def shipped_scenarios() -> tuple[ShippedScenario, ...]:
-    """Every shipped scenario, sorted by name."""
+def shipped_scenarios() -> tuple[ShippedFile, ...]:
+    """Every shipped scenario, sorted by name; its description is ``[scenario]
+    description``, else the file's first line of text (its leading comment)."""
     files = sorted(p for p in _root().iterdir() if p.suffix == _SUFFIX and p.is_file())
-    return tuple(ShippedScenario(p.stem, p, _description(p)) for p in files)
+    return tuple(ShippedFile(p.stem, p, _description(p)) for p in files)
 
 
 def shipped_names() -> tuple[str, ...]:
@@ -138,18 +108,8 @@ def copy_shipped(name: str, folder: str | os.PathLike[str], *, force: bool = Fal
     The copy is written atomically (temporary file + rename), byte for byte.
 
     Raises:
-        ScenarioError: unknown name (the names are listed), ``folder`` is a file, or the
-            destination exists and ``force`` is false.
+        ScenarioError: unknown name (the names are listed).
+        guidance.io.package_data.PackageDataError: ``folder`` is a file, or the destination
+            exists and ``force`` is false.
     """
-    src = shipped_scenario(name)
-    dest_dir = Path(folder)
-    if dest_dir.exists() and not dest_dir.is_dir():
-        raise ScenarioError(f"{dest_dir} is a file, not a folder; give a folder to copy into")
-    dest = dest_dir / src.name
-    if dest.exists() and not force:
-        raise ScenarioError(
-            f"{dest} exists; pass --force (force=True) to overwrite it or choose another folder"
-        )
-    with atomic_open(dest, "wb") as fh:
-        fh.write(src.read_bytes())
-    return dest
+    return copy_out(shipped_scenario(name), folder, force=force)

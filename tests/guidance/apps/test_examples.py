@@ -20,6 +20,7 @@ tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard libr
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 NAMES = [p.stem for p in SCENARIOS]
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 
 def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
@@ -28,16 +29,54 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
     return err[0]
 
 
+def _listed(out: str) -> dict[str, list[tuple[str, str]]]:
+    """``arpo examples list`` output as {group title: [(name, description), ...]}."""
+    groups: dict[str, list[tuple[str, str]]] = {}
+    for line in out.strip().splitlines():
+        if not line.startswith(" "):
+            title = line.split()[0]
+            groups[title] = []
+        else:
+            name, description = line.strip().split(None, 1)
+            groups[title].append((name, description))
+    return groups
+
+
 def test_list_names_every_shipped_file_with_its_description(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     assert main(["examples", "list"]) == 0
-    lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == NAMES
-    for path, line in zip(SCENARIOS, lines, strict=True):
+    groups = _listed(capsys.readouterr().out)
+    assert list(groups) == ["scenarios", "notebooks"]
+    expected = []
+    for path in SCENARIOS:
         table = tomllib.loads(path.read_text()).get("scenario", {})
         first = path.read_text().splitlines()[0].lstrip("#").strip()
-        assert line.split(None, 1)[1] == table.get("description", first)
+        expected.append((path.stem, table.get("description", first)))
+    assert groups["scenarios"] == expected
+    titles = []
+    for path in NOTEBOOKS:
+        cells = json.loads(path.read_text())["cells"]
+        cell = next(c for c in cells if c["cell_type"] == "markdown")
+        titles.append((path.stem, "".join(cell["source"]).splitlines()[0].lstrip("# ")))
+    assert groups["notebooks"] == titles
+    assert groups["notebooks"][0][1].startswith("01 — Dynamics")
+
+
+def test_copy_a_notebook(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["examples", "copy", "03_rendezvous_ocp", str(tmp_path)]) == 0
+    src = ROOT / "notebooks" / "03_rendezvous_ocp.ipynb"
+    assert (tmp_path / src.name).read_bytes() == src.read_bytes()
+
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_a_copied_notebook_needs_no_checkout(path: Path) -> None:
+    """No code cell reaches into the repository by a relative path: scenarios are found by
+    name (``shipped_scenario``), so a notebook copied out of an installed wheel runs."""
+    cells = json.loads(path.read_text())["cells"]
+    code = "".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+    assert 'Path("..")' not in code and "scenarios/" not in code
 
 
 def test_copy_is_byte_exact_and_refuses_to_overwrite(
@@ -66,6 +105,7 @@ def test_copy_unknown_name_or_into_a_file_is_one_line(
     assert main(["examples", "copy", "docking_tumbing", str(tmp_path)]) == 2
     line = _one_error_line(capsys)
     assert "'docking_tumbing'" in line and all(n in line for n in NAMES)
+    assert all(p.stem in line for p in NOTEBOOKS)
     assert list(tmp_path.iterdir()) == []
     afile = tmp_path / "afile"
     afile.write_text("x")
