@@ -134,7 +134,9 @@ def test_solve_by_name_uses_the_shipped_file(
     monkeypatch.chdir(tmp_path)
     assert main(["solve", "min_time_slew", "--N", "10", "--no-plots"]) == 0
     manifest = json.loads((tmp_path / "arpo-out" / "min_time_slew" / "manifest.json").read_text())
-    assert Path(manifest["scenario"]["source"]).resolve() == ROOT / "scenarios/min_time_slew.toml"
+    source = Path(manifest["scenario"]["source"])
+    assert source.name == "min_time_slew.toml"
+    assert source.read_bytes() == (ROOT / "scenarios" / "min_time_slew.toml").read_bytes()
     assert manifest["verified"] is True
 
 

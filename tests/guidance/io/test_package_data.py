@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from guidance.io import package_data
 from guidance.io.package_data import PackageDataError, copy_out, data_folder
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -28,10 +29,22 @@ def test_installed_package_data_is_preferred(tmp_path: Path,
         sys.modules.pop("fake_arpo_pkg", None)
 
 
-def test_checkout_fallback_and_broken_install() -> None:
-    assert data_folder("guidance.scenario.data", "scenarios") == ROOT / "scenarios"
+def test_checkout_fallback_and_broken_install(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """No data package (a source checkout): the repository folder; neither: the error."""
+    (tmp_path / "scenarios").mkdir()
+    monkeypatch.setattr(package_data, "_CHECKOUT", tmp_path)
+    assert data_folder("guidance.scenario.no_such_data", "scenarios") == tmp_path / "scenarios"
     with pytest.raises(PackageDataError, match="missing.*reinstall"):
         data_folder("guidance.scenario.no_such_data", "no_such_folder")
+
+
+def test_the_shipped_scenarios_are_the_repository_files() -> None:
+    """Whichever copy this run imports (checkout or installed), the same bytes."""
+    folder = data_folder("guidance.scenario.data", "scenarios")
+    files = sorted((ROOT / "scenarios").glob("*.toml"))
+    assert sorted(p.name for p in folder.glob("*.toml")) == [p.name for p in files]
+    assert all((folder / p.name).read_bytes() == p.read_bytes() for p in files)
 
 
 def test_copy_out_refuses_to_overwrite_and_leaves_no_temporary(tmp_path: Path) -> None:

@@ -1,7 +1,8 @@
-"""Shipped scenarios by name (:mod:`guidance.scenario.shipped`), from a source checkout.
+"""Shipped scenarios by name (:mod:`guidance.scenario.shipped`).
 
-Here the files come from the checkout's ``scenarios/``; from an installed wheel they come
-from the package data of ``guidance.scenario.data`` (``tests/test_wheel.py``, ``.ci/run``).
+From a source checkout the files come from its ``scenarios/``; from an installed wheel from
+the package data of ``guidance.scenario.data`` (``tests/test_wheel.py``, ``.ci/run``). The
+tests compare contents, so they hold for either.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[3]
 def test_names_are_the_scenario_files() -> None:
     files = sorted((ROOT / "scenarios").glob("*.toml"))
     assert shipped_names() == tuple(p.stem for p in files)
-    assert [s.path.resolve() for s in shipped_scenarios()] == [p.resolve() for p in files]
+    # The same files, whether this run imports the checkout or an installed copy.
+    assert [s.path.read_bytes() for s in shipped_scenarios()] == [p.read_bytes() for p in files]
     assert all(s.description and "\n" not in s.description for s in shipped_scenarios())
 
 
@@ -34,7 +36,7 @@ def test_a_name_resolves_to_the_shipped_file(arg: str, tmp_path: Path,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)  # no such file here: the name is looked up
     path = resolve_scenario(arg)
-    assert path.resolve() == ROOT / "scenarios" / "docking_tumbling.toml"
+    assert path.read_bytes() == (ROOT / "scenarios" / "docking_tumbling.toml").read_bytes()
     assert load_scenario(path).name == "docking_tumbling"
 
 
