@@ -74,6 +74,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["scenario"],
         ["apps"],
     ],
+    "guidance.io": [["atomic"], ["export"], ["folders"]],
     "guidance.reference": [
         ["metadata", "target_orbit", "protocol"],
         ["trajectory"],
