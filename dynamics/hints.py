@@ -103,8 +103,12 @@ def frozen_array(value: Any) -> Arr:
 
 def format_array(value: Any) -> str:
     """``value`` as a float array for error messages: 6 significant digits, ``", "``
-    between entries (``[1., 0., 0.]`` -> ``"[1., 0., 0.]"``)."""
-    return np.array2string(np.asarray(value, dtype=float), precision=6, separator=", ")
+    between entries (``[1., 0., 0.]`` -> ``"[1., 0., 0.]"``), on ONE line whatever the
+    shape (a 3x3 matrix reads ``[[1., 0., 0.], [0., 1., 0.], [0., 0., 1.]]``), so a message
+    that quotes it stays one line."""
+    text = np.array2string(np.asarray(value, dtype=float), precision=6, separator=", ",
+                           max_line_width=1_000_000)
+    return " ".join(text.split())
 
 
 __all__ = ["Arr", "ParseableEnum", "format_array", "frozen_array"]

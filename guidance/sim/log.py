@@ -65,6 +65,7 @@ import json
 import math
 import os
 import time
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -574,8 +575,14 @@ def read_snapshot(path: str | os.PathLike[str],
             }
     except ExportFormatError:
         raise
-    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-        raise ExportFormatError(f"{src}: not a readable closed-loop snapshot: {exc}") from exc
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
+            f"missing entry {exc}" if isinstance(exc, KeyError)
+            else "damaged, or not a zip archive of arrays")
+        raise ExportFormatError(
+            f"{src}: not a readable closed-loop snapshot ({why}); run the command again "
+            "into an empty folder"
+        ) from exc
     return ClosedLoopLog(rows, stats, (), preds, None, 0, header, tuple(columns))
 
 

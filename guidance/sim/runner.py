@@ -43,6 +43,7 @@ import numpy as np
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr
 from guidance.control.base import ControlDecision, ControlStatus, SampledController
+from guidance.io.folders import file_records
 from guidance.sim.log import FILES, ClosedLoopLog, RunLogger, summary_stats
 from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
 from guidance.sim.progress import ProgressInfo
@@ -300,6 +301,7 @@ class ClosedLoopRun:
             "t_final_s": self.schedule.t_final,
             "sample_time_s": self.schedule.sample_time,
             "steps": self.steps,
+            "rows": self._logger.n_rows,
             **self.plant.manifest(final),
             "timing_s": self.timing() if final else None,
             "fallbacks": self.fallbacks(),
@@ -307,6 +309,9 @@ class ClosedLoopRun:
             "fallback_controller": self.header["fallback"],
             "codes": self.header["codes"],
             "files": {k: v for k, v in FILES.items() if k != "manifest"},
+            "checksums": (file_records(self._logger.path, [v for k, v in FILES.items()
+                                                           if k != "manifest"])
+                          if final and self._logger.path is not None else None),
             "metadata": dict(self.record.metadata or {}),
         }
 

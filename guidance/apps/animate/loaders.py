@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -41,8 +42,15 @@ from dynamics.hints import Arr
 from guidance.apps.animate.approach import ApproachFrames, DisplayFrame
 from guidance.apps.animate.scene import box_from_ports
 from guidance.io.export.errors import ExportFormatError
-from guidance.io.export.manifest import read_manifest
 from guidance.io.export.npz import read_npz
+from guidance.io.folders import (
+    FOLDER_KINDS,
+    OutputFolderError,
+    check_reference_against_manifest,
+    folder_kind,
+    read_checked_manifest,
+    read_solve_manifest,
+)
 from guidance.plant.ports import DockingPort
 from guidance.reference.trajectory import Reference, ReferenceFrame
 from guidance.sim.log import FILES, load_log
@@ -153,8 +161,30 @@ def frames_from_states(
                           **extra)
 
 
+_RERUN_CL = "run arpo nmpc / arpo track again into an empty folder"
+_RERUN_SOLVE = "run arpo solve again into an empty folder"
+
+
+def _check_rows(d: Path, man: Mapping[str, Any], t: Arr) -> None:
+    """``steps.csv`` holds the rows up to the end time the (final) manifest records."""
+    rows, t_end = man.get("rows"), _num(man.get("t_end_s"))
+    n = int(t.size)
+    t_last = float(t[-1]) if n else math.nan
+    short = isinstance(rows, int) and rows != n
+    off = t_end is not None and not (n and abs(t_last - t_end) <= 1e-9 * max(1.0, abs(t_end)))
+    if short or off:
+        raise ExportFormatError(
+            f"{d}: inconsistent folder: {FILES['steps']} holds {n} rows up to t = "
+            f"{t_last:g} s but the manifest (status {man.get('status')!r}) records "
+            f"{rows if isinstance(rows, int) else 'rows'} up to t = {t_end} s: it was "
+            f"truncated or changed after the run; {_RERUN_CL}"
+        )
+
+
 def load_closed_loop(
-    directory: str | os.PathLike[str], frame: DisplayFrame | str = DisplayFrame.LVLH
+    directory: str | os.PathLike[str],
+    frame: DisplayFrame | str = DisplayFrame.LVLH,
+    allow_incomplete: bool = False,
 ) -> ApproachFrames:
     """The approach of a closed-loop run folder (module docstring), in ``frame``.
 
@@ -163,21 +193,35 @@ def load_closed_loop(
     manifest's ``ports``, the keep-out radius and approach cone from its ``safety``; box
     sizes from its ``metadata`` keys ``chaser_box_m`` / ``target_box_m`` [m] if present,
     else from the port positions (:func:`~guidance.apps.animate.scene.box_from_ports`). The
-    outcome shown is the manifest's status (``"incomplete"`` for a run whose manifest still
-    says ``running``: killed, or not finished yet).
+    outcome shown is the manifest's status. The folder is checked against its manifest
+    first (:func:`guidance.io.folders.read_checked_manifest`: sizes and SHA-256 of the log
+    files, then the row count and end time of ``steps.csv``), so a truncated or mixed
+    folder is never drawn as the run the manifest describes. A run whose manifest still
+    says ``running`` (killed, or not finished yet) is refused unless ``allow_incomplete``
+    (then its status reads ``"incomplete"``).
 
     Raises:
-        ExportFormatError: the folder is missing, is not a run folder, or holds no sample.
+        ExportFormatError: not a run folder, a log file is malformed, or no sample.
+        OutputFolderError: the folder is missing, of another kind, incomplete or
+            inconsistent with its manifest.
     """
     d = Path(directory)
-    if not d.is_dir():
-        raise ExportFormatError(f"{d}: no such folder")
-    if not (d / FILES["steps"]).is_file():
+    if not (d / FILES["steps"]).is_file() and d.is_dir() and folder_kind(d) is None:
         raise ExportFormatError(
             f"{d}: not a closed-loop run folder (no {FILES['steps']}; write one with "
             "guidance.sim.run_closed_loop(..., record=RecordOptions(DIR)))"
         )
+    checked = read_checked_manifest(d, "closed_loop_run", FILES.values(), _RERUN_CL)
+    running = checked.get("status") == "running"
+    if running and not allow_incomplete:
+        raise OutputFolderError(
+            f"{d}: incomplete folder: its manifest still says 'running' (the run was killed "
+            "or has not finished); animate it once it has ended, or pass --incomplete to "
+            "draw it labelled INCOMPLETE"
+        )
     log = load_log(d)
+    if not running:
+        _check_rows(d, checked, np.asarray(log["t_s"], dtype=float))
     x = log["x_truth"]
     ok = np.all(np.isfinite(x), axis=1)
     if not np.any(ok):
@@ -294,23 +338,31 @@ def load_solve(
     ``(N, 3, 3)``; by default it is read from the folder's ``target_attitude.npz`` (the
     target's predicted tumble that ``arpo solve`` writes for docking scenarios).
 
+    The folder is checked against its manifest first
+    (:func:`guidance.io.folders.read_solve_manifest`,
+    :func:`~guidance.io.folders.check_reference_against_manifest`).
+
     Raises:
-        ExportFormatError: the folder is missing or not a solve output, its reference cannot
-            be read, or the target's attitude is not available.
+        ExportFormatError: its reference cannot be read, or the target's attitude is not
+            available.
+        OutputFolderError: the folder is missing, of another kind, the solve failed, or the
+            files do not match the manifest.
     """
     d = Path(directory)
-    if not d.is_dir():
-        raise ExportFormatError(f"{d}: no such folder")
+    manifest: Mapping[str, Any] = read_solve_manifest(d)
     npz = d / SOLVE_FILES["reference"]
-    if not npz.is_file():
-        raise ExportFormatError(f"{d}: not a solve output folder (no {SOLVE_FILES['reference']})")
     ref = read_npz(npz)
-    man_path = d / SOLVE_FILES["manifest"]
-    manifest: Mapping[str, Any] = read_manifest(man_path) if man_path.is_file() else {}
+    check_reference_against_manifest(d, manifest, ref)
     tgt = d / SOLVE_FILES["target"]
     if target_R_lvlh is None and tgt.is_file():
-        with np.load(tgt) as data:
-            t_tgt, q_tgt = np.asarray(data["t_s"]), np.asarray(data["q_lvlh_wxyz"])
+        try:
+            with np.load(tgt, allow_pickle=False) as data:
+                t_tgt, q_tgt = np.asarray(data["t_s"]), np.asarray(data["q_lvlh_wxyz"])
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise ExportFormatError(
+                f"{tgt}: not a readable target attitude file (damaged, or no t_s / "
+                f"q_lvlh_wxyz arrays); {_RERUN_SOLVE}"
+            ) from exc
         if t_tgt.shape != ref.t.shape or np.max(np.abs(t_tgt - ref.t)) > 1e-9:
             raise ExportFormatError(
                 f"{tgt}: its time grid does not match {npz.name}'s knots; re-run arpo solve"
@@ -342,7 +394,9 @@ def load_solve(
 
 
 def load_approach(
-    directory: str | os.PathLike[str], frame: DisplayFrame | str = DisplayFrame.LVLH
+    directory: str | os.PathLike[str],
+    frame: DisplayFrame | str = DisplayFrame.LVLH,
+    allow_incomplete: bool = False,
 ) -> ApproachFrames:
     """Load ``directory`` with the loader its content calls for: a closed-loop run folder
     (``steps.csv``) with :func:`load_closed_loop`, a solve output (``reference.npz``) with
@@ -353,11 +407,17 @@ def load_approach(
     """
     d = Path(directory)
     if not d.is_dir():
-        raise ExportFormatError(f"{d}: no such folder")
-    if (d / FILES["steps"]).is_file():
-        return load_closed_loop(d, frame)
-    if (d / SOLVE_FILES["reference"]).is_file():
+        raise OutputFolderError(f"{d}: no such folder; give a closed-loop run folder or an "
+                                "arpo solve output folder")  # fmt: skip
+    kind = folder_kind(d)
+    if kind == "closed_loop_run":
+        return load_closed_loop(d, frame, allow_incomplete)
+    if kind == "solve":
         return load_solve(d, frame)
+    if kind is not None:
+        raise OutputFolderError(f"{d}: holds the output of {FOLDER_KINDS[kind]}, which has no "
+                                "approach to animate; give a closed-loop run folder or an "
+                                "arpo solve output folder")  # fmt: skip
     raise ExportFormatError(
         f"{d}: not an approach folder: expected a closed-loop run folder "
         f"({FILES['steps']} + {FILES['manifest']}) or an arpo solve output "

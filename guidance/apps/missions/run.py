@@ -41,6 +41,7 @@ from guidance.control.base import Controller, ControlStatus
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
+from guidance.io.folders import prepare_output_folder
 from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
@@ -332,6 +333,8 @@ def run_closed_loop_scenario(
             named), an unknown mode, a bad ``seed`` or ``t_final_s``.
         InfeasibleConfigurationError: the NMPC's authority check failed (before any step).
         SolverError: track mode: the docking OCP did not converge.
+        OutputFolderError: ``out_dir`` is a file, holds another kind of output or cannot
+            be written (``guidance.io.folders``), checked before anything is built.
     """
     wall0 = time.perf_counter()
     if mode not in MODES:
@@ -347,7 +350,7 @@ def run_closed_loop_scenario(
                 math.isfinite(t_final_s) and t_final_s > 0.0):
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
-    out = None if out_dir is None else Path(out_dir)
+    out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)
     plant = build_plant(config, scenario)

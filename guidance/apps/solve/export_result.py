@@ -40,8 +40,9 @@ from numpy.typing import NDArray
 
 from dynamics.batched import mat_t_vec, quat_to_rot
 from dynamics.hints import Arr
-from guidance.io.export import read_manifest, read_npz, write_aem, write_csv, write_npz, write_oem
+from guidance.io.export import read_npz, write_aem, write_csv, write_npz, write_oem
 from guidance.io.export.errors import ExportFormatError
+from guidance.io.folders import check_reference_against_manifest, read_solve_manifest
 from guidance.reference.trajectory import (
     ARRAY_FIELDS,
     Reference,
@@ -238,24 +239,23 @@ def convert_result(
 ) -> Path:
     """Write the reference saved by ``arpo solve`` in ``result_dir`` as ``to`` into ``out``.
 
-    Reads ``reference.npz`` and ``manifest.json``. ``to`` is one of :data:`EXPORT_FORMATS`;
+    Reads ``reference.npz`` and ``manifest.json``, after checking the folder against the
+    manifest (``guidance.io.folders.read_solve_manifest``: kind, a successful
+    solve, file sizes and SHA-256, knots and time span). ``to`` is one of
+    :data:`EXPORT_FORMATS`;
     ``oem`` needs a trajectory (not a slew: its reference is attitude only) and ``aem`` an
     attitude (not a transfer: its attitude is the LVLH-aligned convention, not data); both
     need the scenario's ``epoch_utc``. Raises ``ExportFormatError`` (no manifest, no
     reference after a failed solve, a format the reference cannot fill, an unknown format)
-    or ``ModelParameterError`` (no epoch), each one line.
+    ``OutputFolderError`` (not a solve folder, a failed solve, files that do not match the
+    manifest) or ``ModelParameterError`` (no epoch), each one line.
     """
     src = Path(result_dir)
     fmt = str(to).lower()
     if fmt not in EXPORT_FORMATS:
         raise ExportFormatError(f"export: --to {to!r} is not one of {', '.join(EXPORT_FORMATS)}")
-    man_path, npz_path = src / "manifest.json", src / "reference.npz"
-    if not man_path.is_file():
-        raise ExportFormatError(f"{src}: no manifest.json: not a folder written by 'arpo solve'")
-    manifest = read_manifest(man_path)
-    if not npz_path.is_file():
-        why = manifest.get("failure") or "reference.npz is missing"
-        raise ExportFormatError(f"{src}: no reference to export (the solve failed: {why})")
+    npz_path = src / "reference.npz"
+    manifest = read_solve_manifest(src)
     kind = (manifest.get("scenario") or {}).get("kind")
     if fmt == "oem" and kind == "slew":
         raise ExportFormatError(
@@ -268,6 +268,7 @@ def convert_result(
             "convention): export it as oem, csv or npz"
         )
     ref = read_npz(npz_path)
+    check_reference_against_manifest(src, manifest, ref)
     dest = Path(out)
     if fmt == "csv":
         return write_csv(dest, ref)

@@ -45,6 +45,7 @@ from guidance.apps.solve.export_result import (
 )
 from guidance.io.atomic import atomic_path
 from guidance.io.export import write_aem, write_csv, write_manifest, write_npz, write_oem
+from guidance.io.folders import file_records, prepare_output_folder
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
@@ -136,8 +137,11 @@ class SolveOutcome:
 
     @property
     def exit_code(self) -> int:
-        """0 when solved and verified, 1 otherwise (the ``arpo solve`` exit status)."""
-        return 0 if self.success and self.verified else 1
+        """The ``arpo solve`` exit status: 0 solved and verified, 1 solved but a
+        verification check failed, 3 the solve failed (``guidance.apps.cli.EXIT_CODES``)."""
+        if not self.success:
+            return 3
+        return 0 if self.verified else 1
 
 
 # ------------------------------------------------------------------------------ phases
@@ -327,6 +331,7 @@ def _clean(out: Path) -> None:
 
 def _manifest_head(scenario: Scenario) -> dict[str, Any]:
     return {
+        "kind": "solve",
         "scenario": {
             "name": scenario.name, "kind": scenario.kind.value,
             "description": scenario.description, "source": scenario.source,
@@ -365,8 +370,7 @@ def solve_scenario(
     :class:`SolveOutcome`; a failed solve does not raise (its report is in
     :attr:`SolveOutcome.failure` and the manifest).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_folder(out_dir, "solve")
     _clean(out)
     timings: dict[str, float] = {}
     files: dict[str, Path] = {}
@@ -391,6 +395,7 @@ def solve_scenario(
     def finish(outcome_kw: dict[str, Any]) -> SolveOutcome:
         manifest["timings_s"] = timings
         manifest["files"] = {k: p.name for k, p in files.items()}
+        manifest["checksums"] = file_records(out, [p.name for p in files.values()])
         path = out / "manifest.json"
         doc = write_manifest(path, manifest)
         files["manifest"] = path

@@ -51,10 +51,15 @@ def read_npz(path: str | os.PathLike[str]) -> Reference:
                 raise ExportFormatError(f"{src}: not an arpo reference NPZ; missing {missing}")
             header = json.loads(str(data["header"][()]))
             arrays = {name: data[name] for name in ARRAY_FIELDS}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         if isinstance(exc, ExportFormatError):
             raise
-        raise ExportFormatError(f"{src}: cannot be read as NPZ: {exc}") from exc
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else (
+            "damaged, or not a zip archive of arrays")
+        raise ExportFormatError(
+            f"{src}: not a readable arpo reference NPZ ({why}); write it again with arpo "
+            "solve or arpo export --to npz"
+        ) from exc
     fields = header_fields(header, NPZ_FORMAT, str(src))
     try:
         return Reference(**arrays, **fields)

@@ -446,8 +446,8 @@ def test_video_without_ffmpeg_and_unknown_suffix_are_refused(
 def test_cli_animate(docking_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
                      ) -> None:
     """`arpo animate DIR --out x.gif` writes the GIF (exit 0, progress on stdout); a
-    missing folder, a folder of something else and a garbage steps.csv each give one line
-    on stderr and exit 2."""
+    missing folder, a folder of something else and a garbage steps.csv without a manifest
+    each give one line on stderr and exit 4 (a file or folder problem)."""
     out = tmp_path / "x.gif"
     rc = main(["animate", str(docking_run), "--out", str(out), "--frames", "4", "--dpi", "30",
                "--hold", "0", "--frame", "target"])
@@ -462,9 +462,9 @@ def test_cli_animate(docking_run: Path, tmp_path: Path, capsys: pytest.CaptureFi
     garbage.mkdir()
     (garbage / "steps.csv").write_text("this is not a log\n1,2,3\n")
     for d, msg in ((tmp_path / "missing", "no such folder"), (junk, "not an approach folder"),
-                   (garbage, "not a closed-loop steps file")):
+                   (garbage, "incomplete folder: no manifest.json")):
         rc = main(["animate", str(d), "--out", str(tmp_path / "y.gif")])
         err = capsys.readouterr().err
-        assert rc == 2 and msg in err
-        assert err.count("\n") == 1 and err.startswith("arpo: error:")
+        assert rc == 4 and msg in err
+        assert err.count("\n") == 1 and err.startswith("arpo animate: error:")
     assert not (tmp_path / "y.gif").exists()
