@@ -1,22 +1,81 @@
 """The ``arpo`` command line.
 
-Every subcommand turns a project error (``ArpoError``) into one line on stderr and exit
-status 2; an interrupted run exits 130. Tracebacks are shown only with ``--debug``.
+Every failure of every subcommand is ONE line on stderr (what, where, the fix) and one of
+the exit statuses of :data:`EXIT_CODES`; tracebacks are shown only with ``--debug``:
+
+* 0: done; 1: the command ran but its result fails its criteria (not docked, a
+  verification or validation check failed);
+* 2: bad input (command-line option, scenario file: the key and its unit are named);
+* 3: solver or physics failure (the NLP did not converge, an integrator failed);
+* 4: a file or folder cannot be read or written, holds another kind of output, or is
+  incomplete / inconsistent with its manifest (``guidance.io.folders``);
+* 130: interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 from dynamics import __version__
-from dynamics.errors import ArpoError
+from dynamics.errors import ArpoError, ScenarioError, SolverError
+from guidance.io.export.errors import ExportFormatError
+from guidance.io.folders import OutputFolderError
 
 Handler = Callable[[argparse.Namespace], int]
 
+#: Exit statuses of every ``arpo`` command (module docstring).
+EXIT_CODES: dict[int, str] = {
+    0: "done",
+    1: "the command ran but its result fails its criteria (not docked, a verification or "
+       "validation check failed)",
+    2: "bad input: a command-line option or a scenario key (named in the message)",
+    3: "solver or physics failure (the NLP did not converge, an integrator failed)",
+    4: "a file or folder cannot be read or written, holds another kind of output, or is "
+       "incomplete or inconsistent with its manifest",
+    130: "interrupted",
+}
 
-def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+EXIT_OK, EXIT_CRITERIA, EXIT_INPUT, EXIT_SOLVER, EXIT_IO = 0, 1, 2, 3, 4
+
+
+def _one_line(text: str) -> str:
+    """``text`` with every run of white space (new lines included) made one space."""
+    return " ".join(str(text).split())
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {_one_line(message)} (see "
+                              f"{self.prog} --help)\n")
+
+
+def _number(value: float | None, option: str, unit: str, lo: float, hi: float,
+            lo_open: bool = True) -> None:
+    """Refuse a non-finite or out-of-range command-line number, naming ``option``."""
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        left = "(" if lo_open else "["
+        raise ScenarioError(
+            f"{option} {value!r}: expected a finite number in {left}{lo:g}, {hi:g}] {unit}"
+            .rstrip()
+        )
+
+
+def _integer(value: int | None, option: str, lo: int, hi: int) -> None:
+    """Refuse an out-of-range command-line integer, naming ``option``."""
+    if value is not None and not lo <= value <= hi:
+        raise ScenarioError(f"{option} {value}: expected an integer in [{lo}, {hi}]")
+
+
+def _add_simulate(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "simulate",
         help="propagate a chaser and a tumbling target in LEO and plot their relative motion",
@@ -52,7 +111,13 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
 
     def run(args: argparse.Namespace) -> int:
         from guidance.apps.simulate import SimulateConfig, run_simulate
+        from guidance.io.folders import prepare_output_folder
 
+        _number(args.duration, "--duration", "s", 0.0, 1e7)
+        _number(args.step, "--step", "s", 0.0, args.duration)
+        _number(args.altitude_km, "--altitude-km", "km", 100.0, 100_000.0, lo_open=False)
+        _number(args.tumble_deg_s, "--tumble-deg-s", "deg/s", 0.0, 90.0)
+        prepare_output_folder(args.out, "simulate")
         cfg = SimulateConfig(
             duration_s=args.duration,
             step_s=args.step,
@@ -65,7 +130,7 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=run)
 
 
-def _add_validate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_validate(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "validate",
         help="cross-check the models against Basilisk and closed forms, write validation.md",
@@ -103,7 +168,7 @@ def _add_validate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=run)
 
 
-def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "bridge",
         help="fly our SE(3) tracker inside a Basilisk simulation along a reference",
@@ -134,7 +199,7 @@ def _add_bridge(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.set_defaults(handler=run)
 
 
-def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_animate(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "animate",
         help="3-D animation of an approach (GIF, or MP4 with ffmpeg)",
@@ -175,16 +240,26 @@ def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
         "--fixed-view", action="store_true", help="one fixed view instead of the zooming camera"
     )
     p.add_argument("--still", metavar="PNG", default=None, help="also write the last frame as PNG")
+    p.add_argument("--incomplete", action="store_true",
+                   help="draw a closed-loop run that has not ended (killed or still running), "
+                   "labelled incomplete; without it such a folder is refused (exit 4)")
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from guidance.apps.animate import AnimationOptions, animate, load_approach, render_still
 
-        frames = load_approach(args.dir, args.frame)
+        _integer(args.fps, "--fps", 1, 120)
+        _integer(args.frames, "--frames", 1, 100_000)
+        _integer(args.dpi, "--dpi", 10, 1200)
+        _number(args.hold, "--hold", "s", 0.0, 3600.0, lo_open=False)
+        out = Path(args.out) if args.out else Path(args.dir) / "approach.gif"
+        _output_file(out, "--out")
+        if args.still:
+            _output_file(Path(args.still), "--still")
+        frames = load_approach(args.dir, args.frame, allow_incomplete=args.incomplete)
         opts = AnimationOptions(fps=args.fps, max_frames=args.frames, dpi=args.dpi,
                                 hold_s=args.hold, zoom=not args.fixed_view)
-        out = Path(args.out) if args.out else Path(args.dir) / "approach.gif"
         animate(frames, out, opts, progress=lambda m: print(m, flush=True))
         if args.still:
             print(f"[animate] wrote {render_still(frames, args.still, options=opts)}")
@@ -193,7 +268,7 @@ def _add_animate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> No
     p.set_defaults(handler=run)
 
 
-def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_solve(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "solve",
         help="solve a scenario's optimal-control problem, verify it, export the reference",
@@ -203,8 +278,9 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             "problem, re-simulate the optimal controls with CVODES and check every constraint "
             "margin between the nodes, then write reference.npz, reference.csv, "
             "manifest.json, the CCSDS OEM/AEM (when the scenario has an epoch) and PNG plots. "
-            "Exit status 1 when the solve fails (the manifest records why; no reference is "
-            "written) or a verification check fails."
+            "Exit status 3 when the solve fails (one line on stderr; the manifest records "
+            "why; no reference is written), 1 when a verification check fails, 2 on bad "
+            "input, 4 when --out cannot be written or holds another kind of output."
         ),
     )
     p.add_argument("scenario", help="scenario TOML file (e.g. scenarios/docking_tumbling.toml)")
@@ -225,6 +301,7 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         from guidance.apps.solve import solve_scenario
         from guidance.scenario import load_scenario
 
+        _integer(args.N, "--N", 1, 10_000)
         scenario = load_scenario(args.scenario)
         if args.N is not None or args.solver is not None:
             scenario = scenario.with_overrides(N=args.N, solver=args.solver)
@@ -233,12 +310,20 @@ def _add_solve(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             scenario, out, progress=lambda m: print(m, flush=True),
             plots=False if args.no_plots else None, cache=False if args.no_cache else None,
         )
+        manifest = outcome.files.get("manifest")
+        if outcome.failure is not None:
+            raise SolverError(f"the solve failed: {outcome.failure} (recorded in {manifest}; "
+                              "no reference written)")
+        if not outcome.verified:
+            bad = ", ".join(n for n, c in outcome.checks.items() if not c.ok)
+            print(f"arpo solve: verification failed: {bad} out of bounds (figures in "
+                  f"{manifest})", file=sys.stderr)
         return outcome.exit_code
 
     p.set_defaults(handler=run)
 
 
-def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_export(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "export",
         help="convert a reference saved by 'arpo solve' to CSV, NPZ, CCSDS OEM or AEM",
@@ -255,8 +340,11 @@ def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
 
     def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
         from guidance.apps.solve import convert_result
 
+        _output_file(Path(args.out), "--out")
         path = convert_result(args.result_dir, args.to, args.out)
         print(f"[export] wrote {path}")
         return 0
@@ -264,7 +352,7 @@ def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     p.set_defaults(handler=run)
 
 
-def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_campaign(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "campaign",
         help="Monte-Carlo dispersions of a docking scenario flown in closed loop",
@@ -305,16 +393,16 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from dynamics.errors import ScenarioError
         from guidance.apps.campaign import run_campaign
         from guidance.apps.campaign.docking_run import docking_campaign, failed_and_undocked
         from guidance.apps.campaign.store import read_rows
+        from guidance.io.folders import prepare_output_folder
 
-        if args.runs < 1:
-            raise ScenarioError(f"--runs must be >= 1, got {args.runs}")
-        if args.workers is not None and args.workers < 1:
-            raise ScenarioError(f"--workers must be >= 1, got {args.workers}")
+        _integer(args.runs, "--runs", 1, 1_000_000)
+        _integer(args.workers, "--workers", 1, 4096)
+        _number(args.t_final, "--t-final", "s", 0.0, 1e6)
         spec, run_fn = docking_campaign(args.scenario, args.mode, args.t_final)
+        prepare_output_folder(args.out, "campaign")
         summary = run_campaign(
             spec, run_fn, args.out, args.runs, workers=args.workers,
             scheduler=args.scheduler, dask_local=args.dask_local,
@@ -353,7 +441,8 @@ _CLOSED_LOOP_TEXT = {
         "the run log (steps.csv, events.jsonl, snapshot.npz, manifest.json), summary.json "
         "and PNG plots into --out, prints progress lines and a summary. Exit status 0 when "
         "docked (the [closed_loop.success] criteria held on the truth for the dwell time), 1 "
-        "when not (timed out, safety abort), 2 on bad input.",
+        "when not (timed out, safety abort), 2 on bad input, 3 on a solver failure, 4 when "
+        "--out cannot be written or holds another kind of output.",
     ),
     "track": (
         "solve the docking OCP, then track its reference with the SE(3) tracker in closed loop",
@@ -362,12 +451,12 @@ _CLOSED_LOOP_TEXT = {
         "geometric SE(3) tracker; the tracker sees only the noisy relative measurement and "
         "the target's Keplerian orbit, from which it rebuilds the chaser's inertial state. "
         "After the reference ends it holds the docked pose on the measured target. Same "
-        "outputs and exit status as arpo nmpc (1 also when the OCP does not converge).",
+        "outputs and exit status as arpo nmpc (3 when the OCP does not converge).",
     ),
 }
 
 
-def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], mode: str) -> None:
+def _add_closed_loop(sub: argparse._SubParsersAction[_Parser], mode: str) -> None:
     short, long = _CLOSED_LOOP_TEXT[mode]
     p = sub.add_parser(mode, help=short, description=long)
     p.add_argument("scenario", help="docking scenario TOML file (e.g. "
@@ -386,22 +475,19 @@ def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], m
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from dynamics.errors import SolverError
         from guidance.apps.missions.run import run_closed_loop_scenario
         from guidance.scenario import load_scenario
         from guidance.scenario.closed_loop import with_closed_loop_values
 
+        _number(args.duration, "--duration", "s", 0.0, 1e6)
+        _integer(args.seed, "--seed", 0, 2**63 - 1)
         scenario = load_scenario(args.scenario)
         if getattr(args, "mode", None) is not None:
             scenario = with_closed_loop_values(scenario, {"nmpc.mode": args.mode})
-        try:
-            outcome = run_closed_loop_scenario(
-                scenario, Path(args.out), mode, seed=args.seed,
-                progress=not args.no_progress, t_final_s=args.duration,
-            )  # fmt: skip
-        except SolverError as exc:
-            print(f"arpo {mode}: {exc}", file=sys.stderr)
-            return 1
+        outcome = run_closed_loop_scenario(
+            scenario, Path(args.out), mode, seed=args.seed,
+            progress=not args.no_progress, t_final_s=args.duration,
+        )  # fmt: skip
         if not args.no_plots:
             from guidance.apps.missions.plots import plot_mission
 
@@ -415,10 +501,13 @@ def _add_closed_loop(sub: argparse._SubParsersAction[argparse.ArgumentParser], m
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``arpo`` argument parser with all subcommands."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="arpo",
         description="Rendezvous and proximity operations toolkit: models, optimal control, "
         "guidance.",
+        epilog="exit status of every command: "
+        + "; ".join(f"{code} {text}" for code, text in EXIT_CODES.items())
+        + ". Every failure is one line on stderr; --debug shows the traceback.",
     )
     parser.add_argument("--version", action="version", version=f"arpo {__version__}")
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
@@ -446,14 +535,53 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return handler(args)
-    except ArpoError as exc:
-        if args.debug:
-            raise
-        print(f"arpo: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("arpo: interrupted", file=sys.stderr)
         return 130
+    except (ArpoError, OSError, UnicodeError) as exc:
+        if args.debug:
+            raise
+        print(f"arpo {args.command}: error: {_one_line(_describe(exc))}", file=sys.stderr)
+        return exit_code_of(exc)
+
+
+def exit_code_of(exc: BaseException) -> int:
+    """The exit status (:data:`EXIT_CODES`) of a failure ``exc``."""
+    if isinstance(exc, (OutputFolderError, ExportFormatError, OSError, UnicodeError)):
+        return EXIT_IO
+    if isinstance(exc, SolverError):
+        return EXIT_SOLVER
+    return EXIT_INPUT
+
+
+def _describe(exc: BaseException) -> str:
+    """The message of ``exc``; an ``OSError`` as ``path: reason`` (no errno noise)."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}{exc.strerror}"
+    return str(exc) or type(exc).__name__
+
+
+def _output_file(path: object, option: str) -> None:
+    """Refuse an output FILE path that is a folder or lies in a folder that cannot be
+    made or written, before any work is done."""
+    import os
+    from pathlib import Path
+
+    p = Path(str(path))
+    if p.is_dir():
+        raise OutputFolderError(f"{option} {p}: is a folder; give a file name (e.g. "
+                                f"{p / 'out'}{p.suffix})")
+    parent = p.parent
+    probe = parent
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise OutputFolderError(f"{option} {p}: {probe} is a file, not a folder; give a path "
+                                "in a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputFolderError(f"{option} {p}: {probe} is not writable; give a path in a "
+                                "folder you can write")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -82,9 +82,9 @@ CLOSED_LOOP = Section(
     "closed_loop",
     (
         Key("sample_time_s", F, "controller sample period (zero-order hold on the plant)",
-            "s", default=1.0, minimum=0.0, exclusive_minimum=True),
+            "s", default=1.0, minimum=0.0, maximum=3600.0, exclusive_minimum=True),
         Key("duration_s", F, "simulated time limit: the run times out if not docked by then",
-            "s", default=600.0, minimum=0.0, exclusive_minimum=True),
+            "s", default=600.0, minimum=0.0, maximum=1e7, exclusive_minimum=True),
         Key("truth_gravity", C, "gravity of the truth plant on both bodies (equations.md §3)",
             default="full_body_j2", choices=tuple(g.value for g in GravityModel)),
     ),
@@ -98,23 +98,24 @@ CL_SENSORS = Section(
     "closed_loop.sensors",
     (
         Key("position_sigma_m", V, "relative position noise (1 sigma), LVLH, one value or "
-            "x, y, z", "m", default=0.0, minimum=0.0, sizes=(1, 3)),
+            "x, y, z", "m", default=0.0, sizes=(1, 3), minimum=0.0, maximum=100.0),
         Key("position_bias_m", V, "relative position bias, LVLH", "m", default=0.0,
-            sizes=(1, 3)),
+            sizes=(1, 3), minimum=-100.0, maximum=100.0),
         Key("velocity_sigma_m_s", V, "relative velocity noise (1 sigma), LVLH", "m/s",
-            default=0.0, minimum=0.0, sizes=(1, 3)),
+            default=0.0, sizes=(1, 3), minimum=0.0, maximum=10.0),
         Key("velocity_bias_m_s", V, "relative velocity bias, LVLH", "m/s", default=0.0,
-            sizes=(1, 3)),
+            sizes=(1, 3), minimum=-10.0, maximum=10.0),
         Key("attitude_sigma_deg", V, "attitude noise (1 sigma, rotation vector in the body "
-            "frame) of the chaser and the target", "deg", DEG, default=0.0, minimum=0.0,
-            sizes=(1, 3)),
+            "frame) of the chaser and the target", "deg", DEG, default=0.0,
+            sizes=(1, 3), minimum=0.0, maximum=90.0),
         Key("attitude_bias_deg", V, "attitude bias (rotation vector, body frame)", "deg", DEG,
-            default=0.0, sizes=(1, 3)),
+            default=0.0, sizes=(1, 3), minimum=-90.0, maximum=90.0),
         Key("rate_sigma_deg_s", V, "body-rate noise (1 sigma) of the chaser and the target",
-            "deg/s", DEG, default=0.0, minimum=0.0, sizes=(1, 3)),
-        Key("rate_bias_deg_s", V, "body-rate bias", "deg/s", DEG, default=0.0, sizes=(1, 3)),
+            "deg/s", DEG, default=0.0, sizes=(1, 3), minimum=0.0, maximum=10.0),
+        Key("rate_bias_deg_s", V, "body-rate bias", "deg/s", DEG, default=0.0, sizes=(1, 3),
+            minimum=-10.0, maximum=10.0),
         Key("seed", I, "seed of the noise generator (`--seed` and campaigns override it)",
-            default=0, minimum=0),
+            default=0, minimum=0, maximum=2**63 - 1),
     ),
     "Relative-navigation sensor (`guidance.plant.SensorModel`): Gaussian noise plus a "
     "constant bias on every measured quantity; the default is a perfect sensor.",
@@ -125,15 +126,18 @@ CL_ACTUATORS = Section(
     "closed_loop.actuators",
     (
         Key("min_impulse_bit_Ns", F, "thruster minimum impulse bit, per body axis (none: "
-            "any impulse)", "N s", default=None, minimum=0.0, exclusive_minimum=True),
+            "any impulse)", "N s", default=None,
+            minimum=0.0, maximum=1000.0, exclusive_minimum=True),
         Key("min_angular_impulse_bit_Nms", F, "minimum angular impulse, per body axis",
-            "N m s", default=None, minimum=0.0, exclusive_minimum=True),
+            "N m s", default=None, minimum=0.0, maximum=1000.0, exclusive_minimum=True),
         Key("min_impulse_rule", C, "a sub-bit impulse is dropped, or rounded to 0 or one bit",
             default="drop", choices=("drop", "round")),
         Key("force_misalignment_deg", V, "rotation vector from the commanded to the produced "
-            "force, body frame", "deg", DEG, default=[0.0, 0.0, 0.0], sizes=(3,)),
+            "force, body frame", "deg", DEG, default=[0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-90.0, maximum=90.0),
         Key("thrust_lever_arm_m", V, "offset of the thrust line from the centre of mass, body "
-            "frame (parasitic moment)", "m", default=[0.0, 0.0, 0.0], sizes=(3,)),
+            "frame (parasitic moment)", "m", default=[0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-10.0, maximum=10.0),
     ),
     "Truth actuator effects on top of the `[actuators]` saturation limits "
     "(`guidance.plant.ActuatorModel`).",
@@ -144,14 +148,14 @@ CL_MISMATCH = Section(
     "closed_loop.mismatch",
     (
         Key("chaser_mass_factor", F, "controller's chaser mass / true mass", default=1.0,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.1, maximum=10.0),
         Key("chaser_inertia_factor", V, "controller's chaser inertia factor(s): one, or per "
-            "body axis", default=1.0, minimum=0.0, exclusive_minimum=True, sizes=(1, 3)),
+            "body axis", default=1.0, sizes=(1, 3), minimum=0.1, maximum=10.0),
         Key("target_mass_factor", F, "controller's target mass / true mass", default=1.0,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.1, maximum=10.0),
         Key("target_inertia_factor", V, "controller's target inertia factor(s) (the tumble "
-            "prediction uses them)", default=1.0, minimum=0.0, exclusive_minimum=True,
-            sizes=(1, 3)),
+            "prediction uses them)", default=1.0,
+            sizes=(1, 3), minimum=0.1, maximum=10.0),
     ),
     "Model mismatch (`guidance.plant.ModelMismatch`): the plant integrates the true mass "
     "properties of `[chaser]`/`[target]`, the controllers see these factors applied "
@@ -163,18 +167,18 @@ CL_SUCCESS = Section(
     "closed_loop.success",
     (
         Key("max_position_error_m", F, "port-to-port distance", "m", default=0.05,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=10.0, exclusive_minimum=True),
         Key("max_relative_speed_m_s", F, "port closing speed seen from the target", "m/s",
-            default=0.03, minimum=0.0, exclusive_minimum=True),
+            default=0.03, minimum=0.0, maximum=10.0, exclusive_minimum=True),
         Key("max_axis_misalignment_deg", F, "angle between the chaser port axis and the "
             "reversed target port axis", "deg", DEG, default=3.0, minimum=0.0, maximum=180.0,
             exclusive_minimum=True),
         Key("max_roll_error_deg", F, "roll about the target port axis", "deg", DEG,
             default=3.0, minimum=0.0, maximum=180.0, exclusive_minimum=True),
         Key("max_angular_rate_deg_s", F, "chaser rate relative to the target", "deg/s", DEG,
-            default=1.0, minimum=0.0, exclusive_minimum=True),
+            default=1.0, minimum=0.0, maximum=180.0, exclusive_minimum=True),
         Key("dwell_time_s", F, "how long every criterion must hold", "s", default=3.0,
-            minimum=0.0),
+            minimum=0.0, maximum=3600.0),
     ),
     "Docking success (`guidance.sim.DockingSuccessCriteria`), evaluated on the TRUE "
     "port-to-port errors at every sample: docked once every limit held for the dwell time.",
@@ -191,7 +195,7 @@ CL_SAFETY = Section(
             "target port, about its axis) inside which the keep-out sphere may be entered",
             "deg", DEG, default=30.0, minimum=0.0, maximum=90.0, exclusive_minimum=True),
         Key("max_range_m", F, "abort beyond this distance between the centres of mass (none: "
-            "unlimited)", "m", default=500.0, minimum=0.0, exclusive_minimum=True),
+            "unlimited)", "m", default=500.0, minimum=0.0, maximum=1e7, exclusive_minimum=True),
     ),
     "Truth safety monitor (`guidance.sim.SafetyMonitor`): a violation ends the run "
     "(`safety_abort`).",
@@ -202,7 +206,7 @@ CL_NMPC = Section(
     "closed_loop.nmpc",
     (
         Key("N", I, "horizon intervals (of `[closed_loop] sample_time_s` each)", default=40,
-            minimum=2),
+            minimum=2, maximum=1000),
         Key("mode", C, "per-sample solve: real-time iteration, SQP to convergence, "
             "warm-started IPOPT or fatrop", default="rti",
             choices=tuple(m.value for m in NmpcMode)),
@@ -212,12 +216,12 @@ CL_NMPC = Section(
         Key("n_substeps", I, "RK4 steps per interval of the prediction model", default=1,
             minimum=1, maximum=4),
         Key("hold_standoff_m", F, "hold point: chaser port this far out on the target port "
-            "axis (none: just outside the keep-out zone)", "m", default=None, minimum=0.0,
-            exclusive_minimum=True),
+            "axis (none: just outside the keep-out zone)", "m", default=None,
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
         Key("approach_speed_m_s", F, "glide-slope closing speed from the hold point", "m/s",
-            default=0.05, minimum=0.0, exclusive_minimum=True),
+            default=0.05, minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("deadline_s", F, "solve-time budget per sample (none: the sample time)", "s",
-            default=None, minimum=0.0, exclusive_minimum=True),
+            default=None, minimum=0.0, maximum=3600.0, exclusive_minimum=True),
     ),
     "The NMPC of `arpo nmpc` (`guidance.control.nmpc.NmpcDockingController`, "
     "`ocp.problems.docking.nmpc.NmpcConfig`, `guidance.control.phases.ApproachPlan`): "
@@ -234,13 +238,13 @@ CL_TRACK = Section(
             "the `[actuators]` limits (the rest is the feedback's margin)", default=0.8,
             minimum=0.0, maximum=1.0, exclusive_minimum=True),
         Key("position_frequency_rad_s", F, "translational natural frequency of the tracker",
-            "rad/s", default=0.3, minimum=0.0, exclusive_minimum=True),
-        Key("position_damping", F, "translational damping ratio", default=1.0, minimum=0.0,
-            exclusive_minimum=True),
+            "rad/s", default=0.3, minimum=0.0, maximum=100.0, exclusive_minimum=True),
+        Key("position_damping", F, "translational damping ratio", default=1.0,
+            minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("attitude_frequency_rad_s", F, "rotational natural frequency", "rad/s",
-            default=0.5, minimum=0.0, exclusive_minimum=True),
-        Key("attitude_damping", F, "rotational damping ratio", default=1.0, minimum=0.0,
-            exclusive_minimum=True),
+            default=0.5, minimum=0.0, maximum=100.0, exclusive_minimum=True),
+        Key("attitude_damping", F, "rotational damping ratio", default=1.0,
+            minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("translation_frame", C, "frame in which the position error obeys the linear law",
             default="reference_body", choices=tuple(f.value for f in TranslationErrorFrame)),
     ),

@@ -40,7 +40,18 @@ inertial space in body axes. A "vector" of 9 numbers is a 3x3 matrix written row
 
 Errors. Every problem is reported on one line naming the file and the key
 (`file.toml: [approach_cone] half_angle_deg = 95 deg is out of range: valid (0, 90) deg`);
-unknown keys and tables are errors with the closest valid name. A `[dispersion]` table
+unknown keys and tables are errors with the closest valid name.
+
+Plausibility ranges. Every number has a valid range (column "valid", in the unit the file
+is written in; for an array, each entry): beyond the physics (a mass must be > 0) it is
+bounded to what a rendezvous and proximity operation can be (chaser and target 0.1 kg to
+1000 t, inertias up to 1e9 kg m^2, thrust up to 100 kN, relative positions within 1000 km
+and speeds within 1 km/s, rates within 180 deg/s, orbits 100 km to 100000 km above the
+Earth, sensor noise up to 100 m / 10 m/s / 90 deg / 10 deg/s). A value outside is refused
+when the file is read, before any problem is built, so a typo (`mass_kg = 2e30`) costs no
+solve time and never flies on garbage.
+
+A `[dispersion]` table
 (read by `arpo campaign`) and a `[closed_loop]` table (read by `arpo nmpc`, `arpo track` and
 `arpo campaign`, below) are accepted and ignored by `arpo solve`.
 

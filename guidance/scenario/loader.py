@@ -431,6 +431,13 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     cone, fraction = None, 0.3
     if "approach_cone" in raw:
         ac = _read(raw, sec.APPROACH_CONE, source)
+        if ac["margin_deg"] >= ac["half_angle_deg"]:
+            raise ScenarioError(
+                f"{_loc(source, '[approach_cone] margin_deg')} = "
+                f"{math.degrees(ac['margin_deg']):g} deg must be smaller than half_angle_deg = "
+                f"{math.degrees(ac['half_angle_deg']):g} deg (the tightened cone would be "
+                "empty); lower margin_deg or widen the cone"
+            )
         with _at(source, "[approach_cone] margin_deg"):
             cone = ApproachCone(ac["half_angle_deg"], ac["margin_deg"], ac["smoothing_m"])
         fraction = ac["final_phase_fraction"]
@@ -635,6 +642,11 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         text = src.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(f"{src}: cannot read the scenario file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{src}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+            "a scenario is a TOML text file: save it as UTF-8"
+        ) from exc
     try:
         return dict(toml.loads(text))
     except toml.TOMLDecodeError as exc:

@@ -57,10 +57,9 @@ ORBIT = Section(
     "orbit",
     (
         Key("altitude_km", F, "altitude of the target's orbit above the Earth's equatorial "
-            "radius: a = 6378.137 km + altitude_km", "km", KM, minimum=0.0,
-            exclusive_minimum=True),
+            "radius: a = 6378.137 km + altitude_km", "km", KM, minimum=100.0, maximum=1e5),
         Key("semi_major_axis_km", F, "semi-major axis of the target's orbit", "km", KM,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=6478.137, maximum=1e5),
         Key("eccentricity", F, "eccentricity (> 0 needs `relative_motion = \"nonlinear\"`)",
             default=0.0, minimum=0.0, maximum=1.0, exclusive_maximum=True),
         Key("inclination_deg", F, "inclination (places the LVLH frame in inertial space for "
@@ -73,7 +72,7 @@ ORBIT = Section(
         Key("true_anomaly_deg", F, "target's true anomaly at t = 0", "deg", DEG, 0.0,
             minimum=-360.0, maximum=360.0),
         Key("mu_m3_s2", F, "gravitational parameter of the Earth", "m^3/s^2", 1.0, EARTH.mu,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=1e9, maximum=2e20),
     ),
     "The target's Keplerian orbit; its LVLH frame is the frame of the relative motion.",
     one_of=(("altitude_km", "semi_major_axis_km"),),
@@ -82,11 +81,14 @@ ORBIT = Section(
 HORIZON = Section(
     "horizon",
     (
-        Key("fixed_s", F, "fixed horizon length", "s", minimum=0.0, exclusive_minimum=True),
-        Key("lower_s", F, "free horizon: lower bound", "s", minimum=0.0, exclusive_minimum=True),
-        Key("upper_s", F, "free horizon: upper bound", "s", minimum=0.0, exclusive_minimum=True),
+        Key("fixed_s", F, "fixed horizon length", "s",
+            minimum=0.0, maximum=1e7, exclusive_minimum=True),
+        Key("lower_s", F, "free horizon: lower bound", "s",
+            minimum=0.0, maximum=1e7, exclusive_minimum=True),
+        Key("upper_s", F, "free horizon: upper bound", "s",
+            minimum=0.0, maximum=1e7, exclusive_minimum=True),
         Key("guess_s", F, "free horizon: initial guess (default: the problem estimates one)",
-            "s", default=None, minimum=0.0, exclusive_minimum=True),
+            "s", default=None, minimum=0.0, maximum=1e7, exclusive_minimum=True),
     ),
     "Give `fixed_s`, or `lower_s` and `upper_s` for a free horizon (a time objective needs "
     "a free horizon).",
@@ -97,10 +99,11 @@ DISCRETISATION = Section(
     "discretisation",
     (
         Key("N", I, "number of control intervals (controls constant on each)", default=40,
-            minimum=1),
+            minimum=1, maximum=10000),
         Key("method", C, "transcription", default="multiple_shooting",
             choices=("multiple_shooting", "collocation")),
-        Key("n_substeps", I, "RK steps per interval (multiple shooting)", default=4, minimum=1),
+        Key("n_substeps", I, "RK steps per interval (multiple shooting)", default=4,
+            minimum=1, maximum=1000),
         Key("rk_method", C, "explicit RK method (multiple shooting)", default="rk4",
             choices=("euler", "midpoint", "heun", "rk3", "rk4", "rk38")),
         Key("degree", I, "collocation polynomial degree", default=3, minimum=1, maximum=5),
@@ -142,17 +145,17 @@ DOCKING_CHASER = Section(
     "chaser",
     (
         Key("name", S, "chaser name (OBJECT_NAME of the CCSDS files)", default="chaser"),
-        Key("mass_kg", F, "mass", "kg", minimum=0.0, exclusive_minimum=True),
+        Key("mass_kg", F, "mass", "kg", minimum=0.1, maximum=1e6),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
-            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
         Key("position_lvlh_m", V, "initial centre of mass relative to the target's, LVLH",
-            "m", sizes=(3,)),
+            "m", sizes=(3,), minimum=-1e6, maximum=1e6),
         Key("velocity_lvlh_m_s", V, "initial velocity as seen in the rotating LVLH frame",
-            "m/s", default=[0.0, 0.0, 0.0], sizes=(3,)),
+            "m/s", default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
         Key("q_lvlh_wxyz", V, "initial attitude, body -> LVLH, unit quaternion scalar first",
-            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,), minimum=-1.5, maximum=1.5),
         Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space, body axes",
-            "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+            "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,), minimum=-180.0, maximum=180.0),
     ),
     "The controlled chaser and its state at t = 0.",
 )
@@ -161,17 +164,17 @@ DOCKING_TARGET = Section(
     "target",
     (
         Key("name", S, "target name", default="target"),
-        Key("mass_kg", F, "mass", "kg", minimum=0.0, exclusive_minimum=True),
+        Key("mass_kg", F, "mass", "kg", minimum=0.1, maximum=1e6),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
-            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
         Key("q_lvlh_wxyz", V, "attitude at t = 0, body -> LVLH, unit quaternion scalar first",
-            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,), minimum=-1.5, maximum=1.5),
         Key("rate_deg_s", V, "tumble: angular velocity w.r.t. inertial space, body axes",
-            "deg/s", DEG, sizes=(3,)),
+            "deg/s", DEG, sizes=(3,), minimum=-180.0, maximum=180.0),
         Key("tumble_rate_deg_s", F, "tumble given as a magnitude (with `tumble_axis`)",
-            "deg/s", DEG, minimum=0.0),
+            "deg/s", DEG, minimum=0.0, maximum=180.0),
         Key("tumble_axis", V, "body-axis direction of the tumble (normalised)",
-            default=[0.0, 0.0, 1.0], sizes=(3,)),
+            default=[0.0, 0.0, 1.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
     ),
     "The uncontrolled, tumbling target (torque-free; optionally gravity gradient).",
     exclusive=(("rate_deg_s", "tumble_axis"),),
@@ -184,10 +187,12 @@ def _port(owner: str) -> Section:
         f"ports.{owner}",
         (
             Key("position_m", V, f"port centre relative to the {owner}'s centre of mass, "
-                "body axes", "m", sizes=(3,)),
-            Key("axis", V, "outward port axis, body axes (normalised; not zero)", sizes=(3,)),
+                "body axes", "m", sizes=(3,), minimum=-100.0, maximum=100.0),
+            Key("axis", V, "outward port axis, body axes (normalised; not zero)", sizes=(3,),
+                minimum=-1000.0, maximum=1000.0),
             Key("roll_reference", V, "roll reference on the port face, body axes "
-                "(normalised; perpendicular to `axis`)", sizes=(3,)),
+                "(normalised; perpendicular to `axis`)", sizes=(3,),
+                minimum=-1000.0, maximum=1000.0),
         ),
         f"The {owner}'s docking port. Docked: ports coincide, axes anti-parallel, roll "
         "references aligned, equal inertial rates.",
@@ -201,9 +206,9 @@ DOCKING_ACTUATORS = Section(
     "actuators",
     (
         Key("thrust_max_N", V, "body-fixed thrust limit: one number (all axes) or 3 per axis",
-            "N", sizes=(1, 3), minimum=0.0, exclusive_minimum=True),
+            "N", sizes=(1, 3), minimum=0.0, maximum=1e5, exclusive_minimum=True),
         Key("torque_max_Nm", V, "body torque limit: one number or 3 per axis", "N m",
-            sizes=(1, 3), minimum=0.0, exclusive_minimum=True),
+            sizes=(1, 3), minimum=0.0, maximum=10000.0, exclusive_minimum=True),
         Key("thrust_limit", C, "shape of the thrust limit", default="per_axis",
             choices=("per_axis", "norm")),
         Key("torque_limit", C, "shape of the torque limit", default="per_axis",
@@ -216,10 +221,10 @@ KEEP_OUT = Section(
     "keep_out",
     (
         Key("radius_m", F, "keep-out sphere radius about the target's centre of mass (for "
-            "the chaser's); must be smaller than the initial separation", "m", minimum=0.0,
-            exclusive_minimum=True),
-        Key("semi_axes_m", V, "keep-out ellipsoid semi-axes", "m", sizes=(3,), minimum=0.0,
-            exclusive_minimum=True),
+            "the chaser's); must be smaller than the initial separation", "m",
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
+        Key("semi_axes_m", V, "keep-out ellipsoid semi-axes", "m", sizes=(3,),
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
         Key("frame", C, "frame of the ellipsoid's axes", default="target_body",
             choices=("target_body", "lvlh")),
         Key("margin_fraction", F, "NLP inflation of the semi-axes so the motion between the "
@@ -236,9 +241,10 @@ APPROACH_CONE = Section(
         Key("half_angle_deg", F, "cone half-angle about the target port's (rotating) axis, "
             "apex at the target port", "deg", DEG, minimum=0.0, maximum=90.0,
             exclusive_minimum=True, exclusive_maximum=True),
-        Key("margin_deg", F, "NLP tightening of the half-angle", "deg", DEG, 1.0, minimum=0.0),
+        Key("margin_deg", F, "NLP tightening of the half-angle", "deg", DEG, 1.0,
+            minimum=0.0, maximum=45.0),
         Key("smoothing_m", F, "smoothing length of the cone constraint at its apex", "m",
-            default=1e-3, minimum=0.0, exclusive_minimum=True),
+            default=1e-3, minimum=0.0, maximum=10.0, exclusive_minimum=True),
         Key("final_phase_fraction", F, "fraction of the nodes in the final phase (cone "
             "enforced; the keep-out holds before)", default=0.3, minimum=0.0, maximum=1.0,
             exclusive_minimum=True, exclusive_maximum=True),
@@ -254,10 +260,10 @@ DOCKING_OBJECTIVE = Section(
             "F_max, normalised control energy)",
             choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
         Key("regularisation", F, "energy weight added to minimum_time (default 0) or "
-            "minimum_fuel (default 0.01)", default=None, minimum=0.0),
-        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
-        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0),
-        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
+            "minimum_fuel (default 0.01)", default=None, minimum=0.0, maximum=1e6),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
+        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
     ),
     "The objective (`ocp.problems.DockingObjective`).",
 )
@@ -279,16 +285,17 @@ DOCKING_MODEL = Section(
 DOCKING_VERIFICATION = Section(
     "verification",
     (
-        Key("per_interval", I, "CVODES output points per NLP interval", default=20, minimum=1),
+        Key("per_interval", I, "CVODES output points per NLP interval", default=20,
+            minimum=1, maximum=1000),
         Key("capture_radius_m", F, "the cone margin is measured where the port-to-port "
             "distance exceeds this (the cone's apex is the docking point)", "m", default=0.01,
-            minimum=0.0),
+            minimum=0.0, maximum=10.0),
         Key("position_tolerance_m", F, "terminal port position error allowed", "m",
-            default=0.01, minimum=0.0, exclusive_minimum=True),
+            default=0.01, minimum=0.0, maximum=1000.0, exclusive_minimum=True),
         Key("velocity_tolerance_m_s", F, "terminal port velocity error allowed", "m/s",
-            default=1e-3, minimum=0.0, exclusive_minimum=True),
+            default=1e-3, minimum=0.0, maximum=10.0, exclusive_minimum=True),
         Key("angle_tolerance_deg", F, "terminal axis and roll errors allowed", "deg", DEG,
-            0.1, minimum=0.0, exclusive_minimum=True),
+            0.1, minimum=0.0, maximum=180.0, exclusive_minimum=True),
     ),
     "Pass criteria of the CVODES re-simulation between the nodes. Path constraints "
     "(keep-out, cone, limits) must hold with margin >= -1e-6 (relative to the limit for "
@@ -302,11 +309,11 @@ TRANSFER_CHASER = Section(
     (
         Key("name", S, "chaser name (OBJECT_NAME of the OEM)", default="chaser"),
         Key("mass_kg", F, "mass (thrust limit -> acceleration; feed-forward force)", "kg",
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.1, maximum=1e6),
         Key("position_lvlh_m", V, "initial position relative to the target, LVLH", "m",
-            sizes=(3,)),
+            sizes=(3,), minimum=-1e6, maximum=1e6),
         Key("velocity_lvlh_m_s", V, "initial velocity seen in LVLH", "m/s",
-            default=[0.0, 0.0, 0.0], sizes=(3,)),
+            default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
     ),
     "The chaser (a point mass) and its state at t = 0.",
 )
@@ -322,9 +329,9 @@ TRANSFER_FINAL = Section(
     "final",
     (
         Key("position_lvlh_m", V, "final position relative to the target, LVLH", "m",
-            sizes=(3,)),
+            sizes=(3,), minimum=-1e6, maximum=1e6),
         Key("velocity_lvlh_m_s", V, "final velocity seen in LVLH", "m/s",
-            default=[0.0, 0.0, 0.0], sizes=(3,)),
+            default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
     ),
     "The state to reach at the end of the horizon.",
 )
@@ -334,7 +341,7 @@ TRANSFER_ACTUATORS = Section(
     (
         Key("thrust_max_N", V, "thrust limit, LVLH axes: one number or 3 per axis (absent: "
             "unbounded; needed by a time objective)", "N", default=None, sizes=(1, 3),
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
         Key("thrust_limit", C, "shape of the thrust limit", default="per_axis",
             choices=("per_axis", "norm")),
     ),
@@ -350,9 +357,9 @@ TRANSFER_OBJECTIVE = Section(
             choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
         Key("fuel_norm", C, "norm of the fuel term: Euclidean or per-axis", default="l2",
             choices=("l1", "l2")),
-        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
-        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
-        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
+        Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
     ),
     "The objective (`ocp.problems.TransferObjective`).",
 )
@@ -370,11 +377,12 @@ TRANSFER_MODEL = Section(
 TRANSFER_VERIFICATION = Section(
     "verification",
     (
-        Key("per_interval", I, "CVODES output points per NLP interval", default=10, minimum=1),
+        Key("per_interval", I, "CVODES output points per NLP interval", default=10,
+            minimum=1, maximum=1000),
         Key("position_tolerance_m", F, "terminal position error allowed", "m", default=0.1,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=1000.0, exclusive_minimum=True),
         Key("velocity_tolerance_m_s", F, "terminal velocity error allowed", "m/s",
-            default=1e-3, minimum=0.0, exclusive_minimum=True),
+            default=1e-3, minimum=0.0, maximum=10.0, exclusive_minimum=True),
     ),
     "Pass criteria of the CVODES re-simulation.",
     required=False,
@@ -386,7 +394,7 @@ SLEW_SPACECRAFT = Section(
     (
         Key("name", S, "spacecraft name (OBJECT_NAME of the AEM)", default="chaser"),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
-            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9)),
+            "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
     ),
     "The rigid spacecraft (attitude only).",
 )
@@ -395,8 +403,9 @@ SLEW_INITIAL = Section(
     "initial",
     (
         Key("q_wxyz", V, "initial attitude, body -> inertial, unit quaternion scalar first",
-            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,)),
-        Key("rate_deg_s", V, "initial body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+            default=[1.0, 0.0, 0.0, 0.0], sizes=(4,), minimum=-1.5, maximum=1.5),
+        Key("rate_deg_s", V, "initial body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-180.0, maximum=180.0),
     ),
     "Attitude and rate at t = 0.",
     required=False,
@@ -406,11 +415,12 @@ SLEW_FINAL = Section(
     "final",
     (
         Key("q_wxyz", V, "final attitude, body -> inertial, unit quaternion scalar first",
-            sizes=(4,)),
+            sizes=(4,), minimum=-1.5, maximum=1.5),
         Key("rotation_axis", V, "or: the final attitude as a rotation of the initial one "
-            "about this body axis (normalised)", sizes=(3,)),
+            "about this body axis (normalised)", sizes=(3,), minimum=-1000.0, maximum=1000.0),
         Key("rotation_deg", F, "... by this angle", "deg", DEG, minimum=-360.0, maximum=360.0),
-        Key("rate_deg_s", V, "final body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,)),
+        Key("rate_deg_s", V, "final body rate", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-180.0, maximum=180.0),
     ),
     "Attitude and rate to reach: `q_wxyz`, or `rotation_axis` with `rotation_deg`.",
     exclusive=(("q_wxyz", "rotation_axis"), ("q_wxyz", "rotation_deg")),
@@ -420,7 +430,7 @@ SLEW_ACTUATORS = Section(
     "actuators",
     (
         Key("torque_max_Nm", V, "per-axis torque limit: one number or 3", "N m", sizes=(1, 3),
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=10000.0, exclusive_minimum=True),
     ),
     "Torque limits (body axes).",
 )
@@ -430,8 +440,8 @@ SLEW_OBJECTIVE = Section(
     (
         Key("type", C, "what to minimise: T [s] or int sum (tau_i / tau_max_i)^2 dt [s]",
             choices=("minimum_time", "minimum_energy", "weighted")),
-        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0),
-        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0),
+        Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
+        Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
     ),
     "The objective (`ocp.problems.SlewObjective`).",
 )
@@ -439,11 +449,12 @@ SLEW_OBJECTIVE = Section(
 SLEW_VERIFICATION = Section(
     "verification",
     (
-        Key("per_interval", I, "CVODES output points per NLP interval", default=10, minimum=1),
+        Key("per_interval", I, "CVODES output points per NLP interval", default=10,
+            minimum=1, maximum=1000),
         Key("attitude_tolerance_deg", F, "terminal attitude error allowed", "deg", DEG, 0.01,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=180.0, exclusive_minimum=True),
         Key("rate_tolerance_deg_s", F, "terminal rate error allowed", "deg/s", DEG, 0.01,
-            minimum=0.0, exclusive_minimum=True),
+            minimum=0.0, maximum=180.0, exclusive_minimum=True),
     ),
     "Pass criteria of the CVODES re-simulation.",
     required=False,

@@ -175,8 +175,10 @@ def test_cone_half_angle_outside_open_interval_is_rejected(angle: float) -> None
 
 
 def test_cone_margin_not_below_half_angle_is_rejected() -> None:
-    """The NLP tightening must leave a cone (margin < half-angle): named by the key."""
-    _reject(_set("approach_cone.margin_deg", 25.0), r"\[approach_cone\] margin_deg: ")
+    """The NLP tightening must leave a cone (margin < half-angle): named by the key, both
+    angles in the degrees the file is written in (20 deg is the scenario's half-angle)."""
+    _reject(_set("approach_cone.margin_deg", 25.0),
+            r"\[approach_cone\] margin_deg = 25 deg must be smaller than half_angle_deg = 20 deg")
 
 
 @pytest.mark.parametrize("extra", [0.0, 5.0])
@@ -208,14 +210,15 @@ def test_keep_out_ellipsoid_in_the_target_frame_containing_the_chaser_is_rejecte
 
 @pytest.mark.parametrize("N", [0, -3])
 def test_n_below_one_is_rejected(N: int) -> None:
-    """[discretisation] N >= 1."""
-    _reject(_set("discretisation.N", N), r"\[discretisation\] N = -?\d is out of range: valid >= 1")
+    """[discretisation] N in [1, 10000]."""
+    _reject(_set("discretisation.N", N),
+            r"\[discretisation\] N = -?\d is out of range: valid \[1, 10000\]")
 
 
 @pytest.mark.parametrize(
     ("table", "match"),
     [
-        ({"fixed_s": 0.0}, r"\[horizon\] fixed_s = 0.0 s is out of range: valid > 0 s"),
+        ({"fixed_s": 0.0}, r"\[horizon\] fixed_s = 0.0 s is out of range: valid \(0, 1e\+07\] s"),
         ({"fixed_s": -100.0}, r"\[horizon\] fixed_s = -100.0 s is out of range"),
         ({"lower_s": 0.0, "upper_s": 100.0}, r"\[horizon\] lower_s = 0.0 s is out of range"),
         ({"lower_s": 10.0, "upper_s": -1.0}, r"\[horizon\] upper_s = -1.0 s is out of range"),
@@ -243,7 +246,8 @@ def test_time_objective_on_fixed_horizon_is_rejected() -> None:
     ("path", "value", "match"),
     [
         ("chaser.mass_kg", "200", r"\[chaser\] mass_kg = '200' is a str; expected a number in kg"),
-        ("chaser.mass_kg", -1.0, r"\[chaser\] mass_kg = -1.0 kg is out of range: valid > 0 kg"),
+        ("chaser.mass_kg", -1.0,
+         r"\[chaser\] mass_kg = -1.0 kg is out of range: valid \[0.1, 1e\+06\] kg"),
         ("orbit.eccentricity", 1.2,
          r"\[orbit\] eccentricity = 1.2 is out of range: valid \[0, 1\)"),
         ("orbit.altitude_km", -100.0, r"\[orbit\] altitude_km = -100.0 km is out of range"),
