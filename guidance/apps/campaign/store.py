@@ -36,15 +36,21 @@ import numpy as np
 from guidance.apps.campaign.dispersion import CampaignSpec
 from guidance.apps.campaign.executor import CampaignError, RunOutcome
 from guidance.io.atomic import atomic_open, atomic_path
+from guidance.io.folders import OutputFolderError
 
 __all__ = [
     "MANIFEST_FORMAT",
+    "CampaignFolderError",
     "CampaignStore",
     "IndexEntry",
     "describe_run_function",
     "dict_differences",
     "read_rows",
 ]
+
+class CampaignFolderError(CampaignError, OutputFolderError):
+    """The campaign folder cannot be used: another campaign's, unreadable, or locked."""
+
 
 #: Format tag of manifest.json.
 MANIFEST_FORMAT = "arpo-campaign/1"
@@ -168,7 +174,7 @@ def _lock(path: Path) -> IO[str] | None:
         fh.seek(0)
         holder = fh.read().strip() or "another process"
         fh.close()
-        raise CampaignError(
+        raise CampaignFolderError(
             f"{path.parent}: another campaign process ({holder}) is writing to this folder; "
             "wait for it to finish or use another --out"
         ) from None
@@ -228,17 +234,17 @@ class CampaignStore:
                 try:
                     manifest = json.loads(mpath.read_text(encoding="utf-8"))
                 except (OSError, ValueError) as exc:
-                    raise CampaignError(
+                    raise CampaignFolderError(
                         f"{mpath}: unreadable campaign manifest ({exc}); use another --out"
                     ) from exc
                 if manifest.get("format") != MANIFEST_FORMAT:
-                    raise CampaignError(
+                    raise CampaignFolderError(
                         f"{mpath}: format {manifest.get('format')!r} is not {MANIFEST_FORMAT!r}"
                     )
                 old = {"spec": manifest.get("spec"), "run_function": manifest.get("run_function")}
                 diffs = dict_differences(old, identity)
                 if diffs:
-                    raise CampaignError(
+                    raise CampaignFolderError(
                         f"{root} holds a different campaign; refusing to resume into it. "
                         "Differences: " + "; ".join(diffs) + ". Use another --out, or restore "
                         "the original spec to resume."

@@ -39,9 +39,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.batched import mat_t_vec, quat_to_rot
+from dynamics.errors import ArpoError
 from dynamics.hints import Arr
 from guidance.io.export import read_npz, write_aem, write_csv, write_npz, write_oem
-from guidance.io.export.errors import ExportFormatError
 from guidance.io.folders import check_reference_against_manifest, read_solve_manifest
 from guidance.reference.trajectory import (
     ARRAY_FIELDS,
@@ -56,6 +56,7 @@ from ocp.result import OcpResult
 
 __all__ = [
     "EXPORT_FORMATS",
+    "ExportRequestError",
     "convert_result",
     "interval_consistency",
     "knot_grid",
@@ -66,6 +67,11 @@ __all__ = [
     "reference_target_orbit",
 ]
 
+
+
+class ExportRequestError(ArpoError, ValueError):
+    """The reference cannot be written in the format asked for (an OEM of an attitude-only
+    slew, an AEM of a transfer, an unknown format): a bad request, not a bad file."""
 
 
 def knot_grid(result: OcpResult, per_interval: int) -> tuple[Arr, NDArray[np.intp]]:
@@ -245,25 +251,28 @@ def convert_result(
     :data:`EXPORT_FORMATS`;
     ``oem`` needs a trajectory (not a slew: its reference is attitude only) and ``aem`` an
     attitude (not a transfer: its attitude is the LVLH-aligned convention, not data); both
-    need the scenario's ``epoch_utc``. Raises ``ExportFormatError`` (no manifest, no
-    reference after a failed solve, a format the reference cannot fill, an unknown format)
+    need the scenario's ``epoch_utc``. Raises ``ExportFormatError`` (a file that
+    is not of its format), ``ExportRequestError`` (a format the reference cannot fill, an
+    unknown format),
     ``OutputFolderError`` (not a solve folder, a failed solve, files that do not match the
     manifest) or ``ModelParameterError`` (no epoch), each one line.
     """
     src = Path(result_dir)
     fmt = str(to).lower()
     if fmt not in EXPORT_FORMATS:
-        raise ExportFormatError(f"export: --to {to!r} is not one of {', '.join(EXPORT_FORMATS)}")
+        raise ExportRequestError(
+            f"export: --to {to!r} is not one of {', '.join(EXPORT_FORMATS)}"
+        )
     npz_path = src / "reference.npz"
     manifest = read_solve_manifest(src)
     kind = (manifest.get("scenario") or {}).get("kind")
     if fmt == "oem" and kind == "slew":
-        raise ExportFormatError(
+        raise ExportRequestError(
             f"{src}: a slew reference is attitude only (no trajectory): export it as aem, "
             "csv or npz"
         )
     if fmt == "aem" and kind == "transfer":
-        raise ExportFormatError(
+        raise ExportRequestError(
             f"{src}: a transfer reference has no attitude of its own (LVLH-aligned by "
             "convention): export it as oem, csv or npz"
         )

@@ -156,7 +156,7 @@ def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["campaign", str(plain), "--runs", "2", "--out", str(tmp_path / "a")]) == 2
     assert "no [dispersion] table" in capsys.readouterr().err
     assert main(["campaign", str(SCENARIO), "--runs", "0", "--out", str(tmp_path / "b")]) == 2
-    assert "--runs must be >= 1" in capsys.readouterr().err
+    assert "--runs 0: expected an integer in [1, " in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
         main(["campaign", str(SCENARIO), "--runs", "2", "--out", str(tmp_path / "c"),
               "--scheduler", "tcp://127.0.0.1:1", "--dask-local"])  # fmt: skip

@@ -302,7 +302,7 @@ def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
     value (the key is named) and a slew scenario (closed loops need a docking one)."""
     assert main(["nmpc", str(SCENARIO), "--out", str(tmp_path / "a"), "--duration", "-5",
                  "--no-plots"]) == 2  # fmt: skip
-    assert "t_final_s = -5.0 must be a number > 0" in capsys.readouterr().err
+    assert "--duration -5.0: expected a finite number in (0, " in capsys.readouterr().err
     text = SCENARIO.read_text(encoding="utf-8").replace("position_sigma_m = 0.01",
                                                         "position_sigma_m = -0.01")
     bad = tmp_path / "bad.toml"

@@ -43,4 +43,4 @@ def test_simulate_cli_writes_files_and_conserves(tmp_path: Path) -> None:
 def test_simulate_bad_input_is_one_line_error(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["simulate", "--duration", "-5", "--no-plots"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "duration_s" in err[0] and "> 0" in err[0]
+    assert len(err) == 1 and "--duration -5.0" in err[0] and "(0, " in err[0]

@@ -285,14 +285,14 @@ def test_export_round_trips(transfer: SolveOutcome, tmp_path: Path,
 def test_export_refuses_what_the_reference_does_not_hold(
     transfer: SolveOutcome, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """An AEM of a transfer (no attitude of its own) and a folder without a manifest are
-    one-line errors (exit 2)."""
+    """An AEM of a transfer (no attitude of its own) is a one-line bad request (exit 2); a
+    folder that no solve wrote is a one-line folder error (exit 4)."""
     assert main(["export", str(transfer.out_dir), "--to", "aem", "--out",
                  str(tmp_path / "x.aem")]) == 2  # fmt: skip
     err = capsys.readouterr().err.strip()
-    assert err.startswith("arpo: error:") and "no attitude" in err and "\n" not in err
-    assert main(["export", str(tmp_path), "--to", "csv", "--out", str(tmp_path / "x.csv")]) == 2
-    assert "no manifest.json" in capsys.readouterr().err
+    assert err.startswith("arpo export: error:") and "no attitude" in err and "\n" not in err
+    assert main(["export", str(tmp_path), "--to", "csv", "--out", str(tmp_path / "x.csv")]) == 4
+    assert "not a folder written by arpo solve" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------ failures
