@@ -33,3 +33,24 @@ def test_validate_analytic_case_writes_report(
     assert main(["validate", "--case", "cw_min_energy", "--quick", "--out", str(out)]) == 0
     text = (out / "validation.md").read_text()
     assert "cw_min_energy" in text and "PASS" in text
+
+
+def test_help_lists_every_exit_status(capsys: pytest.CaptureFixture[str]) -> None:
+    """``arpo --help`` documents each exit status of ``EXIT_CODES`` with its meaning."""
+    from guidance.apps.cli import EXIT_CODES
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for code, meaning in EXIT_CODES.items():
+        assert f"{code} {' '.join(meaning.split())}" in text
+
+
+def test_usage_error_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """An argparse usage error is one line naming the command and the option, exit 2."""
+    with pytest.raises(SystemExit) as exc:
+        main(["solve", "x.toml", "--N", "many"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("arpo solve: error: argument --N")

@@ -79,11 +79,16 @@ def test_npz_failed_write_keeps_old_file(tmp_path: Path, monkeypatch: pytest.Mon
 
 
 def test_npz_bad_files(tmp_path: Path) -> None:
-    """Non-NPZ files, archives without our arrays and wrong format tags are named errors."""
+    """Non-NPZ files, archives without our arrays and wrong format tags are named errors;
+    a file that is not a zip archive is called damaged (numpy's own message would suggest
+    loading it with pickles allowed, which the reader never does)."""
     junk = tmp_path / "junk.npz"
-    junk.write_text("not a zip")
-    with pytest.raises(ExportFormatError, match="cannot be read as NPZ"):
-        read_npz(junk)
+    for content in (b"not a zip", bytes(range(256)) * 8):
+        junk.write_bytes(content)
+        with pytest.raises(ExportFormatError, match="not a readable arpo reference NPZ "
+                           r"\(damaged, or not a zip archive of arrays\)") as exc:
+            read_npz(junk)
+        assert "pickle" not in str(exc.value)
     other = tmp_path / "other.npz"
     np.savez(other, a=np.arange(3))
     with pytest.raises(ExportFormatError, match="missing"):
