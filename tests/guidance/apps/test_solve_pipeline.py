@@ -34,6 +34,7 @@ from guidance.apps.cli import main
 from guidance.apps.solve import SolveOutcome, reference_from_result, solve_scenario
 from guidance.apps.solve.export_result import knot_grid
 from guidance.io.export import read_aem, read_csv, read_manifest, read_npz, read_oem
+from guidance.io.folders import file_records
 from guidance.reference.trajectory import ARRAY_FIELDS, Reference, ReferenceFrame
 from guidance.scenario import load_scenario
 
@@ -295,14 +296,32 @@ def test_export_refuses_what_the_reference_does_not_hold(
     assert "not a folder written by arpo solve" in capsys.readouterr().err
 
 
+def test_manifest_records_the_kind_and_every_written_file(
+    transfer: SolveOutcome, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The solve manifest says its kind and holds the size and SHA-256 of every file it
+    lists; the folder is refused as the output folder of a closed-loop run (exit 4) and
+    left as it was."""
+    doc = read_manifest(transfer.out_dir / "manifest.json")
+    assert doc["kind"] == "solve"
+    listed = sorted(doc["files"].values())
+    assert sorted(doc["checksums"]) == sorted(n for n in listed if n != "manifest.json")
+    assert doc["checksums"] == file_records(transfer.out_dir, doc["checksums"])
+    before = {p.name: p.stat().st_mtime_ns for p in transfer.out_dir.iterdir()}
+    assert main(["nmpc", str(SCENARIOS / "docking_tumbling.toml"), "--out",
+                 str(transfer.out_dir)]) == 4
+    assert "holds the output of arpo solve" in capsys.readouterr().err
+    assert {p.name: p.stat().st_mtime_ns for p in transfer.out_dir.iterdir()} == before
+
+
 # ------------------------------------------------------------------------------ failures
 def test_infeasible_thrust_fails_cleanly(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """0.01 N for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer needs: exit 1,
-    ONE report line naming the solver status, the violated constraint groups and a hint;
-    no traceback; manifest.json records the failure; no reference (an old one in the folder
-    is removed first)."""
+    """0.01 N for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer needs: exit 3
+    (solver failure), ONE report line naming the solver status, the violated constraint
+    groups and a hint, on stderr as the error line too; no traceback; manifest.json records
+    the failure; no reference (an old one in the folder is removed first)."""
     text = (SCENARIOS / "cw_transfer.toml").read_text()
     text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.01")
     assert "thrust_max_N = 0.01" in text
@@ -311,9 +330,12 @@ def test_infeasible_thrust_fails_cleanly(
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     (out_dir / "reference.npz").write_bytes(b"stale")
-    assert main(["solve", str(bad), "--out", str(out_dir), "--no-plots"]) == 1
+    assert main(["solve", str(bad), "--out", str(out_dir), "--no-plots"]) == 3
     cap = capsys.readouterr()
     assert "Traceback" not in cap.out + cap.err
+    err = cap.err.splitlines()
+    assert len(err) == 1 and err[0].startswith("arpo solve: error: the solve failed: ")
+    assert "manifest.json" in err[0]
     failed = [ln for ln in cap.out.splitlines() if ln.startswith("[solve] FAILED")]
     assert len(failed) == 1
     line = failed[0]
@@ -330,7 +352,7 @@ def test_bad_scenario_is_one_line_exit_2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """Load-time errors reach the command line as one line naming the key (exit 2); the
-    ``--N`` override is validated like the file."""
+    ``--N`` override is refused naming the option, with the file's range."""
     text = (SCENARIOS / "docking_tumbling.toml").read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("half_angle_deg = 20.0", "half_angle_deg = 95.0"))
@@ -338,7 +360,7 @@ def test_bad_scenario_is_one_line_exit_2(
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "[approach_cone] half_angle_deg = 95.0 deg" in err
     assert main(["solve", str(SCENARIOS / "docking_tumbling.toml"), "--N", "0"]) == 2
-    assert "[discretisation] N = 0 is out of range" in capsys.readouterr().err
+    assert "--N 0: expected an integer in [1, 10000]" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
