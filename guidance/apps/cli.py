@@ -187,14 +187,17 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
     )
 
     def run(args: argparse.Namespace) -> int:
-        from guidance.apps.bridge.__main__ import main as bridge_main
+        from guidance.apps.bridge.__main__ import run_bridge
 
-        argv = [args.scenario]
-        if args.duration is not None:
-            argv += ["--duration", str(args.duration)]
+        _number(args.duration, "--duration", "s", 0.0, 1e7)
         if args.export_reference:
-            argv += ["--export-reference", args.export_reference]
-        return bridge_main(argv)
+            _output_file(args.export_reference, "--export-reference")
+        try:
+            return run_bridge(args.scenario, args.duration, args.export_reference)
+        except ImportError as exc:
+            print(f"arpo bridge: error: {_one_line(str(exc))} (the bridge needs Basilisk: "
+                  "pip install '.[validation]')", file=sys.stderr)
+            return EXIT_INPUT
 
     p.set_defaults(handler=run)
 

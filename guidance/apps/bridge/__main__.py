@@ -15,6 +15,29 @@ from collections.abc import Sequence
 from dynamics.errors import ArpoError
 
 
+def run_bridge(scenario: str, duration_s: float | None = None,
+               export_reference: str | None = None) -> int:
+    """Fly (or, with ``export_reference``, export the reference of) the bridge scenario
+    file ``scenario``; ``duration_s`` [s] shortens the run. Returns the exit status (0
+    within the bound, 1 not); errors propagate (``ArpoError``, ``ImportError`` without
+    Basilisk, ``OSError``)."""
+    from guidance.apps.bridge.scenario import BridgeScenario
+
+    scen = BridgeScenario.from_toml(scenario)
+    if duration_s is not None:
+        scen = scen.with_options(duration_s=duration_s)
+    if export_reference:
+        from guidance.io.export import write_npz
+
+        path = write_npz(export_reference, scen.reference())
+        print(f"[bridge] wrote {path}")
+        return 0
+    result = scen.run()
+    for line in result.summary():
+        print(f"[bridge] {line}")
+    return 0 if result.within_bound else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m guidance.apps.bridge", description=__doc__)
@@ -22,25 +45,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--export-reference", metavar="PATH", default=None)
     parser.add_argument("--duration", type=float, default=None, metavar="S")
     args = parser.parse_args(argv)
-    from guidance.apps.bridge.scenario import BridgeScenario
-
     try:
-        scen = BridgeScenario.from_toml(args.scenario)
-        if args.duration is not None:
-            scen = scen.with_options(duration_s=args.duration)
-        if args.export_reference:
-            from guidance.io.export import write_npz
-
-            path = write_npz(args.export_reference, scen.reference())
-            print(f"[bridge] wrote {path}")
-            return 0
-        result = scen.run()
-    except (ArpoError, ValueError, ImportError) as exc:
-        print(f"[bridge] error: {exc}", file=sys.stderr)
+        return run_bridge(args.scenario, args.duration, args.export_reference)
+    except (ArpoError, ValueError, ImportError, OSError) as exc:
+        print(f"[bridge] error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
-    for line in result.summary():
-        print(f"[bridge] {line}")
-    return 0 if result.within_bound else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,8 +6,7 @@ or folder) and the words its message must contain: the key or option at fault, a
 unit where it has one. Every row must:
 
 * end with that status, as a return value or a ``SystemExit`` of the argument parser;
-* print exactly ONE line on stderr, starting ``arpo ...: error:`` (``[bridge] error:`` for
-  the Basilisk bridge, which keeps its own prefix), and no traceback;
+* print exactly ONE line on stderr, starting ``arpo COMMAND: error:``, and no traceback;
 * be answered within :data:`BOUND_S` seconds, with ``casadi.nlpsol`` / ``casadi.qpsol``
   replaced by a function that fails the row: a bad input is refused before any NLP or QP
   is built;
@@ -251,6 +250,14 @@ ROWS += [
     Row("solve-file-is-folder", ("solve", "{tmp}", "--out", "{out}"), INPUT,
         ("cannot read", "Is a directory")),
     Row("bridge-file-missing", ("bridge", "{tmp}/nothere.toml"), INPUT, ("nothere.toml",)),
+    Row("bridge-unknown-table", ("bridge", "{tmp}/bad.toml"), INPUT, ("unknown table",
+                                                                        "[thrusters]"),
+        setup=lambda d: (d / "row" / "bad.toml").write_text("[thrusters]\nn = 4\n")),
+    Row("bridge-duration-negative", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                     "--duration", "-1"), INPUT, ("--duration -1.0", " s")),
+    Row("bridge-export-into-a-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                        "--export-reference", "{tmp}"), FOLDER,
+        ("--export-reference", "is a folder")),
 ]
 
 # --- one edit of a scenario table, every table (key and unit named as written)
@@ -756,7 +763,7 @@ def test_bad_input(row: Row, tmp_path: Path, docking_run: Path,  # noqa: F811
     assert code == row.code, f"exit {code} ({EXIT_CODES.get(code)}): {text}{out.getvalue()}"
     lines = text.splitlines()
     assert len(lines) == 1 and text.endswith("\n"), text
-    assert lines[0].startswith(("arpo", "[bridge] error:")) and "error:" in lines[0], text
+    assert re.match(r"arpo( [a-z]+)?: error: ", lines[0]), text
     assert "Traceback" not in text and "Traceback" not in out.getvalue()
     for word in row.words:
         assert word in lines[0], f"{word!r} not in {lines[0]!r}"
