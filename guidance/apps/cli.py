@@ -9,6 +9,7 @@ the exit statuses of :data:`EXIT_CODES`; tracebacks are shown only with ``--debu
 * 3: solver or physics failure (the NLP did not converge, an integrator failed);
 * 4: a file or folder cannot be read or written, holds another kind of output, or is
   incomplete / inconsistent with its manifest (``guidance.io.folders``);
+* 5: internal error (a bug: any other exception; ``--debug`` shows its traceback);
 * 130: interrupted.
 """
 
@@ -36,10 +37,11 @@ EXIT_CODES: dict[int, str] = {
     3: "solver or physics failure (the NLP did not converge, an integrator failed)",
     4: "a file or folder cannot be read or written, holds another kind of output, or is "
        "incomplete or inconsistent with its manifest",
+    5: "internal error: a bug of the toolkit (run again with --debug for the traceback)",
     130: "interrupted",
 }
 
-EXIT_OK, EXIT_CRITERIA, EXIT_INPUT, EXIT_SOLVER, EXIT_IO = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_CRITERIA, EXIT_INPUT, EXIT_SOLVER, EXIT_IO, EXIT_INTERNAL = 0, 1, 2, 3, 4, 5
 
 
 def _one_line(text: str) -> str:
@@ -546,6 +548,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"arpo {args.command}: error: {_one_line(_describe(exc))}", file=sys.stderr)
         return exit_code_of(exc)
+    except Exception as exc:  # a bug: still one line; the traceback on request
+        if args.debug:
+            raise
+        print(f"arpo {args.command}: internal error: {type(exc).__name__}: "
+              f"{_one_line(str(exc))} (a bug of the toolkit; run again with --debug for the "
+              "traceback and report it)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 def exit_code_of(exc: BaseException) -> int:

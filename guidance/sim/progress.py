@@ -8,6 +8,7 @@ end, whatever the outcome. Any object with these two methods works (e.g. a wrapp
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass
 from typing import Protocol, TextIO, runtime_checkable
@@ -68,10 +69,13 @@ class LineProgress:
         self.min_interval_s = float(min_interval_s)
 
     def _line(self, info: ProgressInfo) -> str:
+        med = info.solve_time_median_s
+        solve = (f"{1e3 * med:.3g} ms" if math.isfinite(med)
+                 else "none yet")  # no controller call has been timed (the run ended first)
         return (
             f"[closed loop]  t = {info.t:.1f} / {info.t_final:.1f} s "
             f"({100.0 * info.fraction:5.1f} %)  range = {info.range_m:.4g} m  "
-            f"status = {info.status}  solve median = {1e3 * info.solve_time_median_s:.3g} ms"
+            f"status = {info.status}  solve median = {solve}"
             f"  wall = {info.wall_s:.1f} s"
         )
 

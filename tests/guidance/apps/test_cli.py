@@ -54,3 +54,23 @@ def test_usage_error_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("arpo solve: error: argument --N")
+
+
+def test_unexpected_exception_is_one_line_exit_5_traceback_with_debug(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An exception that is no project error, OSError or usage error is a bug: one line
+    naming its type and exit 5; with --debug it propagates with its traceback."""
+    import guidance.apps.simulate as sim
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise KeyError("rho_lvlh")
+
+    monkeypatch.setattr(sim, "run_simulate", broken)
+    monkeypatch.setattr("guidance.io.folders.prepare_output_folder", lambda *a, **k: None)
+    assert main(["simulate", "--no-plots"]) == 5
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error: KeyError: 'rho_lvlh'" in err
+    assert "--debug" in err
+    with pytest.raises(KeyError):
+        main(["--debug", "simulate", "--no-plots"])

@@ -657,6 +657,10 @@ def test_progress_is_throttled_and_pluggable() -> None:
     LineProgress(buf).update(every.updates[3])
     line = buf.getvalue()
     assert line.count("\n") == 1 and "t = 4.0 / 10.0 s" in line and "status = ok" in line
+    # a run that ends before any controller call has no solve time to report, not "nan ms"
+    buf = io.StringIO()
+    LineProgress(buf).close(ProgressInfo(0.0, 0.0, 10.0, 0, 12.0, "error", math.nan, 0.1))
+    assert "solve median = none yet" in buf.getvalue() and "nan" not in buf.getvalue()
 
 
 def test_manifest_reports_timing_and_overhead(tmp_path: Path) -> None:
