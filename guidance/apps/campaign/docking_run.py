@@ -196,18 +196,38 @@ class DockingRun:
         return RunResult(bool(docked), metrics, _trajectory(outcome.result))
 
 
+def _support(dist: Any) -> tuple[tuple[str, float], ...]:
+    """The finite ends of a distribution's support: ``(("low", a), ("high", b))`` of a
+    uniform law or a truncated normal (an untruncated normal has none)."""
+    ends = (("low", getattr(dist, "low", None)), ("high", getattr(dist, "high", None)))
+    return tuple((name, float(v)) for name, v in ends if v is not None)
+
+
 def check_campaign(spec: CampaignSpec, run_fn: DockingRun) -> None:
-    """Try the overrides of the first replicate at every sweep point on the scenario.
+    """Try the overrides of the first replicate at every sweep point on the scenario, then
+    each end of every bounded distribution's support (the other values of run 0 kept),
+    so a law that can draw an implausible value (a negative mass, a noise level beyond
+    the schema's range) is refused before any run starts instead of failing runs.
 
     Raises:
         ScenarioError: a dispersion or sweep key names no entry of the scenario, or a
-            swept or first drawn value makes the scenario or its ``[closed_loop]`` table
-            invalid (before any run starts).
+            swept value, a first drawn value or an end of a law's support makes the
+            scenario or its ``[closed_loop]`` table invalid (before any run starts).
     """
     from guidance.scenario.closed_loop import closed_loop_config
 
     for i in range(spec.n_points):
         closed_loop_config(run_fn.scenario_for(spec.run_params(i)))
+    base = spec.run_params(0).values
+    for key, dist in spec.parameters.items():
+        for end, value in _support(dist):
+            try:
+                closed_loop_config(run_fn.scenario_for({**base, key: value}))
+            except ScenarioError as exc:
+                raise ScenarioError(
+                    f"[dispersion.parameters] {key!r} can draw {end} = {value!r}, which the "
+                    f"scenario refuses: {exc}; narrow the law's [low, high]"
+                ) from exc
 
 
 def _read(scenario: str | os.PathLike[str] | Mapping[str, Any]) -> tuple[dict[str, Any], str]:
