@@ -108,7 +108,7 @@ def format_array(value: Any) -> str:
     that quotes it stays one line."""
     text = np.array2string(np.asarray(value, dtype=float), precision=6, separator=", ",
                            max_line_width=1_000_000)
-    return " ".join(text.split())
+    return " ".join(text.split()).replace("[ ", "[")
 
 
 __all__ = ["Arr", "ParseableEnum", "format_array", "frozen_array"]

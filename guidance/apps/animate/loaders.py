@@ -46,6 +46,7 @@ from guidance.io.export.npz import read_npz
 from guidance.io.folders import (
     FOLDER_KINDS,
     OutputFolderError,
+    check_file_records,
     check_reference_against_manifest,
     folder_kind,
     read_checked_manifest,
@@ -176,7 +177,8 @@ def _check_rows(d: Path, man: Mapping[str, Any], t: Arr) -> None:
         raise ExportFormatError(
             f"{d}: inconsistent folder: {FILES['steps']} holds {n} rows up to t = "
             f"{t_last:g} s but the manifest (status {man.get('status')!r}) records "
-            f"{rows if isinstance(rows, int) else 'rows'} up to t = {t_end} s: it was "
+            f"{str(rows) + ' rows' if isinstance(rows, int) else 'rows'} up to t = "
+            f"{t_end:g} s: it was "
             f"truncated or changed after the run; {_RERUN_CL}"
         )
 
@@ -211,7 +213,7 @@ def load_closed_loop(
             f"{d}: not a closed-loop run folder (no {FILES['steps']}; write one with "
             "guidance.sim.run_closed_loop(..., record=RecordOptions(DIR)))"
         )
-    checked = read_checked_manifest(d, "closed_loop_run", FILES.values(), _RERUN_CL)
+    checked = read_checked_manifest(d, "closed_loop_run", (), _RERUN_CL)
     running = checked.get("status") == "running"
     if running and not allow_incomplete:
         raise OutputFolderError(
@@ -220,8 +222,9 @@ def load_closed_loop(
             "draw it labelled INCOMPLETE"
         )
     log = load_log(d)
-    if not running:
+    if not running:  # rows and end time first: the clearer message for a truncated log
         _check_rows(d, checked, np.asarray(log["t_s"], dtype=float))
+        check_file_records(d, checked, FILES.values(), _RERUN_CL)
     x = log["x_truth"]
     ok = np.all(np.isfinite(x), axis=1)
     if not np.any(ok):
