@@ -9,6 +9,7 @@ defaults, converted the same way.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -136,3 +137,27 @@ def test_markdown_lists_every_key_with_unit_default_and_range() -> None:
             in md)
     assert "| `mode` | one of | — | `radau` | `radau`, `legendre` | mode |" in md
     assert md.count("\n| `") == len(SEC.keys)
+
+
+def test_every_number_of_every_table_has_a_plausibility_range() -> None:
+    """Every numeric key (number, integer, array of numbers) of every scenario table, the
+    ``[closed_loop]`` ones included, states both ends of its valid range, so an absurd
+    magnitude (a mass of 1e300 kg) is refused when the file is read; the shipped scenarios
+    lie inside them."""
+    from guidance.scenario import load_scenario
+    from guidance.scenario.closed_loop import CLOSED_LOOP_SECTIONS, closed_loop_config
+    from guidance.scenario.schema import KeyType
+    from guidance.scenario.sections import KIND_SECTIONS
+
+    numeric = (KeyType.FLOAT, KeyType.INT, KeyType.VECTOR)
+    open_ended = [
+        f"[{s.name}] {k.name}"
+        for sections in (*KIND_SECTIONS.values(), CLOSED_LOOP_SECTIONS) for s in sections
+        for k in s.keys if k.type in numeric and (k.minimum is None or k.maximum is None)
+    ]
+    assert open_ended == []
+    root = Path(__file__).resolve().parents[3] / "scenarios"
+    for name in ("docking_tumbling.toml", "cw_transfer.toml", "min_time_slew.toml"):
+        sc = load_scenario(root / name)
+        if name.startswith("docking"):
+            closed_loop_config(sc)
