@@ -245,19 +245,29 @@ def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         description=(
             "Read RESULT_DIR/reference.npz and RESULT_DIR/manifest.json written by "
             "'arpo solve' and write the reference in another format: csv, npz, oem (chaser "
-            "inertial position and velocity) or aem (chaser attitude). OEM and AEM need the "
-            "scenario's epoch_utc."
+            "inertial position and velocity) or aem (chaser attitude and rates). OEM and AEM "
+            "need the scenario's epoch_utc; they are sampled so that their stated two-point "
+            "Hermite interpolation reproduces the reference within 1e-6 m, 1e-6 m/s and "
+            "1e-6 rad (said in their COMMENT lines; docs/user-guide.md lists what a consumer "
+            "must assume)."
         ),
     )
     p.add_argument("result_dir", help="folder written by 'arpo solve'")
     p.add_argument("--to", required=True, choices=("csv", "npz", "oem", "aem"),
                    help="output format")
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
+    p.add_argument("--aem-version", choices=("2.0", "1.0"), default="2.0",
+                   help="AEM version: 2.0 (CCSDS 504.0-B-2, QUATERNION/ANGVEL, default) or 1.0 "
+                        "(504.0-B-1, QUATERNION/RATE with 3-2-1 Euler rates, older readers)")
 
     def run(args: argparse.Namespace) -> int:
         from guidance.apps.solve import convert_result
 
-        path = convert_result(args.result_dir, args.to, args.out)
+        if args.aem_version != "2.0" and args.to != "aem":
+            print(f"arpo export: --aem-version {args.aem_version} applies to --to aem only, "
+                  f"not --to {args.to}; drop it", file=sys.stderr)
+            return 2
+        path = convert_result(args.result_dir, args.to, args.out, aem_version=args.aem_version)
         print(f"[export] wrote {path}")
         return 0
 

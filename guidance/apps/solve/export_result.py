@@ -40,7 +40,18 @@ from numpy.typing import NDArray
 
 from dynamics.batched import mat_t_vec, quat_to_rot
 from dynamics.hints import Arr
-from guidance.io.export import read_manifest, read_npz, write_aem, write_csv, write_npz, write_oem
+from guidance.io.export import (
+    ExportGrid,
+    ExportTolerance,
+    read_manifest,
+    read_npz,
+    write_aem,
+    write_csv,
+    write_npz,
+    write_oem,
+)
+from guidance.io.export._meta import reference_header
+from guidance.io.export.ccsds_aem import AEM_VERSION
 from guidance.io.export.errors import ExportFormatError
 from guidance.reference.trajectory import (
     ARRAY_FIELDS,
@@ -55,6 +66,7 @@ from ocp.result import OcpResult
 
 __all__ = [
     "EXPORT_FORMATS",
+    "ccsds_manifest",
     "convert_result",
     "interval_consistency",
     "knot_grid",
@@ -233,17 +245,42 @@ def reference_from_result(
 EXPORT_FORMATS = ("csv", "npz", "oem", "aem")
 
 
+def ccsds_manifest(ref: Reference, grid: ExportGrid) -> dict[str, Any]:
+    """What a consumer of the OEM/AEM must assume, for the manifest's ``ccsds`` entry.
+
+    The sampling and interpolation (:meth:`ExportGrid.as_dict`: samples, subdivision,
+    tolerance, estimated errors), the GM [m^3/s^2] the trajectory was computed with and the
+    target's Keplerian elements (SI, as in the NPZ header), or ``None`` without an orbit.
+    """
+    orbit = ref.target_orbit
+    doc = grid.as_dict()
+    doc["gm_m3_s2"] = None if orbit is None else orbit.mu
+    doc["target_orbit"] = None if orbit is None else reference_header(ref, "")["target_orbit"]
+    doc["oem_interpolation"] = "INTERPOLATION = HERMITE, INTERPOLATION_DEGREE = 1"
+    doc["aem_interpolation"] = "INTERPOLATION_METHOD = HERMITE, INTERPOLATION_DEGREE = 1"
+    return doc
+
+
 def convert_result(
-    result_dir: str | os.PathLike[str], to: str, out: str | os.PathLike[str]
+    result_dir: str | os.PathLike[str],
+    to: str,
+    out: str | os.PathLike[str],
+    *,
+    aem_version: str = AEM_VERSION,
+    tolerance: ExportTolerance | None = None,
 ) -> Path:
     """Write the reference saved by ``arpo solve`` in ``result_dir`` as ``to`` into ``out``.
 
     Reads ``reference.npz`` and ``manifest.json``. ``to`` is one of :data:`EXPORT_FORMATS`;
     ``oem`` needs a trajectory (not a slew: its reference is attitude only) and ``aem`` an
     attitude (not a transfer: its attitude is the LVLH-aligned convention, not data); both
-    need the scenario's ``epoch_utc``. Raises ``ExportFormatError`` (no manifest, no
-    reference after a failed solve, a format the reference cannot fill, an unknown format)
-    or ``ModelParameterError`` (no epoch), each one line.
+    need the scenario's ``epoch_utc``, and both are sampled so that their stated
+    interpolation reproduces the reference within ``tolerance`` (default
+    :class:`ExportTolerance`: 1e-6 m, 1e-6 m/s, 1e-6 rad). ``aem_version`` is ``"2.0"``
+    (``QUATERNION/ANGVEL``) or ``"1.0"`` (``QUATERNION/RATE``, for ADM v1 readers).
+    Raises ``ExportFormatError`` (no manifest, no reference after a failed solve, a format
+    the reference cannot fill, an unknown format) or ``ModelParameterError`` (no epoch, an
+    AEM version not written), each one line.
     """
     src = Path(result_dir)
     fmt = str(to).lower()
@@ -273,6 +310,7 @@ def convert_result(
         return write_csv(dest, ref)
     if fmt == "npz":
         return write_npz(dest, ref)
+    tol = tolerance if tolerance is not None else ExportTolerance()
     if fmt == "oem":
-        return write_oem(dest, ref)
-    return write_aem(dest, ref)
+        return write_oem(dest, ref, tolerance=tol)
+    return write_aem(dest, ref, version=aem_version, tolerance=tol)

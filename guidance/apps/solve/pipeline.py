@@ -17,7 +17,10 @@ per phase (what was done, how long it took, the figures that matter):
    scenario's ``[verification]`` tolerances (exit code 1 if one fails; the files are
    written anyway so the failure can be inspected);
 4. ``export``: ``reference.npz``, ``reference.csv`` and, with ``[scenario] epoch_utc``,
-   ``chaser.oem`` (docking, transfer) and ``chaser.aem`` (docking, slew);
+   ``chaser.oem`` (docking, transfer) and ``chaser.aem`` (docking, slew), sampled so
+   that their stated two-point Hermite interpolation reproduces the reference within the
+   default :class:`~guidance.io.export.ExportTolerance` (recorded under ``ccsds`` in the
+   manifest with the GM and the sampling);
 5. ``plots``: the PNGs of :mod:`guidance.apps.solve.plots`;
 
 then ``manifest.json`` (scenario, versions, solver statistics, cost breakdown,
@@ -39,12 +42,21 @@ import numpy as np
 
 from dynamics.errors import ArpoError
 from guidance.apps.solve.export_result import (
+    ccsds_manifest,
     interval_consistency,
     reference_from_result,
     target_attitude_from_docking_result,
 )
 from guidance.io.atomic import atomic_path
-from guidance.io.export import write_aem, write_csv, write_manifest, write_npz, write_oem
+from guidance.io.export import (
+    ExportTolerance,
+    export_grid,
+    write_aem,
+    write_csv,
+    write_manifest,
+    write_npz,
+    write_oem,
+)
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
@@ -438,10 +450,12 @@ def solve_scenario(
                                                  scenario)
     notes = ""
     if scenario.output.ccsds and scenario.epoch_utc is not None:
+        grid = export_grid(ref, ExportTolerance())
         if scenario.kind is not ScenarioKind.SLEW:
-            files["oem"] = write_oem(out / "chaser.oem", ref)
+            files["oem"] = write_oem(out / "chaser.oem", ref, grid=grid)
         if scenario.kind is not ScenarioKind.TRANSFER:
-            files["aem"] = write_aem(out / "chaser.aem", ref)
+            files["aem"] = write_aem(out / "chaser.aem", ref, grid=grid)
+        manifest["ccsds"] = ccsds_manifest(ref, grid)
     elif scenario.output.ccsds:
         notes = " (no CCSDS files: [scenario] epoch_utc is not set)"
     timings["export"] = time.perf_counter() - t0

@@ -36,7 +36,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.errors import ModelParameterError
+from dynamics.batched import mat_t_vec, quat_to_rot
+from dynamics.errors import ModelParameterError, StateError
+from dynamics.euler import b_321, check_euler_margin, euler321_rates, rot_to_euler321
 from guidance.io.export._kvn import (
     KvnEphemeris,
     comment_lines,
@@ -51,9 +53,15 @@ from guidance.io.export._kvn import (
     write_message,
 )
 from guidance.io.export._time import offset_utc
-from guidance.io.export.ccsds_oem import OEM_FRAMES, require_epoch, source_comments
+from guidance.io.export.ccsds_oem import (
+    OEM_FRAMES,
+    export_samples,
+    require_epoch,
+    source_comments,
+)
+from guidance.io.export.density import ExportGrid, ExportTolerance
 from guidance.io.export.errors import ExportFormatError
-from guidance.reference.trajectory import Reference, ReferenceFrame
+from guidance.reference.trajectory import Reference
 
 __all__ = ["AEM_VERSION", "AEM_VERSIONS", "AemEphemeris", "read_aem", "write_aem"]
 
@@ -95,8 +103,56 @@ def _convention_comments(frame_a: str, frame_b: str) -> list[str]:
         f"Quaternion Q1 Q2 Q3 QC (scalar QC last): rotation from REF_FRAME_A = {frame_a} to",
         f"REF_FRAME_B = {frame_b}; the {frame_b} axes are the {frame_a} axes turned by phi",
         "about the unit axis e, (Q1, Q2, Q3, QC) = (e sin(phi/2), cos(phi/2)); the matrix",
-        "of Q maps A components of a vector to its B components.",
+        "of Q maps A components of a vector to its B components. The three numbers after",
+        f"QC are the angular velocity of {frame_b} w.r.t. {frame_a} in {frame_b} components",
+        "[deg/s]. Interpolate between two consecutive lines with a cubic Hermite through",
+        "both attitudes and rates (INTERPOLATION_DEGREE + 1 = 2 lines).",
     ]
+
+
+def _metadata_lines(version: str, frame_a: str, frame_b: str) -> list[str]:
+    """The attitude-type, direction, rate-frame and interpolation keywords (after the times).
+
+    ADM v2 (504.0-B-2 §4.2.3, Table 4-3): ``ATTITUDE_TYPE = QUATERNION/ANGVEL`` with
+    ``ANGVEL_FRAME`` naming the frame of the rate components; the direction is always
+    A -> B and the scalar last. ADM v1 (504.0-B-1 §4.2.3): ``ATTITUDE_TYPE = QUATERNION/RATE``
+    with ``QUATERNION_TYPE = LAST``, ``ATTITUDE_DIR = A2B`` (placed before ``TIME_SYSTEM``
+    by the caller) and ``RATE_FRAME = REF_FRAME_B``. Both state a two-point Hermite
+    interpolation (``INTERPOLATION_DEGREE + 1`` = 2 data lines, values and rates).
+    """
+    if version == "2.0":
+        lines = [kvn_line("ATTITUDE_TYPE", "QUATERNION/ANGVEL"),
+                 kvn_line("ANGVEL_FRAME", frame_b)]  # fmt: skip
+    else:
+        lines = [kvn_line("ATTITUDE_TYPE", "QUATERNION/RATE"),
+                 kvn_line("QUATERNION_TYPE", "LAST"),
+                 kvn_line("EULER_ROT_SEQ", "321"),
+                 kvn_line("RATE_FRAME", "REF_FRAME_B")]  # fmt: skip
+    return lines + [kvn_line("INTERPOLATION_METHOD", "HERMITE"),
+                    kvn_line("INTERPOLATION_DEGREE", "1")]  # fmt: skip
+
+
+def _euler_rates(ref: Reference) -> NDArray[np.float64]:
+    """ADM v1 ``QUATERNION/RATE`` rates [rad/s]: the rates of the ``EULER_ROT_SEQ = 321``
+    angles of the A -> B rotation, in sequence order (z, y, x).
+
+    The A -> B frame rotation by ``psi`` about z, then ``theta`` about y, then ``phi`` about
+    x has the matrix ``(Rz(psi) Ry(theta) Rx(phi))^T = R^T``: the project's 3-2-1 angles of
+    ``R`` (:mod:`dynamics.euler`), whose rates are ``Binv(Theta) Om`` (lecture eq. 18).
+    Within 1 deg of gimbal lock the rates are refused (``ModelParameterError``).
+    """
+    out = np.empty((len(ref), 3))
+    for k, (Rk, Om) in enumerate(zip(ref.R, ref.Om, strict=True)):
+        theta = np.asarray(rot_to_euler321(Rk), dtype=float).reshape(3)
+        try:
+            check_euler_margin(theta, name=f"3-2-1 angles at t = {ref.t[k]:.6g} s")
+        except StateError as exc:
+            raise ModelParameterError(
+                f"write_aem(version='1.0'): {exc}; ADM v1 QUATERNION/RATE carries Euler-angle "
+                "rates, which are singular there: write version '2.0' (angular velocity)"
+            ) from exc
+        out[k] = np.asarray(euler321_rates(theta, Om), dtype=float).reshape(3)[::-1]
+    return out
 
 
 def write_aem(
@@ -105,19 +161,41 @@ def write_aem(
     *,
     ref_frame_a: str = "EME2000",
     ref_frame_b: str = "SC_BODY_1",
+    version: str = AEM_VERSION,
+    tolerance: ExportTolerance | None = None,
+    grid: ExportGrid | None = None,
     object_id: str | None = None,
     originator: str = "ARPO-TOOLKIT",
     creation: str | None = None,
     message_id: str | None = None,
     comments: Sequence[str] = (),
 ) -> Path:
-    """Write the chaser's attitude (body w.r.t. inertial) as a KVN AEM (module docstring).
+    """Write the chaser's attitude (body w.r.t. inertial) and body rates as a KVN AEM.
 
     ``ref_frame_a`` is the inertial frame (one of ``EME2000``, ``GCRF``, ``ICRF``),
-    ``ref_frame_b`` the body frame's name (SANA ``SC_BODY_1`` by default). ``object_id``
-    defaults to the chaser's name, ``creation`` to now (UTC). Atomic; returns the path.
+    ``ref_frame_b`` the body frame's name (SANA ``SC_BODY_1`` by default). ``version`` is
+    ``"2.0"`` (ADM v2, ``QUATERNION/ANGVEL``) or ``"1.0"`` (ADM v1, ``QUATERNION/RATE``,
+    for older readers; no ``MESSAGE_ID``). Rates are the body angular velocity w.r.t.
+    ``ref_frame_a`` in ``ref_frame_b`` components, in deg/s (the standard's unit).
+
+    ``tolerance``: resample the reference (:func:`~guidance.io.export.density.export_grid`)
+    so that the stated two-point Hermite interpolation reproduces the project's interpolant
+    within it; the tolerance and the estimated errors are written as ``COMMENT`` lines.
+    ``grid``: an :func:`~guidance.io.export.density.export_grid` of ``ref`` computed once
+    for several files. With neither the knots are written as they are (no tolerance
+    stated). ``object_id`` defaults to the chaser's name,
+    ``creation`` to now (UTC). Atomic; returns the path.
     """
     epoch = require_epoch(ref, "write_aem")
+    if version not in AEM_VERSIONS:
+        raise ModelParameterError(
+            f"write_aem: version = {version!r}; one of {list(AEM_VERSIONS)} is written "
+            "(2.0 by default, 1.0 for readers of ADM v1)"
+        )
+    if version == "1.0" and message_id is not None:
+        raise ModelParameterError(
+            "write_aem: ADM v1 (version '1.0') has no MESSAGE_ID; drop message_id or write 2.0"
+        )
     if ref_frame_a not in OEM_FRAMES:
         raise ModelParameterError(
             f"write_aem: ref_frame_a = {ref_frame_a!r} must be an inertial frame, one of "
@@ -126,13 +204,14 @@ def write_aem(
     frame_b = kvn_value(ref_frame_b, "ref_frame_b")
     if frame_b == ref_frame_a:
         raise ModelParameterError("write_aem: ref_frame_b must differ from ref_frame_a")
-    inertial = ref.to_frame(ReferenceFrame.INERTIAL)
+    inertial, extra = export_samples(ref, tolerance, grid, "attitude and rates", "write_aem")
     name = kvn_value(ref.metadata.chaser, "metadata.chaser (OBJECT_NAME)")
     oid = kvn_value(object_id if object_id is not None else name, "object_id")
     stamps = [offset_utc(epoch, t) for t in inertial.t]
     q = inertial.q_wxyz
+    rate_deg_s = np.degrees(inertial.Om if version == "2.0" else _euler_rates(inertial))
     lines = header_lines(
-        "CCSDS_AEM_VERS", AEM_VERSION, [*source_comments(ref), *comments],
+        "CCSDS_AEM_VERS", version, [*source_comments(ref), *extra, *comments],
         creation=creation, originator=originator, message_id=message_id,
     )
     lines += ["", "META_START"]
@@ -144,16 +223,19 @@ def write_aem(
         kvn_line("REF_FRAME_A", ref_frame_a),
         kvn_line("REF_FRAME_B", frame_b),
     ]
+    if version == "1.0":
+        lines.append(kvn_line("ATTITUDE_DIR", "A2B"))
     lines += [
         kvn_line("TIME_SYSTEM", "UTC"),
         kvn_line("START_TIME", stamps[0]),
         kvn_line("STOP_TIME", stamps[-1]),
-        kvn_line("ATTITUDE_TYPE", "QUATERNION"),
     ]
+    lines += _metadata_lines(version, ref_frame_a, frame_b)
     lines += ["META_STOP", "", "DATA_START"]
-    for stamp, qk in zip(stamps, q, strict=True):
+    for stamp, qk, wk in zip(stamps, q, rate_deg_s, strict=True):
         w, x, y, z = (repr(float(c)) for c in qk)
-        lines.append(f"{stamp} {x} {y} {z} {w}")
+        rates = " ".join(repr(float(c)) for c in wk)
+        lines.append(f"{stamp} {x} {y} {z} {w} {rates}")
     lines += ["DATA_STOP"]
     return write_message(path, lines)
 
@@ -169,15 +251,59 @@ class AemEphemeris(KvnEphemeris):
     ``REF_FRAME_B`` components to ``REF_FRAME_A`` components (body -> inertial for
     ``A = EME2000``, ``B = SC_BODY_1``), whatever direction and scalar placement the file used."""
     q_file: NDArray[np.float64]
-    """``(N, 4)`` the four numbers of each data line, as written."""
+    """``(N, 4)`` the four quaternion numbers of each data line, as written."""
+    rate_rad_s: NDArray[np.float64] | None = None
+    """``(N, 3)`` angular velocity of ``REF_FRAME_B`` w.r.t. ``REF_FRAME_A`` [rad/s] in
+    ``REF_FRAME_B`` components (converted from the file's deg/s and rate frame), or
+    ``None`` for ``ATTITUDE_TYPE = QUATERNION``."""
+
+
+#: Attitude types read, per version: the number of rate columns after the quaternion.
+_TYPES = {"2.0": {"QUATERNION": 0, "QUATERNION/ANGVEL": 3},
+          "1.0": {"QUATERNION": 0, "QUATERNION/RATE": 3}}  # fmt: skip
+
+
+def _rates_from_file(meta: dict[str, str], version: str, q: NDArray[np.float64],
+                     values: NDArray[np.float64], src: Path) -> NDArray[np.float64]:
+    """Body rates [rad/s] (B w.r.t. A, B components) from a data block's rate columns.
+
+    v2.0 ``QUATERNION/ANGVEL``: angular velocity [deg/s] in ``ANGVEL_FRAME`` (A or B).
+    v1.0 ``QUATERNION/RATE``: rates [deg/s] of the ``EULER_ROT_SEQ`` angles, in sequence
+    order (only ``321`` is read), turned into the body rate ``Om = B(Theta) Theta'``.
+    """
+    R = quat_to_rot(q)
+    rates = np.radians(values)
+    if version == "2.0":
+        frame = meta.get("ANGVEL_FRAME")
+        if frame == meta["REF_FRAME_B"]:
+            return rates
+        if frame == meta["REF_FRAME_A"]:
+            return mat_t_vec(R, rates)
+        raise ExportFormatError(
+            f"{src}: ANGVEL_FRAME = {frame!r}; the rate frame must be REF_FRAME_A = "
+            f"{meta['REF_FRAME_A']} or REF_FRAME_B = {meta['REF_FRAME_B']}"
+        )
+    seq = meta.get("EULER_ROT_SEQ")
+    if seq != "321":
+        raise ExportFormatError(
+            f"{src}: QUATERNION/RATE with EULER_ROT_SEQ = {seq!r}; read_aem reads the rates "
+            "of the 321 sequence only"
+        )
+    out = np.empty_like(rates)
+    for k in range(len(rates)):
+        theta = np.asarray(rot_to_euler321(R[k]), dtype=float).reshape(3)
+        out[k] = np.asarray(b_321(theta), dtype=float) @ rates[k, ::-1]
+    return out
 
 
 def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
-    """Read a single-segment KVN AEM with ``ATTITUDE_TYPE = QUATERNION`` strictly.
+    """Read a single-segment KVN AEM of quaternions (with or without rates) strictly.
 
-    ``ExportFormatError`` on unknown or missing keywords (per version), another attitude
-    type, non-unit quaternions (``| |Q| - 1 | > 1e-9``), non-increasing epochs or data
-    outside ``START_TIME`` .. ``STOP_TIME``.
+    ``ATTITUDE_TYPE`` ``QUATERNION``, ``QUATERNION/ANGVEL`` (v2.0) or ``QUATERNION/RATE``
+    (v1.0). ``ExportFormatError`` on unknown or missing keywords (per version), another
+    attitude type, a rate frame that is neither frame, non-unit quaternions
+    (``| |Q| - 1 | > 1e-9``), non-increasing epochs or data outside
+    ``START_TIME`` .. ``STOP_TIME``.
     """
     src, text = read_message(path)
     first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
@@ -191,9 +317,11 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
     )
     seg = single_segment(msg, str(src), "read_aem")
     meta = seg.metadata
-    if meta["ATTITUDE_TYPE"] != "QUATERNION":
+    n_rates = _TYPES[version].get(meta["ATTITUDE_TYPE"])
+    if n_rates is None:
         raise ExportFormatError(
-            f"{src}: ATTITUDE_TYPE = {meta['ATTITUDE_TYPE']}; read_aem reads QUATERNION only"
+            f"{src}: ATTITUDE_TYPE = {meta['ATTITUDE_TYPE']}; read_aem reads "
+            f"{' or '.join(_TYPES[version])} in AEM {version}"
         )
     scalar_first = False
     inverse = False
@@ -209,8 +337,9 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
                 f"{src}: ATTITUDE_DIR = {meta['ATTITUDE_DIR']!r}; must be A2B or B2A"
             )
         inverse = meta["ATTITUDE_DIR"] == "B2A"
-    epochs, secs, values = parse_data(seg, 4, str(src))
-    norms = np.linalg.norm(values, axis=1)
+    epochs, secs, values = parse_data(seg, 4 + n_rates, str(src))
+    qv = values[:, :4]
+    norms = np.linalg.norm(qv, axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_QUATERNION_TOL)
     if bad.size:
         k = int(bad[0])
@@ -218,7 +347,9 @@ def read_aem(path: str | os.PathLike[str]) -> AemEphemeris:
             f"{src}:{seg.data[k][0]}: quaternion norm {norms[k]:.12g}; unit quaternions are "
             f"required (tolerance {UNIT_QUATERNION_TOL:g})"
         )
-    q = values[:, [0, 1, 2, 3]] if scalar_first else values[:, [3, 0, 1, 2]]
+    q = qv[:, [0, 1, 2, 3]] if scalar_first else qv[:, [3, 0, 1, 2]]
     if inverse:
         q = q * np.array([1.0, -1.0, -1.0, -1.0])
-    return AemEphemeris(**ephemeris_fields(msg, seg, epochs, secs), q_wxyz=q, q_file=values)
+    rate = _rates_from_file(meta, version, q, values[:, 4:7], src) if n_rates else None
+    return AemEphemeris(**ephemeris_fields(msg, seg, epochs, secs), q_wxyz=q, q_file=qv,
+                        rate_rad_s=rate)  # fmt: skip

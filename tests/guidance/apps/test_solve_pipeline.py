@@ -64,6 +64,14 @@ def _assert_second_order(oc: SolveOutcome, floor: float) -> np.ndarray:
     return r8
 
 
+def _knot_lines(out_dir: Path, n_knots: int, n_lines: int) -> np.ndarray:
+    """Indices of the CCSDS data lines at the reference's knots: the export grid splits every
+    knot interval into the manifest's ``ccsds.subdivision`` equal parts."""
+    m = read_manifest(out_dir / "manifest.json")["ccsds"]["subdivision"]
+    assert n_lines == (n_knots - 1) * m + 1
+    return np.arange(n_knots) * m
+
+
 def _checks_pass(oc: SolveOutcome) -> None:
     assert oc.success and oc.verified and oc.exit_code == 0, oc.failure
     for name, c in oc.checks.items():
@@ -125,15 +133,25 @@ def test_transfer_solves_verifies_and_exports(transfer: SolveOutcome) -> None:
 
 
 def test_transfer_oem_is_the_kepler_placed_reference(transfer: SolveOutcome) -> None:
-    """chaser.oem (strict reader and ccsds-ndm-py): the inertial positions of the LVLH
-    reference (target on its Kepler orbit, i = 51.6 deg), to the file's km rounding."""
+    """chaser.oem (strict reader and ccsds-ndm-py): at the knots, the inertial positions of
+    the LVLH reference (target on its Kepler orbit, i = 51.6 deg), to the file's km
+    rounding; the manifest states the export tolerance, the sampling and the GM."""
     path = transfer.out_dir / "chaser.oem"
     eph = read_oem(path)
-    inertial = transfer.reference.to_frame(ReferenceFrame.INERTIAL)  # type: ignore[union-attr]
-    np.testing.assert_allclose(eph.position_m, inertial.b, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(eph.velocity_m_s, inertial.velocity, rtol=0, atol=1e-9)
+    ref = transfer.reference
+    assert ref is not None
+    inertial = ref.to_frame(ReferenceFrame.INERTIAL)
+    k = _knot_lines(transfer.out_dir, len(ref), len(eph.epochs))
+    np.testing.assert_allclose(eph.position_m[k], inertial.b, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(eph.velocity_m_s[k], inertial.velocity, rtol=0, atol=1e-9)
     assert eph.metadata["OBJECT_NAME"] == "CHASER"
-    np.testing.assert_allclose(eph.seconds_since("2025-03-01T12:00:00Z"), inertial.t, atol=1e-9)
+    np.testing.assert_allclose(eph.seconds_since("2025-03-01T12:00:00Z")[k], inertial.t,
+                               atol=1e-9)
+    ccsds = read_manifest(transfer.out_dir / "manifest.json")["ccsds"]
+    assert ccsds["tolerance"] == {"position_m": 1e-6, "velocity_m_s": 1e-6,
+                                  "attitude_rad": 1e-6}  # fmt: skip
+    assert ccsds["estimated_error"]["position_m"] < 1e-6
+    assert ccsds["gm_m3_s2"] == ref.target_orbit.mu  # type: ignore[union-attr]
     msg = ccsds_ndm.from_file(str(path))
     assert isinstance(msg, ccsds_ndm.Oem) and msg.validate(strict=True) is None
     r = np.linalg.norm(eph.position_m, axis=1)
@@ -168,7 +186,10 @@ def test_slew_cli_solves_verifies_and_writes_an_aem(slew_dir: Path,
     assert not (slew_dir / "chaser.oem").exists() and (slew_dir / "slew.png").is_file()
     ref = read_npz(slew_dir / "reference.npz")
     aem = read_aem(slew_dir / "chaser.aem")
-    np.testing.assert_allclose(aem.q_wxyz, ref.q_wxyz, rtol=0, atol=1e-15)
+    k = _knot_lines(slew_dir, len(ref), len(aem.epochs))
+    np.testing.assert_allclose(aem.q_wxyz[k], ref.q_wxyz, rtol=0, atol=1e-15)
+    assert aem.rate_rad_s is not None
+    np.testing.assert_allclose(aem.rate_rad_s[k], ref.Om, rtol=0, atol=1e-15)
     msg = ccsds_ndm.from_file(str(slew_dir / "chaser.aem"))
     assert isinstance(msg, ccsds_ndm.Aem) and msg.validate(strict=True) is None
     ang = 2 * np.degrees(np.arccos(min(1.0, abs(float(ref.q_wxyz[-1] @ spec.qf_wxyz)))))  # type: ignore[union-attr]
@@ -241,7 +262,8 @@ def test_docking_reference_rates_are_relative_to_lvlh(docking: SolveOutcome) -> 
     r8 = _assert_second_order(oc, floor=1e-9)
     assert r8[0] < 0.25 * 1.1e-3  # below the orbit rate a frame slip would add (measured 1.4e-4)
     aem = read_aem(oc.out_dir / "chaser.aem")
-    np.testing.assert_allclose(aem.q_wxyz, inertial.q_wxyz, rtol=0, atol=1e-15)
+    k = _knot_lines(oc.out_dir, len(ref), len(aem.epochs))
+    np.testing.assert_allclose(aem.q_wxyz[k], inertial.q_wxyz, rtol=0, atol=1e-15)
 
 
 @pytest.mark.slow

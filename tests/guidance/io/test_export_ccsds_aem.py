@@ -48,9 +48,12 @@ def _attitude_matrix_scalar_last(q: np.ndarray) -> np.ndarray:
 
 
 def test_aem_parsed_by_ccsds_library_with_physical_convention(tmp_path: Path) -> None:
-    """ccsds-ndm-py parses and strictly validates the AEM (EME2000 -> SC_BODY_1, QUATERNION,
-    UTC); its quaternions are unit, equal ours reordered scalar-last to 1e-12, and their
-    attitude matrix maps inertial to body components (= R_inertial^T) to 1e-12."""
+    """ccsds-ndm-py parses and strictly validates the AEM (EME2000 -> SC_BODY_1,
+    QUATERNION/ANGVEL in SC_BODY_1, HERMITE degree 1, UTC); its quaternions are unit, equal
+    ours reordered scalar-last to 1e-12, their attitude matrix maps inertial to body
+    components (= R_inertial^T) to 1e-12, and the rates are the body rate in deg/s: the
+    spinner's constant Om0 plus the LVLH frame's rate (the mean motion about the orbit
+    normal) seen in body axes."""
     ref = _spinner()
     path = write_aem(tmp_path / "chaser.aem", ref)
     assert [p.name for p in tmp_path.iterdir()] == ["chaser.aem"]
@@ -61,11 +64,21 @@ def test_aem_parsed_by_ccsds_library_with_physical_convention(tmp_path: Path) ->
     (seg,) = msg.segments
     meta = seg.metadata
     assert (meta.ref_frame_a, meta.ref_frame_b) == ("EME2000", "SC_BODY_1")
-    assert (meta.attitude_type, meta.time_system, meta.object_name) == ("QUATERNION", "UTC",
-                                                                        "CHASER-1")
+    assert (meta.attitude_type, meta.time_system, meta.object_name) == (
+        "QUATERNION/ANGVEL", "UTC", "CHASER-1")
+    assert (meta.angvel_frame, meta.interpolation_method, meta.interpolation_degree) == (
+        "SC_BODY_1", "HERMITE", 1)
     assert any("scalar QC last" in c for c in meta.comment)
-    q_file = np.asarray(seg.data.attitude_states_numpy)
+    states = np.asarray(seg.data.attitude_states_numpy)
+    assert states.shape == (len(ref), 7)
+    q_file, rate_deg_s = states[:, :4], states[:, 4:]
     inertial = ref.to_frame(ReferenceFrame.INERTIAL)
+    n = ELEMENTS.a ** -1.5 * math.sqrt(TargetOrbit(ELEMENTS).mu)  # circular-ish mean motion
+    w_body = np.einsum("kji,j->ki", ref.R, [0.0, 0.0, 1.0])  # orbit normal in body axes
+    # e = 0.01: the LVLH rate |h|/r^2 differs from n by < 2.1 e n.
+    np.testing.assert_allclose(np.radians(rate_deg_s), ref.Om + n * w_body, rtol=0,
+                               atol=2.1 * ELEMENTS.e * n + 1e-12)
+    np.testing.assert_allclose(np.radians(rate_deg_s), inertial.Om, rtol=0, atol=1e-15)
     np.testing.assert_allclose(np.linalg.norm(q_file, axis=1), 1.0, atol=1e-15)
     np.testing.assert_allclose(q_file, inertial.q_wxyz[:, [1, 2, 3, 0]], rtol=0, atol=1e-12)
     for k in range(0, len(ref), 10):
@@ -88,7 +101,8 @@ def test_known_attitude_yaw_90(tmp_path: Path) -> None:
     q_file = np.asarray(ccsds_ndm.from_file(str(write_aem(tmp_path / "y.aem", ref)))
                         .segments[0].data.attitude_states_numpy)
     s = math.sqrt(0.5)
-    np.testing.assert_allclose(q_file, [[0, 0, s, s], [0, 0, s, s]], atol=1e-15)
+    np.testing.assert_allclose(q_file, [[0, 0, s, s, 0, 0, 0], [0, 0, s, s, 0, 0, 0]],
+                               atol=1e-15)
 
 
 def test_read_aem_round_trip_and_v1_conventions(tmp_path: Path) -> None:
