@@ -79,6 +79,13 @@ TIERS: dict[str, list[list[str]]] = {
         ["trajectory"],
         ["analytic", "adapter"],
     ],
+    "guidance.io.export": [
+        ["errors", "density"],
+        ["_time", "_meta", "manifest"],
+        ["_kvn", "npz", "csv_io"],
+        ["ccsds_oem"],
+        ["ccsds_aem"],
+    ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
         ["pd", "steering_chain", "arpos_mimicking"],

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from dynamics import __version__
-from dynamics.errors import ArpoError
+from dynamics.errors import ArpoError, ModelParameterError
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -264,9 +264,10 @@ def _add_export(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         from guidance.apps.solve import convert_result
 
         if args.aem_version != "2.0" and args.to != "aem":
-            print(f"arpo export: --aem-version {args.aem_version} applies to --to aem only, "
-                  f"not --to {args.to}; drop it", file=sys.stderr)
-            return 2
+            raise ModelParameterError(
+                f"export: --aem-version {args.aem_version} applies to --to aem only, not "
+                f"--to {args.to}; drop it"
+            )
         path = convert_result(args.result_dir, args.to, args.out, aem_version=args.aem_version)
         print(f"[export] wrote {path}")
         return 0

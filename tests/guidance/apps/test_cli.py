@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from dynamics import __version__
@@ -33,3 +35,13 @@ def test_validate_analytic_case_writes_report(
     assert main(["validate", "--case", "cw_min_energy", "--quick", "--out", str(out)]) == 0
     text = (out / "validation.md").read_text()
     assert "cw_min_energy" in text and "PASS" in text
+
+
+def test_export_aem_version_only_with_aem(tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """``--aem-version`` with another format is a one-line error (exit 2) naming the fix."""
+    code = main(["export", str(tmp_path), "--to", "oem", "--aem-version", "1.0", "--out",
+                 str(tmp_path / "x.oem")])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "--aem-version 1.0 applies to --to aem" in err
+    assert not (tmp_path / "x.oem").exists()
