@@ -50,7 +50,7 @@ from guidance.io.export import (
     write_npz,
     write_oem,
 )
-from guidance.io.export._meta import reference_header
+from guidance.io.export._meta import orbit_fields
 from guidance.io.export.ccsds_aem import AEM_VERSION
 from guidance.io.export.errors import ExportFormatError
 from guidance.reference.trajectory import (
@@ -255,7 +255,7 @@ def ccsds_manifest(ref: Reference, grid: ExportGrid) -> dict[str, Any]:
     orbit = ref.target_orbit
     doc = grid.as_dict()
     doc["gm_m3_s2"] = None if orbit is None else orbit.mu
-    doc["target_orbit"] = None if orbit is None else reference_header(ref, "")["target_orbit"]
+    doc["target_orbit"] = orbit_fields(orbit)
     doc["oem_interpolation"] = "INTERPOLATION = HERMITE, INTERPOLATION_DEGREE = 1"
     doc["aem_interpolation"] = "INTERPOLATION_METHOD = HERMITE, INTERPOLATION_DEGREE = 1"
     return doc

@@ -17,19 +17,19 @@ from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMe
 _ORBIT_KEYS = ("a_m", "e", "i_rad", "raan_rad", "argp_rad", "nu_rad", "t_elements_s", "mu_m3_s2")
 
 
+def orbit_fields(orbit: TargetOrbit | None) -> dict[str, float] | None:
+    """The target orbit as SI, unit-suffixed keys (``a_m``, ``e``, ``i_rad`` ...
+    ``t_elements_s``, ``mu_m3_s2``), or ``None``."""
+    if orbit is None:
+        return None
+    el = orbit.elements
+    values = (el.a, el.e, el.i, el.raan, el.argp, el.nu, orbit.t_elements_s, orbit.mu)
+    return dict(zip(_ORBIT_KEYS, values, strict=True))
+
+
 def reference_header(ref: Reference, fmt: str) -> dict[str, Any]:
     """Format tag, frame, metadata, target orbit (SI, unit-suffixed keys) and tolerance."""
-    orbit: dict[str, float] | None = None
-    if ref.target_orbit is not None:
-        el = ref.target_orbit.elements
-        orbit = dict(
-            zip(
-                _ORBIT_KEYS,
-                (el.a, el.e, el.i, el.raan, el.argp, el.nu, ref.target_orbit.t_elements_s,
-                 ref.target_orbit.mu),
-                strict=True,
-            )
-        )
+    orbit = orbit_fields(ref.target_orbit)
     md = ref.metadata
     return {
         "format": fmt,

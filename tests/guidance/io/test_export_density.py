@@ -150,19 +150,18 @@ def test_attitude_charts_converge_at_fourth_order(chart: object) -> None:
     assert errs[0] / errs[1] > 12 and errs[1] / errs[2] > 12, errs
 
 
-def test_grid_meets_the_estimate_and_is_minimal() -> None:
-    """The chosen subdivision m meets SAFETY x tolerance on every estimate, m - 1 does not
-    (so the density comes from the bound, not from a fixed factor); a tighter attitude
-    tolerance needs a denser grid."""
+def test_grid_density_follows_the_tolerance() -> None:
+    """The chosen subdivision m meets SAFETY x tolerance on every estimate, and the knot
+    grid itself (m = 1) does not for this reference (the density comes from the bound);
+    a looser attitude tolerance needs fewer samples, a tighter one more."""
     ref = _approach()
-    tol = ExportTolerance(attitude_rad=1e-7)
-    g = export_grid(ref, tol)
+    g = export_grid(ref, ExportTolerance(attitude_rad=1e-7))
     assert g.attitude_rad <= SAFETY * 1e-7 and g.position_m <= SAFETY * 1e-6
+    assert g.velocity_m_s <= SAFETY * 1e-6
     assert len(g.reference) == (len(ref) - 1) * g.subdivision + 1
     assert g.reference.frame is ReferenceFrame.INERTIAL
-    if g.subdivision > 1:
-        fewer = export_grid(ref, ExportTolerance(attitude_rad=1e-7 * 20))
-        assert fewer.subdivision < g.subdivision
+    assert g.subdivision > 1
+    assert export_grid(ref, ExportTolerance(attitude_rad=1e-5)).subdivision < g.subdivision
     assert export_grid(ref, ExportTolerance(attitude_rad=1e-9)).subdivision > g.subdivision
 
 
