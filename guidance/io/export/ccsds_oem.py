@@ -13,7 +13,11 @@ and velocity at every knot of a :class:`~guidance.reference.Reference`:
   lines (CCSDS 502.0-B-3 §5.2.3; Orekit reads it so), with their positions and
   velocities the cubic Hermite polynomial, which is :meth:`Reference.sample`'s position
   interpolant (metadata ``COMMENT`` lines say so). Degree 3 would be read as a
-  polynomial over 4 lines, which differs from the reference between them;
+  polynomial over 4 lines, which differs from the reference between them. No
+  accelerations are written: with them a consumer (Orekit) switches to the quintic
+  Hermite through positions, velocities and accelerations, while the project's cubic has
+  a second derivative that jumps at every knot, so they would not help it reproduce the
+  reference (the two-point cubic already does, to rounding, on the written grid);
 * header ``COMMENT`` lines with the GM and the target's Keplerian elements (with a target
   orbit) and, with ``tolerance``, the export tolerance the sampling meets
   (:mod:`guidance.io.export.density`);
