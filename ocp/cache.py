@@ -24,7 +24,7 @@ could have written it:
   mismatch (a miss), never a partial file.
 
 The store does not decide WHAT is worth caching; :mod:`ocp.nlp_cache` (NLP solvers) and
-:mod:`ocp.rhc.jit` (compiled stage functions) do.
+:mod:`ocp.jit` (compiled stage functions) do.
 """
 
 from __future__ import annotations

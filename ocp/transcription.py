@@ -27,6 +27,7 @@ The objective is a sum of stage terms (Lagrange quadratures) plus terminal terms
 
 from __future__ import annotations
 
+import os
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -37,24 +38,61 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
+from ocp.assembly import (
+    StageFunctions,
+    assemble_flat,
+    assemble_mapped,
+    compile_stage_functions,
+    compile_stage_functions_later,
+    load_stage_functions,
+)
 from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess
+from ocp.jit import CompiledLibrary, compiler_available
 from ocp.nlp_cache import BuildReport, cached_nlpsol
 from ocp.problem import (
-    ConstraintKind,
-    CostKind,
     FixedHorizon,
     FreeHorizon,
     OptimalControlProblem,
     Scaling,
 )
 from ocp.solvers import SolverConfig, SolverKind, _raise_if_option_error
+from ocp.stages import StageModel, build_stage_model, index_table
 
 if TYPE_CHECKING:
     from ocp.result import OcpResult
 
+
+
+#: The ``nlpsol`` options through which each solver takes the block derivatives (the
+#: others differentiate the mapped NLP themselves, by CasADi's AD over the map).
+_DERIVATIVE_OPTIONS: dict[SolverKind, frozenset[str]] = {
+    SolverKind.IPOPT: frozenset({"grad_f", "jac_g", "hess_lag"}),
+    SolverKind.FATROP: frozenset(),
+    SolverKind.SQP: frozenset({"hess_lag"}),
+}
+
+
+class BuildMode(ParseableEnum):
+    """How :meth:`Transcription.transcribe` builds the NLP (:mod:`ocp.assembly`).
+
+    * ``FLAT``: one flat SX graph, derivatives by ``nlpsol`` (build time grows with N).
+    * ``STAGES``: one stage Function mapped over the horizon, block derivatives,
+      interpreted (build in a fraction of a second, independent of N).
+    * ``COMPILED``: the same stage Functions compiled to C by the system compiler, the
+      library cached in the private build cache (:mod:`ocp.jit`): the first build pays
+      the compilation, later builds of the same structure load it.
+    * ``AUTO``: ``COMPILED`` when its library is already cached, otherwise ``STAGES``
+      while the library compiles in a detached process for the next build
+      (:meth:`TranscribedOcp._stage_functions`).
+    """
+
+    FLAT = "flat"
+    STAGES = "stages"
+    COMPILED = "compiled"
+    AUTO = "auto"
 
 
 @dataclass(frozen=True)
@@ -152,35 +190,20 @@ class Transcription(ABC):
         solver: SolverConfig | None = None,
         *,
         cache: bool | None = None,
+        build: BuildMode | str = BuildMode.AUTO,
     ) -> TranscribedOcp:
         """Build the parametric NLP and its solver once (see the module docstring).
 
-        ``cache``: load/store the solver in the persistent build cache
-        (:mod:`ocp.nlp_cache`); ``None`` follows :func:`ocp.cache.cache_enabled`.
+        ``cache``: use the persistent build cache (compiled stage libraries, serialised
+        flat solvers); ``None`` follows :func:`ocp.cache.cache_enabled`. ``build``: how the
+        NLP is assembled (:class:`BuildMode`); every mode gives the same NLP.
         """
         if not isinstance(problem, OptimalControlProblem):
             raise OcpDefinitionError(
                 f"transcribe() needs an OptimalControlProblem, got {type(problem).__name__}"
             )
         cfg = solver if solver is not None else SolverConfig.ipopt()
-        return TranscribedOcp(problem, self, cfg, cache=cache)
-
-
-def _node_param_vector(prob: OptimalControlProblem, P: ca.SX, N: int, k: int) -> ca.SX:
-    """The stacked parameter vector of node ``k`` (matching ``prob.p``) from the NLP's P."""
-    parts = []
-    off_global = 0
-    sizes_global = sum(par.size for par in prob.parameters if not par.per_node)
-    off_node = sizes_global
-    for par in prob.parameters:
-        if par.per_node:
-            start = off_node + k * par.size
-            parts.append(P[start : start + par.size])
-            off_node += par.size * (N + 1)
-        else:
-            parts.append(P[off_global : off_global + par.size])
-            off_global += par.size
-    return ca.vertcat(*parts) if parts else ca.SX(0, 1)
+        return TranscribedOcp(problem, self, cfg, cache=cache, build=build)
 
 
 class TranscribedOcp:
@@ -208,6 +231,7 @@ class TranscribedOcp:
         solver: SolverConfig,
         *,
         cache: bool | None = None,
+        build: BuildMode | str = BuildMode.AUTO,
     ) -> None:
         if not isinstance(solver, SolverConfig):
             raise SolverOptionError(
@@ -222,6 +246,16 @@ class TranscribedOcp:
         self.scaling: Scaling = problem.scaling()
         # resolved now, so that a solver built later (the warm variant) follows the same choice
         self._cache = cache_enabled() if cache is None else bool(cache)
+        try:
+            requested = BuildMode.parse(build)
+        except ValueError as exc:
+            raise OcpDefinitionError(str(exc)) from exc
+        #: how the NLP was built (``AUTO`` resolved to what it chose).
+        self.build: BuildMode = requested
+        #: the compiled stage library, when one is used.
+        self.compile_report: CompiledLibrary | None = None
+        #: whether this build started compiling its stage library for later builds.
+        self.compiling_in_background = False
         self._build_nlp()
         self._solver, self.build_report = self._make_solver(solver)
         self._warm_solver: ca.Function | None = None
@@ -240,189 +274,78 @@ class TranscribedOcp:
         return int(self._P.numel())
 
     def _build_nlp(self) -> None:
-        prob, N, tr, sc = self.problem, self.N, self.transcription, self.scaling
-        nx, nu, na = prob.nx, prob.nu, prob.n_aux
-        nv = tr._n_interval_vars(nx)
-        free_T = self.free_horizon
-        lay = _Layout(N=N, nx=nx, nu=nu, na=na, nv=nv, free_T=free_T)
-
-        # Parameter vector P: globals then per-node blocks, in declaration order.
+        prob, N = self.problem, self.N
+        model = build_stage_model(prob, self.transcription)
+        self._model = model
         n_glob = sum(p.size for p in prob.parameters if not p.per_node)
         n_node = sum(p.size * (N + 1) for p in prob.parameters if p.per_node)
-        P = ca.SX.sym("P", n_glob + n_node)
-        self._P = P
+        n_P = n_glob + n_node
+        if self.build is BuildMode.FLAT:
+            asm = assemble_flat(model, prob, n_P)
+        else:
+            asm = assemble_mapped(model, prob, n_P, self._stage_functions(model))
+        self._derivative_options = asm.derivative_options
+        self.nlp = asm.nlp
+        self._P = asm.nlp["p"]
+        self._x0_fn = model.x0_fn
+        self._p_ode_fn = model.p_ode_fn
 
-        # Functions of the problem's symbols (evaluated at each node).
-        pvec = prob.p
-        path_in = [prob.x, prob.u, prob.aux, prob.t, prob.T, pvec]
-        path_names = ["x", "u", "aux", "t", "T", "p"]
-        lag_terms = [c for c in prob.costs if c.kind is CostKind.LAGRANGE]
-        lagrange = ca.Function(
-            "lagrange", path_in, [ca.vertcat(*[c.expr for c in lag_terms]) if lag_terms
-                                  else ca.SX(0, 1)], path_names, ["L"]
-        )  # fmt: skip
-        self._lag_terms = lag_terms
-        p_ode_fn = ca.Function("p_ode", [pvec], [prob.ode_parameter], ["p"], ["p_ode"])
-        x0_fn = (
-            ca.Function("x_init", [pvec], [prob.initial_state], ["p"], ["x0"])
-            if prob.initial_state is not None
-            else None
-        )
-        self._x0_fn = x0_fn
-        self._p_ode_fn = p_ode_fn
-
-        Dx, Du, Da, Ts = sc.states, sc.controls, sc.aux, sc.time
-        Dv = np.tile(Dx, nv // nx) if nv else np.zeros(0)
-        DxM, DuM, DaM, DvM = ca.DM(Dx), ca.DM(Du), ca.DM(Da), ca.DM(Dv)
-        hz = prob.horizon
-        T_fixed = hz.T if isinstance(hz, FixedHorizon) else None
-
-        w: list[ca.SX] = []
-        w_lb: list[Arr] = []
-        w_ub: list[Arr] = []
-        w_scale: list[Arr] = []
-        w_group: list[str] = []
-        g: list[ca.SX] = []
-        g_lb: list[Arr] = []
-        g_ub: list[Arr] = []
-        g_scale: list[Arr] = []
-        g_group: list[str] = []
-        n_w = 0
-
-        def add_w(
-            size: int, name: str, lb: Arr, ub: Arr, scale: Arr, group: str
-        ) -> tuple[ca.SX, NDArray[np.int64]]:
-            nonlocal n_w
-            sym = ca.SX.sym(name, size)
-            w.append(sym)
-            w_lb.append(lb / scale if size else np.zeros(0))
-            w_ub.append(ub / scale if size else np.zeros(0))
-            w_scale.append(scale)
-            w_group.extend([group] * size)
-            idx = np.arange(n_w, n_w + size)
-            n_w += size
-            return sym, idx
-
-        def add_g(expr: ca.SX, lb: Arr, ub: Arr, scale: Arr, group: str) -> None:
-            n = int(expr.numel())
-            if n == 0:
-                return
-            g.append(expr / ca.DM(scale))
-            g_lb.append(lb / scale)
-            g_ub.append(ub / scale)
-            g_scale.append(scale)
-            g_group.extend([group] * n)
-
-        path_groups = [c for c in prob.constraints if c.kind is ConstraintKind.PATH]
-        term_groups = [c for c in prob.constraints if c.kind is ConstraintKind.TERMINAL]
-        ua = ca.vertcat(prob.u, prob.aux)
-        path_fns = [
-            (
-                c,
-                ca.Function(c.name, path_in, [c.expr], path_names, ["g"]),
-                bool(ca.depends_on(c.expr, ua)) if ua.numel() else False,
-            )
-            for c in path_groups
-        ]
-
-        # Stage-state variables of node 0.
-        xs, xi = add_w(nx, "x_0", prob.state_lb, prob.state_ub, Dx, "state_bounds")
-        lay.x_idx.append(xi)
-        Tsym: ca.SX | None = None
-        T_lb = np.array([hz.lb]) if isinstance(hz, FreeHorizon) else np.zeros(1)
-        T_ub = np.array([hz.ub]) if isinstance(hz, FreeHorizon) else np.zeros(1)
-        if free_T:
-            Tsym, Ti = add_w(1, "T_0", T_lb, T_ub, np.array([Ts]), "horizon_bounds")
-            lay.T_idx.append(int(Ti[0]))
-        J_terms: list[ca.SX] = [ca.SX(0)] * len(prob.costs)
-        lag_pos = [i for i, c in enumerate(prob.costs) if c.kind is CostKind.LAGRANGE]
-
-        for k in range(N):
-            xk = DxM * xs
-            Tk: ca.SX | float = Ts * Tsym if Tsym is not None else float(T_fixed)  # type: ignore[arg-type]
-            h = Tk / N
-            tk = k * h
-            pik = _node_param_vector(prob, P, N, k)
-            p_ode = p_ode_fn(pik)
-            us, ui = add_w(nu, f"u_{k}", prob.control_lb, prob.control_ub, Du, "control_bounds")
-            as_, ai = add_w(na, f"aux_{k}", prob.aux_lb, prob.aux_ub, Da, "aux_bounds")
-            vs, vi = add_w(nv, f"v_{k}", np.full(nv, -np.inf), np.full(nv, np.inf), Dv,
-                           "interval_variables")  # fmt: skip
-            lay.u_idx.append(ui)
-            lay.a_idx.append(ai)
-            lay.v_idx.append(vi)
-            uk, ak, vk = DuM * us, DaM * as_, DvM * vs
-            pieces = tr._interval(prob, lagrange, xk, vk, uk, ak, p_ode, pik, tk, h, Tk)
-            for j, pos in enumerate(lag_pos):
-                J_terms[pos] = J_terms[pos] + pieces.quadratures[j]
-            # next stage state
-            xs_next, xi_next = add_w(nx, f"x_{k + 1}", prob.state_lb, prob.state_ub, Dx,
-                                     "state_bounds")  # fmt: skip
-            lay.x_idx.append(xi_next)
-            # gap (coefficient +1 on the next stage state: fatrop's convention)
-            add_g(DxM * xs_next - pieces.x_end, np.zeros(nx), np.zeros(nx), Dx, "dynamics")
-            Tsym_next = None
-            if Tsym is not None:
-                Tsym_next, Ti = add_w(1, f"T_{k + 1}", T_lb, T_ub, np.array([Ts]),
-                                      "horizon_bounds")  # fmt: skip
-                lay.T_idx.append(int(Ti[0]))
-                add_g(Ts * (Tsym_next - Tsym), np.zeros(1), np.zeros(1),
-                      np.array([Ts]), "horizon_continuity")  # fmt: skip
-            # stage constraints
-            if k == 0 and x0_fn is not None:
-                add_g(xk - x0_fn(pik), np.zeros(nx), np.zeros(nx), Dx, "initial_state")
-            neq = int(pieces.equations.numel())
-            add_g(pieces.equations, np.zeros(neq), np.zeros(neq), pieces.equation_scale,
-                  "collocation")  # fmt: skip
-            for c, fn, _ in path_fns:
-                add_g(fn(xk, uk, ak, tk, Tk, pik), c.lb, c.ub, c.scale, c.name)
-            xs, Tsym = xs_next, Tsym_next
-
-        # Final node.
-        xN = DxM * xs
-        TN: ca.SX | float = Ts * Tsym if Tsym is not None else float(T_fixed)  # type: ignore[arg-type]
-        piN = _node_param_vector(prob, P, N, N)
-        for c, fn, uses_u in path_fns:
-            if not uses_u:
-                add_g(fn(xN, ca.DM.zeros(nu), ca.DM.zeros(na), TN, TN, piN), c.lb, c.ub,
-                      c.scale, c.name)  # fmt: skip
-        term_in = [prob.x, prob.T, pvec]
-        for c in term_groups:
-            fn = ca.Function(c.name, term_in, [c.expr], ["x", "T", "p"], ["g"])
-            add_g(fn(xN, TN, piN), c.lb, c.ub, c.scale, c.name)
-        for i, term in enumerate(prob.costs):
-            if term.kind is CostKind.MAYER:
-                fn = ca.Function(term.name, term_in, [term.expr], ["x", "T", "p"], ["m"])
-                J_terms[i] = fn(xN, TN, piN)
-            elif term.kind is CostKind.TIME:
-                J_terms[i] = ca.SX(TN)
-        weighted = [term.weight * J_terms[i] for i, term in enumerate(prob.costs)]
-        J = ca.sum1(ca.vertcat(*weighted)) if weighted else ca.SX(0)
-
-        wv = ca.vertcat(*w)
-        gv = ca.vertcat(*g) if g else ca.SX(0, 1)
-        self.nlp = {"x": wv, "p": P, "f": J / sc.cost, "g": gv}
-        self._w_lb = np.concatenate(w_lb)
-        self._w_ub = np.concatenate(w_ub)
-        self._g_lb = np.concatenate(g_lb) if g_lb else np.zeros(0)
-        self._g_ub = np.concatenate(g_ub) if g_ub else np.zeros(0)
-        lay.w_scale = np.concatenate(w_scale)
-        lay.w_group = w_group
-        lay.g_scale = np.concatenate(g_scale) if g_scale else np.zeros(0)
-        lay.g_group = g_group
+        nx, nu, na, nv, ns, nz = model.nx, model.nu, model.na, model.nv, model.ns, model.nz
+        lay = _Layout(N=N, nx=nx, nu=nu, na=na, nv=nv, free_T=model.free_T)
+        lay.x_idx = list(index_table(0, nz, N + 1, nx))
+        lay.T_idx = [k * nz + nx for k in range(N + 1)] if model.free_T else []
+        lay.u_idx = list(index_table(ns, nz, N, nu))
+        lay.a_idx = list(index_table(ns + nu, nz, N, na))
+        lay.v_idx = list(index_table(ns + nu + na, nz, N, nv))
+        we, ge = model.w_entries(), model.g_entries()
+        self._w_lb, self._w_ub = we.lb, we.ub
+        self._g_lb, self._g_ub = ge.lb, ge.ub
+        lay.w_scale, lay.w_group = we.scale, list(we.group)
+        lay.g_scale, lay.g_group = ge.scale, list(ge.group)
         self._layout = lay
         self._index_tables(lay)
         self._equality = [bool(a == b) for a, b in zip(self._g_lb, self._g_ub, strict=True)]
-        self._cost_fn = ca.Function(
-            f"{prob.name}_cost_terms", [wv, P],
-            [ca.vertcat(*weighted) if weighted else ca.SX(0, 1)], ["w", "p"], ["terms"]
-        )  # fmt: skip
-        self._g_fn = ca.Function(f"{prob.name}_g", [wv, P], [gv], ["w", "p"], ["g"])
-        self._pi_fn = ca.Function(
-            "node_params", [P], [ca.horzcat(*[_node_param_vector(prob, P, N, k)
-                                              for k in range(N + 1)])]
-        )  # fmt: skip
-        self._sampler = tr._state_sampler(prob)
+        wv, P = asm.nlp["x"], asm.nlp["p"]
+        self._cost_fn = ca.Function(f"{prob.name}_cost_terms", [wv, P], [asm.terms],
+                                    ["w", "p"], ["terms"])  # fmt: skip
+        self._g_fn = ca.Function(f"{prob.name}_g", [wv, P], [asm.nlp["g"]], ["w", "p"], ["g"])
+        self._pi_fn = ca.Function("node_params", [P], [asm.node_params])
+        self._sampler = self.transcription._state_sampler(prob)
+
+    def _stage_functions(self, model: StageModel) -> StageFunctions:
+        """Resolve ``AUTO``; compile (or load) the stage library when asked.
+
+        ``AUTO`` loads the library when it is cached; otherwise it builds interpreted and,
+        with the cache on and a compiler present, starts the compilation in a detached
+        process (``ARPO_COMPILE=0`` prevents it, ``ARPO_COMPILE=1`` compiles now instead)
+        so that the next build of this structure loads it.
+        """
+        takes_derivatives = bool(_DERIVATIVE_OPTIONS[self.solver_config.kind])
+        if self.build is BuildMode.COMPILED:
+            if self.solver_config.kind is not SolverKind.IPOPT:
+                raise OcpDefinitionError(
+                    f"build='compiled' needs IPOPT (the only solver that takes the compiled "
+                    f"block derivatives); {self.solver_config.plugin} differentiates the NLP "
+                    "itself: use build='stages' or 'flat'"
+                )
+            fns, self.compile_report = compile_stage_functions(model)
+            return fns
+        if self.build is BuildMode.STAGES:
+            return StageFunctions.of(model)
+        self.build = BuildMode.STAGES
+        if not (self._cache and takes_derivatives and compiler_available()):
+            return StageFunctions.of(model)
+        loaded = load_stage_functions(model)
+        want = os.environ.get("ARPO_COMPILE", "").strip()
+        if loaded is None and want == "1":
+            loaded = compile_stage_functions(model)
+        if loaded is not None:
+            self.build = BuildMode.COMPILED
+            fns, self.compile_report = loaded
+            return fns
+        if want != "0":
+            self.compiling_in_background = compile_stage_functions_later(model)
+        return StageFunctions.of(model)
 
     def _index_tables(self, lay: _Layout) -> None:
         """Index arrays for the per-solve bookkeeping (unpacking, guesses, violations).
@@ -456,6 +379,18 @@ class TranscribedOcp:
         opts = cfg.nlpsol_options(self._equality if cfg.kind is SolverKind.FATROP else None)
         name = f"{self.problem.name}_nlp"
         try:
+            if self.build is not BuildMode.FLAT:
+                # derivatives come from the stage blocks; nothing to differentiate or cache
+                t0 = time.perf_counter()
+                opts.pop("jit", None)
+                opts.pop("compiler", None)
+                opts.pop("jit_options", None)
+                opts.update({k: v for k, v in self._derivative_options.items()
+                             if k in _DERIVATIVE_OPTIONS[cfg.kind]})  # fmt: skip
+                solver = ca.nlpsol(name, cfg.plugin, self.nlp, opts)
+                report = BuildReport(name, "built", time.perf_counter() - t0, None, False,
+                                     self._build_note())
+                return solver, report
             return cached_nlpsol(name, cfg.plugin, self.nlp, opts, enabled=self._cache)
         except RuntimeError as exc:
             _raise_if_option_error(exc, cfg.kind, cfg.qpsol)
@@ -463,6 +398,19 @@ class TranscribedOcp:
                 f"building the {cfg.plugin} solver failed for {self.transcription.describe()}: "
                 f"{str(exc).strip().splitlines()[-1]}"
             ) from exc
+
+    def _build_note(self) -> str:
+        """How the stage functions were obtained, for the build report and the console."""
+        lib = self.compile_report
+        if lib is not None:
+            how = "loaded from the cache" if lib.cached else "compiled"
+            return f"stage library {how} in {lib.build_time_s:.2f} s ({lib.library.name})"
+        if self.build is BuildMode.FLAT:
+            return "flat SX graph"
+        if self.compiling_in_background:
+            return ("interpreted stages; their library is compiling in the background "
+                    "for the next run")
+        return "interpreted stages"
 
     def _warm(self) -> ca.Function:
         cfg = self.solver_config.warm_variant()
@@ -807,4 +755,4 @@ class TranscribedOcp:
         )
 
 
-__all__ = ["IntervalPieces", "TranscribedOcp", "Transcription"]
+__all__ = ["BuildMode", "IntervalPieces", "TranscribedOcp", "Transcription"]

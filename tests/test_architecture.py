@@ -47,7 +47,9 @@ TIERS: dict[str, list[list[str]]] = {
     "ocp": [
         ["errors"],
         ["solvers", "problem", "initial_guess", "cache"],
-        ["result", "nlp_cache"],
+        ["result", "nlp_cache", "jit"],
+        ["stages"],
+        ["assembly"],
         ["transcription"],
         ["multiple_shooting", "collocation"],
         ["rhc"],
@@ -64,7 +66,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
     ],
-    "ocp.rhc": [["jit", "layout"], ["gauss_newton"]],
+    "ocp.rhc": [["layout"], ["gauss_newton"]],
     "guidance": [
         ["reference"],
         ["io"],

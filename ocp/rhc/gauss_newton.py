@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
-from ocp.rhc.jit import CompiledFunction, JitOptions, compile_function
+from ocp.jit import CompiledFunction, JitOptions, compile_function
 from ocp.rhc.layout import StageLayout
 from ocp.solvers import QpConfig
 

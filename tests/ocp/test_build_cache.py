@@ -43,7 +43,7 @@ def cache_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]
 def _build(N: int = 20, state_scale: np.ndarray = STATE_SCALE) -> TranscribedOcp:
     prob = min_energy_problem(CW, J_REF)
     prob.set_scaling(states=state_scale, controls=1e-3, cost=J_REF)
-    return MultipleShooting(N=N, n_substeps=2).transcribe(prob)
+    return MultipleShooting(N=N, n_substeps=2).transcribe(prob, build="flat")
 
 
 def _artefact(root: Path) -> Path:
@@ -105,7 +105,7 @@ def test_no_cache_switch_neither_loads_nor_stores(cache_dir: Path) -> None:
     assert nlp.build_report.source == "built" and nlp.build_report.key is None
     assert not (cache_dir / "nlp").exists()
     off = MultipleShooting(N=20, n_substeps=2).transcribe(min_energy_problem(CW, J_REF),
-                                                         cache=False)  # fmt: skip
+                                                         cache=False, build="flat")  # fmt: skip
     assert off.build_report.note == "cache off"
     # the warm-start solver, built at the first warm solve, follows the same choice
     first = off.solve({"x0": X0, "xf": XF})

@@ -72,7 +72,7 @@ def test_control_only_cost_is_not_carried_through_the_rk_stages() -> None:
     prob.set_initial_state([0.3, -0.2])
     prob.add_terminal_constraint("stop", prob.x, 0.0, 0.0)
     prob.add_lagrange_term("energy", prob.u[0] ** 2)
-    nlp = MultipleShooting(N=N, n_substeps=4).transcribe(prob)
+    nlp = MultipleShooting(N=N, n_substeps=4).transcribe(prob, build="flat")
     w, f = nlp.nlp["x"], nlp.nlp["f"]
     f_fn = ca.Function("f", [w], [f])
     assert f_fn.n_instructions() <= 4 * N  # u, u^2, h u^2, sum per interval

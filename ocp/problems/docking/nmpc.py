@@ -30,7 +30,7 @@ bounds of ``x_0`` by the strategy of the :class:`NmpcMode`
 * ``FATROP``: fatrop with automatic structure detection, warm-started.
 
 Optional JIT (``NmpcConfig.jit``): the per-stage linearisation of the RTI/SQP preparation is
-compiled once and cached by a hash of its C code (:mod:`ocp.rhc.jit`); one stage function
+compiled once and cached by a hash of its C code (:mod:`ocp.jit`); one stage function
 mapped over the horizon, so the build time does not grow with ``N``.
 
 The first solve (:meth:`DockingNmpc.initialize`) and any re-initialisation after the plan is

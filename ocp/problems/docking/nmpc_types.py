@@ -19,8 +19,8 @@ import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
+from ocp.jit import JitOptions
 from ocp.problems.docking.nmpc_stage import NODE, NODE_GOAL, NmpcWeights
-from ocp.rhc.jit import JitOptions
 from ocp.solvers import QpConfig, SolverConfig, SolverKind
 
 __all__ = [

@@ -19,6 +19,7 @@ import pytest
 from dynamics.rigid_body import RigidBodyParams
 from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
 from ocp.errors import OcpDefinitionError, SolverOptionError
+from ocp.jit import JitOptions, compile_function
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc import (
     DockingNmpc,
@@ -38,7 +39,6 @@ from ocp.problems.docking.nmpc_strategies import (
     WarmNlpsol,
 )
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
-from ocp.rhc.jit import JitOptions, compile_function
 from ocp.rhc.layout import PrimalDual, StageLayout
 from ocp.solvers import SolverConfig
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from ocp.cache import CacheSecurityError
-from ocp.rhc.jit import JitOptions, compile_function
+from ocp.jit import JitOptions, compile_function
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
