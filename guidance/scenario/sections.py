@@ -105,6 +105,10 @@ DISCRETISATION = Section(
             choices=("euler", "midpoint", "heun", "rk3", "rk4", "rk38")),
         Key("degree", I, "collocation polynomial degree", default=3, minimum=1, maximum=5),
         Key("scheme", C, "collocation points", default="radau", choices=("radau", "legendre")),
+        Key("build", C, "how the NLP is built: `auto` (compiled stage library when cached, "
+            "else interpreted stages while it compiles in the background), `stages`, "
+            "`compiled` (compile now), `flat` (one SX graph)", default="auto",
+            choices=("auto", "stages", "compiled", "flat")),
     ),
     "How the continuous problem becomes an NLP.",
     required=False,

@@ -23,7 +23,7 @@ from ocp.errors import OcpDefinitionError
 from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import OptimalControlProblem
 from ocp.solvers import SolverConfig
-from ocp.transcription import Transcription
+from ocp.transcription import BuildMode, TranscribedOcp, Transcription
 
 #: IPOPT settings used by the problem builders unless a SolverConfig is given: tight
 #: tolerance, adaptive barrier (fewer iterations on these problems) and a generous limit.
@@ -66,6 +66,8 @@ class Discretisation:
         rk_method: explicit RK method name (multiple shooting), e.g. ``'rk4'``.
         degree: collocation polynomial degree, 1..5.
         scheme: collocation points, ``'radau'`` or ``'legendre'``.
+        build: how the NLP is built (:class:`~ocp.transcription.BuildMode`); every mode
+            gives the same NLP.
     """
 
     N: int = 40
@@ -74,6 +76,7 @@ class Discretisation:
     rk_method: str = "rk4"
     degree: int = 3
     scheme: str = "radau"
+    build: BuildMode | str = BuildMode.AUTO
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "N", _int_at_least(self.N, 1, "Discretisation.N"))
@@ -95,12 +98,21 @@ class Discretisation:
             raise OcpDefinitionError(
                 f"Discretisation.scheme = {self.scheme!r} is invalid: use 'radau' or 'legendre'"
             ) from None
+        try:
+            object.__setattr__(self, "build", BuildMode.parse(self.build))
+        except ValueError as exc:
+            raise OcpDefinitionError(f"Discretisation.build: {exc}") from exc
 
     def transcription(self) -> Transcription:
         """The :class:`~ocp.transcription.Transcription` object this spec describes."""
         if self.method is TranscriptionMethod.MULTIPLE_SHOOTING:
             return MultipleShooting(self.N, n_substeps=self.n_substeps, method=self.rk_method)
         return DirectCollocation(self.N, degree=self.degree, scheme=self.scheme)
+
+    def transcribe(self, problem: OptimalControlProblem, solver: SolverConfig | None
+                   ) -> TranscribedOcp:  # fmt: skip
+        """``problem`` transcribed as this spec says, built in its :attr:`build` mode."""
+        return self.transcription().transcribe(problem, solver, build=self.build)
 
 
 @dataclass(frozen=True)

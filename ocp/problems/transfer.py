@@ -274,7 +274,7 @@ class TransferProblem:
                          time=self.T_guess, cost=cost)  # fmt: skip
         self.problem = prob
         self.nx = nx
-        self.nlp: TranscribedOcp = spec.discretisation.transcription().transcribe(
+        self.nlp: TranscribedOcp = spec.discretisation.transcribe(
             prob, solver if solver is not None else default_solver()
         )
         self.build_time = self.nlp.build_time

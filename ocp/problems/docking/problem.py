@@ -344,7 +344,7 @@ class DockingProblem:
         xs, us = self._scales()
         prob.set_scaling(states=xs, controls=us, aux=Fm if prob.n_aux else None,
                          time=T_h, cost=T_h)  # fmt: skip
-        return spec.discretisation.transcription().transcribe(prob, self.solver)
+        return spec.discretisation.transcribe(prob, self.solver)
 
     # ------------------------------------------------------------------ parameters
     def default_switches(self) -> tuple[Arr, Arr]:

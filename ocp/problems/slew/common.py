@@ -157,7 +157,7 @@ class SlewProblem:
         self, prob: OptimalControlProblem, discretisation: Any, solver: SolverConfig | None
     ) -> None:
         self.problem = prob
-        self.nlp = discretisation.transcription().transcribe(
+        self.nlp = discretisation.transcribe(
             prob, solver if solver is not None else default_solver()
         )
         self.build_time = self.nlp.build_time
