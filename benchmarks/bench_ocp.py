@@ -43,9 +43,11 @@ import gc
 import importlib
 import io
 import math
+import os
 import pstats
 import statistics
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
@@ -109,13 +111,13 @@ def ipopt_options() -> dict[str, Any]:
     return {**IPOPT_DEFAULTS, **DEFAULT_IPOPT}
 
 
-def cw_spec(N: int = 40) -> TransferSpec:
+def cw_spec(N: int = 40, build: str = "stages") -> TransferSpec:
     """The CW fixed-time minimum-energy transfer."""
     return TransferSpec(LEO, CW_X0, CW_XF, Horizon.fixed(CW_T), model="cw",
-                        discretisation=Discretisation(N=N, n_substeps=2))  # fmt: skip
+                        discretisation=Discretisation(N=N, n_substeps=2, build=build))  # fmt: skip
 
 
-def docking_spec(N: int = 40) -> DockingSpec:
+def docking_spec(N: int = 40, build: str = "stages") -> DockingSpec:
     """The main docking case of tests/ocp/problems/test_docking.py."""
     return DockingSpec(
         orbit=LEO,
@@ -129,15 +131,16 @@ def docking_spec(N: int = 40) -> DockingSpec:
         horizon=Horizon.fixed(200.0),
         objective=DockingObjective.minimum_energy(),
         constraints=PathConstraints(KeepOutZone(8.0), ApproachCone(math.radians(20.0))),
-        discretisation=Discretisation(N=N, n_substeps=2),
+        discretisation=Discretisation(N=N, n_substeps=2, build=build),
     )
 
 
 @dataclass
 class Ours:
-    """The toolkit's side of one problem: build, cold solve, warm re-solve."""
+    """The toolkit's side of one problem: build (in a build mode of
+    ``ocp.transcription.BuildMode``), cold solve, warm re-solve."""
 
-    build: Callable[[], Any]
+    build: Callable[[str], Any]
     solve: Callable[[Any], OcpResult]
     warm: Callable[[Any, OcpResult], OcpResult]
 
@@ -183,7 +186,7 @@ def cw_case(N: int = 40) -> tuple[OcpCase, Ours]:
         ipopt=ipopt_options(),
     )
     ours = Ours(
-        build=lambda: TransferProblem(spec),
+        build=lambda mode: TransferProblem(cw_spec(N, mode)),
         solve=lambda p: p.solve(guess=guess),
         warm=lambda p, r: p.solve(warm_start=r),
     )
@@ -240,7 +243,7 @@ def docking_case(N: int = 40) -> tuple[OcpCase, Ours]:
         ipopt=ipopt_options(),
     )
     ours = Ours(
-        build=lambda: DockingProblem(spec),
+        build=lambda mode: DockingProblem(docking_spec(N, mode)),
         solve=lambda p: p.solve(guess=guess),
         warm=lambda p, r: p.solve(warm_start=r),
     )
@@ -284,12 +287,13 @@ class Toolkit:
     """The toolkit behind the peers' interface: ``solve()`` is ``problem.solve(guess=...)``
     timed end to end (the OcpResult, violations and cost terms included)."""
 
-    name = "arpo toolkit"
     note = "ocp.problems"
 
-    def __init__(self, ours: Ours) -> None:
+    def __init__(self, ours: Ours, mode: str) -> None:
         self.ours = ours
-        self.prob = ours.build()
+        self.name = f"arpo toolkit ({mode})"
+        self.prob = ours.build(mode)
+        self.note = self.prob.nlp.build_report.note
         self.last: OcpResult | None = None
         self.outside: list[float] = []  # end-to-end minus the nlpsol call, per solve [s]
 
@@ -333,11 +337,29 @@ def _peer(key: str, case: OcpCase) -> tuple[float, Any] | None:
         return None
 
 
-def run_problem(case: OcpCase, ours: Ours, peers: list[str], repeat: int) -> list[Row]:
+def prime_compiled(ours: Ours) -> float:
+    """Compile the stage library of ``ours`` into the cache (untimed by the tables) [s]."""
+    t0 = time.perf_counter()
+    ours.build("compiled")
+    return time.perf_counter() - t0
+
+
+def run_problem(
+    case: OcpCase, ours: Ours, peers: list[str], repeat: int, builds: list[str]
+) -> list[Row]:
     """Build every solver, solve each once (untimed but for the build's share), then
     ``repeat`` rounds in which every solver solves once (round robin: a change of machine
-    load hits all of them alike), then the toolkit's warm re-solves."""
-    built: list[tuple[float, Any]] = [_timed(lambda: Toolkit(ours))]
+    load hits all of them alike), then the toolkit's warm re-solves (first build mode).
+
+    The ``compiled`` build is timed with its library already in the cache (a second run:
+    :func:`prime_compiled` compiled it before), the compilation reported in its note."""
+    built: list[tuple[float, Any]] = []
+    for mode in builds:
+        compile_s = prime_compiled(ours) if mode == "compiled" else 0.0
+        b = _timed(lambda m=mode: Toolkit(ours, m))  # type: ignore[misc]
+        if mode == "compiled":
+            b[1].note += f"; compiled once before: {compile_s:.1f} s"
+        built.append(b)
     for key in peers:
         b = _peer(key, case)
         if b is not None:
@@ -368,7 +390,7 @@ def run_problem(case: OcpCase, ours: Ours, peers: list[str], repeat: int) -> lis
         build = build_s + max(0.0, first.solve_s - statistics.median(ts))
         rows.append(Row(solver.name, build, ts, sol.iterations, case.cost(sol.U),
                         case.violation(sol.X, sol.U), sol.success, note=solver.note))  # fmt: skip
-    tk = alive[0][1]
+    tk = alive[0][1] if alive else None
     if isinstance(tk, Toolkit):
         rows[0].note += (f" (outside nlpsol: "
                          f"{statistics.median(tk.outside[1:]) * 1e3:.2f} ms/solve)")  # fmt: skip
@@ -402,6 +424,12 @@ def print_table(title: str, rows: list[Row]) -> None:
         print(f"{r.name:<24} {r.build_s:>8.3f} {_ms(r.median)} {warm} {it:>5} "
               f"{r.cost:>16.10g} {rel:>9.1e} {r.violation:>8.1e} {r.median / ref.median:>8.2f} "
               f"{r.build_s / ref.build_s:>8.2f}  {r.note}{flag}")  # fmt: skip
+    peers = [r for r in rows if not r.name.startswith("arpo toolkit")]
+    for r in rows:
+        if r.name.startswith("arpo toolkit") and peers:
+            total = r.build_s + r.median
+            vs = ", ".join(f"{p.name} {(p.build_s + p.median) / total:.1f}x" for p in peers)
+            print(f"{r.name}: build + one solve {total:.2f} s; the peers take: {vs}")
     bad = [r for r in rows if abs(r.cost - ref.cost) > COST_RTOL * abs(ref.cost) or not r.success]
     if not bad:
         print(f"all costs agree with the toolkit's to {COST_RTOL:g} relative")
@@ -412,25 +440,34 @@ def print_table(title: str, rows: list[Row]) -> None:
         print(f"DISAGREES: {r.name}: cost {r.cost:.10g} vs {ref.cost:.10g} ({why})")
 
 
-def sweep(Ns: list[int], repeat: int) -> None:
+def sweep(Ns: list[int], repeat: int, builds: list[str]) -> None:
     """CW solve time against N: toolkit and hand-written SX."""
     print("\nCW transfer, solve time vs N (median of cold solves; RK4 x 2; IPOPT 1 iteration)")
     head = (f"{'N':>5} {'build ours s':>12} {'build SX s':>10} {'ours ms':>9} {'SX ms':>9} "
             f"{'ours/N us':>10} {'SX/N us':>9} {'ours/SX':>8}")  # fmt: skip
     print(head)
     print("-" * len(head))
+    ours_t, sx_t = [], []
     for N in Ns:
         case, ours = cw_case(N)
-        rows = run_problem(case, ours, ["sx"], repeat)
+        rows = run_problem(case, ours, ["sx"], repeat, builds[:1])
         o, x = rows[0], rows[1]
+        ours_t.append(o.median)
+        sx_t.append(x.median)
         print(f"{N:>5} {o.build_s:>12.3f} {x.build_s:>10.3f} {_ms(o.median)} {_ms(x.median)} "
               f"{o.median / N * 1e6:>10.1f} {x.median / N * 1e6:>9.1f} "
               f"{o.median / x.median:>8.2f}")  # fmt: skip
+    if len(Ns) > 1:
+        lN = np.log(np.asarray(Ns, dtype=float))
+        k_o = np.polyfit(lN, np.log(ours_t), 1)[0]
+        k_x = np.polyfit(lN, np.log(sx_t), 1)[0]
+        print(f"solve time ~ N^k, least squares over N = {Ns[0]}..{Ns[-1]}: toolkit "
+              f"({builds[0]}) k = {k_o:.2f}, hand-written SX k = {k_x:.2f}")
 
 
 def profile(case: OcpCase, ours: Ours, repeat: int) -> None:
     """cProfile of the toolkit's cold solves: where the time outside IPOPT goes."""
-    prob = ours.build()
+    prob = ours.build("stages")
     ours.solve(prob)
     pr = cProfile.Profile()
     pr.enable()
@@ -454,7 +491,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sweep", default="50,100,200,400,800", help="N values of the CW sweep")
     ap.add_argument("--no-sweep", action="store_true")
     ap.add_argument("--profile", action="store_true", help="cProfile the toolkit's solves")
+    ap.add_argument("--builds", default="stages,compiled,flat",
+                    help="the toolkit's build modes, one row each (first: warm re-solves, "
+                    "sweep): stages, compiled, flat")  # fmt: skip
     args = ap.parse_args(argv)
+    builds = [b.strip() for b in args.builds.split(",") if b.strip()]
+    if "compiled" in builds:
+        # a private cache of this run: 'compiled' is timed after one compilation here
+        os.environ.pop("ARPO_NO_CACHE", None)
+        os.environ["ARPO_CACHE"] = tempfile.mkdtemp(prefix="arpo-bench-cache-")
     # casadi 3.8 announces a numpy-interop change once when rockit / do-mpc call numpy on it
     warnings.filterwarnings("ignore", message=r"(?s).*setNumpyMode", category=FutureWarning)
     problems = [p.strip() for p in args.problems.split(",") if p.strip()]
@@ -472,13 +517,13 @@ def main(argv: list[str] | None = None) -> None:
         case, ours = CASES[name](args.N)
         print(f"\n== {case.name}: nx = {case.nx}, nu = {case.nu}, T = {case.T:g} s, RK4 x "
               f"{case.n_substeps}, {args.repeat * REPEAT_FACTOR[name]} timed solves")  # fmt: skip
-        rows = run_problem(case, ours, peers, args.repeat * REPEAT_FACTOR[name])
+        rows = run_problem(case, ours, peers, args.repeat * REPEAT_FACTOR[name], builds)
         print_table(f"{case.name}: cold solves from the same guess (warm: toolkit re-solve "
                     "from its own solution)", rows)  # fmt: skip
         if args.profile:
             profile(case, ours, args.repeat)
     if not args.no_sweep:
-        sweep([int(n) for n in args.sweep.split(",")], args.repeat * REPEAT_FACTOR["cw"])
+        sweep([int(n) for n in args.sweep.split(",")], args.repeat * REPEAT_FACTOR["cw"], builds)
     print(f"\ntotal wall time {time.perf_counter() - t_start:.0f} s")
 
 

@@ -79,7 +79,8 @@ class BuildReport:
     def describe(self) -> str:
         """E.g. ``loaded from cache in 0.2 s`` or ``built in 9.8 s, not cached: ...``."""
         if self.loaded:
-            return f"loaded from cache in {self.seconds:.1f} s"
+            return f"loaded from cache in {self.seconds:.1f} s" + (
+                f" ({self.note})" if self.note else "")
         return f"built in {self.seconds:.1f} s" + (f", {self.note}" if self.note else "")
 
     def as_dict(self) -> dict[str, Any]:

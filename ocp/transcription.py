@@ -388,8 +388,10 @@ class TranscribedOcp:
                 opts.update({k: v for k, v in self._derivative_options.items()
                              if k in _DERIVATIVE_OPTIONS[cfg.kind]})  # fmt: skip
                 solver = ca.nlpsol(name, cfg.plugin, self.nlp, opts)
-                report = BuildReport(name, "built", time.perf_counter() - t0, None, False,
-                                     self._build_note())
+                lib = self.compile_report
+                source = "cache" if lib is not None and lib.cached else "built"
+                seconds = time.perf_counter() - t0 + (lib.build_time_s if lib else 0.0)
+                report = BuildReport(name, source, seconds, None, False, self._build_note())
                 return solver, report
             return cached_nlpsol(name, cfg.plugin, self.nlp, opts, enabled=self._cache)
         except RuntimeError as exc:
@@ -410,7 +412,7 @@ class TranscribedOcp:
         if self.compiling_in_background:
             return ("interpreted stages; their library is compiling in the background "
                     "for the next run")
-        return "interpreted stages"
+        return "interpreted stages" + ("" if self._cache else ", cache off")
 
     def _warm(self) -> ca.Function:
         cfg = self.solver_config.warm_variant()

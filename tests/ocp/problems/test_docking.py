@@ -310,3 +310,26 @@ def test_other_inconsistent_specs_are_rejected() -> None:
         DockingObjective(0.0, 0.0, 0.0)
     with pytest.raises(OcpDefinitionError, match="TargetOrbit.eccentricity"):
         TargetOrbit(7000e3, 1.2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["multiple_shooting", "collocation"])
+def test_flat_and_stage_wise_builds_solve_the_same_docking_nlp(method: str) -> None:
+    """The stage-wise build (block derivatives of one mapped stage) and the flat SX build
+    (AD over N inlined copies) are one NLP: the fixed-T minimum-energy docking solves to
+    the same cost (1e-8 relative) and trajectory (1e-6 of each state's scale), for
+    multiple shooting and for collocation (interval variables). The iterates differ only
+    by rounding (the derivatives are summed in another order), which over the iterations of
+    this nonconvex NLP can change IPOPT's path (measured: 43 against 28 iterations with
+    collocation), not its solution."""
+    out = {}
+    for build in ("flat", "stages"):
+        disc = Discretisation(N=12, n_substeps=2, method=method, degree=2, build=build)
+        prob = DockingProblem(make_spec(discretisation=disc))
+        assert prob.nlp.build.value == build
+        out[build] = prob.solve()
+    a, b = out["flat"], out["stages"]
+    assert a.success and b.success
+    assert abs(a.cost - b.cost) <= 1e-8 * abs(a.cost)
+    scale = a.nlp.scaling.states
+    assert np.all(np.abs(a.X - b.X) <= 1e-6 * scale)
