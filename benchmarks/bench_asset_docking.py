@@ -268,11 +268,13 @@ VARIANTS = _variants()
 DEFAULT = ("ms", "legendre2", "radau3", "ms-fatrop", "legendre2-fatrop", "legendre2-form2")
 
 
-def run_toolkit(case: TumblingDockingCase, variant: Variant, N: int) -> dict[str, Any]:
-    """Declare, transcribe and solve one variant; timings, ``t_f``, trajectory (lists)."""
+def run_toolkit(case: TumblingDockingCase, variant: Variant, N: int,
+                build: str = "stages") -> dict[str, Any]:  # fmt: skip
+    """Declare, transcribe (in build mode ``build``) and solve one variant; timings, ``t_f``,
+    trajectory (lists)."""
     t0 = time.perf_counter()
     prob = declare(case, variant.form)
-    nlp = variant.transcription(N).transcribe(prob, variant.solver())
+    nlp = variant.transcription(N).transcribe(prob, variant.solver(), build=build)
     t1 = time.perf_counter()
     guess = initial_guess(case, variant.form)
     t2 = time.perf_counter()
@@ -343,12 +345,18 @@ def asset_row(case: TumblingDockingCase, form: int, threads: int) -> Row | str:
                f"{note}; import {r.import_s:.2f} s in build")  # fmt: skip
 
 
-def toolkit_row(case: TumblingDockingCase, key: str, N: int) -> Row | str:
-    """One toolkit variant in a child process, checked with CVODES."""
+def toolkit_row(case: TumblingDockingCase, key: str, N: int, build: str = "stages") -> Row | str:
+    """One toolkit variant in a child process, checked with CVODES. ``build='compiled'`` is
+    timed with its stage library cached: a first, untimed child compiles it."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "toolkit.json")
         cmd = [sys.executable, os.path.abspath(__file__), "--child", key, "--N", str(N),
-               "--out", out]  # fmt: skip
+               "--out", out, "--build", build]  # fmt: skip
+        compile_s = 0.0
+        if build == "compiled":
+            t0 = time.perf_counter()
+            _child(cmd, 1)
+            compile_s = time.perf_counter() - t0
         code, peak, cpu = _child(cmd, 1)
         if code != 0 or not os.path.exists(out):
             return f"{VARIANTS[key].label}: child exited with {code}"
@@ -358,9 +366,11 @@ def toolkit_row(case: TumblingDockingCase, key: str, N: int) -> Row | str:
     check = verify(case, t, X, U)
     status = r["status"] if r["success"] else f"FAILED: {r['status']}"
     v = VARIANTS[key]
-    return Row(f"{v.label}, N={N}", v.form, r["tf"], r["iterations"], status,
+    primed = f"; compiled before, {compile_s:.0f} s" if build == "compiled" else ""
+    return Row(f"{v.label}, N={N} [{build}]", v.form, r["tf"], r["iterations"], status,
                r["build_s"] + r["guess_s"], r["solve_s"], peak, cpu, check,
-               f"guess {r['guess_s']:.2f} s in build; in nlpsol {r['solver_s']:.2f} s")  # fmt: skip
+               f"guess {r['guess_s']:.2f} s in build; in nlpsol {r['solver_s']:.2f} s"
+               + primed)  # fmt: skip
 
 
 # --------------------------------------------------------------------------- the table
@@ -427,12 +437,18 @@ def main() -> None:
     ap.add_argument("--asset-forms", default="1,2", help="ASSET forms: 1 (paper's), 2")
     ap.add_argument("--asset-threads", default="1,2")
     ap.add_argument("--no-asset", action="store_true")
+    ap.add_argument("--builds", default="stages,compiled",
+                    help="the toolkit's build modes (ocp.transcription.BuildMode), one row "
+                    "each: stages, compiled (timed with its library cached), flat; modes "
+                    "a variant's solver cannot take are skipped")  # fmt: skip
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
+    ap.add_argument("--build", default="stages", help=argparse.SUPPRESS)
     args = ap.parse_args()
     case = TumblingDockingCase()
     if args.child:
-        result = run_toolkit(case, VARIANTS[args.child], args.N or VARIANTS[args.child].N)
+        result = run_toolkit(case, VARIANTS[args.child], args.N or VARIANTS[args.child].N,
+                             args.build)  # fmt: skip
         with open(args.out, "w", encoding="utf-8") as fh:
             json.dump(result, fh)
         return
@@ -453,11 +469,18 @@ def main() -> None:
                 print(f"... ASSET form {form}, {threads} thread(s)", flush=True)
                 row = asset_row(case, form, threads)
                 (rows if isinstance(row, Row) else missing).append(row)  # type: ignore[arg-type]
+    # a private build cache for this run (the compiled rows are timed after one compilation)
+    os.environ.pop("ARPO_NO_CACHE", None)
+    os.environ["ARPO_CACHE"] = tempfile.mkdtemp(prefix="arpo-bench-asset-")
+    builds = [b for b in args.builds.split(",") if b]
     for key in keys:
         N = args.N or VARIANTS[key].N
-        print(f"... toolkit {VARIANTS[key].label}, N={N}", flush=True)
-        row = toolkit_row(case, key, N)
-        (rows if isinstance(row, Row) else missing).append(row)  # type: ignore[arg-type]
+        for build in builds:
+            if build == "compiled" and "fatrop" in key:
+                continue  # fatrop differentiates the NLP itself (no compiled blocks)
+            print(f"... toolkit {VARIANTS[key].label}, N={N}, {build}", flush=True)
+            row = toolkit_row(case, key, N, build)
+            (rows if isinstance(row, Row) else missing).append(row)  # type: ignore[arg-type]
     print()
     print(f"Minimum-time docking to a tumbling target (ASSET's OptimalDocking; "
           f"{os.cpu_count()} cores)")  # fmt: skip

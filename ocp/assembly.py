@@ -73,7 +73,7 @@ class AssembledNlp:
 
 #: Version of the recipe that derives the stage library from ``stage`` and ``final``
 #: (bump it when the derivative Functions change: the library key depends on it).
-STAGE_RECIPE = "stage-blocks-1"
+STAGE_RECIPE = "stage-blocks-2"
 #: Flags of the stage libraries: -O1 runs within ~1.4x of -O2 on these large,
 #: straight-line Functions and compiles several times faster.
 STAGE_JIT = JitOptions(flags=("-O1",))
@@ -87,13 +87,13 @@ def _library(model: StageModel) -> tuple[str, list[str], str]:
     return f"{st}s", names, key
 
 
-def stage_library_functions(fns: list[ca.Function], cost_scale: float) -> list[ca.Function]:
+def stage_library_functions(fns: list[ca.Function]) -> list[ca.Function]:
     """What a stage library holds, from ``[stage, final]``: the six Functions of
     :class:`StageFunctions` and the reverse derivatives of ``stage`` and ``final``
     (``adj1_<name>``, which ``casadi.external`` finds by name: nlpsol's post-solve
     multiplier function differentiates ``f`` and ``g`` once, through them)."""
     stage, final = fns
-    sj, fj, sh, fh = stage_derivatives(stage, final, cost_scale)
+    sj, fj, sh, fh = stage_derivatives(stage, final)
     return [stage, final, sj, fj, sh, fh, stage.reverse(1), final.reverse(1)]
 
 
@@ -128,7 +128,6 @@ def compile_stage_functions_later(model: StageModel, options: JitOptions = STAGE
     started = compile_in_background(
         name, [model.stage, model.final], options, key_material=key,
         builder="ocp.assembly:stage_library_functions",
-        builder_args={"cost_scale": model.cost_scale},
     )  # fmt: skip
     return started is not None
 
@@ -173,14 +172,14 @@ def assemble_flat(model: StageModel, prob: OptimalControlProblem, n_P: int) -> A
     w = ca.SX.sym("w", model.n_w)
     P = ca.SX.sym("P", n_P)
     Pi = node_parameter_matrix(prob, P, N)
-    grid = ca.DM(model.grid)
+    grid, scales = ca.DM(model.grid), ca.DM(model.scales)
     cols, terms = [], []
     for k in range(N):
         g, q = model.stage(w[k * nz : (k + 1) * nz], w[(k + 1) * nz : (k + 1) * nz + ns],
-                           Pi[:, k], k, grid)  # fmt: skip
+                           Pi[:, k], k, grid, scales)  # fmt: skip
         cols.append(g)
         terms.append(q)
-    gN, m = model.final(w[N * nz :], Pi[:, N], grid)
+    gN, m = model.final(w[N * nz :], Pi[:, N], grid, scales)
     G = ca.horzcat(*cols)
     tv = ca.sum2(ca.horzcat(*terms)) + m if m.numel() else ca.SX(0, 1)
     g = _stack_g(model, G, _initial_rows(model, w, Pi), gN)
@@ -230,16 +229,16 @@ def assemble_mapped(
     PiS = Pi[:, :N]
     init = _initial_rows(model, w, Pi)
 
-    grid = ca.DM(model.grid)
-    G, Q = fns.stage.map(N, map_mode)(Z, SN, PiS, K, grid)
-    gN, m = fns.final(sN, Pi[:, N], grid)
+    grid, scales = ca.DM(model.grid), ca.DM(model.scales)
+    G, Q = fns.stage.map(N, map_mode)(Z, SN, PiS, K, grid, scales)
+    gN, m = fns.final(sN, Pi[:, N], grid, scales)
     g = _stack_g(model, G, init, gN)
     tv = ca.sum2(Q) + m
     f = ca.densify(ca.sum1(tv) / model.cost_scale)
 
     # constraint Jacobian from the blocks dg_k/d(z_k, s_{k+1}) and dg_N/ds_N
-    Gj, J, L, DL = fns.stage_jac.map(N, map_mode)(Z, SN, PiS, K, grid)
-    gNj, JN, lN, dlN = fns.final_jac(sN, Pi[:, N], grid)
+    Gj, J, L, DL = fns.stage_jac.map(N, map_mode)(Z, SN, PiS, K, grid, scales)
+    gNj, JN, lN, dlN = fns.final_jac(sN, Pi[:, N], grid, scales)
     rk, ck = _block_triplets(fns.stage_jac.sparsity_out(1))
     rN, cN = _block_triplets(fns.final_jac.sparsity_out(1))
     nnz = rk.size
@@ -262,8 +261,8 @@ def assemble_mapped(
     ng0 = model.n_gap
     lam0 = ca.vertcat(lam_g[:ng0], lam_g[ng0 + n_init : ng + n_init])
     LAM = ca.horzcat(lam0, ca.reshape(lam_g[ng + n_init : N * ng + n_init], ng, N - 1))
-    Hs = fns.stage_hess.map(N, map_mode)(Z, SN, PiS, K, grid, lam_f, LAM)
-    HN = fns.final_hess(sN, Pi[:, N], grid, lam_f, lam_g[N * ng + n_init :])
+    Hs = fns.stage_hess.map(N, map_mode)(Z, SN, PiS, K, grid, scales, lam_f, LAM)
+    HN = fns.final_hess(sN, Pi[:, N], grid, scales, lam_f, lam_g[N * ng + n_init :])
     rh, ch = _block_triplets(fns.stage_hess.sparsity_out(0))
     rhN, chN = _block_triplets(fns.final_hess.sparsity_out(0))
     kh = np.repeat(np.arange(N), rh.size)

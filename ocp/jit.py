@@ -34,7 +34,7 @@ from typing import Any
 
 import casadi as ca
 
-from ocp.cache import ArtefactStore, atomic_write, cache_root
+from ocp.cache import ArtefactStore, atomic_write, cache_root, check_private_dir, untrusted_reason
 from ocp.errors import OcpDefinitionError
 
 
@@ -325,6 +325,11 @@ def _run_job(job_file: str) -> int:
     import fcntl
 
     path = Path(job_file)
+    check_private_dir(path.parent)  # the job holds Functions to deserialise: trust the store
+    why = untrusted_reason(path)
+    if why is not None:
+        print(f"refusing {path}: {why}", flush=True)
+        return 2
     job = json.loads(path.read_text(encoding="utf-8"))
     try:
         os.nice(19)

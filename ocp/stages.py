@@ -3,21 +3,22 @@
 Every interval of a transcription is the same function of its own variables, so the engine
 builds it ONCE: :class:`StageModel` holds
 
-* ``stage(z, sn, pi, k, grid) -> (g, q)``: the scaled constraint rows of interval ``k``
+* ``stage(z, sn, pi, k, grid, scales) -> (g, q)``: the scaled constraint rows of interval ``k``
   (``g = [gap_k; horizon continuity; interval equations; path rows at node k]``) and its
   weighted Lagrange quadratures ``q`` (one entry per cost term, zero for the others, SI);
-* ``final(s, pi, grid) -> (g, m)``: the rows of node ``N`` (state-only path rows, terminal rows)
-  and its weighted Mayer / minimum-time terms ``m``;
-* their derivatives, block by block: ``stage_jac(z, sn, pi, k) -> (g, J, l, dl)`` with
+* ``final(s, pi, grid, scales) -> (g, m)``: the rows of node ``N`` (state-only path rows,
+  terminal rows) and its weighted Mayer / minimum-time terms ``m``;
+* their derivatives, block by block: ``stage_jac(...) -> (g, J, l, dl)`` with
   ``J = dg / d(z, sn)`` and the scaled stage cost ``l = sum(q) / cost_scale`` with
-  ``dl = dl/dz``; ``stage_hess(z, sn, pi, k, sigma, lam) -> triu(H)``, the upper triangle
+  ``dl = dl/dz``; ``stage_hess(..., sigma, lam) -> triu(H)``, the upper triangle
   of ``d^2 (sigma l + lam' g) / dz^2``; ``final_jac`` and ``final_hess`` alike.
 
 Here ``z_k = [s_k; c_k]`` (stage state ``s = [x; T]`` and stage control ``c = [u; aux; v]``,
 scaled) is the contiguous block of interval ``k`` in the NLP vector
 ``w = [z_0, ..., z_{N-1}, s_N]`` of :mod:`ocp.transcription`, ``sn = s_{k+1}``, ``pi`` the
 node's parameter vector, ``k`` the interval index and ``grid = [1 / N, T_fixed]`` numbers
-(``t_k = k T / N``), so the stage does not change with the grid or a fixed horizon.
+(``t_k = k T / N``) and ``scales`` the nominal scales (numbers too), so the stage does not
+change with the grid, a fixed horizon or the scaling.
 
 The Hessian of the NLP Lagrangian is block diagonal in these blocks because ``s_{k+1}``
 enters interval ``k`` only through the gap rows, linearly with constant coefficients
@@ -102,6 +103,8 @@ class StageModel:
         cost_scale: the objective is ``sum(terms) / cost_scale``.
         grid: the stage Functions' ``grid`` input, ``[1 / N, T]`` (``T`` of a fixed
             horizon, else 0): numbers, so one compiled stage serves every ``N`` and ``T``.
+        scales: the stage Functions' ``scales`` input: the nominal scales of the cost
+            (first), states, controls, aux controls, time and of each constraint group.
     """
 
     N: int
@@ -123,12 +126,13 @@ class StageModel:
     p_ode_fn: ca.Function
     cost_scale: float
     grid: Arr
+    scales: Arr
 
     # the derivative Functions are built on first use: a build that loads them compiled
     # from the cache never needs them
     @cached_property
     def _derivatives(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
-        return stage_derivatives(self.stage, self.final, self.cost_scale)
+        return stage_derivatives(self.stage, self.final)
 
     @property
     def stage_jac(self) -> ca.Function:
@@ -232,7 +236,22 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
     n_p = int(prob.p.numel())
     Dx, Du, Da, Ts = sc.states, sc.controls, sc.aux, sc.time
     Dv = np.tile(Dx, nv // nx) if nv else np.zeros(0)
-    DxM = ca.DM(Dx)
+
+    # the nominal scales are an input (numbers), not constants of the graph: a problem
+    # whose scales follow the scenario's numbers keeps its stage when they change
+    sym_parts: list[ca.SX] = []
+    num_parts: list[Arr] = []
+
+    def scale(name: str, values: Arr) -> ca.SX:
+        sym = ca.SX.sym(f"scale_{name}", len(values))
+        sym_parts.append(sym)
+        num_parts.append(np.asarray(values, dtype=float).reshape(-1))
+        return sym
+
+    scale("cost", np.array([sc.cost]))  # first: stage_derivatives divides the cost by it
+    Dx_s, Du_s, Da_s = scale("x", Dx), scale("u", Du), scale("a", Da)
+    Ts_s = scale("T", np.array([Ts]))[0]
+    Dv_s = ca.repmat(Dx_s, nv // nx, 1) if nv else ca.SX(0, 1)
 
     # symbols of one stage (scaled)
     z = ca.SX.sym("z", ns + nc)
@@ -240,12 +259,12 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
     pi = ca.SX.sym("pi", n_p)
     kf = ca.SX.sym("k")
     grid = ca.SX.sym("grid", 2)  # [1 / N, T of a fixed horizon]: inputs, not constants
-    xk = DxM * z[:nx]
-    Tk: ca.SX = Ts * z[nx] if free_T else grid[1]
+    xk = Dx_s * z[:nx]
+    Tk: ca.SX = Ts_s * z[nx] if free_T else grid[1]
     c0 = ns
-    uk = ca.DM(Du) * z[c0 : c0 + nu]
-    ak = ca.DM(Da) * z[c0 + nu : c0 + nu + na]
-    vk = ca.DM(Dv) * z[c0 + nu + na :]
+    uk = Du_s * z[c0 : c0 + nu]
+    ak = Da_s * z[c0 + nu : c0 + nu + na]
+    vk = Dv_s * z[c0 + nu + na :]
     h = Tk * grid[0]
     tk = kf * h
 
@@ -266,7 +285,7 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
     pieces = tr._interval(prob, lagrange, xk, vk, uk, ak, p_ode_fn(pi), pi, tk, h, Tk)
 
     # rows of the stage: gap, horizon continuity | interval equations, path rows
-    g_top: list[ca.SX] = [(DxM * sn[:nx] - pieces.x_end) / DxM]
+    g_top: list[ca.SX] = [sn[:nx] - pieces.x_end / Dx_s]
     gap_parts = [Entries.block(nx, 0.0, 0.0, Dx, "dynamics")]
     if free_T:
         g_top.append(sn[nx] - z[nx])  # Ts (T_{k+1} - T_k) / Ts
@@ -275,13 +294,14 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
     g_rest: list[ca.SX] = []
     rest_parts: list[Entries] = []
     if neq:
-        g_rest.append(pieces.equations / ca.DM(pieces.equation_scale))
+        g_rest.append(pieces.equations / scale("collocation", pieces.equation_scale))
         rest_parts.append(Entries.block(neq, 0.0, 0.0, pieces.equation_scale, "collocation"))
     path_groups = [c for c in prob.constraints if c.kind is ConstraintKind.PATH]
     ua = ca.vertcat(prob.u, prob.aux)
+    path_scale = {c.name: scale(c.name, c.scale) for c in path_groups}
     for c in path_groups:
         fn = ca.Function(c.name, path_in, [c.expr], path_names, ["g"])
-        g_rest.append(fn(xk, uk, ak, tk, Tk, pi) / ca.DM(c.scale))
+        g_rest.append(fn(xk, uk, ak, tk, Tk, pi) / path_scale[c.name])
         rest_parts.append(Entries.block(int(c.expr.numel()), c.lb, c.ub, c.scale, c.name))
     g_k = ca.vertcat(*g_top, *g_rest)
     lag_pos = iter(range(len(lag_terms)))
@@ -290,21 +310,21 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
 
     # the final node: state-only path rows, terminal rows, Mayer and time terms
     s = ca.SX.sym("s", ns)
-    xN = DxM * s[:nx]
-    TN: ca.SX = Ts * s[nx] if free_T else grid[1]
+    xN = Dx_s * s[:nx]
+    TN: ca.SX = Ts_s * s[nx] if free_T else grid[1]
     g_fin: list[ca.SX] = []
     fin_parts: list[Entries] = []
     for c in path_groups:
         if ua.numel() and ca.depends_on(c.expr, ua):
             continue
         fn = ca.Function(c.name, path_in, [c.expr], path_names, ["g"])
-        g_fin.append(fn(xN, ca.DM.zeros(nu), ca.DM.zeros(na), TN, TN, pi) / ca.DM(c.scale))
+        g_fin.append(fn(xN, ca.DM.zeros(nu), ca.DM.zeros(na), TN, TN, pi) / path_scale[c.name])
         fin_parts.append(Entries.block(int(c.expr.numel()), c.lb, c.ub, c.scale, c.name))
     term_in = [prob.x, prob.T, prob.p]
     for c in prob.constraints:
         if c.kind is ConstraintKind.TERMINAL:
             fn = ca.Function(c.name, term_in, [c.expr], ["x", "T", "p"], ["g"])
-            g_fin.append(fn(xN, TN, pi) / ca.DM(c.scale))
+            g_fin.append(fn(xN, TN, pi) / scale(c.name, c.scale))
             fin_parts.append(Entries.block(int(c.expr.numel()), c.lb, c.ub, c.scale, c.name))
     m_vals: list[ca.SX] = []
     for term in prob.costs:
@@ -319,17 +339,18 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
     g_N = ca.vertcat(*g_fin) if g_fin else ca.SX(0, 1)
 
     # the only coupling to the next stage must be linear with constant coefficients
+    sv = ca.vertcat(*sym_parts)
     d_sn = ca.jacobian(g_k, sn)
-    if ca.depends_on(d_sn, ca.vertcat(z, sn, pi, kf, grid)):
+    if ca.depends_on(d_sn, ca.vertcat(z, sn, pi, kf, grid, sv)):
         raise OcpDefinitionError(
             f"{tr.describe()}: interval k depends nonlinearly on the state of node k+1; the "
             "stage-wise build needs the gap x_{k+1} - F_k; use build='flat'"
         )
 
-    stage = ca.Function(f"{prob.name}_stage", [z, sn, pi, kf, grid], [g_k, q],
-                        ["z", "sn", "pi", "k", "grid"], ["g", "q"])  # fmt: skip
-    final = ca.Function(f"{prob.name}_final", [s, pi, grid], [g_N, m],
-                        ["s", "pi", "grid"], ["g", "m"])  # fmt: skip
+    stage = ca.Function(f"{prob.name}_stage", [z, sn, pi, kf, grid, sv], [g_k, q],
+                        ["z", "sn", "pi", "k", "grid", "scales"], ["g", "q"])  # fmt: skip
+    final = ca.Function(f"{prob.name}_final", [s, pi, grid, sv], [g_N, m],
+                        ["s", "pi", "grid", "scales"], ["g", "m"])  # fmt: skip
 
     T_lb = hz.lb if isinstance(hz, FreeHorizon) else 0.0
     T_ub = hz.ub if isinstance(hz, FreeHorizon) else 0.0
@@ -351,11 +372,12 @@ def build_stage_model(prob: OptimalControlProblem, tr: Transcription) -> StageMo
         rest_entries=Entries.join(rest_parts), final_entries=Entries.join(fin_parts),
         x0_fn=x0_fn, p_ode_fn=p_ode_fn, cost_scale=float(sc.cost),
         grid=np.array([1.0 / N, float(T_fixed) if T_fixed is not None else 0.0]),
+        scales=np.concatenate(num_parts),
     )  # fmt: skip
 
 
 def stage_derivatives(
-    stage: ca.Function, final: ca.Function, cost_scale: float
+    stage: ca.Function, final: ca.Function
 ) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
     """``(stage_jac, final_jac, stage_hess, final_hess)`` of the stage Functions.
 
@@ -363,31 +385,32 @@ def stage_derivatives(
     process that only has the serialised ``stage`` and ``final`` (the background compiler
     of :mod:`ocp.assembly`) derives the same ones.
     """
-    z, sn, pi, kf, grid = stage.sx_in()
-    g_k, q = stage(z, sn, pi, kf, grid)
-    l_k = ca.sum1(q) / cost_scale
-    s, pi_N, grid_N = final.sx_in()
-    g_N, m = final(s, pi_N, grid_N)
-    m_sum = ca.sum1(m) / cost_scale
+    z, sn, pi, kf, grid, sv = stage.sx_in()
+    g_k, q = stage(z, sn, pi, kf, grid, sv)
+    l_k = ca.sum1(q) / sv[0]
+    s, pi_N, grid_N, sv_N = final.sx_in()
+    g_N, m = final(s, pi_N, grid_N, sv_N)
+    m_sum = ca.sum1(m) / sv_N[0]
     st, fi = stage.name(), final.name()
     stage_jac = ca.Function(
-        f"{st}_jac", [z, sn, pi, kf, grid],
+        f"{st}_jac", [z, sn, pi, kf, grid, sv],
         [g_k, ca.jacobian(g_k, ca.vertcat(z, sn)), l_k, ca.gradient(l_k, z)],
-        ["z", "sn", "pi", "k", "grid"], ["g", "J", "l", "dl"],
+        ["z", "sn", "pi", "k", "grid", "scales"], ["g", "J", "l", "dl"],
     )  # fmt: skip
     final_jac = ca.Function(
-        f"{fi}_jac", [s, pi_N, grid_N],
+        f"{fi}_jac", [s, pi_N, grid_N, sv_N],
         [g_N, ca.jacobian(g_N, s), m_sum, ca.gradient(m_sum, s)],
-        ["s", "pi", "grid"], ["g", "J", "l", "dl"],
+        ["s", "pi", "grid", "scales"], ["g", "J", "l", "dl"],
     )  # fmt: skip
     sigma = ca.SX.sym("sigma")
     lam, lam_N = ca.SX.sym("lam", g_k.numel()), ca.SX.sym("lam", g_N.numel())
     H_k = ca.triu(ca.hessian(sigma * l_k + ca.dot(lam, g_k), z)[0])
     H_N = ca.triu(ca.hessian(sigma * m_sum + ca.dot(lam_N, g_N), s)[0])
-    stage_hess = ca.Function(f"{st}_hess", [z, sn, pi, kf, grid, sigma, lam], [H_k],
-                             ["z", "sn", "pi", "k", "grid", "sigma", "lam"], ["H"])  # fmt: skip
-    final_hess = ca.Function(f"{fi}_hess", [s, pi_N, grid_N, sigma, lam_N], [H_N],
-                             ["s", "pi", "grid", "sigma", "lam"], ["H"])  # fmt: skip
+    stage_hess = ca.Function(f"{st}_hess", [z, sn, pi, kf, grid, sv, sigma, lam], [H_k],
+                             ["z", "sn", "pi", "k", "grid", "scales", "sigma", "lam"],
+                             ["H"])  # fmt: skip
+    final_hess = ca.Function(f"{fi}_hess", [s, pi_N, grid_N, sv_N, sigma, lam_N], [H_N],
+                             ["s", "pi", "grid", "scales", "sigma", "lam"], ["H"])  # fmt: skip
     return stage_jac, final_jac, stage_hess, final_hess
 
 

@@ -303,16 +303,20 @@ class DockingProblem:
             hi = max(hz.upper_s or T_h, T_h) * HOMOTOPY_GROWTH**HOMOTOPY_ATTEMPTS * 2.0
             prob.set_free_horizon(lo, hi, T_h)
             T_pin = prob.parameter("T_pin", 1, default=T_h)
-            prob.add_terminal_constraint("horizon_pin", (prob.T - T_pin) / T_h, 0.0, 0.0)
+            prob.add_terminal_constraint("horizon_pin", prob.T / T_pin - 1.0, 0.0, 0.0)
         else:
             spec.horizon.apply(prob, T_h)
         Fm, Tm = act.thrust_max_N, act.torque_max_Nm
         prob.set_control_bounds(-np.concatenate([Fm, Tm]), np.concatenate([Fm, Tm]))
+        # the limits enter the expressions as a parameter (numbers, not graph constants):
+        # a scenario whose thrust or torque changes keeps its stage functions
+        u_max = prob.parameter("actuator_max", 6, default=np.concatenate([Fm, Tm]))
+        F_max, tau_max = u_max[0:3], u_max[3:6]
         F, tau = prob.u[0:3], prob.u[3:6]
         if act.thrust_limit is LimitKind.NORM:
-            prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / Fm[0] ** 2, ub=1.0)
+            prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / F_max[0] ** 2, ub=1.0)
         if act.torque_limit is LimitKind.NORM:
-            prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / Tm[0] ** 2, ub=1.0)
+            prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / tau_max[0] ** 2, ub=1.0)
         geo = model.geometry(prob.x)
         pos_scale = 0.1
         prob.add_terminal_constraint("port_position", geo["d"], 0.0, 0.0, scale=pos_scale)
@@ -328,7 +332,7 @@ class DockingProblem:
             expr = cone_expression(cone, geo["a_t"], geo["d"])
             prob.add_path_constraint("approach_cone", cone_on * expr + (1 - cone_on), lb=0.0)
         obj = spec.objective
-        energy = ca.sumsqr(F / ca.DM(Fm)) + ca.sumsqr(tau / ca.DM(Tm))
+        energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
             prob.add_lagrange_term("energy", energy)
         else:
@@ -338,7 +342,7 @@ class DockingProblem:
                 s = prob.auxiliary_control("s", 3, lb=0.0, ub=Fm)
                 prob.add_path_constraint("fuel_slack_pos", F - s, ub=0.0, scale=Fm)
                 prob.add_path_constraint("fuel_slack_neg", -F - s, ub=0.0, scale=Fm)
-                prob.add_lagrange_term("fuel", ca.sum1(s / ca.DM(Fm)), weight=obj.fuel_weight)
+                prob.add_lagrange_term("fuel", ca.sum1(s / F_max), weight=obj.fuel_weight)
             if obj.energy_weight > 0.0:
                 prob.add_lagrange_term("energy", energy, weight=obj.energy_weight)
         xs, us = self._scales()

@@ -317,7 +317,7 @@ def test_other_inconsistent_specs_are_rejected() -> None:
 def test_flat_and_stage_wise_builds_solve_the_same_docking_nlp(method: str) -> None:
     """The stage-wise build (block derivatives of one mapped stage) and the flat SX build
     (AD over N inlined copies) are one NLP: the fixed-T minimum-energy docking solves to
-    the same cost (1e-8 relative) and trajectory (1e-6 of each state's scale), for
+    the same cost (1e-8 relative) and trajectory (1e-5 of each state's scale), for
     multiple shooting and for collocation (interval variables). The iterates differ only
     by rounding (the derivatives are summed in another order), which over the iterations of
     this nonconvex NLP can change IPOPT's path (measured: 43 against 28 iterations with
@@ -332,4 +332,5 @@ def test_flat_and_stage_wise_builds_solve_the_same_docking_nlp(method: str) -> N
     assert a.success and b.success
     assert abs(a.cost - b.cost) <= 1e-8 * abs(a.cost)
     scale = a.nlp.scaling.states
-    assert np.all(np.abs(a.X - b.X) <= 1e-6 * scale)
+    worst = float(np.max(np.abs(a.X - b.X) / scale))
+    assert worst <= 1e-5, worst  # IPOPT's tol 1e-8 on the scaled KKT conditions
