@@ -187,7 +187,7 @@ def initial_guess(case: TumblingDockingCase, form: int = 1) -> InitialGuess:
     ug = np.asarray(case.guess_control, dtype=float)
     _, X = propagate(docking_ode(case), case.x0, t, ug)
     nx = 20 if form == 1 else 13
-    return InitialGuess(t, X[:, :nx].T, np.repeat(ug[:, None], t.size, axis=1))
+    return InitialGuess(t, X[:, :nx], np.repeat(ug[None, :], t.size, axis=0))
 
 
 # --------------------------------------------------------------------------- verification
@@ -283,8 +283,8 @@ def run_toolkit(case: TumblingDockingCase, variant: Variant, N: int,
     return {
         "tf": res.T, "iterations": res.iterations, "status": res.status,
         "success": res.success, "build_s": t1 - t0, "guess_s": t2 - t1, "solve_s": t3 - t2,
-        "solver_s": res.solve_time, "t": res.t.tolist(), "X": res.X.T.tolist(),
-        "U": res.U.T.tolist(),
+        "solver_s": res.solve_time, "t": res.t.tolist(), "X": res.X.tolist(),
+        "U": res.U.tolist(),
     }  # fmt: skip
 
 

@@ -169,25 +169,24 @@ def one_shot(log: Path) -> list[Target]:
 def asset(log: Path) -> list[Target]:
     """Michael et al. (ASSET's OptimalDocking): wall time and t_f against ASSET's."""
     _, out = _run([sys.executable, str(HERE / "bench_asset_docking.py"), "--variants",
-                   "legendre2", "--asset-forms", "1", "--asset-threads", "1", "--builds",
+                   "ms,legendre2", "--asset-forms", "1", "--asset-threads", "1", "--builds",
                    "stages,compiled"], log / "asset.txt")  # fmt: skip
     ref = re.search(r"^ASSET LGL3 form 1, 1 thr\s+([0-9.]+)\s+\S+\s+\d+\s+[0-9.]+\s+[0-9.]+\s+"
                     r"([0-9.]+)", out, re.M)  # fmt: skip
+    lines = [ln for ln in out.splitlines()
+             if re.match(r"^\S.*\[(stages|compiled)\]", ln)]  # fmt: skip
+    if ref is None or not lines:
+        return [Target("Michael et al. docking vs ASSET", "~6x slower", "-",
+                       "<= 1.0x, t_f within 0.1 %", None,
+                       "ASSET or toolkit rows missing: see the log")]  # fmt: skip
     rows = []
-    for mode in ("stages", "compiled"):
-        tag = f"[{mode}]"
-        line = next((ln for ln in out.splitlines()
-                     if tag in ln and not ln.startswith(" ")), None)  # fmt: skip
-        if ref is None or line is None:
-            rows.append(Target(f"Michael et al. docking vs ASSET ({mode})", "~6x slower", "-",
-                               "<= 1.0x, t_f within 0.1 %", None,
-                               "ASSET or toolkit row missing: see the log"))
-            continue
-        cells = line[line.index(tag) + len(tag):].split()
+    for line in lines:
+        label = line[: line.index("]") + 1]
+        cells = line[line.index("]") + 1 :].split()
         tf, dtf, total, ratio = float(cells[0]), float(cells[1]), float(cells[5]), cells[6]
         rows.append(Target(
-            f"Michael et al. docking: toolkit ({mode}) vs ASSET, same run", "~6x slower",
-            f"{ratio}x ({total:.2f} s vs {float(ref.group(2)):.2f} s), t_f {dtf:+.3f} %",
+            f"Michael et al.: {label} vs ASSET", "~6x slower",
+            f"{ratio}x ({total:.1f} s vs {float(ref.group(2)):.1f} s), t_f {dtf:+.3f} %",
             "<= 1.0x, t_f within 0.1 %", float(ratio) <= 1.0 and abs(dtf) <= 0.1,
             f"t_f {tf:.3f} s vs ASSET {float(ref.group(1)):.3f} s"))  # fmt: skip
     return rows
