@@ -39,6 +39,7 @@ __all__ = [
     "file_record",
     "file_records",
     "folder_kind",
+    "manifest_number",
     "prepare_output_folder",
     "read_checked_manifest",
     "read_solve_manifest",
@@ -285,7 +286,7 @@ def check_reference_against_manifest(
     t0, t1 = float(ref.t[0]), float(ref.t[-1])
     bad = isinstance(knots, int) and knots != len(ref)
     if isinstance(span, list) and len(span) == 2:
-        s0, s1 = (_num(v) for v in span)
+        s0, s1 = (manifest_number(v) for v in span)
         bad = bad or s0 is None or s1 is None or abs(t0 - s0) > 1e-9 * max(1.0, abs(s0)) \
             or abs(t1 - s1) > 1e-9 * max(1.0, abs(s1))
     if bad:
@@ -296,7 +297,7 @@ def check_reference_against_manifest(
         )
 
 
-def _num(value: Any) -> float | None:
+def manifest_number(value: Any) -> float | None:
     """A finite manifest number, else ``None`` (``"NaN"`` strings included)."""
     if value is None or isinstance(value, bool):
         return None

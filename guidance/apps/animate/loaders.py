@@ -52,6 +52,7 @@ from guidance.io.folders import (
     read_checked_manifest,
     read_solve_manifest,
 )
+from guidance.io.folders import manifest_number as _num
 from guidance.plant.ports import DockingPort
 from guidance.reference.trajectory import Reference, ReferenceFrame
 from guidance.sim.log import FILES, load_log
@@ -72,17 +73,6 @@ SOLVE_FILES = {
     "target": "target_attitude.npz",
 }
 
-
-
-def _num(value: Any) -> float | None:
-    """A manifest number (``"NaN"``/``"Infinity"`` strings included) or ``None``."""
-    if value is None or isinstance(value, bool):
-        return None
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 def _ports(manifest: Mapping[str, Any], src: Path) -> tuple[DockingPort | None,
