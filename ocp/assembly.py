@@ -18,6 +18,7 @@ Both assemblies give the same NLP (same ``w``, ``g``, objective and layout, see
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +26,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from ocp.errors import OcpDefinitionError
 from ocp.jit import (
     CompiledLibrary,
     JitOptions,
@@ -198,6 +200,25 @@ def _gather(
     return ca.MX(sp, src[order.tolist()])
 
 
+def engine_threads() -> int:
+    """Threads that evaluate the mapped stages: ``$ARPO_THREADS``, else one per core (at
+    most 8). Campaign workers set 1 (their processes already use every core)."""
+    raw = os.environ.get("ARPO_THREADS", "").strip()
+    if raw:
+        try:
+            return max(1, int(raw))
+        except ValueError:
+            raise OcpDefinitionError(
+                f"ARPO_THREADS = {raw!r} is not an integer: set it to the number of threads "
+                "(e.g. 1) or unset it"
+            ) from None
+    return max(1, min(os.cpu_count() or 1, 8))
+
+
+def _map(fn: ca.Function, N: int, threads: int) -> ca.Function:
+    return fn.map(N, "thread", threads) if threads > 1 else fn.map(N, "serial")
+
+
 def _nonzeros(M: Any) -> Any:
     """The nonzeros of ``M`` as a column (in its CCS order)."""
     return ca.vec(M.nz[:])
@@ -213,9 +234,12 @@ def assemble_mapped(
     prob: OptimalControlProblem,
     n_P: int,
     fns: StageFunctions | None = None,
-    map_mode: str = "serial",
+    threads: int = 1,
 ) -> AssembledNlp:
-    """An MX NLP over the mapped stage, with block derivatives (module docstring)."""
+    """An MX NLP over the mapped stage, with block derivatives (module docstring).
+
+    ``threads > 1`` evaluates the N stages on that many threads (``Function.map``'s
+    ``thread`` mode)."""
     fns = fns or StageFunctions.of(model)
     N, nz, ns, ng, n_init = model.N, model.nz, model.ns, model.ng, model.n_init
     n_w, n_g = model.n_w, model.n_g
@@ -230,14 +254,14 @@ def assemble_mapped(
     init = _initial_rows(model, w, Pi)
 
     grid, scales = ca.DM(model.grid), ca.DM(model.scales)
-    G, Q = fns.stage.map(N, map_mode)(Z, SN, PiS, K, grid, scales)
+    G, Q = _map(fns.stage, N, threads)(Z, SN, PiS, K, grid, scales)
     gN, m = fns.final(sN, Pi[:, N], grid, scales)
     g = _stack_g(model, G, init, gN)
     tv = ca.sum2(Q) + m
     f = ca.densify(ca.sum1(tv) / model.cost_scale)
 
     # constraint Jacobian from the blocks dg_k/d(z_k, s_{k+1}) and dg_N/ds_N
-    Gj, J, L, DL = fns.stage_jac.map(N, map_mode)(Z, SN, PiS, K, grid, scales)
+    Gj, J, L, DL = _map(fns.stage_jac, N, threads)(Z, SN, PiS, K, grid, scales)
     gNj, JN, lN, dlN = fns.final_jac(sN, Pi[:, N], grid, scales)
     rk, ck = _block_triplets(fns.stage_jac.sparsity_out(1))
     rN, cN = _block_triplets(fns.final_jac.sparsity_out(1))
@@ -261,7 +285,7 @@ def assemble_mapped(
     ng0 = model.n_gap
     lam0 = ca.vertcat(lam_g[:ng0], lam_g[ng0 + n_init : ng + n_init])
     LAM = ca.horzcat(lam0, ca.reshape(lam_g[ng + n_init : N * ng + n_init], ng, N - 1))
-    Hs = fns.stage_hess.map(N, map_mode)(Z, SN, PiS, K, grid, scales, lam_f, LAM)
+    Hs = _map(fns.stage_hess, N, threads)(Z, SN, PiS, K, grid, scales, lam_f, LAM)
     HN = fns.final_hess(sN, Pi[:, N], grid, scales, lam_f, lam_g[N * ng + n_init :])
     rh, ch = _block_triplets(fns.stage_hess.sparsity_out(0))
     rhN, chN = _block_triplets(fns.final_hess.sparsity_out(0))
@@ -286,6 +310,7 @@ __all__ = [
     "STAGE_RECIPE",
     "compile_stage_functions",
     "compile_stage_functions_later",
+    "engine_threads",
     "load_stage_functions",
     "stage_library_functions",
     "StageFunctions",

@@ -45,6 +45,7 @@ from ocp.assembly import (
     assemble_mapped,
     compile_stage_functions,
     compile_stage_functions_later,
+    engine_threads,
     load_stage_functions,
 )
 from ocp.cache import cache_enabled
@@ -283,7 +284,8 @@ class TranscribedOcp:
         if self.build is BuildMode.FLAT:
             asm = assemble_flat(model, prob, n_P)
         else:
-            asm = assemble_mapped(model, prob, n_P, self._stage_functions(model))
+            asm = assemble_mapped(model, prob, n_P, self._stage_functions(model),
+                                  threads=engine_threads())  # fmt: skip
         self._derivative_options = asm.derivative_options
         self.nlp = asm.nlp
         self._P = asm.nlp["p"]

@@ -201,3 +201,26 @@ def test_no_background_compilation_without_the_cache(private_cache: Path) -> Non
         nlp = MultipleShooting(N=20).transcribe(min_energy_problem(CW, 1.0))
     assert nlp.build is BuildMode.STAGES and not nlp.compiling_in_background
     assert not (private_cache / "jit").exists()
+
+
+def test_threaded_and_serial_maps_evaluate_the_same_nlp(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The stages evaluated on 3 threads or serially give the same Jacobian and Hessian
+    (each stage is evaluated alone, whichever thread runs it)."""
+    tr = MultipleShooting(N=9, n_substeps=2)
+    builds = {}
+    for threads in ("1", "3"):
+        monkeypatch.setenv("ARPO_THREADS", threads)
+        nlp = tr.transcribe(_rich_problem(), build="stages")
+        builds[threads] = _derivatives(nlp, nlp._derivative_options, flat=False)
+    rng = np.random.default_rng(5)
+    n_w = builds["1"].size1_in(0)
+    args = (rng.uniform(0.2, 1.5, n_w), np.concatenate([[0.3, -0.2], np.full(10, 1.5)]), 1.3,
+            rng.normal(size=builds["1"].size1_in(3)))  # fmt: skip
+    for a, b in zip(builds["1"](*args), builds["3"](*args), strict=True):
+        np.testing.assert_array_equal(np.asarray(ca.densify(a)), np.asarray(ca.densify(b)))
+
+
+def test_bad_thread_count_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ARPO_THREADS", "many")
+    with pytest.raises(OcpDefinitionError, match="ARPO_THREADS"):
+        MultipleShooting(N=5).transcribe(min_energy_problem(CW, 1.0), build="stages")

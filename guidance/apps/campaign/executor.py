@@ -252,6 +252,12 @@ def check_picklable(run_fn: Any) -> None:
         ) from exc
 
 
+def _one_engine_thread() -> None:
+    """Worker start-up: one thread per NLP (``ARPO_THREADS``, unless the user set it): the
+    pool's processes already occupy the cores."""
+    os.environ.setdefault("ARPO_THREADS", "1")
+
+
 class LocalPoolExecutor(Executor):
     """A pool of local worker processes (``spawn`` or ``forkserver``).
 
@@ -287,7 +293,8 @@ class LocalPoolExecutor(Executor):
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = cf.ProcessPoolExecutor(self._workers, mp_context=self._ctx)
+            self._pool = cf.ProcessPoolExecutor(self._workers, mp_context=self._ctx,
+                                                initializer=_one_engine_thread)  # fmt: skip
         return self._pool
 
     def _drop_pool(self) -> None:
