@@ -208,7 +208,9 @@ def nmpc(log: Path) -> list[Target]:
     rows = _nmpc_rows(out)
     ours = {k: v for k, v in rows.items() if not k.startswith(("acados", "do-mpc"))}
     acados = {k: v for k, v in rows.items() if k.startswith("acados") and "rti" in k.lower()}
-    rti = {k: v for k, v in ours.items() if k.lower().startswith("rti")}
+    # the QP at the measured state (rti-sens is a first-order update, no QP: noted apart)
+    rti = {k: v for k, v in ours.items() if k.lower().startswith("rti") and "sens" not in k}
+    sens = {k: v for k, v in ours.items() if k.lower().startswith("rti") and "sens" in k}
     out_rows = []
     if rti and acados:
         best_ours = min(rti.items(), key=lambda kv: kv[1][0])
@@ -220,7 +222,10 @@ def nmpc(log: Path) -> list[Target]:
                 "3.7 ms vs 0.6 ms" if i == 0 else "8.0 ms vs 2.2 ms",
                 f"{o:.2f} ms ({best_ours[0]}) vs {a:.2f} ms ({best_ac[0]})",
                 "<= acados", o <= a,
-                "the NMPC is not yet built by the stage-wise engine"))  # fmt: skip
+                "the NMPC is not yet built by the stage-wise engine"
+                + (f"; rti-sens (tangential predictor, no QP): latency "
+                   f"{min(v[0] for v in sens.values()):.2f} ms" if sens and i == 0 else "")))
+            # fmt: skip
     else:
         out_rows.append(Target("NMPC N = 40 RTI latency / step vs tuned acados", "-", "-",
                                "<= acados", None, "acados or toolkit RTI rows missing: see "
