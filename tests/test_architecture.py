@@ -53,7 +53,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["rhc"],
         ["problems"],
     ],
-    "ocp.problems": [["_common"], ["guesses"], ["transfer", "slew", "docking"]],
+    "ocp.problems": [["_common", "fuel"], ["guesses"], ["transfer", "slew", "docking"]],
     "ocp.problems.slew": [["common"], ["rigid", "vscmg_model"], ["vscmg"]],
     "ocp.problems.docking": [
         ["model"],

@@ -10,10 +10,13 @@ parameters) for a point-mass chaser with an acceleration control ``u`` [m/s^2] (
 
 Objectives (weighted sum; each term in its own units, so choose weights accordingly):
 ``time_weight T`` [s], ``energy_weight int |u|^2 dt`` [m^2/s^3] (the cost of
-``ClohessyWiltshire.min_energy_transfer``), ``fuel_weight int |u| dt`` [m/s] with the L2
-norm (Euclidean delta-v, slack ``s >= |u|_2``) or the L1 norm (per-axis thrusters, slacks
-``-s <= u <= s``). Thrust bound per axis or on the norm. Typical uses: fixed-time minimum
-energy, bounded-thrust minimum fuel, free-time minimum time.
+``ClohessyWiltshire.min_energy_transfer``), ``fuel_weight int |u| dt`` [m/s] with the
+Euclidean norm (``fuel_norm='euclidean'``, the delta-v) or the per-axis sum
+(``'per_axis'``, thruster pairs along the LVLH axes); the slack formulation that no solver
+option can make leak, the minimum-energy -> fuel homotopy that :meth:`TransferProblem.solve`
+runs for a fuel objective, and the check of the reported fuel against the controls are in
+:mod:`ocp.problems.fuel`. Thrust bound per axis or on the norm. Typical uses: fixed-time
+minimum energy, bounded-thrust minimum fuel, free-time minimum time.
 
 The initial guess is the analytic CW minimum-energy transfer (:func:`ocp.problems.guesses.
 cw_min_energy_guess`) for the horizon guess (for minimum time, twice the bang-bang
@@ -24,6 +27,7 @@ re-simulates the controls with CVODES.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +50,17 @@ from ocp.problems._common import (
     default_solver,
     resimulate,
 )
+from ocp.problems.fuel import (
+    DEFAULT_SCHEDULE,
+    FuelCheck,
+    FuelHomotopy,
+    FuelNorm,
+    FuelTerm,
+    add_fuel_term,
+    fuel_check,
+    require_fuel_check,
+    solve_fuel_homotopy,
+)
 from ocp.problems.guesses import cw_min_energy_guess
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
@@ -64,13 +79,15 @@ class TransferObjective:
         time_weight: weight of ``T`` [s].
         energy_weight: weight of ``int |u|_2^2 dt`` [m^2/s^3].
         fuel_weight: weight of ``int |u| dt`` [m/s].
-        fuel_norm: ``'l2'`` (Euclidean delta-v) or ``'l1'`` (sum of per-axis delta-v).
+        fuel_norm: ``'euclidean'`` (``|u|_2``, the delta-v) or ``'per_axis'``
+            (``sum_i |u_i|``); the former names ``'l2'`` / ``'l1'`` are refused with a
+            message naming these.
     """
 
     time_weight: float = 0.0
     energy_weight: float = 1.0
     fuel_weight: float = 0.0
-    fuel_norm: str = "l2"
+    fuel_norm: FuelNorm | str = FuelNorm.EUCLIDEAN
 
     def __post_init__(self) -> None:
         for name in ("time_weight", "energy_weight", "fuel_weight"):
@@ -82,12 +99,7 @@ class TransferObjective:
             object.__setattr__(self, name, v)
         if self.time_weight == self.energy_weight == self.fuel_weight == 0.0:
             raise OcpDefinitionError("objective: all weights are 0")
-        norm = str(self.fuel_norm).strip().lower()
-        if norm not in ("l1", "l2"):
-            raise OcpDefinitionError(
-                f"objective.fuel_norm = {self.fuel_norm!r} is invalid: use 'l1' or 'l2'"
-            )
-        object.__setattr__(self, "fuel_norm", norm)
+        object.__setattr__(self, "fuel_norm", FuelNorm.of(self.fuel_norm, "objective.fuel_norm"))
 
     @classmethod
     def minimum_energy(cls) -> TransferObjective:
@@ -95,8 +107,8 @@ class TransferObjective:
         return cls(energy_weight=1.0)
 
     @classmethod
-    def minimum_fuel(cls, norm: str = "l2") -> TransferObjective:
-        """``int |u| dt`` (L2 or L1)."""
+    def minimum_fuel(cls, norm: FuelNorm | str = FuelNorm.EUCLIDEAN) -> TransferObjective:
+        """``int |u| dt`` [m/s]: ``'euclidean'`` (delta-v, default) or ``'per_axis'``."""
         return cls(energy_weight=0.0, fuel_weight=1.0, fuel_norm=norm)
 
     @classmethod
@@ -256,22 +268,15 @@ class TransferProblem:
             prob.add_minimum_time("time", weight=obj.time_weight)
         if obj.energy_weight > 0.0:
             prob.add_lagrange_term("energy", ca.sumsqr(u), weight=obj.energy_weight)
+        self.fuel_term: FuelTerm | None = None
         if obj.fuel_weight > 0.0:
-            ub = None if amax is None else (amax if obj.fuel_norm == "l1"
-                                            else math.sqrt(3.0) * float(np.max(amax)))  # fmt: skip
-            if obj.fuel_norm == "l1":
-                s = prob.auxiliary_control("s", 3, lb=0.0, ub=ub)
-                prob.add_path_constraint("slack_pos", u - s, ub=0.0, scale=u_nom)
-                prob.add_path_constraint("slack_neg", -u - s, ub=0.0, scale=u_nom)
-                prob.add_lagrange_term("fuel", ca.sum1(s), weight=obj.fuel_weight)
-            else:
-                s = prob.auxiliary_control("s", 1, lb=0.0, ub=ub)
-                prob.add_path_constraint("thrust_cone", (ca.sumsqr(u) - s**2) / u_nom**2, ub=0.0)
-                prob.add_lagrange_term("fuel", s, weight=obj.fuel_weight)
+            self.fuel_term = add_fuel_term(prob, u, FuelNorm.of(obj.fuel_norm),
+                                           u_scale=u_nom, weight=obj.fuel_weight)  # fmt: skip
         states = list(sc_vec) + ([1.0] if spec.eccentric else [])
         cost = self._cost_scale(u_nom)
-        prob.set_scaling(states=states, controls=u_nom, aux=u_nom if prob.n_aux else None,
-                         time=self.T_guess, cost=cost)  # fmt: skip
+        aux_scale = None if self.fuel_term is None else self.fuel_term.aux_scale
+        prob.set_scaling(states=states, controls=u_nom, aux=aux_scale, time=self.T_guess,
+                         cost=cost)  # fmt: skip
         self.problem = prob
         self.nx = nx
         self.nlp: TranscribedOcp = spec.discretisation.transcription().transcribe(
@@ -333,7 +338,8 @@ class TransferProblem:
             ya = YamanakaAnkersen(o.semi_major_axis_m, o.eccentricity, o.mu_m3_s2)
             nu = np.array([ya.true_anomaly_after(o.true_anomaly_rad, ti) for ti in g.t])
             X = np.hstack([X, nu[:, None]])
-        return InitialGuess(g.t, X, U)
+        A = None if self.fuel_term is None or U is None else self.fuel_term.aux_guess(U)
+        return InitialGuess(g.t, X, U, A)
 
     # ------------------------------------------------------------------ solve / verify
     def parameters(
@@ -357,12 +363,63 @@ class TransferProblem:
         warm_start: OcpResult | None = None,
         allow_failure: bool = False,
     ) -> OcpResult:
-        """Solve for ``x0 -> xf`` (spec values by default) from the CW guess or a warm start."""
+        """Solve for ``x0 -> xf`` (spec values by default) from the CW guess or a warm start.
+
+        With a fuel term and no ``warm_start`` this runs the homotopy of
+        :meth:`solve_fuel_homotopy` (minimum energy to minimum fuel, one NLP). Every solve
+        with a fuel term is checked: the reported fuel must equal the fuel of the returned
+        controls (:func:`ocp.problems.fuel.fuel_check`).
+
+        Raises:
+            OcpSolveError: the solve did not converge, or its fuel check failed (unless
+                ``allow_failure``).
+        """
+        if self.fuel_term is not None and warm_start is None:
+            return self.solve_fuel_homotopy(x0, xf, guess=guess,
+                                            allow_failure=allow_failure).result  # fmt: skip
         pars = self.parameters(x0, xf)
         if warm_start is not None:
-            return self.nlp.solve(pars, warm_start=warm_start, allow_failure=allow_failure)
+            res = self.nlp.solve(pars, warm_start=warm_start, allow_failure=allow_failure)
+        else:
+            g = guess if guess is not None else self.guess(pars["x0"], pars["xf"])
+            res = self.nlp.solve(pars, guess=g, allow_failure=allow_failure)
+        if self.fuel_term is not None and not allow_failure:
+            require_fuel_check(self.fuel_term, res)
+        return res
+
+    def solve_fuel_homotopy(
+        self,
+        x0: Any = None,
+        xf: Any = None,
+        *,
+        guess: InitialGuess | OcpResult | None = None,
+        schedule: Sequence[float] = DEFAULT_SCHEDULE,
+        allow_failure: bool = False,
+    ) -> FuelHomotopy:
+        """Minimum energy -> minimum fuel along ``schedule`` (:mod:`ocp.problems.fuel`).
+
+        Needs a fuel term. Starts from the CW minimum-energy guess (or ``guess``), re-solves
+        the same NLP with the homotopy parameter lowered step by step (warm starts, no
+        rebuild) and checks the final fuel against the controls.
+        """
+        if self.fuel_term is None:
+            raise OcpDefinitionError(
+                "solve_fuel_homotopy needs a fuel term: set objective.fuel_weight > 0 "
+                "(TransferObjective.minimum_fuel())"
+            )
+        pars = self.parameters(x0, xf)
         g = guess if guess is not None else self.guess(pars["x0"], pars["xf"])
-        return self.nlp.solve(pars, guess=g, allow_failure=allow_failure)
+        out = solve_fuel_homotopy(self.nlp, pars, g, schedule=schedule,
+                                  allow_failure=allow_failure)  # fmt: skip
+        if not allow_failure:
+            require_fuel_check(self.fuel_term, out.result)
+        return out
+
+    def fuel_check(self, result: OcpResult) -> FuelCheck:
+        """Reported fuel [m/s] against ``sum_k h |u_k|`` of ``result.U`` (needs a fuel term)."""
+        if self.fuel_term is None:
+            raise OcpDefinitionError("fuel_check needs a fuel term (objective.fuel_weight > 0)")
+        return fuel_check(self.fuel_term, result)
 
     def verify(self, result: OcpResult, per_interval: int = 10) -> TransferVerification:
         """Re-simulate with CVODES; terminal errors, thrust margin, delta-v."""

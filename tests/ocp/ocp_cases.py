@@ -38,6 +38,29 @@ def min_energy_problem(cw: ClohessyWiltshire, J_nominal: float) -> OptimalContro
     return prob
 
 
+def certified_two_impulse_dv(cw: ClohessyWiltshire) -> float:
+    """Two-impulse delta-v of the case, certified the Euclidean fuel optimum by the primer.
+
+    Lawden's primer (Prussing, "Spacecraft Trajectory Optimization" 2010, ch. 2): with
+    ``lam`` such that ``p(0) = dv1 / |dv1|`` and ``p(T) = dv2 / |dv2|``, every control
+    (finite or impulsive) has ``int |u|_2 dt >= lam^T d / max_t |p(t)|``; the returned
+    ``|dv1| + |dv2|`` is a lower bound of every discretisation once ``max |p| <= 1`` is
+    checked (here on 4001 points; it raises otherwise).
+    """
+    ti = cw.two_impulse_transfer(X0, XF, T_TRANSFER)
+    B = cw.B
+    M = np.vstack([B.T, B.T @ cw.stm(T_TRANSFER).T])
+    rhs = np.concatenate([ti.dv2 / np.linalg.norm(ti.dv2), ti.dv1 / np.linalg.norm(ti.dv1)])
+    lam = np.linalg.solve(M, rhs)
+    t = np.linspace(0.0, T_TRANSFER, 4001)
+    p_max = max(np.linalg.norm(B.T @ cw.stm(T_TRANSFER - ti_).T @ lam) for ti_ in t)
+    if p_max > 1.0 + 1e-9:
+        raise AssertionError(f"two-impulse transfer not certified optimal: max |p| = {p_max}")
+    d = XF - cw.stm(T_TRANSFER) @ X0
+    np.testing.assert_allclose(lam @ d, ti.total_dv, rtol=1e-9)
+    return float(ti.total_dv)
+
+
 def double_integrator() -> ca.Function:
     """x = (position, velocity), u = acceleration: the textbook minimum-time example."""
     x = ca.SX.sym("x", 2)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ocp_cases import T_TRANSFER, X0, XF, min_fuel_problem
+from ocp_cases import T_TRANSFER, X0, XF, certified_two_impulse_dv, min_fuel_problem
 
 from dynamics.cw import ClohessyWiltshire
 from ocp.multiple_shooting import MultipleShooting
@@ -53,17 +53,7 @@ def _two_burn_feasible(cw: ClohessyWiltshire, N: int) -> tuple[np.ndarray, np.nd
 @pytest.fixture(scope="module")
 def dv2(cw: ClohessyWiltshire) -> float:
     """Two-impulse Euclidean delta-v, after certifying its optimality by the primer."""
-    ti = cw.two_impulse_transfer(X0, XF, T_TRANSFER)
-    B = cw.B
-    M = np.vstack([B.T, B.T @ cw.stm(T_TRANSFER).T])
-    rhs = np.concatenate([ti.dv2 / np.linalg.norm(ti.dv2), ti.dv1 / np.linalg.norm(ti.dv1)])
-    lam = np.linalg.solve(M, rhs)
-    t = np.linspace(0.0, T_TRANSFER, 4001)
-    p_max = max(np.linalg.norm(B.T @ cw.stm(T_TRANSFER - ti_).T @ lam) for ti_ in t)
-    assert p_max <= 1.0 + 1e-9, "two-impulse transfer not certified optimal for this case"
-    d = XF - cw.stm(T_TRANSFER) @ X0
-    np.testing.assert_allclose(lam @ d, ti.total_dv, rtol=1e-9)
-    return ti.total_dv
+    return certified_two_impulse_dv(cw)
 
 
 def test_euclidean_fuel_approaches_two_impulse_from_above(

@@ -110,7 +110,7 @@ def test_min_time_is_bracketed_by_fixed_time_feasibility() -> None:
     for factor, feasible in ((0.99, False), (1.01, True)):
         fixed = TransferProblem(TransferSpec(
             LEO, x0, np.zeros(6), Horizon.fixed(factor * res.T),
-            objective=TransferObjective.minimum_fuel("l1"), accel_max_m_s2=0.01,
+            objective=TransferObjective.minimum_fuel("per_axis"), accel_max_m_s2=0.01,
             discretisation=DISC))  # fmt: skip
         r = fixed.solve(allow_failure=True)
         assert r.success is feasible, (factor, r.status)
