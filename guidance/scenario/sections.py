@@ -355,8 +355,9 @@ TRANSFER_OBJECTIVE = Section(
         Key("type", C, "what to minimise: T [s], int |u|^2 dt [m^2/s^3] or int |u| dt [m/s] "
             "(u the thrust acceleration)",
             choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
-        Key("fuel_norm", C, "norm of the fuel term: Euclidean or per-axis", default="l2",
-            choices=("l1", "l2")),
+        Key("fuel_norm", C, "norm of the fuel term: `euclidean` (2-norm of u, the delta-v) or "
+            "`per_axis` (sum of the absolute components); the former `l2` / `l1` are refused", default="euclidean",
+            choices=("euclidean", "per_axis")),
         Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),

@@ -246,6 +246,8 @@ def require_fuel_check(term: FuelTerm, result: OcpResult) -> FuelCheck:
             "not tight (uncosted thrust); re-solve with a tighter solver tolerance",
             status="fuel_check_failed",
             iterations=result.iterations,
+            worst_group=term.name,
+            worst_violation=abs(chk.reported - chk.recomputed),
         )
     return chk
 

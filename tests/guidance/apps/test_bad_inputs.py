@@ -468,6 +468,8 @@ ROWS += [
          ("[final] position_lvlh_m[1]", " m"), TRANSFER),
     _scn("solve", "transfer-fuel-norm", {"objective.fuel_norm": "l3"},
          ("[objective] fuel_norm", "'l3'"), TRANSFER),
+    _scn("solve", "transfer-fuel-norm-former-name", {"objective.fuel_norm": "l2"},
+         ("[objective] fuel_norm", "'l2'", "euclidean", "per_axis"), TRANSFER),
     _scn("solve", "slew-inertia-1e300", {"spacecraft.inertia_kgm2": [1e300, 1.0, 1.0]},
          ("[spacecraft] inertia_kgm2[0] = 1e+300 kg m^2",), SLEW),
     _scn("solve", "slew-torque-zero", {"actuators.torque_max_Nm": 0.0},

@@ -116,11 +116,10 @@ def test_transfer_solves_verifies_and_exports(transfer: SolveOutcome) -> None:
     _checks_pass(oc)
     _manifest(oc)
     v = oc.verification
-    # cost = int s dt with the slack s >= |u| written (|u|^2 - s^2) / u_max^2 <= 0: IPOPT's
-    # 1e-8 tolerance on it lets |u| reach 1e-4 u_max with s = 0 on the coast arcs, so the
-    # re-measured delta-v exceeds the cost by ~2e-4 relative (measured 1.56641 vs 1.56609)
-    assert oc.result is not None and oc.result.cost == pytest.approx(v.delta_v_l2_m_s, rel=1e-3)
-    assert oc.result.cost <= v.delta_v_l2_m_s
+    # cost = int s dt with u = s d, |d| = 1 (ocp.problems.fuel): the slack is the norm, so
+    # the cost is the re-measured delta-v to the solver tolerance (the squared cone it
+    # replaced under-reported by 2e-4 relative: 1.56609 vs 1.56641)
+    assert oc.result is not None and oc.result.cost == pytest.approx(v.delta_v_l2_m_s, rel=1e-5)
     assert sorted(p.name for p in oc.out_dir.iterdir()) == sorted(
         ["chaser.oem", "manifest.json", "reference.csv", "reference.npz", "thrust.png",
          "trajectory.png"])  # fmt: skip
