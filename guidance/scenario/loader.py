@@ -453,11 +453,11 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     if o["type"] == "minimum_time":
         objective = DockingObjective.minimum_time(reg or 0.0)
     elif o["type"] == "minimum_fuel":
-        objective = DockingObjective.minimum_fuel(0.01 if reg is None else reg)
+        objective = DockingObjective.minimum_fuel(0.01 if reg is None else reg, o["fuel_norm"])
     elif o["type"] == "minimum_energy":
         objective = DockingObjective.minimum_energy()
     else:
-        objective = DockingObjective(**weights)
+        objective = DockingObjective(**weights, fuel_norm=o["fuel_norm"])
     horizon = _horizon(raw, source)
     _needs_free_horizon(o["type"], objective.time_weight > 0.0, horizon, source)
     m = _read(raw, sec.DOCKING_MODEL, source)

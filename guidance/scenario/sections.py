@@ -261,6 +261,10 @@ DOCKING_OBJECTIVE = Section(
             choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
         Key("regularisation", F, "energy weight added to minimum_time (default 0) or "
             "minimum_fuel (default 0.01)", default=None, minimum=0.0, maximum=1e6),
+        Key("fuel_norm", C, "norm of the fuel term: `per_axis` (sum of the absolute thrust "
+            "components over their limits: body-fixed thruster pairs) or `euclidean` (thrust "
+            "magnitude over the largest limit: one steerable thruster); the former `l1` / "
+            "`l2` are refused", default="per_axis", choices=("per_axis", "euclidean")),
         Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
@@ -356,8 +360,8 @@ TRANSFER_OBJECTIVE = Section(
             "(u the thrust acceleration)",
             choices=("minimum_time", "minimum_fuel", "minimum_energy", "weighted")),
         Key("fuel_norm", C, "norm of the fuel term: `euclidean` (2-norm of u, the delta-v) or "
-            "`per_axis` (sum of the absolute components); the former `l2` / `l1` are refused", default="euclidean",
-            choices=("euclidean", "per_axis")),
+            "`per_axis` (sum of the absolute components); the former `l2` / `l1` are refused",
+            default="euclidean", choices=("euclidean", "per_axis")),
         Key("time_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("energy_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),
         Key("fuel_weight", F, "`weighted` only", default=None, minimum=0.0, maximum=1e6),

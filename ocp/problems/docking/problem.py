@@ -22,7 +22,10 @@ Constraints, all named groups of the NLP:
 - ``approach_cone`` (path, final phase): chaser port inside the (tightened) cone about the
   target port's rotating axis, apex at the target port;
 - thrust and torque limits: control bounds (per-axis) or ``thrust_norm`` / ``torque_norm``;
-- ``fuel_slack_pos`` / ``fuel_slack_neg`` with a fuel objective (``-s <= F <= s``).
+- ``fuel_slack_pos`` / ``fuel_slack_neg`` with a per-axis fuel objective (``-s <= F <= s``),
+  ``fuel_magnitude`` / ``fuel_direction_norm`` with a Euclidean one (``F = s d``,
+  ``|d| = 1``; :mod:`ocp.problems.fuel`); the reported fuel is checked against the
+  controls after every solve.
 
 Phases: see :class:`~ocp.problems.docking.spec.PathConstraints` (fixed fraction of the
 nodes; the switch time scales with a free horizon).
@@ -66,6 +69,7 @@ from ocp.problems.docking.spec import (
     LimitKind,
     TargetInitialState,
 )
+from ocp.problems.fuel import FuelNorm, FuelTerm, add_fuel_term, require_fuel_check
 from ocp.problems.guesses import docking_guess
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
@@ -230,6 +234,7 @@ class DockingProblem:
         self.T_estimate = self.estimate_horizon()
         t0 = time.perf_counter()
         obj = spec.objective
+        self.fuel_term: FuelTerm | None = None
         self.nlp: TranscribedOcp = self._build(pinned=False)
         self.homotopy_nlp: TranscribedOcp | None = None
         if not (obj.is_pure_energy and not spec.horizon.is_free):
@@ -335,14 +340,16 @@ class DockingProblem:
             if obj.time_weight > 0.0:
                 prob.add_minimum_time("time", weight=obj.time_weight)
             if obj.fuel_weight > 0.0:
-                s = prob.auxiliary_control("s", 3, lb=0.0, ub=Fm)
-                prob.add_path_constraint("fuel_slack_pos", F - s, ub=0.0, scale=Fm)
-                prob.add_path_constraint("fuel_slack_neg", -F - s, ub=0.0, scale=Fm)
-                prob.add_lagrange_term("fuel", ca.sum1(s / ca.DM(Fm)), weight=obj.fuel_weight)
+                norm = FuelNorm.of(obj.fuel_norm)
+                c = Fm if norm is FuelNorm.PER_AXIS else np.full(3, float(np.max(Fm)))
+                self.fuel_term = add_fuel_term(prob, F, norm, u_scale=1.0, per_axis_scale=c,
+                                               weight=obj.fuel_weight,
+                                               control_slice=slice(0, 3))  # fmt: skip
             if obj.energy_weight > 0.0:
                 prob.add_lagrange_term("energy", energy, weight=obj.energy_weight)
         xs, us = self._scales()
-        prob.set_scaling(states=xs, controls=us, aux=Fm if prob.n_aux else None,
+        aux_scale = None if pinned or self.fuel_term is None else self.fuel_term.aux_scale
+        prob.set_scaling(states=xs, controls=us, aux=aux_scale,
                          time=T_h, cost=T_h)  # fmt: skip
         return spec.discretisation.transcription().transcribe(prob, self.solver)
 
@@ -392,6 +399,18 @@ class DockingProblem:
             torque_max=self.spec.actuators.torque_max_Nm,
         )  # fmt: skip
 
+    def _with_fuel_slacks(self, g: InitialGuess) -> InitialGuess:
+        """``g`` with fuel slacks consistent with its thrust (a zero Euclidean direction
+        is a stationary point of ``F = s d``: :meth:`FuelTerm.aux_guess`)."""
+        if self.fuel_term is None or g.controls is None:
+            return g
+        return InitialGuess(g.t, g.states, g.controls, self.fuel_term.aux_guess(g.controls))
+
+    def _checked(self, res: OcpResult, allow_failure: bool) -> OcpResult:
+        if self.fuel_term is not None and res.success and not allow_failure:
+            require_fuel_check(self.fuel_term, res)
+        return res
+
     # ------------------------------------------------------------------ solving
     def solve(
         self,
@@ -411,7 +430,9 @@ class DockingProblem:
         solve of :attr:`nlp` (the NMPC path). All NLPs solved are in :attr:`last_stages`.
 
         Raises:
-            OcpSolveError: if the final solve fails and ``allow_failure`` is false.
+            OcpSolveError: if the final solve fails, or its reported fuel differs from the
+                fuel of its controls (:func:`ocp.problems.fuel.fuel_check`), and
+                ``allow_failure`` is false.
         """
         x = self.initial_state(chaser_state, target_state) if x0 is None else np.asarray(
             x0, dtype=float
@@ -422,12 +443,13 @@ class DockingProblem:
             res = self.nlp.solve(self.parameters(x), warm_start=warm_start,
                                  allow_failure=allow_failure)  # fmt: skip
             self.last_stages = (res,)
-            return res
+            return self._checked(res, allow_failure)
         if guess is not None or self.homotopy_nlp is None:
-            g = guess if guess is not None else self.guess(x, self._homotopy_horizon())
+            g = guess if guess is not None else self._with_fuel_slacks(
+                self.guess(x, self._homotopy_horizon()))  # fmt: skip
             res = self.nlp.solve(self.parameters(x), guess=g, allow_failure=allow_failure)
             self.last_stages = (res,)
-            return res
+            return self._checked(res, allow_failure)
         stages: list[OcpResult] = []
         T_h = self._homotopy_horizon()
         stage1: OcpResult | None = None
@@ -453,10 +475,11 @@ class DockingProblem:
                     status="homotopy_horizon", iterations=stage1.iterations,
                     worst_group="horizon_bounds", worst_violation=stage1.T - hz.upper_s,
                 )  # fmt: skip
-        res = self.nlp.solve(self.parameters(x), guess=stage1, allow_failure=allow_failure)
+        g1 = self._with_fuel_slacks(stage1.as_guess())
+        res = self.nlp.solve(self.parameters(x), guess=g1, allow_failure=allow_failure)
         stages.append(res)
         self.last_stages = tuple(stages)
-        return res
+        return self._checked(res, allow_failure)
 
     # ------------------------------------------------------------------ verification
     def verify(self, result: OcpResult, per_interval: int = 20) -> DockingVerification:

@@ -30,6 +30,7 @@ from dynamics.validation import as_vector, check_unit_quaternion, check_unit_vec
 from ocp.errors import OcpDefinitionError
 from ocp.problems._common import Discretisation, Horizon, LimitKind, TargetOrbit
 from ocp.problems.docking.model import RelativeMotionModel
+from ocp.problems.fuel import FuelNorm
 
 #: Tolerance on ``|axis . roll_reference|`` for a port's roll reference to count as ⟂.
 PORT_ORTHOGONALITY_TOL = 1e-6
@@ -302,17 +303,23 @@ class DockingObjective:
     ``J = time_weight T + fuel_weight int sum_i |F_i| / F_max_i dt
     + energy_weight int (sum_i (F_i / F_max_i)^2 + sum_i (tau_i / tau_max_i)^2) dt``.
 
-    The fuel term is the L1 (per-axis thruster) impulse normalised by the limits, written
-    with slacks ``-s <= F <= s``; multiply by ``F_max`` for N s. Use the factories for the
+    The fuel term is, with ``fuel_norm = 'per_axis'`` (the default: body-fixed thruster
+    pairs), the per-axis impulse normalised by the limits ``sum_i |F_i| / F_max_i``; with
+    ``'euclidean'`` the thrust magnitude over the largest limit ``|F|_2 / max_i F_max_i``
+    (one steerable thruster); multiply by ``F_max`` for N s. Slacks and the check of the
+    reported fuel against the controls: :mod:`ocp.problems.fuel`. Use the factories for the
     pure objectives.
 
     Attributes:
         time_weight, fuel_weight, energy_weight: >= 0, at least one > 0.
+        fuel_norm: ``'per_axis'`` or ``'euclidean'`` (the former ``'l1'`` / ``'l2'`` are
+            refused naming these).
     """
 
     time_weight: float = 0.0
     fuel_weight: float = 0.0
     energy_weight: float = 1.0
+    fuel_norm: FuelNorm | str = FuelNorm.PER_AXIS
 
     def __post_init__(self) -> None:
         for name in ("time_weight", "fuel_weight", "energy_weight"):
@@ -327,6 +334,7 @@ class DockingObjective:
             raise OcpDefinitionError(
                 "objective: all weights are 0; set time_weight, fuel_weight or energy_weight"
             )
+        object.__setattr__(self, "fuel_norm", FuelNorm.of(self.fuel_norm, "objective.fuel_norm"))
 
     @classmethod
     def minimum_time(cls, regularisation: float = 0.0) -> DockingObjective:
@@ -334,15 +342,17 @@ class DockingObjective:
         return cls(time_weight=1.0, energy_weight=regularisation)
 
     @classmethod
-    def minimum_fuel(cls, regularisation: float = 0.01) -> DockingObjective:
-        """L1 thrust impulse + ``regularisation`` x energy.
+    def minimum_fuel(
+        cls, regularisation: float = 0.01, norm: FuelNorm | str = FuelNorm.PER_AXIS
+    ) -> DockingObjective:
+        """Thrust impulse (``norm``: per axis or Euclidean) + ``regularisation`` x energy.
 
         The torque does not enter the fuel, so without a small energy term the attitude
         motion is unpenalised (non-unique, fast rotations): on the tests' case IPOPT then
         needs 351 iterations instead of 51 and RK4 with 2 substeps loses accuracy (4 cm
         terminal error against CVODES instead of 4 mm). 0.01 changes the fuel by ~1 %.
         """
-        return cls(fuel_weight=1.0, energy_weight=regularisation)
+        return cls(fuel_weight=1.0, energy_weight=regularisation, fuel_norm=norm)
 
     @classmethod
     def minimum_energy(cls) -> DockingObjective:

@@ -339,6 +339,8 @@ _DOCK_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[approach_cone] smoothing_m = 0.0 m",)),
     ("objective-type", {"objective.type": "fastest"}, ("[objective] type", "'fastest'")),
     ("objective-weight", {"objective.regularisation": -1.0}, ("[objective] regularisation",)),
+    ("objective-fuel-norm-former-name", {"objective.fuel_norm": "l1"},
+     ("[objective] fuel_norm", "'l1'", "per_axis", "euclidean")),
     ("horizon-fixed-and-free", {"horizon.fixed_s": 100.0}, ("fixed_s, lower_s",)),
     ("horizon-lower-zero", {"horizon.lower_s": 0.0}, ("[horizon] lower_s = 0.0 s",)),
     ("horizon-upper-1e300", {"horizon.upper_s": 1e300}, ("[horizon] upper_s = 1e+300 s",)),
