@@ -57,7 +57,7 @@ from ocp.result import OcpResult
 from ocp.transcription import TranscribedOcp
 
 #: Homotopy parameter values, minimum energy (1) to minimum fuel (0).
-DEFAULT_SCHEDULE: tuple[float, ...] = (1.0, 0.3, 0.1, 0.03, 0.01, 1e-3, 0.0)
+DEFAULT_SCHEDULE: tuple[float, ...] = (1.0, 0.1, 0.01, 0.0)
 #: Name of the homotopy parameter in the NLP.
 HOMOTOPY_PARAMETER = "fuel_homotopy"
 #: Tolerance of :func:`fuel_check`: relative to the recomputed fuel, and of ``u_scale T``
