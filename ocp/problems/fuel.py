@@ -27,13 +27,16 @@ smaller ``delta`` does not converge). In ``u = s d`` the relaxation can only act
 ``s >= 0`` (a relaxed ``s = -r`` costs ``-r`` and buys ``|u| = r``: linear, 1e-8 of the
 scale) whatever the solver options, and the Jacobian of ``u - s d`` has the identity in
 ``u`` (constraint qualification everywhere). Its price is that the sphere makes the NLP
-non-convex; the homotopy below keeps it in the convex problem's basin (every solve of the
-tests' sweep reaches the impulsive bound's side and refines monotonically).
+non-convex, so a solve certifies a KKT point, not the global optimum; started from the
+minimum-energy solution (directions ``d = u / |u|``, never 0) the homotopy below reached,
+on the CW sweep of benchmarks/bench_min_fuel.py (35 cases), the known discrete optima at
+N = 40, 80, costs that never increase from a grid to a multiple of it, and never fall
+below the two-impulse bound (non-nested refinements rose by up to 0.2 % in 3 cases).
 :func:`fuel_check` compares the reported fuel with the controls' after every solve.
 
 Homotopy (:func:`solve_fuel_homotopy`). The integrand is Bertrand & Epenoy's quadratic
 smoothing (Bertrand, R. and Epenoy, R., "New smoothing techniques for solving bang-bang
-optimal control problems", Optimal Control Appl. Methods 23 (2002) 171-197, eq. 7):
+optimal control problems", Optimal Control Appl. Methods 23 (2002) 171-197):
 ``(1 - eps) s + eps |u|^2 / u_scale``, from minimum energy (``eps = 1``, strictly convex,
 continuous controls) to minimum fuel (``eps = 0``). ``eps`` is a parameter of the one NLP
 (``fuel_homotopy``), so the path re-solves with primal-dual warm starts and never rebuilds.

@@ -24,11 +24,20 @@ import time
 
 import numpy as np
 import pytest
-from ocp_cases import N_MEAN_MOTION, T_TRANSFER, X0, XF, certified_two_impulse_dv
+from ocp_cases import (
+    N_MEAN_MOTION,
+    T_TRANSFER,
+    X0,
+    XF,
+    certified_two_impulse_dv,
+    min_fuel_problem,
+)
 
 from dynamics.cw import ClohessyWiltshire
-from ocp.errors import OcpDefinitionError
+from ocp.errors import OcpDefinitionError, OcpSolveError
+from ocp.multiple_shooting import MultipleShooting
 from ocp.problems import Discretisation, Horizon, TargetOrbit, TransferProblem, TransferSpec
+from ocp.problems.fuel import FuelNorm, FuelTerm, fuel_check, require_fuel_check
 from ocp.problems.transfer import TransferObjective
 
 MU = 3.986004418e14
@@ -120,6 +129,19 @@ def test_homotopy_starts_at_minimum_energy_and_ends_at_fuel() -> None:
     # the continuous optimum bounds the piecewise-constant one from below, O(h^2) gap
     assert J_energy * (1 - 1e-9) <= hom.steps[0].cost <= J_energy * 1.01
     assert hom.steps[-1].success and hom.result.cost == hom.steps[-1].cost
+
+
+def test_fuel_check_catches_the_squared_cone_leak(cw: ClohessyWiltshire) -> None:
+    """The squared cone ``|u|^2 <= s^2`` under IPOPT's default bound relaxation (1e-8)
+    lets ``|u| ~ 1e-4 u_max`` go uncosted on coast arcs (0.9 % of the delta-v at N = 40,
+    test_min_fuel.py): the check sees it and raises, naming both numbers."""
+    res = MultipleShooting(N=40, n_substeps=2).transcribe(min_fuel_problem(cw, 0.05, "l2"))
+    res = res.solve(allow_failure=True)
+    term = FuelTerm("fuel", FuelNorm.EUCLIDEAN, 1.0, 0.05, np.ones(3), slice(0, 3))
+    chk = fuel_check(term, res)
+    assert chk.recomputed > chk.reported + chk.tolerance, chk
+    with pytest.raises(OcpSolveError, match="fuel check failed: the solve reported"):
+        require_fuel_check(term, res)
 
 
 def test_former_norm_names_are_refused_naming_the_new_ones() -> None:
