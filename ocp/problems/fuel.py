@@ -154,6 +154,7 @@ def add_fuel_term(
     per_axis_scale: Any = None,
     control_slice: slice | None = None,
     name: str = "fuel",
+    scale_expr: ca.SX | None = None,
 ) -> FuelTerm:
     """Add ``weight int [(1 - eps) |u / c| + eps |u / c|^2 c / u_scale] dt`` (module doc).
 
@@ -169,6 +170,9 @@ def add_fuel_term(
         weight: objective weight, >= 0.
         per_axis_scale: ``c``, divisor of each component (default ones).
         control_slice: where ``u`` sits in ``prob.u`` (default all of it).
+        scale_expr: ``c`` as an expression of the problem's parameters (its value must be
+            ``per_axis_scale``, which the check uses): keeps a limit that is an NLP
+            parameter out of the graph's constants.
     """
     kind = FuelNorm.of(norm) if not isinstance(norm, FuelNorm) else norm
     nu = int(u.numel())
@@ -182,7 +186,7 @@ def add_fuel_term(
         )
     if not (math.isfinite(u_scale) and u_scale > 0.0):
         raise OcpDefinitionError(f"add_fuel_term: u_scale = {u_scale!r} must be finite and > 0")
-    v = u / ca.DM(c)
+    v = u / (ca.DM(c) if scale_expr is None else scale_expr)
     eps = prob.parameter(HOMOTOPY_PARAMETER, 1, default=[0.0])
     if kind is FuelNorm.EUCLIDEAN:
         s = prob.auxiliary_control("fuel_s", 1, lb=0.0)
