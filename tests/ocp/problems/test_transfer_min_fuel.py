@@ -13,9 +13,10 @@ The CW case of ``ocp_cases.py`` (n T = 2.64 rad). What each test asserts and why
   (with the family's default IPOPT options, bound relaxation 1e-8 included).
 * A smaller thrust bound shrinks the feasible set: the optimum cannot decrease.
 
-The sweep (2 grids x 3 bounds, each a 4-step homotopy) takes 5.6 s on the project's
-2-core machine, of which ~0.3-0.5 s per case is building the NLP and its warm-start
-solver; benchmarks/bench_min_fuel.py runs N in 40..300 x five bounds.
+The sweep (2 grids x 3 bounds, each a 4-step homotopy) takes 2.4 s on the project's
+2-core machine with the stage-wise build (5.6 s with the flat build, of which 0.3-0.5 s
+per case was building the NLP and its warm-start solver); benchmarks/bench_min_fuel.py
+runs N in 40..300 x five bounds.
 """
 
 from __future__ import annotations
