@@ -19,6 +19,24 @@ class OcpDefinitionError(ArpoError, ValueError):
     """
 
 
+class InfeasibleSpecError(OcpDefinitionError):
+    """A problem specification that a cheap necessary condition refutes before any build.
+
+    Raised by the problem families (:mod:`ocp.problems.bounds`) when no control within the
+    limits can satisfy the specification: the horizon is shorter than the minimum time for
+    the distance with the available acceleration, the thrust cannot follow the tumbling
+    port, the torque cannot slew in time, or the geometry contradicts itself. The message
+    names the keys involved, the bound with its number and unit, and the fix.
+
+    Attributes:
+        keys: the scenario keys (``'[horizon] upper_s'`` ...) the refusal involves.
+    """
+
+    def __init__(self, message: str, *, keys: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.keys = keys
+
+
 class SolverOptionError(ArpoError, ValueError):
     """A solver option name or value is not accepted by the chosen solver plugin."""
 

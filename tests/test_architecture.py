@@ -53,11 +53,12 @@ TIERS: dict[str, list[list[str]]] = {
         ["rhc"],
         ["problems"],
     ],
-    "ocp.problems": [["_common"], ["guesses"], ["transfer", "slew", "docking"]],
+    "ocp.problems": [["_common"], ["bounds", "guesses"], ["transfer", "slew", "docking"]],
     "ocp.problems.slew": [["common"], ["rigid", "vscmg_model"], ["vscmg"]],
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
+        ["precheck"],
         ["problem"],
         ["nmpc_stage"],
         ["nmpc_types"],

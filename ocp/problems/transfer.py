@@ -35,7 +35,7 @@ from dynamics.hints import Arr
 from dynamics.relative_nonlinear import CircularRelativeMotion, EllipticRelativeMotion
 from dynamics.validation import as_vector
 from dynamics.yamanaka_ankersen import YamanakaAnkersen
-from ocp.errors import OcpDefinitionError
+from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
 from ocp.problems._common import (
@@ -45,6 +45,12 @@ from ocp.problems._common import (
     TargetOrbit,
     default_solver,
     resimulate,
+)
+from ocp.problems.bounds import (
+    CwReach,
+    first_feasible_horizon_above,
+    horizon_window,
+    shortest_feasible_horizon,
 )
 from ocp.problems.guesses import cw_min_energy_guess
 from ocp.result import OcpResult
@@ -187,6 +193,35 @@ class TransferSpec:
         return self.model == "nonlinear" and self.orbit.eccentricity > 0.0
 
 
+def check_transfer_reach(spec: TransferSpec) -> None:
+    """Refuse, before any build, a transfer that no acceleration within ``accel_max_m_s2``
+    completes in the horizon (Clohessy-Wiltshire reachability of ``xf`` from ``x0``,
+    :mod:`ocp.problems.bounds`; the largest acceleration of a per-axis box is its corner)
+    with :class:`~ocp.errors.InfeasibleSpecError`. Unbounded transfers always pass."""
+    if spec.accel_max_m_s2 is None:
+        return
+    acc = np.asarray(spec.accel_max_m_s2, dtype=float)
+    a = float(acc[0]) if spec.accel_limit is LimitKind.NORM else float(np.linalg.norm(acc))
+    reach = CwReach(spec.orbit.mean_motion, np.asarray(spec.x0), np.asarray(spec.xf), a)
+    lower, upper = horizon_window(spec.horizon)
+    if shortest_feasible_horizon(reach, lower, upper) is not None:
+        return
+    d = float(np.linalg.norm(np.asarray(spec.xf)[:3] - np.asarray(spec.x0)[:3]))
+    t_ok = first_feasible_horizon_above(reach, upper)
+    key = "[horizon] fixed_s" if spec.horizon.fixed_s is not None else "[horizon] upper_s"
+    fix = (f"raise {key} above {t_ok:.4g} s" if math.isfinite(t_ok)
+           else f"no horizon up to {1e4 * upper:.3g} s completes it")  # fmt: skip
+    raise InfeasibleSpecError(
+        f"{key} = {upper:g} s is shorter than the minimum transfer time: [final] "
+        f"position_lvlh_m is {d:.4g} m from [chaser] position_lvlh_m and [actuators] "
+        f"thrust_max_N / [chaser] mass_kg give at most {a:.3g} m/s^2 (rest-to-rest "
+        f"bang-bang 2 sqrt(d/a) = {2.0 * math.sqrt(d / a):.4g} s; the CW reachability bound "
+        f"with the orbital drift needs {t_ok:.4g} s); {fix} or raise thrust_max_N",
+        keys=(key, "[chaser] position_lvlh_m", "[final] position_lvlh_m",
+              "[actuators] thrust_max_N"),
+    )  # fmt: skip
+
+
 def transfer_ode(spec: TransferSpec) -> ca.Function:
     """The ODE of the spec's model (``x`` LVLH state [+ nu], ``u`` acceleration)."""
     o = spec.orbit
@@ -226,6 +261,7 @@ class TransferProblem:
         if not isinstance(spec, TransferSpec):
             raise OcpDefinitionError(f"TransferProblem needs a TransferSpec, got {type(spec)}")
         self.spec = spec
+        check_transfer_reach(spec)  # refuses what no control can do, before building
         self.ode = transfer_ode(spec)
         self.cw = ClohessyWiltshire(spec.orbit.mean_motion)
         self.T_guess = self._horizon_guess()
@@ -396,5 +432,6 @@ __all__ = [
     "TransferProblem",
     "TransferSpec",
     "TransferVerification",
+    "check_transfer_reach",
     "transfer_ode",
 ]

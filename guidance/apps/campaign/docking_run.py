@@ -213,11 +213,25 @@ def check_campaign(spec: CampaignSpec, run_fn: DockingRun) -> None:
         ScenarioError: a dispersion or sweep key names no entry of the scenario, or a
             swept value, a first drawn value or an end of a law's support makes the
             scenario or its ``[closed_loop]`` table invalid (before any run starts).
+        InfeasibleSpecError: at a sweep point the first replicate cannot dock (the thrust
+            cannot follow the tumbling port, or no control docks within the duration).
     """
     from guidance.scenario.closed_loop import closed_loop_config
+    from ocp.errors import InfeasibleSpecError
+    from ocp.problems.docking.precheck import check_closed_loop
+    from ocp.problems.docking.problem import docking_model
 
     for i in range(spec.n_points):
-        closed_loop_config(run_fn.scenario_for(spec.run_params(i)))
+        scenario = run_fn.scenario_for(spec.run_params(i))
+        config = closed_loop_config(scenario)
+        duration = config.duration_s if run_fn.t_final_s is None else run_fn.t_final_s
+        key = "[closed_loop] duration_s" if run_fn.t_final_s is None else "--t-final"
+        try:  # the bounds of ocp.problems.docking.precheck, before any run starts
+            check_closed_loop(scenario.spec, docking_model(scenario.spec), duration, key)
+        except InfeasibleSpecError as exc:
+            n = spec.n_points
+            where = f"run {i} (sweep point {i + 1} of {n}): " if n > 1 else ""
+            raise InfeasibleSpecError(f"{where}{exc}", keys=exc.keys) from None
     base = spec.run_params(0).values
     for key, dist in spec.parameters.items():
         for end, value in _support(dist):

@@ -49,6 +49,9 @@ from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
 from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
+from ocp.problems.docking.precheck import check_closed_loop
+from ocp.problems.docking.problem import docking_model
+from ocp.problems.docking.spec import DockingSpec
 
 __all__ = [
     "METRIC_KEYS",
@@ -331,6 +334,9 @@ def run_closed_loop_scenario(
     Raises:
         ScenarioError: not a docking scenario, a bad ``[closed_loop]`` value (the key is
             named), an unknown mode, a bad ``seed`` or ``t_final_s``.
+        InfeasibleSpecError: the thrust cannot follow the tumbling port, or no control
+            docks within the duration (:func:`ocp.problems.docking.precheck.check_closed_loop`,
+            before anything is built).
         InfeasibleConfigurationError: the NMPC's authority check failed (before any step).
         SolverError: track mode: the docking OCP did not converge.
         OutputFolderError: ``out_dir`` is a file, holds another kind of output or cannot
@@ -350,6 +356,10 @@ def run_closed_loop_scenario(
                 math.isfinite(t_final_s) and t_final_s > 0.0):
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
+    spec: Any = scenario.spec
+    if isinstance(spec, DockingSpec):  # refuse what cannot dock, before anything is built
+        key = "[closed_loop] duration_s" if t_final_s is None else "--duration"
+        check_closed_loop(spec, docking_model(spec), duration, key)
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)

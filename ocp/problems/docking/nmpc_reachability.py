@@ -15,11 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from dynamics.hints import Arr
-from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc_stage import MODEL_STATE, NX_MODEL
 from ocp.problems.docking.nmpc_types import InfeasibleConfigurationError
+from ocp.problems.docking.precheck import docked_point_demand
 from ocp.problems.docking.spec import ActuatorLimits
 
 __all__ = ["ReachabilityReport", "check_model_state", "check_reachability"]
@@ -86,16 +86,9 @@ def check_reachability(
     Rs = m.docked_rotation
     r_t, a_t, _ = m.target_port
     c = r_t - Rs @ m.chaser_port[0] + hold_standoff_m * a_t
-    Jt = np.asarray(m.target.inertia_kgm2)
-    dOm_t = np.linalg.solve(Jt, np.cross(Jt @ Om_t, Om_t))
-    Rt = np.asarray(quat_to_rot(q_t), dtype=float)
-    w_t = Om_t - Rt.T @ np.array([0.0, 0.0, m.mean_motion])
-    acc = float(np.linalg.norm(np.cross(w_t, np.cross(w_t, c)) + np.cross(dOm_t, c)))
+    acc, torque = docked_point_demand(m, q_t, Om_t, c)
     acc += 3.0 * m.mean_motion**2 * float(np.linalg.norm(c))  # orbital differential
     a_av = float(np.min(actuators.thrust_max_N)) / m.chaser.mass_kg
-    Jc = np.asarray(m.chaser.inertia_kgm2)
-    Om_c = Rs.T @ Om_t
-    torque = float(np.linalg.norm(Jc @ (Rs.T @ dOm_t) + np.cross(Om_c, Jc @ Om_c)))
     t_av = float(np.min(actuators.torque_max_Nm))
     T = float(horizon_s)
     t_final = 2.0 * math.sqrt(max(hold_standoff_m, 1e-9) / a_av)

@@ -56,6 +56,7 @@ from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
 from ocp.problems._common import default_solver, resimulate
 from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
+from ocp.problems.docking.precheck import check_docking_spec
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
@@ -224,6 +225,7 @@ class DockingProblem:
         self.spec = spec
         self.solver = solver if solver is not None else default_solver()
         self.model = docking_model(spec)
+        check_docking_spec(spec, self.model)  # refuses what no control can do, before building
         self.ode = self.model.ode()
         self.N = spec.discretisation.N
         self.k_switch = self._switch_node()

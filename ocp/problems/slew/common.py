@@ -16,10 +16,11 @@ import numpy as np
 
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_conj, quat_mul
-from ocp.errors import OcpDefinitionError
+from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
 from ocp.problems._common import Horizon, default_solver, resimulate
+from ocp.problems.bounds import HORIZON_MARGIN, horizon_window, slew_minimum_time_s
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 from ocp.transcription import TranscribedOcp
@@ -29,6 +30,7 @@ __all__ = [
     "SlewProblem",
     "SlewVerification",
     "attitude_error",
+    "check_slew_horizon",
     "rotation_angle",
 ]
 
@@ -207,3 +209,30 @@ class SlewProblem:
         idx = np.arange(result.nlp.N + 1) * per_interval
         dev = float(np.max(np.abs(X[idx] - result.X)))
         return Resimulation(t=t, X=X, U=U, parameters=pars, node_deviation=dev)
+
+
+def check_slew_horizon(
+    q0_wxyz: Arr, qf_wxyz: Arr, inertia: Arr, torque_max_Nm: Arr, horizon: Horizon,
+    omega0_rad_s: Arr, omegaf_rad_s: Arr | None,
+) -> None:  # fmt: skip
+    """Refuse, before any build, a slew whose horizon is shorter than the minimum-time bound
+    of :func:`ocp.problems.bounds.slew_minimum_time_s` (largest torque ``|tau_max|`` of the
+    per-axis box, softest principal axis) with :class:`~ocp.errors.InfeasibleSpecError`."""
+    angle = rotation_angle(np.asarray(q0_wxyz, dtype=float), np.asarray(qf_wxyz, dtype=float))
+    tau = float(np.linalg.norm(torque_max_Nm))
+    t_min = slew_minimum_time_s(angle, inertia, tau, omega0_rad_s, omegaf_rad_s)
+    _, upper = horizon_window(horizon)
+    if upper * (1.0 + HORIZON_MARGIN) >= t_min:
+        return
+    key = "[horizon] fixed_s" if horizon.fixed_s is not None else "[horizon] upper_s"
+    l_min = float(np.min(np.linalg.eigvalsh(np.asarray(inertia, dtype=float))))
+    raise InfeasibleSpecError(
+        f"{key} = {upper:g} s is shorter than the minimum slew time: [final] rotation "
+        f"{math.degrees(angle):.4g} deg with [actuators] torque_max_Nm (at most {tau:.3g} N m) "
+        f"about the softest axis of [spacecraft] inertia_kgm2 ({l_min:.4g} kg m^2; "
+        f"{tau / l_min:.3g} rad/s^2) takes at least {t_min:.4g} s (eigenaxis bang-bang "
+        f"2 sqrt(angle/alpha) at rest); raise {key} above {t_min:.4g} s or raise "
+        "torque_max_Nm",
+        keys=(key, "[final] rotation_deg", "[actuators] torque_max_Nm",
+              "[spacecraft] inertia_kgm2"),
+    )  # fmt: skip

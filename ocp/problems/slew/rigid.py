@@ -35,6 +35,7 @@ from ocp.problems.slew.common import (
     SlewProblem,
     SlewVerification,
     attitude_error,
+    check_slew_horizon,
     per_axis_bound,
 )
 from ocp.result import OcpResult
@@ -124,6 +125,8 @@ class RigidBodySlew(SlewProblem):
         if not isinstance(spec, RigidSlewSpec):
             raise OcpDefinitionError(f"RigidBodySlew needs a RigidSlewSpec, got {type(spec)}")
         self.spec = spec
+        check_slew_horizon(spec.q0_wxyz, spec.qf_wxyz, spec.inertia_kgm2, spec.torque_max_Nm,
+                           spec.horizon, spec.omega0_rad_s, spec.omegaf_rad_s)  # fmt: skip
         self.ode = rigid_attitude_ode(spec.inertia_kgm2)
         self.eigenaxis: EigenaxisSlew | None = None
         if spec.rest_to_rest:

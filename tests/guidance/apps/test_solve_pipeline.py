@@ -340,13 +340,15 @@ def test_manifest_records_the_kind_and_every_written_file(
 def test_infeasible_thrust_fails_cleanly(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """0.01 N for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer needs: exit 3
+    """0.03 N per axis for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer
+    needs (at most 0.03 sqrt(3) / 150 x 2400 = 0.83 m/s), yet passes the cheap CW
+    reachability pre-check (which bounds the position reach, not the delta-v): exit 3
     (solver failure), ONE report line naming the solver status, the violated constraint
     groups and a hint, on stderr as the error line too; no traceback; manifest.json records
     the failure; no reference (an old one in the folder is removed first)."""
     text = (SCENARIOS / "cw_transfer.toml").read_text()
-    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.01")
-    assert "thrust_max_N = 0.01" in text
+    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.03")
+    assert "thrust_max_N = 0.03" in text
     bad = tmp_path / "weak.toml"
     bad.write_text(text)
     out_dir = tmp_path / "out"

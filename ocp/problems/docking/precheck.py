@@ -1,0 +1,216 @@
+"""Feasibility pre-checks of a docking specification, before any NLP is built.
+
+Three necessary conditions (:mod:`ocp.problems.bounds`), each refuted in microseconds:
+
+1. *synchronised docked state*: docked, the chaser's centre of mass sits at the point
+   ``c = r_t - R* r_c`` fixed in the tumbling target's body; staying there takes the
+   acceleration ``|w x (w x c) + dw x c|`` (``w`` the target's rate relative to LVLH,
+   ``dw = J_t^-1 (J_t Om_t x Om_t)`` the torque-free Euler term) and the torque
+   ``|J_c dOm_c + Om_c x J_c Om_c|`` (Euler's equations at the docked attitude);
+2. *reach in time*: Clohessy-Wiltshire reachability of the docked point from the initial
+   state with the largest thrust acceleration (rest to rest: the bang-bang time
+   ``2 sqrt(d / a)``), for some horizon in ``[lower_s, upper_s]``;
+3. *final phase*: the chaser's centre of mass leaves the (inflated) keep-out region at the
+   phase switch and reaches ``c`` by the end; with the largest thrust acceleration and the
+   docked point's speed ``|w| |c|`` at the end, the distance ``s_min (1 + margin) - |c|``
+   must be coverable in the final phase's ``f T`` seconds.
+
+The accelerations use the largest the thrust can give in any direction (``|F_max|`` of the
+per-axis box or the norm bound, over the chaser's mass) so that only specifications that
+no control can satisfy are refused.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dynamics.hints import Arr
+from dynamics.quaternion import quat_to_rot
+from ocp.errors import InfeasibleSpecError
+from ocp.problems.bounds import (
+    HORIZON_MARGIN,
+    CwReach,
+    first_feasible_horizon_above,
+    horizon_window,
+    shortest_feasible_horizon,
+)
+from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.spec import DockingSpec, LimitKind
+
+__all__ = [
+    "check_closed_loop",
+    "check_docking_spec",
+    "docked_point_demand",
+    "max_thrust_acceleration",
+]
+
+
+def max_thrust_acceleration(spec: DockingSpec) -> float:
+    """Largest thrust acceleration in any direction [m/s^2]: ``|F_max| / m`` (the corner of
+    a per-axis box, or the norm bound)."""
+    F = np.asarray(spec.actuators.thrust_max_N, dtype=float)
+    f = float(F[0]) if spec.actuators.thrust_limit is LimitKind.NORM else float(np.linalg.norm(F))
+    return f / spec.chaser.mass_kg
+
+
+def _max_torque(spec: DockingSpec) -> float:
+    tau = np.asarray(spec.actuators.torque_max_Nm, dtype=float)
+    if spec.actuators.torque_limit is LimitKind.NORM:
+        return float(tau[0])
+    return float(np.linalg.norm(tau))
+
+
+def docked_point_demand(
+    model: DockingModel, q_t: Arr, Om_t: Arr, c: Arr
+) -> tuple[float, float]:
+    """``(acceleration [m/s^2], torque [N m])`` to stay rigidly at the point ``c`` of the
+    target body [m] at the docked attitude, for the target attitude ``q_t`` (body -> LVLH)
+    and inertial rate ``Om_t`` (body axes) [rad/s] (module docstring, item 1)."""
+    Jt = np.asarray(model.target.inertia_kgm2, dtype=float)
+    dOm_t = np.linalg.solve(Jt, np.cross(Jt @ Om_t, Om_t))
+    Rt = np.asarray(quat_to_rot(q_t), dtype=float)
+    w = Om_t - Rt.T @ np.array([0.0, 0.0, model.mean_motion])
+    acc = float(np.linalg.norm(np.cross(w, np.cross(w, c)) + np.cross(dOm_t, c)))
+    Rs = model.docked_rotation
+    Jc = np.asarray(model.chaser.inertia_kgm2, dtype=float)
+    Om_c = Rs.T @ Om_t
+    torque = float(np.linalg.norm(Jc @ (Rs.T @ dOm_t) + np.cross(Om_c, Jc @ Om_c)))
+    return acc, torque
+
+
+def _docked_point(model: DockingModel) -> Arr:
+    r_t = model.target_port[0]
+    r_c = model.chaser_port[0]
+    return np.asarray(r_t - model.docked_rotation @ r_c, dtype=float)
+
+
+def _check_sync(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float) -> None:
+    ts = spec.target_state
+    acc, torque = docked_point_demand(model, ts.q_lvlh_wxyz, ts.omega_body_rad_s, c)
+    rate = math.degrees(float(np.linalg.norm(ts.omega_body_rad_s)))
+    orbital = 3.0 * model.mean_motion**2 * float(np.linalg.norm(c))  # CW differential, may help
+    if acc > (1.0 + HORIZON_MARGIN) * a_max + orbital:
+        need_N = (acc - orbital) / (1.0 + HORIZON_MARGIN) * spec.chaser.mass_kg
+        raise InfeasibleSpecError(
+            f"[actuators] thrust_max_N = {_fmt(spec.actuators.thrust_max_N)} N cannot follow the "
+            f"tumbling port: the docked state ({np.linalg.norm(c):.3g} m from the target's "
+            f"centre of mass, [target] tumble {rate:.3g} deg/s, [ports.*] position_m) needs "
+            f"{acc:.3g} m/s^2 (|w x (w x c) + dw x c|), the thrust gives at most "
+            f"{a_max:.3g} m/s^2 with [chaser] mass_kg = {spec.chaser.mass_kg:g} kg; raise "
+            f"[actuators] thrust_max_N above {_per_axis(spec, need_N):.3g} N or slow the tumble",
+            keys=("[actuators] thrust_max_N", "[chaser] mass_kg", "[target] tumble_rate_deg_s",
+                  "[ports.target] position_m"),
+        )  # fmt: skip
+    t_max = _max_torque(spec)
+    if torque > (1.0 + HORIZON_MARGIN) * t_max:
+        need = torque / (1.0 + HORIZON_MARGIN)
+        raise InfeasibleSpecError(
+            f"[actuators] torque_max_Nm = {_fmt(spec.actuators.torque_max_Nm)} N m cannot "
+            f"rotate the chaser with the tumbling target at the docked attitude: Euler's "
+            f"equations need {torque:.3g} N m ([target] tumble {rate:.3g} deg/s, [chaser] "
+            f"inertia_kgm2), the torque gives at most {t_max:.3g} N m; raise [actuators] "
+            f"torque_max_Nm above {_per_axis_torque(spec, need):.3g} N m or slow the tumble",
+            keys=("[actuators] torque_max_Nm", "[chaser] inertia_kgm2",
+                  "[target] tumble_rate_deg_s"),
+        )  # fmt: skip
+
+
+def _check_final_phase(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float,
+                       speed: float) -> None:  # fmt: skip
+    ko = spec.constraints.keep_out
+    if ko is None:
+        return
+    N = spec.discretisation.N
+    f = spec.constraints.final_phase_fraction
+    k_s = int(np.clip(round((1.0 - f) * N), 1, max(N - 1, 1)))
+    frac = (N - k_s) / N
+    _, upper = horizon_window(spec.horizon)
+    gap = float(np.min(ko.semi_axes_m)) * (1.0 + ko.margin_fraction) - float(np.linalg.norm(c))
+    t_phase = frac * upper
+    if gap <= 0.0:
+        return
+    # the speed at the switch is free, at the end it is the docked point's: the distance
+    # covered in t is at most speed t + a t^2 / 2 (ocp.problems.bounds, v0 unbounded)
+    reach = speed * t_phase + 0.5 * a_max * t_phase**2
+    if gap > (1.0 + HORIZON_MARGIN) * reach:
+        g = gap / (1.0 + HORIZON_MARGIN)
+        t_need = (math.sqrt(speed**2 + 2.0 * a_max * g) - speed) / a_max
+        raise InfeasibleSpecError(
+            f"[keep_out] radius_m and [approach_cone] final_phase_fraction = {f:g} leave too "
+            f"little time: from the keep-out boundary to the docked point is {gap:.3g} m, "
+            f"but the final phase lasts at most {t_phase:.3g} s ({N - k_s} of {N} nodes of "
+            f"[horizon] upper_s = {upper:g} s), and the thrust ({a_max:.3g} m/s^2) covers "
+            f"at most {reach:.3g} m in it; raise [horizon] upper_s above "
+            f"{t_need / frac:.3g} s, raise final_phase_fraction or shrink the keep-out",
+            keys=("[keep_out] radius_m", "[approach_cone] final_phase_fraction",
+                  "[horizon] upper_s"),
+        )  # fmt: skip
+
+
+def _check_reach(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float,
+                 speed: float, window: tuple[float, float], key: str) -> None:  # fmt: skip
+    cs = spec.chaser_state
+    x0 = np.concatenate([cs.position_lvlh_m, cs.velocity_lvlh_m_s])
+    reach = CwReach(model.mean_motion, x0, np.zeros(6), a_max,
+                    radius_m=float(np.linalg.norm(c)), speed_m_s=speed)  # fmt: skip
+    lower, upper = window
+    if shortest_feasible_horizon(reach, lower, upper) is not None:
+        return
+    d = max(float(np.linalg.norm(cs.position_lvlh_m)) - float(np.linalg.norm(c)), 0.0)
+    t_bb = 2.0 * math.sqrt(d / a_max)
+    t_ok = first_feasible_horizon_above(reach, upper)
+    fix = (f"raise {key} above {t_ok:.3g} s" if math.isfinite(t_ok)
+           else f"no horizon up to {1e4 * upper:.3g} s reaches it")  # fmt: skip
+    raise InfeasibleSpecError(
+        f"{key} = {upper:g} s is shorter than the minimum time to dock: [chaser] "
+        f"position_lvlh_m starts {d:.4g} m from the docked point and [actuators] "
+        f"thrust_max_N = {_fmt(spec.actuators.thrust_max_N)} N with [chaser] mass_kg = "
+        f"{spec.chaser.mass_kg:g} kg gives at most {a_max:.3g} m/s^2 (rest-to-rest "
+        f"bang-bang 2 sqrt(d/a) = {t_bb:.4g} s; with the orbital drift the CW bound needs "
+        f"{t_ok:.4g} s); {fix}, raise thrust_max_N or start closer",
+        keys=(key, "[chaser] position_lvlh_m", "[actuators] thrust_max_N", "[chaser] mass_kg"),
+    )
+
+
+def check_docking_spec(spec: DockingSpec, model: DockingModel) -> None:
+    """Refuse ``spec`` with :class:`~ocp.errors.InfeasibleSpecError` when a necessary
+    condition of the module docstring fails (microseconds; nothing is built)."""
+    c, a_max, speed = _figures(spec, model)
+    key = "[horizon] fixed_s" if spec.horizon.fixed_s is not None else "[horizon] upper_s"
+    _check_sync(spec, model, c, a_max)
+    _check_reach(spec, model, c, a_max, speed, horizon_window(spec.horizon), key)
+    _check_final_phase(spec, model, c, a_max, speed)
+
+
+def check_closed_loop(spec: DockingSpec, model: DockingModel, duration_s: float,
+                      key: str = "[closed_loop] duration_s") -> None:  # fmt: skip
+    """Refuse a closed-loop docking of ``spec`` that cannot dock within ``duration_s`` [s]
+    (conditions 1 and 2 of the module docstring, with the simulated time in place of the
+    horizon; ``key`` names it in the message) with :class:`~ocp.errors.InfeasibleSpecError`."""
+    c, a_max, speed = _figures(spec, model)
+    _check_sync(spec, model, c, a_max)
+    _check_reach(spec, model, c, a_max, speed, (duration_s, duration_s), key)
+
+
+def _figures(spec: DockingSpec, model: DockingModel) -> tuple[Arr, float, float]:
+    """The docked point ``c`` [m], the largest thrust acceleration [m/s^2] and the docked
+    point's largest speed in LVLH ``(|Om_t| + n) |c|`` [m/s]."""
+    c = _docked_point(model)
+    w = float(np.linalg.norm(spec.target_state.omega_body_rad_s)) + model.mean_motion
+    return c, max_thrust_acceleration(spec), w * float(np.linalg.norm(c))
+
+
+def _fmt(v: Arr) -> str:
+    arr = np.asarray(v, dtype=float).reshape(-1)
+    return f"{arr[0]:g}" if np.ptp(arr) == 0.0 else str([float(f"{x:g}") for x in arr])
+
+
+def _per_axis(spec: DockingSpec, need_N: float) -> float:
+    """The per-axis (or norm) setting whose largest force is ``need_N`` [N]."""
+    return need_N if spec.actuators.thrust_limit is LimitKind.NORM else need_N / math.sqrt(3.0)
+
+
+def _per_axis_torque(spec: DockingSpec, need: float) -> float:
+    return need if spec.actuators.torque_limit is LimitKind.NORM else need / math.sqrt(3.0)
