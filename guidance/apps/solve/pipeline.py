@@ -24,7 +24,11 @@ per phase (what was done, how long it took, the figures that matter):
 5. ``plots``: the PNGs of :mod:`guidance.apps.solve.plots`;
 
 then ``manifest.json`` (scenario, versions, solver statistics, cost breakdown,
-verification margins, files). Every file is written atomically. Outputs of an earlier run
+verification margins, files). What CasADi / IPOPT / CVODES write to standard error during
+the build, solve and verification (warnings such as "NaN detected for output g") goes to
+``solver.log`` (:mod:`guidance.apps.solve.solver_log`), counted under ``solver_output``
+in the manifest, and the console shows one ``[warnings] N solver warnings, see FILE``
+line. Every file is written atomically. Outputs of an earlier run
 in the same folder with these names are removed first, so a failed run never leaves an
 old reference behind.
 """
@@ -47,6 +51,7 @@ from guidance.apps.solve.export_result import (
     reference_from_result,
     target_attitude_from_docking_result,
 )
+from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.io.atomic import atomic_path
 from guidance.io.export import (
     ExportTolerance,
@@ -76,7 +81,7 @@ OUTPUT_NAMES = (
     "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
     "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
-    "thrust.png", "slew.png",
+    "thrust.png", "slew.png", SOLVER_LOG_NAME,
 )  # fmt: skip
 
 
@@ -390,7 +395,8 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     use_cache = cache_enabled() if cache is None else cache
-    with caching(use_cache):
+    log = SolverLog(out / SOLVER_LOG_NAME)
+    with caching(use_cache), capture_solver_output(log, "build"):
         problem = build_problem(scenario)
     timings["build"] = time.perf_counter() - t0
     reports = _build_reports(problem)
@@ -398,13 +404,20 @@ def solve_scenario(
              f"({'; '.join(f'{r.name} {r.describe()}' for r in reports)})")  # fmt: skip
 
     t0 = time.perf_counter()
-    result, stages, failure = _solve(problem)
+    with capture_solver_output(log, "solve"):
+        result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
     manifest["solver_stats"] = _stage_stats(problem, stages)
     manifest["build_time_s"] = timings["build"]
     manifest["build"] = {"cache": use_cache, "solvers": [r.as_dict() for r in reports]}
 
     def finish(outcome_kw: dict[str, Any]) -> SolveOutcome:
+        log_path = log.write()
+        if log_path is not None:
+            files["solver_log"] = log_path
+        manifest["solver_output"] = log.as_dict()
+        if (line := log.summary()) is not None:
+            progress(f"[warnings] {line}")
         manifest["timings_s"] = timings
         manifest["files"] = {k: p.name for k, p in files.items()}
         manifest["checksums"] = file_records(out, [p.name for p in files.values()])
@@ -434,7 +447,8 @@ def solve_scenario(
     manifest["violations"] = result.violations
 
     t0 = time.perf_counter()
-    verification, checks = _verify(problem, result, scenario)
+    with capture_solver_output(log, "verify"):
+        verification, checks = _verify(problem, result, scenario)
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "

@@ -479,6 +479,33 @@ ROWS += [
     _scn("nmpc", "nmpc-of-a-slew", {}, ("docking",), SLEW),
 ]
 
+# --- specifications that a cheap bound refutes (ocp.problems.bounds, docking/precheck.py):
+# refused before any build, naming the keys, the bound with its unit and the fix
+_TOO_WEAK = {"actuators.thrust_max_N": 1e-4}
+_WEAK_WORDS = ("[actuators] thrust_max_N = 0.0001 N", "m/s^2",
+               "raise [actuators] thrust_max_N above")  # fmt: skip
+ROWS += [
+    _scn("solve", "precheck-horizon-too-short", {"horizon.upper_s": 21.0},
+         ("[horizon] upper_s = 21 s", "[chaser] position_lvlh_m", "2 sqrt(d/a) = 73.66 s",
+          "raise [horizon] upper_s above")),
+    _scn("solve", "precheck-thrust-cannot-follow-port", _TOO_WEAK, _WEAK_WORDS),
+    _scn("solve", "precheck-start-60-km-away", {"chaser.position_lvlh_m": [10.0, -6e4, 5.0]},
+         ("[horizon] upper_s = 1000 s", "6e+04 m", "raise [horizon] upper_s above")),
+    _scn("solve", "precheck-torque-cannot-follow-target", {"actuators.torque_max_Nm": 1e-6},
+         ("[actuators] torque_max_Nm", "N m", "raise [actuators] torque_max_Nm above")),
+    _scn("nmpc", "precheck-nmpc-thrust", _TOO_WEAK, _WEAK_WORDS),
+    _scn("track", "precheck-track-thrust", _TOO_WEAK, _WEAK_WORDS),
+    _scn("campaign", "precheck-campaign-thrust", _TOO_WEAK, _WEAK_WORDS),
+    _scn("nmpc", "precheck-nmpc-duration", {"closed_loop.duration_s": 20.0},
+         ("[closed_loop] duration_s = 20 s", "raise [closed_loop] duration_s above")),
+    _scn("solve", "precheck-transfer-horizon", {"horizon.fixed_s": 300.0},
+         ("[horizon] fixed_s = 300 s", "[final] position_lvlh_m", "raise [horizon] fixed_s"),
+         TRANSFER),
+    _scn("solve", "precheck-slew-horizon", {"horizon.upper_s": 5.0},
+         ("[horizon] upper_s = 5 s", "[actuators] torque_max_Nm", "raise [horizon] upper_s"),
+         SLEW),
+]
+
 
 # --- output paths that cannot be written, or folders of another kind
 def _file(root: Path) -> None:
