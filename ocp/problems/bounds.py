@@ -33,7 +33,9 @@ from ocp.problems._common import Horizon
 
 __all__ = [
     "HORIZON_MARGIN",
+    "ControlLimit",
     "CwReach",
+    "binding_limits",
     "cw_reach_shortfall_m",
     "first_feasible_horizon_above",
     "horizon_window",
@@ -210,3 +212,50 @@ def slew_minimum_time_s(
         wf = np.asarray(omegaf, dtype=float)
         vf = math.sqrt(float(wf @ J @ wf) / l_min)
     return minimum_time(angle_rad, alpha, v0, vf)
+
+
+@dataclass(frozen=True)
+class ControlLimit:
+    """A user-changeable control limit, for naming the one that binds at a failed solve.
+
+    Attributes:
+        key: the scenario key (``'[actuators] thrust_max_N'``).
+        columns: the control columns it bounds (``OcpResult.U[:, columns]``).
+        bound: per-column bound, SI; for a norm limit one value repeated.
+        norm: ``True`` for a Euclidean-norm limit over the columns.
+    """
+
+    key: str
+    columns: slice
+    bound: Arr
+    norm: bool = False
+
+
+def binding_limits(
+    U: Arr, T: float, limits: tuple[ControlLimit, ...], horizon: Horizon,
+    tol: float = 1e-3, share: float = 0.5,
+) -> list[str]:  # fmt: skip
+    """The limits active at the last iterate of a solve, as ``'KEY binds (...)'`` texts.
+
+    A control limit binds when the controls ``U`` (``(N, nu)``, SI) sit within ``tol`` of it
+    (any column, or the norm) on at least ``share`` of the intervals: the iterate presses
+    against it, as the bound multipliers of those variables would show; a free horizon
+    binds when ``T`` is within ``tol`` of ``upper_s``. Ordered by how many intervals press.
+    """
+    U = np.asarray(U, dtype=float)
+    n = max(U.shape[0], 1)
+    found: list[tuple[float, str]] = []
+    for lim in limits:
+        u = U[:, lim.columns]
+        b = np.asarray(lim.bound, dtype=float)
+        if lim.norm:
+            active = np.linalg.norm(u, axis=1) >= (1.0 - tol) * float(b.reshape(-1)[0])
+        else:
+            active = np.any(np.abs(u) >= (1.0 - tol) * b, axis=1)
+        k = int(np.sum(active))
+        if k >= share * n:
+            found.append((k / n, f"{lim.key} binds (at its limit on {k} of {n} intervals)"))
+    lower, upper = horizon_window(horizon)
+    if horizon.is_free and T >= (1.0 - tol) * upper:
+        found.append((1.0, f"[horizon] upper_s binds (T = {T:.4g} s = upper_s)"))
+    return [text for _, text in sorted(found, key=lambda p: -p[0])]

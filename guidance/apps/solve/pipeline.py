@@ -69,6 +69,8 @@ from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
 from ocp.nlp_cache import BuildReport
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.problems._common import LimitKind
+from ocp.problems.bounds import ControlLimit, binding_limits
 from ocp.result import OcpResult
 
 __all__ = ["OUTPUT_NAMES", "Check", "SolveOutcome", "solve_scenario"]
@@ -203,19 +205,52 @@ def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
     return "; ".join(parts)
 
 
+def _control_limits(problem: Problem) -> tuple[ControlLimit, ...]:
+    """The scenario's control limits, by key, on the columns of ``OcpResult.U``."""
+    if isinstance(problem, DockingProblem):
+        act = problem.spec.actuators
+        return (
+            ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(act.thrust_max_N),
+                         act.thrust_limit is LimitKind.NORM),
+            ControlLimit("[actuators] torque_max_Nm", slice(3, 6),
+                         np.asarray(act.torque_max_Nm), act.torque_limit is LimitKind.NORM),
+        )  # fmt: skip
+    if isinstance(problem, TransferProblem):
+        a = problem.spec.accel_max_m_s2
+        if a is None:
+            return ()
+        return (ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(a),
+                             problem.spec.accel_limit is LimitKind.NORM),)  # fmt: skip
+    return (ControlLimit("[actuators] torque_max_Nm", slice(0, 3),
+                         np.asarray(problem.spec.torque_max_Nm)),)  # fmt: skip
+
+
+def _binding_text(problem: Problem, result: OcpResult | None) -> str:
+    """``'; at the last iterate KEY binds (...)'``: the user-changeable limits the failed
+    iterate presses against (:func:`ocp.problems.bounds.binding_limits`)."""
+    if result is None:
+        return ""
+    found = binding_limits(result.U, result.T, _control_limits(problem), problem.spec.horizon)
+    if not found:
+        return "; at the last iterate no actuator limit or horizon bound binds"
+    return f"; at the last iterate {', '.join(found)}: raise it first"
+
+
 def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None]:
-    """Run the solve; ``(result, stages, failure report)``."""
+    """Run the solve; ``(result, stages, failure report)``; a failure names the worst
+    constraint group and the scenario limits that bind at the last iterate."""
     try:
         result = problem.solve(allow_failure=True)
     except OcpSolveError as exc:
         stages = tuple(getattr(problem, "last_stages", ()))
-        return (stages[-1] if stages else None), stages, str(exc)
+        last = stages[-1] if stages else None
+        return last, stages, str(exc) + _binding_text(problem, last)
     stages = tuple(getattr(problem, "last_stages", ())) or (result,)
     if not result.success:
         try:
             result.raise_if_failed()
         except OcpSolveError as exc:
-            return result, stages, str(exc)
+            return result, stages, str(exc) + _binding_text(problem, result)
     return result, stages, None
 
 

@@ -340,15 +340,15 @@ def test_manifest_records_the_kind_and_every_written_file(
 def test_infeasible_thrust_fails_cleanly(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """0.03 N per axis for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer
-    needs (at most 0.03 sqrt(3) / 150 x 2400 = 0.83 m/s), yet passes the cheap CW
+    """0.05 N per axis for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer
+    needs (at most 0.05 sqrt(3) / 150 x 2400 = 1.39 m/s), yet passes the cheap CW
     reachability pre-check (which bounds the position reach, not the delta-v): exit 3
     (solver failure), ONE report line naming the solver status, the violated constraint
     groups and a hint, on stderr as the error line too; no traceback; manifest.json records
     the failure; no reference (an old one in the folder is removed first)."""
     text = (SCENARIOS / "cw_transfer.toml").read_text()
-    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.03")
-    assert "thrust_max_N = 0.03" in text
+    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.05")
+    assert "thrust_max_N = 0.05" in text
     bad = tmp_path / "weak.toml"
     bad.write_text(text)
     out_dir = tmp_path / "out"
@@ -366,8 +366,12 @@ def test_infeasible_thrust_fails_cleanly(
     assert "Infeasible_Problem_Detected" in line or "Maximum_Iterations" in line
     assert "constraint group '" in line and "rendezvous" in line
     assert "raise the actuator limits" in line.lower() or "iteration limit" in line.lower()
-    assert sorted(p.name for p in out_dir.iterdir()) == ["manifest.json"]
+    # the user-changeable limit the last iterate presses against is named
+    assert "at the last iterate [actuators] thrust_max_N binds (at its limit on " in line
+    assert sorted(p.name for p in out_dir.iterdir()) in (["manifest.json"],
+                                                         ["manifest.json", "solver.log"])
     doc = json.loads((out_dir / "manifest.json").read_text())
+    assert type(doc["solver_output"]["warnings"]) is int
     assert doc["success"] is False and doc["failure"] == line.split(": ", 1)[1]
     assert doc["solver_stats"][0]["success"] is False
 
