@@ -59,6 +59,7 @@ __all__ = [
     "CONTROL_SIZE",
     "MEASUREMENT_FIELDS",
     "MEASUREMENT_SIZE",
+    "SETUP_WARNING",
     "ControlDecision",
     "ControlStatus",
     "Controller",
@@ -72,6 +73,10 @@ __all__ = [
 
 #: Size of a command ``[phi_c (3) N, tau_c (3) N m]``, chaser body frame.
 CONTROL_SIZE = 6
+#: Prefix of a controller event that warns about its configuration (found when it is set
+#: up: little actuator margin, a horizon shorter than the rest-to-rest time); the closed
+#: loop logs it in events.jsonl and also shows it on the console with the progress lines.
+SETUP_WARNING = "setup warning: "
 
 #: Layout of :func:`measurement_vector`: ``(field of RelativeState, size)`` in order.
 MEASUREMENT_FIELDS: tuple[tuple[str, int], ...] = (

@@ -46,6 +46,7 @@ from dynamics.rigid_body import RigidBodyParams
 from guidance.control.base import (
     CONTROL_SIZE,
     MEASUREMENT_SIZE,
+    SETUP_WARNING,
     ControlDecision,
     ControlStatus,
     measurement_is_finite,
@@ -226,7 +227,7 @@ class NmpcDockingController:
         self._pending = []
         if self.check:
             rep = self.nmpc.check_reachability(x, self.plan.hold_standoff_m)
-            self._pending += [f"setup warning: {w}" for w in rep.warnings]
+            self._pending += [f"{SETUP_WARNING}{w}" for w in rep.warnings]
         self.scheduler.reset()
         self.nmpc.reset()
         self._failures = 0

@@ -5,7 +5,9 @@ A run directory holds (names in :data:`FILES`):
 ``steps.csv``
     One row per sample, appended and flushed every step (survives a killed process: at most
     the last line is torn, and the loader drops it). A first comment line
-    ``# format: arpo-closed-loop-steps/1``, the header row, then the rows: the numeric
+    ``# format: arpo-closed-loop-steps/1``, a second comment line saying against what and
+    in which axes every rate column is measured (:data:`RATES_NOTE`; readers skip comment
+    lines before the header), the header row, then the rows: the numeric
     columns of :data:`COLUMNS` (floats in shortest round-trip form, so reading back is
     exact) and a last column ``stats_json``: the controller's stats as a JSON object.
 ``events.jsonl``
@@ -128,6 +130,15 @@ _STATE = [
 _REL = (_vec("rho_m") + _vec("rho_dot_m_s") + _vec("q_cl", _Q) + _vec("q_tl", _Q)
         + _vec("Om_c_rad_s") + _vec("Om_t_rad_s"))
 _U = _vec("phi_N") + _vec("tau_Nm")
+
+#: The second comment line of ``steps.csv``: what every angular rate is measured against,
+#: and in which axes (the column names alone do not say).
+RATES_NOTE = (
+    "rates: c_Om_rad_s_*, t_Om_rad_s_* (x_truth) and Om_c_rad_s_*, Om_t_rad_s_* "
+    "(rel_truth, meas) are each body's angular velocity relative to INERTIAL space in its "
+    "own body axes; w_rel_rad_s_* (dock) is the chaser's relative to the target, in target "
+    "body axes; rho_m_*, rho_dot_m_s_* are LVLH, rho_dot as seen in the rotating LVLH frame"
+)
 _DOCK = (_vec("d_lvlh_m") + _vec("d_target_m") + _vec("v_lvlh_m_s") + _vec("v_target_m_s")
          + _vec("w_rel_rad_s") + ["axis_misalignment_rad", "roll_error_rad",
                                   "position_error_m", "relative_speed_m_s",
@@ -344,6 +355,7 @@ class RunLogger:
         self.path.mkdir(parents=True, exist_ok=True)
         self._csv = open(self.path / FILES["steps"], "w", encoding="utf-8", newline="")
         self._csv.write(f"# format: {STEPS_FORMAT}\n")
+        self._csv.write(f"# {RATES_NOTE}\n")
         self._csv.write(",".join((*self.columns, _STATS_COLUMN)) + "\n")
         self._csv.flush()
         self._jsonl = open(self.path / FILES["events"], "w", encoding="utf-8", newline="")
@@ -501,15 +513,18 @@ def read_steps_csv(
             f"{src}: not a closed-loop steps file (first line must be "
             f"'# format: {STEPS_FORMAT}')"
         )
-    if len(lines) < 2:
+    head = 1  # comment lines (the frames note) may follow the format line
+    while head < len(lines) and lines[head].startswith("#"):
+        head += 1
+    if len(lines) <= head:
         raise ExportFormatError(f"{src}: the header row is missing")
-    header = lines[1].split(",")
+    header = lines[head].split(",")
     if header != [*columns, _STATS_COLUMN]:
         raise ExportFormatError(f"{src}: unexpected columns (format {STEPS_FORMAT} expected)")
     rows: list[list[float]] = []
     stats: list[dict[str, Any]] = []
     n = len(columns)
-    body = lines[2:]
+    body = lines[head + 1:]
     for i, line in enumerate(body):
         try:
             fields = next(csv.reader(io.StringIO(line)))
@@ -522,7 +537,7 @@ def read_steps_csv(
             if i == len(body) - 1 and torn == 0:
                 torn = 1  # the newline made it to disk but the line is incomplete
                 break
-            raise ExportFormatError(f"{src}: line {i + 3} is malformed: {exc}") from exc
+            raise ExportFormatError(f"{src}: line {i + head + 2} is malformed: {exc}") from exc
     arr = np.array(rows, dtype=float).reshape(-1, n)
     return arr, tuple(stats), torn
 

@@ -24,7 +24,8 @@ class ProgressInfo:
         t: simulation time [s].
         t_start, t_final: run start and planned end [s].
         step: samples done.
-        range_m: true distance between the centres of mass [m].
+        range_m: true range, the distance between the centres of mass [m] (not the port
+            distance).
         status: the latest controller status (or the final run status in ``close``).
         solve_time_median_s: median wall time of the controller calls so far [s].
         wall_s: wall time since the start [s].
@@ -61,7 +62,7 @@ class ProgressReporter(Protocol):
 
 class LineProgress:
     """One line per update on ``stream`` (default ``sys.stderr``):
-    ``[closed loop]  t = 120.0 / 600.0 s ( 20.0 %)  range = 12.345 m  status = ok
+    ``[closed loop]  t = 120.0 / 600.0 s ( 20.0 %)  CM range = 12.345 m  status = ok
     solve median = 1.20 ms  wall = 3.4 s``."""
 
     def __init__(self, stream: TextIO | None = None, min_interval_s: float = 0.5) -> None:
@@ -74,7 +75,7 @@ class LineProgress:
                  else "none yet")  # no controller call has been timed (the run ended first)
         return (
             f"[closed loop]  t = {info.t:.1f} / {info.t_final:.1f} s "
-            f"({100.0 * info.fraction:5.1f} %)  range = {info.range_m:.4g} m  "
+            f"({100.0 * info.fraction:5.1f} %)  CM range = {info.range_m:.4g} m  "
             f"status = {info.status}  solve median = {solve}"
             f"  wall = {info.wall_s:.1f} s"
         )

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 import time
 import traceback
 from collections import Counter
@@ -42,7 +43,12 @@ import numpy as np
 
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr
-from guidance.control.base import ControlDecision, ControlStatus, SampledController
+from guidance.control.base import (
+    SETUP_WARNING,
+    ControlDecision,
+    ControlStatus,
+    SampledController,
+)
 from guidance.io.folders import file_records
 from guidance.sim.log import FILES, ClosedLoopLog, RunLogger, summary_stats
 from guidance.sim.options import GuardOptions, GuardPolicy, RecordOptions
@@ -394,6 +400,8 @@ class ClosedLoopRun:
                     pass
             for note in d.events:
                 log.event(k, t, "controller_event", note, status=d.status.value)
+                if self._reporter is not None and note.startswith(SETUP_WARNING):
+                    print(f"[closed loop] {note}", file=sys.stderr, flush=True)
             if d.status is ControlStatus.ABORT:
                 reason = f"controller declared ABORT at t = {t:g} s"
                 if d.events:

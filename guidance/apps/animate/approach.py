@@ -219,12 +219,18 @@ class ApproachFrames:
         return np.einsum("nij,j->ni", self.target_R, r)
 
     @property
-    def range_m(self) -> Arr:
-        """Port-to-port distance [m] when both ports are known, else the distance between
-        the centres of mass, ``(N,)``."""
+    def port_distance_m(self) -> Arr:
+        """Port distance (port centre to port centre) [m] when both ports are known, else
+        the range (distance between the centres of mass), ``(N,)``; :attr:`has_ports`
+        says which."""
         if self.chaser_port is not None and self.target_port is not None:
             return np.linalg.norm(self.chaser_port_pos() - self.target_port_pos(), axis=1)
         return np.linalg.norm(self.chaser_pos_m, axis=1)
+
+    @property
+    def has_ports(self) -> bool:
+        """Both ports are known (:attr:`port_distance_m` is port to port)."""
+        return self.chaser_port is not None and self.target_port is not None
 
     @property
     def speed_m_s(self) -> Arr:

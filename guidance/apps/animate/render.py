@@ -10,7 +10,8 @@ The scene, in the display frame of the :class:`~guidance.apps.animate.approach.A
 * the chaser's travelled path (trail) and the path still to come (faint, dashed);
 * the force acting on the chaser as an arrow from its centre of mass, its length
   ``fraction * view half-width * |F| / F_max`` so it stays readable at every zoom;
-* a text overlay: time, playback speed-up, port-to-port range, speed seen in the display
+* a text overlay: time, playback speed-up, port distance (port to port; the CM range when
+  the ports are unknown), speed seen in the display
   frame, thrust, and the run's outcome on the last frames.
 
 Equal axis scaling (a cubic view box). The camera follows the pair and zooms in as the
@@ -306,7 +307,10 @@ class _Scene:
             "x" if frames.frame is DisplayFrame.LVLH else "z")
         self.azim = (options.azim_deg if options.azim_deg is not None
                      else _auto_azim(frames, self.vertical))
-        self.range = frames.range_m
+        self.range = frames.port_distance_m
+        # "range" is the distance between the centres of mass everywhere in the toolkit;
+        # port to port it is the "port distance"
+        self.range_label = "port dist" if frames.has_ports else "CM range"
         self.closing = (-np.gradient(self.range, frames.t) if len(frames) > 1
                         and frames.t[-1] > frames.t[0] else np.zeros(len(frames)))
         self.sphere: list[Line3D] = []
@@ -510,7 +514,7 @@ class _Scene:
         thrust_txt = f"{mag:8.3f} N" if np.isfinite(mag) else "       -"
         self.info.set_text(
             f"t       = {t[k] - t[0]:8.1f} s  (x{self.speedup:.3g})\n"
-            f"range   = {self.range[k]:8.3f} m\n"
+            f"{self.range_label:<9}= {self.range[k]:8.3f} m\n"
             f"closing = {self.closing[k]:8.4f} m/s\n"
             f"speed   = {self.speed[k]:8.4f} m/s\n"
             f"thrust  = {thrust_txt}\n"

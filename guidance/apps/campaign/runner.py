@@ -60,6 +60,8 @@ class ProgressPrinter:
         self.ok = 0
         self.failed = 0
         self.running = 0
+        self.queued = 0
+        self.workers: int | None = None
         self._before = already_done
         self._stream = stream if stream is not None else sys.stderr
         self._tty = bool(getattr(self._stream, "isatty", lambda: False)())
@@ -78,7 +80,9 @@ class ProgressPrinter:
         rate_txt = f"{rate:.1f} runs/min" if math.isfinite(rate) else "- runs/min"
         return (
             f"[{self._label}] {self.done}/{self.total} ({pct:.0f}%) ok {self.ok} failed "
-            f"{self.failed} running {self.running} | {rate_txt} | elapsed "
+            f"{self.failed} running {self.running}"
+            + (f" queued {self.queued}" if self.queued else "")
+            + f" | {rate_txt} | elapsed "
             f"{_fmt_duration(elapsed)} ETA {_fmt_duration(eta)}"
         )
 
@@ -91,7 +95,9 @@ class ProgressPrinter:
             else:
                 self.failed += 1
         if running is not None:
-            self.running = running
+            # submitted ahead of the workers is not running: at most one run per worker
+            cap = running if self.workers is None else min(running, self.workers)
+            self.running, self.queued = cap, running - cap
         now = time.monotonic()
         if now - self._last >= self._interval:
             self._emit()
@@ -208,6 +214,7 @@ def run_campaign(
             try:
                 if printer is not None:
                     printer.message(f"running {len(pending)} runs on {ex.describe()}")
+                    printer.workers = ex.workers
                     printer.restart_clock()
 
                 def tasks() -> Iterator[RunParams]:

@@ -200,12 +200,13 @@ class CampaignSummary:
         if self.metrics:
             w = max(len(n) for n in self.metrics)
             lines.append(
-                f"{'metric':<{w}}  {'n':>5}  {'p50':>11}  {'p95':>11}  {'p99':>11}  {'max':>11}"
+                f"{'metric':<{w}}  {'n':>5}  {'p5':>11}  {'p50':>11}  {'p95':>11}  "
+                f"{'max':>11}"
             )
             for m in self.metrics.values():
                 lines.append(
-                    f"{m.name:<{w}}  {m.count:>5}  {m.p50:>11.4g}  {m.p95:>11.4g}  "
-                    f"{m.p99:>11.4g}  {m.max:>11.4g}"
+                    f"{m.name:<{w}}  {m.count:>5}  {m.p05:>11.4g}  {m.p50:>11.4g}  "
+                    f"{m.p95:>11.4g}  {m.max:>11.4g}"
                 )
         if len(self.points) > 1:
             for ps in self.points:

@@ -161,7 +161,8 @@ class MissionOutcome:
         return 0 if self.docked else 1
 
     def metrics(self) -> dict[str, float]:
-        """Scalar figures of the run (:data:`METRIC_KEYS`), SI except ``_deg`` keys.
+        """Scalar figures of the run (:data:`METRIC_KEYS`), SI except ``_deg`` keys; the
+        counts (``docked`` 0/1, ``steps``, ``fallback_count``, ``guard_count``) are ints.
 
         ``delta_v_m_s`` is the loop's ``sum |phi_applied| dt / m_true``; ``time_to_dock_s``
         the docking time after the start (NaN if not docked); ``terminal_*`` the TRUE port
@@ -183,10 +184,10 @@ class MissionOutcome:
         has_ko = self.config.safety is not None and self.config.safety.keep_out_radius_m
         nan = math.nan
         out: dict[str, float] = {
-            "docked": 1.0 if self.docked else 0.0,
+            "docked": 1 if self.docked else 0,  # counts are integers in the JSON
             "time_to_dock_s": (r.t_end - r.t_start) if self.docked else nan,
             "t_end_s": float(r.t_end),
-            "steps": float(r.steps),
+            "steps": int(r.steps),
             "delta_v_m_s": float(r.delta_v_m_s),
             "terminal_position_error_m": e.position_error_m if e else nan,
             "terminal_velocity_error_m_s": e.relative_speed_m_s if e else nan,
@@ -199,9 +200,9 @@ class MissionOutcome:
             "solve_time_median_s": float(ctl.get("median", nan)),
             "solve_time_p95_s": float(ctl.get("p95", nan)),
             "solve_time_max_s": float(ctl.get("max", nan)),
-            "fallback_count": float(sum(int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES)
-                                    + guards),
-            "guard_count": float(guards),
+            "fallback_count": int(sum(int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES)
+                                  + guards),
+            "guard_count": int(guards),
             "min_keep_out_margin_m": (float(np.min(finite)) if (has_ko and finite.size)
                                       else nan),
             "setup_time_s": float(self.setup_time_s),

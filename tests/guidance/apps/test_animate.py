@@ -287,12 +287,12 @@ def test_closed_loop_target_frame_ports_mate_and_transport_theorem(docking_run: 
     fl = load_closed_loop(docking_run, "lvlh")
     dock = load_log(docking_run)["dock"]
     assert np.allclose(fr.target_R, np.eye(3), atol=0.0)
-    assert np.allclose(fr.range_m, dock[:, 17], rtol=0.0, atol=1e-9)
-    assert np.allclose(fl.range_m, dock[:, 17], rtol=0.0, atol=1e-9)
+    assert np.allclose(fr.port_distance_m, dock[:, 17], rtol=0.0, atol=1e-9)
+    assert np.allclose(fl.port_distance_m, dock[:, 17], rtol=0.0, atol=1e-9)
     a_c = np.einsum("nij,j->ni", fr.chaser_R, PORT_C.axis)
     mis = np.array([_angle(a, -np.asarray(PORT_T.axis)) for a in a_c])
     assert np.allclose(mis, dock[:, 15], atol=1e-7)
-    assert fr.range_m[-1] < 0.05 and fr.range_m[0] > 12.0
+    assert fr.port_distance_m[-1] < 0.05 and fr.port_distance_m[0] > 12.0
     # transport theorem: central differences of r vs the loader's r'
     assert fr.chaser_vel_m_s is not None
     fd = (fr.chaser_pos_m[2:] - fr.chaser_pos_m[:-2]) / (fr.t[2:] - fr.t[:-2])[:, None]

@@ -91,7 +91,16 @@ def test_summary_counts_failures_as_unsuccessful_and_orders_named_metrics() -> N
     assert s.failures == ((2, "SolverError: boom"),)
     text = s.format()
     assert "2/4" in text and "2 runs missing" in text and "run 2 failed" in text
-    json.dumps(s.to_dict(), allow_nan=False)  # strict JSON
+    # the console table gives the 5th, 50th and 95th percentiles of every metric
+    head = next(ln for ln in text.splitlines() if ln.startswith("metric"))
+    assert head.split()[2:6] == ["p5", "p50", "p95", "max"]
+    dv = next(ln for ln in text.splitlines() if ln.startswith("delta_v_m_s"))
+    assert float(dv.split()[2]) == pytest.approx(s.metrics["delta_v_m_s"].p05)
+    doc = s.to_dict()
+    json.dumps(doc, allow_nan=False)  # strict JSON
+    for k in ("total_runs", "completed", "ok", "failed", "successes", "fallback_total"):
+        assert type(doc[k]) is int, k  # counts are integers in summary.json
+    assert type(doc["metrics"]["delta_v_m_s"]["count"]) is int
 
 
 def test_csv_tables_are_deterministic_and_complete() -> None:
@@ -127,6 +136,18 @@ def test_progress_printer_lines() -> None:
     pp.close()
     last = buf.getvalue().splitlines()[-1]
     assert last.startswith("[t] 5/10 (50%) ok 0 failed 1 running 2 |") and "ETA" in last
+
+
+def test_progress_never_shows_more_runs_running_than_workers() -> None:
+    """The executor submits up to 2 x workers runs ahead: those beyond the workers are
+    queued, not running."""
+    buf = io.StringIO()
+    pp = ProgressPrinter(10, stream=buf, interval_s=0.0, label="t")
+    pp.workers = 2
+    pp.update(None, running=4)
+    assert "running 2 queued 2 |" in buf.getvalue().splitlines()[-1]
+    pp.update(None, running=1)
+    assert "running 1 |" in buf.getvalue().splitlines()[-1]
 
 
 def test_summarize_campaign_rebuilds_tables(tmp_path: Path) -> None:

@@ -43,7 +43,8 @@ def test_casadi_warnings_are_counted_and_written_not_printed(
     assert len(text) == len(log.lines) == log.warnings + 1
     assert all(ln.startswith("[solve] ") for ln in text)
     assert any("NaN detected for output g" in ln for ln in text)
-    assert log.summary() == f"{log.warnings} solver warning{'s' if log.warnings > 1 else ''}, see {path}"
+    plural = "s" if log.warnings > 1 else ""
+    assert log.summary() == f"{log.warnings} solver warning{plural}, see {path}"
     entry = log.as_dict()
     assert entry == {"warnings": log.warnings, "lines": log.warnings + 1, "file": "solver.log"}
     assert all(type(entry[k]) is int for k in ("warnings", "lines"))

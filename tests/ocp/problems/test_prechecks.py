@@ -30,7 +30,9 @@ from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
 from ocp.problems._common import Horizon
 from ocp.problems.bounds import (
+    ControlLimit,
     CwReach,
+    binding_limits,
     cw_reach_shortfall_m,
     max_distance,
     minimum_time,
@@ -207,3 +209,25 @@ def test_transfer_horizon_too_short_is_refused() -> None:
     t_fix = _above(str(err), "[horizon] fixed_s")
     ok = dataclasses.replace(spec, horizon=Horizon.fixed(1.01 * t_fix))
     _passes(lambda: TransferProblem(ok))
+
+
+# ------------------------------------------------------------------------------ failed solves
+def test_binding_limits_name_the_limit_the_iterate_presses_against() -> None:
+    """Thrust at its 5 N bound on 30 of 40 intervals binds; the torque (at 40 % of its
+    limit) does not; a free horizon at upper_s binds; a norm limit is checked on |F|."""
+    U = np.zeros((40, 6))
+    U[:30, 0] = -5.0
+    U[30:, 1] = 2.0
+    U[:, 3:] = 0.2
+    lims = (ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.full(3, 5.0)),
+            ControlLimit("[actuators] torque_max_Nm", slice(3, 6), np.full(3, 0.5)))
+    found = binding_limits(U, 21.0, lims, Horizon.free(20.0, 21.0))
+    assert found == ["[horizon] upper_s binds (T = 21 s = upper_s)",
+                     "[actuators] thrust_max_N binds (at its limit on 30 of 40 intervals)"]
+    assert binding_limits(U, 20.5, lims, Horizon.free(20.0, 21.0)) == found[1:]
+    assert binding_limits(U, 21.0, lims[1:], Horizon.fixed(21.0)) == []
+    ball = (ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.array([3.0]), norm=True),)
+    V = np.zeros((10, 3))
+    V[:6] = [3.0 / math.sqrt(2.0), 3.0 / math.sqrt(2.0), 0.0]  # |F| = 3 N, no axis at 3 N
+    assert binding_limits(V, 1.0, ball, Horizon.fixed(1.0)) == [
+        "[actuators] thrust_max_N binds (at its limit on 6 of 10 intervals)"]
