@@ -54,9 +54,11 @@ class SolverLog:
         return f"{self.warnings} solver warning{'s' if self.warnings != 1 else ''}, {where}"
 
     def as_dict(self) -> dict[str, object]:
-        """Manifest entry: the count (an integer) and the file name."""
+        """Manifest entry: the counts (integers) and the file name (``None`` when nothing
+        was captured, so no file is written)."""
+        written = self.path is not None and bool(self.lines)
         return {"warnings": int(self.warnings), "lines": int(len(self.lines)),
-                "file": self.path.name if self.path is not None else None}  # fmt: skip
+                "file": self.path.name if written and self.path else None}  # fmt: skip
 
     def write(self) -> Path | None:
         """Write every captured line to :attr:`path` (atomically); the path, or ``None``

@@ -56,3 +56,4 @@ def test_nothing_captured_writes_no_file(tmp_path: Path) -> None:
         pass
     assert log.write() is None and not (tmp_path / "solver.log").exists()
     assert log.summary() is None
+    assert log.as_dict() == {"warnings": 0, "lines": 0, "file": None}
