@@ -256,6 +256,6 @@ def binding_limits(
         if k >= share * n:
             found.append((k / n, f"{lim.key} binds (at its limit on {k} of {n} intervals)"))
     lower, upper = horizon_window(horizon)
-    if horizon.is_free and T >= (1.0 - tol) * upper:
+    if horizon.is_free and abs(T - upper) <= tol * upper:  # a pinned homotopy T is not it
         found.append((1.0, f"[horizon] upper_s binds (T = {T:.4g} s = upper_s)"))
     return [text for _, text in sorted(found, key=lambda p: -p[0])]

@@ -213,8 +213,8 @@ def check_campaign(spec: CampaignSpec, run_fn: DockingRun) -> None:
         ScenarioError: a dispersion or sweep key names no entry of the scenario, or a
             swept value, a first drawn value or an end of a law's support makes the
             scenario or its ``[closed_loop]`` table invalid (before any run starts).
-        InfeasibleSpecError: at a sweep point the first replicate cannot dock (the thrust
-            cannot follow the tumbling port, or no control docks within the duration).
+        InfeasibleSpecError: at a sweep point the first replicate can never dock (the
+            thrust or torque cannot follow the tumbling port).
     """
     from guidance.scenario.closed_loop import closed_loop_config
     from ocp.errors import InfeasibleSpecError
@@ -223,11 +223,9 @@ def check_campaign(spec: CampaignSpec, run_fn: DockingRun) -> None:
 
     for i in range(spec.n_points):
         scenario = run_fn.scenario_for(spec.run_params(i))
-        config = closed_loop_config(scenario)
-        duration = config.duration_s if run_fn.t_final_s is None else run_fn.t_final_s
-        key = "[closed_loop] duration_s" if run_fn.t_final_s is None else "--t-final"
+        closed_loop_config(scenario)
         try:  # the bounds of ocp.problems.docking.precheck, before any run starts
-            check_closed_loop(scenario.spec, docking_model(scenario.spec), duration, key)
+            check_closed_loop(scenario.spec, docking_model(scenario.spec))
         except InfeasibleSpecError as exc:
             n = spec.n_points
             where = f"run {i} (sweep point {i + 1} of {n}): " if n > 1 else ""

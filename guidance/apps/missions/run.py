@@ -54,6 +54,7 @@ from ocp.problems.docking.problem import docking_model
 from ocp.problems.docking.spec import DockingSpec
 
 __all__ = [
+    "COUNT_METRICS",
     "METRIC_KEYS",
     "MODES",
     "MissionOutcome",
@@ -67,6 +68,10 @@ __all__ = [
 MODES = ("nmpc", "track")
 
 #: Keys of :meth:`MissionOutcome.metrics` (all floats; NaN where undefined).
+#: The metrics that are counts: integers (``docked`` is 0 or 1), so JSON writes ``3``, not
+#: ``3.0``; every other metric is a float (NaN where undefined).
+COUNT_METRICS = ("docked", "steps", "fallback_count", "guard_count")
+
 METRIC_KEYS = (
     "docked", "time_to_dock_s", "t_end_s", "steps", "delta_v_m_s",
     "terminal_position_error_m", "terminal_velocity_error_m_s",
@@ -335,9 +340,9 @@ def run_closed_loop_scenario(
     Raises:
         ScenarioError: not a docking scenario, a bad ``[closed_loop]`` value (the key is
             named), an unknown mode, a bad ``seed`` or ``t_final_s``.
-        InfeasibleSpecError: the thrust cannot follow the tumbling port, or no control
-            docks within the duration (:func:`ocp.problems.docking.precheck.check_closed_loop`,
-            before anything is built).
+        InfeasibleSpecError: the thrust (or torque) cannot follow the tumbling port
+            (:func:`ocp.problems.docking.precheck.check_closed_loop`, before anything is
+            built).
         InfeasibleConfigurationError: the NMPC's authority check failed (before any step).
         SolverError: track mode: the docking OCP did not converge.
         OutputFolderError: ``out_dir`` is a file, holds another kind of output or cannot
@@ -358,9 +363,8 @@ def run_closed_loop_scenario(
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
     spec: Any = scenario.spec
-    if isinstance(spec, DockingSpec):  # refuse what cannot dock, before anything is built
-        key = "[closed_loop] duration_s" if t_final_s is None else "--duration"
-        check_closed_loop(spec, docking_model(spec), duration, key)
+    if isinstance(spec, DockingSpec):  # refuse what can never dock, before anything is built
+        check_closed_loop(spec, docking_model(spec))
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)

@@ -184,14 +184,14 @@ def check_docking_spec(spec: DockingSpec, model: DockingModel) -> None:
     _check_final_phase(spec, model, c, a_max, speed)
 
 
-def check_closed_loop(spec: DockingSpec, model: DockingModel, duration_s: float,
-                      key: str = "[closed_loop] duration_s") -> None:  # fmt: skip
-    """Refuse a closed-loop docking of ``spec`` that cannot dock within ``duration_s`` [s]
-    (conditions 1 and 2 of the module docstring, with the simulated time in place of the
-    horizon; ``key`` names it in the message) with :class:`~ocp.errors.InfeasibleSpecError`."""
-    c, a_max, speed = _figures(spec, model)
+def check_closed_loop(spec: DockingSpec, model: DockingModel) -> None:
+    """Refuse a closed-loop docking of ``spec`` whose thrust or torque cannot hold the
+    synchronised docked state (condition 1 of the module docstring: it could never dock,
+    however long it flies) with :class:`~ocp.errors.InfeasibleSpecError`. The simulated
+    time is not checked: a run shorter than the time to dock is a valid run that ends
+    undocked (exit status 1)."""
+    c, a_max, _ = _figures(spec, model)
     _check_sync(spec, model, c, a_max)
-    _check_reach(spec, model, c, a_max, speed, (duration_s, duration_s), key)
 
 
 def _figures(spec: DockingSpec, model: DockingModel) -> tuple[Arr, float, float]:

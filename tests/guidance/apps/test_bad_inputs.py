@@ -496,8 +496,6 @@ ROWS += [
     _scn("nmpc", "precheck-nmpc-thrust", _TOO_WEAK, _WEAK_WORDS),
     _scn("track", "precheck-track-thrust", _TOO_WEAK, _WEAK_WORDS),
     _scn("campaign", "precheck-campaign-thrust", _TOO_WEAK, _WEAK_WORDS),
-    _scn("nmpc", "precheck-nmpc-duration", {"closed_loop.duration_s": 20.0},
-         ("[closed_loop] duration_s = 20 s", "raise [closed_loop] duration_s above")),
     _scn("solve", "precheck-transfer-horizon", {"horizon.fixed_s": 300.0},
          ("[horizon] fixed_s = 300 s", "[final] position_lvlh_m", "raise [horizon] fixed_s"),
          TRANSFER),

@@ -20,6 +20,7 @@ from dynamics.gravity import GravityModel
 from guidance.apps.cli import main
 from guidance.apps.missions.plots import PLOT_NAMES, plot_mission
 from guidance.apps.missions.run import (
+    COUNT_METRICS,
     METRIC_KEYS,
     MissionOutcome,
     build_plant,
@@ -124,7 +125,8 @@ def test_metrics_are_consistent_with_the_log(nmpc_run: MissionOutcome,
     relative positions (equations.md §0 frames)."""
     m = nmpc_run.metrics()
     for key in (*REQUIRED_METRICS, *METRIC_KEYS):
-        assert key in m and isinstance(m[key], float), key
+        kind = int if key in COUNT_METRICS else float
+        assert key in m and type(m[key]) is kind, key  # counts are integers in the JSON
     log = nmpc_run.result.log
     rows = log.commanded_rows
     dt = nmpc_run.result.sample_time
@@ -267,7 +269,7 @@ def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: P
     assert e.axis_misalignment_rad <= crit.max_axis_misalignment_rad
     assert _corridor_violations(r.log["x_truth"], scenario, 30.0) == 0
     m = out.metrics()
-    assert all(isinstance(m[k], float) for k in REQUIRED_METRICS)
+    assert all(type(m[k]) is (int if k in COUNT_METRICS else float) for k in REQUIRED_METRICS)
     assert m["fallback_count"] == 0.0 and m["min_keep_out_margin_m"] > 0.0
     # the tracker followed the reference: its own position error stayed below 10 cm
     trk = r.log.stat("tracking_position_error_m")
