@@ -718,7 +718,8 @@ def test_the_solve_folder_fixture_is_accepted(solve_folder: Path, docking_run: P
     assert load_approach(docking_run).status == "docked"
     # the closed loop's final manifest records what the folder holds
     man = json.loads((docking_run / "manifest.json").read_text())
-    rows = (docking_run / "steps.csv").read_text().splitlines()[2:]
+    lines = (docking_run / "steps.csv").read_text().splitlines()
+    rows = [ln for ln in lines if not ln.startswith("#")][1:]  # comments, header, rows
     assert man["kind"] == "closed_loop_run" and man["rows"] == len(rows) == man["steps"] + 1
     assert man["checksums"] == file_records(docking_run, ["steps.csv", "events.jsonl",
                                                           "snapshot.npz"])
