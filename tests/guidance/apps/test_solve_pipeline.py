@@ -271,7 +271,7 @@ def test_docking_reference_rates_are_relative_to_lvlh(docking: SolveOutcome) -> 
 def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: Path) -> None:
     """target_attitude.npz holds the OCP's target tumble at the reference knots (unit
     quaternions, the grid of reference.npz); with it `arpo animate` draws the solve output,
-    and at T the chaser port sits on the (tumbling) target port: range < 5 mm."""
+    and at T the chaser port sits on the (tumbling) target port: port distance < 5 mm."""
     from guidance.apps.animate import load_solve
 
     with np.load(docking.out_dir / "target_attitude.npz") as d:
@@ -280,7 +280,7 @@ def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: 
     np.testing.assert_allclose(t, docking.reference.t, rtol=0, atol=0)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     frames = load_solve(docking.out_dir)
-    assert frames.range_m[-1] < 5e-3 < frames.range_m[0]
+    assert frames.port_distance_m[-1] < 5e-3 < frames.port_distance_m[0]
     out = tmp_path / "a.gif"
     assert main(["animate", str(docking.out_dir), "--out", str(out), "--frames", "4",
                  "--dpi", "30", "--hold", "0"]) == 0
