@@ -55,11 +55,12 @@ TIERS: dict[str, list[list[str]]] = {
         ["rhc"],
         ["problems"],
     ],
-    "ocp.problems": [["_common", "fuel"], ["guesses"], ["transfer", "slew", "docking"]],
+    "ocp.problems": [["_common", "fuel"], ["bounds", "guesses"], ["transfer", "slew", "docking"]],
     "ocp.problems.slew": [["common"], ["rigid", "vscmg_model"], ["vscmg"]],
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
+        ["precheck"],
         ["problem"],
         ["nmpc_stage"],
         ["nmpc_types"],

@@ -49,8 +49,12 @@ from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
 from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
+from ocp.problems.docking.precheck import check_closed_loop
+from ocp.problems.docking.problem import docking_model
+from ocp.problems.docking.spec import DockingSpec
 
 __all__ = [
+    "COUNT_METRICS",
     "METRIC_KEYS",
     "MODES",
     "MissionOutcome",
@@ -64,6 +68,10 @@ __all__ = [
 MODES = ("nmpc", "track")
 
 #: Keys of :meth:`MissionOutcome.metrics` (all floats; NaN where undefined).
+#: The metrics that are counts: integers (``docked`` is 0 or 1), so JSON writes ``3``, not
+#: ``3.0``; every other metric is a float (NaN where undefined).
+COUNT_METRICS = ("docked", "steps", "fallback_count", "guard_count")
+
 METRIC_KEYS = (
     "docked", "time_to_dock_s", "t_end_s", "steps", "delta_v_m_s",
     "terminal_position_error_m", "terminal_velocity_error_m_s",
@@ -158,7 +166,8 @@ class MissionOutcome:
         return 0 if self.docked else 1
 
     def metrics(self) -> dict[str, float]:
-        """Scalar figures of the run (:data:`METRIC_KEYS`), SI except ``_deg`` keys.
+        """Scalar figures of the run (:data:`METRIC_KEYS`), SI except ``_deg`` keys; the
+        counts (``docked`` 0/1, ``steps``, ``fallback_count``, ``guard_count``) are ints.
 
         ``delta_v_m_s`` is the loop's ``sum |phi_applied| dt / m_true``; ``time_to_dock_s``
         the docking time after the start (NaN if not docked); ``terminal_*`` the TRUE port
@@ -180,10 +189,10 @@ class MissionOutcome:
         has_ko = self.config.safety is not None and self.config.safety.keep_out_radius_m
         nan = math.nan
         out: dict[str, float] = {
-            "docked": 1.0 if self.docked else 0.0,
+            "docked": 1 if self.docked else 0,  # counts are integers in the JSON
             "time_to_dock_s": (r.t_end - r.t_start) if self.docked else nan,
             "t_end_s": float(r.t_end),
-            "steps": float(r.steps),
+            "steps": int(r.steps),
             "delta_v_m_s": float(r.delta_v_m_s),
             "terminal_position_error_m": e.position_error_m if e else nan,
             "terminal_velocity_error_m_s": e.relative_speed_m_s if e else nan,
@@ -196,9 +205,9 @@ class MissionOutcome:
             "solve_time_median_s": float(ctl.get("median", nan)),
             "solve_time_p95_s": float(ctl.get("p95", nan)),
             "solve_time_max_s": float(ctl.get("max", nan)),
-            "fallback_count": float(sum(int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES)
-                                    + guards),
-            "guard_count": float(guards),
+            "fallback_count": int(sum(int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES)
+                                  + guards),
+            "guard_count": int(guards),
             "min_keep_out_margin_m": (float(np.min(finite)) if (has_ko and finite.size)
                                       else nan),
             "setup_time_s": float(self.setup_time_s),
@@ -331,6 +340,9 @@ def run_closed_loop_scenario(
     Raises:
         ScenarioError: not a docking scenario, a bad ``[closed_loop]`` value (the key is
             named), an unknown mode, a bad ``seed`` or ``t_final_s``.
+        InfeasibleSpecError: the thrust (or torque) cannot follow the tumbling port
+            (:func:`ocp.problems.docking.precheck.check_closed_loop`, before anything is
+            built).
         InfeasibleConfigurationError: the NMPC's authority check failed (before any step).
         SolverError: track mode: the docking OCP did not converge.
         OutputFolderError: ``out_dir`` is a file, holds another kind of output or cannot
@@ -350,6 +362,9 @@ def run_closed_loop_scenario(
                 math.isfinite(t_final_s) and t_final_s > 0.0):
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
+    spec: Any = scenario.spec
+    if isinstance(spec, DockingSpec):  # refuse what can never dock, before anything is built
+        check_closed_loop(spec, docking_model(spec))
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)

@@ -24,7 +24,11 @@ per phase (what was done, how long it took, the figures that matter):
 5. ``plots``: the PNGs of :mod:`guidance.apps.solve.plots`;
 
 then ``manifest.json`` (scenario, versions, solver statistics, cost breakdown,
-verification margins, files). Every file is written atomically. Outputs of an earlier run
+verification margins, files). What CasADi / IPOPT / CVODES write to standard error during
+the build, solve and verification (warnings such as "NaN detected for output g") goes to
+``solver.log`` (:mod:`guidance.apps.solve.solver_log`), counted under ``solver_output``
+in the manifest, and the console shows one ``[warnings] N solver warnings, see FILE``
+line. Every file is written atomically. Outputs of an earlier run
 in the same folder with these names are removed first, so a failed run never leaves an
 old reference behind.
 """
@@ -47,6 +51,7 @@ from guidance.apps.solve.export_result import (
     reference_from_result,
     target_attitude_from_docking_result,
 )
+from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.io.atomic import atomic_path
 from guidance.io.export import (
     ExportTolerance,
@@ -64,6 +69,8 @@ from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
 from ocp.nlp_cache import BuildReport
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.problems._common import LimitKind
+from ocp.problems.bounds import ControlLimit, binding_limits
 from ocp.result import OcpResult
 
 __all__ = ["OUTPUT_NAMES", "Check", "SolveOutcome", "solve_scenario"]
@@ -76,7 +83,7 @@ OUTPUT_NAMES = (
     "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
     "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
-    "thrust.png", "slew.png",
+    "thrust.png", "slew.png", SOLVER_LOG_NAME,
 )  # fmt: skip
 
 
@@ -198,19 +205,52 @@ def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
     return "; ".join(parts)
 
 
+def _control_limits(problem: Problem) -> tuple[ControlLimit, ...]:
+    """The scenario's control limits, by key, on the columns of ``OcpResult.U``."""
+    if isinstance(problem, DockingProblem):
+        act = problem.spec.actuators
+        return (
+            ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(act.thrust_max_N),
+                         act.thrust_limit is LimitKind.NORM),
+            ControlLimit("[actuators] torque_max_Nm", slice(3, 6),
+                         np.asarray(act.torque_max_Nm), act.torque_limit is LimitKind.NORM),
+        )  # fmt: skip
+    if isinstance(problem, TransferProblem):
+        a = problem.spec.accel_max_m_s2
+        if a is None:
+            return ()
+        return (ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(a),
+                             problem.spec.accel_limit is LimitKind.NORM),)  # fmt: skip
+    return (ControlLimit("[actuators] torque_max_Nm", slice(0, 3),
+                         np.asarray(problem.spec.torque_max_Nm)),)  # fmt: skip
+
+
+def _binding_text(problem: Problem, result: OcpResult | None) -> str:
+    """``'; at the last iterate KEY binds (...)'``: the user-changeable limits the failed
+    iterate presses against (:func:`ocp.problems.bounds.binding_limits`)."""
+    if result is None:
+        return ""
+    found = binding_limits(result.U, result.T, _control_limits(problem), problem.spec.horizon)
+    if not found:
+        return "; at the last iterate no actuator limit or horizon bound binds"
+    return f"; at the last iterate {', '.join(found)}: raise it first"
+
+
 def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None]:
-    """Run the solve; ``(result, stages, failure report)``."""
+    """Run the solve; ``(result, stages, failure report)``; a failure names the worst
+    constraint group and the scenario limits that bind at the last iterate."""
     try:
         result = problem.solve(allow_failure=True)
     except OcpSolveError as exc:
         stages = tuple(getattr(problem, "last_stages", ()))
-        return (stages[-1] if stages else None), stages, str(exc)
+        last = stages[-1] if stages else None
+        return last, stages, str(exc) + _binding_text(problem, last)
     stages = tuple(getattr(problem, "last_stages", ())) or (result,)
     if not result.success:
         try:
             result.raise_if_failed()
         except OcpSolveError as exc:
-            return result, stages, str(exc)
+            return result, stages, str(exc) + _binding_text(problem, result)
     return result, stages, None
 
 
@@ -390,7 +430,8 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     use_cache = cache_enabled() if cache is None else cache
-    with caching(use_cache):
+    log = SolverLog(out / SOLVER_LOG_NAME)
+    with caching(use_cache), capture_solver_output(log, "build"):
         problem = build_problem(scenario)
     timings["build"] = time.perf_counter() - t0
     reports = _build_reports(problem)
@@ -398,13 +439,20 @@ def solve_scenario(
              f"({'; '.join(f'{r.name} {r.describe()}' for r in reports)})")  # fmt: skip
 
     t0 = time.perf_counter()
-    result, stages, failure = _solve(problem)
+    with capture_solver_output(log, "solve"):
+        result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
     manifest["solver_stats"] = _stage_stats(problem, stages)
     manifest["build_time_s"] = timings["build"]
     manifest["build"] = {"cache": use_cache, "solvers": [r.as_dict() for r in reports]}
 
     def finish(outcome_kw: dict[str, Any]) -> SolveOutcome:
+        log_path = log.write()
+        if log_path is not None:
+            files["solver_log"] = log_path
+        manifest["solver_output"] = log.as_dict()
+        if (line := log.summary()) is not None:
+            progress(f"[warnings] {line}")
         manifest["timings_s"] = timings
         manifest["files"] = {k: p.name for k, p in files.items()}
         manifest["checksums"] = file_records(out, [p.name for p in files.values()])
@@ -434,7 +482,8 @@ def solve_scenario(
     manifest["violations"] = result.violations
 
     t0 = time.perf_counter()
-    verification, checks = _verify(problem, result, scenario)
+    with capture_solver_output(log, "verify"):
+        verification, checks = _verify(problem, result, scenario)
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "

@@ -270,7 +270,7 @@ def test_docking_reference_rates_are_relative_to_lvlh(docking: SolveOutcome) -> 
 def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: Path) -> None:
     """target_attitude.npz holds the OCP's target tumble at the reference knots (unit
     quaternions, the grid of reference.npz); with it `arpo animate` draws the solve output,
-    and at T the chaser port sits on the (tumbling) target port: range < 5 mm."""
+    and at T the chaser port sits on the (tumbling) target port: port distance < 5 mm."""
     from guidance.apps.animate import load_solve
 
     with np.load(docking.out_dir / "target_attitude.npz") as d:
@@ -279,7 +279,7 @@ def test_docking_target_attitude_and_animation(docking: SolveOutcome, tmp_path: 
     np.testing.assert_allclose(t, docking.reference.t, rtol=0, atol=0)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     frames = load_solve(docking.out_dir)
-    assert frames.range_m[-1] < 5e-3 < frames.range_m[0]
+    assert frames.port_distance_m[-1] < 5e-3 < frames.port_distance_m[0]
     out = tmp_path / "a.gif"
     assert main(["animate", str(docking.out_dir), "--out", str(out), "--frames", "4",
                  "--dpi", "30", "--hold", "0"]) == 0
@@ -339,13 +339,15 @@ def test_manifest_records_the_kind_and_every_written_file(
 def test_infeasible_thrust_fails_cleanly(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """0.01 N for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer needs: exit 3
+    """0.05 N per axis for 150 kg over 2400 s cannot deliver the ~1.6 m/s the transfer
+    needs (at most 0.05 sqrt(3) / 150 x 2400 = 1.39 m/s), yet passes the cheap CW
+    reachability pre-check (which bounds the position reach, not the delta-v): exit 3
     (solver failure), ONE report line naming the solver status, the violated constraint
     groups and a hint, on stderr as the error line too; no traceback; manifest.json records
     the failure; no reference (an old one in the folder is removed first)."""
     text = (SCENARIOS / "cw_transfer.toml").read_text()
-    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.01")
-    assert "thrust_max_N = 0.01" in text
+    text = text.replace("thrust_max_N = 0.3 ", "thrust_max_N = 0.05")
+    assert "thrust_max_N = 0.05" in text
     bad = tmp_path / "weak.toml"
     bad.write_text(text)
     out_dir = tmp_path / "out"
@@ -363,8 +365,12 @@ def test_infeasible_thrust_fails_cleanly(
     assert "Infeasible_Problem_Detected" in line or "Maximum_Iterations" in line
     assert "constraint group '" in line and "rendezvous" in line
     assert "raise the actuator limits" in line.lower() or "iteration limit" in line.lower()
-    assert sorted(p.name for p in out_dir.iterdir()) == ["manifest.json"]
+    # the user-changeable limit the last iterate presses against is named
+    assert "at the last iterate [actuators] thrust_max_N binds (at its limit on " in line
+    assert sorted(p.name for p in out_dir.iterdir()) in (["manifest.json"],
+                                                         ["manifest.json", "solver.log"])
     doc = json.loads((out_dir / "manifest.json").read_text())
+    assert type(doc["solver_output"]["warnings"]) is int
     assert doc["success"] is False and doc["failure"] == line.split(": ", 1)[1]
     assert doc["solver_stats"][0]["success"] is False
 
