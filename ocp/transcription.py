@@ -330,7 +330,9 @@ class TranscribedOcp:
                     f"block derivatives); {self.solver_config.plugin} differentiates the NLP "
                     "itself: use build='stages' or 'flat'"
                 )
-            fns, self.compile_report = compile_stage_functions(model)
+            # the cached library first: that needs no derivative Functions at all
+            fns, self.compile_report = (load_stage_functions(model)
+                                        or compile_stage_functions(model))  # fmt: skip
             return fns
         if self.build is BuildMode.STAGES:
             return StageFunctions.of(model)
