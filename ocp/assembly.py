@@ -18,6 +18,7 @@ Both assemblies give the same NLP (same ``w``, ``g``, objective and layout, see
 
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -79,6 +80,12 @@ STAGE_RECIPE = "stage-blocks-2"
 #: Flags of the stage libraries: -O1 runs within ~1.4x of -O2 on these large,
 #: straight-line Functions and compiles several times faster.
 STAGE_JIT = JitOptions(flags=("-O1",))
+
+
+def stage_key(model: StageModel) -> str:
+    """SHA-256 (hex) of what determines a model's stage library: equal keys, one library
+    (numbers fed as inputs or parameters do not enter it)."""
+    return hashlib.sha256(_library(model)[2].encode()).hexdigest()
 
 
 def _library(model: StageModel) -> tuple[str, list[str], str]:
@@ -312,6 +319,7 @@ __all__ = [
     "compile_stage_functions_later",
     "engine_threads",
     "load_stage_functions",
+    "stage_key",
     "stage_library_functions",
     "StageFunctions",
     "assemble_flat",

@@ -55,6 +55,7 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from dynamics.cw import ClohessyWiltshire
 from dynamics.gravity import gravity_gradient_moment_closed_form
@@ -180,20 +181,61 @@ class DockingModel:
         x = ca.SX.sym("x", self.nx)
         u = ca.SX.sym("u", 6)
         p = ca.SX.sym("p", 0)
+        mass, Jc, Jc_inv, Jt, Jt_inv = self._body_matrices()
+        xdot = self._xdot(x, u, float(mass), ca.DM(Jc), ca.DM(Jc_inv), ca.DM(Jt), ca.DM(Jt_inv))
+        return ca.Function("docking_ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+
+    def body_parameters(self) -> Arr:
+        """The numbers of :meth:`parametric_ode`'s ``p``: the chaser's mass [kg], then the
+        structural nonzeros of ``J_c``, ``J_c^-1``, ``J_t``, ``J_t^-1`` [kg m^2, 1/(kg m^2)]
+        (column-major; a diagonal inertia has 3 each)."""
+        parts = [np.array([self.chaser.mass_kg])]
+        for M in self._body_matrices()[1:]:
+            A = np.asarray(M, dtype=float)
+            parts.append(A.T[_pattern(A).T])  # column-major, as parametric_ode reads them
+        return np.concatenate(parts)
+
+    def parametric_ode(self) -> ca.Function:
+        """``ode(x, u, p) -> xdot`` with the rigid-body numbers in ``p``
+        (:meth:`body_parameters`), not in the graph: an OCP that feeds them as a parameter
+        keeps its (compiled) stage when the mass or an inertia value changes. The sparsity
+        of each inertia (diagonal or full) is structure and stays in the graph."""
+        x = ca.SX.sym("x", self.nx)
+        u = ca.SX.sym("u", 6)
+        mats = self._body_matrices()
+        sizes = [int(np.count_nonzero(_pattern(M))) for M in mats[1:]]
+        p = ca.SX.sym("p", 1 + sum(sizes))
+        sym: list[ca.SX] = []
+        off = 1
+        for M, n in zip(mats[1:], sizes, strict=True):
+            rows, cols = np.nonzero(_pattern(M).T)  # column-major order of the nonzeros
+            S = ca.SX.zeros(3, 3)
+            for k, (c, r) in enumerate(zip(rows, cols, strict=True)):
+                S[int(r), int(c)] = p[off + k]
+            sym.append(S)
+            off += n
+        xdot = self._xdot(x, u, p[0], *sym)
+        return ca.Function("docking_ode_p", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+
+    def _body_matrices(self) -> tuple[float, Arr, Arr, Arr, Arr]:
+        return (self.chaser.mass_kg, self.chaser.inertia_kgm2, self.chaser.inertia_inv,
+                self.target.inertia_kgm2, self.target.inertia_inv)  # fmt: skip
+
+    def _xdot(self, x: ca.SX, u: ca.SX, mass: ca.SX | float, Jc: ca.SX | ca.DM,
+              Jc_inv: ca.SX | ca.DM, Jt: ca.SX | ca.DM, Jt_inv: ca.SX | ca.DM) -> ca.SX:
+        """The state derivative (module docstring) for the given body numbers."""
         s = self.split(x)
         r_t, th_dot, th_ddot = self._orbit(s)
         w_L = ca.vertcat(0, 0, th_dot)
         Rc = quat_to_rot(s["q_c"])
         Rt = quat_to_rot(s["q_t"])
-        Jc, Jt = ca.DM(self.chaser.inertia_kgm2), ca.DM(self.target.inertia_kgm2)
-        Jc_inv, Jt_inv = ca.DM(self.chaser.inertia_inv), ca.DM(self.target.inertia_inv)
         F, tau = u[0:3], u[3:6]
         if self.translation is RelativeMotionModel.CW:
             cw = ClohessyWiltshire(self.mean_motion)
             acc = ca.mtimes(ca.DM(cw.A[3:6, :]), ca.vertcat(s["rho"], s["v"]))
         else:
             acc = relative_acceleration(s["rho"], s["v"], r_t, th_dot, th_ddot, self.mu)
-        acc = acc + ca.mtimes(Rc, F) / self.chaser.mass_kg
+        acc = acc + ca.mtimes(Rc, F) / mass
         Om_c, Om_t = s["Om_c"], s["Om_t"]
         M_c = tau
         M_t = ca.SX.zeros(3)
@@ -210,8 +252,7 @@ class DockingModel:
         parts = [s["v"], acc, dq_c, dOm_c, dq_t, dOm_t]
         if self.eccentric:
             parts.append(th_dot)
-        xdot = ca.vertcat(*parts)
-        return ca.Function("docking_ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+        return ca.vertcat(*parts)
 
     # ------------------------------------------------------------------ geometry
     def _frame_rate(self, s: dict[str, ca.SX]) -> ca.SX:
@@ -295,3 +336,8 @@ __all__ = [
     "RelativeMotionModel",
     "docked_relative_rotation",
 ]
+
+
+def _pattern(M: Arr) -> NDArray[np.bool_]:
+    """The structural nonzeros of a 3x3 body matrix (exact zeros are structure)."""
+    return np.asarray(M, dtype=float) != 0.0

@@ -293,10 +293,14 @@ class DockingProblem:
     def _build(self, pinned: bool) -> TranscribedOcp:
         spec, model = self.spec, self.model
         act, cons = spec.actuators, spec.constraints
+        # the rigid-body numbers are a parameter, not graph constants: a scenario whose mass
+        # or inertia values change keeps its stage functions
         prob = OptimalControlProblem(
-            self.ode, state_names=model.state_names, control_names=CONTROL_NAMES,
-            name="docking_homotopy" if pinned else "docking",
+            model.parametric_ode(), state_names=model.state_names,
+            control_names=CONTROL_NAMES, name="docking_homotopy" if pinned else "docking",
         )  # fmt: skip
+        bodies = model.body_parameters()
+        prob.set_ode_parameter(prob.parameter("rigid_bodies", bodies.size, default=bodies))
         x0 = prob.parameter("x0", model.nx)
         ko_on = prob.parameter("keep_out_active", 1, per_node=True,
                                default=self.default_switches()[0])  # fmt: skip

@@ -369,3 +369,44 @@ def test_flat_and_stage_wise_builds_solve_the_same_docking_nlp(method: str) -> N
     scale = a.nlp.scaling.states
     worst = float(np.max(np.abs(a.X - b.X) / scale))
     assert worst <= 1e-5, worst  # IPOPT's tol 1e-8 on the scaled KKT conditions
+
+
+def test_editing_the_scenario_numbers_keeps_the_stage_library() -> None:
+    """The start, the tumble, the mass, the inertia values and the thrust are numbers fed
+    to the stage (inputs or NLP parameters), so editing them keeps both stage libraries
+    (main and homotopy NLP); a structural change (no approach cone) does not. The
+    parametric ODE equals the constant one for a full (non-diagonal) inertia."""
+    from ocp.assembly import stage_key
+
+    def keys(spec: DockingSpec) -> tuple[str, str]:
+        p = DockingProblem(spec)
+        assert p.homotopy_nlp is None or p.homotopy_nlp._model is not None
+        hom = stage_key(p.homotopy_nlp._model) if p.homotopy_nlp is not None else ""
+        return stage_key(p.nlp._model), hom
+
+    base_spec = make_spec(horizon=Horizon.free(20.0, 1000.0),
+                          objective=DockingObjective.minimum_time())  # fmt: skip
+    base = keys(base_spec)
+    R = dataclasses.replace
+    cs, ts = base_spec.chaser_state, base_spec.target_state
+    edits = {
+        "start": R(base_spec, chaser_state=R(cs, position_lvlh_m=R_START + [2.0, 1.0, 0.0])),
+        "tumble": R(base_spec, target_state=R(ts, omega_body_rad_s=TUMBLE * 1.1)),
+        "mass": R(base_spec, chaser=RigidBodyParams(230.0, np.diag([31.0, 36.0, 26.0]), "c")),
+        "thrust": R(base_spec, actuators=ActuatorLimits(thrust_max_N=6.0, torque_max_Nm=0.6)),
+    }
+    for name, spec in edits.items():
+        assert keys(spec) == base, name
+    no_cone = R(base_spec, constraints=PathConstraints(KeepOutZone(8.0), None))
+    assert keys(no_cone)[0] != base[0]
+
+    J = np.array([[30.0, 1.2, -0.5], [1.2, 35.0, 0.8], [-0.5, 0.8, 25.0]])
+    model = DockingProblem(R(base_spec, chaser=RigidBodyParams(200.0, J, "c"))).model
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=model.nx)
+    x[6:10] /= np.linalg.norm(x[6:10])
+    x[13:17] /= np.linalg.norm(x[13:17])
+    u = rng.normal(size=6)
+    a = np.asarray(model.ode()(x, u, []), dtype=float)
+    b = np.asarray(model.parametric_ode()(x, u, model.body_parameters()), dtype=float)
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
