@@ -53,13 +53,7 @@ class StageFunctions:
     @staticmethod
     def of(model: StageModel) -> StageFunctions:
         """The model's own (interpreted) Functions."""
-        return StageFunctions(model.stage, model.final, model.stage_jac, model.final_jac,
-                              model.stage_hess, model.final_hess)  # fmt: skip
-
-    def all(self) -> list[ca.Function]:
-        """The six, in a fixed order (for code generation)."""
-        return [self.stage, self.final, self.stage_jac, self.final_jac, self.stage_hess,
-                self.final_hess]  # fmt: skip
+        return StageFunctions(model.stage, model.final, *model.derivatives)
 
 
 @dataclass
@@ -92,18 +86,23 @@ def _library(model: StageModel) -> tuple[str, list[str], str]:
     """``(library name, Function names, key material)`` of a model's stage library."""
     st, fi = model.stage.name(), model.final.name()
     names = [st, fi, f"{st}_jac", f"{fi}_jac", f"{st}_hess", f"{fi}_hess"]
-    key = "\0".join([STAGE_RECIPE, model.stage.serialize(), model.final.serialize()])
+    key = STAGE_RECIPE + "\0" + model.serialized
     return f"{st}s", names, key
 
 
+def _members(stage: ca.Function, final: ca.Function,
+             derivatives: tuple[ca.Function, ...]) -> list[ca.Function]:  # fmt: skip
+    """What a stage library holds: the six Functions of :class:`StageFunctions` and the
+    reverse derivatives of ``stage`` and ``final`` (``adj1_<name>``, which
+    ``casadi.external`` finds by name: nlpsol's post-solve multiplier function
+    differentiates ``f`` and ``g`` once, through them)."""
+    return [stage, final, *derivatives, stage.reverse(1), final.reverse(1)]
+
+
 def stage_library_functions(fns: list[ca.Function]) -> list[ca.Function]:
-    """What a stage library holds, from ``[stage, final]``: the six Functions of
-    :class:`StageFunctions` and the reverse derivatives of ``stage`` and ``final``
-    (``adj1_<name>``, which ``casadi.external`` finds by name: nlpsol's post-solve
-    multiplier function differentiates ``f`` and ``g`` once, through them)."""
+    """:func:`_members` from ``[stage, final]`` alone (the background worker's builder)."""
     stage, final = fns
-    sj, fj, sh, fh = stage_derivatives(stage, final)
-    return [stage, final, sj, fj, sh, fh, stage.reverse(1), final.reverse(1)]
+    return _members(stage, final, stage_derivatives(stage, final))
 
 
 def load_stage_functions(
@@ -124,8 +123,7 @@ def compile_stage_functions(
         OcpDefinitionError: no compiler, or the compilation failed.
     """
     name, _, key = _library(model)
-    fns = [model.stage, model.final, model.stage_jac, model.final_jac, model.stage_hess,
-           model.final_hess, model.stage.reverse(1), model.final.reverse(1)]  # fmt: skip
+    fns = _members(model.stage, model.final, model.derivatives)
     lib = compile_library(name, fns, options, key_material=key)
     return StageFunctions(*lib.functions[:6]), lib
 

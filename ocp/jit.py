@@ -30,7 +30,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 
@@ -163,7 +162,6 @@ def compile_library(
     fns: Sequence[ca.Function],
     options: JitOptions | None = None,
     *,
-    cached_only: bool = False,
     key_material: str | None = None,
     jobs: int | None = None,
 ) -> CompiledLibrary:
@@ -177,13 +175,10 @@ def compile_library(
     own translation unit, several at a time (one per core), then linked.
 
     Args:
-        cached_only: raise :class:`NotCompiledError` instead of compiling when no trusted
-            copy is cached (lets a caller fall back to interpreted Functions at once).
         jobs: compilers run at once (default: one per core).
 
     Raises:
         OcpDefinitionError: no compiler, or compilation failed (the compiler's message).
-        NotCompiledError: ``cached_only`` and nothing cached.
         ocp.cache.CacheSecurityError: the cache folder is not private to this user.
     """
     opts = options or JitOptions()
@@ -201,8 +196,6 @@ def compile_library(
     lib, _ = store.verified_path(lib_name, key, made_with)
     cached = lib is not None
     if lib is None:
-        if cached_only:
-            raise NotCompiledError(f"{lib_name} is not in the cache")
         with tempfile.TemporaryDirectory(dir=store.directory) as tmp:
             out = Path(tmp) / lib_name
             units = [(Path(tmp) / f"{fn.name()}.c", _source(fn)) for fn in fns]
@@ -252,12 +245,11 @@ def compile_in_background(
     *,
     key_material: str | None = None,
     builder: str | None = None,
-    builder_args: dict[str, Any] | None = None,
 ) -> Path | None:
     """Start compiling the library of :func:`compile_library` in a detached process.
 
     ``builder`` (``"module:function"``, optional) derives the Functions to compile from
-    ``fns`` in the worker, as ``function(fns, **builder_args)``: the caller then serialises
+    ``fns`` in the worker, as ``function(fns)``: the caller then serialises
     only the few Functions the others are derived from (derivatives are made there).
     ``key_material`` must then be given (the library cannot be named by its source).
 
@@ -296,8 +288,7 @@ def compile_in_background(
     job = {"name": name, "functions": [fn.serialize() for fn in fns],
            "compiler": opts.compiler, "flags": list(opts.flags),
            "cache_dir": str(opts.cache_dir) if opts.cache_dir else None,
-           "key_material": key_material, "lock": str(lock), "builder": builder,
-           "builder_args": builder_args or {}}  # fmt: skip
+           "key_material": key_material, "lock": str(lock), "builder": builder}  # fmt: skip
     job_file = store.path(lib_name + ".job")
     atomic_write(job_file, json.dumps(job).encode("utf-8"))
     log = open(store.path(lib_name + ".log"), "w")  # noqa: SIM115 (handed to the child)
@@ -338,7 +329,7 @@ def _run_job(job_file: str) -> int:
             fns = [ca.Function.deserialize(s) for s in job["functions"]]
             if job.get("builder"):
                 module, func = job["builder"].split(":")
-                fns = getattr(importlib.import_module(module), func)(fns, **job["builder_args"])
+                fns = getattr(importlib.import_module(module), func)(fns)
             opts = JitOptions(cache_dir=Path(job["cache_dir"]) if job["cache_dir"] else None,
                               compiler=job["compiler"], flags=tuple(job["flags"]))  # fmt: skip
             lib = compile_library(job["name"], fns, opts, key_material=job["key_material"],
@@ -350,15 +341,10 @@ def _run_job(job_file: str) -> int:
         Path(job["lock"]).unlink(missing_ok=True)
 
 
-class NotCompiledError(LookupError):
-    """A library asked for with ``cached_only=True`` is not in the cache."""
-
-
 __all__ = [
     "CompiledFunction",
     "CompiledLibrary",
     "JitOptions",
-    "NotCompiledError",
     "LOCK_TIMEOUT_S",
     "compile_function",
     "compile_in_background",

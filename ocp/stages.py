@@ -131,28 +131,34 @@ class StageModel:
     # the derivative Functions are built on first use: a build that loads them compiled
     # from the cache never needs them
     @cached_property
-    def _derivatives(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+    def derivatives(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+        """``(stage_jac, final_jac, stage_hess, final_hess)`` (:func:`stage_derivatives`)."""
         return stage_derivatives(self.stage, self.final)
+
+    @cached_property
+    def serialized(self) -> str:
+        """``stage`` and ``final`` serialised: what determines the derived Functions."""
+        return self.stage.serialize() + "\0" + self.final.serialize()
 
     @property
     def stage_jac(self) -> ca.Function:
         """``(z, sn, pi, k) -> (g, J = dg/d(z, sn), l, dl = dl/dz)``."""
-        return self._derivatives[0]
+        return self.derivatives[0]
 
     @property
     def final_jac(self) -> ca.Function:
         """``(s, pi) -> (g, J = dg/ds, l, dl = dl/ds)`` of node ``N``."""
-        return self._derivatives[1]
+        return self.derivatives[1]
 
     @property
     def stage_hess(self) -> ca.Function:
         """``(z, sn, pi, k, sigma, lam) -> triu(d^2 (sigma l + lam' g) / dz^2)``."""
-        return self._derivatives[2]
+        return self.derivatives[2]
 
     @property
     def final_hess(self) -> ca.Function:
         """``(s, pi, sigma, lam) -> triu(d^2 (sigma l + lam' g) / ds^2)`` of node ``N``."""
-        return self._derivatives[3]
+        return self.derivatives[3]
 
     @property
     def ns(self) -> int:

@@ -74,6 +74,7 @@ _DERIVATIVE_OPTIONS: dict[SolverKind, frozenset[str]] = {
     SolverKind.FATROP: frozenset(),
     SolverKind.SQP: frozenset({"hess_lag"}),
 }
+_ALL_BLOCKS = frozenset({"grad_f", "jac_g", "hess_lag"})
 
 
 class BuildMode(ParseableEnum):
@@ -322,9 +323,11 @@ class TranscribedOcp:
         process (``ARPO_COMPILE=0`` prevents it, ``ARPO_COMPILE=1`` compiles now instead)
         so that the next build of this structure loads it.
         """
-        takes_derivatives = bool(_DERIVATIVE_OPTIONS[self.solver_config.kind])
+        # compiled stage Functions are only evaluated, never differentiated: a solver must
+        # take every block derivative (IPOPT), else it differentiates the NLP itself
+        takes_blocks = _DERIVATIVE_OPTIONS[self.solver_config.kind] >= _ALL_BLOCKS
         if self.build is BuildMode.COMPILED:
-            if self.solver_config.kind is not SolverKind.IPOPT:
+            if not takes_blocks:
                 raise OcpDefinitionError(
                     f"build='compiled' needs IPOPT (the only solver that takes the compiled "
                     f"block derivatives); {self.solver_config.plugin} differentiates the NLP "
@@ -337,7 +340,7 @@ class TranscribedOcp:
         if self.build is BuildMode.STAGES:
             return StageFunctions.of(model)
         self.build = BuildMode.STAGES
-        if not (self._cache and takes_derivatives and compiler_available()):
+        if not (self._cache and takes_blocks and compiler_available()):
             return StageFunctions.of(model)
         loaded = load_stage_functions(model)
         want = os.environ.get("ARPO_COMPILE", "").strip()

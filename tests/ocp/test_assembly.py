@@ -224,3 +224,16 @@ def test_bad_thread_count_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ARPO_THREADS", "many")
     with pytest.raises(OcpDefinitionError, match="ARPO_THREADS"):
         MultipleShooting(N=5).transcribe(min_energy_problem(CW, 1.0), build="stages")
+
+
+@needs_cc
+def test_solvers_that_differentiate_never_get_the_compiled_library(private_cache: Path) -> None:
+    """sqpmethod differentiates the NLP itself, which compiled Functions cannot support:
+    with the library cached, ``auto`` still gives it the interpreted stages, and it solves
+    the CW rendezvous to the Gramian optimum's discrete value IPOPT finds."""
+    J_ref = CW.min_energy_transfer(X0, XF, T_TRANSFER).cost
+    ipopt = MultipleShooting(N=10).transcribe(min_energy_problem(CW, J_ref), build="compiled")
+    sqp = MultipleShooting(N=10).transcribe(min_energy_problem(CW, J_ref), SolverConfig.sqp())
+    assert ipopt.build is BuildMode.COMPILED and sqp.build is BuildMode.STAGES
+    a, b = ipopt.solve({"x0": X0, "xf": XF}), sqp.solve({"x0": X0, "xf": XF})
+    assert a.success and b.success and abs(a.cost - b.cost) <= 1e-7 * a.cost
