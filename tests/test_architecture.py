@@ -72,7 +72,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["reference"],
         ["io"],
         ["plant", "validation"],
-        ["control"],
+        ["control", "navigation"],
         ["sim"],
         ["scenario"],
         ["apps"],
@@ -102,6 +102,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
+    "guidance.navigation": [["config", "models"], ["sensors", "ekf"], ["estimator"]],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],
         ["missions"],

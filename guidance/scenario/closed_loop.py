@@ -45,6 +45,7 @@ from dynamics.gravity import GravityModel
 from guidance.control.pd import docking_hold_pose
 from guidance.control.phases import ApproachPlan
 from guidance.control.se3_tracker import SE3TrackerGains, TranslationErrorFrame
+from guidance.navigation.config import NavigationConfig
 from guidance.plant import (
     ActuatorModel,
     DockingPort,
@@ -53,6 +54,7 @@ from guidance.plant import (
     SensorModel,
 )
 from guidance.scenario import Scenario, ScenarioKind
+from guidance.scenario.navigation import navigation_config
 from guidance.scenario.schema import Key, KeyType, Section, read_section
 from guidance.sim.safety import ApproachCone as SafetyCone
 from guidance.sim.safety import SafetyMonitor
@@ -320,6 +322,8 @@ class ClosedLoopConfig:
         ports: ``(chaser port, target port)`` in their body frames.
         initial: the plant's initial conditions (``[orbit]``, ``[chaser]``, ``[target]``).
         table: the ``[closed_loop]`` table as given (for the manifest).
+        navigation: the ``[navigation]`` table (:mod:`guidance.scenario.navigation`; mode
+            ``ideal`` without it).
     """
 
     sample_time_s: float
@@ -335,6 +339,7 @@ class ClosedLoopConfig:
     ports: tuple[DockingPort, DockingPort]
     initial: InitialConditions
     table: Mapping[str, Any]
+    navigation: NavigationConfig = NavigationConfig()
 
     def with_seed(self, seed: int | None) -> ClosedLoopConfig:
         """The same configuration with the sensor seed replaced (``None``: unchanged)."""
@@ -531,7 +536,7 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         sample_time_s=dt, duration_s=duration, gravity=GravityModel(top["truth_gravity"]),
         sensors=sensors, actuators=actuators, mismatch=mismatch, success=success,
         safety=safety, nmpc=nmpc, track=track, ports=ports, initial=initial,
-        table=dict(table),
+        table=dict(table), navigation=navigation_config(scenario.raw, source, dt),
     )  # fmt: skip
 
 

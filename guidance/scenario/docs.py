@@ -15,7 +15,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from guidance.scenario.schema import schema_markdown
-from guidance.scenario.sections import IGNORED_TABLES, KIND_SECTIONS
+from guidance.scenario.sections import (
+    IGNORED_TABLES,
+    KIND_SECTIONS,
+    NAVIGATION_DOC,
+    NAVIGATION_SECTIONS,
+)
 
 __all__ = ["schema_document", "main"]
 
@@ -84,6 +89,8 @@ def schema_document() -> str:
         parts += [f"## `kind = \"{kind}\"`", "", _KIND_TEXT[kind], "", schema_markdown(sections)]
     parts += ["## `[closed_loop]`: closed-loop runs of a docking scenario", "", CLOSED_LOOP_DOC,
               "", schema_markdown(CLOSED_LOOP_SECTIONS)]
+    parts += ["## `[navigation]`: relative navigation in the closed loop", "", NAVIGATION_DOC,
+              "", schema_markdown(NAVIGATION_SECTIONS)]
     return "\n".join(parts).rstrip("\n") + "\n"
 
 

@@ -23,6 +23,8 @@ __all__ = [
     "DOCKING_SECTIONS",
     "IGNORED_TABLES",
     "KIND_SECTIONS",
+    "NAVIGATION_DOC",
+    "NAVIGATION_SECTIONS",
     "SCENARIO",
     "SLEW_SECTIONS",
     "TRANSFER_SECTIONS",
@@ -36,8 +38,9 @@ F, I, B, S, C, V, T = (KeyType.FLOAT, KeyType.INT, KeyType.BOOL, KeyType.STR, Ke
 
 #: Tables a scenario may carry that this loader does not read (``arpo campaign`` reads
 #: ``[dispersion]``; ``arpo nmpc``/``arpo track`` read ``[closed_loop]``, see
-#: :mod:`guidance.scenario.closed_loop`).
-IGNORED_TABLES = ("dispersion", "closed_loop")
+#: :mod:`guidance.scenario.closed_loop`, and ``[navigation]``, see
+#: :mod:`guidance.scenario.navigation`).
+IGNORED_TABLES = ("dispersion", "closed_loop", "navigation")
 
 # ------------------------------------------------------------------------------ common
 SCENARIO = Section(
@@ -492,3 +495,123 @@ KIND_SECTIONS: dict[str, tuple[Section, ...]] = {
     "transfer": TRANSFER_SECTIONS,
     "slew": SLEW_SECTIONS,
 }
+
+# ------------------------------------------------------------------------------ navigation
+NAVIGATION = Section(
+    "navigation",
+    (
+        Key("mode", C, "what the controller is fed: `ekf`, the estimate of the multiplicative "
+            "EKF from the sensors below; `ideal`, the `[closed_loop.sensors]` measurement "
+            "(truth plus its noise) as before", default="ideal", choices=("ideal", "ekf")),
+        Key("seed", I, "seed of the navigation sensors' noise (default: `[closed_loop.sensors] "
+            "seed`, so `--seed` and campaigns vary it too)", default=None, minimum=0,
+            maximum=2**63 - 1),
+    ),
+    "Relative navigation of `arpo nmpc` / `arpo track` (`guidance.navigation`): sensors on "
+    "the truth plant, a multiplicative EKF (relative translation, target attitude and rate, "
+    "chaser attitude and gyro bias), the estimate fed to the controller.",
+    required=False,
+)
+
+NAV_POSE = Section(
+    "navigation.pose",
+    (
+        Key("kind", C, "`pose`: the target's position and attitude in chaser axes (lidar or "
+            "vision); `range_bearing`: range, azimuth and elevation only (the target's "
+            "attitude is then not observed)", default="pose", choices=("pose", "range_bearing")),
+        Key("rate_hz", F, "sample rate; its period must be a whole number of `[closed_loop] "
+            "sample_time_s`", "Hz", default=1.0, minimum=0.01, maximum=100.0),
+        Key("position_sigma_m", F, "position (or range) noise at zero range, 1 sigma per "
+            "chaser axis", "m", default=0.01, minimum=0.0, maximum=100.0,
+            exclusive_minimum=True),
+        Key("range_sigma_per_m", F, "growth of the position noise with range: sigma = "
+            "position_sigma_m + range_sigma_per_m * range", "m/m", default=0.0, minimum=0.0,
+            maximum=1.0),
+        Key("attitude_sigma_deg", F, "target attitude noise (rotation vector, target axes)",
+            "deg", DEG, default=0.3, minimum=0.0, maximum=90.0, exclusive_minimum=True),
+        Key("bearing_sigma_deg", F, "azimuth and elevation noise (`range_bearing`)", "deg",
+            DEG, default=0.1, minimum=0.0, maximum=90.0, exclusive_minimum=True),
+        Key("position_bias_m", F, "position bias, every chaser axis (not estimated)", "m",
+            default=0.0, minimum=-100.0, maximum=100.0),
+        Key("attitude_bias_deg", F, "attitude bias, every axis (not estimated)", "deg", DEG,
+            default=0.0, minimum=-90.0, maximum=90.0),
+        Key("dropout_probability", F, "probability that a sample is lost", default=0.0,
+            minimum=0.0, maximum=1.0, exclusive_maximum=True),
+        Key("outlier_probability", F, "probability that a sample is an outlier", default=0.0,
+            minimum=0.0, maximum=1.0, exclusive_maximum=True),
+        Key("outlier_sigma_m", F, "size of an outlier's position error (1 sigma)", "m",
+            default=1.0, minimum=0.0, maximum=1000.0),
+        Key("outlier_sigma_deg", F, "size of an outlier's attitude error (1 sigma)", "deg",
+            DEG, default=10.0, minimum=0.0, maximum=180.0),
+        Key("latency_s", F, "age of a sample when it reaches the filter; a whole number of "
+            "`[closed_loop] sample_time_s`", "s", default=0.0, minimum=0.0, maximum=60.0),
+    ),
+    "The relative sensor on the chaser.",
+    required=False,
+)
+
+NAV_GYRO = Section(
+    "navigation.gyro",
+    (
+        Key("arw_rad_s_sqrt_hz", F, "angle random walk sigma_v (white rate noise density)",
+            "rad/s/sqrt(Hz)", default=1e-5, minimum=0.0, maximum=0.1),
+        Key("bias_rw_rad_s2_sqrt_hz", F, "rate random walk sigma_u (bias drift density)",
+            "rad/s^2/sqrt(Hz)", default=1e-7, minimum=0.0, maximum=0.01),
+        Key("initial_bias_deg_s", F, "true bias at t = 0, every axis", "deg/s", DEG,
+            default=0.00573, minimum=-10.0, maximum=10.0),
+    ),
+    "The chaser's rate gyro (Farrenkopf model), sampled every loop sample.",
+    required=False,
+)
+
+NAV_STAR = Section(
+    "navigation.star_tracker",
+    (
+        Key("sigma_deg", F, "attitude noise (rotation vector, chaser axes), 1 sigma", "deg",
+            DEG, default=0.00573, minimum=0.0, maximum=90.0, exclusive_minimum=True),
+    ),
+    "The chaser's star tracker (attitude to LVLH, the orbit known), every loop sample.",
+    required=False,
+)
+
+NAV_EKF = Section(
+    "navigation.ekf",
+    (
+        Key("accel_psd_m2_s3", F, "translational white-acceleration PSD (unmodelled gravity, "
+            "thrust errors)", "m^2/s^3", default=1e-6, minimum=0.0, maximum=1.0),
+        Key("target_alpha_psd_rad2_s3", F, "target angular-acceleration PSD (its inertia "
+            "error)", "rad^2/s^3", default=1e-8, minimum=0.0, maximum=1.0),
+        Key("chaser_alpha_psd_rad2_s3", F, "chaser angular-acceleration PSD (torque and "
+            "inertia errors)", "rad^2/s^3", default=1e-6, minimum=0.0, maximum=1.0),
+        Key("gate_probability", F, "chi-square gate: a relative-sensor sample whose NIS is "
+            "beyond this quantile is rejected", default=0.9973, minimum=0.5, maximum=1.0,
+            exclusive_maximum=True),
+        Key("initial_velocity_sigma_m_s", F, "initial relative-velocity uncertainty (the "
+            "filter starts at zero velocity)", "m/s", default=0.05, minimum=0.0, maximum=100.0,
+            exclusive_minimum=True),
+        Key("initial_rate_sigma_deg_s", F, "initial target-rate uncertainty (the filter starts "
+            "at zero rate)", "deg/s", DEG, default=3.0, minimum=0.0, maximum=180.0,
+            exclusive_minimum=True),
+        Key("initial_bias_sigma_deg_s", F, "initial gyro-bias uncertainty", "deg/s", DEG,
+            default=0.03, minimum=0.0, maximum=10.0, exclusive_minimum=True),
+        Key("n_substeps", I, "RK4 steps per filter step", default=2, minimum=1, maximum=100),
+    ),
+    "Tuning of the multiplicative EKF; the first relative-sensor sample sets the initial "
+    "position and attitudes (their uncertainty from the sensors' sigmas).",
+    required=False,
+)
+
+#: The ``[navigation]`` table's sections, in documentation order.
+NAVIGATION_SECTIONS: tuple[Section, ...] = (NAVIGATION, NAV_POSE, NAV_GYRO, NAV_STAR, NAV_EKF)
+
+#: Introduction of the ``[navigation]`` part of ``docs/scenario-schema.md``.
+NAVIGATION_DOC = (
+    "Docking scenarios may carry a `[navigation]` table for `arpo nmpc` and `arpo track`. "
+    "With `mode = \"ekf\"` the controller is fed the estimate of a multiplicative EKF "
+    "(Lefferts, Markley & Shuster 1982) from a relative pose sensor, a gyro and a star "
+    "tracker sampled on the truth plant, instead of the `[closed_loop.sensors]` "
+    "measurement; `mode = \"ideal\"` (the default when the table is absent) keeps that "
+    "measurement. The run folder then also holds `navigation.csv` (estimation errors, "
+    "1-sigma, NEES, NIS per sample), a `navigation` block in `summary.json` and "
+    "`navigation.png`."
+)

@@ -41,6 +41,7 @@ from guidance.control.base import (
     Controller,
     measurement_vector,
 )
+from guidance.navigation.estimator import NavigationEstimator
 from guidance.plant.ports import DockingErrors, DockingPort
 from guidance.plant.state import PlantState, RelativeState
 from guidance.plant.truth import TruthPlant
@@ -120,11 +121,16 @@ class PlantInputs:
             model (test hook: sensor dropouts, delays).
         disturbance: ``t -> [phi_d, tau_d] chaser, [phi_d0, tau_d0] target`` (12, body
             frames, N and N m), held over each step.
+        navigation: the navigation layer
+            (:class:`~guidance.navigation.estimator.NavigationEstimator`): when given, its
+            sensors replace the plant's sensor model, ``measurement_hook`` acts on their
+            outputs, and the controller is fed the estimate (``None``: the measurement).
     """
 
     rng: np.random.Generator | None = None
     measurement_hook: Callable[[int, RelativeState], RelativeState] | None = None
     disturbance: Callable[[float], ArrayLike] | None = None
+    navigation: NavigationEstimator | None = None
 
 
 # ----------------------------------------------------------------------- result
@@ -341,7 +347,14 @@ class TruthPlantAdapter:
         return DockingTruth(np.asarray(self.plant.state.x), rel, self.errors)
 
     def measure(self, k: int) -> RelativeState:
-        """The sensor model's measurement, then the hook."""
+        """The sensor model's measurement, then the hook; with navigation, the navigation
+        sensors' outputs, the hook, then the estimator's estimate."""
+        nav = self.inputs.navigation
+        if nav is not None:
+            truth = self.plant.relative_state()
+            raw = nav.measure(k, truth)
+            hook = self.inputs.measurement_hook
+            return nav.estimate(k, hook(k, raw) if hook is not None else raw, truth)
         m = self.plant.measure(self.inputs.rng)
         if k == 0:
             size = measurement_vector(m).size
@@ -366,6 +379,9 @@ class TruthPlantAdapter:
         p = None if dist is None else as_vector(dist(self.t), 12, "disturbance(t)")
         new = self.plant.step(command, dt, p)
         out = new.applied
+        if self.inputs.navigation is not None:
+            self.inputs.navigation.record_command(
+                out.u_limited if out is not None else np.asarray(command, dtype=float))
         if out is not None:
             self.delta_v_m_s += float(np.linalg.norm(out.u_applied[0:3])) * dt / self.mass_true_kg
         return out

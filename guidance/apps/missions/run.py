@@ -42,11 +42,12 @@ from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
 from guidance.io.folders import prepare_output_folder
+from guidance.navigation.estimator import NavigationEstimator
 from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
-from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
+from guidance.sim.loop import ClosedLoopResult, DockingChecks, PlantInputs, run_closed_loop
 from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
 from ocp.problems.docking.precheck import check_closed_loop
@@ -142,6 +143,8 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        navigation: the navigation estimator when ``[navigation] mode = "ekf"`` (its log
+            and :meth:`~guidance.navigation.NavigationEstimator.summary`), else ``None``.
     """
 
     result: ClosedLoopResult
@@ -154,6 +157,7 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    navigation: NavigationEstimator | None = None
 
     @property
     def docked(self) -> bool:
@@ -274,6 +278,15 @@ def summary_text(outcome: MissionOutcome) -> str:
         "|rho| - R outside the corridor, truth)",
         f"  wall time         {m['wall_time_s']:.1f} s (setup {m['setup_time_s']:.1f} s)",
     ]  # fmt: skip
+    if outcome.navigation is not None:
+        nv = outcome.navigation.summary()
+        lines.append(
+            f"  navigation        EKF: mean NEES {_fmt(nv.get('nees_mean', math.nan))} "
+            f"({nv.get('nees_dof')} dof), mean NIS {_fmt(nv.get('nis_mean', math.nan))} "
+            f"({nv.get('nis_dof')} dof), {nv.get('updates_rejected', 0)} samples gated out; "
+            f"final errors {_fmt(nv.get('final_position_error_m', math.nan), 100.0)} cm, "
+            f"target {_fmt(nv.get('final_target_attitude_error_deg', math.nan))} deg, "
+            f"{_fmt(nv.get('final_target_rate_error_deg_s', math.nan))} deg/s")
     lines += [f"  note              {n}" for n in outcome.notes]
     if outcome.out_dir is not None:
         lines.append(f"  run folder        {outcome.out_dir}")
@@ -283,7 +296,8 @@ def summary_text(outcome: MissionOutcome) -> str:
 #: Files of an earlier mission in the same folder, removed first (the closed-loop log
 #: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
 STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
-               "docking_errors.png", "commands.png", "solve_times.png")
+               "docking_errors.png", "commands.png", "solve_times.png", "navigation.csv",
+               "navigation.png")
 
 
 def _clean(out: Path) -> None:
@@ -306,6 +320,8 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
         "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
+        "navigation": (outcome.navigation.summary() if outcome.navigation is not None
+                       else {"mode": "ideal"}),
     }
     with atomic_open(path, "w") as fh:
         json.dump(to_jsonable(doc, "summary"), fh, indent=2)
@@ -377,17 +393,26 @@ def run_closed_loop_scenario(
         "seed": config.sensors.seed, "closed_loop_table": dict(config.table),
         "notes": list(notes),
     }  # fmt: skip
+    nav = None
+    if config.navigation.enabled:
+        nav_seed = (config.navigation.seed if config.navigation.seed is not None
+                    else config.sensors.seed)
+        nav = NavigationEstimator.for_plant(config.navigation, plant, config.sample_time_s,
+                                            nav_seed)
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
         checks=DockingChecks(config.ports, config.success, config.safety),
         record=RecordOptions(out, progress=progress, metadata=metadata),
+        inputs=PlantInputs(navigation=nav),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
-                             reference if isinstance(reference, Reference) else None)
+                             reference if isinstance(reference, Reference) else None, nav)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
+        if nav is not None:
+            files["navigation"] = nav.write_csv(out / "navigation.csv")
         if outcome.reference is not None:
             from guidance.io.export import write_npz
 
