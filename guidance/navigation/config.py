@@ -146,9 +146,10 @@ def _multiple(value: float, dt: float, key: str, given: float, unit: str, minimu
     k = round(value / dt)
     if k < minimum or abs(k * dt - value) > 1e-9 * max(1.0, value):
         raise ModelParameterError(
-            f"{key} = {given:g} {unit} gives {value:g} s, not a whole number (>= {minimum}) "
-            f"of the loop's sample time {dt:g} s; the sensor is sampled with the loop: use a "
-            f"multiple of {dt:g} s (or change [closed_loop] sample_time_s)")
+            f"{key} = {given:g} {unit}" + (f" (a period of {value:g} s)" if unit == "Hz" else "")
+            + f" is not a whole number (>= {minimum}) of the loop's sample time {dt:g} s; the "
+            f"sensor is sampled with the loop: use a multiple of {dt:g} s (or change "
+            "[closed_loop] sample_time_s)")
     return int(k)
 
 

@@ -439,6 +439,43 @@ for i, (rid, edits, words) in enumerate(_CL_EDITS):
         cmd = "nmpc"
     ROWS.append(_scn(cmd, f"{cmd}-closed-loop-{rid}", edits, words))
 
+_NAV_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
+    ("mode", {"navigation.mode": "kalman"}, ("[navigation] mode", "'kalman'")),
+    ("seed-negative", {"navigation.seed": -1}, ("[navigation] seed = -1",)),
+    ("table-typo", {"navigation.gyr.arw_rad_s_sqrt_hz": 1e-5},
+     ("[navigation]", "'gyr'", "[navigation.gyro]")),
+    ("key-typo", {"navigation.pose.rate_Hz": 1.0},
+     ("[navigation.pose]", "'rate_Hz'", "rate_hz")),
+    ("pose-kind", {"navigation.pose.kind": "sonar"}, ("[navigation.pose] kind", "'sonar'")),
+    ("pose-rate-huge", {"navigation.pose.rate_hz": 1e3},
+     ("[navigation.pose] rate_hz = 1000.0 Hz",)),
+    ("pose-rate-off-grid", {"navigation.pose.rate_hz": 3.0},
+     ("[navigation.pose] rate_hz", "3 Hz", "sample time 1 s")),
+    ("pose-latency-off-grid", {"navigation.pose.latency_s": 0.5},
+     ("[navigation.pose] latency_s", "0.5 s", "sample time 1 s")),
+    ("pose-sigma-zero", {"navigation.pose.position_sigma_m": 0.0},
+     ("[navigation.pose] position_sigma_m = 0.0 m",)),
+    ("pose-range-sigma-1e300", {"navigation.pose.range_sigma_per_m": 1e300},
+     ("[navigation.pose] range_sigma_per_m = 1e+300 m/m",)),
+    ("pose-dropout-one", {"navigation.pose.dropout_probability": 1.0},
+     ("[navigation.pose] dropout_probability = 1.0",)),
+    ("pose-attitude-sigma-huge", {"navigation.pose.attitude_sigma_deg": 1e6},
+     ("[navigation.pose] attitude_sigma_deg", "deg")),
+    ("gyro-arw-huge", {"navigation.gyro.arw_rad_s_sqrt_hz": 1.0},
+     ("[navigation.gyro] arw_rad_s_sqrt_hz = 1.0 rad/s/sqrt(Hz)",)),
+    ("star-sigma-zero", {"navigation.star_tracker.sigma_deg": 0.0},
+     ("[navigation.star_tracker] sigma_deg = 0.0 deg",)),
+    ("ekf-gate-one", {"navigation.ekf.gate_probability": 1.0},
+     ("[navigation.ekf] gate_probability = 1.0",)),
+    ("ekf-psd-negative", {"navigation.ekf.accel_psd_m2_s3": -1e-6},
+     ("[navigation.ekf] accel_psd_m2_s3", "m^2/s^3")),
+    ("ekf-substeps-zero", {"navigation.ekf.n_substeps": 0},
+     ("[navigation.ekf] n_substeps = 0",)),
+]
+for i, (rid, edits, words) in enumerate(_NAV_EDITS):
+    cmd = ("nmpc", "track")[i % 2]
+    ROWS.append(_scn(cmd, f"{cmd}-navigation-{rid}", edits, words))
+
 ROWS += [
     _scn("campaign", "campaign-no-dispersion", {"dispersion": DELETE}, ("no [dispersion]",)),
     _scn("campaign", "campaign-unknown-parameter",
