@@ -16,7 +16,10 @@ port errors at the samples, the commands and the actuator outputs held over each
   misalignment), with the actuator limits;
 - ``solve_times.png``: wall time of the controller call per step with its median and
   95th percentile, the sample time, and the steps whose command was a fallback (shifted
-  plan, safe fallback, or replaced by the loop's guard) marked.
+  plan, safe fallback, or replaced by the loop's guard) marked;
+- ``navigation.png`` (runs on the EKF's estimate, ``[navigation] mode = "ekf"``): the
+  estimation errors with their 3-sigma bounds, NIS and NEES
+  (:mod:`guidance.apps.missions.nav_plots`).
 """
 
 from __future__ import annotations
@@ -318,4 +321,14 @@ def plot_mission(outcome: Any, out_dir: Path | None = None) -> dict[str, Path]:
     folder = Path(folder)
     fns = {"trajectory": plot_trajectory, "docking_errors": plot_docking_errors,
            "commands": plot_commands, "solve_times": plot_solve_times}  # fmt: skip
-    return {k: fn(outcome, folder / PLOT_NAMES[k]) for k, fn in fns.items()}
+    out = {k: fn(outcome, folder / PLOT_NAMES[k]) for k, fn in fns.items()}
+    nav = getattr(outcome, "navigation", None)
+    if nav is not None:  # the run flew on the EKF's estimate: navigation.png too
+        from guidance.apps.missions.nav_plots import NAVIGATION_PLOT, plot_navigation
+        from guidance.navigation.ekf import chi2_gate
+
+        dof = 3 if nav.config.pose.kind.value == "range_bearing" else 6
+        out["navigation"] = plot_navigation(
+            nav.table(), folder / NAVIGATION_PLOT, _title(outcome),
+            chi2_gate(nav.config.estimator.gate_probability, dof))
+    return out

@@ -28,6 +28,7 @@ from guidance.apps.missions.run import (
 )
 from guidance.apps.missions.track import reconstruct_inertial_state, target_hold_sample
 from guidance.control.base import ControlStatus
+from guidance.navigation.estimator import COLUMNS
 from guidance.plant import SensorModel
 from guidance.reference.trajectory import TargetOrbit
 from guidance.scenario import Scenario, load_scenario, scenario_from_dict
@@ -97,8 +98,10 @@ def test_shipped_scenario_docks_under_arpo_nmpc(nmpc_run: MissionOutcome,
     docks under the RTI NMPC on the truth plant (two-body + J2 + full-body gravity,
     equations.md §2-3): every [closed_loop.success] limit holds on the TRUE port errors
     at the end, and the chaser's CM never enters the 8 m keep-out sphere outside the
-    30 deg corridor (re-derived from the inertial truth). Measured: docked at 228 s,
-    port error 1.5 cm, 8.1 mm/s, 0.14 deg, delta-v 4.4 m/s, RTI step median ~10 ms."""
+    30 deg corridor (re-derived from the inertial truth). The controller flies on the
+    navigation EKF's estimate ([navigation] mode = "ekf"). Measured: docked at 231 s, port
+    error 2.2 cm, 6.6 mm/s, 0.74 deg, delta-v 4.47 m/s (on ideal knowledge: 228 s,
+    1.5 cm, 8.1 mm/s, 0.14 deg, 4.41 m/s), RTI step median ~15-40 ms."""
     r = nmpc_run.result
     assert r.status is TerminationStatus.DOCKED, r.reason
     crit = closed_loop_config(scenario).success
@@ -179,7 +182,7 @@ def test_run_folder_holds_the_log_summary_and_plots(nmpc_run: MissionOutcome) ->
         if key != "time_to_dock_s" or nmpc_run.docked:
             assert doc["metrics"][key] == pytest.approx(nmpc_run.metrics()[key]), key
     pngs = plot_mission(nmpc_run)
-    assert set(pngs) == set(PLOT_NAMES)
+    assert set(pngs) == set(PLOT_NAMES) | {"navigation"}  # the shipped run flies on the EKF
     for p in pngs.values():
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 20_000
 
@@ -187,11 +190,15 @@ def test_run_folder_holds_the_log_summary_and_plots(nmpc_run: MissionOutcome) ->
 def test_seed_overrides_the_sensor_noise_and_memory_runs_write_nothing(
     scenario: Scenario, tmp_path: Path
 ) -> None:
-    """``seed`` replaces [closed_loop.sensors] seed: the first logged measurement error is
-    exactly the first draws of a generator with that seed (SensorModel: position noise =
-    sigma n[0:3]); ``out_dir=None`` logs in memory and writes no file."""
-    out = run_closed_loop_scenario(scenario, None, "nmpc", seed=11, progress=False,
-                                   t_final_s=3.0)  # fmt: skip
+    """``seed`` replaces [closed_loop.sensors] seed: with ideal knowledge
+    (``[navigation] mode = "ideal"``) the first logged measurement error is exactly the
+    first draws of a generator with that seed (SensorModel: position noise = sigma
+    n[0:3]); ``out_dir=None`` logs in memory and writes no file."""
+    raw = copy.deepcopy(scenario.raw)
+    raw["navigation"]["mode"] = "ideal"
+    out = run_closed_loop_scenario(scenario_from_dict(raw, "s.toml"), None, "nmpc", seed=11,
+                                   progress=False, t_final_s=3.0)  # fmt: skip
+    assert out.navigation is None
     assert out.out_dir is None and out.files == {}
     assert out.config.sensors.seed == 11
     log = out.result.log
@@ -201,6 +208,37 @@ def test_seed_overrides_the_sensor_noise_and_memory_runs_write_nothing(
     assert out.result.status is TerminationStatus.TIMED_OUT
     assert math.isnan(out.metrics()["time_to_dock_s"]) and out.metrics()["docked"] == 0.0
     assert out.exit_code == 1
+
+
+def test_shipped_run_flies_on_the_ekf_estimate(nmpc_run: MissionOutcome) -> None:
+    """The shipped docking runs on the navigation estimate: what the controller was fed
+    (the logged measurement) is the EKF's state, not the truth plus white noise; the filter
+    stayed consistent over the approach (mean NEES within a factor 2 of its 18 dof, mean NIS
+    of the accepted pose updates within 30 % of 6; Bar-Shalom et al. 2001 §5.4, with the
+    5 % mass and inertia mismatch as process noise), every injected outlier and nothing
+    else was gated out, and at docking the estimate is within 3 cm / 1 deg / 0.2 deg/s of
+    the truth. ``navigation.csv`` has one row per logged sample and ``summary.json`` the
+    same figures. Measured: NEES 10.8, NIS 5.01, 3 of 3 outliers rejected, final errors
+    0.39 cm, 0.31 deg, 0.046 deg/s."""
+    nav = nmpc_run.navigation
+    assert nav is not None and nmpc_run.out_dir is not None
+    s = nav.summary()
+    assert 9.0 <= s["nees_mean"] <= 36.0 and abs(s["nis_mean"] / 6.0 - 1.0) < 0.3
+    assert s["updates_rejected"] == s["sensor_outliers_injected"]
+    assert s["final_position_error_m"] < 0.03
+    assert s["final_target_attitude_error_deg"] < 1.0
+    assert s["final_target_rate_error_deg_s"] < 0.2
+    log = nmpc_run.result.log
+    meas, truth = log["meas"], log["rel_truth"]
+    tab = nav.table()
+    k = tab[:, 0].astype(int)
+    assert np.allclose(meas[k, 0:3] - truth[k, 0:3],
+                       -tab[:, [COLUMNS.index(f"err_rho_{a}") for a in "xyz"]], atol=1e-9)
+    csv = np.loadtxt(nmpc_run.out_dir / "navigation.csv", delimiter=",", skiprows=1)
+    assert csv.shape == tab.shape and np.allclose(csv, tab, rtol=1e-8, equal_nan=True)
+    doc = json.loads((nmpc_run.out_dir / "summary.json").read_text(encoding="utf-8"))
+    assert doc["navigation"]["updates_rejected"] == s["updates_rejected"]
+    assert doc["navigation"]["nees_mean"] == pytest.approx(s["nees_mean"])
 
 
 # ----------------------------------------------------------------------------- track
@@ -256,8 +294,10 @@ def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: P
     0.5 1/s) on the state rebuilt from the noisy relative measurement, then the docked
     hold on the measured target: the TRUE port errors meet every success criterion
     (dwell 3 s) with the same noise and mismatch as the NMPC, no keep-out violation
-    outside the corridor. Measured: docked at 117 s, 1.8 cm, 4.9 mm/s, 0.38 deg, delta-v
-    4.0 m/s, tracker step ~0.7 ms; the OCP build + solve (~21 s) dominates the wall time."""
+    outside the corridor. On the navigation EKF's estimate (the shipped [navigation]),
+    measured: docked at 117 s, 4.1 cm, 4.5 mm/s, 0.22 deg, delta-v 4.0 m/s (on ideal
+    knowledge: 1.8 cm, 4.9 mm/s, 0.38 deg), tracker step ~0.7 ms; the OCP build + solve
+    (~21 s) dominates the wall time."""
     out = run_closed_loop_scenario(scenario, tmp_path / "track", "track", progress=False)
     r = out.result
     assert r.status is TerminationStatus.DOCKED, r.reason

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from nav_common import tumbling_state
 from scipy.stats import chi2
 
 from dynamics.batched import quat_conj, quat_exp, quat_mul
 from guidance.navigation.config import EstimatorSettings, GyroModel
 from guidance.navigation.ekf import MultiplicativeEkf
-from guidance.navigation.models import DX, X, NavigationModel, boxminus, boxplus
-from tests.guidance.navigation.conftest import tumbling_state
+from guidance.navigation.models import DX, NavigationModel, X, boxminus, boxplus
 
 DT = 1.0
 SIG_P, SIG_A, SIG_ST = 0.01, 0.005, 1e-4

@@ -4,11 +4,11 @@ derivatives of the discrete step, and the step is the physics it cites."""
 from __future__ import annotations
 
 import numpy as np
+from nav_common import CHASER, N_400KM, TARGET, tumbling_state
 
 from dynamics.batched import quat_to_rot
 from dynamics.cw import ClohessyWiltshire
-from guidance.navigation.models import DX, X, NavigationModel, boxminus, boxplus
-from tests.guidance.navigation.conftest import CHASER, N_400KM, TARGET, tumbling_state
+from guidance.navigation.models import DX, NavigationModel, X, boxminus, boxplus
 
 U = np.array([1e-4, -2e-4, 3e-4, 1.0, -2.0, 0.5, 0.05, -0.02, 0.01])
 
