@@ -102,7 +102,9 @@ TIERS: dict[str, list[list[str]]] = {
         ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
-    "guidance.navigation": [["config", "models"], ["sensors", "ekf"], ["estimator"]],
+    "guidance.navigation": [
+        ["config", "models"], ["sensors", "ekf"], ["estimator", "consistency"],
+    ],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],
         ["missions"],

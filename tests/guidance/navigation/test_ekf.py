@@ -11,8 +11,9 @@ from scipy.stats import chi2
 
 from dynamics.batched import quat_conj, quat_exp, quat_mul
 from guidance.navigation.config import EstimatorSettings, GyroModel
+from guidance.navigation.consistency import ConsistencyCase, monte_carlo
 from guidance.navigation.ekf import MultiplicativeEkf
-from guidance.navigation.models import DX, NavigationModel, X, boxminus, boxplus
+from guidance.navigation.models import DX, NavigationModel, X
 
 DT = 1.0
 SIG_P, SIG_A, SIG_ST = 0.01, 0.005, 1e-4
@@ -30,75 +31,31 @@ def _pose(model: NavigationModel, x: np.ndarray, rng: np.random.Generator
     return r_m, quat_mul(np.asarray(q).ravel(), quat_exp(SIG_A * rng.standard_normal(3)))
 
 
-def _initial_covariance(ekf: MultiplicativeEkf) -> np.ndarray:
-    """As the closed loop starts (``NavigationEstimator``): position and attitudes from a
-    first pose and star-tracker sample (twice their sigma), velocity and gyro bias from the
-    settings (5 cm/s, 0.03 deg/s), the target rate known to 1 deg/s: in the linear regime
-    (a 3-sigma draw of the default 3 deg/s turns the target by up to 9 deg between two
-    samples, where one run in ~150 diverged: EKF acquisition, not consistency)."""
-    P0 = ekf.initial_covariance()
-    for block, sigma in (("rho", SIG_P), ("th_t", SIG_A), ("th_c", SIG_ST),
-                         ("Om_t", np.radians(1.0))):
-        P0[DX[block], DX[block]] = np.eye(3) * (2.0 * sigma if block != "Om_t" else sigma) ** 2
-    return P0
-
-
-def _run(model: NavigationModel, seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """One Monte-Carlo run: the truth propagated by the filter's own nonlinear step with the
-    discretised process noise (white noise on the second derivatives, the gyro bias random
-    walk; the gyro's own white noise enters through the measured rate instead), the filter
-    started from a draw of its initial covariance. Returns the NEES (18 dof) and the NIS
-    of the pose updates (6 dof) per step."""
-    rng = np.random.default_rng(seed)
-    truth_noise = MultiplicativeEkf(model, SETTINGS, GyroModel(0.0, GYRO.bias_rw_rad_s2_sqrt_hz))
-    Lq = np.linalg.cholesky(truth_noise.process_noise(DT) + 1e-30 * np.eye(18))
-    ekf = MultiplicativeEkf(model, SETTINGS, GYRO)
-    x_true = tumbling_state()
-    P0 = _initial_covariance(ekf)
-    ekf.initialize(boxplus(x_true, np.linalg.cholesky(P0) @ rng.standard_normal(18)), P0)
-    Om_c = np.array([0.002, -0.001, 0.003])
-    nees, nis = np.empty(steps), np.empty(steps)
-    for k in range(steps):
-        gyro_true = Om_c + x_true[X["b_g"]]
-        u_true = np.concatenate([gyro_true, CMD])
-        gyro_meas = gyro_true + GYRO.arw_rad_s_sqrt_hz / np.sqrt(DT) * rng.standard_normal(3)
-        ekf.predict(np.concatenate([gyro_meas, CMD]), DT)
-        x_true = np.asarray(model.step(x_true, u_true, DT)[0]).ravel()
-        x_true = boxplus(x_true, Lq @ rng.standard_normal(18))
-        q_st = quat_mul(x_true[X["q_c"]], quat_exp(SIG_ST * rng.standard_normal(3)))
-        ekf.update_star(q_st, SIG_ST)
-        out = ekf.update_pose(*_pose(model, x_true, rng), SIG_P, SIG_A)
-        assert out.accepted or out.nis > out.gate
-        nis[k] = out.nis
-        e = boxminus(x_true, ekf.x)
-        nees[k] = e @ np.linalg.solve(ekf.P, e)
-    return nees, nis
-
-
 def test_monte_carlo_nees_and_nis_are_consistent(model: NavigationModel) -> None:
-    """50 Monte-Carlo runs of 20 s (Bar-Shalom, Li & Kirubarajan 2001, §5.4.2): the
-    time-averaged NIS of the pose updates (6 dof; innovations are white, so the N K samples
-    are independent) lies in its two-sided 95 % region ``chi2.ppf([0.025, 0.975], N K m) /
-    (N K)``; the N-run average NEES (18 dof) lies in ``chi2.ppf([0.025, 0.975], N n) / N``
-    at >= 90 % of the steps (95 % expected), and so does its time average (the estimation
-    errors are correlated in time, so the N-run region, not the N K one, bounds it).
-    Here the truth is the filter's own nonlinear model with the discretised process noise,
-    so the test checks the linearisation, the multiplicative reset and the noise
-    discretisation on a tumbling, thrusting case. Measured on three batches of 150 runs:
-    NEES 17.9-18.4, NIS 6.00-6.09."""
-    runs, steps = 50, 20
-    nees = np.empty((runs, steps))
-    nis = np.empty((runs, steps))
-    for r in range(runs):
-        nees[r], nis[r] = _run(model, 1000 + r, steps)
-    lo, hi = chi2.ppf([0.025, 0.975], runs * steps * 6) / (runs * steps)
-    assert lo <= nis.mean() <= hi, (nis.mean(), lo, hi)
-    lo_k, hi_k = chi2.ppf([0.025, 0.975], runs * 18) / runs
-    per_step = nees.mean(axis=0)
-    assert np.mean((per_step >= lo_k) & (per_step <= hi_k)) >= 0.9, (per_step, lo_k, hi_k)
-    assert lo_k <= per_step.mean() <= hi_k, (per_step.mean(), lo_k, hi_k)
+    """50 Monte-Carlo runs of 20 s (Bar-Shalom, Li & Kirubarajan 2001, §5.4.2;
+    ``guidance.navigation.consistency``): the time-averaged NIS of the pose updates (6 dof;
+    innovations are white, so the N K samples are independent) lies in its two-sided 95 %
+    region ``chi2.ppf([0.025, 0.975], N K m) / (N K)``; the N-run average NEES (18 dof) lies
+    in ``chi2.ppf([0.025, 0.975], N n) / N`` at >= 90 % of the steps (95 % expected), and so
+    does its time average (the estimation errors are correlated in time, so the N-run
+    region, not the N K one, bounds it). The truth is the filter's own nonlinear model
+    with the discretised process noise, so the test checks the linearisation, the
+    multiplicative reset and the noise discretisation on a tumbling, thrusting case; the
+    target rate starts known to 1 deg/s (a 3-sigma draw of the default 3 deg/s turns the
+    target by 9 deg between two samples, where one run in ~150 diverged: acquisition, not
+    consistency). Measured on three batches of 150 runs: NEES 17.9-18.4, NIS 6.00-6.09
+    (``benchmarks/bench_navigation.py``)."""
+    case = ConsistencyCase(tumbling_state(), CMD, np.array([0.002, -0.001, 0.003]),
+                           SIG_P, SIG_A, SIG_ST)
+    res = monte_carlo(model, SETTINGS, GYRO, case, runs=50, steps=20, seed=1000)
+    lo, hi = res.nis_region()
+    assert lo <= res.nis.mean() <= hi, (res.nis.mean(), lo, hi)
+    lo_k, hi_k = res.nees_region()
+    assert res.nees_fraction_inside() >= 0.9, (res.nees.mean(axis=0), lo_k, hi_k)
+    mean = float(res.nees.mean())
+    assert lo_k <= mean <= hi_k, (mean, lo_k, hi_k)
     # the same check refutes an over-confident filter: the NEES with P halved
-    assert not lo_k <= 2.0 * per_step.mean() <= hi_k
+    assert not lo_k <= 2.0 * mean <= hi_k
 
 
 def _converged(model: NavigationModel, seed: int = 7) -> tuple[MultiplicativeEkf, np.ndarray,
