@@ -23,7 +23,7 @@ import numpy as np
 from dynamics.rigid_body import RigidBodyParams
 from guidance.navigation.config import EstimatorSettings, GyroModel
 from guidance.navigation.consistency import ConsistencyCase, monte_carlo
-from guidance.navigation.models import X, NavigationModel
+from guidance.navigation.models import NavigationModel, X
 
 
 def _case() -> ConsistencyCase:
