@@ -103,7 +103,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["loop", "continuous", "steering_loop", "arpos_loop"],
     ],
     "guidance.navigation": [
-        ["config", "models"], ["sensors", "ekf"], ["estimator", "consistency"],
+        ["config", "models", "mhe"], ["sensors", "ekf"], ["estimator", "consistency"],
     ],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],

@@ -15,7 +15,10 @@ and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
      its reference followed by the SE(3) tracker (:mod:`guidance.apps.missions.track`);
 
 3. :func:`~guidance.sim.run_closed_loop` with the success criteria and the safety
-   monitor, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
+   monitor (and, with ``[navigation] mode = "ekf"``, the navigation estimator of
+   :mod:`guidance.navigation` as ``PlantInputs.navigation``: the controller is fed its
+   estimate, ``navigation.csv`` and a ``navigation`` block in ``summary.json`` record it),
+   logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
    ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
    metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
    tracked reference (``tracked_reference.npz``, ``guidance.io.export.write_npz`` format).

@@ -1,0 +1,80 @@
+"""The inertia-ratio MHE (guidance.navigation.mhe): a spin off the principal axes reveals
+the ratios, a spin about a principal axis does not (torque-free Euler equations, thesis
+eq. 6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dynamics.batched import quat_exp, quat_mul
+from guidance.navigation.mhe import InertiaMhe
+
+J_TRUE = np.array([600.0, 800.0, 500.0])  # the shipped target, kg m^2
+SIGMA = 0.005  # rad, the shipped pose sensor's attitude noise (0.3 deg)
+WINDOW = 40
+
+
+def _samples(om0: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Noisy attitude samples (1 s apart) of the torque-free body, integrated independently
+    of the MHE (quaternion kinematics, RK4 at 50 ms); the true rate at the window's end."""
+    rng = np.random.default_rng(seed)
+    q = np.array([0.98006658, 0.11920160, 0.0, 0.15893546])
+    q /= np.linalg.norm(q)
+    om = np.asarray(om0, dtype=float)
+    J = np.diag(J_TRUE)
+    out = []
+    h = 0.05
+
+    def f(q: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return 0.5 * quat_mul(q, np.r_[0.0, om]), np.linalg.solve(J, np.cross(J @ om, om))
+
+    for k in range(WINDOW + 1):
+        out.append(quat_mul(q, quat_exp(SIGMA * rng.standard_normal(3))))
+        if k == WINDOW:
+            break
+        for _ in range(20):
+            a = f(q, om)
+            b = f(q + h / 2 * a[0], om + h / 2 * a[1])
+            c = f(q + h / 2 * b[0], om + h / 2 * b[1])
+            d = f(q + h * c[0], om + h * c[1])
+            q = q + h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
+            om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
+            q /= np.linalg.norm(q)
+    return np.array(out), om
+
+
+@pytest.fixture(scope="module")
+def mhe() -> InertiaMhe:
+    return InertiaMhe(window=WINDOW, dt=1.0, sigma_rad=SIGMA)
+
+
+def test_off_principal_spin_reveals_the_inertia_ratios(mhe: InertiaMhe) -> None:
+    """The shipped tumble (2.3 deg/s about (0.5, 2, 1), nutating), 40 s of 0.3 deg attitude
+    samples, the prior at equal inertias (ratios 1, 1; 100 % log-sigma): the ratios
+    J1/J3 = 1.2 and J2/J3 = 1.6 are found within 3 of their reported sigmas and 5 %, the
+    sigmas are below the 10 % observability threshold, and the rate at the window's end is
+    within 0.03 deg/s of the truth (1.3 % of the tumble). Measured: 1.199, 1.601 (sigma
+    2.6 %, 1.7 %), rate error 0.010 deg/s."""
+    axis = np.array([0.5, 2.0, 1.0])
+    q, om_end = _samples(np.radians(2.3) * axis / np.linalg.norm(axis), seed=1)
+    est = mhe.estimate(q)
+    truth = J_TRUE[0:2] / J_TRUE[2]
+    assert est.observable
+    for r, t, s in zip(est.ratios, truth, est.sigma_log_ratios, strict=True):
+        assert abs(np.log(r / t)) < max(3.0 * s, 1e-3) and abs(r / t - 1.0) < 0.05
+    assert max(est.sigma_log_ratios) < 0.1
+    assert np.degrees(np.linalg.norm(est.rate_rad_s - om_end)) < 0.03
+
+
+def test_principal_axis_spin_is_reported_unobservable(mhe: InertiaMhe) -> None:
+    """A spin about the body z principal axis: ``(J Om) x Om = 0`` for every diagonal J, so
+    the samples carry no information on the ratios: the MHE says so (log-ratio sigma far
+    above 10 %), and still tracks the rate. Measured: sigma 2.3 and 2.0 (the prior's
+    1.0 is not counted: the sigma is the window's own information), rate error
+    0.011 deg/s."""
+    q, om_end = _samples(np.array([0.0, 0.0, np.radians(2.3)]), seed=2)
+    est = mhe.estimate(q)
+    assert not est.observable
+    assert min(est.sigma_log_ratios) > 1.0
+    assert np.degrees(np.linalg.norm(est.rate_rad_s - om_end)) < 0.03
