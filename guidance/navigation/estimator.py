@@ -199,6 +199,8 @@ class NavigationEstimator:
         P0[DX["th_c"], DX["th_c"]] = np.eye(3) * self.config.star_tracker.sigma_rad**2 * 4.0
         if q_tc is not None:
             P0[DX["th_t"], DX["th_t"]] = np.eye(3) * p.attitude_sigma_rad**2 * 4.0
+        else:  # range and bearing: the target's attitude is unknown and stays unobserved
+            P0[DX["th_t"], DX["th_t"]] = np.eye(3) * (math.pi / 2.0) ** 2
         self.ekf.initialize(x0, P0)
 
     def _update_pose(self, r_c: Arr, q_tc: Arr | None) -> UpdateOutcome:
