@@ -35,7 +35,9 @@ from dynamics.hints import Arr, format_array
 from dynamics.orbits import OrbitElements
 from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
+from dynamics.validation import check_inertia
 from guidance.scenario import sections as sec
+from guidance.scenario.actuators import MomentumActuators, read_attitude_actuators
 from guidance.scenario.schema import Section, read_section
 from ocp.problems import (
     ActuatorLimits,
@@ -56,6 +58,7 @@ from ocp.problems import (
     TransferSpec,
 )
 from ocp.problems._common import DEFAULT_IPOPT
+from ocp.problems.slew import VscmgSlewSpec
 from ocp.solvers import QpSolver, SolverConfig
 
 __all__ = [
@@ -74,7 +77,7 @@ QUATERNION_TOL = 1e-6
 #: Tolerance on ``|axis . roll_reference|`` of a port (unit vectors after normalising).
 PORT_TOL = 1e-6
 
-Spec = DockingSpec | TransferSpec | RigidSlewSpec
+Spec = DockingSpec | TransferSpec | RigidSlewSpec | VscmgSlewSpec
 
 
 class ScenarioKind(enum.Enum):
@@ -82,7 +85,7 @@ class ScenarioKind(enum.Enum):
 
     DOCKING = "docking"  #: 6-DOF docking to a tumbling target (ocp.problems.DockingProblem)
     TRANSFER = "transfer"  #: translational LVLH transfer (ocp.problems.TransferProblem)
-    SLEW = "slew"  #: rigid-body attitude slew (ocp.problems.RigidBodySlew)
+    SLEW = "slew"  #: attitude slew (ocp.problems.RigidBodySlew, or VscmgSlew with VSCMGs)
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,8 @@ class Scenario:
             places the LVLH frame for the OEM/AEM; ``None`` for a slew.
         chaser_mass_kg: chaser mass [kg] (docking and transfer; ``None`` for a slew).
         source: the file the scenario came from (``""`` for a dict).
+        actuators: the momentum-exchange units of ``[actuators] type`` (``None`` for
+            ``ideal_torque``), :mod:`guidance.scenario.actuators`.
         raw: a deep copy of the parsed TOML table (campaigns apply overrides to it and
             call :func:`scenario_from_dict` again).
     """
@@ -156,6 +161,7 @@ class Scenario:
     chaser_mass_kg: float | None
     source: str
     raw: dict[str, Any] = field(repr=False)
+    actuators: MomentumActuators | None = None
 
     @property
     def mu_m3_s2(self) -> float:
@@ -539,11 +545,79 @@ def _transfer(raw: Mapping[str, Any], source: str) -> tuple[TransferSpec, dict[s
 
 
 # ------------------------------------------------------------------------------ slew
-def _slew(raw: Mapping[str, Any], source: str) -> tuple[RigidSlewSpec, dict[str, Any]]:
+def _slew_actuators(
+    raw: Mapping[str, Any], s: dict[str, Any], source: str
+) -> tuple[dict[str, Any], MomentumActuators | None]:
+    """``[actuators]``: the ideal torque limit, or the momentum-exchange units."""
+    a = _read(raw, sec.SLEW_ACTUATORS, source)
+    given = set(_subtable(raw, "actuators") or {})
+    units = read_attitude_actuators(a, s["mass_kg"], _inertia(s["inertia_kgm2"]), source)
+    if units is None:
+        if a["torque_max_Nm"] is None:
+            raise ScenarioError(
+                f"{_loc(source, '[actuators] torque_max_Nm')} is missing: type = "
+                "'ideal_torque' needs the per-axis torque limit, one number or 3 [N m]"
+            )
+        extra = sorted(given - {"type", "torque_max_Nm"})
+        if extra:
+            raise ScenarioError(
+                f"{_loc(source, f'[actuators] {extra[0]}')} describes momentum-exchange "
+                "units but type = 'ideal_torque'; set type = 'vscmg' (or 'reaction_wheels', "
+                "'cmg') or remove it"
+            )
+        return a, None
+    if a["torque_max_Nm"] is not None:
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] torque_max_Nm')} is the limit of type = "
+            f"'ideal_torque', not of {units.type.value!r}: bound the units with "
+            "gimbal_torque_max_Nm, wheel_torque_max_Nm, gimbal_rate_max_deg_s, "
+            "wheel_speed_max_rpm"
+        )
+    if units.type.value != "vscmg":
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] type')} = {units.type.value!r}: the slew OCP is "
+            "solved for 'ideal_torque' and 'vscmg' (ocp.problems.VscmgSlew, gimbal and wheel "
+            "motors); use one of them"
+        )
+    return a, units
+
+
+def _vscmg_slew_spec(
+    units: MomentumActuators, q0: Arr, qf: Arr, w0: Arr, wf: Arr, objective: SlewObjective,
+    horizon: Horizon, raw: Mapping[str, Any], source: str,
+) -> VscmgSlewSpec:  # fmt: skip
+    for name, w in (("[initial] rate_deg_s", w0), ("[final] rate_deg_s", wf)):
+        if np.any(w != 0.0):
+            raise ScenarioError(
+                f"{_loc(source, name)} = {format_array(np.degrees(w))} deg/s: the VSCMG slew is "
+                "rest to rest; give [0, 0, 0]"
+            )
+    with _at(source, "[actuators]"):
+        return VscmgSlewSpec(
+            units.nlp_spacecraft, q0, qf, rotor_speed0_rad_s=units.wheel_speed0_rad_s,
+            gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s,
+            rotor_speed_bounds_rad_s=units.wheel_speed_bounds_rad_s,
+            gimbal_torque_max_Nm=units.gimbal_torque_max_Nm,
+            rotor_torque_max_Nm=units.wheel_torque_max_Nm, horizon=horizon,
+            gimbal0_rad=units.gimbal0_rad,
+            gimbal_accel_max_rad_s2=units.gimbal_accel_max_rad_s2,
+            rotor_accel_max_rad_s2=units.wheel_accel_max_rad_s2,
+            singularity_floor=units.singularity_floor or None,
+            singularity_weight=units.singularity_weight, objective=objective,
+            discretisation=_discretisation(raw, source), truth_spacecraft=units.spacecraft,
+            midpoint_checks=True, limit_backoff=units.limit_backoff,
+        )  # fmt: skip
+
+
+def _slew(
+    raw: Mapping[str, Any], source: str
+) -> tuple[RigidSlewSpec | VscmgSlewSpec, dict[str, Any]]:
     s = _read(raw, sec.SLEW_SPACECRAFT, source)
     i0 = _read(raw, sec.SLEW_INITIAL, source)
     fi = _read(raw, sec.SLEW_FINAL, source)
-    a = _read(raw, sec.SLEW_ACTUATORS, source)
+    with _at(source, "[spacecraft] inertia_kgm2"):
+        check_inertia(_inertia(s["inertia_kgm2"]), "inertia")
+    a, units = _slew_actuators(raw, s, source)
     o = _read(raw, sec.SLEW_OBJECTIVE, source)
     q0 = _unit_quaternion(i0["q_wxyz"], source, "[initial] q_wxyz")
     if fi["q_wxyz"] is not None:
@@ -573,15 +647,20 @@ def _slew(raw: Mapping[str, Any], source: str) -> tuple[RigidSlewSpec, dict[str,
         objective = SlewObjective(**weights)
     horizon = _horizon(raw, source)
     _needs_free_horizon(o["type"], objective.time_weight > 0.0, horizon, source)
-    with _at(source, "[spacecraft] inertia_kgm2"):
-        spec = RigidSlewSpec(_inertia(s["inertia_kgm2"]), q0, qf, a["torque_max_Nm"], horizon,
-                             w0, wf, objective, _discretisation(raw, source))  # fmt: skip
+    spec: RigidSlewSpec | VscmgSlewSpec
+    if units is not None:
+        spec = _vscmg_slew_spec(units, q0, qf, w0, wf, objective, horizon, raw, source)
+    else:
+        with _at(source, "[spacecraft] inertia_kgm2"):
+            spec = RigidSlewSpec(_inertia(s["inertia_kgm2"]), q0, qf, a["torque_max_Nm"],
+                                 horizon, w0, wf, objective,
+                                 _discretisation(raw, source))  # fmt: skip
     v = _read(raw, sec.SLEW_VERIFICATION, source)
     ver = Verification(per_interval=v["per_interval"],
                        angle_tolerance_rad=v["attitude_tolerance_deg"],
                        rate_tolerance_rad_s=v["rate_tolerance_deg_s"])  # fmt: skip
     extra = {"elements": None, "chaser": s["name"], "target": "", "mass": None,
-             "verification": ver}  # fmt: skip
+             "verification": ver, "actuators": units}  # fmt: skip
     return spec, extra
 
 
@@ -620,6 +699,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
         verification=extra["verification"], chaser_name=extra["chaser"],
         target_name=extra["target"], orbit_elements=extra["elements"],
         chaser_mass_kg=extra["mass"], source=source, raw=copy.deepcopy(dict(table)),
+        actuators=extra.get("actuators"),
     )  # fmt: skip
 
 

@@ -4,7 +4,8 @@
   (NPZ, CSV, CCSDS OEM/AEM, manifest) and plot one scenario, one progress line per phase;
 - :mod:`.export_result`: OCP results as :class:`~guidance.reference.Reference` objects
   (docking, transfer, slew) and :func:`convert_result` for ``arpo export``;
-- :mod:`.plots`: the figures.
+- :mod:`.plots`: the figures;
+- :mod:`.vscmg_slew`: the checks, reference and figure of a VSCMG slew.
 """
 
 from guidance.apps.solve.export_result import (

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from dynamics.batched import mat_t_vec, quat_to_rot
 from dynamics.errors import ArpoError
 from dynamics.hints import Arr
+from guidance.apps.solve.vscmg_slew import reference_from_vscmg_slew
 from guidance.io.export import (
     ExportGrid,
     ExportTolerance,
@@ -61,7 +62,7 @@ from guidance.reference.trajectory import (
     TargetOrbit,
 )
 from guidance.scenario import Scenario
-from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem, VscmgSlew
 from ocp.result import OcpResult
 
 __all__ = [
@@ -215,15 +216,19 @@ def reference_from_transfer_result(
 
 
 def reference_from_slew_result(
-    problem: RigidBodySlew,
+    problem: RigidBodySlew | VscmgSlew,
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
 ) -> Reference:
-    """The spacecraft's attitude reference (``INERTIAL``, zero position) of a slew."""
+    """The spacecraft's attitude reference (``INERTIAL``, zero position) of a slew (of a
+    VSCMG slew: :func:`guidance.apps.solve.vscmg_slew.reference_from_vscmg_slew`)."""
     m = knots_per_interval or scenario.output.knots_per_interval
     t, X, U = _samples(result, m)
     xdot = _rhs(problem.ode, X, U)
+    if isinstance(problem, VscmgSlew):
+        return reference_from_vscmg_slew(problem, result, scenario, t, X, U, xdot,
+                                         _metadata(scenario))  # fmt: skip
     q = X[:, 0:4]
     q = q / np.linalg.norm(q, axis=1)[:, None]
     zeros = np.zeros((t.size, 3))
@@ -234,7 +239,7 @@ def reference_from_slew_result(
 
 
 def reference_from_result(
-    problem: DockingProblem | TransferProblem | RigidBodySlew,
+    problem: DockingProblem | TransferProblem | RigidBodySlew | VscmgSlew,
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,

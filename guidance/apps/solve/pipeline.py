@@ -52,6 +52,7 @@ from guidance.apps.solve.export_result import (
     target_attitude_from_docking_result,
 )
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
+from guidance.apps.solve.vscmg_slew import vscmg_control_limits, vscmg_slew_checks
 from guidance.io.atomic import atomic_path
 from guidance.io.export import (
     ExportTolerance,
@@ -68,14 +69,15 @@ from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
 from ocp.nlp_cache import BuildReport
-from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem, VscmgSlew
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
+from ocp.problems.slew import VscmgSlewSpec
 from ocp.result import OcpResult
 
 __all__ = ["OUTPUT_NAMES", "Check", "SolveOutcome", "solve_scenario"]
 
-Problem = DockingProblem | TransferProblem | RigidBodySlew
+Problem = DockingProblem | TransferProblem | RigidBodySlew | VscmgSlew
 Progress = Callable[[str], None]
 
 #: File names ``arpo solve`` writes (removed at the start of a run in the same folder).
@@ -83,7 +85,7 @@ OUTPUT_NAMES = (
     "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
     "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
-    "thrust.png", "slew.png", SOLVER_LOG_NAME,
+    "thrust.png", "slew.png", SOLVER_LOG_NAME, "vscmg.png",
 )  # fmt: skip
 
 
@@ -171,6 +173,8 @@ def build_problem(scenario: Scenario) -> Problem:
         return DockingProblem(spec, scenario.solver)
     if scenario.kind is ScenarioKind.TRANSFER:
         return TransferProblem(spec, scenario.solver)
+    if isinstance(spec, VscmgSlewSpec):
+        return VscmgSlew(spec, scenario.solver)
     return RigidBodySlew(spec, scenario.solver)
 
 
@@ -181,6 +185,8 @@ def _describe_build(problem: Problem) -> str:
         return f"docking NLP ({tr}, {problem.model.nx} states, 6 controls){extra}"
     if isinstance(problem, TransferProblem):
         return f"transfer NLP ({tr}, {problem.spec.model} relative motion)"
+    if isinstance(problem, VscmgSlew):
+        return f"VSCMG slew NLP ({tr}, {problem.n} units, {problem.spec.spacecraft.nx} states)"
     return f"rigid-body slew NLP ({tr})"
 
 
@@ -221,6 +227,8 @@ def _control_limits(problem: Problem) -> tuple[ControlLimit, ...]:
             return ()
         return (ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(a),
                              problem.spec.accel_limit is LimitKind.NORM),)  # fmt: skip
+    if isinstance(problem, VscmgSlew):
+        return vscmg_control_limits(problem)
     return (ControlLimit("[actuators] torque_max_Nm", slice(0, 3),
                          np.asarray(problem.spec.torque_max_Nm)),)  # fmt: skip
 
@@ -327,6 +335,9 @@ def _verify(
     if isinstance(problem, TransferProblem):
         vt = problem.verify(result, per_interval=n)
         return vt, _transfer_checks(problem, vt, scenario)
+    if isinstance(problem, VscmgSlew):
+        vv = problem.verify(result, per_interval=n)
+        return vv, vscmg_slew_checks(problem, vv, scenario, Check)
     vs = problem.verify(result, per_interval=n)
     return vs, _slew_checks(problem, vs, scenario)
 
@@ -337,6 +348,8 @@ _LABELS = {
     "terminal_position_error": "terminal position", "terminal_velocity_error": "velocity",
     "terminal_axis_error": "axis", "terminal_roll_error": "roll",
     "terminal_attitude_error": "terminal attitude", "terminal_rate_error": "rate",
+    "gimbal_rate_margin": "gimbal rate", "wheel_speed_margin": "wheel speed",
+    "singularity_margin": "singularity", "momentum_drift": "momentum drift",
 }  # fmt: skip
 
 

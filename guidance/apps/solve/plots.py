@@ -19,7 +19,8 @@ Docking (:func:`plot_docking`):
 
 Transfer (:func:`plot_transfer`): ``trajectory.png`` (LVLH: along-track/radial and
 along-track/cross-track views), ``thrust.png`` (thrust per axis with the limits). Slew
-(:func:`plot_slew`): ``slew.png`` (angle to go, body rates, torques with limits).
+(:func:`plot_slew`): ``slew.png`` (angle to go, body rates, torques with limits); a VSCMG
+slew: ``vscmg.png`` (:func:`guidance.apps.solve.vscmg_slew.plot_vscmg_slew`).
 """
 
 from __future__ import annotations
@@ -37,7 +38,14 @@ from dynamics.hints import Arr
 from guidance.io.atomic import save_figure
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
-from ocp.problems import DockingProblem, KeepOutFrame, LimitKind, RigidBodySlew, TransferProblem
+from ocp.problems import (
+    DockingProblem,
+    KeepOutFrame,
+    LimitKind,
+    RigidBodySlew,
+    TransferProblem,
+    VscmgSlew,
+)
 from ocp.problems.docking.problem import cone_distance
 from ocp.result import OcpResult
 
@@ -385,7 +393,7 @@ def plot_slew(
 
 
 def plot_solution(
-    problem: DockingProblem | TransferProblem | RigidBodySlew,
+    problem: DockingProblem | TransferProblem | RigidBodySlew | VscmgSlew,
     result: OcpResult,
     verification: Any,
     reference: Reference,
@@ -398,4 +406,8 @@ def plot_solution(
         return plot_docking(problem, result, verification, scenario, Path(out))
     if isinstance(problem, TransferProblem):
         return plot_transfer(problem, result, verification, scenario, Path(out))
+    if isinstance(problem, VscmgSlew):
+        from guidance.apps.solve.vscmg_slew import plot_vscmg_slew
+
+        return plot_vscmg_slew(problem, result, verification, scenario, Path(out))
     return plot_slew(problem, result, verification, scenario, Path(out))

@@ -70,6 +70,19 @@ class VscmgSlewSpec:
             motor torques and the servo accelerations,
             ``int [sum (tau / tau_max)^2 + sum (u / u_max)^2] dt`` [s].
         discretisation: N, method.
+        truth_spacecraft: the model :meth:`VscmgSlew.verify` re-simulates (``None``: the
+            NLP's ``spacecraft``): the same units with their mounting offsets (rotor offset
+            ``ell``, gimbal positions) and friction, which the compact NLP model omits; same
+            number of units, VSCMG mode, quaternion attitude.
+        midpoint_checks: also bound the motor torques at each interval's midpoint (state
+            predicted by an RK4 half step) and the singularity measure at the midpoint
+            gimbal angles ``alpha + h/2 alpha' + h^2/8 alpha''`` (exact: the accelerations
+            are held), so that the limits hold between the nodes too.
+        limit_backoff: fraction ``b`` in ``[0, 0.5)`` by which the NLP tightens its motor
+            torque limits (``(1 - b) tau_max``) and raises its singularity floor
+            (``(1 + b) floor``), so that the state-dependent torques and ``m(alpha)``, which
+            the NLP sees only at the nodes (and midpoints), keep the true limits between
+            them; :meth:`VscmgSlew.verify` measures against the true limits.
     """
 
     spacecraft: VscmgSpacecraft
@@ -88,11 +101,25 @@ class VscmgSlewSpec:
     singularity_weight: float = 0.0
     objective: SlewObjective = field(default_factory=SlewObjective.minimum_energy)
     discretisation: Discretisation = field(default_factory=lambda: Discretisation(N=30))
+    truth_spacecraft: VscmgSpacecraft | None = None
+    midpoint_checks: bool = False
+    limit_backoff: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.spacecraft, VscmgSpacecraft):
             raise OcpDefinitionError("VscmgSlewSpec.spacecraft must be a VscmgSpacecraft")
         check_compact(self.spacecraft)
+        truth = self.truth_spacecraft
+        if truth is not None and not (
+            isinstance(truth, VscmgSpacecraft) and truth.n == self.spacecraft.n
+            and truth.mode is self.spacecraft.mode and truth.attitude is self.spacecraft.attitude
+            and not truth.include_rotor_angles
+        ):  # fmt: skip
+            raise OcpDefinitionError(
+                "VscmgSlewSpec.truth_spacecraft must be a VscmgSpacecraft with the same number "
+                f"of units ({self.spacecraft.n}), VSCMG mode, quaternion attitude and no rotor "
+                "angles (the state layout of the NLP); give None to verify with the NLP's model"
+            )
         n = self.spacecraft.n
         w0 = np.broadcast_to(np.asarray(self.rotor_speed0_rad_s, dtype=float), (n,))
         a0 = np.broadcast_to(np.asarray(self.gimbal0_rad, dtype=float), (n,))
@@ -134,6 +161,13 @@ class VscmgSlewSpec:
                 f"VscmgSlewSpec.singularity_weight = {self.singularity_weight!r} must be >= 0"
             )
         object.__setattr__(self, "singularity_weight", sw)
+        b = float(self.limit_backoff)
+        if not (math.isfinite(b) and 0.0 <= b < 0.5):
+            raise OcpDefinitionError(
+                f"VscmgSlewSpec.limit_backoff = {self.limit_backoff!r} is invalid: give a "
+                "fraction in [0, 0.5) (0: the NLP enforces the limits themselves)"
+            )
+        object.__setattr__(self, "limit_backoff", b)
         if not isinstance(self.horizon, Horizon):
             raise OcpDefinitionError("VscmgSlewSpec.horizon must be a Horizon")
         self.objective.check_horizon(self.horizon, "VscmgSlewSpec")
@@ -183,7 +217,8 @@ class VscmgSlew(SlewProblem):
         self.torque_max = np.concatenate([np.full(n, spec.gimbal_torque_max_Nm),
                                           np.full(n, spec.rotor_torque_max_Nm)])  # fmt: skip
         tau = self.model(prob.x, prob.u, ca.DM.zeros(sc.np))[1]
-        prob.add_path_constraint("motor_torques", tau / ca.DM(self.torque_max), -1.0, 1.0)
+        kb = 1.0 - spec.limit_backoff
+        prob.add_path_constraint("motor_torques", tau / ca.DM(self.torque_max), -kb, kb)
         # the torque depends on the state, which moves inside an interval: bound it at the
         # interval's end too (state predicted by one RK4 step over h = T / N)
         p0 = ca.DM.zeros(sc.np)
@@ -191,7 +226,14 @@ class VscmgSlew(SlewProblem):
                                  prob.T / spec.discretisation.N, RKMethod.RK4.tableau)
         tau_end = self.model(x_end, prob.u, ca.DM.zeros(sc.np))[1]
         prob.add_path_constraint("motor_torques_end", tau_end / ca.DM(self.torque_max),
-                                 -1.0, 1.0)  # fmt: skip
+                                 -kb, kb)  # fmt: skip
+        h = prob.T / spec.discretisation.N
+        if spec.midpoint_checks:
+            x_mid = explicit_rk_step(lambda y: self.ode(y, prob.u, p0), prob.x, h / 2.0,
+                                     RKMethod.RK4.tableau)  # fmt: skip
+            tau_mid = self.model(x_mid, prob.u, ca.DM.zeros(sc.np))[1]
+            prob.add_path_constraint("motor_torques_mid", tau_mid / ca.DM(self.torque_max),
+                                     -kb, kb)  # fmt: skip
         prob.add_terminal_constraint("attitude", attitude_error(qf, prob.x[0:4]), 0.0, 0.0,
                                      scale=1e-2)  # fmt: skip
         prob.add_terminal_constraint("hub_rest", prob.x[4:7], 0.0, 0.0, scale=1e-2)
@@ -199,7 +241,13 @@ class VscmgSlew(SlewProblem):
                                      scale=1e-2)  # fmt: skip
         m = self.measure(prob.x[7 : 7 + n])
         if spec.singularity_floor is not None:
-            prob.add_path_constraint("singularity", m, lb=spec.singularity_floor)
+            floor = (1.0 + spec.limit_backoff) * spec.singularity_floor
+            prob.add_path_constraint("singularity", m, lb=floor)
+            if spec.midpoint_checks:
+                al = prob.x[7 : 7 + n]
+                al_mid = al + h / 2.0 * prob.x[7 + n : 7 + 2 * n] + h**2 / 8.0 * prob.u[0:n]
+                prob.add_path_constraint("singularity_mid", self.measure(al_mid),
+                                         lb=floor)  # fmt: skip
         obj = spec.objective
         if obj.time_weight > 0.0:
             prob.add_minimum_time("time", weight=obj.time_weight)
@@ -239,7 +287,8 @@ class VscmgSlew(SlewProblem):
         return InitialGuess(t, X)
 
     def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
-        """Re-simulate with CVODES through the FULL Euler-Poincare model.
+        """Re-simulate with CVODES through the FULL Euler-Poincare model (of
+        ``spec.truth_spacecraft`` when given: rotor offsets, gimbal positions, friction).
 
         The accelerations are held per interval; the motor torques follow from
         :func:`vscmg_servo_model_full` (the generic model, not the NLP's compact one).
@@ -250,7 +299,7 @@ class VscmgSlew(SlewProblem):
         ``hub_rate_error`` [rad/s], ``gimbal_rate_error`` [rad/s] at ``T``.
         """
         s, n = self.spec, self.n
-        sc = s.spacecraft
+        sc = s.truth_spacecraft if s.truth_spacecraft is not None else s.spacecraft
         p = np.zeros(sc.np)
         full = vscmg_servo_model_full(sc)
         sim = self.resimulate(xdot_only(full), result, per_interval, p)
