@@ -29,7 +29,8 @@ generator's output). -->
 A scenario is a TOML file that `arpo solve SCENARIO --out DIR` turns into a verified,
 exported optimal trajectory. `[scenario] kind` selects the problem family (`docking`,
 `transfer` or `slew`) and so the tables below. Shipped examples: `scenarios/docking_tumbling.toml`,
-`scenarios/cw_transfer.toml`, `scenarios/min_time_slew.toml`; every command that takes a
+`scenarios/cw_transfer.toml`, `scenarios/min_time_slew.toml`, `scenarios/slew_vscmg.toml`;
+every command that takes a
 SCENARIO also accepts their names (`arpo solve docking_tumbling`), `arpo examples list`
 lists them and `arpo examples copy NAME DIR` copies one to edit. `arpo schema` prints this
 page from an installed toolkit.
@@ -71,7 +72,9 @@ _KIND_TEXT = {
     "in the final phase, port-to-port docking with matched rates.",
     "transfer": "Translational transfer of a point-mass chaser in the target's LVLH frame, "
     "Clohessy-Wiltshire or exact nonlinear relative motion (`ocp.problems.TransferProblem`).",
-    "slew": "Rigid-body attitude slew with per-axis torque limits (`ocp.problems.RigidBodySlew`).",
+    "slew": "Attitude slew: a rigid body with per-axis torque limits "
+    "(`ocp.problems.RigidBodySlew`), or a spacecraft with VSCMGs (`[actuators] type = "
+    "\"vscmg\"`, `ocp.problems.VscmgSlew`).",
 }
 
 

@@ -49,6 +49,7 @@ SCENARIOS = ROOT / "scenarios"
 DOCKING = SCENARIOS / "docking_tumbling.toml"
 TRANSFER = SCENARIOS / "cw_transfer.toml"
 SLEW = SCENARIOS / "min_time_slew.toml"
+VSCMG_SLEW = SCENARIOS / "slew_vscmg.toml"
 
 #: Wall-time bound of one row [s] (imports are warm after the first rows; a docking NLP
 #: build alone takes ~14 s on the shared 2-core machine).
@@ -506,6 +507,54 @@ ROWS += [
     _scn("solve", "precheck-slew-horizon", {"horizon.upper_s": 5.0},
          ("[horizon] upper_s = 5 s", "[actuators] torque_max_Nm", "raise [horizon] upper_s"),
          SLEW),
+]
+
+
+# --- [actuators] of momentum-exchange units (guidance/scenario/actuators.py): refused at
+# load, one line naming the key
+ROWS += [
+    _scn("solve", "vscmg-type-unknown", {"actuators.type": "magnetorquer"},
+         ("[actuators] type", "'magnetorquer'", "'vscmg'"), VSCMG_SLEW),
+    _scn("solve", "vscmg-geometry-unknown", {"actuators.geometry": "pyramidal"},
+         ("[actuators] geometry", "did you mean 'pyramid'"), VSCMG_SLEW),
+    _scn("solve", "vscmg-wheel-speeds-missing", {"actuators.wheel_speeds_rpm": DELETE},
+         ("[actuators] wheel_speeds_rpm is missing", "rpm"), VSCMG_SLEW),
+    _scn("solve", "vscmg-wheel-speed-outside-bounds", {"actuators.wheel_speeds_rpm": 5000.0},
+         ("[actuators] wheel_speeds_rpm", "outside", "3820] rpm"), VSCMG_SLEW),
+    _scn("solve", "vscmg-wheel-speed-min-above-max", {"actuators.wheel_speed_min_rpm": 4000.0},
+         ("[actuators] wheel_speed_min_rpm = 4000 rpm", "wheel_speed_max_rpm"), VSCMG_SLEW),
+    _scn("solve", "vscmg-gimbal-angles-count", {"actuators.gimbal_angles_deg": [0.0, 1.0, 2.0]},
+         ("[actuators] gimbal_angles_deg has 3 entries", "4 units"), VSCMG_SLEW),
+    _scn("solve", "vscmg-rooftop-starts-singular", {"actuators.geometry": "rooftop"},
+         ("[actuators] gimbal_angles_deg", "singularity measure", "singularity_floor = 0.3"),
+         VSCMG_SLEW),
+    _scn("solve", "vscmg-custom-without-axes", {"actuators.geometry": "custom"},
+         ("[actuators] gimbal_axes is missing", "3 numbers per unit"), VSCMG_SLEW),
+    _scn("solve", "vscmg-custom-axes-not-perpendicular",
+         {"actuators.geometry": "custom", "actuators.gimbal_axes": [0.0, 0.0, 1.0] * 4,
+          "actuators.spin_axes": [1.0, 0.0, 1.0] * 4},
+         ("[actuators] spin_axes", "not perpendicular", "unit 0"), VSCMG_SLEW),
+    _scn("solve", "vscmg-axes-without-custom", {"actuators.gimbal_axes": [0.0, 0.0, 1.0] * 4},
+         ("[actuators] gimbal_axes is only used with geometry = 'custom'",), VSCMG_SLEW),
+    _scn("solve", "vscmg-orthogonal-gimbals", {"actuators.geometry": "orthogonal"},
+         ("[actuators] geometry = 'orthogonal'", "'reaction_wheels'"), VSCMG_SLEW),
+    _scn("solve", "vscmg-wheel-inertia-triangle", {"actuators.wheel_spin_inertia_kgm2": 0.05},
+         ("[actuators] wheel_spin_inertia_kgm2", "I_s <= 2 I_t"), VSCMG_SLEW),
+    _scn("solve", "vscmg-gimbal-rate-zero", {"actuators.gimbal_rate_max_deg_s": 0.0},
+         ("[actuators] gimbal_rate_max_deg_s = 0.0 deg/s", "(0, 3600]"), VSCMG_SLEW),
+    _scn("solve", "vscmg-backoff-too-large", {"actuators.limit_backoff_fraction": 0.5},
+         ("[actuators] limit_backoff_fraction = 0.5", "[0, 0.5)"), VSCMG_SLEW),
+    _scn("solve", "vscmg-with-ideal-torque-limit", {"actuators.torque_max_Nm": 0.5},
+         ("[actuators] torque_max_Nm", "type = 'ideal_torque'", "gimbal_torque_max_Nm"),
+         VSCMG_SLEW),
+    _scn("solve", "vscmg-slew-not-rest-to-rest", {"initial.rate_deg_s": [1.0, 0.0, 0.0]},
+         ("[initial] rate_deg_s", "rest to rest"), VSCMG_SLEW),
+    _scn("solve", "vscmg-reaction-wheel-slew", {"actuators.type": "reaction_wheels"},
+         ("[actuators] type = 'reaction_wheels'", "'ideal_torque' and 'vscmg'"), VSCMG_SLEW),
+    _scn("solve", "ideal-torque-with-unit-keys", {"actuators.gimbal_rate_max_deg_s": 10.0},
+         ("[actuators] gimbal_rate_max_deg_s", "type = 'ideal_torque'"), SLEW),
+    _scn("solve", "ideal-torque-without-limit", {"actuators.torque_max_Nm": DELETE},
+         ("[actuators] torque_max_Nm is missing", "N m"), SLEW),
 ]
 
 
