@@ -92,7 +92,7 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
-        ["pd", "steering_chain", "arpos_mimicking"],
+        ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
@@ -100,7 +100,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["schedule", "options"],
         ["protocol"],
         ["runner", "state_plant"],
-        ["loop", "continuous", "steering_loop", "arpos_loop"],
+        ["loop", "continuous", "steering_loop", "arpos_loop", "vscmg_chaser_loop"],
     ],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],
