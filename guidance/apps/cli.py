@@ -19,7 +19,7 @@ import argparse
 import math
 import sys
 from collections.abc import Callable, Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from dynamics import __version__
 from dynamics.errors import ArpoError, ModelParameterError, ScenarioError, SolverError
@@ -139,6 +139,23 @@ def _add_simulate(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.set_defaults(handler=run)
 
 
+def _scenario_case(name: str) -> Any:
+    """The validation case of a VSCMG slew scenario (``ScenarioError`` for another kind)."""
+    from guidance.scenario import load_scenario
+    from guidance.scenario.shipped import resolve_scenario
+    from guidance.validation.cases_vscmg_slew import vscmg_slew_case
+    from ocp.problems import VscmgSlewSpec
+
+    scenario = load_scenario(resolve_scenario(name))
+    if not isinstance(scenario.spec, VscmgSlewSpec):
+        raise ScenarioError(
+            f"{scenario.source}: --scenario takes a VSCMG slew ([scenario] kind = 'slew' with "
+            f"[actuators] type = 'vscmg'), got a {scenario.kind.value} scenario with "
+            f"{type(scenario.spec).__name__}; e.g. --scenario slew_vscmg"
+        )
+    return vscmg_slew_case(scenario.spec, scenario.solver, scenario.name)
+
+
 def _add_validate(sub: argparse._SubParsersAction[_Parser]) -> None:
     p = sub.add_parser(
         "validate",
@@ -161,14 +178,24 @@ def _add_validate(sub: argparse._SubParsersAction[_Parser]) -> None:
         help="run only this case (repeatable); default: all",
     )
     p.add_argument("--quick", action="store_true", help="shortened durations, same tolerances")
+    p.add_argument(
+        "--scenario",
+        metavar="SCENARIO",
+        help="also validate this VSCMG slew scenario (a path or a shipped name, e.g. "
+        "slew_vscmg): its optimal motor torques flown by our model and by Basilisk; alone, "
+        "without --case, only this case runs",
+    )
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
         from guidance.validation import run_validation
 
+        extra = [] if args.scenario is None else [_scenario_case(args.scenario)]
+        cases = args.cases
         report = run_validation(
-            Path(args.out), args.cases, progress=lambda m: print(m, flush=True), quick=args.quick
+            Path(args.out), cases, progress=lambda m: print(m, flush=True), quick=args.quick,
+            extra=extra,
         )
         print(report.summary())
         print(f"[validate] wrote {report.report_path}")

@@ -56,6 +56,7 @@ def run_validation(
     progress: Callable[[str], None] | None = None,
     *,
     quick: bool = False,
+    extra: Sequence[Case] = (),
 ) -> ValidationReport:
     """Run the validation cases and write ``validation.md`` and the plots into ``out_dir``.
 
@@ -66,6 +67,8 @@ def run_validation(
             listing the valid ones, before anything runs.
         progress: called with one line of text before and after each case.
         quick: shortened durations (the test suite's setting); tolerances are unchanged.
+        extra: unregistered cases to run after the named ones (a scenario's case, built by
+            ``arpo validate --scenario``); with ``extra`` and no ``cases`` only they run.
 
     Returns:
         The report; ``report.passed`` is False when a case failed or raised, and cases
@@ -73,9 +76,10 @@ def run_validation(
     """
     selected: Sequence[Case]
     if cases is None:
-        selected = all_cases()
+        selected = [] if extra else all_cases()
     else:
         selected = list({name: get_case(name) for name in cases}.values())
+    selected = [*selected, *extra]
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
     results = []

@@ -555,6 +555,8 @@ ROWS += [
          ("[actuators] gimbal_rate_max_deg_s", "type = 'ideal_torque'"), SLEW),
     _scn("solve", "ideal-torque-without-limit", {"actuators.torque_max_Nm": DELETE},
          ("[actuators] torque_max_Nm is missing", "N m"), SLEW),
+    Row("validate-scenario-not-vscmg", ("validate", "--scenario", "{scn}", "--out", "{out}"),
+        INPUT, ("--scenario takes a VSCMG slew", "RigidSlewSpec", "slew_vscmg"), {}, SLEW),
 ]
 
 
