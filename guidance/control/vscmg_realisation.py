@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -33,7 +34,12 @@ from guidance.control.base import ControlDecision
 from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering
 
-__all__ = ["ForceTorqueLaw", "VscmgChaserController", "VscmgTorqueRealisation"]
+__all__ = [
+    "ForceTorqueLaw",
+    "VscmgChaserController",
+    "VscmgTorqueRealisation",
+    "continuous_motor_law",
+]
 
 #: ``(t [s], x) -> (F [N], L [N m])``, body frame, for a VscmgChaser state ``x``.
 ForceTorqueLaw = Callable[[float, NDArray[np.float64]], tuple[ArrayLike, ArrayLike]]
@@ -77,15 +83,26 @@ class VscmgTorqueRealisation:
         c = self.chaser
         xv = as_vector(x, c.nx, "x")
         F = as_vector(force_N, 3, "force_N")
-        L = as_vector(torque_Nm, 3, "torque_Nm")
         xs = np.asarray(c.vscmg_state(xv), dtype=float).reshape(-1)
+        motors, stats = self.motor_torques(xs, torque_Nm, previous)
+        return np.concatenate([F, motors]), stats
+
+    def motor_torques(
+        self, x_spacecraft: ArrayLike, torque_Nm: ArrayLike,
+        previous: tuple[float, Arr] | None = None,
+    ) -> tuple[Arr, dict[str, float | Arr]]:  # fmt: skip
+        """``(tau (2n), stats)``: the gimbal and wheel motor torques realising ``torque_Nm``
+        (body frame) at the ``VscmgSpacecraft`` state ``x_spacecraft`` (see :meth:`realise`)."""
+        c = self.chaser
+        xs = as_vector(x_spacecraft, c.spacecraft.nx, "x_spacecraft")
+        L = as_vector(torque_Nm, 3, "torque_Nm")
         cmd = self.steering.command(xs, L, self._p)
         peak = float(np.max(np.abs(cmd.gimbal_rate)))
         scale = 1.0 if peak <= self.gimbal_rate_max_rad_s else self.gimbal_rate_max_rad_s / peak
         rate, accel = scale * cmd.gimbal_rate, scale * cmd.rotor_acceleration
         ff = np.zeros(c.n) if previous is None else (rate - previous[1]) / previous[0]
         sc = self.servo.command(xs, rate, accel, self._p, ff)
-        u = np.concatenate([F, np.asarray(sc.u, dtype=float)])
+        u = np.asarray(sc.u, dtype=float)
         if not math.isfinite(float(cmd.singularity)):
             u = np.full(u.size, np.nan)
         stats: dict[str, float | Arr] = {
@@ -131,3 +148,30 @@ class VscmgChaserController:
         full = {"force_command_N": np.asarray(F, dtype=float),
                 "torque_command_Nm": np.asarray(L, dtype=float), **stats}  # fmt: skip
         return ControlDecision(u, stats=full, control_size=self.control_size)
+
+
+def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
+    """The realisation as the spacecraft's on-board attitude actuator loop in continuous time
+    (its rate far above the guidance rate): SX Function ``(x, torque, alpha_noise) ->
+    tau`` with ``x`` the ``VscmgSpacecraft`` state, ``torque`` the commanded body torque
+    ``L`` [N m], ``alpha_noise`` (n) the gimbal-angle sensor error [rad] and ``tau`` the
+    gimbal and wheel motor torques (2n) [N m]: the steering law and the gimbal servo
+    evaluated on the sensed state, the gimbal-rate command scaled into the limit (module
+    docstring), no feed-forward. A truth plant puts it inside its ODE
+    (:mod:`guidance.plant.vscmg_truth`)."""
+    sc = realisation.chaser.spacecraft
+    n = sc.n
+    x = ca.SX.sym("x", sc.nx)
+    L = ca.SX.sym("torque", 3)
+    e = ca.SX.sym("alpha_noise", n)
+    a = sc.state_slices["alpha"]
+    sensed = ca.vertcat(x[: a.start], x[a] + e, x[a.stop :])
+    p0 = ca.DM.zeros(sc.np)
+    out = realisation.steering.function(sensed, p0, L)
+    ad, gdd = out[0], out[1]
+    peak = ca.mmax(ca.fabs(ad))
+    gr = realisation.gimbal_rate_max_rad_s
+    scale = ca.if_else(peak > gr, gr / peak, 1.0)
+    tau = realisation.servo.function(sensed, p0, scale * ad, scale * gdd, ca.DM.zeros(n))[0]
+    return ca.Function("on_board_motor_law", [x, L, e], [tau], ["x", "torque", "alpha_noise"],
+                       ["tau"])  # fmt: skip

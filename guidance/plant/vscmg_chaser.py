@@ -35,7 +35,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from dynamics.errors import ModelParameterError
 from dynamics.hints import Arr, frozen_array
@@ -43,7 +43,13 @@ from dynamics.validation import as_vector, check_nonnegative, check_positive
 from dynamics.vscmg import VscmgMode
 from dynamics.vscmg_chaser import VscmgChaser
 
-__all__ = ["DriveOutput", "VscmgChaserTruth", "VscmgDriveLimits"]
+__all__ = [
+    "DriveOutput",
+    "VscmgChaserTruth",
+    "VscmgDriveLimits",
+    "apply_drive_limits",
+    "limited_motor_torques",
+]
 
 
 @dataclass(frozen=True)
@@ -98,11 +104,53 @@ class DriveOutput:
     """
 
     u_applied: Arr
-    thrust_clipped: Arr
-    gimbal_torque_clipped: Arr
-    wheel_torque_clipped: Arr
-    wheel_speed_limited: Arr
-    gimbal_rate_limited: Arr
+    thrust_clipped: NDArray[np.bool_]
+    gimbal_torque_clipped: NDArray[np.bool_]
+    wheel_torque_clipped: NDArray[np.bool_]
+    wheel_speed_limited: NDArray[np.bool_]
+    gimbal_rate_limited: NDArray[np.bool_]
+
+
+def limited_motor_torques(
+    limits: VscmgDriveLimits, alpha_dot: Any, gamma_dot: Any, tau_gimbal: Any, tau_rotor: Any
+) -> tuple[Any, Any]:
+    """The motor torques after the drive limits (module docstring), elementwise on SX or
+    numbers: clipped to the torque limits, then zeroed where a wheel at a speed bound or a
+    gimbal at its rate limit would be driven further out."""
+    lim = limits
+    lo, hi = lim.wheel_speed_bounds_rad_s
+    gr = lim.gimbal_rate_max_rad_s
+    tg = ca.fmin(ca.fmax(tau_gimbal, -lim.gimbal_torque_max_Nm), lim.gimbal_torque_max_Nm)
+    tr = ca.fmin(ca.fmax(tau_rotor, -lim.wheel_torque_max_Nm), lim.wheel_torque_max_Nm)
+    wheel_out = ca.logic_or(ca.logic_and(gamma_dot >= hi, tr > 0.0),
+                            ca.logic_and(gamma_dot <= lo, tr < 0.0))  # fmt: skip
+    rate_out = ca.logic_or(ca.logic_and(alpha_dot >= gr, tg > 0.0),
+                           ca.logic_and(alpha_dot <= -gr, tg < 0.0))  # fmt: skip
+    return ca.if_else(rate_out, 0.0, tg), ca.if_else(wheel_out, 0.0, tr)
+
+
+def apply_drive_limits(
+    limits: VscmgDriveLimits, alpha_dot: Arr, gamma_dot: Arr, command: ArrayLike
+) -> DriveOutput:
+    """``command = [phi_c (3), tau_gimbal (n), tau_rotor (n)]`` after the limits (module
+    docstring) at the gimbal rates ``alpha_dot`` and wheel speeds ``gamma_dot`` [rad/s]."""
+    lim = limits
+    n = int(np.size(alpha_dot))
+    u = as_vector(command, 3 + 2 * n, "command")
+    phi, tg, tr = u[0:3], u[3 : 3 + n], u[3 + n :]
+    ad, w = np.asarray(alpha_dot, dtype=float), np.asarray(gamma_dot, dtype=float)
+    limited = limited_motor_torques(lim, ca.DM(ad), ca.DM(w), ca.DM(tg), ca.DM(tr))
+    tg_l, tr_l = (np.asarray(ca.DM(v), dtype=float).reshape(-1) for v in limited)
+    gt_clip = np.abs(tg) > lim.gimbal_torque_max_Nm
+    wt_clip = np.abs(tr) > lim.wheel_torque_max_Nm
+    rate_lim = (tg_l == 0.0) & (np.clip(tg, -lim.gimbal_torque_max_Nm,
+                                        lim.gimbal_torque_max_Nm) != 0.0)  # fmt: skip
+    wheel_lim = (tr_l == 0.0) & (np.clip(tr, -lim.wheel_torque_max_Nm,
+                                         lim.wheel_torque_max_Nm) != 0.0)  # fmt: skip
+    return DriveOutput(
+        np.concatenate([np.clip(phi, -lim.thrust_max_N, lim.thrust_max_N), tg_l, tr_l]),
+        np.abs(phi) > lim.thrust_max_N, gt_clip, wt_clip, wheel_lim, rate_lim,
+    )  # fmt: skip
 
 
 class VscmgChaserTruth:
@@ -143,26 +191,9 @@ class VscmgChaserTruth:
     def apply_limits(self, x: ArrayLike, command: ArrayLike) -> DriveOutput:
         """The command ``[phi_c, tau_gimbal, tau_rotor]`` the dynamics receive at state
         ``x`` (module docstring)."""
-        n, lim = self.n, self.limits
         xv = as_vector(x, self.chaser.nx, "x")
-        u = as_vector(command, 3 + 2 * n, "command").copy()
-        phi, tg, tr = u[0:3], u[3 : 3 + n], u[3 + n :]
-        thrust_clip = np.abs(phi) > lim.thrust_max_N
-        gt_clip = np.abs(tg) > lim.gimbal_torque_max_Nm
-        wt_clip = np.abs(tr) > lim.wheel_torque_max_Nm
-        phi = np.clip(phi, -lim.thrust_max_N, lim.thrust_max_N)
-        tg = np.clip(tg, -lim.gimbal_torque_max_Nm, lim.gimbal_torque_max_Nm)
-        tr = np.clip(tr, -lim.wheel_torque_max_Nm, lim.wheel_torque_max_Nm)
-        lo, hi = lim.wheel_speed_bounds_rad_s
-        w = xv[self._gamma_dot]
-        wheel_lim = ((w >= hi) & (tr > 0.0)) | ((w <= lo) & (tr < 0.0))
-        tr = np.where(wheel_lim, 0.0, tr)
-        ad = xv[self._alpha_dot]
-        gr = lim.gimbal_rate_max_rad_s
-        rate_lim = ((ad >= gr) & (tg > 0.0)) | ((ad <= -gr) & (tg < 0.0))
-        tg = np.where(rate_lim, 0.0, tg)
-        return DriveOutput(np.concatenate([phi, tg, tr]), thrust_clip, gt_clip, wt_clip,
-                           wheel_lim, rate_lim)  # fmt: skip
+        return apply_drive_limits(self.limits, xv[self._alpha_dot], xv[self._gamma_dot],
+                                  command)  # fmt: skip
 
     def measure(self, x: ArrayLike, rng: np.random.Generator) -> Arr:
         """The state with gimbal-angle sensor noise (module docstring)."""

@@ -33,7 +33,12 @@ from dynamics.vscmg import Friction, VscmgMode, VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_geometry import orthogonal_wheels, pyramid_array, rooftop_array
 from ocp.problems.slew import vscmg_singularity_measure
 
-__all__ = ["AttitudeActuation", "MomentumActuators", "read_attitude_actuators"]
+__all__ = [
+    "AttitudeActuation",
+    "MomentumActuators",
+    "read_attitude_actuators",
+    "read_vehicle_actuators",
+]
 
 
 class AttitudeActuation(ParseableEnum, error=ScenarioError, label="[actuators] type"):
@@ -70,6 +75,7 @@ class MomentumActuators:
         singularity_floor: lower bound on ``m = det(C C^T)`` (dimensionless).
         singularity_weight: slew cost weight of ``int 1 / (m + 0.01) dt``.
         limit_backoff: slew NLP tightening fraction of the torque limits and the floor.
+        gimbal_angle_sigma_rad: closed loop: gimbal-angle sensor noise, 1 sigma [rad].
     """
 
     type: AttitudeActuation
@@ -86,6 +92,7 @@ class MomentumActuators:
     singularity_floor: float
     singularity_weight: float
     limit_backoff: float
+    gimbal_angle_sigma_rad: float = 0.0
 
     @property
     def n(self) -> int:
@@ -250,7 +257,44 @@ def read_attitude_actuators(
         wheel_torque_max_Nm=d["wheel_torque_max_Nm"],
         gimbal_torque_max_Nm=d["gimbal_torque_max_Nm"],
         gimbal_rate_max_rad_s=d["gimbal_rate_max_deg_s"],
-        gimbal_accel_max_rad_s2=d["gimbal_accel_max_deg_s2"],
-        wheel_accel_max_rad_s2=d["wheel_accel_max_rpm_s"], singularity_floor=floor,
-        singularity_weight=d["singularity_weight"], limit_backoff=d["limit_backoff_fraction"],
+        gimbal_accel_max_rad_s2=d.get("gimbal_accel_max_deg_s2", 10.0),
+        wheel_accel_max_rad_s2=d.get("wheel_accel_max_rpm_s", 100.0), singularity_floor=floor,
+        singularity_weight=d.get("singularity_weight", 0.0),
+        limit_backoff=d.get("limit_backoff_fraction", 0.0),
+        gimbal_angle_sigma_rad=d.get("gimbal_angle_sigma_deg", 0.0),
     )  # fmt: skip
+
+
+def read_vehicle_actuators(
+    d: dict[str, Any], mass_kg: float, inertia_kgm2: Arr, source: str = ""
+) -> MomentumActuators | None:
+    """As :func:`read_attitude_actuators`, for a vehicle whose ``[chaser]`` mass and inertia
+    are the WHOLE vehicle's (units included, gimbals at their initial angles): the hub is
+    what remains, ``m_hub = M - sum (m_g + m_r)``, ``J_hub = J - (J_lock(alpha_0) - J_hub)``
+    (the units' locked inertia about the hub centre of mass, thesis eq. 87).
+
+    Raises:
+        ScenarioError: as :func:`read_attitude_actuators`, or a vehicle lighter or less
+            inertial than its units (naming ``[chaser] mass_kg`` / ``inertia_kgm2``).
+    """
+    first = read_attitude_actuators(d, mass_kg, inertia_kgm2, source)
+    if first is None:
+        return None
+    sc = first.spacecraft
+    m_units = sc.total_mass - sc.hub_mass
+    J_lock = np.asarray(sc.mass_matrix(first.gimbal0_rad), dtype=float)[:3, :3]
+    J_units = J_lock - np.asarray(sc.hub_inertia, dtype=float)
+    where = f"{source}: [chaser]" if source else "[chaser]"
+    if mass_kg <= m_units:
+        raise ScenarioError(
+            f"{where} mass_kg = {mass_kg:g} kg is not above the units' mass {m_units:g} kg: "
+            "with [actuators] units, [chaser] mass_kg is the whole vehicle's; raise it"
+        )
+    J_hub = np.asarray(inertia_kgm2, dtype=float) - J_units
+    if np.min(np.linalg.eigvalsh(0.5 * (J_hub + J_hub.T))) <= 0.0:
+        raise ScenarioError(
+            f"{where} inertia_kgm2 minus the units' locked inertia {format_array(J_units)} "
+            "kg m^2 is not positive definite: with [actuators] units, [chaser] inertia_kgm2 "
+            "is the whole vehicle's; raise it"
+        )
+    return read_attitude_actuators(d, mass_kg - m_units, J_hub, source)

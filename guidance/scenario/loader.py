@@ -37,7 +37,11 @@ from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
 from dynamics.validation import check_inertia
 from guidance.scenario import sections as sec
-from guidance.scenario.actuators import MomentumActuators, read_attitude_actuators
+from guidance.scenario.actuators import (
+    MomentumActuators,
+    read_attitude_actuators,
+    read_vehicle_actuators,
+)
 from guidance.scenario.schema import Section, read_section
 from ocp.problems import (
     ActuatorLimits,
@@ -414,6 +418,13 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     with _at(source, "[actuators]"):
         act = ActuatorLimits(a["thrust_max_N"], a["torque_max_Nm"], a["thrust_limit"],
                              a["torque_limit"])  # fmt: skip
+    units = read_vehicle_actuators(a, chaser.mass_kg, np.asarray(chaser.inertia_kgm2), source)
+    if units is not None and units.type.value != "vscmg":
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] type')} = {units.type.value!r}: a docking scenario's "
+            "closed loop realises its torque with 'vscmg' units (or 'ideal_torque'); use one "
+            "of them"
+        )
     keep_out, ko_key = None, "[keep_out]"
     if "keep_out" in raw:
         k = _read(raw, sec.KEEP_OUT, source)
@@ -489,7 +500,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         angle_tolerance_rad=v["angle_tolerance_deg"],
     )  # fmt: skip
     extra = {"elements": elements, "chaser": c["name"], "target": t["name"],
-             "mass": c["mass_kg"], "verification": ver}  # fmt: skip
+             "mass": c["mass_kg"], "verification": ver, "actuators": units}  # fmt: skip
     return spec, extra
 
 

@@ -207,6 +207,98 @@ def _port(owner: str) -> Section:
 PORT_CHASER = _port("chaser")
 PORT_TARGET = _port("target")
 
+RPM = 2.0 * math.pi / 60.0
+#: Allowed lengths of per-unit vectors (1: every unit) and of stacked axes (3 per unit).
+_PER_UNIT_SIZES = (1, 2, 3, 4, 5, 6)
+_AXES_SIZES = (3, 6, 9, 12, 15, 18)
+
+#: Keys of the attitude actuation (``[actuators] type`` and the momentum-exchange units),
+#: read by :mod:`guidance.scenario.actuators`. Inertias of the units about their own centres
+#: of mass; axes in the spacecraft body frame.
+ATTITUDE_ACTUATOR_KEYS: tuple[Key, ...] = (
+    Key("type", C, "attitude actuation: `ideal_torque` (a body torque bounded by "
+        "`torque_max_Nm`), `reaction_wheels` (gimbals locked), `cmg` (constant-speed "
+        "single-gimbal CMGs), `vscmg` (variable-speed CMGs: gimbal and wheel motors)",
+        default="ideal_torque", choices=("ideal_torque", "reaction_wheels", "cmg", "vscmg")),
+    Key("geometry", C, "array of the units (Wie, Space Vehicle Dynamics and Control, "
+        "sec. 7.7): `pyramid` (4 units, gimbal axes normal to the faces of a square pyramid), "
+        "`rooftop` (2 pairs of parallel gimbals), `orthogonal` (3 wheels on the body axes), "
+        "`custom` (`gimbal_axes`, `spin_axes`)", default="pyramid",
+        choices=("pyramid", "rooftop", "orthogonal", "custom")),
+    Key("skew_angle_deg", F, "`pyramid`: face inclination beta (54.74 = acos(1/sqrt 3), a "
+        "nearly spherical momentum envelope)", "deg", DEG, math.degrees(math.acos(3**-0.5)),
+        minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
+    Key("roof_angle_deg", F, "`rooftop`: inclination of the gimbal axes from body z", "deg",
+        DEG, 45.0, minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
+    Key("gimbal_axes", V, "`custom`: gimbal axis of each unit, body axes, 3 numbers per unit "
+        "(normalised)", default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
+    Key("spin_axes", V, "`custom`: wheel spin axis of each unit at gimbal angle 0, body "
+        "axes, 3 numbers per unit (normalised; perpendicular to its gimbal axis)",
+        default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
+    Key("mount_radius_m", F, "distance of the gimbal centres of mass from the hub centre of "
+        "mass (array constructors' placement)", "m", default=0.0, minimum=0.0, maximum=10.0),
+    Key("gimbal_inertia_kgm2", V, "gimbal structure (without wheel) inertia about its centre "
+        "of mass, principal moments in the gimbal frame (g, beta, g x beta)", "kg m^2",
+        default=[0.010, 0.008, 0.008], sizes=(3,), minimum=0.0, maximum=1000.0),
+    Key("wheel_spin_inertia_kgm2", F, "wheel inertia about its spin axis I_s", "kg m^2",
+        default=0.020, minimum=0.0, maximum=1000.0, exclusive_minimum=True),
+    Key("wheel_transverse_inertia_kgm2", F, "wheel inertia about a transverse axis I_t "
+        "(I_s <= 2 I_t)", "kg m^2", default=0.011, minimum=0.0, maximum=1000.0,
+        exclusive_minimum=True),
+    Key("gimbal_mass_kg", F, "gimbal mass", "kg", default=1.0, minimum=0.0, maximum=1000.0),
+    Key("wheel_mass_kg", F, "wheel mass", "kg", default=2.0, minimum=0.0, maximum=1000.0),
+    Key("rotor_offset_m", F, "wheel centre of mass offset along the spin axis from the "
+        "gimbal centre of mass (0: the classical CMG); the slew NLP omits it, the CVODES "
+        "verification includes it", "m", default=0.0, minimum=-1.0, maximum=1.0),
+    Key("gimbal_viscous_Nms_rad", F, "gimbal bearing viscous friction c_g (thesis eq. 69)",
+        "N m s/rad", default=0.0, minimum=0.0, maximum=100.0),
+    Key("gimbal_coulomb_Nm", F, "gimbal bearing Coulomb friction f_g (tanh-smoothed)", "N m",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("wheel_viscous_Nms_rad", F, "wheel bearing viscous friction c_r", "N m s/rad",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("wheel_coulomb_Nm", F, "wheel bearing Coulomb friction f_r (tanh-smoothed)", "N m",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("friction_smoothing_rad_s", F, "rate scale of the tanh smoothing of Coulomb friction",
+        "rad/s", default=0.01, minimum=0.0, maximum=10.0, exclusive_minimum=True),
+    Key("wheel_speed_min_rpm", F, "lowest wheel speed (default: -wheel_speed_max_rpm)",
+        "rpm", RPM, None, minimum=-1e5, maximum=1e5),
+    Key("wheel_speed_max_rpm", F, "highest wheel speed", "rpm", RPM, 6000.0, minimum=0.0,
+        maximum=1e5, exclusive_minimum=True),
+    Key("wheel_torque_max_Nm", F, "wheel motor torque limit", "N m", default=0.05,
+        minimum=0.0, maximum=100.0, exclusive_minimum=True),
+    Key("wheel_accel_max_rpm_s", F, "wheel speed servo limit |Omega'|", "rpm/s", RPM,
+        955.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
+    Key("gimbal_rate_max_deg_s", F, "gimbal rate limit", "deg/s", DEG, 57.3, minimum=0.0,
+        maximum=3600.0, exclusive_minimum=True),
+    Key("gimbal_torque_max_Nm", F, "gimbal motor torque limit", "N m", default=1.0,
+        minimum=0.0, maximum=1000.0, exclusive_minimum=True),
+    Key("gimbal_accel_max_deg_s2", F, "gimbal rate servo limit |alpha''|", "deg/s^2", DEG,
+        573.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
+    Key("gimbal_angles_deg", V, "initial gimbal angles: one number (every unit) or one per "
+        "unit", "deg", DEG, [0.0], sizes=_PER_UNIT_SIZES, minimum=-360.0, maximum=360.0),
+    Key("wheel_speeds_rpm", V, "initial wheel speeds: one number or one per unit (needed by "
+        "every type but `ideal_torque`)", "rpm", RPM, None, sizes=_PER_UNIT_SIZES,
+        minimum=-1e5, maximum=1e5),
+    Key("singularity_floor", F, "lower bound on the singularity measure m = det(C C^T) of "
+        "the gimbal-torque directions C = [g_i x beta_i] (unit columns; det(C_h C_h^T)/h^6 "
+        "for C_h = h C, the gimbal-torque Jacobian of equal wheel momenta h): 0 at a "
+        "singular gimbal configuration; 32/27 for the 54.74 deg pyramid at zero gimbal "
+        "angles, 0 for the rooftop there",
+        default=0.1, minimum=0.0, maximum=10.0),
+    Key("singularity_weight", F, "slew cost weight w of w int 1 / (m + 0.01) dt (0: none)",
+        default=0.0, minimum=0.0, maximum=1e6),
+    Key("limit_backoff_fraction", F, "slew NLP: tightening b of the motor-torque limits "
+        "((1 - b) limit) and of the singularity floor ((1 + b) floor), so the re-simulated "
+        "motion keeps the true limits between the nodes", default=0.1, minimum=0.0,
+        maximum=0.5, exclusive_maximum=True),
+)
+
+#: Keys of ATTITUDE_ACTUATOR_KEYS a docking scenario takes (the slew NLP's own are left out).
+DOCKING_UNIT_KEYS = frozenset(k.name for k in ATTITUDE_ACTUATOR_KEYS) - {
+    "singularity_weight", "limit_backoff_fraction", "gimbal_accel_max_deg_s2",
+    "wheel_accel_max_rpm_s",
+}
+
 DOCKING_ACTUATORS = Section(
     "actuators",
     (
@@ -218,8 +310,16 @@ DOCKING_ACTUATORS = Section(
             choices=("per_axis", "norm")),
         Key("torque_limit", C, "shape of the torque limit", default="per_axis",
             choices=("per_axis", "norm")),
+        *(k for k in ATTITUDE_ACTUATOR_KEYS if k.name in DOCKING_UNIT_KEYS),
+        Key("gimbal_angle_sigma_deg", F, "closed loop (`type = \"vscmg\"`): gimbal-angle "
+            "sensor noise, 1 sigma, seen by the on-board steering", "deg", DEG, 0.0,
+            minimum=0.0, maximum=10.0),
     ),
-    "Chaser actuator limits (body axes). A `norm` limit takes one number.",
+    "Chaser actuator limits (body axes). A `norm` limit takes one number. The docking OCP "
+    "plans with the ideal `torque_max_Nm`; with `type = \"vscmg\"` the closed loops "
+    "(`arpo track`, `arpo nmpc`) realise the controller's body torque with the units "
+    "(steering law and gimbal servo on the full VSCMG dynamics); `[chaser]` mass and "
+    "inertia are then the whole vehicle's, units included.",
 )
 
 KEEP_OUT = Section(
@@ -437,92 +537,6 @@ SLEW_FINAL = Section(
     ),
     "Attitude and rate to reach: `q_wxyz`, or `rotation_axis` with `rotation_deg`.",
     exclusive=(("q_wxyz", "rotation_axis"), ("q_wxyz", "rotation_deg")),
-)
-
-RPM = 2.0 * math.pi / 60.0
-#: Allowed lengths of per-unit vectors (1: every unit) and of stacked axes (3 per unit).
-_PER_UNIT_SIZES = (1, 2, 3, 4, 5, 6)
-_AXES_SIZES = (3, 6, 9, 12, 15, 18)
-
-#: Keys of the attitude actuation (``[actuators] type`` and the momentum-exchange units),
-#: read by :mod:`guidance.scenario.actuators`. Inertias of the units about their own centres
-#: of mass; axes in the spacecraft body frame.
-ATTITUDE_ACTUATOR_KEYS: tuple[Key, ...] = (
-    Key("type", C, "attitude actuation: `ideal_torque` (a body torque bounded by "
-        "`torque_max_Nm`), `reaction_wheels` (gimbals locked), `cmg` (constant-speed "
-        "single-gimbal CMGs), `vscmg` (variable-speed CMGs: gimbal and wheel motors)",
-        default="ideal_torque", choices=("ideal_torque", "reaction_wheels", "cmg", "vscmg")),
-    Key("geometry", C, "array of the units (Wie, Space Vehicle Dynamics and Control, "
-        "sec. 7.7): `pyramid` (4 units, gimbal axes normal to the faces of a square pyramid), "
-        "`rooftop` (2 pairs of parallel gimbals), `orthogonal` (3 wheels on the body axes), "
-        "`custom` (`gimbal_axes`, `spin_axes`)", default="pyramid",
-        choices=("pyramid", "rooftop", "orthogonal", "custom")),
-    Key("skew_angle_deg", F, "`pyramid`: face inclination beta (54.74 = acos(1/sqrt 3), a "
-        "nearly spherical momentum envelope)", "deg", DEG, math.degrees(math.acos(3**-0.5)),
-        minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
-    Key("roof_angle_deg", F, "`rooftop`: inclination of the gimbal axes from body z", "deg",
-        DEG, 45.0, minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
-    Key("gimbal_axes", V, "`custom`: gimbal axis of each unit, body axes, 3 numbers per unit "
-        "(normalised)", default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
-    Key("spin_axes", V, "`custom`: wheel spin axis of each unit at gimbal angle 0, body "
-        "axes, 3 numbers per unit (normalised; perpendicular to its gimbal axis)",
-        default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
-    Key("mount_radius_m", F, "distance of the gimbal centres of mass from the hub centre of "
-        "mass (array constructors' placement)", "m", default=0.0, minimum=0.0, maximum=10.0),
-    Key("gimbal_inertia_kgm2", V, "gimbal structure (without wheel) inertia about its centre "
-        "of mass, principal moments in the gimbal frame (g, beta, g x beta)", "kg m^2",
-        default=[0.010, 0.008, 0.008], sizes=(3,), minimum=0.0, maximum=1000.0),
-    Key("wheel_spin_inertia_kgm2", F, "wheel inertia about its spin axis I_s", "kg m^2",
-        default=0.020, minimum=0.0, maximum=1000.0, exclusive_minimum=True),
-    Key("wheel_transverse_inertia_kgm2", F, "wheel inertia about a transverse axis I_t "
-        "(I_s <= 2 I_t)", "kg m^2", default=0.011, minimum=0.0, maximum=1000.0,
-        exclusive_minimum=True),
-    Key("gimbal_mass_kg", F, "gimbal mass", "kg", default=1.0, minimum=0.0, maximum=1000.0),
-    Key("wheel_mass_kg", F, "wheel mass", "kg", default=2.0, minimum=0.0, maximum=1000.0),
-    Key("rotor_offset_m", F, "wheel centre of mass offset along the spin axis from the "
-        "gimbal centre of mass (0: the classical CMG); the slew NLP omits it, the CVODES "
-        "verification includes it", "m", default=0.0, minimum=-1.0, maximum=1.0),
-    Key("gimbal_viscous_Nms_rad", F, "gimbal bearing viscous friction c_g (thesis eq. 69)",
-        "N m s/rad", default=0.0, minimum=0.0, maximum=100.0),
-    Key("gimbal_coulomb_Nm", F, "gimbal bearing Coulomb friction f_g (tanh-smoothed)", "N m",
-        default=0.0, minimum=0.0, maximum=100.0),
-    Key("wheel_viscous_Nms_rad", F, "wheel bearing viscous friction c_r", "N m s/rad",
-        default=0.0, minimum=0.0, maximum=100.0),
-    Key("wheel_coulomb_Nm", F, "wheel bearing Coulomb friction f_r (tanh-smoothed)", "N m",
-        default=0.0, minimum=0.0, maximum=100.0),
-    Key("friction_smoothing_rad_s", F, "rate scale of the tanh smoothing of Coulomb friction",
-        "rad/s", default=0.01, minimum=0.0, maximum=10.0, exclusive_minimum=True),
-    Key("wheel_speed_min_rpm", F, "lowest wheel speed (default: -wheel_speed_max_rpm)",
-        "rpm", RPM, None, minimum=-1e5, maximum=1e5),
-    Key("wheel_speed_max_rpm", F, "highest wheel speed", "rpm", RPM, 6000.0, minimum=0.0,
-        maximum=1e5, exclusive_minimum=True),
-    Key("wheel_torque_max_Nm", F, "wheel motor torque limit", "N m", default=0.05,
-        minimum=0.0, maximum=100.0, exclusive_minimum=True),
-    Key("wheel_accel_max_rpm_s", F, "wheel speed servo limit |Omega'|", "rpm/s", RPM,
-        955.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
-    Key("gimbal_rate_max_deg_s", F, "gimbal rate limit", "deg/s", DEG, 57.3, minimum=0.0,
-        maximum=3600.0, exclusive_minimum=True),
-    Key("gimbal_torque_max_Nm", F, "gimbal motor torque limit", "N m", default=1.0,
-        minimum=0.0, maximum=1000.0, exclusive_minimum=True),
-    Key("gimbal_accel_max_deg_s2", F, "gimbal rate servo limit |alpha''|", "deg/s^2", DEG,
-        573.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
-    Key("gimbal_angles_deg", V, "initial gimbal angles: one number (every unit) or one per "
-        "unit", "deg", DEG, [0.0], sizes=_PER_UNIT_SIZES, minimum=-360.0, maximum=360.0),
-    Key("wheel_speeds_rpm", V, "initial wheel speeds: one number or one per unit (needed by "
-        "every type but `ideal_torque`)", "rpm", RPM, None, sizes=_PER_UNIT_SIZES,
-        minimum=-1e5, maximum=1e5),
-    Key("singularity_floor", F, "lower bound on the singularity measure m = det(C C^T) of "
-        "the gimbal-torque directions C = [g_i x beta_i] (unit columns; det(C_h C_h^T)/h^6 "
-        "for C_h = h C, the gimbal-torque Jacobian of equal wheel momenta h): 0 at a "
-        "singular gimbal configuration; 32/27 for the 54.74 deg pyramid at zero gimbal "
-        "angles, 0 for the rooftop there",
-        default=0.1, minimum=0.0, maximum=10.0),
-    Key("singularity_weight", F, "slew cost weight w of w int 1 / (m + 0.01) dt (0: none)",
-        default=0.0, minimum=0.0, maximum=1e6),
-    Key("limit_backoff_fraction", F, "slew NLP: tightening b of the motor-torque limits "
-        "((1 - b) limit) and of the singularity floor ((1 + b) floor), so the re-simulated "
-        "motion keeps the true limits between the nodes", default=0.1, minimum=0.0,
-        maximum=0.5, exclusive_maximum=True),
 )
 
 SLEW_ACTUATORS = Section(

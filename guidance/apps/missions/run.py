@@ -85,8 +85,13 @@ _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.F
 
 
 def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
-    """The truth plant of a scenario's closed loop (module docstring, step 1)."""
+    """The truth plant of a scenario's closed loop (module docstring, step 1); with
+    ``[actuators] type = "vscmg"`` the VSCMG chaser's (:mod:`guidance.apps.missions.vscmg`)."""
     spec: Any = scenario.spec
+    if scenario.actuators is not None:
+        from guidance.apps.missions.vscmg import build_vscmg_plant
+
+        return build_vscmg_plant(config, scenario, scenario.actuators)
     cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip

@@ -1,0 +1,81 @@
+"""``arpo track`` with a VSCMG chaser: the shipped docking against the ideal-torque plant.
+
+Run from the repository root (``PYTHONPATH=.``)::
+
+    python benchmarks/bench_vscmg_track.py [--t-final S]
+
+Flies ``scenarios/docking_tumbling.toml`` under ``arpo track`` twice: as shipped (the truth
+plant's chaser has an ideal body torque) and with ``[actuators] type = "vscmg"`` (a 4-unit
+pyramid of the SMALLSAT units at 2865 rpm, rotor offset 2 mm, gimbal-angle noise 0.01 deg;
+``[chaser]`` mass and inertia are the whole vehicle's), where the tracker's body torque is
+realised by the steering law and the gimbal servo on the full VSCMG dynamics
+(``guidance.plant.vscmg_truth``). Prints, for both: docked or not, docking time, final
+port errors, the smallest keep-out margin, wall time; for the VSCMG run also the smallest
+singularity measure ``m = det(C C^T)`` and the final gimbal angles and wheel speeds.
+Takes a few minutes of CPU (the docking OCP is solved for each run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from guidance.apps.missions.run import run_closed_loop_scenario
+from guidance.plant.vscmg_truth import VscmgTruthPlant
+from guidance.scenario import read_toml, scenario_from_dict
+
+UNITS = {"type": "vscmg", "wheel_speeds_rpm": 2865.0, "wheel_speed_min_rpm": 1000.0,
+         "wheel_speed_max_rpm": 5000.0, "gimbal_angle_sigma_deg": 0.01,
+         "rotor_offset_m": 0.002, "singularity_floor": 0.3}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-final", type=float, default=None, help="simulated time limit [s]")
+    args = ap.parse_args()
+    raw = read_toml("scenarios/docking_tumbling.toml")
+    runs = {"ideal torque": scenario_from_dict(raw, "docking_tumbling.toml")}
+    raw["actuators"].update(UNITS)
+    runs["vscmg"] = scenario_from_dict(raw, "docking_tumbling_vscmg.toml")
+    for name, sc in runs.items():
+        t0 = time.perf_counter()
+        holder: dict[str, VscmgTruthPlant] = {}
+        import guidance.apps.missions.run as run_mod
+
+        build = run_mod.build_plant
+
+        def spy(config, scenario, _build=build, _holder=holder):  # type: ignore[no-untyped-def]
+            plant = _build(config, scenario)
+            if isinstance(plant, VscmgTruthPlant):
+                _holder["plant"] = plant
+            return plant
+
+        run_mod.build_plant = spy
+        try:
+            out = run_closed_loop_scenario(sc, None, "track", progress=False,
+                                           t_final_s=args.t_final)  # fmt: skip
+        finally:
+            run_mod.build_plant = build
+        m = out.metrics()
+        print(f"{name}: docked {out.docked} ({out.result.reason}); wall "
+              f"{time.perf_counter() - t0:.1f} s")
+        for key in ("docking_time_s", "final_position_error_m", "final_axis_error_deg",
+                    "final_roll_error_deg", "min_keep_out_margin_m", "delta_v_m_s"):
+            if key in m:
+                print(f"  {key} = {m[key]:.4g}")
+        plant = holder.get("plant")
+        if plant is not None:
+            n = plant.units.n
+            internal = plant.internal
+            print(f"  singularity measure min = {plant.singularity_min:.4g} (start "
+                  f"{32 / 27:.4g})")
+            print(f"  final gimbal angles [deg] = {np.round(np.degrees(internal[:n]), 2)}")
+            rpm = 60.0 / (2.0 * math.pi)
+            print(f"  final wheel speeds [rpm] = {np.round(internal[2 * n:] * rpm, 1)}")
+
+
+if __name__ == "__main__":
+    main()
