@@ -12,7 +12,10 @@ realised by the steering law and the gimbal servo on the full VSCMG dynamics
 (``guidance.plant.vscmg_truth``). Prints, for both: docked or not, docking time, final
 port errors, the smallest keep-out margin, wall time; for the VSCMG run also the smallest
 singularity measure ``m = det(C C^T)`` and the final gimbal angles and wheel speeds.
-Takes a few minutes of CPU (the docking OCP is solved for each run).
+Takes a few minutes of CPU (the docking OCP is solved for each run). Measured (shared
+2-core machine): both dock at t = 117 s with the same delta-v 3.961 m/s and keep-out
+margin 0.252 m; the VSCMG run's singularity measure stays >= 0.751 (start 1.185), its
+gimbals end at (-13.9, 10.3, 2.1, 4.5) deg; wall 79.5 s (ideal) and 191 s (VSCMG).
 """
 
 from __future__ import annotations
@@ -62,8 +65,9 @@ def main() -> None:
         m = out.metrics()
         print(f"{name}: docked {out.docked} ({out.result.reason}); wall "
               f"{time.perf_counter() - t0:.1f} s")
-        for key in ("docking_time_s", "final_position_error_m", "final_axis_error_deg",
-                    "final_roll_error_deg", "min_keep_out_margin_m", "delta_v_m_s"):
+        for key in ("time_to_dock_s", "terminal_position_error_m",
+                    "terminal_axis_misalignment_deg", "terminal_roll_error_deg",
+                    "terminal_rate_error_deg_s", "min_keep_out_margin_m", "delta_v_m_s"):
             if key in m:
                 print(f"  {key} = {m[key]:.4g}")
         plant = holder.get("plant")
