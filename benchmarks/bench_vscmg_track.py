@@ -45,23 +45,7 @@ def main() -> None:
     runs["vscmg"] = scenario_from_dict(raw, "docking_tumbling_vscmg.toml")
     for name, sc in runs.items():
         t0 = time.perf_counter()
-        holder: dict[str, VscmgTruthPlant] = {}
-        import guidance.apps.missions.run as run_mod
-
-        build = run_mod.build_plant
-
-        def spy(config, scenario, _build=build, _holder=holder):  # type: ignore[no-untyped-def]
-            plant = _build(config, scenario)
-            if isinstance(plant, VscmgTruthPlant):
-                _holder["plant"] = plant
-            return plant
-
-        run_mod.build_plant = spy
-        try:
-            out = run_closed_loop_scenario(sc, None, "track", progress=False,
-                                           t_final_s=args.t_final)  # fmt: skip
-        finally:
-            run_mod.build_plant = build
+        out = run_closed_loop_scenario(sc, None, "track", progress=False, t_final_s=args.t_final)
         m = out.metrics()
         print(f"{name}: docked {out.docked} ({out.result.reason}); wall "
               f"{time.perf_counter() - t0:.1f} s")
@@ -70,8 +54,8 @@ def main() -> None:
                     "terminal_rate_error_deg_s", "min_keep_out_margin_m", "delta_v_m_s"):
             if key in m:
                 print(f"  {key} = {m[key]:.4g}")
-        plant = holder.get("plant")
-        if plant is not None:
+        plant = out.plant
+        if isinstance(plant, VscmgTruthPlant):
             n = plant.units.n
             internal = plant.internal
             print(f"  singularity measure min = {plant.singularity_min:.4g} (start "

@@ -147,6 +147,9 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        plant: the truth plant at the end of the run (with ``[actuators] type = "vscmg"``
+            a :class:`~guidance.plant.vscmg_truth.VscmgTruthPlant`: its gimbal angles,
+            wheel speeds and smallest singularity measure).
     """
 
     result: ClosedLoopResult
@@ -159,6 +162,7 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    plant: TruthPlant | None = None
 
     @property
     def docked(self) -> bool:
@@ -390,7 +394,8 @@ def run_closed_loop_scenario(
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
-                             reference if isinstance(reference, Reference) else None)
+                             reference if isinstance(reference, Reference) else None,
+                             plant)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if outcome.reference is not None:
