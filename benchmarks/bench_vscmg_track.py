@@ -13,9 +13,10 @@ realised by the steering law and the gimbal servo on the full VSCMG dynamics
 port errors, the smallest keep-out margin, wall time; for the VSCMG run also the smallest
 singularity measure ``m = det(C C^T)`` and the final gimbal angles and wheel speeds.
 Takes a few minutes of CPU (the docking OCP is solved for each run). Measured (shared
-2-core machine): both dock at t = 117 s with the same delta-v 3.961 m/s and keep-out
-margin 0.252 m; the VSCMG run's singularity measure stays >= 0.751 (start 1.185), its
-gimbals end at (-13.9, 10.3, 2.1, 4.5) deg; wall 79.5 s (ideal) and 191 s (VSCMG).
+2-core machine): both dock at t = 117 s with delta-v 3.961 m/s and keep-out margin 0.252 m;
+terminal port errors 18.3 / 18.4 mm, axis 0.37 / 0.49 deg, roll 0.084 / 0.095 deg, rate
+0.093 / 0.135 deg/s (ideal / VSCMG); the VSCMG run's singularity measure stays >= 0.751
+(start 1.185), its gimbals end at (-13.9, 10.3, 2.1, 4.5) deg; wall 58.7 s and 71.4 s.
 """
 
 from __future__ import annotations
