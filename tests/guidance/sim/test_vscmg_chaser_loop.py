@@ -97,10 +97,10 @@ def test_tracked_slew_realised_by_steering_and_servo_stays_above_the_singularity
     def law(t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(3), pd(t, np.asarray(ch.vscmg_state(x), dtype=float).ravel())
 
-    real = VscmgTorqueRealisation(ch, VscmgSteering(sc), GimbalRateServo(sc, bandwidth_rad_s=10.0),
+    real = VscmgTorqueRealisation(ch, VscmgSteering(sc), GimbalRateServo(sc, bandwidth_rad_s=5.0),
                                   gimbal_rate_max_rad_s=1.0)  # fmt: skip
     run = simulate_vscmg_chaser(VscmgChaserController(law, real), truth,
-                                ch.state(gamma_dot=300.0), np.arange(0.0, 20.0 + 1e-9, 0.05))
+                                ch.state(gamma_dot=300.0), np.arange(0.0, 24.0 + 1e-9, 0.1))
     q = run.x[:, 3:7]
     err = np.degrees(2.0 * np.arccos(np.clip(np.abs(q @ qf), 0.0, 1.0)))
     assert err[0] == pytest.approx(30.0)
