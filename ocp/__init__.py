@@ -15,6 +15,7 @@ from ocp.collocation import CollocationScheme, DirectCollocation, collocation_co
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess, constant_guess, guess_from_functions, linear_guess
 from ocp.multiple_shooting import MultipleShooting
+from ocp.phases import Link, MultiPhaseProblem, MultiPhaseResult, Phase
 from ocp.problem import (
     ConstraintGroup,
     ConstraintKind,
@@ -41,12 +42,16 @@ __all__ = [
     "FreeHorizon",
     "InitialGuess",
     "IntervalPieces",
+    "Link",
+    "MultiPhaseProblem",
+    "MultiPhaseResult",
     "MultipleShooting",
     "OcpDefinitionError",
     "OcpResult",
     "OcpSolveError",
     "OptimalControlProblem",
     "Parameter",
+    "Phase",
     "QpSolver",
     "SampledTrajectory",
     "Scaling",

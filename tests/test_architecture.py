@@ -51,7 +51,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["stages"],
         ["assembly"],
         ["transcription"],
-        ["multiple_shooting", "collocation"],
+        ["multiple_shooting", "collocation", "phases"],
         ["rhc"],
         ["problems"],
     ],
