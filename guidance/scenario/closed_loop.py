@@ -42,6 +42,7 @@ import numpy as np
 
 from dynamics.errors import ArpoError, ScenarioError
 from dynamics.gravity import GravityModel
+from dynamics.rigid_body import RigidBodyParams
 from guidance.control.pd import docking_hold_pose
 from guidance.control.phases import ApproachPlan
 from guidance.control.se3_tracker import SE3TrackerGains, TranslationErrorFrame
@@ -59,6 +60,7 @@ from guidance.sim.safety import SafetyMonitor
 from guidance.sim.success import DockingSuccessCriteria
 from ocp.problems import DockingSpec
 from ocp.problems.docking.nmpc import NmpcConfig, NmpcMode, RtiFeedback
+from ocp.problems.docking.problem import docking_model
 
 __all__ = [
     "CLOSED_LOOP_DOC",
@@ -462,6 +464,11 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         if ac[key] is not None:
             with at(f"[closed_loop.actuators] {key}"):
                 actuators.apply(np.zeros(6), dt)  # one bit must fit in a sample at the limit
+    if not isinstance(spec.target, RigidBodyParams):
+        raise ScenarioError(
+            f"{_loc(source, '[target] mass_kg')} is missing: the closed loop's truth plant "
+            "propagates the target as a rigid body and needs its mass; give [target] mass_kg"
+        )
     mi = sub["mismatch"]
     with at("[closed_loop.mismatch]"):
         mismatch = ModelMismatch(mi["chaser_mass_factor"], mi["chaser_inertia_factor"],
@@ -523,9 +530,12 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
     if scenario.orbit_elements is None:  # pragma: no cover - docking scenarios have an orbit
         raise ScenarioError(f"{_loc(source, '[orbit]')} is missing")
     cs, ts = spec.chaser_state, spec.target_state
+    # the truth plant takes inertial rates: rates given relative to LVLH are converted
+    model, nu = docking_model(spec), spec.orbit.true_anomaly_rad
     initial = InitialConditions(
         scenario.orbit_elements, cs.position_lvlh_m, cs.velocity_lvlh_m_s, cs.q_lvlh_wxyz,
-        cs.omega_body_rad_s, ts.q_lvlh_wxyz, ts.omega_body_rad_s,
+        model.state_rate(cs.q_lvlh_wxyz, cs.omega_body_rad_s, cs.rates_frame, nu),
+        ts.q_lvlh_wxyz, model.state_rate(ts.q_lvlh_wxyz, ts.omega_body_rad_s, ts.rates_frame, nu),
     )  # fmt: skip
     return ClosedLoopConfig(
         sample_time_s=dt, duration_s=duration, gravity=GravityModel(top["truth_gravity"]),

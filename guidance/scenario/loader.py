@@ -40,6 +40,7 @@ from guidance.scenario.schema import Section, read_section
 from ocp.problems import (
     ActuatorLimits,
     ApproachCone,
+    CaptureTolerances,
     ChaserInitialState,
     Discretisation,
     DockingObjective,
@@ -48,10 +49,12 @@ from ocp.problems import (
     KeepOutZone,
     PathConstraints,
     PortGeometry,
+    PrescribedTarget,
     RigidSlewSpec,
     SlewObjective,
     TargetInitialState,
     TargetOrbit,
+    TerminalConditions,
     TransferObjective,
     TransferSpec,
 )
@@ -369,6 +372,9 @@ def _port(raw: Mapping[str, Any], section: Section, source: str) -> PortGeometry
     d = _read(raw, section, source)
     name = section.name
     axis = _direction(d["axis"], source, f"[{name}] axis")
+    if d["roll_reference"] is None:
+        with _at(source, f"[{name}]"):
+            return PortGeometry(d["position_m"], axis, None, name)
     roll = _direction(d["roll_reference"], source, f"[{name}] roll_reference")
     dot = float(axis @ roll)
     if abs(dot) > PORT_TOL:
@@ -389,7 +395,11 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     with _at(source, "[chaser] inertia_kgm2"):
         chaser = RigidBodyParams(c["mass_kg"], _inertia(c["inertia_kgm2"]), c["name"])
     with _at(source, "[target] inertia_kgm2"):
-        target = RigidBodyParams(t["mass_kg"], _inertia(t["inertia_kgm2"]), t["name"])
+        target: RigidBodyParams | PrescribedTarget = (
+            PrescribedTarget(_inertia(t["inertia_kgm2"]), None, t["name"])
+            if t["mass_kg"] is None
+            else RigidBodyParams(t["mass_kg"], _inertia(t["inertia_kgm2"]), t["name"])
+        )
     qc = _unit_quaternion(c["q_lvlh_wxyz"], source, "[chaser] q_lvlh_wxyz")
     qt = _unit_quaternion(t["q_lvlh_wxyz"], source, "[target] q_lvlh_wxyz")
     if t["rate_deg_s"] is not None:
@@ -399,9 +409,9 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
                                                   "[target] tumble_axis")  # fmt: skip
     with _at(source, "[chaser] position_lvlh_m"):
         cs = ChaserInitialState(c["position_lvlh_m"], c["velocity_lvlh_m_s"], qc,
-                                c["rate_deg_s"])  # fmt: skip
+                                c["rate_deg_s"], c["rates_frame"])  # fmt: skip
     with _at(source, "[target] rate_deg_s"):
-        ts = TargetInitialState(qt, w_t)
+        ts = TargetInitialState(qt, w_t, t["rates_frame"])
     pc = _port(raw, sec.PORT_CHASER, source)
     pt = _port(raw, sec.PORT_TARGET, source)
     a = _read(raw, sec.DOCKING_ACTUATORS, source)
@@ -466,6 +476,19 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             f"{_loc(source, '[model] relative_motion')} = 'cw' needs a circular orbit but "
             f"[orbit] eccentricity = {orbit.eccentricity:g}; use 'nonlinear'"
         )
+    te = _read(raw, sec.DOCKING_TERMINAL, source)
+    with _at(source, "[terminal]"):
+        terminal = TerminalConditions(te["set"], CaptureTolerances(
+            te["position_tolerance_m"], te["velocity_tolerance_m_s"],
+            te["angle_tolerance_deg"], te["rate_tolerance_deg_s"], te["shape"]))  # fmt: skip
+    if terminal.needs_roll:
+        for port, key in ((pc, "ports.chaser"), (pt, "ports.target")):
+            if not port.has_roll_reference:
+                raise ScenarioError(
+                    f"{_loc(source, f'[{key}] roll_reference')} is missing: [terminal] set = "
+                    f"{te['set']!r} aligns the roll; give a unit vector on the port face or "
+                    "use set = 'port_axis' (or 'port')"
+                )
     with _at(source, ko_key):  # the spec's remaining check: the inflated keep-out region
         spec = DockingSpec(
             orbit=orbit, chaser=chaser, target=target, chaser_state=cs, target_state=ts,
@@ -473,7 +496,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             objective=objective, constraints=constraints,
             discretisation=_discretisation(raw, source), model=m["relative_motion"],
             target_gravity_gradient=m["target_gravity_gradient"],
-            chaser_gravity_gradient=m["chaser_gravity_gradient"],
+            chaser_gravity_gradient=m["chaser_gravity_gradient"], terminal=terminal,
         )  # fmt: skip
     v = _read(raw, sec.DOCKING_VERIFICATION, source)
     ver = Verification(

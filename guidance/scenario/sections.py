@@ -158,8 +158,12 @@ DOCKING_CHASER = Section(
             "m/s", default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
         Key("q_lvlh_wxyz", V, "initial attitude, body -> LVLH, unit quaternion scalar first",
             default=[1.0, 0.0, 0.0, 0.0], sizes=(4,), minimum=-1.5, maximum=1.5),
-        Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space, body axes",
-            "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,), minimum=-180.0, maximum=180.0),
+        Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space (or LVLH: "
+            "`rates_frame`), body axes", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-180.0, maximum=180.0),
+        Key("rates_frame", C, "what `rate_deg_s` is relative to: inertial space or the "
+            "rotating LVLH frame (`w_inertial = w_lvlh + R^T [0, 0, n]`)",
+            default="inertial", choices=("inertial", "lvlh")),
     ),
     "The controlled chaser and its state at t = 0.",
 )
@@ -168,7 +172,10 @@ DOCKING_TARGET = Section(
     "target",
     (
         Key("name", S, "target name", default="target"),
-        Key("mass_kg", F, "mass", "kg", minimum=0.1, maximum=1e6),
+        Key("mass_kg", F, "mass; optional for `arpo solve` (the target's motion is "
+            "prescribed: only its inertia enters the OCP), required by the closed loop "
+            "(`arpo nmpc`, `track`, `campaign`)", "kg", default=None, minimum=0.1,
+            maximum=1e6),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
             "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
         Key("q_lvlh_wxyz", V, "attitude at t = 0, body -> LVLH, unit quaternion scalar first",
@@ -179,6 +186,9 @@ DOCKING_TARGET = Section(
             "deg/s", DEG, minimum=0.0, maximum=180.0),
         Key("tumble_axis", V, "body-axis direction of the tumble (normalised)",
             default=[0.0, 0.0, 1.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
+        Key("rates_frame", C, "what the tumble (`rate_deg_s` or `tumble_rate_deg_s`) is "
+            "relative to: inertial space or the rotating LVLH frame", default="inertial",
+            choices=("inertial", "lvlh")),
     ),
     "The uncontrolled, tumbling target (torque-free; optionally gravity gradient).",
     exclusive=(("rate_deg_s", "tumble_axis"),),
@@ -195,8 +205,9 @@ def _port(owner: str) -> Section:
             Key("axis", V, "outward port axis, body axes (normalised; not zero)", sizes=(3,),
                 minimum=-1000.0, maximum=1000.0),
             Key("roll_reference", V, "roll reference on the port face, body axes "
-                "(normalised; perpendicular to `axis`)", sizes=(3,),
-                minimum=-1000.0, maximum=1000.0),
+                "(normalised; perpendicular to `axis`); required by the terminal sets "
+                "`port_roll` and `synchronised` ([terminal] set), unused otherwise",
+                default=None, sizes=(3,), minimum=-1000.0, maximum=1000.0),
         ),
         f"The {owner}'s docking port. Docked: ports coincide, axes anti-parallel, roll "
         "references aligned, equal inertial rates.",
@@ -287,6 +298,31 @@ DOCKING_MODEL = Section(
             default=False),
     ),
     "Model options.",
+    required=False,
+)
+
+DOCKING_TERMINAL = Section(
+    "terminal",
+    (
+        Key("set", C, "what docked means at t = T: `port` (port positions coincide and move "
+            "together), `port_axis` (and the port axes anti-parallel), `port_roll` (and the "
+            "roll references aligned), `synchronised` (and equal inertial rates)",
+            default="synchronised", choices=("port", "port_axis", "port_roll",
+                                             "synchronised")),
+        Key("shape", C, "capture envelope: `ball` (the error's norm) or `box` (each "
+            "component, target body axes)", default="ball", choices=("ball", "box")),
+        Key("position_tolerance_m", F, "port position error allowed at T (0: equality)",
+            "m", default=0.0, minimum=0.0, maximum=100.0),
+        Key("velocity_tolerance_m_s", F, "port relative velocity allowed at T (0: equality)",
+            "m/s", default=0.0, minimum=0.0, maximum=10.0),
+        Key("angle_tolerance_deg", F, "axis misalignment (`port_axis`) or relative-attitude "
+            "error angle (`port_roll`, `synchronised`) allowed at T (0: equality)", "deg",
+            DEG, 0.0, minimum=0.0, maximum=180.0, exclusive_maximum=True),
+        Key("rate_tolerance_deg_s", F, "inertial rate difference allowed at T "
+            "(`synchronised`; 0: equality)", "deg/s", DEG, 0.0, minimum=0.0, maximum=180.0),
+    ),
+    "The terminal set and its capture envelope (`ocp.problems.TerminalConditions`): "
+    "tolerances turn the equalities into inequalities.",
     required=False,
 )
 
@@ -475,7 +511,7 @@ COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
 DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
-    *COMMON_OPTIONAL, DOCKING_VERIFICATION,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

@@ -23,11 +23,17 @@ from ocp.problems._common import (
     TranscriptionMethod,
     resimulate,
 )
-from ocp.problems.docking.model import DockingModel, RelativeMotionModel
+from ocp.problems.docking.model import (
+    DockingModel,
+    PrescribedTarget,
+    RatesFrame,
+    RelativeMotionModel,
+)
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
+    CaptureTolerances,
     ChaserInitialState,
     DockingObjective,
     DockingSpec,
@@ -36,6 +42,9 @@ from ocp.problems.docking.spec import (
     PathConstraints,
     PortGeometry,
     TargetInitialState,
+    TerminalConditions,
+    TerminalSet,
+    ToleranceShape,
 )
 from ocp.problems.guesses import (
     EigenaxisSlew,
@@ -62,6 +71,7 @@ from ocp.problems.transfer import (
 __all__ = [
     "ActuatorLimits",
     "ApproachCone",
+    "CaptureTolerances",
     "ChaserInitialState",
     "Discretisation",
     "DockingModel",
@@ -76,6 +86,8 @@ __all__ = [
     "LimitKind",
     "PathConstraints",
     "PortGeometry",
+    "PrescribedTarget",
+    "RatesFrame",
     "RelativeMotionModel",
     "RigidBodySlew",
     "RigidSlewSpec",
@@ -83,6 +95,9 @@ __all__ = [
     "SlewVerification",
     "TargetInitialState",
     "TargetOrbit",
+    "TerminalConditions",
+    "TerminalSet",
+    "ToleranceShape",
     "TransferObjective",
     "TransferProblem",
     "TransferSpec",

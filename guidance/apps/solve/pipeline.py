@@ -68,7 +68,13 @@ from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
 from ocp.nlp_cache import BuildReport
-from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem
+from ocp.problems import (
+    DockingProblem,
+    RigidBodySlew,
+    TerminalSet,
+    ToleranceShape,
+    TransferProblem,
+)
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
 from ocp.result import OcpResult
@@ -278,14 +284,26 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
                                         tol, "N")  # fmt: skip
     out["torque_margin"] = _limit_check(v.torque_margin_Nm, float(np.max(act.torque_max_Nm)),
                                         tol, "N m")  # fmt: skip
+    # the terminal set says which errors are docking conditions; a capture envelope
+    # widens each by its tolerance (a box's corner: sqrt(3) x the per-axis tolerance)
+    term = spec.terminal
+    env = term.tolerances
+    corner = math.sqrt(3.0) if env.shape is ToleranceShape.BOX else 1.0
+    rank = TerminalSet(term.set).rank
     out["terminal_position_error"] = Check(v.terminal_position_error_m,
-                                           crit.position_tolerance_m, "error", "m")
+                                           crit.position_tolerance_m + corner * env.position_m,
+                                           "error", "m")  # fmt: skip
     out["terminal_velocity_error"] = Check(v.terminal_velocity_error_m_s,
-                                           crit.velocity_tolerance_m_s, "error", "m/s")
-    out["terminal_axis_error"] = Check(v.terminal_axis_error_rad, crit.angle_tolerance_rad,
-                                       "error", "rad")  # fmt: skip
-    out["terminal_roll_error"] = Check(v.terminal_roll_error_rad, crit.angle_tolerance_rad,
-                                       "error", "rad")  # fmt: skip
+                                           crit.velocity_tolerance_m_s
+                                           + corner * env.velocity_m_s, "error", "m/s")  # fmt: skip
+    if rank >= TerminalSet.PORT_AXIS.rank:
+        out["terminal_axis_error"] = Check(v.terminal_axis_error_rad,
+                                           crit.angle_tolerance_rad + env.angle_rad,
+                                           "error", "rad")  # fmt: skip
+    if rank >= TerminalSet.PORT_ROLL.rank:
+        out["terminal_roll_error"] = Check(v.terminal_roll_error_rad,
+                                           crit.angle_tolerance_rad + env.angle_rad,
+                                           "error", "rad")  # fmt: skip
     return out
 
 

@@ -52,6 +52,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -63,6 +64,7 @@ from dynamics.hints import Arr, ParseableEnum
 from dynamics.quaternion import quat_conj, quat_kinematics, quat_mul, quat_to_rot, rot_to_quat
 from dynamics.relative_nonlinear import EllipticRelativeMotion, relative_acceleration
 from dynamics.rigid_body import RigidBodyParams
+from dynamics.validation import check_inertia, check_positive
 from ocp.errors import OcpDefinitionError
 
 #: (name, size) of the state blocks of a circular-orbit model (module docstring).
@@ -72,6 +74,43 @@ STATE_LAYOUT: tuple[tuple[str, int], ...] = (
 
 #: Control names: body-fixed thrust [N] and torque [N m].
 CONTROL_NAMES: tuple[str, ...] = ("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z")
+
+
+class RatesFrame(ParseableEnum, error=OcpDefinitionError, label="rates_frame"):
+    """What a body rate given at ``t = 0`` is relative to (its components: body axes)."""
+
+    INERTIAL = "inertial"  #: w.r.t. inertial space (the state's own rates)
+    LVLH = "lvlh"  #: w.r.t. the rotating LVLH frame of the target
+
+
+@dataclass(frozen=True, eq=False)
+class PrescribedTarget:
+    """A target whose motion is prescribed (uncontrolled, propagated torque-free): only its
+    inertia enters the OCP; its mass is optional (the closed loop's truth plant needs it).
+
+    Attributes:
+        inertia_kgm2: inertia about the centre of mass, body axes [kg m^2] (3 principal
+            moments or a 3x3 matrix).
+        mass_kg: mass [kg], or ``None``.
+        name: used in messages.
+    """
+
+    inertia_kgm2: Any
+    mass_kg: float | None = None
+    name: str = "target"
+
+    def __post_init__(self) -> None:
+        J = check_inertia(self.inertia_kgm2, f"{self.name}: inertia_kgm2").copy()
+        J.setflags(write=False)
+        object.__setattr__(self, "inertia_kgm2", J)
+        if self.mass_kg is not None:
+            object.__setattr__(self, "mass_kg",
+                               check_positive(self.mass_kg, f"{self.name}: mass_kg", "kg"))
+
+    @property
+    def inertia_inv(self) -> Arr:
+        """Inverse of the inertia matrix [1/(kg m^2)]."""
+        return np.asarray(np.linalg.inv(self.inertia_kgm2), dtype=float)
 
 
 class RelativeMotionModel(ParseableEnum, error=OcpDefinitionError, label="DockingSpec.model"):
@@ -100,18 +139,25 @@ class DockingModel:
         chaser_port, target_port: ``(position [m], axis, roll_reference)`` in body axes.
         translation: relative-motion model.
         target_gravity_gradient, chaser_gravity_gradient: include ``M_gg`` on that body.
+        attitude_frame_rotation: ``True`` (exact): body rates are inertial and the attitude
+            kinematics subtract the LVLH rotation ``w_L``. ``False``: both attitudes move
+            as if LVLH were inertial (``q' = q (x) (0, Om) / 2``, body rates relative to
+            LVLH), the approximation of Michael, Chudej, Gerdts & Pannek (IFAC ACA 2013)
+            and of ASSET's ``OptimalDocking`` example, fair when the approach is short
+            against the orbital period (the translation keeps its model either way).
     """
 
     semi_major_axis_m: float
     eccentricity: float
     mu: float
     chaser: RigidBodyParams
-    target: RigidBodyParams
+    target: RigidBodyParams | PrescribedTarget
     chaser_port: tuple[Arr, Arr, Arr]
     target_port: tuple[Arr, Arr, Arr]
     translation: RelativeMotionModel = RelativeMotionModel.NONLINEAR
     target_gravity_gradient: bool = False
     chaser_gravity_gradient: bool = False
+    attitude_frame_rotation: bool = True
 
     # ------------------------------------------------------------------ layout
     @property
@@ -226,7 +272,7 @@ class DockingModel:
         """The state derivative (module docstring) for the given body numbers."""
         s = self.split(x)
         r_t, th_dot, th_ddot = self._orbit(s)
-        w_L = ca.vertcat(0, 0, th_dot)
+        w_L = self._frame_rate(s)
         Rc = quat_to_rot(s["q_c"])
         Rt = quat_to_rot(s["q_t"])
         F, tau = u[0:3], u[3:6]
@@ -256,8 +302,35 @@ class DockingModel:
 
     # ------------------------------------------------------------------ geometry
     def _frame_rate(self, s: dict[str, ca.SX]) -> ca.SX:
+        """The LVLH rotation the attitude kinematics see (zero without frame rotation)."""
+        if not self.attitude_frame_rotation:
+            return ca.SX.zeros(3)
         _, th_dot, _ = self._orbit(s)
         return ca.vertcat(0, 0, th_dot)
+
+    def lvlh_rate_rad_s(self, nu: float | None = None) -> float:
+        """``theta'``: the LVLH frame's rate w.r.t. inertial space about its ``z`` [rad/s]
+        (``n``; on an eccentric orbit the true-anomaly rate at ``nu`` [rad])."""
+        if self.eccentric:
+            ell = EllipticRelativeMotion(self.semi_major_axis_m, self.eccentricity, self.mu)
+            return float(ell.target_motion()(0.0 if nu is None else nu)[2])
+        return self.mean_motion
+
+    def state_rate(self, q_wxyz: Arr, omega: Arr, frame: RatesFrame | str,
+                   nu: float | None = None) -> Arr:  # fmt: skip
+        """A body rate given relative to ``frame`` (body axes) as the state's ``Om``.
+
+        The state's rates are inertial (``attitude_frame_rotation``) or relative to LVLH
+        (without it); ``Om_inertial = Om_lvlh + R(q)^T w_L``, ``w_L = [0, 0, theta']``.
+        """
+        given = RatesFrame.parse(frame)
+        want = RatesFrame.INERTIAL if self.attitude_frame_rotation else RatesFrame.LVLH
+        w = np.asarray(omega, dtype=float).reshape(3)
+        if given is want:
+            return w
+        R = np.asarray(quat_to_rot(np.asarray(q_wxyz, dtype=float)), dtype=float)
+        shift = R.T @ np.array([0.0, 0.0, self.lvlh_rate_rad_s(nu)])
+        return w + shift if given is RatesFrame.LVLH else w - shift
 
     def geometry(self, x: ca.SX) -> dict[str, ca.SX]:
         """Docking quantities as SX in the state ``x`` (all in LVLH unless noted).
@@ -320,11 +393,7 @@ class DockingModel:
         Rs = self.docked_rotation
         q_c = np.asarray(quat_mul(q_t, self.docked_quaternion), dtype=float).reshape(4)
         c = self.target_port[0] - Rs @ self.chaser_port[0]
-        if self.eccentric:
-            ell = EllipticRelativeMotion(self.semi_major_axis_m, self.eccentricity, self.mu)
-            th_dot = float(ell.target_motion()(0.0 if nu is None else nu)[2])
-        else:
-            th_dot = self.mean_motion
+        th_dot = self.lvlh_rate_rad_s(nu) if self.attitude_frame_rotation else 0.0
         w_t = Om_t - Rt.T @ np.array([0.0, 0.0, th_dot])
         return np.concatenate([Rt @ c, Rt @ np.cross(w_t, c), q_c, Rs.T @ Om_t])
 
@@ -333,6 +402,8 @@ __all__ = [
     "CONTROL_NAMES",
     "STATE_LAYOUT",
     "DockingModel",
+    "PrescribedTarget",
+    "RatesFrame",
     "RelativeMotionModel",
     "docked_relative_rotation",
 ]

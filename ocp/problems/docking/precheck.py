@@ -6,7 +6,8 @@ Three necessary conditions (:mod:`ocp.problems.bounds`), each refuted in microse
    ``c = r_t - R* r_c`` fixed in the tumbling target's body; staying there takes the
    acceleration ``|w x (w x c) + dw x c|`` (``w`` the target's rate relative to LVLH,
    ``dw = J_t^-1 (J_t Om_t x Om_t)`` the torque-free Euler term) and the torque
-   ``|J_c dOm_c + Om_c x J_c Om_c|`` (Euler's equations at the docked attitude);
+   ``|J_c dOm_c + Om_c x J_c Om_c|`` (Euler's equations at the docked attitude); only for
+   the ``synchronised`` terminal set (the others ask for the port state at ``T`` alone);
 2. *reach in time*: Clohessy-Wiltshire reachability of the docked point from the initial
    state with the largest thrust acceleration (rest to rest: the bang-bang time
    ``2 sqrt(d / a)``), for some horizon in ``[lower_s, upper_s]``;
@@ -37,7 +38,7 @@ from ocp.problems.bounds import (
     shortest_feasible_horizon,
 )
 from ocp.problems.docking.model import DockingModel
-from ocp.problems.docking.spec import DockingSpec, LimitKind
+from ocp.problems.docking.spec import DockingSpec, LimitKind, TerminalSet
 
 __all__ = [
     "check_closed_loop",
@@ -179,7 +180,8 @@ def check_docking_spec(spec: DockingSpec, model: DockingModel) -> None:
     condition of the module docstring fails (microseconds; nothing is built)."""
     c, a_max, speed = _figures(spec, model)
     key = "[horizon] fixed_s" if spec.horizon.fixed_s is not None else "[horizon] upper_s"
-    _check_sync(spec, model, c, a_max)
+    if spec.terminal.set is TerminalSet.SYNCHRONISED:  # staying docked after T, only then
+        _check_sync(spec, model, c, a_max)
     _check_reach(spec, model, c, a_max, speed, horizon_window(spec.horizon), key)
     _check_final_phase(spec, model, c, a_max, speed)
 

@@ -14,10 +14,18 @@ propagated inside the OCP (torque-free, optional gravity gradient).
 
 Constraints, all named groups of the NLP:
 
-- ``port_position``, ``port_velocity`` (terminal): ``P_c - P_t = 0`` and its LVLH rate 0;
-- ``docking_attitude`` (terminal): vector part of ``q*^-1 q_t^-1 q_c`` = 0, i.e. chaser port
-  axis anti-parallel to the target's and roll references aligned;
-- ``rate_sync`` (terminal): equal inertial angular velocities ``R_c Om_c = R_t Om_t``;
+- the terminal set of :class:`~ocp.problems.docking.spec.TerminalConditions`, each group
+  an equality or, with a capture tolerance, an inequality (ball: the norm; box: each
+  target-body-axis component):
+  ``port_position``, ``port_velocity``: ``P_c - P_t = 0`` and its LVLH rate 0 (every set);
+  ``docking_axis`` (``port_axis``): the chaser port axis anti-parallel to the target's
+  (two components across ``a_t`` zero and ``a_c . a_t <= 0`` in ``docking_axis_sense``, or
+  ``-a_c . a_t >= cos(angle)`` with a tolerance);
+  ``docking_attitude`` (``port_roll``, ``synchronised``): vector part of
+  ``q*^-1 q_t^-1 q_c`` = 0, i.e. axes anti-parallel and roll references aligned (a
+  tolerance bounds its norm by ``sin(angle / 2)``);
+  ``rate_sync`` (``synchronised``): equal inertial angular velocities
+  ``R_c Om_c = R_t Om_t``;
 - ``keep_out`` (path, first phase): chaser CM outside the (inflated) keep-out ellipsoid;
 - ``approach_cone`` (path, final phase): chaser port inside the (tightened) cone about the
   target port's rotating axis, apex at the target port;
@@ -54,6 +62,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
+from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError, OcpSolveError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
@@ -69,6 +78,8 @@ from ocp.problems.docking.spec import (
     KeepOutZone,
     LimitKind,
     TargetInitialState,
+    TerminalSet,
+    ToleranceShape,
 )
 from ocp.problems.fuel import FuelNorm, FuelTerm, add_fuel_term, require_fuel_check
 from ocp.problems.guesses import docking_guess
@@ -133,13 +144,16 @@ class DockingVerification:
         cone_margin_m: min over the final phase ``[t_{k_s}, T]`` of the signed distance
             of the chaser port to the TRUE cone surface [m]; ``inf`` without a cone.
         safety_margin_m: min over the whole horizon of ``max(keep-out, cone)`` margins:
-            outside the keep-out OR inside the corridor (covers the phase switch).
+            outside the keep-out OR inside the corridor (covers the phase switch); with
+            one of them only, that one's margin over its phase (between the nodes); ``inf``
+            with neither.
         keep_out_margin_t, cone_margin_t: the margins on ``t`` (``inf`` where inactive).
         thrust_margin_N, torque_margin_Nm: min of ``limit - |u|`` (per axis or norm).
         terminal_position_error_m: ``|P_c - P_t|`` at ``T``.
         terminal_velocity_error_m_s: ``|d'|`` at ``T`` (LVLH rate).
         terminal_axis_error_rad: angle between ``R_c a_c`` and ``-R_t a_t`` at ``T``.
-        terminal_roll_error_rad: angle of ``R_c e_c`` from ``R_t e_t`` about the axis.
+        terminal_roll_error_rad: angle of ``R_c e_c`` from ``R_t e_t`` about the axis
+            (``nan`` when a port has no roll reference).
         terminal_rate_error_rad_s: ``|R_c Om_c - R_t Om_t|`` at ``T``.
         node_position_deviation_m: max ``|rho_CVODES - rho_NLP|`` over the nodes.
         node_attitude_deviation_rad: max rotation angle between CVODES and NLP chaser
@@ -201,6 +215,7 @@ def docking_model(spec: DockingSpec) -> DockingModel:
         translation=spec.model,  # type: ignore[arg-type]
         target_gravity_gradient=spec.target_gravity_gradient,
         chaser_gravity_gradient=spec.chaser_gravity_gradient,
+        attitude_frame_rotation=spec.attitude_frame_rotation,
     )
 
 
@@ -329,11 +344,7 @@ class DockingProblem:
         if act.torque_limit is LimitKind.NORM:
             prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / tau_max[0] ** 2, ub=1.0)
         geo = model.geometry(prob.x)
-        pos_scale = 0.1
-        prob.add_terminal_constraint("port_position", geo["d"], 0.0, 0.0, scale=pos_scale)
-        prob.add_terminal_constraint("port_velocity", geo["d_dot"], 0.0, 0.0, scale=0.01)
-        prob.add_terminal_constraint("docking_attitude", geo["att_err"], 0.0, 0.0, scale=0.01)
-        prob.add_terminal_constraint("rate_sync", geo["rate_err"], 0.0, 0.0, scale=0.01)
+        self._terminal_set(prob, geo)
         if cons.keep_out is not None:
             ko = cons.keep_out
             lvl = keep_out_level(ko, prob.x[model.slices["rho"]], geo["rho_t"], ko.margin_fraction)
@@ -365,6 +376,47 @@ class DockingProblem:
                          time=T_h, cost=T_h)  # fmt: skip
         return spec.discretisation.transcribe(prob, self.solver)
 
+    def _terminal_set(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
+        """The terminal groups of the spec's terminal set and envelope (module docstring)."""
+        term = self.spec.terminal
+        tol, ts = term.tolerances, TerminalSet(term.set)
+        box = tol.shape is ToleranceShape.BOX
+        Rt = quat_to_rot(prob.x[self.model.slices["q_t"]])
+
+        def envelope(name: str, v: ca.SX, limit: float, scale: float) -> None:
+            if limit == 0.0:
+                prob.add_terminal_constraint(name, v, 0.0, 0.0, scale=scale)
+            elif box:
+                prob.add_terminal_constraint(name, ca.mtimes(Rt.T, v) / limit, -1.0, 1.0)
+            else:
+                prob.add_terminal_constraint(name, ca.sumsqr(v) / limit**2, ub=1.0)
+
+        envelope("port_position", geo["d"], tol.position_m, 0.1)
+        envelope("port_velocity", geo["d_dot"], tol.velocity_m_s, 0.01)
+        a_c, a_t = geo["a_c"], geo["a_t"]
+        if ts is TerminalSet.PORT_AXIS:
+            if tol.angle_rad == 0.0:
+                e_t = geo["e_t"]
+                across = ca.vertcat(ca.dot(a_c, e_t), ca.dot(a_c, ca.cross(a_t, e_t)))
+                prob.add_terminal_constraint("docking_axis", across, 0.0, 0.0, scale=0.01)
+                prob.add_terminal_constraint("docking_axis_sense", ca.dot(a_c, a_t), ub=0.0)
+            else:
+                prob.add_terminal_constraint("docking_axis", -ca.dot(a_c, a_t),
+                                             lb=math.cos(tol.angle_rad))  # fmt: skip
+        elif ts.rank >= TerminalSet.PORT_ROLL.rank:
+            s_half = math.sin(tol.angle_rad / 2.0)
+            if tol.angle_rad == 0.0:
+                prob.add_terminal_constraint("docking_attitude", geo["att_err"], 0.0, 0.0,
+                                             scale=0.01)  # fmt: skip
+            elif box:
+                prob.add_terminal_constraint("docking_attitude", geo["att_err"] / s_half,
+                                             -1.0, 1.0)  # fmt: skip
+            else:
+                prob.add_terminal_constraint("docking_attitude",
+                                             ca.sumsqr(geo["att_err"]) / s_half**2, ub=1.0)
+        if ts is TerminalSet.SYNCHRONISED:
+            envelope("rate_sync", geo["rate_err"], tol.rate_rad_s, 0.01)
+
     # ------------------------------------------------------------------ parameters
     def default_switches(self) -> tuple[Arr, Arr]:
         """Per-node ``(keep_out_active, cone_active)`` of shape ``(N + 1, 1)`` (0/1)."""
@@ -383,10 +435,13 @@ class DockingProblem:
         """The NLP state vector at ``t = 0`` (spec values where not given)."""
         cs = chaser_state if chaser_state is not None else self.spec.chaser_state
         ts = target_state if target_state is not None else self.spec.target_state
-        parts = [cs.position_lvlh_m, cs.velocity_lvlh_m_s, cs.q_lvlh_wxyz, cs.omega_body_rad_s,
-                 ts.q_lvlh_wxyz, ts.omega_body_rad_s]  # fmt: skip
+        nu = self.spec.orbit.true_anomaly_rad if true_anomaly_rad is None else true_anomaly_rad
+        # rates given relative to LVLH or inertial space, as the state's own (model)
+        w_c = self.model.state_rate(cs.q_lvlh_wxyz, cs.omega_body_rad_s, cs.rates_frame, nu)
+        w_t = self.model.state_rate(ts.q_lvlh_wxyz, ts.omega_body_rad_s, ts.rates_frame, nu)
+        parts = [cs.position_lvlh_m, cs.velocity_lvlh_m_s, cs.q_lvlh_wxyz, w_c,
+                 ts.q_lvlh_wxyz, w_t]  # fmt: skip
         if self.model.eccentric:
-            nu = self.spec.orbit.true_anomaly_rad if true_anomaly_rad is None else true_anomaly_rad
             parts.append(np.array([nu]))
         return np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
 
@@ -527,7 +582,12 @@ class DockingProblem:
             cone_t = cone_distance(cons.approach_cone.half_angle_rad, col("a_t"), col("d"))
         ko_m = float(np.min(ko_t[in_ko])) if cons.keep_out is not None else math.inf
         cone_m = float(np.min(cone_t[in_cone])) if cons.approach_cone is not None else math.inf
-        safety = float(np.min(np.maximum(ko_t, cone_t)))
+        if cons.approach_cone is None:
+            safety = ko_m  # the keep-out over its phase, between the nodes
+        elif cons.keep_out is None:
+            safety = cone_m
+        else:
+            safety = float(np.min(np.maximum(ko_t, cone_t)))
         act = spec.actuators
         F, tau = result.U[:, 0:3], result.U[:, 3:6]
         thr = self._limit_margin(F, act.thrust_max_N, LimitKind(act.thrust_limit))
@@ -537,6 +597,8 @@ class DockingProblem:
         e_c, e_t = (np.asarray(gT[k], dtype=float).reshape(3) for k in ("e_c", "e_t"))
         e_cp = e_c - (e_c @ a_t) * a_t
         roll = abs(math.atan2(float(np.cross(e_t, e_cp) @ a_t), float(e_t @ e_cp)))
+        if not (spec.chaser_port.has_roll_reference and spec.target_port.has_roll_reference):
+            roll = math.nan
         idx = np.arange(N + 1) * per_interval
         dpos = np.max(np.linalg.norm(X[idx, sl["rho"]] - result.X[:, sl["rho"]], axis=1))
         q_sim, q_nlp = X[idx, sl["q_c"]], result.X[:, sl["q_c"]]

@@ -10,8 +10,14 @@ files (degrees and km converted at that boundary). Every check raises a project 
 message names the offending field.
 
 Frames: LVLH of the target (equations.md §0), target body, chaser body. Attitudes are
-quaternions body -> LVLH (scalar first); angular velocities are w.r.t. INERTIAL space in
-the body's own axes (see :mod:`ocp.problems.docking.model`).
+quaternions body -> LVLH (scalar first); angular velocities are in the body's own axes,
+w.r.t. INERTIAL space unless an initial state says ``rates_frame='lvlh'`` (see
+:mod:`ocp.problems.docking.model`).
+
+Terminal sets (:class:`TerminalConditions`): ``port`` (port position and velocity),
+``port_axis`` (and the port axes anti-parallel), ``port_roll`` (and the roll references
+aligned: the full relative attitude), ``synchronised`` (and equal inertial rates; the
+default), each as equalities or within a capture envelope (:class:`CaptureTolerances`).
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from dynamics.rigid_body import RigidBodyParams
 from dynamics.validation import as_vector, check_unit_quaternion, check_unit_vector
 from ocp.errors import OcpDefinitionError
 from ocp.problems._common import Discretisation, Horizon, LimitKind, TargetOrbit
-from ocp.problems.docking.model import RelativeMotionModel
+from ocp.problems.docking.model import PrescribedTarget, RatesFrame, RelativeMotionModel
 from ocp.problems.fuel import FuelNorm
 
 #: Tolerance on ``|axis . roll_reference|`` for a port's roll reference to count as ⟂.
@@ -49,15 +55,19 @@ class TargetInitialState:
 
     Attributes:
         q_lvlh_wxyz: attitude, target body -> LVLH, unit quaternion (scalar first).
-        omega_body_rad_s: angular velocity w.r.t. inertial space, target body axes [rad/s].
+        omega_body_rad_s: angular velocity, target body axes [rad/s], relative to
+            ``rates_frame``.
+        rates_frame: ``'inertial'`` (default) or ``'lvlh'``: what the rate is relative to.
     """
 
     q_lvlh_wxyz: Any
     omega_body_rad_s: Any
+    rates_frame: RatesFrame | str = RatesFrame.INERTIAL
 
     def __post_init__(self) -> None:
         q = check_unit_quaternion(self.q_lvlh_wxyz, "TargetInitialState.q_lvlh_wxyz")
         w = as_vector(self.omega_body_rad_s, 3, "TargetInitialState.omega_body_rad_s")
+        object.__setattr__(self, "rates_frame", RatesFrame.parse(self.rates_frame))
         object.__setattr__(self, "q_lvlh_wxyz", frozen_array(q))
         object.__setattr__(self, "omega_body_rad_s", frozen_array(w))
 
@@ -70,15 +80,19 @@ class ChaserInitialState:
         position_lvlh_m: centre of mass relative to the target's, LVLH [m].
         velocity_lvlh_m_s: its rate as seen in the rotating LVLH frame, LVLH [m/s].
         q_lvlh_wxyz: attitude, chaser body -> LVLH, unit quaternion (scalar first).
-        omega_body_rad_s: angular velocity w.r.t. inertial space, chaser body axes [rad/s].
+        omega_body_rad_s: angular velocity, chaser body axes [rad/s], relative to
+            ``rates_frame``.
+        rates_frame: ``'inertial'`` (default) or ``'lvlh'``: what the rate is relative to.
     """
 
     position_lvlh_m: Any
     velocity_lvlh_m_s: Any = field(default_factory=lambda: np.zeros(3))
     q_lvlh_wxyz: Any = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     omega_body_rad_s: Any = field(default_factory=lambda: np.zeros(3))
+    rates_frame: RatesFrame | str = RatesFrame.INERTIAL
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "rates_frame", RatesFrame.parse(self.rates_frame))
         r = as_vector(self.position_lvlh_m, 3, "ChaserInitialState.position_lvlh_m")
         v = as_vector(self.velocity_lvlh_m_s, 3, "ChaserInitialState.velocity_lvlh_m_s")
         q = check_unit_quaternion(self.q_lvlh_wxyz, "ChaserInitialState.q_lvlh_wxyz")
@@ -95,18 +109,23 @@ class PortGeometry:
     Attributes:
         position_m: port centre relative to the body's centre of mass [m].
         axis: unit outward axis (the direction the port faces).
-        roll_reference: unit vector on the port face, perpendicular to ``axis``.
+        roll_reference: unit vector on the port face, perpendicular to ``axis``; ``None``
+            when no terminal set uses the roll (``port``, ``port_axis``).
         label: name used in error messages (``'chaser_port'``, ``'target_port'``).
     """
 
     position_m: Any
     axis: Any
-    roll_reference: Any
+    roll_reference: Any = None
     label: str = "port"
 
     def __post_init__(self) -> None:
         p = as_vector(self.position_m, 3, f"{self.label}.position_m")
         a = check_unit_vector(self.axis, f"{self.label}.axis")
+        if self.roll_reference is None:
+            object.__setattr__(self, "position_m", frozen_array(p))
+            object.__setattr__(self, "axis", frozen_array(a))
+            return
         e = check_unit_vector(self.roll_reference, f"{self.label}.roll_reference")
         dot = float(a @ e)
         if abs(dot) > PORT_ORTHOGONALITY_TOL:
@@ -121,9 +140,24 @@ class PortGeometry:
         for name, val in (("position_m", p), ("axis", a), ("roll_reference", e)):
             object.__setattr__(self, name, frozen_array(val))
 
+    @property
+    def has_roll_reference(self) -> bool:
+        """Whether a roll reference was given."""
+        return self.roll_reference is not None
+
+    def face_reference(self) -> Arr:
+        """The roll reference, or without one a fixed unit vector on the port face (the
+        axis's cross product with the body axis least aligned with it): what the model's
+        docked attitude and the guesses use when the roll is free."""
+        if self.roll_reference is not None:
+            return np.array(self.roll_reference)
+        a = np.asarray(self.axis, dtype=float)
+        e = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+        return np.asarray(e / np.linalg.norm(e), dtype=float)
+
     def as_tuple(self) -> tuple[Arr, Arr, Arr]:
-        """``(position_m, axis, roll_reference)``."""
-        return (np.array(self.position_m), np.array(self.axis), np.array(self.roll_reference))
+        """``(position_m, axis, roll_reference or face_reference())``."""
+        return (np.array(self.position_m), np.array(self.axis), self.face_reference())
 
 
 def _limit_vector(value: Any, kind: LimitKind, label: str, unit: str) -> Arr:
@@ -365,6 +399,104 @@ class DockingObjective:
         return self.time_weight == 0.0 and self.fuel_weight == 0.0
 
 
+class TerminalSet(ParseableEnum, error=OcpDefinitionError, label="TerminalConditions.set"):
+    """What "docked" requires at ``t = T`` (each set adds to the previous one)."""
+
+    PORT = "port"  #: port positions coincide and move together (Michael et al. 2013)
+    PORT_AXIS = "port_axis"  #: ... and the port axes are anti-parallel
+    PORT_ROLL = "port_roll"  #: ... and the roll references are aligned (full attitude)
+    SYNCHRONISED = "synchronised"  #: ... and equal inertial angular velocities
+
+    @property
+    def rank(self) -> int:
+        """0 .. 3 in the order above."""
+        return list(TerminalSet).index(self)
+
+
+class ToleranceShape(ParseableEnum, error=OcpDefinitionError, label="CaptureTolerances.shape"):
+    """Shape of a capture envelope."""
+
+    BALL = "ball"  #: the error's Euclidean norm within the tolerance
+    BOX = "box"  #: each component (target body axes) within the tolerance
+
+
+@dataclass(frozen=True)
+class CaptureTolerances:
+    """Capture envelope: how far from docked the end state may be (0: an equality).
+
+    Position and velocity are the chaser port's relative to the target port's (``d``,
+    its LVLH rate); a box takes their components in target body axes. The angle is the
+    axis misalignment for ``port_axis``, the rotation angle of the relative-attitude error
+    for ``port_roll`` / ``synchronised`` (a box: each component of the error's vector
+    part within ``sin(angle / 2)``); the rate is ``|R_c Om_c - R_t Om_t|`` (box: per
+    target body axis).
+
+    Attributes:
+        position_m, velocity_m_s, angle_rad, rate_rad_s: >= 0 [m, m/s, rad, rad/s];
+            ``angle_rad < pi``.
+        shape: ``'ball'`` (default) or ``'box'``.
+    """
+
+    position_m: float = 0.0
+    velocity_m_s: float = 0.0
+    angle_rad: float = 0.0
+    rate_rad_s: float = 0.0
+    shape: ToleranceShape | str = ToleranceShape.BALL
+
+    def __post_init__(self) -> None:
+        for name, hi in (("position_m", math.inf), ("velocity_m_s", math.inf),
+                         ("angle_rad", math.pi), ("rate_rad_s", math.inf)):  # fmt: skip
+            v = float(getattr(self, name))
+            if not math.isfinite(v) or v < 0.0 or v >= hi:
+                raise OcpDefinitionError(
+                    f"CaptureTolerances.{name} = {getattr(self, name)!r} is invalid: it must "
+                    f"be finite, >= 0{' and < pi (180 deg)' if hi < math.inf else ''} "
+                    "(0 makes that condition an equality)"
+                )
+            object.__setattr__(self, name, v)
+        object.__setattr__(self, "shape", ToleranceShape.parse(self.shape))
+
+
+@dataclass(frozen=True)
+class TerminalConditions:
+    """The terminal set and its capture envelope.
+
+    Attributes:
+        set: ``'port'``, ``'port_axis'``, ``'port_roll'`` or ``'synchronised'`` (default:
+            everything, equalities).
+        tolerances: the capture envelope (default: all equalities).
+    """
+
+    set: TerminalSet | str = TerminalSet.SYNCHRONISED
+    tolerances: CaptureTolerances = field(default_factory=CaptureTolerances)
+
+    def __post_init__(self) -> None:
+        ts = TerminalSet.parse(self.set)
+        object.__setattr__(self, "set", ts)
+        if not isinstance(self.tolerances, CaptureTolerances):
+            raise OcpDefinitionError(
+                f"TerminalConditions.tolerances must be CaptureTolerances, got "
+                f"{type(self.tolerances).__name__}"
+            )
+        tol = self.tolerances
+        if tol.angle_rad > 0.0 and ts.rank < TerminalSet.PORT_AXIS.rank:
+            raise OcpDefinitionError(
+                f"TerminalConditions: an angle tolerance ({math.degrees(tol.angle_rad):g} "
+                f"deg) needs an attitude condition, but set = {ts.value!r}: use 'port_axis' "
+                "or a larger set, or remove the tolerance"
+            )
+        if tol.rate_rad_s > 0.0 and ts is not TerminalSet.SYNCHRONISED:
+            raise OcpDefinitionError(
+                f"TerminalConditions: a rate tolerance needs set = 'synchronised', got "
+                f"{ts.value!r}; remove the tolerance or synchronise the rates"
+            )
+
+    @property
+    def needs_roll(self) -> bool:
+        """Whether the set constrains the roll (a roll reference is then required)."""
+        return TerminalSet(self.set).rank >= TerminalSet.PORT_ROLL.rank
+
+
 @dataclass(frozen=True, eq=False)
 class DockingSpec:
     """Complete specification of a docking problem (module docstring; SI units).
@@ -372,7 +504,7 @@ class DockingSpec:
     Attributes:
         orbit: the target's orbit.
         chaser, target: mass properties (mass [kg], inertia about the CM in body axes
-            [kg m^2]).
+            [kg m^2]); the target may be a :class:`PrescribedTarget` (mass optional).
         chaser_state, target_state: initial states.
         chaser_port, target_port: the docking ports.
         actuators: chaser thrust/torque limits.
@@ -383,11 +515,14 @@ class DockingSpec:
         model: ``'nonlinear'`` (default, exact two-body) or ``'cw'`` (circular only).
         target_gravity_gradient: gravity-gradient moment on the target's tumble.
         chaser_gravity_gradient: gravity-gradient moment on the chaser.
+        terminal: the terminal set and capture envelope (:class:`TerminalConditions`).
+        attitude_frame_rotation: ``False`` propagates both attitudes as if LVLH were
+            inertial (rates relative to LVLH; :class:`~ocp.problems.docking.model.DockingModel`).
     """
 
     orbit: TargetOrbit
     chaser: RigidBodyParams
-    target: RigidBodyParams
+    target: RigidBodyParams | PrescribedTarget
     chaser_state: ChaserInitialState
     target_state: TargetInitialState
     chaser_port: PortGeometry
@@ -400,15 +535,22 @@ class DockingSpec:
     model: RelativeMotionModel | str = RelativeMotionModel.NONLINEAR
     target_gravity_gradient: bool = False
     chaser_gravity_gradient: bool = False
+    terminal: TerminalConditions = field(default_factory=TerminalConditions)
+    attitude_frame_rotation: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.target, (RigidBodyParams, PrescribedTarget)):
+            raise OcpDefinitionError(
+                f"DockingSpec.target must be a RigidBodyParams or a PrescribedTarget, got "
+                f"{type(self.target).__name__}"
+            )
         checks: tuple[tuple[str, type], ...] = (
-            ("orbit", TargetOrbit), ("chaser", RigidBodyParams), ("target", RigidBodyParams),
+            ("orbit", TargetOrbit), ("chaser", RigidBodyParams),
             ("chaser_state", ChaserInitialState), ("target_state", TargetInitialState),
             ("chaser_port", PortGeometry), ("target_port", PortGeometry),
             ("actuators", ActuatorLimits), ("horizon", Horizon),
             ("objective", DockingObjective), ("constraints", PathConstraints),
-            ("discretisation", Discretisation),
+            ("discretisation", Discretisation), ("terminal", TerminalConditions),
         )  # fmt: skip
         for name, cls in checks:
             if not isinstance(getattr(self, name), cls):
@@ -431,6 +573,15 @@ class DockingSpec:
         ko = self.constraints.keep_out
         if ko is not None:
             self._check_keep_out(ko)
+        if self.terminal.needs_roll:
+            missing = [p.label for p in (self.chaser_port, self.target_port)
+                       if not p.has_roll_reference]  # fmt: skip
+            if missing:
+                raise OcpDefinitionError(
+                    f"DockingSpec.terminal.set = {TerminalSet(self.terminal.set).value!r} "
+                    f"aligns the roll, but {' and '.join(missing)} has no roll_reference: "
+                    "give one (a unit vector on the port face) or use set = 'port_axis'"
+                )
 
     def _check_keep_out(self, ko: KeepOutZone) -> None:
         rho = np.asarray(self.chaser_state.position_lvlh_m, dtype=float)
@@ -458,6 +609,7 @@ class DockingSpec:
 __all__ = [
     "ActuatorLimits",
     "ApproachCone",
+    "CaptureTolerances",
     "ChaserInitialState",
     "DockingObjective",
     "DockingSpec",
@@ -466,6 +618,11 @@ __all__ = [
     "LimitKind",
     "PathConstraints",
     "PortGeometry",
+    "PrescribedTarget",
+    "RatesFrame",
     "TargetInitialState",
     "TargetOrbit",
+    "TerminalConditions",
+    "TerminalSet",
+    "ToleranceShape",
 ]
