@@ -44,14 +44,14 @@ SLACK_ANGLE = math.radians(0.05)
 
 def _no_cone(**changes: object) -> object:
     return make_spec(constraints=PathConstraints(KeepOutZone(8.0), None, 0.3),
-                     discretisation=Discretisation(N=24, n_substeps=2), **changes)  # fmt: skip
+                     discretisation=Discretisation(N=16, n_substeps=2), **changes)  # fmt: skip
 
 
 def test_relaxed_terminal_sets_cost_less_and_end_in_their_envelopes() -> None:
-    """Minimum energy, fixed 200 s, keep-out, no cone, N = 24. Measured: costs 8.97
-    (synchronised, 21 iterations) > 8.24 (port_axis within 2 deg and 5 cm: CVODES ends at
-    4.99 cm, 1.99 deg; 45 iterations) > 6.01 (port, 5 cm ball: 5.07 cm; 54 iterations);
-    the safety margins are the keep-out margins, 4.0, 5.7 and 9.0 m; 18 s in all."""
+    """Minimum energy, fixed 200 s, keep-out, no cone, N = 16. Measured: costs 8.99
+    (synchronised, 20 iterations) > 8.37 (port_axis within 2 deg and 5 cm: CVODES ends at
+    4.98 cm, 1.96 deg; 56 iterations) > 6.36 (port, 5 cm ball: 5.29 cm; 95 iterations);
+    the safety margins are the keep-out margins, 5.7, 7.0 and 10.0 m; 9 s in all."""
     strict = DockingProblem(_no_cone())  # type: ignore[arg-type]
     r_s = strict.solve()
     envelope = CaptureTolerances(position_m=0.05, velocity_m_s=0.005,

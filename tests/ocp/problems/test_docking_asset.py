@@ -1,0 +1,117 @@
+"""Michael, Chudej, Gerdts & Pannek (IFAC ACA 2013) through the docking family, against ASSET.
+
+The problem of ASSET's ``OptimalDocking`` example (``benchmarks/peers/asset_peer.py``, the
+data of ``TumblingDockingCase``): CW translation about a 7071 km circular orbit, body-fixed
+thrust ``|F_i| <= 0.1 N``, torque ``|tau_i| <= 1 N m``, both attitudes by Euler's equations
+with ``J = diag(1000, 2000, 1000) kg m^2`` propagated as if LVLH were inertial
+(``attitude_frame_rotation=False``, rates relative to LVLH), keep-out ``|r| >= 2 m``, the
+paper's terminal set ``port`` (port positions coincide and move together), minimum ``t_f``;
+the target's mass does not enter (``PrescribedTarget``).
+
+Provenance of the reference: ``data/asset_docking_form1.npz`` is ASSET's solution, written
+by ``python benchmarks/peers/asset_peer.py --form 1 --threads 1`` with ``asset_asrl``
+0.5.1 (LGL3 collocation, 384 segments, block-constant controls, PSIOPT defaults; CONVERGED
+in 226 iterations, 47 s): ``t_f = 172.09791691537453 s``, its 385 states and 384 controls.
+
+Checked: (1) the docking family's model IS ASSET's: ASSET's controls re-simulated with the
+family's ODE (CVODES) end in the family's ``port`` set to 6e-6 m and 2e-7 m/s, its nodes
+within 3e-6 m; (2) the family's NLP on ASSET's grid (multiple shooting, one RK4 step per
+segment) converges from ASSET's solution to ``t_f`` within 0.1 % of ASSET's (measured
+-7e-5 %, 20 IPOPT iterations; build 1.2 s, solve 17 s: the test takes 17-21 s). From
+ASSET's own cold guess the family reaches other local minima of this non-convex problem
+(174.1 s on this grid; the homotopy of ``DockingProblem.solve()`` 172.7 s;
+``benchmarks/README.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dynamics.rigid_body import RigidBodyParams
+from ocp.initial_guess import InitialGuess
+from ocp.problems import (
+    ActuatorLimits,
+    ChaserInitialState,
+    Discretisation,
+    DockingObjective,
+    DockingProblem,
+    DockingSpec,
+    Horizon,
+    KeepOutZone,
+    PathConstraints,
+    PortGeometry,
+    PrescribedTarget,
+    TargetInitialState,
+    TargetOrbit,
+    TerminalConditions,
+    resimulate,
+)
+
+DATA = Path(__file__).with_name("data") / "asset_docking_form1.npz"
+T_F_ASSET = 172.09791691537453  # s, asset_asrl 0.5.1 (module docstring)
+
+
+def paper_spec(N: int = 384) -> DockingSpec:
+    """ASSET's OptimalDocking case through ``DockingSpec`` (module docstring)."""
+    J = np.diag([1000.0, 2000.0, 1000.0])
+    port = [0.0, 1.01, 0.0]  # m, in both bodies; the axis only names the port's face
+    return DockingSpec(
+        orbit=TargetOrbit(7.071e6, mu_m3_s2=3.986e14),
+        chaser=RigidBodyParams(100.0, J, "chaser"), target=PrescribedTarget(J),
+        chaser_state=ChaserInitialState([0.0, -10.0, 0.0], rates_frame="lvlh"),
+        target_state=TargetInitialState([math.sqrt(1.0 - 0.05**2), 0.05, 0.0, 0.0],
+                                        [0.0, 0.0349, 0.017453], rates_frame="lvlh"),
+        chaser_port=PortGeometry(port, [0.0, 1.0, 0.0], None, "chaser_port"),
+        target_port=PortGeometry(port, [0.0, 1.0, 0.0], None, "target_port"),
+        actuators=ActuatorLimits(thrust_max_N=0.1, torque_max_Nm=1.0),
+        horizon=Horizon.free(1.0, 600.0, 200.0),
+        objective=DockingObjective.minimum_time(),
+        # keep-out on nodes 1 .. N-1 (no cone: no final phase), uninflated, as the paper
+        constraints=PathConstraints(KeepOutZone(2.0, "lvlh", 0.0), None, 1e-3),
+        discretisation=Discretisation(N, "multiple_shooting", n_substeps=1, build="stages"),
+        model="cw", terminal=TerminalConditions("port"), attitude_frame_rotation=False,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def asset() -> dict[str, np.ndarray]:
+    with np.load(DATA, allow_pickle=False) as f:
+        out = {k: f[k] for k in ("t_s", "X", "U", "tf_s")}
+    out["t_s"] = out["t_s"] - out["t_s"][0]  # ASSET's first time is -8e-26 s
+    assert float(out["tf_s"]) == T_F_ASSET
+    return out
+
+
+def test_asset_controls_satisfy_the_docking_family_model(asset: dict[str, np.ndarray]) -> None:
+    """CVODES with the family's ODE from ASSET's controls: ASSET's states and end state."""
+    prob = DockingProblem(paper_spec(8))  # the model only; the grid does not matter here
+    x0 = prob.initial_state()
+    np.testing.assert_allclose(x0, asset["X"][0], atol=1e-12)
+    _, X, _ = resimulate(prob.ode, x0, T_F_ASSET, asset["U"], per_interval=4)
+    g = prob.model.geometry_function(x=X[-1])
+    assert np.linalg.norm(np.asarray(g["d"])) < 1e-4  # m
+    assert np.linalg.norm(np.asarray(g["d_dot"])) < 1e-5  # m/s
+    assert np.max(np.abs(X[::4, 0:3] - asset["X"][:, 0:3])) < 1e-4  # m, at ASSET's nodes
+    assert np.min(np.linalg.norm(X[:, 0:3], axis=1)) > 2.0 - 1e-4  # the keep-out
+
+
+@pytest.mark.slow
+def test_docking_family_reaches_asset_minimum_time(asset: dict[str, np.ndarray]) -> None:
+    """t_f within 0.1 % of ASSET's (module docstring), verified by CVODES between nodes."""
+    prob = DockingProblem(paper_spec())
+    t, X, U = asset["t_s"], asset["X"], asset["U"]
+    mid = 0.5 * (t[:-1] + t[1:])  # controls held per segment: placed at the midpoints
+    guess = InitialGuess(np.concatenate([t[:1], mid, t[-1:]]),
+                         np.vstack([X[:1], 0.5 * (X[:-1] + X[1:]), X[-1:]]),
+                         np.vstack([U[:1], U, U[-1:]]))  # fmt: skip
+    res = prob.solve(guess=guess)
+    assert res.success
+    assert abs(res.T / T_F_ASSET - 1.0) < 1e-3
+    v = prob.verify(res, per_interval=4)
+    assert v.terminal_position_error_m < 1e-3 and v.terminal_velocity_error_m_s < 1e-4
+    assert v.keep_out_margin_m > -1e-3 and math.isfinite(v.safety_margin_m)
+    assert v.thrust_margin_N > -1e-6 and v.torque_margin_Nm > -1e-6
