@@ -359,6 +359,11 @@ _DOCK_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[verification] per_interval = 0",)),
     ("verification-tolerance", {"verification.position_tolerance_m": -1.0},
      ("[verification] position_tolerance_m = -1.0 m",)),
+    ("terminal-set", {"terminal.set": "docked"}, ("[terminal] set", "'docked'")),
+    ("terminal-angle-on-port", {"terminal.set": "port", "terminal.angle_tolerance_deg": 1.0},
+     ("[terminal]", "attitude condition")),
+    ("terminal-tolerance-negative", {"terminal.position_tolerance_m": -0.1},
+     ("[terminal] position_tolerance_m = -0.1 m",)),
 ]
 for rid, edits, words in _DOCK_EDITS:
     ROWS.append(_scn("solve", f"solve-{rid}", edits, words))
