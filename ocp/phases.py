@@ -617,9 +617,10 @@ class MultiPhaseResult:
             g, v = r.worst_violation
             if g is not None and r.violations_scaled[g] > rank:
                 worst, val, rank = f"{n}.{g}", v, r.violations_scaled[g]
-        for k, v in self.link_violations.items():
-            if v > val and worst is None:
-                worst, val = k, v
+        if worst is None and self.link_violations:  # no phase group: the worst link
+            worst = max(self.link_violations, key=lambda k: self.link_violations[k])
+            val = self.link_violations[worst]
+            worst = worst if val > 0.0 else None
         raise OcpSolveError(
             f"{self.nlp.solver_config.plugin} failed on the multi-phase problem "
             f"{self.nlp.problem.name!r} ({len(self.phases)} phases): status {self.status!r} "

@@ -469,6 +469,13 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
             f"{_loc(source, '[target] mass_kg')} is missing: the closed loop's truth plant "
             "propagates the target as a rigid body and needs its mass; give [target] mass_kg"
         )
+    for port, key in ((spec.chaser_port, "ports.chaser"), (spec.target_port, "ports.target")):
+        if not port.has_roll_reference:
+            raise ScenarioError(
+                f"{_loc(source, f'[{key}] roll_reference')} is missing: the closed loop docks "
+                "synchronised, roll included (its success criteria measure the roll); give a "
+                "unit vector on the port face"
+            )
     mi = sub["mismatch"]
     with at("[closed_loop.mismatch]"):
         mismatch = ModelMismatch(mi["chaser_mass_factor"], mi["chaser_inertia_factor"],

@@ -321,8 +321,9 @@ DOCKING_TERMINAL = Section(
         Key("rate_tolerance_deg_s", F, "inertial rate difference allowed at T "
             "(`synchronised`; 0: equality)", "deg/s", DEG, 0.0, minimum=0.0, maximum=180.0),
     ),
-    "The terminal set and its capture envelope (`ocp.problems.TerminalConditions`): "
-    "tolerances turn the equalities into inequalities.",
+    "The terminal set and its capture envelope (`ocp.problems.TerminalConditions`) of the "
+    "OCP (`arpo solve`): tolerances turn the equalities into inequalities. The closed loop "
+    "(`arpo nmpc`, `track`) docks synchronised whatever this table says.",
     required=False,
 )
 

@@ -79,9 +79,13 @@ def test_bad_terminal_keys_are_refused_naming_the_key() -> None:
     _reject(_raw(chaser={"rates_frame": "body"}), "[chaser] rates_frame")
 
 
-def test_closed_loop_needs_the_target_mass() -> None:
+def test_closed_loop_needs_the_target_mass_and_roll_references() -> None:
     raw = _raw()
     del raw["target"]["mass_kg"]
-    sc = scenario_from_dict(raw, "dock.toml")
     with pytest.raises(ScenarioError, match=r"\[target\] mass_kg is missing"):
-        closed_loop_config(sc)
+        closed_loop_config(scenario_from_dict(raw, "dock.toml"))
+    raw = _raw(terminal={"set": "port_axis"})
+    del raw["ports"]["chaser"]["roll_reference"]
+    with pytest.raises(ScenarioError, match=r"\[ports.chaser\] roll_reference is missing"):
+        closed_loop_config(scenario_from_dict(raw, "dock.toml"))
+    closed_loop_config(scenario_from_dict(_raw(), "dock.toml"))  # the shipped file passes
