@@ -66,6 +66,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_types"],
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
+        ["phased"],
     ],
     "ocp.rhc": [["layout"], ["gauss_newton"]],
     "guidance": [

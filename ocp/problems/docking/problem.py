@@ -306,22 +306,37 @@ class DockingProblem:
         return xs, us
 
     def _build(self, pinned: bool) -> TranscribedOcp:
+        prob = self.declare(pinned, name="docking_homotopy" if pinned else "docking")
+        return self.spec.discretisation.transcribe(prob, self.solver)
+
+    def declare(self, pinned: bool = False, *, name: str = "docking",
+                initial_state: bool = True, terminal: bool = True) -> OptimalControlProblem:
+        """The docking OCP of the spec, declared (not transcribed): the module docstring's
+        model, limits, path constraints, objective and scaling; the initial state (the
+        parameter ``x0``) and the terminal set only when asked (a phase of a multi-phase
+        problem takes one or the other: :mod:`ocp.problems.docking.phased`).
+
+        ``pinned``: minimum energy with the horizon pinned to the parameter ``T_pin`` (the
+        homotopy's first NLP). The per-node switches ``keep_out_active`` and
+        ``cone_active`` default to the node-fraction split of this spec's ``N``.
+        """
         spec, model = self.spec, self.model
         act, cons = spec.actuators, spec.constraints
         # the rigid-body numbers are a parameter, not graph constants: a scenario whose mass
         # or inertia values change keeps its stage functions
         prob = OptimalControlProblem(
             model.parametric_ode(), state_names=model.state_names,
-            control_names=CONTROL_NAMES, name="docking_homotopy" if pinned else "docking",
+            control_names=CONTROL_NAMES, name=name,
         )  # fmt: skip
         bodies = model.body_parameters()
         prob.set_ode_parameter(prob.parameter("rigid_bodies", bodies.size, default=bodies))
-        x0 = prob.parameter("x0", model.nx)
+        x0 = prob.parameter("x0", model.nx) if initial_state else None
         ko_on = prob.parameter("keep_out_active", 1, per_node=True,
                                default=self.default_switches()[0])  # fmt: skip
         cone_on = prob.parameter("cone_active", 1, per_node=True,
                                  default=self.default_switches()[1])  # fmt: skip
-        prob.set_initial_state(x0)
+        if x0 is not None:
+            prob.set_initial_state(x0)
         T_h = self._homotopy_horizon()
         if pinned:
             hz = spec.horizon
@@ -344,7 +359,8 @@ class DockingProblem:
         if act.torque_limit is LimitKind.NORM:
             prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / tau_max[0] ** 2, ub=1.0)
         geo = model.geometry(prob.x)
-        self._terminal_set(prob, geo)
+        if terminal:
+            self._terminal_set(prob, geo)
         if cons.keep_out is not None:
             ko = cons.keep_out
             lvl = keep_out_level(ko, prob.x[model.slices["rho"]], geo["rho_t"], ko.margin_fraction)
@@ -374,7 +390,7 @@ class DockingProblem:
         aux_scale = None if pinned or self.fuel_term is None else self.fuel_term.aux_scale
         prob.set_scaling(states=xs, controls=us, aux=aux_scale,
                          time=T_h, cost=T_h)  # fmt: skip
-        return spec.discretisation.transcribe(prob, self.solver)
+        return prob
 
     def _terminal_set(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
         """The terminal groups of the spec's terminal set and envelope (module docstring)."""
