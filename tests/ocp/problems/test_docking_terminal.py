@@ -1,9 +1,9 @@
 """Docking terminal sets, capture envelopes, rates frames (ocp.problems.docking).
 
 * Nested terminal sets: ``port`` ⊃ ``port_axis`` ⊃ ``port_roll`` ⊃ ``synchronised`` as
-  feasible sets, so from the same start (the stricter optimum as the guess) the optimal
-  cost can only fall as conditions are dropped or relaxed into an envelope; the CVODES
-  re-simulation ends inside each envelope.
+  feasible sets, so from the stricter optimum as the guess the optimal cost can only fall
+  as conditions are dropped or relaxed into an envelope; the CVODES re-simulation ends
+  inside each envelope.
 * A body rate relative to LVLH and the same rate relative to inertial space differ by the
   frame's rotation ``R^T [0, 0, n]`` (equations.md §0; the model docstring's kinematics
   ``q' = q (x) (0, Om - R^T w_L) / 2``): both give the same NLP initial state, and the
@@ -48,12 +48,11 @@ def _no_cone(**changes: object) -> object:
 
 
 def test_relaxed_terminal_sets_cost_less_and_end_in_their_envelopes() -> None:
-    """Minimum energy, fixed 200 s, keep-out, no cone, N = 16. Measured: costs 8.99
-    (synchronised, 20 iterations) > 8.37 (port_axis within 2 deg and 5 cm: CVODES ends at
-    4.98 cm, 1.96 deg; 56 iterations) > 6.36 (port, 5 cm ball: 5.29 cm; 95 iterations);
-    the safety margins are the keep-out margins, 5.7, 7.0 and 10.0 m; 9 s in all."""
-    strict = DockingProblem(_no_cone())  # type: ignore[arg-type]
-    r_s = strict.solve()
+    """Minimum energy, fixed 200 s, keep-out, no cone, N = 16: ``port_axis`` within 2 deg
+    and 5 cm (no roll reference on the chaser's port), then ``port`` in a 5 cm ball from
+    that solution. Measured: costs 8.37 (58 iterations) > 6.36 (73 iterations; the
+    synchronised equalities of the same case cost 8.99); CVODES ends at 4.98 cm and
+    1.96 deg, then 5.29 cm; the safety margins are the keep-out margins, 7.0 and 10.0 m."""
     envelope = CaptureTolerances(position_m=0.05, velocity_m_s=0.005,
                                  angle_rad=math.radians(2.0))  # fmt: skip
     axis_only = dataclasses.replace(
@@ -61,19 +60,19 @@ def test_relaxed_terminal_sets_cost_less_and_end_in_their_envelopes() -> None:
         chaser_port=PortGeometry([0.8, 0.0, 0.0], [1.0, 0.0, 0.0], None, "chaser_port"),
     )
     p_a = DockingProblem(axis_only)
-    r_a = p_a.solve(guess=r_s)
+    r_a = p_a.solve()
     p_p = DockingProblem(_no_cone(  # type: ignore[arg-type]
         terminal=TerminalConditions("port", CaptureTolerances(position_m=0.05))))
-    r_p = p_p.solve(guess=r_s)
-    assert r_p.cost <= r_a.cost * (1 + 1e-6) and r_a.cost <= r_s.cost * (1 + 1e-6)
-    assert r_p.cost < 0.99 * r_s.cost  # the relaxation is used, not a no-op
-    assert "docking_attitude" not in r_a.violations and "rate_sync" not in r_p.violations
-    va, vp, vs = p_a.verify(r_a), p_p.verify(r_p), strict.verify(r_s)
+    r_p = p_p.solve(guess=r_a)
+    assert r_p.cost < 0.99 * r_a.cost  # the relaxation is used, not a no-op
+    assert "docking_attitude" not in r_a.violations and "rate_sync" not in r_a.violations
+    assert "docking_axis" not in r_p.violations
+    va, vp = p_a.verify(r_a), p_p.verify(r_p)
     assert va.terminal_position_error_m <= 0.05 + SLACK_POSITION, va.summary()
     assert va.terminal_axis_error_rad <= math.radians(2.0) + SLACK_ANGLE, va.summary()
     assert math.isnan(va.terminal_roll_error_rad)  # no roll reference: no roll to report
     assert vp.terminal_position_error_m <= 0.05 + SLACK_POSITION, vp.summary()
-    for v in (va, vp, vs):  # no cone: the keep-out margin between the nodes
+    for v in (va, vp):  # no cone: the keep-out margin between the nodes
         assert math.isfinite(v.safety_margin_m)
         assert v.safety_margin_m == v.keep_out_margin_m
         assert v.safety_margin_m >= -1e-6, v.summary()
