@@ -51,7 +51,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["stages"],
         ["assembly"],
         ["transcription"],
-        ["multiple_shooting", "collocation"],
+        ["multiple_shooting", "collocation", "phases"],
         ["rhc"],
         ["problems"],
     ],
@@ -66,6 +66,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_types"],
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
+        ["phased"],
     ],
     "ocp.rhc": [["layout"], ["gauss_newton"]],
     "guidance": [
