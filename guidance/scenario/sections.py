@@ -19,6 +19,7 @@ from dynamics.gravity import EARTH
 from guidance.scenario.schema import Key, KeyType, Section
 
 __all__ = [
+    "ATTITUDE_ACTUATOR_KEYS",
     "COMMON_OPTIONAL",
     "DOCKING_SECTIONS",
     "IGNORED_TABLES",
@@ -161,8 +162,12 @@ DOCKING_CHASER = Section(
             "m/s", default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
         Key("q_lvlh_wxyz", V, "initial attitude, body -> LVLH, unit quaternion scalar first",
             default=[1.0, 0.0, 0.0, 0.0], sizes=(4,), minimum=-1.5, maximum=1.5),
-        Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space, body axes",
-            "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,), minimum=-180.0, maximum=180.0),
+        Key("rate_deg_s", V, "initial angular velocity w.r.t. inertial space (or LVLH: "
+            "`rates_frame`), body axes", "deg/s", DEG, [0.0, 0.0, 0.0], sizes=(3,),
+            minimum=-180.0, maximum=180.0),
+        Key("rates_frame", C, "what `rate_deg_s` is relative to: inertial space or the "
+            "rotating LVLH frame (`w_inertial = w_lvlh + R^T [0, 0, n]`)",
+            default="inertial", choices=("inertial", "lvlh")),
     ),
     "The controlled chaser and its state at t = 0.",
 )
@@ -171,7 +176,10 @@ DOCKING_TARGET = Section(
     "target",
     (
         Key("name", S, "target name", default="target"),
-        Key("mass_kg", F, "mass", "kg", minimum=0.1, maximum=1e6),
+        Key("mass_kg", F, "mass; optional for `arpo solve` (the target's motion is "
+            "prescribed: only its inertia enters the OCP), required by the closed loop "
+            "(`arpo nmpc`, `track`, `campaign`)", "kg", default=None, minimum=0.1,
+            maximum=1e6),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
             "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
         Key("q_lvlh_wxyz", V, "attitude at t = 0, body -> LVLH, unit quaternion scalar first",
@@ -182,6 +190,9 @@ DOCKING_TARGET = Section(
             "deg/s", DEG, minimum=0.0, maximum=180.0),
         Key("tumble_axis", V, "body-axis direction of the tumble (normalised)",
             default=[0.0, 0.0, 1.0], sizes=(3,), minimum=-1000.0, maximum=1000.0),
+        Key("rates_frame", C, "what the tumble (`rate_deg_s` or `tumble_rate_deg_s`) is "
+            "relative to: inertial space or the rotating LVLH frame", default="inertial",
+            choices=("inertial", "lvlh")),
     ),
     "The uncontrolled, tumbling target (torque-free; optionally gravity gradient).",
     exclusive=(("rate_deg_s", "tumble_axis"),),
@@ -198,8 +209,9 @@ def _port(owner: str) -> Section:
             Key("axis", V, "outward port axis, body axes (normalised; not zero)", sizes=(3,),
                 minimum=-1000.0, maximum=1000.0),
             Key("roll_reference", V, "roll reference on the port face, body axes "
-                "(normalised; perpendicular to `axis`)", sizes=(3,),
-                minimum=-1000.0, maximum=1000.0),
+                "(normalised; perpendicular to `axis`); required by the terminal sets "
+                "`port_roll` and `synchronised` ([terminal] set), unused otherwise",
+                default=None, sizes=(3,), minimum=-1000.0, maximum=1000.0),
         ),
         f"The {owner}'s docking port. Docked: ports coincide, axes anti-parallel, roll "
         "references aligned, equal inertial rates.",
@@ -208,6 +220,98 @@ def _port(owner: str) -> Section:
 
 PORT_CHASER = _port("chaser")
 PORT_TARGET = _port("target")
+
+RPM = 2.0 * math.pi / 60.0
+#: Allowed lengths of per-unit vectors (1: every unit) and of stacked axes (3 per unit).
+_PER_UNIT_SIZES = (1, 2, 3, 4, 5, 6)
+_AXES_SIZES = (3, 6, 9, 12, 15, 18)
+
+#: Keys of the attitude actuation (``[actuators] type`` and the momentum-exchange units),
+#: read by :mod:`guidance.scenario.actuators`. Inertias of the units about their own centres
+#: of mass; axes in the spacecraft body frame.
+ATTITUDE_ACTUATOR_KEYS: tuple[Key, ...] = (
+    Key("type", C, "attitude actuation: `ideal_torque` (a body torque bounded by "
+        "`torque_max_Nm`), `reaction_wheels` (gimbals locked), `cmg` (constant-speed "
+        "single-gimbal CMGs), `vscmg` (variable-speed CMGs: gimbal and wheel motors)",
+        default="ideal_torque", choices=("ideal_torque", "reaction_wheels", "cmg", "vscmg")),
+    Key("geometry", C, "array of the units (Wie, Space Vehicle Dynamics and Control, "
+        "sec. 7.7): `pyramid` (4 units, gimbal axes normal to the faces of a square pyramid), "
+        "`rooftop` (2 pairs of parallel gimbals), `orthogonal` (3 wheels on the body axes), "
+        "`custom` (`gimbal_axes`, `spin_axes`)", default="pyramid",
+        choices=("pyramid", "rooftop", "orthogonal", "custom")),
+    Key("skew_angle_deg", F, "`pyramid`: face inclination beta (54.74 = acos(1/sqrt 3), a "
+        "nearly spherical momentum envelope)", "deg", DEG, math.degrees(math.acos(3**-0.5)),
+        minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
+    Key("roof_angle_deg", F, "`rooftop`: inclination of the gimbal axes from body z", "deg",
+        DEG, 45.0, minimum=0.0, maximum=90.0, exclusive_minimum=True, exclusive_maximum=True),
+    Key("gimbal_axes", V, "`custom`: gimbal axis of each unit, body axes, 3 numbers per unit "
+        "(normalised)", default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
+    Key("spin_axes", V, "`custom`: wheel spin axis of each unit at gimbal angle 0, body "
+        "axes, 3 numbers per unit (normalised; perpendicular to its gimbal axis)",
+        default=None, sizes=_AXES_SIZES, minimum=-1000.0, maximum=1000.0),
+    Key("mount_radius_m", F, "distance of the gimbal centres of mass from the hub centre of "
+        "mass (array constructors' placement)", "m", default=0.0, minimum=0.0, maximum=10.0),
+    Key("gimbal_inertia_kgm2", V, "gimbal structure (without wheel) inertia about its centre "
+        "of mass, principal moments in the gimbal frame (g, beta, g x beta)", "kg m^2",
+        default=[0.010, 0.008, 0.008], sizes=(3,), minimum=0.0, maximum=1000.0),
+    Key("wheel_spin_inertia_kgm2", F, "wheel inertia about its spin axis I_s", "kg m^2",
+        default=0.020, minimum=0.0, maximum=1000.0, exclusive_minimum=True),
+    Key("wheel_transverse_inertia_kgm2", F, "wheel inertia about a transverse axis I_t "
+        "(I_s <= 2 I_t)", "kg m^2", default=0.011, minimum=0.0, maximum=1000.0,
+        exclusive_minimum=True),
+    Key("gimbal_mass_kg", F, "gimbal mass", "kg", default=1.0, minimum=0.0, maximum=1000.0),
+    Key("wheel_mass_kg", F, "wheel mass", "kg", default=2.0, minimum=0.0, maximum=1000.0),
+    Key("rotor_offset_m", F, "wheel centre of mass offset along the spin axis from the "
+        "gimbal centre of mass (0: the classical CMG); the slew NLP omits it, the CVODES "
+        "verification includes it", "m", default=0.0, minimum=-1.0, maximum=1.0),
+    Key("gimbal_viscous_Nms_rad", F, "gimbal bearing viscous friction c_g (thesis eq. 69)",
+        "N m s/rad", default=0.0, minimum=0.0, maximum=100.0),
+    Key("gimbal_coulomb_Nm", F, "gimbal bearing Coulomb friction f_g (tanh-smoothed)", "N m",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("wheel_viscous_Nms_rad", F, "wheel bearing viscous friction c_r", "N m s/rad",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("wheel_coulomb_Nm", F, "wheel bearing Coulomb friction f_r (tanh-smoothed)", "N m",
+        default=0.0, minimum=0.0, maximum=100.0),
+    Key("friction_smoothing_rad_s", F, "rate scale of the tanh smoothing of Coulomb friction",
+        "rad/s", default=0.01, minimum=0.0, maximum=10.0, exclusive_minimum=True),
+    Key("wheel_speed_min_rpm", F, "lowest wheel speed (default: -wheel_speed_max_rpm)",
+        "rpm", RPM, None, minimum=-1e5, maximum=1e5),
+    Key("wheel_speed_max_rpm", F, "highest wheel speed", "rpm", RPM, 6000.0, minimum=0.0,
+        maximum=1e5, exclusive_minimum=True),
+    Key("wheel_torque_max_Nm", F, "wheel motor torque limit", "N m", default=0.05,
+        minimum=0.0, maximum=100.0, exclusive_minimum=True),
+    Key("wheel_accel_max_rpm_s", F, "wheel speed servo limit |Omega'|", "rpm/s", RPM,
+        955.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
+    Key("gimbal_rate_max_deg_s", F, "gimbal rate limit", "deg/s", DEG, 57.3, minimum=0.0,
+        maximum=3600.0, exclusive_minimum=True),
+    Key("gimbal_torque_max_Nm", F, "gimbal motor torque limit", "N m", default=1.0,
+        minimum=0.0, maximum=1000.0, exclusive_minimum=True),
+    Key("gimbal_accel_max_deg_s2", F, "gimbal rate servo limit |alpha''|", "deg/s^2", DEG,
+        573.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
+    Key("gimbal_angles_deg", V, "initial gimbal angles: one number (every unit) or one per "
+        "unit", "deg", DEG, [0.0], sizes=_PER_UNIT_SIZES, minimum=-360.0, maximum=360.0),
+    Key("wheel_speeds_rpm", V, "initial wheel speeds: one number or one per unit (needed by "
+        "every type but `ideal_torque`)", "rpm", RPM, None, sizes=_PER_UNIT_SIZES,
+        minimum=-1e5, maximum=1e5),
+    Key("singularity_floor", F, "lower bound on the singularity measure m = det(C C^T) of "
+        "the gimbal-torque directions C = [g_i x beta_i] (unit columns; det(C_h C_h^T)/h^6 "
+        "for C_h = h C, the gimbal-torque Jacobian of equal wheel momenta h): 0 at a "
+        "singular gimbal configuration; 32/27 for the 54.74 deg pyramid at zero gimbal "
+        "angles, 0 for the rooftop there",
+        default=0.1, minimum=0.0, maximum=10.0),
+    Key("singularity_weight", F, "slew cost weight w of w int 1 / (m + 0.01) dt (0: none)",
+        default=0.0, minimum=0.0, maximum=1e6),
+    Key("limit_backoff_fraction", F, "slew NLP: tightening b of the motor-torque limits "
+        "((1 - b) limit) and of the singularity floor ((1 + b) floor), so the re-simulated "
+        "motion keeps the true limits between the nodes", default=0.1, minimum=0.0,
+        maximum=0.5, exclusive_maximum=True),
+)
+
+#: Keys of ATTITUDE_ACTUATOR_KEYS a docking scenario takes (the slew NLP's own are left out).
+DOCKING_UNIT_KEYS = frozenset(k.name for k in ATTITUDE_ACTUATOR_KEYS) - {
+    "singularity_weight", "limit_backoff_fraction", "gimbal_accel_max_deg_s2",
+    "wheel_accel_max_rpm_s",
+}
 
 DOCKING_ACTUATORS = Section(
     "actuators",
@@ -220,8 +324,16 @@ DOCKING_ACTUATORS = Section(
             choices=("per_axis", "norm")),
         Key("torque_limit", C, "shape of the torque limit", default="per_axis",
             choices=("per_axis", "norm")),
+        *(k for k in ATTITUDE_ACTUATOR_KEYS if k.name in DOCKING_UNIT_KEYS),
+        Key("gimbal_angle_sigma_deg", F, "closed loop (`type = \"vscmg\"`): gimbal-angle "
+            "sensor noise, 1 sigma, seen by the on-board steering", "deg", DEG, 0.0,
+            minimum=0.0, maximum=10.0),
     ),
-    "Chaser actuator limits (body axes). A `norm` limit takes one number.",
+    "Chaser actuator limits (body axes). A `norm` limit takes one number. The docking OCP "
+    "plans with the ideal `torque_max_Nm`; with `type = \"vscmg\"` the closed loops "
+    "(`arpo track`, `arpo nmpc`) realise the controller's body torque with the units "
+    "(steering law and gimbal servo on the full VSCMG dynamics); `[chaser]` mass and "
+    "inertia are then the whole vehicle's, units included.",
 )
 
 KEEP_OUT = Section(
@@ -290,6 +402,32 @@ DOCKING_MODEL = Section(
             default=False),
     ),
     "Model options.",
+    required=False,
+)
+
+DOCKING_TERMINAL = Section(
+    "terminal",
+    (
+        Key("set", C, "what docked means at t = T: `port` (port positions coincide and move "
+            "together), `port_axis` (and the port axes anti-parallel), `port_roll` (and the "
+            "roll references aligned), `synchronised` (and equal inertial rates)",
+            default="synchronised", choices=("port", "port_axis", "port_roll",
+                                             "synchronised")),
+        Key("shape", C, "capture envelope: `ball` (the error's norm) or `box` (each "
+            "component, target body axes)", default="ball", choices=("ball", "box")),
+        Key("position_tolerance_m", F, "port position error allowed at T (0: equality)",
+            "m", default=0.0, minimum=0.0, maximum=100.0),
+        Key("velocity_tolerance_m_s", F, "port relative velocity allowed at T (0: equality)",
+            "m/s", default=0.0, minimum=0.0, maximum=10.0),
+        Key("angle_tolerance_deg", F, "axis misalignment (`port_axis`) or relative-attitude "
+            "error angle (`port_roll`, `synchronised`) allowed at T (0: equality)", "deg",
+            DEG, 0.0, minimum=0.0, maximum=180.0, exclusive_maximum=True),
+        Key("rate_tolerance_deg_s", F, "inertial rate difference allowed at T "
+            "(`synchronised`; 0: equality)", "deg/s", DEG, 0.0, minimum=0.0, maximum=180.0),
+    ),
+    "The terminal set and its capture envelope (`ocp.problems.TerminalConditions`) of the "
+    "OCP (`arpo solve`): tolerances turn the equalities into inequalities. The closed loop "
+    "(`arpo nmpc`, `track`) docks synchronised whatever this table says.",
     required=False,
 )
 
@@ -407,6 +545,9 @@ SLEW_SPACECRAFT = Section(
         Key("name", S, "spacecraft name (OBJECT_NAME of the AEM)", default="chaser"),
         Key("inertia_kgm2", V, "inertia about the centre of mass, body axes: 3 principal "
             "moments or a 3x3 matrix", "kg m^2", sizes=(3, 9), minimum=-1e9, maximum=1e9),
+        Key("mass_kg", F, "hub mass (with momentum-exchange units only: reported, it does "
+            "not enter the attitude dynamics about the hub centre of mass)", "kg",
+            default=100.0, minimum=0.0, maximum=1e6, exclusive_minimum=True),
     ),
     "The rigid spacecraft (attitude only).",
 )
@@ -441,10 +582,16 @@ SLEW_FINAL = Section(
 SLEW_ACTUATORS = Section(
     "actuators",
     (
-        Key("torque_max_Nm", V, "per-axis torque limit: one number or 3", "N m", sizes=(1, 3),
-            minimum=0.0, maximum=10000.0, exclusive_minimum=True),
+        Key("torque_max_Nm", V, "per-axis torque limit: one number or 3 (`ideal_torque`; "
+            "required there)", "N m", default=None, sizes=(1, 3), minimum=0.0,
+            maximum=10000.0, exclusive_minimum=True),
+        *ATTITUDE_ACTUATOR_KEYS,
     ),
-    "Torque limits (body axes).",
+    "Attitude actuation (body axes): an ideal torque with per-axis limits (default), or "
+    "momentum-exchange units (`type`); `arpo solve` solves the slew of `ideal_torque` and "
+    "`vscmg` (`ocp.problems.VscmgSlew`: the gimbal and wheel servo accelerations are the "
+    "controls, the motor torques, gimbal rates, wheel speeds and the singularity measure "
+    "are bounded). With units, `[spacecraft] inertia_kgm2` is the hub's, without them.",
 )
 
 SLEW_OBJECTIVE = Section(
@@ -478,7 +625,7 @@ COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
 DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
-    *COMMON_OPTIONAL, DOCKING_VERIFICATION,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

@@ -89,8 +89,13 @@ _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.F
 
 
 def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
-    """The truth plant of a scenario's closed loop (module docstring, step 1)."""
+    """The truth plant of a scenario's closed loop (module docstring, step 1); with
+    ``[actuators] type = "vscmg"`` the VSCMG chaser's (:mod:`guidance.apps.missions.vscmg`)."""
     spec: Any = scenario.spec
+    if scenario.actuators is not None:
+        from guidance.apps.missions.vscmg import build_vscmg_plant
+
+        return build_vscmg_plant(config, scenario, scenario.actuators)
     cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip
@@ -146,6 +151,9 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        plant: the truth plant at the end of the run (with ``[actuators] type = "vscmg"``
+            a :class:`~guidance.plant.vscmg_truth.VscmgTruthPlant`: its gimbal angles,
+            wheel speeds and smallest singularity measure).
         navigation: the navigation estimator when ``[navigation] mode = "ekf"`` (its log
             and :meth:`~guidance.navigation.NavigationEstimator.summary`), else ``None``.
     """
@@ -160,6 +168,7 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    plant: TruthPlant | None = None
     navigation: NavigationEstimator | None = None
 
     @property
@@ -411,7 +420,8 @@ def run_closed_loop_scenario(
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
-                             reference if isinstance(reference, Reference) else None, nav)
+                             reference if isinstance(reference, Reference) else None,
+                             plant, nav)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if nav is not None:
