@@ -68,6 +68,7 @@ from ocp.problems.docking.nmpc_stage import (
     NmpcWeights,
     StageFunctions,
 )
+from ocp.problems.docking.nmpc_types import QpBackend
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
@@ -113,11 +114,13 @@ def advance(sf: StageFunctions, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) -> Row:
+def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False,
+             backend: QpBackend = QpBackend.AUTO) -> Row:
     """Closed loop on the own model; the first (cold) sample is excluded."""
     t0 = time.perf_counter()
     fb = RtiFeedback.SENSITIVITY if sens else RtiFeedback.QP
-    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=mode, jit=jit, rti_feedback=fb)
+    cfg = NmpcConfig(N=N, sample_time_s=1.0, mode=mode, jit=jit, rti_feedback=fb,
+                     qp_backend=backend)  # fmt: skip
     nmpc = DockingNmpc(MODEL, ACT, CONS, cfg)
     build = time.perf_counter() - t0
     sch = ApproachScheduler(ApproachPlan(), MODEL, N, 1.0, KO, math.radians(25.0))
@@ -141,7 +144,8 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False) 
         lat.append(sol.feedback_time_s)
         stp.append(sol.preparation_time_s + sol.feedback_time_s)
         states.append(x.copy())
-    name = f"{mode.value}{'-sens' if sens else ''}{' +jit' if jit else ''}"
+    tag = "-hpipm" if backend is QpBackend.HPIPM and mode is not NmpcMode.IPOPT else ""
+    name = f"{mode.value}{'-sens' if sens else ''}{tag}{' +jit' if jit else ''}"
     note = f"jit {nmpc.jit_build_time_s:.1f} s" if jit else ""
     if mode is not NmpcMode.RTI:
         note += f" it {np.median(iters):.0f}"
@@ -316,7 +320,10 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, nargs="+", default=[20, 40, 80])
     ap.add_argument("--steps", type=int, default=80)
-    ap.add_argument("--modes", nargs="+", default=["rti", "rti-sens", "sqp", "ipopt"])
+    ap.add_argument("--modes", nargs="+",
+                    default=["rti", "rti-hpipm", "rti-sens", "sqp", "ipopt"],
+                    help="rti, rti-sens, sqp (Riccati QP where a compiler exists), their "
+                         "-hpipm variants (HPIPM through casadi.conic), ipopt, fatrop")  # fmt: skip
     ap.add_argument("--no-jit", action="store_true")
     ap.add_argument("--no-dompc", action="store_true")
     ap.add_argument("--no-acados", action="store_true")
@@ -324,11 +331,12 @@ def main(argv: list[str] | None = None) -> None:
     rows: list[Row] = []
     for N in args.N:
         for m in args.modes:
-            sens = m == "rti-sens"
-            mode = NmpcMode("rti" if sens else m)
-            rows.append(run_ours(N, mode, False, args.steps, sens))
+            sens = m.startswith("rti-sens")
+            backend = QpBackend.HPIPM if m.endswith("-hpipm") else QpBackend.AUTO
+            mode = NmpcMode(m.split("-")[0])
+            rows.append(run_ours(N, mode, False, args.steps, sens, backend))
             if not args.no_jit and mode in (NmpcMode.RTI, NmpcMode.SQP):
-                rows.append(run_ours(N, mode, True, args.steps, sens))
+                rows.append(run_ours(N, mode, True, args.steps, sens, backend))
         if not args.no_dompc:
             r = run_dompc(N, args.steps)
             if r is not None:

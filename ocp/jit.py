@@ -205,6 +205,36 @@ def compile_library(
     return CompiledLibrary(loaded, lib, cached, time.perf_counter() - t0)
 
 
+def compile_c_source(
+    name: str, source: str, options: JitOptions | None = None, *, key_material: str = ""
+) -> Path:
+    """Compile one hand-written C ``source`` into the private store (once; cached by the
+    SHA-256 of the source, ``key_material``, the compiler and its flags) and return the
+    library's path, for ``ctypes``. Same trust rules as :func:`compile_library`.
+
+    Raises:
+        OcpDefinitionError: no compiler, or compilation failed (the compiler's message).
+        ocp.cache.CacheSecurityError: the cache folder is not private to this user.
+    """
+    opts = options or JitOptions()
+    compiler = shutil.which(opts.compiler)
+    if compiler is None:
+        raise OcpDefinitionError(
+            f"compiling {name} needs a C compiler: {opts.compiler!r} was not found on PATH; "
+            "install one (e.g. apt-get install gcc)"
+        )
+    lib_name, key = _name_and_key(name, opts, "csrc\0" + source + "\0" + key_material)
+    store = ArtefactStore("jit", root=opts.cache_dir)
+    made_with = _made_with(opts, compiler)
+    lib, _ = store.verified_path(lib_name, key, made_with)
+    if lib is None:
+        with tempfile.TemporaryDirectory(dir=store.directory) as tmp:
+            out = Path(tmp) / lib_name
+            _build(opts, [(Path(tmp) / f"{name}.c", source)], out, 1)
+            lib = store.write_file(lib_name, key, out, made_with)
+    return lib
+
+
 def _build(opts: JitOptions, units: list[tuple[Path, str]], out: Path, jobs: int) -> None:
     """Compile the C units (``jobs`` at a time) and link them into ``out``."""
     objects: list[Path] = []
@@ -348,6 +378,7 @@ __all__ = [
     "LOCK_TIMEOUT_S",
     "compile_function",
     "compile_in_background",
+    "compile_c_source",
     "compile_library",
     "compiler_available",
     "load_library",

@@ -67,7 +67,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
     ],
-    "ocp.rhc": [["layout"], ["gauss_newton"]],
+    "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"]],
     "guidance": [
         ["reference"],
         ["io"],

@@ -36,6 +36,7 @@ from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
 from ocp.jit import CompiledFunction, JitOptions, compile_function
 from ocp.rhc.layout import StageLayout
+from ocp.rhc.riccati_qp import RiccatiQp, StageQp
 from ocp.solvers import QpConfig
 
 __all__ = [
@@ -50,6 +51,13 @@ __all__ = [
     "riccati_gains",
     "stage_linearisation",
 ]
+
+
+#: Warm starts of the Riccati interior point (:meth:`~ocp.rhc.riccati_qp.RiccatiQp.solve`):
+#: the preparation's QP starts from the last sample's multipliers shifted by one stage and a
+#: zero primal step (4 iterations instead of 11 cold in the docking closed loop); the
+#: feedback's fallback (the predictor was rejected) from the preparation's multipliers.
+NEXT_SAMPLE, SAME_QP = 2, 3
 
 
 class StageOcp(Protocol):
@@ -215,19 +223,23 @@ def _assembly(ocp: StageOcp, lay: StageLayout) -> ca.Function:
 
 @dataclass(eq=False)
 class QpData:
-    """A prepared QP (CasADi DMs, passed to the solver without conversion); ``blocks`` are
-    the per-stage ``(A_k, B_k, H_k, H_N)`` when asked for (:func:`riccati_gains`)."""
+    """A prepared QP: the sparse matrices for ``casadi.conic`` (CasADi DMs, passed to the
+    solver without conversion), or the stage blocks for :class:`~ocp.rhc.riccati_qp.RiccatiQp`
+    (``stage``; then ``H``, ``g``, ``A``, ``lba``, ``uba`` are ``None``); ``blocks`` are the
+    per-stage ``(A_k, B_k, H_k, H_N)`` when asked for (:func:`riccati_gains`)."""
 
-    H: ca.DM
-    g: ca.DM
-    A: ca.DM
-    lba: ca.DM
-    uba: ca.DM
+    H: ca.DM | None
+    g: ca.DM | None
+    A: ca.DM | None
+    lba: ca.DM | None
+    uba: ca.DM | None
     lbx: Arr
     ubx: Arr
     cost: float
     w: Arr
     blocks: tuple[Arr, Arr, Arr, Arr] | None = None
+    stage: StageQp | None = None
+    presolved: bool = False
 
 
 def riccati_gains(
@@ -291,8 +303,12 @@ class GaussNewtonQp:
 
     Args:
         ocp: the stage functions; lay: their layout.
-        qp: the QP solver (a structured one: HPIPM).
+        qp: the QP solver (a structured one: HPIPM) of the sparse path.
         jit: compile the stage linearisation (cached by hash) when given.
+        riccati: solve with the compiled Riccati interior point
+            (:class:`~ocp.rhc.riccati_qp.RiccatiQp`, warm-started from the last QP) on the
+            stage blocks instead of ``casadi.conic`` on sparse matrices; ``qp`` then only
+            gives the iteration limit (``iter_max``) and the tolerance (``res_g_max``).
 
     Attributes:
         build_time_s: build time (JIT compilation included) [s].
@@ -305,10 +321,16 @@ class GaussNewtonQp:
         lay: StageLayout,
         qp: QpConfig | None = None,
         jit: JitOptions | None = None,
+        riccati: bool = False,
     ) -> None:
         t0 = time.perf_counter()
         self.lay = lay
         qp = qp if qp is not None else QpConfig.hpipm()
+        self._u_lb = np.asarray(ocp.u_lb, dtype=float)
+        self._u_ub = np.asarray(ocp.u_ub, dtype=float)
+        self._c_lb = np.asarray(ocp.c_lb, dtype=float)
+        self._c_ub = np.asarray(ocp.c_ub, dtype=float)
+        self.riccati: RiccatiQp | None = None
         stage_lin, term_lin = stage_linearisation(ocp, lay)
         self.compiled: tuple[CompiledFunction, ...] = ()
         if jit is not None:
@@ -325,10 +347,32 @@ class GaussNewtonQp:
         xN = wv[N * lay.nz :]
         lin = stage_lin.map(N)(Xs, Us, Pn[:, :N], Pn[:, 1:], ca.repmat(wts, 1, N))
         tl = term_lin(xN, Pn[:, N], wts)
+        cost = ca.sum2(lin[8]) + tl[2]
+        if riccati:
+            hp = dict(qp.options.get("hpipm", {}))
+            self.riccati = RiccatiQp(N, lay.nx, lay.nu, lay.nc,
+                                     max_iter=int(hp.get("iter_max", 50)),
+                                     tol=float(hp.get("res_g_max", 1e-8)),
+                                     options=jit)  # fmt: skip
+            parts = [*lin[:8], tl[0], tl[1], cost]
+            self._sizes = [p.numel() for p in parts]
+            flat = ca.vertcat(*[ca.vec(ca.densify(p)) for p in parts])
+            self.stage_fn = ca.Function("nmpc_prepare_stages", [wv, P], [flat])
+            # CasADi's buffer interface: arguments and result straight from/into numpy
+            # arrays (no DM conversion; about 10 us instead of milliseconds)
+            self._buf, self._eval = self.stage_fn.buffer()
+            self._w_in = np.zeros(lay.nw)
+            self._P_in = np.zeros(lay.npar)
+            self._out = np.zeros(flat.numel())
+            # (casadi's stubs ask for a size argument that the runtime rejects)
+            self._buf.set_arg(0, memoryview(self._w_in))  # type: ignore[call-arg,arg-type]
+            self._buf.set_arg(1, memoryview(self._P_in))  # type: ignore[call-arg,arg-type]
+            self._buf.set_res(0, memoryview(self._out))  # type: ignore[call-arg,arg-type]
+            self.build_time_s = time.perf_counter() - t0
+            return
         asm = _assembly(ocp, lay)
         out = asm(lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7], tl[0], tl[1],
                   wv)  # fmt: skip
-        cost = ca.sum2(lin[8]) + tl[2]
         self.prepare_fn = ca.Function("nmpc_prepare", [wv, P], [*out, cost],
                                       ["w", "P"], ["H", "g", "A", "lba", "uba", "lbx", "ubx",
                                                    "cost"])  # fmt: skip
@@ -351,6 +395,8 @@ class GaussNewtonQp:
     def prepare(self, w: Arr, P: Arr, blocks: bool = False) -> QpData:
         """Linearise at ``w`` (before the measurement is known); ``blocks`` also returns the
         per-stage ``A_k``, ``B_k``, Hessian blocks (for :func:`riccati_gains`)."""
+        if self.riccati is not None:
+            return self._prepare_stages(w, P)
         if not blocks:
             H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
             return QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
@@ -368,10 +414,76 @@ class GaussNewtonQp:
         )
         return data
 
+    def _prepare_stages(self, w: Arr, P: Arr) -> QpData:
+        """The stage blocks of the QP at ``w`` (row-major per stage)."""
+        lay = self.lay
+        N, nx, nu, nc, nz = lay.N, lay.nx, lay.nu, lay.nc, lay.nz
+        self._w_in[:] = w
+        self._P_in[:] = P
+        self._eval()
+        parts = np.split(self._out, np.cumsum(self._sizes)[:-1])
+        Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, cost = parts
+        X, U = lay.split(w)
+
+        def blocks(M: Arr, rows: int, cols: int) -> Arr:
+            # CasADi's column-major (rows, cols * N) -> (N, rows, cols) row-major
+            return M.reshape(N, cols, rows).transpose(0, 2, 1)
+
+        stage = StageQp(
+            A=blocks(A, nx, nx), B=blocks(B, nx, nu), b=Xn.reshape(N, nx) - X[1:],
+            H=blocks(Hs, nz, nz), h=hs.reshape(N, nz), HN=HN.reshape(nx, nx).T,
+            hN=hN.copy(), lbu=self._u_lb[None, :] - U, ubu=self._u_ub[None, :] - U,
+            Cx=blocks(Cx, nc, nx), Cu=blocks(Cu, nc, nu),
+            lg=self._c_lb[None, :] - C.reshape(N, nc), ug=self._c_ub[None, :] - C.reshape(N, nc),
+        )  # fmt: skip
+        data = QpData(None, None, None, None, None, np.empty(0), np.empty(0), float(cost[0]), w,
+                      stage=stage)  # fmt: skip
+        data.blocks = (stage.A, stage.B, stage.H, stage.HN)
+        return data
+
+    def presolve(self, data: QpData) -> None:
+        """Riccati backend, in the preparation: solve the prepared QP for the predicted
+        initial state (the linearisation point's ``x_0``), so that :meth:`feedback` only
+        moves that solution to the measured state by the tangential predictor
+        (:meth:`~ocp.rhc.riccati_qp.RiccatiQp.predict`: one forward pass, exact while the
+        active set does not change; otherwise a warm solve). No-op for the sparse path."""
+        if self.riccati is None or data.stage is None:
+            return
+        s = self.riccati.solve(data.stage, np.zeros(self.lay.nx), warm=NEXT_SAMPLE)
+        data.presolved = s.success
+
+    def _feedback_riccati(self, data: QpData, x0: Arr) -> QpSolution:
+        """The prepared stage QP at the measured state: the predictor from the presolved
+        QP when it is exact, else the Riccati interior point warm-started."""
+        assert self.riccati is not None and data.stage is not None
+        lay = self.lay
+        q = data.stage
+        d0 = np.asarray(x0, dtype=float) - data.w[lay.x_index(0)]
+        t0 = time.perf_counter()
+        s = self.riccati.predict(q, d0) if data.presolved else None
+        if s is None:
+            s = self.riccati.solve(q, d0, warm=SAME_QP)
+        data.presolved = False  # the stored iterate moved: predict only once per QP
+        dt = time.perf_counter() - t0
+        dw = lay.join(s.x, s.u)
+        # multipliers in CasADi's sign convention (grad f + J_g' lam_g + lam_x = 0)
+        lam_u = s.lam_u_upper - s.lam_u_lower
+        lam_c = s.lam_g_upper - s.lam_g_lower
+        lam_x = lay.join(np.zeros_like(s.x), lam_u)
+        z0 = np.concatenate([s.x[0], s.u[0]])
+        r0 = (q.H[0] @ z0 + q.h[0])[: lay.nx] + q.A[0].T @ s.pi[0] + q.Cx[0].T @ lam_c[0]
+        lam_x[lay.x_index(0)] = -r0
+        lam_a = np.concatenate([-s.pi, lam_c], axis=1).reshape(-1)
+        ok = s.success and bool(np.all(np.isfinite(dw)))
+        return QpSolution(dw=dw, lam_x=lam_x, lam_a=lam_a, success=ok, status=s.status,
+                          iterations=s.iterations, time_s=dt, objective=s.objective)  # fmt: skip
+
     def feedback(
         self, data: QpData, x0: Arr, lam_x0: Arr | None = None, lam_a0: Arr | None = None
     ) -> QpSolution:
         """Solve the prepared QP with ``dx_0 = x0 - x_0``."""
+        if data.stage is not None:
+            return self._feedback_riccati(data, x0)
         x0_index = self.lay.x_index(0)
         d0 = np.asarray(x0, dtype=float) - data.w[x0_index]
         lbx, ubx = data.lbx, data.ubx

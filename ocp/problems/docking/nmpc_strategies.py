@@ -33,7 +33,13 @@ import numpy as np
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.nmpc_stage import CHASER_STATE, NU_PHYS, StageFunctions
-from ocp.problems.docking.nmpc_types import NmpcConfig, NmpcMode, RtiFeedback, SolveStatus
+from ocp.problems.docking.nmpc_types import (
+    NmpcConfig,
+    NmpcMode,
+    QpBackend,
+    RtiFeedback,
+    SolveStatus,
+)
 from ocp.rhc.gauss_newton import (
     GaussNewtonQp,
     QpData,
@@ -43,6 +49,7 @@ from ocp.rhc.gauss_newton import (
     riccati_gains,
 )
 from ocp.rhc.layout import PrimalDual, StageLayout
+from ocp.rhc.riccati_qp import riccati_qp_available
 from ocp.solvers import SolverKind
 
 __all__ = [
@@ -127,8 +134,10 @@ class RealTimeIteration:
         self._prepared: QpData | None = None
 
     def prepare(self, plan: PrimalDual, P: Arr) -> None:
-        """Linearise at the (shifted) plan."""
+        """Linearise at the (shifted) plan; with the Riccati backend also solve the QP for
+        the predicted state (:meth:`GaussNewtonQp.presolve`)."""
         self._prepared = self.qp.prepare(plan.w, P)
+        self.qp.presolve(self._prepared)
 
     def invalidate(self) -> None:
         """Drop the linearisation."""
@@ -371,7 +380,12 @@ def make_strategy(
     """The strategy of ``config.mode`` and the JIT build time of its functions [s]."""
     mode = config.mode
     if mode in (NmpcMode.RTI, NmpcMode.SQP):
-        qp = GaussNewtonQp(sf, lay, config.qp, config.jit_options if config.jit else None)
+        backend = config.qp_backend
+        if backend is QpBackend.AUTO:
+            backend = (QpBackend.RICCATI if riccati_qp_available(config.jit_options)
+                       else QpBackend.HPIPM)  # fmt: skip
+        qp = GaussNewtonQp(sf, lay, config.qp, config.jit_options if config.jit else None,
+                           riccati=backend is QpBackend.RICCATI)  # fmt: skip
         jit_s = sum(c.build_time_s for c in qp.compiled)
         if mode is NmpcMode.SQP:
             merit = l1_merit_function(nlp, lay, bounds.lbg, bounds.ubg)

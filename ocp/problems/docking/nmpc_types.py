@@ -33,6 +33,7 @@ __all__ = [
     "NmpcGoal",
     "NmpcMode",
     "NmpcSolution",
+    "QpBackend",
     "RtiFeedback",
     "SolveStatus",
     "rti_qp",
@@ -61,6 +62,16 @@ class RtiFeedback(Enum):
     its first-order correction ``du = K (x_meas - x_pred)`` from the Riccati gains of the
     QP with its active set frozen (tangential predictor): microseconds of latency, exact to
     first order while the active set does not change."""
+
+
+class QpBackend(Enum):
+    """Which solver takes the Gauss-Newton QP of the RTI / SQP modes."""
+
+    AUTO = "auto"  #: ``riccati`` where a C compiler exists, else ``hpipm``
+    RICCATI = "riccati"
+    """The compiled Riccati interior point on the stage blocks
+    (:class:`ocp.rhc.riccati_qp.RiccatiQp`), warm-started from the previous QP."""
+    HPIPM = "hpipm"  #: HPIPM through ``casadi.conic`` on the sparse QP (``NmpcConfig.qp``)
 
 
 class SolveStatus(Enum):
@@ -137,7 +148,9 @@ class NmpcConfig:
             the step scaled by nominal magnitudes: 1 m, 0.1 m/s, 1, 0.01 rad/s, the limits).
         rti_feedback: :class:`RtiFeedback` (RTI mode only).
         qp: the QP solver of the RTI / SQP modes (:func:`rti_qp` by default: HPIPM with
-            :data:`RTI_HPIPM`).
+            :data:`RTI_HPIPM`; for the Riccati backend only its ``iter_max`` and
+            ``res_g_max`` count).
+        qp_backend: :class:`QpBackend` of the RTI / SQP QP.
         solver: the per-sample NLP solver of the IPOPT / fatrop modes (its kind must match
             the mode; ``None``: IPOPT with :data:`IPOPT_WARM` or fatrop with
             :data:`FATROP_WARM`). IPOPT's ``max_cpu_time`` is set to the deadline.
@@ -167,6 +180,7 @@ class NmpcConfig:
     sqp_tol: float = 1e-4
     rti_feedback: RtiFeedback = RtiFeedback.QP
     qp: QpConfig = field(default_factory=rti_qp)
+    qp_backend: QpBackend = QpBackend.AUTO
     solver: SolverConfig | None = None
     cold_solver: SolverConfig = field(default_factory=lambda: SolverConfig.ipopt(IPOPT_COLD))
     ipopt_gauss_newton: bool = False
@@ -202,6 +216,14 @@ class NmpcConfig:
                 raise OcpDefinitionError(
                     f"NmpcConfig.rti_feedback = {self.rti_feedback!r} is invalid: use one of "
                     f"{[b.value for b in RtiFeedback]}"
+                ) from None
+        if not isinstance(self.qp_backend, QpBackend):
+            try:
+                object.__setattr__(self, "qp_backend", QpBackend(str(self.qp_backend)))
+            except ValueError:
+                raise OcpDefinitionError(
+                    f"NmpcConfig.qp_backend = {self.qp_backend!r} is invalid: use one of "
+                    f"{[b.value for b in QpBackend]}"
                 ) from None
         if not isinstance(self.weights, NmpcWeights):
             raise OcpDefinitionError("NmpcConfig.weights must be NmpcWeights")
