@@ -24,6 +24,7 @@ the QP (HPIPM, Frison & Diehl 2020, through ``casadi.conic``).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -34,7 +35,15 @@ from numpy.typing import NDArray
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
-from ocp.jit import CompiledFunction, JitOptions, compile_function
+from ocp.jit import (
+    CompiledFunction,
+    JitOptions,
+    compile_function,
+    compile_in_background,
+    compile_library,
+    compiler_available,
+    load_library,
+)
 from ocp.rhc.layout import StageLayout
 from ocp.rhc.riccati_qp import RiccatiQp, StageQp
 from ocp.solvers import QpConfig
@@ -58,6 +67,32 @@ __all__ = [
 #: zero primal step (4 iterations instead of 11 cold in the docking closed loop); the
 #: feedback's fallback (the predictor was rejected) from the preparation's multipliers.
 NEXT_SAMPLE, SAME_QP = 2, 3
+
+
+def _linearisation_key(stage_lin: ca.Function, term_lin: ca.Function) -> str:
+    return "nmpc-linearisation-1\0" + stage_lin.serialize() + "\0" + term_lin.serialize()
+
+
+def _cached_linearisation(
+    stage_lin: ca.Function, term_lin: ca.Function
+) -> tuple[ca.Function, ca.Function] | None:
+    """The compiled pair from the cache (``ARPO_COMPILE=1``: compiled now if missing)."""
+    if not compiler_available():
+        return None
+    key = _linearisation_key(stage_lin, term_lin)
+    names = [stage_lin.name(), term_lin.name()]
+    lib = load_library("nmpc_linearisation", names, key)
+    if lib is None and os.environ.get("ARPO_COMPILE", "").strip() == "1":
+        lib = compile_library("nmpc_linearisation", [stage_lin, term_lin], key_material=key)
+    return None if lib is None else (lib.functions[0], lib.functions[1])
+
+
+def _compile_later(stage_lin: ca.Function, term_lin: ca.Function) -> bool:
+    """Start compiling the pair for the next build (not with ``ARPO_COMPILE=0``)."""
+    if os.environ.get("ARPO_COMPILE", "").strip() == "0" or not compiler_available():
+        return False
+    return compile_in_background("nmpc_linearisation", [stage_lin, term_lin],
+                                 key_material=_linearisation_key(stage_lin, term_lin)) is not None
 
 
 class StageOcp(Protocol):
@@ -309,6 +344,10 @@ class GaussNewtonQp:
             (:class:`~ocp.rhc.riccati_qp.RiccatiQp`, warm-started from the last QP) on the
             stage blocks instead of ``casadi.conic`` on sparse matrices; ``qp`` then only
             gives the iteration limit (``iter_max``) and the tolerance (``res_g_max``).
+        cached: without ``jit``, use the compiled linearisation from the build cache
+            (:mod:`ocp.jit`, ``-O2``) if it is there, else start compiling it in a detached
+            process for the next build (``ARPO_COMPILE=0`` never compiles, ``=1`` compiles
+            now) and run interpreted meanwhile.
 
     Attributes:
         build_time_s: build time (JIT compilation included) [s].
@@ -322,6 +361,7 @@ class GaussNewtonQp:
         qp: QpConfig | None = None,
         jit: JitOptions | None = None,
         riccati: bool = False,
+        cached: bool = False,
     ) -> None:
         t0 = time.perf_counter()
         self.lay = lay
@@ -333,11 +373,21 @@ class GaussNewtonQp:
         self.riccati: RiccatiQp | None = None
         stage_lin, term_lin = stage_linearisation(ocp, lay)
         self.compiled: tuple[CompiledFunction, ...] = ()
+        #: whether the linearisation runs compiled, and whether a compilation was started
+        self.compiled_cached = False
+        self.compiling_in_background = False
         if jit is not None:
             cs = compile_function(stage_lin, jit)
             ct = compile_function(term_lin, jit)
             self.compiled = (cs, ct)
             stage_lin, term_lin = cs.function, ct.function
+        elif cached:
+            found = _cached_linearisation(stage_lin, term_lin)
+            if found is not None:
+                stage_lin, term_lin = found
+                self.compiled_cached = True
+            else:
+                self.compiling_in_background = _compile_later(stage_lin, term_lin)
         N = lay.N
         wv = ca.MX.sym("w", lay.nw)
         P = ca.MX.sym("P", lay.npar)

@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
+from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.nmpc_stage import CHASER_STATE, NU_PHYS, StageFunctions
 from ocp.problems.docking.nmpc_types import (
@@ -385,7 +386,8 @@ def make_strategy(
             backend = (QpBackend.RICCATI if riccati_qp_available(config.jit_options)
                        else QpBackend.HPIPM)  # fmt: skip
         qp = GaussNewtonQp(sf, lay, config.qp, config.jit_options if config.jit else None,
-                           riccati=backend is QpBackend.RICCATI)  # fmt: skip
+                           riccati=backend is QpBackend.RICCATI,
+                           cached=cache_enabled())  # fmt: skip
         jit_s = sum(c.build_time_s for c in qp.compiled)
         if mode is NmpcMode.SQP:
             merit = l1_merit_function(nlp, lay, bounds.lbg, bounds.ubg)
