@@ -371,6 +371,7 @@ class GaussNewtonQp:
         self._c_lb = np.asarray(ocp.c_lb, dtype=float)
         self._c_ub = np.asarray(ocp.c_ub, dtype=float)
         self.riccati: RiccatiQp | None = None
+        self._plugin = qp.solver.value
         stage_lin, term_lin = stage_linearisation(ocp, lay)
         self.compiled: tuple[CompiledFunction, ...] = ()
         #: whether the linearisation runs compiled, and whether a compilation was started
@@ -490,6 +491,11 @@ class GaussNewtonQp:
                       stage=stage)  # fmt: skip
         data.blocks = (stage.A, stage.B, stage.H, stage.HN)
         return data
+
+    @property
+    def solver_name(self) -> str:
+        """``'riccati'`` or the ``casadi.conic`` plugin's name (for status messages)."""
+        return "riccati" if self.riccati is not None else self._plugin
 
     def presolve(self, data: QpData) -> None:
         """Riccati backend, in the preparation: solve the prepared QP for the predicted

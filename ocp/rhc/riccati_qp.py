@@ -208,7 +208,8 @@ class RiccatiQp:
         """Solve ``qp`` from the initial state ``x0``. ``warm`` (ignored before the first
         solve): ``True`` or 1 starts from the last iterate; 2 (the next sample's QP of a
         receding horizon) starts the primal step at zero with the last multipliers shifted
-        by one stage; 3 likewise without the shift; ``False``/0 starts cold.
+        by one stage; 3 likewise without the shift; ``False``/0 starts cold. A warm solve
+        that does not converge is repeated cold (``iterations`` counts both).
 
         Raises:
             OcpDefinitionError: the data's shapes do not match the solver's sizes.
@@ -223,10 +224,17 @@ class RiccatiQp:
             raise OcpDefinitionError(f"x0 has {x0c.size} entries, the QP has nx = {self.nx}")
         ptr = [a.ctypes.data for a in (qp.A, qp.B, qp.b, qp.H, qp.h, qp.HN, qp.hN, qp.lbu,
                                        qp.ubu, qp.Cx, qp.Cu, qp.lg, qp.ug, x0c)]  # fmt: skip
-        code = int(self._lib.rqp_solve(
-            self.N, self.nx, self.nu, self.ng, *ptr, int(warm) if self._has_iterate else 0,
-            self.max_iter, self.tol, *self._outputs(),
-        ))  # fmt: skip
+        mode = int(warm) if self._has_iterate else 0
+        code = int(self._lib.rqp_solve(self.N, self.nx, self.nu, self.ng, *ptr, mode,
+                                       self.max_iter, self.tol, *self._outputs()))  # fmt: skip
+        iterations = int(self._info[0])
+        if code != RiccatiQpStatus.CONVERGED and mode != 0:
+            # a warm start far from the central path can stall the interior point (seen
+            # after a change of the docking phase): start again cold
+            code = int(self._lib.rqp_solve(self.N, self.nx, self.nu, self.ng, *ptr, 0,
+                                           self.max_iter, self.tol, *self._outputs()))  # fmt: skip
+            iterations += int(self._info[0])
+            self._info[0] = iterations
         self._has_iterate = code in (RiccatiQpStatus.CONVERGED, RiccatiQpStatus.ITERATION_LIMIT)
         self._factorised = code == RiccatiQpStatus.CONVERGED
         return self._solution(code)

@@ -168,7 +168,7 @@ class RealTimeIteration:
         fb = time.perf_counter() - t0
         if isinstance(s, str):
             return Outcome(SolveStatus.FAILED, s, None, prep, fb)
-        msg = f"hpipm status {s.status}"
+        msg = f"{self.qp.solver_name} status {s.status}"
         if not s.success:
             return Outcome(SolveStatus.FAILED, f"QP failed: {msg}", None, prep, fb, None, 1,
                            max(s.iterations, 0))  # fmt: skip
@@ -214,7 +214,7 @@ class SequentialQp(RealTimeIteration):
                 return Outcome(SolveStatus.FAILED, s, None, prep, time.perf_counter() - t_fb0,
                                None, it - 1, qp_it)  # fmt: skip
             qp_it += max(s.iterations, 0)
-            msg = f"hpipm status {s.status}"
+            msg = f"{self.qp.solver_name} status {s.status}"
             if not s.success:
                 return Outcome(SolveStatus.FAILED, f"QP failed: {msg}", None, prep,
                                time.perf_counter() - t_fb0, None, it, qp_it)  # fmt: skip
@@ -267,7 +267,7 @@ class SensitivityRti:
         except RuntimeError:
             return
         if not sol.success or data.blocks is None:
-            self._status = f"QP at the predicted state failed: hpipm status {sol.status}"
+            self._status = f"QP at the predicted state failed: {qp.solver_name} status {sol.status}"
             return
         _, U = lay.split(plan.w + sol.dw)
         lo, hi = self.u_lb, self.u_ub
@@ -309,7 +309,7 @@ class SensitivityRti:
         fb = time.perf_counter() - t0
         self._sens = None
         return Outcome(SolveStatus.CONVERGED,
-                       f"hpipm status {sol.status} (at the predicted state)",
+                       f"{self.qp.solver_name} status {sol.status} (at the predicted state)",
                        PrimalDual(w_new, sol.lam_x, sol.lam_a), prep, fb, latency, 1,
                        max(sol.iterations, 0))  # fmt: skip
 
