@@ -522,6 +522,7 @@ def _add_closed_loop(sub: argparse._SubParsersAction[_Parser], mode: str) -> Non
             for png in plot_mission(outcome).values():
                 print(f"[plots] wrote {png}")
         print(outcome.summary_text())
+        print(outcome.fault_line())
         return outcome.exit_code
 
     p.set_defaults(handler=run)

@@ -304,6 +304,18 @@ class NmpcDockingController:
         self._prepare_next(t, x, sol)
         return decision
 
+    def inject_failure(self, t: float, measurement: RelativeState, cause: str) -> ControlDecision:
+        """The decision for ``[t, t + h)`` when this sample's solve is lost (an injected
+        solver failure or deadline miss, ``guidance.sim.faults``): the same chain as a
+        failed solve (shifted previous plan, then the safe PD hold), with ``cause`` logged.
+        The approach phase is updated from a finite measurement as in :meth:`step`."""
+        events, self._pending = self._pending, []
+        x = model_state(measurement)
+        if not np.all(np.isfinite(x)):
+            return self._fallback(t, None, f"{cause}; measurement has NaN/inf", events, None)
+        events += self.scheduler.update(t, x)
+        return self._fallback(t, x, cause, events, None)
+
     # ------------------------------------------------------------------ helpers
     def _decision(
         self, u: Arr, status: ControlStatus, sol: NmpcSolution | None, events: list[str],

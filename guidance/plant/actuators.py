@@ -31,6 +31,11 @@ in this order:
    thrust line that misses the centre of mass by ``thrust_lever_arm_m`` adds the parasitic
    moment ``d x phi_applied`` to the torque.
 
+6. **Faults** (:mod:`guidance.plant.actuator_faults`, from their start time on, when
+   :meth:`ActuatorModel.apply` is given the sample's time): a derating scales the limits of
+   steps 2-3; a stuck or failed thruster replaces one body axis' force at step 5 (before
+   the misalignment).
+
 Steps 2-4 give ``u_limited`` (what the actuator intends to deliver, known to a
 flight computer); step 5 gives ``u_applied`` (what the plant integrates, unknown to it).
 """
@@ -48,6 +53,13 @@ from dynamics.batched import quat_exp, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr, ParseableEnum
 from dynamics.validation import check_positive
+from guidance.plant.actuator_faults import (
+    ActuatorDerating,
+    ActuatorFault,
+    StuckThruster,
+    active_derating,
+    apply_stuck,
+)
 
 __all__ = [
     "ActuatorModel",
@@ -136,6 +148,8 @@ class ActuatorModel:
             force direction, body frame.
         thrust_lever_arm_m: offset [m] of the thrust line from the centre of mass, body
             frame; adds ``d x phi_applied`` to the torque.
+        faults: stuck thrusters and deratings, each from its start time on (module
+            docstring, step 6); a derating needs the limit it lowers.
     """
 
     force_max_N: Any = None
@@ -147,6 +161,7 @@ class ActuatorModel:
     min_impulse_rule: MinImpulseRule = MinImpulseRule.DROP
     force_misalignment_rad: Any = (0.0, 0.0, 0.0)
     thrust_lever_arm_m: Any = (0.0, 0.0, 0.0)
+    faults: tuple[ActuatorFault, ...] = ()
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -181,6 +196,25 @@ class ActuatorModel:
                 f"force_misalignment_rad has angle {theta:.6g} rad > pi; give the rotation "
                 "vector of the misalignment (a small angle, radians)"
             )
+        faults = tuple(self.faults)
+        for fault in faults:
+            if not isinstance(fault, StuckThruster | ActuatorDerating):
+                raise ModelParameterError(
+                    f"ActuatorModel.faults: {fault!r} is not a StuckThruster or an "
+                    "ActuatorDerating (guidance.plant.actuator_faults)"
+                )
+            if isinstance(fault, ActuatorDerating):
+                for frac, limits, kind in (
+                        (fault.force_fraction, (self.force_max_N, self.force_norm_max_N),
+                         "force"),
+                        (fault.torque_fraction, (self.torque_max_Nm, self.torque_norm_max_Nm),
+                         "torque")):
+                    if frac < 1.0 and all(v is None for v in limits):
+                        raise ModelParameterError(
+                            f"ActuatorModel: a {kind} derating to {frac:g} of the limit needs "
+                            f"a {kind} limit; give {kind}_max or {kind}_norm_max"
+                        )
+        s(self, "faults", faults)
 
     @property
     def is_ideal(self) -> bool:
@@ -194,6 +228,7 @@ class ActuatorModel:
             and self.min_angular_impulse_bit_Nms is None
             and not any(self.force_misalignment_rad)
             and not any(self.thrust_lever_arm_m)
+            and not self.faults
         )
 
     @property
@@ -201,8 +236,9 @@ class ActuatorModel:
         """Rotation (3x3) from the commanded to the produced force, body frame."""
         return quat_to_rot(quat_exp(np.asarray(self.force_misalignment_rad)))
 
-    def apply(self, u_body: Any, dt: float) -> ActuatorOutput:
-        """Actuator output for the command ``u_body = [phi (3) N, tau (3) N m]`` held ``dt`` s.
+    def apply(self, u_body: Any, dt: float, t: float | None = None) -> ActuatorOutput:
+        """Actuator output for the command ``u_body = [phi (3) N, tau (3) N m]`` held ``dt`` s
+        from plant time ``t`` [s] (the faults active at ``t`` act; ``None``: no fault).
 
         Raises:
             NonFiniteCommandError: ``u_body`` contains NaN or inf.
@@ -231,11 +267,13 @@ class ActuatorModel:
         lim = u.copy()
         sat = np.zeros(6, dtype=bool)
         mib = np.zeros(6, dtype=bool)
+        f_frac, t_frac = active_derating(self.faults, t)
         for k, (axis_max, norm_max, bit, name) in enumerate(
             (
-                (self.force_max_N, self.force_norm_max_N, self.min_impulse_bit_Ns, "force"),
-                (self.torque_max_Nm, self.torque_norm_max_Nm, self.min_angular_impulse_bit_Nms,
-                 "torque"),
+                (_scaled(self.force_max_N, f_frac), _scaled(self.force_norm_max_N, f_frac),
+                 self.min_impulse_bit_Ns, "force"),
+                (_scaled(self.torque_max_Nm, t_frac), _scaled(self.torque_norm_max_Nm, t_frac),
+                 self.min_angular_impulse_bit_Nms, "torque"),
             )
         ):
             sl = slice(3 * k, 3 * k + 3)
@@ -262,11 +300,22 @@ class ActuatorModel:
                 mib[sl] |= changed
             lim[sl] = v
         applied = lim.copy()
+        if self.faults:
+            applied[0:3] = apply_stuck(self.faults, applied[0:3], t)
         if any(self.force_misalignment_rad):
             applied[0:3] = self.misalignment_rotation @ lim[0:3]
         if any(self.thrust_lever_arm_m):
             applied[3:6] = lim[3:6] + np.cross(np.asarray(self.thrust_lever_arm_m), applied[0:3])
         return ActuatorOutput(u, lim, applied, sat, mib, dt)
+
+
+def _scaled(limit: Any, fraction: float) -> Any:
+    """A limit (``None``, a number or a 3-tuple) times ``fraction``."""
+    if limit is None or fraction == 1.0:
+        return limit
+    if isinstance(limit, tuple):
+        return tuple(v * fraction for v in limit)
+    return float(limit) * fraction
 
 
 def _min_impulse(

@@ -391,7 +391,7 @@ class TruthPlant:
             DimensionError: wrong sizes. StateError: non-finite disturbance.
             SolverError: CVODES failed (the state is unchanged).
         """
-        out = self._config.actuators.apply(u_body, dt)
+        out = self._config.actuators.apply(u_body, dt, self.t)
         p = np.zeros(12) if disturbance is None else as_vector(disturbance, 12, "disturbance")
         F = self.integrator(dt)
         x0 = self._state.x

@@ -19,7 +19,9 @@ scenario without the table runs too):
 * ``[closed_loop.nmpc]``: the NMPC
   (:class:`~ocp.problems.docking.nmpc.NmpcConfig`) and its approach plan
   (:class:`~guidance.control.phases.ApproachPlan`);
-* ``[closed_loop.track]``: the OCP-reference tracker (:class:`~guidance.control.SE3Tracker`).
+* ``[closed_loop.track]``: the OCP-reference tracker (:class:`~guidance.control.SE3Tracker`);
+* ``[closed_loop.faults]``: injected faults (:mod:`guidance.scenario.faults`,
+  :class:`~guidance.sim.faults.FaultPlan`).
 
 :func:`closed_loop_config` reads and validates it into a :class:`ClosedLoopConfig` (SI);
 every error is one :class:`~dynamics.errors.ScenarioError` naming the file and the key
@@ -53,7 +55,9 @@ from guidance.plant import (
     SensorModel,
 )
 from guidance.scenario import Scenario, ScenarioKind
+from guidance.scenario.faults import read_faults
 from guidance.scenario.schema import Key, KeyType, Section, read_section
+from guidance.sim.faults import FaultPlan
 from guidance.sim.safety import ApproachCone as SafetyCone
 from guidance.sim.safety import SafetyMonitor
 from guidance.sim.success import DockingSuccessCriteria
@@ -320,6 +324,8 @@ class ClosedLoopConfig:
         ports: ``(chaser port, target port)`` in their body frames.
         initial: the plant's initial conditions (``[orbit]``, ``[chaser]``, ``[target]``).
         table: the ``[closed_loop]`` table as given (for the manifest).
+        faults: the injected faults (``[closed_loop.faults]``, random ones drawn with the
+            sensor seed); the actuator faults are also in ``actuators.faults``.
     """
 
     sample_time_s: float
@@ -335,9 +341,11 @@ class ClosedLoopConfig:
     ports: tuple[DockingPort, DockingPort]
     initial: InitialConditions
     table: Mapping[str, Any]
+    faults: FaultPlan = FaultPlan()
 
     def with_seed(self, seed: int | None) -> ClosedLoopConfig:
-        """The same configuration with the sensor seed replaced (``None``: unchanged)."""
+        """The same configuration with the sensor seed replaced (``None``: unchanged); the
+        random faults are drawn again with it."""
         if seed is None:
             return self
         from dataclasses import replace
@@ -346,7 +354,19 @@ class ClosedLoopConfig:
             sensors = replace(self.sensors, seed=seed)
         except ArpoError as exc:
             raise ScenarioError(f"seed = {seed!r}: {exc}") from exc
-        return replace(self, sensors=sensors)
+        faults = read_faults(self.table.get("faults"), "", seed=int(seed),
+                             duration_s=self.duration_s,
+                             thrust_axis_limits_N=_axis_limits(self.actuators))  # fmt: skip
+        return replace(self, sensors=sensors, faults=faults,
+                       actuators=replace(self.actuators, faults=faults.actuators))
+
+
+def _axis_limits(act: ActuatorModel) -> tuple[float, float, float]:
+    """The nominal thrust limit of each body axis [N] (a norm limit on every axis)."""
+    if act.force_max_N is not None:
+        return tuple(float(v) for v in act.force_max_N)  # type: ignore[return-value]
+    v = float(act.force_norm_max_N) if act.force_norm_max_N is not None else float("inf")
+    return (v, v, v)
 
 
 def _loc(source: str, where: str) -> str:
@@ -391,7 +411,7 @@ def hold_standoff_for(spec: DockingSpec) -> float:
 
 def _check_subtables(table: Mapping[str, Any], source: str) -> None:
     for key, value in table.items():
-        if isinstance(value, Mapping) and key not in _SUBS:
+        if isinstance(value, Mapping) and key not in _SUBS and key != "faults":
             hint = difflib.get_close_matches(key, list(_SUBS), n=1, cutoff=0.5)
             extra = f"; did you mean [closed_loop.{hint[0]}]?" if hint else ""
             raise ScenarioError(
@@ -421,7 +441,7 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
     if not isinstance(table, Mapping):
         raise ScenarioError(f"{_loc(source, '[closed_loop]')} must be a table")
     _check_subtables(table, source)
-    top = read_section(table, CLOSED_LOOP, source)
+    top = read_section({k: v for k, v in table.items() if k != "faults"}, CLOSED_LOOP, source)
     sub = {name: read_section(table.get(name), s, source) for name, s in _SUBS.items()}
     dt, duration = top["sample_time_s"], top["duration_s"]
     if dt > duration:
@@ -462,6 +482,14 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         if ac[key] is not None:
             with at(f"[closed_loop.actuators] {key}"):
                 actuators.apply(np.zeros(6), dt)  # one bit must fit in a sample at the limit
+    faults = read_faults(table.get("faults"), source, seed=int(se["seed"]), duration_s=duration,
+                         thrust_axis_limits_N=_axis_limits(actuators))  # fmt: skip
+    if faults.actuators:
+        from dataclasses import replace
+
+        with at("[closed_loop.faults]"):
+            actuators = replace(actuators, faults=faults.actuators)
+            actuators.apply(np.zeros(6), dt, 1e300)  # every derating on: one bit still fits
     mi = sub["mismatch"]
     with at("[closed_loop.mismatch]"):
         mismatch = ModelMismatch(mi["chaser_mass_factor"], mi["chaser_inertia_factor"],
@@ -531,7 +559,7 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         sample_time_s=dt, duration_s=duration, gravity=GravityModel(top["truth_gravity"]),
         sensors=sensors, actuators=actuators, mismatch=mismatch, success=success,
         safety=safety, nmpc=nmpc, track=track, ports=ports, initial=initial,
-        table=dict(table),
+        table=dict(table), faults=faults,
     )  # fmt: skip
 
 

@@ -20,6 +20,8 @@ from guidance.scenario.schema import Key, KeyType, Section
 
 __all__ = [
     "COMMON_OPTIONAL",
+    "FAULT_KINDS",
+    "FAULT_SECTIONS",
     "DOCKING_SECTIONS",
     "IGNORED_TABLES",
     "KIND_SECTIONS",
@@ -492,3 +494,111 @@ KIND_SECTIONS: dict[str, tuple[Section, ...]] = {
     "transfer": TRANSFER_SECTIONS,
     "slew": SLEW_SECTIONS,
 }
+
+# ------------------------------------------------------------------------------ faults
+# Fault injection into the closed loop (`guidance.sim.faults`, read by
+# `guidance.scenario.faults`): `[closed_loop.faults]` holds the seeded random draw, and each
+# fault kind is an array of tables `[[closed_loop.faults.<kind>]]` (several per kind).
+_T = {"minimum": 0.0, "maximum": 1e7}
+
+
+def _window(kind: str, what: str) -> Section:
+    return Section(
+        f"closed_loop.faults.{kind}",
+        (
+            Key("t_start_s", F, "start of the window (plant time)", "s", **_T),
+            Key("t_end_s", F, "end of the window (inclusive; >= t_start_s)", "s", **_T),
+        ),
+        f"Array of tables `[[closed_loop.faults.{kind}]]`: {what}",
+        required=False,
+    )
+
+
+FAULT_KINDS = ("dropout", "frozen", "bias", "solver_failure", "deadline_miss",
+               "stuck_thruster", "saturation")  # fmt: skip
+
+CL_FAULTS = Section(
+    "closed_loop.faults",
+    (
+        Key("random_count", I, "faults drawn at random per run, seeded by the run's "
+            "`[closed_loop.sensors] seed` (so `--seed` and campaigns draw a new set), added "
+            "to the listed ones", default=0, minimum=0, maximum=50),
+        Key("random_kind", C, "kind of the drawn faults (`any`: each drawn uniformly among "
+            "the seven kinds)", default="any", choices=("any", *FAULT_KINDS)),
+        Key("random_t_start_s", V, "drawn start times: uniform in [low, high]", "s",
+            default=[10.0, 200.0], sizes=(2,), **_T),
+        Key("random_duration_s", V, "drawn window lengths (dropout, frozen, solver failure, "
+            "deadline miss): uniform in [low, high]", "s", default=[1.0, 10.0], sizes=(2,),
+            minimum=0.0, maximum=3600.0),
+        Key("random_bias_position_m", F, "drawn bias jumps: position bias uniform in +-this "
+            "per LVLH axis", "m", default=0.05, minimum=0.0, maximum=10.0),
+        Key("random_bias_attitude_deg", F, "drawn bias jumps: attitude bias uniform in "
+            "+-this per body axis", "deg", DEG, default=0.5, minimum=0.0, maximum=30.0),
+        Key("random_bias_rate_deg_s", F, "drawn bias jumps: rate bias uniform in +-this per "
+            "body axis", "deg/s", DEG, default=0.01, minimum=0.0, maximum=5.0),
+        Key("random_stuck_force_fraction", F, "drawn stuck thrusters: half fail off (0 N), "
+            "half stick at a force uniform in +-this fraction of the axis limit",
+            default=0.2, minimum=0.0, maximum=1.0),
+        Key("random_derating_fraction", V, "drawn saturations: remaining fraction of the "
+            "force and torque limits, uniform in [low, high]", default=[0.5, 0.9],
+            sizes=(2,), minimum=0.0, maximum=1.0, exclusive_minimum=True),
+    ),
+    "Faults injected into `arpo nmpc`, `arpo track` and campaign runs "
+    "(`guidance.sim.faults`): the listed `[[closed_loop.faults.<kind>]]` tables plus "
+    "`random_count` seeded draws. Every fault and every fallback is an event of "
+    "`events.jsonl` and a count of `summary.json`.",
+    required=False,
+)
+
+FAULT_SECTIONS: tuple[Section, ...] = (
+    CL_FAULTS,
+    _window("dropout", "sensor dropout, every measured quantity is NaN in the window (the "
+            "loop's guard and the controller's dropout handling act)."),
+    _window("frozen", "frozen measurement, the last value before the window is repeated."),
+    Section(
+        "closed_loop.faults.bias",
+        (
+            Key("t_s", F, "time of the jump (the bias stays for the rest of the run)", "s",
+                **_T),
+            Key("position_m", V, "relative position bias added, LVLH", "m",
+                default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-100.0, maximum=100.0),
+            Key("attitude_deg", V, "attitude bias added (rotation vector, body frame; chaser "
+                "and target)", "deg", DEG, default=[0.0, 0.0, 0.0], sizes=(3,),
+                minimum=-90.0, maximum=90.0),
+            Key("rate_deg_s", V, "body-rate bias added (chaser and target)", "deg/s", DEG,
+                default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-10.0, maximum=10.0),
+        ),
+        "Array of tables `[[closed_loop.faults.bias]]`: a bias jump of the measurement.",
+        required=False,
+    ),
+    _window("solver_failure", "the controller's solve fails every sample of the window: "
+            "its fallback chain acts (NMPC: shifted plan, then the safe PD hold; tracker: "
+            "the reference open loop, then the safe hold)."),
+    _window("deadline_miss", "the controller's decision arrives after each sample of the "
+            "window and is discarded: the same fallback chain acts."),
+    Section(
+        "closed_loop.faults.stuck_thruster",
+        (
+            Key("axis", C, "body force axis of the thruster pair", choices=("x", "y", "z")),
+            Key("t_start_s", F, "from this time on (for the rest of the run)", "s", **_T),
+            Key("force_N", F, "the stuck force on that axis (0: failed off); within the "
+                "`[actuators]` thrust limit", "N", default=0.0, minimum=-1e5, maximum=1e5),
+        ),
+        "Array of tables `[[closed_loop.faults.stuck_thruster]]`: the plant's actuator "
+        "model (`guidance.plant.actuator_faults`) replaces that axis' force.",
+        required=False,
+    ),
+    Section(
+        "closed_loop.faults.saturation",
+        (
+            Key("t_start_s", F, "from this time on (for the rest of the run)", "s", **_T),
+            Key("force_fraction", F, "remaining fraction of the thrust limits", default=1.0,
+                minimum=0.0, maximum=1.0, exclusive_minimum=True),
+            Key("torque_fraction", F, "remaining fraction of the torque limits", default=1.0,
+                minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        ),
+        "Array of tables `[[closed_loop.faults.saturation]]`: reduced actuator limits "
+        "(the plant's actuator model saturates at them).",
+        required=False,
+    ),
+)  # fmt: skip

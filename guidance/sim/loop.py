@@ -9,8 +9,9 @@ monitors to :class:`~guidance.sim.runner.ClosedLoopRun`. At each sample ``t_k = 
    :class:`~guidance.sim.success.DockingSuccessCriteria` limit held for the dwell
    time), safety abort (:class:`~guidance.sim.safety.SafetyMonitor`), timed out
    (``t_k >= t_final``);
-2. measures (``plant.measure(rng)``, noisy; :attr:`PlantInputs.measurement_hook` may alter
-   it, e.g. a sensor dropout);
+2. measures (``plant.measure(rng)``, noisy; the injected faults of :attr:`PlantInputs.faults`
+   (:mod:`guidance.sim.faults`: dropouts, frozen values, bias jumps) and then
+   :attr:`PlantInputs.measurement_hook` may alter it);
 3. calls the controller behind the runner's guard (NaN/inf measurements and commands,
    exceptions and non-decisions never reach the plant; the fallback controller's command,
    else zero = free drift, is applied and the cause logged);
@@ -44,6 +45,7 @@ from guidance.control.base import (
 from guidance.plant.ports import DockingErrors, DockingPort
 from guidance.plant.state import PlantState, RelativeState
 from guidance.plant.truth import TruthPlant
+from guidance.sim.faults import FaultInjectingController, FaultLog, FaultPlan, MeasurementFaults
 from guidance.sim.log import COLUMNS, ClosedLoopLog, group_slices
 from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.protocol import EventSink, Monitor, Sample, Verdict
@@ -120,11 +122,21 @@ class PlantInputs:
             model (test hook: sensor dropouts, delays).
         disturbance: ``t -> [phi_d, tau_d] chaser, [phi_d0, tau_d0] target`` (12, body
             frames, N and N m), held over each step.
+        faults: injected sensor and decision faults (:mod:`guidance.sim.faults`), each
+            logged as a ``fault`` event; the actuator faults act through the plant's
+            :class:`~guidance.plant.ActuatorModel` (its ``faults``), which the run logs too.
     """
 
     rng: np.random.Generator | None = None
     measurement_hook: Callable[[int, RelativeState], RelativeState] | None = None
     disturbance: Callable[[float], ArrayLike] | None = None
+    faults: FaultPlan | None = None
+
+    def __post_init__(self) -> None:
+        if self.faults is not None and not isinstance(self.faults, FaultPlan):
+            raise ModelParameterError(
+                f"PlantInputs.faults must be a FaultPlan, got {type(self.faults).__name__}"
+            )
 
 
 # ----------------------------------------------------------------------- result
@@ -304,6 +316,12 @@ class TruthPlantAdapter:
         self.mass_true_kg = float(plant.config.chaser.mass_kg)
         self.delta_v_m_s = 0.0
         self.errors: DockingErrors | None = None
+        plan = self.inputs.faults if self.inputs.faults is not None else FaultPlan()
+        #: every fault of the run (the actuator faults are the plant's)
+        self.faults = FaultPlan(plan.dropout, plan.frozen, plan.bias, plan.solver_failure,
+                                plan.deadline_miss, plant.config.actuators.faults)
+        self._measurement_faults = (MeasurementFaults(plan) if plan.has_measurement_faults
+                                    else None)  # fmt: skip
 
     # -- the protocol
     @property
@@ -317,8 +335,10 @@ class TruthPlantAdapter:
         return MEASUREMENT_SIZE
 
     def monitors(self) -> tuple[Monitor, ...]:
-        """The success and safety checks configured (success first)."""
+        """The fault log (when there are faults), then the success and safety checks."""
         out: list[Monitor] = []
+        if not self.faults.empty:
+            out.append(FaultLog(self.faults))
         if self.success is not None:
             out.append(self.success)
         if self.checks.safety is not None:
@@ -341,13 +361,15 @@ class TruthPlantAdapter:
         return DockingTruth(np.asarray(self.plant.state.x), rel, self.errors)
 
     def measure(self, k: int) -> RelativeState:
-        """The sensor model's measurement, then the hook."""
+        """The sensor model's measurement, then the injected faults, then the hook."""
         m = self.plant.measure(self.inputs.rng)
         if k == 0:
             size = measurement_vector(m).size
             if size != MEASUREMENT_SIZE:
                 raise DimensionError(f"plant measurement has {size} entries, expected "
                                      f"{MEASUREMENT_SIZE}")
+        if self._measurement_faults is not None:
+            m = self._measurement_faults(k, m)
         hook = self.inputs.measurement_hook
         return hook(k, m) if hook is not None else m
 
@@ -462,7 +484,9 @@ def run_closed_loop(
             (:class:`~guidance.sim.options.GuardOptions`).
         record: log directory, log cadence, progress, manifest metadata
             (:class:`~guidance.sim.options.RecordOptions`; progress lines by default).
-        inputs: noise generator, measurement hook, disturbance (:class:`PlantInputs`).
+        inputs: noise generator, measurement hook, disturbance, injected faults
+            (:class:`PlantInputs`; with solver-failure or deadline-miss windows the
+            controller is wrapped in :class:`~guidance.sim.faults.FaultInjectingController`).
 
     Raises:
         ModelParameterError: ``t_final`` or ``sample_time`` not finite and > 0, ``t_final``
@@ -477,6 +501,8 @@ def run_closed_loop(
     t_start = float(plant.t)
     Schedule.check_final(t_start, t_final)
     dt = resolve_sample_time(controller, sample_time)
+    if adapter.faults.has_decision_faults:
+        controller = FaultInjectingController(controller, adapter.faults)
     run = ClosedLoopRun(adapter, controller, Schedule.uniform(t_start, t_final, dt),
                         monitors=adapter.monitors(), guard=guard, record=record)
     out = run.run()

@@ -14,8 +14,12 @@ and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
    * ``"track"``: the scenario's docking OCP solved with a fraction of the actuator limits,
      its reference followed by the SE(3) tracker (:mod:`guidance.apps.missions.track`);
 
-3. :func:`~guidance.sim.run_closed_loop` with the success criteria and the safety
-   monitor, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
+3. :func:`~guidance.sim.run_closed_loop` with the success criteria, the safety
+   monitor, the injected faults of ``[closed_loop.faults]`` (:mod:`guidance.sim.faults`)
+   and the same fallback chain as the API: measurements with NaN/inf are forwarded to the
+   controller, whose own chain handles them (NMPC: shifted plan, then the safe PD hold;
+   tracker: the reference open loop, then the safe hold), and the loop's guard falls back
+   on that safe PD hold (then zero) if the controller itself fails, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
    ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
    metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
    tracked reference (``tracked_reference.npz``, ``guidance.io.export.write_npz`` format).
@@ -46,8 +50,9 @@ from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
-from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
-from guidance.sim.options import RecordOptions
+from guidance.sim.faults import fault_counts
+from guidance.sim.loop import ClosedLoopResult, DockingChecks, PlantInputs, run_closed_loop
+from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.status import TerminationStatus
 from ocp.problems.docking.precheck import check_closed_loop
 from ocp.problems.docking.problem import docking_model
@@ -70,7 +75,8 @@ MODES = ("nmpc", "track")
 #: Keys of :meth:`MissionOutcome.metrics` (all floats; NaN where undefined).
 #: The metrics that are counts: integers (``docked`` is 0 or 1), so JSON writes ``3``, not
 #: ``3.0``; every other metric is a float (NaN where undefined).
-COUNT_METRICS = ("docked", "steps", "fallback_count", "guard_count")
+COUNT_METRICS = ("docked", "steps", "fallback_count", "guard_count", "fault_count",
+                 "nonfinite_commands", "keep_out_violations")  # fmt: skip
 
 METRIC_KEYS = (
     "docked", "time_to_dock_s", "t_end_s", "steps", "delta_v_m_s",
@@ -79,6 +85,7 @@ METRIC_KEYS = (
     "terminal_roll_error_deg", "terminal_rate_error_deg_s",
     "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
     "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
+    "fault_count", "nonfinite_commands", "keep_out_violations",
 )  # fmt: skip
 
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
@@ -177,7 +184,11 @@ class MissionOutcome:
         whose command was not the controller's nominal one (shifted plan, safe fallback,
         or replaced by the loop's guard); ``min_keep_out_margin_m`` the smallest
         ``|rho| - R_keep_out`` on the TRUE trajectory where the keep-out rule applies
-        (:func:`keep_out_margins`; negative = violation; NaN without a keep-out check).
+        (:func:`keep_out_margins`; negative = violation; NaN without a keep-out check);
+        ``fault_count`` the injected faults that started (``fault`` events);
+        ``nonfinite_commands`` the commanded steps whose command sent to the plant had
+        NaN/inf (the guard makes it 0); ``keep_out_violations`` the logged TRUE states
+        inside the keep-out sphere outside the corridor (margin < 0).
         """
         r = self.result
         e = r.final_errors
@@ -212,16 +223,50 @@ class MissionOutcome:
                                       else nan),
             "setup_time_s": float(self.setup_time_s),
             "wall_time_s": float(self.wall_time_s),
+            "fault_count": int(sum(fault_counts(r.log.events).values())),
+            "nonfinite_commands": nonfinite_commands(r),
+            "keep_out_violations": int(np.sum(finite < 0.0)) if has_ko else 0,
         }  # fmt: skip
         return out
+
+    def fault_summary(self) -> dict[str, Any]:
+        """The faults that started by kind, and the fallbacks used: samples by controller
+        status (``fallback_shifted_plan``, ``fallback_safe``) and loop-guard substitutions
+        by cause (``summary.json`` ``faults`` entry)."""
+        r = self.result
+        statuses = r.fallbacks.get("controller_status", {})
+        return {
+            "faults": fault_counts(r.log.events),
+            "fallback_samples": {s: int(statuses.get(s, 0)) for s in _FALLBACK_STATUSES},
+            "guard": {str(k): int(v) for k, v in r.fallbacks.get("guard", {}).items()},
+        }
+
+    def fault_line(self) -> str:
+        """One console line: the faults seen and the fallbacks used."""
+        f = self.fault_summary()
+        seen = ", ".join(f"{k} {v}" for k, v in f["faults"].items()) or "none"
+        fb = f["fallback_samples"]
+        guard = sum(f["guard"].values())
+        return (f"[faults] injected: {seen}; fallbacks: shifted plan "
+                f"{fb[ControlStatus.FALLBACK_SHIFTED_PLAN.value]} samples, safe hold "
+                f"{fb[ControlStatus.FALLBACK_SAFE.value]} samples, loop guard {guard}; "
+                f"non-finite commands {self.metrics()['nonfinite_commands']}")
 
     def summary_text(self) -> str:
         """The summary block printed by ``arpo nmpc`` / ``arpo track``."""
         return summary_text(self)
 
 
+def nonfinite_commands(result: ClosedLoopResult) -> int:
+    """Commanded rows of the log whose command sent to the plant has NaN/inf."""
+    log = result.log
+    u = np.asarray(log["u_command"], dtype=float)[log.commanded_rows]
+    return int(np.sum(~np.all(np.isfinite(u), axis=1))) if u.size else 0
+
+
 def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant,
-                progress: bool) -> tuple[Controller, tuple[str, ...]]:  # fmt: skip
+                progress: bool, solver_log: Any = None,
+                ) -> tuple[Controller, tuple[str, ...]]:  # fmt: skip
     spec: Any = scenario.spec
     if mode == "nmpc":
         from guidance.control.nmpc import NmpcDockingController
@@ -236,7 +281,7 @@ def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: 
         return ctrl, (note,)
     from guidance.apps.missions.track import tracking_controller
 
-    return tracking_controller(scenario, config, plant, progress)
+    return tracking_controller(scenario, config, plant, progress, solver_log)
 
 
 def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
@@ -283,7 +328,7 @@ def summary_text(outcome: MissionOutcome) -> str:
 #: Files of an earlier mission in the same folder, removed first (the closed-loop log
 #: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
 STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
-               "docking_errors.png", "commands.png", "solve_times.png")
+               "docking_errors.png", "commands.png", "solve_times.png", "solver.log")
 
 
 def _clean(out: Path) -> None:
@@ -306,6 +351,7 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
         "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
+        "faults": outcome.fault_summary(),
     }
     with atomic_open(path, "w") as fh:
         json.dump(to_jsonable(doc, "summary"), fh, indent=2)
@@ -370,8 +416,13 @@ def run_closed_loop_scenario(
         _clean(out)
     plant = build_plant(config, scenario)
     t0 = time.perf_counter()
-    controller, notes = _controller(mode, scenario, config, plant, progress)
+    from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog
+
+    solver_log = SolverLog(None if out is None else out / SOLVER_LOG_NAME)
+    controller, notes = _controller(mode, scenario, config, plant, progress, solver_log)
     setup = time.perf_counter() - t0
+    safe = getattr(controller, "safe", None)  # the controller's own safe hold, for the guard
+    guard = GuardOptions(fallback=safe, forward_nonfinite_measurements=True)
     metadata = {
         "scenario": scenario.name, "source": scenario.source, "mode": mode,
         "seed": config.sensors.seed, "closed_loop_table": dict(config.table),
@@ -380,7 +431,8 @@ def run_closed_loop_scenario(
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
         checks=DockingChecks(config.ports, config.success, config.safety),
-        record=RecordOptions(out, progress=progress, metadata=metadata),
+        record=RecordOptions(out, progress=progress, metadata=metadata), guard=guard,
+        inputs=PlantInputs(faults=config.faults),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
@@ -388,6 +440,9 @@ def run_closed_loop_scenario(
                              reference if isinstance(reference, Reference) else None)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
+        written = solver_log.write()
+        if written is not None:
+            files["solver_log"] = written
         if outcome.reference is not None:
             from guidance.io.export import write_npz
 

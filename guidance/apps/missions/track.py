@@ -39,6 +39,17 @@
    so the chaser keeps its port on the tumbling target's until the success criteria have
    held for the dwell time.
 
+4. **Fallback chain** (the tracker's counterpart of the NMPC's shifted plan and safe hold):
+   when a sample has no usable measurement (NaN/inf, a sensor dropout) or its decision is
+   lost (an injected solver failure or deadline miss, :mod:`guidance.sim.faults`), the
+   controller flies the reference OPEN LOOP for at most ``max_open_loop_steps`` samples:
+   the tracker law evaluated ON the reference state, i.e. the feed-forward that keeps the
+   model on it (``ControlStatus.FALLBACK_SHIFTED_PLAN``; past the reference's end the last
+   command is held instead). After that, the SAFE hold (``ControlStatus.FALLBACK_SAFE``):
+   the PD regulator towards the hold point ``safe_standoff_m`` out on the target port axis
+   on the measured state, or zero command (free drift) without a usable measurement. The
+   first good sample hands control back to the tracker.
+
 The tracker's command is not saturated by the tracker: the truth plant's actuator model
 clips it (the log's ``saturated`` flags show where), so the commanded and applied forces
 differ exactly where the feedback asked for more than the thrusters have.
@@ -46,8 +57,10 @@ differ exactly where the feedback asked for more than the thrusters have.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -57,13 +70,16 @@ from dynamics.errors import ModelParameterError, SolverError
 from dynamics.gravity import GravityModel
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+from guidance.apps.solve.solver_log import SolverLog, capture_solver_output
 from guidance.control.base import (
     MEASUREMENT_SIZE,
+    SETUP_WARNING,
     ControlDecision,
     ControlStatus,
     measurement_is_finite,
 )
-from guidance.control.pd import docking_hold_pose
+from guidance.control.pd import PDRegulator, docking_hold_pose
+from guidance.control.nmpc import FallbackPolicy
 from guidance.control.se3_tracker import SE3Tracker
 from guidance.plant import DockingPort, RelativeState, TruthPlant
 from guidance.reference.adapter import ReferenceAdapter
@@ -99,11 +115,16 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
 
 
 def solve_docking_reference(
-    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False
+    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
+    solver_log: SolverLog | None = None,
 ) -> tuple[Reference, dict[str, float]]:
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
     ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
+
+    With ``solver_log`` the solver's standard error during the build and the solve is
+    captured into it (``guidance.apps.solve.solver_log``: warnings counted, other lines
+    passed on), as ``arpo solve`` does.
 
     Raises:
         SolverError: the OCP did not converge (the solver's report in the message).
@@ -121,8 +142,10 @@ def solve_docking_reference(
             )
         limits = _scaled_limits(spec.actuators, limit_fraction)
         sc = replace(scenario, spec=replace(spec, actuators=limits))
+    log = solver_log if solver_log is not None else SolverLog(None)
     t0 = time.perf_counter()
-    problem = build_problem(sc)
+    with capture_solver_output(log, "build"):
+        problem = build_problem(sc)
     build = time.perf_counter() - t0
     if progress:
         print(f"[track] docking OCP built in {build:.1f} s; solving with "
@@ -130,7 +153,8 @@ def solve_docking_reference(
               flush=True)  # fmt: skip
     t0 = time.perf_counter()
     try:
-        result = problem.solve(allow_failure=True)
+        with capture_solver_output(log, "solve"):
+            result = problem.solve(allow_failure=True)
     except Exception as exc:  # the OCP's own error, with its report
         raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
                           f"failed: {exc}") from exc
@@ -229,6 +253,8 @@ class ReferenceTrackingController:
     target: RigidBodyParams
     ports: tuple[DockingPort, DockingPort]
     sample_time: float
+    safe: PDRegulator | None = None
+    max_open_loop_steps: int = 10
 
     measurement_size = MEASUREMENT_SIZE
 
@@ -245,12 +271,23 @@ class ReferenceTrackingController:
         self._cache: dict[int, ReferenceSample] = {}
         self._t0 = 0.0
         self._holding = False
+        self._failures = 0
+        self._last_u = np.zeros(6)
+        self._pending: list[str] = []
+        if isinstance(self.max_open_loop_steps, bool) or not isinstance(
+                self.max_open_loop_steps, int) or self.max_open_loop_steps < 0:
+            raise ModelParameterError(
+                f"ReferenceTrackingController.max_open_loop_steps = "
+                f"{self.max_open_loop_steps!r} must be an int >= 0"
+            )
 
     def reset(self, t0: float, measurement: RelativeState) -> None:
         """Sample the reference in the inertial frame at every sample instant within its
         span at once (the per-step lookup is then free)."""
         self._t0 = float(t0)
         self._holding = False
+        self._failures = 0
+        self._last_u = np.zeros(6)
         t_lo, t_hi = self.reference.t_span
         k = np.arange(0, int(np.floor((t_hi - t0) / self.sample_time + 1e-9)) + 1)
         ts = t0 + k * self.sample_time
@@ -280,12 +317,14 @@ class ReferenceTrackingController:
         """The tracker's command for ``[t, t + h)``."""
         t0 = time.perf_counter()
         if not measurement_is_finite(measurement):
-            return ControlDecision(np.zeros(6), ControlStatus.FALLBACK_SAFE,
-                                   {"solve_time_s": time.perf_counter() - t0},
-                                   ("measurement has NaN/inf: zero command (free drift)",))
+            return self._fallback(t, None, "measurement has NaN/inf", t0)
         x, _ = reconstruct_inertial_state(measurement, self.orbit)
         sample, holding = self.reference_sample(float(t), measurement)
-        events: list[str] = []
+        events, self._pending = self._pending, []
+        if self._failures:
+            events.append(f"tracker in control again after {self._failures} fallback "
+                          "samples")  # fmt: skip
+            self._failures = 0
         if holding and not self._holding:
             events.append(f"reference ended at t = {self.t_end:g} s: holding the docked pose "
                           "on the measured target")  # fmt: skip
@@ -300,22 +339,94 @@ class ReferenceTrackingController:
             "tracking_attitude_error_rad": float(
                 np.arcsin(min(1.0, float(np.linalg.norm(err["e_R"]))))),
         }  # fmt: skip
+        self._last_u = np.asarray(u, dtype=float)
         return ControlDecision(u, ControlStatus.OK, stats, events)
+
+    def queue_events(self, notes: list[str]) -> None:
+        """Return ``notes`` (strings) as events of the next decision (e.g. set-up
+        warnings, prefixed ``SETUP_WARNING``)."""
+        self._pending += [str(n) for n in notes]
+
+    def inject_failure(self, t: float, measurement: RelativeState, cause: str) -> ControlDecision:
+        """The decision for ``[t, t + h)`` when this sample's decision is lost (module
+        docstring, step 4), ``cause`` logged."""
+        m = measurement if measurement_is_finite(measurement) else None
+        return self._fallback(t, m, cause, time.perf_counter())
+
+    def _fallback(self, t: float, m: RelativeState | None, cause: str,
+                  t0: float) -> ControlDecision:  # fmt: skip
+        """Open-loop reference, then the safe hold (module docstring, step 4)."""
+        events, self._pending = self._pending, []
+        self._failures += 1
+        n = self._failures
+        if n <= self.max_open_loop_steps:
+            if t <= self.t_end + 1e-9:
+                s = self.reference_sample(float(t), m)[0] if m is not None else (
+                    self._cache.get(self._key(t)) or self.adapter.sample_at(
+                        min(max(t, self.reference.t_span[0]), self.t_end)))
+                x_ref = np.concatenate([np.asarray(s.b_r, dtype=float).reshape(3),
+                                        _rot_to_quat(np.asarray(s.R_r, dtype=float)),
+                                        np.asarray(s.nu_r, dtype=float).reshape(3),
+                                        np.asarray(s.Om_r, dtype=float).reshape(3)])
+                u = np.asarray(self.tracker.control(x_ref, s), dtype=float)
+                how = "flying the reference open loop (its feed-forward)"
+            else:
+                u = self._last_u.copy()
+                how = "holding the last command"
+            events.append(f"{cause}; {how}, sample {n} of {self.max_open_loop_steps}")
+            return ControlDecision(u, ControlStatus.FALLBACK_SHIFTED_PLAN,
+                                   {"solve_time_s": time.perf_counter() - t0,
+                                    "consecutive_failures": float(n)}, events)  # fmt: skip
+        if m is not None and self.safe is not None:
+            d = self.safe.step(t, m)
+            u = np.asarray(d.u_body, dtype=float)
+            how = (f"SAFE FALLBACK (PD hold at "
+                   f"{np.round(self.safe.hold.position_m, 2).tolist()} m, target body)")
+        else:
+            u = np.zeros(6)
+            how = "SAFE FALLBACK: zero command (free drift)"
+        if not np.all(np.isfinite(u)):
+            u, how = np.zeros(6), "safe command not finite: zero command (free drift)"
+        if n == self.max_open_loop_steps + 1 or m is None:
+            events.append(f"{cause}; {how}")
+        return ControlDecision(u, ControlStatus.FALLBACK_SAFE,
+                               {"solve_time_s": time.perf_counter() - t0,
+                                "consecutive_failures": float(n)}, events)  # fmt: skip
 
 
 def tracking_controller(
-    scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant, progress: bool = False
+    scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant, progress: bool = False,
+    solver_log: SolverLog | None = None,
 ) -> tuple[ReferenceTrackingController, tuple[str, ...]]:
-    """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes."""
+    """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes.
+
+    The set-up warnings (Python warnings raised while the reference is built and solved,
+    and the count of solver warnings captured into ``solver_log``) become events of the
+    controller's first step, marked ``SETUP_WARNING``: the closed loop logs them and
+    prints each as one line, as it does for the NMPC's."""
     ts = config.track
-    ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress)
+    log = solver_log if solver_log is not None else SolverLog(None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress, log)
+    pending = [f"{SETUP_WARNING}{w.category.__name__}: {str(w.message).splitlines()[0]}"
+               for w in caught]  # fmt: skip
+    summary = log.summary()
+    if summary is not None:
+        pending.append(f"{SETUP_WARNING}reference solve: {summary}")
     params = plant.config.controller_params()
     model = RigidBody6DOF(params.chaser, gravity=GravityModel.FULL_BODY,
                           central_body=plant.config.central_body)  # fmt: skip
     tracker = SE3Tracker(model, ts.gains, compensate_gravity=True,
                          translation_frame=ts.translation_frame)  # fmt: skip
+    orbit = ref.target_orbit
+    n = (math.sqrt(orbit.mu / orbit.elements.a ** 3) if orbit is not None else 0.0)
+    safe = PDRegulator(params.chaser, docking_hold_pose(*config.ports,
+                                                        config.nmpc.plan.hold_standoff_m),
+                       FallbackPolicy().safe_gains, n)  # fmt: skip
     ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
-                                       config.sample_time_s)  # fmt: skip
+                                       config.sample_time_s, safe)  # fmt: skip
+    ctrl.queue_events(pending)
     rates = tracker.rates()
     notes = (
         f"OCP ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
