@@ -189,6 +189,9 @@ class DockingRun:
         )
         metrics: dict[str, Any] = dict(outcome.metrics())
         metrics["seed"] = seed
+        faults = outcome.fault_summary()["faults"]
+        if faults:  # the injected faults' kinds ([closed_loop.faults]), e.g. "dropout"
+            metrics["fault_kinds"] = " ".join(f"{k}:{v}" for k, v in faults.items())
         status = getattr(outcome.result, "status", None)
         if status is not None:
             metrics["termination"] = str(getattr(status, "value", status))
