@@ -303,7 +303,7 @@ class ActuatorModel:
         if self.faults:
             applied[0:3] = apply_stuck(self.faults, applied[0:3], t)
         if any(self.force_misalignment_rad):
-            applied[0:3] = self.misalignment_rotation @ lim[0:3]
+            applied[0:3] = self.misalignment_rotation @ applied[0:3]
         if any(self.thrust_lever_arm_m):
             applied[3:6] = lim[3:6] + np.cross(np.asarray(self.thrust_lever_arm_m), applied[0:3])
         return ActuatorOutput(u, lim, applied, sat, mib, dt)

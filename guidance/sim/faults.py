@@ -102,7 +102,7 @@ class FaultWindow:
         return self.t_start_s - 1e-9 <= t <= self.t_end_s + 1e-9
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BiasJump:
     """A measurement bias added from ``t_s`` on.
 
@@ -140,7 +140,7 @@ def _windows(items: Iterable[Any], name: str) -> tuple[FaultWindow, ...]:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FaultPlan:
     """Every fault of one run (module docstring); all empty by default.
 

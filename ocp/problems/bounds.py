@@ -42,6 +42,7 @@ __all__ = [
     "max_distance",
     "minimum_time",
     "shortest_feasible_horizon",
+    "rate_capped_minimum_time_s",
     "slew_minimum_time_s",
 ]
 
@@ -212,6 +213,22 @@ def slew_minimum_time_s(
         wf = np.asarray(omegaf, dtype=float)
         vf = math.sqrt(float(wf @ J @ wf) / l_min)
     return minimum_time(angle_rad, alpha, v0, vf)
+
+
+def rate_capped_minimum_time_s(angle_rad: float, alpha_rad_s2: float,
+                               omega_max_rad_s: float) -> float:
+    """Shortest rest-to-rest time [s] through ``angle_rad`` when ``|Om(t)| <= alpha t``,
+    ``|Om(t)| <= alpha (T - t)`` and ``|Om(t)| <= omega_max``: the bang-coast-bang profile
+    (Wie, *Space Vehicle Dynamics and Control*, 2nd ed., AIAA 2008, sec. 7.3),
+    ``T = angle / omega_max + omega_max / alpha`` when the cap is reached
+    (``angle > omega_max^2 / alpha``), else the bang-bang ``2 sqrt(angle / alpha)``."""
+    if angle_rad <= 0.0:
+        return 0.0
+    if omega_max_rad_s <= 0.0 or alpha_rad_s2 <= 0.0:
+        return math.inf
+    if angle_rad <= omega_max_rad_s**2 / alpha_rad_s2:
+        return 2.0 * math.sqrt(angle_rad / alpha_rad_s2)
+    return angle_rad / omega_max_rad_s + omega_max_rad_s / alpha_rad_s2
 
 
 @dataclass(frozen=True)

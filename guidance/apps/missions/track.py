@@ -115,16 +115,11 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
 
 
 def solve_docking_reference(
-    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
-    solver_log: SolverLog | None = None,
+    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False
 ) -> tuple[Reference, dict[str, float]]:
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
     ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
-
-    With ``solver_log`` the solver's standard error during the build and the solve is
-    captured into it (``guidance.apps.solve.solver_log``: warnings counted, other lines
-    passed on), as ``arpo solve`` does.
 
     Raises:
         SolverError: the OCP did not converge (the solver's report in the message).
@@ -142,10 +137,8 @@ def solve_docking_reference(
             )
         limits = _scaled_limits(spec.actuators, limit_fraction)
         sc = replace(scenario, spec=replace(spec, actuators=limits))
-    log = solver_log if solver_log is not None else SolverLog(None)
     t0 = time.perf_counter()
-    with capture_solver_output(log, "build"):
-        problem = build_problem(sc)
+    problem = build_problem(sc)
     build = time.perf_counter() - t0
     if progress:
         print(f"[track] docking OCP built in {build:.1f} s; solving with "
@@ -153,8 +146,7 @@ def solve_docking_reference(
               flush=True)  # fmt: skip
     t0 = time.perf_counter()
     try:
-        with capture_solver_output(log, "solve"):
-            result = problem.solve(allow_failure=True)
+        result = problem.solve(allow_failure=True)
     except Exception as exc:  # the OCP's own error, with its report
         raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
                           f"failed: {exc}") from exc
@@ -400,15 +392,17 @@ def tracking_controller(
 ) -> tuple[ReferenceTrackingController, tuple[str, ...]]:
     """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes.
 
-    The set-up warnings (Python warnings raised while the reference is built and solved,
-    and the count of solver warnings captured into ``solver_log``) become events of the
-    controller's first step, marked ``SETUP_WARNING``: the closed loop logs them and
-    prints each as one line, as it does for the NMPC's."""
+    The solver's standard error while the reference is built and solved is captured into
+    ``solver_log`` (``guidance.apps.solve.solver_log``, as ``arpo solve`` does: warnings
+    counted, other lines passed on). The set-up warnings (Python warnings raised meanwhile,
+    and the count of captured solver warnings) become events of the controller's first
+    step, marked ``SETUP_WARNING``: the closed loop logs them and prints each as one line,
+    as it does for the NMPC's."""
     ts = config.track
     log = solver_log if solver_log is not None else SolverLog(None)
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, capture_solver_output(log, "reference"):
         warnings.simplefilter("always")
-        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress, log)
+        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress)
     pending = [f"{SETUP_WARNING}{w.category.__name__}: {str(w.message).splitlines()[0]}"
                for w in caught]  # fmt: skip
     summary = log.summary()

@@ -23,10 +23,11 @@ from dynamics.hints import Arr, frozen_array
 from dynamics.integrators import RKMethod, explicit_rk_step
 from dynamics.validation import as_vector, check_unit_quaternion
 from dynamics.vscmg import VscmgSpacecraft
-from ocp.errors import OcpDefinitionError
+from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
 from ocp.problems._common import Discretisation, Horizon
+from ocp.problems.bounds import HORIZON_MARGIN, horizon_window, rate_capped_minimum_time_s
 from ocp.problems.guesses import slerp, smoothstep
 from ocp.problems.slew.common import (
     SlewObjective,
@@ -34,6 +35,7 @@ from ocp.problems.slew.common import (
     SlewVerification,
     attitude_error,
     per_axis_bound,
+    rotation_angle,
 )
 from ocp.problems.slew.vscmg_model import (
     check_compact,
@@ -45,7 +47,7 @@ from ocp.problems.slew.vscmg_model import (
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 
-__all__ = ["VscmgSlew", "VscmgSlewSpec"]
+__all__ = ["VscmgSlew", "VscmgSlewSpec", "check_vscmg_slew"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +142,56 @@ class VscmgSlewSpec:
 
 
 
+def check_vscmg_slew(spec: VscmgSlewSpec) -> None:
+    """Refuse, before any build, a VSCMG slew whose horizon bound is shorter than the
+    cluster can turn the hub through the requested angle, with
+    :class:`~ocp.errors.InfeasibleSpecError` naming the bound.
+
+    The units' momentum ``h`` is the only thing that turns the hub (no external torque), so
+    with ``J`` the locked inertia, ``J Om + h = H`` is conserved (rest start:
+    ``H = h_0``) and ``|Om| <= (|h_0| + h_max) / l_min`` (``l_min`` the smallest principal
+    moment of the hub, a lower bound of the locked one); the kinetic energy changes only by
+    ``-Om . h'`` (the change of the locked inertia with the gimbal angles neglected), so
+    ``|Om(t)| <= tau_max t / l_min`` from rest, and backwards from the final rest. Per unit
+    ``i`` (spin inertia ``J_s``, largest gimbal-frame inertia ``J_g``; the spec's bounds on
+    the gimbal rate, the rotor speed and the servo accelerations):
+
+        h_max   = sum_i J_s,i Omega_max + J_g,i alpha'_max
+        tau_max = sum_i J_s,i (Omega'_max + Omega_max alpha'_max) + J_g,i alpha''_max
+
+    and the minimum time is the bang-coast-bang eigenaxis bound of
+    :func:`ocp.problems.bounds.rate_capped_minimum_time_s`, refused when the horizon's
+    upper bound (with :data:`~ocp.problems.bounds.HORIZON_MARGIN`) is below it."""
+    sc = spec.spacecraft
+    angle = rotation_angle(np.asarray(spec.q0_wxyz, dtype=float),
+                           np.asarray(spec.qf_wxyz, dtype=float))  # fmt: skip
+    w_max = max(abs(v) for v in spec.rotor_speed_bounds_rad_s)
+    js = np.array([u.rotor_spin_inertia for u in sc.units], dtype=float)
+    jg = np.array([float(np.max(np.linalg.eigvalsh(u.gimbal_inertia))) for u in sc.units])
+    rate, acc = spec.gimbal_rate_max_rad_s, spec.gimbal_accel_max_rad_s2
+    h_max = float(np.sum(js * w_max + jg * rate))
+    h0 = float(np.sum(js * np.abs(np.asarray(spec.rotor_speed0_rad_s, dtype=float))))
+    tau = float(np.sum(js * (spec.rotor_accel_max_rad_s2 + w_max * rate) + jg * acc))
+    l_min = float(np.min(np.linalg.eigvalsh(np.asarray(sc.hub_inertia, dtype=float))))
+    omega_max = (h0 + h_max) / l_min
+    t_min = rate_capped_minimum_time_s(angle, tau / l_min, omega_max)
+    _, upper = horizon_window(spec.horizon)
+    if upper * (1.0 + HORIZON_MARGIN) >= t_min:
+        return
+    key = "horizon fixed_s" if spec.horizon.fixed_s is not None else "horizon upper_s"
+    raise InfeasibleSpecError(
+        f"VscmgSlewSpec {key} = {upper:g} s is shorter than the minimum slew time: a "
+        f"rotation of {math.degrees(angle):.4g} deg with the cluster's torque at most "
+        f"{tau:.3g} N m and momentum at most {h0 + h_max:.3g} N m s (|h_0| + h_max) on the "
+        f"softest hub axis ({l_min:.4g} kg m^2: {tau / l_min:.3g} rad/s^2, rate cap "
+        f"{omega_max:.3g} rad/s) takes at least {t_min:.4g} s (bang-coast-bang, Wie 2008 "
+        f"sec. 7.3); raise {key} above {t_min:.4g} s, or the rotor speed, gimbal rate or "
+        "servo acceleration bounds",
+        keys=(key, "qf_wxyz", "rotor_speed_bounds_rad_s", "gimbal_rate_max_rad_s",
+              "rotor_accel_max_rad_s2"),
+    )  # fmt: skip
+
+
 class VscmgSlew(SlewProblem):
     """VSCMG slew: NLP built once (``x0`` and ``qf`` are parameters that :meth:`solve` may
     override by name), solve, verify.
@@ -156,6 +208,7 @@ class VscmgSlew(SlewProblem):
     def __init__(self, spec: VscmgSlewSpec, solver: SolverConfig | None = None) -> None:
         if not isinstance(spec, VscmgSlewSpec):
             raise OcpDefinitionError(f"VscmgSlew needs a VscmgSlewSpec, got {type(spec)}")
+        check_vscmg_slew(spec)  # before anything is built
         self.spec = spec
         sc = spec.spacecraft
         n = sc.n
