@@ -96,7 +96,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
-        ["status", "progress", "safety", "success", "log"],
+        ["status", "progress", "safety", "success", "log", "faults"],
         ["schedule", "options"],
         ["protocol"],
         ["runner", "state_plant"],

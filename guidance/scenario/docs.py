@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from guidance.scenario.schema import schema_markdown
-from guidance.scenario.sections import IGNORED_TABLES, KIND_SECTIONS
+from guidance.scenario.sections import FAULT_SECTIONS, IGNORED_TABLES, KIND_SECTIONS
 
 __all__ = ["schema_document", "main"]
 
@@ -75,6 +75,17 @@ _KIND_TEXT = {
 }
 
 
+_FAULTS_TEXT = (
+    "Faults injected into `arpo nmpc`, `arpo track` and `arpo campaign` runs. Each kind is "
+    "an array of tables, so a kind may be given several times:\n\n"
+    "```toml\n[[closed_loop.faults.dropout]]\nt_start_s = 40.0\nt_end_s = 45.0\n\n"
+    "[[closed_loop.faults.dropout]]\nt_start_s = 90.0\nt_end_s = 91.0\n```\n\n"
+    "A message about an entry names it with its index: `[closed_loop.faults.dropout[1]] "
+    "t_end_s`. Times are plant times; a window includes both ends. `random_count` adds "
+    "faults drawn from the run's seed (`scenarios/docking_faults.toml` draws one per run)."
+)
+
+
 def schema_document() -> str:
     """The full text of ``docs/scenario-schema.md``."""
     from guidance.scenario.closed_loop import CLOSED_LOOP_DOC, CLOSED_LOOP_SECTIONS
@@ -84,6 +95,8 @@ def schema_document() -> str:
         parts += [f"## `kind = \"{kind}\"`", "", _KIND_TEXT[kind], "", schema_markdown(sections)]
     parts += ["## `[closed_loop]`: closed-loop runs of a docking scenario", "", CLOSED_LOOP_DOC,
               "", schema_markdown(CLOSED_LOOP_SECTIONS)]
+    parts += ["### `[closed_loop.faults]`: injected faults", "", _FAULTS_TEXT, "",
+              schema_markdown(FAULT_SECTIONS)]
     return "\n".join(parts).rstrip("\n") + "\n"
 
 

@@ -188,7 +188,8 @@ def _draw(rng: np.random.Generator, top: Mapping[str, Any], limits: np.ndarray,
             kind = FAULT_KINDS[int(rng.integers(len(FAULT_KINDS)))]
         t0 = float(rng.uniform(*top["random_t_start_s"]))
         if kind in _WINDOW_KINDS:
-            windows[kind].append(FaultWindow(t0, t0 + float(rng.uniform(*top["random_duration_s"]))))
+            length = float(rng.uniform(*top["random_duration_s"]))
+            windows[kind].append(FaultWindow(t0, t0 + length))
         elif kind == "bias":
             bias.append(BiasJump(
                 t0, rng.uniform(-1.0, 1.0, 3) * top["random_bias_position_m"],

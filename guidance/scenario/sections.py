@@ -499,15 +499,15 @@ KIND_SECTIONS: dict[str, tuple[Section, ...]] = {
 # Fault injection into the closed loop (`guidance.sim.faults`, read by
 # `guidance.scenario.faults`): `[closed_loop.faults]` holds the seeded random draw, and each
 # fault kind is an array of tables `[[closed_loop.faults.<kind>]]` (several per kind).
-_T = {"minimum": 0.0, "maximum": 1e7}
 
 
 def _window(kind: str, what: str) -> Section:
     return Section(
         f"closed_loop.faults.{kind}",
         (
-            Key("t_start_s", F, "start of the window (plant time)", "s", **_T),
-            Key("t_end_s", F, "end of the window (inclusive; >= t_start_s)", "s", **_T),
+            Key("t_start_s", F, "start of the window (plant time)", "s", minimum=0.0, maximum=1e7),
+            Key("t_end_s", F, "end of the window (inclusive; >= t_start_s)", "s",
+                minimum=0.0, maximum=1e7),
         ),
         f"Array of tables `[[closed_loop.faults.{kind}]]`: {what}",
         required=False,
@@ -526,7 +526,7 @@ CL_FAULTS = Section(
         Key("random_kind", C, "kind of the drawn faults (`any`: each drawn uniformly among "
             "the seven kinds)", default="any", choices=("any", *FAULT_KINDS)),
         Key("random_t_start_s", V, "drawn start times: uniform in [low, high]", "s",
-            default=[10.0, 200.0], sizes=(2,), **_T),
+            default=[10.0, 200.0], sizes=(2,), minimum=0.0, maximum=1e7),
         Key("random_duration_s", V, "drawn window lengths (dropout, frozen, solver failure, "
             "deadline miss): uniform in [low, high]", "s", default=[1.0, 10.0], sizes=(2,),
             minimum=0.0, maximum=3600.0),
@@ -559,7 +559,7 @@ FAULT_SECTIONS: tuple[Section, ...] = (
         "closed_loop.faults.bias",
         (
             Key("t_s", F, "time of the jump (the bias stays for the rest of the run)", "s",
-                **_T),
+                minimum=0.0, maximum=1e7),
             Key("position_m", V, "relative position bias added, LVLH", "m",
                 default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-100.0, maximum=100.0),
             Key("attitude_deg", V, "attitude bias added (rotation vector, body frame; chaser "
@@ -580,7 +580,8 @@ FAULT_SECTIONS: tuple[Section, ...] = (
         "closed_loop.faults.stuck_thruster",
         (
             Key("axis", C, "body force axis of the thruster pair", choices=("x", "y", "z")),
-            Key("t_start_s", F, "from this time on (for the rest of the run)", "s", **_T),
+            Key("t_start_s", F, "from this time on (for the rest of the run)", "s",
+                minimum=0.0, maximum=1e7),
             Key("force_N", F, "the stuck force on that axis (0: failed off); within the "
                 "`[actuators]` thrust limit", "N", default=0.0, minimum=-1e5, maximum=1e5),
         ),
@@ -591,7 +592,8 @@ FAULT_SECTIONS: tuple[Section, ...] = (
     Section(
         "closed_loop.faults.saturation",
         (
-            Key("t_start_s", F, "from this time on (for the rest of the run)", "s", **_T),
+            Key("t_start_s", F, "from this time on (for the rest of the run)", "s",
+                minimum=0.0, maximum=1e7),
             Key("force_fraction", F, "remaining fraction of the thrust limits", default=1.0,
                 minimum=0.0, maximum=1.0, exclusive_minimum=True),
             Key("torque_fraction", F, "remaining fraction of the torque limits", default=1.0,

@@ -19,10 +19,13 @@ and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
    and the same fallback chain as the API: measurements with NaN/inf are forwarded to the
    controller, whose own chain handles them (NMPC: shifted plan, then the safe PD hold;
    tracker: the reference open loop, then the safe hold), and the loop's guard falls back
-   on that safe PD hold (then zero) if the controller itself fails, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
-   ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
-   metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
-   tracked reference (``tracked_reference.npz``, ``guidance.io.export.write_npz`` format).
+   on that safe PD hold (then zero) if the controller itself fails; logging into
+   ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``, ``manifest.json``) or
+   in memory (``out_dir=None``), then ``summary.json`` (the metrics of
+   :meth:`MissionOutcome.metrics` and the faults and fallbacks) next to the log, and in
+   track mode the tracked reference (``tracked_reference.npz``,
+   ``guidance.io.export.write_npz`` format) and ``solver.log`` (its reference solve's
+   solver output, when there was any).
 
 The plots are written by :func:`guidance.apps.missions.plots.plot_mission` (the CLI does it
 unless ``--no-plots``).

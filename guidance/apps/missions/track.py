@@ -78,8 +78,8 @@ from guidance.control.base import (
     ControlStatus,
     measurement_is_finite,
 )
-from guidance.control.pd import PDRegulator, docking_hold_pose
 from guidance.control.nmpc import FallbackPolicy
+from guidance.control.pd import PDRegulator, docking_hold_pose
 from guidance.control.se3_tracker import SE3Tracker
 from guidance.plant import DockingPort, RelativeState, TruthPlant
 from guidance.reference.adapter import ReferenceAdapter

@@ -231,3 +231,48 @@ def test_binding_limits_name_the_limit_the_iterate_presses_against() -> None:
     V[:6] = [3.0 / math.sqrt(2.0), 3.0 / math.sqrt(2.0), 0.0]  # |F| = 3 N, no axis at 3 N
     assert binding_limits(V, 1.0, ball, Horizon.fixed(1.0)) == [
         "[actuators] thrust_max_N binds (at its limit on 6 of 10 intervals)"]
+
+
+def test_vscmg_slew_too_short_for_the_cluster_is_refused_before_any_build(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A 30 deg rest-to-rest slew of a 4-unit pyramid (hub 10/12/8 kg m^2, rotors 0.02 kg m^2
+    at 300 rad/s in [200, 400], gimbal rates <= 1 rad/s, servo accelerations <= 4 / 2
+    rad/s^2) within 0.5 s: the cluster's torque is at most
+    4 (0.02 (2 + 400 x 1) + 0.010 x 4) = 32.32 N m, its momentum at most
+    4 x 0.02 x 300 + 4 (0.02 x 400 + 0.010 x 1) = 56.04 N m s; on the 8 kg m^2 axis the rate
+    cap 7.0 rad/s is not reached in 30 deg, so the bound is the bang-bang
+    2 sqrt((pi/6) / (32.32/8)) = 0.720 s (Wie 2008 sec. 7.3). Refused before the VSCMG model
+    is built, with the bound; the same slew with a 60 s horizon passes (its minimum time,
+    measured in test_slew, is 2.82 s, above the bound)."""
+    import ocp.problems.slew.vscmg as slew_vscmg
+    from dynamics.vscmg import VscmgSpacecraft
+    from dynamics.vscmg_geometry import pyramid_array
+    from ocp.problems import Discretisation, SlewObjective
+    from ocp.problems.slew import VscmgSlew, VscmgSlewSpec
+
+    def reached(*_a: Any, **_k: Any) -> None:
+        raise BuildReached
+
+    monkeypatch.setattr(slew_vscmg, "vscmg_servo_model", reached)
+    sc = VscmgSpacecraft(hub_mass=50.0, hub_inertia=np.diag([10.0, 12.0, 8.0]),
+                         units=pyramid_array())  # fmt: skip
+    half = math.radians(15.0)
+    axis = np.array([0.0, 0.6, 0.8])
+    qf = np.concatenate([[math.cos(half)], math.sin(half) * axis])
+
+    def spec(upper_s: float) -> VscmgSlewSpec:
+        return VscmgSlewSpec(
+            sc, np.array([1.0, 0.0, 0.0, 0.0]), qf, rotor_speed0_rad_s=300.0,
+            gimbal_rate_max_rad_s=1.0, rotor_speed_bounds_rad_s=(200.0, 400.0),
+            gimbal_torque_max_Nm=1.0, rotor_torque_max_Nm=0.05, gimbal_accel_max_rad_s2=4.0,
+            rotor_accel_max_rad_s2=2.0, horizon=Horizon.free(0.1, upper_s, 0.3),
+            objective=SlewObjective.minimum_time(), discretisation=Discretisation(N=20),
+        )  # fmt: skip
+
+    bound = 2.0 * math.sqrt((math.pi / 6.0) / (32.32 / 8.0))
+    err = _refused(lambda: VscmgSlew(spec(0.5)), "horizon upper_s = 0.5 s",
+                   f"at least {bound:.4g} s", "32.3 N m", "56 N m s", "bang-coast-bang")
+    assert "horizon upper_s" in err.keys
+    slew_vscmg.check_vscmg_slew(spec(60.0))  # feasible: not refused
+    assert bound < 2.8217
