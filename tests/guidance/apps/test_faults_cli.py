@@ -106,8 +106,9 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     warning lines to file descriptor 2 and raises a Python warning, then returns a static
     reference) is captured: solver.log holds both lines, the console gets ONE line per
     set-up warning (the solver-warning count, the Python warning), events.jsonl has them,
-    and the lines are not echoed raw. A 3 s dropout on the way is flown by the tracker's
-    own chain (the reference open loop), never a NaN command."""
+    and the lines are not echoed raw. On the way the tracker's own chain flies the faults:
+    a 3-sample dropout on the reference open loop; a 12-sample solver failure 10 samples
+    open loop, then the safe PD hold (the measurement is usable); never a NaN command."""
     import guidance.apps.missions.track as track
 
     def fake(scenario: Any, fraction: float, progress: bool) -> tuple[Reference, dict]:
@@ -120,9 +121,11 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     monkeypatch.setattr(track, "solve_docking_reference", fake)
     scn = tmp_path / "track.toml"
     scn.write_text(toml_text(edited(DOCKING, {
-        "closed_loop.faults.dropout": [{"t_start_s": 2.0, "t_end_s": 4.0}]})), encoding="utf-8")
+        "closed_loop.faults.dropout": [{"t_start_s": 2.0, "t_end_s": 4.0}],
+        "closed_loop.faults.solver_failure": [{"t_start_s": 6.0, "t_end_s": 17.0}],
+    })), encoding="utf-8")  # fmt: skip
     out = tmp_path / "track"
-    code = main(["track", str(scn), "--out", str(out), "--duration", "6", "--no-plots"])
+    code = main(["track", str(scn), "--out", str(out), "--duration", "19", "--no-plots"])
     assert code == 1
     err = capfd.readouterr().err.splitlines()
     solver_lines = [ln for ln in err if "setup warning: reference solve: 2 solver warnings" in ln]
@@ -133,11 +136,17 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     events, _ = read_events(out / "events.jsonl")
     notes = [e["message"] for e in events if e["kind"] == "controller_event"]
     assert sum(n.startswith("setup warning: ") for n in notes) == 2
-    assert sum("flying the reference open loop" in n for n in notes) == 3
+    assert sum("flying the reference open loop" in n for n in notes) == 3 + 10
+    assert sum("SAFE FALLBACK (PD hold" in n for n in notes) == 1
     rows, _, _ = read_steps_csv(out / "steps.csv")
     commanded = rows[_col(rows, "source") >= 0]
     u = commanded[:, [COLUMNS.index(c) for c in COLUMNS if c.startswith("u_command.")]]
-    assert u.shape == (6, 6) and np.all(np.isfinite(u))
+    assert u.shape == (19, 6) and np.all(np.isfinite(u))
+    status = _col(commanded, "controller_status").astype(int)
+    shifted, safe = (code_of(s) for s in (ControlStatus.FALLBACK_SHIFTED_PLAN,
+                                          ControlStatus.FALLBACK_SAFE))
+    assert list(status[2:5]) == [shifted] * 3 and list(status[6:16]) == [shifted] * 10
+    assert list(status[16:18]) == [safe] * 2 and status[18] == code_of(ControlStatus.OK)
 
 
 def test_tiny_fault_campaign_counts_no_nan_command_and_no_keep_out_violation(
