@@ -61,7 +61,10 @@ def figures(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "keep_out_violations": int(sum(int(x.get("keep_out_violations", 0)) for x in m)),
         "outcome": dict(outcome),
         "by_kind": {k: dict(v) for k, v in sorted(by_kind.items())},
-        "other_runs": [int(r["run"]) for r in ok if classify(r["metrics"]) == "other"],
+        "other_runs": [(int(r["run"]), str(r["metrics"].get("termination")),
+                        str(r["metrics"].get("fault_kinds")),
+                        int(r["metrics"].get("keep_out_violations", 0)))
+                       for r in ok if classify(r["metrics"]) == "other"],
         "fallback_steps": int(sum(int(x.get("fallback_count", 0)) for x in m)),
     }
 
@@ -90,8 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  non-finite commands sent to the plant: {f['nonfinite_commands']} (must be 0)")
     print(f"  keep-out violations on the truth:      {f['keep_out_violations']} (must be 0)")
     print(f"  outcome: docked {f['outcome'].get('docked', 0)}, safely held "
-          f"{f['outcome'].get('held', 0)}, other {f['outcome'].get('other', 0)} "
-          f"{f['other_runs'] or ''}")
+          f"{f['outcome'].get('held', 0)}, other {f['outcome'].get('other', 0)}")
+    for run, term, kinds, ko in f["other_runs"]:
+        print(f"    run {run}: {term}, faults {kinds}, keep-out violations {ko}")
     print(f"  fallback steps in all runs: {f['fallback_steps']}")
     for kind, c in f["by_kind"].items():
         print(f"  {kind:<16} {sum(c.values()):3d} runs: " + ", ".join(
