@@ -15,7 +15,15 @@ fault campaign from the runs' rows:
   safety abort) with no keep-out violation; anything else is listed;
 
 and the runs by fault kind. Each run costs about 8 s of CPU on the 2-core reference
-machine (NMPC build ~2.5 s, ~230 samples), so 100 runs take ~15 min with one worker.
+machine (NMPC build ~2.5 s, ~230 samples), so 100 runs take ~13 min of CPU with one worker
+(774 s measured; 46 min of wall time on the shared, loaded machine).
+
+Measured with the shipped seed (100 runs): non-finite commands 0; keep-out violations 10;
+docked 84, safely held 6, other 10. By kind: bias 18/18 docked, deadline miss 17/17,
+dropout 15/15, frozen 9/9, solver failure 8/8, saturation 17 docked + 1 held, stuck
+thruster 15: 5 held, 10 safety aborts on the keep-out sphere (stuck at 0.13 - 0.88 N or
+failed off, from 23 s to 199 s). The actuator faults are not reported to the controllers,
+so the script exits 1 until they are.
 """
 
 from __future__ import annotations
