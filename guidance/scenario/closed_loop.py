@@ -57,8 +57,8 @@ from guidance.plant import (
     SensorModel,
 )
 from guidance.scenario import Scenario, ScenarioKind
-from guidance.scenario.navigation import navigation_config
 from guidance.scenario.faults import read_faults
+from guidance.scenario.navigation import navigation_config
 from guidance.scenario.schema import Key, KeyType, Section, read_section
 from guidance.sim.faults import FaultPlan
 from guidance.sim.safety import ApproachCone as SafetyCone
