@@ -129,6 +129,7 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False,
     stp: list[float] = []
     fails = 0
     iters: list[int] = []
+    qp_its: list[int] = []
     sch.update(t, x)
     sol = nmpc.initialize(x, sch.goal(t))
     states = [x.copy()]
@@ -141,6 +142,7 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False,
         sol = nmpc.feedback(x)
         fails += not sol.success
         iters.append(sol.iterations)
+        qp_its.append(sol.qp_iterations)
         lat.append(sol.feedback_time_s)
         stp.append(sol.preparation_time_s + sol.feedback_time_s)
         states.append(x.copy())
@@ -149,6 +151,9 @@ def run_ours(N: int, mode: NmpcMode, jit: bool, steps: int, sens: bool = False,
     note = f"jit {nmpc.jit_build_time_s:.1f} s" if jit else ""
     if mode is not NmpcMode.RTI:
         note += f" it {np.median(iters):.0f}"
+    elif not sens and nmpc.strategy.qp.riccati is not None:
+        # feedbacks without a QP iteration: the tangential predictor was exact
+        note += f" riccati: predictor exact {sum(i == 0 for i in qp_its)}/{len(qp_its)}"
     if fails:
         note += f" {fails} failed samples"
     return Row(name, N, build, lat, stp, note.strip(), np.asarray(states))

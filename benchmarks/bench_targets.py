@@ -222,7 +222,9 @@ def nmpc(log: Path) -> list[Target]:
                 "3.7 ms vs 0.6 ms" if i == 0 else "8.0 ms vs 2.2 ms",
                 f"{o:.2f} ms ({best_ours[0]}) vs {a:.2f} ms ({best_ac[0]})",
                 "<= acados", o <= a,
-                "the NMPC is not yet built by the stage-wise engine"
+                "feedback: the QP prepared for the predicted state, moved to the measured "
+                "state by the exact tangential predictor (a warm Riccati solve when the "
+                "active set changes)"
                 + (f"; rti-sens (tangential predictor, no QP): latency "
                    f"{min(v[0] for v in sens.values()):.2f} ms" if sens and i == 0 else "")))
             # fmt: skip

@@ -194,7 +194,7 @@ def assemble_flat(model: StageModel, prob: OptimalControlProblem, n_P: int) -> A
     return AssembledNlp({"x": w, "p": P, "f": f, "g": g}, tv, Pi)
 
 
-def _gather(
+def gather_sparse(
     shape: tuple[int, int], rows: NDArray[np.int64], cols: NDArray[np.int64], src: Any
 ) -> Any:
     """The sparse MX matrix whose nonzero at ``(rows[i], cols[i])`` is ``src[i]``."""
@@ -224,12 +224,12 @@ def _map(fn: ca.Function, N: int, threads: int) -> ca.Function:
     return fn.map(N, "thread", threads) if threads > 1 else fn.map(N, "serial")
 
 
-def _nonzeros(M: Any) -> Any:
+def nonzeros(M: Any) -> Any:
     """The nonzeros of ``M`` as a column (in its CCS order)."""
     return ca.vec(M.nz[:])
 
 
-def _block_triplets(sp: ca.Sparsity) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+def block_triplets(sp: ca.Sparsity) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     r, c = sp.get_triplet()
     return np.asarray(r, dtype=np.int64), np.asarray(c, dtype=np.int64)
 
@@ -268,8 +268,8 @@ def assemble_mapped(
     # constraint Jacobian from the blocks dg_k/d(z_k, s_{k+1}) and dg_N/ds_N
     Gj, J, L, DL = _map(fns.stage_jac, N, threads)(Z, SN, PiS, K, grid, scales)
     gNj, JN, lN, dlN = fns.final_jac(sN, Pi[:, N], grid, scales)
-    rk, ck = _block_triplets(fns.stage_jac.sparsity_out(1))
-    rN, cN = _block_triplets(fns.final_jac.sparsity_out(1))
+    rk, ck = block_triplets(fns.stage_jac.sparsity_out(1))
+    rN, cN = block_triplets(fns.final_jac.sparsity_out(1))
     nnz = rk.size
     ks = np.repeat(np.arange(N), nnz)
     r_loc = np.tile(rk, N)
@@ -278,8 +278,8 @@ def assemble_mapped(
     init_r = model.n_gap + np.arange(n_init)
     rows = np.concatenate([row, N * ng + n_init + rN, init_r])
     cols = np.concatenate([col, N * nz + cN, np.arange(n_init)])
-    src = ca.vertcat(_nonzeros(J), _nonzeros(JN), ca.DM.ones(n_init))
-    jac = _gather((n_g, n_w), rows, cols, src)
+    src = ca.vertcat(nonzeros(J), nonzeros(JN), ca.DM.ones(n_init))
+    jac = gather_sparse((n_g, n_w), rows, cols, src)
     g_j = _stack_g(model, Gj, init, gNj)
     grad = ca.densify(ca.vertcat(ca.vec(DL), dlN))
     f_j = ca.densify(ca.sum2(L) + lN)
@@ -292,12 +292,12 @@ def assemble_mapped(
     LAM = ca.horzcat(lam0, ca.reshape(lam_g[ng + n_init : N * ng + n_init], ng, N - 1))
     Hs = _map(fns.stage_hess, N, threads)(Z, SN, PiS, K, grid, scales, lam_f, LAM)
     HN = fns.final_hess(sN, Pi[:, N], grid, scales, lam_f, lam_g[N * ng + n_init :])
-    rh, ch = _block_triplets(fns.stage_hess.sparsity_out(0))
-    rhN, chN = _block_triplets(fns.final_hess.sparsity_out(0))
+    rh, ch = block_triplets(fns.stage_hess.sparsity_out(0))
+    rhN, chN = block_triplets(fns.final_hess.sparsity_out(0))
     kh = np.repeat(np.arange(N), rh.size)
     h_rows = np.concatenate([kh * nz + np.tile(rh, N), N * nz + rhN])
     h_cols = np.concatenate([kh * nz + np.tile(ch, N), N * nz + chN])
-    H = _gather((n_w, n_w), h_rows, h_cols, ca.vertcat(_nonzeros(Hs), _nonzeros(HN)))
+    H = gather_sparse((n_w, n_w), h_rows, h_cols, ca.vertcat(nonzeros(Hs), nonzeros(HN)))
 
     names = ["x", "p"]
     opts = {
@@ -311,6 +311,9 @@ def assemble_mapped(
 
 __all__ = [
     "AssembledNlp",
+    "block_triplets",
+    "gather_sparse",
+    "nonzeros",
     "STAGE_JIT",
     "STAGE_RECIPE",
     "compile_stage_functions",

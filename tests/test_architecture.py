@@ -68,7 +68,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc"],
         ["phased"],
     ],
-    "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"]],
+    "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"], ["mapped_nlp"]],
     "guidance": [
         ["reference"],
         ["io"],

@@ -208,7 +208,8 @@ INLINE void Gt_times(const dims_t *d, const qp_t *q, int k, const double *v, dou
     }
 }
 
-/* Residuals at the iterate; returns the max-norms in res[0..3] (dual, dynamics, ineq, mu). */
+/* Residuals at the iterate: the max-norms of stationarity, dynamics, inequalities and
+ * complementarity (the largest lam t) in res[0..3]. */
 static void residuals(const dims_t *d, const qp_t *q, ws_t *w, double *res) {
     const int N = D_N(d), nx = D_NX(d), nu = D_NU(d), nz = D_NZ(d), ni = D_NI(d);
     double rdn = 0, rpn = 0, rgn = 0, mu = 0;
@@ -242,7 +243,7 @@ static void residuals(const dims_t *d, const qp_t *q, ws_t *w, double *res) {
             if (w->mask[k * ni + i] == 0.0) { rg[i] = 0.0; continue; }
             rg[i] -= w->e[k * ni + i] + w->t[k * ni + i];
             rgn = fmax(rgn, fabs(rg[i]));
-            mu += w->lam[k * ni + i] * w->t[k * ni + i];
+            mu = fmax(mu, w->lam[k * ni + i] * w->t[k * ni + i]);
             m++;
         }
     }
@@ -252,7 +253,7 @@ static void residuals(const dims_t *d, const qp_t *q, ws_t *w, double *res) {
         rd[i] += q->hN[i] - w->pi[(N - 1) * nx + i];
         rdn = fmax(rdn, fabs(rd[i]));
     }
-    res[0] = rdn; res[1] = rpn; res[2] = rgn; res[3] = m ? mu / m : 0.0;
+    res[0] = rdn; res[1] = rpn; res[2] = rgn; res[3] = m ? mu : 0.0;
 }
 
 /* Factorise: Riccati on H + G' S G. Returns 0 or -1 (not positive definite). */
@@ -420,7 +421,7 @@ size_t rqp_work_size(int N, int nx, int nu, int ng) {
  * centre, states simulated; t = max(slack, 1), lambda = 1).
  * Outputs: x ((N+1) nx), u (N nu), pi (N nx), lam (N ni: lower box, upper box, lower rows,
  * upper rows; zero for infinite bounds); info[0..5] = iterations, max dual residual,
- * max dynamics residual, max inequality residual, mu, objective.
+ * max dynamics residual, max inequality residual, max complementarity lam t, objective.
  * Returns 0 (converged), 1 (iteration limit), 2 (factorisation failed), 3 (non-finite),
  * 4 (sizes other than the library was built for).
  */

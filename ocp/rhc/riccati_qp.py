@@ -152,7 +152,8 @@ class RiccatiSolution:
     ``pi`` ``(N, nx)``, inequality multipliers (>= 0) ``lam_u_lower``, ``lam_u_upper``
     ``(N, nu)`` and ``lam_g_lower``, ``lam_g_upper`` ``(N, ng)``; the status code and text,
     the interior-point iterations, the max-norm residuals (stationarity, dynamics,
-    inequalities), the final complementarity ``mu`` and the objective."""
+    inequalities), the largest complementarity product ``mu`` (max ``lam t``) and the
+    objective."""
 
     x: Arr
     u: Arr
@@ -180,7 +181,7 @@ class RiccatiQp:
     Args:
         N, nx, nu, ng: horizon, state, input and row counts per stage.
         max_iter, tol: iteration limit; tolerance on the max-norm of every residual and on
-            the mean complementarity.
+            the largest complementarity product.
         options: compiler and cache (the flags are always :data:`RICCATI_FLAGS`).
     """
 

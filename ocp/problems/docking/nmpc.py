@@ -87,6 +87,7 @@ from ocp.problems.docking.nmpc_types import (
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 from ocp.rhc.gauss_newton import build_nlp, nlp_bounds
 from ocp.rhc.layout import PrimalDual
+from ocp.rhc.mapped_nlp import build_mapped_nlp
 
 __all__ = [
     "FATROP_WARM",
@@ -147,8 +148,11 @@ class DockingNmpc:
         self.nlp = build_nlp(self.sf, self.layout)
         self.bounds = NlpBounds(*nlp_bounds(self.sf, self.layout))
         self._weights = cfg.weights.vector()
-        self._cold = ca.nlpsol("nmpc_cold", cfg.cold_solver.plugin, self.nlp,
-                               cfg.cold_solver.nlpsol_options())  # fmt: skip
+        # the cold solve's NLP over one mapped stage with block derivatives: the same NLP,
+        # built in ~0.2 s instead of ~6 s for nlpsol's exact Hessian over N SX copies
+        mapped, derivatives = build_mapped_nlp(self.sf, self.layout)
+        self._cold = ca.nlpsol("nmpc_cold", cfg.cold_solver.plugin, mapped,
+                               {**cfg.cold_solver.nlpsol_options(), **derivatives})  # fmt: skip
         self.strategy, self.jit_build_time_s = make_strategy(cfg, self.sf, self.layout,
                                                              self.nlp, self.bounds)  # fmt: skip
         self._eval = self._evaluation_function()

@@ -55,7 +55,10 @@ def test_nmpc_with_every_fault_kind_never_commands_nan_and_logs_every_fault(
     events.jsonl holds a fault event per kind, summary.json counts them, and the console
     gets the one-line fault summary."""
     scn = tmp_path / "faults.toml"
-    scn.write_text(toml_text(edited(DOCKING, EVERY_KIND)), encoding="utf-8")
+    # ideal knowledge: the measurement's NaNs reach the controller (with the EKF a dropout
+    # is flown on the filter's prediction instead: tests/guidance/navigation)
+    scn.write_text(toml_text(edited(DOCKING, {**EVERY_KIND, "navigation.mode": "ideal"})),
+                   encoding="utf-8")  # fmt: skip
     out = tmp_path / "run"
     code = main(["nmpc", str(scn), "--out", str(out), "--duration", "25", "--no-plots",
                  "--no-progress"])  # fmt: skip
@@ -123,6 +126,7 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     scn.write_text(toml_text(edited(DOCKING, {
         "closed_loop.faults.dropout": [{"t_start_s": 2.0, "t_end_s": 4.0}],
         "closed_loop.faults.solver_failure": [{"t_start_s": 6.0, "t_end_s": 17.0}],
+        "navigation.mode": "ideal",  # the dropout's NaNs reach the tracker (no EKF between)
     })), encoding="utf-8")  # fmt: skip
     out = tmp_path / "track"
     code = main(["track", str(scn), "--out", str(out), "--duration", "19", "--no-plots"])
