@@ -60,6 +60,7 @@ TIERS: dict[str, list[list[str]]] = {
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
+        ["envelope"],
         ["precheck"],
         ["problem"],
         ["nmpc_stage"],

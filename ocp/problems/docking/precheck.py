@@ -27,7 +27,6 @@ import math
 import numpy as np
 
 from dynamics.hints import Arr
-from dynamics.quaternion import quat_to_rot
 from ocp.errors import InfeasibleSpecError
 from ocp.problems.bounds import (
     HORIZON_MARGIN,
@@ -36,12 +35,14 @@ from ocp.problems.bounds import (
     horizon_window,
     shortest_feasible_horizon,
 )
+from ocp.problems.docking.envelope import docked_point, docked_point_demand, docking_envelope
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.spec import DockingSpec, LimitKind
 
 __all__ = [
     "check_closed_loop",
     "check_docking_spec",
+    "check_envelope",
     "docked_point_demand",
     "max_thrust_acceleration",
 ]
@@ -60,30 +61,6 @@ def _max_torque(spec: DockingSpec) -> float:
     if spec.actuators.torque_limit is LimitKind.NORM:
         return float(tau[0])
     return float(np.linalg.norm(tau))
-
-
-def docked_point_demand(
-    model: DockingModel, q_t: Arr, Om_t: Arr, c: Arr
-) -> tuple[float, float]:
-    """``(acceleration [m/s^2], torque [N m])`` to stay rigidly at the point ``c`` of the
-    target body [m] at the docked attitude, for the target attitude ``q_t`` (body -> LVLH)
-    and inertial rate ``Om_t`` (body axes) [rad/s] (module docstring, item 1)."""
-    Jt = np.asarray(model.target.inertia_kgm2, dtype=float)
-    dOm_t = np.linalg.solve(Jt, np.cross(Jt @ Om_t, Om_t))
-    Rt = np.asarray(quat_to_rot(q_t), dtype=float)
-    w = Om_t - Rt.T @ np.array([0.0, 0.0, model.mean_motion])
-    acc = float(np.linalg.norm(np.cross(w, np.cross(w, c)) + np.cross(dOm_t, c)))
-    Rs = model.docked_rotation
-    Jc = np.asarray(model.chaser.inertia_kgm2, dtype=float)
-    Om_c = Rs.T @ Om_t
-    torque = float(np.linalg.norm(Jc @ (Rs.T @ dOm_t) + np.cross(Om_c, Jc @ Om_c)))
-    return acc, torque
-
-
-def _docked_point(model: DockingModel) -> Arr:
-    r_t = model.target_port[0]
-    r_c = model.chaser_port[0]
-    return np.asarray(r_t - model.docked_rotation @ r_c, dtype=float)
 
 
 def _check_sync(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float) -> None:
@@ -192,12 +169,55 @@ def check_closed_loop(spec: DockingSpec, model: DockingModel) -> None:
     undocked (exit status 1)."""
     c, a_max, _ = _figures(spec, model)
     _check_sync(spec, model, c, a_max)
+    check_envelope(spec, model)
+
+
+def check_envelope(spec: DockingSpec, model: DockingModel) -> None:
+    """Refuse ``spec`` with :class:`~ocp.errors.InfeasibleSpecError` when the chaser's
+    body-fixed thrust or torque, per body axis at the docked attitude, cannot hold the
+    synchronised docked state (:mod:`ocp.problems.docking.envelope`); the message gives the
+    demand, the largest tumble this chaser can dock about the actual and the worst body
+    axis, and the fix. About a millisecond; nothing is built."""
+    ts = spec.target_state
+    env = docking_envelope(model, spec.actuators, ts.q_lvlh_wxyz, ts.omega_body_rad_s,
+                           spec.chaser.mass_kg)  # fmt: skip
+    if env.feasible:
+        return
+    rate = math.degrees(env.rate_rad_s)
+    axis = ts.omega_body_rad_s / max(env.rate_rad_s, 1e-300)
+    limits = (f"this chaser docks tumbles up to {math.degrees(env.max_rate_rad_s):.3g} deg/s "
+              f"about this axis and {math.degrees(env.max_rate_worst_rad_s):.3g} deg/s about "
+              f"any axis (worst body axis {_fmt(np.round(env.worst_axis, 3))})")  # fmt: skip
+    if env.acceleration_ratio >= env.torque_ratio:
+        need = env.acceleration_ratio * np.asarray(spec.actuators.thrust_max_N, dtype=float)
+        raise InfeasibleSpecError(
+            f"[target] tumble_rate_deg_s = {rate:.3g} deg/s about the body axis "
+            f"{_fmt(np.round(axis, 3))} is beyond the docking envelope: holding the "
+            f"synchronised docked state needs {env.acceleration_m_s2:.3g} m/s^2 "
+            f"(|w x (w x c) + dw x c|), {env.acceleration_ratio:.3g} times what [actuators] "
+            f"thrust_max_N = {_fmt(spec.actuators.thrust_max_N)} N gives per chaser axis "
+            f"with [chaser] mass_kg = {spec.chaser.mass_kg:g} kg; {limits}; slow the tumble "
+            f"or raise thrust_max_N to {_fmt(np.round(need, 2))} N",
+            keys=("[target] tumble_rate_deg_s", "[actuators] thrust_max_N",
+                  "[chaser] mass_kg"),
+        )  # fmt: skip
+    need = env.torque_ratio * np.asarray(spec.actuators.torque_max_Nm, dtype=float)
+    raise InfeasibleSpecError(
+        f"[target] tumble_rate_deg_s = {rate:.3g} deg/s about the body axis "
+        f"{_fmt(np.round(axis, 3))} is beyond the docking envelope: rotating with the target "
+        f"at the docked attitude needs {env.torque_Nm:.3g} N m (Euler's equations), "
+        f"{env.torque_ratio:.3g} times what [actuators] torque_max_Nm = "
+        f"{_fmt(spec.actuators.torque_max_Nm)} N m gives per chaser axis; {limits}; slow "
+        f"the tumble or raise torque_max_Nm to {_fmt(np.round(need, 3))} N m",
+        keys=("[target] tumble_rate_deg_s", "[actuators] torque_max_Nm",
+              "[chaser] inertia_kgm2"),
+    )
 
 
 def _figures(spec: DockingSpec, model: DockingModel) -> tuple[Arr, float, float]:
     """The docked point ``c`` [m], the largest thrust acceleration [m/s^2] and the docked
     point's largest speed in LVLH ``(|Om_t| + n) |c|`` [m/s]."""
-    c = _docked_point(model)
+    c = docked_point(model)
     w = float(np.linalg.norm(spec.target_state.omega_body_rad_s)) + model.mean_motion
     return c, max_thrust_acceleration(spec), w * float(np.linalg.norm(c))
 
