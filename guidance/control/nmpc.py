@@ -52,12 +52,18 @@ from guidance.control.base import (
     measurement_is_finite,
 )
 from guidance.control.pd import PDGains, PDRegulator, docking_hold_pose
-from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
+from guidance.control.phases import (
+    ApproachPlan,
+    ApproachScheduler,
+    DockingPhase,
+    plan_for_tumble,
+)
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState
 from guidance.plant.truth import TruthPlant
 from ocp.problems.docking.model import STATE_LAYOUT, DockingModel, RelativeMotionModel
 from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
+from ocp.problems.docking.nmpc_reachability import available_acceleration
 from ocp.problems.docking.nmpc_stage import MODEL_STATE, TARGET_SLICE
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
@@ -144,6 +150,9 @@ class NmpcDockingController:
         chaser: the controller's chaser mass properties (for the safe PD regulator).
         policy: the fallback policy.
         check_reachability: run the authority check in :meth:`reset`.
+        scale_approach: in :meth:`reset`, scale the plan to the measured tumble
+            (:func:`guidance.control.phases.plan_for_tumble`: hold, shorter hold or direct
+            approach); ``plan`` is the one given, ``given_plan`` keeps it.
     """
 
     measurement_size = MEASUREMENT_SIZE
@@ -158,18 +167,16 @@ class NmpcDockingController:
         chaser: RigidBodyParams | None = None,
         policy: FallbackPolicy | None = None,
         check_reachability: bool = True,
+        scale_approach: bool = True,
     ) -> None:
         if not isinstance(nmpc, DockingNmpc):
             raise ModelParameterError(f"nmpc must be a DockingNmpc, got {type(nmpc).__name__}")
         self.nmpc = nmpc
         self.plan = plan if plan is not None else ApproachPlan()
         self.policy = policy if policy is not None else FallbackPolicy()
-        cons = nmpc.constraints
-        cone = cons.approach_cone
-        self.scheduler = ApproachScheduler(
-            self.plan, nmpc.model, nmpc.N, nmpc.sample_time_s, cons.keep_out,
-            cone.half_angle_rad if cone is not None else None,
-        )  # fmt: skip
+        self.given_plan = self.plan
+        self.scale_approach = scale_approach
+        self.scheduler = self._scheduler(self.plan)
         standoff = (self.policy.safe_standoff_m if self.policy.safe_standoff_m is not None
                     else self.plan.hold_standoff_m)  # fmt: skip
         self.safe = PDRegulator(
@@ -183,6 +190,13 @@ class NmpcDockingController:
         self._safe_mode = False
         self._since_retry = 0
         self.last_solution: NmpcSolution | None = None
+
+    def _scheduler(self, plan: ApproachPlan) -> ApproachScheduler:
+        cons = self.nmpc.constraints
+        cone = cons.approach_cone
+        return ApproachScheduler(plan, self.nmpc.model, self.nmpc.N, self.nmpc.sample_time_s,
+                                 cons.keep_out, cone.half_angle_rad if cone is not None
+                                 else None)  # fmt: skip
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -225,9 +239,17 @@ class NmpcDockingController:
             raise ModelParameterError("the first measurement has NaN/inf: cannot initialise")
         x = model_state(measurement)
         self._pending = []
+        if self.scale_approach:  # the approach scaled to the measured tumble
+            self.plan, why = plan_for_tumble(
+                self.given_plan, self.nmpc.model,
+                available_acceleration(self.nmpc.model, self.nmpc.actuators),
+                x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]], self.nmpc.constraints.keep_out)
+            self.scheduler = self._scheduler(self.plan)
+            self._pending.append(f"approach: {why}")
         if self.check:
             rep = self.nmpc.check_reachability(x, self.plan.hold_standoff_m)
-            self._pending += [f"{SETUP_WARNING}{w}" for w in rep.warnings]
+            self._pending += [f"{SETUP_WARNING}{w}" for w in rep.warnings
+                              if not (self.plan.direct and "cannot be held" in w)]
         self.scheduler.reset()
         self.nmpc.reset()
         self._failures = 0

@@ -13,6 +13,15 @@ turns a simple two-phase approach into that goal:
    cone enforced at every node and the keep-out off (the cone keeps the chaser on the
    corridor), then hold the docking point ``s_goal = 0``.
 
+The approach scales with the tumble (:func:`plan_for_tumble`, at the controller's reset):
+the hold is kept where holding the hold point rigidly on the tumbling target needs at most
+:data:`HOLD_THRUST_FRACTION` of the per-axis thrust acceleration, shortened where a
+standoff outside the keep-out zone still allows it, and skipped otherwise (a *direct*
+approach: ``FINAL`` starts as soon as the chaser port passes within ``direct_switch_m`` of
+the entry point inside the cone). The glide slope brakes to rest at the port over
+``brake_time_s`` (:func:`glide_slope`) and the cone is released for the last
+``cone_off_m`` of it.
+
 If, during ``FINAL``, the chaser port leaves the (true) cone by more than
 ``abort_cone_margin_m`` the scheduler falls back to ``APPROACH`` (back to the hold point).
 All quantities are evaluated with the controller's model (:meth:`DockingModel.geometry`).
@@ -22,7 +31,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,8 +39,13 @@ from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.nmpc_reachability import hold_point_demand
 from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import KeepOutZone
+
+#: Fraction of the per-axis thrust acceleration a hold point may need (the rest is the
+#: NMPC's margin for the mismatch, noise and the attitude coupling).
+HOLD_THRUST_FRACTION = 0.7
 
 
 class DockingPhase(enum.Enum):
@@ -53,6 +67,18 @@ class ApproachPlan:
         switch_attitude_rad: docking-attitude error below which FINAL may start [rad].
         abort_cone_margin_m: leaving the true cone by more than this in FINAL goes back to
             APPROACH [m] (> 0).
+        direct: no settling at the hold point (it cannot be held: :func:`plan_for_tumble`):
+            FINAL starts as soon as the chaser port is within ``direct_switch_m`` of the
+            hold point and inside the true cone, whatever its rate and attitude.
+        direct_switch_m: that distance [m] (> 0).
+        brake_time_s: the glide slope ends braking at ``approach_speed_m_s / brake_time_s``
+            to rest at the docking point over this time [s] (>= 0; 0: the goal's rate
+            jumps to zero there) (:func:`glide_slope`).
+        cone_off_m: the cone is not enforced at the nodes whose goal standoff is below this
+            [m] (>= 0): near its apex the soft cone's exact penalty switching on and off
+            destabilised the real-time iteration on fast tumbles (4.5 deg/s: the plan left
+            the cone by 37 m in one step 2 m from the port); the chaser's CM is then within
+            the truth corridor anyway.
     """
 
     hold_standoff_m: float = 6.0
@@ -61,14 +87,102 @@ class ApproachPlan:
     switch_speed_m_s: float = 0.05
     switch_attitude_rad: float = math.radians(5.0)
     abort_cone_margin_m: float = 0.3
+    direct: bool = False
+    direct_switch_m: float = 1.5
+    brake_time_s: float = 10.0
+    cone_off_m: float = 1.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.direct, bool):
+            raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
         for name in ("hold_standoff_m", "approach_speed_m_s", "switch_position_m",
-                     "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m"):
+                     "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m",
+                     "direct_switch_m"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or v <= 0.0:
                 raise OcpDefinitionError(f"ApproachPlan.{name} = {v!r} must be finite and > 0")
             object.__setattr__(self, name, v)
+        tb = float(self.brake_time_s)
+        if not math.isfinite(tb) or tb < 0.0:
+            raise OcpDefinitionError(f"ApproachPlan.brake_time_s = {tb!r} must be finite and >= 0")
+        object.__setattr__(self, "brake_time_s", tb)
+        co = float(self.cone_off_m)
+        if not math.isfinite(co) or co < 0.0:
+            raise OcpDefinitionError(f"ApproachPlan.cone_off_m = {co!r} must be finite and >= 0")
+        object.__setattr__(self, "cone_off_m", co)
+
+
+def hold_point(model: DockingModel, standoff_m: float) -> Arr:
+    """The chaser CM [m, target body axes] with its port ``standoff_m`` [m] out on the target
+    port axis at the docked attitude."""
+    r_t, a_t, _ = model.target_port
+    return np.asarray(r_t - model.docked_rotation @ model.chaser_port[0]
+                      + float(standoff_m) * a_t, dtype=float)  # fmt: skip
+
+
+def _keep_out_clear(model: DockingModel, keep_out: KeepOutZone | None, s: float) -> bool:
+    if keep_out is None:
+        return True
+    lvl = float(np.sqrt(np.sum((hold_point(model, s) / keep_out.semi_axes_m) ** 2)))
+    return lvl > 1.0 + keep_out.margin_fraction
+
+
+def plan_for_tumble(
+    plan: ApproachPlan,
+    model: DockingModel,
+    acceleration_m_s2: float,
+    q_t: Arr,
+    Om_t: Arr,
+    keep_out: KeepOutZone | None = None,
+    fraction: float = HOLD_THRUST_FRACTION,
+) -> tuple[ApproachPlan, str]:
+    """The approach scaled to the tumble: ``(plan, why)`` (docs/user-guide.md, approach
+    phases).
+
+    Holding the hold point rigidly attached to the target at ``q_t`` (body -> LVLH),
+    ``Om_t`` [rad/s, body] needs the acceleration of
+    :func:`~ocp.problems.docking.nmpc_reachability.hold_point_demand`, which grows
+    linearly with the distance from the target's centre of mass. With the per-axis thrust
+    acceleration ``acceleration_m_s2`` [m/s^2]:
+
+    1. the plan's standoff needs at most ``fraction`` of it: the plan as given (hold);
+    2. else the largest standoff (down to the keep-out zone's inflated surface) that does:
+       a shorter hold standoff (bisection; the demand is convex in the standoff);
+    3. else no standoff outside the keep-out zone can be held: a direct approach
+       (``direct = True``: the glide slope starts from the plan's standoff as soon as the
+       chaser port passes near it inside the cone, without settling), at the plan's
+       standoff.
+    """
+    limit = float(fraction) * float(acceleration_m_s2)
+
+    def need(s: float) -> float:
+        return hold_point_demand(model, q_t, Om_t, s)[0]
+
+    s0 = plan.hold_standoff_m
+    a0 = need(s0)
+    if a0 <= limit:
+        return plan, (f"hold {s0:g} m out on the port axis ({a0:.3g} m/s^2 of "
+                      f"{acceleration_m_s2:.3g} m/s^2 per axis)")  # fmt: skip
+    lo, hi = 0.0, s0  # the smallest standoff clear of the keep-out zone
+    if not _keep_out_clear(model, keep_out, lo):
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if _keep_out_clear(model, keep_out, mid) else (mid, hi)
+        lo = hi
+    s_min = lo
+    if need(s_min) <= limit:
+        lo, hi = s_min, s0
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if need(mid) <= limit else (lo, mid)
+        s = math.floor(lo * 10.0) / 10.0 if math.floor(lo * 10.0) / 10.0 >= s_min else lo
+        return replace(plan, hold_standoff_m=s), (
+            f"hold {s:.3g} m out (shortened from {s0:g} m: holding there needs {a0:.3g} "
+            f"m/s^2 of {acceleration_m_s2:.3g} m/s^2 per axis)")  # fmt: skip
+    return replace(plan, direct=True), (
+        f"direct approach from {s0:g} m out, no hold: holding any point outside the keep-out "
+        f"zone needs at least {need(s_min):.3g} m/s^2, more than {fraction:g} of the "
+        f"{acceleration_m_s2:.3g} m/s^2 per axis")  # fmt: skip
 
 
 class ApproachScheduler:
@@ -140,6 +254,11 @@ class ApproachScheduler:
         p = self.plan
         ep, ev, att, cone = self.errors(x)
         if self.phase is DockingPhase.APPROACH:
+            if p.direct and ep < p.direct_switch_m and cone > 0.0:
+                self.phase = DockingPhase.FINAL
+                self.t_switch = float(t)
+                return [f"phase final (direct approach): chaser port {ep:.3g} m from the "
+                        f"entry point, inside the approach cone, at t = {t:g} s"]  # fmt: skip
             if ep < p.switch_position_m and ev < p.switch_speed_m_s and (
                 att < p.switch_attitude_rad
             ):
@@ -163,9 +282,33 @@ class ApproachScheduler:
             s = np.full(N + 1, p.hold_standoff_m)
             return NmpcGoal(s, np.zeros(N + 1), first.astype(float), np.zeros(N + 1))
         ts = self.t_switch if self.t_switch is not None else t
-        s = np.maximum(0.0, p.hold_standoff_m - p.approach_speed_m_s * (tk - ts))
-        rate = np.where(s > 0.0, -p.approach_speed_m_s, 0.0)
-        return NmpcGoal(s, rate, np.zeros(N + 1), first.astype(float))
+        s, rate = glide_slope(p.hold_standoff_m, p.approach_speed_m_s, p.brake_time_s, tk - ts)
+        cone = first & (s >= p.cone_off_m)
+        return NmpcGoal(s, rate, np.zeros(N + 1), cone.astype(float))
 
 
-__all__ = ["ApproachPlan", "ApproachScheduler", "DockingPhase"]
+def glide_slope(s0: float, v: float, t_brake: float, tau: Arr) -> tuple[Arr, Arr]:
+    """``(s [m], s' [m/s])`` of the glide slope ``tau`` [s] after it started at ``s0`` [m]:
+    closing at ``v`` [m/s], then braking at the constant ``v / t_brake`` to rest at
+    ``s = 0`` (``t_brake`` [s]; 0: no braking, the rate jumps to 0 at the docking point)."""
+    tau = np.asarray(tau, dtype=float)
+    tb = min(float(t_brake), 2.0 * s0 / v)
+    t_end = s0 / v + 0.5 * tb
+    left = np.clip(t_end - tau, 0.0, None)
+    if tb <= 0.0:
+        return np.maximum(0.0, s0 - v * tau), np.where(left > 0.0, -v, 0.0)
+    braking = left < tb
+    s = np.where(braking, 0.5 * v * left**2 / tb, s0 - v * np.maximum(tau, 0.0))
+    rate = np.where(braking, -v * left / tb, -v)
+    return np.maximum(s, 0.0), np.where(left > 0.0, rate, 0.0)
+
+
+__all__ = [
+    "HOLD_THRUST_FRACTION",
+    "ApproachPlan",
+    "ApproachScheduler",
+    "DockingPhase",
+    "glide_slope",
+    "hold_point",
+    "plan_for_tumble",
+]

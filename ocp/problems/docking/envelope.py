@@ -88,11 +88,11 @@ def rest_to_rest_time(distance_m: float, acceleration_m_s2: float) -> float:
     return 2.0 * math.sqrt(max(float(distance_m), 0.0) / float(acceleration_m_s2))
 
 
-def _limit_ratio(v: Arr, limit: Arr, kind: LimitKind) -> Arr:
+def _limit_ratio(v: Arr, limit: Arr, kind: LimitKind | str) -> Arr:
     """Demand over limit of body vectors ``v (..., 3)``: per axis ``max |v_i| / L_i``, or
     ``|v| / L`` for a norm limit."""
     lim = np.asarray(limit, dtype=float).reshape(-1)
-    if kind is LimitKind.NORM:
+    if LimitKind(kind) is LimitKind.NORM:
         return np.asarray(np.linalg.norm(v, axis=-1) / lim[0])
     return np.asarray(np.max(np.abs(v) / lim, axis=-1))
 

@@ -175,11 +175,11 @@ def test_nan_measurement_falls_back_to_the_shifted_plan_and_recovers() -> None:
 
 
 def test_impossible_configuration_is_refused_before_the_first_step() -> None:
-    """0.5 N on 150 kg cannot hold a point 8 m from a target tumbling at 2.3 deg/s
-    (needs ~1.4e-2 m/s^2, has 3.3e-3): reset raises InfeasibleConfigurationError, so the
-    run stops before any command is applied."""
+    """0.1 N on 150 kg cannot hold even the docked point 2.3 m from a target tumbling at
+    2.3 deg/s (needs ~4e-3 m/s^2, has 6.7e-4): reset raises InfeasibleConfigurationError,
+    so the run stops before any command is applied."""
     plant = _plant()
-    ctrl = NmpcDockingController.for_plant(plant, PORT_C, PORT_T, ActuatorLimits(0.5, 0.5),
+    ctrl = NmpcDockingController.for_plant(plant, PORT_C, PORT_T, ActuatorLimits(0.1, 0.5),
                                            CONS, NmpcConfig(N=20), PLAN)  # fmt: skip
     with pytest.raises(InfeasibleConfigurationError, match="cannot follow the tumbling"):
         run_closed_loop(plant, ctrl, 10.0, record=QUIET)

@@ -217,7 +217,8 @@ def test_reachability_check() -> None:
     # |Om|^2 |c| with |c| ~ 8.3 m: about 1.4e-2 m/s^2, well below 5 N / 150 kg
     assert 0.005 < rep.required_acceleration_m_s2 < 0.02
     assert rep.available_acceleration_m_s2 == pytest.approx(5.0 / 150.0)
-    weak = DockingNmpc(MODEL, ActuatorLimits(0.5, 0.5), CONS, NmpcConfig(N=N))
+    # the synchronised docked state (c ~ 2.3 m: ~4e-3 m/s^2) is the hard limit
+    weak = DockingNmpc(MODEL, ActuatorLimits(0.05, 0.5), CONS, NmpcConfig(N=N))
     with pytest.raises(InfeasibleConfigurationError, match="cannot follow the tumbling"):
         weak.check_reachability(_x0(), 6.0)
     short = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=4, sample_time_s=1.0))

@@ -1,0 +1,98 @@
+"""The approach scaled to the tumble (guidance.control.phases): hold, shorter hold or direct
+approach from the hold-point demand; the braking glide slope; a fast tumble inside the
+docking envelope docks in closed loop on the truth plant."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from guidance.apps.campaign.docking_run import override_scenario
+from guidance.apps.missions.run import run_closed_loop_scenario
+from guidance.control.phases import (
+    HOLD_THRUST_FRACTION,
+    ApproachPlan,
+    glide_slope,
+    hold_point,
+    plan_for_tumble,
+)
+from guidance.scenario import read_toml, scenario_from_dict
+from ocp.problems.docking.envelope import docking_envelope
+from ocp.problems.docking.nmpc_reachability import hold_point_demand
+from ocp.problems.docking.problem import docking_model
+
+SHIPPED = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
+AXIS = np.array([0.5, 2.0, 1.0]) / np.linalg.norm([0.5, 2.0, 1.0])
+
+
+def _scenario(**values: Any) -> Any:
+    raw = read_toml(SHIPPED)
+    raw.pop("dispersion")
+    return scenario_from_dict(override_scenario(raw, values), str(SHIPPED))
+
+
+@pytest.fixture(scope="module")
+def shipped() -> Any:
+    sc = _scenario()
+    return sc.spec, docking_model(sc.spec)
+
+
+def test_the_plan_scales_hold_shorter_hold_direct(shipped: Any) -> None:
+    """2.3 deg/s: the 7 m hold needs 9.6e-3 of 2.5e-2 m/s^2: kept. 3.1 deg/s: 7 m needs more
+    than 70 %, a shorter standoff outside the keep-out zone does not: shortened to where
+    the demand is at most 70 %. 4.5 deg/s: no standoff outside the keep-out zone: direct."""
+    spec, m = shipped
+    q = spec.target_state.q_lvlh_wxyz
+    ko = spec.constraints.keep_out
+    plan = ApproachPlan(hold_standoff_m=7.0)
+    a = 5.0 / 200.0
+    kept, why = plan_for_tumble(plan, m, a, q, math.radians(2.3) * AXIS, ko)
+    assert kept == plan and "hold 7 m" in why
+    w = math.radians(3.1) * AXIS
+    assert hold_point_demand(m, q, w, 7.0)[0] > HOLD_THRUST_FRACTION * a
+    short, why = plan_for_tumble(plan, m, a, q, w, ko)
+    assert not short.direct and short.hold_standoff_m < 7.0 and "shortened" in why
+    assert hold_point_demand(m, q, w, short.hold_standoff_m)[0] <= HOLD_THRUST_FRACTION * a
+    c = np.linalg.norm(hold_point(m, short.hold_standoff_m))
+    assert c > ko.semi_axes_m[0] * (1.0 + ko.margin_fraction)  # still outside the keep-out
+    assert c == pytest.approx(short.hold_standoff_m + 2.3)  # on the port axis, 2.3 m + s
+    direct, why = plan_for_tumble(plan, m, a, q, math.radians(4.5) * AXIS, ko)
+    assert direct.direct and direct.hold_standoff_m == 7.0 and "direct approach" in why
+
+
+def test_glide_slope_closes_at_the_speed_then_brakes_to_rest_at_the_port() -> None:
+    """Constant speed, then constant deceleration v / t_b to s = 0 with zero rate; s is
+    continuous and its rate is the derivative of s (central differences)."""
+    tau = np.linspace(0.0, 200.0, 20001)
+    s, rate = glide_slope(7.0, 0.05, 10.0, tau)
+    assert s[0] == 7.0 and s[-1] == 0.0 and rate[-1] == 0.0
+    assert np.max(np.abs(np.diff(s))) < 0.05 * 0.01 + 1e-12  # continuous
+    ds = np.gradient(s, tau)
+    assert np.max(np.abs(ds[1:-1] - rate[1:-1])) < 1e-3
+    t_end = 7.0 / 0.05 + 5.0  # the braking adds half its time
+    assert s[np.searchsorted(tau, t_end - 1e-9) - 1] > 0.0 and np.all(s[tau >= t_end] == 0.0)
+    assert np.min(rate) == -0.05 and np.all(np.diff(rate[tau > t_end - 10.0]) >= -1e-12)
+
+
+def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
+    """4.5 deg/s about the shipped off-principal axis (75 % of the 5.97 deg/s worst-axis
+    limit; no hold point outside the 8 m keep-out zone can be held: 7 m needs 3.8e-2
+    m/s^2 of 2.4e-2): the direct approach docks on the truth plant (J2, gravity gradient,
+    noise, mismatch) with the keep-out/corridor rule never violated on the truth
+    (measured: docked at 267 s, delta-v 8.2 m/s, keep-out margin 0.67 m)."""
+    sc = _scenario(**{"target.tumble_rate_deg_s": 4.5, "closed_loop.duration_s": 330.0})
+    env = docking_envelope(docking_model(sc.spec), sc.spec.actuators,
+                           sc.spec.target_state.q_lvlh_wxyz,
+                           sc.spec.target_state.omega_body_rad_s)  # fmt: skip
+    assert 0.7 < math.radians(4.5) / env.max_rate_worst_rad_s < 0.8
+    out = run_closed_loop_scenario(sc, None, progress=False)
+    assert out.docked, out.result.reason
+    msgs = [e.get("message", "") for e in out.result.log.events]
+    assert any("direct approach" in m for m in msgs)
+    assert any("phase final (direct approach)" in m for m in msgs)
+    assert out.metrics()["min_keep_out_margin_m"] > 0.0
+    assert out.not_docked_cause is None
