@@ -71,6 +71,10 @@ class ApproachPlan:
             FINAL starts as soon as the chaser port is within ``direct_switch_m`` of the
             hold point and inside the true cone, whatever its rate and attitude.
         direct_switch_m: that distance [m] (> 0).
+        settle_timeout_s: a chaser port that stays within ``direct_switch_m`` of the hold
+            point, inside the cone, this long without meeting the switch tolerances starts
+            the glide slope anyway [s] (> 0): a hold it cannot settle at (noise, mismatch,
+            the thrust margin) never stalls the mission.
         brake_time_s: the glide slope ends braking at ``approach_speed_m_s / brake_time_s``
             to rest at the docking point over this time [s] (>= 0; 0: the goal's rate
             jumps to zero there) (:func:`glide_slope`).
@@ -90,6 +94,7 @@ class ApproachPlan:
     direct: bool = False
     direct_switch_m: float = 1.5
     brake_time_s: float = 10.0
+    settle_timeout_s: float = 60.0
     cone_off_m: float = 1.0
 
     def __post_init__(self) -> None:
@@ -97,7 +102,7 @@ class ApproachPlan:
             raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
         for name in ("hold_standoff_m", "approach_speed_m_s", "switch_position_m",
                      "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m",
-                     "direct_switch_m"):
+                     "direct_switch_m", "settle_timeout_s"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or v <= 0.0:
                 raise OcpDefinitionError(f"ApproachPlan.{name} = {v!r} must be finite and > 0")
@@ -220,11 +225,13 @@ class ApproachScheduler:
                 )
         self.phase = DockingPhase.APPROACH
         self.t_switch: float | None = None
+        self.t_near: float | None = None
 
     def reset(self) -> None:
         """Back to APPROACH."""
         self.phase = DockingPhase.APPROACH
         self.t_switch = None
+        self.t_near = None
 
     def errors(self, x: Arr) -> tuple[float, float, float, float]:
         """``(|e_p| to the hold point [m], |e_v| its rate seen from the target [m/s],
@@ -266,9 +273,24 @@ class ApproachScheduler:
                 self.t_switch = float(t)
                 return [f"phase final: settled at the hold point (port error {ep:.3g} m, "
                         f"attitude {math.degrees(att):.3g} deg) at t = {t:g} s"]  # fmt: skip
+            near = ep < p.direct_switch_m and cone > 0.0
+            if not near:
+                self.t_near = None
+            elif self.t_near is None:
+                self.t_near = float(t)
+            elif t - self.t_near >= p.settle_timeout_s:
+                self.phase = DockingPhase.FINAL
+                self.t_switch = float(t)
+                return [f"phase final: not settled within {p.settle_timeout_s:g} s near the "
+                        f"hold point (port error {ep:.3g} m, its rate {ev:.3g} m/s, attitude "
+                        f"{math.degrees(att):.3g} deg; the switch needs "
+                        f"{p.switch_position_m:g} m, {p.switch_speed_m_s:g} m/s, "
+                        f"{math.degrees(p.switch_attitude_rad):.3g} deg): glide slope from "
+                        f"here at t = {t:g} s"]  # fmt: skip
         elif self.cone_half_angle is not None and cone < -p.abort_cone_margin_m:
             self.phase = DockingPhase.APPROACH
             self.t_switch = None
+            self.t_near = None
             return [f"phase approach: chaser port {-cone:.3g} m outside the approach cone at "
                     f"t = {t:g} s; back to the hold point"]  # fmt: skip
         return []

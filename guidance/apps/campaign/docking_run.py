@@ -189,6 +189,7 @@ class DockingRun:
         )
         metrics: dict[str, Any] = dict(outcome.metrics())
         metrics["seed"] = seed
+        metrics["not_docked_cause"] = outcome.not_docked_cause or ""
         status = getattr(outcome.result, "status", None)
         if status is not None:
             metrics["termination"] = str(getattr(status, "value", status))

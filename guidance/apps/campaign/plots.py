@@ -5,7 +5,12 @@
 - ``terminal_errors.png``: terminal position error against terminal attitude error (or
   velocity error), one marker per run, coloured by success;
 - ``success_vs_<key>.png``: for each swept key, the success rate at each of its values
-  (marginal over the other swept keys) with 95 % Wilson error bars.
+  (marginal over the other swept keys) with 95 % Wilson error bars;
+- ``envelope.png``: when the runs' tumble rates differ (the ``tumble_rate_deg_s`` metric of
+  docking runs), the envelope map: success rate in rate bins (95 % Wilson bars), time to
+  dock and delta-v of each run over the tumble rate, with the physical limit (the largest
+  dockable tumble about the worst body axis, :mod:`ocp.problems.docking.envelope`) drawn
+  as a vertical line.
 """
 
 from __future__ import annotations
@@ -134,6 +139,51 @@ def _success_vs(rows: Sequence[Mapping[str, Any]], key: str, path: Path) -> Path
     return save_figure(fig, path, tight_layout=False)
 
 
+def _envelope_map(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+    rate, ok = _values(rows, "tumble_rate_deg_s")
+    if rate.size < 2 or np.ptp(rate) == 0.0:
+        return None
+    limit, _ = _values(rows, "max_tumble_rate_worst_axis_deg_s")
+    fig = Figure(figsize=(13.0, 3.8), layout="constrained")
+    ax = fig.add_subplot(1, 3, 1)
+    edges = np.linspace(float(rate.min()), float(rate.max()), min(8, rate.size) + 1)
+    idx = np.clip(np.digitize(rate, edges) - 1, 0, edges.size - 2)
+    for b in range(edges.size - 1):
+        sel = idx == b
+        n, k = int(sel.sum()), int(ok[sel].sum())
+        if n == 0:
+            continue
+        lo, hi = wilson_interval(k, n)
+        x, p = 0.5 * (edges[b] + edges[b + 1]), k / n
+        ax.errorbar([x], [p], yerr=[[p - lo], [hi - p]], fmt="o", capsize=4, color=_OK)
+        ax.annotate(f"{k}/{n}", (x, p), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.scatter(rate, ok.astype(float), s=8, color="0.5", alpha=0.5, label="runs (1 = docked)")
+    ax.set_ylim(-0.05, 1.1)
+    ax.set_ylabel("success rate (95% Wilson CI)")
+    panels: list[tuple[Any, str | None]] = [(ax, None)]
+    for j, (name, label) in enumerate((("time_to_dock_s", "time to dock [s]"),
+                                       ("delta_v_m_s", "delta-v [m/s]")), start=2):  # fmt: skip
+        a = fig.add_subplot(1, 3, j)
+        x, y = [], []
+        for r in rows:
+            v, w = r["metrics"].get("tumble_rate_deg_s"), r["metrics"].get(name)
+            if isinstance(v, int | float) and isinstance(w, int | float) and math.isfinite(w):
+                x.append(float(v))
+                y.append(float(w))
+        a.scatter(x, y, s=12, color=_OK)
+        a.set_ylabel(label)
+        panels.append((a, name))
+    for a, _ in panels:
+        if limit.size:
+            a.axvline(float(np.min(limit)), color=_BAD, ls="--",
+                      label=f"physical limit, worst axis ({float(np.min(limit)):.3g} deg/s)")
+        a.set_xlabel("tumble rate [deg/s]")
+        a.grid(alpha=0.3)
+    panels[0][0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"docking envelope: {int(ok.sum())}/{ok.size} docked")
+    return save_figure(fig, path, tight_layout=False)
+
+
 def plot_campaign(
     summary: CampaignSummary, rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike[str]
 ) -> list[Path]:
@@ -143,6 +193,7 @@ def plot_campaign(
     out = [
         _histograms(ok_rows, root / "histograms.png"),
         _terminal_scatter(ok_rows, root / "terminal_errors.png"),
+        _envelope_map(ok_rows, root / "envelope.png"),
     ]
     for key in summary.sweep_keys:
         safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in key)

@@ -37,6 +37,7 @@ import numpy as np
 
 from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
 from dynamics.errors import ScenarioError
+from guidance.apps.missions.verdict import not_docked_cause
 from guidance.control.base import Controller, ControlStatus
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
@@ -49,6 +50,7 @@ from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
 from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
+from ocp.problems.docking.envelope import DockingEnvelope, docking_envelope
 from ocp.problems.docking.precheck import check_closed_loop
 from ocp.problems.docking.problem import docking_model
 from ocp.problems.docking.spec import DockingSpec
@@ -79,6 +81,7 @@ METRIC_KEYS = (
     "terminal_roll_error_deg", "terminal_rate_error_deg_s",
     "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
     "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
+    "tumble_rate_deg_s", "max_tumble_rate_deg_s", "max_tumble_rate_worst_axis_deg_s",
 )  # fmt: skip
 
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
@@ -142,6 +145,8 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        envelope: the docking envelope of the scenario (the largest dockable tumbles,
+            :mod:`ocp.problems.docking.envelope`).
     """
 
     result: ClosedLoopResult
@@ -154,6 +159,7 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    envelope: DockingEnvelope | None = None
 
     @property
     def docked(self) -> bool:
@@ -213,7 +219,18 @@ class MissionOutcome:
             "setup_time_s": float(self.setup_time_s),
             "wall_time_s": float(self.wall_time_s),
         }  # fmt: skip
+        env = self.envelope
+        out["tumble_rate_deg_s"] = math.degrees(env.rate_rad_s) if env else nan
+        out["max_tumble_rate_deg_s"] = math.degrees(env.max_rate_rad_s) if env else nan
+        out["max_tumble_rate_worst_axis_deg_s"] = (math.degrees(env.max_rate_worst_rad_s)
+                                                   if env else nan)  # fmt: skip
         return out
+
+    @property
+    def not_docked_cause(self) -> str | None:
+        """Why the run did not dock, one sentence (``None`` when docked;
+        :mod:`guidance.apps.missions.verdict`)."""
+        return not_docked_cause(self.result, self.scenario.spec, self.config, self.mode)
 
     def summary_text(self) -> str:
         """The summary block printed by ``arpo nmpc`` / ``arpo track``."""
@@ -274,6 +291,13 @@ def summary_text(outcome: MissionOutcome) -> str:
         "|rho| - R outside the corridor, truth)",
         f"  wall time         {m['wall_time_s']:.1f} s (setup {m['setup_time_s']:.1f} s)",
     ]  # fmt: skip
+    if math.isfinite(m["max_tumble_rate_deg_s"]):
+        lines.append(f"  envelope          tumble {m['tumble_rate_deg_s']:.3g} deg/s; dockable up "
+                     f"to {m['max_tumble_rate_deg_s']:.3g} deg/s about this axis, "
+                     f"{m['max_tumble_rate_worst_axis_deg_s']:.3g} deg/s about any")
+    cause = outcome.not_docked_cause
+    if cause is not None:
+        lines.append(f"  why not docked    {cause}")
     lines += [f"  note              {n}" for n in outcome.notes]
     if outcome.out_dir is not None:
         lines.append(f"  run folder        {outcome.out_dir}")
@@ -302,6 +326,7 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "mode": outcome.mode,
         "status": r.status.value,
         "reason": r.reason,
+        "not_docked_cause": outcome.not_docked_cause,
         "seed": outcome.config.sensors.seed,
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
@@ -363,8 +388,13 @@ def run_closed_loop_scenario(
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
     spec: Any = scenario.spec
+    envelope = None
     if isinstance(spec, DockingSpec):  # refuse what can never dock, before anything is built
-        check_closed_loop(spec, docking_model(spec))
+        model = docking_model(spec)
+        check_closed_loop(spec, model)
+        ts = spec.target_state
+        envelope = docking_envelope(model, spec.actuators, ts.q_lvlh_wxyz, ts.omega_body_rad_s,
+                                    spec.chaser.mass_kg)  # fmt: skip
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)
@@ -385,7 +415,8 @@ def run_closed_loop_scenario(
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
-                             reference if isinstance(reference, Reference) else None)
+                             reference if isinstance(reference, Reference) else None,
+                             envelope)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if outcome.reference is not None:

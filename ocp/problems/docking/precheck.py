@@ -187,12 +187,12 @@ def check_envelope(spec: DockingSpec, model: DockingModel) -> None:
     axis = ts.omega_body_rad_s / max(env.rate_rad_s, 1e-300)
     limits = (f"this chaser docks tumbles up to {math.degrees(env.max_rate_rad_s):.3g} deg/s "
               f"about this axis and {math.degrees(env.max_rate_worst_rad_s):.3g} deg/s about "
-              f"any axis (worst body axis {_fmt(np.round(env.worst_axis, 3))})")  # fmt: skip
+              f"any axis (worst body axis {_fmt(np.round(env.worst_axis, 3) + 0.0)})")  # fmt: skip
     if env.acceleration_ratio >= env.torque_ratio:
         need = env.acceleration_ratio * np.asarray(spec.actuators.thrust_max_N, dtype=float)
         raise InfeasibleSpecError(
             f"[target] tumble_rate_deg_s = {rate:.3g} deg/s about the body axis "
-            f"{_fmt(np.round(axis, 3))} is beyond the docking envelope: holding the "
+            f"{_fmt(np.round(axis, 3) + 0.0)} is beyond the docking envelope: holding the "
             f"synchronised docked state needs {env.acceleration_m_s2:.3g} m/s^2 "
             f"(|w x (w x c) + dw x c|), {env.acceleration_ratio:.3g} times what [actuators] "
             f"thrust_max_N = {_fmt(spec.actuators.thrust_max_N)} N gives per chaser axis "
@@ -204,7 +204,7 @@ def check_envelope(spec: DockingSpec, model: DockingModel) -> None:
     need = env.torque_ratio * np.asarray(spec.actuators.torque_max_Nm, dtype=float)
     raise InfeasibleSpecError(
         f"[target] tumble_rate_deg_s = {rate:.3g} deg/s about the body axis "
-        f"{_fmt(np.round(axis, 3))} is beyond the docking envelope: rotating with the target "
+        f"{_fmt(np.round(axis, 3) + 0.0)} is beyond the docking envelope: rotating with the target "
         f"at the docked attitude needs {env.torque_Nm:.3g} N m (Euler's equations), "
         f"{env.torque_ratio:.3g} times what [actuators] torque_max_Nm = "
         f"{_fmt(spec.actuators.torque_max_Nm)} N m gives per chaser axis; {limits}; slow "
