@@ -184,10 +184,14 @@ def plan_for_tumble(
         return replace(plan, hold_standoff_m=s), (
             f"hold {s:.3g} m out (shortened from {s0:g} m: holding there needs {a0:.3g} "
             f"m/s^2 of {acceleration_m_s2:.3g} m/s^2 per axis)")  # fmt: skip
+    rate = float(np.linalg.norm(Om_t))
+    w_hold = rate * math.sqrt(limit / need(s_min))  # the demand is quadratic in the rate
     return replace(plan, direct=True), (
         f"direct approach from {s0:g} m out, no hold: holding any point outside the keep-out "
         f"zone needs at least {need(s_min):.3g} m/s^2, more than {fraction:g} of the "
-        f"{acceleration_m_s2:.3g} m/s^2 per axis")  # fmt: skip
+        f"{acceleration_m_s2:.3g} m/s^2 per axis (a hold is affordable up to "
+        f"{math.degrees(w_hold):.2g} deg/s about this axis; the chaser must cross the "
+        "keep-out zone to the docked point without staying synchronised)")  # fmt: skip
 
 
 class ApproachScheduler:
