@@ -155,7 +155,8 @@ def _envelope_map(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
             continue
         lo, hi = wilson_interval(k, n)
         x, p = 0.5 * (edges[b] + edges[b + 1]), k / n
-        ax.errorbar([x], [p], yerr=[[p - lo], [hi - p]], fmt="o", capsize=4, color=_OK)
+        bars = [[max(p - lo, 0.0)], [max(hi - p, 0.0)]]  # rounding: hi may be p - 1e-16
+        ax.errorbar([x], [p], yerr=bars, fmt="o", capsize=4, color=_OK)
         ax.annotate(f"{k}/{n}", (x, p), textcoords="offset points", xytext=(4, 4), fontsize=7)
     ax.scatter(rate, ok.astype(float), s=8, color="0.5", alpha=0.5, label="runs (1 = docked)")
     ax.set_ylim(-0.05, 1.1)
