@@ -51,7 +51,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["stages"],
         ["assembly"],
         ["transcription"],
-        ["multiple_shooting", "collocation"],
+        ["multiple_shooting", "collocation", "phases"],
         ["rhc"],
         ["problems"],
     ],
@@ -67,13 +67,14 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_types"],
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
+        ["phased"],
     ],
-    "ocp.rhc": [["layout"], ["gauss_newton"]],
+    "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"]],
     "guidance": [
         ["reference"],
         ["io"],
         ["plant", "validation"],
-        ["control"],
+        ["control", "navigation"],
         ["sim"],
         ["scenario"],
         ["apps"],
@@ -93,7 +94,7 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
-        ["pd", "steering_chain", "arpos_mimicking"],
+        ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
@@ -101,7 +102,10 @@ TIERS: dict[str, list[list[str]]] = {
         ["schedule", "options"],
         ["protocol"],
         ["runner", "state_plant"],
-        ["loop", "continuous", "steering_loop", "arpos_loop"],
+        ["loop", "continuous", "steering_loop", "arpos_loop", "vscmg_chaser_loop"],
+    ],
+    "guidance.navigation": [
+        ["config", "models", "mhe"], ["sensors", "ekf"], ["estimator", "consistency"],
     ],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],

@@ -35,11 +35,18 @@ from dynamics.hints import Arr, format_array
 from dynamics.orbits import OrbitElements
 from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
+from dynamics.validation import check_inertia
 from guidance.scenario import sections as sec
+from guidance.scenario.actuators import (
+    MomentumActuators,
+    read_attitude_actuators,
+    read_vehicle_actuators,
+)
 from guidance.scenario.schema import Section, read_section
 from ocp.problems import (
     ActuatorLimits,
     ApproachCone,
+    CaptureTolerances,
     ChaserInitialState,
     Discretisation,
     DockingObjective,
@@ -48,14 +55,17 @@ from ocp.problems import (
     KeepOutZone,
     PathConstraints,
     PortGeometry,
+    PrescribedTarget,
     RigidSlewSpec,
     SlewObjective,
     TargetInitialState,
     TargetOrbit,
+    TerminalConditions,
     TransferObjective,
     TransferSpec,
 )
 from ocp.problems._common import DEFAULT_IPOPT
+from ocp.problems.slew import VscmgSlewSpec
 from ocp.solvers import QpSolver, SolverConfig
 
 __all__ = [
@@ -74,7 +84,7 @@ QUATERNION_TOL = 1e-6
 #: Tolerance on ``|axis . roll_reference|`` of a port (unit vectors after normalising).
 PORT_TOL = 1e-6
 
-Spec = DockingSpec | TransferSpec | RigidSlewSpec
+Spec = DockingSpec | TransferSpec | RigidSlewSpec | VscmgSlewSpec
 
 
 class ScenarioKind(enum.Enum):
@@ -82,7 +92,7 @@ class ScenarioKind(enum.Enum):
 
     DOCKING = "docking"  #: 6-DOF docking to a tumbling target (ocp.problems.DockingProblem)
     TRANSFER = "transfer"  #: translational LVLH transfer (ocp.problems.TransferProblem)
-    SLEW = "slew"  #: rigid-body attitude slew (ocp.problems.RigidBodySlew)
+    SLEW = "slew"  #: attitude slew (ocp.problems.RigidBodySlew, or VscmgSlew with VSCMGs)
 
 
 @dataclass(frozen=True)
@@ -137,6 +147,8 @@ class Scenario:
             places the LVLH frame for the OEM/AEM; ``None`` for a slew.
         chaser_mass_kg: chaser mass [kg] (docking and transfer; ``None`` for a slew).
         source: the file the scenario came from (``""`` for a dict).
+        actuators: the momentum-exchange units of ``[actuators] type`` (``None`` for
+            ``ideal_torque``), :mod:`guidance.scenario.actuators`.
         raw: a deep copy of the parsed TOML table (campaigns apply overrides to it and
             call :func:`scenario_from_dict` again).
     """
@@ -156,6 +168,7 @@ class Scenario:
     chaser_mass_kg: float | None
     source: str
     raw: dict[str, Any] = field(repr=False)
+    actuators: MomentumActuators | None = None
 
     @property
     def mu_m3_s2(self) -> float:
@@ -369,6 +382,9 @@ def _port(raw: Mapping[str, Any], section: Section, source: str) -> PortGeometry
     d = _read(raw, section, source)
     name = section.name
     axis = _direction(d["axis"], source, f"[{name}] axis")
+    if d["roll_reference"] is None:
+        with _at(source, f"[{name}]"):
+            return PortGeometry(d["position_m"], axis, None, name)
     roll = _direction(d["roll_reference"], source, f"[{name}] roll_reference")
     dot = float(axis @ roll)
     if abs(dot) > PORT_TOL:
@@ -389,7 +405,11 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     with _at(source, "[chaser] inertia_kgm2"):
         chaser = RigidBodyParams(c["mass_kg"], _inertia(c["inertia_kgm2"]), c["name"])
     with _at(source, "[target] inertia_kgm2"):
-        target = RigidBodyParams(t["mass_kg"], _inertia(t["inertia_kgm2"]), t["name"])
+        target: RigidBodyParams | PrescribedTarget = (
+            PrescribedTarget(_inertia(t["inertia_kgm2"]), None, t["name"])
+            if t["mass_kg"] is None
+            else RigidBodyParams(t["mass_kg"], _inertia(t["inertia_kgm2"]), t["name"])
+        )
     qc = _unit_quaternion(c["q_lvlh_wxyz"], source, "[chaser] q_lvlh_wxyz")
     qt = _unit_quaternion(t["q_lvlh_wxyz"], source, "[target] q_lvlh_wxyz")
     if t["rate_deg_s"] is not None:
@@ -399,15 +419,22 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
                                                   "[target] tumble_axis")  # fmt: skip
     with _at(source, "[chaser] position_lvlh_m"):
         cs = ChaserInitialState(c["position_lvlh_m"], c["velocity_lvlh_m_s"], qc,
-                                c["rate_deg_s"])  # fmt: skip
+                                c["rate_deg_s"], c["rates_frame"])  # fmt: skip
     with _at(source, "[target] rate_deg_s"):
-        ts = TargetInitialState(qt, w_t)
+        ts = TargetInitialState(qt, w_t, t["rates_frame"])
     pc = _port(raw, sec.PORT_CHASER, source)
     pt = _port(raw, sec.PORT_TARGET, source)
     a = _read(raw, sec.DOCKING_ACTUATORS, source)
     with _at(source, "[actuators]"):
         act = ActuatorLimits(a["thrust_max_N"], a["torque_max_Nm"], a["thrust_limit"],
                              a["torque_limit"])  # fmt: skip
+    units = read_vehicle_actuators(a, chaser.mass_kg, np.asarray(chaser.inertia_kgm2), source)
+    if units is not None and units.type.value != "vscmg":
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] type')} = {units.type.value!r}: a docking scenario's "
+            "closed loop realises its torque with 'vscmg' units (or 'ideal_torque'); use one "
+            "of them"
+        )
     keep_out, ko_key = None, "[keep_out]"
     if "keep_out" in raw:
         k = _read(raw, sec.KEEP_OUT, source)
@@ -466,6 +493,19 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             f"{_loc(source, '[model] relative_motion')} = 'cw' needs a circular orbit but "
             f"[orbit] eccentricity = {orbit.eccentricity:g}; use 'nonlinear'"
         )
+    te = _read(raw, sec.DOCKING_TERMINAL, source)
+    with _at(source, "[terminal]"):
+        terminal = TerminalConditions(te["set"], CaptureTolerances(
+            te["position_tolerance_m"], te["velocity_tolerance_m_s"],
+            te["angle_tolerance_deg"], te["rate_tolerance_deg_s"], te["shape"]))  # fmt: skip
+    if terminal.needs_roll:
+        for port, key in ((pc, "ports.chaser"), (pt, "ports.target")):
+            if not port.has_roll_reference:
+                raise ScenarioError(
+                    f"{_loc(source, f'[{key}] roll_reference')} is missing: [terminal] set = "
+                    f"{te['set']!r} aligns the roll; give a unit vector on the port face or "
+                    "use set = 'port_axis' (or 'port')"
+                )
     with _at(source, ko_key):  # the spec's remaining check: the inflated keep-out region
         spec = DockingSpec(
             orbit=orbit, chaser=chaser, target=target, chaser_state=cs, target_state=ts,
@@ -473,7 +513,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             objective=objective, constraints=constraints,
             discretisation=_discretisation(raw, source), model=m["relative_motion"],
             target_gravity_gradient=m["target_gravity_gradient"],
-            chaser_gravity_gradient=m["chaser_gravity_gradient"],
+            chaser_gravity_gradient=m["chaser_gravity_gradient"], terminal=terminal,
         )  # fmt: skip
     v = _read(raw, sec.DOCKING_VERIFICATION, source)
     ver = Verification(
@@ -483,7 +523,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         angle_tolerance_rad=v["angle_tolerance_deg"],
     )  # fmt: skip
     extra = {"elements": elements, "chaser": c["name"], "target": t["name"],
-             "mass": c["mass_kg"], "verification": ver}  # fmt: skip
+             "mass": c["mass_kg"], "verification": ver, "actuators": units}  # fmt: skip
     return spec, extra
 
 
@@ -539,11 +579,79 @@ def _transfer(raw: Mapping[str, Any], source: str) -> tuple[TransferSpec, dict[s
 
 
 # ------------------------------------------------------------------------------ slew
-def _slew(raw: Mapping[str, Any], source: str) -> tuple[RigidSlewSpec, dict[str, Any]]:
+def _slew_actuators(
+    raw: Mapping[str, Any], s: dict[str, Any], source: str
+) -> tuple[dict[str, Any], MomentumActuators | None]:
+    """``[actuators]``: the ideal torque limit, or the momentum-exchange units."""
+    a = _read(raw, sec.SLEW_ACTUATORS, source)
+    given = set(_subtable(raw, "actuators") or {})
+    units = read_attitude_actuators(a, s["mass_kg"], _inertia(s["inertia_kgm2"]), source)
+    if units is None:
+        if a["torque_max_Nm"] is None:
+            raise ScenarioError(
+                f"{_loc(source, '[actuators] torque_max_Nm')} is missing: type = "
+                "'ideal_torque' needs the per-axis torque limit, one number or 3 [N m]"
+            )
+        extra = sorted(given - {"type", "torque_max_Nm"})
+        if extra:
+            raise ScenarioError(
+                f"{_loc(source, f'[actuators] {extra[0]}')} describes momentum-exchange "
+                "units but type = 'ideal_torque'; set type = 'vscmg' (or 'reaction_wheels', "
+                "'cmg') or remove it"
+            )
+        return a, None
+    if a["torque_max_Nm"] is not None:
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] torque_max_Nm')} is the limit of type = "
+            f"'ideal_torque', not of {units.type.value!r}: bound the units with "
+            "gimbal_torque_max_Nm, wheel_torque_max_Nm, gimbal_rate_max_deg_s, "
+            "wheel_speed_max_rpm"
+        )
+    if units.type.value != "vscmg":
+        raise ScenarioError(
+            f"{_loc(source, '[actuators] type')} = {units.type.value!r}: the slew OCP is "
+            "solved for 'ideal_torque' and 'vscmg' (ocp.problems.VscmgSlew, gimbal and wheel "
+            "motors); use one of them"
+        )
+    return a, units
+
+
+def _vscmg_slew_spec(
+    units: MomentumActuators, q0: Arr, qf: Arr, w0: Arr, wf: Arr, objective: SlewObjective,
+    horizon: Horizon, raw: Mapping[str, Any], source: str,
+) -> VscmgSlewSpec:  # fmt: skip
+    for name, w in (("[initial] rate_deg_s", w0), ("[final] rate_deg_s", wf)):
+        if np.any(w != 0.0):
+            raise ScenarioError(
+                f"{_loc(source, name)} = {format_array(np.degrees(w))} deg/s: the VSCMG slew is "
+                "rest to rest; give [0, 0, 0]"
+            )
+    with _at(source, "[actuators]"):
+        return VscmgSlewSpec(
+            units.nlp_spacecraft, q0, qf, rotor_speed0_rad_s=units.wheel_speed0_rad_s,
+            gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s,
+            rotor_speed_bounds_rad_s=units.wheel_speed_bounds_rad_s,
+            gimbal_torque_max_Nm=units.gimbal_torque_max_Nm,
+            rotor_torque_max_Nm=units.wheel_torque_max_Nm, horizon=horizon,
+            gimbal0_rad=units.gimbal0_rad,
+            gimbal_accel_max_rad_s2=units.gimbal_accel_max_rad_s2,
+            rotor_accel_max_rad_s2=units.wheel_accel_max_rad_s2,
+            singularity_floor=units.singularity_floor or None,
+            singularity_weight=units.singularity_weight, objective=objective,
+            discretisation=_discretisation(raw, source), truth_spacecraft=units.spacecraft,
+            midpoint_checks=True, limit_backoff=units.limit_backoff,
+        )  # fmt: skip
+
+
+def _slew(
+    raw: Mapping[str, Any], source: str
+) -> tuple[RigidSlewSpec | VscmgSlewSpec, dict[str, Any]]:
     s = _read(raw, sec.SLEW_SPACECRAFT, source)
     i0 = _read(raw, sec.SLEW_INITIAL, source)
     fi = _read(raw, sec.SLEW_FINAL, source)
-    a = _read(raw, sec.SLEW_ACTUATORS, source)
+    with _at(source, "[spacecraft] inertia_kgm2"):
+        check_inertia(_inertia(s["inertia_kgm2"]), "inertia")
+    a, units = _slew_actuators(raw, s, source)
     o = _read(raw, sec.SLEW_OBJECTIVE, source)
     q0 = _unit_quaternion(i0["q_wxyz"], source, "[initial] q_wxyz")
     if fi["q_wxyz"] is not None:
@@ -573,15 +681,20 @@ def _slew(raw: Mapping[str, Any], source: str) -> tuple[RigidSlewSpec, dict[str,
         objective = SlewObjective(**weights)
     horizon = _horizon(raw, source)
     _needs_free_horizon(o["type"], objective.time_weight > 0.0, horizon, source)
-    with _at(source, "[spacecraft] inertia_kgm2"):
-        spec = RigidSlewSpec(_inertia(s["inertia_kgm2"]), q0, qf, a["torque_max_Nm"], horizon,
-                             w0, wf, objective, _discretisation(raw, source))  # fmt: skip
+    spec: RigidSlewSpec | VscmgSlewSpec
+    if units is not None:
+        spec = _vscmg_slew_spec(units, q0, qf, w0, wf, objective, horizon, raw, source)
+    else:
+        with _at(source, "[spacecraft] inertia_kgm2"):
+            spec = RigidSlewSpec(_inertia(s["inertia_kgm2"]), q0, qf, a["torque_max_Nm"],
+                                 horizon, w0, wf, objective,
+                                 _discretisation(raw, source))  # fmt: skip
     v = _read(raw, sec.SLEW_VERIFICATION, source)
     ver = Verification(per_interval=v["per_interval"],
                        angle_tolerance_rad=v["attitude_tolerance_deg"],
                        rate_tolerance_rad_s=v["rate_tolerance_deg_s"])  # fmt: skip
     extra = {"elements": None, "chaser": s["name"], "target": "", "mass": None,
-             "verification": ver}  # fmt: skip
+             "verification": ver, "actuators": units}  # fmt: skip
     return spec, extra
 
 
@@ -620,6 +733,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
         verification=extra["verification"], chaser_name=extra["chaser"],
         target_name=extra["target"], orbit_elements=extra["elements"],
         chaser_mass_kg=extra["mass"], source=source, raw=copy.deepcopy(dict(table)),
+        actuators=extra.get("actuators"),
     )  # fmt: skip
 
 

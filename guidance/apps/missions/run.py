@@ -15,7 +15,10 @@ and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
      its reference followed by the SE(3) tracker (:mod:`guidance.apps.missions.track`);
 
 3. :func:`~guidance.sim.run_closed_loop` with the success criteria and the safety
-   monitor, logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
+   monitor (and, with ``[navigation] mode = "ekf"``, the navigation estimator of
+   :mod:`guidance.navigation` as ``PlantInputs.navigation``: the controller is fed its
+   estimate, ``navigation.csv`` and a ``navigation`` block in ``summary.json`` record it),
+   logging into ``out_dir`` (``steps.csv``, ``events.jsonl``, ``snapshot.npz``,
    ``manifest.json``) or in memory (``out_dir=None``), then ``summary.json`` (the
    metrics of :meth:`MissionOutcome.metrics`) next to the log, and in track mode the
    tracked reference (``tracked_reference.npz``, ``guidance.io.export.write_npz`` format).
@@ -43,11 +46,12 @@ from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
 from guidance.io.folders import prepare_output_folder
+from guidance.navigation.estimator import NavigationEstimator
 from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
-from guidance.sim.loop import ClosedLoopResult, DockingChecks, run_closed_loop
+from guidance.sim.loop import ClosedLoopResult, DockingChecks, PlantInputs, run_closed_loop
 from guidance.sim.options import RecordOptions
 from guidance.sim.status import TerminationStatus
 from ocp.problems.docking.envelope import DockingEnvelope, docking_envelope
@@ -88,8 +92,13 @@ _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.F
 
 
 def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
-    """The truth plant of a scenario's closed loop (module docstring, step 1)."""
+    """The truth plant of a scenario's closed loop (module docstring, step 1); with
+    ``[actuators] type = "vscmg"`` the VSCMG chaser's (:mod:`guidance.apps.missions.vscmg`)."""
     spec: Any = scenario.spec
+    if scenario.actuators is not None:
+        from guidance.apps.missions.vscmg import build_vscmg_plant
+
+        return build_vscmg_plant(config, scenario, scenario.actuators)
     cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip
@@ -145,6 +154,11 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        plant: the truth plant at the end of the run (with ``[actuators] type = "vscmg"``
+            a :class:`~guidance.plant.vscmg_truth.VscmgTruthPlant`: its gimbal angles,
+            wheel speeds and smallest singularity measure).
+        navigation: the navigation estimator when ``[navigation] mode = "ekf"`` (its log
+            and :meth:`~guidance.navigation.NavigationEstimator.summary`), else ``None``.
         envelope: the docking envelope of the scenario (the largest dockable tumbles,
             :mod:`ocp.problems.docking.envelope`).
     """
@@ -159,6 +173,8 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    plant: TruthPlant | None = None
+    navigation: NavigationEstimator | None = None
     envelope: DockingEnvelope | None = None
 
     @property
@@ -291,6 +307,15 @@ def summary_text(outcome: MissionOutcome) -> str:
         "|rho| - R outside the corridor, truth)",
         f"  wall time         {m['wall_time_s']:.1f} s (setup {m['setup_time_s']:.1f} s)",
     ]  # fmt: skip
+    if outcome.navigation is not None:
+        nv = outcome.navigation.summary()
+        lines.append(
+            f"  navigation        EKF: mean NEES {_fmt(nv.get('nees_mean', math.nan))} "
+            f"({nv.get('nees_dof')} dof), mean NIS {_fmt(nv.get('nis_mean', math.nan))} "
+            f"({nv.get('nis_dof')} dof), {nv.get('updates_rejected', 0)} samples gated out; "
+            f"final errors {_fmt(nv.get('final_position_error_m', math.nan), 100.0)} cm, "
+            f"target {_fmt(nv.get('final_target_attitude_error_deg', math.nan))} deg, "
+            f"{_fmt(nv.get('final_target_rate_error_deg_s', math.nan))} deg/s")
     if math.isfinite(m["max_tumble_rate_deg_s"]):
         lines.append(f"  envelope          tumble {m['tumble_rate_deg_s']:.3g} deg/s; dockable up "
                      f"to {m['max_tumble_rate_deg_s']:.3g} deg/s about this axis, "
@@ -307,7 +332,8 @@ def summary_text(outcome: MissionOutcome) -> str:
 #: Files of an earlier mission in the same folder, removed first (the closed-loop log
 #: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
 STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
-               "docking_errors.png", "commands.png", "solve_times.png")
+               "docking_errors.png", "commands.png", "solve_times.png", "navigation.csv",
+               "navigation.png")
 
 
 def _clean(out: Path) -> None:
@@ -331,6 +357,8 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
         "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
+        "navigation": (outcome.navigation.summary() if outcome.navigation is not None
+                       else {"mode": "ideal"}),
     }
     with atomic_open(path, "w") as fh:
         json.dump(to_jsonable(doc, "summary"), fh, indent=2)
@@ -407,18 +435,27 @@ def run_closed_loop_scenario(
         "seed": config.sensors.seed, "closed_loop_table": dict(config.table),
         "notes": list(notes),
     }  # fmt: skip
+    nav = None
+    if config.navigation.enabled:
+        nav_seed = (config.navigation.seed if config.navigation.seed is not None
+                    else config.sensors.seed)
+        nav = NavigationEstimator.for_plant(config.navigation, plant, config.sample_time_s,
+                                            nav_seed)
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
         checks=DockingChecks(config.ports, config.success, config.safety),
         record=RecordOptions(out, progress=progress, metadata=metadata),
+        inputs=PlantInputs(navigation=nav),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
                              reference if isinstance(reference, Reference) else None,
-                             envelope)
+                             plant, nav, envelope)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
+        if nav is not None:
+            files["navigation"] = nav.write_csv(out / "navigation.csv")
         if outcome.reference is not None:
             from guidance.io.export import write_npz
 
