@@ -150,9 +150,9 @@ class NmpcDockingController:
         chaser: the controller's chaser mass properties (for the safe PD regulator).
         policy: the fallback policy.
         check_reachability: run the authority check in :meth:`reset`.
-        scale_approach: in :meth:`reset`, scale the plan to the measured tumble
-            (:func:`guidance.control.phases.plan_for_tumble`: hold, shorter hold or direct
-            approach); ``plan`` is the one given, ``given_plan`` keeps it.
+        scale_approach: in :meth:`reset` and at every APPROACH sample, scale the plan to the
+            measured (or estimated) tumble (:func:`guidance.control.phases.plan_for_tumble`:
+            hold, shorter hold or direct approach); ``given_plan`` keeps the one given.
     """
 
     measurement_size = MEASUREMENT_SIZE
@@ -176,6 +176,7 @@ class NmpcDockingController:
         self.policy = policy if policy is not None else FallbackPolicy()
         self.given_plan = self.plan
         self.scale_approach = scale_approach
+        self._plan_reported = False
         self.scheduler = self._scheduler(self.plan)
         standoff = (self.policy.safe_standoff_m if self.policy.safe_standoff_m is not None
                     else self.plan.hold_standoff_m)  # fmt: skip
@@ -190,6 +191,22 @@ class NmpcDockingController:
         self._safe_mode = False
         self._since_retry = 0
         self.last_solution: NmpcSolution | None = None
+
+    def _rescale(self, x: Arr) -> list[str]:
+        """Scale the plan to the tumble measured in ``x`` (``plan_for_tumble``); in
+        APPROACH the scheduler takes the new plan, keeping its phase. An event when the
+        kind of plan changes (hold / direct) or its standoff by 0.5 m or more."""
+        plan, why = plan_for_tumble(
+            self.given_plan, self.nmpc.model,
+            available_acceleration(self.nmpc.model, self.nmpc.actuators),
+            x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]], self.nmpc.constraints.keep_out)
+        last = self.plan if self._plan_reported else None
+        self.plan, self._plan_reported = plan, True
+        self.scheduler.plan = plan
+        if last is not None and last.direct == plan.direct and abs(
+                last.hold_standoff_m - plan.hold_standoff_m) < 0.5:
+            return []  # the same kind of plan, the standoff within 0.5 m: no event
+        return [f"approach: {why}"]
 
     def _scheduler(self, plan: ApproachPlan) -> ApproachScheduler:
         cons = self.nmpc.constraints
@@ -240,12 +257,9 @@ class NmpcDockingController:
         x = model_state(measurement)
         self._pending = []
         if self.scale_approach:  # the approach scaled to the measured tumble
-            self.plan, why = plan_for_tumble(
-                self.given_plan, self.nmpc.model,
-                available_acceleration(self.nmpc.model, self.nmpc.actuators),
-                x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]], self.nmpc.constraints.keep_out)
+            self.plan, self._plan_reported = self.given_plan, False
             self.scheduler = self._scheduler(self.plan)
-            self._pending.append(f"approach: {why}")
+            self._pending += self._rescale(x)
         if self.check:
             rep = self.nmpc.check_reachability(x, self.plan.hold_standoff_m)
             self._pending += [f"{SETUP_WARNING}{w}" for w in rep.warnings
@@ -287,8 +301,12 @@ class NmpcDockingController:
             bad = "measurement has NaN/inf"
             return self._fallback(t, None, bad, events, None)
         phase_before = self.scheduler.phase
+        plan_before = self.plan
+        if self.scale_approach and phase_before is DockingPhase.APPROACH:
+            events += self._rescale(x)  # the tumble estimate may still be converging
         events += self.scheduler.update(t, x)
-        if self.scheduler.phase is not phase_before and self.nmpc.has_plan:
+        if (self.scheduler.phase is not phase_before or self.plan is not plan_before) and (
+                self.nmpc.has_plan):
             # the prepared sample used the old phase's goal: re-prepare without shifting
             self.nmpc.prepare(self.scheduler.goal(t), x[TARGET_SLICE], shift=False)
         if self._safe_mode:

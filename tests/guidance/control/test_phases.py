@@ -82,8 +82,11 @@ def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
     """4.5 deg/s about the shipped off-principal axis (75 % of the 5.97 deg/s worst-axis
     limit; no hold point outside the 8 m keep-out zone can be held: 7 m needs 3.8e-2
     m/s^2 of 2.4e-2): the direct approach docks on the truth plant (J2, gravity gradient,
-    noise, mismatch) with the keep-out/corridor rule never violated on the truth
-    (measured: docked at 267 s, delta-v 8.2 m/s, keep-out margin 0.67 m)."""
+    noise, mismatch) with the keep-out/corridor rule never violated on the truth. The
+    shipped scenario flies on the EKF estimate, whose first tumble estimate is far too
+    slow (the plan starts as a hold): the plan is re-scaled while the estimate converges
+    (measured: docked at 322 s, delta-v 9.5 m/s, keep-out margin 1.0 m; on the ideal
+    measurement 267 s, 8.2 m/s)."""
     sc = _scenario(**{"target.tumble_rate_deg_s": 4.5, "closed_loop.duration_s": 330.0})
     env = docking_envelope(docking_model(sc.spec), sc.spec.actuators,
                            sc.spec.target_state.q_lvlh_wxyz,
