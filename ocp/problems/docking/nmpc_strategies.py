@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
+from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.nmpc_stage import CHASER_STATE, NU_PHYS, StageFunctions
 from ocp.problems.docking.nmpc_types import (
@@ -167,7 +168,7 @@ class RealTimeIteration:
         fb = time.perf_counter() - t0
         if isinstance(s, str):
             return Outcome(SolveStatus.FAILED, s, None, prep, fb)
-        msg = f"hpipm status {s.status}"
+        msg = f"{self.qp.solver_name} status {s.status}"
         if not s.success:
             return Outcome(SolveStatus.FAILED, f"QP failed: {msg}", None, prep, fb, None, 1,
                            max(s.iterations, 0))  # fmt: skip
@@ -213,7 +214,7 @@ class SequentialQp(RealTimeIteration):
                 return Outcome(SolveStatus.FAILED, s, None, prep, time.perf_counter() - t_fb0,
                                None, it - 1, qp_it)  # fmt: skip
             qp_it += max(s.iterations, 0)
-            msg = f"hpipm status {s.status}"
+            msg = f"{self.qp.solver_name} status {s.status}"
             if not s.success:
                 return Outcome(SolveStatus.FAILED, f"QP failed: {msg}", None, prep,
                                time.perf_counter() - t_fb0, None, it, qp_it)  # fmt: skip
@@ -266,7 +267,7 @@ class SensitivityRti:
         except RuntimeError:
             return
         if not sol.success or data.blocks is None:
-            self._status = f"QP at the predicted state failed: hpipm status {sol.status}"
+            self._status = f"QP at the predicted state failed: {qp.solver_name} status {sol.status}"
             return
         _, U = lay.split(plan.w + sol.dw)
         lo, hi = self.u_lb, self.u_ub
@@ -308,7 +309,7 @@ class SensitivityRti:
         fb = time.perf_counter() - t0
         self._sens = None
         return Outcome(SolveStatus.CONVERGED,
-                       f"hpipm status {sol.status} (at the predicted state)",
+                       f"{self.qp.solver_name} status {sol.status} (at the predicted state)",
                        PrimalDual(w_new, sol.lam_x, sol.lam_a), prep, fb, latency, 1,
                        max(sol.iterations, 0))  # fmt: skip
 
@@ -385,7 +386,8 @@ def make_strategy(
             backend = (QpBackend.RICCATI if riccati_qp_available(config.jit_options)
                        else QpBackend.HPIPM)  # fmt: skip
         qp = GaussNewtonQp(sf, lay, config.qp, config.jit_options if config.jit else None,
-                           riccati=backend is QpBackend.RICCATI)  # fmt: skip
+                           riccati=backend is QpBackend.RICCATI,
+                           cached=cache_enabled())  # fmt: skip
         jit_s = sum(c.build_time_s for c in qp.compiled)
         if mode is NmpcMode.SQP:
             merit = l1_merit_function(nlp, lay, bounds.lbg, bounds.ubg)
