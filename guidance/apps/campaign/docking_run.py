@@ -192,6 +192,7 @@ class DockingRun:
         faults = outcome.fault_summary()["faults"]
         if faults:  # the injected faults' kinds ([closed_loop.faults]), e.g. "dropout"
             metrics["fault_kinds"] = " ".join(f"{k}:{v}" for k, v in faults.items())
+        metrics["not_docked_cause"] = outcome.not_docked_cause or ""
         status = getattr(outcome.result, "status", None)
         if status is not None:
             metrics["termination"] = str(getattr(status, "value", status))

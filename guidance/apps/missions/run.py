@@ -47,6 +47,7 @@ import numpy as np
 
 from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
 from dynamics.errors import ScenarioError
+from guidance.apps.missions.verdict import not_docked_cause
 from guidance.control.base import Controller, ControlStatus
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
@@ -61,6 +62,7 @@ from guidance.sim.faults import fault_counts
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, PlantInputs, run_closed_loop
 from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.status import TerminationStatus
+from ocp.problems.docking.envelope import DockingEnvelope, docking_envelope
 from ocp.problems.docking.precheck import check_closed_loop
 from ocp.problems.docking.problem import docking_model
 from ocp.problems.docking.spec import DockingSpec
@@ -93,6 +95,7 @@ METRIC_KEYS = (
     "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
     "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
     "fault_count", "nonfinite_commands", "keep_out_violations",
+    "tumble_rate_deg_s", "max_tumble_rate_deg_s", "max_tumble_rate_worst_axis_deg_s",
 )  # fmt: skip
 
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
@@ -166,6 +169,8 @@ class MissionOutcome:
             wheel speeds and smallest singularity measure).
         navigation: the navigation estimator when ``[navigation] mode = "ekf"`` (its log
             and :meth:`~guidance.navigation.NavigationEstimator.summary`), else ``None``.
+        envelope: the docking envelope of the scenario (the largest dockable tumbles,
+            :mod:`ocp.problems.docking.envelope`).
     """
 
     result: ClosedLoopResult
@@ -180,6 +185,7 @@ class MissionOutcome:
     reference: Reference | None = None
     plant: TruthPlant | None = None
     navigation: NavigationEstimator | None = None
+    envelope: DockingEnvelope | None = None
 
     @property
     def docked(self) -> bool:
@@ -246,6 +252,11 @@ class MissionOutcome:
             "nonfinite_commands": nonfinite_commands(r),
             "keep_out_violations": int(np.sum(finite < 0.0)) if has_ko else 0,
         }  # fmt: skip
+        env = self.envelope
+        out["tumble_rate_deg_s"] = math.degrees(env.rate_rad_s) if env else nan
+        out["max_tumble_rate_deg_s"] = math.degrees(env.max_rate_rad_s) if env else nan
+        out["max_tumble_rate_worst_axis_deg_s"] = (math.degrees(env.max_rate_worst_rad_s)
+                                                   if env else nan)  # fmt: skip
         return out
 
     def fault_summary(self) -> dict[str, Any]:
@@ -270,6 +281,11 @@ class MissionOutcome:
                 f"{fb[ControlStatus.FALLBACK_SHIFTED_PLAN.value]} samples, safe hold "
                 f"{fb[ControlStatus.FALLBACK_SAFE.value]} samples, loop guard {guard}; "
                 f"non-finite commands {self.metrics()['nonfinite_commands']}")
+    @property
+    def not_docked_cause(self) -> str | None:
+        """Why the run did not dock, one sentence (``None`` when docked;
+        :mod:`guidance.apps.missions.verdict`)."""
+        return not_docked_cause(self.result, self.scenario.spec, self.config, self.mode)
 
     def summary_text(self) -> str:
         """The summary block printed by ``arpo nmpc`` / ``arpo track``."""
@@ -347,6 +363,13 @@ def summary_text(outcome: MissionOutcome) -> str:
             f"final errors {_fmt(nv.get('final_position_error_m', math.nan), 100.0)} cm, "
             f"target {_fmt(nv.get('final_target_attitude_error_deg', math.nan))} deg, "
             f"{_fmt(nv.get('final_target_rate_error_deg_s', math.nan))} deg/s")
+    if math.isfinite(m["max_tumble_rate_deg_s"]):
+        lines.append(f"  envelope          tumble {m['tumble_rate_deg_s']:.3g} deg/s; dockable up "
+                     f"to {m['max_tumble_rate_deg_s']:.3g} deg/s about this axis, "
+                     f"{m['max_tumble_rate_worst_axis_deg_s']:.3g} deg/s about any")
+    cause = outcome.not_docked_cause
+    if cause is not None:
+        lines.append(f"  why not docked    {cause}")
     lines += [f"  note              {n}" for n in outcome.notes]
     if outcome.out_dir is not None:
         lines.append(f"  run folder        {outcome.out_dir}")
@@ -376,6 +399,7 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "mode": outcome.mode,
         "status": r.status.value,
         "reason": r.reason,
+        "not_docked_cause": outcome.not_docked_cause,
         "seed": outcome.config.sensors.seed,
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
@@ -440,8 +464,13 @@ def run_closed_loop_scenario(
             raise ScenarioError(f"t_final_s = {t_final_s!r} must be a number > 0 (seconds)")
         duration = float(t_final_s)
     spec: Any = scenario.spec
+    envelope = None
     if isinstance(spec, DockingSpec):  # refuse what can never dock, before anything is built
-        check_closed_loop(spec, docking_model(spec))
+        model = docking_model(spec)
+        check_closed_loop(spec, model)
+        ts = spec.target_state
+        envelope = docking_envelope(model, spec.actuators, ts.q_lvlh_wxyz, ts.omega_body_rad_s,
+                                    spec.chaser.mass_kg)  # fmt: skip
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)
@@ -475,7 +504,7 @@ def run_closed_loop_scenario(
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
                              reference if isinstance(reference, Reference) else None,
-                             plant, nav)
+                             plant, nav, envelope)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if nav is not None:
