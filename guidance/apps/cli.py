@@ -498,6 +498,10 @@ def _add_closed_loop(sub: argparse._SubParsersAction[_Parser], mode: str) -> Non
                        help="NMPC solve per sample (default: [closed_loop.nmpc] mode)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--compare-optimal", action="store_true", default=None,
+                   help="after a docked run, solve the open-loop minimum-fuel docking from the "
+                   "same start in the achieved time and report the delta-v ratio "
+                   "(default: [closed_loop] compare_optimal)")
 
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
@@ -515,6 +519,7 @@ def _add_closed_loop(sub: argparse._SubParsersAction[_Parser], mode: str) -> Non
         outcome = run_closed_loop_scenario(
             scenario, Path(args.out), mode, seed=args.seed,
             progress=not args.no_progress, t_final_s=args.duration,
+            compare_optimal=args.compare_optimal,
         )  # fmt: skip
         if not args.no_plots:
             from guidance.apps.missions.plots import plot_mission

@@ -87,6 +87,11 @@ CLOSED_LOOP = Section(
             "s", default=600.0, minimum=0.0, maximum=1e7, exclusive_minimum=True),
         Key("truth_gravity", C, "gravity of the truth plant on both bodies (equations.md §3)",
             default="full_body_j2", choices=tuple(g.value for g in GravityModel)),
+        Key("compare_optimal", KeyType.BOOL, "after a docked run, solve the open-loop "
+            "minimum-fuel docking from the same start in the achieved docking time and report "
+            "the delta-v ratio (`--compare-optimal`)", default=False),
+        Key("optimal_N", I, "control intervals of that minimum-fuel OCP", default=40,
+            minimum=2, maximum=2000),
     ),
     "Closed-loop runs of the docking (`arpo nmpc`, `arpo track`, `arpo campaign`) on the "
     "truth plant (two rigid bodies in inertial space, CVODES). Optional: every key of every "
@@ -247,6 +252,12 @@ CL_TRACK = Section(
             minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("translation_frame", C, "frame in which the position error obeys the linear law",
             default="reference_body", choices=tuple(f.value for f in TranslationErrorFrame)),
+        Key("minimum_fuel_time_s", F, "plan the Euclidean minimum-fuel docking in this fixed "
+            "time instead of the `[objective]` (none: the scenario's objective)", "s",
+            default=None, minimum=0.0, maximum=1e6, exclusive_minimum=True),
+        Key("dead_band_N", F, "soft dead band of the tracker's translational feedback force "
+            "(no propellant on sensor noise; 0: none)", "N", default=0.0, minimum=0.0,
+            maximum=1e3),
     ),
     "The tracker of `arpo track` (`guidance.control.SE3Tracker`): it follows the solved "
     "docking reference, then holds the docked pose on the measured target.",
@@ -295,11 +306,16 @@ class TrackSettings:
         ocp_limit_fraction: the OCP's actuator limits as a fraction of the true ones.
         gains: SE(3) tracker gains (natural frequencies and damping).
         translation_frame: the tracker's translational error frame.
+        minimum_fuel_time_s: fixed docking time [s] of a minimum-fuel plan (``None``: the
+            scenario's objective).
+        dead_band_N: soft dead band of the translational feedback [N].
     """
 
     ocp_limit_fraction: float
     gains: SE3TrackerGains
     translation_frame: TranslationErrorFrame
+    minimum_fuel_time_s: float | None = None
+    dead_band_N: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,6 +336,9 @@ class ClosedLoopConfig:
         ports: ``(chaser port, target port)`` in their body frames.
         initial: the plant's initial conditions (``[orbit]``, ``[chaser]``, ``[target]``).
         table: the ``[closed_loop]`` table as given (for the manifest).
+        compare_optimal: report the optimality gap after a docked run
+            (:mod:`guidance.apps.missions.optimal`).
+        optimal_N: control intervals of the minimum-fuel reference OCP.
     """
 
     sample_time_s: float
@@ -335,6 +354,8 @@ class ClosedLoopConfig:
     ports: tuple[DockingPort, DockingPort]
     initial: InitialConditions
     table: Mapping[str, Any]
+    compare_optimal: bool = False
+    optimal_N: int = 40
 
     def with_seed(self, seed: int | None) -> ClosedLoopConfig:
         """The same configuration with the sensor seed replaced (``None``: unchanged)."""
@@ -519,6 +540,7 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
             tr["position_frequency_rad_s"], tr["position_damping"],
             tr["attitude_frequency_rad_s"], tr["attitude_damping"]),
         TranslationErrorFrame(tr["translation_frame"]),
+        tr["minimum_fuel_time_s"], tr["dead_band_N"],
     )  # fmt: skip
     if scenario.orbit_elements is None:  # pragma: no cover - docking scenarios have an orbit
         raise ScenarioError(f"{_loc(source, '[orbit]')} is missing")
@@ -531,7 +553,8 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         sample_time_s=dt, duration_s=duration, gravity=GravityModel(top["truth_gravity"]),
         sensors=sensors, actuators=actuators, mismatch=mismatch, success=success,
         safety=safety, nmpc=nmpc, track=track, ports=ports, initial=initial,
-        table=dict(table),
+        table=dict(table), compare_optimal=bool(top["compare_optimal"]),
+        optimal_N=int(top["optimal_N"]),
     )  # fmt: skip
 
 

@@ -63,6 +63,8 @@ NAMED_METRICS: dict[str, str] = {
     "solve_time_p95_s": "95th percentile of the controller solve time per step [s]",
     "solve_time_max_s": "longest controller solve time [s]",
     "fallback_count": "steps on the fallback controller [-]",
+    "optimal_delta_v_m_s": "open-loop minimum-fuel delta-v, same start and docking time [m/s]",
+    "delta_v_ratio_to_optimal": "delta-v / open-loop minimum-fuel delta-v (optimality gap) [-]",
 }
 
 _PERCENTILES = (5.0, 50.0, 95.0, 99.0)

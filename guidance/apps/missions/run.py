@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +37,12 @@ from typing import Any
 import numpy as np
 
 from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
-from dynamics.errors import ScenarioError
+from dynamics.errors import ScenarioError, SolverError
+from guidance.apps.missions.optimal import (
+    MinimumFuelReference,
+    minimum_fuel_reference,
+    optimality_ratio,
+)
 from guidance.control.base import Controller, ControlStatus
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
@@ -79,6 +85,7 @@ METRIC_KEYS = (
     "terminal_roll_error_deg", "terminal_rate_error_deg_s",
     "solve_time_mean_s", "solve_time_median_s", "solve_time_p95_s", "solve_time_max_s",
     "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
+    "optimal_delta_v_m_s", "delta_v_ratio_to_optimal",
 )  # fmt: skip
 
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
@@ -142,6 +149,9 @@ class MissionOutcome:
         notes: setup facts for the summary (e.g. the OCP's horizon).
         reference: track mode: the OCP reference that was tracked (``TARGET_LVLH``);
             ``None`` for the NMPC.
+        optimal: the open-loop minimum-fuel docking in the achieved docking time
+            (``compare_optimal``; ``None`` when not asked for, not docked, or not solved:
+            the reason is in ``notes``).
     """
 
     result: ClosedLoopResult
@@ -154,6 +164,7 @@ class MissionOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     reference: Reference | None = None
+    optimal: MinimumFuelReference | None = None
 
     @property
     def docked(self) -> bool:
@@ -177,7 +188,10 @@ class MissionOutcome:
         whose command was not the controller's nominal one (shifted plan, safe fallback,
         or replaced by the loop's guard); ``min_keep_out_margin_m`` the smallest
         ``|rho| - R_keep_out`` on the TRUE trajectory where the keep-out rule applies
-        (:func:`keep_out_margins`; negative = violation; NaN without a keep-out check).
+        (:func:`keep_out_margins`; negative = violation; NaN without a keep-out check);
+        ``optimal_delta_v_m_s`` the open-loop minimum-fuel delta-v from the same start in
+        the achieved docking time and ``delta_v_ratio_to_optimal`` the run's delta-v over it
+        (the optimality gap, :mod:`guidance.apps.missions.optimal`; NaN without it).
         """
         r = self.result
         e = r.final_errors
@@ -212,6 +226,9 @@ class MissionOutcome:
                                       else nan),
             "setup_time_s": float(self.setup_time_s),
             "wall_time_s": float(self.wall_time_s),
+            "optimal_delta_v_m_s": (self.optimal.delta_v_m_s if self.optimal is not None
+                                    else nan),
+            "delta_v_ratio_to_optimal": optimality_ratio(r.delta_v_m_s, self.optimal),
         }  # fmt: skip
         return out
 
@@ -243,6 +260,15 @@ def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(v) else format(v * scale, spec)
 
 
+def _gap_text(outcome: MissionOutcome) -> str:
+    opt = outcome.optimal
+    if opt is None:
+        return ""
+    ratio = optimality_ratio(outcome.result.delta_v_m_s, opt)
+    return (f" ({ratio:.2f} x the open-loop minimum fuel {opt.delta_v_m_s:.3f} m/s in "
+            f"{opt.docking_time_s:.1f} s, N = {opt.N})")
+
+
 def summary_text(outcome: MissionOutcome) -> str:
     """Multi-line summary of a run: outcome, final errors against the criteria, delta-v,
     solve times, fallbacks, keep-out margin, files."""
@@ -264,7 +290,7 @@ def summary_text(outcome: MissionOutcome) -> str:
         f"{_fmt(m['terminal_attitude_error_deg'])} deg",
         f"  relative rate     {_fmt(m['terminal_rate_error_deg_s'])} deg/s "
         f"(limit {math.degrees(c.max_angular_rate_rad_s):.3g} deg/s)",
-        f"  delta-v           {m['delta_v_m_s']:.3f} m/s",
+        f"  delta-v           {m['delta_v_m_s']:.3f} m/s" + _gap_text(outcome),
         f"  solve time        median {_fmt(m['solve_time_median_s'], 1e3)} ms, p95 "
         f"{_fmt(m['solve_time_p95_s'], 1e3)} ms, max {_fmt(m['solve_time_max_s'], 1e3)} ms "
         f"(sample time {r.sample_time * 1e3:g} ms)",
@@ -306,11 +332,29 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "metrics": outcome.metrics(),
         "notes": list(outcome.notes),
         "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
+        "optimal_reference": outcome.optimal.as_dict() if outcome.optimal else None,
     }
     with atomic_open(path, "w") as fh:
         json.dump(to_jsonable(doc, "summary"), fh, indent=2)
         fh.write("\n")
     return path
+
+
+def _optimal_reference(scenario: Scenario, result: ClosedLoopResult, N: int, progress: bool
+                       ) -> tuple[MinimumFuelReference | None, str]:  # fmt: skip
+    """The minimum-fuel reference in the achieved docking time, and a note on it."""
+    if result.status is not TerminationStatus.DOCKED:
+        return None, "optimality gap: not docked, no docking time to compare at"
+    T = float(result.t_end - result.t_start)
+    if progress:
+        print(f"[optimal] solving the open-loop minimum-fuel docking in {T:.1f} s "
+              f"(N = {N}) ...", file=sys.stderr, flush=True)  # fmt: skip
+    try:
+        ref = minimum_fuel_reference(scenario, T, N)
+    except SolverError as exc:
+        return None, f"optimality gap: the minimum-fuel reference failed: {exc}"
+    return ref, (f"optimality gap: open-loop minimum fuel in {T:.1f} s solved in "
+                 f"{ref.solve_time_s:.1f} s ({ref.iterations} iterations)")
 
 
 def run_closed_loop_scenario(
@@ -321,6 +365,7 @@ def run_closed_loop_scenario(
     seed: int | None = None,
     progress: bool = True,
     t_final_s: float | None = None,
+    compare_optimal: bool | None = None,
 ) -> MissionOutcome:
     """Fly ``scenario`` in closed loop on the truth plant (module docstring).
 
@@ -332,6 +377,10 @@ def run_closed_loop_scenario(
         seed: replaces ``[closed_loop.sensors] seed`` (the sensor noise).
         progress: print the closed loop's progress lines (and the setup lines) to stderr.
         t_final_s: simulated time limit [s] (default ``[closed_loop] duration_s``).
+        compare_optimal: after a docked run, solve the open-loop minimum-fuel docking in
+            the achieved time (:mod:`guidance.apps.missions.optimal`) and report the gap
+            (``None``: ``[closed_loop] compare_optimal``). A reference that does not
+            converge is noted in the summary, not raised.
 
     Returns:
         The :class:`MissionOutcome`; a run that does not dock returns normally
@@ -383,9 +432,15 @@ def run_closed_loop_scenario(
         record=RecordOptions(out, progress=progress, metadata=metadata),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
+    want = config.compare_optimal if compare_optimal is None else bool(compare_optimal)
+    optimal = None
+    if want:
+        optimal, note = _optimal_reference(scenario, result, config.optimal_N, progress)
+        notes = (*notes, note)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
-                             reference if isinstance(reference, Reference) else None)
+                             reference if isinstance(reference, Reference) else None,
+                             optimal)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if outcome.reference is not None:

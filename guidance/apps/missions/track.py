@@ -57,6 +57,7 @@ from dynamics.errors import ModelParameterError, SolverError
 from dynamics.gravity import GravityModel
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+from guidance.apps.missions.optimal import minimum_fuel_spec, solve_minimum_fuel
 from guidance.control.base import (
     MEASUREMENT_SIZE,
     ControlDecision,
@@ -72,9 +73,11 @@ from guidance.reference.trajectory import Reference, TargetOrbit
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig
 from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
+from ocp.problems.docking.problem import DockingProblem
 
 __all__ = [
     "ReferenceTrackingController",
+    "dead_band_force",
     "reconstruct_inertial_state",
     "solve_docking_reference",
     "target_hold_sample",
@@ -99,11 +102,16 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
 
 
 def solve_docking_reference(
-    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False
-) -> tuple[Reference, dict[str, float]]:
+    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
+    minimum_fuel_time_s: float | None = None,
+) -> tuple[Reference, dict[str, float]]:  # fmt: skip
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
     ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
+
+    With ``minimum_fuel_time_s`` [s] the objective is replaced by the Euclidean minimum
+    fuel on that fixed horizon (:func:`guidance.apps.missions.optimal.minimum_fuel_spec`,
+    solved by its homotopy), the scenario's ``[discretisation] N`` kept.
 
     Raises:
         SolverError: the OCP did not converge (the solver's report in the message).
@@ -112,15 +120,18 @@ def solve_docking_reference(
     from guidance.apps.solve.pipeline import build_problem
 
     sc = scenario
-    if limit_fraction != 1.0:
+    if limit_fraction != 1.0 or minimum_fuel_time_s is not None:
         spec = scenario.spec
         if not isinstance(spec, DockingSpec):
             raise ModelParameterError(
                 f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
                 f"got a {type(spec).__name__}"
             )
-        limits = _scaled_limits(spec.actuators, limit_fraction)
-        sc = replace(scenario, spec=replace(spec, actuators=limits))
+        if limit_fraction != 1.0:
+            spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
+        if minimum_fuel_time_s is not None:
+            spec = minimum_fuel_spec(spec, minimum_fuel_time_s, spec.discretisation.N)
+        sc = replace(scenario, spec=spec)
     t0 = time.perf_counter()
     problem = build_problem(sc)
     build = time.perf_counter() - t0
@@ -130,7 +141,11 @@ def solve_docking_reference(
               flush=True)  # fmt: skip
     t0 = time.perf_counter()
     try:
-        result = problem.solve(allow_failure=True)
+        if minimum_fuel_time_s is not None and isinstance(problem, DockingProblem):
+            result, n_iter = solve_minimum_fuel(problem)
+        else:
+            result = problem.solve(allow_failure=True)
+            n_iter = sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
     except Exception as exc:  # the OCP's own error, with its report
         raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
                           f"failed: {exc}") from exc
@@ -142,7 +157,7 @@ def solve_docking_reference(
             "no reference to track"
         )
     ref = reference_from_result(problem, result, sc)
-    iters = sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
+    iters = n_iter
     info = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
             "iterations": float(iters), "cost": float(result.cost)}  # fmt: skip
     if progress:
@@ -150,6 +165,22 @@ def solve_docking_reference(
               f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
               flush=True)  # fmt: skip
     return ref, info
+
+
+def dead_band_force(force: Arr, feedforward: Arr, band_N: float) -> Arr:
+    """``F_ff + shrink(F - F_ff)``: the feedback part of the force ``F`` [N] (body axes)
+    soft-thresholded by ``band_N`` [N], ``shrink(e) = e max(0, 1 - band / |e|)``.
+
+    Sensor noise enters the tracker's force through its gains (``m (k_x sigma_p + k_v
+    sigma_v)`` per axis) and every such zero-mean correction spends propellant; a feedback
+    below the band is not commanded and a larger one is reduced by the band, so the force
+    stays continuous in the error and a real deviation is still corrected (its error grows
+    until its feedback exceeds the band: ``band / (m k_x)`` in position at rest).
+    """
+    e = np.asarray(force, dtype=float) - np.asarray(feedforward, dtype=float)
+    n = float(np.linalg.norm(e))
+    scale = max(0.0, 1.0 - band_N / n) if n > 0.0 else 0.0
+    return np.asarray(feedforward, dtype=float) + scale * e
 
 
 def reconstruct_inertial_state(m: RelativeState, orbit: TargetOrbit) -> tuple[Arr, Arr]:
@@ -222,6 +253,8 @@ class ReferenceTrackingController:
         target: the controller's target mass properties (tumble prediction of the hold).
         ports: ``(chaser port, target port)``.
         sample_time: the design sample period [s].
+        dead_band_N: soft dead band of the translational feedback [N]
+            (:func:`dead_band_force`; 0: none).
     """
 
     tracker: SE3Tracker
@@ -229,6 +262,7 @@ class ReferenceTrackingController:
     target: RigidBodyParams
     ports: tuple[DockingPort, DockingPort]
     sample_time: float
+    dead_band_N: float = 0.0
 
     measurement_size = MEASUREMENT_SIZE
 
@@ -291,6 +325,11 @@ class ReferenceTrackingController:
                           "on the measured target")  # fmt: skip
         self._holding = holding
         u = self.tracker.control(x, sample)
+        if self.dead_band_N > 0.0:
+            # the feed-forward force of the reference, seen in the current body axes
+            R = quat_to_rot(x[3:7])
+            F_ff = R.T @ (sample.R_r @ self.tracker.feedforward(sample)[0:3])
+            u = np.concatenate([dead_band_force(u[0:3], F_ff, self.dead_band_N), u[3:6]])
         err = self.tracker.errors(x, sample)
         stats = {
             "solve_time_s": time.perf_counter() - t0,
@@ -308,17 +347,19 @@ def tracking_controller(
 ) -> tuple[ReferenceTrackingController, tuple[str, ...]]:
     """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes."""
     ts = config.track
-    ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress)
+    ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress,
+                                        ts.minimum_fuel_time_s)
     params = plant.config.controller_params()
     model = RigidBody6DOF(params.chaser, gravity=GravityModel.FULL_BODY,
                           central_body=plant.config.central_body)  # fmt: skip
     tracker = SE3Tracker(model, ts.gains, compensate_gravity=True,
                          translation_frame=ts.translation_frame)  # fmt: skip
     ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
-                                       config.sample_time_s)  # fmt: skip
+                                       config.sample_time_s, ts.dead_band_N)  # fmt: skip
     rates = tracker.rates()
+    kind = ("minimum-fuel OCP" if ts.minimum_fuel_time_s is not None else "OCP")
     notes = (
-        f"OCP ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
+        f"{kind} ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
         f"(build {info['build_s']:.1f} s, {int(info['iterations'])} iterations): docking "
         f"time T = {info['T_s']:.4g} s",
         f"SE(3) tracker ({ts.translation_frame.value}): rates {rates.translational:.3g} / "
