@@ -12,10 +12,14 @@ minimum fuel on the fixed horizon ``T`` (:func:`minimum_fuel_spec`):
 
     dv = int |F(t)|_2 dt / m_chaser         (the delta-v of one steerable thruster)
 
-It is solved from minimum energy at the fixed horizon through Bertrand & Epenoy's
-quadratic smoothing, ``(1 - eps) s + eps |u|^2`` with ``eps`` = 1, 0.1, 0.01, 0 on one NLP
-with warm starts (:func:`ocp.problems.fuel.solve_fuel_homotopy`; Bertrand, R. and Epenoy,
-R., Optimal Control Appl. Methods 23 (2002) 171-197). The delta-v reported is the fuel
+It is solved from minimum energy at the fixed horizon, then the fuel NLP (``u = s d``,
+:mod:`ocp.problems.fuel`) started from that optimum at ``eps = 0``; only if that fails,
+through Bertrand & Epenoy's quadratic smoothing, ``(1 - eps) s + eps |u|^2`` with ``eps``
+= 1, 0.1, 0.01, 0 on the same NLP with warm starts
+(:func:`ocp.problems.fuel.solve_fuel_homotopy`; Bertrand, R. and Epenoy, R., Optimal
+Control Appl. Methods 23 (2002) 171-197). Measured on the shipped scenario (T = 200 s,
+N = 20, interpreted stages): the direct step 68 iterations, the path (0.1, 0) 136, the
+same delta-v to 2e-4. The delta-v reported is the fuel
 term of the solved NLP (the slack ``s = |F| / F_max``, integrated, times ``F_max / m``);
 :attr:`MinimumFuelReference.delta_v_controls_m_s` recomputes it from the returned
 controls and the two must agree (:func:`ocp.problems.fuel.fuel_check` holds them to
@@ -47,7 +51,14 @@ from ocp.problems import DockingSpec
 from ocp.problems._common import Horizon
 from ocp.problems.docking.problem import DockingProblem
 from ocp.problems.docking.spec import DockingObjective
-from ocp.problems.fuel import FuelNorm, require_fuel_check, solve_fuel_homotopy
+from ocp.problems.fuel import (
+    DEFAULT_SCHEDULE,
+    FuelHomotopy,
+    FuelNorm,
+    HomotopyStep,
+    require_fuel_check,
+    solve_fuel_homotopy,
+)
 from ocp.result import OcpResult
 
 __all__ = [
@@ -70,7 +81,10 @@ FUEL_REGULARISATION = 0.01
 
 def minimum_fuel_spec(spec: DockingSpec, docking_time_s: float, N: int) -> DockingSpec:
     """``spec`` with the Euclidean minimum-fuel objective on the fixed horizon
-    ``docking_time_s`` [s] and ``N`` intervals (everything else unchanged).
+    ``docking_time_s`` [s] and ``N`` intervals, and its approach cone holding the chaser's
+    centre of mass as well as its port (``PathConstraints.cone_holds_cm``: the closed
+    loop's safety corridor is on the CM; without it the fuel optimum turns the chaser
+    late and brings its CM 30 deg off the port axis 3 m from the target, measured).
 
     Raises:
         ScenarioError: ``docking_time_s`` not finite and > 0, or ``N`` not an int >= 2.
@@ -84,17 +98,24 @@ def minimum_fuel_spec(spec: DockingSpec, docking_time_s: float, N: int) -> Docki
         )
     if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 2:
         raise ScenarioError(f"minimum-fuel reference: N = {N!r} must be an integer >= 2")
+    cons = spec.constraints
+    if cons.approach_cone is not None:  # the CM in the cone too: the closed loop's corridor
+        cons = replace(cons, cone_holds_cm=True)
     return replace(
         spec,
+        constraints=cons,
         objective=DockingObjective.minimum_fuel(FUEL_REGULARISATION, FuelNorm.EUCLIDEAN),
         horizon=Horizon.fixed(float(docking_time_s)),
         discretisation=replace(spec.discretisation, N=int(N)),
     )
 
 
-def solve_minimum_fuel(problem: DockingProblem, x0: Arr | None = None) -> tuple[OcpResult, int]:
-    """Minimum energy at the fixed horizon, then the fuel homotopy (module docstring);
-    returns the solution and the solver iterations of every stage.
+def solve_minimum_fuel(problem: DockingProblem, x0: Arr | None = None, *,
+                       smoothing_path: bool = False) -> tuple[OcpResult, int]:  # fmt: skip
+    """Minimum energy at the fixed horizon, then the fuel NLP (module docstring: straight
+    to ``eps = 0``, the smoothing path if that fails; ``smoothing_path``: the path at
+    once, which may end at another local optimum); returns the solution and the solver
+    iterations of every stage.
 
     Raises:
         SolverError: the energy stage or the last homotopy step did not converge, or the
@@ -117,7 +138,16 @@ def solve_minimum_fuel(problem: DockingProblem, x0: Arr | None = None) -> tuple[
     g = energy.as_guess()
     U = g.controls if g.controls is not None else np.asarray(energy.U, dtype=float)
     guess = InitialGuess(g.t, g.states, U, problem.fuel_term.aux_guess(U))
-    hom = solve_fuel_homotopy(problem.nlp, problem.parameters(x), guess, allow_failure=True)
+    # straight to eps = 0 from the energy optimum; the smoothing path only if that fails
+    hom = solve_fuel_homotopy(problem.nlp, problem.parameters(x), guess,
+                              schedule=DEFAULT_SCHEDULE if smoothing_path else (0.0,),
+                              allow_failure=True)  # fmt: skip
+    if not hom.result.success and not smoothing_path:
+        first = hom.iterations
+        hom = solve_fuel_homotopy(problem.nlp, problem.parameters(x), guess,
+                                  allow_failure=True)  # fmt: skip
+        hom = FuelHomotopy(hom.result, (HomotopyStep(0.0, first, False, "direct", math.nan),
+                                        *hom.steps))  # fmt: skip
     res = hom.result
     problem.last_stages = (energy, res)
     if not res.success:

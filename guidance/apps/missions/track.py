@@ -46,9 +46,11 @@ differ exactly where the feedback asked for more than the thrusters have.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -74,10 +76,12 @@ from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig
 from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
 from ocp.problems.docking.problem import DockingProblem
+from ocp.result import OcpResult
 
 __all__ = [
     "ReferenceTrackingController",
     "dead_band_force",
+    "plan_keep_out_margin",
     "reconstruct_inertial_state",
     "solve_docking_reference",
     "target_hold_sample",
@@ -103,15 +107,22 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
 
 def solve_docking_reference(
     scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
-    minimum_fuel_time_s: float | None = None,
-) -> tuple[Reference, dict[str, float]]:  # fmt: skip
+    minimum_fuel_time_s: float | None = None, config: ClosedLoopConfig | None = None,
+) -> tuple[Reference, dict[str, Any]]:  # fmt: skip
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
-    ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
+    ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``, ``plan``).
 
     With ``minimum_fuel_time_s`` [s] the objective is replaced by the Euclidean minimum
-    fuel on that fixed horizon (:func:`guidance.apps.missions.optimal.minimum_fuel_spec`,
-    solved by its homotopy), the scenario's ``[discretisation] N`` kept.
+    fuel on that fixed horizon (:func:`guidance.apps.missions.optimal.minimum_fuel_spec`),
+    the scenario's ``[discretisation] N`` kept. The OCP's approach cone holds the chaser's
+    PORT, not its centre of mass, and a fuel-optimal plan turns the chaser late, so its CM
+    can leave the safety corridor of ``config`` inside the keep-out sphere (measured: 30.4
+    deg off the port axis against a 30 deg corridor, 3.3 m from the target). With
+    ``config`` every plan is checked on 20 points per interval
+    (:func:`plan_keep_out_margin`); one that breaks the rule is replaced by the smoothing
+    path's local optimum, then by the scenario's own objective (``info['plan']`` says
+    which: ``minimum_fuel``, ``minimum_fuel_path``, ``objective``).
 
     Raises:
         SolverError: the OCP did not converge (the solver's report in the message).
@@ -120,51 +131,90 @@ def solve_docking_reference(
     from guidance.apps.solve.pipeline import build_problem
 
     sc = scenario
-    if limit_fraction != 1.0 or minimum_fuel_time_s is not None:
-        spec = scenario.spec
-        if not isinstance(spec, DockingSpec):
-            raise ModelParameterError(
-                f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
-                f"got a {type(spec).__name__}"
-            )
-        if limit_fraction != 1.0:
-            spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
-        if minimum_fuel_time_s is not None:
-            spec = minimum_fuel_spec(spec, minimum_fuel_time_s, spec.discretisation.N)
+    spec = scenario.spec
+    if not isinstance(spec, DockingSpec):
+        raise ModelParameterError(
+            f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
+            f"got a {type(spec).__name__}"
+        )
+    if limit_fraction != 1.0:
+        spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
         sc = replace(scenario, spec=spec)
-    t0 = time.perf_counter()
-    problem = build_problem(sc)
-    build = time.perf_counter() - t0
+    attempts: list[tuple[str, Scenario]] = [("objective", sc)]
+    if minimum_fuel_time_s is not None:
+        fuel = replace(sc, spec=minimum_fuel_spec(spec, minimum_fuel_time_s,
+                                                  spec.discretisation.N))  # fmt: skip
+        attempts = [("minimum_fuel", fuel), ("minimum_fuel_path", fuel), *attempts]
+    build = solve = 0.0
+    iters = 0
+    for i, (plan, s_i) in enumerate(attempts):
+        t0 = time.perf_counter()
+        problem = build_problem(s_i)
+        build += time.perf_counter() - t0
+        if progress:
+            print(f"[track] docking OCP ({plan.replace('_', ' ')}) built; solving with "
+                  f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+                  flush=True)  # fmt: skip
+        t0 = time.perf_counter()
+        result, n_iter = _solve_plan(problem, plan, scenario)
+        solve += time.perf_counter() - t0
+        iters += n_iter
+        margin = (plan_keep_out_margin(problem, result, config)
+                  if config is not None and isinstance(problem, DockingProblem) else math.inf)
+        if margin >= 0.0 or i == len(attempts) - 1:
+            break
+        if progress:
+            print(f"[track] the {plan.replace('_', ' ')} plan enters the keep-out sphere "
+                  f"outside the corridor ({margin:.2f} m): next plan", file=sys.stderr,
+                  flush=True)  # fmt: skip
+    ref = reference_from_result(problem, result, s_i)
+    info: dict[str, Any] = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
+                            "iterations": float(iters), "cost": float(result.cost),
+                            "plan": plan, "plan_keep_out_margin_m": margin}  # fmt: skip
     if progress:
-        print(f"[track] docking OCP built in {build:.1f} s; solving with "
-              f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+        print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
+              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
               flush=True)  # fmt: skip
-    t0 = time.perf_counter()
+    return ref, info
+
+
+def _solve_plan(problem: Any, plan: str, scenario: Scenario) -> tuple[OcpResult, int]:
+    """One plan's solve (:func:`solve_docking_reference`); raises ``SolverError``."""
     try:
-        if minimum_fuel_time_s is not None and isinstance(problem, DockingProblem):
-            result, n_iter = solve_minimum_fuel(problem)
-        else:
-            result = problem.solve(allow_failure=True)
-            n_iter = sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
+        if plan != "objective" and isinstance(problem, DockingProblem):
+            return solve_minimum_fuel(problem, smoothing_path=plan == "minimum_fuel_path")
+        result = problem.solve(allow_failure=True)
     except Exception as exc:  # the OCP's own error, with its report
         raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
                           f"failed: {exc}") from exc
-    solve = time.perf_counter() - t0
     if not result.success:
         raise SolverError(
             f"{scenario.source or scenario.name}: the docking OCP of arpo track did not "
             f"converge ({getattr(result, 'status', '')}, {result.iterations} iterations); "
             "no reference to track"
         )
-    ref = reference_from_result(problem, result, sc)
-    iters = n_iter
-    info = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
-            "iterations": float(iters), "cost": float(result.cost)}  # fmt: skip
-    if progress:
-        print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
-              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
-              flush=True)  # fmt: skip
-    return ref, info
+    return result, sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
+
+
+def plan_keep_out_margin(problem: DockingProblem, result: OcpResult, config: ClosedLoopConfig,
+                         per_interval: int = 20) -> float:  # fmt: skip
+    """Smallest ``|rho| - R_keep_out`` [m] of the plan's chaser CM where the safety
+    monitor's keep-out rule applies (outside the corridor), on ``per_interval`` points
+    per interval of the OCP's own interpolation (:func:`~guidance.apps.missions.run.
+    keep_out_margins`, the rule the closed loop is aborted by); ``+inf`` if it never
+    applies."""
+    from guidance.apps.missions.run import keep_out_margins
+
+    n = int(np.asarray(result.U).shape[0]) * per_interval
+    t = np.linspace(0.0, float(result.T), n + 1)
+    X = np.asarray(result.sample(t).states, dtype=float)
+    sl = problem.model.slices
+    rows = np.zeros((t.size, 14))
+    rows[:, 0:3] = X[:, sl["rho"]]
+    rows[:, 10:14] = X[:, sl["q_t"]]
+    m = keep_out_margins(rows, config)
+    finite = m[np.isfinite(m)]
+    return float(np.min(finite)) if finite.size else math.inf
 
 
 def dead_band_force(force: Arr, feedforward: Arr, band_N: float) -> Arr:
@@ -348,7 +398,7 @@ def tracking_controller(
     """The ``track`` mode's controller for ``scenario`` (module docstring) and setup notes."""
     ts = config.track
     ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress,
-                                        ts.minimum_fuel_time_s)
+                                        ts.minimum_fuel_time_s, config)
     params = plant.config.controller_params()
     model = RigidBody6DOF(params.chaser, gravity=GravityModel.FULL_BODY,
                           central_body=plant.config.central_body)  # fmt: skip
@@ -357,7 +407,10 @@ def tracking_controller(
     ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
                                        config.sample_time_s, ts.dead_band_N)  # fmt: skip
     rates = tracker.rates()
-    kind = ("minimum-fuel OCP" if ts.minimum_fuel_time_s is not None else "OCP")
+    kind = {"minimum_fuel": "minimum-fuel OCP", "minimum_fuel_path": "minimum-fuel OCP "
+            "(smoothing path: the direct optimum left the corridor)"}.get(
+        info["plan"], "OCP" if ts.minimum_fuel_time_s is None else
+        "OCP (scenario objective: the minimum-fuel optima left the corridor)")
     notes = (
         f"{kind} ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
         f"(build {info['build_s']:.1f} s, {int(info['iterations'])} iterations): docking "

@@ -342,6 +342,11 @@ class DockingProblem:
             cone = cons.approach_cone
             expr = cone_expression(cone, geo["a_t"], geo["d"])
             prob.add_path_constraint("approach_cone", cone_on * expr + (1 - cone_on), lb=0.0)
+            if cons.cone_holds_cm:  # the chaser CM from the target port, in the same cone
+                d_cm = prob.x[model.slices["rho"]] - geo["P_t"]
+                expr_cm = cone_expression(cone, geo["a_t"], d_cm)
+                prob.add_path_constraint("approach_cone_cm", cone_on * expr_cm + (1 - cone_on),
+                                         lb=0.0)  # fmt: skip
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:

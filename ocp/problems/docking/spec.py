@@ -276,11 +276,16 @@ class PathConstraints:
         keep_out: the keep-out region, or ``None``.
         approach_cone: the cone, or ``None``.
         final_phase_fraction: fraction of the nodes in the final phase, in ``(0, 1)``.
+        cone_holds_cm: the cone also holds the chaser's centre of mass (apex at the
+            target port), as a closed loop's safety corridor does: without it only the
+            chaser's port is in the cone, and a plan that turns the chaser late (minimum
+            fuel) brings its CM inside the keep-out region off the axis.
     """
 
     keep_out: KeepOutZone | None = None
     approach_cone: ApproachCone | None = None
     final_phase_fraction: float = 0.3
+    cone_holds_cm: bool = False
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
@@ -294,6 +299,10 @@ class PathConstraints:
             raise OcpDefinitionError("constraints.keep_out must be a KeepOutZone or None")
         if self.approach_cone is not None and not isinstance(self.approach_cone, ApproachCone):
             raise OcpDefinitionError("constraints.approach_cone must be an ApproachCone or None")
+        if not isinstance(self.cone_holds_cm, bool):
+            raise OcpDefinitionError(
+                f"constraints.cone_holds_cm = {self.cone_holds_cm!r} must be True or False"
+            )
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,11 @@ from guidance.apps.missions.run import (
     build_plant,
     run_closed_loop_scenario,
 )
-from guidance.apps.missions.track import reconstruct_inertial_state, target_hold_sample
+from guidance.apps.missions.track import (
+    dead_band_force,
+    reconstruct_inertial_state,
+    target_hold_sample,
+)
 from guidance.control.base import ControlStatus
 from guidance.plant import SensorModel
 from guidance.reference.trajectory import TargetOrbit
@@ -249,16 +253,25 @@ def test_state_reconstruction_matches_the_truth_on_a_keplerian_target(scenario: 
     assert np.linalg.norm(Om_fd - 0.5 * (s0.Om_r + sp.Om_r)) < 1e-5
 
 
+@pytest.fixture(scope="module")
+def track_run(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> MissionOutcome:
+    """``arpo track --compare-optimal`` on the shipped scenario (its minimum-fuel plan in
+    200 s, 0.3 N dead band), the reference OCP on N = 20 intervals to keep the test short."""
+    out = tmp_path_factory.mktemp("track_run") / "track"
+    sc = with_closed_loop_values(scenario, {"optimal_N": 20})
+    return run_closed_loop_scenario(sc, out, "track", progress=False, compare_optimal=True)
+
+
 @pytest.mark.slow
-def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: Path) -> None:
-    """``arpo track``: the docking OCP solved on 80 % of the actuator limits (minimum time,
-    T = 114 s), its reference tracked by the SE(3) tracker (thesis Table 3, rates 0.3 /
-    0.5 1/s) on the state rebuilt from the noisy relative measurement, then the docked
-    hold on the measured target: the TRUE port errors meet every success criterion
-    (dwell 3 s) with the same noise and mismatch as the NMPC, no keep-out violation
-    outside the corridor. Measured: docked at 117 s, 1.8 cm, 4.9 mm/s, 0.38 deg, delta-v
-    4.0 m/s, tracker step ~0.7 ms; the OCP build + solve (~21 s) dominates the wall time."""
-    out = run_closed_loop_scenario(scenario, tmp_path / "track", "track", progress=False)
+def test_shipped_scenario_docks_under_arpo_track(track_run: MissionOutcome) -> None:
+    """``arpo track``: the scenario's plan (the Euclidean minimum-fuel docking in 200 s,
+    on 80 % of the actuator limits), its reference tracked by the SE(3) tracker (thesis
+    Table 3, rates 0.3 / 0.5 1/s) on the state rebuilt from the noisy relative
+    measurement, then the docked hold on the measured target: the TRUE port errors meet
+    every success criterion (dwell 3 s) with the same noise and mismatch as the NMPC, no
+    keep-out violation outside the corridor. Measured: docked at 202 s, delta-v 1.44 m/s;
+    the minimum-time plan (T = 114 s) docked at 117 s with 3.96 m/s."""
+    out, scenario = track_run, track_run.scenario
     r = out.result
     assert r.status is TerminationStatus.DOCKED, r.reason
     crit = out.config.success
@@ -275,7 +288,58 @@ def test_shipped_scenario_docks_under_arpo_track(scenario: Scenario, tmp_path: P
     trk = r.log.stat("tracking_position_error_m")
     assert np.nanmax(trk[5:]) < 0.10
     assert any("reference ended" in ev["message"] for ev in r.log.events)
-    assert (tmp_path / "track" / "summary.json").is_file()
+    assert out.out_dir is not None and (out.out_dir / "summary.json").is_file()
+
+
+def test_propellant_aware_track_spends_under_half_the_nmpc_delta_v(
+        nmpc_run: MissionOutcome, track_run: MissionOutcome) -> None:  # fmt: skip
+    """Same start, tumble, noise (seed 3) and mismatch: the least-squares NMPC tracks a
+    hold point and a glide slope and knows nothing of propellant (measured 4.40 m/s in
+    228 s); the minimum-fuel plan followed by the SE(3) tracker with the dead band
+    (1.44 m/s in 202 s) docks no later and on less than half of its delta-v."""
+    assert nmpc_run.docked and track_run.docked, (nmpc_run.result.reason,
+                                                  track_run.result.reason)  # fmt: skip
+    mn, mt = nmpc_run.metrics(), track_run.metrics()
+    assert mt["delta_v_m_s"] < 0.5 * mn["delta_v_m_s"]
+    assert mt["time_to_dock_s"] <= 1.1 * mn["time_to_dock_s"]
+
+
+def test_optimality_gap_is_reported_in_summary_json(track_run: MissionOutcome) -> None:
+    """``compare_optimal``: the open-loop minimum-fuel docking from the same start in the
+    achieved docking time; its reported delta-v (the NLP's fuel slack, integrated) equals
+    ``sum_k h |F_k| / m`` of its own controls, the closed loop cannot beat it by more than
+    its finer (1 s) control grid allows, and summary.json carries the figure and the
+    ratio. Measured: 1.44 / 1.26 m/s = 1.15 at N = 40."""
+    opt = track_run.optimal
+    assert opt is not None and track_run.docked
+    m = track_run.metrics()
+    assert opt.N == 20 and opt.docking_time_s == pytest.approx(m["time_to_dock_s"])
+    U = np.asarray(opt.result.U)[:, 0:3]
+    h = opt.docking_time_s / U.shape[0]
+    dv_controls = float(np.sum(np.linalg.norm(U, axis=1))) * h / opt.mass_kg
+    assert opt.delta_v_m_s == pytest.approx(dv_controls, rel=1e-4)
+    assert opt.delta_v_controls_m_s == pytest.approx(dv_controls, rel=1e-12)
+    assert opt.mass_kg == track_run.scenario.spec.chaser.mass_kg  # type: ignore[attr-defined]
+    ratio = m["delta_v_m_s"] / opt.delta_v_m_s
+    assert 0.95 < ratio < 1.6
+    assert track_run.out_dir is not None
+    doc = json.loads((track_run.out_dir / "summary.json").read_text())
+    assert doc["metrics"]["optimal_delta_v_m_s"] == pytest.approx(opt.delta_v_m_s)
+    assert doc["metrics"]["delta_v_ratio_to_optimal"] == pytest.approx(ratio)
+    assert doc["optimal_reference"]["N"] == 20
+    assert "x the open-loop minimum fuel" in track_run.summary_text()
+
+
+def test_dead_band_force_shrinks_only_the_feedback() -> None:
+    """``F_ff + e max(0, 1 - b/|e|)``: a feedback below the band leaves the feed-forward
+    exactly, a larger one keeps its direction and loses the band from its magnitude."""
+    ff = np.array([0.2, -0.1, 0.05])
+    assert np.array_equal(dead_band_force(ff + [0.1, 0.1, 0.0], ff, 0.3), ff)
+    e = np.array([0.0, 3.0, 4.0])
+    out = dead_band_force(ff + e, ff, 1.0)
+    assert np.linalg.norm(out - ff) == pytest.approx(4.0)
+    assert np.allclose((out - ff) / 4.0, e / 5.0)
+    assert np.array_equal(dead_band_force(ff + e, ff, 0.0), ff + e)
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -287,9 +351,10 @@ def test_cli_summary_and_exit_status(tmp_path: Path, capsys: pytest.CaptureFixtu
     out.mkdir()
     (out / "trajectory.png").write_bytes(b"stale plot of an earlier run")
     rc = main(["nmpc", str(SCENARIO), "--out", str(out), "--duration", "20", "--seed", "5",
-               "--no-plots", "--no-progress"])  # fmt: skip
+               "--no-plots", "--no-progress", "--compare-optimal"])  # fmt: skip
     assert rc == 1
     text = capsys.readouterr().out
+    assert "optimality gap: not docked" in text  # no docking time to compare at
     assert "[summary] docking_tumbling, mode nmpc: NOT DOCKED (timed_out)" in text
     for label in ("port error", "(limit 5 cm)", "delta-v", "solve time", "median", "p95",
                   "fallbacks", "keep-out margin"):  # fmt: skip
@@ -338,6 +403,11 @@ def test_cli_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
          r"\[closed_loop.mismatch\]: .*impossible inertia"),
         ({"track": {"ocp_limit_fraction": 1.5}},
          r"\[closed_loop.track\] ocp_limit_fraction = 1.5 is out of range: valid \(0, 1\]"),
+        ({"track": {"dead_band_N": -0.1}},
+         r"\[closed_loop.track\] dead_band_N = -0.1 N is out of range"),
+        ({"track": {"minimum_fuel_time_s": 0.0}},
+         r"\[closed_loop.track\] minimum_fuel_time_s = 0.0 s is out of range: valid \(0, "),
+        ({"closed_loop": {"optimal_N": 1}}, r"\[closed_loop\] optimal_N = 1 is out of range"),
     ],
 )  # fmt: skip
 def test_bad_closed_loop_values_are_rejected_with_the_key(
