@@ -256,9 +256,12 @@ def test_state_reconstruction_matches_the_truth_on_a_keplerian_target(scenario: 
 @pytest.fixture(scope="module")
 def track_run(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> MissionOutcome:
     """``arpo track --compare-optimal`` on the shipped scenario (its minimum-fuel plan in
-    200 s, 0.3 N dead band), the reference OCP on N = 20 intervals to keep the test short."""
+    200 s, 0.3 N dead band), the plan and the reference OCP on N = 20 intervals (not 40) to
+    keep the test short."""
     out = tmp_path_factory.mktemp("track_run") / "track"
-    sc = with_closed_loop_values(scenario, {"optimal_N": 20})
+    raw = copy.deepcopy(scenario.raw)
+    raw["discretisation"]["N"] = 20
+    sc = with_closed_loop_values(scenario_from_dict(raw, "s.toml"), {"optimal_N": 20})
     return run_closed_loop_scenario(sc, out, "track", progress=False, compare_optimal=True)
 
 
@@ -287,7 +290,12 @@ def test_shipped_scenario_docks_under_arpo_track(track_run: MissionOutcome) -> N
     # the tracker followed the reference: its own position error stayed below 10 cm
     trk = r.log.stat("tracking_position_error_m")
     assert np.nanmax(trk[5:]) < 0.10
-    assert any("reference ended" in ev["message"] for ev in r.log.events)
+    # the plan docks at its fixed time; the docked hold takes over only past its end
+    assert out.reference is not None
+    ref_end = float(out.reference.t_span[1])
+    assert ref_end == pytest.approx(200.0)
+    ended = any("reference ended" in ev["message"] for ev in r.log.events)
+    assert ended == (r.t_end > ref_end + 1e-9) and r.t_end < ref_end + 20.0
     assert out.out_dir is not None and (out.out_dir / "summary.json").is_file()
 
 
