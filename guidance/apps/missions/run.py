@@ -36,8 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
+from dynamics.batched import quat_conj, quat_log, quat_mul
 from dynamics.errors import ScenarioError, SolverError
+from guidance.apps.missions.margins import keep_out_margins
 from guidance.apps.missions.optimal import (
     MinimumFuelReference,
     minimum_fuel_reference,
@@ -98,28 +99,6 @@ def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip
     return TruthPlant(cfg, config.initial)
-
-
-def keep_out_margins(rel_truth: np.ndarray, config: ClosedLoopConfig) -> np.ndarray:
-    """Per logged row: ``|rho| - R_keep_out`` [m] where the keep-out rule applies (the
-    chaser's CM outside the safety corridor), ``+inf`` inside the corridor, NaN for rows
-    without a finite state; all ``+inf`` without a keep-out check. Recomputed from the
-    logged TRUE relative state (``rel_truth``: rho = [0:3], q_target_to_lvlh = [10:14])."""
-    rel = np.asarray(rel_truth, dtype=float)
-    out = np.full(rel.shape[0], np.inf)
-    s = config.safety
-    if s is None or s.keep_out_radius_m is None:
-        return out
-    for i, row in enumerate(rel):
-        rho, q_t = row[0:3], row[10:14]
-        if not (np.all(np.isfinite(rho)) and np.all(np.isfinite(q_t))):
-            out[i] = np.nan
-            continue
-        r = quat_to_rot(q_t / np.linalg.norm(q_t)).T @ rho
-        if s.approach_cone is not None and s.approach_cone.contains(r):
-            continue
-        out[i] = float(np.linalg.norm(rho)) - s.keep_out_radius_m
-    return out
 
 
 def _attitude_error_rad(result: ClosedLoopResult, config: ClosedLoopConfig) -> float:

@@ -59,6 +59,7 @@ from dynamics.errors import ModelParameterError, SolverError
 from dynamics.gravity import GravityModel
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+from guidance.apps.missions.margins import keep_out_margins
 from guidance.apps.missions.optimal import minimum_fuel_spec, solve_minimum_fuel
 from guidance.control.base import (
     MEASUREMENT_SIZE,
@@ -200,11 +201,9 @@ def plan_keep_out_margin(problem: DockingProblem, result: OcpResult, config: Clo
                          per_interval: int = 20) -> float:  # fmt: skip
     """Smallest ``|rho| - R_keep_out`` [m] of the plan's chaser CM where the safety
     monitor's keep-out rule applies (outside the corridor), on ``per_interval`` points
-    per interval of the OCP's own interpolation (:func:`~guidance.apps.missions.run.
+    per interval of the OCP's own interpolation (:func:`~guidance.apps.missions.margins.
     keep_out_margins`, the rule the closed loop is aborted by); ``+inf`` if it never
     applies."""
-    from guidance.apps.missions.run import keep_out_margins
-
     n = int(np.asarray(result.U).shape[0]) * per_interval
     t = np.linspace(0.0, float(result.T), n + 1)
     X = np.asarray(result.sample(t).states, dtype=float)
