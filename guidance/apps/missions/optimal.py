@@ -30,8 +30,8 @@ objective = "minimum_fuel"``, :mod:`guidance.apps.missions.track`): a fixed-time
 minimum-fuel reference instead of the minimum-time one.
 
 The discrete optimum is an upper bound of the continuous one (piecewise-constant thrust
-on ``N`` intervals): measured on the shipped scenario at T = 228 s, 1.0595 m/s at N = 40
-and 1.0564 m/s at N = 80 (0.3 %).
+on ``N`` intervals): measured on the shipped scenario at T = 228 s without the CM row,
+1.0595 m/s at N = 40 and 1.0564 m/s at N = 80 (0.3 %); with it 1.118 m/s at N = 40.
 """
 
 from __future__ import annotations

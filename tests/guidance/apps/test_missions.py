@@ -272,8 +272,8 @@ def test_shipped_scenario_docks_under_arpo_track(track_run: MissionOutcome) -> N
     Table 3, rates 0.3 / 0.5 1/s) on the state rebuilt from the noisy relative
     measurement, then the docked hold on the measured target: the TRUE port errors meet
     every success criterion (dwell 3 s) with the same noise and mismatch as the NMPC, no
-    keep-out violation outside the corridor. Measured: docked at 202 s, delta-v 1.44 m/s;
-    the minimum-time plan (T = 114 s) docked at 117 s with 3.96 m/s."""
+    keep-out violation outside the corridor. Measured (N = 40): docked at 201 s, delta-v
+    1.50 m/s; the minimum-time plan (T = 114 s) docked at 117 s with 3.96 m/s."""
     out, scenario = track_run, track_run.scenario
     r = out.result
     assert r.status is TerminationStatus.DOCKED, r.reason
@@ -302,9 +302,9 @@ def test_shipped_scenario_docks_under_arpo_track(track_run: MissionOutcome) -> N
 def test_propellant_aware_track_spends_under_half_the_nmpc_delta_v(
         nmpc_run: MissionOutcome, track_run: MissionOutcome) -> None:  # fmt: skip
     """Same start, tumble, noise (seed 3) and mismatch: the least-squares NMPC tracks a
-    hold point and a glide slope and knows nothing of propellant (measured 4.40 m/s in
+    hold point and a glide slope and knows nothing of propellant (measured 4.41 m/s in
     228 s); the minimum-fuel plan followed by the SE(3) tracker with the dead band
-    (1.44 m/s in 202 s) docks no later and on less than half of its delta-v."""
+    (1.50 m/s in 201 s at N = 40) docks no later and on less than half of its delta-v."""
     assert nmpc_run.docked and track_run.docked, (nmpc_run.result.reason,
                                                   track_run.result.reason)  # fmt: skip
     mn, mt = nmpc_run.metrics(), track_run.metrics()
@@ -317,7 +317,7 @@ def test_optimality_gap_is_reported_in_summary_json(track_run: MissionOutcome) -
     achieved docking time; its reported delta-v (the NLP's fuel slack, integrated) equals
     ``sum_k h |F_k| / m`` of its own controls, the closed loop cannot beat it by more than
     its finer (1 s) control grid allows, and summary.json carries the figure and the
-    ratio. Measured: 1.44 / 1.26 m/s = 1.15 at N = 40."""
+    ratio. Measured: 1.50 / 1.34 m/s = 1.12 at N = 40."""
     opt = track_run.optimal
     assert opt is not None and track_run.docked
     m = track_run.metrics()
