@@ -27,7 +27,7 @@ import pytest
 
 from dynamics.errors import ModelParameterError
 from dynamics.integrators import propagate
-from dynamics.quaternion import quat_from_axis_angle, quat_to_rot
+from dynamics.quaternion import quat_from_axis_angle, quat_mul, quat_to_rot
 from dynamics.rigid_body import RigidBodyParams
 from ocp import OcpResult
 from ocp.errors import OcpDefinitionError
@@ -47,6 +47,7 @@ from ocp.problems import (
     TargetOrbit,
 )
 from ocp.problems.docking.model import DockingModel
+from ocp.problems.docking.problem import cone_expression
 
 TUMBLE = np.deg2rad([0.5, 2.0, 1.0])  # rad/s, target body axes (|w| = 2.29 deg/s)
 Q_TARGET = np.asarray(quat_from_axis_angle(np.array([0.6, 0.0, 0.8]), 0.4), dtype=float)
@@ -410,3 +411,46 @@ def test_editing_the_scenario_numbers_keeps_the_stage_library() -> None:
     a = np.asarray(model.ode()(x, u, []), dtype=float)
     b = np.asarray(model.parametric_ode()(x, u, model.body_parameters()), dtype=float)
     np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
+
+
+def test_cone_holds_cm_adds_a_row_that_the_docked_chaser_meets_and_a_late_turn_breaks() -> None:
+    """``PathConstraints.cone_holds_cm``: the NLP gains ``approach_cone_cm``, the cone of
+    ``approach_cone`` applied to the chaser CM seen from the target port. Docked, the CM is
+    on the port axis 0.8 m out (``d_cm = -R_c r_c = 0.8 a_t``: inside, ``a.d - cos(19
+    deg) |d|`` > 0); with the chaser port still at 2 m on the axis but the chaser turned
+    90 deg about its z axis the port row holds and the CM row does not (the CM 0.8 m
+    sideways at 2 m: 22 deg off the axis, outside the 19 deg cone)."""
+    with pytest.raises(OcpDefinitionError, match="cone_holds_cm = 1 must be True or False"):
+        PathConstraints(KeepOutZone(8.0), ApproachCone(math.radians(20.0)), cone_holds_cm=1)
+    base = make_spec()
+    spec = make_spec(constraints=dataclasses.replace(base.constraints, cone_holds_cm=True))
+    names = {g.name for g in DockingProblem(spec).nlp.problem.constraints}
+    assert {"approach_cone", "approach_cone_cm"} <= names
+    m = DockingModel(6778e3, 0.0, spec.orbit.mu_m3_s2, spec.chaser, spec.target,
+                     spec.chaser_port.as_tuple(), spec.target_port.as_tuple())  # fmt: skip
+    cone = spec.constraints.approach_cone
+    assert cone is not None
+
+    def rows(xc: np.ndarray) -> tuple[float, float]:
+        x = np.concatenate([xc, Q_TARGET, TUMBLE])
+        g = m.geometry_function(x=x)
+        a_t, P_t = np.asarray(g["a_t"]).ravel(), np.asarray(g["P_t"]).ravel()
+        port = float(cone_expression(cone, a_t, np.asarray(g["d"]).ravel()))
+        cm = float(cone_expression(cone, a_t, x[0:3] - P_t))
+        return port, cm
+
+    docked = m.docked_chaser_state(Q_TARGET, TUMBLE)
+    port, cm = rows(docked)
+    assert cm == pytest.approx(0.8 * (1.0 - math.cos(math.radians(19.0))), rel=1e-3)
+    # turned: the chaser's port 2 m out on the axis, its CM 0.8 m sideways from there
+    R_t = np.asarray(quat_to_rot(Q_TARGET))
+    a_t = R_t @ np.array([0.0, 1.0, 0.0])
+    R_d = np.asarray(quat_to_rot(docked[6:10]))
+    q_turn = np.asarray(quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), math.pi / 2))
+    R_turn = R_d @ np.asarray(quat_to_rot(q_turn))
+    turned = docked.copy()
+    turned[6:10] = np.asarray(quat_mul(docked[6:10], q_turn)).ravel()
+    P_port = R_t @ np.array([0.0, 1.5, 0.0]) + 2.0 * a_t
+    turned[0:3] = P_port - R_turn @ np.array([0.8, 0.0, 0.0])
+    port, cm = rows(turned)
+    assert port > 0.0 > cm
