@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,8 +46,14 @@ from typing import Any
 
 import numpy as np
 
-from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
-from dynamics.errors import ScenarioError
+from dynamics.batched import quat_conj, quat_log, quat_mul
+from dynamics.errors import ScenarioError, SolverError
+from guidance.apps.missions.margins import keep_out_margins
+from guidance.apps.missions.optimal import (
+    MinimumFuelReference,
+    minimum_fuel_reference,
+    optimality_ratio,
+)
 from guidance.apps.missions.verdict import not_docked_cause
 from guidance.control.base import Controller, ControlStatus
 from guidance.control.pd import docking_hold_pose
@@ -96,6 +103,7 @@ METRIC_KEYS = (
     "fallback_count", "guard_count", "min_keep_out_margin_m", "setup_time_s", "wall_time_s",
     "fault_count", "nonfinite_commands", "keep_out_violations",
     "tumble_rate_deg_s", "max_tumble_rate_deg_s", "max_tumble_rate_worst_axis_deg_s",
+    "optimal_delta_v_m_s", "delta_v_ratio_to_optimal",
 )  # fmt: skip
 
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
@@ -113,28 +121,6 @@ def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip
     return TruthPlant(cfg, config.initial)
-
-
-def keep_out_margins(rel_truth: np.ndarray, config: ClosedLoopConfig) -> np.ndarray:
-    """Per logged row: ``|rho| - R_keep_out`` [m] where the keep-out rule applies (the
-    chaser's CM outside the safety corridor), ``+inf`` inside the corridor, NaN for rows
-    without a finite state; all ``+inf`` without a keep-out check. Recomputed from the
-    logged TRUE relative state (``rel_truth``: rho = [0:3], q_target_to_lvlh = [10:14])."""
-    rel = np.asarray(rel_truth, dtype=float)
-    out = np.full(rel.shape[0], np.inf)
-    s = config.safety
-    if s is None or s.keep_out_radius_m is None:
-        return out
-    for i, row in enumerate(rel):
-        rho, q_t = row[0:3], row[10:14]
-        if not (np.all(np.isfinite(rho)) and np.all(np.isfinite(q_t))):
-            out[i] = np.nan
-            continue
-        r = quat_to_rot(q_t / np.linalg.norm(q_t)).T @ rho
-        if s.approach_cone is not None and s.approach_cone.contains(r):
-            continue
-        out[i] = float(np.linalg.norm(rho)) - s.keep_out_radius_m
-    return out
 
 
 def _attitude_error_rad(result: ClosedLoopResult, config: ClosedLoopConfig) -> float:
@@ -171,6 +157,9 @@ class MissionOutcome:
             and :meth:`~guidance.navigation.NavigationEstimator.summary`), else ``None``.
         envelope: the docking envelope of the scenario (the largest dockable tumbles,
             :mod:`ocp.problems.docking.envelope`).
+        optimal: the open-loop minimum-fuel docking in the achieved docking time
+            (``compare_optimal``; ``None`` when not asked for, not docked, or not solved:
+            the reason is in ``notes``).
     """
 
     result: ClosedLoopResult
@@ -186,6 +175,7 @@ class MissionOutcome:
     plant: TruthPlant | None = None
     navigation: NavigationEstimator | None = None
     envelope: DockingEnvelope | None = None
+    optimal: MinimumFuelReference | None = None
 
     @property
     def docked(self) -> bool:
@@ -214,6 +204,9 @@ class MissionOutcome:
         ``nonfinite_commands`` the commanded steps whose command sent to the plant had
         NaN/inf (the guard makes it 0); ``keep_out_violations`` the logged TRUE states
         inside the keep-out sphere outside the corridor (margin < 0).
+        ``optimal_delta_v_m_s`` the open-loop minimum-fuel delta-v from the same start in
+        the achieved docking time and ``delta_v_ratio_to_optimal`` the run's delta-v over it
+        (the optimality gap, :mod:`guidance.apps.missions.optimal`; NaN without it).
         """
         r = self.result
         e = r.final_errors
@@ -251,6 +244,9 @@ class MissionOutcome:
             "fault_count": int(sum(fault_counts(r.log.events).values())),
             "nonfinite_commands": nonfinite_commands(r),
             "keep_out_violations": int(np.sum(finite < 0.0)) if has_ko else 0,
+            "optimal_delta_v_m_s": (self.optimal.delta_v_m_s if self.optimal is not None
+                                    else nan),
+            "delta_v_ratio_to_optimal": optimality_ratio(r.delta_v_m_s, self.optimal),
         }  # fmt: skip
         env = self.envelope
         out["tumble_rate_deg_s"] = math.degrees(env.rate_rad_s) if env else nan
@@ -323,6 +319,15 @@ def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(v) else format(v * scale, spec)
 
 
+def _gap_text(outcome: MissionOutcome) -> str:
+    opt = outcome.optimal
+    if opt is None:
+        return ""
+    ratio = optimality_ratio(outcome.result.delta_v_m_s, opt)
+    return (f" ({ratio:.2f} x the open-loop minimum fuel {opt.delta_v_m_s:.3f} m/s in "
+            f"{opt.docking_time_s:.1f} s, N = {opt.N})")
+
+
 def summary_text(outcome: MissionOutcome) -> str:
     """Multi-line summary of a run: outcome, final errors against the criteria, delta-v,
     solve times, fallbacks, keep-out margin, files."""
@@ -344,7 +349,7 @@ def summary_text(outcome: MissionOutcome) -> str:
         f"{_fmt(m['terminal_attitude_error_deg'])} deg",
         f"  relative rate     {_fmt(m['terminal_rate_error_deg_s'])} deg/s "
         f"(limit {math.degrees(c.max_angular_rate_rad_s):.3g} deg/s)",
-        f"  delta-v           {m['delta_v_m_s']:.3f} m/s",
+        f"  delta-v           {m['delta_v_m_s']:.3f} m/s" + _gap_text(outcome),
         f"  solve time        median {_fmt(m['solve_time_median_s'], 1e3)} ms, p95 "
         f"{_fmt(m['solve_time_p95_s'], 1e3)} ms, max {_fmt(m['solve_time_max_s'], 1e3)} ms "
         f"(sample time {r.sample_time * 1e3:g} ms)",
@@ -407,11 +412,29 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "navigation": (outcome.navigation.summary() if outcome.navigation is not None
                        else {"mode": "ideal"}),
         "faults": outcome.fault_summary(),
+        "optimal_reference": outcome.optimal.as_dict() if outcome.optimal else None,
     }
     with atomic_open(path, "w") as fh:
         json.dump(to_jsonable(doc, "summary"), fh, indent=2)
         fh.write("\n")
     return path
+
+
+def _optimal_reference(scenario: Scenario, result: ClosedLoopResult, N: int, progress: bool
+                       ) -> tuple[MinimumFuelReference | None, str]:  # fmt: skip
+    """The minimum-fuel reference in the achieved docking time, and a note on it."""
+    if result.status is not TerminationStatus.DOCKED:
+        return None, "optimality gap: not docked, no docking time to compare at"
+    T = float(result.t_end - result.t_start)
+    if progress:
+        print(f"[optimal] solving the open-loop minimum-fuel docking in {T:.1f} s "
+              f"(N = {N}) ...", file=sys.stderr, flush=True)  # fmt: skip
+    try:
+        ref = minimum_fuel_reference(scenario, T, N)
+    except SolverError as exc:
+        return None, f"optimality gap: the minimum-fuel reference failed: {exc}"
+    return ref, (f"optimality gap: open-loop minimum fuel in {T:.1f} s solved in "
+                 f"{ref.solve_time_s:.1f} s ({ref.iterations} iterations)")
 
 
 def run_closed_loop_scenario(
@@ -422,6 +445,7 @@ def run_closed_loop_scenario(
     seed: int | None = None,
     progress: bool = True,
     t_final_s: float | None = None,
+    compare_optimal: bool | None = None,
 ) -> MissionOutcome:
     """Fly ``scenario`` in closed loop on the truth plant (module docstring).
 
@@ -433,6 +457,10 @@ def run_closed_loop_scenario(
         seed: replaces ``[closed_loop.sensors] seed`` (the sensor noise).
         progress: print the closed loop's progress lines (and the setup lines) to stderr.
         t_final_s: simulated time limit [s] (default ``[closed_loop] duration_s``).
+        compare_optimal: after a docked run, solve the open-loop minimum-fuel docking in
+            the achieved time (:mod:`guidance.apps.missions.optimal`) and report the gap
+            (``None``: ``[closed_loop] compare_optimal``). A reference that does not
+            converge is noted in the summary, not raised.
 
     Returns:
         The :class:`MissionOutcome`; a run that does not dock returns normally
@@ -501,10 +529,15 @@ def run_closed_loop_scenario(
         inputs=PlantInputs(faults=config.faults, navigation=nav),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
+    want = config.compare_optimal if compare_optimal is None else bool(compare_optimal)
+    optimal = None
+    if want:
+        optimal, note = _optimal_reference(scenario, result, config.optimal_N, progress)
+        notes = (*notes, note)
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
                              reference if isinstance(reference, Reference) else None,
-                             plant, nav, envelope)
+                             plant, nav, envelope, optimal)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if nav is not None:

@@ -62,6 +62,7 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,8 @@ from dynamics.errors import ModelParameterError, SolverError
 from dynamics.gravity import GravityModel
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
+from guidance.apps.missions.margins import keep_out_margins
+from guidance.apps.missions.optimal import minimum_fuel_spec, solve_minimum_fuel
 from guidance.apps.solve.solver_log import SolverLog, capture_solver_output
 from guidance.control.base import (
     MEASUREMENT_SIZE,
@@ -88,9 +91,13 @@ from guidance.reference.trajectory import Reference, TargetOrbit
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig
 from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
+from ocp.problems.docking.problem import DockingProblem
+from ocp.result import OcpResult
 
 __all__ = [
     "ReferenceTrackingController",
+    "dead_band_force",
+    "plan_keep_out_margin",
     "reconstruct_inertial_state",
     "solve_docking_reference",
     "target_hold_sample",
@@ -115,11 +122,23 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
 
 
 def solve_docking_reference(
-    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False
-) -> tuple[Reference, dict[str, float]]:
+    scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
+    minimum_fuel_time_s: float | None = None, config: ClosedLoopConfig | None = None,
+) -> tuple[Reference, dict[str, Any]]:  # fmt: skip
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
-    ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``).
+    ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``, ``plan``).
+
+    With ``minimum_fuel_time_s`` [s] the objective is replaced by the Euclidean minimum
+    fuel on that fixed horizon (:func:`guidance.apps.missions.optimal.minimum_fuel_spec`),
+    the scenario's ``[discretisation] N`` kept. The OCP's approach cone holds the chaser's
+    PORT, not its centre of mass, and a fuel-optimal plan turns the chaser late, so its CM
+    can leave the safety corridor of ``config`` inside the keep-out sphere (measured: 30.4
+    deg off the port axis against a 30 deg corridor, 3.3 m from the target). With
+    ``config`` every plan is checked on 20 points per interval
+    (:func:`plan_keep_out_margin`); one that breaks the rule is replaced by the smoothing
+    path's local optimum, then by the scenario's own objective (``info['plan']`` says
+    which: ``minimum_fuel``, ``minimum_fuel_path``, ``objective``).
 
     Raises:
         SolverError: the OCP did not converge (the solver's report in the message).
@@ -128,44 +147,104 @@ def solve_docking_reference(
     from guidance.apps.solve.pipeline import build_problem
 
     sc = scenario
+    spec = scenario.spec
+    if not isinstance(spec, DockingSpec):
+        raise ModelParameterError(
+            f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
+            f"got a {type(spec).__name__}"
+        )
     if limit_fraction != 1.0:
-        spec = scenario.spec
-        if not isinstance(spec, DockingSpec):
-            raise ModelParameterError(
-                f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
-                f"got a {type(spec).__name__}"
-            )
-        limits = _scaled_limits(spec.actuators, limit_fraction)
-        sc = replace(scenario, spec=replace(spec, actuators=limits))
-    t0 = time.perf_counter()
-    problem = build_problem(sc)
-    build = time.perf_counter() - t0
+        spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
+        sc = replace(scenario, spec=spec)
+    attempts: list[tuple[str, Scenario]] = [("objective", sc)]
+    if minimum_fuel_time_s is not None:
+        fuel = replace(sc, spec=minimum_fuel_spec(spec, minimum_fuel_time_s,
+                                                  spec.discretisation.N))  # fmt: skip
+        attempts = [("minimum_fuel", fuel), ("minimum_fuel_path", fuel), *attempts]
+    build = solve = 0.0
+    iters = 0
+    for i, (plan, s_i) in enumerate(attempts):
+        t0 = time.perf_counter()
+        problem = build_problem(s_i)
+        build += time.perf_counter() - t0
+        if progress:
+            print(f"[track] docking OCP ({plan.replace('_', ' ')}) built; solving with "
+                  f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+                  flush=True)  # fmt: skip
+        t0 = time.perf_counter()
+        result, n_iter = _solve_plan(problem, plan, scenario)
+        solve += time.perf_counter() - t0
+        iters += n_iter
+        margin = (plan_keep_out_margin(problem, result, config)
+                  if config is not None and isinstance(problem, DockingProblem) else math.inf)
+        if margin >= 0.0 or i == len(attempts) - 1:
+            break
+        if progress:
+            print(f"[track] the {plan.replace('_', ' ')} plan enters the keep-out sphere "
+                  f"outside the corridor ({margin:.2f} m): next plan", file=sys.stderr,
+                  flush=True)  # fmt: skip
+    ref = reference_from_result(problem, result, s_i)
+    info: dict[str, Any] = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
+                            "iterations": float(iters), "cost": float(result.cost),
+                            "plan": plan, "plan_keep_out_margin_m": margin}  # fmt: skip
     if progress:
-        print(f"[track] docking OCP built in {build:.1f} s; solving with "
-              f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
+        print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
+              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
               flush=True)  # fmt: skip
-    t0 = time.perf_counter()
+    return ref, info
+
+
+def _solve_plan(problem: Any, plan: str, scenario: Scenario) -> tuple[OcpResult, int]:
+    """One plan's solve (:func:`solve_docking_reference`); raises ``SolverError``."""
     try:
+        if plan != "objective" and isinstance(problem, DockingProblem):
+            return solve_minimum_fuel(problem, smoothing_path=plan == "minimum_fuel_path")
         result = problem.solve(allow_failure=True)
     except Exception as exc:  # the OCP's own error, with its report
         raise SolverError(f"{scenario.source or scenario.name}: the docking OCP of arpo track "
                           f"failed: {exc}") from exc
-    solve = time.perf_counter() - t0
     if not result.success:
         raise SolverError(
             f"{scenario.source or scenario.name}: the docking OCP of arpo track did not "
             f"converge ({getattr(result, 'status', '')}, {result.iterations} iterations); "
             "no reference to track"
         )
-    ref = reference_from_result(problem, result, sc)
-    iters = sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
-    info = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
-            "iterations": float(iters), "cost": float(result.cost)}  # fmt: skip
-    if progress:
-        print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
-              f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
-              flush=True)  # fmt: skip
-    return ref, info
+    return result, sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
+
+
+def plan_keep_out_margin(problem: DockingProblem, result: OcpResult, config: ClosedLoopConfig,
+                         per_interval: int = 20) -> float:  # fmt: skip
+    """Smallest ``|rho| - R_keep_out`` [m] of the plan's chaser CM where the safety
+    monitor's keep-out rule applies (outside the corridor), on ``per_interval`` points
+    per interval of the OCP's own interpolation (:func:`~guidance.apps.missions.margins.
+    keep_out_margins`, the rule the closed loop is aborted by); ``+inf`` if it never
+    applies."""
+    n = int(np.asarray(result.U).shape[0]) * per_interval
+    t = np.linspace(0.0, float(result.T), n + 1)
+    X = np.asarray(result.sample(t).states, dtype=float)
+    sl = problem.model.slices
+    rows = np.zeros((t.size, 14))
+    rows[:, 0:3] = X[:, sl["rho"]]
+    rows[:, 10:14] = X[:, sl["q_t"]]
+    m = keep_out_margins(rows, config)
+    finite = m[np.isfinite(m)]
+    return float(np.min(finite)) if finite.size else math.inf
+
+
+def dead_band_force(force: Arr, feedforward: Arr, band_N: float) -> Arr:
+    """``F_ff + shrink(F - F_ff)``: the feedback part of the force ``F`` [N] (body axes)
+    soft-thresholded by ``band_N`` [N], ``shrink(e) = e max(0, 1 - band / |e|)``.
+
+    Sensor noise enters the tracker's force through its gains (``m (k_x sigma_p + k_v
+    sigma_v)`` per axis) and every such zero-mean correction spends propellant; a feedback
+    below the band is not commanded and a larger one is reduced by the band, so the force
+    stays continuous in the error and a real deviation is still corrected (its error grows
+    until its feedback exceeds the band: ``band / (m k_x)`` in position at rest).
+    """
+    e = np.asarray(force, dtype=float) - np.asarray(feedforward, dtype=float)
+    n = float(np.linalg.norm(e))
+    scale = max(0.0, 1.0 - band_N / n) if n > 0.0 else 0.0
+    return np.asarray(feedforward, dtype=float) + scale * e
 
 
 def reconstruct_inertial_state(m: RelativeState, orbit: TargetOrbit) -> tuple[Arr, Arr]:
@@ -238,6 +317,8 @@ class ReferenceTrackingController:
         target: the controller's target mass properties (tumble prediction of the hold).
         ports: ``(chaser port, target port)``.
         sample_time: the design sample period [s].
+        dead_band_N: soft dead band of the translational feedback [N]
+            (:func:`dead_band_force`; 0: none).
     """
 
     tracker: SE3Tracker
@@ -247,6 +328,7 @@ class ReferenceTrackingController:
     sample_time: float
     safe: PDRegulator | None = None
     max_open_loop_steps: int = 10
+    dead_band_N: float = 0.0
 
     measurement_size = MEASUREMENT_SIZE
 
@@ -322,6 +404,11 @@ class ReferenceTrackingController:
                           "on the measured target")  # fmt: skip
         self._holding = holding
         u = self.tracker.control(x, sample)
+        if self.dead_band_N > 0.0:
+            # the feed-forward force of the reference, seen in the current body axes
+            R = quat_to_rot(x[3:7])
+            F_ff = R.T @ (sample.R_r @ self.tracker.feedforward(sample)[0:3])
+            u = np.concatenate([dead_band_force(u[0:3], F_ff, self.dead_band_N), u[3:6]])
         err = self.tracker.errors(x, sample)
         stats = {
             "solve_time_s": time.perf_counter() - t0,
@@ -402,7 +489,8 @@ def tracking_controller(
     log = solver_log if solver_log is not None else SolverLog(None)
     with warnings.catch_warnings(record=True) as caught, capture_solver_output(log, "reference"):
         warnings.simplefilter("always")
-        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress)
+        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress,
+                                            ts.minimum_fuel_time_s, config)
     pending = [f"{SETUP_WARNING}{w.category.__name__}: {str(w.message).splitlines()[0]}"
                for w in caught]  # fmt: skip
     summary = log.summary()
@@ -419,11 +507,16 @@ def tracking_controller(
                                                         config.nmpc.plan.hold_standoff_m),
                        FallbackPolicy().safe_gains, n)  # fmt: skip
     ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
-                                       config.sample_time_s, safe)  # fmt: skip
+                                       config.sample_time_s, safe=safe,
+                                       dead_band_N=ts.dead_band_N)  # fmt: skip
     ctrl.queue_events(pending)
     rates = tracker.rates()
+    kind = {"minimum_fuel": "minimum-fuel OCP", "minimum_fuel_path": "minimum-fuel OCP "
+            "(smoothing path: the direct optimum left the corridor)"}.get(
+        info["plan"], "OCP" if ts.minimum_fuel_time_s is None else
+        "OCP (scenario objective: the minimum-fuel optima left the corridor)")
     notes = (
-        f"OCP ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
+        f"{kind} ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
         f"(build {info['build_s']:.1f} s, {int(info['iterations'])} iterations): docking "
         f"time T = {info['T_s']:.4g} s",
         f"SE(3) tracker ({ts.translation_frame.value}): rates {rates.translational:.3g} / "
