@@ -114,11 +114,12 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     open loop, then the safe PD hold (the measurement is usable); never a NaN command."""
     import guidance.apps.missions.track as track
 
-    def fake(scenario: Any, fraction: float, progress: bool) -> tuple[Reference, dict]:
+    def fake(scenario: Any, fraction: float, progress: bool, *_: Any) -> tuple[Reference, dict]:
         os.write(2, b'CasADi - 2025 WARNING("fake: Jacobian is singular")\n')
         os.write(2, b'CasADi - 2025 WARNING("fake: second")\n')
         warnings.warn("fake reference warning", UserWarning, stacklevel=1)
-        info = {"build_s": 0.0, "solve_s": 0.0, "T_s": 30.0, "iterations": 0.0, "cost": 0.0}
+        info = {"build_s": 0.0, "solve_s": 0.0, "T_s": 30.0, "iterations": 0.0, "cost": 0.0,
+                "plan": "the fake reference", "plan_keep_out_margin_m": 1.0}
         return _static_reference(scenario), info
 
     monkeypatch.setattr(track, "solve_docking_reference", fake)
