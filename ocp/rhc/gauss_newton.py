@@ -49,6 +49,7 @@ from ocp.rhc.riccati_qp import RiccatiQp, StageQp
 from ocp.solvers import QpConfig
 
 __all__ = [
+    "BufferedFunction",
     "GaussNewtonQp",
     "QpData",
     "QpSolution",
@@ -67,6 +68,32 @@ __all__ = [
 #: zero primal step (4 iterations instead of 11 cold in the docking closed loop); the
 #: feedback's fallback (the predictor was rejected) from the preparation's multipliers.
 NEXT_SAMPLE, SAME_QP = 2, 3
+
+
+class BufferedFunction:
+    """A CasADi Function with dense inputs and outputs called through its buffer interface:
+    the arguments are copied into preallocated NumPy arrays and the results read from
+    others, with no ``DM`` conversion (about 10 us per call instead of ~0.1-1 ms).
+
+    ``fn(*args)`` returns the output arrays (flat, column-major; views into the buffers,
+    overwritten by the next call)."""
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self._buf, self._eval = fn.buffer()
+        self._args = [np.zeros(fn.numel_in(i)) for i in range(fn.n_in())]
+        self._res = [np.zeros(fn.numel_out(i)) for i in range(fn.n_out())]
+        # (casadi's stubs ask for a size argument that the runtime rejects)
+        for i, a in enumerate(self._args):
+            self._buf.set_arg(i, memoryview(a))  # type: ignore[call-arg,arg-type]
+        for i, r in enumerate(self._res):
+            self._buf.set_res(i, memoryview(r))  # type: ignore[call-arg,arg-type]
+
+    def __call__(self, *args: Arr | float) -> list[Arr]:
+        for buf, a in zip(self._args, args, strict=True):
+            buf[:] = np.ravel(a)
+        self._eval()
+        return self._res
 
 
 def _linearisation_key(stage_lin: ca.Function, term_lin: ca.Function) -> str:
@@ -408,17 +435,8 @@ class GaussNewtonQp:
             parts = [*lin[:8], tl[0], tl[1], cost]
             self._sizes = [p.numel() for p in parts]
             flat = ca.vertcat(*[ca.vec(ca.densify(p)) for p in parts])
-            self.stage_fn = ca.Function("nmpc_prepare_stages", [wv, P], [flat])
-            # CasADi's buffer interface: arguments and result straight from/into numpy
-            # arrays (no DM conversion; about 10 us instead of milliseconds)
-            self._buf, self._eval = self.stage_fn.buffer()
-            self._w_in = np.zeros(lay.nw)
-            self._P_in = np.zeros(lay.npar)
-            self._out = np.zeros(flat.numel())
-            # (casadi's stubs ask for a size argument that the runtime rejects)
-            self._buf.set_arg(0, memoryview(self._w_in))  # type: ignore[call-arg,arg-type]
-            self._buf.set_arg(1, memoryview(self._P_in))  # type: ignore[call-arg,arg-type]
-            self._buf.set_res(0, memoryview(self._out))  # type: ignore[call-arg,arg-type]
+            self.stage_fn = BufferedFunction(
+                ca.Function("nmpc_prepare_stages", [wv, P], [flat]))
             self.build_time_s = time.perf_counter() - t0
             return
         asm = _assembly(ocp, lay)
@@ -469,10 +487,8 @@ class GaussNewtonQp:
         """The stage blocks of the QP at ``w`` (row-major per stage)."""
         lay = self.lay
         N, nx, nu, nc, nz = lay.N, lay.nx, lay.nu, lay.nc, lay.nz
-        self._w_in[:] = w
-        self._P_in[:] = P
-        self._eval()
-        parts = np.split(self._out, np.cumsum(self._sizes)[:-1])
+        (out,) = self.stage_fn(w, P)
+        parts = np.split(out, np.cumsum(self._sizes)[:-1])
         Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, cost = parts
         X, U = lay.split(w)
 

@@ -42,6 +42,7 @@ from ocp.problems.docking.nmpc_types import (
     SolveStatus,
 )
 from ocp.rhc.gauss_newton import (
+    BufferedFunction,
     GaussNewtonQp,
     QpData,
     QpSolution,
@@ -196,7 +197,7 @@ class SequentialQp(RealTimeIteration):
         deadline_s: float,
     ) -> None:
         super().__init__(qp)
-        self.merit, self.step_scale = merit, step_scale
+        self.merit, self.step_scale = BufferedFunction(merit), step_scale
         self.max_iter, self.tol, self.deadline_s = int(max_iter), float(tol), float(deadline_s)
 
     def feedback(self, plan: PrimalDual, P: Arr, x0: Arr) -> Outcome:
@@ -219,10 +220,10 @@ class SequentialQp(RealTimeIteration):
                 return Outcome(SolveStatus.FAILED, f"QP failed: {msg}", None, prep,
                                time.perf_counter() - t_fb0, None, it, qp_it)  # fmt: skip
             mu = max(mu, 2.0 * float(np.max(np.abs(s.lam_a), initial=0.0)), 1.0)
-            phi0 = float(self.merit(w, P, x0, mu))
+            phi0 = float(self.merit(w, P, x0, mu)[0][0])
             alpha = 1.0
             for _ in range(6):
-                if float(self.merit(w + alpha * s.dw, P, x0, mu)) < phi0:
+                if float(self.merit(w + alpha * s.dw, P, x0, mu)[0][0]) < phi0:
                     break
                 alpha *= 0.5
             w = w + alpha * s.dw
