@@ -294,7 +294,7 @@ def test_state_reconstruction_matches_the_truth_on_a_keplerian_target(scenario: 
 @pytest.fixture(scope="module")
 def track_run(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> MissionOutcome:
     """``arpo track --compare-optimal`` on the shipped scenario (its minimum-fuel plan in
-    200 s, 0.3 N dead band), the plan and the reference OCP on N = 20 intervals (not 40) to
+    200 s, 0.5 N dead band), the plan and the reference OCP on N = 20 intervals (not 40) to
     keep the test short."""
     out = tmp_path_factory.mktemp("track_run") / "track"
     raw = copy.deepcopy(scenario.raw)
