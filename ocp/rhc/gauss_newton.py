@@ -19,7 +19,12 @@ residuals (positive semi-definite by construction, no constraint curvature) and
 ``g = J' r + dl/du``. Everything but ``dx_0`` is known before the measurement arrives:
 :meth:`GaussNewtonQp.prepare` linearises (one call of a mapped stage function and of an
 assembly function), :meth:`GaussNewtonQp.feedback` sets the ``dx_0`` bounds and solves
-the QP (HPIPM, Frison & Diehl 2020, through ``casadi.conic``).
+the QP (HPIPM, Frison & Diehl 2020, through ``casadi.conic``). With ``riccati=True`` the
+preparation returns the stage blocks instead and :meth:`GaussNewtonQp.presolve` solves the
+QP for the predicted ``x_0`` with the compiled Riccati interior point
+(:mod:`ocp.rhc.riccati_qp`); the feedback then moves that solution to the measured state by
+the tangential predictor when the active set does not change (one forward pass), else
+solves again, warm.
 """
 
 from __future__ import annotations
