@@ -473,13 +473,16 @@ class GaussNewtonQp:
             return self._prepare_stages(w, P)
         if not blocks:
             H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
-            return QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
-                          np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
+            out = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
+                         np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
+            self._sparse_input_bounds(out)
+            return out
         H, g, A, lba, uba, lbx, ubx, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
         lay = self.lay
         N, nx, nu, nz = lay.N, lay.nx, lay.nu, lay.nz
         data = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
                       float(cost), w)  # fmt: skip
+        self._sparse_input_bounds(data)
         data.blocks = (
             np.asarray(Ab).reshape(nx, N, nx).transpose(1, 0, 2),
             np.asarray(Bb).reshape(nx, N, nu).transpose(1, 0, 2),
@@ -512,6 +515,34 @@ class GaussNewtonQp:
                       stage=stage)  # fmt: skip
         data.blocks = (stage.A, stage.B, stage.H, stage.HN)
         return data
+
+    def set_input_bounds(self, u_lb: Arr, u_ub: Arr) -> None:
+        """Replace the stage-control bounds (``nu`` each) for the QPs prepared from now on,
+        e.g. a stuck actuator (``lb = ub``) or a derating; no rebuild.
+
+        Raises:
+            OcpDefinitionError: wrong sizes, NaN, or a lower bound above its upper bound.
+        """
+        lo = np.asarray(u_lb, dtype=float).reshape(-1)
+        hi = np.asarray(u_ub, dtype=float).reshape(-1)
+        nu = self.lay.nu
+        if lo.size != nu or hi.size != nu:
+            raise OcpDefinitionError(
+                f"input bounds need {nu} entries each, got {lo.size} and {hi.size}")
+        if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
+            raise OcpDefinitionError(
+                f"input bounds must be numbers with lower <= upper, got {lo} and {hi}")
+        self._u_lb, self._u_ub = lo, hi
+
+    def _sparse_input_bounds(self, data: QpData) -> None:
+        """The input rows of ``lbx``/``ubx`` from the current bounds (the sparse path's
+        assembly Function holds the bounds it was built with)."""
+        X, U = self.lay.split(data.w)
+        lay = self.lay
+        for k in range(lay.N):
+            s = lay.u_index(k)
+            data.lbx[s] = self._u_lb - U[k]
+            data.ubx[s] = self._u_ub - U[k]
 
     @property
     def solver_name(self) -> str:

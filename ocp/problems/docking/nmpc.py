@@ -45,6 +45,7 @@ re-exported here.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -69,7 +70,14 @@ from ocp.problems.docking.nmpc_stage import (
     NmpcWeights,
     build_stage_functions,
 )
-from ocp.problems.docking.nmpc_strategies import NlpBounds, Outcome, make_strategy
+from ocp.problems.docking.nmpc_strategies import (
+    NlpBounds,
+    Outcome,
+    RealTimeIteration,
+    SensitivityRti,
+    WarmNlpsol,
+    make_strategy,
+)
 from ocp.problems.docking.nmpc_types import (
     FATROP_WARM,
     IPOPT_COLD,
@@ -147,6 +155,7 @@ class DockingNmpc:
         self.layout = self.sf.layout(cfg.N)
         self.nlp = build_nlp(self.sf, self.layout)
         self.bounds = NlpBounds(*nlp_bounds(self.sf, self.layout))
+        self._design_bounds = (self.sf.u_lb[:NU_PHYS].copy(), self.sf.u_ub[:NU_PHYS].copy())
         self._weights = cfg.weights.vector()
         # the cold solve's NLP over one mapped stage with block derivatives: the same NLP,
         # built in ~0.2 s instead of ~6 s for nlpsol's exact Hessian over N SX copies
@@ -207,6 +216,49 @@ class DockingNmpc:
     def command_bounds(self) -> tuple[Arr, Arr]:
         """Actuator limits ``(lower, upper)`` of the command ``[F (3) N, tau (3) N m]``."""
         return self.sf.u_lb[:NU_PHYS], self.sf.u_ub[:NU_PHYS]
+
+    def set_command_bounds(self, lower: Arr, upper: Arr) -> None:
+        """Per-solve limits of the command ``[F (3) N, tau (3) N m]`` (body axes) within the
+        design limits, from the next sample on, without a rebuild: e.g. a thruster stuck at
+        a force (``lower = upper`` = that force on its axis) or a derated actuator, as a
+        thruster-health report gives them. The slacks keep their bounds.
+
+        Raises:
+            OcpDefinitionError: not 6 numbers each, a lower bound above its upper bound, or
+                outside the design limits :attr:`design_command_bounds`.
+        """
+        lo = np.asarray(lower, dtype=float).reshape(-1)
+        hi = np.asarray(upper, dtype=float).reshape(-1)
+        d_lo, d_hi = self.design_command_bounds
+        if lo.size != NU_PHYS or hi.size != NU_PHYS:
+            raise OcpDefinitionError(
+                f"command bounds need {NU_PHYS} entries each ([F (3) N, tau (3) N m]), got "
+                f"{lo.size} and {hi.size}"
+            )
+        tol = 1e-12 * (1.0 + np.abs(d_hi))
+        if (np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi)
+                or np.any(lo < d_lo - tol) or np.any(hi > d_hi + tol)):  # fmt: skip
+            raise OcpDefinitionError(
+                f"command bounds {lo} .. {hi} must satisfy {d_lo} <= lower <= upper <= "
+                f"{d_hi} (the design limits)"
+            )
+        u_lb, u_ub = self.sf.u_lb.copy(), self.sf.u_ub.copy()
+        u_lb[:NU_PHYS], u_ub[:NU_PHYS] = lo, hi
+        self.sf = dataclasses.replace(self.sf, u_lb=u_lb, u_ub=u_ub)
+        self.bounds = NlpBounds(*nlp_bounds(self.sf, self.layout))
+        strategy = self.strategy
+        if isinstance(strategy, (RealTimeIteration, SensitivityRti)):  # SQP is an RTI
+            strategy.qp.set_input_bounds(u_lb, u_ub)
+        if isinstance(strategy, SensitivityRti):  # its feedback clips with them
+            strategy.u_lb, strategy.u_ub = u_lb, u_ub
+        if isinstance(strategy, WarmNlpsol):
+            strategy.bounds = self.bounds
+        strategy.invalidate()
+
+    @property
+    def design_command_bounds(self) -> tuple[Arr, Arr]:
+        """The actuator limits the NMPC was built with (``(lower, upper)`` of ``[F, tau]``)."""
+        return self._design_bounds
 
     def clip_command(self, u: Arr) -> Arr:
         """``u = [F, tau]`` within the actuator limits (NaN -> 0)."""

@@ -367,3 +367,32 @@ def test_stage_layout_shift_moves_every_block_one_interval() -> None:
     P = lay.join_parameters([7.0], nodes)
     assert P.size == lay.npar and P[0] == 7.0
     assert np.array_equal(lay.node_parameters(P), nodes)
+
+
+@pytest.mark.parametrize("backend", ["riccati", "hpipm"])
+def test_command_bounds_per_solve_pin_a_stuck_thruster(backend: str) -> None:
+    """A thruster stuck at 0.4 N on the body z axis, reported to the NMPC as the bounds
+    F_z in [0.4, 0.4] (``set_command_bounds``, no rebuild): from the next sample every
+    command has F_z = 0.4 N exactly (to the QP's tolerance) and the others stay within the
+    design limits, with either QP backend; bounds outside the design limits are refused."""
+    nmpc = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=20, mode=NmpcMode.RTI,
+                                                    qp_backend=backend))  # fmt: skip
+    goal = NmpcGoal.constant(20, 6.0, keep_out=True, cone=False)
+    x = _x0((3.0, -12.0, 2.0))
+    sol = nmpc.initialize(x, goal)
+    lo, hi = nmpc.design_command_bounds
+    stuck_lo, stuck_hi = lo.copy(), hi.copy()
+    stuck_lo[2] = stuck_hi[2] = 0.4
+    nmpc.set_command_bounds(stuck_lo, stuck_hi)
+    for _ in range(6):
+        x = _advance(nmpc, x, sol.u)
+        nmpc.prepare(goal, x[TARGET_SLICE])
+        sol = nmpc.feedback(x)
+        assert sol.success, sol.status
+        assert abs(sol.u[2] - 0.4) < 1e-5
+        assert np.all(sol.u >= lo - 1e-6) and np.all(sol.u <= hi + 1e-6)
+    assert np.all(np.abs(sol.U[:, 2] - 0.4) < 1e-5)  # the whole plan knows it
+    with pytest.raises(OcpDefinitionError, match="design limits"):
+        nmpc.set_command_bounds(lo - 1.0, hi)
+    with pytest.raises(OcpDefinitionError, match="6 entries"):
+        nmpc.set_command_bounds(lo[:3], hi[:3])
