@@ -22,21 +22,12 @@ import numpy as np
 
 from dynamics.rigid_body import RigidBodyParams
 from guidance.navigation.config import EstimatorSettings, GyroModel
-from guidance.navigation.consistency import ConsistencyCase, monte_carlo
-from guidance.navigation.models import NavigationModel, X
+from guidance.navigation.consistency import ConsistencyCase, monte_carlo, nominal_state
+from guidance.navigation.models import NavigationModel
 
 
 def _case() -> ConsistencyCase:
-    x = np.zeros(20)
-    x[X["rho"]] = [10.0, -60.0, 5.0]
-    x[X["v"]] = [0.01, 0.05, -0.002]
-    q_t = np.array([0.98006658, 0.11920160, 0.0, 0.15893546])
-    x[X["q_t"]] = q_t / np.linalg.norm(q_t)
-    axis = np.array([0.5, 2.0, 1.0])
-    x[X["Om_t"]] = np.radians(2.3) * axis / np.linalg.norm(axis)
-    q_c = np.array([0.99, 0.05, -0.1, 0.02])
-    x[X["q_c"]] = q_c / np.linalg.norm(q_c)
-    x[X["b_g"]] = [1e-4, -1e-4, 5e-5]
+    x = nominal_state()
     return ConsistencyCase(x, np.array([0.5, 1.0, -0.3, 0.01, -0.005, 0.002]),
                            np.array([0.002, -0.001, 0.003]))
 

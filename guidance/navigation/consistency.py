@@ -32,7 +32,7 @@ from guidance.navigation.config import EstimatorSettings, GyroModel
 from guidance.navigation.ekf import MultiplicativeEkf
 from guidance.navigation.models import DX, ERROR_SIZE, NavigationModel, X, boxminus, boxplus
 
-__all__ = ["ConsistencyCase", "ConsistencyResult", "monte_carlo"]
+__all__ = ["ConsistencyCase", "ConsistencyResult", "monte_carlo", "nominal_state"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,23 @@ class ConsistencyCase:
     star_sigma_rad: float = 1e-4
     target_rate_sigma_rad_s: float = math.radians(1.0)
     dt: float = 1.0
+
+
+def nominal_state() -> Arr:
+    """The shipped docking scenario's start as a navigation state (:data:`~guidance.
+    navigation.models.X` layout): chaser 61 m out, target tumbling at 2.3 deg/s off its
+    principal axes, chaser slightly rotated, a gyro bias of 1e-4 rad/s."""
+    x = np.zeros(20)
+    x[X["rho"]] = [10.0, -60.0, 5.0]
+    x[X["v"]] = [0.01, 0.05, -0.002]
+    q_t = np.array([0.98006658, 0.11920160, 0.0, 0.15893546])
+    x[X["q_t"]] = q_t / np.linalg.norm(q_t)
+    axis = np.array([0.5, 2.0, 1.0])
+    x[X["Om_t"]] = np.radians(2.3) * axis / np.linalg.norm(axis)
+    q_c = np.array([0.99, 0.05, -0.1, 0.02])
+    x[X["q_c"]] = q_c / np.linalg.norm(q_c)
+    x[X["b_g"]] = [1e-4, -1e-4, 5e-5]
+    return x
 
 
 @dataclass(frozen=True)

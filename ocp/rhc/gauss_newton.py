@@ -403,6 +403,10 @@ class GaussNewtonQp:
         self._c_lb = np.asarray(ocp.c_lb, dtype=float)
         self._c_ub = np.asarray(ocp.c_ub, dtype=float)
         self.riccati: RiccatiQp | None = None
+        # the entries of w that are stage controls, and their position in u_k
+        self._u_entries = np.concatenate([np.arange(lay.u_index(k).start, lay.u_index(k).stop)
+                                          for k in range(lay.N)])  # fmt: skip
+        self._u_pos = np.tile(np.arange(lay.nu), lay.N)
         self._plugin = qp.solver.value
         stage_lin, term_lin = stage_linearisation(ocp, lay)
         self.compiled: tuple[CompiledFunction, ...] = ()
@@ -537,12 +541,10 @@ class GaussNewtonQp:
     def _sparse_input_bounds(self, data: QpData) -> None:
         """The input rows of ``lbx``/``ubx`` from the current bounds (the sparse path's
         assembly Function holds the bounds it was built with)."""
-        X, U = self.lay.split(data.w)
-        lay = self.lay
-        for k in range(lay.N):
-            s = lay.u_index(k)
-            data.lbx[s] = self._u_lb - U[k]
-            data.ubx[s] = self._u_ub - U[k]
+        idx = self._u_entries
+        U = data.w[idx]
+        data.lbx[idx] = self._u_lb[self._u_pos] - U
+        data.ubx[idx] = self._u_ub[self._u_pos] - U
 
     @property
     def solver_name(self) -> str:
