@@ -1,0 +1,525 @@
+"""Mesh refinement driven by the CVODES defect of every interval (h, p or hp).
+
+After a solve, each interval's controls are re-simulated with CVODES from the NLP's own
+node ``x_k`` over the interval (tolerances 1e-10), and the interval's *defect* is
+
+    e_k = max_i |x_CVODES(t_{k+1}; x_k, u_k)_i - x_{k+1,i}| / s_i
+
+with ``s`` the problem's state scaling (:meth:`ocp.problem.OptimalControlProblem.scaling`):
+the local error of the discretisation, in the NLP's own units. While ``max_k e_k`` exceeds
+:attr:`RefinementOptions.defect_tol`, or the objective still changes by more than
+:attr:`RefinementOptions.objective_rtol` (relative) between two meshes, the mesh is refined
+and the problem re-solved from the previous solution interpolated onto it (Betts,
+*Practical Methods for Optimal Control*, 2nd ed., SIAM 2010, sec. 4.7.5-4.7.6; Patterson &
+Rao, "A ph mesh refinement method for optimal control", OCAM 36 (2015) 398-421):
+
+* ``h``: interval ``k`` with ``e_k > tol`` is cut into
+  ``n_k = ceil((e_k / tol)^(1 / (q + 1)))`` equal parts (``2 <= n_k <= max_split``), ``q``
+  the scheme's order (RK: its classical order; collocation: Radau ``2d - 1``, Legendre
+  ``2d``): the local error of an order-``q`` step scales with ``h^(q+1)``;
+* ``p`` (collocation): the degree is raised by one on the same mesh (the engine's
+  collocation has one degree for every interval, so p acts on the whole mesh);
+* ``hp`` (default): ``p`` when a collocation scheme below degree 5 has at least
+  :attr:`RefinementOptions.p_fraction` of its intervals over the tolerance (smooth error
+  spread over the horizon), ``h`` otherwise (localised error: switches, corners).
+
+A refined mesh is non-uniform; the engine's grid is uniform, so each re-solve transcribes
+the problem time-warped onto the mesh (:mod:`ocp.mesh`). Every solve of the loop is one row
+of :attr:`RefinedSolution.history`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from dynamics.hints import Arr, ParseableEnum
+from dynamics.integrators import cvodes_integrator
+from ocp.collocation import CollocationScheme, DirectCollocation
+from ocp.errors import OcpDefinitionError
+from ocp.initial_guess import InitialGuess
+from ocp.mesh import Mesh, warp_time
+from ocp.multiple_shooting import MultipleShooting
+from ocp.problem import ConstraintKind, OptimalControlProblem
+from ocp.result import OcpResult
+from ocp.solvers import SolverConfig, SolverKind
+from ocp.transcription import BuildMode, Transcription
+
+
+class RefinementStrategy(ParseableEnum, error=OcpDefinitionError, label="refinement strategy"):
+    """How intervals over the defect tolerance are refined (module docstring)."""
+
+    H = "h"  #: split the intervals over the tolerance
+    P = "p"  #: raise the collocation degree (multiple shooting: falls back to h)
+    HP = "hp"  #: p when the error is spread over the mesh, h when it is localised
+
+
+@dataclass(frozen=True)
+class RefinementOptions:
+    """Tolerances and limits of :func:`refine_mesh`.
+
+    Attributes:
+        defect_tol: largest accepted interval defect ``e_k`` (dimensionless: states
+            divided by their scaling), > 0.
+        constraint_tol: largest accepted path-constraint violation between the nodes
+            (scaled like the NLP's rows, :func:`interval_violations`), > 0.
+        objective_rtol: largest accepted relative change of the objective between the
+            last two meshes, > 0.
+        max_iterations: re-solves at most (>= 1).
+        max_intervals: the mesh never grows beyond this many intervals.
+        strategy: :class:`RefinementStrategy` or its name.
+        max_split: an interval is cut into at most this many parts per iteration (>= 2).
+        p_fraction: ``hp``: share of intervals over the tolerance above which the degree
+            is raised instead (0 < p_fraction <= 1).
+        switch_fraction: with every defect within the tolerance but the objective still
+            changing, the intervals next to a control jump larger than this fraction of
+            the control's bound range are split (0 < switch_fraction <= 1).
+    """
+
+    defect_tol: float = 1e-6
+    constraint_tol: float = 1e-6
+    objective_rtol: float = 1e-5
+    max_iterations: int = 4
+    max_intervals: int = 2000
+    strategy: RefinementStrategy | str = RefinementStrategy.HP
+    max_split: int = 4
+    p_fraction: float = 0.5
+    switch_fraction: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("defect_tol", "constraint_tol", "objective_rtol"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v > 0.0):
+                raise OcpDefinitionError(
+                    f"RefinementOptions.{name} = {getattr(self, name)!r} must be a finite "
+                    "number > 0 (e.g. 1e-6)"
+                )
+        for name, lo in (("max_iterations", 1), ("max_intervals", 2), ("max_split", 2)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+                raise OcpDefinitionError(
+                    f"RefinementOptions.{name} = {v!r} must be an integer >= {lo}"
+                )
+        for name in ("p_fraction", "switch_fraction"):
+            if not 0.0 < float(getattr(self, name)) <= 1.0:
+                raise OcpDefinitionError(
+                    f"RefinementOptions.{name} = {getattr(self, name)!r} must lie in (0, 1]"
+                )
+        object.__setattr__(self, "strategy", RefinementStrategy.parse(self.strategy))
+
+
+@dataclass(frozen=True)
+class RefinementStep:
+    """One solve of the refinement loop and what it led to.
+
+    Attributes:
+        iteration: 0 for the solve the loop started from.
+        N: intervals of the mesh; degree: collocation degree (``None``: multiple shooting).
+        max_defect: ``max_k e_k`` of this solution; worst_interval: its ``k``.
+        max_violation: largest path-constraint violation between the nodes (scaled).
+        intervals_over: how many intervals exceed the defect or constraint tolerance.
+        objective: the solve's objective (SI); T: its horizon [s].
+        solver_iterations, solve_time_s: the NLP solver's iterations and wall time [s].
+        success: whether the solver converged.
+        action: what was done next (``"split 12 intervals -> N = 60"``, ``"degree 3 -> 4"``,
+            ``"converged"``, or why the loop stopped).
+    """
+
+    iteration: int
+    N: int
+    degree: int | None
+    max_defect: float
+    max_violation: float
+    worst_interval: int
+    intervals_over: int
+    objective: float
+    T: float
+    solver_iterations: int
+    solve_time_s: float
+    success: bool
+    action: str
+
+    def line(self) -> str:
+        """One row of :meth:`RefinedSolution.summary`."""
+        deg = "-" if self.degree is None else str(self.degree)
+        return (f"{self.iteration:4d} {self.N:6d} {deg:>3s} {self.max_defect:10.3e} "
+                f"{self.max_violation:9.2e} "
+                f"{self.intervals_over:5d} {self.objective:16.10g} {self.T:12.6f} "
+                f"{self.solver_iterations:5d} {self.solve_time_s:8.2f}  {self.action}")  # fmt: skip
+
+
+HISTORY_HEADER = ("iter      N deg max defect violation  over        objective          T s  iter"
+                  "  solve s  next")  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class RefinedSolution:
+    """The last solution of a refinement loop, on its (possibly non-uniform) mesh.
+
+    Attributes:
+        result: the last successful solve (its NLP is time-warped unless the mesh never
+            changed: then ``result.t`` is physical; use :attr:`t` in any case).
+        mesh: its mesh (node fractions of the horizon).
+        history: every solve of the loop, first to last (:class:`RefinementStep`).
+        converged: whether the defect and objective tolerances were met.
+        defects: ``e_k`` per interval of :attr:`result`, ``(N,)``.
+    """
+
+    result: OcpResult
+    mesh: Mesh
+    history: tuple[RefinementStep, ...]
+    converged: bool
+    defects: Arr
+
+    @property
+    def T(self) -> float:
+        """Horizon [s]."""
+        return self.result.T
+
+    @property
+    def t(self) -> Arr:
+        """Physical node times [s], ``(N + 1,)``."""
+        return self.mesh.times(self.result.T)
+
+    @property
+    def X(self) -> Arr:
+        """Node states ``(N + 1, nx)``."""
+        return self.result.X
+
+    @property
+    def U(self) -> Arr:
+        """Controls per interval ``(N, nu)``, held on ``[t_k, t_{k+1})``."""
+        return self.result.U
+
+    @property
+    def cost(self) -> float:
+        """Objective (SI)."""
+        return self.result.cost
+
+    def sample(self, t: Any) -> tuple[Arr, Arr, Arr]:
+        """``(states, controls, aux)`` at physical times ``t`` [s] in ``[0, T]``."""
+        s = self.result.sample(self.mesh.uniform_time(np.asarray(t, dtype=float), self.T))
+        return s.states, s.controls, s.aux
+
+    def as_guess(self) -> InitialGuess:
+        """This trajectory as an :class:`InitialGuess` in physical time (nodes and the
+        interval midpoints, controls held)."""
+        return _guess_in(self, self.mesh, physical=True)
+
+    def summary(self) -> str:
+        """The refinement history as a table, one solve per row."""
+        state = "converged" if self.converged else "NOT converged"
+        rows = [HISTORY_HEADER] + [s.line() for s in self.history]
+        return (f"mesh refinement {state}: N = {self.mesh.N}, max defect "
+                f"{float(np.max(self.defects)):.3e}\n" + "\n".join(rows))  # fmt: skip
+
+
+def interval_defects(result: OcpResult, abstol: float = 1e-10, reltol: float = 1e-10) -> Arr:
+    """``e_k`` of the module docstring for every interval of ``result``, ``(N,)``.
+
+    CVODES integrates the NLP's own ODE (time-warped ones included) from each node with the
+    interval's control and ODE parameter, all intervals in one mapped call.
+    """
+    nlp = result.nlp
+    prob, N = nlp.problem, nlp.N
+    h = result.T / N
+    Pi = nlp._node_param_matrix(result.parameters)
+    P = np.column_stack([np.asarray(nlp._p_ode_fn(Pi[:, k]), dtype=float).reshape(-1)
+                         for k in range(N)]) if prob.np_ode else np.zeros((0, N))  # fmt: skip
+    F = cvodes_integrator("interval_defect", prob.ode, h, abstol=abstol, reltol=reltol)
+    U = result.U.T if prob.nu else np.zeros((0, N))
+    xf = np.asarray(F.map(N)(x0=result.X[:-1].T, u=U, p=P)["xf"], dtype=float)
+    scale = nlp.scaling.states
+    return np.asarray(np.max(np.abs(xf.T - result.X[1:]) / scale, axis=1), dtype=float)
+
+
+def interval_violations(result: OcpResult, points: int = 4, abstol: float = 1e-10,
+                        reltol: float = 1e-10) -> Arr:
+    """Largest scaled path-constraint violation inside each interval, ``(N,)`` (>= 0).
+
+    Each interval's controls are re-simulated with CVODES from its node to ``points``
+    equally spaced interior times (the nodes themselves are the NLP's rows); every path
+    group is evaluated there with the interval's control and the parameters of each of its
+    two nodes, and the smaller violation ``max(lb - g, g - ub, 0) / scale`` of the two is
+    kept (a group switched off at one node is off inside): what the nodes alone miss.
+    """
+    nlp = result.nlp
+    prob, N = nlp.problem, nlp.N
+    groups = [c for c in prob.constraints if c.kind is ConstraintKind.PATH]
+    if not groups:
+        return np.zeros(N)
+    h = result.T / N
+    frac = np.arange(1, points + 1) / (points + 1)
+    Pi = nlp._node_param_matrix(result.parameters)
+    P = np.column_stack([np.asarray(nlp._p_ode_fn(Pi[:, k]), dtype=float).reshape(-1)
+                         for k in range(N)]) if prob.np_ode else np.zeros((0, N))  # fmt: skip
+    F = cvodes_integrator("interval_path", prob.ode, np.concatenate([[0.0], frac * h]),
+                          abstol=abstol, reltol=reltol)  # fmt: skip
+    U = result.U.T if prob.nu else np.zeros((0, N))
+    Xs = np.asarray(F.map(N)(x0=result.X[:-1].T, u=np.repeat(U, points, axis=1),
+                             p=P)["xf"], dtype=float)  # fmt: skip
+    expr = ca.vertcat(*[c.expr for c in groups])
+    lb = np.concatenate([c.lb for c in groups])
+    ub = np.concatenate([c.ub for c in groups])
+    sc = np.concatenate([c.scale for c in groups])
+    g = ca.Function("path", [prob.x, prob.u, prob.aux, prob.t, prob.T, prob.p], [expr])
+    out = np.zeros(N)
+    for k in range(N):
+        for j in range(points):
+            # a group counts inside the interval where both of its nodes enforce it (a
+            # per-node switch that turns it off at node k + 1 turns it off inside)
+            viol = math.inf
+            for node in (k, k + 1):
+                gv = np.asarray(g(Xs[:, k * points + j], result.U[k] if prob.nu else [],
+                                  result.aux[k] if prob.n_aux else [], (k + frac[j]) * h,
+                                  result.T, Pi[:, node]), dtype=float).reshape(-1)  # fmt: skip
+                viol = min(viol, float(np.max(np.maximum(np.maximum(lb - gv, gv - ub), 0.0)
+                                              / sc)))  # fmt: skip
+            out[k] = max(out[k], viol)
+    return out
+
+
+def scheme_order(tr: Transcription) -> int:
+    """Order ``q`` at the nodes of a scheme (module docstring); custom steps count as 2."""
+    if isinstance(tr, DirectCollocation):
+        return 2 * tr.degree - (1 if tr.scheme is CollocationScheme.RADAU else 0)
+    if isinstance(tr, MultipleShooting) and tr.step is None:
+        return int(tr.method.tableau.order)
+    return 2
+
+
+def resized(tr: Transcription, N: int, degree: int | None = None) -> Transcription:
+    """A transcription like ``tr`` on ``N`` intervals (collocation: of ``degree``)."""
+    if isinstance(tr, DirectCollocation):
+        return DirectCollocation(N, degree=degree or tr.degree, scheme=tr.scheme)
+    if isinstance(tr, MultipleShooting):
+        out = MultipleShooting(N, n_substeps=tr.n_substeps, method=tr.method, step=tr.step)
+        out._lie = tr._lie
+        return out
+    raise OcpDefinitionError(
+        f"mesh refinement knows MultipleShooting and DirectCollocation, got {type(tr).__name__}"
+    )
+
+
+def _guess_in(sol: RefinedSolution, mesh: Mesh, *, physical: bool) -> InitialGuess:
+    """``sol`` sampled on ``mesh``'s nodes and midpoints; the time axis is physical or the
+    uniform time of a problem warped onto ``mesh``."""
+    T, N = sol.T, mesh.N
+    tau = mesh.fractions
+    mid = 0.5 * (tau[:-1] + tau[1:])
+    frac = np.sort(np.concatenate([tau, mid]))
+    X, U, A = sol.sample(frac * T)
+    k = np.clip(np.searchsorted(tau, frac, side="right") - 1, 0, N - 1)
+    # each sample's control is that of the NEW interval holding it (a split never straddles
+    # an old interval, so this is the old interval's control)
+    U = np.asarray(U, dtype=float)[np.searchsorted(frac, mid[k])]
+    A = np.asarray(A, dtype=float)[np.searchsorted(frac, mid[k])]
+    if physical:
+        t = frac * T
+    else:
+        u_nodes = np.linspace(0.0, 1.0, N + 1)
+        t = np.interp(frac, tau, u_nodes) * T
+    return InitialGuess(t, X, U if U.shape[1] else None, A if A.shape[1] else None)
+
+
+def _next(tr: Transcription, mesh: Mesh, d: Arr, v: Arr, opts: RefinementOptions
+          ) -> tuple[Mesh, int | None, str]:  # fmt: skip
+    """The refined mesh and degree, and the action's description (an interval violating a
+    path constraint between its nodes is split in two at least)."""
+    tol = opts.defect_tol
+    over = (d > tol) | (v > opts.constraint_tol)
+    deg = tr.degree if isinstance(tr, DirectCollocation) else None
+    p_ok = deg is not None and deg < 5
+    strat = RefinementStrategy.parse(opts.strategy)
+    if p_ok and deg is not None and (strat is RefinementStrategy.P or (
+            strat is RefinementStrategy.HP and np.mean(over) >= opts.p_fraction)):  # fmt: skip
+        return mesh, deg + 1, f"degree {deg} -> {deg + 1}"
+    q = scheme_order(tr)
+    pieces = np.ones(mesh.N, dtype=int)
+    ratio = np.maximum(d[over] / tol, 1.0 + 1e-12)
+    pieces[over] = np.clip(np.ceil(ratio ** (1.0 / (q + 1))), 2, opts.max_split).astype(int)
+    new = mesh.split(pieces)
+    return new, deg, f"split {int(np.sum(over))} intervals -> N = {new.N}"
+
+
+#: IPOPT options of the re-solves (merged under the caller's): a small initial barrier and
+#: bound push keep the start, the previous solution interpolated, instead of pushing it
+#: into the interior, from where IPOPT may reach another local minimum.
+PRIMAL_WARM_IPOPT: dict[str, Any] = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
+
+
+def _primal_warm(cfg: SolverConfig) -> SolverConfig:
+    if cfg.kind is not SolverKind.IPOPT:
+        return cfg
+    return replace(cfg, options={**PRIMAL_WARM_IPOPT, **dict(cfg.options)})
+
+
+def _rel(obj: float, prev: float | None) -> str:
+    if prev is None:
+        return "not measured yet"
+    return f"{abs(obj - prev) / max(abs(obj), 1e-12):.2e}"
+
+
+def _split_switches(res: OcpResult, mesh: Mesh, opts: RefinementOptions) -> Mesh:
+    """Every interval next to a control switch cut in two (all of them when the controls
+    do not switch): the objective error of piecewise-constant controls is where they jump.
+
+    A switch: a control component changes between neighbouring intervals by more than
+    :attr:`RefinementOptions.switch_fraction` of its bound range (of its scaling when
+    unbounded).
+    """
+    prob = res.nlp.problem
+    U = res.U
+    if U.shape[0] < 2 or not prob.nu:
+        return mesh.split(np.full(mesh.N, 2))
+    span = prob.control_ub - prob.control_lb
+    span = np.where(np.isfinite(span) & (span > 0.0), span, res.nlp.scaling.controls)
+    jump = np.any(np.abs(np.diff(U, axis=0)) > opts.switch_fraction * span, axis=1)
+    near = np.zeros(mesh.N, dtype=bool)
+    near[:-1] |= jump
+    near[1:] |= jump
+    if not near.any():
+        near[:] = True
+    return mesh.split(np.where(near, 2, 1))
+
+
+@dataclass(frozen=True)
+class _Row:
+    """A :class:`RefinementStep` without its action yet."""
+
+    iteration: int
+    N: int
+    degree: int | None
+    max_defect: float
+    max_violation: float
+    worst_interval: int
+    intervals_over: int
+    objective: float
+    T: float
+    solver_iterations: int
+    solve_time_s: float
+    success: bool
+
+    def step(self, action: str) -> RefinementStep:
+        return RefinementStep(self.iteration, self.N, self.degree, self.max_defect,
+                              self.max_violation, self.worst_interval, self.intervals_over,
+                              self.objective, self.T, self.solver_iterations,
+                              self.solve_time_s, self.success, action)  # fmt: skip
+
+
+def refine_mesh(
+    declare: Callable[[], OptimalControlProblem],
+    transcription: Transcription,
+    parameters: Callable[[Mesh], Mapping[str, Any]],
+    start: OcpResult,
+    *,
+    solver: SolverConfig | None = None,
+    options: RefinementOptions | None = None,
+    mesh: Mesh | None = None,
+    build: BuildMode | str = BuildMode.STAGES,
+) -> RefinedSolution:
+    """Refine the mesh of a solved problem until its defects and objective settle.
+
+    Args:
+        declare: returns a FRESH declaration of the problem at each call (it is
+            time-warped in place for the refined meshes, :func:`ocp.mesh.warp_time`).
+        transcription: the scheme of ``start`` (its type, RK method, substeps or
+            collocation points and degree are kept; ``N`` and the degree change).
+        parameters: the parameter values of a solve on a mesh (per-node ones with one row
+            per node of that mesh); the mesh's own warp parameters are added.
+        start: a solved result (any NLP whose problem has ``declare``'s dynamics).
+        solver: the NLP solver of the re-solves (default: ``start``'s).
+        options: tolerances and limits.
+        mesh: ``start``'s mesh (default: uniform with ``start``'s ``N``).
+        build: build mode of the re-solves' NLPs.
+
+    Returns:
+        The last successful solution with the history of every solve. A failed re-solve
+        ends the loop (recorded in the history; the previous solution is returned).
+    """
+    opts = options if options is not None else RefinementOptions()
+    cur_mesh = mesh if mesh is not None else Mesh.uniform(start.nlp.N)
+    if cur_mesh.N != start.nlp.N:
+        raise OcpDefinitionError(
+            f"refine_mesh: the mesh has {cur_mesh.N} intervals, the start solution {start.nlp.N}"
+        )
+    cfg = _primal_warm(solver if solver is not None else start.nlp.solver_config)
+    tr = resized(transcription, cur_mesh.N)
+    cur = start
+    history: list[RefinementStep] = []
+    prev_obj: float | None = None
+    converged = False
+    for it in range(opts.max_iterations + 1):
+        d, v = interval_defects(cur), interval_violations(cur)
+        over = int(np.sum((d > opts.defect_tol) | (v > opts.constraint_tol)))
+        obj = cur.cost
+        # the objective test needs two meshes: a start within the defect tolerance is
+        # still refined once (the control parameterisation's error shows only there)
+        settled = prev_obj is not None and abs(obj - prev_obj) <= opts.objective_rtol * max(
+            abs(obj), 1e-12)  # fmt: skip
+        deg = tr.degree if isinstance(tr, DirectCollocation) else None
+        sol = RefinedSolution(cur, cur_mesh, (), False, d)
+        row = _Row(it, cur_mesh.N, deg, float(np.max(d)), float(np.max(v)),
+                   int(np.argmax(d)), over, obj, cur.T, cur.iterations, cur.solve_time,
+                   cur.success)  # fmt: skip
+        if over == 0 and settled:
+            history.append(row.step("converged"))
+            converged = True
+            break
+        if it == opts.max_iterations:
+            history.append(row.step("stopped: max_iterations reached"))
+            break
+        if over:
+            new_mesh, new_deg, action = _next(tr, cur_mesh, d, v, opts)
+        else:
+            new_mesh, new_deg = _split_switches(cur, cur_mesh, opts), deg
+            action = (f"objective change {_rel(obj, prev_obj)}: split {new_mesh.N - cur_mesh.N}"
+                      f" intervals -> N = {new_mesh.N}")
+        if new_mesh.N > opts.max_intervals:
+            history.append(row.step(f"stopped: N = {new_mesh.N} would "
+                                          f"exceed max_intervals {opts.max_intervals}"))
+            break
+        history.append(row.step(action))
+        new_tr = resized(tr, new_mesh.N, new_deg)
+        prob = declare()
+        warp_time(prob)
+        nlp = new_tr.transcribe(prob, cfg, build=build)
+        vals = dict(parameters(new_mesh))
+        vals.update(new_mesh.warp_parameters())
+        t0 = time.perf_counter()
+        nxt = nlp.solve(vals, guess=_guess_in(sol, new_mesh, physical=False),
+                        allow_failure=True)  # fmt: skip
+        if not nxt.success:
+            d_new = interval_defects(nxt)
+            history.append(RefinementStep(
+                iteration=it + 1, N=new_mesh.N, degree=new_deg, max_defect=float(np.max(d_new)),
+                max_violation=float(np.max(interval_violations(nxt))),
+                worst_interval=int(np.argmax(d_new)),
+                intervals_over=int(np.sum(d_new > opts.defect_tol)), objective=nxt.cost,
+                T=nxt.T, solver_iterations=nxt.iterations,
+                solve_time_s=time.perf_counter() - t0, success=False,
+                action=f"stopped: the re-solve failed ({nxt.status}); kept the previous mesh"))
+            break
+        prev_obj = obj
+        cur, cur_mesh, tr = nxt, new_mesh, new_tr
+    final_d = interval_defects(cur)
+    return RefinedSolution(cur, cur_mesh, tuple(history), converged, final_d)
+
+
+__all__ = [
+    "HISTORY_HEADER",
+    "RefinedSolution",
+    "RefinementOptions",
+    "RefinementStep",
+    "RefinementStrategy",
+    "interval_defects",
+    "refine_mesh",
+    "resized",
+    "scheme_order",
+]
