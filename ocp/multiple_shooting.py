@@ -17,15 +17,25 @@ A custom one-step map (e.g. a Lie-group integrator that keeps a quaternion on th
 sphere) plugs in through ``step``: a ``casadi.Function`` with inputs named
 ``x0, u, p, dt`` and output ``xf`` (``u`` the ODE control, ``p`` the ODE parameter, ``dt``
 the interval length [s]). Lagrange terms are then integrated by the trapezoid rule on the
-interval end points (second order).
+interval end points (second order). :meth:`MultipleShooting.lie_group` builds that step from
+the Runge-Kutta-Munthe-Kaas map of :func:`dynamics.lie_integrators.rkmk_integrator`: the
+attitude block (a unit quaternion or ``vec(R)``) of every interval's end state is the
+node's attitude times a group exponential, so the chained steps stay on the group to
+round-off where an RK map drifts off it (Munthe-Kaas, BIT 38 (1998); Iserles et al., Acta
+Numerica 9 (2000), sec. 4).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
+from dynamics.attitude import Attitude
+from dynamics.errors import ArpoError
 from dynamics.integrators import RKMethod, rk_integrator
+from dynamics.lie_integrators import rkmk_integrator
 from ocp.errors import OcpDefinitionError
 from ocp.problem import OptimalControlProblem
 from ocp.transcription import Arr, IntervalPieces, Transcription
@@ -69,12 +79,61 @@ class MultipleShooting(Transcription):
                     f"output xf; got {step!r}"
                 )
         self.step = step
+        #: description of a Lie-group step (:meth:`lie_group`), ``None`` otherwise.
+        self._lie: str | None = None
         # id(lagrange) -> (lagrange, RK map, rows of L integrated through the map); the
         # Function is kept so that its id cannot be reused by another one while cached.
         self._cache: dict[int, tuple[ca.Function, ca.Function, tuple[int, ...]]] = {}
 
+    @classmethod
+    def lie_group(
+        cls,
+        N: int,
+        ode: ca.Function,
+        *,
+        attitude: Attitude | str = Attitude.QUATERNION,
+        attitude_at: int = 0,
+        rate_at: int | None = None,
+        n_substeps: int = 1,
+        method: RKMethod | str = RKMethod.RK4,
+    ) -> MultipleShooting:
+        """Multiple shooting whose interval map is RKMK on the attitude (module docstring).
+
+        Args:
+            N: intervals.
+            ode: the problem's ODE ``ode(x, u, p) -> xdot`` (its attitude rows
+                ``1/2 q (x) (0, Om)`` or ``vec(R Om^)``).
+            attitude: ``"quaternion"`` (``q_wxyz``, 4 entries) or ``"rotation_matrix"``.
+            attitude_at: index of the attitude block's first entry in ``x``.
+            rate_at: index of the body rate ``Om`` [rad/s] in ``x`` (then the map is linear
+                in the attitude entries, like the exact flow; ``None``: read off the ODE).
+            n_substeps: RKMK steps per interval; method: the tableau in the Lie algebra.
+        """
+        try:
+            kind = Attitude.parse(attitude)
+            omega = None
+            if rate_at is not None:
+                x = ca.SX.sym("x", ode.numel_in(0))
+                uu, pp = ca.SX.sym("u", ode.numel_in(1)), ca.SX.sym("p", ode.numel_in(2))
+                omega = ca.Function("omega", [x, uu, pp], [x[rate_at : rate_at + 3]],
+                                    ["x", "u", "p"], ["Om"])  # fmt: skip
+            F = rkmk_integrator("lie_interval", ode, None, n_substeps, kind, attitude_at,
+                                method, omega)  # fmt: skip
+        except (ArpoError, ValueError) as exc:
+            raise OcpDefinitionError(f"MultipleShooting.lie_group: {exc}") from exc
+        sym: Any = ca.SX if ode.is_a("SXFunction") else ca.MX
+        x0, u = sym.sym("x0", ode.numel_in(0)), sym.sym("u", ode.numel_in(1))
+        p, dt = sym.sym("p", ode.numel_in(2)), sym.sym("dt")
+        step = ca.Function("lie_step", [x0, u, p, dt], [F(x0=x0, u=u, p=p, tf=dt)["xf"]],
+                           ["x0", "u", "p", "dt"], ["xf"])  # fmt: skip
+        out = cls(N, n_substeps=n_substeps, method=method, step=step)
+        out._lie = f"rkmk {RKMethod.parse(method).value} x {n_substeps} on {kind.value}"
+        return out
+
     def describe(self) -> str:
         """E.g. ``MultipleShooting(N=40, rk4 x 4)``."""
+        if self._lie:
+            return f"MultipleShooting(N={self.N}, {self._lie})"
         how = "custom step" if self.step is not None else f"{self.method.value} x {self.n_substeps}"
         return f"MultipleShooting(N={self.N}, {how})"
 

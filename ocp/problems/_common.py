@@ -68,6 +68,11 @@ class Discretisation:
         scheme: collocation points, ``'radau'`` or ``'legendre'``.
         build: how the NLP is built (:class:`~ocp.transcription.BuildMode`); every mode
             gives the same NLP.
+        integrator: the interval map of multiple shooting: ``'rk'`` (the explicit
+            ``rk_method``) or ``'rkmk'`` (Runge-Kutta-Munthe-Kaas with that tableau on the
+            model's attitude block, :meth:`ocp.multiple_shooting.MultipleShooting.lie_group`:
+            the attitude stays on the group to round-off; for families that name their
+            attitude block: the slews).
     """
 
     N: int = 40
@@ -77,6 +82,7 @@ class Discretisation:
     degree: int = 3
     scheme: str = "radau"
     build: BuildMode | str = BuildMode.AUTO
+    integrator: str = "rk"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "N", _int_at_least(self.N, 1, "Discretisation.N"))
@@ -102,17 +108,58 @@ class Discretisation:
             object.__setattr__(self, "build", BuildMode.parse(self.build))
         except ValueError as exc:
             raise OcpDefinitionError(f"Discretisation.build: {exc}") from exc
+        if self.integrator not in ("rk", "rkmk"):
+            raise OcpDefinitionError(
+                f"Discretisation.integrator = {self.integrator!r} is invalid: use 'rk' or "
+                "'rkmk'"
+            )
+        if self.integrator == "rkmk" and self.method is not TranscriptionMethod.MULTIPLE_SHOOTING:
+            raise OcpDefinitionError(
+                "Discretisation.integrator = 'rkmk' is a multiple-shooting step: set method "
+                "= 'multiple_shooting' (collocation has no interval map)"
+            )
 
-    def transcription(self) -> Transcription:
-        """The :class:`~ocp.transcription.Transcription` object this spec describes."""
+    def transcription(self, attitude: LieAttitude | None = None) -> Transcription:
+        """The :class:`~ocp.transcription.Transcription` object this spec describes.
+
+        ``attitude``: where the model keeps its attitude (needed by ``integrator =
+        'rkmk'``; families without one refuse that integrator).
+        """
+        if self.integrator == "rkmk":
+            if attitude is None:
+                raise OcpDefinitionError(
+                    "Discretisation.integrator = 'rkmk' needs a model with one attitude "
+                    "block; this problem family does not name one: use integrator = 'rk'"
+                )
+            return MultipleShooting.lie_group(
+                self.N, attitude.ode, attitude=attitude.kind, attitude_at=attitude.start,
+                rate_at=attitude.rate_at, n_substeps=self.n_substeps, method=self.rk_method,
+            )  # fmt: skip
         if self.method is TranscriptionMethod.MULTIPLE_SHOOTING:
             return MultipleShooting(self.N, n_substeps=self.n_substeps, method=self.rk_method)
         return DirectCollocation(self.N, degree=self.degree, scheme=self.scheme)
 
-    def transcribe(self, problem: OptimalControlProblem, solver: SolverConfig | None
-                   ) -> TranscribedOcp:  # fmt: skip
+    def transcribe(self, problem: OptimalControlProblem, solver: SolverConfig | None,
+                   attitude: LieAttitude | None = None) -> TranscribedOcp:  # fmt: skip
         """``problem`` transcribed as this spec says, built in its :attr:`build` mode."""
-        return self.transcription().transcribe(problem, solver, build=self.build)
+        return self.transcription(attitude).transcribe(problem, solver, build=self.build)
+
+
+@dataclass(frozen=True)
+class LieAttitude:
+    """Where a model keeps its attitude, for a Lie-group interval map.
+
+    Attributes:
+        ode: the problem's ODE ``ode(x, u, p) -> xdot``.
+        kind: ``"quaternion"`` or ``"rotation_matrix"``.
+        start: index of the attitude block's first entry in ``x``.
+        rate_at: index of the body rate [rad/s] in ``x`` (``None``: read off the ODE).
+    """
+
+    ode: ca.Function
+    kind: str
+    start: int
+    rate_at: int | None = None
 
 
 @dataclass(frozen=True)
@@ -271,6 +318,7 @@ def resimulate(
     per_interval: int = 10,
     abstol: float = 1e-10,
     reltol: float = 1e-10,
+    t_nodes: Arr | None = None,
 ) -> tuple[Arr, Arr, Arr]:
     """Re-simulate piecewise-constant controls with CVODES on a refined grid.
 
@@ -278,9 +326,11 @@ def resimulate(
         ode: ``ode(x, u, p) -> xdot``.
         x0: initial state.
         T: horizon [s]; the controls ``U`` (``(N, nu)``, row ``k`` for interval ``k``) are
-            held on ``[k T/N, (k+1) T/N)``.
+            held on ``[k T/N, (k+1) T/N)``, or on ``[t_nodes[k], t_nodes[k+1])``.
         p: the ODE parameter (``None`` when empty).
         per_interval: output points inside each interval (>= 1).
+        t_nodes: the node times [s] of a non-uniform mesh, ``(N + 1,)`` from 0 to ``T``
+            (``None``: uniform).
 
     Returns:
         ``(t, X, Uf)``: the refined grid ``(M+1,)``, the CVODES states ``(M+1, nx)`` and the
@@ -288,12 +338,21 @@ def resimulate(
     """
     U = np.asarray(U, dtype=float)
     N = U.shape[0]
-    t = fine_grid(T, N, per_interval)
+    if t_nodes is None:
+        t = fine_grid(T, N, per_interval)
+    else:
+        tn = np.asarray(t_nodes, dtype=float).reshape(-1)
+        if tn.size != N + 1 or np.any(np.diff(tn) <= 0.0):
+            raise OcpDefinitionError(
+                f"resimulate: t_nodes must be {N + 1} increasing node times, got {tn.size}"
+            )
+        frac = np.arange(per_interval) / per_interval
+        t = np.concatenate([tn[k] + frac * (tn[k + 1] - tn[k]) for k in range(N)] + [tn[-1:]])
     Uf = np.repeat(U, per_interval, axis=0)
-    dt = T / (N * per_interval)
 
     def held(tk: float, _x: Arr) -> Arr:
-        return Uf[min(int(round(tk / dt)), Uf.shape[0] - 1)]
+        j = int(np.searchsorted(t, tk + 1e-9 * (t[1] - t[0]), side="right")) - 1
+        return Uf[min(max(j, 0), Uf.shape[0] - 1)]
 
     # a callable control restarts CVODES at every grid point: the BDF history never spans
     # a control discontinuity (one integrator over the whole grid fails its error test at
@@ -306,6 +365,7 @@ __all__ = [
     "DEFAULT_IPOPT",
     "Discretisation",
     "Horizon",
+    "LieAttitude",
     "LimitKind",
     "TargetOrbit",
     "TranscriptionMethod",

@@ -156,11 +156,12 @@ class SlewProblem:
     build_time: float
 
     def _transcribe(
-        self, prob: OptimalControlProblem, discretisation: Any, solver: SolverConfig | None
+        self, prob: OptimalControlProblem, discretisation: Any, solver: SolverConfig | None,
+        attitude: Any = None,
     ) -> None:
         self.problem = prob
         self.nlp = discretisation.transcribe(
-            prob, solver if solver is not None else default_solver()
+            prob, solver if solver is not None else default_solver(), attitude
         )
         self.build_time = self.nlp.build_time
 

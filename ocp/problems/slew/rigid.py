@@ -28,7 +28,7 @@ from dynamics.validation import as_vector, check_inertia, check_unit_quaternion
 from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import Discretisation, Horizon
+from ocp.problems._common import Discretisation, Horizon, LieAttitude
 from ocp.problems.guesses import EigenaxisSlew, attitude_slerp_guess, eigenaxis_slew
 from ocp.problems.slew.common import (
     SlewObjective,
@@ -158,7 +158,9 @@ class RigidBodySlew(SlewProblem):
         w_nom = self._rate_scale()
         prob.set_scaling(states=[1, 1, 1, 1, w_nom, w_nom, w_nom], controls=tm,
                          time=self.T_guess, cost=self.T_guess)  # fmt: skip
-        self._transcribe(prob, spec.discretisation, solver)
+        # x = [q_wxyz, Om]: integrator = 'rkmk' keeps q unit along every interval
+        self._transcribe(prob, spec.discretisation, solver,
+                         LieAttitude(prob.ode, "quaternion", 0, rate_at=4))  # fmt: skip
 
     def _horizon_guess(self) -> float:
         given = self._horizon_guess_of(self.spec.horizon)
