@@ -51,7 +51,8 @@ TIERS: dict[str, list[list[str]]] = {
         ["stages"],
         ["assembly"],
         ["transcription"],
-        ["multiple_shooting", "collocation", "phases"],
+        ["multiple_shooting", "collocation", "phases", "mesh"],
+        ["refinement"],
         ["rhc"],
         ["problems"],
     ],
@@ -68,6 +69,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
         ["phased"],
+        ["refined"],
     ],
     "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"], ["mapped_nlp"]],
     "guidance": [

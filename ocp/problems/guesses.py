@@ -211,6 +211,7 @@ def docking_guess(
     thrust_max: Any = None,
     torque_max: Any = None,
     n_samples: int = 301,
+    roll_rad: float = 0.0,
 ) -> InitialGuess:
     """Docking approach guess (module docstring) for the state layout of ``model``.
 
@@ -225,6 +226,9 @@ def docking_guess(
             no keep-out; the staging point is then 30 % of the way in).
         final_phase_fraction: fraction of ``T`` spent on the straight final approach.
         thrust_max, torque_max: per-axis limits used to clip the inverse-dynamics controls.
+        roll_rad: the guessed docked attitude turned by this angle [rad] about the target
+            port's axis (a terminal set without roll leaves it free: distinct rolls start
+            the solver in distinct basins).
     """
     T = _positive(T, "docking_guess: T")
     sl = model.slices
@@ -234,8 +238,11 @@ def docking_guess(
     Qt = Xc[:, sl["q_t"]]
     Qt = Qt / np.linalg.norm(Qt, axis=1, keepdims=True)
     Rt = np.array([np.asarray(quat_to_rot(q), dtype=float) for q in Qt])
-    Rs = model.docked_rotation
     r_tp, a_tp = model.target_port[0], model.target_port[1]
+    half = 0.5 * float(roll_rad)
+    q_roll = np.concatenate([[math.cos(half)], math.sin(half) * np.asarray(a_tp, dtype=float)])
+    q_docked = np.asarray(quat_mul(q_roll, model.docked_quaternion), dtype=float).reshape(4)
+    Rs = np.asarray(quat_to_rot(q_docked), dtype=float)
     c_f = r_tp - Rs @ model.chaser_port[0]  # docked chaser CM, target body axes
     c0 = Rt[0].T @ x0[sl["rho"]]  # chaser CM at t = 0, target body axes
     if keep_out_radius is not None and keep_out_radius > 0.0:
@@ -260,7 +267,7 @@ def docking_guess(
     v = np.gradient(rho, t, axis=0)
     # attitude: SLERP in LVLH to the docking attitude at t_s, then docked relative to the
     # target (q_c = q_t (x) q*), which tracks the predicted tumble
-    q_dock = np.array([np.asarray(quat_mul(qt, model.docked_quaternion), dtype=float).reshape(4)
+    q_dock = np.array([np.asarray(quat_mul(qt, q_docked), dtype=float).reshape(4)
                        for qt in Qt])  # fmt: skip
     q_dock_s = _interp_quat(t, q_dock, t_s)
     Q1 = slerp(x0[sl["q_c"]], q_dock_s, s1)

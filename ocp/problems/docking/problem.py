@@ -441,7 +441,25 @@ class DockingProblem:
     # ------------------------------------------------------------------ parameters
     def default_switches(self) -> tuple[Arr, Arr]:
         """Per-node ``(keep_out_active, cone_active)`` of shape ``(N + 1, 1)`` (0/1)."""
-        N, ks = self.N, self.k_switch
+        return self._switches(self.N, self.k_switch)
+
+    def mesh_switch_node(self, fractions: Arr) -> int:
+        """The node of a mesh (node fractions of the horizon) nearest the phase switch at
+        ``1 - final_phase_fraction`` of the horizon (on a uniform mesh: :attr:`k_switch`)."""
+        tau = np.asarray(fractions, dtype=float).reshape(-1)
+        N = tau.size - 1
+        k = int(np.argmin(np.abs(tau - (1.0 - self.spec.constraints.final_phase_fraction))))
+        return int(np.clip(k, 1, max(N - 1, 1)))
+
+    def mesh_parameters(self, x0: Arr, fractions: Arr) -> dict[str, Any]:
+        """The parameter dict of a solve from ``x0`` on a mesh (node fractions, ``(N+1,)``):
+        the phase switch at :meth:`mesh_switch_node`."""
+        N = np.asarray(fractions).size - 1
+        ko, cone = self._switches(N, self.mesh_switch_node(fractions))
+        return {"x0": x0, "keep_out_active": ko, "cone_active": cone}
+
+    @staticmethod
+    def _switches(N: int, ks: int) -> tuple[Arr, Arr]:
         k = np.arange(N + 1)
         ko = ((k >= 1) & (k <= ks)).astype(float)
         cone = ((k >= ks) & (k < N)).astype(float)
@@ -474,8 +492,9 @@ class DockingProblem:
             out["T_pin"] = np.array([T_pin])
         return out
 
-    def guess(self, x0: Arr, T: float) -> InitialGuess:
-        """The docking guess of :func:`ocp.problems.guesses.docking_guess` for ``T`` [s]."""
+    def guess(self, x0: Arr, T: float, roll_rad: float = 0.0) -> InitialGuess:
+        """The docking guess of :func:`ocp.problems.guesses.docking_guess` for ``T`` [s]
+        (the docked attitude turned by ``roll_rad`` about the target port's axis)."""
         ko = self.spec.constraints.keep_out
         radius = None
         if ko is not None:
@@ -484,7 +503,7 @@ class DockingProblem:
             self.model, x0, T, keep_out_radius=radius,
             final_phase_fraction=self.spec.constraints.final_phase_fraction,
             thrust_max=self.spec.actuators.thrust_max_N,
-            torque_max=self.spec.actuators.torque_max_Nm,
+            torque_max=self.spec.actuators.torque_max_Nm, roll_rad=roll_rad,
         )  # fmt: skip
 
     def _with_fuel_slacks(self, g: InitialGuess) -> InitialGuess:
@@ -570,25 +589,31 @@ class DockingProblem:
         return self._checked(res, allow_failure)
 
     # ------------------------------------------------------------------ verification
-    def verify(self, result: OcpResult, per_interval: int = 20) -> DockingVerification:
+    def verify(self, result: OcpResult, per_interval: int = 20, *,
+               t_nodes: Arr | None = None) -> DockingVerification:  # fmt: skip
         """Re-simulate ``result``'s controls with CVODES and measure every margin.
 
         The controls (piecewise constant on the NLP's intervals) drive the same ODE from
         the same initial state (``result.X[0]``), output on ``per_interval`` points per
         interval; margins are measured against the TRUE (uninflated / untightened)
-        keep-out and cone (see :class:`DockingVerification`).
+        keep-out and cone (see :class:`DockingVerification`). ``t_nodes``: the node times
+        [s] of a refined (non-uniform) mesh (:mod:`ocp.problems.docking.refined`);
+        ``None``: the uniform grid of ``result``.
         """
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
-        t, X, _ = resimulate(self.ode, result.X[0], T, result.U, per_interval=per_interval)
+        t, X, _ = resimulate(self.ode, result.X[0], T, result.U, per_interval=per_interval,
+                             t_nodes=t_nodes)  # fmt: skip
         G = model.geometry_function
         geo = [G(x=xk) for xk in X]
 
         def col(name: str) -> Arr:
             return np.array([np.asarray(g[name], dtype=float).reshape(-1) for g in geo])
 
-        t_nodes = np.linspace(0.0, T, N + 1)
-        ks = self.k_switch
+        if t_nodes is None:
+            t_nodes, ks = np.linspace(0.0, T, N + 1), self.k_switch
+        else:
+            ks = self.mesh_switch_node(np.asarray(t_nodes) / T)
         in_ko = t <= t_nodes[ks] + 1e-9 * T
         in_cone = t >= t_nodes[ks] - 1e-9 * T
         ko_t = np.full(t.size, np.inf)

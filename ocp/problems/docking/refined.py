@@ -1,0 +1,150 @@
+"""A docking solve with a multi-start over the free docked roll and mesh refinement.
+
+Minimum-time docking is non-convex: distinct local minima differ in how the chaser turns
+(measured on Michael et al. 2013's problem: t_f between 171.8 s and 175.6 s). With a
+terminal set that leaves the roll about the port axis free (``port``, ``port_axis``), the
+guess's docked attitude can be turned by any angle about the target port's axis; each turn
+(``roll_starts`` equally spaced angles, :func:`ocp.problems.guesses.docking_guess`) starts
+the requested objective directly on the spec's (coarse) mesh, and the best converged one
+(lowest objective) is refined by :func:`ocp.refinement.refine_mesh` until the CVODES defect
+per interval, the path constraints between the nodes and the objective change are within
+the tolerances. ``roll_starts = 1`` starts from :meth:`DockingProblem.solve` (its homotopy)
+instead. A coarse mesh makes the exploration cheap; the refinement carries the chosen
+basin to the accuracy asked for.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.hints import Arr
+from ocp.errors import OcpDefinitionError, OcpSolveError
+from ocp.mesh import Mesh
+from ocp.problems.docking.problem import DockingProblem, DockingVerification
+from ocp.problems.docking.spec import TerminalSet
+from ocp.refinement import RefinedSolution, RefinementOptions, refine_mesh
+from ocp.result import OcpResult
+
+
+@dataclass(frozen=True)
+class RollStart:
+    """One start of the multi-start: the guessed roll [rad], the solve's outcome."""
+
+    roll_rad: float
+    success: bool
+    objective: float
+    T: float
+    iterations: int
+    solve_time_s: float
+
+    def line(self) -> str:
+        """One row of :meth:`RefinedDocking.summary`."""
+        state = "ok" if self.success else "failed"
+        return (f"  roll {math.degrees(self.roll_rad):6.1f} deg: {state}, objective "
+                f"{self.objective:.8g}, T = {self.T:.6f} s, {self.iterations} iterations, "
+                f"{self.solve_time_s:.1f} s")  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class RefinedDocking:
+    """The refined docking solution, its starts and its CVODES verification.
+
+    Attributes:
+        refined: the mesh refinement's result (history, mesh, last solve).
+        starts: the multi-start's solves (empty when it started from the homotopy).
+        verification: CVODES margins on the refined mesh (:meth:`DockingProblem.verify`).
+        time_s: wall time of the whole solve [s].
+    """
+
+    refined: RefinedSolution
+    starts: tuple[RollStart, ...]
+    verification: DockingVerification
+    time_s: float
+
+    @property
+    def T(self) -> float:
+        """Horizon [s]."""
+        return self.refined.T
+
+    def summary(self) -> str:
+        """The starts, the refinement history and the verification, as text."""
+        head = [f"multi-start over the docked roll ({len(self.starts)} starts):"] + [
+            s.line() for s in self.starts] if self.starts else []  # fmt: skip
+        return "\n".join(head + [self.refined.summary(), "verification (CVODES): "
+                                 + self.verification.summary()])  # fmt: skip
+
+
+def solve_refined(
+    problem: DockingProblem,
+    options: RefinementOptions | None = None,
+    *,
+    roll_starts: int = 1,
+    x0: Arr | None = None,
+    per_interval: int = 8,
+) -> RefinedDocking:
+    """Solve ``problem`` (module docstring) and refine its mesh; verify with CVODES.
+
+    Args:
+        problem: the docking problem; its spec's mesh is the coarse one.
+        options: refinement tolerances and limits.
+        roll_starts: number of guessed docked rolls (>= 1; > 1 needs a terminal set
+            without roll: ``port`` or ``port_axis``).
+        x0: initial state (default: the spec's).
+        per_interval: CVODES output points per interval of the verification.
+
+    Raises:
+        OcpSolveError: when no start converges.
+    """
+    if isinstance(roll_starts, bool) or not isinstance(roll_starts, (int, np.integer)) or (
+            roll_starts < 1):  # fmt: skip
+        raise OcpDefinitionError(f"roll_starts = {roll_starts!r} must be an integer >= 1")
+    ts = TerminalSet(problem.spec.terminal.set)
+    if roll_starts > 1 and ts.rank >= TerminalSet.PORT_ROLL.rank:
+        raise OcpDefinitionError(
+            f"roll_starts = {roll_starts} explores the docked roll, which the terminal set "
+            f"{ts.value!r} fixes: use roll_starts = 1, or the terminal set 'port' or "
+            "'port_axis'"
+        )
+    t0 = time.perf_counter()
+    x = problem.initial_state() if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
+    starts: list[RollStart] = []
+    if roll_starts == 1:
+        best: OcpResult | None = problem.solve(x0=x)
+    else:
+        best = None
+        statuses: set[str] = set()
+        T_g = problem._homotopy_horizon()
+        for j in range(roll_starts):
+            roll = 2.0 * math.pi * j / roll_starts
+            g = problem._with_fuel_slacks(problem.guess(x, T_g, roll_rad=roll))
+            r = problem.nlp.solve(problem.parameters(x), guess=g, allow_failure=True)
+            starts.append(RollStart(roll, r.success, r.cost, r.T, r.iterations, r.solve_time))
+            statuses.add(r.status)
+            if r.success and (best is None or r.cost < best.cost):
+                best = r
+        if best is None:
+            raise OcpSolveError(
+                f"none of the {roll_starts} roll starts converged (statuses: "
+                f"{sorted(statuses)}); raise [discretisation] N or use "
+                "roll_starts = 1 (the homotopy)",
+                status="no_start", iterations=0, worst_group=None,
+                worst_violation=float("nan"),
+            )  # fmt: skip
+    if best is None:  # roll_starts == 1 raised already; here for the type checker
+        raise OcpSolveError("no start converged", status="no_start", iterations=0,
+                            worst_group=None, worst_violation=float("nan"))  # fmt: skip
+    refined = refine_mesh(
+        lambda: problem.declare(False, name="docking_refined"),
+        problem.spec.discretisation.transcription(),
+        lambda mesh: problem.mesh_parameters(x, mesh.fractions),
+        best, solver=problem.solver, options=options, mesh=Mesh.uniform(problem.N),
+    )  # fmt: skip
+    v = problem.verify(refined.result, per_interval=per_interval, t_nodes=refined.t)
+    return RefinedDocking(refined, tuple(starts), v, time.perf_counter() - t0)
+
+
+__all__ = ["RefinedDocking", "RollStart", "solve_refined"]
