@@ -6,10 +6,15 @@ node ``x_k`` over the interval (tolerances 1e-10), and the interval's *defect* i
     e_k = max_i |x_CVODES(t_{k+1}; x_k, u_k)_i - x_{k+1,i}| / s_i
 
 with ``s`` the problem's state scaling (:meth:`ocp.problem.OptimalControlProblem.scaling`):
-the local error of the discretisation, in the NLP's own units. While ``max_k e_k`` exceeds
-:attr:`RefinementOptions.defect_tol`, or the objective still changes by more than
-:attr:`RefinementOptions.objective_rtol` (relative) between two meshes, the mesh is refined
-and the problem re-solved from the previous solution interpolated onto it (Betts,
+the local error of the discretisation, in the NLP's own units; the path constraints are
+checked between the nodes too (:func:`interval_violations`). While ``max_k e_k`` exceeds
+:attr:`RefinementOptions.defect_tol` or a path constraint is violated between the nodes by
+more than :attr:`RefinementOptions.constraint_tol`, the mesh is refined and the problem
+re-solved from the previous solution interpolated onto it. Once both are within tolerance
+the objective is checked: the intervals next to a control switch are split (the error of
+piecewise-constant controls sits there; every interval when nothing switches) and the
+loop ends when the objective changed by at most :attr:`RefinementOptions.objective_rtol`
+(relative) in that step (Betts,
 *Practical Methods for Optimal Control*, 2nd ed., SIAM 2010, sec. 4.7.5-4.7.6; Patterson &
 Rao, "A ph mesh refinement method for optimal control", OCAM 36 (2015) 398-421):
 
@@ -80,6 +85,11 @@ class RefinementOptions:
         switch_fraction: with every defect within the tolerance but the objective still
             changing, the intervals next to a control jump larger than this fraction of
             the control's bound range are split (0 < switch_fraction <= 1).
+        basin_rtol: a re-solve whose objective exceeds the previous mesh's by more than
+            this (relative) left the previous solution's basin (a minimum over a refined
+            mesh is not above the coarse one by more than the discretisation error): it
+            is retried once with IPOPT's barrier started small (:data:`STAY_IPOPT`), and if
+            it still does the previous solution is kept and the loop stops.
     """
 
     defect_tol: float = 1e-6
@@ -91,9 +101,10 @@ class RefinementOptions:
     max_split: int = 4
     p_fraction: float = 0.5
     switch_fraction: float = 0.1
+    basin_rtol: float = 1e-3
 
     def __post_init__(self) -> None:
-        for name in ("defect_tol", "constraint_tol", "objective_rtol"):
+        for name in ("defect_tol", "constraint_tol", "objective_rtol", "basin_rtol"):
             v = float(getattr(self, name))
             if not (math.isfinite(v) and v > 0.0):
                 raise OcpDefinitionError(
@@ -348,16 +359,23 @@ def _next(tr: Transcription, mesh: Mesh, d: Arr, v: Arr, opts: RefinementOptions
     return new, deg, f"split {int(np.sum(over))} intervals -> N = {new.N}"
 
 
-#: IPOPT options of the re-solves (merged under the caller's): a small initial barrier and
-#: bound push keep the start, the previous solution interpolated, instead of pushing it
-#: into the interior, from where IPOPT may reach another local minimum.
-PRIMAL_WARM_IPOPT: dict[str, Any] = {"mu_init": 1e-4, "bound_push": 1e-6, "bound_frac": 1e-6}
+#: IPOPT options of the retry of a re-solve that left the previous solution's basin: the
+#: barrier starts small and the start is barely pushed off its bounds, so IPOPT begins at
+#: the previous solution interpolated instead of deep in the interior.
+STAY_IPOPT: dict[str, Any] = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1e-8}
 
 
-def _primal_warm(cfg: SolverConfig) -> SolverConfig:
-    if cfg.kind is not SolverKind.IPOPT:
-        return cfg
-    return replace(cfg, options={**PRIMAL_WARM_IPOPT, **dict(cfg.options)})
+def _left_basin(obj: float, prev: float, opts: RefinementOptions) -> bool:
+    """A refined mesh holds the coarse mesh's controls, so its optimum is not above the
+    coarse one by more than the discretisation error: a larger rise is another basin."""
+    return obj > prev + opts.basin_rtol * max(abs(prev), 1e-12)
+
+
+def prob_copy(declare: Callable[[], OptimalControlProblem]) -> OptimalControlProblem:
+    """A fresh declaration, time-warped (what every re-solve transcribes)."""
+    prob = declare()
+    warp_time(prob)
+    return prob
 
 
 def _rel(obj: float, prev: float | None) -> str:
@@ -449,20 +467,22 @@ def refine_mesh(
         raise OcpDefinitionError(
             f"refine_mesh: the mesh has {cur_mesh.N} intervals, the start solution {start.nlp.N}"
         )
-    cfg = _primal_warm(solver if solver is not None else start.nlp.solver_config)
+    cfg = solver if solver is not None else start.nlp.solver_config
     tr = resized(transcription, cur_mesh.N)
     cur = start
     history: list[RefinementStep] = []
     prev_obj: float | None = None
+    checking = False  # whether the last re-solve was the objective check
     converged = False
     for it in range(opts.max_iterations + 1):
         d, v = interval_defects(cur), interval_violations(cur)
         over = int(np.sum((d > opts.defect_tol) | (v > opts.constraint_tol)))
         obj = cur.cost
-        # the objective test needs two meshes: a start within the defect tolerance is
-        # still refined once (the control parameterisation's error shows only there)
-        settled = prev_obj is not None and abs(obj - prev_obj) <= opts.objective_rtol * max(
-            abs(obj), 1e-12)  # fmt: skip
+        # the objective test compares the solves before and after a refinement aimed at
+        # the controls (every defect and violation within tolerance, the intervals at the
+        # control switches split): the error of piecewise-constant controls shows there
+        settled = checking and prev_obj is not None and abs(obj - prev_obj) <= (
+            opts.objective_rtol * max(abs(obj), 1e-12))  # fmt: skip
         deg = tr.degree if isinstance(tr, DirectCollocation) else None
         sol = RefinedSolution(cur, cur_mesh, (), False, d)
         row = _Row(it, cur_mesh.N, deg, float(np.max(d)), float(np.max(v)),
@@ -475,26 +495,42 @@ def refine_mesh(
         if it == opts.max_iterations:
             history.append(row.step("stopped: max_iterations reached"))
             break
+        checking = not over
         if over:
             new_mesh, new_deg, action = _next(tr, cur_mesh, d, v, opts)
         else:
             new_mesh, new_deg = _split_switches(cur, cur_mesh, opts), deg
-            action = (f"objective change {_rel(obj, prev_obj)}: split {new_mesh.N - cur_mesh.N}"
-                      f" intervals -> N = {new_mesh.N}")
+            action = (f"within tolerance, objective change {_rel(obj, prev_obj)}: check by "
+                      f"splitting {new_mesh.N - cur_mesh.N} intervals at the control switches "
+                      f"-> N = {new_mesh.N}")
         if new_mesh.N > opts.max_intervals:
             history.append(row.step(f"stopped: N = {new_mesh.N} would "
                                           f"exceed max_intervals {opts.max_intervals}"))
             break
         history.append(row.step(action))
         new_tr = resized(tr, new_mesh.N, new_deg)
-        prob = declare()
-        warp_time(prob)
-        nlp = new_tr.transcribe(prob, cfg, build=build)
+        nlp = new_tr.transcribe(prob_copy(declare), cfg, build=build)
         vals = dict(parameters(new_mesh))
         vals.update(new_mesh.warp_parameters())
         t0 = time.perf_counter()
-        nxt = nlp.solve(vals, guess=_guess_in(sol, new_mesh, physical=False),
-                        allow_failure=True)  # fmt: skip
+        guess = _guess_in(sol, new_mesh, physical=False)
+        nxt = nlp.solve(vals, guess=guess, allow_failure=True)
+        if nxt.success and _left_basin(nxt.cost, obj, opts) and cfg.kind is SolverKind.IPOPT:
+            first = nxt.cost
+            stay = replace(cfg, options={**dict(cfg.options), **STAY_IPOPT})
+            retry = new_tr.transcribe(prob_copy(declare), stay, build=build)
+            nxt = retry.solve(vals, guess=guess, allow_failure=True)
+            action = (f"objective rose to {first:.10g} ({_rel(first, obj)}): another basin; "
+                      f"re-solved with a small initial barrier -> {nxt.cost:.10g}")
+            history[-1] = replace(history[-1], action=history[-1].action + "; " + action)
+            if nxt.success and _left_basin(nxt.cost, obj, opts):
+                history.append(RefinementStep(
+                    it + 1, new_mesh.N, new_deg, float(np.max(interval_defects(nxt))),
+                    float(np.max(interval_violations(nxt))), 0, -1, nxt.cost, nxt.T,
+                    nxt.iterations, time.perf_counter() - t0, True,
+                    "stopped: every re-solve on this mesh left the basin; kept the previous "
+                    "mesh"))  # fmt: skip
+                break
         if not nxt.success:
             d_new = interval_defects(nxt)
             history.append(RefinementStep(

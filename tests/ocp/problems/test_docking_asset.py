@@ -21,6 +21,14 @@ segment) converges from ASSET's solution to ``t_f`` within 0.1 % of ASSET's (mea
 ASSET's own cold guess the family reaches other local minima of this non-convex problem
 (174.1 s on this grid; the homotopy of ``DockingProblem.solve()`` 172.7 s;
 ``benchmarks/README.md``).
+
+Cold start (3): ``solve_refined`` (4 guessed docked rolls on a 24-interval mesh, the best
+refined by the CVODES defect and the keep-out between the nodes) reaches a LOWER minimum
+than ASSET's cold one. ASSET confirms it on its own transcription: started from the
+toolkit's cold solution (MS RK4, N = 192, t_f = 171.8303 s), ``asset_asrl`` 0.5.1 (LGL3,
+384 segments, PSIOPT defaults, ``benchmarks/bench_docking_refinement.py --asset``)
+CONVERGED in 41 iterations to ``t_f = 171.8266805592408 s`` (T_F_ASSET_BEST), 0.157 %
+below ``T_F_ASSET``: ASSET's cold start stops in a local minimum too.
 """
 
 from __future__ import annotations
@@ -53,6 +61,7 @@ from ocp.problems import (
 
 DATA = Path(__file__).with_name("data") / "asset_docking_form1.npz"
 T_F_ASSET = 172.09791691537453  # s, asset_asrl 0.5.1 (module docstring)
+T_F_ASSET_BEST = 171.8266805592408  # s, asset_asrl 0.5.1 from the toolkit's solution
 
 
 def paper_spec(N: int = 384) -> DockingSpec:
@@ -114,4 +123,28 @@ def test_docking_family_reaches_asset_minimum_time(asset: dict[str, np.ndarray])
     v = prob.verify(res, per_interval=4)
     assert v.terminal_position_error_m < 1e-3 and v.terminal_velocity_error_m_s < 1e-4
     assert v.keep_out_margin_m > -1e-3 and math.isfinite(v.safety_margin_m)
+    assert v.thrust_margin_N > -1e-6 and v.torque_margin_Nm > -1e-6
+
+
+@pytest.mark.slow
+def test_cold_start_with_roll_starts_and_mesh_refinement_reaches_asset() -> None:
+    """No ASSET data used: t_f within 0.1 % of ASSET's (the basin ASSET confirms, below its
+    cold value), the refinement history recorded, constraints verified between nodes."""
+    from ocp.problems.docking.refined import solve_refined
+    from ocp.refinement import RefinementOptions
+
+    prob = DockingProblem(paper_spec(24))
+    opts = RefinementOptions(defect_tol=1e-6, constraint_tol=1e-5, objective_rtol=1e-3,
+                             max_iterations=4)  # fmt: skip
+    out = solve_refined(prob, opts, roll_starts=4)
+    assert len(out.starts) == 4 and sum(s.success for s in out.starts) >= 2
+    assert abs(out.T / T_F_ASSET_BEST - 1.0) < 1e-3
+    assert out.T < T_F_ASSET  # better than ASSET's own cold start
+    hist = out.refined.history
+    assert hist[0].N == 24 and out.refined.mesh.N > 24
+    assert hist[0].max_defect > 1e-5 and hist[-1].max_defect <= 1e-6
+    assert all(s.line() in out.summary() for s in hist)
+    v = out.verification  # CVODES on the refined, non-uniform mesh, 8 points per interval
+    assert v.keep_out_margin_m > -1e-4 and math.isfinite(v.safety_margin_m)
+    assert v.terminal_position_error_m < 1e-3 and v.terminal_velocity_error_m_s < 1e-4
     assert v.thrust_margin_N > -1e-6 and v.torque_margin_Nm > -1e-6
