@@ -66,6 +66,7 @@ from ocp.problems import (
 )
 from ocp.problems._common import DEFAULT_IPOPT
 from ocp.problems.slew import VscmgSlewSpec
+from ocp.refinement import RefinementOptions
 from ocp.solvers import QpSolver, SolverConfig
 
 __all__ = [
@@ -127,6 +128,22 @@ class Verification:
     constraint_tolerance: float = 1e-6
 
 
+def _refinement(raw: Mapping[str, Any], source: str) -> tuple[RefinementOptions, int] | None:
+    """``[refinement]``: the options and the roll starts, or ``None`` when not enabled."""
+    if "refinement" not in raw:
+        return None
+    r = _read(raw, sec.REFINEMENT, source)
+    if not r["enabled"]:
+        return None
+    with _at(source, "[refinement]"):
+        opts = RefinementOptions(
+            defect_tol=r["defect_tol"], constraint_tol=r["constraint_tol"],
+            objective_rtol=r["objective_rtol"], max_iterations=r["max_iterations"],
+            max_intervals=r["max_intervals"], strategy=r["strategy"],
+        )  # fmt: skip
+    return opts, int(r["roll_starts"])
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A validated scenario: the problem's spec plus everything around the solve (SI).
@@ -149,6 +166,8 @@ class Scenario:
         source: the file the scenario came from (``""`` for a dict).
         actuators: the momentum-exchange units of ``[actuators] type`` (``None`` for
             ``ideal_torque``), :mod:`guidance.scenario.actuators`.
+        refinement: ``[refinement]`` (docking) when enabled: the options and the number of
+            roll starts; ``None`` otherwise.
         raw: a deep copy of the parsed TOML table (campaigns apply overrides to it and
             call :func:`scenario_from_dict` again).
     """
@@ -169,6 +188,7 @@ class Scenario:
     source: str
     raw: dict[str, Any] = field(repr=False)
     actuators: MomentumActuators | None = None
+    refinement: tuple[RefinementOptions, int] | None = None
 
     @property
     def mu_m3_s2(self) -> float:
@@ -734,6 +754,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
         target_name=extra["target"], orbit_elements=extra["elements"],
         chaser_mass_kg=extra["mass"], source=source, raw=copy.deepcopy(dict(table)),
         actuators=extra.get("actuators"),
+        refinement=_refinement(table, source) if kind == "docking" else None,
     )  # fmt: skip
 
 

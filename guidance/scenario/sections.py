@@ -28,6 +28,7 @@ __all__ = [
     "KIND_SECTIONS",
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
+    "REFINEMENT",
     "SCENARIO",
     "SLEW_SECTIONS",
     "TRANSFER_SECTIONS",
@@ -118,6 +119,10 @@ DISCRETISATION = Section(
             "else interpreted stages while it compiles in the background), `stages`, "
             "`compiled` (compile now), `flat` (one SX graph)", default="auto",
             choices=("auto", "stages", "compiled", "flat")),
+        Key("integrator", C, "interval map of multiple shooting: `rk` (the explicit "
+            "`rk_method`) or `rkmk` (Runge-Kutta-Munthe-Kaas with that tableau: the "
+            "attitude quaternion stays unit to round-off; slews only)", default="rk",
+            choices=("rk", "rkmk")),
     ),
     "How the continuous problem becomes an NLP.",
     required=False,
@@ -621,13 +626,42 @@ SLEW_VERIFICATION = Section(
     required=False,
 )
 
+REFINEMENT = Section(
+    "refinement",
+    (
+        Key("enabled", B, "refine the mesh after the solve (`ocp.refinement`)", default=False),
+        Key("defect_tol", F, "largest CVODES defect per interval accepted (states divided by "
+            "their scaling)", default=1e-6, minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        Key("constraint_tol", F, "largest path-constraint violation between the nodes "
+            "accepted (scaled like the NLP's rows)", default=1e-5, minimum=0.0, maximum=1.0,
+            exclusive_minimum=True),
+        Key("objective_rtol", F, "largest relative objective change of the last refinement",
+            default=1e-4, minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        Key("max_iterations", I, "re-solves at most", default=4, minimum=1, maximum=50),
+        Key("max_intervals", I, "the mesh never grows beyond this many intervals",
+            default=2000, minimum=2, maximum=100000),
+        Key("strategy", C, "`h` splits the intervals over the tolerances, `p` raises the "
+            "collocation degree, `hp` chooses per iteration", default="hp",
+            choices=("h", "p", "hp")),
+        Key("roll_starts", I, "docked rolls about the port axis tried on the first mesh "
+            "before refining the best (terminal sets `port`, `port_axis`); 1: the homotopy "
+            "solve", default=1, minimum=1, maximum=36),
+    ),
+    "Mesh refinement of the docking solve: the CVODES defect of every interval and the "
+    "path constraints between the nodes drive h / p refinement, re-solved warm until they "
+    "and the objective change are within tolerance; `arpo solve` prints the history (one "
+    "row per solve) and the verification on the refined mesh and records both in the "
+    "manifest (`refinement`). The exported reference is the first mesh's solution.",
+    required=False,
+)
+
 #: Optional tables every kind accepts.
 COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
 
 DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
-    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

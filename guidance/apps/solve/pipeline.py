@@ -51,6 +51,7 @@ from guidance.apps.solve.export_result import (
     reference_from_result,
     target_attitude_from_docking_result,
 )
+from guidance.apps.solve.refine import refine_and_report
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.apps.solve.vscmg_slew import vscmg_control_limits, vscmg_slew_checks
 from guidance.io.atomic import atomic_path
@@ -512,6 +513,11 @@ def solve_scenario(
     manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
     manifest["horizon_s"] = result.T
     manifest["violations"] = result.violations
+    if scenario.refinement is not None and isinstance(problem, DockingProblem):
+        t0 = time.perf_counter()
+        with capture_solver_output(log, "refine"):
+            manifest["refinement"] = refine_and_report(problem, result, scenario, progress)
+        timings["refine"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     with capture_solver_output(log, "verify"):

@@ -85,6 +85,7 @@ def solve_refined(
     roll_starts: int = 1,
     x0: Arr | None = None,
     per_interval: int = 8,
+    start: OcpResult | None = None,
 ) -> RefinedDocking:
     """Solve ``problem`` (module docstring) and refine its mesh; verify with CVODES.
 
@@ -95,6 +96,7 @@ def solve_refined(
             without roll: ``port`` or ``port_axis``).
         x0: initial state (default: the spec's).
         per_interval: CVODES output points per interval of the verification.
+        start: a solution of :attr:`DockingProblem.nlp` to refine (no starts are solved).
 
     Raises:
         OcpSolveError: when no start converges.
@@ -112,8 +114,10 @@ def solve_refined(
     t0 = time.perf_counter()
     x = problem.initial_state() if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
     starts: list[RollStart] = []
-    if roll_starts == 1:
-        best: OcpResult | None = problem.solve(x0=x)
+    if start is not None:
+        best: OcpResult | None = start
+    elif roll_starts == 1:
+        best = problem.solve(x0=x)
     else:
         best = None
         statuses: set[str] = set()

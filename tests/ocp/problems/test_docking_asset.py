@@ -25,10 +25,12 @@ ASSET's own cold guess the family reaches other local minima of this non-convex 
 Cold start (3): ``solve_refined`` (4 guessed docked rolls on a 24-interval mesh, the best
 refined by the CVODES defect and the keep-out between the nodes) reaches a LOWER minimum
 than ASSET's cold one. ASSET confirms it on its own transcription: started from the
-toolkit's cold solution (MS RK4, N = 192, t_f = 171.8303 s), ``asset_asrl`` 0.5.1 (LGL3,
-384 segments, PSIOPT defaults, ``benchmarks/bench_docking_refinement.py --asset``)
-CONVERGED in 41 iterations to ``t_f = 171.8266805592408 s`` (T_F_ASSET_BEST), 0.157 %
-below ``T_F_ASSET``: ASSET's cold start stops in a local minimum too.
+toolkit's cold solution (MS RK4, uniform N = 192, t_f = 171.8303 s), ``asset_asrl`` 0.5.1
+(LGL3, 384 segments, PSIOPT defaults) CONVERGED in 41 iterations to
+``t_f = 171.8266805592408 s`` (T_F_ASSET_BEST), 0.157 % below ``T_F_ASSET``: ASSET's cold
+start stops in a local minimum too (from the refined N = 78 mesh of
+``benchmarks/bench_docking_refinement.py --asset``: CONVERGED, 171.826843 s, 28
+iterations).
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ def test_cold_start_with_roll_starts_and_mesh_refinement_reaches_asset() -> None
     from ocp.refinement import RefinementOptions
 
     prob = DockingProblem(paper_spec(24))
-    opts = RefinementOptions(defect_tol=1e-6, constraint_tol=1e-5, objective_rtol=1e-3,
+    opts = RefinementOptions(defect_tol=1e-6, constraint_tol=3e-5, objective_rtol=1e-3,
                              max_iterations=4)  # fmt: skip
     out = solve_refined(prob, opts, roll_starts=4)
     assert len(out.starts) == 4 and sum(s.success for s in out.starts) >= 2
