@@ -22,7 +22,8 @@ the Runge-Kutta-Munthe-Kaas map of :func:`dynamics.lie_integrators.rkmk_integrat
 attitude block (a unit quaternion or ``vec(R)``) of every interval's end state is the
 node's attitude times a group exponential, so the chained steps stay on the group to
 round-off where an RK map drifts off it (Munthe-Kaas, BIT 38 (1998); Iserles et al., Acta
-Numerica 9 (2000), sec. 4).
+Numerica 9 (2000), sec. 4). :meth:`MultipleShooting.lgvi` takes the Lie group variational
+integrator of a rigid body (Lee, Leok & McClamroch 2007) for a ``[vec(R), Om]`` state.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import numpy as np
 from dynamics.attitude import Attitude
 from dynamics.errors import ArpoError
 from dynamics.integrators import RKMethod, rk_integrator
-from dynamics.lie_integrators import rkmk_integrator
+from dynamics.lie_integrators import lgvi_rigid_body, rkmk_integrator
 from ocp.errors import OcpDefinitionError
 from ocp.problem import OptimalControlProblem
 from ocp.transcription import Arr, IntervalPieces, Transcription
@@ -128,6 +129,35 @@ class MultipleShooting(Transcription):
                            ["x0", "u", "p", "dt"], ["xf"])  # fmt: skip
         out = cls(N, n_substeps=n_substeps, method=method, step=step)
         out._lie = f"rkmk {RKMethod.parse(method).value} x {n_substeps} on {kind.value}"
+        return out
+
+    @classmethod
+    def lgvi(
+        cls, N: int, inertia: Any, *, n_substeps: int = 1, newton_iterations: int = 6
+    ) -> MultipleShooting:
+        """Multiple shooting whose interval map is the Lie group variational integrator.
+
+        For a rigid body with state ``[vec(R) (9, column-major), Om (3) rad/s]`` and the
+        body torque [N m] as control, ``R' = R Om^``, ``J Om' = (J Om) x Om + tau``
+        (:func:`dynamics.lie_integrators.lgvi_rigid_body`, Lee, Leok & McClamroch 2007):
+        ``R`` stays orthogonal to round-off, symplectic, second order.
+
+        Args:
+            N: intervals.
+            inertia: 3x3 inertia [kg m^2] (or its principal moments), body frame.
+            n_substeps: LGVI steps per interval; newton_iterations: per step.
+        """
+        try:
+            F = lgvi_rigid_body("lgvi_interval", inertia, None, n_substeps, True,
+                                newton_iterations)  # fmt: skip
+        except (ArpoError, ValueError) as exc:
+            raise OcpDefinitionError(f"MultipleShooting.lgvi: {exc}") from exc
+        x0, u = ca.SX.sym("x0", 12), ca.SX.sym("u", 3)
+        p, dt = ca.SX.sym("p", 0), ca.SX.sym("dt")
+        step = ca.Function("lgvi_step", [x0, u, p, dt], [F(x0=x0, u=u, p=p, tf=dt)["xf"]],
+                           ["x0", "u", "p", "dt"], ["xf"])  # fmt: skip
+        out = cls(N, n_substeps=n_substeps, step=step)
+        out._lie = f"lgvi x {n_substeps} on rotation_matrix"
         return out
 
     def describe(self) -> str:
