@@ -29,8 +29,15 @@ Rao, "A ph mesh refinement method for optimal control", OCAM 36 (2015) 398-421):
   spread over the horizon), ``h`` otherwise (localised error: switches, corners).
 
 A refined mesh is non-uniform; the engine's grid is uniform, so each re-solve transcribes
-the problem time-warped onto the mesh (:mod:`ocp.mesh`). Every solve of the loop is one row
-of :attr:`RefinedSolution.history`.
+the problem time-warped onto the mesh (:mod:`ocp.mesh`). A split mesh is re-solved from a
+primal-dual start (the previous solution and its multipliers carried onto the new
+intervals, :func:`_dual_start`; IPOPT in warm-start mode): without the multipliers IPOPT
+restarts from the interior and, on non-convex problems, may end in another local minimum
+(measured on Michael et al.'s docking: 171.94 s -> 173.26 s on one split; with them it
+stays, 171.85 s). A re-solve whose objective rises above the coarser mesh's by more than
+:attr:`RefinementOptions.basin_rtol` is retried from the primal alone, then with a small
+initial barrier, and the previous solution is kept if every attempt does. Every solve of
+the loop is one row of :attr:`RefinedSolution.history`.
 """
 
 from __future__ import annotations
@@ -54,7 +61,7 @@ from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import ConstraintKind, OptimalControlProblem
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig, SolverKind
-from ocp.transcription import BuildMode, Transcription
+from ocp.transcription import BuildMode, TranscribedOcp, Transcription
 
 
 class RefinementStrategy(ParseableEnum, error=OcpDefinitionError, label="refinement strategy"):
@@ -280,19 +287,21 @@ def interval_violations(result: OcpResult, points: int = 4, abstol: float = 1e-1
     ub = np.concatenate([c.ub for c in groups])
     sc = np.concatenate([c.scale for c in groups])
     g = ca.Function("path", [prob.x, prob.u, prob.aux, prob.t, prob.T, prob.p], [expr])
+    M = N * points
+    kk = np.repeat(np.arange(N), points)
+    tt = (kk + np.tile(frac, N)) * h
+    Um = result.U[kk].T if prob.nu else np.zeros((0, M))
+    Am = result.aux[kk].T if prob.n_aux else np.zeros((0, M))
+    gm = g.map(M)
+    viol = np.full(M, np.inf)
+    # a group counts inside the interval where both of its nodes enforce it (a per-node
+    # switch that turns it off at node k + 1 turns it off inside)
+    for node in (kk, kk + 1):
+        gv = np.asarray(gm(Xs, Um, Am, tt, result.T, Pi[:, node]), dtype=float)
+        over = np.maximum(np.maximum(lb[:, None] - gv, gv - ub[:, None]), 0.0) / sc[:, None]
+        viol = np.minimum(viol, np.max(over, axis=0))
     out = np.zeros(N)
-    for k in range(N):
-        for j in range(points):
-            # a group counts inside the interval where both of its nodes enforce it (a
-            # per-node switch that turns it off at node k + 1 turns it off inside)
-            viol = math.inf
-            for node in (k, k + 1):
-                gv = np.asarray(g(Xs[:, k * points + j], result.U[k] if prob.nu else [],
-                                  result.aux[k] if prob.n_aux else [], (k + frac[j]) * h,
-                                  result.T, Pi[:, node]), dtype=float).reshape(-1)  # fmt: skip
-                viol = min(viol, float(np.max(np.maximum(np.maximum(lb - gv, gv - ub), 0.0)
-                                              / sc)))  # fmt: skip
-            out[k] = max(out[k], viol)
+    np.maximum.at(out, kk, viol)
     return out
 
 
@@ -407,6 +416,87 @@ def _split_switches(res: OcpResult, mesh: Mesh, opts: RefinementOptions) -> Mesh
     return mesh.split(np.where(near, 2, 1))
 
 
+def _dual_start(old: OcpResult, old_mesh: Mesh, new_mesh: Mesh, nlp: TranscribedOcp,
+                w0: Arr) -> OcpResult:
+    """A primal-dual start of ``nlp`` (``new_mesh`` splits ``old_mesh``, same scheme) from
+    ``old``'s multipliers, as :meth:`~ocp.transcription.TranscribedOcp.solve` takes a warm
+    start: the gap rows' (the costate at the interval ends) interpolated in time, the path
+    rows' and the controls' bound multipliers of each new interval its parent's times the
+    width ratio (they weight ``h_k`` terms of the Lagrangian), the initial and terminal rows
+    copied, the state bounds' at new interior nodes zero."""
+    nm = nlp._model
+    N0, N1 = old_mesh.N, new_mesh.N
+    ng, n_gap, n_init, nz, ns = nm.ng, nm.n_gap, nm.n_init, nm.nz, nm.ns
+
+    def rest(k: int) -> slice:
+        start = k * ng + n_init
+        return slice(start + n_gap, start + ng) if k else slice(n_gap + n_init, ng + n_init)
+
+    def gap(k: int) -> slice:
+        start = k * ng + (n_init if k else 0)
+        return slice(start, start + n_gap)
+
+    tau0, tau1 = old_mesh.fractions, new_mesh.fractions
+    parent = np.clip(np.searchsorted(tau0, tau1[:-1], side="right") - 1, 0, N0 - 1)
+    ratio = new_mesh.widths / old_mesh.widths[parent]
+    lg0, lx0 = old.lam_g, old.lam_x
+    lg = np.zeros(nm.n_g)
+    lx = np.zeros(nm.n_w)
+    lg[n_gap : n_gap + n_init] = lg0[n_gap : n_gap + n_init]
+    lg[N1 * ng + n_init :] = lg0[N0 * ng + n_init :]
+    for j in range(N1):
+        k = int(parent[j])
+        end = tau1[j + 1]
+        phi = (end - tau0[k]) / (tau0[k + 1] - tau0[k])
+        before = lg0[gap(k - 1)] if k else lg0[gap(0)]
+        lg[gap(j)] = (1.0 - phi) * before + phi * lg0[gap(k)]
+        lg[rest(j)] = ratio[j] * lg0[rest(k)]
+        lx[j * nz + ns : (j + 1) * nz] = ratio[j] * lx0[k * nz + ns : (k + 1) * nz]
+        at_old = np.isclose(tau0, tau1[j]).nonzero()[0]
+        if at_old.size:
+            m = int(at_old[0])
+            lx[j * nz : j * nz + ns] = lx0[m * nz : m * nz + ns]
+    lx[N1 * nz :] = lx0[N0 * nz :]
+    return replace(old, nlp=nlp, w_scaled=w0, lam_x=lx, lam_g=lg)
+
+
+def _outcome(label: str, res: OcpResult) -> str:
+    return f"{label} -> {res.cost:.10g}" if res.success else f"{label} failed ({res.status})"
+
+
+def _resolve(
+    declare: Callable[[], OptimalControlProblem], tr: Transcription, cfg: SolverConfig,
+    build: BuildMode | str, nlp: TranscribedOcp, vals: Mapping[str, Any], guess: InitialGuess,
+    old: OcpResult, old_mesh: Mesh, new_mesh: Mesh, same_scheme: bool, obj: float,
+    opts: RefinementOptions,
+) -> tuple[OcpResult, str]:
+    """Solve the refined NLP; ``(result, note for the history)``.
+
+    Attempts, the first that converges without leaving the basin (:func:`_left_basin`)
+    wins: the primal-dual warm start of :func:`_dual_start` (same scheme and degree), the
+    interpolated primal alone, and that with :data:`STAY_IPOPT`.
+    """
+    notes: list[str] = []
+    res: OcpResult | None = None
+    if same_scheme:
+        w0 = nlp.guess_vector(guess)
+        res = nlp.solve(vals, warm_start=_dual_start(old, old_mesh, new_mesh, nlp, w0),
+                        allow_failure=True)  # fmt: skip
+        if res.success and not _left_basin(res.cost, obj, opts):
+            return res, ""
+        notes.append(_outcome("primal-dual warm start", res))
+    res = nlp.solve(vals, guess=guess, allow_failure=True)
+    if res.success and not _left_basin(res.cost, obj, opts):
+        return res, ("; " + ", ".join(notes) + ", primal start used") if notes else ""
+    notes.append(_outcome("primal start", res))
+    if cfg.kind is SolverKind.IPOPT:
+        stay = replace(cfg, options={**dict(cfg.options), **STAY_IPOPT})
+        res = tr.transcribe(prob_copy(declare), stay, build=build).solve(
+            vals, guess=guess, allow_failure=True)  # fmt: skip
+        notes.append(_outcome("small initial barrier", res))
+    return res, "; " + ", ".join(notes)
+
+
 @dataclass(frozen=True)
 class _Row:
     """A :class:`RefinementStep` without its action yet."""
@@ -514,33 +604,21 @@ def refine_mesh(
         vals.update(new_mesh.warp_parameters())
         t0 = time.perf_counter()
         guess = _guess_in(sol, new_mesh, physical=False)
-        nxt = nlp.solve(vals, guess=guess, allow_failure=True)
-        if nxt.success and _left_basin(nxt.cost, obj, opts) and cfg.kind is SolverKind.IPOPT:
-            first = nxt.cost
-            stay = replace(cfg, options={**dict(cfg.options), **STAY_IPOPT})
-            retry = new_tr.transcribe(prob_copy(declare), stay, build=build)
-            nxt = retry.solve(vals, guess=guess, allow_failure=True)
-            action = (f"objective rose to {first:.10g} ({_rel(first, obj)}): another basin; "
-                      f"re-solved with a small initial barrier -> {nxt.cost:.10g}")
-            history[-1] = replace(history[-1], action=history[-1].action + "; " + action)
-            if nxt.success and _left_basin(nxt.cost, obj, opts):
-                history.append(RefinementStep(
-                    it + 1, new_mesh.N, new_deg, float(np.max(interval_defects(nxt))),
-                    float(np.max(interval_violations(nxt))), 0, -1, nxt.cost, nxt.T,
-                    nxt.iterations, time.perf_counter() - t0, True,
-                    "stopped: every re-solve on this mesh left the basin; kept the previous "
-                    "mesh"))  # fmt: skip
-                break
-        if not nxt.success:
+        nxt, note = _resolve(declare, new_tr, cfg, build, nlp, vals, guess, cur, cur_mesh,
+                             new_mesh, new_deg == deg, obj, opts)  # fmt: skip
+        history[-1] = replace(history[-1], action=history[-1].action + note)
+        if not nxt.success or _left_basin(nxt.cost, obj, opts):
             d_new = interval_defects(nxt)
+            why = (f"the re-solve failed ({nxt.status})" if not nxt.success else
+                   "every re-solve on this mesh left the basin")  # fmt: skip
             history.append(RefinementStep(
                 iteration=it + 1, N=new_mesh.N, degree=new_deg, max_defect=float(np.max(d_new)),
                 max_violation=float(np.max(interval_violations(nxt))),
                 worst_interval=int(np.argmax(d_new)),
                 intervals_over=int(np.sum(d_new > opts.defect_tol)), objective=nxt.cost,
                 T=nxt.T, solver_iterations=nxt.iterations,
-                solve_time_s=time.perf_counter() - t0, success=False,
-                action=f"stopped: the re-solve failed ({nxt.status}); kept the previous mesh"))
+                solve_time_s=time.perf_counter() - t0, success=nxt.success,
+                action=f"stopped: {why}; kept the previous mesh"))
             break
         prev_obj = obj
         cur, cur_mesh, tr = nxt, new_mesh, new_tr
