@@ -239,10 +239,12 @@ def docking_guess(
     Qt = Qt / np.linalg.norm(Qt, axis=1, keepdims=True)
     Rt = np.array([np.asarray(quat_to_rot(q), dtype=float) for q in Qt])
     r_tp, a_tp = model.target_port[0], model.target_port[1]
-    half = 0.5 * float(roll_rad)
-    q_roll = np.concatenate([[math.cos(half)], math.sin(half) * np.asarray(a_tp, dtype=float)])
-    q_docked = np.asarray(quat_mul(q_roll, model.docked_quaternion), dtype=float).reshape(4)
-    Rs = np.asarray(quat_to_rot(q_docked), dtype=float)
+    q_docked, Rs = model.docked_quaternion, model.docked_rotation
+    if roll_rad != 0.0:
+        half = 0.5 * float(roll_rad)
+        q_roll = np.concatenate([[math.cos(half)], math.sin(half) * np.asarray(a_tp, float)])
+        q_docked = np.asarray(quat_mul(q_roll, q_docked), dtype=float).reshape(4)
+        Rs = np.asarray(quat_to_rot(q_docked), dtype=float)
     c_f = r_tp - Rs @ model.chaser_port[0]  # docked chaser CM, target body axes
     c0 = Rt[0].T @ x0[sl["rho"]]  # chaser CM at t = 0, target body axes
     if keep_out_radius is not None and keep_out_radius > 0.0:
