@@ -94,7 +94,10 @@ class RefinementOptions:
             the control's bound range are split (0 < switch_fraction <= 1).
         basin_rtol: a re-solve whose objective exceeds the previous mesh's by more than
             this (relative) left the previous solution's basin (a minimum over a refined
-            mesh is not above the coarse one by more than the discretisation error): it
+            mesh is not above the coarse one by more than what the discretisation error
+            and the path constraints newly enforced between the old nodes add: keep it
+            above that; measured: 1.8e-3 when a keep-out violated by 4e-2 between two
+            nodes was resolved, 7.7e-3 and 1.2e-2 for jumps to other minima): it
             is retried once with IPOPT's barrier started small (:data:`STAY_IPOPT`), and if
             it still does the previous solution is kept and the loop stops.
     """
@@ -108,7 +111,7 @@ class RefinementOptions:
     max_split: int = 4
     p_fraction: float = 0.5
     switch_fraction: float = 0.1
-    basin_rtol: float = 1e-3
+    basin_rtol: float = 5e-3
 
     def __post_init__(self) -> None:
         for name in ("defect_tol", "constraint_tol", "objective_rtol", "basin_rtol"):
