@@ -117,12 +117,29 @@ class CostTerm:
         kind: Lagrange (integrated), Mayer (terminal) or minimum time.
         expr: ``SX`` scalar (the integrand for Lagrange terms; ``T`` for minimum time).
         weight: multiplies the term.
+        residual: for a least-squares term, the residual column ``r`` with ``expr =
+            |r|^2 / 2`` (Gauss-Newton solvers use ``r``; the others use ``expr``); ``None``
+            otherwise.
     """
 
     name: str
     kind: CostKind
     expr: ca.SX
     weight: float
+    residual: ca.SX | None = None
+
+
+@dataclass(frozen=True)
+class SoftConstraint:
+    """A path constraint made soft by :meth:`OptimalControlProblem.add_soft_path_constraint`.
+
+    Attributes:
+        name: the constraint group's name (its rows carry the slack).
+        slack: the slack symbols (auxiliary controls ``<name>_slack``, >= 0), one per row.
+    """
+
+    name: str
+    slack: ca.SX
 
 
 @dataclass(frozen=True)
@@ -264,6 +281,7 @@ class OptimalControlProblem:
         self.parameters: list[Parameter] = []
         self.constraints: list[ConstraintGroup] = []
         self.costs: list[CostTerm] = []
+        self.soft_constraints: list[SoftConstraint] = []
         self.horizon: FixedHorizon | FreeHorizon | None = None
         self.state_lb = np.full(self.nx, -np.inf)
         self.state_ub = np.full(self.nx, np.inf)
@@ -503,6 +521,100 @@ class OptimalControlProblem:
         self.constraints.append(ConstraintGroup(name, kind, e, lbv, ubv, sc))
         self._names_taken.add(name)
 
+    def add_soft_path_constraint(
+        self,
+        name: str,
+        expr: Expr,
+        lb: Any = None,
+        ub: Any = None,
+        *,
+        l1: Expr,
+        l2: Expr = 0.0,
+        scale: Any = 1.0,
+    ) -> ca.SX:
+        """Add a path constraint that may be violated at a price: one slack ``s >= 0`` per
+        row (auxiliary controls ``<name>_slack``), the rows ``expr + s >= lb`` (or ``expr -
+        s <= ub``: each row one-sided), and the cost ``int l1 sum(s) + l2 |s|^2 / 2 dt``
+        (Lagrange terms ``<name>_l1`` and, for ``l2 != 0``, the least-squares term
+        ``<name>_l2``).
+
+        The exact penalty ``l1`` makes the constraint hold exactly whenever it can and
+        ``l1`` exceeds its multiplier (Fletcher, *Practical Methods of Optimization*, 2nd ed.
+        1987, sec. 14.3); ``l2`` keeps a Gauss-Newton Hessian positive definite in the
+        slacks. ``l1`` and ``l2`` are numbers or expressions in global parameters (retuned
+        per solve). Like every row with auxiliary controls, the one-shot transcriptions
+        impose it at nodes ``0 .. N-1`` with each interval's slack (add a terminal constraint
+        for node ``N``); receding-horizon stages (:mod:`ocp.rhc.declared`) impose a row free
+        of ``u`` at the END node of each interval instead (nodes ``1 .. N``: ``x_0`` is
+        measured).
+
+        Returns:
+            the slack symbols.
+
+        Raises:
+            OcpDefinitionError: a row with both bounds finite or none, or ``l1``/``l2`` not
+                scalar or depending on anything but parameters.
+        """
+        _check_name(name, self._names_taken)
+        e = self._as_expr(expr, f"soft constraint '{name}'")
+        n = int(e.numel())
+        lbv = _as_bounds(lb, n, f"soft constraint '{name}' lb", -np.inf)
+        ubv = _as_bounds(ub, n, f"soft constraint '{name}' ub", np.inf)
+        one_sided = np.isfinite(lbv) != np.isfinite(ubv)
+        if n == 0 or not one_sided.all():
+            raise OcpDefinitionError(
+                f"soft constraint '{name}': every row needs exactly one finite bound (lb "
+                f"{lbv}, ub {ubv}); declare the two sides of a range as two soft constraints"
+            )
+        prices = []
+        for label, value in (("l1", l1), ("l2", l2)):
+            v = self._as_expr(value, f"soft constraint '{name}' {label}")
+            if v.numel() != 1:
+                raise OcpDefinitionError(
+                    f"soft constraint '{name}': {label} must be a scalar, got shape {v.shape}"
+                )
+            self._check_symbols(v, {"p": self.p}, f"soft constraint '{name}' {label}")
+            prices.append(v)
+        s = self.auxiliary_control(f"{name}_slack", n, lb=0.0)
+        sign = ca.DM(np.where(np.isfinite(lbv), 1.0, -1.0))
+        self._add_constraint(name, e + sign * s, lbv, ubv, scale, ConstraintKind.PATH)
+        self.add_lagrange_term(f"{name}_l1", prices[0] * ca.sum1(s))
+        if not (prices[1].is_constant() and float(prices[1]) == 0.0):
+            self.add_least_squares_term(f"{name}_l2", ca.sqrt(prices[1]) * s)
+        self.soft_constraints.append(SoftConstraint(name, s))
+        return s
+
+    def add_least_squares_term(self, name: str, residual: Expr, *, weight: float = 1.0) -> None:
+        """Add ``weight * int_0^T |r(x, u, aux, t, T, p)|^2 / 2 dt`` to the objective, with
+        its residual ``r`` kept for Gauss-Newton solvers (:class:`CostTerm`)."""
+        r = self._residual(name, residual, weight, self._path_symbols(), "least-squares term")
+        self.costs.append(CostTerm(name, CostKind.LAGRANGE, 0.5 * ca.sumsqr(r), float(weight),
+                                   residual=r))  # fmt: skip
+        self._names_taken.add(name)
+
+    def add_least_squares_terminal_term(
+        self, name: str, residual: Expr, *, weight: float = 1.0
+    ) -> None:
+        """Add ``weight * |r(x(T), T, p)|^2 / 2`` to the objective (residual kept)."""
+        r = self._residual(name, residual, weight, self._terminal_symbols(),
+                           "terminal least-squares term")  # fmt: skip
+        self.costs.append(CostTerm(name, CostKind.MAYER, 0.5 * ca.sumsqr(r), float(weight),
+                                   residual=r))  # fmt: skip
+        self._names_taken.add(name)
+
+    def _residual(
+        self, name: str, residual: Expr, weight: float, allowed: dict[str, ca.SX], label: str
+    ) -> ca.SX:
+        _check_name(name, self._names_taken)
+        self._check_weight(name, weight)
+        if float(weight) < 0.0:
+            raise OcpDefinitionError(f"{label} '{name}': weight {weight!r} must be >= 0")
+        r = self._as_expr(residual, f"{label} '{name}'")
+        if r.numel() == 0:
+            raise OcpDefinitionError(f"{label} '{name}' has an empty residual")
+        self._check_symbols(r, allowed, f"{label} '{name}'")
+        return r
+
     def add_lagrange_term(self, name: str, integrand: Expr, *, weight: float = 1.0) -> None:
         """Add ``weight * int_0^T integrand(x, u, aux, t, T, p) dt`` to the objective."""
         e = self._scalar_term(name, integrand, weight)
@@ -613,4 +725,5 @@ __all__ = [
     "OptimalControlProblem",
     "Parameter",
     "Scaling",
+    "SoftConstraint",
 ]

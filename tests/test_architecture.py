@@ -69,7 +69,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc"],
         ["phased"],
     ],
-    "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"], ["mapped_nlp"]],
+    "ocp.rhc": [["layout", "riccati_qp"], ["declared", "gauss_newton"], ["mapped_nlp"]],
     "guidance": [
         ["reference"],
         ["io"],

@@ -48,6 +48,13 @@ Stage ``k`` returns
 * the exact L1 penalty ``l_k = rho_ko s_ko + rho_cone s_cone`` (linear in the slacks).
 
 The terminal residual ``r_N`` has the first four blocks with the terminal weights.
+
+None of this is a hand-written NLP: :func:`declare_problem` poses the controller as an
+:class:`~ocp.problem.OptimalControlProblem` (least-squares tracking and terminal terms, the
+keep-out and the cone as soft path constraints, the norm limits as path rows) and the
+engine derives the stage above from it (:func:`ocp.rhc.declared.receding_horizon_stages`:
+rectangle rule, ``h`` = 1 s makes the weights per sample; state rows at the interval's end
+node).
 All weights are one global NLP parameter vector (:class:`NmpcWeights`), so they can be
 re-tuned between solves without rebuilding.
 """
@@ -65,10 +72,11 @@ from dynamics.integrators import rk_integrator
 from dynamics.layout import Layout, layout_slices
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
+from ocp.problem import OptimalControlProblem
 from ocp.problems.docking.model import STATE_LAYOUT, DockingModel
 from ocp.problems.docking.problem import cone_expression, keep_out_level
 from ocp.problems.docking.spec import ActuatorLimits, LimitKind, PathConstraints
-from ocp.rhc.layout import StageLayout
+from ocp.rhc.declared import RecedingHorizonStages, receding_horizon_stages
 
 
 def _span(slices: dict[str, slice], first: str, last: str) -> slice:
@@ -178,46 +186,24 @@ _W = {f.name: i for i, f in enumerate(fields(NmpcWeights))}
 
 
 @dataclass(frozen=True, eq=False)
-class StageFunctions:
-    """The SX functions of one stage and of the terminal node (module docstring).
+class StageFunctions(RecedingHorizonStages):
+    """The stage functions of the docking NMPC: the engine's
+    :class:`~ocp.rhc.declared.RecedingHorizonStages` of its declared problem
+    (:func:`declare_problem`), with what the docking controller adds around the NLP.
 
     Attributes:
-        stage: ``stage(x, u, p, p_next, w) -> (x_next, c, r, l)``.
-        terminal: ``terminal(x, p, w) -> r_N``.
-        chaser_step: ``chaser_step(x, u) -> x_next`` (the RK map alone, for shifting).
+        chaser_step: ``chaser_step(x, u) -> x_next`` (the RK map alone, for shifting; the
+            chaser dynamics take no parameter).
         target_prediction: ``target_prediction(xt0) -> XT (7, N + 1)`` of the target state
             ``[q_t, Om_t]`` on the nodes.
         margins: ``margins(x, p) -> (keep_out_m, cone_m)`` at a node: radial distance of the
             chaser CM outside the TRUE keep-out zone [m] and signed distance of the chaser
             port inside the TRUE approach cone [m] (``+inf`` without the constraint).
-        nu: stage control size ``6 + n_s``; ns: number of slacks; nc: constraint rows;
-        nr: stage residual size; nr_terminal: terminal residual size.
-        soft_names: names of the soft constraints, in slack order.
-        c_lb, c_ub: bounds of ``c``.
-        u_lb, u_ub: bounds of ``u`` (thrust/torque limits, slacks >= 0).
     """
 
-    stage: ca.Function
-    terminal: ca.Function
     chaser_step: ca.Function
     target_prediction: ca.Function
     margins: ca.Function
-    nu: int
-    ns: int
-    nc: int
-    nr: int
-    nr_terminal: int
-    soft_names: tuple[str, ...]
-    c_lb: Arr
-    c_ub: Arr
-    u_lb: Arr
-    u_ub: Arr
-
-    def layout(self, N: int) -> StageLayout:
-        """The stage-ordered layout of the NLP on ``N`` intervals (:mod:`ocp.rhc.layout`):
-        chaser states, stage controls, constraint rows, per-node parameters, weights."""
-        return StageLayout(N=int(N), nx=NX, nu=self.nu, nc=self.nc, n_node=N_PER_NODE,
-                           n_global=NmpcWeights.size())  # fmt: skip
 
 
 def _chaser_ode(model: DockingModel) -> ca.Function:
@@ -246,6 +232,76 @@ def _target_ode(model: DockingModel) -> ca.Function:
                        ["x", "u", "p"], ["xdot"])  # fmt: skip
 
 
+def declare_problem(
+    model: DockingModel,
+    actuators: ActuatorLimits,
+    constraints: PathConstraints,
+    cone_apex_offset_m: float,
+) -> OptimalControlProblem:
+    """The docking NMPC as an :class:`~ocp.problem.OptimalControlProblem` (module docstring):
+    chaser state and ``[F, tau]`` controls, the weights as one global parameter, the
+    per-node parameters of :data:`PER_NODE_LAYOUT`, the least-squares tracking and terminal
+    terms, the keep-out and the cone as soft constraints and the norm limits as hard rows.
+
+    Raises:
+        OcpDefinitionError: an eccentric orbit, or chaser dynamics that depend on the target.
+    """
+    if model.eccentric:
+        raise OcpDefinitionError(
+            f"the docking NMPC supports circular target orbits only (eccentricity "
+            f"{model.eccentricity:g}); use a circular DockingModel"
+        )
+    ko, cone = constraints.keep_out, constraints.approach_cone
+    Fm = np.asarray(actuators.thrust_max_N, dtype=float)
+    Tm = np.asarray(actuators.torque_max_Nm, dtype=float)
+    prob = OptimalControlProblem(
+        _chaser_ode(model), name="nmpc",
+        state_names=tuple(f"{b}{i}" for b, n in CHASER_LAYOUT for i in range(n)),
+        control_names=("Fx", "Fy", "Fz", "tau_x", "tau_y", "tau_z"),
+    )  # fmt: skip
+    prob.set_control_bounds(np.concatenate([-Fm, -Tm]), np.concatenate([Fm, Tm]))
+    w = prob.parameter("weights", NmpcWeights.size())
+    pk = ca.vertcat(*[prob.parameter(nm, n, per_node=True) for nm, n in PER_NODE_LAYOUT])
+    x, F, tau = prob.x, prob.u[CONTROL["F"]], prob.u[CONTROL["tau"]]
+    geo = model.geometry(model_state(x, pk[NODE_TARGET]))
+    a_t_body = ca.DM(model.target_port[1])
+    Rt = quat_to_rot(pk[NODE["q_t"]])
+    w_t = pk[NODE["Om_t"]] - ca.mtimes(Rt.T, ca.vertcat(0, 0, model.mean_motion))
+    d_t = geo["d_t"]
+    e_p = d_t - pk[NODE["standoff"]] * a_t_body
+    e_v = (ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, d_t)
+           - pk[NODE["standoff_rate"]] * a_t_body)  # fmt: skip
+    e_a, e_w = geo["att_err"], geo["rate_err"]
+
+    def sq(name: str) -> ca.SX:
+        return ca.sqrt(w[_W[name]])
+
+    L = w[_W["position_huber_m"]]
+    huber = ca.if_else(L > 0, ca.sqrt(L) / (L**2 + ca.sumsqr(e_p)) ** 0.25, 1.0)
+    prob.add_least_squares_term("tracking", ca.vertcat(
+        sq("position") * huber * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
+        sq("rate") * e_w, sq("thrust") * F / ca.DM(Fm), sq("torque") * tau / ca.DM(Tm)))
+    if ko is not None:
+        lvl = keep_out_level(ko, x[CHASER_STATE["rho"]], geo["rho_t"], ko.margin_fraction)
+        on = pk[NODE["keep_out_active"]]
+        prob.add_soft_path_constraint("keep_out", on * (lvl - 1.0) + (1.0 - on), lb=0.0,
+                                      l1=w[_W["keep_out_l1"]], l2=w[_W["keep_out_l2"]])
+    if cone is not None:
+        on = pk[NODE["cone_active"]]
+        d_shift = geo["d"] + cone_apex_offset_m * geo["a_t"]
+        prob.add_soft_path_constraint(
+            "approach_cone", on * cone_expression(cone, geo["a_t"], d_shift) + (1.0 - on),
+            lb=0.0, l1=w[_W["cone_l1"]], l2=w[_W["cone_l2"]])  # fmt: skip
+    if actuators.thrust_limit is LimitKind.NORM:
+        prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / Fm[0] ** 2, ub=1.0)
+    if actuators.torque_limit is LimitKind.NORM:
+        prob.add_path_constraint("torque_norm", ca.sumsqr(tau) / Tm[0] ** 2, ub=1.0)
+    prob.add_least_squares_terminal_term("terminal", ca.vertcat(
+        sq("terminal_position") * e_p, sq("terminal_velocity") * e_v,
+        sq("terminal_attitude") * e_a, sq("terminal_rate") * e_w))
+    return prob
+
+
 def build_stage_functions(
     model: DockingModel,
     actuators: ActuatorLimits,
@@ -256,98 +312,19 @@ def build_stage_functions(
     target_substeps: int,
     cone_apex_offset_m: float,
 ) -> StageFunctions:
-    """Build the stage, terminal, shift, target-prediction and margin functions.
+    """The engine's stages of :func:`declare_problem` (:mod:`ocp.rhc.declared`), with the
+    shift, target-prediction and margin functions.
 
     Raises:
-        OcpDefinitionError: an eccentric orbit (the NMPC uses a circular target orbit), or a
-            model whose chaser dynamics depend on the target.
+        OcpDefinitionError: see :func:`declare_problem`.
     """
-    if model.eccentric:
-        raise OcpDefinitionError(
-            f"the docking NMPC supports circular target orbits only (eccentricity "
-            f"{model.eccentricity:g}); use a circular DockingModel"
-        )
-    ko, cone = constraints.keep_out, constraints.approach_cone
-    soft_names = tuple(n for n, c in (("keep_out", ko), ("approach_cone", cone)) if c is not None)
-    ns = len(soft_names)
-    nu = NU_PHYS + ns
-    Fm = np.asarray(actuators.thrust_max_N, dtype=float)
-    Tm = np.asarray(actuators.torque_max_Nm, dtype=float)
-
-    step = rk_integrator("chaser_rk4", _chaser_ode(model), float(dt), int(n_substeps))
+    prob = declare_problem(model, actuators, constraints, cone_apex_offset_m)
+    stages = receding_horizon_stages(prob, int(N), float(dt), int(n_substeps))
     x = ca.SX.sym("x", NX)
-    u = ca.SX.sym("u", nu)
-    p = ca.SX.sym("p", N_PER_NODE)
-    p1 = ca.SX.sym("p_next", N_PER_NODE)
-    w = ca.SX.sym("w", NmpcWeights.size())
-    F, tau, s = u[CONTROL["F"]], u[CONTROL["tau"]], u[NU_PHYS:]
-    x_next = step(x0=x, u=u[:NU_PHYS], p=ca.SX(0, 1))["xf"]
-
-    a_t_body = ca.DM(model.target_port[1])
-
-    def node(xc: ca.SX, pk: ca.SX) -> dict[str, ca.SX]:
-        return model.geometry(model_state(xc, pk[NODE_TARGET]))
-
-    def errors(xc: ca.SX, pk: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        geo = node(xc, pk)
-        Rt = quat_to_rot(pk[NODE["q_t"]])
-        w_L = ca.vertcat(0, 0, model.mean_motion)
-        w_t = pk[NODE["Om_t"]] - ca.mtimes(Rt.T, w_L)
-        d_t = geo["d_t"]
-        e_p = d_t - pk[NODE["standoff"]] * a_t_body
-        e_v = (ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, d_t)
-               - pk[NODE["standoff_rate"]] * a_t_body)  # fmt: skip
-        return e_p, e_v, geo["att_err"], geo["rate_err"]
-
-    def sq(name: str) -> ca.SX:
-        return ca.sqrt(w[_W[name]])
-
-    e_p, e_v, e_a, e_w = errors(x, p)
-    L = w[_W["position_huber_m"]]
-    huber = ca.if_else(L > 0, ca.sqrt(L) / (L**2 + ca.sumsqr(e_p)) ** 0.25, 1.0)
-    r = ca.vertcat(sq("position") * huber * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
-                   sq("rate") * e_w, sq("thrust") * F / ca.DM(Fm),
-                   sq("torque") * tau / ca.DM(Tm))  # fmt: skip
-    lin = ca.SX(0)
-    c_rows: list[ca.SX] = []
-    c_lb: list[float] = []
-    c_ub: list[float] = []
-    geo1 = node(x_next, p1)
-    j = 0
-    if ko is not None:
-        lvl = keep_out_level(ko, x_next[CHASER_STATE["rho"]], geo1["rho_t"], ko.margin_fraction)
-        on = p1[NODE["keep_out_active"]]
-        c_rows.append(on * (lvl - 1.0) + (1.0 - on) + s[j])
-        r = ca.vertcat(r, sq("keep_out_l2") * s[j])
-        lin = lin + w[_W["keep_out_l1"]] * s[j]
-        j += 1
-    if cone is not None:
-        on = p1[NODE["cone_active"]]
-        d_shift = geo1["d"] + cone_apex_offset_m * geo1["a_t"]
-        c_rows.append(on * cone_expression(cone, geo1["a_t"], d_shift) + (1.0 - on) + s[j])
-        r = ca.vertcat(r, sq("cone_l2") * s[j])
-        lin = lin + w[_W["cone_l1"]] * s[j]
-        j += 1
-    c_lb += [0.0] * ns
-    c_ub += [math.inf] * ns
-    if actuators.thrust_limit is LimitKind.NORM:
-        c_rows.append(ca.sumsqr(F) / Fm[0] ** 2)
-        c_lb.append(-math.inf)
-        c_ub.append(1.0)
-    if actuators.torque_limit is LimitKind.NORM:
-        c_rows.append(ca.sumsqr(tau) / Tm[0] ** 2)
-        c_lb.append(-math.inf)
-        c_ub.append(1.0)
-    c = ca.vertcat(*c_rows) if c_rows else ca.SX(0, 1)
-    stage = ca.Function("nmpc_stage", [x, u, p, p1, w], [x_next, c, r, lin],
-                        ["x", "u", "p", "p_next", "w"], ["x_next", "c", "r", "l"])  # fmt: skip
-
-    e_p, e_v, e_a, e_w = errors(x, p)
-    rN = ca.vertcat(sq("terminal_position") * e_p, sq("terminal_velocity") * e_v,
-                    sq("terminal_attitude") * e_a, sq("terminal_rate") * e_w)  # fmt: skip
-    terminal = ca.Function("nmpc_terminal", [x, p, w], [rN], ["x", "p", "w"], ["r"])
     uu = ca.SX.sym("uphys", NU_PHYS)
-    chaser_step = ca.Function("nmpc_shift", [x, uu], [step(x0=x, u=uu, p=ca.SX(0, 1))["xf"]],
+    chaser_step = ca.Function("nmpc_shift", [x, uu],
+                              [stages.step(x, uu, ca.DM.zeros(stages.n_node),
+                                           ca.DM.zeros(stages.n_global))],
                               ["x", "u"], ["x_next"])  # fmt: skip
 
     # target prediction: RK4 with target_substeps per interval, accumulated over N
@@ -361,9 +338,18 @@ def build_stage_functions(
     xt0 = ca.MX.sym("xt0", NXT)
     target_prediction = ca.Function("target_prediction", [xt0], [ca.horzcat(xt0, acc(xt0))],
                                     ["xt0"], ["XT"])  # fmt: skip
+    fields_ = {f.name: getattr(stages, f.name) for f in fields(RecedingHorizonStages)}
+    return StageFunctions(**fields_, chaser_step=chaser_step,
+                          target_prediction=target_prediction,
+                          margins=_margins(model, constraints))  # fmt: skip
 
-    # margins to the TRUE (uninflated, untightened) zone and cone, for the statistics
-    geo = node(x, p)
+
+def _margins(model: DockingModel, constraints: PathConstraints) -> ca.Function:
+    """Margins to the TRUE (uninflated, untightened) zone and cone, for the statistics."""
+    ko, cone = constraints.keep_out, constraints.approach_cone
+    x = ca.SX.sym("x", NX)
+    p = ca.SX.sym("p", N_PER_NODE)
+    geo = model.geometry(model_state(x, p[NODE_TARGET]))
     inf = ca.SX(ca.DM(math.inf))
     ko_m: ca.SX
     cone_m: ca.SX
@@ -380,28 +366,8 @@ def build_stage_functions(
         cone_m = math.sin(th) * ad - math.cos(th) * perp
     else:
         cone_m = inf
-    margins = ca.Function("nmpc_margins", [x, p], [ko_m, cone_m], ["x", "p"],
-                          ["keep_out_m", "cone_m"])  # fmt: skip
-
-    u_lb = np.concatenate([-Fm, -Tm, np.zeros(ns)])
-    u_ub = np.concatenate([Fm, Tm, np.full(ns, math.inf)])
-    return StageFunctions(
-        stage=stage,
-        terminal=terminal,
-        chaser_step=chaser_step,
-        target_prediction=target_prediction,
-        margins=margins,
-        nu=nu,
-        ns=ns,
-        nc=int(c.numel()),
-        nr=int(r.numel()),
-        nr_terminal=int(rN.numel()),
-        soft_names=soft_names,
-        c_lb=np.asarray(c_lb, dtype=float),
-        c_ub=np.asarray(c_ub, dtype=float),
-        u_lb=u_lb,
-        u_ub=u_ub,
-    )
+    return ca.Function("nmpc_margins", [x, p], [ko_m, cone_m], ["x", "p"],
+                       ["keep_out_m", "cone_m"])  # fmt: skip
 
 
 __all__ = [
@@ -427,4 +393,5 @@ __all__ = [
     "NmpcWeights",
     "StageFunctions",
     "build_stage_functions",
+    "declare_problem",
 ]
