@@ -143,7 +143,11 @@ class NmpcWeights:
     ``terminal_*`` weights act on node ``N``. ``keep_out_l1`` / ``cone_l1`` are the exact
     penalties on the slacks (they must exceed the constraint multipliers for the soft
     constraint to hold exactly when it can), ``*_l2`` small quadratic terms that keep the
-    QP's Hessian positive definite in the slacks.
+    QP's Hessian positive definite in the slacks. ``thrust_feedforward`` = ``b`` makes the
+    thrust term penalise ``F - b F_sync`` instead of ``F``: ``F_sync`` is the body-fixed
+    thrust that keeps the chaser's centre of mass fixed in the target's body frame where it
+    is (:func:`synchronised_thrust`), so holding or closing in on a tumbling port is not
+    pulled off its goal by the effort term (1: the full feed-forward; 0: off).
     """
 
     position: float = 1.0
@@ -161,6 +165,7 @@ class NmpcWeights:
     keep_out_l2: float = 1.0e2
     cone_l1: float = 1.0e3
     cone_l2: float = 1.0e2
+    thrust_feedforward: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -276,11 +281,12 @@ def declare_problem(
     def sq(name: str) -> ca.SX:
         return ca.sqrt(w[_W[name]])
 
+    F_ref = w[_W["thrust_feedforward"]] * synchronised_thrust(model, x, pk[NODE_TARGET])
     L = w[_W["position_huber_m"]]
     huber = ca.if_else(L > 0, ca.sqrt(L) / (L**2 + ca.sumsqr(e_p)) ** 0.25, 1.0)
     prob.add_least_squares_term("tracking", ca.vertcat(
         sq("position") * huber * e_p, sq("velocity") * e_v, sq("attitude") * e_a,
-        sq("rate") * e_w, sq("thrust") * F / ca.DM(Fm), sq("torque") * tau / ca.DM(Tm)))
+        sq("rate") * e_w, sq("thrust") * (F - F_ref) / ca.DM(Fm), sq("torque") * tau / ca.DM(Tm)))
     if ko is not None:
         lvl = keep_out_level(ko, x[CHASER_STATE["rho"]], geo["rho_t"], ko.margin_fraction)
         on = pk[NODE["keep_out_active"]]
@@ -300,6 +306,38 @@ def declare_problem(
         sq("terminal_position") * e_p, sq("terminal_velocity") * e_v,
         sq("terminal_attitude") * e_a, sq("terminal_rate") * e_w))
     return prob
+
+
+def synchronised_thrust(model: DockingModel, x: ca.SX, xt: ca.SX) -> ca.SX:
+    """The body-fixed thrust [N] that keeps the chaser's centre of mass at a fixed point of
+    the target's body frame: at ``c = R_t^T rho`` (where it is now), moving with the target.
+
+    With ``w`` the target's rate relative to LVLH (target axes) the point ``r = R_t c``
+    moves at ``r' = R_t (w x c)`` and accelerates at ``r'' = R_t (w' x c + w x (w x c))``
+    as seen in LVLH; ``w' = Om_t' + w x (R_t^T w_L)`` with ``Om_t'`` from the target's
+    torque-free Euler equations. The thrust supplies what the free relative motion at
+    ``(r, r')`` does not: ``F = m R_c^T (r'' - a_free(r, r'))`` (chaser mass ``m``,
+    ``a_free`` the model's translational dynamics without thrust).
+
+    Args:
+        x: chaser state ``[rho, v, q_c, Om_c]``; xt: target state ``[q_t, Om_t]``.
+    """
+    mass = model.chaser.mass_kg
+    if mass is None:
+        raise OcpDefinitionError("the synchronised thrust needs the chaser's mass_kg")
+    Rt = quat_to_rot(xt[TARGET_STATE["q_t"]])
+    w_L = ca.vertcat(0, 0, model.mean_motion)
+    w_t = xt[TARGET_STATE["Om_t"]] - ca.mtimes(Rt.T, w_L)
+    Om_dot = _target_ode(model)(xt, ca.SX(0, 1), ca.SX(0, 1))[TARGET_STATE["Om_t"]]
+    w_dot = Om_dot + ca.cross(w_t, ca.mtimes(Rt.T, w_L))
+    c = ca.mtimes(Rt.T, x[CHASER_STATE["rho"]])
+    v_sync = ca.mtimes(Rt, ca.cross(w_t, c))
+    a_sync = ca.mtimes(Rt, ca.cross(w_dot, c) + ca.cross(w_t, ca.cross(w_t, c)))
+    x_sync = ca.vertcat(x[CHASER_STATE["rho"]], v_sync, x[CHASER_STATE["q_c"]],
+                        x[CHASER_STATE["Om_c"]])  # fmt: skip
+    a_free = _chaser_ode(model)(x_sync, ca.SX.zeros(NU_PHYS), ca.SX(0, 1))[CHASER_STATE["v"]]
+    Rc = quat_to_rot(x[CHASER_STATE["q_c"]])
+    return float(mass) * ca.mtimes(Rc.T, a_sync - a_free)
 
 
 def build_stage_functions(
@@ -394,4 +432,5 @@ __all__ = [
     "StageFunctions",
     "build_stage_functions",
     "declare_problem",
+    "synchronised_thrust",
 ]
