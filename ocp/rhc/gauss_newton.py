@@ -275,17 +275,10 @@ def _assembly(ocp: StageOcp, lay: StageLayout) -> ca.Function:
             Aq[r0 + nx : r0 + nx + nc, us] = Cu[:, k * nu : (k + 1) * nu]
             lba.append(ca.DM(ocp.c_lb) - C[:, k])
             uba.append(ca.DM(ocp.c_ub) - C[:, k])
-    lbx = ca.SX(-ca.inf * ca.DM.ones(lay.nw))
-    ubx = ca.SX(ca.inf * ca.DM.ones(lay.nw))
-    for k in range(N):
-        us = lay.u_index(k)
-        lbx[us] = ca.DM(ocp.u_lb) - w[us]
-        ubx[us] = ca.DM(ocp.u_ub) - w[us]
     ins = [Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, w]
     names = ["Xn", "As", "Bs", "Cs", "Cxs", "Cus", "Hs", "hs", "HN", "hN", "w"]
-    return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba),
-                                                 lbx, ubx],
-                       names, ["H", "g", "A", "lba", "uba", "lbx", "ubx"])  # fmt: skip
+    return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba)],
+                       names, ["H", "g", "A", "lba", "uba"])  # fmt: skip
 
 
 @dataclass(eq=False)
@@ -452,8 +445,7 @@ class GaussNewtonQp:
         out = asm(lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7], tl[0], tl[1],
                   wv)  # fmt: skip
         self.prepare_fn = ca.Function("nmpc_prepare", [wv, P], [*out, cost],
-                                      ["w", "P"], ["H", "g", "A", "lba", "uba", "lbx", "ubx",
-                                                   "cost"])  # fmt: skip
+                                      ["w", "P"], ["H", "g", "A", "lba", "uba", "cost"])
         # the same plus the per-stage blocks, for the Riccati sensitivity (riccati_gains)
         self.prepare_blocks_fn = ca.Function(
             "nmpc_prepare_blocks", [wv, P], [*out, cost, lin[1], lin[2], lin[6], tl[0]],
@@ -476,17 +468,12 @@ class GaussNewtonQp:
         if self.riccati is not None:
             return self._prepare_stages(w, P)
         if not blocks:
-            H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
-            out = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
-                         np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
-            self._sparse_input_bounds(out)
-            return out
-        H, g, A, lba, uba, lbx, ubx, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
+            H, g, A, lba, uba, cost = self.prepare_fn(w, P)
+            return self._sparse_data(H, g, A, lba, uba, cost, w)
+        H, g, A, lba, uba, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
         lay = self.lay
         N, nx, nu, nz = lay.N, lay.nx, lay.nu, lay.nz
-        data = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
-                      float(cost), w)  # fmt: skip
-        self._sparse_input_bounds(data)
+        data = self._sparse_data(H, g, A, lba, uba, cost, w)
         data.blocks = (
             np.asarray(Ab).reshape(nx, N, nx).transpose(1, 0, 2),
             np.asarray(Bb).reshape(nx, N, nu).transpose(1, 0, 2),
@@ -538,28 +525,36 @@ class GaussNewtonQp:
                 f"input bounds must be numbers with lower <= upper, got {lo} and {hi}")
         self._u_lb, self._u_ub = lo, hi
 
-    def _sparse_input_bounds(self, data: QpData) -> None:
-        """The input rows of ``lbx``/``ubx`` from the current bounds (the sparse path's
-        assembly Function holds the bounds it was built with)."""
+    def _sparse_data(self, H: Any, g: Any, A: Any, lba: Any, uba: Any, cost: Any, w: Arr
+                     ) -> QpData:  # fmt: skip
+        """The sparse QP with the step bounds of the stage controls from the current input
+        bounds (:meth:`set_input_bounds`); the states are free (``x_0`` is set by
+        :meth:`feedback`)."""
+        lbx = np.full(self.lay.nw, -np.inf)
+        ubx = np.full(self.lay.nw, np.inf)
         idx = self._u_entries
-        U = data.w[idx]
-        data.lbx[idx] = self._u_lb[self._u_pos] - U
-        data.ubx[idx] = self._u_ub[self._u_pos] - U
+        U = w[idx]
+        lbx[idx] = self._u_lb[self._u_pos] - U
+        ubx[idx] = self._u_ub[self._u_pos] - U
+        return QpData(H, g, A, lba, uba, lbx, ubx, float(cost), w)
 
     @property
     def solver_name(self) -> str:
         """``'riccati'`` or the ``casadi.conic`` plugin's name (for status messages)."""
         return "riccati" if self.riccati is not None else self._plugin
 
-    def presolve(self, data: QpData) -> None:
+    def presolve(self, data: QpData, shifted: bool = True) -> None:
         """Riccati backend, in the preparation: solve the prepared QP for the predicted
         initial state (the linearisation point's ``x_0``), so that :meth:`feedback` only
         moves that solution to the measured state by the tangential predictor
         (:meth:`~ocp.rhc.riccati_qp.RiccatiQp.predict`: one forward pass, exact while the
-        active set does not change; otherwise a warm solve). No-op for the sparse path."""
+        active set does not change; otherwise a warm solve). Warm-started from the last
+        multipliers shifted by one stage, or (``shifted=False``: the same sample prepared
+        again, e.g. for a new goal) unshifted. No-op for the sparse path."""
         if self.riccati is None or data.stage is None:
             return
-        s = self.riccati.solve(data.stage, np.zeros(self.lay.nx), warm=NEXT_SAMPLE)
+        s = self.riccati.solve(data.stage, np.zeros(self.lay.nx),
+                               warm=NEXT_SAMPLE if shifted else SAME_QP)  # fmt: skip
         data.presolved = s.success
 
     def _feedback_riccati(self, data: QpData, x0: Arr) -> QpSolution:

@@ -355,7 +355,7 @@ class DockingNmpc:
             if self.plan_age >= self.N:
                 self._plan = None  # exhausted
             else:
-                self.strategy.prepare(self._plan, self._P)
+                self.strategy.prepare(self._plan, self._P, shifted=shift)
         self._prep_time = time.perf_counter() - t0
 
     def step(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:

@@ -111,8 +111,9 @@ class Outcome:
 class SolveStrategy(Protocol):
     """One sample's solve, split into preparation and feedback (module docstring)."""
 
-    def prepare(self, plan: PrimalDual, P: Arr) -> None:
-        """Work that needs the plan and the parameters but not the measurement."""
+    def prepare(self, plan: PrimalDual, P: Arr, shifted: bool = True) -> None:
+        """Work that needs the plan and the parameters but not the measurement
+        (``shifted``: the plan was shifted by one interval since the last sample)."""
         ...
 
     def feedback(self, plan: PrimalDual, P: Arr, x0: Arr) -> Outcome:
@@ -135,11 +136,11 @@ class RealTimeIteration:
         self.qp = qp
         self._prepared: QpData | None = None
 
-    def prepare(self, plan: PrimalDual, P: Arr) -> None:
+    def prepare(self, plan: PrimalDual, P: Arr, shifted: bool = True) -> None:
         """Linearise at the (shifted) plan; with the Riccati backend also solve the QP for
         the predicted state (:meth:`GaussNewtonQp.presolve`)."""
         self._prepared = self.qp.prepare(plan.w, P)
-        self.qp.presolve(self._prepared)
+        self.qp.presolve(self._prepared, shifted)
 
     def invalidate(self) -> None:
         """Drop the linearisation."""
@@ -257,7 +258,7 @@ class SensitivityRti:
         """Drop the prepared QP solution and gains."""
         self._sens = None
 
-    def prepare(self, plan: PrimalDual, P: Arr) -> None:
+    def prepare(self, plan: PrimalDual, P: Arr, shifted: bool = True) -> None:
         """Linearise, solve the QP for the predicted initial state, Riccati gains with the
         active set frozen."""
         self._sens = None
@@ -327,7 +328,7 @@ class WarmNlpsol:
     def __init__(self, solver: ca.Function, name: str, lay: StageLayout, bounds: NlpBounds):
         self.solver, self.name, self.lay, self.bounds = solver, name, lay, bounds
 
-    def prepare(self, plan: PrimalDual, P: Arr) -> None:
+    def prepare(self, plan: PrimalDual, P: Arr, shifted: bool = True) -> None:
         """Nothing to prepare: the whole solve needs the measurement."""
 
     def invalidate(self) -> None:
