@@ -75,6 +75,22 @@ __all__ = [
 NEXT_SAMPLE, SAME_QP = 2, 3
 
 
+#: Relative half-width given to a zero-width range (a fixed input, an equality row) in the
+#: Riccati interior point, whose slacks must stay strictly positive: without it the method
+#: stalls at its iteration limit (a thruster stuck at a known force, lower = upper).
+INTERIOR_WIDTH = 1e-9
+
+
+def _interior(lo: Arr, hi: Arr) -> tuple[Arr, Arr]:
+    """``(lo, hi)`` with every range narrower than :data:`INTERIOR_WIDTH` (relative) widened
+    to it about its middle."""
+    half = INTERIOR_WIDTH * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+    half = np.where(np.isfinite(half), half, 0.0)
+    narrow = (hi - lo) < 2.0 * half
+    mid = 0.5 * (lo + hi)
+    return np.where(narrow, mid - half, lo), np.where(narrow, mid + half, hi)
+
+
 class BufferedFunction:
     """A CasADi Function with dense inputs and outputs called through its buffer interface:
     the arguments are copied into preallocated NumPy arrays and the results read from
@@ -391,10 +407,9 @@ class GaussNewtonQp:
         t0 = time.perf_counter()
         self.lay = lay
         qp = qp if qp is not None else QpConfig.hpipm()
-        self._u_lb = np.asarray(ocp.u_lb, dtype=float)
-        self._u_ub = np.asarray(ocp.u_ub, dtype=float)
-        self._c_lb = np.asarray(ocp.c_lb, dtype=float)
-        self._c_ub = np.asarray(ocp.c_ub, dtype=float)
+        self._c_lb_ip, self._c_ub_ip = _interior(np.asarray(ocp.c_lb, dtype=float),
+                                                 np.asarray(ocp.c_ub, dtype=float))  # fmt: skip
+        self._set_u_bounds(np.asarray(ocp.u_lb, dtype=float), np.asarray(ocp.u_ub, dtype=float))
         self.riccati: RiccatiQp | None = None
         # the entries of w that are stage controls, and their position in u_k
         self._u_entries = np.concatenate([np.arange(lay.u_index(k).start, lay.u_index(k).stop)
@@ -498,9 +513,10 @@ class GaussNewtonQp:
         stage = StageQp(
             A=blocks(A, nx, nx), B=blocks(B, nx, nu), b=Xn.reshape(N, nx) - X[1:],
             H=blocks(Hs, nz, nz), h=hs.reshape(N, nz), HN=HN.reshape(nx, nx).T,
-            hN=hN.copy(), lbu=self._u_lb[None, :] - U, ubu=self._u_ub[None, :] - U,
+            hN=hN.copy(), lbu=self._u_lb_ip[None, :] - U, ubu=self._u_ub_ip[None, :] - U,
             Cx=blocks(Cx, nc, nx), Cu=blocks(Cu, nc, nu),
-            lg=self._c_lb[None, :] - C.reshape(N, nc), ug=self._c_ub[None, :] - C.reshape(N, nc),
+            lg=self._c_lb_ip[None, :] - C.reshape(N, nc),
+            ug=self._c_ub_ip[None, :] - C.reshape(N, nc),
         )  # fmt: skip
         data = QpData(None, None, None, None, None, np.empty(0), np.empty(0), float(cost[0]), w,
                       stage=stage)  # fmt: skip
@@ -523,7 +539,11 @@ class GaussNewtonQp:
         if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
             raise OcpDefinitionError(
                 f"input bounds must be numbers with lower <= upper, got {lo} and {hi}")
+        self._set_u_bounds(lo, hi)
+
+    def _set_u_bounds(self, lo: Arr, hi: Arr) -> None:
         self._u_lb, self._u_ub = lo, hi
+        self._u_lb_ip, self._u_ub_ip = _interior(lo, hi)
 
     def _sparse_data(self, H: Any, g: Any, A: Any, lba: Any, uba: Any, cost: Any, w: Arr
                      ) -> QpData:  # fmt: skip
