@@ -65,11 +65,16 @@ TIERS: dict[str, list[list[str]]] = {
         ["problem"],
         ["nmpc_stage"],
         ["nmpc_types"],
-        ["nmpc_reachability", "nmpc_strategies"],
+        ["nmpc_reachability"],
         ["nmpc"],
         ["phased"],
     ],
-    "ocp.rhc": [["layout", "riccati_qp"], ["declared", "gauss_newton"], ["mapped_nlp"]],
+    "ocp.rhc": [
+        ["config", "layout", "riccati_qp"],
+        ["declared", "gauss_newton"],
+        ["mapped_nlp", "strategies"],
+        ["controller"],
+    ],
     "guidance": [
         ["reference"],
         ["io"],

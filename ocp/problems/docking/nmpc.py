@@ -16,7 +16,7 @@ infeasible; the truth check of the closed loop stays hard).
 Every sample: the previous plan is shifted by one interval (primal and dual variables), the
 goal and target prediction are set, and the NLP is solved with the measured state as the
 bounds of ``x_0`` by the strategy of the :class:`NmpcMode`
-(:mod:`ocp.problems.docking.nmpc_strategies`):
+(:mod:`ocp.rhc.strategies`):
 
 * ``RTI``: real-time iteration, ONE Gauss-Newton SQP step per sample: the preparation
   (linearisation at the shifted plan, :meth:`DockingNmpc.prepare`) runs before the
@@ -33,19 +33,23 @@ Optional JIT (``NmpcConfig.jit``): the per-stage linearisation of the RTI/SQP pr
 compiled once and cached by a hash of its C code (:mod:`ocp.jit`); one stage function
 mapped over the horizon, so the build time does not grow with ``N``.
 
-The first solve (:meth:`DockingNmpc.initialize`) and any re-initialisation after the plan is
-exhausted is a cold IPOPT solve from a free-drift guess. A failed or timed-out solve never
-returns garbage: the returned command is the shifted previous plan's (``success=False``), and
-:attr:`DockingNmpc.plan_age` counts the samples since the last good solve.
+The problem is declared as an :class:`~ocp.problem.OptimalControlProblem`
+(:func:`~ocp.problems.docking.nmpc_stage.declare_problem`) and the engine's generic
+:class:`~ocp.rhc.controller.RecedingHorizonController` solves it; this class adds what is
+docking: the target prediction and the goal as parameters, the 20-entry model state, the
+margins of the plan. The first solve (:meth:`DockingNmpc.initialize`) and any
+re-initialisation after the plan is exhausted is a cold IPOPT solve from a free-drift guess.
+A failed or timed-out solve never returns garbage: the returned command is the shifted
+previous plan's (``success=False``), and :attr:`DockingNmpc.plan_age` counts the samples
+since the last good solve.
 
-The configuration, goal and solution types are in :mod:`ocp.problems.docking.nmpc_types`
-and the authority check in :mod:`ocp.problems.docking.nmpc_reachability`; both are
-re-exported here.
+The configuration, goal and solution types are in :mod:`ocp.problems.docking.nmpc_types`,
+the solve strategies in :mod:`ocp.rhc.strategies` and the authority check in
+:mod:`ocp.problems.docking.nmpc_reachability`; they are re-exported here.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 
@@ -62,21 +66,15 @@ from ocp.problems.docking.nmpc_reachability import (
 )
 from ocp.problems.docking.nmpc_stage import (
     CHASER_SLICE,
+    CHASER_STATE,
     NODE,
     NU_PHYS,
     NX,
     NXT,
     TARGET_SLICE,
     NmpcWeights,
+    StageFunctions,
     build_stage_functions,
-)
-from ocp.problems.docking.nmpc_strategies import (
-    NlpBounds,
-    Outcome,
-    RealTimeIteration,
-    SensitivityRti,
-    WarmNlpsol,
-    make_strategy,
 )
 from ocp.problems.docking.nmpc_types import (
     FATROP_WARM,
@@ -93,9 +91,8 @@ from ocp.problems.docking.nmpc_types import (
     rti_qp,
 )
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
-from ocp.rhc.gauss_newton import build_nlp, nlp_bounds
-from ocp.rhc.layout import PrimalDual
-from ocp.rhc.mapped_nlp import build_mapped_nlp
+from ocp.rhc.controller import RecedingHorizonController
+from ocp.rhc.strategies import Outcome
 
 __all__ = [
     "FATROP_WARM",
@@ -115,7 +112,18 @@ __all__ = [
 ]
 
 
-class DockingNmpc:
+#: Nominal magnitudes of the chaser state blocks for the SQP step test (SI).
+STEP_SCALE: dict[str, float] = {"rho": 1.0, "v": 0.1, "q_c": 1.0, "Om_c": 0.01}
+
+
+def _state_scale() -> Arr:
+    xs = np.zeros(NX)
+    for name, sl in CHASER_STATE.items():
+        xs[sl] = STEP_SCALE[name]
+    return xs
+
+
+class DockingNmpc(RecedingHorizonController):
     """The docking NMPC (module docstring).
 
     Args:
@@ -127,8 +135,7 @@ class DockingNmpc:
     Attributes:
         build_time_s: time to build the NLP, the QP and the solvers [s] (JIT included).
         jit_build_time_s: compilation (or cache load) time of the JIT functions [s].
-        strategy: the :class:`~ocp.problems.docking.nmpc_strategies.SolveStrategy` of the
-            mode.
+        strategy: the :class:`~ocp.rhc.strategies.SolveStrategy` of the mode.
     """
 
     def __init__(
@@ -146,32 +153,24 @@ class DockingNmpc:
         self.model = model
         self.actuators = actuators
         self.constraints = constraints if constraints is not None else PathConstraints()
-        self.config = config if config is not None else NmpcConfig()
-        cfg = self.config
-        self.N = cfg.N
-        self.sf = build_stage_functions(model, actuators, self.constraints, cfg.N,
-                                        cfg.sample_time_s, cfg.n_substeps, cfg.target_substeps,
-                                        cfg.cone_apex_offset_m)  # fmt: skip
-        self.layout = self.sf.layout(cfg.N)
-        self.nlp = build_nlp(self.sf, self.layout)
-        self.bounds = NlpBounds(*nlp_bounds(self.sf, self.layout))
-        self._design_bounds = (self.sf.u_lb[:NU_PHYS].copy(), self.sf.u_ub[:NU_PHYS].copy())
+        cfg = config if config is not None else NmpcConfig()
+        if not isinstance(cfg, NmpcConfig):
+            raise OcpDefinitionError(f"config must be an NmpcConfig, got {type(cfg).__name__}")
+        stages = build_stage_functions(model, actuators, self.constraints, cfg.N,
+                                       cfg.sample_time_s, cfg.n_substeps, cfg.target_substeps,
+                                       cfg.cone_apex_offset_m)  # fmt: skip
+        super().__init__(stages, cfg, _state_scale())
+        self.config: NmpcConfig = cfg
         self._weights = cfg.weights.vector()
-        # the cold solve's NLP over one mapped stage with block derivatives: the same NLP,
-        # built in ~0.2 s instead of ~6 s for nlpsol's exact Hessian over N SX copies
-        mapped, derivatives = build_mapped_nlp(self.sf, self.layout)
-        self._cold = ca.nlpsol("nmpc_cold", cfg.cold_solver.plugin, mapped,
-                               {**cfg.cold_solver.nlpsol_options(), **derivatives})  # fmt: skip
-        self.strategy, self.jit_build_time_s = make_strategy(cfg, self.sf, self.layout,
-                                                             self.nlp, self.bounds)  # fmt: skip
         self._eval = self._evaluation_function()
-        # state of the receding horizon
-        self._plan: PrimalDual | None = None
-        self._P: Arr | None = None
         self._XT: Arr | None = None
-        self._prep_time = 0.0
-        self.plan_age = 0
         self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def sf(self) -> StageFunctions:
+        """The stage functions (:class:`~ocp.problems.docking.nmpc_stage.StageFunctions`)."""
+        assert isinstance(self.stages, StageFunctions)
+        return self.stages
 
     def _evaluation_function(self) -> ca.Function:
         lay, sf = self.layout, self.sf
@@ -215,7 +214,7 @@ class DockingNmpc:
     @property
     def command_bounds(self) -> tuple[Arr, Arr]:
         """Actuator limits ``(lower, upper)`` of the command ``[F (3) N, tau (3) N m]``."""
-        return self.sf.u_lb[:NU_PHYS], self.sf.u_ub[:NU_PHYS]
+        return self.input_bounds
 
     def set_command_bounds(self, lower: Arr, upper: Arr) -> None:
         """Per-solve limits of the command ``[F (3) N, tau (3) N m]`` (body axes) within the
@@ -227,49 +226,21 @@ class DockingNmpc:
             OcpDefinitionError: not 6 numbers each, a lower bound above its upper bound, or
                 outside the design limits :attr:`design_command_bounds`.
         """
-        lo = np.asarray(lower, dtype=float).reshape(-1)
-        hi = np.asarray(upper, dtype=float).reshape(-1)
-        d_lo, d_hi = self.design_command_bounds
-        if lo.size != NU_PHYS or hi.size != NU_PHYS:
-            raise OcpDefinitionError(
-                f"command bounds need {NU_PHYS} entries each ([F (3) N, tau (3) N m]), got "
-                f"{lo.size} and {hi.size}"
-            )
-        tol = 1e-12 * (1.0 + np.abs(d_hi))
-        if (np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi)
-                or np.any(lo < d_lo - tol) or np.any(hi > d_hi + tol)):  # fmt: skip
-            raise OcpDefinitionError(
-                f"command bounds {lo} .. {hi} must satisfy {d_lo} <= lower <= upper <= "
-                f"{d_hi} (the design limits)"
-            )
-        u_lb, u_ub = self.sf.u_lb.copy(), self.sf.u_ub.copy()
-        u_lb[:NU_PHYS], u_ub[:NU_PHYS] = lo, hi
-        self.sf = dataclasses.replace(self.sf, u_lb=u_lb, u_ub=u_ub)
-        self.bounds = NlpBounds(*nlp_bounds(self.sf, self.layout))
-        strategy = self.strategy
-        if isinstance(strategy, (RealTimeIteration, SensitivityRti)):  # SQP is an RTI
-            strategy.qp.set_input_bounds(u_lb, u_ub)
-        if isinstance(strategy, SensitivityRti):  # its feedback clips with them
-            strategy.u_lb, strategy.u_ub = u_lb, u_ub
-        if isinstance(strategy, WarmNlpsol):
-            strategy.bounds = self.bounds
-        strategy.invalidate()
+        try:
+            self.set_input_bounds(lower, upper)
+        except OcpDefinitionError as exc:
+            raise OcpDefinitionError(f"command bounds ([F (3) N, tau (3) N m]): {exc}") from None
 
     @property
     def design_command_bounds(self) -> tuple[Arr, Arr]:
         """The actuator limits the NMPC was built with (``(lower, upper)`` of ``[F, tau]``)."""
-        return self._design_bounds
+        return self.design_input_bounds
 
     def clip_command(self, u: Arr) -> Arr:
         """``u = [F, tau]`` within the actuator limits (NaN -> 0)."""
         return np.clip(np.nan_to_num(np.asarray(u, dtype=float), nan=0.0), *self.command_bounds)
 
     # ------------------------------------------------------------------ plan
-    @property
-    def has_plan(self) -> bool:
-        """Whether a plan (from a successful solve, possibly shifted) is available."""
-        return self._plan is not None and self.plan_age < self.N
-
     @property
     def plan(self) -> tuple[Arr, Arr] | None:
         """The current (possibly shifted) plan ``(X (N + 1, 13), U (N, 6))``, or ``None``."""
@@ -283,58 +254,24 @@ class DockingNmpc:
         """The target prediction ``(N + 1, 7)`` of the prepared sample, or ``None``."""
         return self._XT
 
-    def reset(self) -> None:
-        """Forget the plan (the next :meth:`step` or :meth:`feedback` starts cold)."""
-        self._plan = None
-        self.strategy.invalidate()
-        self.plan_age = 0
-
-    def _shift(self) -> None:
-        if self._plan is None:
-            return
-        X, U = self.layout.split(self._plan.w)
-        x_last = np.asarray(self.sf.chaser_step(X[-1], U[-1, :NU_PHYS])).reshape(-1)
-        self._plan = self._plan.shifted(self.layout, x_last)
-
     # ------------------------------------------------------------------ solving
-    def _free_drift_guess(self, x0: Arr) -> Arr:
-        X = np.zeros((self.N + 1, NX))
-        X[0] = x0
-        for k in range(self.N):
-            X[k + 1] = np.asarray(self.sf.chaser_step(X[k], np.zeros(NU_PHYS))).reshape(-1)
-        return self.layout.join(X, np.zeros((self.N, self.sf.nu)))
-
-    def initialize(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:
+    def initialize(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:  # type: ignore[override]
         """Cold solve (IPOPT from a free-drift guess) at state ``x`` (20, DockingModel layout)."""
         xv = check_model_state(x)
         t0 = time.perf_counter()
         XT = self.predict_target(xv[TARGET_SLICE])
         P = self.parameters(XT, goal)
-        x0 = xv[CHASER_SLICE]
-        w0 = self._free_drift_guess(x0)
-        b = self.bounds
-        lbx, ubx = self.layout.bounds_x0(b.lbx, b.ubx, x0)
-        try:
-            sol = self._cold(x0=w0, p=P, lbx=lbx, ubx=ubx, lbg=b.lbg, ubg=b.ubg)
-        except RuntimeError as exc:
-            elapsed = time.perf_counter() - t0
-            return self._solution(None, P, XT, SolveStatus.FAILED, f"ipopt raised: {exc}",
-                                  elapsed, 0.0, elapsed, 0, 0)  # fmt: skip
-        st = self._cold.stats()
-        w = np.asarray(sol["x"], dtype=float).reshape(-1)
-        ok = bool(st.get("success", False)) and bool(np.all(np.isfinite(w)))
+        out = super().initialize(xv[CHASER_SLICE], P)
+        if out.iterate is not None:
+            self._XT = XT
         elapsed = time.perf_counter() - t0
-        if ok:
-            self._plan = PrimalDual(w, np.asarray(sol["lam_x"]).reshape(-1),
-                                    np.asarray(sol["lam_g"]).reshape(-1))  # fmt: skip
-            self._P, self._XT = P, XT
-            self.plan_age = 0
-            self.strategy.invalidate()
-        status = SolveStatus.CONVERGED if ok else SolveStatus.FAILED
-        return self._solution(w if ok else None, P, XT, status, str(st.get("return_status")),
-                              elapsed, 0.0, elapsed, int(st.get("iter_count", -1)), 0)
+        return self._solution(out.iterate.w if out.iterate is not None else None, P, XT,
+                              out.status, out.message, elapsed, 0.0, elapsed, out.iterations,
+                              0)  # fmt: skip
 
-    def prepare(self, goal: NmpcGoal, target_state: Arr, *, shift: bool = True) -> None:
+    def prepare(  # type: ignore[override]
+        self, goal: NmpcGoal, target_state: Arr, *, shift: bool = True
+    ) -> None:
         """Preparation for the NEXT sample (before its measurement): shift the plan by one
         interval (``shift=False``: keep it, e.g. to change the goal of the sample already
         prepared), set the goal and the target prediction from ``target_state`` (``[q_t,
@@ -345,17 +282,8 @@ class DockingNmpc:
         """
         t0 = time.perf_counter()
         XT = self.predict_target(np.asarray(target_state, dtype=float).reshape(NXT))
-        self._P = self.parameters(XT, goal)
         self._XT = XT
-        self.strategy.invalidate()
-        if self._plan is not None:
-            if shift:
-                self._shift()
-                self.plan_age += 1
-            if self.plan_age >= self.N:
-                self._plan = None  # exhausted
-            else:
-                self.strategy.prepare(self._plan, self._P, shifted=shift)
+        super().prepare(self.parameters(XT, goal), shift=shift)
         self._prep_time = time.perf_counter() - t0
 
     def step(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:
@@ -371,7 +299,7 @@ class DockingNmpc:
         self.prepare(goal, xv[TARGET_SLICE])
         return self.feedback(xv)
 
-    def feedback(self, x: Arr) -> NmpcSolution:
+    def feedback(self, x: Arr) -> NmpcSolution:  # type: ignore[override]
         """Solve the prepared problem with the measured state ``x`` (20 entries; its target
         part was used at preparation). Never raises on solver failure: see the module
         docstring."""
@@ -385,17 +313,12 @@ class DockingNmpc:
         if self._plan is None:
             goal = NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
             return self.initialize(xv, goal)
-        out = self.strategy.feedback(self._plan, self._P, xv[CHASER_SLICE])
-        return self._apply(out)
+        return self._apply(super().feedback(xv[CHASER_SLICE]))
 
     def _apply(self, out: Outcome) -> NmpcSolution:
-        """Store a successful outcome's plan; the sample's solution either way."""
-        self._prep_time += out.preparation_s
-        prep = self._prep_time
-        if out.iterate is not None:
-            self._plan = out.iterate
-            self.plan_age = 0
+        """The sample's solution of a feedback's outcome."""
         w = out.iterate.w if out.iterate is not None else None
+        prep = out.preparation_s
         return self._solution(w, self._P, self._XT, out.status, out.message,
                               prep + out.feedback_s, prep, out.latency, out.iterations,
                               out.qp_iterations)  # fmt: skip

@@ -32,7 +32,7 @@ from ocp.problems.docking.nmpc import (
     rti_qp,
 )
 from ocp.problems.docking.nmpc_stage import CHASER_SLICE, CHASER_STATE, MODEL_STATE, TARGET_SLICE
-from ocp.problems.docking.nmpc_strategies import (
+from ocp.rhc.strategies import (
     RealTimeIteration,
     SensitivityRti,
     SequentialQp,

@@ -1,9 +1,9 @@
-"""How one sample of the docking NMPC is solved: one strategy object per :class:`NmpcMode`.
+"""How one sample of a receding-horizon controller is solved: one strategy per :class:`NmpcMode`.
 
 Every strategy implements :class:`SolveStrategy`: :meth:`~SolveStrategy.prepare` runs
 before the measurement arrives (at the shifted plan), :meth:`~SolveStrategy.feedback` once
 it is known, and :meth:`~SolveStrategy.invalidate` drops what was prepared (new weights, a
-new plan). The controller (:class:`~ocp.problems.docking.nmpc.DockingNmpc`) owns the
+new plan). The controller (:class:`~ocp.rhc.controller.RecedingHorizonController`) owns the
 receding-horizon state (plan, shift, parameters) and hands it to the strategy; a strategy
 returns an :class:`Outcome` (the new primal-dual iterate, or ``None``: the plan is not
 updated) and never raises on a solver failure.
@@ -33,14 +33,14 @@ import numpy as np
 from dynamics.hints import Arr
 from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError
-from ocp.problems.docking.nmpc_stage import CHASER_STATE, NU_PHYS, StageFunctions
-from ocp.problems.docking.nmpc_types import (
-    NmpcConfig,
+from ocp.rhc.config import (
     NmpcMode,
     QpBackend,
+    RhcConfig,
     RtiFeedback,
     SolveStatus,
 )
+from ocp.rhc.declared import RecedingHorizonStages
 from ocp.rhc.gauss_newton import (
     BufferedFunction,
     GaussNewtonQp,
@@ -63,11 +63,8 @@ __all__ = [
     "SolveStrategy",
     "WarmNlpsol",
     "make_strategy",
+    "step_scale",
 ]
-
-#: Nominal magnitudes of the chaser state blocks for the SQP step test (SI).
-STEP_SCALE: dict[str, float] = {"rho": 1.0, "v": 0.1, "q_c": 1.0, "Om_c": 0.01}
-
 
 @dataclass(frozen=True, eq=False)
 class NlpBounds:
@@ -117,7 +114,7 @@ class SolveStrategy(Protocol):
         ...
 
     def feedback(self, plan: PrimalDual, P: Arr, x0: Arr) -> Outcome:
-        """Solve with the measured chaser state ``x0`` (``CHASER_LAYOUT``)."""
+        """Solve with the measured state ``x0`` (the stage state)."""
         ...
 
     def invalidate(self) -> None:
@@ -247,10 +244,14 @@ class SensitivityRti:
     Args:
         qp: the Gauss-Newton QP; lay: the NLP layout.
         u_lb, u_ub: bounds of the stage control (actuator limits, slacks).
+        nu_ode: the entries of the stage control that are the model's control (the
+            command; the slacks follow).
     """
 
-    def __init__(self, qp: GaussNewtonQp, lay: StageLayout, u_lb: Arr, u_ub: Arr) -> None:
+    def __init__(self, qp: GaussNewtonQp, lay: StageLayout, u_lb: Arr, u_ub: Arr,
+                 nu_ode: int) -> None:  # fmt: skip
         self.qp, self.lay, self.u_lb, self.u_ub = qp, lay, u_lb, u_ub
+        self.nu_ode = int(nu_ode)
         self._sens: tuple[QpSolution, Arr, QpData] | None = None
         self._status = ""
 
@@ -294,7 +295,7 @@ class SensitivityRti:
         dx = x0 - w[lay.x_index(0)]
         lo, hi = self.u_lb, self.u_ub
         w_star = w + sol.dw
-        u0 = np.clip(w_star[lay.u_index(0)] + K[0] @ dx, lo, hi)[:NU_PHYS]
+        u0 = np.clip(w_star[lay.u_index(0)] + K[0] @ dx, lo, hi)[: self.nu_ode]
         latency = time.perf_counter() - t0
         A, B = data.blocks[0], data.blocks[1]  # type: ignore[index]
         dX = np.zeros((lay.N + 1, lay.nx))
@@ -307,7 +308,7 @@ class SensitivityRti:
         X, U = lay.split(w_star + lay.join(dX, dU))
         U = np.clip(U, lo, hi)
         w_new = lay.join(X, U)
-        w_new[lay.u_index(0)][:NU_PHYS] = u0
+        w_new[lay.u_index(0)][: self.nu_ode] = u0
         fb = time.perf_counter() - t0
         self._sens = None
         return Outcome(SolveStatus.CONVERGED,
@@ -362,25 +363,28 @@ class WarmNlpsol:
         return Outcome(SolveStatus.CONVERGED, text, lam, 0.0, fb, None, it)
 
 
-def step_scale(sf: StageFunctions, lay: StageLayout) -> Arr:
-    """Nominal magnitude of every entry of ``w`` (:data:`STEP_SCALE`, the actuator limits,
-    1 for the slacks) for the SQP step test."""
-    xs = np.zeros(lay.nx)
-    for name, sl in CHASER_STATE.items():
-        xs[sl] = STEP_SCALE[name]
-    us = np.concatenate([sf.u_ub[:NU_PHYS], np.ones(sf.ns)])
+def step_scale(stages: RecedingHorizonStages, lay: StageLayout, state_scale: Arr) -> Arr:
+    """Nominal magnitude of every entry of ``w`` for the SQP step test: ``state_scale`` for
+    the states, the upper limits of the model's control (1 where unbounded) and 1 for the
+    slacks."""
+    lim = np.asarray(stages.u_ub[: stages.nu_ode], dtype=float)
+    us = np.concatenate([np.where(np.isfinite(lim) & (lim > 0), lim, 1.0),
+                         np.ones(stages.nu - stages.nu_ode)])  # fmt: skip
+    xs = np.asarray(state_scale, dtype=float).reshape(lay.nx)
     return lay.join(np.repeat(xs[None, :], lay.N + 1, axis=0),
                     np.repeat(us[None, :], lay.N, axis=0))  # fmt: skip
 
 
 def make_strategy(
-    config: NmpcConfig,
-    sf: StageFunctions,
+    config: RhcConfig,
+    sf: RecedingHorizonStages,
     lay: StageLayout,
     nlp: dict[str, ca.SX],
     bounds: NlpBounds,
+    state_scale: Arr,
 ) -> tuple[SolveStrategy, float]:
-    """The strategy of ``config.mode`` and the JIT build time of its functions [s]."""
+    """The strategy of ``config.mode`` and the JIT build time of its functions [s]
+    (``state_scale``: nominal state magnitudes of the SQP step test, :func:`step_scale`)."""
     mode = config.mode
     if mode in (NmpcMode.RTI, NmpcMode.SQP):
         backend = config.qp_backend
@@ -393,10 +397,10 @@ def make_strategy(
         jit_s = sum(c.build_time_s for c in qp.compiled)
         if mode is NmpcMode.SQP:
             merit = l1_merit_function(nlp, lay, bounds.lbg, bounds.ubg)
-            return SequentialQp(qp, merit, step_scale(sf, lay), config.sqp_max_iter,
+            return SequentialQp(qp, merit, step_scale(sf, lay, state_scale), config.sqp_max_iter,
                                 config.sqp_tol, config.deadline), jit_s  # fmt: skip
         if config.rti_feedback is RtiFeedback.SENSITIVITY:
-            return SensitivityRti(qp, lay, sf.u_lb, sf.u_ub), jit_s
+            return SensitivityRti(qp, lay, sf.u_lb, sf.u_ub, sf.nu_ode), jit_s
         return RealTimeIteration(qp), jit_s
     solver = config.sample_solver
     if solver is None:
