@@ -32,14 +32,14 @@ from ocp.problems.docking.nmpc import (
     rti_qp,
 )
 from ocp.problems.docking.nmpc_stage import CHASER_SLICE, CHASER_STATE, MODEL_STATE, TARGET_SLICE
+from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from ocp.rhc.layout import PrimalDual, StageLayout
 from ocp.rhc.strategies import (
     RealTimeIteration,
     SensitivityRti,
     SequentialQp,
     WarmNlpsol,
 )
-from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
-from ocp.rhc.layout import PrimalDual, StageLayout
 from ocp.solvers import SolverConfig
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")

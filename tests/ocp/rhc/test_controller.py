@@ -56,8 +56,8 @@ def _lqr_gain(st: RecedingHorizonStages) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("mode", "backend"),
-    [(NmpcMode.RTI, QpBackend.AUTO), (NmpcMode.RTI, QpBackend.HPIPM), (NmpcMode.SQP, QpBackend.AUTO),
-     (NmpcMode.IPOPT, QpBackend.AUTO)],
+    [(NmpcMode.RTI, QpBackend.AUTO), (NmpcMode.RTI, QpBackend.HPIPM),
+     (NmpcMode.SQP, QpBackend.AUTO), (NmpcMode.IPOPT, QpBackend.AUTO)],
 )  # fmt: skip
 def test_every_strategy_commands_the_lqr_law(mode: NmpcMode, backend: QpBackend) -> None:
     st = _stages()
