@@ -151,6 +151,15 @@ class RecedingHorizonController:
         return self._plan
 
     @property
+    def command(self) -> Arr | None:
+        """The first control of the current plan (the model's control, slacks dropped): the
+        command to apply after a feedback, which after a failed solve is the shifted previous
+        plan's; ``None`` without a plan."""
+        if self._plan is None:
+            return None
+        return self.layout.split(self._plan.w)[1][0, : self.stages.nu_ode].copy()
+
+    @property
     def prepared_parameters(self) -> Arr | None:
         """``P`` of the prepared sample, or ``None``."""
         return self._P

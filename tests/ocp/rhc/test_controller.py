@@ -72,7 +72,8 @@ def test_every_strategy_commands_the_lqr_law(mode: NmpcMode, backend: QpBackend)
         out = ctrl.feedback(x)
         assert out.status is SolveStatus.CONVERGED, out.message
         assert out.iterate is not None
-        u = ctrl.layout.split(out.iterate.w)[1][0, :3]
+        u = ctrl.command
+        assert u is not None
         np.testing.assert_allclose(u, -K @ x, rtol=1e-5, atol=tol, err_msg=f"sample {k}")
         x = CW.propagate(x, H, u)  # the exact plant (zero-order hold)
         ctrl.prepare(P)
