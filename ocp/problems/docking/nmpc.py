@@ -158,7 +158,7 @@ class DockingNmpc(RecedingHorizonController):
             raise OcpDefinitionError(f"config must be an NmpcConfig, got {type(cfg).__name__}")
         stages = build_stage_functions(model, actuators, self.constraints, cfg.N,
                                        cfg.sample_time_s, cfg.n_substeps, cfg.target_substeps,
-                                       cfg.cone_apex_offset_m)  # fmt: skip
+                                       cfg.cone_apex_offset_m, cfg.propellant_l1)  # fmt: skip
         super().__init__(stages, cfg, _state_scale())
         self.config: NmpcConfig = cfg
         self._weights = cfg.weights.vector()
@@ -183,7 +183,8 @@ class DockingNmpc(RecedingHorizonController):
             a, b = sf.margins(w[lay.x_index(k)], Pn[:, k])
             ko.append(ca.if_else(Pn[on_ko, k] > 0.5, a, ca.inf))
             cone.append(ca.if_else(Pn[on_cone, k] > 0.5, b, ca.inf))
-        slack = ca.vertcat(*[w[lay.u_index(k)][NU_PHYS:] for k in range(lay.N)])
+        soft = slice(NU_PHYS, NU_PHYS + sf.ns)  # the soft-constraint slacks
+        slack = ca.vertcat(*[w[lay.u_index(k)][soft] for k in range(lay.N)])
         return ca.Function("nmpc_evaluate", [w, P], [
             self.nlp["f"], ca.mmax(ca.fabs(gaps)), ca.mmin(ca.vertcat(*ko)),
             ca.mmin(ca.vertcat(*cone)), ca.mmax(slack) if slack.numel() else ca.SX(0),

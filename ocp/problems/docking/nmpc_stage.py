@@ -148,6 +148,9 @@ class NmpcWeights:
     thrust that keeps the chaser's centre of mass fixed in the target's body frame where it
     is (:func:`synchronised_thrust`), so holding or closing in on a tumbling port is not
     pulled off its goal by the effort term (1: the full feed-forward; 0: off).
+    ``propellant`` prices the per-axis propellant ``int sum_i |F_i| / F_max,i dt`` (an
+    exact L1 term, only in an NMPC built with ``NmpcConfig.propellant_l1``): with body-fixed
+    thrusters on each axis the propellant mass flow is ``sum_i |F_i| / (I_sp g_0)``.
     """
 
     position: float = 1.0
@@ -166,6 +169,7 @@ class NmpcWeights:
     cone_l1: float = 1.0e3
     cone_l2: float = 1.0e2
     thrust_feedforward: float = 0.0
+    propellant: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -242,11 +246,15 @@ def declare_problem(
     actuators: ActuatorLimits,
     constraints: PathConstraints,
     cone_apex_offset_m: float,
+    propellant_l1: bool = False,
 ) -> OptimalControlProblem:
     """The docking NMPC as an :class:`~ocp.problem.OptimalControlProblem` (module docstring):
     chaser state and ``[F, tau]`` controls, the weights as one global parameter, the
     per-node parameters of :data:`PER_NODE_LAYOUT`, the least-squares tracking and terminal
     terms, the keep-out and the cone as soft constraints and the norm limits as hard rows.
+    ``propellant_l1`` adds the per-axis propellant term (:class:`NmpcWeights`): auxiliary
+    controls ``p_i >= |F_i| / F_max,i`` (the rows ``+-F_i / F_max,i - p_i <= 0``) priced
+    linearly, after the soft-constraint slacks in ``u``.
 
     Raises:
         OcpDefinitionError: an eccentric orbit, or chaser dynamics that depend on the target.
@@ -298,6 +306,11 @@ def declare_problem(
         prob.add_soft_path_constraint(
             "approach_cone", on * cone_expression(cone, geo["a_t"], d_shift) + (1.0 - on),
             lb=0.0, l1=w[_W["cone_l1"]], l2=w[_W["cone_l2"]])  # fmt: skip
+    if propellant_l1:
+        pf = prob.auxiliary_control("propellant_rate", 3, lb=0.0, ub=1.0)
+        prob.add_path_constraint("propellant_pos", F / ca.DM(Fm) - pf, ub=0.0)
+        prob.add_path_constraint("propellant_neg", -F / ca.DM(Fm) - pf, ub=0.0)
+        prob.add_lagrange_term("propellant", w[_W["propellant"]] * ca.sum1(pf))
     if actuators.thrust_limit is LimitKind.NORM:
         prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / Fm[0] ** 2, ub=1.0)
     if actuators.torque_limit is LimitKind.NORM:
@@ -349,6 +362,7 @@ def build_stage_functions(
     n_substeps: int,
     target_substeps: int,
     cone_apex_offset_m: float,
+    propellant_l1: bool = False,
 ) -> StageFunctions:
     """The engine's stages of :func:`declare_problem` (:mod:`ocp.rhc.declared`), with the
     shift, target-prediction and margin functions.
@@ -356,7 +370,7 @@ def build_stage_functions(
     Raises:
         OcpDefinitionError: see :func:`declare_problem`.
     """
-    prob = declare_problem(model, actuators, constraints, cone_apex_offset_m)
+    prob = declare_problem(model, actuators, constraints, cone_apex_offset_m, propellant_l1)
     stages = receding_horizon_stages(prob, int(N), float(dt), int(n_substeps))
     x = ca.SX.sym("x", NX)
     uu = ca.SX.sym("uphys", NU_PHYS)

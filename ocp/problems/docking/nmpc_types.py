@@ -59,11 +59,14 @@ class NmpcConfig(RhcConfig):
         weights: cost weights (an NLP parameter; ``DockingNmpc.set_weights``).
         cone_apex_offset_m: the NMPC's cone apex sits this far behind the target port, so
             the docking point is strictly inside it [m] (>= 0).
+        propellant_l1: build the per-axis L1 propellant term into the NLP (three more
+            stage controls and six rows; its price is ``NmpcWeights.propellant``).
     """
 
     target_substeps: int = 4
     weights: NmpcWeights = field(default_factory=NmpcWeights)
     cone_apex_offset_m: float = 0.2
+    propellant_l1: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
