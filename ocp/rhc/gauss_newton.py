@@ -75,6 +75,22 @@ __all__ = [
 NEXT_SAMPLE, SAME_QP = 2, 3
 
 
+#: Relative half-width given to a zero-width range (a fixed input, an equality row) in the
+#: Riccati interior point, whose slacks must stay strictly positive: without it the method
+#: stalls at its iteration limit (a thruster stuck at a known force, lower = upper).
+INTERIOR_WIDTH = 1e-9
+
+
+def _interior(lo: Arr, hi: Arr) -> tuple[Arr, Arr]:
+    """``(lo, hi)`` with every range narrower than :data:`INTERIOR_WIDTH` (relative) widened
+    to it about its middle."""
+    half = INTERIOR_WIDTH * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+    half = np.where(np.isfinite(half), half, 0.0)
+    narrow = (hi - lo) < 2.0 * half
+    mid = 0.5 * (lo + hi)
+    return np.where(narrow, mid - half, lo), np.where(narrow, mid + half, hi)
+
+
 class BufferedFunction:
     """A CasADi Function with dense inputs and outputs called through its buffer interface:
     the arguments are copied into preallocated NumPy arrays and the results read from
@@ -275,17 +291,10 @@ def _assembly(ocp: StageOcp, lay: StageLayout) -> ca.Function:
             Aq[r0 + nx : r0 + nx + nc, us] = Cu[:, k * nu : (k + 1) * nu]
             lba.append(ca.DM(ocp.c_lb) - C[:, k])
             uba.append(ca.DM(ocp.c_ub) - C[:, k])
-    lbx = ca.SX(-ca.inf * ca.DM.ones(lay.nw))
-    ubx = ca.SX(ca.inf * ca.DM.ones(lay.nw))
-    for k in range(N):
-        us = lay.u_index(k)
-        lbx[us] = ca.DM(ocp.u_lb) - w[us]
-        ubx[us] = ca.DM(ocp.u_ub) - w[us]
     ins = [Xn, A, B, C, Cx, Cu, Hs, hs, HN, hN, w]
     names = ["Xn", "As", "Bs", "Cs", "Cxs", "Cus", "Hs", "hs", "HN", "hN", "w"]
-    return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba),
-                                                 lbx, ubx],
-                       names, ["H", "g", "A", "lba", "uba", "lbx", "ubx"])  # fmt: skip
+    return ca.Function("nmpc_qp_assembly", ins, [H, g, Aq, ca.vertcat(*lba), ca.vertcat(*uba)],
+                       names, ["H", "g", "A", "lba", "uba"])  # fmt: skip
 
 
 @dataclass(eq=False)
@@ -398,10 +407,9 @@ class GaussNewtonQp:
         t0 = time.perf_counter()
         self.lay = lay
         qp = qp if qp is not None else QpConfig.hpipm()
-        self._u_lb = np.asarray(ocp.u_lb, dtype=float)
-        self._u_ub = np.asarray(ocp.u_ub, dtype=float)
-        self._c_lb = np.asarray(ocp.c_lb, dtype=float)
-        self._c_ub = np.asarray(ocp.c_ub, dtype=float)
+        self._c_lb_ip, self._c_ub_ip = _interior(np.asarray(ocp.c_lb, dtype=float),
+                                                 np.asarray(ocp.c_ub, dtype=float))  # fmt: skip
+        self._set_u_bounds(np.asarray(ocp.u_lb, dtype=float), np.asarray(ocp.u_ub, dtype=float))
         self.riccati: RiccatiQp | None = None
         # the entries of w that are stage controls, and their position in u_k
         self._u_entries = np.concatenate([np.arange(lay.u_index(k).start, lay.u_index(k).stop)
@@ -452,8 +460,7 @@ class GaussNewtonQp:
         out = asm(lin[0], lin[1], lin[2], lin[3], lin[4], lin[5], lin[6], lin[7], tl[0], tl[1],
                   wv)  # fmt: skip
         self.prepare_fn = ca.Function("nmpc_prepare", [wv, P], [*out, cost],
-                                      ["w", "P"], ["H", "g", "A", "lba", "uba", "lbx", "ubx",
-                                                   "cost"])  # fmt: skip
+                                      ["w", "P"], ["H", "g", "A", "lba", "uba", "cost"])
         # the same plus the per-stage blocks, for the Riccati sensitivity (riccati_gains)
         self.prepare_blocks_fn = ca.Function(
             "nmpc_prepare_blocks", [wv, P], [*out, cost, lin[1], lin[2], lin[6], tl[0]],
@@ -476,17 +483,12 @@ class GaussNewtonQp:
         if self.riccati is not None:
             return self._prepare_stages(w, P)
         if not blocks:
-            H, g, A, lba, uba, lbx, ubx, cost = self.prepare_fn(w, P)
-            out = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1),
-                         np.array(ubx).reshape(-1), float(cost), w)  # fmt: skip
-            self._sparse_input_bounds(out)
-            return out
-        H, g, A, lba, uba, lbx, ubx, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
+            H, g, A, lba, uba, cost = self.prepare_fn(w, P)
+            return self._sparse_data(H, g, A, lba, uba, cost, w)
+        H, g, A, lba, uba, cost, Ab, Bb, Hb, HN = self.prepare_blocks_fn(w, P)
         lay = self.lay
         N, nx, nu, nz = lay.N, lay.nx, lay.nu, lay.nz
-        data = QpData(H, g, A, lba, uba, np.array(lbx).reshape(-1), np.array(ubx).reshape(-1),
-                      float(cost), w)  # fmt: skip
-        self._sparse_input_bounds(data)
+        data = self._sparse_data(H, g, A, lba, uba, cost, w)
         data.blocks = (
             np.asarray(Ab).reshape(nx, N, nx).transpose(1, 0, 2),
             np.asarray(Bb).reshape(nx, N, nu).transpose(1, 0, 2),
@@ -511,9 +513,10 @@ class GaussNewtonQp:
         stage = StageQp(
             A=blocks(A, nx, nx), B=blocks(B, nx, nu), b=Xn.reshape(N, nx) - X[1:],
             H=blocks(Hs, nz, nz), h=hs.reshape(N, nz), HN=HN.reshape(nx, nx).T,
-            hN=hN.copy(), lbu=self._u_lb[None, :] - U, ubu=self._u_ub[None, :] - U,
+            hN=hN.copy(), lbu=self._u_lb_ip[None, :] - U, ubu=self._u_ub_ip[None, :] - U,
             Cx=blocks(Cx, nc, nx), Cu=blocks(Cu, nc, nu),
-            lg=self._c_lb[None, :] - C.reshape(N, nc), ug=self._c_ub[None, :] - C.reshape(N, nc),
+            lg=self._c_lb_ip[None, :] - C.reshape(N, nc),
+            ug=self._c_ub_ip[None, :] - C.reshape(N, nc),
         )  # fmt: skip
         data = QpData(None, None, None, None, None, np.empty(0), np.empty(0), float(cost[0]), w,
                       stage=stage)  # fmt: skip
@@ -536,30 +539,42 @@ class GaussNewtonQp:
         if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
             raise OcpDefinitionError(
                 f"input bounds must be numbers with lower <= upper, got {lo} and {hi}")
-        self._u_lb, self._u_ub = lo, hi
+        self._set_u_bounds(lo, hi)
 
-    def _sparse_input_bounds(self, data: QpData) -> None:
-        """The input rows of ``lbx``/``ubx`` from the current bounds (the sparse path's
-        assembly Function holds the bounds it was built with)."""
+    def _set_u_bounds(self, lo: Arr, hi: Arr) -> None:
+        self._u_lb, self._u_ub = lo, hi
+        self._u_lb_ip, self._u_ub_ip = _interior(lo, hi)
+
+    def _sparse_data(self, H: Any, g: Any, A: Any, lba: Any, uba: Any, cost: Any, w: Arr
+                     ) -> QpData:  # fmt: skip
+        """The sparse QP with the step bounds of the stage controls from the current input
+        bounds (:meth:`set_input_bounds`); the states are free (``x_0`` is set by
+        :meth:`feedback`)."""
+        lbx = np.full(self.lay.nw, -np.inf)
+        ubx = np.full(self.lay.nw, np.inf)
         idx = self._u_entries
-        U = data.w[idx]
-        data.lbx[idx] = self._u_lb[self._u_pos] - U
-        data.ubx[idx] = self._u_ub[self._u_pos] - U
+        U = w[idx]
+        lbx[idx] = self._u_lb[self._u_pos] - U
+        ubx[idx] = self._u_ub[self._u_pos] - U
+        return QpData(H, g, A, lba, uba, lbx, ubx, float(cost), w)
 
     @property
     def solver_name(self) -> str:
         """``'riccati'`` or the ``casadi.conic`` plugin's name (for status messages)."""
         return "riccati" if self.riccati is not None else self._plugin
 
-    def presolve(self, data: QpData) -> None:
+    def presolve(self, data: QpData, shifted: bool = True) -> None:
         """Riccati backend, in the preparation: solve the prepared QP for the predicted
         initial state (the linearisation point's ``x_0``), so that :meth:`feedback` only
         moves that solution to the measured state by the tangential predictor
         (:meth:`~ocp.rhc.riccati_qp.RiccatiQp.predict`: one forward pass, exact while the
-        active set does not change; otherwise a warm solve). No-op for the sparse path."""
+        active set does not change; otherwise a warm solve). Warm-started from the last
+        multipliers shifted by one stage, or (``shifted=False``: the same sample prepared
+        again, e.g. for a new goal) unshifted. No-op for the sparse path."""
         if self.riccati is None or data.stage is None:
             return
-        s = self.riccati.solve(data.stage, np.zeros(self.lay.nx), warm=NEXT_SAMPLE)
+        s = self.riccati.solve(data.stage, np.zeros(self.lay.nx),
+                               warm=NEXT_SAMPLE if shifted else SAME_QP)  # fmt: skip
         data.presolved = s.success
 
     def _feedback_riccati(self, data: QpData, x0: Arr) -> QpSolution:
