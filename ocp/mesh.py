@@ -19,15 +19,15 @@ evaluated at ``s = T`` where ``t = T``: they do not change, nor does a minimum-t
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr, frozen_array
 from ocp.errors import OcpDefinitionError
-from ocp.problem import ConstraintGroup, CostKind, CostTerm, OptimalControlProblem
+from ocp.problem import CostKind, CostTerm, OptimalControlProblem
 
 #: Per-node parameter of a warped problem: ``dt/ds`` on the node's interval.
 MESH_STRETCH = "mesh_stretch"
@@ -111,6 +111,17 @@ class Mesh:
         return np.interp(np.asarray(t, dtype=float) / float(T), self.fractions, u) * float(T)
 
 
+def _warped_cost(c: CostTerm, sigma: ca.SX, sub: Callable[[ca.SX], ca.SX]) -> CostTerm:
+    """A Lagrange term times ``sigma`` (a least-squares residual times ``sqrt(sigma)``, so
+    that ``|r|^2 / 2`` stays the integrand); Mayer and time terms unchanged."""
+    if c.kind is not CostKind.LAGRANGE:
+        return c
+    residual = getattr(c, "residual", None)
+    if residual is None:
+        return replace(c, expr=sigma * sub(c.expr))
+    return replace(c, expr=sigma * sub(c.expr), residual=ca.sqrt(sigma) * sub(residual))
+
+
 def warp_time(prob: OptimalControlProblem) -> None:
     """Make ``prob`` (a fresh declaration, changed in place) solvable on any :class:`Mesh`.
 
@@ -144,13 +155,8 @@ def warp_time(prob: OptimalControlProblem) -> None:
     prob.ode = ca.Function(f"{ode.name()}_warped", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
     prob.np_ode += 1
     prob.ode_parameter = ca.vertcat(prob.ode_parameter, sigma)
-    prob.constraints[:] = [ConstraintGroup(c.name, c.kind, sub(c.expr), c.lb, c.ub, c.scale)
-                           for c in prob.constraints]  # fmt: skip
-    prob.costs[:] = [
-        CostTerm(c.name, c.kind, sigma * sub(c.expr) if c.kind is CostKind.LAGRANGE else c.expr,
-                 c.weight)
-        for c in prob.costs
-    ]  # fmt: skip
+    prob.constraints[:] = [replace(c, expr=sub(c.expr)) for c in prob.constraints]
+    prob.costs[:] = [_warped_cost(c, sigma, sub) for c in prob.costs]
 
 
 __all__ = ["MESH_OFFSET", "MESH_STRETCH", "Mesh", "warp_time"]

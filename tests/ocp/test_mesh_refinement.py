@@ -32,6 +32,7 @@ def _double_integrator() -> OptimalControlProblem:
     prob.add_terminal_constraint("target", prob.x - ca.DM([1.0, 0.0]), 0.0, 0.0)
     prob.add_lagrange_term("energy", prob.u**2)
     prob.add_lagrange_term("time_integral", prob.t, weight=1e-3)
+    prob.add_least_squares_term("ls", prob.u, weight=1e-2)  # 1e-2 int u^2 / 2 dt
     return prob
 
 
@@ -60,6 +61,14 @@ def test_warped_problem_on_a_non_uniform_mesh_is_the_exact_discretisation() -> N
     assert res.cost_terms["energy"] == pytest.approx(float(np.sum(res.U[:, 0] ** 2 * h)),
                                                      rel=1e-12)  # fmt: skip
     assert res.cost_terms["time_integral"] == pytest.approx(1e-3 * 2.0**2 / 2, rel=1e-12)
+    assert res.cost_terms["ls"] == pytest.approx(0.5e-2 * float(np.sum(res.U[:, 0] ** 2 * h)),
+                                                 rel=1e-12)  # fmt: skip
+    # the warped least-squares residual still squares to the warped integrand
+    ls = next(c for c in prob.costs if c.name == "ls")
+    if getattr(ls, "residual", None) is not None:
+        diff = ca.simplify(0.5 * ca.sumsqr(ls.residual) - ls.expr)
+        f = ca.Function("d", [prob.u, prob.p], [diff])
+        assert abs(float(f(0.7, np.full(prob.p.numel(), 1.3)))) < 1e-12
     # the same flow at the physical node times: x(t_k) by the exact update per interval
     x = np.zeros(2)
     for k in range(mesh.N):
