@@ -94,12 +94,12 @@ TIERS: dict[str, list[list[str]]] = {
     ],
     "guidance.control": [
         ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
-        ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation"],
+        ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation", "fault_hold"],
         ["se3_tracker", "nmpc"],
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log", "faults"],
-        ["schedule", "options"],
+        ["schedule", "options", "health"],
         ["protocol"],
         ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop", "vscmg_chaser_loop"],

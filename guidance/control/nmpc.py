@@ -60,6 +60,7 @@ from guidance.control.phases import (
 )
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState
+from guidance.plant.thruster_health import ThrusterHealth
 from guidance.plant.truth import TruthPlant
 from ocp.problems.docking.model import STATE_LAYOUT, DockingModel, RelativeMotionModel
 from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
@@ -355,6 +356,20 @@ class NmpcDockingController:
             return self._fallback(t, None, f"{cause}; measurement has NaN/inf", events, None)
         events += self.scheduler.update(t, x)
         return self._fallback(t, x, cause, events, None)
+
+    def set_thruster_health(self, health: ThrusterHealth) -> list[str]:
+        """Fly with the declared thruster health from the next sample: the NMPC's command
+        bounds become the report's (within the design limits,
+        :meth:`DockingNmpc.set_command_bounds`: a stuck axis is ``lower = upper``), which the
+        safe PD hold clips with too. Returns the event to log."""
+        d_lo, d_hi = self.nmpc.design_command_bounds
+        lo, hi = health.bounds()
+        lo = np.clip(lo, d_lo, d_hi)
+        hi = np.clip(np.maximum(hi, lo), d_lo, d_hi)
+        self.nmpc.set_command_bounds(lo, hi)
+        return [f"NMPC command bounds: force {np.round(lo[:3], 3).tolist()} .. "
+                f"{np.round(hi[:3], 3).tolist()} N, torque {np.round(lo[3:], 3).tolist()} .. "
+                f"{np.round(hi[3:], 3).tolist()} N m"]
 
     # ------------------------------------------------------------------ helpers
     def _decision(

@@ -175,7 +175,8 @@ def read_faults(
             raise ScenarioError(f"{_loc(source, '[closed_loop.faults]')}: {exc}") from exc
     return FaultPlan(tuple(windows["dropout"]), tuple(windows["frozen"]), tuple(bias),
                      tuple(windows["solver_failure"]), tuple(windows["deadline_miss"]),
-                     tuple(actuators))  # fmt: skip
+                     tuple(actuators), float(top["detection_latency_s"]),
+                     bool(top["fault_hold"]))  # fmt: skip
 
 
 def _draw(rng: np.random.Generator, top: Mapping[str, Any], limits: np.ndarray,

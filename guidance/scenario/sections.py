@@ -811,6 +811,14 @@ CL_FAULTS = Section(
         Key("random_derating_fraction", V, "drawn saturations: remaining fraction of the "
             "force and torque limits, uniform in [low, high]", default=[0.5, 0.9],
             sizes=(2,), minimum=0.0, maximum=1.0, exclusive_minimum=True),
+        Key("detection_latency_s", F, "thruster FDIR: a stuck or failed thruster and a "
+            "derating are declared to the controllers this long after their onset (their "
+            "command bounds follow the report)", "s", default=3.0, minimum=0.0,
+            maximum=600.0),
+        Key("fault_hold", B, "on a declared stuck or failed thruster, abandon the docking "
+            "and retreat out of the keep-out sphere along the corridor, then hold outside it "
+            "(`guidance.control.fault_hold`); false: the controller flies on with the stuck "
+            "axis in its bounds", default=True),
     ),
     "Faults injected into `arpo nmpc`, `arpo track` and campaign runs "
     "(`guidance.sim.faults`): the listed `[[closed_loop.faults.<kind>]]` tables plus "

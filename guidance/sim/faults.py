@@ -149,6 +149,10 @@ class FaultPlan:
         bias: bias jumps.
         actuators: stuck thrusters and deratings (applied by the plant's actuator model;
             listed here for the log).
+        detection_latency_s: delay [s] from an actuator fault's onset to its declaration by
+            the thruster FDIR (:mod:`guidance.plant.thruster_health`).
+        fault_hold: on a declared stuck or failed thruster, hand the chaser to the
+            fault-tolerant hold (:mod:`guidance.sim.health`).
     """
 
     dropout: tuple[FaultWindow, ...] = ()
@@ -157,8 +161,16 @@ class FaultPlan:
     solver_failure: tuple[FaultWindow, ...] = ()
     deadline_miss: tuple[FaultWindow, ...] = ()
     actuators: tuple[ActuatorFault, ...] = ()
+    detection_latency_s: float = 3.0
+    fault_hold: bool = True
 
     def __post_init__(self) -> None:
+        lat = self.detection_latency_s
+        if isinstance(lat, bool) or not isinstance(lat, int | float) or not (
+                math.isfinite(lat) and lat >= 0.0):
+            raise ModelParameterError(
+                f"FaultPlan.detection_latency_s = {lat!r} must be a finite number >= 0 (s)")
+        object.__setattr__(self, "detection_latency_s", float(lat))
         for name in ("dropout", "frozen", "solver_failure", "deadline_miss"):
             object.__setattr__(self, name, _windows(getattr(self, name), name))
         bias = tuple(self.bias)

@@ -325,7 +325,8 @@ class TruthPlantAdapter:
         plan = self.inputs.faults if self.inputs.faults is not None else FaultPlan()
         #: every fault of the run (the actuator faults are the plant's)
         self.faults = FaultPlan(plan.dropout, plan.frozen, plan.bias, plan.solver_failure,
-                                plan.deadline_miss, plant.config.actuators.faults)
+                                plan.deadline_miss, plant.config.actuators.faults,
+                                plan.detection_latency_s, plan.fault_hold)
         self._measurement_faults = (MeasurementFaults(plan) if plan.has_measurement_faults
                                     else None)  # fmt: skip
 

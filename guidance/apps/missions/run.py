@@ -56,16 +56,19 @@ from guidance.apps.missions.optimal import (
 )
 from guidance.apps.missions.verdict import not_docked_cause
 from guidance.control.base import Controller, ControlStatus
+from guidance.control.fault_hold import FaultHold, FaultHoldConfig
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
 from guidance.io.folders import prepare_output_folder
 from guidance.navigation.estimator import NavigationEstimator
 from guidance.plant import TruthPlant, TruthPlantConfig
+from guidance.plant.thruster_health import ThrusterFdir
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
 from guidance.sim.faults import fault_counts
+from guidance.sim.health import HealthAwareController
 from guidance.sim.loop import ClosedLoopResult, DockingChecks, PlantInputs, run_closed_loop
 from guidance.sim.options import GuardOptions, RecordOptions
 from guidance.sim.status import TerminationStatus
@@ -315,6 +318,28 @@ def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: 
     return tracking_controller(scenario, config, plant, progress, solver_log)
 
 
+def _health_wiring(controller: Controller, safe: Any, config: ClosedLoopConfig,
+                   scenario: Scenario, plant: TruthPlant) -> tuple[Controller, Any]:
+    """The controller (and the guard's fallback) flown with the thruster FDIR's health
+    report (:mod:`guidance.sim.health`), with the fault-tolerant hold unless
+    ``[closed_loop.faults] fault_hold = false`` or there is no keep-out radius."""
+    plan = config.faults
+    fdir = ThrusterFdir(plant.config.actuators, plan.detection_latency_s)
+    spec: Any = scenario.spec
+    ko = getattr(getattr(spec, "constraints", None), "keep_out", None)
+    radii = [float(r) for r in (getattr(config.safety, "keep_out_radius_m", None),
+                                None if ko is None else float(np.max(ko.semi_axes_m)))
+             if r is not None]  # fmt: skip
+    hold = None
+    if plan.fault_hold and radii:
+        tg = plant.state.target
+        n = math.sqrt(plant.config.central_body.mu / float(np.linalg.norm(tg.b)) ** 3)
+        hold = FaultHold(plant.config.controller_params().chaser, config.ports[1],
+                         FaultHoldConfig(float(max(radii))), n, config.sample_time_s)
+    wrapped = HealthAwareController(controller, fdir, hold)
+    return wrapped, (None if safe is None else HealthAwareController(safe, fdir))
+
+
 def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(v) else format(v * scale, spec)
 
@@ -510,6 +535,8 @@ def run_closed_loop_scenario(
     controller, notes = _controller(mode, scenario, config, plant, progress, solver_log)
     setup = time.perf_counter() - t0
     safe = getattr(controller, "safe", None)  # the controller's own safe hold, for the guard
+    if plant.config.actuators.faults:  # the thruster FDIR reports them to the controllers
+        controller, safe = _health_wiring(controller, safe, config, scenario, plant)
     guard = GuardOptions(fallback=safe, forward_nonfinite_measurements=True)
     metadata = {
         "scenario": scenario.name, "source": scenario.source, "mode": mode,

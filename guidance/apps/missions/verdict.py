@@ -1,7 +1,9 @@
 """Why a closed-loop docking run ended without docking, in one sentence.
 
 :func:`not_docked_cause` is written to ``summary.json`` (``"not_docked_cause"``) and
-printed on the summary's ``why`` line. A timed-out run is first compared with the
+printed on the summary's ``why`` line. A run that timed out holding after a stuck or
+failed thruster (the fault-tolerant hold of :mod:`guidance.sim.health`) says so, with the
+fault, the hold and the final range. Another timed-out run is first compared with the
 approach-time bound (:func:`ocp.problems.docking.envelope.rest_to_rest_time`: the
 rest-to-rest bang-bang time over the distance from the start to the docked point with the
 per-axis thrust acceleration, plus the NMPC glide slope's duration ``s_hold / v +
@@ -18,11 +20,12 @@ from typing import Any
 import numpy as np
 
 from guidance.scenario.closed_loop import ClosedLoopConfig
+from guidance.sim.health import FAULT_HOLD
 from guidance.sim.loop import ClosedLoopResult
 from guidance.sim.status import TerminationStatus
 from ocp.problems.docking.envelope import rest_to_rest_time
 
-__all__ = ["approach_time_bound_s", "not_docked_cause"]
+__all__ = ["approach_time_bound_s", "fault_hold_reason", "not_docked_cause"]
 
 
 def approach_time_bound_s(spec: Any, config: ClosedLoopConfig, mode: str) -> tuple[float, str]:
@@ -42,11 +45,25 @@ def approach_time_bound_s(spec: Any, config: ClosedLoopConfig, mode: str) -> tup
                           f"{p.approach_speed_m_s:g} m/s: {glide:.4g} s")  # fmt: skip
 
 
+def fault_hold_reason(result: ClosedLoopResult) -> str | None:
+    """Why the fault-tolerant hold took over (:mod:`guidance.sim.health`), or ``None``."""
+    for e in result.log.events:
+        msg = str(e.get("message", ""))
+        if e.get("kind") == "controller_event" and msg.startswith(FAULT_HOLD):
+            return msg[len(FAULT_HOLD):]
+    return None
+
+
 def not_docked_cause(result: ClosedLoopResult, spec: Any, config: ClosedLoopConfig,
                      mode: str) -> str | None:  # fmt: skip
     """One sentence on why ``result`` did not dock (``None`` when it docked)."""
     if result.status is TerminationStatus.DOCKED:
         return None
+    hold = fault_hold_reason(result)
+    if hold is not None and result.status is TerminationStatus.TIMED_OUT:
+        rho = np.asarray(result.log["rel_truth"], dtype=float)[-1, 0:3]
+        return (f"safely held after a thruster fault: {hold}; range {np.linalg.norm(rho):.2f} m "
+                f"at the end ({result.t_end - result.t_start:g} s)")  # fmt: skip
     if result.status is not TerminationStatus.TIMED_OUT:
         return str(result.reason)
     duration = float(result.t_end - result.t_start)
