@@ -82,6 +82,8 @@ VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".mkv")
 _TARGET_FACE = "#d8b75a"  # gold foil
 _TARGET_EDGE = "#6b5416"
 _CHASER_FACE = "#7fa7d6"
+#: Opacity of the target's faces while the chaser is behind it.
+_SEE_THROUGH = 0.3
 _CHASER_EDGE = "#1f3f66"
 _AXIS_COLOURS = ("#d62728", "#2ca02c", "#1f77b4")
 _CONE = "#2ca02c"
@@ -464,6 +466,11 @@ class _Scene:
         _, _, zs = proj3d.proj_transform(np.array([0.0, pc[0]]), np.array([0.0, pc[1]]),
                                          np.array([0.0, pc[2]]), M)
         self.target_box.set_zorder(3.0 if zs[0] >= zs[1] else 3.2)
+        # a chaser behind the target (docked on its far side) would be hidden by the opaque
+        # target: the target turns see-through while the two overlap on the screen
+        reach = 0.5 * float(np.linalg.norm(f.target_box_m) + np.linalg.norm(f.chaser_box_m))
+        behind = zs[1] > zs[0] and float(np.linalg.norm(pc)) < reach
+        self.target_box.set_alpha(_SEE_THROUGH if behind else 1.0)
         lt = 0.8 * float(np.max(f.target_box_m))
         lc = 0.8 * float(np.max(f.chaser_box_m))
         for ln, seg in zip(self.t_axes, body_axes(origin, Rt, lt), strict=True):

@@ -468,3 +468,20 @@ def test_cli_animate(docking_run: Path, tmp_path: Path, capsys: pytest.CaptureFi
         assert rc == 4 and msg in err
         assert err.count("\n") == 1 and err.startswith("arpo animate: error:")
     assert not (tmp_path / "y.gif").exists()
+
+
+@pytest.mark.parametrize(("azim_deg", "see_through"), [(90.0, True), (-90.0, False)])
+def test_the_target_turns_see_through_when_the_chaser_is_behind_it(
+    azim_deg: float, see_through: bool
+) -> None:
+    """The synthetic approach ends 3 m out on -y. Seen from +y (azimuth 90 deg, z up) the
+    chaser is behind the target in the last frame: the target's faces are drawn at 0.3
+    opacity so the docking stays visible; seen from -y it is in front and the target
+    stays opaque. Far out (the first frame) the target is opaque either way."""
+    fr = _synthetic(20)
+    opts = AnimationOptions(azim_deg=azim_deg, elev_deg=0.0, vertical_axis="z")
+    scene = anim_mod._Scene(fr, opts, frame_indices(fr.t, 20))
+    scene.update(0)
+    assert scene.target_box.get_alpha() == 1.0
+    scene.update(scene.n_motion - 1)
+    assert scene.target_box.get_alpha() == (0.3 if see_through else 1.0)
