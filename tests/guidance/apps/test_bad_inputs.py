@@ -474,6 +474,10 @@ _CL_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[closed_loop.faults] random_t_start_s = [90, 10]", "low <= high")),
     ("faults-random-typo", {"closed_loop.faults.random_cont": 2},
      ("[closed_loop.faults]", "'random_cont'", "random_count")),
+    ("faults-latency-negative", {"closed_loop.faults.detection_latency_s": -1.0},
+     ("[closed_loop.faults] detection_latency_s = -1.0 s", "valid [0, 600] s")),
+    ("faults-hold-not-bool", {"closed_loop.faults.fault_hold": "yes"},
+     ("[closed_loop.faults] fault_hold = 'yes'", "true or false")),
 ]
 #: ``[closed_loop]`` keys the shipped ``[dispersion]`` draws afresh in every run: a bad value
 #: in the file is replaced before it is used, so the campaign rows edit other keys.
