@@ -16,14 +16,19 @@ fault campaign from the runs' rows:
 
 and the runs by fault kind. Each run costs about 8 s of CPU on the 2-core reference
 machine (NMPC build ~2.5 s, ~230 samples), so 100 runs take ~13 min of CPU with one worker
-(774 s measured; 46 min of wall time on the shared, loaded machine).
+(774 s measured; 46 min of wall time on the shared, loaded machine); a held run stops
+calling the NMPC once the hold takes over.
 
-Measured with the shipped seed (100 runs): non-finite commands 0; keep-out violations 10;
-docked 84, safely held 6, other 10. By kind: bias 18/18 docked, deadline miss 17/17,
-dropout 15/15, frozen 9/9, solver failure 8/8, saturation 17 docked + 1 held, stuck
-thruster 15: 5 held, 10 safety aborts on the keep-out sphere (stuck at 0.13 - 0.88 N or
-failed off, from 23 s to 199 s). The actuator faults are not reported to the controllers,
-so the script exits 1 until they are.
+Measured with the shipped seed (100 runs), before the thruster-health report: keep-out
+violations 10, all stuck or failed thrusters (docked 84, held 6, other 10). With the
+report and the fault-tolerant hold (``guidance.sim.health``): non-finite commands 0;
+keep-out violations 0; docked 85, safely held 15, other 0. By kind: bias 18/18 docked,
+deadline miss 17/17, dropout 15/15, frozen 9/9, solver failure 8/8, saturation 18/18
+(the NMPC flies the derated bounds), stuck thruster 15/15 held (stuck at 0.13 - 0.95 N or
+failed off, from 23 s to 199 s; 7 of them backed out of the keep-out sphere along the
+corridor, the other 8 held a point 12 - 48 m out). Smallest keep-out margin on
+the truth 0.18 m (the NMPC's corridor entry, before any fault). 2212 s in the worker
+(22 s a run) on the shared machine at a load average of about 12.
 """
 
 from __future__ import annotations
