@@ -28,7 +28,11 @@ deadline miss 17/17, dropout 15/15, frozen 9/9, solver failure 8/8, saturation 1
 failed off, from 23 s to 199 s; 7 of them backed out of the keep-out sphere along the
 corridor, the other 8 held a point 12 - 48 m out). Smallest keep-out margin on
 the truth 0.18 m (the NMPC's corridor entry, before any fault). 2212 s in the worker
-(22 s a run) on the shared machine at a load average of about 12.
+(22 s a run) on the shared machine at a load average of about 12. The hold's braking
+(a chaser closing too fast to stop outside the sphere) came after that campaign; the 15
+stuck-thruster runs re-flown with it: all held, 0 violations, 0 non-finite commands; the
+closest call, run 54 (stuck at 50.7 s while closing at about 16 m), keeps 1.23 m out of
+the sphere (0.97 m without the braking); 78 s of CPU for the 15 runs.
 """
 
 from __future__ import annotations

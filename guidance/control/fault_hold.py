@@ -21,6 +21,12 @@ made to serve the translation (thrust-vector steering by attitude):
    point with a radius ``1.2 |F| / (m W^2)`` (``W`` chosen for ``ripple_m``, ramped up
    within the torque limit).
 
+In HOLD, while the chaser closes on the target so fast that it could not stop outside the
+sphere with half the healthy axes' acceleration (``r - v_r^2 / a < R + exit_margin_m``,
+``v_r`` the range rate), the PD is replaced by full braking against the velocity, the
+stuck force steered along it (``b = |F| d / |d|``), until the chaser has stopped
+(below 0.05 m/s).
+
 The attitude law is a rate-limited slew (rate command ``min(k |theta|,
 sqrt(alpha |theta|), w_max)`` towards the wanted direction plus the spin rate, then
 ``tau = J k_w (w_cmd - w) + w x J w``, clipped to the torque limits), so it neither
@@ -55,6 +61,9 @@ from guidance.plant.state import RelativeState
 from guidance.plant.thruster_health import ThrusterHealth
 
 __all__ = ["FaultHold", "FaultHoldConfig", "HoldMode"]
+
+#: Speed [m/s] below which a braking chaser counts as stopped (the PD takes over again).
+_STOPPED_M_S = 0.05
 
 
 class HoldMode(enum.Enum):
@@ -177,6 +186,7 @@ class FaultHold:
         self._spin: tuple[Arr, Arr, float, float] | None = None  # p, q, W, t0
         self._phi = 0.0
         self._t_last: float | None = None
+        self._brake = False
 
     # ------------------------------------------------------------------ set-up
     def set_health(self, health: ThrusterHealth) -> None:
@@ -199,6 +209,7 @@ class FaultHold:
         r = float(np.linalg.norm(rho))
         cfg = self.config
         self._t0, self._t_last, self._spin, self._phi = float(t0), None, None, 0.0
+        self._brake = False
         if r < cfg.keep_out_radius_m + cfg.exit_margin_m:
             R_t = quat_to_rot(np.asarray(m.q_target_to_lvlh, dtype=float))
             rel = R_t.T @ rho - np.asarray(self.port.position_m)
@@ -234,6 +245,29 @@ class FaultHold:
         rho_r_dot = np.cross(w, rho_r) + v_s
         rho_r_ddot = np.cross(w, np.cross(w, rho_r)) + 2.0 * np.cross(w, v_s)
         return rho_r, rho_r_dot, rho_r_ddot, a_l
+
+    def _braking(self) -> float:
+        """The smallest healthy-axis acceleration [m/s^2] (the braking the two healthy
+        axes give in any direction perpendicular to the stuck one; 0.01 m/s^2 without a
+        declared limit)."""
+        h = self.health
+        if h is None:
+            return 0.01
+        stuck = {s.axis for s in h.stuck}
+        lim = [min(-float(h.force_lower_N[k]), float(h.force_upper_N[k])) for k in range(3)
+               if k not in stuck]  # fmt: skip
+        a = min(lim) / self.chaser.mass_kg if lim else 0.0
+        return a if math.isfinite(a) and a > 0.0 else 0.01
+
+    def _must_brake(self, rho: Arr, rho_dot: Arr) -> bool:
+        """True while the chaser closes on the target so fast that, braking radially at
+        half :meth:`_braking`, it would come within ``exit_margin_m`` of the sphere."""
+        r = float(np.linalg.norm(rho))
+        v_r = float(rho @ rho_dot) / r if r > 0.0 else 0.0
+        if v_r >= 0.0:
+            return False
+        reach = r - v_r * v_r / self._braking()  # v^2 / (2 a) at a = braking / 2
+        return reach < self.config.keep_out_radius_m + self.config.exit_margin_m
 
     def _spin_bias(self, t: float, c: Arr, R: Arr, i: int, force_N: float) -> tuple[Arr, Arr]:
         """``(b, w_spin)`` of HOLD (module docstring, step 3), LVLH: stuck axis ``i`` at
@@ -285,6 +319,12 @@ class FaultHold:
         R = quat_to_rot(np.asarray(m.q_chaser_to_lvlh, dtype=float))
         stuck = self._stuck()
         w_ff = np.zeros(3)
+        speed = float(np.linalg.norm(rho_dot))
+        self._brake = self.mode is HoldMode.HOLD and speed > _STOPPED_M_S and (
+            self._brake or self._must_brake(rho, rho_dot))
+        brake = self._brake
+        if brake:  # full braking against the velocity (module docstring)
+            d = -mass * self._braking() * rho_dot / speed
         if stuck is None:
             v = d
             c = u = None
@@ -293,6 +333,8 @@ class FaultHold:
             c = R[:, i] * (1.0 if F >= 0.0 else -1.0)
             if self.mode is HoldMode.RETREAT:
                 b = abs(F) * g
+            elif brake:
+                b = abs(F) * d / float(np.linalg.norm(d))
             else:
                 b, w_ff = self._spin_bias(t, c, R, i, F)
             v = d + b
@@ -304,7 +346,8 @@ class FaultHold:
         if self.health is not None:
             u_cmd = self.health.clip(u_cmd)
         stats = {"fault_hold_mode": float(list(HoldMode).index(self.mode)),
-                 "position_error_m": float(np.linalg.norm(e))}  # fmt: skip
+                 "position_error_m": float(np.linalg.norm(e)),
+                 "fault_hold_braking": float(brake)}  # fmt: skip
         return ControlDecision(u_cmd, ControlStatus.FALLBACK_SAFE, stats, events)
 
     def _torque(self, m: RelativeState, R: Arr, c: Arr | None, u: Arr | None,

@@ -4,11 +4,18 @@ axes make exactly the wanted force."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
 from dynamics.errors import ModelParameterError
-from guidance.control.fault_hold import FaultHoldConfig, steer_direction
+from dynamics.rigid_body import RigidBodyParams
+from guidance.control.fault_hold import FaultHold, FaultHoldConfig, HoldMode, steer_direction
+from guidance.plant import ActuatorModel, RelativeState
+from guidance.plant.actuator_faults import StuckThruster
+from guidance.plant.ports import DockingPort
+from guidance.plant.thruster_health import ThrusterFdir
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -50,3 +57,32 @@ def test_a_wanted_force_below_the_stuck_force_points_the_axis_along_it() -> None
 def test_the_retreat_must_end_before_the_hold_point() -> None:
     with pytest.raises(ModelParameterError, match="exit_margin_m = 5 m must be below"):
         FaultHoldConfig(8.0, clearance_m=4.0, exit_margin_m=5.0)
+
+
+def _hold_at(rho: np.ndarray, rho_dot: np.ndarray) -> tuple[Any, Any]:
+    """A FaultHold with the y pair stuck at +0.5 N (limits 5 N, 0.5 N m), reset at ``rho``
+    [m] moving at ``rho_dot`` [m/s] (LVLH), and its first decision."""
+    chaser = RigidBodyParams(200.0, (30.0, 35.0, 25.0), "chaser")
+    port = DockingPort((0.0, 1.5, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    act = ActuatorModel(force_max_N=5.0, torque_max_Nm=0.5,
+                        faults=(StuckThruster(1, 0.0, 0.5),))  # fmt: skip
+    hold = FaultHold(chaser, port, FaultHoldConfig(8.0), 0.0011, 1.0)
+    hold.set_health(ThrusterFdir(act, 0.0).report(0.0))
+    m = RelativeState(0.0, rho, rho_dot, np.array([1.0, 0, 0, 0]), np.array([1.0, 0, 0, 0]),
+                      np.zeros(3), np.zeros(3))  # fmt: skip
+    hold.reset(0.0, m)
+    return hold, hold.step(0.0, m)
+
+
+def test_the_hold_brakes_when_it_could_not_stop_outside_the_sphere() -> None:
+    """15 m out on -x, closing at 0.8 m/s: braking radially at half the 5 N / 200 kg of a
+    healthy axis needs 0.64 / 0.025 = 25.6 m > 15 - 9 m, so the hold brakes at the full
+    limit against the velocity (body x, healthy: -5 N); closing at 0.1 m/s (0.4 m) or
+    moving out it does not. Every command holds the stuck force on y."""
+    rho = np.array([-15.0, 0.0, 0.0])
+    hold, d = _hold_at(rho, np.array([0.8, 0.0, 0.0]))
+    assert hold.mode is HoldMode.HOLD and d.stats["fault_hold_braking"] == 1.0
+    assert d.u_body[0] == -5.0 and d.u_body[1] == 0.5 and abs(d.u_body[2]) < 1e-9
+    for v in ((0.1, 0.0, 0.0), (-0.5, 0.0, 0.0)):
+        _, d = _hold_at(rho, np.array(v))
+        assert d.stats["fault_hold_braking"] == 0.0 and d.u_body[1] == 0.5
