@@ -93,7 +93,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["ccsds_aem"],
     ],
     "guidance.control": [
-        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
+        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude", "nav_hold"],
         ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation"],
         ["se3_tracker", "nmpc"],
     ],
@@ -105,7 +105,8 @@ TIERS: dict[str, list[list[str]]] = {
         ["loop", "continuous", "steering_loop", "arpos_loop", "vscmg_chaser_loop"],
     ],
     "guidance.navigation": [
-        ["config", "models", "mhe"], ["sensors", "ekf"], ["estimator", "consistency"],
+        ["config", "models", "mhe"], ["sensors", "ekf", "mhe_loop"],
+        ["estimator", "consistency"],
     ],
     "guidance.apps": [
         ["solve", "simulate", "animate", "bridge", "examples"],

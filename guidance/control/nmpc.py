@@ -51,6 +51,7 @@ from guidance.control.base import (
     ControlStatus,
     measurement_is_finite,
 )
+from guidance.control.nav_hold import CovarianceHold
 from guidance.control.pd import PDGains, PDRegulator, docking_hold_pose
 from guidance.control.phases import (
     ApproachPlan,
@@ -191,6 +192,9 @@ class NmpcDockingController:
         self._safe_mode = False
         self._since_retry = 0
         self.last_solution: NmpcSolution | None = None
+        #: Optional covariance-driven hold (:mod:`guidance.control.nav_hold`), updated at
+        #: the start of every :meth:`step`; it sets the scheduler's ``hold_reason``.
+        self.hold: CovarianceHold | None = None
 
     def _rescale(self, x: Arr) -> list[str]:
         """Scale the plan to the tumble measured in ``x`` (``plan_for_tumble``); in
@@ -302,6 +306,9 @@ class NmpcDockingController:
             return self._fallback(t, None, bad, events, None)
         phase_before = self.scheduler.phase
         plan_before = self.plan
+        if self.hold is not None:
+            events += self.hold.update(t)
+            self.scheduler.hold_reason = self.hold.reason
         if self.scale_approach and phase_before is DockingPhase.APPROACH:
             events += self._rescale(x)  # the tumble estimate may still be converging
         events += self.scheduler.update(t, x)

@@ -230,6 +230,11 @@ class ApproachScheduler:
         self.phase = DockingPhase.APPROACH
         self.t_switch: float | None = None
         self.t_near: float | None = None
+        #: Why the approach must hold (``None``: it may proceed): set by a supervisor such
+        #: as the covariance-driven hold (:mod:`guidance.control.nav_hold`); while set,
+        #: :meth:`update` keeps APPROACH (the hold point, outside the keep-out zone) and
+        #: leaves FINAL for it.
+        self.hold_reason: str | None = None
 
     def reset(self) -> None:
         """Back to APPROACH."""
@@ -263,6 +268,14 @@ class ApproachScheduler:
     def update(self, t: float, x: Arr) -> list[str]:
         """Advance the phase machine with the state ``x`` at ``t`` [s]; returns events."""
         p = self.plan
+        if self.hold_reason is not None:
+            self.t_near = None
+            if self.phase is DockingPhase.FINAL:
+                self.phase = DockingPhase.APPROACH
+                self.t_switch = None
+                return [f"phase approach: hold ({self.hold_reason}) at t = {t:g} s; back to "
+                        "the hold point"]
+            return []
         ep, ev, att, cone = self.errors(x)
         if self.phase is DockingPhase.APPROACH:
             if p.direct and ep < p.direct_switch_m and cone > 0.0:

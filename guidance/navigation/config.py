@@ -13,8 +13,10 @@ from dynamics.errors import ModelParameterError
 from dynamics.hints import ParseableEnum
 
 __all__ = [
+    "CovarianceHoldSettings",
     "EstimatorSettings",
     "GyroModel",
+    "MheSettings",
     "NavigationConfig",
     "NavigationMode",
     "PoseKind",
@@ -31,6 +33,10 @@ class NavigationMode(ParseableEnum, error=ModelParameterError, label="mode"):
     its noise and bias), no estimator."""
     EKF = "ekf"
     """The multiplicative EKF's estimate from the pose sensor, gyro and star tracker."""
+    MHE = "mhe"
+    """The EKF's estimate, its target model using the inertia ratios of the moving-horizon
+    estimator (:mod:`guidance.navigation.mhe`) on the pose sensor's attitude samples once
+    they are observable."""
 
 
 class PoseKind(ParseableEnum, error=ModelParameterError, label="kind"):
@@ -85,6 +91,8 @@ class PoseSensorModel:
         dropout_probability, outlier_probability: per sample.
         outlier_sigma_m, outlier_sigma_rad: size of an outlier [m], [rad].
         latency_s: measurement age when it arrives [s].
+        outages_s: scheduled outages ``((t_start, t_end), ...)`` [s, plant time, inclusive]:
+            no relative-sensor sample in them (the star tracker and gyro keep working).
     """
 
     kind: PoseKind = PoseKind.POSE
@@ -100,10 +108,12 @@ class PoseSensorModel:
     outlier_sigma_m: float = 1.0
     outlier_sigma_rad: float = 10.0 * math.pi / 180.0
     latency_s: float = 0.0
+    outages_s: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         s = object.__setattr__
         s(self, "kind", PoseKind.parse(self.kind))
+        s(self, "outages_s", _windows(self.outages_s, "outages_s"))
         s(self, "rate_hz", _positive(self.rate_hz, "rate_hz", "Hz"))
         if not 0.01 <= self.rate_hz <= 100.0:
             raise ModelParameterError(f"rate_hz = {self.rate_hz!r} Hz must be in [0.01, 100]")
@@ -130,6 +140,10 @@ class PoseSensorModel:
             raise ModelParameterError(
                 "range_bearing needs position_sigma_m (range noise) and bearing_sigma_rad > 0")
 
+    def in_outage(self, t: float) -> bool:
+        """True when plant time ``t`` [s] is inside a scheduled outage."""
+        return any(a - 1e-9 <= t <= b + 1e-9 for a, b in self.outages_s)
+
     def period_samples(self, sample_time_s: float) -> int:
         """Loop samples per sensor sample; refuses a period that is not a multiple of the
         loop's sample time."""
@@ -140,6 +154,20 @@ class PoseSensorModel:
         """Loop samples of latency; refuses one that is not a multiple of the sample time."""
         return _multiple(self.latency_s, sample_time_s, "latency_s", self.latency_s, "s",
                          minimum=0)
+
+
+def _windows(value: object, name: str) -> tuple[tuple[float, float], ...]:
+    """``((t0, t1), ...)`` with ``0 <= t0 <= t1`` finite [s]."""
+    try:
+        pairs = tuple((float(a), float(b)) for a, b in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as exc:
+        raise ModelParameterError(
+            f"{name} = {value!r} must be a sequence of (t_start_s, t_end_s) pairs") from exc
+    for a, b in pairs:
+        if not (math.isfinite(a) and math.isfinite(b) and 0.0 <= a <= b):
+            raise ModelParameterError(
+                f"{name}: window ({a:g}, {b:g}) s must have 0 <= t_start_s <= t_end_s")
+    return pairs
 
 
 def _multiple(value: float, dt: float, key: str, given: float, unit: str, minimum: int) -> int:
@@ -244,6 +272,72 @@ class EstimatorSettings:
 
 
 @dataclass(frozen=True)
+class MheSettings:
+    """The inertia-ratio MHE in the loop (``mode = "mhe"``, :mod:`guidance.navigation.mhe`).
+
+    Attributes:
+        window: relative-sensor samples per window minus one (``K`` intervals of the
+            sensor's period).
+        every: sensor samples between two solves (each solve warm-started from the last).
+        observable_sigma: the log-ratio 1-sigma (the window's information plus its
+            arrival cost) below which the ratios are observable and handed to the EKF's
+            target model (0.1: 10 %).
+        prior_sigma_log: 1-sigma of the arrival cost on the log ratios about the nominal
+            inertia's before any window is solved (later windows take the previous
+            estimate and its information).
+    """
+
+    window: int = 30
+    every: int = 10
+    observable_sigma: float = 0.1
+    prior_sigma_log: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("window", 2, 1000), ("every", 1, 1000)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ModelParameterError(f"{name} = {v!r} must be an integer in [{lo}, {hi}]")
+        for name in ("observable_sigma", "prior_sigma_log"):
+            object.__setattr__(self, name, _positive(getattr(self, name), name, ""))
+
+
+@dataclass(frozen=True)
+class CovarianceHoldSettings:
+    """Hold outside the keep-out zone while the estimate is too uncertain.
+
+    The approach may not enter (and leaves) its final phase while the 1-sigma of the
+    estimated relative position (``sqrt(trace P_rho)``) exceeds ``position_sigma_m`` or
+    that of the target's attitude (``sqrt(trace P_th_t)``) exceeds ``attitude_sigma_rad``;
+    it resumes once both are below ``resume_fraction`` of their thresholds (hysteresis).
+    ``None`` disables a threshold; both ``None``: no hold.
+
+    Attributes:
+        position_sigma_m: position 1-sigma threshold [m].
+        attitude_sigma_rad: target attitude 1-sigma threshold [rad].
+        resume_fraction: fraction of the thresholds to resume below, in (0, 1].
+    """
+
+    position_sigma_m: float | None = None
+    attitude_sigma_rad: float | None = None
+    resume_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, unit in (("position_sigma_m", "m"), ("attitude_sigma_rad", "rad")):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, _positive(v, name, unit))
+        f = _positive(self.resume_fraction, "resume_fraction", "")
+        if f > 1.0:
+            raise ModelParameterError(f"resume_fraction = {f!r} must be in (0, 1]")
+        object.__setattr__(self, "resume_fraction", f)
+
+    @property
+    def enabled(self) -> bool:
+        """True when a threshold is set."""
+        return self.position_sigma_m is not None or self.attitude_sigma_rad is not None
+
+
+@dataclass(frozen=True)
 class NavigationConfig:
     """Everything the navigation layer needs.
 
@@ -252,6 +346,8 @@ class NavigationConfig:
         pose: the relative sensor.
         gyro, star_tracker: the chaser's attitude sensors.
         estimator: the EKF's tuning.
+        mhe: the inertia-ratio MHE (used when ``mode = "mhe"``).
+        hold: the covariance-driven hold of the approach.
         seed: seed of the navigation sensors' noise (``None``: follow
             ``[closed_loop.sensors] seed``, so ``--seed`` and campaigns vary both).
     """
@@ -262,12 +358,15 @@ class NavigationConfig:
     star_tracker: StarTrackerModel = field(default_factory=StarTrackerModel)
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
     seed: int | None = None
+    mhe: MheSettings = field(default_factory=MheSettings)
+    hold: CovarianceHoldSettings = field(default_factory=CovarianceHoldSettings)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mode", NavigationMode.parse(self.mode))
         for name, cls in (("pose", PoseSensorModel), ("gyro", GyroModel),
                           ("star_tracker", StarTrackerModel),
-                          ("estimator", EstimatorSettings)):  # fmt: skip
+                          ("estimator", EstimatorSettings), ("mhe", MheSettings),
+                          ("hold", CovarianceHoldSettings)):  # fmt: skip
             if not isinstance(getattr(self, name), cls):
                 raise ModelParameterError(
                     f"NavigationConfig.{name} must be a {cls.__name__}, got "
@@ -279,4 +378,4 @@ class NavigationConfig:
     @property
     def enabled(self) -> bool:
         """True when the controller is fed the estimate."""
-        return self.mode is NavigationMode.EKF
+        return self.mode in (NavigationMode.EKF, NavigationMode.MHE)

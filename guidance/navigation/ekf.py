@@ -33,7 +33,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from dynamics.batched import quat_conj, quat_log, quat_mul
-from dynamics.errors import DimensionError, StateError
+from dynamics.errors import DimensionError, ModelParameterError, StateError
 from dynamics.hints import Arr
 from guidance.navigation.config import EstimatorSettings, GyroModel
 from guidance.navigation.models import (
@@ -92,6 +92,17 @@ class MultiplicativeEkf:
         self.x[X["q_t"]] = self.x[X["q_c"]] = [1.0, 0.0, 0.0, 0.0]
         self.P = np.eye(ERROR_SIZE)
         self._gates: dict[int, float] = {}
+        self.target_inertia_scale = np.ones(3)
+
+    def set_target_inertia_scale(self, scale: Arr) -> None:
+        """Predict the target's tumble with the principal moments of the nominal inertia
+        scaled by ``scale`` (3, > 0; :meth:`NavigationModel.step_scaled`), e.g. by an
+        estimate of its ratios. Only ratios matter: the motion is torque-free."""
+        s = np.asarray(scale, dtype=float).reshape(-1)
+        if s.size != 3 or not np.all(np.isfinite(s)) or np.any(s <= 0.0):
+            raise ModelParameterError(
+                f"target inertia scale = {s.tolist()} must be 3 finite numbers > 0")
+        self.target_inertia_scale = s.copy()
 
     # ------------------------------------------------------------------ state
     def initialize(self, x0: Arr, P0: Arr) -> None:
@@ -151,7 +162,8 @@ class MultiplicativeEkf:
     def predict(self, u: Arr, dt: float) -> None:
         """Propagate over ``dt`` [s] with the input ``u`` = ``[gyro (3) rad/s, phi_c (3) N,
         tau_c (3) N m]`` (chaser axes) held over the step."""
-        x_next, Phi = self.model.step(self.x, np.asarray(u, dtype=float), float(dt))
+        x_next, Phi = self.model.step_scaled(self.x, np.asarray(u, dtype=float), float(dt),
+                                             self.target_inertia_scale)
         Phi = np.asarray(Phi)
         self.x = np.asarray(x_next).reshape(-1)
         self.P = Phi @ self.P @ Phi.T + self.process_noise(float(dt))

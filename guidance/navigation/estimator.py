@@ -18,6 +18,13 @@ calls at every loop sample ``k`` (time ``t_k``) when navigation is on:
 3. logs one row per sample against the truth (errors, 1-sigma, NEES, NIS; :data:`COLUMNS`),
    written by :meth:`write_csv` (atomically) and summarised by :meth:`summary`.
 
+With ``mode = "mhe"`` an :class:`~guidance.navigation.mhe_loop.InertiaTracker` also takes
+one target attitude per relative-sensor period (the accepted measurements) and, when its
+inertia ratios are observable, the EKF predicts the tumble with them
+(:meth:`MultiplicativeEkf.set_target_inertia_scale`); :meth:`summary` carries its
+observability report. :meth:`uncertainty` gives the 1-sigma the covariance-driven hold
+(:mod:`guidance.control.nav_hold`) watches.
+
 NEES ``e^T P^-1 e`` with ``e = x_true ⊟ x_hat`` (18 dof) and NIS (6 dof for a pose, 3 for
 range and bearing) are the consistency statistics of Bar-Shalom, Li & Kirubarajan (2001),
 §5.4.
@@ -37,8 +44,9 @@ from dynamics.gravity import EARTH
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBodyParams
 from guidance.io.atomic import atomic_open
-from guidance.navigation.config import NavigationConfig, PoseKind
+from guidance.navigation.config import NavigationConfig, NavigationMode, PoseKind
 from guidance.navigation.ekf import MultiplicativeEkf, UpdateOutcome
+from guidance.navigation.mhe_loop import InertiaTracker, principal_ratios
 from guidance.navigation.models import DX, ERROR_SIZE, STATE_SIZE, NavigationModel, X, boxminus
 from guidance.navigation.sensors import NavigationSensors, bearing_point, range_bearing
 from guidance.plant.state import RelativeState
@@ -85,6 +93,14 @@ class NavigationEstimator:
         self._bias_true = np.zeros(3)
         self.rows: list[Arr] = []
         self.updates = {"accepted": 0, "rejected": 0, "dropouts": 0}
+        self.tracker: InertiaTracker | None = None
+        self.truth_ratios: tuple[float, float] | None = None
+        if config.mode is NavigationMode.MHE:
+            J = np.asarray(model.target.inertia_kgm2, dtype=float)
+            self._nominal_j = np.diag(J).copy()
+            self.tracker = InertiaTracker(
+                config.mhe, self.sensors.period * self.dt, config.pose.attitude_sigma_rad,
+                model.mean_motion_rad_s, principal_ratios(J))
 
     @classmethod
     def for_plant(cls, config: NavigationConfig, plant: Any, sample_time_s: float,
@@ -98,7 +114,10 @@ class NavigationEstimator:
         chaser = RigidBodyParams(params.chaser.mass_kg, params.chaser.inertia_kgm2)
         target = RigidBodyParams(params.target.mass_kg, params.target.inertia_kgm2)
         model = NavigationModel(n, chaser, target, config.estimator.n_substeps)
-        return cls(config, model, sample_time_s, seed)
+        est = cls(config, model, sample_time_s, seed)
+        if est.tracker is not None:  # logged against, never used by the estimator
+            est.truth_ratios = principal_ratios(plant.config.target.inertia_kgm2)
+        return est
 
     # ------------------------------------------------------------------ loop API
     def measure(self, k: int, truth: RelativeState) -> RelativeState:
@@ -156,12 +175,45 @@ class NavigationEstimator:
             outcome = self._reprocess(j, k, r_c, q_tc)
             status = "accepted" if outcome.accepted else "rejected"
             self.updates[status] += 1
+            if self.tracker is not None and outcome.accepted and q_tc is not None:
+                q_st_j = self._star.get(j)
+                if q_st_j is not None:
+                    self.tracker.record(j // self.sensors.period, float(raw.t) - (k - j) * self.dt,
+                                        quat_mul(q_st_j, q_tc), measured=True)
+        if self.tracker is not None:
+            self._track(k, float(raw.t))
         for old in [i for i in self._history if i < k - self.latency - 1]:
             self._history.pop(old)
             self._star.pop(old, None)
             self._inputs.pop(old, None)
         self._log(k, truth, outcome, status)
         return self.current(float(raw.t))
+
+    def _track(self, k: int, t: float) -> None:
+        """The MHE's filler of this sample's slot and, when due, its solve (ending at the
+        newest slot whose sample has arrived); an observable estimate rescales the EKF's
+        target inertia."""
+        tracker, period = self.tracker, self.sensors.period
+        if tracker is None:  # pragma: no cover - called in mhe mode only
+            return
+        j = k - self.latency
+        if j < 0 or j % period:
+            return
+        x_j = self._history.get(j, (self.ekf.x, None))[0]
+        slot = j // period
+        tracker.record(slot, t - self.latency * self.dt, x_j[X["q_t"]], measured=False)
+        est = tracker.maybe_solve(slot, t)
+        if est is not None:
+            J3 = self._nominal_j[2]
+            J = np.array([est.ratios[0] * J3, est.ratios[1] * J3, J3])
+            self.ekf.set_target_inertia_scale(J / self._nominal_j)
+
+    def uncertainty(self) -> tuple[float, float]:
+        """``(sqrt(trace P_rho) [m], sqrt(trace P_th_t) [rad])``: the 1-sigma of the
+        estimated relative position and target attitude now."""
+        P = self.ekf.P
+        return (float(math.sqrt(np.trace(P[DX["rho"], DX["rho"]]))),
+                float(math.sqrt(np.trace(P[DX["th_t"], DX["th_t"]]))))
 
     def current(self, t: float) -> RelativeState:
         """The estimate as a :class:`RelativeState` at time ``t`` [s]."""
@@ -299,6 +351,10 @@ class NavigationEstimator:
             "final_target_attitude_error_deg": math.degrees(norm("th_t")),
             "final_target_rate_error_deg_s": math.degrees(norm("Om_t")),
             "final_chaser_attitude_error_deg": math.degrees(norm("th_c")),
+            "pose_outage_samples": self.sensors.counts["outage"],
+            "mode": self.config.mode.value,
+            **({"mhe": self.tracker.summary(self.truth_ratios)}
+               if self.tracker is not None else {}),
         }
 
 

@@ -21,10 +21,13 @@ Dynamics ``x' = f(x, u)`` over the step:
 
 * translation: Clohessy-Wiltshire (:class:`dynamics.cw.ClohessyWiltshire`, equations.md §4)
   driven by ``R(q_c) phi_c / m_c``;
-* target: torque-free Euler equations with its nominal inertia and the quaternion
+* target: torque-free Euler equations (thesis eq. 6) with its nominal inertia, or with
+  the principal moments scaled by ``s`` (``step_scaled``: ``J = D J_0 D``,
+  ``D = diag(sqrt(s))``, the inertia of an estimator of the ratios), and the quaternion
   kinematics relative to the rotating LVLH frame,
   ``q_t' = 1/2 q_t ⊗ (0, Om_t) - 1/2 (0, w_L) ⊗ q_t``, ``w_L = (0, 0, n)``
-  (:class:`dynamics.rigid_body.TumblingTarget`, gravity off: its ``Om'`` row);
+  (the ``Om'`` row of :class:`dynamics.rigid_body.TumblingTarget` with gravity off, the
+  inertia an input; tested equal to it);
 * chaser: the same kinematics for ``q_c`` with the rate ``Om_c`` integrated along from
   ``g - b_g`` by the chaser's Euler equations under ``tau_c``
   (:class:`dynamics.rigid_body.RigidBody6DOF`, gravity off); the bias is constant.
@@ -49,7 +52,7 @@ from dynamics.cw import ClohessyWiltshire
 from dynamics.errors import ModelParameterError
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_conj, quat_exp, quat_log, quat_mul, quat_to_rot
-from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams, TumblingTarget
+from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
 
 __all__ = [
     "ERROR_SIZE",
@@ -137,6 +140,8 @@ class NavigationModel:
     Functions (built once on construction):
         ``step(x, u, dt) -> (x_next, Phi)``: the discrete step and its error-state
         transition matrix (18x18);
+        ``step_scaled(x, u, dt, s) -> (x_next, Phi)``: the same with the target's inertia
+        ``D J_0 D``, ``D = diag(sqrt(s))`` (``s = 1``: ``step``);
         ``pose(x) -> (r_c, q_tc, H)``: the target's CM seen from the chaser CM in chaser
         axes ``r_c = -R(q_c)^T rho`` [m], the target attitude in chaser axes
         ``q_tc = q_c^* ⊗ q_t`` and the Jacobian (6x18) of ``[r_c, th]`` w.r.t. ``dx``
@@ -152,6 +157,7 @@ class NavigationModel:
     target: RigidBodyParams
     n_substeps: int = 4
     step: ca.Function = field(init=False, repr=False)
+    step_scaled: ca.Function = field(init=False, repr=False)
     pose: ca.Function = field(init=False, repr=False)
     range_bearing: ca.Function = field(init=False, repr=False)
     star: ca.Function = field(init=False, repr=False)
@@ -170,17 +176,18 @@ class NavigationModel:
         if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 100:
             raise ModelParameterError(f"n_substeps = {k!r} must be an integer in [1, 100]")
         s = object.__setattr__
-        s(self, "step", self._step_function())
+        s(self, "step_scaled", self._step_function())
+        s(self, "step", self._nominal_step())
         s(self, "pose", self._pose_function())
         s(self, "range_bearing", self._range_bearing_function())
         s(self, "star", self._star_function())
 
     # ------------------------------------------------------------------ process
-    def _ode(self, z: ca.SX, u: ca.SX) -> ca.SX:
-        """``z = [x (20), Om_c (3)]``: the state with the chaser rate carried along."""
+    def _ode(self, z: ca.SX, u: ca.SX, scale: ca.SX) -> ca.SX:
+        """``z = [x (20), Om_c (3)]``: the state with the chaser rate carried along;
+        ``scale`` the target inertia's scaling ``s`` (module docstring)."""
         n = float(self.mean_motion_rad_s)
         cw = ClohessyWiltshire(n).ode()
-        tgt = TumblingTarget(self.target, disturbance=False).ode()
         chs = RigidBody6DOF(self.chaser, disturbance=False).ode()
         q_t, Om_t, q_c, Om_c = z[X["q_t"]], z[X["Om_t"]], z[X["q_c"]], z[20:23]
         phi, tau = u[3:6], u[6:9]
@@ -192,19 +199,21 @@ class NavigationModel:
             return 0.5 * quat_mul(q, ca.vertcat(0, Om)) - 0.5 * quat_mul(ca.vertcat(0, w_l), q)
 
         zero3 = ca.SX.zeros(3, 1)
-        Om_t_dot = tgt(ca.vertcat(zero3, q_t, zero3, Om_t), ca.SX(0, 1), ca.SX(0, 1))[10:13]
+        d = ca.diag(ca.sqrt(scale))
+        J = ca.mtimes([d, ca.DM(np.asarray(self.target.inertia_kgm2, dtype=float)), d])
+        Om_t_dot = ca.solve(J, ca.cross(ca.mtimes(J, Om_t), Om_t))  # thesis eq. 6, no moment
         Om_c_dot = chs(ca.vertcat(zero3, q_c, zero3, Om_c), ca.vertcat(zero3, tau),
                        ca.SX(0, 1))[10:13]
         return ca.vertcat(trans, kin(q_t, Om_t), Om_t_dot, kin(q_c, Om_c), zero3, Om_c_dot)
 
-    def _propagate(self, x: ca.SX, u: ca.SX, dt: ca.SX) -> ca.SX:
+    def _propagate(self, x: ca.SX, u: ca.SX, dt: ca.SX, scale: ca.SX) -> ca.SX:
         z = ca.vertcat(x, u[0:3] - x[X["b_g"]])
         h = dt / self.n_substeps
         for _ in range(self.n_substeps):
-            k1 = self._ode(z, u)
-            k2 = self._ode(z + 0.5 * h * k1, u)
-            k3 = self._ode(z + 0.5 * h * k2, u)
-            k4 = self._ode(z + h * k3, u)
+            k1 = self._ode(z, u, scale)
+            k2 = self._ode(z + 0.5 * h * k1, u, scale)
+            k3 = self._ode(z + 0.5 * h * k2, u, scale)
+            k4 = self._ode(z + h * k3, u, scale)
             z = z + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         out = z[0:20]
         parts = [out[0:6], out[X["q_t"]] / ca.norm_2(out[X["q_t"]]), out[X["Om_t"]],
@@ -216,9 +225,18 @@ class NavigationModel:
         u = ca.SX.sym("u", INPUT_SIZE)
         dt = ca.SX.sym("dt")
         dx = ca.SX.sym("dx", ERROR_SIZE)
-        x_next = self._propagate(x, u, dt)
-        pert = _sx_boxminus(self._propagate(_sx_boxplus(x, dx), u, dt), x_next)
+        scale = ca.SX.sym("s", 3)
+        x_next = self._propagate(x, u, dt, scale)
+        pert = _sx_boxminus(self._propagate(_sx_boxplus(x, dx), u, dt, scale), x_next)
         phi = ca.substitute(ca.jacobian(pert, dx), dx, ca.DM.zeros(ERROR_SIZE))
+        return ca.Function("nav_step_scaled", [x, u, dt, scale], [x_next, phi],
+                           ["x", "u", "dt", "s"], ["x_next", "Phi"])
+
+    def _nominal_step(self) -> ca.Function:
+        x = ca.SX.sym("x", STATE_SIZE)
+        u = ca.SX.sym("u", INPUT_SIZE)
+        dt = ca.SX.sym("dt")
+        x_next, phi = self.step_scaled(x, u, dt, ca.DM.ones(3))
         return ca.Function("nav_step", [x, u, dt], [x_next, phi], ["x", "u", "dt"],
                            ["x_next", "Phi"])
 

@@ -19,7 +19,8 @@ returns what the sensors output, as a :class:`RelativeState` *view* so that a fa
     (``sigma(range)``, ``sigma_b``), returned as the point ``r_c`` they define;
     ``q_target_to_lvlh`` is NaN;
 
-  with probability ``outlier_probability`` a sample gets an extra error of
+  no sample inside a scheduled outage (``PoseSensorModel.outages_s``); with probability
+  ``outlier_probability`` a sample gets an extra error of
   ``outlier_sigma_m`` / ``outlier_sigma_rad`` (1 sigma);
 * ``rho_dot`` and ``Om_target``: not measured (NaN).
 
@@ -87,7 +88,7 @@ class NavigationSensors:
         self.period = config.pose.period_samples(self.dt)
         self.rng = np.random.default_rng(seed)
         self.bias = np.full(3, config.gyro.initial_bias_rad_s)
-        self.counts = {"pose_samples": 0, "dropouts": 0, "outliers": 0}
+        self.counts = {"pose_samples": 0, "dropouts": 0, "outliers": 0, "outage": 0}
 
     def pose_sigma_m(self, range_m: float) -> float:
         """Position (or range) noise at ``range_m`` [m]: ``sigma0 + k range``."""
@@ -108,7 +109,9 @@ class NavigationSensors:
         rho, q_t = _NAN3, _NAN4
         if k % self.period == 0:
             self.counts["pose_samples"] += 1
-            if u[0] < cfg.pose.dropout_probability:
+            if cfg.pose.in_outage(float(truth.t)):
+                self.counts["outage"] += 1
+            elif u[0] < cfg.pose.dropout_probability:
                 self.counts["dropouts"] += 1
             else:
                 outlier = u[1] < cfg.pose.outlier_probability

@@ -16,8 +16,10 @@ from typing import Any
 
 from dynamics.errors import ArpoError, ScenarioError
 from guidance.navigation.config import (
+    CovarianceHoldSettings,
     EstimatorSettings,
     GyroModel,
+    MheSettings,
     NavigationConfig,
     PoseSensorModel,
     StarTrackerModel,
@@ -70,7 +72,8 @@ def navigation_config(raw: Mapping[str, Any], source: str,
             attitude_bias_rad=p["attitude_bias_deg"],
             dropout_probability=p["dropout_probability"],
             outlier_probability=p["outlier_probability"], outlier_sigma_m=p["outlier_sigma_m"],
-            outlier_sigma_rad=p["outlier_sigma_deg"], latency_s=p["latency_s"])
+            outlier_sigma_rad=p["outlier_sigma_deg"], latency_s=p["latency_s"],
+            outages_s=_pairs(p["outages_s"]))
     except ArpoError as exc:
         raise ScenarioError(f"{_loc(source, '[navigation.pose]')}: {exc}") from exc
     for key, check in (("rate_hz", pose.period_samples), ("latency_s", pose.latency_samples)):
@@ -90,4 +93,16 @@ def navigation_config(raw: Mapping[str, Any], source: str,
         initial_rate_sigma_rad_s=e["initial_rate_sigma_deg_s"],
         initial_bias_sigma_rad_s=e["initial_bias_sigma_deg_s"],
         n_substeps=e["n_substeps"])
-    return NavigationConfig(top["mode"], pose, gyro, star, ekf, top["seed"])
+    m, h = sub["mhe"], sub["hold"]
+    mhe = MheSettings(m["window"], m["every"], m["observable_sigma"], m["prior_sigma_log"])
+    hold = CovarianceHoldSettings(h["position_sigma_m"], h["attitude_sigma_deg"],
+                                  h["resume_fraction"])
+    return NavigationConfig(top["mode"], pose, gyro, star, ekf, top["seed"], mhe, hold)
+
+
+def _pairs(flat: Any) -> tuple[tuple[float, float], ...]:
+    """``[t0, t1, t2, t3, ...]`` (SI, even length: the key's sizes) as windows."""
+    if flat is None:
+        return ()
+    v = [float(x) for x in flat]
+    return tuple((v[i], v[i + 1]) for i in range(0, len(v), 2))

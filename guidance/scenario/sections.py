@@ -650,8 +650,11 @@ NAVIGATION = Section(
     "navigation",
     (
         Key("mode", C, "what the controller is fed: `ekf`, the estimate of the multiplicative "
-            "EKF from the sensors below; `ideal`, the `[closed_loop.sensors]` measurement "
-            "(truth plus its noise) as before", default="ideal", choices=("ideal", "ekf")),
+            "EKF from the sensors below; `mhe`, the same EKF predicting the tumble with the "
+            "target inertia ratios of the moving-horizon estimator (`[navigation.mhe]`) once "
+            "they are observable; `ideal`, the `[closed_loop.sensors]` measurement "
+            "(truth plus its noise) as before", default="ideal",
+            choices=("ideal", "ekf", "mhe")),
         Key("seed", I, "seed of the navigation sensors' noise (default: `[closed_loop.sensors] "
             "seed`, so `--seed` and campaigns vary it too)", default=None, minimum=0,
             maximum=2**63 - 1),
@@ -694,6 +697,10 @@ NAV_POSE = Section(
             DEG, default=10.0, minimum=0.0, maximum=180.0),
         Key("latency_s", F, "age of a sample when it reaches the filter; a whole number of "
             "`[closed_loop] sample_time_s`", "s", default=0.0, minimum=0.0, maximum=60.0),
+        Key("outages_s", V, "scheduled outages of this sensor (the star tracker and gyro "
+            "keep working): `[t_start, t_end]` pairs of plant time, inclusive, e.g. "
+            "`[[130.0, 170.0]]`", "s", default=None, minimum=0.0, maximum=1e7,
+            sizes=(2, 4, 6, 8)),
     ),
     "The relative sensor on the chaser.",
     required=False,
@@ -750,8 +757,51 @@ NAV_EKF = Section(
     required=False,
 )
 
+NAV_MHE = Section(
+    "navigation.mhe",
+    (
+        Key("window", I, "relative-sensor intervals per window (window + 1 attitude samples)",
+            default=30, minimum=2, maximum=1000),
+        Key("every", I, "relative-sensor samples between two solves (each warm-started from "
+            "the previous one)", default=10, minimum=1, maximum=1000),
+        Key("observable_sigma", F, "1-sigma of the log inertia ratios (a window's "
+            "information plus its arrival cost) below which they are observable and handed "
+            "to the EKF (0.1: 10 %)", default=0.1,
+            minimum=0.0, maximum=10.0, exclusive_minimum=True),
+        Key("prior_sigma_log", F, "1-sigma of the first window's arrival cost on the log "
+            "ratios about the nominal inertia's", default=0.5, minimum=0.0, maximum=10.0,
+            exclusive_minimum=True),
+    ),
+    "The inertia-ratio moving-horizon estimator of `mode = \"mhe\"`: one CasADi NLP "
+    "(IPOPT) built once, over a window of the pose sensor's target attitudes; a spin about "
+    "a principal axis is reported unobservable in `summary.json` and the EKF keeps the "
+    "nominal inertia.",
+    required=False,
+)
+
+NAV_HOLD = Section(
+    "navigation.hold",
+    (
+        Key("position_sigma_m", F, "hold while the estimated relative position's 1-sigma "
+            "(sqrt of the trace of its covariance) exceeds this", "m", default=None,
+            minimum=0.0, maximum=100.0, exclusive_minimum=True),
+        Key("attitude_sigma_deg", F, "hold while the estimated target attitude's 1-sigma "
+            "exceeds this", "deg", DEG, default=None, minimum=0.0, maximum=180.0,
+            exclusive_minimum=True),
+        Key("resume_fraction", F, "resume once both 1-sigmas are below this fraction of "
+            "their thresholds", default=0.5, minimum=0.0, maximum=1.0,
+            exclusive_minimum=True),
+    ),
+    "Covariance-driven hold of `arpo nmpc` on the estimate: while the estimate is too "
+    "uncertain the approach holds at its hold point outside the keep-out zone (it may not "
+    "start, and leaves, its final phase) and resumes when the covariance has shrunk. "
+    "Without a threshold there is no hold.",
+    required=False,
+)
+
 #: The ``[navigation]`` table's sections, in documentation order.
-NAVIGATION_SECTIONS: tuple[Section, ...] = (NAVIGATION, NAV_POSE, NAV_GYRO, NAV_STAR, NAV_EKF)
+NAVIGATION_SECTIONS: tuple[Section, ...] = (NAVIGATION, NAV_POSE, NAV_GYRO, NAV_STAR, NAV_EKF,
+                                            NAV_MHE, NAV_HOLD)
 
 #: Introduction of the ``[navigation]`` part of ``docs/scenario-schema.md``.
 NAVIGATION_DOC = (

@@ -56,6 +56,7 @@ from guidance.apps.missions.optimal import (
 )
 from guidance.apps.missions.verdict import not_docked_cause
 from guidance.control.base import Controller, ControlStatus
+from guidance.control.nav_hold import CovarianceHold
 from guidance.control.pd import docking_hold_pose
 from guidance.io.atomic import atomic_open
 from guidance.io.export.manifest import to_jsonable
@@ -160,6 +161,8 @@ class MissionOutcome:
         optimal: the open-loop minimum-fuel docking in the achieved docking time
             (``compare_optimal``; ``None`` when not asked for, not docked, or not solved:
             the reason is in ``notes``).
+        navigation_hold: the covariance-driven hold (``[navigation.hold]`` with a
+            threshold, NMPC on the estimate), else ``None``.
     """
 
     result: ClosedLoopResult
@@ -176,6 +179,7 @@ class MissionOutcome:
     navigation: NavigationEstimator | None = None
     envelope: DockingEnvelope | None = None
     optimal: MinimumFuelReference | None = None
+    navigation_hold: CovarianceHold | None = None
 
     @property
     def docked(self) -> bool:
@@ -315,6 +319,18 @@ def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: 
     return tracking_controller(scenario, config, plant, progress, solver_log)
 
 
+def _attach_hold(controller: Controller, config: ClosedLoopConfig,
+                 nav: NavigationEstimator | None) -> CovarianceHold | None:
+    """The covariance-driven hold of ``[navigation.hold]`` on a controller that supports
+    it (the NMPC's ``hold``), watching the estimator's covariance; ``None`` otherwise."""
+    settings = config.navigation.hold
+    if nav is None or not settings.enabled or not hasattr(controller, "hold"):
+        return None
+    hold = CovarianceHold(settings, nav.uncertainty)
+    controller.hold = hold  # NmpcDockingController.hold
+    return hold
+
+
 def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(v) else format(v * scale, spec)
 
@@ -368,6 +384,12 @@ def summary_text(outcome: MissionOutcome) -> str:
             f"final errors {_fmt(nv.get('final_position_error_m', math.nan), 100.0)} cm, "
             f"target {_fmt(nv.get('final_target_attitude_error_deg', math.nan))} deg, "
             f"{_fmt(nv.get('final_target_rate_error_deg_s', math.nan))} deg/s")
+        if "mhe" in nv:
+            lines.append(f"  inertia MHE       {nv['mhe']['report']}")
+    if outcome.navigation_hold is not None:
+        hs = outcome.navigation_hold.summary(r.t_end)
+        lines.append(f"  navigation hold   {hs['holds']} holds, {hs['held_s']:.0f} s held"
+                     + (" (still holding at the end)" if hs["active_at_end"] else ""))
     if math.isfinite(m["max_tumble_rate_deg_s"]):
         lines.append(f"  envelope          tumble {m['tumble_rate_deg_s']:.3g} deg/s; dockable up "
                      f"to {m['max_tumble_rate_deg_s']:.3g} deg/s about this axis, "
@@ -411,6 +433,8 @@ def _write_summary(path: Path, outcome: MissionOutcome) -> Path:
         "final_criteria": r.final_evaluation.as_dict() if r.final_evaluation else None,
         "navigation": (outcome.navigation.summary() if outcome.navigation is not None
                        else {"mode": "ideal"}),
+        "navigation_hold": (outcome.navigation_hold.summary(r.t_end)
+                            if outcome.navigation_hold is not None else None),
         "faults": outcome.fault_summary(),
         "optimal_reference": outcome.optimal.as_dict() if outcome.optimal else None,
     }
@@ -522,6 +546,13 @@ def run_closed_loop_scenario(
                     else config.sensors.seed)
         nav = NavigationEstimator.for_plant(config.navigation, plant, config.sample_time_s,
                                             nav_seed)
+    hold = _attach_hold(controller, config, nav)
+    if nav is None and config.navigation.hold.enabled:
+        notes = (*notes, "navigation hold: off ([navigation] mode = \"ideal\" has no "
+                 "covariance to watch)")
+    elif hold is None and config.navigation.hold.enabled:
+        notes = (*notes, f"navigation hold: not applied by mode {mode} (only arpo nmpc holds "
+                 "on the covariance)")
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
         checks=DockingChecks(config.ports, config.success, config.safety),
@@ -537,7 +568,7 @@ def run_closed_loop_scenario(
     outcome = MissionOutcome(result, out, mode, scenario, config, setup,
                              time.perf_counter() - wall0, {}, notes,
                              reference if isinstance(reference, Reference) else None,
-                             plant, nav, envelope, optimal)
+                             plant, nav, envelope, optimal, hold)
     if out is not None:
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if nav is not None:

@@ -517,6 +517,18 @@ _NAV_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[navigation.ekf] accel_psd_m2_s3", "m^2/s^3")),
     ("ekf-substeps-zero", {"navigation.ekf.n_substeps": 0},
      ("[navigation.ekf] n_substeps = 0",)),
+    ("mode-typo-mhe", {"navigation.mode": "mhee"}, ("[navigation] mode", "'mhe'")),
+    ("pose-outage-odd", {"navigation.pose.outages_s": [130.0, 170.0, 200.0]},
+     ("[navigation.pose] outages_s", "3 entries")),
+    ("pose-outage-reversed", {"navigation.pose.outages_s": [[170.0, 130.0]]},
+     ("[navigation.pose]", "outages_s", "(170, 130)")),
+    ("mhe-window-one", {"navigation.mhe.window": 1}, ("[navigation.mhe] window = 1",)),
+    ("mhe-sigma-zero", {"navigation.mhe.observable_sigma": 0.0},
+     ("[navigation.mhe] observable_sigma = 0.0",)),
+    ("hold-resume-zero", {"navigation.hold.resume_fraction": 0.0},
+     ("[navigation.hold] resume_fraction = 0.0",)),
+    ("hold-sigma-negative", {"navigation.hold.position_sigma_m": -0.05},
+     ("[navigation.hold] position_sigma_m = -0.05 m",)),
 ]
 for i, (rid, edits, words) in enumerate(_NAV_EDITS):
     cmd = ("nmpc", "track")[i % 2]

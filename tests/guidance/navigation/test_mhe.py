@@ -5,14 +5,14 @@ eq. 6)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
+from nav_common import MHE_SIGMA, MHE_WINDOW
 
 from dynamics.batched import quat_exp, quat_mul
 from guidance.navigation.mhe import InertiaMhe
 
 J_TRUE = np.array([600.0, 800.0, 500.0])  # the shipped target, kg m^2
-SIGMA = 0.005  # rad, the shipped pose sensor's attitude noise (0.3 deg)
-WINDOW = 40
+SIGMA = MHE_SIGMA  # rad, the shipped pose sensor's attitude noise (0.3 deg)
+WINDOW = MHE_WINDOW
 
 
 def _samples(om0: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -42,11 +42,6 @@ def _samples(om0: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
             om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
             q /= np.linalg.norm(q)
     return np.array(out), om
-
-
-@pytest.fixture(scope="module")
-def mhe() -> InertiaMhe:
-    return InertiaMhe(window=WINDOW, dt=1.0, sigma_rad=SIGMA)
 
 
 def test_off_principal_spin_reveals_the_inertia_ratios(mhe: InertiaMhe) -> None:
