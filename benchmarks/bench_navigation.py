@@ -10,6 +10,14 @@ Run from the repository root::
 Prints the run- and time-averaged NIS (6 dof) with its 95 % region, the time-averaged
 N-run NEES (18 dof) with the per-step 95 % region, the fraction of steps inside it, and
 the worst run.
+
+Then, in the same run, the estimators against do-mpc's on the same models
+(``benchmarks/peers/dompc_nav.py``; ``--no-peers`` skips it, and it is skipped with a note
+when do-mpc is not installed): the EKF step (ours: predict and pose update; do-mpc:
+``EKF.make_step`` on the same discrete step and pose measurement; the star tracker is left
+out of both, see the peer's docstring) and the inertia-ratio
+MHE solve (one window per sample, warm-started, both), median and p95 in ms with the
+ratios do-mpc / ours, and what each estimated.
 """
 
 from __future__ import annotations
@@ -37,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--peer-steps", type=int, default=20,
+                    help="samples timed in the do-mpc comparison (do-mpc's EKF step takes "
+                    "seconds: inv_minor)")
+    ap.add_argument("--no-peers", action="store_true", help="skip the do-mpc comparison")
     args = ap.parse_args(argv)
     n = float(np.sqrt(3.986004418e14 / (6378137.0 + 400e3) ** 3))
     model = NavigationModel(n, RigidBodyParams(200.0, np.diag([30.0, 35.0, 25.0])),
@@ -56,7 +68,152 @@ def main(argv: list[str] | None = None) -> int:
     print(f"NEES (18 dof): mean {res.nees.mean():.3f}   per-step 95 % region [{lo:.3f}, "
           f"{hi:.3f}], {100 * res.nees_fraction_inside():.1f} % of the steps inside; "
           f"worst run mean {per_run.max():.1f} (seed {args.seed + int(per_run.argmax())})")
+    if not args.no_peers:
+        from peers import dompc_nav
+
+        why = dompc_nav.available()
+        if why is not None:
+            print(f"do-mpc comparison skipped: {why}")
+            return 0
+        _ekf_versus_dompc(model, settings, gyro, args.peer_steps, args.seed)
+        _mhe_versus_dompc(max(20, args.peer_steps), args.seed)
     return 0
+
+
+def _stats(times: list[float]) -> tuple[float, float]:
+    t = 1e3 * np.asarray(times)
+    return float(np.median(t)), float(np.percentile(t, 95))
+
+
+def _row(name: str, ours: list[float], peer: list[float]) -> None:
+    (m0, p0), (m1, p1) = _stats(ours), _stats(peer)
+    print(f"{name}: ours median {m0:.3f} ms, p95 {p0:.3f} ms; do-mpc median {m1:.3f} ms, "
+          f"p95 {p1:.3f} ms; do-mpc / ours {m1 / m0:.2f} x (median), {p1 / p0:.2f} x (p95)")
+
+
+def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro: GyroModel,
+                      steps: int, seed: int) -> None:
+    """Both EKFs on one simulated pass of the consistency case (module docstring)."""
+    from peers.dompc_nav import dompc_ekf
+
+    from dynamics.batched import quat_exp, quat_log, quat_mul
+    from guidance.navigation.ekf import MultiplicativeEkf
+    from guidance.navigation.models import DX, X, boxminus
+
+    rng = np.random.default_rng(seed)
+    case = _case()
+    x_true = np.array(case.x0, dtype=float)
+    ekf = MultiplicativeEkf(model, settings, gyro)
+    P0 = ekf.initial_covariance()
+    ekf.initialize(x_true, P0)
+    var = np.empty(20)
+    for name, sl in X.items():  # the same variances per block (a quaternion's: sigma / 2)
+        d = np.diag(P0)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
+        var[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
+    peer = dompc_ekf(model, x_true, var)
+    Q18 = ekf.process_noise(case.dt)
+    q20 = np.empty(20)
+    for name, sl in X.items():
+        d = np.diag(Q18)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
+        q20[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
+    sp, sa = case.pose_sigma_m, case.pose_sigma_rad
+    R = np.diag([sp**2] * 3 + [(sa / 2) ** 2] * 4)
+    Q = np.diag(q20)
+    cmd = np.asarray(case.command, dtype=float)
+    t_ours: list[float] = []
+    t_peer: list[float] = []
+    for _ in range(steps):
+        g = np.asarray(case.chaser_rate_rad_s) + x_true[X["b_g"]]
+        u = np.concatenate([g, cmd])
+        x_true = np.asarray(model.step(x_true, u, case.dt)[0]).reshape(-1)
+        r, q, _ = model.pose(x_true)
+        r_m = np.asarray(r).reshape(-1) + sp * rng.standard_normal(3)
+        q_m = quat_mul(np.asarray(q).reshape(-1), quat_exp(sa * rng.standard_normal(3)))
+        t0 = time.perf_counter()
+        ekf.predict(u, case.dt)
+        ekf.update_pose(r_m, q_m, sp, sa)
+        t_ours.append(time.perf_counter() - t0)
+        y = np.concatenate([r_m, q_m if q_m[0] >= 0 else -q_m])
+        t0 = time.perf_counter()
+        x_peer = np.asarray(peer.make_step(y.reshape(-1, 1), u.reshape(-1, 1), Q, R)).reshape(-1)
+        t_peer.append(time.perf_counter() - t0)
+    _row(f"EKF step ({steps} samples, 18-state MEKF vs do-mpc's additive 20-state EKF)",
+         t_ours, t_peer)
+    e_ours = boxminus(x_true, ekf.x)
+    qt = x_peer[X["q_t"]] / np.linalg.norm(x_peer[X["q_t"]])
+    qe = quat_mul(qt * np.array([1.0, -1.0, -1.0, -1.0]), x_true[X["q_t"]])
+    e_att = float(np.degrees(np.linalg.norm(quat_log(qe if qe[0] >= 0 else -qe))))
+    print(f"  final errors: ours position {100 * np.linalg.norm(e_ours[0:3]):.2f} cm, target "
+          f"attitude {np.degrees(np.linalg.norm(e_ours[6:9])):.3f} deg; do-mpc position "
+          f"{100 * np.linalg.norm(x_peer[0:3] - x_true[0:3]):.2f} cm, target attitude "
+          f"{e_att:.3f} deg")
+
+
+def _tumble(q0: np.ndarray, om0: np.ndarray, J: np.ndarray, n: int, sigma: float,
+            rng: np.random.Generator) -> np.ndarray:
+    """``n`` noisy attitude samples 1 s apart of the torque-free body (RK4 at 50 ms)."""
+    from dynamics.batched import quat_exp, quat_mul
+
+    q, om, out, h = q0 / np.linalg.norm(q0), om0.astype(float), [], 0.05
+
+    def f(q: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return 0.5 * quat_mul(q, np.r_[0.0, om]), np.cross(J * om, om) / J
+
+    for _ in range(n):
+        out.append(quat_mul(q, quat_exp(sigma * rng.standard_normal(3))))
+        for _ in range(20):
+            a = f(q, om)
+            b = f(q + h / 2 * a[0], om + h / 2 * a[1])
+            c = f(q + h / 2 * b[0], om + h / 2 * b[1])
+            d = f(q + h * c[0], om + h * c[1])
+            q = q + h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
+            om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
+            q /= np.linalg.norm(q)
+    return np.array(out)
+
+
+def _mhe_versus_dompc(steps: int, seed: int) -> None:
+    """Both inertia-ratio MHEs on the shipped tumble, one window per sample."""
+    from peers.dompc_nav import dompc_mhe, mhe_ratios
+
+    from dynamics.batched import log_so3, quat_to_rot
+    from guidance.navigation.mhe import InertiaMhe
+
+    window, sigma, prior, prior_sig = 30, 0.005, (1.2346, 1.4615), 0.5  # nominal ratios
+    J = np.array([600.0, 800.0, 500.0])
+    axis = np.array([0.5, 2.0, 1.0])
+    om0 = np.radians(2.3) * axis / np.linalg.norm(axis)
+    q = _tumble(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]), om0, J,
+                window + steps + 1, sigma, np.random.default_rng(seed))
+    ours = InertiaMhe(window=window, dt=1.0, sigma_rad=sigma, n_substeps=2)
+    R0, R1 = quat_to_rot(q[0]), quat_to_rot(q[1])
+    peer = dompc_mhe(window, 1.0, sigma, 2, prior, prior_sig,
+                     np.concatenate([q[0], log_so3(R0.T @ R1)]))
+    t_ours: list[float] = []
+    t_peer: list[float] = []
+    est = None
+    for k in range(window + steps + 1):
+        t0 = time.perf_counter()
+        peer.make_step(q[k].reshape(-1, 1))
+        if k > window:
+            t_peer.append(time.perf_counter() - t0)
+        if k < window:
+            continue
+        qw = q[k - window:k + 1]
+        t0 = time.perf_counter()
+        if est is None:
+            est = ours.estimate(qw, prior, prior_sig)
+        else:
+            guess = ours.shifted_guess(est, q[k - window - 1:k], qw, 1)
+            est = ours.estimate(qw, prior, prior_sig, guess=guess, lam_x=est.lam_x)
+        if k > window:
+            t_ours.append(time.perf_counter() - t0)
+    _row(f"MHE solve ({len(t_ours)} windows of {window} intervals, warm-started; ours: 8 "
+         "variables single shooting, do-mpc: multiple shooting)", t_ours, t_peer)
+    if est is not None:
+        r1 = mhe_ratios(peer)
+        print(f"  ratios (truth 1.2, 1.6): ours {est.ratios[0]:.4f}, {est.ratios[1]:.4f} "
+              f"({est.iterations} iterations last); do-mpc {r1[0]:.4f}, {r1[1]:.4f}")
 
 
 if __name__ == "__main__":
