@@ -186,19 +186,22 @@ def _mhe_versus_dompc(steps: int, seed: int) -> None:
     q = _tumble(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]), om0, J,
                 window + steps + 1, sigma, np.random.default_rng(seed))
     ours = InertiaMhe(window=window, dt=1.0, sigma_rad=sigma, n_substeps=2)
-    R0, R1 = quat_to_rot(q[0]), quat_to_rot(q[1])
+    R0, R1 = quat_to_rot(q[1]), quat_to_rot(q[2])
     peer = dompc_mhe(window, 1.0, sigma, 2, prior, prior_sig,
-                     np.concatenate([q[0], log_so3(R0.T @ R1)]))
+                     np.concatenate([q[1], log_so3(R0.T @ R1)]))
     t_ours: list[float] = []
     t_peer: list[float] = []
     est = None
-    for k in range(window + steps + 1):
+    om_guess = log_so3(R0.T @ R1)
+    for j in range(window):  # do-mpc's initial guess: the measured attitudes, that rate
+        peer.opt_x_num["_x", j, -1] = np.concatenate([q[1 + j], om_guess])
+    peer.opt_x_num["_x", window, -1] = np.concatenate([q[window], om_guess])
+    for k in range(window, window + steps + 1):
+        peer.window_samples = q[k - window + 1:k + 1]  # its n_horizon newest samples
         t0 = time.perf_counter()
         peer.make_step(q[k].reshape(-1, 1))
         if k > window:
             t_peer.append(time.perf_counter() - t0)
-        if k < window:
-            continue
         qw = q[k - window:k + 1]
         t0 = time.perf_counter()
         if est is None:

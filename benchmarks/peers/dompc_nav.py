@@ -19,7 +19,10 @@ How they are made comparable:
   weights like the toolkit's (none on the state, ``1 / prior_sigma_log^2`` on ``eta``), no
   process noise (the toolkit's window is single shooting on the exact dynamics; do-mpc
   multiple-shoots it), ``n_horizon`` the toolkit's window. Both solve one window per
-  sample warm-started from the previous one (do-mpc's own ``make_step``).
+  sample warm-started from the previous one (do-mpc's own ``make_step``), both from the
+  first full window on: do-mpc is handed the window's measurements (``set_y_fun``), not
+  its default history padded with the first sample, which drove ``eta`` to its bounds
+  before the window was full.
 """
 
 from __future__ import annotations
@@ -120,6 +123,15 @@ def dompc_mhe(window: int, dt: float, sigma_rad: float, substeps: int,
                               P_p=np.eye(2) / prior_sigma_log**2)
     mhe.bounds["lower", "_p_est", "eta"] = -3.0
     mhe.bounds["upper", "_p_est", "eta"] = 3.0
+    y_template = mhe.get_y_template()
+    mhe.window_samples = np.zeros((window, 4))  # set by the caller before each make_step
+
+    def y_fun(t_now: float) -> Any:
+        for k in range(window):
+            y_template["y_meas", k] = mhe.window_samples[k]
+        return y_template
+
+    mhe.set_y_fun(y_fun)
     with redirect_stdout(io.StringIO()):
         mhe.setup()
     mhe.x0 = np.asarray(x0, dtype=float)
