@@ -238,6 +238,10 @@ class EstimatorSettings:
             the position and attitude ones by the sensors' (velocity, rates and bias start
             at zero).
         n_substeps: RK4 steps per filter step.
+        reinitialize_after: this many consecutive relative-sensor samples gated out
+            re-initialise the filter from the newest one (a first sample that was an
+            outlier, or a lost track, would otherwise gate out every good sample after
+            it); 0: never.
     """
 
     accel_psd_m2_s3: float = 1e-6
@@ -250,9 +254,14 @@ class EstimatorSettings:
     initial_rate_sigma_rad_s: float = 3.0 * math.pi / 180.0
     initial_bias_sigma_rad_s: float = 0.03 * math.pi / 180.0
     n_substeps: int = 2
+    reinitialize_after: int = 5
 
     def __post_init__(self) -> None:
         s = object.__setattr__
+        r = self.reinitialize_after
+        if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r <= 10000:
+            raise ModelParameterError(
+                f"reinitialize_after = {r!r} must be an integer in [0, 10000] (0: never)")
         for name, unit in (("accel_psd_m2_s3", "m^2/s^3"),
                            ("target_alpha_psd_rad2_s3", "rad^2/s^3"),
                            ("chaser_alpha_psd_rad2_s3", "rad^2/s^3")):  # fmt: skip

@@ -92,7 +92,8 @@ class NavigationEstimator:
         self._gyro = np.zeros(3)
         self._bias_true = np.zeros(3)
         self.rows: list[Arr] = []
-        self.updates = {"accepted": 0, "rejected": 0, "dropouts": 0}
+        self.updates = {"accepted": 0, "rejected": 0, "dropouts": 0, "reinitialized": 0}
+        self._rejects = 0
         self.tracker: InertiaTracker | None = None
         self.truth_ratios: tuple[float, float] | None = None
         if config.mode is NavigationMode.MHE:
@@ -175,6 +176,11 @@ class NavigationEstimator:
             outcome = self._reprocess(j, k, r_c, q_tc)
             status = "accepted" if outcome.accepted else "rejected"
             self.updates[status] += 1
+            self._rejects = 0 if outcome.accepted else self._rejects + 1
+            n_re = self.config.estimator.reinitialize_after
+            if n_re and self._rejects >= n_re and self._star.get(j) is not None:
+                self._reinitialize(j, k, (r_c, q_tc))
+                status = "accepted"
             if self.tracker is not None and outcome.accepted and q_tc is not None:
                 q_st_j = self._star.get(j)
                 if q_st_j is not None:
@@ -188,6 +194,25 @@ class NavigationEstimator:
             self._inputs.pop(old, None)
         self._log(k, truth, outcome, status)
         return self.current(float(raw.t))
+
+    def _reinitialize(self, j: int, k: int, pose: tuple[Arr, Arr | None]) -> None:
+        """Restart the filter from the relative-sensor sample of ``t_j`` (and the star
+        tracker's then), as at the first sample, and re-predict to ``t_k``: after
+        ``reinitialize_after`` consecutive samples gated out the estimate, not the
+        sensor, is taken to be wrong."""
+        q_st = self._star[j]
+        if q_st is None:  # pragma: no cover - checked by the caller
+            return
+        self._initialize(pose, q_st)
+        self._history[j] = (self.ekf.x.copy(), self.ekf.P.copy())
+        for i in range(j + 1, k + 1):
+            self.ekf.predict(self._inputs[i - 1], self.dt)
+            q = self._star.get(i)
+            if q is not None:
+                self.ekf.update_star(q, self.config.star_tracker.sigma_rad)
+            self._history[i] = (self.ekf.x.copy(), self.ekf.P.copy())
+        self._rejects = 0
+        self.updates["reinitialized"] += 1
 
     def _track(self, k: int, t: float) -> None:
         """The MHE's filler of this sample's slot and, when due, its solve (ending at the
@@ -345,6 +370,7 @@ class NavigationEstimator:
             "updates_accepted": self.updates["accepted"],
             "updates_rejected": self.updates["rejected"],
             "dropouts": self.updates["dropouts"],
+            "reinitializations": self.updates["reinitialized"],
             "sensor_outliers_injected": self.sensors.counts["outliers"],
             "final_position_error_m": norm("rho"),
             "final_velocity_error_m_s": norm("v"),

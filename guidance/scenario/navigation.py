@@ -92,7 +92,7 @@ def navigation_config(raw: Mapping[str, Any], source: str,
         initial_velocity_sigma_m_s=e["initial_velocity_sigma_m_s"],
         initial_rate_sigma_rad_s=e["initial_rate_sigma_deg_s"],
         initial_bias_sigma_rad_s=e["initial_bias_sigma_deg_s"],
-        n_substeps=e["n_substeps"])
+        n_substeps=e["n_substeps"], reinitialize_after=e["reinitialize_after"])
     m, h = sub["mhe"], sub["hold"]
     mhe = MheSettings(m["window"], m["every"], m["observable_sigma"], m["prior_sigma_log"])
     hold = CovarianceHoldSettings(h["position_sigma_m"], h["attitude_sigma_deg"],

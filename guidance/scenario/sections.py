@@ -751,6 +751,10 @@ NAV_EKF = Section(
         Key("initial_bias_sigma_deg_s", F, "initial gyro-bias uncertainty", "deg/s", DEG,
             default=0.03, minimum=0.0, maximum=10.0, exclusive_minimum=True),
         Key("n_substeps", I, "RK4 steps per filter step", default=2, minimum=1, maximum=100),
+        Key("reinitialize_after", I, "consecutive relative-sensor samples gated out after "
+            "which the filter restarts from the newest one (a first sample that was an "
+            "outlier would otherwise gate out every good one); 0: never", default=5,
+            minimum=0, maximum=10000),
     ),
     "Tuning of the multiplicative EKF; the first relative-sensor sample sets the initial "
     "position and attitudes (their uncertainty from the sensors' sigmas).",

@@ -128,3 +128,27 @@ def test_range_bearing_tracks_the_translation(recorded) -> None:
     assert np.linalg.norm(x.rho - truths[-1].rho) < 0.3
     assert np.linalg.norm(x.rho_dot - truths[-1].rho_dot) < 0.02
     assert est.summary()["nis_dof"] == 3
+
+
+def test_a_first_sample_outlier_is_recovered_by_reinitialising(recorded) -> None:
+    """The first pose sample 2.7 m off (an outlier, as in run 63 of a 69-run campaign on
+    the shipped scenario, which then gated out 598 of 600 samples and never docked): it
+    initialises the filter, the good samples after it are gated out, and after
+    ``reinitialize_after`` (5) consecutive rejections the filter restarts from the newest
+    sample and tracks (final position within 5 cm, target attitude within 1 deg); with
+    re-initialisation off (0) the later samples stay gated out (measured: 38 of 39, the
+    position 5.6 m off at the end)."""
+    truths, nav, model = recorded
+
+    def first_outlier(k: int, m: RelativeState) -> RelativeState:
+        return m._replace(rho=m.rho + np.array([2.7, 0.5, 0.0])) if k == 0 else m
+
+    est = _fly(nav, model, truths, first_outlier)
+    s = est.summary()
+    assert s["reinitializations"] == 1 and s["updates_rejected"] == 5
+    assert s["final_position_error_m"] < 0.05 and s["final_target_attitude_error_deg"] < 1.0
+    never = dataclasses.replace(nav, estimator=dataclasses.replace(nav.estimator,
+                                                                   reinitialize_after=0))
+    stuck = _fly(never, model, truths, first_outlier).summary()
+    assert stuck["reinitializations"] == 0
+    assert stuck["updates_rejected"] >= 30 and stuck["final_position_error_m"] > 1.0
