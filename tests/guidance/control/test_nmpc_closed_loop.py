@@ -14,7 +14,12 @@ from dynamics.batched import quat_to_rot
 from dynamics.layout import layout_slices
 from dynamics.rigid_body import RigidBodyParams
 from guidance.control.base import MEASUREMENT_FIELDS, ControlStatus
-from guidance.control.nmpc import FallbackPolicy, NmpcDockingController, model_state
+from guidance.control.nmpc import (
+    FallbackPolicy,
+    NmpcDockingController,
+    model_state,
+    same_hemisphere,
+)
 from guidance.control.phases import ApproachPlan
 from guidance.plant import (
     ActuatorModel,
@@ -40,6 +45,8 @@ from ocp.problems.docking.nmpc import (
     RtiFeedback,
     rti_qp,
 )
+from ocp.problems.docking.nmpc_stage import MODEL_STATE
+from ocp.problems.docking.nmpc_types import QpBackend
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
 
 CHASER = RigidBodyParams(150.0, (12.0, 15.0, 18.0), "chaser")
@@ -207,3 +214,32 @@ def test_sample_time_shorter_than_the_solver_is_reported() -> None:
     msgs = [ev["message"] for ev in res.log.events if ev["kind"] == "controller_event"]
     assert sum("deadline missed" in m for m in msgs) == 5
     assert ctrl.last_solution is not None and ctrl.last_solution.deadline_missed
+
+
+def test_a_measured_quaternion_of_the_other_sign_gives_the_same_command() -> None:
+    """``q`` and ``-q`` are one attitude: the measurement is canonical (``w >= 0``) while
+    the plan's quaternions are continuous, so a chaser turning past 180 deg is measured
+    with the sign opposite to its plan. Two controllers on the same plant state, one fed
+    both quaternions negated at its second sample, must command the same (to the QP's
+    round-off); without the hemisphere alignment the initial-state constraint asked the
+    linearised dynamics for a jump of 2 in the quaternion and the RTI's QP saturated
+    every actuator."""
+    m0 = _plant().measure()
+    ctrl = _controller(_plant(), qp_backend=QpBackend.HPIPM)  # no QP compilation
+    same = m0._replace(t=1.0)
+    flipped = same._replace(q_chaser_to_lvlh=-np.asarray(same.q_chaser_to_lvlh),
+                            q_target_to_lvlh=-np.asarray(same.q_target_to_lvlh))  # fmt: skip
+    u = []
+    for m in (same, flipped):  # the same cold start (IPOPT is deterministic), then one RTI
+        ctrl.reset(0.0, m0)
+        u.append(ctrl.step(1.0, m).u_body)
+    u_same, u_flip = u
+    assert np.all(np.isfinite(u_same))
+    assert np.allclose(u_flip, u_same, rtol=0.0, atol=1e-9)
+    # the alignment itself: negates only the quaternion blocks in the other hemisphere
+    x = model_state(same)
+    xf = model_state(flipped)
+    q_c, q_t = MODEL_STATE["q_c"], MODEL_STATE["q_t"]
+    assert np.array_equal(same_hemisphere(xf, x[q_c], x[q_t]), x)
+    assert np.array_equal(same_hemisphere(x, x[q_c], None), x)
+    assert np.array_equal(same_hemisphere(xf, None, None), xf)
