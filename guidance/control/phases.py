@@ -17,8 +17,12 @@ The approach scales with the tumble (:func:`plan_for_tumble`, at the controller'
 the hold is kept where holding the hold point rigidly on the tumbling target needs at most
 :data:`HOLD_THRUST_FRACTION` of the per-axis thrust acceleration, shortened where a
 standoff outside the keep-out zone still allows it, and skipped otherwise (a *direct*
-approach: ``FINAL`` starts as soon as the chaser port passes within ``direct_switch_m`` of
-the entry point inside the cone). The glide slope brakes to rest at the port over
+approach: ``FINAL`` starts as soon as the chaser port is inside the cone and within
+``direct_switch_m`` of the entry point or no farther out along the port axis than it plus
+``direct_switch_m``; the glide slope then starts at the chaser port's own distance along
+the axis: a chaser that cannot hold the entry point settles short of it, riding the
+keep-out boundary, and waiting for it to come within ``direct_switch_m`` stalled runs 6 m
+out until they timed out). The glide slope brakes to rest at the port over
 ``brake_time_s`` (:func:`glide_slope`) and the cone is released for the last
 ``cone_off_m`` of it.
 
@@ -68,8 +72,10 @@ class ApproachPlan:
         abort_cone_margin_m: leaving the true cone by more than this in FINAL goes back to
             APPROACH [m] (> 0).
         direct: no settling at the hold point (it cannot be held: :func:`plan_for_tumble`):
-            FINAL starts as soon as the chaser port is within ``direct_switch_m`` of the
-            hold point and inside the true cone, whatever its rate and attitude.
+            FINAL starts as soon as the chaser port is inside the true cone and either
+            within ``direct_switch_m`` of the hold point or less than ``hold_standoff_m +
+            direct_switch_m`` out along the port axis, whatever its rate and attitude; the
+            glide slope starts at its distance along the axis (at most the standoff).
         direct_switch_m: that distance [m] (> 0).
         settle_timeout_s: a chaser port that stays within ``direct_switch_m`` of the hold
             point, inside the cone, this long without meeting the switch tolerances starts
@@ -230,17 +236,28 @@ class ApproachScheduler:
         self.phase = DockingPhase.APPROACH
         self.t_switch: float | None = None
         self.t_near: float | None = None
+        self.s_start = plan.hold_standoff_m
 
     def reset(self) -> None:
         """Back to APPROACH."""
         self.phase = DockingPhase.APPROACH
         self.t_switch = None
         self.t_near = None
+        self.s_start = self.plan.hold_standoff_m
+
+    def _start_final(self, t: float, s_start: float) -> None:
+        self.phase = DockingPhase.FINAL
+        self.t_switch = float(t)
+        self.s_start = float(s_start)
 
     def errors(self, x: Arr) -> tuple[float, float, float, float]:
         """``(|e_p| to the hold point [m], |e_v| its rate seen from the target [m/s],
         docking-attitude error [rad], true cone margin of the chaser port [m])`` at the model
         state ``x`` (20)."""
+        return self._measures(x)[:4]
+
+    def _measures(self, x: Arr) -> tuple[float, float, float, float, float]:
+        """:meth:`errors` and the chaser port's distance along the target port axis [m]."""
         g = self.model.geometry_function(x=np.asarray(x, dtype=float))
         a_t = np.asarray(g["a_t"], dtype=float).reshape(3)
         d = np.asarray(g["d"], dtype=float).reshape(3)
@@ -258,23 +275,26 @@ class ApproachScheduler:
         perp = float(np.linalg.norm(d - ad * a_t))
         th = self.cone_half_angle if self.cone_half_angle is not None else math.pi / 2
         cone = math.sin(th) * ad - math.cos(th) * perp
-        return ep, ev, att, cone
+        return ep, ev, att, cone, ad
 
     def update(self, t: float, x: Arr) -> list[str]:
         """Advance the phase machine with the state ``x`` at ``t`` [s]; returns events."""
         p = self.plan
-        ep, ev, att, cone = self.errors(x)
+        ep, ev, att, cone, ad = self._measures(x)
         if self.phase is DockingPhase.APPROACH:
-            if p.direct and ep < p.direct_switch_m and cone > 0.0:
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+            if p.direct and cone > 0.0 and (ep < p.direct_switch_m
+                                            or ad < p.hold_standoff_m + p.direct_switch_m):
+                # inside the cone no farther out than the entry point: the glide slope
+                # starts where the chaser port is (the entry point cannot be held, and the
+                # chaser settles short of it, riding the keep-out boundary)
+                self._start_final(t, min(ad, p.hold_standoff_m))
                 return [f"phase final (direct approach): chaser port {ep:.3g} m from the "
-                        f"entry point, inside the approach cone, at t = {t:g} s"]  # fmt: skip
+                        f"entry point, {ad:.3g} m out on the port axis inside the approach "
+                        f"cone, at t = {t:g} s"]  # fmt: skip
             if ep < p.switch_position_m and ev < p.switch_speed_m_s and (
                 att < p.switch_attitude_rad
             ):
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+                self._start_final(t, p.hold_standoff_m)
                 return [f"phase final: settled at the hold point (port error {ep:.3g} m, "
                         f"attitude {math.degrees(att):.3g} deg) at t = {t:g} s"]  # fmt: skip
             near = ep < p.direct_switch_m and cone > 0.0
@@ -283,8 +303,7 @@ class ApproachScheduler:
             elif self.t_near is None:
                 self.t_near = float(t)
             elif t - self.t_near >= p.settle_timeout_s:
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+                self._start_final(t, p.hold_standoff_m)
                 return [f"phase final: not settled within {p.settle_timeout_s:g} s near the "
                         f"hold point (port error {ep:.3g} m, its rate {ev:.3g} m/s, attitude "
                         f"{math.degrees(att):.3g} deg; the switch needs "
@@ -308,7 +327,7 @@ class ApproachScheduler:
             s = np.full(N + 1, p.hold_standoff_m)
             return NmpcGoal(s, np.zeros(N + 1), first.astype(float), np.zeros(N + 1))
         ts = self.t_switch if self.t_switch is not None else t
-        s, rate = glide_slope(p.hold_standoff_m, p.approach_speed_m_s, p.brake_time_s, tk - ts)
+        s, rate = glide_slope(self.s_start, p.approach_speed_m_s, p.brake_time_s, tk - ts)
         cone = first & (s >= p.cone_off_m)
         return NmpcGoal(s, rate, np.zeros(N + 1), cone.astype(float))
 

@@ -11,11 +11,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dynamics.quaternion import rot_to_quat
 from guidance.apps.campaign.docking_run import override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.phases import (
     HOLD_THRUST_FRACTION,
     ApproachPlan,
+    ApproachScheduler,
+    DockingPhase,
     glide_slope,
     hold_point,
     plan_for_tumble,
@@ -99,3 +102,47 @@ def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
     assert any("phase final (direct approach)" in m for m in msgs)
     assert out.metrics()["min_keep_out_margin_m"] > 0.0
     assert out.not_docked_cause is None
+
+
+def _state_with_port_at(m: Any, d_target: Any) -> np.ndarray:
+    """The DockingModel state (target at rest along LVLH, chaser at rest at the docked
+    attitude) whose chaser port is ``d_target`` [m] from the target port."""
+    x = np.zeros(20)
+    x[:3] = hold_point(m, 0.0) + np.asarray(d_target, dtype=float)
+    x[6:10] = np.asarray(rot_to_quat(m.docked_rotation), dtype=float).reshape(4)
+    x[13] = 1.0
+    return x
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_a_direct_approach_starts_the_glide_slope_where_the_chaser_port_is(
+    shipped: Any, direct: bool
+) -> None:
+    """A direct approach (no hold point can be held) whose chaser settles short of the
+    entry point, riding the keep-out boundary inside the approach cone (measured: 5.7-6 m
+    out on the port axis, 1.2-2.4 m off it, 2.4 m from the 7 m entry point, for 600 s on a
+    4.2 deg/s tumble), starts the glide slope from there, at its axial distance: the goal
+    never pulls the chaser back out. A hold plan waits for the hold point; outside the cone
+    neither switches."""
+    spec, m = shipped
+    cone = spec.constraints.approach_cone.half_angle_rad
+    sch = ApproachScheduler(ApproachPlan(hold_standoff_m=7.0, direct=direct), m, 40, 1.0,
+                            spec.constraints.keep_out, cone)  # fmt: skip
+    a_t = m.target_port[1]
+    off = np.cross(a_t, [0.0, 0.0, 1.0])
+    off /= np.linalg.norm(off)
+    outside = _state_with_port_at(m, 5.8 * a_t + 5.8 * math.tan(cone + 0.05) * off)
+    assert sch.update(10.0, outside) == [] and sch.phase is DockingPhase.APPROACH
+    inside = _state_with_port_at(m, 5.8 * a_t + 1.6 * off)
+    ep = sch.errors(inside)[0]
+    assert ep > sch.plan.direct_switch_m  # not near the entry point
+    events = sch.update(11.0, inside)
+    if not direct:
+        assert events == [] and sch.phase is DockingPhase.APPROACH
+        assert np.all(sch.goal(11.0).standoff_m == 7.0)
+        return
+    assert sch.phase is DockingPhase.FINAL and "5.8 m out on the port axis" in events[0]
+    g = sch.goal(11.0)
+    assert g.standoff_m[0] == pytest.approx(5.8)
+    assert g.standoff_rate_m_s[0] == pytest.approx(-0.05)
+    assert np.all(np.diff(g.standoff_m) <= 0.0)  # closing from there, never back out
