@@ -56,6 +56,7 @@ from guidance.control.phases import (
     ApproachPlan,
     ApproachScheduler,
     DockingPhase,
+    docking_weights,
     plan_for_tumble,
 )
 from guidance.plant.ports import DockingPort
@@ -70,6 +71,7 @@ from ocp.problems.docking.nmpc_stage import (
     TARGET_SLICE,
     TARGET_STATE,
 )
+from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
 __all__ = [
@@ -209,6 +211,8 @@ class NmpcDockingController:
             self.policy.safe_gains, nmpc.model.mean_motion,
         )  # fmt: skip
         self.check = check_reachability
+        self.base_weights = nmpc.config.weights
+        self._docking = False  # flying with docking_weights
         self._pending: list[str] = []
         self._failures = 0
         self._safe_mode = False
@@ -289,6 +293,9 @@ class NmpcDockingController:
                               if not (self.plan.direct and "cannot be held" in w)]
         self.scheduler.reset()
         self.nmpc.reset()
+        if self._docking:
+            self.nmpc.set_weights(self.base_weights)
+            self._docking = False
         self._failures = 0
         self._safe_mode = False
         self._since_retry = 0
@@ -305,8 +312,33 @@ class NmpcDockingController:
             )
         self._prepare_next(t0, x, sol)
 
+    def _select_weights(self, goal: NmpcGoal, x: Arr) -> None:
+        """The NMPC's weights for the sample whose goal is ``goal``: the base weights, or
+        :func:`~guidance.control.phases.docking_weights` in FINAL once the goal standoff
+        is below ``plan.docking_within_m`` (a call only when the choice changes)."""
+        docking = (self.scheduler.phase is DockingPhase.FINAL
+                   and float(goal.standoff_m[0]) < self.plan.docking_within_m)  # fmt: skip
+        if docking == self._docking or not np.all(np.isfinite(x[TARGET_SLICE])):
+            return
+        self._docking = docking
+        if not docking:
+            self.nmpc.set_weights(self.base_weights)
+            return
+        w, e = docking_weights(self.base_weights, self.nmpc.N, self.nmpc.model,
+                               available_acceleration(self.nmpc.model, self.nmpc.actuators),
+                               x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]],
+                               self.plan.docking_bias_m)  # fmt: skip
+        self.nmpc.set_weights(w)
+        if w is not self.base_weights:
+            self._pending.append(
+                f"docking weights: thrust weight {self.base_weights.thrust:g} -> "
+                f"{w.thrust:.3g} for the last {self.plan.docking_within_m:g} m (the "
+                f"least-squares thrust term would hold the chaser about {100.0 * e:.2g} cm "
+                f"short of the port; at most {100.0 * self.plan.docking_bias_m:g} cm)")
+
     def _prepare_next(self, t: float, x: Arr, sol: NmpcSolution | None) -> None:
         h = self.nmpc.sample_time_s
+        self._select_weights(self.scheduler.goal(t + h), x)
         xt = None
         if np.all(np.isfinite(x[TARGET_SLICE])):  # the MEASURED target, propagated one sample
             xt = self.nmpc.predict_target(x[TARGET_SLICE])[1]
@@ -331,6 +363,7 @@ class NmpcDockingController:
         if (self.scheduler.phase is not phase_before or self.plan is not plan_before) and (
                 self.nmpc.has_plan):
             # the prepared sample used the old phase's goal: re-prepare without shifting
+            self._select_weights(self.scheduler.goal(t), x)
             self.nmpc.prepare(self.scheduler.goal(t), x[TARGET_SLICE], shift=False)
         if self._safe_mode:
             self._since_retry += 1

@@ -44,6 +44,7 @@ from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc_reachability import hold_point_demand
+from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import KeepOutZone
 
@@ -89,6 +90,12 @@ class ApproachPlan:
             destabilised the real-time iteration on fast tumbles (4.5 deg/s: the plan left
             the cone by 37 m in one step 2 m from the port); the chaser's CM is then within
             the truth corridor anyway.
+        docking_within_m: in FINAL, once the goal standoff is below this [m] (> 0), the
+            NMPC flies with :func:`docking_weights` (the thrust weight lowered for fast
+            tumbles).
+        docking_bias_m: the offset of the docked equilibrium that the least-squares thrust
+            term may cause, as :func:`docking_weights` estimates it [m] (> 0; the capture
+            limit is 5 cm in the shipped scenarios).
     """
 
     hold_standoff_m: float = 6.0
@@ -102,13 +109,16 @@ class ApproachPlan:
     brake_time_s: float = 10.0
     settle_timeout_s: float = 60.0
     cone_off_m: float = 1.0
+    docking_within_m: float = 1.0
+    docking_bias_m: float = 0.005
 
     def __post_init__(self) -> None:
         if not isinstance(self.direct, bool):
             raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
         for name in ("hold_standoff_m", "approach_speed_m_s", "switch_position_m",
                      "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m",
-                     "direct_switch_m", "settle_timeout_s"):
+                     "direct_switch_m", "settle_timeout_s", "docking_within_m",
+                     "docking_bias_m"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or v <= 0.0:
                 raise OcpDefinitionError(f"ApproachPlan.{name} = {v!r} must be finite and > 0")
@@ -121,6 +131,39 @@ class ApproachPlan:
         if not math.isfinite(co) or co < 0.0:
             raise OcpDefinitionError(f"ApproachPlan.cone_off_m = {co!r} must be finite and >= 0")
         object.__setattr__(self, "cone_off_m", co)
+
+
+def docking_weights(
+    weights: NmpcWeights,
+    N: int,
+    model: DockingModel,
+    acceleration_m_s2: float,
+    q_t: Arr,
+    Om_t: Arr,
+    bias_m: float,
+) -> tuple[NmpcWeights, float]:
+    """``(weights, predicted offset [m])``: the NMPC weights for the last metre of the
+    glide slope, with the thrust weight lowered so that the least-squares thrust term
+    moves the docked equilibrium by at most ``bias_m`` [m].
+
+    Holding the synchronised docked point needs the thrust ``F_ss = m |a|``
+    (:func:`~ocp.problems.docking.nmpc_reachability.hold_point_demand` at standoff 0, the
+    target at ``q_t``, ``Om_t`` [rad/s, body]); displacing the held point by ``e`` towards
+    the tumble axis saves ``m w^2 e`` of it. Per node the cost ``w_p e^2 / 2 + w_F
+    (F / F_max)^2 / 2`` (with the terminal position weight on the last node) is then least
+    at the offset ``e = r (F_ss / F_max) (m w^2 / F_max)``, ``r = N w_F / (N w_p +
+    w_pN)``: the plan docks short of the port, towards the target (measured 9 cm at 4.5
+    deg/s, where this first-order estimate gives 4.6 cm: beyond the 5 cm capture limit, and
+    the run timed out 9 cm from the port). ``w_F`` is scaled by ``min(1, bias_m / e)``;
+    ``acceleration_m_s2`` is the per-axis thrust acceleration ``F_max / m``. The weights
+    are returned unchanged where the offset is already within ``bias_m``."""
+    a = hold_point_demand(model, q_t, Om_t, 0.0)[0]
+    w2 = float(np.sum(np.asarray(Om_t, dtype=float) ** 2))
+    r = N * weights.thrust / max(N * weights.position + weights.terminal_position, 1e-12)
+    e = r * (a / acceleration_m_s2) * (w2 / acceleration_m_s2)
+    if e <= bias_m:
+        return weights, e
+    return replace(weights, thrust=weights.thrust * bias_m / e), e
 
 
 def hold_point(model: DockingModel, standoff_m: float) -> Arr:
@@ -353,6 +396,7 @@ __all__ = [
     "ApproachPlan",
     "ApproachScheduler",
     "DockingPhase",
+    "docking_weights",
     "glide_slope",
     "hold_point",
     "plan_for_tumble",

@@ -19,6 +19,7 @@ from guidance.control.phases import (
     ApproachPlan,
     ApproachScheduler,
     DockingPhase,
+    docking_weights,
     glide_slope,
     hold_point,
     plan_for_tumble,
@@ -26,6 +27,7 @@ from guidance.control.phases import (
 from guidance.scenario import read_toml, scenario_from_dict
 from ocp.problems.docking.envelope import docking_envelope
 from ocp.problems.docking.nmpc_reachability import hold_point_demand
+from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.problem import docking_model
 
 SHIPPED = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
@@ -146,3 +148,31 @@ def test_a_direct_approach_starts_the_glide_slope_where_the_chaser_port_is(
     assert g.standoff_m[0] == pytest.approx(5.8)
     assert g.standoff_rate_m_s[0] == pytest.approx(-0.05)
     assert np.all(np.diff(g.standoff_m) <= 0.0)  # closing from there, never back out
+
+
+def test_docking_weights_bound_the_offset_of_the_docked_equilibrium(shipped: Any) -> None:
+    """The least-squares thrust term holds the docked chaser short of the port by
+    ``e = r (F_ss / F_max) (m w^2 / F_max)``: the minimiser of the horizon's cost
+    ``sum_k [w_p e^2 + w_F ((F_ss - m w^2 e) / F_max)^2] / 2 + w_pN e^2 / 2`` (checked here
+    against the exact minimiser of that quadratic: they differ by the relative term
+    ``r k^2``, ``k = m w^2 / F_max``, 2 % here). At 2.3 deg/s about the shipped axis the
+    weights stay; at 4.5 deg/s the offset is 3.1 cm, and the lowered thrust weight
+    (nothing else changed) brings it to the bound."""
+    spec, m = shipped
+    q = spec.target_state.q_lvlh_wxyz
+    a_max = 5.0 / m.chaser.mass_kg
+    w = NmpcWeights()
+    same, e_slow = docking_weights(w, 40, m, a_max, q, math.radians(2.3) * AXIS, 0.005)
+    assert same is w and e_slow < 0.005
+    Om = math.radians(4.5) * AXIS
+    low, e = docking_weights(w, 40, m, a_max, q, Om, 0.005)
+    assert 0.03 < e < 0.06 and low.thrust < w.thrust
+    assert {f: getattr(low, f) for f in vars(w) if f != "thrust"} == {
+        f: getattr(w, f) for f in vars(w) if f != "thrust"}
+    assert docking_weights(low, 40, m, a_max, q, Om, 0.005)[1] == pytest.approx(0.005)
+    # the exact minimiser of the quadratic (m = F_max / a_max cancels in the ratios)
+    f_ss = hold_point_demand(m, q, Om, 0.0)[0] / a_max  # F_ss / F_max
+    k = float(Om @ Om) / a_max  # m w^2 / F_max
+    n, wp, wf, wpn = 40, w.position, w.thrust, w.terminal_position
+    e_exact = n * wf * f_ss * k / (n * wp + wpn + n * wf * k * k)
+    assert e == pytest.approx(e_exact, rel=0.03) and e > e_exact
