@@ -62,7 +62,8 @@ def not_docked_cause(result: ClosedLoopResult, spec: Any, config: ClosedLoopConf
         return f"timed out after {duration:g} s with the port error {err}"
     if float(last) == 0.0:
         return (f"timed out after {duration:g} s in the approach phase: the chaser never "
-                f"settled at the hold point (or reached the entry point of a direct approach); "
+                f"settled at the hold point (or, on a direct approach, entered the approach "
+                f"cone within the entry point's distance along the port axis); "
                 f"port error {err} at the end")  # fmt: skip
     since = next((i for i in range(len(phases) - 1, -1, -1) if phases[i] == 0.0), -1) + 1
     t_final = float(result.log["t_s"][since]) if since < len(result.log["t_s"]) else math.nan
