@@ -57,6 +57,7 @@ from guidance.control.phases import (
     ApproachPlan,
     ApproachScheduler,
     DockingPhase,
+    docking_weights,
     plan_for_tumble,
 )
 from guidance.plant.ports import DockingPort
@@ -66,7 +67,13 @@ from guidance.plant.truth import TruthPlant
 from ocp.problems.docking.model import STATE_LAYOUT, DockingModel, RelativeMotionModel
 from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
 from ocp.problems.docking.nmpc_reachability import available_acceleration
-from ocp.problems.docking.nmpc_stage import MODEL_STATE, TARGET_SLICE
+from ocp.problems.docking.nmpc_stage import (
+    CHASER_STATE,
+    MODEL_STATE,
+    TARGET_SLICE,
+    TARGET_STATE,
+)
+from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
 __all__ = [
@@ -74,6 +81,7 @@ __all__ = [
     "NmpcDockingController",
     "docking_model_for_plant",
     "model_state",
+    "same_hemisphere",
 ]
 
 #: The :class:`RelativeState` field of each DockingModel state block (same frames).
@@ -91,6 +99,23 @@ def model_state(m: RelativeState) -> Arr:
     """
     return np.concatenate([np.asarray(getattr(m, _MEASURED[name]), dtype=float).reshape(n)
                            for name, n in STATE_LAYOUT])  # fmt: skip
+
+
+def same_hemisphere(x: Arr, q_c_ref: Arr | None, q_t_ref: Arr | None = None) -> Arr:
+    """``x`` (DockingModel state, 20) with its chaser (and target) quaternion negated where
+    it lies in the other hemisphere than ``q_c_ref`` (``q_t_ref``): ``q`` and ``-q`` are the
+    same attitude, but the measurement is canonical (``w >= 0``, :class:`RelativeState`)
+    while a plan's quaternions are continuous in time. Fed the other sign, the NMPC's
+    initial-state constraint ``x_0 = x_meas`` asks the linearised dynamics for a jump of 2
+    in the quaternion: the real-time iteration's QP then returns a step that saturates
+    every actuator (it did so 0.2 m from the port of a 3.9 deg/s tumble, once the chaser,
+    turning with the target, passed 180 deg from the LVLH axes). ``None``: no reference."""
+    out = np.array(x, dtype=float, copy=True)
+    for name, ref in (("q_c", q_c_ref), ("q_t", q_t_ref)):
+        sl = MODEL_STATE[name]
+        if ref is not None and float(np.dot(out[sl], np.asarray(ref, dtype=float))) < 0.0:
+            out[sl] = -out[sl]
+    return out
 
 
 def _port_tuple(p: DockingPort) -> tuple[Arr, Arr, Arr]:
@@ -188,6 +213,8 @@ class NmpcDockingController:
             self.policy.safe_gains, nmpc.model.mean_motion,
         )  # fmt: skip
         self.check = check_reachability
+        self.base_weights = nmpc.config.weights
+        self._docking = False  # flying with docking_weights
         self._pending: list[str] = []
         self._failures = 0
         self._safe_mode = False
@@ -271,6 +298,9 @@ class NmpcDockingController:
                               if not (self.plan.direct and "cannot be held" in w)]
         self.scheduler.reset()
         self.nmpc.reset()
+        if self._docking:
+            self.nmpc.set_weights(self.base_weights)
+            self._docking = False
         self._failures = 0
         self._safe_mode = False
         self._since_retry = 0
@@ -287,8 +317,33 @@ class NmpcDockingController:
             )
         self._prepare_next(t0, x, sol)
 
+    def _select_weights(self, goal: NmpcGoal, x: Arr) -> None:
+        """The NMPC's weights for the sample whose goal is ``goal``: the base weights, or
+        :func:`~guidance.control.phases.docking_weights` in FINAL once the goal standoff
+        is below ``plan.docking_within_m`` (a call only when the choice changes)."""
+        docking = (self.scheduler.phase is DockingPhase.FINAL
+                   and float(goal.standoff_m[0]) < self.plan.docking_within_m)  # fmt: skip
+        if docking == self._docking or not np.all(np.isfinite(x[TARGET_SLICE])):
+            return
+        self._docking = docking
+        if not docking:
+            self.nmpc.set_weights(self.base_weights)
+            return
+        w, e = docking_weights(self.base_weights, self.nmpc.N, self.nmpc.model,
+                               available_acceleration(self.nmpc.model, self.nmpc.actuators),
+                               x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]],
+                               self.plan.docking_bias_m)  # fmt: skip
+        self.nmpc.set_weights(w)
+        if w is not self.base_weights:
+            self._pending.append(
+                f"docking weights: thrust weight {self.base_weights.thrust:g} -> "
+                f"{w.thrust:.3g} for the last {self.plan.docking_within_m:g} m (the "
+                f"least-squares thrust term would hold the chaser about {100.0 * e:.2g} cm "
+                f"short of the port; at most {100.0 * self.plan.docking_bias_m:g} cm)")
+
     def _prepare_next(self, t: float, x: Arr, sol: NmpcSolution | None) -> None:
         h = self.nmpc.sample_time_s
+        self._select_weights(self.scheduler.goal(t + h), x)
         xt = None
         if np.all(np.isfinite(x[TARGET_SLICE])):  # the MEASURED target, propagated one sample
             xt = self.nmpc.predict_target(x[TARGET_SLICE])[1]
@@ -301,7 +356,7 @@ class NmpcDockingController:
     def step(self, t: float, measurement: RelativeState) -> ControlDecision:
         """The command for ``[t, t + h)`` (module docstring)."""
         events, self._pending = self._pending, []
-        x = model_state(measurement)
+        x = self._continuous(model_state(measurement))
         if not np.all(np.isfinite(x)):
             bad = "measurement has NaN/inf"
             return self._fallback(t, None, bad, events, None)
@@ -316,6 +371,7 @@ class NmpcDockingController:
         if (self.scheduler.phase is not phase_before or self.plan is not plan_before) and (
                 self.nmpc.has_plan):
             # the prepared sample used the old phase's goal: re-prepare without shifting
+            self._select_weights(self.scheduler.goal(t), x)
             self.nmpc.prepare(self.scheduler.goal(t), x[TARGET_SLICE], shift=False)
         if self._safe_mode:
             self._since_retry += 1
@@ -351,6 +407,16 @@ class NmpcDockingController:
         decision = self._decision(sol.u, status, sol, events)
         self._prepare_next(t, x, sol)
         return decision
+
+    def _continuous(self, x: Arr) -> Arr:
+        """``x`` with its quaternions in the hemisphere of the plan prepared for this sample
+        (:func:`same_hemisphere`)."""
+        if not np.all(np.isfinite(x)):
+            return x
+        plan, XT = self.nmpc.plan, self.nmpc.plan_target
+        q_c = plan[0][0, CHASER_STATE["q_c"]] if plan is not None else None
+        q_t = XT[0, TARGET_STATE["q_t"]] if XT is not None else None
+        return same_hemisphere(x, q_c, q_t)
 
     def inject_failure(self, t: float, measurement: RelativeState, cause: str) -> ControlDecision:
         """The decision for ``[t, t + h)`` when this sample's solve is lost (an injected

@@ -17,8 +17,12 @@ The approach scales with the tumble (:func:`plan_for_tumble`, at the controller'
 the hold is kept where holding the hold point rigidly on the tumbling target needs at most
 :data:`HOLD_THRUST_FRACTION` of the per-axis thrust acceleration, shortened where a
 standoff outside the keep-out zone still allows it, and skipped otherwise (a *direct*
-approach: ``FINAL`` starts as soon as the chaser port passes within ``direct_switch_m`` of
-the entry point inside the cone). The glide slope brakes to rest at the port over
+approach: ``FINAL`` starts as soon as the chaser port is inside the cone and within
+``direct_switch_m`` of the entry point or no farther out along the port axis than it plus
+``direct_switch_m``; the glide slope then starts at the chaser port's own distance along
+the axis: a chaser that cannot hold the entry point settles short of it, riding the
+keep-out boundary, and waiting for it to come within ``direct_switch_m`` stalled runs 6 m
+out until they timed out). The glide slope brakes to rest at the port over
 ``brake_time_s`` (:func:`glide_slope`) and the cone is released for the last
 ``cone_off_m`` of it.
 
@@ -40,6 +44,7 @@ from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc_reachability import hold_point_demand
+from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import KeepOutZone
 
@@ -68,8 +73,10 @@ class ApproachPlan:
         abort_cone_margin_m: leaving the true cone by more than this in FINAL goes back to
             APPROACH [m] (> 0).
         direct: no settling at the hold point (it cannot be held: :func:`plan_for_tumble`):
-            FINAL starts as soon as the chaser port is within ``direct_switch_m`` of the
-            hold point and inside the true cone, whatever its rate and attitude.
+            FINAL starts as soon as the chaser port is inside the true cone and either
+            within ``direct_switch_m`` of the hold point or less than ``hold_standoff_m +
+            direct_switch_m`` out along the port axis, whatever its rate and attitude; the
+            glide slope starts at its distance along the axis (at most the standoff).
         direct_switch_m: that distance [m] (> 0).
         settle_timeout_s: a chaser port that stays within ``direct_switch_m`` of the hold
             point, inside the cone, this long without meeting the switch tolerances starts
@@ -83,6 +90,12 @@ class ApproachPlan:
             destabilised the real-time iteration on fast tumbles (4.5 deg/s: the plan left
             the cone by 37 m in one step 2 m from the port); the chaser's CM is then within
             the truth corridor anyway.
+        docking_within_m: in FINAL, once the goal standoff is below this [m] (> 0), the
+            NMPC flies with :func:`docking_weights` (the thrust weight lowered for fast
+            tumbles).
+        docking_bias_m: the offset of the docked equilibrium that the least-squares thrust
+            term may cause, as :func:`docking_weights` estimates it [m] (> 0; the capture
+            limit is 5 cm in the shipped scenarios).
     """
 
     hold_standoff_m: float = 6.0
@@ -96,13 +109,16 @@ class ApproachPlan:
     brake_time_s: float = 10.0
     settle_timeout_s: float = 60.0
     cone_off_m: float = 1.0
+    docking_within_m: float = 1.0
+    docking_bias_m: float = 0.005
 
     def __post_init__(self) -> None:
         if not isinstance(self.direct, bool):
             raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
         for name in ("hold_standoff_m", "approach_speed_m_s", "switch_position_m",
                      "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m",
-                     "direct_switch_m", "settle_timeout_s"):
+                     "direct_switch_m", "settle_timeout_s", "docking_within_m",
+                     "docking_bias_m"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or v <= 0.0:
                 raise OcpDefinitionError(f"ApproachPlan.{name} = {v!r} must be finite and > 0")
@@ -115,6 +131,39 @@ class ApproachPlan:
         if not math.isfinite(co) or co < 0.0:
             raise OcpDefinitionError(f"ApproachPlan.cone_off_m = {co!r} must be finite and >= 0")
         object.__setattr__(self, "cone_off_m", co)
+
+
+def docking_weights(
+    weights: NmpcWeights,
+    N: int,
+    model: DockingModel,
+    acceleration_m_s2: float,
+    q_t: Arr,
+    Om_t: Arr,
+    bias_m: float,
+) -> tuple[NmpcWeights, float]:
+    """``(weights, predicted offset [m])``: the NMPC weights for the last metre of the
+    glide slope, with the thrust weight lowered so that the least-squares thrust term
+    moves the docked equilibrium by at most ``bias_m`` [m].
+
+    Holding the synchronised docked point needs the thrust ``F_ss = m |a|``
+    (:func:`~ocp.problems.docking.nmpc_reachability.hold_point_demand` at standoff 0, the
+    target at ``q_t``, ``Om_t`` [rad/s, body]); displacing the held point by ``e`` towards
+    the tumble axis saves ``m w^2 e`` of it. Per node the cost ``w_p e^2 / 2 + w_F
+    (F / F_max)^2 / 2`` (with the terminal position weight on the last node) is then least
+    at the offset ``e = r (F_ss / F_max) (m w^2 / F_max)``, ``r = N w_F / (N w_p +
+    w_pN)``: the plan docks short of the port, towards the target (measured 9 cm at 4.5
+    deg/s, where this first-order estimate gives 4.6 cm: beyond the 5 cm capture limit, and
+    the run timed out 9 cm from the port). ``w_F`` is scaled by ``min(1, bias_m / e)``;
+    ``acceleration_m_s2`` is the per-axis thrust acceleration ``F_max / m``. The weights
+    are returned unchanged where the offset is already within ``bias_m``."""
+    a = hold_point_demand(model, q_t, Om_t, 0.0)[0]
+    w2 = float(np.sum(np.asarray(Om_t, dtype=float) ** 2))
+    r = N * weights.thrust / max(N * weights.position + weights.terminal_position, 1e-12)
+    e = r * (a / acceleration_m_s2) * (w2 / acceleration_m_s2)
+    if e <= bias_m:
+        return weights, e
+    return replace(weights, thrust=weights.thrust * bias_m / e), e
 
 
 def hold_point(model: DockingModel, standoff_m: float) -> Arr:
@@ -235,17 +284,28 @@ class ApproachScheduler:
         #: :meth:`update` keeps APPROACH (the hold point, outside the keep-out zone) and
         #: leaves FINAL for it.
         self.hold_reason: str | None = None
+        self.s_start = plan.hold_standoff_m
 
     def reset(self) -> None:
         """Back to APPROACH."""
         self.phase = DockingPhase.APPROACH
         self.t_switch = None
         self.t_near = None
+        self.s_start = self.plan.hold_standoff_m
+
+    def _start_final(self, t: float, s_start: float) -> None:
+        self.phase = DockingPhase.FINAL
+        self.t_switch = float(t)
+        self.s_start = float(s_start)
 
     def errors(self, x: Arr) -> tuple[float, float, float, float]:
         """``(|e_p| to the hold point [m], |e_v| its rate seen from the target [m/s],
         docking-attitude error [rad], true cone margin of the chaser port [m])`` at the model
         state ``x`` (20)."""
+        return self._measures(x)[:4]
+
+    def _measures(self, x: Arr) -> tuple[float, float, float, float, float]:
+        """:meth:`errors` and the chaser port's distance along the target port axis [m]."""
         g = self.model.geometry_function(x=np.asarray(x, dtype=float))
         a_t = np.asarray(g["a_t"], dtype=float).reshape(3)
         d = np.asarray(g["d"], dtype=float).reshape(3)
@@ -263,7 +323,7 @@ class ApproachScheduler:
         perp = float(np.linalg.norm(d - ad * a_t))
         th = self.cone_half_angle if self.cone_half_angle is not None else math.pi / 2
         cone = math.sin(th) * ad - math.cos(th) * perp
-        return ep, ev, att, cone
+        return ep, ev, att, cone, ad
 
     def update(self, t: float, x: Arr) -> list[str]:
         """Advance the phase machine with the state ``x`` at ``t`` [s]; returns events."""
@@ -276,18 +336,21 @@ class ApproachScheduler:
                 return [f"phase approach: hold ({self.hold_reason}) at t = {t:g} s; back to "
                         "the hold point"]
             return []
-        ep, ev, att, cone = self.errors(x)
+        ep, ev, att, cone, ad = self._measures(x)
         if self.phase is DockingPhase.APPROACH:
-            if p.direct and ep < p.direct_switch_m and cone > 0.0:
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+            if p.direct and cone > 0.0 and (ep < p.direct_switch_m
+                                            or ad < p.hold_standoff_m + p.direct_switch_m):
+                # inside the cone no farther out than the entry point: the glide slope
+                # starts where the chaser port is (the entry point cannot be held, and the
+                # chaser settles short of it, riding the keep-out boundary)
+                self._start_final(t, min(ad, p.hold_standoff_m))
                 return [f"phase final (direct approach): chaser port {ep:.3g} m from the "
-                        f"entry point, inside the approach cone, at t = {t:g} s"]  # fmt: skip
+                        f"entry point, {ad:.3g} m out on the port axis inside the approach "
+                        f"cone, at t = {t:g} s"]  # fmt: skip
             if ep < p.switch_position_m and ev < p.switch_speed_m_s and (
                 att < p.switch_attitude_rad
             ):
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+                self._start_final(t, p.hold_standoff_m)
                 return [f"phase final: settled at the hold point (port error {ep:.3g} m, "
                         f"attitude {math.degrees(att):.3g} deg) at t = {t:g} s"]  # fmt: skip
             near = ep < p.direct_switch_m and cone > 0.0
@@ -296,8 +359,7 @@ class ApproachScheduler:
             elif self.t_near is None:
                 self.t_near = float(t)
             elif t - self.t_near >= p.settle_timeout_s:
-                self.phase = DockingPhase.FINAL
-                self.t_switch = float(t)
+                self._start_final(t, p.hold_standoff_m)
                 return [f"phase final: not settled within {p.settle_timeout_s:g} s near the "
                         f"hold point (port error {ep:.3g} m, its rate {ev:.3g} m/s, attitude "
                         f"{math.degrees(att):.3g} deg; the switch needs "
@@ -321,7 +383,7 @@ class ApproachScheduler:
             s = np.full(N + 1, p.hold_standoff_m)
             return NmpcGoal(s, np.zeros(N + 1), first.astype(float), np.zeros(N + 1))
         ts = self.t_switch if self.t_switch is not None else t
-        s, rate = glide_slope(p.hold_standoff_m, p.approach_speed_m_s, p.brake_time_s, tk - ts)
+        s, rate = glide_slope(self.s_start, p.approach_speed_m_s, p.brake_time_s, tk - ts)
         cone = first & (s >= p.cone_off_m)
         return NmpcGoal(s, rate, np.zeros(N + 1), cone.astype(float))
 
@@ -347,6 +409,7 @@ __all__ = [
     "ApproachPlan",
     "ApproachScheduler",
     "DockingPhase",
+    "docking_weights",
     "glide_slope",
     "hold_point",
     "plan_for_tumble",

@@ -11,11 +11,15 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dynamics.quaternion import rot_to_quat
 from guidance.apps.campaign.docking_run import override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.phases import (
     HOLD_THRUST_FRACTION,
     ApproachPlan,
+    ApproachScheduler,
+    DockingPhase,
+    docking_weights,
     glide_slope,
     hold_point,
     plan_for_tumble,
@@ -23,6 +27,7 @@ from guidance.control.phases import (
 from guidance.scenario import read_toml, scenario_from_dict
 from ocp.problems.docking.envelope import docking_envelope
 from ocp.problems.docking.nmpc_reachability import hold_point_demand
+from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.problem import docking_model
 
 SHIPPED = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
@@ -99,3 +104,75 @@ def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
     assert any("phase final (direct approach)" in m for m in msgs)
     assert out.metrics()["min_keep_out_margin_m"] > 0.0
     assert out.not_docked_cause is None
+
+
+def _state_with_port_at(m: Any, d_target: Any) -> np.ndarray:
+    """The DockingModel state (target at rest along LVLH, chaser at rest at the docked
+    attitude) whose chaser port is ``d_target`` [m] from the target port."""
+    x = np.zeros(20)
+    x[:3] = hold_point(m, 0.0) + np.asarray(d_target, dtype=float)
+    x[6:10] = np.asarray(rot_to_quat(m.docked_rotation), dtype=float).reshape(4)
+    x[13] = 1.0
+    return x
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_a_direct_approach_starts_the_glide_slope_where_the_chaser_port_is(
+    shipped: Any, direct: bool
+) -> None:
+    """A direct approach (no hold point can be held) whose chaser settles short of the
+    entry point, riding the keep-out boundary inside the approach cone (measured: 5.7-6 m
+    out on the port axis, 1.2-2.4 m off it, 2.4 m from the 7 m entry point, for 600 s on a
+    4.2 deg/s tumble), starts the glide slope from there, at its axial distance: the goal
+    never pulls the chaser back out. A hold plan waits for the hold point; outside the cone
+    neither switches."""
+    spec, m = shipped
+    cone = spec.constraints.approach_cone.half_angle_rad
+    sch = ApproachScheduler(ApproachPlan(hold_standoff_m=7.0, direct=direct), m, 40, 1.0,
+                            spec.constraints.keep_out, cone)  # fmt: skip
+    a_t = m.target_port[1]
+    off = np.cross(a_t, [0.0, 0.0, 1.0])
+    off /= np.linalg.norm(off)
+    outside = _state_with_port_at(m, 5.8 * a_t + 5.8 * math.tan(cone + 0.05) * off)
+    assert sch.update(10.0, outside) == [] and sch.phase is DockingPhase.APPROACH
+    inside = _state_with_port_at(m, 5.8 * a_t + 1.6 * off)
+    ep = sch.errors(inside)[0]
+    assert ep > sch.plan.direct_switch_m  # not near the entry point
+    events = sch.update(11.0, inside)
+    if not direct:
+        assert events == [] and sch.phase is DockingPhase.APPROACH
+        assert np.all(sch.goal(11.0).standoff_m == 7.0)
+        return
+    assert sch.phase is DockingPhase.FINAL and "5.8 m out on the port axis" in events[0]
+    g = sch.goal(11.0)
+    assert g.standoff_m[0] == pytest.approx(5.8)
+    assert g.standoff_rate_m_s[0] == pytest.approx(-0.05)
+    assert np.all(np.diff(g.standoff_m) <= 0.0)  # closing from there, never back out
+
+
+def test_docking_weights_bound_the_offset_of_the_docked_equilibrium(shipped: Any) -> None:
+    """The least-squares thrust term holds the docked chaser short of the port by
+    ``e = r (F_ss / F_max) (m w^2 / F_max)``: the minimiser of the horizon's cost
+    ``sum_k [w_p e^2 + w_F ((F_ss - m w^2 e) / F_max)^2] / 2 + w_pN e^2 / 2`` (checked here
+    against the exact minimiser of that quadratic: they differ by the relative term
+    ``r k^2``, ``k = m w^2 / F_max``, 2 % here). At 2.3 deg/s about the shipped axis the
+    weights stay; at 4.5 deg/s the offset is 3.1 cm, and the lowered thrust weight
+    (nothing else changed) brings it to the bound."""
+    spec, m = shipped
+    q = spec.target_state.q_lvlh_wxyz
+    a_max = 5.0 / m.chaser.mass_kg
+    w = NmpcWeights()
+    same, e_slow = docking_weights(w, 40, m, a_max, q, math.radians(2.3) * AXIS, 0.005)
+    assert same is w and e_slow < 0.005
+    Om = math.radians(4.5) * AXIS
+    low, e = docking_weights(w, 40, m, a_max, q, Om, 0.005)
+    assert 0.03 < e < 0.06 and low.thrust < w.thrust
+    assert {f: getattr(low, f) for f in vars(w) if f != "thrust"} == {
+        f: getattr(w, f) for f in vars(w) if f != "thrust"}
+    assert docking_weights(low, 40, m, a_max, q, Om, 0.005)[1] == pytest.approx(0.005)
+    # the exact minimiser of the quadratic (m = F_max / a_max cancels in the ratios)
+    f_ss = hold_point_demand(m, q, Om, 0.0)[0] / a_max  # F_ss / F_max
+    k = float(Om @ Om) / a_max  # m w^2 / F_max
+    n, wp, wf, wpn = 40, w.position, w.thrust, w.terminal_position
+    e_exact = n * wf * f_ss * k / (n * wp + wpn + n * wf * k * k)
+    assert e == pytest.approx(e_exact, rel=0.03) and e > e_exact
