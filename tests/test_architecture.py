@@ -68,6 +68,8 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability", "nmpc_strategies"],
         ["nmpc"],
         ["phased"],
+        ["vscmg_model"],
+        ["vscmg"],
     ],
     "ocp.rhc": [["layout", "riccati_qp"], ["gauss_newton"], ["mapped_nlp"]],
     "guidance": [

@@ -30,6 +30,7 @@ from ocp.problems.docking.model import (
     RelativeMotionModel,
 )
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
+from ocp.problems.docking.vscmg import VscmgDockingProblem, VscmgDockingSpec
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
@@ -103,6 +104,8 @@ __all__ = [
     "TransferSpec",
     "TransferVerification",
     "TranscriptionMethod",
+    "VscmgDockingProblem",
+    "VscmgDockingSpec",
     "VscmgSlew",
     "VscmgSlewSpec",
     "attitude_slerp_guess",

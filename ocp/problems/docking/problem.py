@@ -274,7 +274,7 @@ class DockingProblem:
         """
         act: ActuatorLimits = self.spec.actuators
         x = self.initial_state() if x0 is None else x0
-        g = self.model.geometry_function(x=x)
+        g = self.model.geometry_function(x=np.asarray(x, dtype=float)[: self.model.nx])
         D = max(float(np.linalg.norm(np.asarray(g["d"]))), 1e-3)
         a = float(np.min(act.thrust_max_N)) / self.spec.chaser.mass_kg
         J = self.spec.chaser.inertia_kgm2
@@ -322,15 +322,8 @@ class DockingProblem:
         """
         spec, model = self.spec, self.model
         act, cons = spec.actuators, spec.constraints
-        # the rigid-body numbers are a parameter, not graph constants: a scenario whose mass
-        # or inertia values change keeps its stage functions
-        prob = OptimalControlProblem(
-            model.parametric_ode(), state_names=model.state_names,
-            control_names=CONTROL_NAMES, name=name,
-        )  # fmt: skip
-        bodies = model.body_parameters()
-        prob.set_ode_parameter(prob.parameter("rigid_bodies", bodies.size, default=bodies))
-        x0 = prob.parameter("x0", model.nx) if initial_state else None
+        prob = self._declare_dynamics(name)
+        x0 = prob.parameter("x0", prob.nx) if initial_state else None
         ko_on = prob.parameter("keep_out_active", 1, per_node=True,
                                default=self.default_switches()[0])  # fmt: skip
         cone_on = prob.parameter("cone_active", 1, per_node=True,
@@ -348,12 +341,12 @@ class DockingProblem:
         else:
             spec.horizon.apply(prob, T_h)
         Fm, Tm = act.thrust_max_N, act.torque_max_Nm
-        prob.set_control_bounds(-np.concatenate([Fm, Tm]), np.concatenate([Fm, Tm]))
         # the limits enter the expressions as a parameter (numbers, not graph constants):
         # a scenario whose thrust or torque changes keeps its stage functions
         u_max = prob.parameter("actuator_max", 6, default=np.concatenate([Fm, Tm]))
         F_max, tau_max = u_max[0:3], u_max[3:6]
-        F, tau = prob.u[0:3], prob.u[3:6]
+        F = prob.u[0:3]
+        tau = self._declare_attitude_actuation(prob, tau_max, pinned)
         if act.thrust_limit is LimitKind.NORM:
             prob.add_path_constraint("thrust_norm", ca.sumsqr(F) / F_max[0] ** 2, ub=1.0)
         if act.torque_limit is LimitKind.NORM:
@@ -396,6 +389,31 @@ class DockingProblem:
         prob.set_scaling(states=xs, controls=us, aux=aux_scale,
                          time=T_h, cost=T_h)  # fmt: skip
         return prob
+
+    def _declare_dynamics(self, name: str) -> OptimalControlProblem:
+        """The OCP with the model's ODE, state and control names (no bounds yet). The
+        rigid-body numbers are a parameter, not graph constants: a scenario whose mass or
+        inertia values change keeps its stage functions."""
+        model = self.model
+        prob = OptimalControlProblem(
+            model.parametric_ode(), state_names=model.state_names,
+            control_names=CONTROL_NAMES, name=name,
+        )  # fmt: skip
+        bodies = model.body_parameters()
+        prob.set_ode_parameter(prob.parameter("rigid_bodies", bodies.size, default=bodies))
+        return prob
+
+    def _declare_attitude_actuation(self, prob: OptimalControlProblem, tau_max: ca.SX,
+                                    pinned: bool) -> ca.SX:  # fmt: skip
+        """The control bounds, and the body torque [N m] (chaser body axes) as an
+        expression of the OCP's state and controls: here the ideal torque, controls 3-5,
+        bounded per axis. ``tau_max`` is the torque-limit parameter; ``pinned`` marks the
+        homotopy NLP."""
+        del tau_max, pinned
+        act = self.spec.actuators
+        u_max = np.concatenate([act.thrust_max_N, act.torque_max_Nm])
+        prob.set_control_bounds(-u_max, u_max)
+        return prob.u[3:6]
 
     def _terminal_set(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
         """The terminal groups of the spec's terminal set and envelope (module docstring)."""
@@ -525,8 +543,9 @@ class DockingProblem:
         x = self.initial_state(chaser_state, target_state) if x0 is None else np.asarray(
             x0, dtype=float
         ).reshape(-1)
-        if x.size != self.model.nx:
-            raise OcpDefinitionError(f"x0: expected {self.model.nx} values, got {x.size}")
+        nx = self.nlp.problem.nx
+        if x.size != nx:
+            raise OcpDefinitionError(f"x0: expected {nx} values, got {x.size}")
         if warm_start is not None:
             res = self.nlp.solve(self.parameters(x), warm_start=warm_start,
                                  allow_failure=allow_failure)  # fmt: skip
@@ -580,9 +599,9 @@ class DockingProblem:
         """
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
-        t, X, _ = resimulate(self.ode, result.X[0], T, result.U, per_interval=per_interval)
+        t, X, tau_t = self._resimulate(result, per_interval)
         G = model.geometry_function
-        geo = [G(x=xk) for xk in X]
+        geo = [G(x=xk[: model.nx]) for xk in X]
 
         def col(name: str) -> Arr:
             return np.array([np.asarray(g[name], dtype=float).reshape(-1) for g in geo])
@@ -610,9 +629,8 @@ class DockingProblem:
         else:
             safety = float(np.min(np.maximum(ko_t, cone_t)))
         act = spec.actuators
-        F, tau = result.U[:, 0:3], result.U[:, 3:6]
-        thr = self._limit_margin(F, act.thrust_max_N, LimitKind(act.thrust_limit))
-        tq = self._limit_margin(tau, act.torque_max_Nm, LimitKind(act.torque_limit))
+        thr = self._limit_margin(result.U[:, 0:3], act.thrust_max_N, LimitKind(act.thrust_limit))
+        tq = self._limit_margin(tau_t, act.torque_max_Nm, LimitKind(act.torque_limit))
         gT = geo[-1]
         a_c, a_t = (np.asarray(gT[k], dtype=float).reshape(3) for k in ("a_c", "a_t"))
         e_c, e_t = (np.asarray(gT[k], dtype=float).reshape(3) for k in ("e_c", "e_t"))
@@ -648,6 +666,20 @@ class DockingProblem:
             node_attitude_deviation_rad=datt,
             quaternion_norm_error=qn,
         )
+
+    def _resimulate(self, result: OcpResult, per_interval: int) -> tuple[Arr, Arr, Arr]:
+        """``(t, X, tau)``: the CVODES re-simulation of ``result``'s controls on the refined
+        grid and the body torque [N m] it applies there (rows of ``tau``: the held ideal
+        torque)."""
+        t, X, Uf = resimulate(self.ode, result.X[0], result.T, result.U,
+                              per_interval=per_interval)  # fmt: skip
+        return t, X, Uf[:, 3:6]
+
+    def body_torque(self, X: Arr, U: Arr) -> Arr:
+        """The body torque [N m] (chaser body axes) at states ``X (n, nx)`` with controls
+        ``U (n, nu)``: the ideal torque, controls 3-5 (what a reference's moment is)."""
+        del X
+        return np.asarray(U, dtype=float)[:, 3:6]
 
     @staticmethod
     def _limit_margin(U: Arr, limit: Arr, kind: LimitKind) -> float:
