@@ -47,6 +47,7 @@ from dynamics.integrators import cvodes_integrator
 from dynamics.quaternion import quat_to_rot
 from dynamics.validation import as_vector, check_positive
 from dynamics.vscmg import VscmgMode, VscmgSpacecraft
+from guidance.plant.desaturation import Desaturation
 from guidance.plant.state import PlantState
 from guidance.plant.truth import (
     InitialConditions,
@@ -56,6 +57,7 @@ from guidance.plant.truth import (
     _gravity,
 )
 from guidance.plant.vscmg_chaser import VscmgDriveLimits, limited_motor_torques
+from ocp.problems.docking.vscmg_model import stored_momentum
 from ocp.problems.slew import vscmg_singularity_measure
 
 __all__ = ["VscmgTruthPlant", "vscmg_plant_ode"]
@@ -101,11 +103,16 @@ class VscmgTruthPlant(TruthPlant):
             used: the config's actuator model clips the thrust).
         motor_law: the on-board loop (module docstring).
         seed: of the gimbal-angle sensor noise.
+        desaturation: momentum management (:mod:`guidance.plant.desaturation`): at each
+            sample the stored momentum decides the thruster torque ``tau_d`` held over it,
+            applied as an external moment, and the units are commanded ``L - tau_d``;
+            ``None``: no momentum management.
     """
 
     def __init__(self, config: TruthPlantConfig, initial: PlantState | InitialConditions,
                  units: VscmgSpacecraft, internal0: ArrayLike, limits: VscmgDriveLimits,
-                 motor_law: ca.Function, seed: int = 0) -> None:  # fmt: skip
+                 motor_law: ca.Function, seed: int = 0,
+                 desaturation: Desaturation | None = None) -> None:  # fmt: skip
         if not isinstance(units, VscmgSpacecraft) or units.mode is not VscmgMode.VSCMG or (
                 units.include_rotor_angles or units.attitude.size != 4):  # fmt: skip
             raise ModelParameterError(
@@ -124,6 +131,10 @@ class VscmgTruthPlant(TruthPlant):
         #: Smallest singularity measure ``m = det(C C^T)`` of the unit gimbal-torque
         #: directions at the samples so far (the slew OCP's measure).
         self.singularity_min = float(self._measure(self._internal[:n]))
+        self.desaturation = desaturation
+        self._stored = stored_momentum(units)
+        #: Largest stored momentum ``|h|`` [N m s] at the samples so far.
+        self.stored_momentum_max = float(np.linalg.norm(self.stored_momentum()))
 
     @property
     def internal(self) -> Arr:
@@ -154,7 +165,13 @@ class VscmgTruthPlant(TruthPlant):
         n = self.units.n
         sigma = self.limits.gimbal_angle_sigma_rad
         noise = self._noise.normal(0.0, sigma, n) if sigma > 0.0 else np.zeros(n)
-        p = np.concatenate([d, np.asarray(out.u_applied[3:6]), noise])
+        L = np.asarray(out.u_applied[3:6], dtype=float)
+        if self.desaturation is not None:  # thruster couple tau_d, the units take L - tau_d
+            tau_d = self.desaturation.update(self.t, self.stored_momentum())
+            d = d.copy()
+            d[3:6] += tau_d
+            L = L - tau_d
+        p = np.concatenate([d, L, noise])
         x0 = np.concatenate([self.state.x, self._internal])
         t = self.t
         try:
@@ -170,11 +187,21 @@ class VscmgTruthPlant(TruthPlant):
         self._internal = x[26:].copy()
         self._state = PlantState.from_vector(t + dt, x[:26], out)
         self.singularity_min = min(self.singularity_min, float(self._measure(x[26 : 26 + n])))
+        self.stored_momentum_max = max(self.stored_momentum_max,
+                                       float(np.linalg.norm(self.stored_momentum())))
         return self._state
 
     def reset(self, initial: PlantState | InitialConditions) -> PlantState:
         """Not supported with the VSCMG internal state (build a new plant)."""
         raise ModelParameterError("VscmgTruthPlant.reset: build a new plant instead")
+
+    def stored_momentum(self) -> Arr:
+        """The units' stored momentum ``h`` relative to the hub, body axes [N m s]
+        (:func:`ocp.problems.docking.vscmg_model.stored_momentum`)."""
+        n = self.units.n
+        a = self._internal
+        return np.asarray(self._stored(a[:n], a[n : 2 * n], a[2 * n :]),
+                          dtype=float).reshape(3)  # fmt: skip
 
     def momentum(self) -> Any:
         """The chaser's inertial angular momentum ``R Pi`` of hub + gimbals + wheels about

@@ -31,6 +31,8 @@ from dynamics.errors import ArpoError, ScenarioError
 from dynamics.hints import Arr, ParseableEnum, format_array
 from dynamics.vscmg import Friction, VscmgMode, VscmgSpacecraft, VscmgUnit
 from dynamics.vscmg_geometry import orthogonal_wheels, pyramid_array, rooftop_array
+from guidance.plant.desaturation import DesaturationSettings
+from ocp.problems.docking.vscmg_model import wheel_momentum_capacity
 from ocp.problems.slew import vscmg_singularity_measure
 
 __all__ = [
@@ -76,6 +78,10 @@ class MomentumActuators:
         singularity_weight: slew cost weight of ``int 1 / (m + 0.01) dt``.
         limit_backoff: slew NLP tightening fraction of the torque limits and the floor.
         gimbal_angle_sigma_rad: closed loop: gimbal-angle sensor noise, 1 sigma [rad].
+        stored_momentum_max_Nms: docking: bound of the stored momentum ``|h|`` [N m s], or
+            ``None`` (the wheels' summed capacity).
+        desaturation: closed loop: the momentum management's settings
+            (:class:`~guidance.plant.desaturation.DesaturationSettings`), or ``None``.
     """
 
     type: AttitudeActuation
@@ -93,6 +99,16 @@ class MomentumActuators:
     singularity_weight: float
     limit_backoff: float
     gimbal_angle_sigma_rad: float = 0.0
+    stored_momentum_max_Nms: float | None = None
+    desaturation: DesaturationSettings | None = None
+
+    @property
+    def momentum_capacity_Nms(self) -> float:
+        """``stored_momentum_max_Nms``, or the wheels' summed capacity
+        ``sum_i I_s,i max|Omega|`` [N m s]."""
+        if self.stored_momentum_max_Nms is not None:
+            return float(self.stored_momentum_max_Nms)
+        return wheel_momentum_capacity(self.spacecraft, self.wheel_speed_bounds_rad_s)
 
     @property
     def n(self) -> int:
@@ -251,7 +267,7 @@ def read_attitude_actuators(
                 f"{floor:g} (geometry {d['geometry']!r}); start away from the singular "
                 "configuration (other gimbal_angles_deg) or lower singularity_floor"
             )
-    return MomentumActuators(
+    out = MomentumActuators(
         type=kind, spacecraft=full, nlp_spacecraft=nlp, gimbal0_rad=a0,
         wheel_speed0_rad_s=w0, wheel_speed_bounds_rad_s=(lo, hi),
         wheel_torque_max_Nm=d["wheel_torque_max_Nm"],
@@ -262,7 +278,24 @@ def read_attitude_actuators(
         singularity_weight=d.get("singularity_weight", 0.0),
         limit_backoff=d.get("limit_backoff_fraction", 0.0),
         gimbal_angle_sigma_rad=d.get("gimbal_angle_sigma_deg", 0.0),
+        stored_momentum_max_Nms=d.get("stored_momentum_max_Nms"),
     )  # fmt: skip
+    if not d.get("desaturation", False):
+        return out
+    if d["desaturation_stop_fraction"] >= d["desaturation_start_fraction"]:
+        raise ScenarioError(
+            f"{_loc(source, 'desaturation_stop_fraction')} = "
+            f"{d['desaturation_stop_fraction']:g} is not below desaturation_start_fraction = "
+            f"{d['desaturation_start_fraction']:g}: firing must stop below where it starts "
+            "(hysteresis); lower it"
+        )
+    with _at(source, "desaturation"):
+        settings = DesaturationSettings(
+            out.momentum_capacity_Nms, d["desaturation_start_fraction"],
+            d["desaturation_stop_fraction"], d["desaturation_gain_1_s"],
+            d["desaturation_torque_max_Nm"],
+        )  # fmt: skip
+    return replace(out, desaturation=settings)
 
 
 def read_vehicle_actuators(

@@ -35,7 +35,8 @@ generator's output). -->
 A scenario is a TOML file that `arpo solve SCENARIO --out DIR` turns into a verified,
 exported optimal trajectory. `[scenario] kind` selects the problem family (`docking`,
 `transfer` or `slew`) and so the tables below. Shipped examples: `scenarios/docking_tumbling.toml`,
-`scenarios/cw_transfer.toml`, `scenarios/min_time_slew.toml`, `scenarios/slew_vscmg.toml`;
+`scenarios/cw_transfer.toml`, `scenarios/min_time_slew.toml`, `scenarios/slew_vscmg.toml`,
+`scenarios/docking_vscmg.toml`;
 every command that takes a
 SCENARIO also accepts their names (`arpo solve docking_tumbling`), `arpo examples list`
 lists them and `arpo examples copy NAME DIR` copies one to edit. `arpo schema` prints this

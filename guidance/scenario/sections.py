@@ -309,10 +309,10 @@ ATTITUDE_ACTUATOR_KEYS: tuple[Key, ...] = (
         maximum=0.5, exclusive_maximum=True),
 )
 
-#: Keys of ATTITUDE_ACTUATOR_KEYS a docking scenario takes (the slew NLP's own are left out).
+#: Keys of ATTITUDE_ACTUATOR_KEYS a docking scenario takes (the slew's cost weight is left
+#: out; the servo limits and the back-off are the VSCMG docking NLP's too).
 DOCKING_UNIT_KEYS = frozenset(k.name for k in ATTITUDE_ACTUATOR_KEYS) - {
-    "singularity_weight", "limit_backoff_fraction", "gimbal_accel_max_deg_s2",
-    "wheel_accel_max_rpm_s",
+    "singularity_weight",
 }
 
 DOCKING_ACTUATORS = Section(
@@ -330,9 +330,32 @@ DOCKING_ACTUATORS = Section(
         Key("gimbal_angle_sigma_deg", F, "closed loop (`type = \"vscmg\"`): gimbal-angle "
             "sensor noise, 1 sigma, seen by the on-board steering", "deg", DEG, 0.0,
             minimum=0.0, maximum=10.0),
+        Key("stored_momentum_max_Nms", F, "`type = \"vscmg\"`: bound of the units' stored "
+            "momentum |h| = |sum_i (I_s Omega_i beta_i + G_g alpha'_i g_i)| (body axes, "
+            "relative to the hub) in the docking OCP, and the capacity the closed loop's "
+            "momentum management desaturates against (default: the wheels' summed capacity "
+            "sum_i I_s max|Omega|)", "N m s", default=None, minimum=0.0, maximum=1e5,
+            exclusive_minimum=True),
+        Key("desaturation", B, "closed loop (`type = \"vscmg\"`): momentum management: "
+            "thruster couples tau_d = -k h (per-axis limited) fire while the stored momentum "
+            "|h| is above desaturation_start_fraction of the capacity until it falls to "
+            "desaturation_stop_fraction, and the units take L - tau_d so the vehicle still "
+            "gets the commanded torque L", default=False),
+        Key("desaturation_start_fraction", F, "firing starts at |h| >= this x the capacity "
+            "(stored_momentum_max_Nms)", default=0.8, minimum=0.0, maximum=1.0,
+            exclusive_minimum=True),
+        Key("desaturation_stop_fraction", F, "firing stops at |h| <= this x the capacity "
+            "(below desaturation_start_fraction: hysteresis)", default=0.3, minimum=0.0,
+            maximum=1.0, exclusive_minimum=True, exclusive_maximum=True),
+        Key("desaturation_gain_1_s", F, "gain k of the thruster torque tau_d = -k h", "1/s",
+            default=0.05, minimum=0.0, maximum=100.0, exclusive_minimum=True),
+        Key("desaturation_torque_max_Nm", F, "per-axis limit of the thruster torque tau_d",
+            "N m", default=0.1, minimum=0.0, maximum=1e4, exclusive_minimum=True),
     ),
-    "Chaser actuator limits (body axes). A `norm` limit takes one number. The docking OCP "
-    "plans with the ideal `torque_max_Nm`; with `type = \"vscmg\"` the closed loops "
+    "Chaser actuator limits (body axes). A `norm` limit takes one number. The closed "
+    "loops' docking OCP plans with the ideal `torque_max_Nm`; with `type = \"vscmg\"` "
+    "`arpo solve` solves the VSCMG docking OCP (the units' states and servo accelerations, "
+    "their limits, the equivalent body torque within `torque_max_Nm`) and the closed loops "
     "(`arpo track`, `arpo nmpc`) realise the controller's body torque with the units "
     "(steering law and gimbal servo on the full VSCMG dynamics); `[chaser]` mass and "
     "inertia are then the whole vehicle's, units included.",

@@ -30,7 +30,6 @@ from ocp.problems.docking.model import (
     RelativeMotionModel,
 )
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
-from ocp.problems.docking.vscmg import VscmgDockingProblem, VscmgDockingSpec
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
@@ -47,6 +46,7 @@ from ocp.problems.docking.spec import (
     TerminalSet,
     ToleranceShape,
 )
+from ocp.problems.docking.vscmg import VscmgDockingProblem, VscmgDockingSpec
 from ocp.problems.guesses import (
     EigenaxisSlew,
     attitude_slerp_guess,

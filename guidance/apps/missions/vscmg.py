@@ -7,7 +7,9 @@ on-board loop that realises the controller's body torque: the singularity-robust
 law (:class:`~guidance.control.steering.VscmgSteering`) and the gimbal servo
 (:class:`~guidance.control.steering.GimbalRateServo`, bandwidth ``SERVO_BANDWIDTH_RAD_S``),
 gimbal-rate commands scaled into the limit
-(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`).
+(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`), and, with
+``[actuators] desaturation``, the momentum management of
+:mod:`guidance.plant.desaturation`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dynamics.vscmg_chaser import VscmgChaser
 from guidance.control.steering import GimbalRateServo, VscmgSteering
 from guidance.control.vscmg_realisation import VscmgTorqueRealisation, continuous_motor_law
 from guidance.plant import TruthPlantConfig
+from guidance.plant.desaturation import Desaturation
 from guidance.plant.vscmg_chaser import VscmgDriveLimits
 from guidance.plant.vscmg_truth import VscmgTruthPlant
 from guidance.scenario import Scenario
@@ -53,5 +56,7 @@ def build_vscmg_plant(config: ClosedLoopConfig, scenario: Scenario,
         GimbalRateServo(sc, bandwidth_rad_s=SERVO_BANDWIDTH_RAD_S), units.gimbal_rate_max_rad_s,
     )  # fmt: skip
     internal0 = np.concatenate([units.gimbal0_rad, np.zeros(sc.n), units.wheel_speed0_rad_s])
+    desat = Desaturation(units.desaturation) if units.desaturation is not None else None
     return VscmgTruthPlant(cfg, config.initial, sc, internal0, limits,
-                           continuous_motor_law(realisation), config.sensors.seed or 0)  # fmt: skip
+                           continuous_motor_law(realisation), config.sensors.seed or 0,
+                           desaturation=desat)  # fmt: skip

@@ -189,7 +189,7 @@ def reference_from_docking_result(
     nu_dot = mat_t_vec(R, xdot[:, sl["v"]]) - np.cross(Om_L, nu)
     return Reference.from_arrays(
         t, X[:, sl["rho"]], Om_L, nu, q_wxyz=q, Om_dot=Om_L_dot, nu_dot=nu_dot,
-        force=U[:, 0:3], moment=U[:, 3:6], frame=ReferenceFrame.TARGET_LVLH,
+        force=U[:, 0:3], moment=problem.body_torque(X, U), frame=ReferenceFrame.TARGET_LVLH,
         target_orbit=orbit, metadata=_metadata(scenario),
     )  # fmt: skip
 

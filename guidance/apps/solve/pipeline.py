@@ -52,6 +52,11 @@ from guidance.apps.solve.export_result import (
     target_attitude_from_docking_result,
 )
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
+from guidance.apps.solve.vscmg_docking import (
+    vscmg_docking_checks,
+    vscmg_docking_control_limits,
+    vscmg_docking_spec,
+)
 from guidance.apps.solve.vscmg_slew import vscmg_control_limits, vscmg_slew_checks
 from guidance.io.atomic import atomic_path
 from guidance.io.export import (
@@ -79,6 +84,7 @@ from ocp.problems import (
 )
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
+from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.problems.slew import VscmgSlewSpec
 from ocp.result import OcpResult
 
@@ -177,6 +183,9 @@ def build_problem(scenario: Scenario) -> Problem:
     """The problem object of the scenario's family (transcribes its NLP(s))."""
     spec: Any = scenario.spec
     if scenario.kind is ScenarioKind.DOCKING:
+        if scenario.actuators is not None:  # VSCMG units ([actuators] type = "vscmg")
+            return VscmgDockingProblem(vscmg_docking_spec(scenario, scenario.actuators),
+                                       scenario.solver)  # fmt: skip
         return DockingProblem(spec, scenario.solver)
     if scenario.kind is ScenarioKind.TRANSFER:
         return TransferProblem(spec, scenario.solver)
@@ -187,6 +196,10 @@ def build_problem(scenario: Scenario) -> Problem:
 
 def _describe_build(problem: Problem) -> str:
     tr = problem.nlp.transcription.describe()
+    if isinstance(problem, VscmgDockingProblem):
+        extra = " + the minimum-energy homotopy NLP" if problem.homotopy_nlp is not None else ""
+        return (f"VSCMG docking NLP ({tr}, {problem.nx} states, {problem.nu} controls: "
+                f"thrust and the servo accelerations of {problem.n} units){extra}")
     if isinstance(problem, DockingProblem):
         extra = " + the minimum-energy homotopy NLP" if problem.homotopy_nlp is not None else ""
         return f"docking NLP ({tr}, {problem.model.nx} states, 6 controls){extra}"
@@ -220,6 +233,8 @@ def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
 
 def _control_limits(problem: Problem) -> tuple[ControlLimit, ...]:
     """The scenario's control limits, by key, on the columns of ``OcpResult.U``."""
+    if isinstance(problem, VscmgDockingProblem):
+        return vscmg_docking_control_limits(problem)
     if isinstance(problem, DockingProblem):
         act = problem.spec.actuators
         return (
@@ -278,7 +293,8 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
     tol = crit.constraint_tolerance
     spec = problem.spec
     G = problem.model.geometry_function
-    dist = np.array([float(np.linalg.norm(np.asarray(G(x=xk)["d"]))) for xk in v.X])
+    nx = problem.model.nx
+    dist = np.array([float(np.linalg.norm(np.asarray(G(x=xk[:nx])["d"]))) for xk in v.X])
     far = dist > crit.capture_radius_m
     out: dict[str, Check] = {}
     cons = spec.constraints
@@ -350,7 +366,11 @@ def _verify(
     n = scenario.verification.per_interval
     if isinstance(problem, DockingProblem):
         v = problem.verify(result, per_interval=n)
-        return v, _docking_checks(problem, v, scenario)
+        checks = _docking_checks(problem, v, scenario)
+        if isinstance(problem, VscmgDockingProblem):
+            checks.update(vscmg_docking_checks(problem, problem.unit_margins(v, result),
+                                               scenario, Check))  # fmt: skip
+        return v, checks
     if isinstance(problem, TransferProblem):
         vt = problem.verify(result, per_interval=n)
         return vt, _transfer_checks(problem, vt, scenario)
@@ -369,6 +389,8 @@ _LABELS = {
     "terminal_attitude_error": "terminal attitude", "terminal_rate_error": "rate",
     "gimbal_rate_margin": "gimbal rate", "wheel_speed_margin": "wheel speed",
     "singularity_margin": "singularity", "momentum_drift": "momentum drift",
+    "gimbal_torque_margin": "gimbal torque", "wheel_torque_margin": "wheel torque",
+    "stored_momentum_margin": "stored momentum",
 }  # fmt: skip
 
 

@@ -115,7 +115,7 @@ def _cone(ax: Any, apex: Arr, axis: Arr, half_angle: float, length: float, label
 # ------------------------------------------------------------------------------ docking
 def _docking_geometry(problem: DockingProblem, X: Arr) -> dict[str, Arr]:
     G = problem.model.geometry_function.map(X.shape[0])
-    out = G(x=X.T)  # the mapped Function takes one column per sample
+    out = G(x=X[:, : problem.model.nx].T)  # the mapped Function takes one column per sample
     return {k: np.asarray(v, dtype=float).T for k, v in out.items()}
 
 
@@ -210,7 +210,8 @@ def plot_docking(
     axs = [fig.add_subplot(2, 1, i + 1) for i in range(2)]
     for ax_, U, lim, kind, name, unit in (
         (axs[0], result.U[:, 0:3], act.thrust_max_N, LimitKind(act.thrust_limit), "F", "N"),
-        (axs[1], result.U[:, 3:6], act.torque_max_Nm, LimitKind(act.torque_limit), "tau", "N m"),
+        (axs[1], problem.body_torque(result.X[:-1], result.U), act.torque_max_Nm,
+         LimitKind(act.torque_limit), "tau", "N m"),
     ):
         _steps(ax_, tn, U, tuple(f"{name}_{a} (body)" for a in AXES))
         _limits(ax_, lim, kind, unit)
@@ -403,7 +404,13 @@ def plot_solution(
     """The figures of the scenario's family into ``out``; returns ``{name: path}``."""
     del reference  # the figures use the CVODES re-simulation and the NLP controls
     if isinstance(problem, DockingProblem):
-        return plot_docking(problem, result, verification, scenario, Path(out))
+        figs = plot_docking(problem, result, verification, scenario, Path(out))
+        from guidance.apps.solve.vscmg_docking import plot_vscmg_docking
+        from ocp.problems.docking.vscmg import VscmgDockingProblem
+
+        if isinstance(problem, VscmgDockingProblem):
+            figs.update(plot_vscmg_docking(problem, result, verification, scenario, Path(out)))
+        return figs
     if isinstance(problem, TransferProblem):
         return plot_transfer(problem, result, verification, scenario, Path(out))
     if isinstance(problem, VscmgSlew):

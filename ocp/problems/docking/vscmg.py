@@ -49,7 +49,11 @@ from ocp.problem import OptimalControlProblem
 from ocp.problems._common import resimulate
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
 from ocp.problems.docking.spec import DockingSpec, LimitKind
-from ocp.problems.docking.vscmg_model import VscmgDockingFunctions, vscmg_docking_functions
+from ocp.problems.docking.vscmg_model import (
+    VscmgDockingFunctions,
+    vscmg_docking_functions,
+    wheel_momentum_capacity,
+)
 from ocp.problems.slew.vscmg_model import (
     check_compact,
     vscmg_servo_model,
@@ -194,8 +198,7 @@ class VscmgDockingSpec:
         the wheels' summed capacity)."""
         if self.stored_momentum_max_Nms is not None:
             return self.stored_momentum_max_Nms
-        w = max(abs(v) for v in self.wheel_speed_bounds_rad_s)
-        return float(sum(u.rotor_spin_inertia * w for u in self.spacecraft.units))
+        return wheel_momentum_capacity(self.spacecraft, self.wheel_speed_bounds_rad_s)
 
 
 @dataclass(frozen=True, eq=False)

@@ -42,7 +42,19 @@ import numpy as np
 from dynamics.vscmg import VscmgSpacecraft
 from ocp.problems.docking.model import DockingModel
 
-__all__ = ["VscmgDockingFunctions", "stored_momentum", "vscmg_docking_functions"]
+__all__ = [
+    "VscmgDockingFunctions",
+    "stored_momentum",
+    "vscmg_docking_functions",
+    "wheel_momentum_capacity",
+]
+
+
+def wheel_momentum_capacity(sc: VscmgSpacecraft, speed_bounds: tuple[float, float]) -> float:
+    """``sum_i I_s,i max|Omega|`` [N m s]: the wheels' summed momentum at the speed bound
+    of largest magnitude (an upper bound of ``|h|`` for any array geometry)."""
+    w = max(abs(float(v)) for v in speed_bounds)
+    return float(sum(u.rotor_spin_inertia * w for u in sc.units))
 
 
 def stored_momentum(sc: VscmgSpacecraft) -> ca.Function:

@@ -1,0 +1,141 @@
+"""``arpo solve`` of a docking scenario with ``[actuators] type = "vscmg"``
+(:class:`~ocp.problems.docking.vscmg.VscmgDockingProblem`): spec, checks, plot.
+
+- :func:`vscmg_docking_spec`: the scenario's docking spec and units as a
+  :class:`~ocp.problems.docking.vscmg.VscmgDockingSpec` (the NLP's units without mounting
+  offsets, the verification's with them: ``MomentumActuators.nlp_spacecraft`` /
+  ``spacecraft``);
+- :func:`vscmg_docking_checks`: the VSCMG figures of the CVODES re-simulation through the
+  full Euler-Poincare model against the TRUE limits: gimbal rates, wheel speeds, gimbal and
+  wheel motor torques, the singularity floor on ``m = det(C C^T)`` and the stored-momentum
+  bound (the docking margins, the body torque's included, are the pipeline's);
+- :func:`plot_vscmg_docking`: ``vscmg.png``: singularity measure with its floor, gimbal
+  angles, gimbal rates and wheel speeds with their limits, motor torques over their limits
+  and the stored momentum against its bound.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from guidance.io.atomic import save_figure
+from guidance.scenario import Scenario
+from guidance.scenario.actuators import MomentumActuators
+from ocp.problems.bounds import ControlLimit
+from ocp.problems.docking.problem import DockingVerification
+from ocp.problems.docking.vscmg import VscmgDockingMargins, VscmgDockingProblem, VscmgDockingSpec
+from ocp.result import OcpResult
+
+__all__ = [
+    "plot_vscmg_docking",
+    "vscmg_docking_checks",
+    "vscmg_docking_control_limits",
+    "vscmg_docking_spec",
+]
+
+RPM = 60.0 / (2.0 * math.pi)
+
+
+def vscmg_docking_spec(scenario: Scenario, units: MomentumActuators) -> VscmgDockingSpec:
+    """The VSCMG docking specification of a docking scenario with VSCMG units."""
+    spec: Any = scenario.spec
+    return VscmgDockingSpec(
+        docking=spec, spacecraft=units.nlp_spacecraft, gimbal0_rad=units.gimbal0_rad,
+        wheel_speed0_rad_s=units.wheel_speed0_rad_s,
+        gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s,
+        wheel_speed_bounds_rad_s=units.wheel_speed_bounds_rad_s,
+        gimbal_torque_max_Nm=units.gimbal_torque_max_Nm,
+        wheel_torque_max_Nm=units.wheel_torque_max_Nm,
+        gimbal_accel_max_rad_s2=units.gimbal_accel_max_rad_s2,
+        wheel_accel_max_rad_s2=units.wheel_accel_max_rad_s2,
+        singularity_floor=units.singularity_floor,
+        stored_momentum_max_Nms=units.stored_momentum_max_Nms,
+        limit_backoff=units.limit_backoff, truth_spacecraft=units.spacecraft,
+    )  # fmt: skip
+
+
+def vscmg_docking_control_limits(problem: VscmgDockingProblem) -> tuple[ControlLimit, ...]:
+    """The thrust and servo acceleration limits by key, on the columns of ``OcpResult.U``."""
+    s, n = problem.vspec, problem.n
+    act = problem.spec.actuators
+    return (
+        ControlLimit("[actuators] thrust_max_N", slice(0, 3), np.asarray(act.thrust_max_N)),
+        ControlLimit("[actuators] gimbal_accel_max_deg_s2", slice(3, 3 + n),
+                     np.full(n, s.gimbal_accel_max_rad_s2)),
+        ControlLimit("[actuators] wheel_accel_max_rpm_s", slice(3 + n, 3 + 2 * n),
+                     np.full(n, s.wheel_accel_max_rad_s2)),
+    )  # fmt: skip
+
+
+def vscmg_docking_checks(problem: VscmgDockingProblem, margins: VscmgDockingMargins,
+                         scenario: Scenario, check: Any) -> dict[str, Any]:  # fmt: skip
+    """The VSCMG checks (module docstring); ``check`` builds one ``Check(value, bound,
+    kind, unit)`` of the pipeline."""
+    tol = scenario.verification.constraint_tolerance
+    s = problem.vspec
+    w = max(abs(v) for v in s.wheel_speed_bounds_rad_s)
+    return {
+        "gimbal_rate_margin": check(margins.gimbal_rate_margin_rad_s,
+                                    -tol * s.gimbal_rate_max_rad_s, "margin", "rad/s"),
+        "wheel_speed_margin": check(margins.wheel_speed_margin_rad_s * RPM, -tol * w * RPM,
+                                    "margin", "rpm"),
+        "gimbal_torque_margin": check(margins.gimbal_torque_margin_Nm,
+                                      -tol * s.gimbal_torque_max_Nm, "margin", "N m"),
+        "wheel_torque_margin": check(margins.wheel_torque_margin_Nm,
+                                     -tol * s.wheel_torque_max_Nm, "margin", "N m"),
+        "singularity_margin": check(margins.singularity_margin, -tol, "margin", ""),
+        "stored_momentum_margin": check(margins.stored_momentum_margin_Nms,
+                                        -tol * s.momentum_capacity_Nms, "margin", "N m s"),
+    }  # fmt: skip
+
+
+def plot_vscmg_docking(problem: VscmgDockingProblem, result: OcpResult,
+                       v: DockingVerification, scenario: Scenario,
+                       out: Path) -> dict[str, Path]:  # fmt: skip
+    """``vscmg.png`` (module docstring), from the CVODES re-simulation of the full model."""
+    s, n, nxd = problem.vspec, problem.n, problem.model.nx
+    mg = problem.unit_margins(v, result)
+    t, X = v.t, v.X
+    fig = Figure(figsize=(10.0, 13.0))
+    axs = [fig.add_subplot(6, 1, i + 1) for i in range(6)]
+    axs[0].plot(t, mg.singularity_t, color="tab:purple", label="m = det(C C^T)")
+    axs[0].axhline(s.singularity_floor, color="0.3", lw=3.0, alpha=0.3,
+                   label=f"floor {s.singularity_floor:g}")  # fmt: skip
+    axs[0].set_ylabel("singularity measure")
+    axs[0].set_title(f"{scenario.name}: T = {result.T:.4g} s; min m = {mg.singularity_min:.3g} "
+                     "(CVODES, full model)")
+    lo, hi = s.wheel_speed_bounds_rad_s
+    gr = s.gimbal_rate_max_rad_s
+    tau = mg.motor_torques_t
+    for i in range(n):
+        c = f"C{i}"
+        axs[1].plot(t, np.degrees(X[:, nxd + i]), color=c, label=f"alpha_{i}")
+        axs[2].plot(t, np.degrees(X[:, nxd + n + i]), color=c, label=f"alpha'_{i}")
+        axs[3].plot(t, X[:, nxd + 2 * n + i] * RPM, color=c, label=f"Omega_{i}")
+        axs[4].plot(t, tau[:, i] / s.gimbal_torque_max_Nm, color=c, label=f"gimbal {i}")
+        axs[4].plot(t, tau[:, n + i] / s.wheel_torque_max_Nm, color=c, ls="--",
+                    label=f"wheel {i}")  # fmt: skip
+    axs[1].set_ylabel("gimbal angle [deg]")
+    for sg in (1, -1):
+        axs[2].axhline(sg * math.degrees(gr), color="0.3", lw=3.0, alpha=0.3)
+        axs[4].axhline(sg, color="0.3", lw=3.0, alpha=0.3)
+    axs[2].set_ylabel("gimbal rate [deg/s]")
+    for b in (lo, hi):
+        axs[3].axhline(b * RPM, color="0.3", lw=3.0, alpha=0.3)
+    axs[3].set_ylabel("wheel speed [rpm]")
+    axs[4].set_ylabel("motor torque / limit")
+    axs[5].plot(t, mg.stored_momentum_t, color="tab:green", label="|h|")
+    axs[5].axhline(s.momentum_capacity_Nms, color="0.3", lw=3.0, alpha=0.3,
+                   label=f"bound {s.momentum_capacity_Nms:g} N m s")  # fmt: skip
+    axs[5].set_ylabel("stored momentum [N m s]")
+    axs[5].set_xlabel("time [s]")
+    for a_ in axs:
+        a_.set_xlim(0.0, result.T)
+        a_.grid(alpha=0.3)
+        a_.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return {"vscmg": save_figure(fig, out / "vscmg.png")}
