@@ -16,13 +16,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from guidance.apps.solve.vscmg_slew import RPM, UnitLimits, unit_panels
 from guidance.io.atomic import save_figure
 from guidance.scenario import Scenario
 from guidance.scenario.actuators import MomentumActuators
@@ -38,7 +38,6 @@ __all__ = [
     "vscmg_docking_spec",
 ]
 
-RPM = 60.0 / (2.0 * math.pi)
 
 
 def vscmg_docking_spec(scenario: Scenario, units: MomentumActuators) -> VscmgDockingSpec:
@@ -98,7 +97,7 @@ def plot_vscmg_docking(problem: VscmgDockingProblem, result: OcpResult,
                        v: DockingVerification, scenario: Scenario,
                        out: Path) -> dict[str, Path]:  # fmt: skip
     """``vscmg.png`` (module docstring), from the CVODES re-simulation of the full model."""
-    s, n, nxd = problem.vspec, problem.n, problem.model.nx
+    s, nxd = problem.vspec, problem.model.nx
     mg = problem.unit_margins(v, result)
     t, X = v.t, v.X
     fig = Figure(figsize=(10.0, 13.0))
@@ -109,26 +108,9 @@ def plot_vscmg_docking(problem: VscmgDockingProblem, result: OcpResult,
     axs[0].set_ylabel("singularity measure")
     axs[0].set_title(f"{scenario.name}: T = {result.T:.4g} s; min m = {mg.singularity_min:.3g} "
                      "(CVODES, full model)")
-    lo, hi = s.wheel_speed_bounds_rad_s
-    gr = s.gimbal_rate_max_rad_s
-    tau = mg.motor_torques_t
-    for i in range(n):
-        c = f"C{i}"
-        axs[1].plot(t, np.degrees(X[:, nxd + i]), color=c, label=f"alpha_{i}")
-        axs[2].plot(t, np.degrees(X[:, nxd + n + i]), color=c, label=f"alpha'_{i}")
-        axs[3].plot(t, X[:, nxd + 2 * n + i] * RPM, color=c, label=f"Omega_{i}")
-        axs[4].plot(t, tau[:, i] / s.gimbal_torque_max_Nm, color=c, label=f"gimbal {i}")
-        axs[4].plot(t, tau[:, n + i] / s.wheel_torque_max_Nm, color=c, ls="--",
-                    label=f"wheel {i}")  # fmt: skip
-    axs[1].set_ylabel("gimbal angle [deg]")
-    for sg in (1, -1):
-        axs[2].axhline(sg * math.degrees(gr), color="0.3", lw=3.0, alpha=0.3)
-        axs[4].axhline(sg, color="0.3", lw=3.0, alpha=0.3)
-    axs[2].set_ylabel("gimbal rate [deg/s]")
-    for b in (lo, hi):
-        axs[3].axhline(b * RPM, color="0.3", lw=3.0, alpha=0.3)
-    axs[3].set_ylabel("wheel speed [rpm]")
-    axs[4].set_ylabel("motor torque / limit")
+    unit_panels(axs[1:5], t, X[:, nxd:], mg.motor_torques_t, UnitLimits(
+        s.gimbal_rate_max_rad_s, s.wheel_speed_bounds_rad_s, s.gimbal_torque_max_Nm,
+        s.wheel_torque_max_Nm))  # fmt: skip
     axs[5].plot(t, mg.stored_momentum_t, color="tab:green", label="|h|")
     axs[5].axhline(s.momentum_capacity_Nms, color="0.3", lw=3.0, alpha=0.3,
                    label=f"bound {s.momentum_capacity_Nms:g} N m s")  # fmt: skip

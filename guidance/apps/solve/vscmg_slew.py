@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,8 +37,10 @@ from ocp.result import OcpResult
 
 __all__ = [
     "MOMENTUM_TOLERANCE",
+    "UnitLimits",
     "plot_vscmg_slew",
     "reference_from_vscmg_slew",
+    "unit_panels",
     "vscmg_control_limits",
     "vscmg_slew_checks",
 ]
@@ -123,6 +126,43 @@ def reference_from_vscmg_slew(
     )  # fmt: skip
 
 
+@dataclass(frozen=True)
+class UnitLimits:
+    """The limits :func:`unit_panels` draws (SI): gimbal rate [rad/s], wheel-speed bounds
+    [rad/s], gimbal and wheel motor torques [N m]."""
+
+    gimbal_rate_rad_s: float
+    wheel_speed_rad_s: tuple[float, float]
+    gimbal_torque_Nm: float
+    wheel_torque_Nm: float
+
+
+def unit_panels(axs: Any, t: Arr, units: Arr, taus: Arr, lim: UnitLimits) -> None:
+    """Four panels on ``axs``: gimbal angles, gimbal rates and wheel speeds (``units``:
+    ``(len(t), 3n)`` of ``[alpha, alpha', Omega]``) and the motor torques ``taus``
+    ``(len(t), 2n)`` over their limits, each with its limits drawn (shared by the slew's
+    and the docking's ``vscmg.png``)."""
+    n = units.shape[1] // 3
+    for i in range(n):
+        c = f"C{i}"
+        axs[0].plot(t, np.degrees(units[:, i]), color=c, label=f"alpha_{i}")
+        axs[1].plot(t, np.degrees(units[:, n + i]), color=c, label=f"alpha'_{i}")
+        axs[2].plot(t, units[:, 2 * n + i] * RPM, color=c, label=f"Omega_{i}")
+        axs[3].plot(t, taus[:, i] / lim.gimbal_torque_Nm, color=c, label=f"gimbal {i}")
+        axs[3].plot(t, taus[:, n + i] / lim.wheel_torque_Nm, color=c, ls="--",
+                    label=f"wheel {i}")  # fmt: skip
+    axs[0].set_ylabel("gimbal angle [deg]")
+    for sg in (1, -1):
+        axs[1].axhline(sg * math.degrees(lim.gimbal_rate_rad_s), color="0.3", lw=3.0,
+                       alpha=0.3)  # fmt: skip
+        axs[3].axhline(sg, color="0.3", lw=3.0, alpha=0.3)
+    axs[1].set_ylabel("gimbal rate [deg/s]")
+    for b in lim.wheel_speed_rad_s:
+        axs[2].axhline(b * RPM, color="0.3", lw=3.0, alpha=0.3)
+    axs[2].set_ylabel("wheel speed [rpm]")
+    axs[3].set_ylabel("motor torque / limit")
+
+
 def plot_vscmg_slew(
     problem: VscmgSlew, result: OcpResult, v: SlewVerification, scenario: Scenario, out: Path
 ) -> dict[str, Path]:
@@ -145,25 +185,9 @@ def plot_vscmg_slew(
         axs[1].axhline(s.singularity_floor, color="0.3", lw=3.0, alpha=0.3,
                        label=f"floor {s.singularity_floor:g}")  # fmt: skip
     axs[1].set_ylabel("singularity measure")
-    lo, hi = s.rotor_speed_bounds_rad_s
-    gr = s.gimbal_rate_max_rad_s
-    for i in range(n):
-        c = f"C{i}"
-        axs[2].plot(t, np.degrees(X[:, 7 + i]), color=c, label=f"alpha_{i}")
-        axs[3].plot(t, np.degrees(X[:, 7 + n + i]), color=c, label=f"alpha'_{i}")
-        axs[4].plot(t, X[:, 7 + 2 * n + i] * RPM, color=c, label=f"Omega_{i}")
-        axs[5].plot(t, taus[:, i] / s.gimbal_torque_max_Nm, color=c, label=f"gimbal {i}")
-        axs[5].plot(t, taus[:, n + i] / s.rotor_torque_max_Nm, color=c, ls="--",
-                    label=f"wheel {i}")  # fmt: skip
-    axs[2].set_ylabel("gimbal angle [deg]")
-    for sg in (1, -1):
-        axs[3].axhline(sg * math.degrees(gr), color="0.3", lw=3.0, alpha=0.3)
-        axs[5].axhline(sg, color="0.3", lw=3.0, alpha=0.3)
-    axs[3].set_ylabel("gimbal rate [deg/s]")
-    for b in (lo, hi):
-        axs[4].axhline(b * RPM, color="0.3", lw=3.0, alpha=0.3)
-    axs[4].set_ylabel("wheel speed [rpm]")
-    axs[5].set_ylabel("motor torque / limit")
+    unit_panels(axs[2:6], t, X[:, 7 : 7 + 3 * n], taus, UnitLimits(
+        s.gimbal_rate_max_rad_s, s.rotor_speed_bounds_rad_s, s.gimbal_torque_max_Nm,
+        s.rotor_torque_max_Nm))  # fmt: skip
     axs[5].set_xlabel("time [s]")
     for a_ in axs:
         a_.set_xlim(0.0, result.T)
