@@ -31,6 +31,11 @@ loop (steering and servo recomputed every inner step, motor torques held) delive
 70 % of a constant commanded torque over 4 s at 20 Hz (the servo's sample-and-hold lag)
 and 98 % at 100 Hz, at 37 ms of CPU per inner step; the continuous loop models drive
 electronics running far faster than the 1 Hz guidance, in one CVODES call per sample.
+
+Momentum management (optional, :mod:`guidance.plant.desaturation`): at each sample the
+stored momentum ``h`` of the units decides a thruster-couple torque ``tau_d``, held over the
+sample as an external moment on the chaser (no net force), while the on-board loop realises
+``L - tau_d``: the vehicle receives ``L`` and the units unload toward zero momentum.
 """
 
 from __future__ import annotations
