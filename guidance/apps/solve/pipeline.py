@@ -179,11 +179,16 @@ class SolveOutcome:
 
 
 # ------------------------------------------------------------------------------ phases
-def build_problem(scenario: Scenario) -> Problem:
-    """The problem object of the scenario's family (transcribes its NLP(s))."""
+def build_problem(scenario: Scenario, vscmg_docking: bool = False) -> Problem:
+    """The problem object of the scenario's family (transcribes its NLP(s)).
+
+    ``vscmg_docking``: a docking scenario with VSCMG units (``[actuators] type = "vscmg"``)
+    becomes the VSCMG docking OCP (what ``arpo solve`` solves); without it, the ideal-torque
+    docking OCP with ``torque_max_Nm`` (the plan the closed loops track, whose torque the
+    units realise on board)."""
     spec: Any = scenario.spec
     if scenario.kind is ScenarioKind.DOCKING:
-        if scenario.actuators is not None:  # VSCMG units ([actuators] type = "vscmg")
+        if vscmg_docking and scenario.actuators is not None:
             return VscmgDockingProblem(vscmg_docking_spec(scenario, scenario.actuators),
                                        scenario.solver)  # fmt: skip
         return DockingProblem(spec, scenario.solver)
@@ -486,7 +491,7 @@ def solve_scenario(
     use_cache = cache_enabled() if cache is None else cache
     log = SolverLog(out / SOLVER_LOG_NAME)
     with caching(use_cache), capture_solver_output(log, "build"):
-        problem = build_problem(scenario)
+        problem = build_problem(scenario, vscmg_docking=True)
     timings["build"] = time.perf_counter() - t0
     reports = _build_reports(problem)
     progress(f"[build] {_describe_build(problem)}: {timings['build']:.1f} s "

@@ -1,7 +1,8 @@
 """``arpo solve`` of a docking scenario with ``[actuators] type = "vscmg"`` (the shipped
 scenarios/docking_vscmg.toml): the pipeline builds the VSCMG docking OCP, not the
-ideal-torque one, from the scenario's units (the NLP's without mounting offsets, the
-verification's with the 2 mm rotor offset and friction), and the new keys are validated
+ideal-torque one (which ``arpo track`` still plans with), from the scenario's units (the
+NLP's without mounting offsets, the verification's with the 2 mm rotor offset and
+friction), and the new keys are validated
 with one-line errors. The solve itself is tests/ocp/problems/test_docking_vscmg.py (small
 case) and benchmarks/bench_vscmg_docking.py (the shipped scenario).
 """
@@ -34,7 +35,10 @@ def test_shipped_vscmg_docking_builds_the_vscmg_ocp(monkeypatch: pytest.MonkeyPa
             built.append(spec)
 
     monkeypatch.setattr(pipeline, "VscmgDockingProblem", Recorder)
-    assert isinstance(pipeline.build_problem(sc), Recorder)
+    monkeypatch.setattr(pipeline, "DockingProblem", lambda spec, solver: ("ideal", spec))
+    assert isinstance(pipeline.build_problem(sc, vscmg_docking=True), Recorder)
+    # the closed loops' plan (arpo track) stays the ideal-torque docking OCP
+    assert pipeline.build_problem(sc) == ("ideal", sc.spec)
     vs = built[0]
     assert vs.docking is sc.spec
     assert vscmg_docking_spec(sc, sc.actuators).spacecraft.n == 4
