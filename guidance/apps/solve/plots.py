@@ -47,6 +47,7 @@ from ocp.problems import (
     VscmgSlew,
 )
 from ocp.problems.docking.problem import cone_distance
+from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.result import OcpResult
 
 __all__ = ["equal_3d", "plot_docking", "plot_slew", "plot_solution", "plot_transfer"]
@@ -220,8 +221,10 @@ def plot_docking(
         ax_.set_xlim(0.0, T)
         ax_.grid(alpha=0.3)
         ax_.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ideal = not isinstance(problem, VscmgDockingProblem)
     axs[0].set_title(f"Body-fixed thrust and torque (piecewise constant on {problem.N} "
-                     "intervals)")
+                     "intervals)" if ideal else "Body-fixed thrust (piecewise constant) and "
+                     "the units' equivalent body torque at the interval starts")
     axs[1].set_xlabel("time [s]")
     files["controls"] = save_figure(fig, out / "controls.png")
 
@@ -406,7 +409,6 @@ def plot_solution(
     if isinstance(problem, DockingProblem):
         figs = plot_docking(problem, result, verification, scenario, Path(out))
         from guidance.apps.solve.vscmg_docking import plot_vscmg_docking
-        from ocp.problems.docking.vscmg import VscmgDockingProblem
 
         if isinstance(problem, VscmgDockingProblem):
             figs.update(plot_vscmg_docking(problem, result, verification, scenario, Path(out)))
