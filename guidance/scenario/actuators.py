@@ -80,6 +80,7 @@ class MomentumActuators:
         gimbal_angle_sigma_rad: closed loop: gimbal-angle sensor noise, 1 sigma [rad].
         stored_momentum_max_Nms: docking: bound of the stored momentum ``|h|`` [N m s], or
             ``None`` (the wheels' summed capacity).
+        torque_backoff: docking NLP: tightening fraction of the body-torque bound.
         desaturation: closed loop: the momentum management's settings
             (:class:`~guidance.plant.desaturation.DesaturationSettings`), or ``None``.
     """
@@ -101,6 +102,7 @@ class MomentumActuators:
     gimbal_angle_sigma_rad: float = 0.0
     stored_momentum_max_Nms: float | None = None
     desaturation: DesaturationSettings | None = None
+    torque_backoff: float = 0.03
 
     @property
     def momentum_capacity_Nms(self) -> float:
@@ -279,6 +281,7 @@ def read_attitude_actuators(
         limit_backoff=d.get("limit_backoff_fraction", 0.0),
         gimbal_angle_sigma_rad=d.get("gimbal_angle_sigma_deg", 0.0),
         stored_momentum_max_Nms=d.get("stored_momentum_max_Nms"),
+        torque_backoff=d.get("torque_backoff_fraction", 0.03),
     )  # fmt: skip
     if not d.get("desaturation", False):
         return out

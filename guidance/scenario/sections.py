@@ -336,6 +336,11 @@ DOCKING_ACTUATORS = Section(
             "momentum management desaturates against (default: the wheels' summed capacity "
             "sum_i I_s max|Omega|)", "N m s", default=None, minimum=0.0, maximum=1e5,
             exclusive_minimum=True),
+        Key("torque_backoff_fraction", F, "`type = \"vscmg\"`, `arpo solve`: tightening b_L "
+            "of the units' equivalent body-torque bound in the VSCMG docking NLP "
+            "((1 - b_L) torque_max_Nm at each interval's start, midpoint and end), so the "
+            "re-simulated torque keeps torque_max_Nm between them", default=0.03,
+            minimum=0.0, maximum=0.5, exclusive_maximum=True),
         Key("desaturation", B, "closed loop (`type = \"vscmg\"`): momentum management: "
             "thruster couples tau_d = -k h (per-axis limited) fire while the stored momentum "
             "|h| is above desaturation_start_fraction of the capacity until it falls to "

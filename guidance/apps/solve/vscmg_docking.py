@@ -55,6 +55,7 @@ def vscmg_docking_spec(scenario: Scenario, units: MomentumActuators) -> VscmgDoc
         singularity_floor=units.singularity_floor,
         stored_momentum_max_Nms=units.stored_momentum_max_Nms,
         limit_backoff=units.limit_backoff, truth_spacecraft=units.spacecraft,
+        torque_backoff=units.torque_backoff,
     )  # fmt: skip
 
 
