@@ -13,7 +13,8 @@ a relaxation of the VSCMG one, so its minimum time is a lower bound: prints both
 gap, the CVODES verification of the VSCMG optimum through the full Euler-Poincare model
 (the docking margins and the VSCMG margins against the true limits) and the CPU times.
 Takes a few minutes of CPU (interpreted stages; less once the compiled stages are cached).
-Measured on the shipped scenario (N = 20, 4 RK4 substeps; shared 2-core machine):
+Measured on an earlier version of the shipped scenario (N = 20, 4 RK4 substeps, 1 deg
+cone tightening, body-torque back-off 0.03; shared 2-core machine):
 VSCMG 103.175 s against ideal torque 100.455 s, gap +2.71 % (2.72 s); CPU 5.5 s ideal,
 57.0 s VSCMG (142 IPOPT iterations); CVODES through the full model: terminal position
 error 1.07 mm, body-torque margin +0.0049 N m, motor-torque margins 0.272 (gimbal) /
