@@ -13,13 +13,12 @@ a relaxation of the VSCMG one, so its minimum time is a lower bound: prints both
 gap, the CVODES verification of the VSCMG optimum through the full Euler-Poincare model
 (the docking margins and the VSCMG margins against the true limits) and the CPU times.
 Takes a few minutes of CPU (interpreted stages; less once the compiled stages are cached).
-Measured on an earlier version of the shipped scenario (N = 20, 4 RK4 substeps, 1 deg
-cone tightening, body-torque back-off 0.03; shared 2-core machine):
-VSCMG 103.175 s against ideal torque 100.455 s, gap +2.71 % (2.72 s); CPU 5.5 s ideal,
-57.0 s VSCMG (142 IPOPT iterations); CVODES through the full model: terminal position
-error 1.07 mm, body-torque margin +0.0049 N m, motor-torque margins 0.272 (gimbal) /
-0.0064 (wheel) N m, singularity measure >= 1.001 (floor 0.3), stored momentum 7.1 N m s
-below its 12 N m s bound, gimbal rates on their 0.05 rad/s limit (margin -1e-10 rad/s).
+Measured on the shipped scenario (N = 30, 3 RK4 substeps; shared 2-core machine): VSCMG
+103.573 s against ideal torque 101.048 s, gap +2.50 % (2.52 s); CPU 8.1 s ideal, 84.9 s
+VSCMG (194 IPOPT iterations); CVODES through the full model: terminal position error
+1.87 mm, body-torque margin +0.0152 N m, motor-torque margins 0.128 (gimbal) / 0.0059
+(wheel) N m, singularity measure >= 0.85 (floor 0.3), stored momentum 6.9 N m s below its
+12 N m s bound, gimbal rates on their 0.05 rad/s limit (margin -1e-10 rad/s).
 """
 
 from __future__ import annotations
