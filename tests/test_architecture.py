@@ -70,6 +70,8 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc"],
         ["phased"],
         ["refined"],
+        ["vscmg_model"],
+        ["vscmg"],
     ],
     "ocp.rhc": [
         ["config", "layout", "riccati_qp"],

@@ -46,6 +46,7 @@ from ocp.problems.docking.spec import (
     TerminalSet,
     ToleranceShape,
 )
+from ocp.problems.docking.vscmg import VscmgDockingProblem, VscmgDockingSpec
 from ocp.problems.guesses import (
     EigenaxisSlew,
     attitude_slerp_guess,
@@ -103,6 +104,8 @@ __all__ = [
     "TransferSpec",
     "TransferVerification",
     "TranscriptionMethod",
+    "VscmgDockingProblem",
+    "VscmgDockingSpec",
     "VscmgSlew",
     "VscmgSlewSpec",
     "attitude_slerp_guess",
