@@ -1,18 +1,29 @@
-"""Propellant of the closed-loop docking against the open-loop minimum fuel.
+"""Propellant of the closed-loop docking against the open-loop minimum fuel: the designs.
 
-``python benchmarks/bench_propellant.py [--scenario PATH] [--runs R] [--out DIR]``
+``python benchmarks/bench_propellant.py [--scenario PATH] [--skip-designs] [--skip-impulse]
+[--runs R] [--out DIR]``
 
-1. The shipped scenario (same start, tumble, noise seed, mismatch) flown by ``arpo nmpc``
-   and ``arpo track`` (its minimum-fuel plan and dead band), each with and without sensor
-   noise and mass-property mismatch, and every run's delta-v against the open-loop
-   Euclidean minimum-fuel docking from the same start in the achieved docking time
-   (``[closed_loop] compare_optimal``; ``guidance.apps.missions.optimal``). The delta-v
-   that went into noise rejection is the noisy run's minus the quiet run's.
-2. With ``--runs R``: a campaign of the scenario's ``[dispersion]`` (``--mode track``, one
+1. The designs on the shipped scenario (same start, tumble, noise seed, mismatch), each
+   with and without sensor noise and mass-property mismatch: the least-squares RTI NMPC
+   (``arpo nmpc``), the SE(3) tracker on the minimum-fuel plan without a dead band, with
+   the scenario's dead band, and with low-rate re-planning on top
+   (``[closed_loop.track] replan_period_s``, :mod:`guidance.apps.missions.replan`).
+   Every run's delta-v is set against the open-loop Euclidean minimum-fuel docking from the
+   same start in the achieved docking time (``[closed_loop] compare_optimal``;
+   ``guidance.apps.missions.optimal``); the delta-v that went into noise rejection is the
+   noisy run's minus the quiet run's.
+2. The thrusters' minimum impulse bit (``[closed_loop.actuators] min_impulse_bit_Ns``) on
+   the shipped design: the plant's own drop rule against the controller's rules
+   (``[closed_loop.track] impulse_rule`` drop / accumulate, :mod:`guidance.control.impulse`),
+   with and without an impulse quantum, noisy and quiet; ``plant`` counts the samples x
+   axes whose command the plant's rule had to change.
+3. With ``--runs R``: a campaign of the scenario's ``[dispersion]`` (``--mode track``, one
    worker) with the gap computed in every docked run: success rate, and the ratio's p50 /
-   p95 (``summary.csv``, ``stats.csv`` in ``--out``). A run costs ~40-70 s of CPU.
+   p95 (``summary.csv``, ``stats.csv`` in ``--out``; an interrupted campaign resumes
+   there).
 
-Printed, never asserted (tests/guidance/apps/test_missions.py has the fast checks).
+Printed, never asserted (tests/guidance/apps/test_missions.py and
+tests/guidance/apps/test_replan.py have the fast checks).
 """
 
 from __future__ import annotations
@@ -20,6 +31,9 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.scenario import Scenario, load_scenario
@@ -34,29 +48,68 @@ QUIET = {
 }  # fmt: skip
 
 
+#: (label, mode, [closed_loop] values) of section 1.
+DESIGNS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("NMPC, least squares (RTI)", "nmpc", {}),
+    ("tracker + minimum-fuel plan", "track", {"track.dead_band_N": 0.0}),
+    ("  + dead band (scenario's)", "track", {}),
+    ("  + re-planning every 40 s", "track", {"track.replan_period_s": 40.0}),
+)
+#: (label, [closed_loop] values) of section 2 (track mode).
+IMPULSE: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("bit 0.05 N s, plant drops", {"actuators.min_impulse_bit_Ns": 0.05}),
+    ("bit 0.05 N s, controller drops", {"actuators.min_impulse_bit_Ns": 0.05,
+                                        "track.impulse_rule": "drop"}),
+    ("bit 0.05 N s, controller accumulates", {"actuators.min_impulse_bit_Ns": 0.05,
+                                              "track.impulse_rule": "accumulate"}),
+    ("bit 0.5 N s, plant drops", {"actuators.min_impulse_bit_Ns": 0.5}),
+    ("bit 0.5 N s + quantum 0.1, accumulates", {"actuators.min_impulse_bit_Ns": 0.5,
+                                                "track.impulse_rule": "accumulate",
+                                                "track.impulse_quantum_Ns": 0.1}),
+)
+HEADER = (f"{'run':<40} {'T [s]':>7} {'dv':>7} {'dv_opt':>7} {'ratio':>6} {'port':>6} "
+          f"{'plant':>6} {'wall':>6}")
+
+
 def _row(scenario: Scenario, mode: str, label: str) -> float:
     t0 = time.perf_counter()
     out = run_closed_loop_scenario(scenario, None, mode, progress=False, compare_optimal=True)
     m = out.metrics()
-    opt = m["optimal_delta_v_m_s"]
-    print(f"{label:<34} {m['time_to_dock_s']:>8.1f} {m['delta_v_m_s']:>8.3f} "
-          f"{opt:>8.3f} {m['delta_v_ratio_to_optimal']:>6.2f} "
-          f"{time.perf_counter() - t0:>7.1f}", flush=True)  # fmt: skip
+    flags = np.asarray(out.result.log["min_impulse"], dtype=bool)[:, 0:3]
+    print(f"{label:<40} {m['time_to_dock_s']:>7.1f} {m['delta_v_m_s']:>7.3f} "
+          f"{m['optimal_delta_v_m_s']:>7.3f} {m['delta_v_ratio_to_optimal']:>6.3f} "
+          f"{m['terminal_position_error_m'] * 100:>5.2f}c {int(flags.sum()):>6d} "
+          f"{time.perf_counter() - t0:>6.1f}", flush=True)  # fmt: skip
+    for note in out.notes:
+        if note.startswith(("re-planning", "impulse rule")):
+            print(f"{'':<4}{note}", flush=True)
     return float(m["delta_v_m_s"])
 
 
-def shipped_table(path: Path) -> None:
+def _pair(sc: Scenario, mode: str, label: str, values: dict[str, Any]) -> None:
+    noisy = _row(with_closed_loop_values(sc, values), mode, f"{label}, noise")
+    quiet = _row(with_closed_loop_values(sc, {**values, **QUIET}), mode, f"{label}, quiet")
+    print(f"{'':<4}noise rejection: {noisy - quiet:+.3f} m/s", flush=True)
+
+
+def designs_table(path: Path) -> None:
     """Section 1 of the module docstring."""
     sc = load_scenario(path)
-    print(f"{'run':<34} {'T [s]':>8} {'dv':>8} {'dv_opt':>8} {'ratio':>6} {'wall':>7}")
-    for mode in ("nmpc", "track"):
-        noisy = _row(sc, mode, f"{mode}, noise + mismatch")
-        quiet = _row(with_closed_loop_values(sc, QUIET), mode, f"{mode}, no noise, no mismatch")
-        print(f"{'':<34} noise rejection: {noisy - quiet:+.3f} m/s")
+    print(HEADER)
+    for label, mode, values in DESIGNS:
+        _pair(sc, mode, label, values)
+
+
+def impulse_table(path: Path) -> None:
+    """Section 2 of the module docstring."""
+    sc = load_scenario(path)
+    print(HEADER)
+    for label, values in IMPULSE:
+        _pair(sc, "track", label, values)
 
 
 def campaign(path: Path, runs: int, out: Path) -> None:
-    """Section 2 of the module docstring."""
+    """Section 3 of the module docstring."""
     import tomllib
 
     from guidance.apps.campaign import run_campaign
@@ -79,10 +132,15 @@ def campaign(path: Path, runs: int, out: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "docking_tumbling.toml")
+    ap.add_argument("--skip-designs", action="store_true", help="no section 1")
+    ap.add_argument("--skip-impulse", action="store_true", help="no section 2")
     ap.add_argument("--runs", type=int, default=0, help="campaign runs (0: none)")
     ap.add_argument("--out", type=Path, default=Path("bench-propellant-campaign"))
     args = ap.parse_args()
-    shipped_table(args.scenario)
+    if not args.skip_designs:
+        designs_table(args.scenario)
+    if not args.skip_impulse:
+        impulse_table(args.scenario)
     if args.runs > 0:
         campaign(args.scenario, args.runs, args.out)
 

@@ -266,6 +266,22 @@ CL_TRACK = Section(
         Key("dead_band_N", F, "soft dead band of the tracker's translational feedback force "
             "(no propellant on sensor noise; 0: none)", "N", default=0.0, minimum=0.0,
             maximum=1e3),
+        Key("replan_period_s", F, "re-plan the minimum-fuel approach (same arrival time) from "
+            "the current estimate every this many seconds and follow the newest plan (needs "
+            "`minimum_fuel_time_s`; none: one plan)", "s", default=None, minimum=0.0,
+            maximum=1e6, exclusive_minimum=True),
+        Key("replan_latency_s", F, "a re-plan solved at t is flown from t + this latency (the "
+            "solve runs beside the loop; longer solves are counted as overruns)", "s",
+            default=1.0, minimum=0.0, maximum=1e4),
+        Key("replan_stop_s", F, "no re-plan starts when fewer seconds than this remain to the "
+            "arrival", "s", default=60.0, minimum=0.0, maximum=1e6),
+        Key("impulse_rule", C, "the controller's treatment of a command below the "
+            "`[closed_loop.actuators]` minimum impulse bit: none (the plant's rule acts), drop "
+            "it, or accumulate it to the next sample (error feedback)", default="none",
+            choices=("none", "drop", "accumulate")),
+        Key("impulse_quantum_Ns", F, "thruster impulse resolution above the bit, per body "
+            "axis (the controller rounds each force axis's impulse to it; none: continuous)",
+            "N s", default=None, minimum=0.0, maximum=1e3, exclusive_minimum=True),
     ),
     "The tracker of `arpo track` (`guidance.control.SE3Tracker`): it follows the solved "
     "docking reference, then holds the docked pose on the measured target.",
@@ -317,6 +333,13 @@ class TrackSettings:
         minimum_fuel_time_s: fixed docking time [s] of a minimum-fuel plan (``None``: the
             scenario's objective).
         dead_band_N: soft dead band of the translational feedback [N].
+        replan_period_s: re-plan period [s] (``None``: one plan;
+            :mod:`guidance.apps.missions.replan`).
+        replan_latency_s: a re-plan solved at ``t`` is flown from ``t + latency`` [s].
+        replan_stop_s: no re-plan in the last this many seconds before the arrival [s].
+        impulse_rule: ``"none"``, ``"drop"`` or ``"accumulate"``
+            (:class:`guidance.control.impulse.ImpulseRule`).
+        impulse_quantum_Ns: thruster impulse resolution per force axis [N s] (``None``).
     """
 
     ocp_limit_fraction: float
@@ -324,6 +347,11 @@ class TrackSettings:
     translation_frame: TranslationErrorFrame
     minimum_fuel_time_s: float | None = None
     dead_band_N: float = 0.0
+    replan_period_s: float | None = None
+    replan_latency_s: float = 1.0
+    replan_stop_s: float = 60.0
+    impulse_rule: str = "none"
+    impulse_quantum_Ns: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -587,8 +615,23 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
             tr["position_frequency_rad_s"], tr["position_damping"],
             tr["attitude_frequency_rad_s"], tr["attitude_damping"]),
         TranslationErrorFrame(tr["translation_frame"]),
-        tr["minimum_fuel_time_s"], tr["dead_band_N"],
+        tr["minimum_fuel_time_s"], tr["dead_band_N"], tr["replan_period_s"],
+        tr["replan_latency_s"], tr["replan_stop_s"], tr["impulse_rule"],
+        tr["impulse_quantum_Ns"],
     )  # fmt: skip
+    if track.replan_period_s is not None and track.minimum_fuel_time_s is None:
+        raise ScenarioError(
+            f"{_loc(source, '[closed_loop.track] replan_period_s')} = "
+            f"{track.replan_period_s:g} s re-plans the minimum-fuel approach: give "
+            "[closed_loop.track] minimum_fuel_time_s too, or omit replan_period_s"
+        )
+    if track.impulse_rule != "none" and ac["min_impulse_bit_Ns"] is None and (
+            track.impulse_quantum_Ns is None):
+        raise ScenarioError(
+            f"{_loc(source, '[closed_loop.track] impulse_rule')} = {track.impulse_rule!r} "
+            "needs [closed_loop.actuators] min_impulse_bit_Ns or [closed_loop.track] "
+            "impulse_quantum_Ns (nothing to quantise); set one, or impulse_rule = \"none\""
+        )
     if scenario.orbit_elements is None:  # pragma: no cover - docking scenarios have an orbit
         raise ScenarioError(f"{_loc(source, '[orbit]')} is missing")
     cs, ts = spec.chaser_state, spec.target_state

@@ -529,6 +529,9 @@ def run_closed_loop_scenario(
         inputs=PlantInputs(faults=config.faults, navigation=nav),
     )  # fmt: skip
     reference = getattr(controller, "reference", None)
+    run_notes = getattr(controller, "run_notes", None)
+    if callable(run_notes):  # the figures of the run itself (re-planning, impulse rule)
+        notes = (*notes, *run_notes())
     want = config.compare_optimal if compare_optimal is None else bool(compare_optimal)
     optimal = None
     if want:

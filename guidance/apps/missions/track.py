@@ -81,6 +81,7 @@ from guidance.control.base import (
     ControlStatus,
     measurement_is_finite,
 )
+from guidance.control.impulse import ImpulseQuantiser, ImpulseRule
 from guidance.control.nmpc import FallbackPolicy
 from guidance.control.pd import PDRegulator, docking_hold_pose
 from guidance.control.se3_tracker import SE3Tracker
@@ -186,7 +187,8 @@ def solve_docking_reference(
     ref = reference_from_result(problem, result, s_i)
     info: dict[str, Any] = {"build_s": build, "solve_s": solve, "T_s": float(result.T),
                             "iterations": float(iters), "cost": float(result.cost),
-                            "plan": plan, "plan_keep_out_margin_m": margin}  # fmt: skip
+                            "plan": plan, "plan_keep_out_margin_m": margin,
+                            "problem": problem, "result": result, "scenario": s_i}  # fmt: skip
     if progress:
         print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
               f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
@@ -319,6 +321,10 @@ class ReferenceTrackingController:
         sample_time: the design sample period [s].
         dead_band_N: soft dead band of the translational feedback [N]
             (:func:`dead_band_force`; 0: none).
+        replanner: the low-rate re-planner whose newest plan is followed
+            (:class:`guidance.apps.missions.replan.MinimumFuelReplanner`; ``None``: one plan).
+        quantiser: the controller-side minimum impulse bit and quantum of the command
+            (:class:`guidance.control.impulse.ImpulseQuantiser`; ``None``: none).
     """
 
     tracker: SE3Tracker
@@ -329,6 +335,8 @@ class ReferenceTrackingController:
     safe: PDRegulator | None = None
     max_open_loop_steps: int = 10
     dead_band_N: float = 0.0
+    replanner: Any = None
+    quantiser: ImpulseQuantiser | None = None
 
     measurement_size = MEASUREMENT_SIZE
 
@@ -362,10 +370,29 @@ class ReferenceTrackingController:
         self._holding = False
         self._failures = 0
         self._last_u = np.zeros(6)
+        if self.replanner is not None:
+            self.replanner.reset(t0)
+        if self.quantiser is not None:
+            self.quantiser.reset()
+        self._sample_cache(float(t0))
+
+    def follow(self, reference: Reference, t: float) -> None:
+        """Follow ``reference`` (a newer plan, same ``target_orbit``) from the sample ``t``
+        [s] on: its adapter and its samples at the remaining sample instants replace the
+        current plan's."""
+        self.reference = reference
+        self.adapter = ReferenceAdapter(reference)
+        self.t_end = float(reference.t_span[1])
+        self._sample_cache(float(t))
+
+    def _sample_cache(self, t_from: float) -> None:
+        """The reference's inertial samples at the sample instants from ``t_from`` on."""
+        t0 = self._t0
         t_lo, t_hi = self.reference.t_span
-        k = np.arange(0, int(np.floor((t_hi - t0) / self.sample_time + 1e-9)) + 1)
+        k0 = int(round((t_from - t0) / self.sample_time))
+        k = np.arange(k0, int(np.floor((t_hi - t0) / self.sample_time + 1e-9)) + 1)
         ts = t0 + k * self.sample_time
-        ts = ts[(ts >= t_lo) & (ts <= t_hi)]
+        ts = ts[(ts >= t_lo - 1e-9) & (ts <= t_hi)]
         self._cache = {}
         if ts.size:
             from guidance.reference.adapter import to_tracker_samples
@@ -392,9 +419,14 @@ class ReferenceTrackingController:
         t0 = time.perf_counter()
         if not measurement_is_finite(measurement):
             return self._fallback(t, None, "measurement has NaN/inf", t0)
+        events, self._pending = self._pending, []
+        if self.replanner is not None:
+            plan, notes = self.replanner.update(float(t), measurement)
+            events += notes
+            if plan is not None:
+                self.follow(plan, float(t))
         x, _ = reconstruct_inertial_state(measurement, self.orbit)
         sample, holding = self.reference_sample(float(t), measurement)
-        events, self._pending = self._pending, []
         if self._failures:
             events.append(f"tracker in control again after {self._failures} fallback "
                           "samples")  # fmt: skip
@@ -409,6 +441,8 @@ class ReferenceTrackingController:
             R = quat_to_rot(x[3:7])
             F_ff = R.T @ (sample.R_r @ self.tracker.feedforward(sample)[0:3])
             u = np.concatenate([dead_band_force(u[0:3], F_ff, self.dead_band_N), u[3:6]])
+        if self.quantiser is not None:
+            u = self.quantiser.apply(u, self.sample_time)
         err = self.tracker.errors(x, sample)
         stats = {
             "solve_time_s": time.perf_counter() - t0,
@@ -420,6 +454,19 @@ class ReferenceTrackingController:
         }  # fmt: skip
         self._last_u = np.asarray(u, dtype=float)
         return ControlDecision(u, ControlStatus.OK, stats, events)
+
+    def run_notes(self) -> tuple[str, ...]:
+        """Notes on the run just flown: the re-planner's and the quantiser's figures."""
+        out: list[str] = []
+        if self.replanner is not None:
+            out.append(self.replanner.stats.summary())
+        if self.quantiser is not None and self.quantiser.active:
+            asked, sent = self.quantiser.totals
+            out.append(f"impulse rule {self.quantiser.rule.value}: the law asked for "
+                       f"{asked[0:3].sum():.2f} N s of thrust impulse, {sent[0:3].sum():.2f} N s "
+                       f"sent (carried at the end {np.abs(self.quantiser.carry[0:3]).sum():.3f} "
+                       "N s)")  # fmt: skip
+        return tuple(out)
 
     def queue_events(self, notes: list[str]) -> None:
         """Return ``notes`` (strings) as events of the next decision (e.g. set-up
@@ -473,6 +520,30 @@ class ReferenceTrackingController:
                                 "consecutive_failures": float(n)}, events)  # fmt: skip
 
 
+def _replanner(ts: Any, info: dict[str, Any], config: ClosedLoopConfig) -> Any:
+    """The re-planner of ``[closed_loop.track] replan_period_s`` (``None`` without it, or
+    when the flown plan is not a minimum-fuel one)."""
+    if ts.replan_period_s is None or info["plan"] == "objective":
+        return None
+    from guidance.apps.missions.replan import MinimumFuelReplanner, ReplanSettings
+
+    return MinimumFuelReplanner(info["scenario"], info["problem"], info["result"], config,
+                                ReplanSettings(ts.replan_period_s, ts.replan_latency_s,
+                                               ts.replan_stop_s))  # fmt: skip
+
+
+def _quantiser(ts: Any, config: ClosedLoopConfig) -> ImpulseQuantiser | None:
+    """The controller-side impulse rule of ``[closed_loop.track] impulse_rule`` with the
+    plant's minimum bits (``[closed_loop.actuators]``) and the quantum on the force axes."""
+    rule = ImpulseRule.parse(ts.impulse_rule)
+    if rule is ImpulseRule.NONE:
+        return None
+    act = config.actuators
+    q = ts.impulse_quantum_Ns
+    return ImpulseQuantiser(rule, (act.min_impulse_bit_Ns,) * 3 + (act.min_angular_impulse_bit_Nms,)
+                            * 3, (q, q, q, None, None, None))
+
+
 def tracking_controller(
     scenario: Scenario, config: ClosedLoopConfig, plant: TruthPlant, progress: bool = False,
     solver_log: SolverLog | None = None,
@@ -508,7 +579,9 @@ def tracking_controller(
                        FallbackPolicy().safe_gains, n)  # fmt: skip
     ctrl = ReferenceTrackingController(tracker, ref, params.target, config.ports,
                                        config.sample_time_s, safe=safe,
-                                       dead_band_N=ts.dead_band_N)  # fmt: skip
+                                       dead_band_N=ts.dead_band_N,
+                                       replanner=_replanner(ts, info, config),
+                                       quantiser=_quantiser(ts, config))  # fmt: skip
     ctrl.queue_events(pending)
     rates = tracker.rates()
     kind = {"minimum_fuel": "minimum-fuel OCP", "minimum_fuel_path": "minimum-fuel OCP "

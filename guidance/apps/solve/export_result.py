@@ -168,10 +168,14 @@ def reference_from_docking_result(
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
+    t_offset_s: float = 0.0,
 ) -> Reference:
-    """The chaser's reference (``TARGET_LVLH``) of a docking solution (module docstring)."""
+    """The chaser's reference (``TARGET_LVLH``) of a docking solution (module docstring);
+    ``t_offset_s`` [s]: the simulated time at which the solution starts (a re-plan), its
+    knots placed at ``t_offset_s + t`` and the target orbit evaluated there."""
     m = knots_per_interval or scenario.output.knots_per_interval
     t, X, U = _samples(result, m)
+    t = t + float(t_offset_s)
     sl = problem.model.slices
     orbit = reference_target_orbit(scenario)
     if orbit is None:  # pragma: no cover - a docking scenario always has an orbit
