@@ -11,7 +11,8 @@
    Every run's delta-v is set against the open-loop Euclidean minimum-fuel docking from the
    same start in the achieved docking time (``[closed_loop] compare_optimal``;
    ``guidance.apps.missions.optimal``); the delta-v that went into noise rejection is the
-   noisy run's minus the quiet run's.
+   noisy run's minus the quiet run's (:func:`quiet`: the exact state fed to the
+   controller, no mismatch).
 2. The thrusters' minimum impulse bit (``[closed_loop.actuators] min_impulse_bit_Ns``) on
    the shipped design: the plant's own drop rule against the controller's rules
    (``[closed_loop.track] impulse_rule`` drop / accumulate, :mod:`guidance.control.impulse`),
@@ -29,6 +30,7 @@ tests/guidance/apps/test_replan.py have the fast checks).
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from pathlib import Path
 from typing import Any
@@ -36,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from guidance.apps.missions.run import run_closed_loop_scenario
-from guidance.scenario import Scenario, load_scenario
+from guidance.scenario import Scenario, load_scenario, scenario_from_dict
 from guidance.scenario.closed_loop import with_closed_loop_values
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,7 +77,8 @@ def _row(scenario: Scenario, mode: str, label: str) -> float:
     t0 = time.perf_counter()
     out = run_closed_loop_scenario(scenario, None, mode, progress=False, compare_optimal=True)
     m = out.metrics()
-    flags = np.asarray(out.result.log["min_impulse"], dtype=bool)[:, 0:3]
+    log = out.result.log
+    flags = np.asarray(log["min_impulse"], dtype=float)[log.commanded_rows, 0:3] > 0.5
     print(f"{label:<40} {m['time_to_dock_s']:>7.1f} {m['delta_v_m_s']:>7.3f} "
           f"{m['optimal_delta_v_m_s']:>7.3f} {m['delta_v_ratio_to_optimal']:>6.3f} "
           f"{m['terminal_position_error_m'] * 100:>5.2f}c {int(flags.sum()):>6d} "
@@ -86,10 +89,20 @@ def _row(scenario: Scenario, mode: str, label: str) -> float:
     return float(m["delta_v_m_s"])
 
 
+def quiet(scenario: Scenario) -> Scenario:
+    """``scenario`` without noise and mismatch: the controller fed the exact relative state
+    (``[navigation] mode = "ideal"`` with zero ``[closed_loop.sensors]`` noise: under the
+    EKF the navigation sensors would still be noisy) and the true mass properties."""
+    raw = copy.deepcopy(scenario.raw)
+    if "navigation" in raw:
+        raw["navigation"]["mode"] = "ideal"
+    return with_closed_loop_values(scenario_from_dict(raw, scenario.source), QUIET)
+
+
 def _pair(sc: Scenario, mode: str, label: str, values: dict[str, Any]) -> None:
     noisy = _row(with_closed_loop_values(sc, values), mode, f"{label}, noise")
-    quiet = _row(with_closed_loop_values(sc, {**values, **QUIET}), mode, f"{label}, quiet")
-    print(f"{'':<4}noise rejection: {noisy - quiet:+.3f} m/s", flush=True)
+    quiet_ = _row(with_closed_loop_values(quiet(sc), values), mode, f"{label}, quiet")
+    print(f"{'':<4}noise rejection: {noisy - quiet_:+.3f} m/s", flush=True)
 
 
 def designs_table(path: Path) -> None:

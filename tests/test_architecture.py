@@ -93,7 +93,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["ccsds_aem"],
     ],
     "guidance.control": [
-        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude"],
+        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude", "impulse"],
         ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation"],
         ["se3_tracker", "nmpc"],
     ],

@@ -25,7 +25,7 @@ warm-started from the previous plan shifted to the new start (states, controls a
 sampled at the new grid's points); the keep-out / cone switches are placed by ABSOLUTE time
 (the first plan's switch time), not by node fraction, so the final phase does not move as
 the horizon shrinks. A re-plan that fails to converge, or whose chaser CM breaks the
-safety rule of the closed loop (:func:`guidance.apps.missions.track.plan_keep_out_margin`),
+safety rule of the closed loop (:func:`guidance.apps.missions.margins.plan_keep_out_margin`),
 is discarded and the current plan kept. No re-plan is started when less than
 ``stop_before`` seconds remain to the arrival (the final capture is the tracker's).
 """
@@ -41,6 +41,7 @@ import numpy as np
 
 from dynamics.errors import ScenarioError
 from dynamics.hints import Arr
+from guidance.apps.missions.margins import plan_keep_out_margin
 from guidance.plant import RelativeState
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
@@ -227,8 +228,6 @@ class MinimumFuelReplanner:
         return InitialGuess(s, X, U, aux)
 
     def _start(self, t: float, m: RelativeState, remaining: float) -> list[str]:
-        from guidance.apps.missions.track import plan_keep_out_margin
-
         t0 = time.perf_counter()
         base: DockingSpec = self.scenario.spec  # type: ignore[assignment]
         T = float(remaining)

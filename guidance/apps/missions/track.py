@@ -71,7 +71,7 @@ from dynamics.errors import ModelParameterError, SolverError
 from dynamics.gravity import GravityModel
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
-from guidance.apps.missions.margins import keep_out_margins
+from guidance.apps.missions.margins import plan_keep_out_margin
 from guidance.apps.missions.optimal import minimum_fuel_spec, solve_minimum_fuel
 from guidance.apps.solve.solver_log import SolverLog, capture_solver_output
 from guidance.control.base import (
@@ -212,25 +212,6 @@ def _solve_plan(problem: Any, plan: str, scenario: Scenario) -> tuple[OcpResult,
             "no reference to track"
         )
     return result, sum(r.iterations for r in getattr(problem, "last_stages", ()) or (result,))
-
-
-def plan_keep_out_margin(problem: DockingProblem, result: OcpResult, config: ClosedLoopConfig,
-                         per_interval: int = 20) -> float:  # fmt: skip
-    """Smallest ``|rho| - R_keep_out`` [m] of the plan's chaser CM where the safety
-    monitor's keep-out rule applies (outside the corridor), on ``per_interval`` points
-    per interval of the OCP's own interpolation (:func:`~guidance.apps.missions.margins.
-    keep_out_margins`, the rule the closed loop is aborted by); ``+inf`` if it never
-    applies."""
-    n = int(np.asarray(result.U).shape[0]) * per_interval
-    t = np.linspace(0.0, float(result.T), n + 1)
-    X = np.asarray(result.sample(t).states, dtype=float)
-    sl = problem.model.slices
-    rows = np.zeros((t.size, 14))
-    rows[:, 0:3] = X[:, sl["rho"]]
-    rows[:, 10:14] = X[:, sl["q_t"]]
-    m = keep_out_margins(rows, config)
-    finite = m[np.isfinite(m)]
-    return float(np.min(finite)) if finite.size else math.inf
 
 
 def dead_band_force(force: Arr, feedforward: Arr, band_N: float) -> Arr:
@@ -420,11 +401,14 @@ class ReferenceTrackingController:
         if not measurement_is_finite(measurement):
             return self._fallback(t, None, "measurement has NaN/inf", t0)
         events, self._pending = self._pending, []
-        if self.replanner is not None:
+        replan_s = 0.0
+        if self.replanner is not None:  # beside the loop: its time is not the sample's
             plan, notes = self.replanner.update(float(t), measurement)
             events += notes
             if plan is not None:
                 self.follow(plan, float(t))
+            replan_s = time.perf_counter() - t0
+            t0 += replan_s
         x, _ = reconstruct_inertial_state(measurement, self.orbit)
         sample, holding = self.reference_sample(float(t), measurement)
         if self._failures:
@@ -452,6 +436,8 @@ class ReferenceTrackingController:
             "tracking_attitude_error_rad": float(
                 np.arcsin(min(1.0, float(np.linalg.norm(err["e_R"]))))),
         }  # fmt: skip
+        if self.replanner is not None:
+            stats["replan_time_s"] = replan_s
         self._last_u = np.asarray(u, dtype=float)
         return ControlDecision(u, ControlStatus.OK, stats, events)
 
