@@ -77,8 +77,9 @@ class ReplanSettings:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or (
                     v <= low if strict else v < low):
                 raise ScenarioError(
-                    f"[closed_loop.track] replan_{name} = {v!r} s must be a finite number "
-                    f"{'>' if strict else '>='} {low:g}"
+                    f"ReplanSettings.{name} = {v!r} s must be a finite number "
+                    f"{'>' if strict else '>='} {low:g} ([closed_loop.track] replan_period_s, "
+                    "replan_latency_s, replan_stop_s)"
                 )
 
 

@@ -166,3 +166,11 @@ def test_bad_replan_and_impulse_keys_name_the_key(values: dict[str, Any], match:
             track[name] = v
     with pytest.raises(ScenarioError, match=match):
         closed_loop_config(scenario_from_dict(raw, "s.toml"))
+
+
+def test_replan_settings_refuse_a_bad_period_or_latency() -> None:
+    """The API's own check (the scenario keys are range-checked by the schema first)."""
+    with pytest.raises(ScenarioError, match=r"ReplanSettings.period_s = 0.0 s must be .* > 0"):
+        ReplanSettings(0.0)
+    with pytest.raises(ScenarioError, match=r"ReplanSettings.latency_s = -1.0 s .* >= 0"):
+        ReplanSettings(10.0, -1.0)
