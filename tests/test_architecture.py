@@ -102,7 +102,8 @@ TIERS: dict[str, list[list[str]]] = {
         ["ccsds_aem"],
     ],
     "guidance.control": [
-        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude", "nav_hold"],
+        ["base", "se3_analysis", "phases", "arpos", "steering", "attitude", "nav_hold",
+         "impulse"],
         ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation", "fault_hold"],
         ["se3_tracker", "nmpc"],
     ],

@@ -373,11 +373,12 @@ class VscmgDockingProblem(DockingProblem):
         x = self.initial_state() if x0 is None else np.asarray(x0, dtype=float)
         return super().estimate_horizon(x[: self.model.nx])
 
-    def guess(self, x0: Arr, T: float) -> InitialGuess:
-        """The rigid docking guess with the gimbal angles and wheel speeds held and the
-        servo accelerations zero."""
+    def guess(self, x0: Arr, T: float, roll_rad: float = 0.0) -> InitialGuess:
+        """The rigid docking guess (docked attitude turned by ``roll_rad`` about the port
+        axis) with the gimbal angles and wheel speeds held and the servo accelerations
+        zero."""
         x0 = np.asarray(x0, dtype=float)
-        g = super().guess(x0[: self.model.nx], T)
+        g = super().guess(x0[: self.model.nx], T, roll_rad)
         m = g.t.size
         units = np.repeat(x0[None, self.model.nx :], m, axis=0)
         U = np.zeros((m, self.nu))
