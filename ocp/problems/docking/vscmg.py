@@ -410,11 +410,12 @@ class VscmgDockingProblem(DockingProblem):
         X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
         return np.asarray(f.outputs.map(X.shape[0])(X.T, U.T)[1], dtype=float).T
 
-    def verify(self, result: OcpResult, per_interval: int = 20) -> DockingVerification:
+    def verify(self, result: OcpResult, per_interval: int = 20, *,
+               t_nodes: Arr | None = None) -> DockingVerification:  # fmt: skip
         """The docking margins (:meth:`DockingProblem.verify`) of the CVODES
         re-simulation through the FULL model of ``truth_spacecraft``; the body-torque
         margin is that of ``L``. The VSCMG margins: :meth:`unit_margins`."""
-        return super().verify(result, per_interval)
+        return super().verify(result, per_interval, t_nodes=t_nodes)
 
     def unit_margins(self, v: DockingVerification, result: OcpResult) -> VscmgDockingMargins:
         """The VSCMG figures of ``v``'s re-simulation (of ``result``) against the TRUE
