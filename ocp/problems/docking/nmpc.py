@@ -58,6 +58,10 @@ import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
+
+# The annotations of the fields NmpcConfig inherits from RhcConfig, resolvable here for
+# documentation tools (with QpConfig, SolverConfig of ocp.solvers, imported below).
+from ocp.jit import JitOptions  # noqa: F401
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc_reachability import (
     ReachabilityReport,
@@ -93,6 +97,7 @@ from ocp.problems.docking.nmpc_types import (
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 from ocp.rhc.controller import RecedingHorizonController
 from ocp.rhc.strategies import Outcome
+from ocp.solvers import QpConfig, SolverConfig  # noqa: F401
 
 __all__ = [
     "FATROP_WARM",

@@ -14,6 +14,10 @@ import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
+
+# The annotations of the fields NmpcConfig inherits from RhcConfig, resolvable here for
+# documentation tools (with QpConfig, SolverConfig of ocp.solvers, imported below).
+from ocp.jit import JitOptions  # noqa: F401
 from ocp.problems.docking.nmpc_stage import NODE, NODE_GOAL, NmpcWeights
 from ocp.rhc.config import (
     FATROP_WARM,
@@ -27,6 +31,7 @@ from ocp.rhc.config import (
     SolveStatus,
     rti_qp,
 )
+from ocp.solvers import QpConfig, SolverConfig  # noqa: F401
 
 __all__ = [
     "FATROP_WARM",
