@@ -42,6 +42,7 @@ the loop is one row of :attr:`RefinedSolution.history`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -500,30 +501,6 @@ def _resolve(
     return res, "; " + ", ".join(notes)
 
 
-@dataclass(frozen=True)
-class _Row:
-    """A :class:`RefinementStep` without its action yet."""
-
-    iteration: int
-    N: int
-    degree: int | None
-    max_defect: float
-    max_violation: float
-    worst_interval: int
-    intervals_over: int
-    objective: float
-    T: float
-    solver_iterations: int
-    solve_time_s: float
-    success: bool
-
-    def step(self, action: str) -> RefinementStep:
-        return RefinementStep(self.iteration, self.N, self.degree, self.max_defect,
-                              self.max_violation, self.worst_interval, self.intervals_over,
-                              self.objective, self.T, self.solver_iterations,
-                              self.solve_time_s, self.success, action)  # fmt: skip
-
-
 def refine_mesh(
     declare: Callable[[], OptimalControlProblem],
     transcription: Transcription,
@@ -578,15 +555,15 @@ def refine_mesh(
             opts.objective_rtol * max(abs(obj), 1e-12))  # fmt: skip
         deg = tr.degree if isinstance(tr, DirectCollocation) else None
         sol = RefinedSolution(cur, cur_mesh, (), False, d)
-        row = _Row(it, cur_mesh.N, deg, float(np.max(d)), float(np.max(v)),
-                   int(np.argmax(d)), over, obj, cur.T, cur.iterations, cur.solve_time,
-                   cur.success)  # fmt: skip
+        row = RefinementStep(it, cur_mesh.N, deg, float(np.max(d)), float(np.max(v)),
+                             int(np.argmax(d)), over, obj, cur.T, cur.iterations,
+                             cur.solve_time, cur.success, "")  # action set below
         if over == 0 and settled:
-            history.append(row.step("converged"))
+            history.append(dataclasses.replace(row, action="converged"))
             converged = True
             break
         if it == opts.max_iterations:
-            history.append(row.step("stopped: max_iterations reached"))
+            history.append(dataclasses.replace(row, action="stopped: max_iterations reached"))
             break
         checking = not over
         if over:
@@ -597,10 +574,10 @@ def refine_mesh(
                       f"splitting {new_mesh.N - cur_mesh.N} intervals at the control switches "
                       f"-> N = {new_mesh.N}")
         if new_mesh.N > opts.max_intervals:
-            history.append(row.step(f"stopped: N = {new_mesh.N} would "
-                                          f"exceed max_intervals {opts.max_intervals}"))
+            stop = f"stopped: N = {new_mesh.N} would exceed max_intervals {opts.max_intervals}"
+            history.append(dataclasses.replace(row, action=stop))
             break
-        history.append(row.step(action))
+        history.append(dataclasses.replace(row, action=action))
         new_tr = resized(tr, new_mesh.N, new_deg)
         nlp = new_tr.transcribe(prob_copy(declare), cfg, build=build)
         vals = dict(parameters(new_mesh))

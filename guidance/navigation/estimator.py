@@ -204,13 +204,7 @@ class NavigationEstimator:
         if q_st is None:  # pragma: no cover - checked by the caller
             return
         self._initialize(pose, q_st)
-        self._history[j] = (self.ekf.x.copy(), self.ekf.P.copy())
-        for i in range(j + 1, k + 1):
-            self.ekf.predict(self._inputs[i - 1], self.dt)
-            q = self._star.get(i)
-            if q is not None:
-                self.ekf.update_star(q, self.config.star_tracker.sigma_rad)
-            self._history[i] = (self.ekf.x.copy(), self.ekf.P.copy())
+        self._replay(j, k)
         self._rejects = 0
         self.updates["reinitialized"] += 1
 
@@ -280,6 +274,17 @@ class NavigationEstimator:
             P0[DX["th_t"], DX["th_t"]] = np.eye(3) * (math.pi / 2.0) ** 2
         self.ekf.initialize(x0, P0)
 
+    def _replay(self, j: int, k: int) -> None:
+        """Store the filter at sample ``j``, then predict it to sample ``k`` through the
+        star-tracker samples of ``j + 1 .. k``, storing each."""
+        self._history[j] = (self.ekf.x.copy(), self.ekf.P.copy())
+        for i in range(j + 1, k + 1):
+            self.ekf.predict(self._inputs[i - 1], self.dt)
+            q = self._star.get(i)
+            if q is not None:
+                self.ekf.update_star(q, self.config.star_tracker.sigma_rad)
+            self._history[i] = (self.ekf.x.copy(), self.ekf.P.copy())
+
     def _update_pose(self, r_c: Arr, q_tc: Arr | None) -> UpdateOutcome:
         p = self.config.pose
         if p.kind is PoseKind.RANGE_BEARING:
@@ -299,13 +304,7 @@ class NavigationEstimator:
         x, P = self._history[j]
         self.ekf.x, self.ekf.P = x.copy(), P.copy()
         out = self._update_pose(r_c, q_tc)
-        self._history[j] = (self.ekf.x.copy(), self.ekf.P.copy())
-        for i in range(j + 1, k + 1):
-            self.ekf.predict(self._inputs[i - 1], self.dt)
-            q = self._star.get(i)
-            if q is not None:
-                self.ekf.update_star(q, self.config.star_tracker.sigma_rad)
-            self._history[i] = (self.ekf.x.copy(), self.ekf.P.copy())
+        self._replay(j, k)
         return out
 
     def truth_state(self, truth: RelativeState) -> Arr:
