@@ -6,7 +6,9 @@ contract around :class:`ocp.problems.docking.nmpc.DockingNmpc`:
 * the measurement (:class:`~guidance.plant.RelativeState`: chaser relative to the target in
   the target's LVLH frame) becomes the NMPC state in the
   :class:`~ocp.problems.docking.model.DockingModel` layout
-  ``[rho, v, q_c, Om_c, q_t, Om_t]`` (:func:`model_state`; the fields have the same frames);
+  ``[rho, v, q_c, Om_c, q_t, Om_t]`` (:func:`model_state`; the fields have the same frames;
+  the measured quaternions are canonical, ``w >= 0``, and :meth:`DockingNmpc.feedback`
+  takes them in its plan's hemisphere);
 * the approach phases and the time-varying goal come from
   :class:`guidance.control.phases.ApproachScheduler` (hold point, glide slope, docking point);
 * real-time split: after the command of sample ``t`` is decided, the NMPC is prepared for
@@ -65,14 +67,15 @@ from guidance.plant.state import RelativeState
 from guidance.plant.thruster_health import ThrusterHealth
 from guidance.plant.truth import TruthPlant
 from ocp.problems.docking.model import STATE_LAYOUT, DockingModel, RelativeMotionModel
-from ocp.problems.docking.nmpc import DockingNmpc, NmpcConfig, NmpcSolution, SolveStatus
-from ocp.problems.docking.nmpc_reachability import available_acceleration
-from ocp.problems.docking.nmpc_stage import (
-    CHASER_STATE,
-    MODEL_STATE,
-    TARGET_SLICE,
-    TARGET_STATE,
+from ocp.problems.docking.nmpc import (
+    DockingNmpc,
+    NmpcConfig,
+    NmpcSolution,
+    SolveStatus,
+    same_hemisphere,  # re-exported: DockingNmpc.feedback applies it to every measurement
 )
+from ocp.problems.docking.nmpc_reachability import available_acceleration
+from ocp.problems.docking.nmpc_stage import MODEL_STATE, TARGET_SLICE
 from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
@@ -99,23 +102,6 @@ def model_state(m: RelativeState) -> Arr:
     """
     return np.concatenate([np.asarray(getattr(m, _MEASURED[name]), dtype=float).reshape(n)
                            for name, n in STATE_LAYOUT])  # fmt: skip
-
-
-def same_hemisphere(x: Arr, q_c_ref: Arr | None, q_t_ref: Arr | None = None) -> Arr:
-    """``x`` (DockingModel state, 20) with its chaser (and target) quaternion negated where
-    it lies in the other hemisphere than ``q_c_ref`` (``q_t_ref``): ``q`` and ``-q`` are the
-    same attitude, but the measurement is canonical (``w >= 0``, :class:`RelativeState`)
-    while a plan's quaternions are continuous in time. Fed the other sign, the NMPC's
-    initial-state constraint ``x_0 = x_meas`` asks the linearised dynamics for a jump of 2
-    in the quaternion: the real-time iteration's QP then returns a step that saturates
-    every actuator (it did so 0.2 m from the port of a 3.9 deg/s tumble, once the chaser,
-    turning with the target, passed 180 deg from the LVLH axes). ``None``: no reference."""
-    out = np.array(x, dtype=float, copy=True)
-    for name, ref in (("q_c", q_c_ref), ("q_t", q_t_ref)):
-        sl = MODEL_STATE[name]
-        if ref is not None and float(np.dot(out[sl], np.asarray(ref, dtype=float))) < 0.0:
-            out[sl] = -out[sl]
-    return out
 
 
 def _port_tuple(p: DockingPort) -> tuple[Arr, Arr, Arr]:
@@ -356,7 +342,7 @@ class NmpcDockingController:
     def step(self, t: float, measurement: RelativeState) -> ControlDecision:
         """The command for ``[t, t + h)`` (module docstring)."""
         events, self._pending = self._pending, []
-        x = self._continuous(model_state(measurement))
+        x = model_state(measurement)
         if not np.all(np.isfinite(x)):
             bad = "measurement has NaN/inf"
             return self._fallback(t, None, bad, events, None)
@@ -407,16 +393,6 @@ class NmpcDockingController:
         decision = self._decision(sol.u, status, sol, events)
         self._prepare_next(t, x, sol)
         return decision
-
-    def _continuous(self, x: Arr) -> Arr:
-        """``x`` with its quaternions in the hemisphere of the plan prepared for this sample
-        (:func:`same_hemisphere`)."""
-        if not np.all(np.isfinite(x)):
-            return x
-        plan, XT = self.nmpc.plan, self.nmpc.plan_target
-        q_c = plan[0][0, CHASER_STATE["q_c"]] if plan is not None else None
-        q_t = XT[0, TARGET_STATE["q_t"]] if XT is not None else None
-        return same_hemisphere(x, q_c, q_t)
 
     def inject_failure(self, t: float, measurement: RelativeState, cause: str) -> ControlDecision:
         """The decision for ``[t, t + h)`` when this sample's solve is lost (an injected

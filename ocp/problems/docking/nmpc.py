@@ -71,11 +71,13 @@ from ocp.problems.docking.nmpc_reachability import (
 from ocp.problems.docking.nmpc_stage import (
     CHASER_SLICE,
     CHASER_STATE,
+    MODEL_STATE,
     NODE,
     NU_PHYS,
     NX,
     NXT,
     TARGET_SLICE,
+    TARGET_STATE,
     NmpcWeights,
     StageFunctions,
     build_stage_functions,
@@ -114,11 +116,29 @@ __all__ = [
     "RtiFeedback",
     "SolveStatus",
     "rti_qp",
+    "same_hemisphere",
 ]
 
 
 #: Nominal magnitudes of the chaser state blocks for the SQP step test (SI).
 STEP_SCALE: dict[str, float] = {"rho": 1.0, "v": 0.1, "q_c": 1.0, "Om_c": 0.01}
+
+
+def same_hemisphere(x: Arr, q_c_ref: Arr | None, q_t_ref: Arr | None = None) -> Arr:
+    """``x`` (DockingModel state, 20) with its chaser (and target) quaternion negated where
+    it lies in the other hemisphere than ``q_c_ref`` (``q_t_ref``): ``q`` and ``-q`` are the
+    same attitude, but a measurement is usually canonical (``w >= 0``) while a plan's
+    quaternions are continuous in time. Fed the other sign, the NMPC's initial-state
+    constraint ``x_0 = x_meas`` asks the linearised dynamics for a jump of 2 in the
+    quaternion: the real-time iteration's QP then returns a step that saturates every
+    actuator (it did so 0.2 m from the port of a 3.9 deg/s tumble, once the chaser, turning
+    with the target, passed 180 deg from the LVLH axes). ``None``: no reference."""
+    out = np.array(x, dtype=float, copy=True)
+    for name, ref in (("q_c", q_c_ref), ("q_t", q_t_ref)):
+        sl = MODEL_STATE[name]
+        if ref is not None and float(np.dot(out[sl], np.asarray(ref, dtype=float))) < 0.0:
+            out[sl] = -out[sl]
+    return out
 
 
 def _state_scale() -> Arr:
@@ -307,8 +327,10 @@ class DockingNmpc(RecedingHorizonController):
 
     def feedback(self, x: Arr) -> NmpcSolution:  # type: ignore[override]
         """Solve the prepared problem with the measured state ``x`` (20 entries; its target
-        part was used at preparation). Never raises on solver failure: see the module
-        docstring."""
+        part was used at preparation). Its quaternions may have either sign: they are taken
+        in the hemisphere of the prepared plan's first node (:func:`same_hemisphere`), so
+        ``q`` and ``-q`` give the same command. Never raises on solver failure: see the
+        module docstring."""
         xv = check_model_state(x)
         if not np.all(np.isfinite(xv)):
             return self._solution(None, self._P, self._XT, SolveStatus.FAILED,
@@ -319,7 +341,16 @@ class DockingNmpc(RecedingHorizonController):
         if self._plan is None:
             goal = NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
             return self.initialize(xv, goal)
-        return self._apply(super().feedback(xv[CHASER_SLICE]))
+        return self._apply(super().feedback(self.aligned(xv)[CHASER_SLICE]))
+
+    def aligned(self, x: Arr) -> Arr:
+        """The model state ``x`` (20) with its quaternions in the hemisphere of the current
+        plan's first node and of the target prediction (:func:`same_hemisphere`; unchanged
+        without a plan)."""
+        plan = self.plan
+        q_c = plan[0][0, CHASER_STATE["q_c"]] if plan is not None else None
+        q_t = self._XT[0, TARGET_STATE["q_t"]] if self._XT is not None else None
+        return same_hemisphere(x, q_c, q_t)
 
     def _apply(self, out: Outcome) -> NmpcSolution:
         """The sample's solution of a feedback's outcome."""

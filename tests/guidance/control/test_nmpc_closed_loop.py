@@ -18,7 +18,6 @@ from guidance.control.nmpc import (
     FallbackPolicy,
     NmpcDockingController,
     model_state,
-    same_hemisphere,
 )
 from guidance.control.phases import ApproachPlan
 from guidance.plant import (
@@ -44,6 +43,7 @@ from ocp.problems.docking.nmpc import (
     NmpcMode,
     RtiFeedback,
     rti_qp,
+    same_hemisphere,
 )
 from ocp.problems.docking.nmpc_stage import MODEL_STATE
 from ocp.problems.docking.nmpc_types import QpBackend

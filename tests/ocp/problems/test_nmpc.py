@@ -33,6 +33,7 @@ from ocp.problems.docking.nmpc import (
 )
 from ocp.problems.docking.nmpc_stage import CHASER_SLICE, CHASER_STATE, MODEL_STATE, TARGET_SLICE
 from ocp.problems.docking.spec import ActuatorLimits, ApproachCone, KeepOutZone, PathConstraints
+from ocp.rhc.controller import RecedingHorizonController
 from ocp.rhc.layout import PrimalDual, StageLayout
 from ocp.rhc.strategies import (
     RealTimeIteration,
@@ -207,6 +208,42 @@ def test_nonfinite_state_is_a_failed_sample(rti: DockingNmpc) -> None:
     x[MODEL_STATE["rho"].start + 2] = np.nan
     sol = rti.feedback(x)
     assert not sol.success and np.all(np.isfinite(sol.u))
+
+
+def test_feedback_takes_either_quaternion_sign_of_the_measured_state(rti: DockingNmpc) -> None:
+    """``q`` and ``-q`` are one attitude: a plan whose quaternions are in the ``w < 0``
+    hemisphere (a chaser turned past 180 deg, continuous in time) fed the canonical
+    measurement (``w >= 0``) gives the same command as fed its own sign, because
+    :meth:`DockingNmpc.feedback` aligns the measured quaternions with the prepared plan.
+    The same QP fed the opposite sign unaligned (the engine's feedback directly) is asked
+    for a jump of 2 in ``q_c`` and commands something else."""
+    goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
+    x0 = _x0()
+    for name in ("q_c", "q_t"):
+        x0[MODEL_STATE[name]] *= -1.0  # the plan's hemisphere: w < 0
+    u = []
+    for flip in (False, True, None):
+        rti.reset()
+        init = rti.initialize(x0, goal)
+        assert init.success
+        x1 = _advance(rti, x0, init.u)
+        rti.prepare(goal, x1[TARGET_SLICE])
+        xm = x1.copy()
+        if flip is not False:
+            for name in ("q_c", "q_t"):
+                xm[MODEL_STATE[name]] *= -1.0  # canonical, w >= 0
+            assert xm[MODEL_STATE["q_c"]][0] > 0.0
+        if flip is None:  # the engine's feedback, without the alignment
+            out = RecedingHorizonController.feedback(rti, xm[CHASER_SLICE])
+            assert out.iterate is not None
+            u.append(rti.layout.split(out.iterate.w)[1][0, :6])
+        else:
+            sol = rti.feedback(xm)
+            assert sol.success
+            u.append(sol.u)
+    u_plan_sign, u_canonical, u_unaligned = u
+    assert np.allclose(u_canonical, u_plan_sign, rtol=0.0, atol=1e-9)
+    assert np.max(np.abs(u_unaligned - u_plan_sign)) > 0.1
 
 
 def test_reachability_check() -> None:
