@@ -37,6 +37,7 @@ contract around :class:`ocp.problems.docking.nmpc.DockingNmpc`:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -80,12 +81,31 @@ from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 
 __all__ = [
+    "CORRIDOR_MARGIN_RAD",
     "FallbackPolicy",
     "NmpcDockingController",
     "docking_model_for_plant",
     "model_state",
+    "nmpc_corridor",
     "same_hemisphere",
 ]
+
+#: How much tighter [rad] the NMPC's soft corridor on the chaser's centre of mass is than
+#: the truth corridor of the safety monitor (the soft constraint's slack and the
+#: prediction error use the rest).
+CORRIDOR_MARGIN_RAD = math.radians(5.0)
+
+
+def nmpc_corridor(truth_half_angle_rad: float | None) -> float | None:
+    """The half-angle [rad] of the NMPC's corridor on the chaser's centre of mass
+    (``NmpcConfig.corridor_half_angle_rad``) for a truth safety corridor of
+    ``truth_half_angle_rad`` (apex at the target port, about its axis): that minus
+    :data:`CORRIDOR_MARGIN_RAD`, at most 85 deg; ``None`` (no NMPC corridor) without a
+    truth corridor or for one no wider than the margin."""
+    if truth_half_angle_rad is None or truth_half_angle_rad <= CORRIDOR_MARGIN_RAD:
+        return None
+    return min(float(truth_half_angle_rad) - CORRIDOR_MARGIN_RAD, math.radians(85.0))
+
 
 #: The :class:`RelativeState` field of each DockingModel state block (same frames).
 _MEASURED: dict[str, str] = {
@@ -200,7 +220,9 @@ class NmpcDockingController:
         )  # fmt: skip
         self.check = check_reachability
         self.base_weights = nmpc.config.weights
-        self._docking = False  # flying with docking_weights
+        #: flying with docking_weights (``None``: the NMPC's own weights, before the first
+        #: choice)
+        self._docking: bool | None = None
         self._pending: list[str] = []
         self._failures = 0
         self._safe_mode = False
@@ -284,9 +306,7 @@ class NmpcDockingController:
                               if not (self.plan.direct and "cannot be held" in w)]
         self.scheduler.reset()
         self.nmpc.reset()
-        if self._docking:
-            self.nmpc.set_weights(self.base_weights)
-            self._docking = False
+        self._select_weights(self.scheduler.goal(t0), x)
         self._failures = 0
         self._safe_mode = False
         self._since_retry = 0
@@ -305,24 +325,29 @@ class NmpcDockingController:
 
     def _select_weights(self, goal: NmpcGoal, x: Arr) -> None:
         """The NMPC's weights for the sample whose goal is ``goal``: the base weights, or
-        :func:`~guidance.control.phases.docking_weights` in FINAL once the goal standoff
-        is below ``plan.docking_within_m`` (a call only when the choice changes)."""
+        :func:`~guidance.control.phases.docking_weights` of them in FINAL once the goal
+        standoff is below ``plan.docking_within_m`` (in a direct approach, the chaser
+        port's distance along the port axis too: a chaser lagging the goal keeps its
+        weights) (a call only when the choice changes)."""
+        within = self.plan.docking_within_m
         docking = (self.scheduler.phase is DockingPhase.FINAL
-                   and float(goal.standoff_m[0]) < self.plan.docking_within_m)  # fmt: skip
+                   and float(goal.standoff_m[0]) < within
+                   and (not self.plan.direct or self.scheduler.port_distance_m < within))
+        base = self.base_weights
         if docking == self._docking or not np.all(np.isfinite(x[TARGET_SLICE])):
             return
         self._docking = docking
         if not docking:
-            self.nmpc.set_weights(self.base_weights)
+            self.nmpc.set_weights(base)
             return
-        w, e = docking_weights(self.base_weights, self.nmpc.N, self.nmpc.model,
+        w, e = docking_weights(base, self.nmpc.N, self.nmpc.model,
                                available_acceleration(self.nmpc.model, self.nmpc.actuators),
                                x[MODEL_STATE["q_t"]], x[MODEL_STATE["Om_t"]],
                                self.plan.docking_bias_m)  # fmt: skip
         self.nmpc.set_weights(w)
-        if w is not self.base_weights:
+        if w is not base:
             self._pending.append(
-                f"docking weights: thrust weight {self.base_weights.thrust:g} -> "
+                f"docking weights: thrust weight {base.thrust:g} -> "
                 f"{w.thrust:.3g} for the last {self.plan.docking_within_m:g} m (the "
                 f"least-squares thrust term would hold the chaser about {100.0 * e:.2g} cm "
                 f"short of the port; at most {100.0 * self.plan.docking_bias_m:g} cm)")

@@ -24,7 +24,12 @@ the axis: a chaser that cannot hold the entry point settles short of it, riding 
 keep-out boundary, and waiting for it to come within ``direct_switch_m`` stalled runs 6 m
 out until they timed out). The glide slope brakes to rest at the port over
 ``brake_time_s`` (:func:`glide_slope`) and the cone is released for the last
-``cone_off_m`` of it.
+``cone_off_m`` of it. A direct approach glides at least at
+:data:`DIRECT_APPROACH_SPEED_M_S`, and what the goal releases follows the chaser port, not
+the goal: the cone stays enforced while the port is more than ``cone_off_m`` out, and the
+docking weights wait for the port to come within ``docking_within_m`` (the chaser cannot
+stay synchronised far out and lags the time-scheduled goal; released by the goal, the cone
+went metres out and the chaser's centre of mass left the truth corridor).
 
 If, during ``FINAL``, the chaser port leaves the (true) cone by more than
 ``abort_cone_margin_m`` the scheduler falls back to ``APPROACH`` (back to the hold point).
@@ -51,6 +56,14 @@ from ocp.problems.docking.spec import KeepOutZone
 #: Fraction of the per-axis thrust acceleration a hold point may need (the rest is the
 #: NMPC's margin for the mismatch, noise and the attitude coupling).
 HOLD_THRUST_FRACTION = 0.7
+
+#: The least glide-slope speed [m/s] of a direct approach (:func:`plan_for_tumble`). The
+#: chaser cannot stay synchronised outside a few metres of the target there, so every
+#: second of the glide spent farther out lets it fall behind the rotating port axis: at the
+#: 0.05 m/s of a hold's glide slope, a 5.2 deg/s tumble about the target's intermediate
+#: axis (0.88 of that axis' limit) left the chaser 6 m from the target with its centre of
+#: mass thrown out of the corridor; at 0.1 m/s it docked.
+DIRECT_APPROACH_SPEED_M_S = 0.1
 
 
 class DockingPhase(enum.Enum):
@@ -160,7 +173,8 @@ def docking_weights(
     a = hold_point_demand(model, q_t, Om_t, 0.0)[0]
     w2 = float(np.sum(np.asarray(Om_t, dtype=float) ** 2))
     r = N * weights.thrust / max(N * weights.position + weights.terminal_position, 1e-12)
-    e = r * (a / acceleration_m_s2) * (w2 / acceleration_m_s2)
+    b = weights.thrust_feedforward
+    e = (1.0 - b) ** 2 * r * (a / acceleration_m_s2) * (w2 / acceleration_m_s2)
     if e <= bias_m:
         return weights, e
     return replace(weights, thrust=weights.thrust * bias_m / e), e
@@ -205,7 +219,7 @@ def plan_for_tumble(
     3. else no standoff outside the keep-out zone can be held: a direct approach
        (``direct = True``: the glide slope starts from the plan's standoff as soon as the
        chaser port passes near it inside the cone, without settling), at the plan's
-       standoff.
+       standoff, gliding at least at :data:`DIRECT_APPROACH_SPEED_M_S`.
     """
     limit = float(fraction) * float(acceleration_m_s2)
 
@@ -235,8 +249,10 @@ def plan_for_tumble(
             f"m/s^2 of {acceleration_m_s2:.3g} m/s^2 per axis)")  # fmt: skip
     rate = float(np.linalg.norm(Om_t))
     w_hold = rate * math.sqrt(limit / need(s_min))  # the demand is quadratic in the rate
-    return replace(plan, direct=True), (
-        f"direct approach from {s0:g} m out, no hold: holding any point outside the keep-out "
+    v = max(plan.approach_speed_m_s, DIRECT_APPROACH_SPEED_M_S)
+    return replace(plan, direct=True, approach_speed_m_s=v), (
+        f"direct approach from {s0:g} m out at {v:g} m/s, no hold: holding any point outside "
+        "the keep-out "
         f"zone needs at least {need(s_min):.3g} m/s^2, more than {fraction:g} of the "
         f"{acceleration_m_s2:.3g} m/s^2 per axis (a hold is affordable up to "
         f"{math.degrees(w_hold):.2g} deg/s about this axis; the chaser must cross the "
@@ -285,6 +301,8 @@ class ApproachScheduler:
         #: leaves FINAL for it.
         self.hold_reason: str | None = None
         self.s_start = plan.hold_standoff_m
+        #: The chaser port's distance along the target port axis at the last update [m].
+        self.port_distance_m = math.inf
 
     def reset(self) -> None:
         """Back to APPROACH."""
@@ -292,6 +310,7 @@ class ApproachScheduler:
         self.t_switch = None
         self.t_near = None
         self.s_start = self.plan.hold_standoff_m
+        self.port_distance_m = math.inf
 
     def _start_final(self, t: float, s_start: float) -> None:
         self.phase = DockingPhase.FINAL
@@ -337,6 +356,7 @@ class ApproachScheduler:
                         "the hold point"]
             return []
         ep, ev, att, cone, ad = self._measures(x)
+        self.port_distance_m = ad
         if self.phase is DockingPhase.APPROACH:
             if p.direct and cone > 0.0 and (ep < p.direct_switch_m
                                             or ad < p.hold_standoff_m + p.direct_switch_m):
@@ -385,6 +405,8 @@ class ApproachScheduler:
         ts = self.t_switch if self.t_switch is not None else t
         s, rate = glide_slope(self.s_start, p.approach_speed_m_s, p.brake_time_s, tk - ts)
         cone = first & (s >= p.cone_off_m)
+        if p.direct and self.port_distance_m >= p.cone_off_m:
+            cone = first  # the chaser port is still out: the cone stays, whatever the goal
         return NmpcGoal(s, rate, np.zeros(N + 1), cone.astype(float))
 
 
@@ -405,6 +427,7 @@ def glide_slope(s0: float, v: float, t_brake: float, tau: Arr) -> tuple[Arr, Arr
 
 
 __all__ = [
+    "DIRECT_APPROACH_SPEED_M_S",
     "HOLD_THRUST_FRACTION",
     "ApproachPlan",
     "ApproachScheduler",

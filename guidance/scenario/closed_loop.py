@@ -45,6 +45,7 @@ import numpy as np
 from dynamics.errors import ArpoError, ScenarioError
 from dynamics.gravity import GravityModel
 from dynamics.rigid_body import RigidBodyParams
+from guidance.control.nmpc import nmpc_corridor
 from guidance.control.pd import docking_hold_pose
 from guidance.control.phases import ApproachPlan
 from guidance.control.se3_tracker import SE3TrackerGains, TranslationErrorFrame
@@ -605,7 +606,9 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         nmpc = NmpcSettings(
             NmpcConfig(N=nm["N"], sample_time_s=dt, n_substeps=nm["n_substeps"],
                        mode=NmpcMode(nm["mode"]), rti_feedback=RtiFeedback(nm["rti_feedback"]),
-                       deadline_s=nm["deadline_s"]),
+                       deadline_s=nm["deadline_s"],
+                       corridor_half_angle_rad=nmpc_corridor(
+                           sa["corridor_half_angle_deg"] if radius is not None else None)),
             ApproachPlan(hold_standoff_m=standoff, approach_speed_m_s=nm["approach_speed_m_s"]),
         )  # fmt: skip
     tr = sub["track"]

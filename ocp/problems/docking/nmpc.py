@@ -183,7 +183,8 @@ class DockingNmpc(RecedingHorizonController):
             raise OcpDefinitionError(f"config must be an NmpcConfig, got {type(cfg).__name__}")
         stages = build_stage_functions(model, actuators, self.constraints, cfg.N,
                                        cfg.sample_time_s, cfg.n_substeps, cfg.target_substeps,
-                                       cfg.cone_apex_offset_m, cfg.propellant_l1)  # fmt: skip
+                                       cfg.cone_apex_offset_m, cfg.propellant_l1,
+                                       cfg.corridor_half_angle_rad)  # fmt: skip
         super().__init__(stages, cfg, _state_scale())
         self.config: NmpcConfig = cfg
         self._weights = cfg.weights.vector()

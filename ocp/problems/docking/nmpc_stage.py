@@ -247,6 +247,7 @@ def declare_problem(
     constraints: PathConstraints,
     cone_apex_offset_m: float,
     propellant_l1: bool = False,
+    corridor_half_angle_rad: float | None = None,
 ) -> OptimalControlProblem:
     """The docking NMPC as an :class:`~ocp.problem.OptimalControlProblem` (module docstring):
     chaser state and ``[F, tau]`` controls, the weights as one global parameter, the
@@ -254,7 +255,11 @@ def declare_problem(
     terms, the keep-out and the cone as soft constraints and the norm limits as hard rows.
     ``propellant_l1`` adds the per-axis propellant term (:class:`NmpcWeights`): auxiliary
     controls ``p_i >= |F_i| / F_max,i`` (the rows ``+-F_i / F_max,i - p_i <= 0``) priced
-    linearly, after the soft-constraint slacks in ``u``.
+    linearly, after the soft-constraint slacks in ``u``. ``corridor_half_angle_rad`` adds
+    the chaser CM's corridor as a soft constraint at the cone's nodes (with the cone's
+    penalties): ``sin(th) (a_t . r) - cos(th) |r - (a_t . r) a_t| >= 0`` [m] with ``r``
+    the CM from the target port in target axes (the side distance smoothed by 1 cm,
+    so the row is differentiable on the axis).
 
     Raises:
         OcpDefinitionError: an eccentric orbit, or chaser dynamics that depend on the target.
@@ -305,6 +310,15 @@ def declare_problem(
         d_shift = geo["d"] + cone_apex_offset_m * geo["a_t"]
         prob.add_soft_path_constraint(
             "approach_cone", on * cone_expression(cone, geo["a_t"], d_shift) + (1.0 - on),
+            lb=0.0, l1=w[_W["cone_l1"]], l2=w[_W["cone_l2"]])  # fmt: skip
+    if corridor_half_angle_rad is not None:
+        th = float(corridor_half_angle_rad)
+        on = pk[NODE["cone_active"]]
+        r = geo["rho_t"] - ca.DM(model.target_port[0])
+        along = ca.dot(a_t_body, r)
+        side = ca.sqrt(ca.sumsqr(r - along * a_t_body) + 1e-4)
+        prob.add_soft_path_constraint(
+            "corridor", on * (math.sin(th) * along - math.cos(th) * side) + (1.0 - on),
             lb=0.0, l1=w[_W["cone_l1"]], l2=w[_W["cone_l2"]])  # fmt: skip
     if propellant_l1:
         pf = prob.auxiliary_control("propellant_rate", 3, lb=0.0, ub=1.0)
@@ -363,6 +377,7 @@ def build_stage_functions(
     target_substeps: int,
     cone_apex_offset_m: float,
     propellant_l1: bool = False,
+    corridor_half_angle_rad: float | None = None,
 ) -> StageFunctions:
     """The engine's stages of :func:`declare_problem` (:mod:`ocp.rhc.declared`), with the
     shift, target-prediction and margin functions.
@@ -370,7 +385,8 @@ def build_stage_functions(
     Raises:
         OcpDefinitionError: see :func:`declare_problem`.
     """
-    prob = declare_problem(model, actuators, constraints, cone_apex_offset_m, propellant_l1)
+    prob = declare_problem(model, actuators, constraints, cone_apex_offset_m, propellant_l1,
+                           corridor_half_angle_rad)  # fmt: skip
     stages = receding_horizon_stages(prob, int(N), float(dt), int(n_substeps))
     x = ca.SX.sym("x", NX)
     uu = ca.SX.sym("uphys", NU_PHYS)

@@ -66,12 +66,20 @@ class NmpcConfig(RhcConfig):
             the docking point is strictly inside it [m] (>= 0).
         propellant_l1: build the per-axis L1 propellant term into the NLP (three more
             stage controls and six rows; its price is ``NmpcWeights.propellant``).
+        corridor_half_angle_rad: the approach corridor of the chaser's CENTRE OF MASS as a
+            soft constraint at the nodes where the cone is enforced: the CM within this
+            half-angle [rad] of the target port axis, apex at the target port (the truth
+            safety corridor of the closed loop, tightened by the caller; one more slack per
+            stage); ``None``: not built. The cone constrains the chaser's port; a chaser
+            turned off its docking attitude can keep its port in the cone while its CM, 0.8
+            m behind it in the shipped scenarios, leaves the corridor.
     """
 
     target_substeps: int = 4
     weights: NmpcWeights = field(default_factory=NmpcWeights)
     cone_apex_offset_m: float = 0.2
     propellant_l1: bool = False
+    corridor_half_angle_rad: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -83,6 +91,14 @@ class NmpcConfig(RhcConfig):
         off = float(self.cone_apex_offset_m)
         if not math.isfinite(off) or off < 0.0:
             raise OcpDefinitionError(f"NmpcConfig.cone_apex_offset_m = {off!r} must be >= 0")
+        th = self.corridor_half_angle_rad
+        if th is not None:
+            if not (math.isfinite(float(th)) and 0.0 < float(th) < 0.5 * math.pi):
+                raise OcpDefinitionError(
+                    f"NmpcConfig.corridor_half_angle_rad = {th!r} must be in (0, pi/2) rad, "
+                    "or None for no corridor constraint"
+                )
+            object.__setattr__(self, "corridor_half_angle_rad", float(th))
 
 
 #: The goal rows of ``p_k`` in the order of :class:`NmpcGoal`'s fields.
