@@ -5,6 +5,7 @@ docking envelope docks in closed loop on the truth plant."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,9 @@ import pytest
 from dynamics.quaternion import rot_to_quat
 from guidance.apps.campaign.docking_run import override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
+from guidance.control.nmpc import CORRIDOR_MARGIN_RAD, nmpc_corridor
 from guidance.control.phases import (
+    DIRECT_APPROACH_SPEED_M_S,
     HOLD_THRUST_FRACTION,
     ApproachPlan,
     ApproachScheduler,
@@ -67,6 +70,12 @@ def test_the_plan_scales_hold_shorter_hold_direct(shipped: Any) -> None:
     assert c == pytest.approx(short.hold_standoff_m + 2.3)  # on the port axis, 2.3 m + s
     direct, why = plan_for_tumble(plan, m, a, q, math.radians(4.5) * AXIS, ko)
     assert direct.direct and direct.hold_standoff_m == 7.0 and "direct approach" in why
+    # a direct approach glides at least at 0.1 m/s (a faster given speed is kept)
+    assert direct.approach_speed_m_s == DIRECT_APPROACH_SPEED_M_S
+    assert kept.approach_speed_m_s == 0.05
+    fast = ApproachPlan(hold_standoff_m=7.0, approach_speed_m_s=0.2)
+    fast_direct = plan_for_tumble(fast, m, a, q, math.radians(4.5) * AXIS, ko)[0]
+    assert fast_direct.direct and fast_direct.approach_speed_m_s == 0.2
 
 
 def test_glide_slope_closes_at_the_speed_then_brakes_to_rest_at_the_port() -> None:
@@ -176,3 +185,57 @@ def test_docking_weights_bound_the_offset_of_the_docked_equilibrium(shipped: Any
     n, wp, wf, wpn = 40, w.position, w.thrust, w.terminal_position
     e_exact = n * wf * f_ss * k / (n * wp + wpn + n * wf * k * k)
     assert e == pytest.approx(e_exact, rel=0.03) and e > e_exact
+    # with the synchronised-thrust feed-forward b the term penalises F - b F_sync: the
+    # offset is (1 - b)^2 of it (none with the full feed-forward)
+    half, e_half = docking_weights(replace(w, thrust_feedforward=0.5), 40, m, a_max, q, Om,
+                                   1.0)  # fmt: skip
+    assert e_half == pytest.approx(0.25 * e)
+    full = replace(w, thrust_feedforward=1.0)
+    assert docking_weights(full, 40, m, a_max, q, Om, 0.005) == (full, 0.0)
+
+
+@pytest.mark.parametrize("direct", [False, True])
+def test_a_direct_approach_releases_the_cone_by_the_chaser_port_not_the_goal(
+    shipped: Any, direct: bool
+) -> None:
+    """The glide slope is scheduled in time; a chaser that cannot stay synchronised with a
+    fast tumble lags it. A direct approach keeps the cone enforced at every node while the
+    chaser port is more than ``cone_off_m`` out along the port axis, even where the goal
+    is already within it (released by the goal, the cone went 2.6-3.3 m out on 5-5.2
+    deg/s tumbles and the chaser's CM left the truth corridor); once the port is within
+    ``cone_off_m`` the goal's rule applies. A hold plan (the chaser follows its glide
+    slope) releases by the goal alone."""
+    spec, m = shipped
+    cone = spec.constraints.approach_cone.half_angle_rad
+    plan = ApproachPlan(hold_standoff_m=7.0, direct=direct)
+    sch = ApproachScheduler(plan, m, 40, 1.0, spec.constraints.keep_out, cone)
+    a_t = m.target_port[1]
+    sch.update(0.0, _state_with_port_at(m, 7.0 * a_t))  # at the hold point, at rest
+    assert sch.phase is DockingPhase.FINAL
+    lagging = _state_with_port_at(m, 3.0 * a_t)  # the goal will be 0.5 m out
+    t = sch.t_switch + (sch.s_start - 0.5) / plan.approach_speed_m_s
+    assert sch.update(t, lagging) == [] and sch.phase is DockingPhase.FINAL
+    g = sch.goal(t)
+    assert g.standoff_m[0] == pytest.approx(0.5, abs=1e-9)
+    released = g.cone_active[1:] == 0.0
+    assert released.all() != direct and g.cone_active[0] == 0.0
+    sch.update(t, _state_with_port_at(m, 0.6 * a_t))  # the port caught up: the goal's rule
+    assert np.all(sch.goal(t).cone_active[1:] == 0.0)
+
+
+def test_the_nmpc_corridor_is_the_truth_corridor_tightened() -> None:
+    """The NMPC's soft corridor on the chaser's CM is the scenario's truth corridor
+    (``[closed_loop.safety] corridor_half_angle_deg``) minus 5 deg, none without one or for
+    one no wider than the margin; a docking scenario's NMPC gets it (30 deg: 25 deg)."""
+    assert nmpc_corridor(math.radians(30.0)) == pytest.approx(math.radians(25.0))
+    assert nmpc_corridor(None) is None and nmpc_corridor(CORRIDOR_MARGIN_RAD) is None
+    assert nmpc_corridor(math.radians(90.0)) == pytest.approx(math.radians(85.0))
+    from guidance.scenario.closed_loop import closed_loop_config
+
+    cfg = closed_loop_config(_scenario())
+    assert cfg.nmpc.config.corridor_half_angle_rad == pytest.approx(math.radians(25.0))
+    raw = read_toml(SHIPPED)
+    raw.pop("dispersion")
+    raw["closed_loop"]["safety"]["keep_out"] = False  # no truth keep-out check: no corridor
+    off = closed_loop_config(scenario_from_dict(raw, str(SHIPPED)))
+    assert off.nmpc.config.corridor_half_angle_rad is None

@@ -16,8 +16,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from dynamics.quaternion import rot_to_quat
 from dynamics.rigid_body import RigidBodyParams
-from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase
+from guidance.control.phases import ApproachPlan, ApproachScheduler, DockingPhase, hold_point
 from ocp.errors import OcpDefinitionError, SolverOptionError
 from ocp.jit import JitOptions, compile_function
 from ocp.problems.docking.model import DockingModel
@@ -218,7 +219,12 @@ def test_feedback_takes_either_quaternion_sign_of_the_measured_state(rti: Dockin
     The same QP fed the opposite sign unaligned (the engine's feedback directly) is asked
     for a jump of 2 in ``q_c`` and commands something else."""
     goal = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
-    x0 = _x0()
+    x0 = _x0()  # the target at the LVLH axes; the chaser held at the goal, synchronised
+    x0[MODEL_STATE["rho"]] = hold_point(MODEL, 6.0)
+    w_rel = TUMBLE - np.array([0.0, 0.0, MODEL.mean_motion])
+    x0[MODEL_STATE["v"]] = np.cross(w_rel, x0[MODEL_STATE["rho"]])
+    x0[MODEL_STATE["q_c"]] = np.asarray(rot_to_quat(MODEL.docked_rotation)).reshape(4)
+    x0[MODEL_STATE["Om_c"]] = MODEL.docked_rotation.T @ TUMBLE
     for name in ("q_c", "q_t"):
         x0[MODEL_STATE[name]] *= -1.0  # the plan's hemisphere: w < 0
     u = []
@@ -231,8 +237,7 @@ def test_feedback_takes_either_quaternion_sign_of_the_measured_state(rti: Dockin
         xm = x1.copy()
         if flip is not False:
             for name in ("q_c", "q_t"):
-                xm[MODEL_STATE[name]] *= -1.0  # canonical, w >= 0
-            assert xm[MODEL_STATE["q_c"]][0] > 0.0
+                xm[MODEL_STATE[name]] *= -1.0  # the other sign
         if flip is None:  # the engine's feedback, without the alignment
             out = RecedingHorizonController.feedback(rti, xm[CHASER_SLICE])
             assert out.iterate is not None
@@ -242,8 +247,9 @@ def test_feedback_takes_either_quaternion_sign_of_the_measured_state(rti: Dockin
             assert sol.success
             u.append(sol.u)
     u_plan_sign, u_canonical, u_unaligned = u
-    assert np.allclose(u_canonical, u_plan_sign, rtol=0.0, atol=1e-9)
-    assert np.max(np.abs(u_unaligned - u_plan_sign)) > 0.1
+    # equal to the QP's tolerance (each QP is warm-started from the one before)
+    assert np.allclose(u_canonical, u_plan_sign, rtol=0.0, atol=1e-3), (u_canonical, u_plan_sign)
+    assert np.max(np.abs(u_unaligned - u_plan_sign)) > 0.1, (u_unaligned, u_plan_sign)
 
 
 def test_reachability_check() -> None:

@@ -68,3 +68,51 @@ def test_propellant_term_prices_the_per_axis_thrust() -> None:
     p = U[:, NU_PHYS + nmpc.sf.ns :]
     assert np.abs(F).max() > 0.05  # it thrusts
     np.testing.assert_allclose(p, np.abs(F), atol=1e-6)
+
+
+def test_corridor_row_is_the_signed_distance_to_the_truth_corridor() -> None:
+    """The soft corridor on the chaser's centre of mass (``NmpcConfig.corridor_half_angle_rad``)
+    is, with its slack at 0, the distance ``|r| sin(th - angle)`` of the CM inside the
+    corridor (apex at the target port, about its axis; negative outside), so its sign is
+    the truth safety monitor's corridor test on the same cone; it is 1 (inactive) where the
+    cone is switched off, and the slack relaxes it one for one."""
+    import math
+
+    from guidance.sim.safety import ApproachCone as SafetyCone
+    from ocp.errors import OcpDefinitionError
+    from ocp.problems.docking.nmpc import NmpcConfig
+    from ocp.problems.docking.nmpc_stage import declare_problem
+    from tests.ocp.problems.test_nmpc import ACT, CONS
+
+    th = math.radians(25.0)
+    prob = declare_problem(MODEL, ACT, CONS, 0.2, corridor_half_angle_rad=th)
+    row = next(c for c in prob.constraints if c.name == "corridor")
+    assert row.lb.tolist() == [0.0] and row.ub.tolist() == [math.inf]
+    syms = ca.symvar(row.expr)
+    names = [str(s) for s in syms]
+    f = ca.Function("corridor", syms, [row.expr])
+    apex, axis = MODEL.target_port[0], MODEL.target_port[1]
+    truth = SafetyCone(apex, axis, th)
+    side_dir = np.cross(axis, [0.0, 0.0, 1.0])
+    rng = np.random.default_rng(7)
+
+    def value(r_target: np.ndarray, active: float = 1.0, slack: float = 0.0) -> float:
+        vals = {"cone_active": active, "corridor_slack": slack, "q_t_0": 1.0, "q_t_1": 0.0,
+                "q_t_2": 0.0, "q_t_3": 0.0}  # fmt: skip
+        vals.update({f"x_{i}": r_target[i] for i in range(3)})  # target at the LVLH axes
+        return float(f(*[vals[n] for n in names]))
+
+    for _ in range(40):
+        ang = rng.uniform(0.0, math.radians(60.0))
+        dist = rng.uniform(1.0, 9.0)
+        r = apex + dist * (math.cos(ang) * axis + math.sin(ang) * side_dir)
+        g = value(r)
+        exact = dist * math.sin(th - ang)
+        assert exact - 0.01 <= g <= exact  # the side distance is smoothed by at most 1 cm
+        if abs(exact) > 0.01:
+            assert (g >= 0.0) == truth.contains(r)
+    outside = apex + 5.0 * (math.cos(0.8) * axis + math.sin(0.8) * side_dir)
+    assert value(outside, active=0.0) == 1.0
+    assert value(outside, slack=0.5) == pytest.approx(value(outside) + 0.5)
+    with pytest.raises(OcpDefinitionError, match="corridor_half_angle_rad"):
+        NmpcConfig(corridor_half_angle_rad=math.radians(95.0))
