@@ -206,7 +206,8 @@ CL_SAFETY = Section(
             "sphere outside the corridor (an ellipsoid counts as its largest semi-axis)",
             default=True),
         Key("corridor_half_angle_deg", F, "half-angle of the approach corridor (apex at the "
-            "target port, about its axis) inside which the keep-out sphere may be entered",
+            "target port, about its axis) inside which the keep-out sphere may be entered "
+            "(`arpo nmpc` keeps the chaser's centre of mass 5 deg inside it, a soft constraint)",
             "deg", DEG, default=30.0, minimum=0.0, maximum=90.0, exclusive_minimum=True),
         Key("max_range_m", F, "abort beyond this distance between the centres of mass (none: "
             "unlimited)", "m", default=500.0, minimum=0.0, maximum=1e7, exclusive_minimum=True),
@@ -232,7 +233,8 @@ CL_NMPC = Section(
         Key("hold_standoff_m", F, "hold point: chaser port this far out on the target port "
             "axis (none: just outside the keep-out zone)", "m", default=None,
             minimum=0.0, maximum=1e5, exclusive_minimum=True),
-        Key("approach_speed_m_s", F, "glide-slope closing speed from the hold point", "m/s",
+        Key("approach_speed_m_s", F, "glide-slope closing speed from the hold point (a direct "
+            "approach, on a tumble too fast to hold, glides at least at 0.1 m/s)", "m/s",
             default=0.05, minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("deadline_s", F, "solve-time budget per sample (none: the sample time)", "s",
             default=None, minimum=0.0, maximum=3600.0, exclusive_minimum=True),
