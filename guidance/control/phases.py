@@ -59,10 +59,11 @@ HOLD_THRUST_FRACTION = 0.7
 
 #: The least glide-slope speed [m/s] of a direct approach (:func:`plan_for_tumble`). The
 #: chaser cannot stay synchronised outside a few metres of the target there, so every
-#: second of the glide spent farther out lets it fall behind the rotating port axis: at the
-#: 0.05 m/s of a hold's glide slope, a 5.2 deg/s tumble about the target's intermediate
-#: axis (0.88 of that axis' limit) left the chaser 6 m from the target with its centre of
-#: mass thrown out of the corridor; at 0.1 m/s it docked.
+#: second of the glide spent farther out lets it fall behind the rotating port axis (at the
+#: 0.05 m/s of a hold's glide slope a 5.0 deg/s tumble about the target's minor axis took
+#: 391 s to dock). With 0.1 m/s and the releases that follow the chaser port, the
+#: direct approaches of the envelope campaign docked 23-29 % sooner with 16-18 % less
+#: delta-v (medians, run by run, docs/user-guide.md).
 DIRECT_APPROACH_SPEED_M_S = 0.1
 
 
@@ -252,8 +253,7 @@ def plan_for_tumble(
     v = max(plan.approach_speed_m_s, DIRECT_APPROACH_SPEED_M_S)
     return replace(plan, direct=True, approach_speed_m_s=v), (
         f"direct approach from {s0:g} m out at {v:g} m/s, no hold: holding any point outside "
-        "the keep-out "
-        f"zone needs at least {need(s_min):.3g} m/s^2, more than {fraction:g} of the "
+        f"the keep-out zone needs at least {need(s_min):.3g} m/s^2, more than {fraction:g} of the "
         f"{acceleration_m_s2:.3g} m/s^2 per axis (a hold is affordable up to "
         f"{math.degrees(w_hold):.2g} deg/s about this axis; the chaser must cross the "
         "keep-out zone to the docked point without staying synchronised)")  # fmt: skip
