@@ -253,6 +253,10 @@ def _variants() -> dict[str, Variant]:
     table = [
         Variant("ms", "MS RK4 + IPOPT", ms, ipopt, seg),
         Variant("legendre2", "Legendre d=2 + IPOPT", leg2, ipopt, 80),
+        # N = 80 converges to another local minimum (t_f 173.30 s, 0.7 % above ASSET's; a
+        # CVODES drift of 1e-6 m and mesh refinement from it staying at 173.25 s show it is
+        # not discretisation error); from N = 96 IPOPT reaches ASSET's (172.11 s)
+        Variant("legendre2-96", "Legendre d=2 + IPOPT", leg2, ipopt, 96),
         Variant("radau3", "Radau d=3 + IPOPT", rad3, ipopt, 80),
         Variant("ms-fatrop", "MS RK4 + fatrop", ms, fatrop, seg),
         Variant("legendre2-fatrop", "Legendre d=2 + fatrop", leg2, fatrop, 80),

@@ -17,9 +17,13 @@ Each row runs the benchmark that measures it, in its own process, and reads its 
   toolkit (stages; compiled with the library cached) against the hand-written ``nlpsol``
   SX, rockit and do-mpc rows it prints (the peers that are installed).
 * ``asset``: ``bench_asset_docking.py``: ASSET's OptimalDocking (Michael, Chudej, Gerdts &
-  Pannek, IFAC ACA 2013) in ASSET (form 1, one thread) and in the toolkit (Legendre d = 2,
-  N = 80; stages and compiled), wall time and ``t_f``.
+  Pannek, IFAC ACA 2013) in ASSET (form 1, one thread) and in the toolkit (multiple
+  shooting RK4 on ASSET's 384 segments, and Legendre d = 2 on N = 96; stages and
+  compiled), wall time and ``t_f``. Legendre d = 2 on N = 80 (a row of
+  ``bench_asset_docking.py``'s own table) converges to another local minimum, 0.7 % longer.
 * ``nmpc``: ``bench_nmpc.py`` at N = 40 (RTI, SQP, IPOPT; do-mpc and acados when present).
+  The RTI rows compare one configuration of each side, the one with the fastest median
+  step (ours with or without JIT, acados default or tuned), on latency and step alike.
 * ``growth``: ``bench_ocp.py``'s CW sweep N = 50 ... 800 (least-squares exponent of the
   solve time), stages and compiled.
 * ``memory``: peak resident memory of a process that builds and solves the main job's
@@ -169,7 +173,7 @@ def one_shot(log: Path) -> list[Target]:
 def asset(log: Path) -> list[Target]:
     """Michael et al. (ASSET's OptimalDocking): wall time and t_f against ASSET's."""
     _, out = _run([sys.executable, str(HERE / "bench_asset_docking.py"), "--variants",
-                   "ms,legendre2", "--asset-forms", "1", "--asset-threads", "1", "--builds",
+                   "ms,legendre2-96", "--asset-forms", "1", "--asset-threads", "1", "--builds",
                    "stages,compiled"], log / "asset.txt")  # fmt: skip
     ref = re.search(r"^ASSET LGL3 form 1, 1 thr\s+([0-9.]+)\s+\S+\s+\d+\s+[0-9.]+\s+[0-9.]+\s+"
                     r"([0-9.]+)", out, re.M)  # fmt: skip
@@ -213,8 +217,9 @@ def nmpc(log: Path) -> list[Target]:
     sens = {k: v for k, v in ours.items() if k.lower().startswith("rti") and "sens" in k}
     out_rows = []
     if rti and acados:
-        best_ours = min(rti.items(), key=lambda kv: kv[1][0])
-        best_ac = min(acados.items(), key=lambda kv: kv[1][0])
+        # one configuration of each side for both rows: the one with the fastest step
+        best_ours = min(rti.items(), key=lambda kv: kv[1][1])
+        best_ac = min(acados.items(), key=lambda kv: kv[1][1])
         for i, (label, goal) in enumerate((("latency", "median"), ("step", "median"))):
             o, a = best_ours[1][i], best_ac[1][i]
             out_rows.append(Target(
