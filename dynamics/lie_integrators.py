@@ -6,9 +6,11 @@ swap with :func:`~dynamics.integrators.rk_integrator` / CVODES, can be called wi
 inside an NLP and chained with ``Function.mapaccum``:
 
 * :func:`rkmk_integrator` — Runge–Kutta–Munthe-Kaas (RKMK) for any model whose state holds
-  one attitude block (``vec(R)``, 9 entries column-major, or ``q_wxyz``, 4 entries) plus
-  vector states, in the project's ODE contract ``ode(x, u, p) -> xdot`` with the attitude
-  rows ``R' = R Om^`` or ``q' = 1/2 q ⊗ (0, Om)`` (equations.md §1-2). Writing
+  one or several attitude blocks (``vec(R)``, 9 entries column-major, or ``q_wxyz``, 4
+  entries; several: the product group, e.g. a chaser's and a target's attitude, each block
+  with its own ``theta`` in its own copy of R^3) plus vector states, in the project's ODE
+  contract ``ode(x, u, p) -> xdot`` with the attitude rows ``R' = R Om^`` or
+  ``q' = 1/2 q ⊗ (0, Om)`` (equations.md §1-2). Writing
   ``R(t) = R_n exp(theta(t)^)`` the body rate satisfies ``Om = J_r(theta) theta'``, so
 
       theta' = J_r(theta)^-1 Om(R_n exp(theta), y)                (right-trivialised dexp)
@@ -81,17 +83,34 @@ def _attitude_start(attitude_at: int | slice, size: int, nx: int) -> int:
     return start
 
 
-def _check_omega(omega: Any, nx: int, nu: int, npar: int) -> None:
+def _attitude_starts(attitude_at: Any, size: int, nx: int) -> tuple[int, ...]:
+    """The first entry of every attitude block, increasing; the blocks must not overlap."""
+    if isinstance(attitude_at, (tuple, list)):
+        if not attitude_at:
+            raise ModelParameterError("attitude_at: give at least one attitude block")
+        starts = tuple(sorted(_attitude_start(a, size, nx) for a in attitude_at))
+    else:
+        starts = (_attitude_start(attitude_at, size, nx),)
+    for a, b in zip(starts, starts[1:], strict=False):
+        if b < a + size:
+            raise DimensionError(
+                f"attitude blocks at {list(starts)} overlap: each has {size} entries"
+            )
+    return starts
+
+
+def _check_omega(omega: Any, nx: int, nu: int, npar: int, nb: int = 1) -> None:
     if not isinstance(omega, ca.Function) or list(omega.name_in()) != ["x", "u", "p"]:
         raise ModelParameterError(
             "omega must be a casadi.Function omega(x, u, p) -> Om (body angular velocity "
             "[rad/s], 3x1) with inputs named 'x', 'u', 'p'"
         )
     sizes = (omega.numel_in(0), omega.numel_in(1), omega.numel_in(2))
-    if sizes != (nx, nu, npar) or omega.n_out() != 1 or omega.numel_out(0) != 3:
+    if sizes != (nx, nu, npar) or omega.n_out() != 1 or omega.numel_out(0) != 3 * nb:
         raise DimensionError(
             f"omega: inputs of sizes {sizes} and output {omega.size_out(0)}; expected "
-            f"({nx}, {nu}, {npar}) like the ode and a 3x1 output"
+            f"({nx}, {nu}, {npar}) like the ode and a {3 * nb}x1 output (3 per attitude "
+            "block)"
         )
 
 
@@ -101,7 +120,7 @@ def rkmk_integrator(
     tf: float | None,
     n_steps: int = 1,
     attitude: str | Enum = "rotation_matrix",
-    attitude_at: int | slice = 0,
+    attitude_at: int | slice | tuple[int, ...] = 0,
     method: RKMethod | str = RKMethod.RK4,
     omega: ca.Function | None = None,
 ) -> ca.Function:
@@ -116,9 +135,12 @@ def rkmk_integrator(
         n_steps: number of equal steps ``h = tf / n_steps``.
         attitude: ``"rotation_matrix"``, ``"quaternion"`` or a ``dynamics.attitude.Attitude``.
         attitude_at: index of the first attitude entry in ``x``, or its slice
-            (e.g. ``model.state_slices["R"]``).
+            (e.g. ``model.state_slices["R"]``); a tuple of first indices for several
+            blocks of the same kind (the product group: each block composed with its own
+            exponential).
         method: explicit tableau of the Lie-algebra RK scheme (order is kept).
-        omega: optional ``omega(x, u, p) -> Om`` giving the body rate [rad/s]. By default it
+        omega: optional ``omega(x, u, p) -> Om`` giving the body rate [rad/s] (3 per
+            block, stacked in the order of the blocks in ``x``). By default it
             is read off the ODE: ``Om = vee(R^T R')`` or ``Om = 2 vec(q* ⊗ q')``, exact for
             ``R`` on SO(3) / unit ``q``, which every stage is. Off the manifold (e.g. an NLP
             iterate with ``vec(R)`` as decision variables) that reading also responds to the
@@ -134,12 +156,13 @@ def rkmk_integrator(
     shape = check_ode(ode)
     kind = Attitude.parse(attitude)
     na = kind.size
-    start = _attitude_start(attitude_at, na, shape.nx)
+    starts = _attitude_starts(attitude_at, na, shape.nx)
+    nb = len(starts)
     steps = _check_steps(n_steps)
     tableau = RKMethod.parse(method).tableau
     tf_val = _check_tf(tf)
     if omega is not None:
-        _check_omega(omega, *shape)
+        _check_omega(omega, *shape, nb=nb)
     is_sx = ode.is_a("SXFunction") and (omega is None or omega.is_a("SXFunction"))
     sym: Any = ca.SX if is_sx else ca.MX
     x0 = sym.sym("x0", shape.nx)
@@ -148,29 +171,56 @@ def rkmk_integrator(
     tf_sym = sym.sym("tf") if tf_val is None else None
     duration: Any = tf_sym if tf_val is None else tf_val
     h = duration / steps
-    stop = start + na
+    # the vector states are the pieces of x between the blocks: cuts[i]..starts[i]
+    cuts = (0,) + tuple(a + na for a in starts)
+    ends = starts + (shape.nx,)
 
     def split(x: Any) -> tuple[Any, Any]:
-        return x[start:stop], ca.vertcat(x[:start], x[stop:])
+        att = ca.vertcat(*[x[a : a + na] for a in starts])
+        return att, ca.vertcat(*[x[c:e] for c, e in zip(cuts, ends, strict=True)])
 
     def join(att: Any, rest: Any) -> Any:
-        return ca.vertcat(rest[:start], att, rest[start:])
+        parts, r = [], 0
+        for i, (c, e) in enumerate(zip(cuts, ends, strict=True)):
+            parts.append(rest[r : r + e - c])
+            r += e - c
+            if i < nb:
+                parts.append(att[i * na : (i + 1) * na])
+        return ca.vertcat(*parts)
+
+    def per_block(f: Any) -> Any:
+        """``f(att_i, v_i) -> 3 or na entries`` applied to every block, stacked."""
+
+        def g(att: Any, v: Any) -> Any:
+            m = v.numel() // nb
+            return ca.vertcat(*[f(att[i * na : (i + 1) * na], v[i * m : (i + 1) * m])
+                                for i in range(nb)])  # fmt: skip
+
+        return g
 
     if kind is Attitude.ROTATION_MATRIX:
 
-        def compose(att: Any, theta: Any) -> Any:
+        def compose_one(att: Any, theta: Any) -> Any:
             return ca.vec(ca.mtimes(ca.reshape(att, 3, 3), exp_so3(theta)))
 
-        def rate_from_ode(att: Any, att_dot: Any) -> Any:
+        def rate_one(att: Any, att_dot: Any) -> Any:
             return vee(ca.mtimes(ca.reshape(att, 3, 3).T, ca.reshape(att_dot, 3, 3)))
 
     else:
 
-        def compose(att: Any, theta: Any) -> Any:
+        def compose_one(att: Any, theta: Any) -> Any:
             return quat_mul(att, quat_exp(theta))
 
-        def rate_from_ode(att: Any, att_dot: Any) -> Any:
-            return 2.0 * quat_mul(quat_conj(att), att_dot)[1:4]
+        def rate_one(att: Any, att_dot: Any) -> Any:
+            # q' = q (x) (0, Om) / 2 gives q* (x) q' = |q|^2 (0, Om) / 2: exact off the
+            # unit sphere too (an NLP iterate's q_k), so the map is homogeneous in q
+            return 2.0 * quat_mul(quat_conj(att), att_dot)[1:4] / ca.sumsqr(att)
+
+    compose, rate_from_ode = per_block(compose_one), per_block(rate_one)
+
+    def dexpinv(theta: Any, Om: Any) -> Any:
+        return ca.vertcat(*[ca.mtimes(right_jacobian_inv_so3(theta[3 * i : 3 * i + 3]),
+                                      Om[3 * i : 3 * i + 3]) for i in range(nb)])  # fmt: skip
 
     def one_step(x: Any, uu: Any, pp: Any, hh: Any) -> Any:
         def stage(att: Any, rest: Any) -> tuple[Any, Any]:
@@ -180,7 +230,7 @@ def rkmk_integrator(
             Om = omega(xi, uu, pp) if omega is not None else rate_from_ode(att, att_dot)
             return Om, rest_dot
 
-        return _rkmk_step(x, hh, tableau, split, join, compose, stage)
+        return _rkmk_step(x, hh, tableau, split, join, compose, stage, dexpinv)
 
     step = one_step_function(f"{name}_step", sym, shape, one_step)
     x = x0
@@ -205,6 +255,7 @@ def _rkmk_step(
     join: Any,
     compose: Any,
     stage: Any,
+    dexpinv: Any,
 ) -> Any:
     """One RKMK step (Iserles et al. 2000, Algorithm 4.2, right-trivialised form)."""
     att_n, rest_n = split(x)
@@ -216,7 +267,7 @@ def _rkmk_step(
             theta = h * _lincomb((a, ks[j]) for a, j in row)
             rest = rest_n + h * _lincomb((a, ls[j]) for a, j in row)
             Om, rest_dot = stage(compose(att_n, theta), rest)
-            ks.append(ca.mtimes(right_jacobian_inv_so3(theta), Om))
+            ks.append(dexpinv(theta, Om))
         else:  # theta = 0: J_r(0)^-1 = I and the stage is the current point
             Om, rest_dot = stage(att_n, rest_n)
             ks.append(Om)

@@ -82,6 +82,9 @@ class MultipleShooting(Transcription):
         self.step = step
         #: description of a Lie-group step (:meth:`lie_group`), ``None`` otherwise.
         self._lie: str | None = None
+        #: the step of the unwarped ODE when ``step`` is its time-warped map
+        #: (:func:`ocp.refinement.warped_step`), ``None`` otherwise.
+        self._unwarped_step: ca.Function | None = None
         # id(lagrange) -> (lagrange, RK map, rows of L integrated through the map); the
         # Function is kept so that its id cannot be reused by another one while cached.
         self._cache: dict[int, tuple[ca.Function, ca.Function, tuple[int, ...]]] = {}
@@ -93,7 +96,7 @@ class MultipleShooting(Transcription):
         ode: ca.Function,
         *,
         attitude: Attitude | str = Attitude.QUATERNION,
-        attitude_at: int = 0,
+        attitude_at: int | tuple[int, ...] = 0,
         rate_at: int | None = None,
         n_substeps: int = 1,
         method: RKMethod | str = RKMethod.RK4,
@@ -105,14 +108,23 @@ class MultipleShooting(Transcription):
             ode: the problem's ODE ``ode(x, u, p) -> xdot`` (its attitude rows
                 ``1/2 q (x) (0, Om)`` or ``vec(R Om^)``).
             attitude: ``"quaternion"`` (``q_wxyz``, 4 entries) or ``"rotation_matrix"``.
-            attitude_at: index of the attitude block's first entry in ``x``.
+            attitude_at: index of the attitude block's first entry in ``x``, or a tuple of
+                them for several blocks of the same kind (the product group: every block
+                stays on it).
             rate_at: index of the body rate ``Om`` [rad/s] in ``x`` (then the map is linear
-                in the attitude entries, like the exact flow; ``None``: read off the ODE).
+                in the attitude entries, like the exact flow; ``None``: read off the ODE;
+                one block only).
             n_substeps: RKMK steps per interval; method: the tableau in the Lie algebra.
         """
         try:
             kind = Attitude.parse(attitude)
             omega = None
+            if rate_at is not None and isinstance(attitude_at, tuple) and len(attitude_at) > 1:
+                raise OcpDefinitionError(
+                    f"rate_at = {rate_at} names one body rate, but attitude_at = "
+                    f"{attitude_at} has {len(attitude_at)} blocks: pass rate_at = None (the "
+                    "rates are read off the ODE)"
+                )
             if rate_at is not None:
                 x = ca.SX.sym("x", ode.numel_in(0))
                 uu, pp = ca.SX.sym("u", ode.numel_in(1)), ca.SX.sym("p", ode.numel_in(2))
@@ -128,7 +140,9 @@ class MultipleShooting(Transcription):
         step = ca.Function("lie_step", [x0, u, p, dt], [F(x0=x0, u=u, p=p, tf=dt)["xf"]],
                            ["x0", "u", "p", "dt"], ["xf"])  # fmt: skip
         out = cls(N, n_substeps=n_substeps, method=method, step=step)
-        out._lie = f"rkmk {RKMethod.parse(method).value} x {n_substeps} on {kind.value}"
+        blocks = len(attitude_at) if isinstance(attitude_at, tuple) else 1
+        on = kind.value if blocks == 1 else f"{blocks} {kind.value} blocks"
+        out._lie = f"rkmk {RKMethod.parse(method).value} x {n_substeps} on {on}"
         return out
 
     @classmethod

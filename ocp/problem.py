@@ -26,6 +26,7 @@ The ODE follows the project contract ``ode(x, u, p) -> xdot`` (named inputs ``x`
 
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -694,6 +695,22 @@ class OptimalControlProblem:
             time=time,
             cost=cost,
         )
+
+    def copy(self) -> OptimalControlProblem:
+        """An independent declaration of the same problem.
+
+        The symbols, expressions and Functions are shared (CasADi expressions are
+        immutable); the lists of parameters, constraints, costs and auxiliary controls and
+        the scaling are the copy's own, so declaring more on it (e.g. the time warp of
+        :func:`ocp.mesh.warp_time`) leaves this problem as it is.
+        """
+        out = copy.copy(self)
+        for name in ("aux_names", "aux_groups", "parameters", "constraints", "costs",
+                     "soft_constraints"):  # fmt: skip
+            setattr(out, name, list(getattr(self, name)))
+        out._scaling_in = dict(self._scaling_in)
+        out._names_taken = set(self._names_taken)
+        return out
 
     def check_complete(self) -> None:
         """Raise :class:`OcpDefinitionError` if the problem cannot be transcribed yet."""

@@ -57,7 +57,7 @@ from dynamics.integrators import cvodes_integrator
 from ocp.collocation import CollocationScheme, DirectCollocation
 from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import InitialGuess
-from ocp.mesh import Mesh, warp_time
+from ocp.mesh import MESH_OFFSET, MESH_STRETCH, Mesh, warp_time
 from ocp.multiple_shooting import MultipleShooting
 from ocp.problem import ConstraintKind, OptimalControlProblem
 from ocp.result import OcpResult
@@ -191,6 +191,9 @@ class RefinedSolution:
         history: every solve of the loop, first to last (:class:`RefinementStep`).
         converged: whether the defect and objective tolerances were met.
         defects: ``e_k`` per interval of :attr:`result`, ``(N,)``.
+        initial_mesh: the mesh the loop started from (``None``: not recorded).
+        initial_defects: ``e_k`` per interval of the solve it started from (``None``: not
+            recorded), so that the defects before and after can be compared.
     """
 
     result: OcpResult
@@ -198,6 +201,8 @@ class RefinedSolution:
     history: tuple[RefinementStep, ...]
     converged: bool
     defects: Arr
+    initial_mesh: Mesh | None = None
+    initial_defects: Arr | None = None
 
     @property
     def T(self) -> float:
@@ -318,13 +323,31 @@ def scheme_order(tr: Transcription) -> int:
     return 2
 
 
+def warped_step(step: ca.Function) -> ca.Function:
+    """A custom one-step map ``step(x0, u, p, dt)`` of an ODE ``f`` as the map of the
+    time-warped ODE ``sigma f`` (:func:`ocp.mesh.warp_time`, ``p_w = [p; sigma]``):
+    ``step(x0, u, p, sigma dt)``, exact because the ODE contract has no explicit time
+    (the same flow over the physical length ``sigma dt``). A Lie-group step stays one."""
+    sym: Any = ca.SX if step.is_a("SXFunction") else ca.MX
+    x0, u = sym.sym("x0", step.numel_in("x0")), sym.sym("u", step.numel_in("u"))
+    p, dt = sym.sym("p", step.numel_in("p") + 1), sym.sym("dt")
+    xf = step(x0=x0, u=u, p=p[:-1], dt=p[-1] * dt)["xf"]
+    return ca.Function(f"{step.name()}_warped", [x0, u, p, dt], [xf],
+                       ["x0", "u", "p", "dt"], ["xf"])  # fmt: skip
+
+
 def resized(tr: Transcription, N: int, degree: int | None = None) -> Transcription:
-    """A transcription like ``tr`` on ``N`` intervals (collocation: of ``degree``)."""
+    """A transcription like ``tr`` on ``N`` intervals (collocation: of ``degree``) for the
+    time-warped problem every re-solve transcribes (:func:`prob_copy`): a custom step
+    (a Lie-group map) is :func:`warped_step` of ``tr``'s own unwarped one."""
     if isinstance(tr, DirectCollocation):
         return DirectCollocation(N, degree=degree or tr.degree, scheme=tr.scheme)
     if isinstance(tr, MultipleShooting):
-        out = MultipleShooting(N, n_substeps=tr.n_substeps, method=tr.method, step=tr.step)
+        base = tr._unwarped_step if tr._unwarped_step is not None else tr.step
+        step = None if base is None else warped_step(base)
+        out = MultipleShooting(N, n_substeps=tr.n_substeps, method=tr.method, step=step)
         out._lie = tr._lie
+        out._unwarped_step = base
         return out
     raise OcpDefinitionError(
         f"mesh refinement knows MultipleShooting and DirectCollocation, got {type(tr).__name__}"
@@ -544,8 +567,10 @@ def refine_mesh(
     prev_obj: float | None = None
     checking = False  # whether the last re-solve was the objective check
     converged = False
+    first_mesh, first_d = cur_mesh, interval_defects(cur)
     for it in range(opts.max_iterations + 1):
-        d, v = interval_defects(cur), interval_violations(cur)
+        d = first_d if it == 0 else interval_defects(cur)
+        v = interval_violations(cur)
         over = int(np.sum((d > opts.defect_tol) | (v > opts.constraint_tol)))
         obj = cur.cost
         # the objective test compares the solves before and after a refinement aimed at
@@ -603,7 +628,64 @@ def refine_mesh(
         prev_obj = obj
         cur, cur_mesh, tr = nxt, new_mesh, new_tr
     final_d = interval_defects(cur)
-    return RefinedSolution(cur, cur_mesh, tuple(history), converged, final_d)
+    return RefinedSolution(cur, cur_mesh, tuple(history), converged, final_d, first_mesh,
+                           first_d)  # fmt: skip
+
+
+def solved_parameters(result: OcpResult) -> dict[str, Arr]:
+    """The values of ``result``'s parameters by name (node 0 of the stacked vector)."""
+    P = result.nlp._node_params(result.parameters, 0)
+    out: dict[str, Arr] = {}
+    k = 0
+    for par in result.nlp.problem.parameters:
+        out[par.name] = np.asarray(P[k : k + par.size], dtype=float).reshape(-1)
+        k += par.size
+    return out
+
+
+def refine_result(
+    result: OcpResult,
+    options: RefinementOptions | None = None,
+    *,
+    parameters: Callable[[Mesh], Mapping[str, Any]] | None = None,
+    solver: SolverConfig | None = None,
+    build: BuildMode | str = BuildMode.STAGES,
+) -> RefinedSolution:
+    """:func:`refine_mesh` of a solved single-phase problem of any family, from its NLP.
+
+    Each re-solve transcribes a copy of ``result.nlp.problem``
+    (:meth:`~ocp.problem.OptimalControlProblem.copy`, then time-warped) with
+    ``result.nlp.transcription``'s scheme on the refined mesh; the parameters are the ones
+    ``result`` was solved with (``parameters(mesh)`` when the problem has per-node
+    parameters: their rows follow the mesh).
+
+    Raises:
+        OcpDefinitionError: the problem has per-node parameters and ``parameters`` is
+            ``None``, or its mesh is already refined (a warped NLP: refine from the
+            original solve).
+    """
+    prob = result.nlp.problem
+    if any(par.name in (MESH_STRETCH, MESH_OFFSET) for par in prob.parameters):
+        raise OcpDefinitionError(
+            f"refine_result: problem '{prob.name}' is already time-warped (a refined "
+            "solution); refine the original solve, or call refine_mesh with its mesh"
+        )
+    if parameters is None:
+        per_node = [par.name for par in prob.parameters if par.per_node]
+        if per_node:
+            raise OcpDefinitionError(
+                f"refine_result: problem '{prob.name}' has per-node parameters {per_node}, "
+                "whose rows depend on the mesh: pass parameters=lambda mesh: {...} with one "
+                "row per node of that mesh"
+            )
+        values = solved_parameters(result)
+
+        def parameters(mesh: Mesh) -> Mapping[str, Any]:
+            del mesh
+            return values
+
+    return refine_mesh(prob.copy, result.nlp.transcription, parameters, result,
+                       solver=solver, options=options, build=build)  # fmt: skip
 
 
 __all__ = [
@@ -614,6 +696,9 @@ __all__ = [
     "RefinementStrategy",
     "interval_defects",
     "refine_mesh",
+    "refine_result",
     "resized",
     "scheme_order",
+    "solved_parameters",
+    "warped_step",
 ]

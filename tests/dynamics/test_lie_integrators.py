@@ -417,3 +417,34 @@ def test_rkmk_on_rigid_body_6dof_model(attitude: str) -> None:
     E = np.asarray(model.energy().map(X.shape[0])(X.T)[0]).ravel()
     assert unit < 1e-13
     assert np.max(np.abs(E - E[0])) / abs(E[0]) < 1e-10
+
+
+def test_two_attitude_blocks_each_follow_their_exact_flow() -> None:
+    """Several blocks (the product group SO(3) x SO(3), e.g. a chaser's and a target's
+    quaternion): with constant body rates each block's exact flow is ``q0 (x) exp(w t)``,
+    which RKMK reproduces to round-off whatever the step (the Lie-algebra ODE is
+    ``theta' = J_r(theta)^-1 w`` with the solution ``theta = w t``: every stage is exact);
+    the vector state between the blocks (a harmonic oscillator, RK4 order 4) and after them
+    (constant) follow as for one block. Overlapping blocks are refused."""
+    x = ca.SX.sym("x", 11)
+    w1, w2 = ca.DM([0.3, -0.2, 0.5]), ca.DM([-0.1, 0.4, 0.2])
+    xdot = ca.vertcat(quat_kinematics(x[0:4], w1), x[5], -x[4],
+                      quat_kinematics(x[6:10], w2 + x[10]), 0.0)  # fmt: skip
+    f = ca.Function("two", [x, ca.SX.sym("u", 0), ca.SX.sym("p", 0)], [xdot],
+                    ["x", "u", "p"], ["xdot"])  # fmt: skip
+    x0 = np.array([1.0, 0, 0, 0, 1.0, 0.0, 1.0, 0, 0, 0, 0.1])
+    for steps in (3, 24):
+        F = rkmk_integrator("two", f, 2.0, steps, "quaternion", (6, 0))
+        xf = np.asarray(F(x0=x0)["xf"], dtype=float).reshape(-1)
+        np.testing.assert_allclose(xf[0:4], np.asarray(quat_exp(w1 * 2.0)).reshape(-1),
+                                   atol=1e-15)  # fmt: skip
+        np.testing.assert_allclose(xf[6:10], np.asarray(quat_exp((w2 + 0.1) * 2.0)).reshape(-1),
+                                   atol=1e-15)  # fmt: skip
+        assert xf[10] == 0.1
+    # RK4 on the oscillator: error ~ h^4 (3 -> 24 steps: 8^4 smaller)
+    e3 = abs(np.asarray(rkmk_integrator("a", f, 2.0, 3, "quaternion", (0, 6))(x0=x0)["xf"])
+             .reshape(-1)[4] - np.cos(2.0))  # fmt: skip
+    e24 = abs(xf[4] - np.cos(2.0))
+    assert 8.0**4 / 2 < e3 / e24 < 8.0**4 * 2
+    with pytest.raises(DimensionError, match="overlap"):
+        rkmk_integrator("bad", f, 1.0, 1, "quaternion", (0, 2))
