@@ -152,13 +152,16 @@ class LieAttitude:
     Attributes:
         ode: the problem's ODE ``ode(x, u, p) -> xdot``.
         kind: ``"quaternion"`` or ``"rotation_matrix"``.
-        start: index of the attitude block's first entry in ``x``.
-        rate_at: index of the body rate [rad/s] in ``x`` (``None``: read off the ODE).
+        start: index of the attitude block's first entry in ``x``, or a tuple of them for
+            several blocks of the same kind (e.g. the docking's chaser and target
+            quaternions: each stays on the group).
+        rate_at: index of the body rate [rad/s] in ``x`` (``None``: read off the ODE;
+            only ``None`` with several blocks).
     """
 
     ode: ca.Function
     kind: str
-    start: int
+    start: int | tuple[int, ...]
     rate_at: int | None = None
 
 

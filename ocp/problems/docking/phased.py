@@ -104,8 +104,9 @@ class PhasedDocking:
                                        terminal=not first)  # fmt: skip
             T_g = self.single._homotopy_horizon() * n / N
             prob.set_free_horizon(1e-3 * upper, upper, min(T_g, upper))
-            tr = Discretisation(n, d.method, d.n_substeps, d.rk_method, d.degree, d.scheme)
-            phases.append(Phase(prob, tr.transcription(), name))
+            tr = Discretisation(n, d.method, d.n_substeps, d.rk_method, d.degree, d.scheme,
+                                integrator=d.integrator)  # fmt: skip
+            phases.append(Phase(prob, tr.transcription(self.single.lie_attitude(prob)), name))
         nx = self.single.model.nx
         total = Link.custom("total_duration", 0, 1, lambda xf, x0, Tf, T0: Tf + T0, (nx, nx),
                             lower, upper, scale=upper)  # fmt: skip

@@ -66,7 +66,7 @@ from dynamics.quaternion import quat_to_rot
 from ocp.errors import OcpDefinitionError, OcpSolveError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import default_solver, resimulate
+from ocp.problems._common import LieAttitude, default_solver, resimulate
 from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
 from ocp.problems.docking.precheck import check_docking_spec
 from ocp.problems.docking.spec import (
@@ -307,7 +307,16 @@ class DockingProblem:
 
     def _build(self, pinned: bool) -> TranscribedOcp:
         prob = self.declare(pinned, name="docking_homotopy" if pinned else "docking")
-        return self.spec.discretisation.transcribe(prob, self.solver)
+        return self.spec.discretisation.transcribe(prob, self.solver, self.lie_attitude(prob))
+
+    def lie_attitude(self, prob: OptimalControlProblem) -> LieAttitude:
+        """Where a declaration of this family keeps its attitudes, for ``[discretisation]
+        integrator = "rkmk"``: the chaser's and the target's quaternions ``q_c``, ``q_t``
+        (RKMK on the product group SO(3) x SO(3), Munthe-Kaas 1998: both stay unit along
+        every interval to round-off). Their rates are read off the ODE
+        (``2 vec(q* (x) q')``: the rate relative to LVLH that the kinematics integrate)."""
+        sl = self.model.slices
+        return LieAttitude(prob.ode, "quaternion", (sl["q_c"].start, sl["q_t"].start))
 
     def declare(self, pinned: bool = False, *, name: str = "docking",
                 initial_state: bool = True, terminal: bool = True) -> OptimalControlProblem:

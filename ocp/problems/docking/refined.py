@@ -143,7 +143,7 @@ def solve_refined(
                             worst_group=None, worst_violation=float("nan"))  # fmt: skip
     refined = refine_mesh(
         lambda: problem.declare(False, name="docking_refined"),
-        problem.spec.discretisation.transcription(),
+        problem.nlp.transcription,
         lambda mesh: problem.mesh_parameters(x, mesh.fractions),
         best, solver=problem.solver, options=options, mesh=Mesh.uniform(problem.N),
     )  # fmt: skip
