@@ -97,7 +97,7 @@ TIERS: dict[str, list[list[str]]] = {
     "guidance.io.export": [
         ["errors", "density"],
         ["_time", "_meta", "manifest"],
-        ["_kvn", "npz", "csv_io"],
+        ["_kvn", "npz", "csv_io", "refinement"],
         ["ccsds_oem"],
         ["ccsds_aem"],
     ],

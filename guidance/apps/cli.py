@@ -376,12 +376,15 @@ def _add_export(sub: argparse._SubParsersAction[_Parser]) -> None:
             "need the scenario's epoch_utc; they are sampled so that their stated two-point "
             "Hermite interpolation reproduces the reference within 1e-6 m, 1e-6 m/s and "
             "1e-6 rad (said in their COMMENT lines; docs/user-guide.md lists what a consumer "
-            "must assume)."
+            "must assume). refinement-csv and refinement-md write the mesh-refinement "
+            "history (RESULT_DIR/refinement.npz) of a solve with [refinement] as a table."
         ),
     )
     p.add_argument("result_dir", help="folder written by 'arpo solve'")
-    p.add_argument("--to", required=True, choices=("csv", "npz", "oem", "aem"),
-                   help="output format")
+    p.add_argument("--to", required=True,
+                   choices=("csv", "npz", "oem", "aem", "refinement-csv", "refinement-md"),
+                   help="output format (refinement-csv / refinement-md: the mesh-refinement "
+                   "history of a solve with [refinement], one row per solve)")  # fmt: skip
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
     p.add_argument("--aem-version", choices=("2.0", "1.0"), default="2.0",
                    help="AEM version: 2.0 (CCSDS 504.0-B-2, QUATERNION/ANGVEL, default) or 1.0 "

@@ -128,11 +128,19 @@ class Verification:
     constraint_tolerance: float = 1e-6
 
 
-def _refinement(raw: Mapping[str, Any], source: str) -> tuple[RefinementOptions, int] | None:
-    """``[refinement]``: the options and the roll starts, or ``None`` when not enabled."""
+def _refinement(raw: Mapping[str, Any], source: str,
+                kind: str = "docking") -> tuple[RefinementOptions, int] | None:  # fmt: skip
+    """``[refinement]``: the options and the roll starts, or ``None`` when not enabled
+    (``roll_starts`` explores the docked roll: docking scenarios only)."""
     if "refinement" not in raw:
         return None
     r = _read(raw, sec.REFINEMENT, source)
+    if kind != "docking" and r["roll_starts"] != 1:
+        raise ScenarioError(
+            f"{_loc(source, '[refinement] roll_starts')} = {r['roll_starts']} explores the "
+            f"docked roll of a docking scenario; a {kind} scenario has none: remove the key "
+            "(or set it to 1)"
+        )
     if not r["enabled"]:
         return None
     with _at(source, "[refinement]"):
@@ -166,8 +174,8 @@ class Scenario:
         source: the file the scenario came from (``""`` for a dict).
         actuators: the momentum-exchange units of ``[actuators] type`` (``None`` for
             ``ideal_torque``), :mod:`guidance.scenario.actuators`.
-        refinement: ``[refinement]`` (docking) when enabled: the options and the number of
-            roll starts; ``None`` otherwise.
+        refinement: ``[refinement]`` (every kind) when enabled: the options and the number
+            of roll starts (1 unless docking); ``None`` otherwise.
         raw: a deep copy of the parsed TOML table (campaigns apply overrides to it and
             call :func:`scenario_from_dict` again).
     """
@@ -488,7 +496,10 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         with _at(source, "[approach_cone] margin_deg"):
             cone = ApproachCone(ac["half_angle_deg"], ac["margin_deg"], ac["smoothing_m"])
         fraction = ac["final_phase_fraction"]
-    constraints = PathConstraints(keep_out, cone, fraction)
+    rl = _read(raw, sec.RATE_LIMITS, source)
+    constraints = PathConstraints(keep_out, cone, fraction,
+                                  body_rate_max_rad_s=rl["body_rate_max_deg_s"],
+                                  relative_rate_max_rad_s=rl["relative_rate_max_deg_s"])
     o = _read(raw, sec.DOCKING_OBJECTIVE, source)
     weights = _weights(o, ("time_weight", "fuel_weight", "energy_weight"), source)
     reg = o["regularisation"]
@@ -754,7 +765,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
         target_name=extra["target"], orbit_elements=extra["elements"],
         chaser_mass_kg=extra["mass"], source=source, raw=copy.deepcopy(dict(table)),
         actuators=extra.get("actuators"),
-        refinement=_refinement(table, source) if kind == "docking" else None,
+        refinement=_refinement(table, source, kind),
     )  # fmt: skip
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "KIND_SECTIONS",
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
+    "RATE_LIMITS",
     "REFINEMENT",
     "SCENARIO",
     "SLEW_SECTIONS",
@@ -121,7 +122,8 @@ DISCRETISATION = Section(
             choices=("auto", "stages", "compiled", "flat")),
         Key("integrator", C, "interval map of multiple shooting: `rk` (the explicit "
             "`rk_method`) or `rkmk` (Runge-Kutta-Munthe-Kaas with that tableau: the "
-            "attitude quaternion stays unit to round-off; slews only)", default="rk",
+            "attitude quaternions stay unit to round-off; slews and docking: the chaser's "
+            "and the target's)", default="rk",
             choices=("rk", "rkmk")),
     ),
     "How the continuous problem becomes an NLP.",
@@ -407,6 +409,23 @@ APPROACH_CONE = Section(
     required=False,
 )
 
+RATE_LIMITS = Section(
+    "rate_limits",
+    (
+        Key("body_rate_max_deg_s", F, "largest angular speed of the chaser w.r.t. inertial "
+            "space, |Om_c|, at every node (docked `synchronised`: at least the target's "
+            "tumble)", "deg/s", DEG, default=None, minimum=0.0, maximum=180.0,
+            exclusive_minimum=True),
+        Key("relative_rate_max_deg_s", F, "largest angular speed of the chaser relative to "
+            "the target, |R_c Om_c - R_t Om_t|, at every node", "deg/s", DEG, default=None,
+            minimum=0.0, maximum=180.0, exclusive_minimum=True),
+    ),
+    "Angular-speed limits of the docking OCP (`arpo solve`): path constraints at every node, "
+    "checked between the nodes by the CVODES verification (`body_rate_margin`, "
+    "`relative_rate_margin`). An initial state over a limit is refused before any build.",
+    required=False,
+)
+
 DOCKING_OBJECTIVE = Section(
     "objective",
     (
@@ -672,14 +691,17 @@ REFINEMENT = Section(
             "collocation degree, `hp` chooses per iteration", default="hp",
             choices=("h", "p", "hp")),
         Key("roll_starts", I, "docked rolls about the port axis tried on the first mesh "
-            "before refining the best (terminal sets `port`, `port_axis`); 1: the homotopy "
-            "solve", default=1, minimum=1, maximum=36),
+            "before refining the best (docking only; terminal sets `port`, `port_axis`); 1: "
+            "the homotopy solve", default=1, minimum=1, maximum=36),
     ),
-    "Mesh refinement of the docking solve: the CVODES defect of every interval and the "
-    "path constraints between the nodes drive h / p refinement, re-solved warm until they "
-    "and the objective change are within tolerance; `arpo solve` prints the history (one "
-    "row per solve) and the verification on the refined mesh and records both in the "
-    "manifest (`refinement`). The exported reference is the first mesh's solution.",
+    "Mesh refinement after the solve (docking, transfer, slew): the CVODES defect of every "
+    "interval and the path constraints between the nodes drive h / p refinement, re-solved "
+    "warm until they and the objective change are within tolerance; `arpo solve` prints "
+    "the history (one row per solve) and records it in the manifest (`refinement`), and "
+    "the refined solution, on its non-uniform mesh, is the one verified, exported and "
+    "plotted, with `refinement.npz` (the mesh, the defect per interval before and after, "
+    "the history), `refinement.csv` / `refinement.md` (the history table) and "
+    "`refinement.png`.",
     required=False,
 )
 
@@ -689,15 +711,16 @@ COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
 DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
-    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT, RATE_LIMITS,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,
     TRANSFER_OBJECTIVE, HORIZON, TRANSFER_MODEL, *COMMON_OPTIONAL, TRANSFER_VERIFICATION,
+    REFINEMENT,
 )  # fmt: skip
 SLEW_SECTIONS: tuple[Section, ...] = (
     SCENARIO, SLEW_SPACECRAFT, SLEW_INITIAL, SLEW_FINAL, SLEW_ACTUATORS, SLEW_OBJECTIVE,
-    HORIZON, *COMMON_OPTIONAL, SLEW_VERIFICATION,
+    HORIZON, *COMMON_OPTIONAL, SLEW_VERIFICATION, REFINEMENT,
 )  # fmt: skip
 
 #: Sections of each kind, in the order of the documentation.

@@ -135,13 +135,16 @@ class FuelTerm:
         D[nz] = Uf[nz] / mag[nz, None]
         return np.hstack([mag[:, None], D])
 
-    def from_controls(self, U: Arr, T: float) -> float:
-        """``sum_k h |u_k / scale|`` of piecewise-constant controls ``U (N, nu)`` over ``T``."""
+    def from_controls(self, U: Arr, T: float, t_nodes: Arr | None = None) -> float:
+        """``sum_k h_k |u_k / scale|`` of piecewise-constant controls ``U (N, nu)`` over
+        ``T`` [s]; ``t_nodes``: the node times [s] of a non-uniform (refined) mesh, else
+        ``h_k = T / N``."""
         Uf = np.asarray(U, dtype=float)[:, self.control_slice] / self.per_axis_scale
-        h = float(T) / Uf.shape[0]
+        h = (np.full(Uf.shape[0], float(T) / Uf.shape[0]) if t_nodes is None
+             else np.diff(np.asarray(t_nodes, dtype=float).reshape(-1)))  # fmt: skip
         if self.norm is FuelNorm.EUCLIDEAN:
-            return float(np.sum(np.linalg.norm(Uf, axis=1)) * h)
-        return float(np.sum(np.abs(Uf)) * h)
+            return float(np.sum(np.linalg.norm(Uf, axis=1) * h))
+        return float(np.sum(np.abs(Uf).sum(axis=1) * h))
 
 
 def add_fuel_term(
@@ -226,8 +229,9 @@ class FuelCheck:
         return abs(self.reported - self.recomputed) <= self.tolerance
 
 
-def fuel_check(term: FuelTerm, result: OcpResult) -> FuelCheck:
-    """Compare the result's reported fuel with the fuel of its controls."""
+def fuel_check(term: FuelTerm, result: OcpResult, t_nodes: Arr | None = None) -> FuelCheck:
+    """Compare the result's reported fuel with the fuel of its controls (``t_nodes``: the
+    node times [s] of a refined mesh, ``None``: uniform)."""
     P = result.nlp._node_params(result.parameters, 0)
     off = 0
     eps = 0.0
@@ -237,7 +241,7 @@ def fuel_check(term: FuelTerm, result: OcpResult) -> FuelCheck:
         off += prm.size
     raw = result.cost_terms.get(term.name, 0.0) / term.weight if term.weight > 0 else 0.0
     reported = raw / (1.0 - eps) if eps < 1.0 else math.nan
-    recomputed = term.from_controls(result.U, result.T)
+    recomputed = term.from_controls(result.U, result.T, t_nodes)
     tol = CHECK_RTOL * recomputed + CHECK_ATOL * term.u_scale * result.T
     return FuelCheck(reported, recomputed, tol, eps)
 

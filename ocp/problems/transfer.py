@@ -451,16 +451,20 @@ class TransferProblem:
             require_fuel_check(self.fuel_term, out.result)
         return out
 
-    def fuel_check(self, result: OcpResult) -> FuelCheck:
-        """Reported fuel [m/s] against ``sum_k h |u_k|`` of ``result.U`` (needs a fuel term)."""
+    def fuel_check(self, result: OcpResult, t_nodes: Arr | None = None) -> FuelCheck:
+        """Reported fuel [m/s] against ``sum_k h_k |u_k|`` of ``result.U`` (needs a fuel
+        term; ``t_nodes``: the node times [s] of a refined mesh)."""
         if self.fuel_term is None:
             raise OcpDefinitionError("fuel_check needs a fuel term (objective.fuel_weight > 0)")
-        return fuel_check(self.fuel_term, result)
+        return fuel_check(self.fuel_term, result, t_nodes)
 
-    def verify(self, result: OcpResult, per_interval: int = 10) -> TransferVerification:
-        """Re-simulate with CVODES; terminal errors, thrust margin, delta-v."""
+    def verify(self, result: OcpResult, per_interval: int = 10, *,
+               t_nodes: Arr | None = None) -> TransferVerification:  # fmt: skip
+        """Re-simulate with CVODES; terminal errors, thrust margin, delta-v.
+        ``t_nodes``: the node times [s] of a refined (non-uniform) mesh, ``None``: uniform
+        (the delta-v then sums ``|u_k| h_k`` with the mesh's own widths)."""
         t, X, Uf = resimulate(self.ode, result.X[0], result.T, result.U,
-                              per_interval=per_interval)  # fmt: skip
+                              per_interval=per_interval, t_nodes=t_nodes)  # fmt: skip
         Pv = result.nlp._node_params(result.parameters, 0)
         xf = Pv[6:12]
         amax = self.spec.accel_max_m_s2
@@ -470,8 +474,9 @@ class TransferProblem:
             margin = float(amax[0] - np.max(np.linalg.norm(result.U, axis=1)))
         else:
             margin = float(np.min(amax - np.abs(result.U)))
-        h = result.T / result.nlp.N
-        idx = np.arange(result.nlp.N + 1) * per_interval
+        N = result.nlp.N
+        h = np.diff(t_nodes) if t_nodes is not None else np.full(N, result.T / N)
+        idx = np.arange(N + 1) * per_interval
         return TransferVerification(
             t=t,
             X=X,
@@ -479,8 +484,8 @@ class TransferProblem:
             terminal_velocity_error_m_s=float(np.linalg.norm(X[-1, 3:6] - xf[3:6])),
             thrust_margin_m_s2=margin,
             node_deviation_m=float(np.max(np.linalg.norm(X[idx, 0:3] - result.X[:, 0:3], axis=1))),
-            delta_v_l2_m_s=float(np.sum(np.linalg.norm(result.U, axis=1)) * h),
-            delta_v_l1_m_s=float(np.sum(np.abs(result.U)) * h),
+            delta_v_l2_m_s=float(np.sum(np.linalg.norm(result.U, axis=1) * h)),
+            delta_v_l1_m_s=float(np.sum(np.abs(result.U).sum(axis=1) * h)),
         )
 
 

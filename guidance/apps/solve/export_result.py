@@ -53,7 +53,16 @@ from guidance.io.export import (
 )
 from guidance.io.export._meta import orbit_fields
 from guidance.io.export.ccsds_aem import AEM_VERSION
-from guidance.io.folders import check_reference_against_manifest, read_solve_manifest
+from guidance.io.export.refinement import (
+    read_refinement_npz,
+    write_history_csv,
+    write_history_markdown,
+)
+from guidance.io.folders import (
+    check_file_records,
+    check_reference_against_manifest,
+    read_solve_manifest,
+)
 from guidance.reference.trajectory import (
     ARRAY_FIELDS,
     Reference,
@@ -62,6 +71,7 @@ from guidance.reference.trajectory import (
     TargetOrbit,
 )
 from guidance.scenario import Scenario
+from ocp.mesh import Mesh
 from ocp.problems import DockingProblem, RigidBodySlew, TransferProblem, VscmgSlew
 from ocp.result import OcpResult
 
@@ -86,12 +96,16 @@ class ExportRequestError(ArpoError, ValueError):
     slew, an AEM of a transfer, an unknown format): a bad request, not a bad file."""
 
 
-def knot_grid(result: OcpResult, per_interval: int) -> tuple[Arr, NDArray[np.intp]]:
-    """``(t, k)``: ``per_interval`` uniform knots per interval on ``[0, T]`` and the index
-    of the control interval held at each knot (the interval starting there)."""
+def knot_grid(result: OcpResult, per_interval: int,
+              mesh: Mesh | None = None) -> tuple[Arr, NDArray[np.intp]]:  # fmt: skip
+    """``(t, k)``: ``per_interval`` equally spaced knots per interval on ``[0, T]`` [s] and
+    the index of the control interval held at each knot (the interval starting there);
+    ``mesh``: the non-uniform mesh of a refined solve (``None``: uniform intervals)."""
     N = result.nlp.N
     n = N * per_interval + 1
     t = np.linspace(0.0, result.T, n)
+    if mesh is not None:  # the same knots in the warped NLP's uniform time, mapped back
+        t = np.interp(t / result.T, np.linspace(0.0, 1.0, N + 1), mesh.fractions) * result.T
     k = np.minimum(np.arange(n) // per_interval, N - 1)
     return t, k
 
@@ -139,9 +153,13 @@ def _rhs(ode: Any, X: Arr, U: Arr) -> Arr:
     return np.asarray(f(X.T, U.T, np.zeros((ode.size1_in(2), n))), dtype=float).T
 
 
-def _samples(result: OcpResult, per_interval: int) -> tuple[Arr, Arr, Arr]:
-    t, k = knot_grid(result, per_interval)
-    X = result.sample(t).states
+def _samples(result: OcpResult, per_interval: int,
+             mesh: Mesh | None = None) -> tuple[Arr, Arr, Arr]:  # fmt: skip
+    """Physical knot times [s], the states there and the held controls; a refined solve's
+    NLP is time-warped onto ``mesh``, so it is sampled at the knots' uniform time."""
+    t, k = knot_grid(result, per_interval, mesh)
+    s = t if mesh is None else mesh.uniform_time(t, result.T)
+    X = result.sample(s).states
     return t, X, result.U[k]
 
 
@@ -150,6 +168,7 @@ def target_attitude_from_docking_result(
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
+    mesh: Mesh | None = None,
 ) -> tuple[Arr, Arr, Arr]:
     """The target's predicted tumble at the knots of :func:`reference_from_docking_result`.
 
@@ -158,7 +177,7 @@ def target_attitude_from_docking_result(
     or check the approach relative to the target (e.g. ``arpo animate``).
     """
     m = knots_per_interval or scenario.output.knots_per_interval
-    t, X, _ = _samples(result, m)
+    t, X, _ = _samples(result, m, mesh)
     sl = problem.model.slices
     return t, X[:, sl["q_t"]].copy(), X[:, sl["Om_t"]].copy()
 
@@ -169,12 +188,14 @@ def reference_from_docking_result(
     scenario: Scenario,
     knots_per_interval: int | None = None,
     t_offset_s: float = 0.0,
+    mesh: Mesh | None = None,
 ) -> Reference:
     """The chaser's reference (``TARGET_LVLH``) of a docking solution (module docstring);
     ``t_offset_s`` [s]: the simulated time at which the solution starts (a re-plan), its
-    knots placed at ``t_offset_s + t`` and the target orbit evaluated there."""
+    knots placed at ``t_offset_s + t`` and the target orbit evaluated there; ``mesh``: the
+    mesh of a refined solve (``None``: uniform)."""
     m = knots_per_interval or scenario.output.knots_per_interval
-    t, X, U = _samples(result, m)
+    t, X, U = _samples(result, m, mesh)
     t = t + float(t_offset_s)
     sl = problem.model.slices
     orbit = reference_target_orbit(scenario)
@@ -203,10 +224,12 @@ def reference_from_transfer_result(
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
+    mesh: Mesh | None = None,
 ) -> Reference:
-    """The chaser's reference (``TARGET_LVLH``, LVLH-aligned attitude) of a transfer."""
+    """The chaser's reference (``TARGET_LVLH``, LVLH-aligned attitude) of a transfer
+    (``mesh``: of a refined solve, ``None``: uniform)."""
     m = knots_per_interval or scenario.output.knots_per_interval
-    t, X, U = _samples(result, m)
+    t, X, U = _samples(result, m, mesh)
     orbit = reference_target_orbit(scenario)
     xdot = _rhs(problem.ode, X, U)
     n = t.size
@@ -224,11 +247,13 @@ def reference_from_slew_result(
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
+    mesh: Mesh | None = None,
 ) -> Reference:
     """The spacecraft's attitude reference (``INERTIAL``, zero position) of a slew (of a
-    VSCMG slew: :func:`guidance.apps.solve.vscmg_slew.reference_from_vscmg_slew`)."""
+    VSCMG slew: :func:`guidance.apps.solve.vscmg_slew.reference_from_vscmg_slew`;
+    ``mesh``: of a refined solve, ``None``: uniform)."""
     m = knots_per_interval or scenario.output.knots_per_interval
-    t, X, U = _samples(result, m)
+    t, X, U = _samples(result, m, mesh)
     xdot = _rhs(problem.ode, X, U)
     if isinstance(problem, VscmgSlew):
         return reference_from_vscmg_slew(problem, result, scenario, t, X, U, xdot,
@@ -247,17 +272,21 @@ def reference_from_result(
     result: OcpResult,
     scenario: Scenario,
     knots_per_interval: int | None = None,
+    mesh: Mesh | None = None,
 ) -> Reference:
-    """Dispatch on the problem's family."""
+    """Dispatch on the problem's family (``mesh``: of a refined solve)."""
     if isinstance(problem, DockingProblem):
-        return reference_from_docking_result(problem, result, scenario, knots_per_interval)
+        return reference_from_docking_result(problem, result, scenario, knots_per_interval,
+                                             mesh=mesh)  # fmt: skip
     if isinstance(problem, TransferProblem):
-        return reference_from_transfer_result(problem, result, scenario, knots_per_interval)
-    return reference_from_slew_result(problem, result, scenario, knots_per_interval)
+        return reference_from_transfer_result(problem, result, scenario, knots_per_interval,
+                                              mesh)  # fmt: skip
+    return reference_from_slew_result(problem, result, scenario, knots_per_interval, mesh)
 
 
-#: Formats of ``arpo export --to``.
-EXPORT_FORMATS = ("csv", "npz", "oem", "aem")
+#: Formats of ``arpo export --to``: the reference's, and the mesh-refinement history's
+#: table (``refinement-csv``, ``refinement-md``) of a solve with ``[refinement]``.
+EXPORT_FORMATS = ("csv", "npz", "oem", "aem", "refinement-csv", "refinement-md")
 
 
 def ccsds_manifest(ref: Reference, grid: ExportGrid) -> dict[str, Any]:
@@ -276,6 +305,21 @@ def ccsds_manifest(ref: Reference, grid: ExportGrid) -> dict[str, Any]:
     return doc
 
 
+def _convert_refinement(src: Path, manifest: dict[str, Any], fmt: str, dest: Path) -> Path:
+    """The refinement history of the solve in ``src`` as CSV or markdown."""
+    name = "refinement.npz"
+    if "refinement" not in manifest or not (src / name).is_file():
+        raise ExportRequestError(
+            f"{src}: this solve has no mesh refinement ({name} is absent): set "
+            "[refinement] enabled = true in the scenario and solve again"
+        )
+    check_file_records(src, manifest, [name], "solve the scenario again into an empty folder")
+    rec = read_refinement_npz(src / name)
+    if fmt == "refinement-csv":
+        return write_history_csv(dest, rec)
+    return write_history_markdown(dest, rec)
+
+
 def convert_result(
     result_dir: str | os.PathLike[str],
     to: str,
@@ -284,7 +328,9 @@ def convert_result(
     aem_version: str = AEM_VERSION,
     tolerance: ExportTolerance | None = None,
 ) -> Path:
-    """Write the reference saved by ``arpo solve`` in ``result_dir`` as ``to`` into ``out``.
+    """Write the reference saved by ``arpo solve`` in ``result_dir`` as ``to`` into ``out``
+    (``refinement-csv`` / ``refinement-md``: the mesh-refinement history of
+    ``refinement.npz`` as a table, :mod:`guidance.io.export.refinement`).
 
     Reads ``reference.npz`` and ``manifest.json``, after checking the folder against the
     manifest (``guidance.io.folders.read_solve_manifest``: kind, a successful
@@ -309,6 +355,8 @@ def convert_result(
         )
     npz_path = src / "reference.npz"
     manifest = read_solve_manifest(src)
+    if fmt.startswith("refinement-"):
+        return _convert_refinement(src, manifest, fmt, Path(out))
     kind = (manifest.get("scenario") or {}).get("kind")
     if fmt == "oem" and kind == "slew":
         raise ExportRequestError(

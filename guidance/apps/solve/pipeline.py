@@ -12,6 +12,10 @@ per phase (what was done, how long it took, the figures that matter):
    iterations, the most violated constraint groups by name and a hint), writes
    ``manifest.json`` recording the failure and NO reference, and the outcome's
    :attr:`SolveOutcome.exit_code` is 1;
+2b. ``refine`` (with ``[refinement] enabled = true``, every family): the mesh refined by
+   :mod:`guidance.apps.solve.refine`; from here on the refined solution, on its
+   non-uniform mesh, is the one verified, exported and plotted, and
+   ``refinement.npz`` / ``.csv`` / ``.md`` / ``.png`` record the mesh and the history;
 3. ``verify``: the optimal controls re-simulated with CVODES between the nodes; every
    margin (keep-out, approach cone, actuator limits, terminal errors) against the
    scenario's ``[verification]`` tolerances (exit code 1 if one fails; the files are
@@ -51,7 +55,12 @@ from guidance.apps.solve.export_result import (
     reference_from_result,
     target_attitude_from_docking_result,
 )
-from guidance.apps.solve.refine import refine_and_report
+from guidance.apps.solve.refine import (
+    REFINEMENT_FILES,
+    RefinementRun,
+    refine_and_report,
+    write_refinement_files,
+)
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.apps.solve.vscmg_docking import (
     vscmg_docking_checks,
@@ -99,7 +108,7 @@ OUTPUT_NAMES = (
     "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
     "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
-    "thrust.png", "slew.png", SOLVER_LOG_NAME, "vscmg.png",
+    "thrust.png", "slew.png", SOLVER_LOG_NAME, "vscmg.png", *REFINEMENT_FILES.values(),
 )  # fmt: skip
 
 
@@ -315,6 +324,12 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
                                         tol, "N")  # fmt: skip
     out["torque_margin"] = _limit_check(v.torque_margin_Nm, float(np.max(act.torque_max_Nm)),
                                         tol, "N m")  # fmt: skip
+    for name, limit, peak in (
+        ("body_rate_margin", cons.body_rate_max_rad_s, v.max_body_rate_rad_s),
+        ("relative_rate_margin", cons.relative_rate_max_rad_s, v.max_relative_rate_rad_s),
+    ):  # fmt: skip
+        if limit is not None:
+            out[name] = _limit_check(limit - peak, limit, tol, "rad/s")
     # the terminal set says which errors are docking conditions; a capture envelope
     # widens each by its tolerance (a box's corner: sqrt(3) x the per-axis tolerance)
     term = spec.terminal
@@ -367,23 +382,24 @@ def _slew_checks(problem: RigidBodySlew, v: Any, scenario: Scenario) -> dict[str
 
 
 def _verify(
-    problem: Problem, result: OcpResult, scenario: Scenario
+    problem: Problem, result: OcpResult, scenario: Scenario, t_nodes: Any = None
 ) -> tuple[Any, dict[str, Check]]:
+    """CVODES verification; ``t_nodes``: the node times [s] of a refined mesh."""
     n = scenario.verification.per_interval
     if isinstance(problem, DockingProblem):
-        v = problem.verify(result, per_interval=n)
+        v = problem.verify(result, per_interval=n, t_nodes=t_nodes)
         checks = _docking_checks(problem, v, scenario)
         if isinstance(problem, VscmgDockingProblem):
             checks.update(vscmg_docking_checks(problem, problem.unit_margins(v, result),
                                                scenario, Check))  # fmt: skip
         return v, checks
     if isinstance(problem, TransferProblem):
-        vt = problem.verify(result, per_interval=n)
+        vt = problem.verify(result, per_interval=n, t_nodes=t_nodes)
         return vt, _transfer_checks(problem, vt, scenario)
     if isinstance(problem, VscmgSlew):
-        vv = problem.verify(result, per_interval=n)
+        vv = problem.verify(result, per_interval=n, t_nodes=t_nodes)
         return vv, vscmg_slew_checks(problem, vv, scenario, Check)
-    vs = problem.verify(result, per_interval=n)
+    vs = problem.verify(result, per_interval=n, t_nodes=t_nodes)
     return vs, _slew_checks(problem, vs, scenario)
 
 
@@ -397,6 +413,7 @@ _LABELS = {
     "singularity_margin": "singularity", "momentum_drift": "momentum drift",
     "gimbal_torque_margin": "gimbal torque", "wheel_torque_margin": "wheel torque",
     "stored_momentum_margin": "stored momentum",
+    "body_rate_margin": "body rate", "relative_rate_margin": "relative rate",
 }  # fmt: skip
 
 
@@ -457,11 +474,11 @@ def _manifest_head(scenario: Scenario) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ driver
 def _write_target_attitude(
-    path: Path, problem: Any, result: Any, scenario: Scenario
+    path: Path, problem: Any, result: Any, scenario: Scenario, mesh: Any = None
 ) -> Path:
     """``target_attitude.npz``: ``t_s``, ``q_lvlh_wxyz`` (target body -> LVLH) and
     ``omega_body_rad_s`` (inertial rate, target axes) at the reference's knots."""
-    t, q, om = target_attitude_from_docking_result(problem, result, scenario)
+    t, q, om = target_attitude_from_docking_result(problem, result, scenario, mesh=mesh)
     with atomic_path(path) as tmp:
         np.savez(tmp, t_s=t, q_lvlh_wxyz=q, omega_body_rad_s=om)
     return path
@@ -540,15 +557,23 @@ def solve_scenario(
     manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
     manifest["horizon_s"] = result.T
     manifest["violations"] = result.violations
-    if scenario.refinement is not None and isinstance(problem, DockingProblem):
+    run: RefinementRun | None = None
+    t_nodes = None
+    if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
-            manifest["refinement"] = refine_and_report(problem, result, scenario, progress)
+            run = refine_and_report(problem, result, scenario, progress)
         timings["refine"] = time.perf_counter() - t0
+        manifest["refinement"] = run.record
+        # what follows (verification, reference, plots) is the refined solution's
+        result, t_nodes = run.result, run.refined.t
+        manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
+        manifest["horizon_s"] = result.T
+        manifest["violations"] = result.violations
 
     t0 = time.perf_counter()
     with capture_solver_output(log, "verify"):
-        verification, checks = _verify(problem, result, scenario)
+        verification, checks = _verify(problem, result, scenario, t_nodes)
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "
@@ -561,12 +586,16 @@ def solve_scenario(
     }
 
     t0 = time.perf_counter()
-    ref = reference_from_result(problem, result, scenario)
+    mesh = None if run is None else run.mesh
+    ref = reference_from_result(problem, result, scenario, mesh=mesh)
     files["npz"] = write_npz(out / "reference.npz", ref)
     files["csv"] = write_csv(out / "reference.csv", ref)
     if scenario.kind is ScenarioKind.DOCKING:
         files["target"] = _write_target_attitude(out / "target_attitude.npz", problem, result,
-                                                 scenario)
+                                                 scenario, mesh)  # fmt: skip
+    do_plots = scenario.output.plots if plots is None else plots
+    if run is not None:
+        files.update(write_refinement_files(run.refined, out, scenario.name, do_plots))
     notes = ""
     if scenario.output.ccsds and scenario.epoch_utc is not None:
         grid = export_grid(ref, ExportTolerance())
@@ -591,16 +620,19 @@ def solve_scenario(
         "knots (Reference.consistency_error); within an interval (constant control) they "
         "are O(h^2) truncation, across the control switches O(h x jump)",
     }  # fmt: skip
-    written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem") if k in files)
+    written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem", "refinement_npz",
+                                                "refinement_csv", "refinement_md",
+                                                "refinement_png") if k in files)
     progress(f"[export] {written}: {len(ref)} knots over {ref.t_span[1]:.4g} s"
              f"{notes} ({timings['export']:.1f} s)")  # fmt: skip
 
-    if scenario.output.plots if plots is None else plots:
+    if do_plots:
         from guidance.apps.solve.plots import plot_solution
 
         t0 = time.perf_counter()
+        shown = result if run is None else run.physical_result()
         try:
-            pngs = plot_solution(problem, result, verification, ref, scenario, out)
+            pngs = plot_solution(problem, shown, verification, ref, scenario, out)
         except (ArpoError, ValueError, RuntimeError) as exc:  # a plot must not lose the run
             pngs = {}
             progress(f"[plots] FAILED: {exc}")

@@ -63,7 +63,7 @@ import numpy as np
 
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
-from ocp.errors import OcpDefinitionError, OcpSolveError
+from ocp.errors import InfeasibleSpecError, OcpDefinitionError, OcpSolveError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
 from ocp.problems._common import LieAttitude, default_solver, resimulate
@@ -159,6 +159,8 @@ class DockingVerification:
         node_attitude_deviation_rad: max rotation angle between CVODES and NLP chaser
             attitudes over the nodes.
         quaternion_norm_error: max ``| |q| - 1 |`` of the NLP node states.
+        max_body_rate_rad_s: max of ``|Om_c|`` (inertial) on ``t`` [rad/s].
+        max_relative_rate_rad_s: max of ``|R_c Om_c - R_t Om_t|`` on ``t`` [rad/s].
     """
 
     t: Arr
@@ -178,6 +180,8 @@ class DockingVerification:
     node_position_deviation_m: float
     node_attitude_deviation_rad: float
     quaternion_norm_error: float
+    max_body_rate_rad_s: float = math.nan
+    max_relative_rate_rad_s: float = math.nan
 
     def summary(self) -> str:
         """One line per figure."""
@@ -245,6 +249,7 @@ class DockingProblem:
         self.solver = solver if solver is not None else default_solver()
         self.model = docking_model(spec)
         check_docking_spec(spec, self.model)  # refuses what no control can do, before building
+        self._check_rate_limits()
         self.ode = self.model.ode()
         self.N = spec.discretisation.N
         self.k_switch = self._switch_node()
@@ -258,6 +263,46 @@ class DockingProblem:
             self.homotopy_nlp = self._build(pinned=True)
         self.build_time = time.perf_counter() - t0
         self.last_stages: tuple[OcpResult, ...] = ()
+
+    def _check_rate_limits(self) -> None:
+        """Refuse, before any build, angular-speed limits that the initial state already
+        exceeds, or (terminal set ``synchronised``: the docked chaser turns with the target)
+        a body-rate limit below the target's tumble, with
+        :class:`~ocp.errors.InfeasibleSpecError` naming the keys."""
+        cons = self.spec.constraints
+        if cons.body_rate_max_rad_s is None and cons.relative_rate_max_rad_s is None:
+            return
+        x0 = self.initial_state()
+        sl = self.model.slices
+        g = self.model.geometry_function(x=x0[: self.model.nx])
+        figures = (
+            ("body_rate_max_deg_s", cons.body_rate_max_rad_s,
+             float(np.linalg.norm(x0[sl["Om_c"]])), "the chaser's initial angular speed",
+             "[chaser] rate_deg_s"),
+            ("relative_rate_max_deg_s", cons.relative_rate_max_rad_s,
+             float(np.linalg.norm(np.asarray(g["rate_err"]))),
+             "the initial angular speed of the chaser relative to the target",
+             "[chaser] rate_deg_s, [target] rate_deg_s"),
+        )  # fmt: skip
+        for key, limit, start, what, given in figures:
+            if limit is not None and start > limit * (1.0 + 1e-9):
+                raise InfeasibleSpecError(
+                    f"[rate_limits] {key} = {math.degrees(limit):.4g} deg/s is below "
+                    f"{what} ({math.degrees(start):.4g} deg/s, from {given}): raise it above "
+                    f"{math.degrees(start):.4g} deg/s or change the initial rates",
+                    keys=(f"[rate_limits] {key}",),
+                )  # fmt: skip
+        tumble = float(np.linalg.norm(x0[sl["Om_t"]]))
+        limit = cons.body_rate_max_rad_s
+        if (limit is not None and TerminalSet(self.spec.terminal.set) is TerminalSet.SYNCHRONISED
+                and tumble > limit * (1.0 + 1e-9)):  # fmt: skip
+            raise InfeasibleSpecError(
+                f"[rate_limits] body_rate_max_deg_s = {math.degrees(limit):.4g} deg/s is below "
+                f"the target's tumble ({math.degrees(tumble):.4g} deg/s inertial), which the "
+                "chaser must match when docked with [terminal] set = 'synchronised': raise "
+                f"it above {math.degrees(tumble):.4g} deg/s or use another terminal set",
+                keys=("[rate_limits] body_rate_max_deg_s", "[terminal] set"),
+            )
 
     # ------------------------------------------------------------------ horizon
     def _switch_node(self) -> int:
@@ -376,6 +421,7 @@ class DockingProblem:
                 expr_cm = cone_expression(cone, geo["a_t"], d_cm)
                 prob.add_path_constraint("approach_cone_cm", cone_on * expr_cm + (1 - cone_on),
                                          lb=0.0)  # fmt: skip
+        self._declare_rate_limits(prob, geo)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
@@ -398,6 +444,20 @@ class DockingProblem:
         prob.set_scaling(states=xs, controls=us, aux=aux_scale,
                          time=T_h, cost=T_h)  # fmt: skip
         return prob
+
+    def _declare_rate_limits(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
+        """The angular-speed limits of the spec at every node: ``|Om_c| <=
+        body_rate_max_rad_s`` (inertial) and ``|R_c Om_c - R_t Om_t| <=
+        relative_rate_max_rad_s`` (relative to the target), as squared norms over the
+        squared bound (smooth everywhere, 1 on the bound)."""
+        cons = self.spec.constraints
+        Om_c = prob.x[self.model.slices["Om_c"]]
+        for name, expr, limit in (
+            ("body_rate", Om_c, cons.body_rate_max_rad_s),
+            ("relative_rate", geo["rate_err"], cons.relative_rate_max_rad_s),
+        ):  # fmt: skip
+            if limit is not None:
+                prob.add_path_constraint(name, ca.sumsqr(expr) / limit**2, ub=1.0)
 
     def _declare_dynamics(self, name: str) -> OptimalControlProblem:
         """The OCP with the model's ODE, state and control names (no bounds yet). The
@@ -698,6 +758,8 @@ class DockingProblem:
             node_position_deviation_m=float(dpos),
             node_attitude_deviation_rad=datt,
             quaternion_norm_error=qn,
+            max_body_rate_rad_s=float(np.max(np.linalg.norm(X[:, sl["Om_c"]], axis=1))),
+            max_relative_rate_rad_s=float(np.max(np.linalg.norm(col("rate_err"), axis=1))),
         )
 
     def _resimulate(self, result: OcpResult, per_interval: int, t_nodes: Arr | None = None

@@ -314,12 +314,18 @@ class PathConstraints:
             target port), as a closed loop's safety corridor does: without it only the
             chaser's port is in the cone, and a plan that turns the chaser late (minimum
             fuel) brings its CM inside the keep-out region off the axis.
+        body_rate_max_rad_s: bound on the chaser's angular speed ``|Om_c|`` w.r.t.
+            inertial space [rad/s] at every node, or ``None``.
+        relative_rate_max_rad_s: bound on the chaser's angular speed relative to the
+            target, ``|R_c Om_c - R_t Om_t|`` [rad/s], at every node, or ``None``.
     """
 
     keep_out: KeepOutZone | None = None
     approach_cone: ApproachCone | None = None
     final_phase_fraction: float = 0.3
     cone_holds_cm: bool = False
+    body_rate_max_rad_s: float | None = None
+    relative_rate_max_rad_s: float | None = None
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
@@ -337,6 +343,17 @@ class PathConstraints:
             raise OcpDefinitionError(
                 f"constraints.cone_holds_cm = {self.cone_holds_cm!r} must be True or False"
             )
+        for name in ("body_rate_max_rad_s", "relative_rate_max_rad_s"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            w = float(v)
+            if not (math.isfinite(w) and w > 0.0):
+                raise OcpDefinitionError(
+                    f"constraints.{name} = {v!r} rad/s is invalid: give a finite bound > 0 "
+                    "or None (no limit)"
+                )
+            object.__setattr__(self, name, w)
 
 
 @dataclass(frozen=True)

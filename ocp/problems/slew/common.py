@@ -196,11 +196,13 @@ class SlewProblem:
 
     @staticmethod
     def resimulate(
-        ode: ca.Function, result: OcpResult, per_interval: int, p: Any = None
+        ode: ca.Function, result: OcpResult, per_interval: int, p: Any = None,
+        t_nodes: Arr | None = None,
     ) -> Resimulation:
-        """Re-simulate ``result``'s controls through ``ode`` with CVODES (sample and hold)."""
+        """Re-simulate ``result``'s controls through ``ode`` with CVODES (sample and hold);
+        ``t_nodes``: the node times [s] of a refined (non-uniform) mesh, ``None``: uniform."""
         t, X, U = resimulate(ode, result.X[0], result.T, result.U, p=p,
-                             per_interval=per_interval)  # fmt: skip
+                             per_interval=per_interval, t_nodes=t_nodes)  # fmt: skip
         P = result.nlp._node_params(result.parameters, 0)
         pars: dict[str, Arr] = {}
         k = 0

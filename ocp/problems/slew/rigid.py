@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from dynamics.hints import frozen_array
+from dynamics.hints import Arr, frozen_array
 from dynamics.quaternion import quat_kinematics
 from dynamics.validation import as_vector, check_inertia, check_unit_quaternion
 from ocp.errors import OcpDefinitionError
@@ -200,9 +200,11 @@ class RigidBodySlew(SlewProblem):
         U = np.clip(U, -tm, tm)
         return InitialGuess(g.t, g.states, U)
 
-    def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
-        """Re-simulate with CVODES; terminal attitude/rate errors and torque margin."""
-        sim = self.resimulate(self.ode, result, per_interval)
+    def verify(self, result: OcpResult, per_interval: int = 10, *,
+               t_nodes: Arr | None = None) -> SlewVerification:  # fmt: skip
+        """Re-simulate with CVODES; terminal attitude/rate errors and torque margin.
+        ``t_nodes``: the node times [s] of a refined mesh (``None``: uniform)."""
+        sim = self.resimulate(self.ode, result, per_interval, t_nodes=t_nodes)
         rate_err = 0.0
         if "omegaf" in sim.parameters:
             rate_err = float(np.linalg.norm(sim.X[-1, 4:7] - sim.parameters["omegaf"]))

@@ -339,9 +339,11 @@ class VscmgSlew(SlewProblem):
         X[:, 0:4] = Q
         return InitialGuess(t, X)
 
-    def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
+    def verify(self, result: OcpResult, per_interval: int = 10, *,
+               t_nodes: Arr | None = None) -> SlewVerification:  # fmt: skip
         """Re-simulate with CVODES through the FULL Euler-Poincare model (of
-        ``spec.truth_spacecraft`` when given: rotor offsets, gimbal positions, friction).
+        ``spec.truth_spacecraft`` when given: rotor offsets, gimbal positions, friction);
+        ``t_nodes``: the node times [s] of a refined mesh (``None``: uniform).
 
         The accelerations are held per interval; the motor torques follow from
         :func:`vscmg_servo_model_full` (the generic model, not the NLP's compact one).
@@ -355,7 +357,7 @@ class VscmgSlew(SlewProblem):
         sc = s.truth_spacecraft if s.truth_spacecraft is not None else s.spacecraft
         p = np.zeros(sc.np)
         full = vscmg_servo_model_full(sc)
-        sim = self.resimulate(xdot_only(full), result, per_interval, p)
+        sim = self.resimulate(xdot_only(full), result, per_interval, p, t_nodes)
         X, Uf = sim.X, sim.U
         lo, hi = s.rotor_speed_bounds_rad_s
         ald, Og = X[:, 7 + n : 7 + 2 * n], X[:, 7 + 2 * n :]

@@ -836,6 +836,23 @@ ROWS += [
                                   "{tmp}/r.csv"), FOLDER, ("no such folder",)),
     Row("export-not-a-solve-folder", ("export", "{tmp}", "--to", "csv", "--out",
                                       "{tmp}/r.csv"), FOLDER, ("not a folder written by",)),
+    Row("export-refinement-of-an-unrefined-solve",
+        ("export", "{sv}", "--to", "refinement-md", "--out", "{tmp}/r.md"), INPUT,
+        ("no mesh refinement", "[refinement] enabled = true")),
+]
+ROWS.append(_scn("solve", "transfer-refinement-roll-starts",
+                 {"refinement.enabled": True, "refinement.roll_starts": 2},
+                 ("[refinement] roll_starts = 2", "docking"), TRANSFER))
+
+# --- [rate_limits] of the docking OCP: the keys' ranges, and limits the start already breaks
+ROWS += [
+    _scn("solve", "rate-limits-body-zero", {"rate_limits.body_rate_max_deg_s": 0.0},
+         ("[rate_limits] body_rate_max_deg_s = 0.0 deg/s",)),
+    _scn("solve", "rate-limits-relative-below-start",
+         {"rate_limits.relative_rate_max_deg_s": 0.1},
+         ("[rate_limits] relative_rate_max_deg_s = 0.1 deg/s", "initial", "raise it above")),
+    _scn("solve", "rate-limits-body-below-tumble", {"rate_limits.body_rate_max_deg_s": 1.0},
+         ("[rate_limits] body_rate_max_deg_s = 1 deg/s", "tumble", "synchronised")),
 ]
 
 
@@ -982,3 +999,4 @@ def test_bad_input(row: Row, tmp_path: Path, docking_run: Path,  # noqa: F811
     changed = sorted(str(p.relative_to(tmp_path)) for p in after
                      if p in before and after[p] != before[p])
     assert new == [] and changed == [], (new, changed)
+

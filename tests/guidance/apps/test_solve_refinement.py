@@ -1,4 +1,4 @@
-"""``arpo solve`` with ``[refinement]``: the docking mesh refined after the solve.
+"""``arpo solve`` with ``[refinement]``: the mesh refined after the solve (docking, transfer).
 
 The shipped docking scenario, as minimum energy over a fixed 120 s, on a coarse mesh (12
 intervals, 1 RK4 step each: CVODES defects ~1.5e-3 of the state scales) with refinement
@@ -14,6 +14,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import tomllib
 
@@ -63,3 +64,65 @@ def test_refinement_keys_are_validated() -> None:
         scenario_from_dict(_table(strategy="x"), "bad.toml")
     sc = scenario_from_dict(_table(roll_starts=3), "ok.toml")
     assert sc.refinement is not None and sc.refinement[1] == 3
+
+
+def _transfer_table(**refinement: Any) -> dict[str, Any]:
+    """The shipped CW transfer as minimum energy on 6 intervals of one RK4 step (thrust
+    bound inactive), refined."""
+    with open(ROOT / "scenarios" / "cw_transfer.toml", "rb") as fh:
+        raw = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 6, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages"}  # fmt: skip
+    raw["objective"] = {"type": "minimum_energy"}
+    raw["actuators"] = {"thrust_max_N": 10.0, "thrust_limit": "per_axis"}
+    raw["output"] = {"plots": True, "ccsds": False, "knots_per_interval": 3}
+    raw["refinement"] = {"enabled": True, **refinement}
+    return raw
+
+
+def test_refined_transfer_is_exported_on_its_mesh_with_the_history(tmp_path: Path) -> None:
+    """A transfer (no docking) refined from ``arpo solve``: the reference's knots sit on the
+    refined, non-uniform mesh (``knots_per_interval`` per interval), the NPZ carries the mesh
+    and the defects before and after, the history tables have one row per solve, the
+    figure is drawn, and ``arpo export`` writes the history again."""
+    from guidance.apps.cli import main
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    lines: list[str] = []
+    sc = scenario_from_dict(_transfer_table(defect_tol=1e-9, objective_rtol=1e-3,
+                                            max_iterations=6), "transfer.toml")  # fmt: skip
+    out = tmp_path / "out"
+    oc = solve_scenario(sc, out, progress=lines.append, cache=False)
+    assert oc.success and oc.verified, (oc.failure, oc.checks)
+    assert any(ln.startswith("[refine] converged") for ln in lines), lines
+    rec = read_refinement_npz(out / "refinement.npz")
+    assert rec.converged and rec.initial_defects.size == 6 and rec.defects.size > 6
+    assert float(np.max(rec.defects)) <= 1e-9 < float(np.max(rec.initial_defects))
+    # h-refinement only splits: the first mesh's nodes are nodes of the refined one
+    assert np.all(np.min(np.abs(rec.initial_node_fractions[:, None]
+                                - rec.node_fractions[None, :]), axis=1) < 1e-12)
+    ref = read_npz(out / "reference.npz")
+    np.testing.assert_allclose(ref.t[::3], rec.node_times_s, rtol=0, atol=1e-9)
+    man = read_manifest(out / "manifest.json")
+    assert man["costs"]["total"] == rec.history["objective"][-1]
+    assert man["refinement"]["N"] == rec.defects.size
+    for name in ("refinement.npz", "refinement.csv", "refinement.md", "refinement.png"):
+        assert name in man["checksums"] and (out / name).stat().st_size > 0
+    md = (out / "refinement.md").read_text(encoding="utf-8")
+    assert md.count("\n| ") == rec.rows + 1 and "converged" in md
+    csv_rows = (out / "refinement.csv").read_text(encoding="utf-8").splitlines()
+    assert len(csv_rows) == rec.rows + 1 and csv_rows[0].startswith("iteration,N,degree")
+    assert main(["export", str(out), "--to", "refinement-csv", "--out",
+                 str(tmp_path / "h.csv")]) == 0  # fmt: skip
+    assert (tmp_path / "h.csv").read_text(encoding="utf-8").splitlines() == csv_rows
+    assert main(["export", str(out), "--to", "refinement-md", "--out",
+                 str(tmp_path / "h.md")]) == 0  # fmt: skip
+    assert (tmp_path / "h.md").read_text(encoding="utf-8") == md
+
+
+def test_refinement_of_other_families_is_read_and_roll_starts_stays_docking() -> None:
+    sc = scenario_from_dict(_transfer_table(max_iterations=2), "t.toml")
+    assert sc.refinement is not None and sc.refinement[0].max_iterations == 2
+    with pytest.raises(ScenarioError, match=r"\[refinement\] roll_starts = 3 .*docking"):
+        scenario_from_dict(_transfer_table(roll_starts=3), "t.toml")

@@ -1,0 +1,70 @@
+"""Angular-speed limits of the docking OCP (``[rate_limits]``).
+
+The shipped tumbling docking (2.3 deg/s tumble; the chaser starts at rest w.r.t. inertial
+space, so its speed relative to the target starts at 2.3 deg/s and ends at 0 when
+synchronised), as minimum energy over a fixed 120 s on 12 intervals. Unlimited, the plan
+turns the chaser faster than the target to reach the docked attitude; with
+``relative_rate_max_deg_s`` between the start's 2.3 deg/s and that peak, the path
+constraint ``|R_c Om_c - R_t Om_t|^2 / limit^2 <= 1`` holds at the nodes and, re-simulated
+by CVODES between the nodes, to within the discretisation error (checked here to 1 %).
+(The energy need not rise: minimum-energy docking to a tumbling target is non-convex, and
+the limited solve may end in another local minimum; measured, it ends lower.)
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import tomllib
+
+from guidance.scenario.loader import scenario_from_dict
+from ocp.errors import InfeasibleSpecError
+from ocp.problems import DockingProblem
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _problem(**limits: float) -> DockingProblem:
+    with open(ROOT / "scenarios" / "docking_tumbling.toml", "rb") as fh:
+        raw: dict[str, Any] = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 12, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages"}  # fmt: skip
+    raw["objective"] = {"type": "minimum_energy"}
+    raw["horizon"] = {"fixed_s": 120.0}
+    if limits:
+        raw["rate_limits"] = dict(limits)
+    sc = scenario_from_dict(raw, "docking_rates.toml")
+    return DockingProblem(sc.spec, sc.solver)
+
+
+def test_relative_rate_limit_holds_between_the_nodes_and_costs_energy() -> None:
+    free = _problem()
+    res = free.solve()
+    v = free.verify(res)
+    peak = math.degrees(v.max_relative_rate_rad_s)
+    assert peak > 1.5 * 2.3, peak  # the free plan spins the chaser relative to the target
+    limit = 0.5 * (peak + 2.3)
+    lim = _problem(relative_rate_max_deg_s=limit)
+    assert any(c.name == "relative_rate" for c in lim.nlp.problem.constraints)
+    r = lim.solve()
+    w = lim.verify(r)
+    assert r.success
+    peak_nodes = max(math.degrees(float(np.linalg.norm(np.asarray(
+        lim.model.geometry_function(x=xk[: lim.model.nx])["rate_err"])))) for xk in r.X)
+    assert peak_nodes <= limit * (1 + 1e-6)
+    assert math.degrees(w.max_relative_rate_rad_s) <= limit * 1.01
+    print(f"free peak {peak:.4g} deg/s, limit {limit:.4g}, limited: nodes {peak_nodes:.4g}, "
+          f"CVODES {math.degrees(w.max_relative_rate_rad_s):.4g}; energy {res.cost:.6g} -> "
+          f"{r.cost:.6g}")
+
+
+def test_limits_the_start_breaks_are_refused_before_any_build() -> None:
+    with pytest.raises(InfeasibleSpecError, match=r"relative_rate_max_deg_s = 1 deg/s"):
+        _problem(relative_rate_max_deg_s=1.0)
+    with pytest.raises(InfeasibleSpecError, match=r"body_rate_max_deg_s = 2 deg/s .*tumble"):
+        _problem(body_rate_max_deg_s=2.0)
