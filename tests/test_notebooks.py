@@ -33,7 +33,7 @@ CELL_TIMEOUT_S = 120
 #: Notebooks whose execution takes more than ~10 s here (marked slow; CI still runs them).
 SLOW_NOTEBOOKS = frozenset({
     "02_vscmg.ipynb", "03_rendezvous_ocp.ipynb", "04_nmpc_closed_loop.ipynb",
-    "06_monte_carlo.ipynb",
+    "06_monte_carlo.ipynb", "08_phases_refinement.ipynb",
 })
 
 
