@@ -55,6 +55,19 @@ def test_solve_prints_and_records_the_refinement_history(tmp_path: Path) -> None
     assert hist[-1]["max_defect"] < hist[0]["max_defect"] and hist[0]["max_defect"] > 1e-3
     assert "keep_out_margin_m" in rec["verification"]
     assert any(h["action"].startswith("split") for h in hist)
+    # the exported reference and the target's attitude are the refined solve's, on its mesh
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    out = tmp_path / "out"
+    mesh = read_refinement_npz(out / "refinement.npz")
+    assert mesh.defects.size == rec["N"] and mesh.initial_defects.size == 12
+    ref = read_npz(out / "reference.npz")
+    k = man["reference"]["knots_per_interval"]
+    np.testing.assert_allclose(ref.t[::k], mesh.node_times_s, rtol=0, atol=1e-9)
+    assert man["horizon_s"] == rec["horizon_s"] and man["costs"]["total"] == rec["cost"]
+    assert man["verification"]["passed"] in (True, False) and "terminal_position_error" in (
+        man["verification"]["checks"])  # fmt: skip
 
 
 def test_refinement_keys_are_validated() -> None:
@@ -64,6 +77,38 @@ def test_refinement_keys_are_validated() -> None:
         scenario_from_dict(_table(strategy="x"), "bad.toml")
     sc = scenario_from_dict(_table(roll_starts=3), "ok.toml")
     assert sc.refinement is not None and sc.refinement[1] == 3
+
+
+def _slew_table(**refinement: Any) -> dict[str, Any]:
+    """The shipped minimum-time slew on 12 intervals of one RKMK step, refined."""
+    with open(ROOT / "scenarios" / "min_time_slew.toml", "rb") as fh:
+        raw = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 12, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages", "integrator": "rkmk"}  # fmt: skip
+    raw["output"] = {"plots": False, "ccsds": False, "knots_per_interval": 2}
+    raw["refinement"] = {"enabled": True, **refinement}
+    return raw
+
+
+def test_refined_rkmk_slew_keeps_the_exported_attitude_unit(tmp_path: Path) -> None:
+    """A slew refined from ``arpo solve`` with the RKMK step: the refined mesh re-solves the
+    Lie-group map time-warped, so the node quaternions stay unit up to the solver's gap
+    residual (measured 3.5e-12), and the exported reference sits on the refined mesh."""
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    sc = scenario_from_dict(_slew_table(max_iterations=2, objective_rtol=1e-3), "slew.toml")
+    out = tmp_path / "out"
+    oc = solve_scenario(sc, out, progress=lambda _m: None, cache=False)
+    assert oc.success and oc.result is not None, oc.failure
+    assert "rkmk" in oc.result.nlp.transcription.describe()
+    rec = read_refinement_npz(out / "refinement.npz")
+    assert rec.defects.size > 12
+    q = oc.result.X[:, 0:4]
+    gap = oc.result.violations["dynamics"]
+    assert float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0))) <= 2.0 * gap + 1e-12
+    ref = read_npz(out / "reference.npz")
+    np.testing.assert_allclose(ref.t[::2], rec.node_times_s, rtol=0, atol=1e-9)
 
 
 def _transfer_table(**refinement: Any) -> dict[str, Any]:
