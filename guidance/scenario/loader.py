@@ -497,9 +497,12 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             cone = ApproachCone(ac["half_angle_deg"], ac["margin_deg"], ac["smoothing_m"])
         fraction = ac["final_phase_fraction"]
     rl = _read(raw, sec.RATE_LIMITS, source)
+    los = (_read(raw, sec.LINE_OF_SIGHT, source)["half_angle_deg"] if "line_of_sight" in raw
+           else None)  # fmt: skip
     constraints = PathConstraints(keep_out, cone, fraction,
                                   body_rate_max_rad_s=rl["body_rate_max_deg_s"],
-                                  relative_rate_max_rad_s=rl["relative_rate_max_deg_s"])
+                                  relative_rate_max_rad_s=rl["relative_rate_max_deg_s"],
+                                  line_of_sight_half_angle_rad=los)  # fmt: skip
     o = _read(raw, sec.DOCKING_OBJECTIVE, source)
     weights = _weights(o, ("time_weight", "fuel_weight", "energy_weight"), source)
     reg = o["regularisation"]

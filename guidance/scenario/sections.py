@@ -28,6 +28,7 @@ __all__ = [
     "KIND_SECTIONS",
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
+    "LINE_OF_SIGHT",
     "RATE_LIMITS",
     "REFINEMENT",
     "SCENARIO",
@@ -426,6 +427,20 @@ RATE_LIMITS = Section(
     required=False,
 )
 
+LINE_OF_SIGHT = Section(
+    "line_of_sight",
+    (
+        Key("half_angle_deg", F, "the target port stays within this angle of the chaser "
+            "port's outward axis (a sensor boresighted along it) at the nodes of the final "
+            "phase (those of the approach cone, `[approach_cone] final_phase_fraction`)",
+            "deg", DEG, minimum=0.0, maximum=90.0, exclusive_minimum=True,
+            exclusive_maximum=True),
+    ),
+    "Line of sight of the docking OCP (`arpo solve`): a path constraint in the final phase, "
+    "checked between the nodes by the CVODES verification (`line_of_sight_margin`).",
+    required=False,
+)
+
 DOCKING_OBJECTIVE = Section(
     "objective",
     (
@@ -712,6 +727,7 @@ DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
     *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT, RATE_LIMITS,
+    LINE_OF_SIGHT,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

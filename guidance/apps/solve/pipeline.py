@@ -330,6 +330,10 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
     ):  # fmt: skip
         if limit is not None:
             out[name] = _limit_check(limit - peak, limit, tol, "rad/s")
+    if cons.line_of_sight_half_angle_rad is not None:
+        out["line_of_sight_margin"] = _limit_check(v.line_of_sight_margin_rad,
+                                                   cons.line_of_sight_half_angle_rad, tol,
+                                                   "rad")  # fmt: skip
     # the terminal set says which errors are docking conditions; a capture envelope
     # widens each by its tolerance (a box's corner: sqrt(3) x the per-axis tolerance)
     term = spec.terminal
@@ -414,6 +418,7 @@ _LABELS = {
     "gimbal_torque_margin": "gimbal torque", "wheel_torque_margin": "wheel torque",
     "stored_momentum_margin": "stored momentum",
     "body_rate_margin": "body rate", "relative_rate_margin": "relative rate",
+    "line_of_sight_margin": "line of sight",
 }  # fmt: skip
 
 

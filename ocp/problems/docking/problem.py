@@ -118,6 +118,11 @@ def cone_expression(cone: ApproachCone, a_t: ca.SX, d: ca.SX) -> ca.SX:
     return ca.dot(a_t, d) - c * ca.sqrt(ca.sumsqr(d) + eps**2)
 
 
+#: Smoothing length [m] of the line-of-sight constraint, as ``ApproachCone.smoothing_m``:
+#: ``a_c.(-d) - cos(th) sqrt(|d|^2 + eps^2) >= 0`` is strictly inside the sensor's cone.
+LOS_EPS_M = 1e-3
+
+
 def cone_distance(half_angle: float, a: Arr, d: Arr) -> Arr:
     """Signed Euclidean distance [m] of points ``d`` (rows) to the cone surface (> 0 inside).
 
@@ -161,6 +166,9 @@ class DockingVerification:
         quaternion_norm_error: max ``| |q| - 1 |`` of the NLP node states.
         max_body_rate_rad_s: max of ``|Om_c|`` (inertial) on ``t`` [rad/s].
         max_relative_rate_rad_s: max of ``|R_c Om_c - R_t Om_t|`` on ``t`` [rad/s].
+        line_of_sight_margin_rad: min over the final phase up to node ``N - 1`` of the
+            half-angle minus the angle between the chaser port's axis and the direction to
+            the target port [rad] (``inf`` without a line-of-sight constraint).
     """
 
     t: Arr
@@ -182,6 +190,7 @@ class DockingVerification:
     quaternion_norm_error: float
     max_body_rate_rad_s: float = math.nan
     max_relative_rate_rad_s: float = math.nan
+    line_of_sight_margin_rad: float = math.inf
 
     def summary(self) -> str:
         """One line per figure."""
@@ -422,6 +431,11 @@ class DockingProblem:
                 prob.add_path_constraint("approach_cone_cm", cone_on * expr_cm + (1 - cone_on),
                                          lb=0.0)  # fmt: skip
         self._declare_rate_limits(prob, geo)
+        if cons.line_of_sight_half_angle_rad is not None:
+            # the target port seen from the chaser port, within the half-angle of its axis
+            c = math.cos(cons.line_of_sight_half_angle_rad)
+            los = ca.dot(geo["a_c"], -geo["d"]) - c * ca.sqrt(ca.sumsqr(geo["d"]) + LOS_EPS_M**2)
+            prob.add_path_constraint("line_of_sight", cone_on * los + (1 - cone_on), lb=0.0)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
@@ -760,7 +774,20 @@ class DockingProblem:
             quaternion_norm_error=qn,
             max_body_rate_rad_s=float(np.max(np.linalg.norm(X[:, sl["Om_c"]], axis=1))),
             max_relative_rate_rad_s=float(np.max(np.linalg.norm(col("rate_err"), axis=1))),
+            line_of_sight_margin_rad=self._line_of_sight_margin(t, t_nodes, in_cone, col),
         )
+
+    def _line_of_sight_margin(self, t: Arr, t_nodes: Arr, in_cone: Arr, col: Any) -> float:
+        """``min(half_angle - angle(a_c, -d))`` [rad] over the final phase up to node
+        ``N - 1`` (the last node the constraint holds at; at ``T`` the ports meet)."""
+        half = self.spec.constraints.line_of_sight_half_angle_rad
+        if half is None:
+            return math.inf
+        d, a_c = col("d"), col("a_c")
+        norm = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+        angle = np.arccos(np.clip(-np.einsum("ki,ki->k", a_c, d) / norm, -1.0, 1.0))
+        mask = in_cone & (t <= t_nodes[-2] + 1e-9 * t_nodes[-1])
+        return float(np.min(half - angle[mask])) if mask.any() else math.inf
 
     def _resimulate(self, result: OcpResult, per_interval: int, t_nodes: Arr | None = None
                     ) -> tuple[Arr, Arr, Arr]:  # fmt: skip

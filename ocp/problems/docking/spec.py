@@ -318,6 +318,10 @@ class PathConstraints:
             inertial space [rad/s] at every node, or ``None``.
         relative_rate_max_rad_s: bound on the chaser's angular speed relative to the
             target, ``|R_c Om_c - R_t Om_t|`` [rad/s], at every node, or ``None``.
+        line_of_sight_half_angle_rad: the target port stays within this angle [rad] of
+            the chaser port's outward axis (a sensor boresighted along it) at the nodes of
+            the final phase (the cone's nodes ``k_s .. N - 1``), or ``None``; in
+            ``(0, pi/2)``.
     """
 
     keep_out: KeepOutZone | None = None
@@ -326,6 +330,7 @@ class PathConstraints:
     cone_holds_cm: bool = False
     body_rate_max_rad_s: float | None = None
     relative_rate_max_rad_s: float | None = None
+    line_of_sight_half_angle_rad: float | None = None
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
@@ -354,6 +359,15 @@ class PathConstraints:
                     "or None (no limit)"
                 )
             object.__setattr__(self, name, w)
+        los = self.line_of_sight_half_angle_rad
+        if los is not None:
+            a = float(los)
+            if not (math.isfinite(a) and 0.0 < a < 0.5 * math.pi):
+                raise OcpDefinitionError(
+                    f"constraints.line_of_sight_half_angle_rad = {los!r} is invalid: give an "
+                    "angle in (0, pi/2) rad or None (no line-of-sight constraint)"
+                )
+            object.__setattr__(self, "line_of_sight_half_angle_rad", a)
 
 
 @dataclass(frozen=True)

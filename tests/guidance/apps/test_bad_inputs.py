@@ -853,6 +853,8 @@ ROWS += [
          ("[rate_limits] relative_rate_max_deg_s = 0.1 deg/s", "initial", "raise it above")),
     _scn("solve", "rate-limits-body-below-tumble", {"rate_limits.body_rate_max_deg_s": 1.0},
          ("[rate_limits] body_rate_max_deg_s = 1 deg/s", "tumble", "synchronised")),
+    _scn("solve", "line-of-sight-half-angle-90", {"line_of_sight.half_angle_deg": 90.0},
+         ("[line_of_sight] half_angle_deg = 90.0 deg",)),
 ]
 
 

@@ -1,4 +1,5 @@
-"""Angular-speed limits of the docking OCP (``[rate_limits]``).
+"""Angular-speed limits (``[rate_limits]``) and the line of sight (``[line_of_sight]``) of
+the docking OCP.
 
 The shipped tumbling docking (2.3 deg/s tumble; the chaser starts at rest w.r.t. inertial
 space, so its speed relative to the target starts at 2.3 deg/s and ends at 0 when
@@ -68,3 +69,48 @@ def test_limits_the_start_breaks_are_refused_before_any_build() -> None:
         _problem(relative_rate_max_deg_s=1.0)
     with pytest.raises(InfeasibleSpecError, match=r"body_rate_max_deg_s = 2 deg/s .*tumble"):
         _problem(body_rate_max_deg_s=2.0)
+
+
+def _los_angles(prob: DockingProblem, X: np.ndarray) -> np.ndarray:
+    """Angle [deg] between the chaser port's axis and the direction to the target port."""
+    G = prob.model.geometry_function
+    out = []
+    for xk in X:
+        g = G(x=xk[: prob.model.nx])
+        a_c, d = np.asarray(g["a_c"]).reshape(3), np.asarray(g["d"]).reshape(3)
+        out.append(math.degrees(math.acos(np.clip(-a_c @ d / np.linalg.norm(d), -1.0, 1.0))))
+    return np.array(out)
+
+
+def test_line_of_sight_holds_in_the_final_phase() -> None:
+    """``[line_of_sight] half_angle_deg``: in the final phase (nodes ``k_s .. N - 1``) the
+    target port stays within the half-angle of the chaser port's axis, at the nodes (the
+    constraint ``a_c.(-d) >= cos(th) sqrt(|d|^2 + eps^2)``) and, by CVODES, between them
+    to the discretisation error of the coarse mesh; the free plan looks up to four times as
+    far off its axis (76 deg, measured)."""
+    free = _problem()
+    res = free.solve()
+    ks, N = free.k_switch, free.N
+    peak = float(np.max(_los_angles(free, res.X[ks:N])))
+    limit = 0.25 * peak
+    with open(ROOT / "scenarios" / "docking_tumbling.toml", "rb") as fh:
+        raw: dict[str, Any] = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 12, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages"}  # fmt: skip
+    raw["objective"] = {"type": "minimum_energy"}
+    raw["horizon"] = {"fixed_s": 120.0}
+    raw["line_of_sight"] = {"half_angle_deg": limit}
+    sc = scenario_from_dict(raw, "docking_los.toml")
+    los = DockingProblem(sc.spec, sc.solver)
+    r = los.solve()
+    assert r.success
+    nodes = _los_angles(los, r.X[ks:N])
+    assert float(np.max(nodes)) <= limit * (1 + 1e-6), (nodes, limit)
+    v = los.verify(r)
+    # between the nodes of this coarse mesh (10 s intervals while the chaser turns) the
+    # re-simulated view drifts off by up to 1.37 deg (7 % of the limit, measured); mesh
+    # refinement shrinks it (-0.41 deg on 17 intervals), as for the cone
+    assert v.line_of_sight_margin_rad > -0.1 * math.radians(limit)
+    print(f"free plan's final phase up to {peak:.4g} deg off axis; limit {limit:.4g} deg: "
+          f"nodes up to {np.max(nodes):.4g} deg, CVODES margin "
+          f"{math.degrees(v.line_of_sight_margin_rad):+.3g} deg")
