@@ -433,8 +433,9 @@ class DockingProblem:
         self._declare_rate_limits(prob, geo)
         if cons.line_of_sight_half_angle_rad is not None:
             # the target port seen from the chaser port, within the half-angle of its axis
-            c = math.cos(cons.line_of_sight_half_angle_rad)
-            los = ca.dot(geo["a_c"], -geo["d"]) - c * ca.sqrt(ca.sumsqr(geo["d"]) + LOS_EPS_M**2)
+            cos_los = math.cos(cons.line_of_sight_half_angle_rad)
+            los = ca.dot(geo["a_c"], -geo["d"]) - cos_los * ca.sqrt(
+                ca.sumsqr(geo["d"]) + LOS_EPS_M**2)  # fmt: skip
             prob.add_path_constraint("line_of_sight", cone_on * los + (1 - cone_on), lb=0.0)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
