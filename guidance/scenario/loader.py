@@ -128,6 +128,26 @@ class Verification:
     constraint_tolerance: float = 1e-6
 
 
+def _check_free_switch(raw: Mapping[str, Any], source: str, free: bool) -> None:
+    """``[approach_cone] switch = "free"`` solves two phases (ocp.problems.docking.phased):
+    refuse what those phases do not take yet, naming the keys."""
+    if not free:
+        return
+    where = _loc(source, "[approach_cone] switch")
+    objective = (raw.get("objective") or {}).get("type", "minimum_time")
+    weighted_fuel = objective == "weighted" and (raw.get("objective") or {}).get(
+        "fuel_weight", 0.0)  # fmt: skip
+    if objective == "minimum_fuel" or weighted_fuel:
+        raise ScenarioError(f"{where} = 'free' takes time or energy objectives, not a fuel "
+                            "term ([objective]): use switch = 'fixed' for minimum fuel")
+    if (raw.get("actuators") or {}).get("type", "ideal_torque") != "ideal_torque":
+        raise ScenarioError(f"{where} = 'free' is solved with the ideal-torque chaser only: "
+                            "use switch = 'fixed' with [actuators] type = 'vscmg'")
+    if (raw.get("refinement") or {}).get("enabled", False):
+        raise ScenarioError(f"{where} = 'free' does not take [refinement] yet: set "
+                            "[refinement] enabled = false or switch = 'fixed'")
+
+
 def _refinement(raw: Mapping[str, Any], source: str,
                 kind: str = "docking") -> tuple[RefinementOptions, int] | None:  # fmt: skip
     """``[refinement]``: the options and the roll starts, or ``None`` when not enabled
@@ -483,7 +503,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         ko_key = f"[keep_out] {key}"
         with _at(source, ko_key):
             keep_out = KeepOutZone(axes, k["frame"], k["margin_fraction"])
-    cone, fraction = None, 0.3
+    cone, fraction, free_switch = None, 0.3, False
     if "approach_cone" in raw:
         ac = _read(raw, sec.APPROACH_CONE, source)
         if ac["margin_deg"] >= ac["half_angle_deg"]:
@@ -496,13 +516,16 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         with _at(source, "[approach_cone] margin_deg"):
             cone = ApproachCone(ac["half_angle_deg"], ac["margin_deg"], ac["smoothing_m"])
         fraction = ac["final_phase_fraction"]
+        free_switch = ac["switch"] == "free"
+        _check_free_switch(raw, source, free_switch)
     rl = _read(raw, sec.RATE_LIMITS, source)
     los = (_read(raw, sec.LINE_OF_SIGHT, source)["half_angle_deg"] if "line_of_sight" in raw
            else None)  # fmt: skip
     constraints = PathConstraints(keep_out, cone, fraction,
                                   body_rate_max_rad_s=rl["body_rate_max_deg_s"],
                                   relative_rate_max_rad_s=rl["relative_rate_max_deg_s"],
-                                  line_of_sight_half_angle_rad=los)  # fmt: skip
+                                  line_of_sight_half_angle_rad=los,
+                                  free_switch=free_switch)  # fmt: skip
     o = _read(raw, sec.DOCKING_OBJECTIVE, source)
     weights = _weights(o, ("time_weight", "fuel_weight", "energy_weight"), source)
     reg = o["regularisation"]

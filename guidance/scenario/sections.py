@@ -405,6 +405,11 @@ APPROACH_CONE = Section(
         Key("final_phase_fraction", F, "fraction of the nodes in the final phase (cone "
             "enforced; the keep-out holds before)", default=0.3, minimum=0.0, maximum=1.0,
             exclusive_minimum=True, exclusive_maximum=True),
+        Key("switch", C, "`fixed`: the final phase starts at `final_phase_fraction` of the "
+            "horizon; `free` (`arpo solve`): the approach and the final approach are two "
+            "phases of free durations, the switching time optimised "
+            "(`ocp.problems.docking.phased`; time or energy objectives, ideal torque, no "
+            "`[refinement]` yet)", default="fixed", choices=("fixed", "free")),
     ),
     "Approach corridor for the final phase.",
     required=False,

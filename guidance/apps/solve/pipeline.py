@@ -39,6 +39,7 @@ old reference behind.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -83,6 +84,7 @@ from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
+from ocp.mesh import Mesh
 from ocp.nlp_cache import BuildReport
 from ocp.problems import (
     DockingProblem,
@@ -94,6 +96,7 @@ from ocp.problems import (
 )
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
+from ocp.problems.docking.phased import PhasedDocking, PhasedGrid
 from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.problems.slew import VscmgSlewSpec
 from ocp.result import OcpResult
@@ -299,6 +302,40 @@ def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], s
     return result, stages, None
 
 
+def _solve_free_switch(problem: DockingProblem, progress: Progress
+                       ) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None,
+                                  PhasedGrid | None]:  # fmt: skip
+    """``[approach_cone] switch = "free"``: the single-grid solve, the two phases of free
+    durations from it, and that solution on one grid (its mesh: the phases' nodes)."""
+    phased = PhasedDocking(problem.spec, solver=problem.solver, single=problem)
+    try:
+        sol = phased.solve(allow_failure=True)
+    except OcpSolveError as exc:
+        stages = tuple(problem.last_stages)
+        last = stages[-1] if stages else None
+        return last, stages, str(exc) + _binding_text(problem, last), None
+    stages = tuple(problem.last_stages)
+    two = sol.result
+    if not two.success:
+        try:
+            two.raise_if_failed()
+        except OcpSolveError as exc:
+            return sol.start, stages, f"two-phase solve: {exc}", None
+    grid = phased.single_grid(sol, allow_failure=True)
+    stages = (*stages, grid.result)
+    if not grid.result.success:
+        try:
+            grid.result.raise_if_failed()
+        except OcpSolveError as exc:
+            return grid.result, stages, f"two-phase solution on one grid: {exc}", None
+    progress(f"[phases] approach and final approach as two phases of free durations: switch "
+             f"at {sol.switch_time_s:.4g} s of {two.T:.4g} s (the single grid's at "
+             f"{sol.start.t[problem.k_switch]:.4g} s), cost {sol.start.cost:.6g} -> "
+             f"{two.cost:.6g}; on one grid of {grid.mesh.N} intervals in "
+             f"{grid.result.iterations} iterations")  # fmt: skip
+    return grid.result, stages, None, grid
+
+
 def _limit_check(margin: float, limit: float, tol: float, unit: str) -> Check:
     return Check(margin, -tol * limit, "margin", unit)
 
@@ -386,12 +423,14 @@ def _slew_checks(problem: RigidBodySlew, v: Any, scenario: Scenario) -> dict[str
 
 
 def _verify(
-    problem: Problem, result: OcpResult, scenario: Scenario, t_nodes: Any = None
+    problem: Problem, result: OcpResult, scenario: Scenario, t_nodes: Any = None,
+    switch_node: int | None = None,
 ) -> tuple[Any, dict[str, Check]]:
-    """CVODES verification; ``t_nodes``: the node times [s] of a refined mesh."""
+    """CVODES verification; ``t_nodes``: the node times [s] of a refined mesh;
+    ``switch_node``: the docking's final-phase node of a free switch."""
     n = scenario.verification.per_interval
     if isinstance(problem, DockingProblem):
-        v = problem.verify(result, per_interval=n, t_nodes=t_nodes)
+        v = problem.verify(result, per_interval=n, t_nodes=t_nodes, switch_node=switch_node)
         checks = _docking_checks(problem, v, scenario)
         if isinstance(problem, VscmgDockingProblem):
             checks.update(vscmg_docking_checks(problem, problem.unit_margins(v, result),
@@ -521,8 +560,13 @@ def solve_scenario(
              f"({'; '.join(f'{r.name} {r.describe()}' for r in reports)})")  # fmt: skip
 
     t0 = time.perf_counter()
+    phased: PhasedGrid | None = None
     with capture_solver_output(log, "solve"):
-        result, stages, failure = _solve(problem)
+        if (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
+                and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
+            result, stages, failure, phased = _solve_free_switch(problem, progress)
+        else:
+            result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
     manifest["solver_stats"] = _stage_stats(problem, stages)
     manifest["build_time_s"] = timings["build"]
@@ -564,6 +608,17 @@ def solve_scenario(
     manifest["violations"] = result.violations
     run: RefinementRun | None = None
     t_nodes = None
+    mesh: Mesh | None = None
+    switch_node: int | None = None
+    if phased is not None:  # the two phases on their mesh, like a refined solve
+        t_nodes, mesh, switch_node = phased.t_nodes, phased.mesh, phased.switch_node
+        two = phased.phased
+        manifest["phases"] = {
+            "switch_time_s": two.switch_time_s, "durations_s": two.result.durations.tolist(),
+            "N_approach": switch_node, "N_final": mesh.N - switch_node,
+            "single_grid_cost": two.start.cost, "two_phase_cost": two.result.cost,
+            "node_fractions": mesh.fractions.tolist(),
+        }  # fmt: skip
     if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
@@ -571,14 +626,14 @@ def solve_scenario(
         timings["refine"] = time.perf_counter() - t0
         manifest["refinement"] = run.record
         # what follows (verification, reference, plots) is the refined solution's
-        result, t_nodes = run.result, run.refined.t
+        result, t_nodes, mesh = run.result, run.refined.t, run.mesh
         manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
         manifest["horizon_s"] = result.T
         manifest["violations"] = result.violations
 
     t0 = time.perf_counter()
     with capture_solver_output(log, "verify"):
-        verification, checks = _verify(problem, result, scenario, t_nodes)
+        verification, checks = _verify(problem, result, scenario, t_nodes, switch_node)
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "
@@ -591,7 +646,6 @@ def solve_scenario(
     }
 
     t0 = time.perf_counter()
-    mesh = None if run is None else run.mesh
     ref = reference_from_result(problem, result, scenario, mesh=mesh)
     files["npz"] = write_npz(out / "reference.npz", ref)
     files["csv"] = write_csv(out / "reference.csv", ref)
@@ -635,7 +689,7 @@ def solve_scenario(
         from guidance.apps.solve.plots import plot_solution
 
         t0 = time.perf_counter()
-        shown = result if run is None else run.physical_result()
+        shown = result if t_nodes is None else dataclasses.replace(result, t=np.asarray(t_nodes))
         try:
             pngs = plot_solution(problem, shown, verification, ref, scenario, out)
         except (ArpoError, ValueError, RuntimeError) as exc:  # a plot must not lose the run

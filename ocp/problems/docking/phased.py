@@ -22,16 +22,19 @@ Objectives with a fuel term are not supported yet (their slack controls are per 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import InitialGuess
+from ocp.mesh import Mesh, warp_time
 from ocp.phases import Link, MultiPhaseProblem, MultiPhaseResult, Phase, TranscribedMultiPhase
 from ocp.problems._common import Discretisation
 from ocp.problems.docking.problem import DockingProblem
 from ocp.problems.docking.spec import DockingSpec
+from ocp.refinement import resized
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 
@@ -72,6 +75,8 @@ class PhasedDocking:
         spec: the docking specification (its keep-out and cone define the phases).
         N_approach, N_final: the phases' intervals (default: the single grid's split).
         solver: the NLP solver (the family's default IPOPT).
+        single: the single-grid :class:`DockingProblem` of ``spec`` when already built
+            (reused: not built again).
 
     Raises:
         OcpDefinitionError: an objective with a fuel term.
@@ -83,13 +88,14 @@ class PhasedDocking:
         N_approach: int | None = None,
         N_final: int | None = None,
         solver: SolverConfig | None = None,
+        single: DockingProblem | None = None,
     ) -> None:
         if spec.objective.fuel_weight > 0.0:
             raise OcpDefinitionError(
                 "PhasedDocking: objectives with a fuel term are not supported yet (the fuel "
                 "slacks are per phase); use DockingProblem, or a time / energy objective"
             )
-        self.single = DockingProblem(spec, solver)
+        self.single = single if single is not None else DockingProblem(spec, solver)
         ks, N = self.single.k_switch, self.single.N
         self.N_approach = ks if N_approach is None else int(N_approach)
         self.N_final = N - ks if N_final is None else int(N_final)
@@ -137,5 +143,62 @@ class PhasedDocking:
                              allow_failure=allow_failure)  # fmt: skip
         return PhasedSolution(res, start)
 
+    def single_grid(self, sol: PhasedSolution, *, allow_failure: bool = False) -> PhasedGrid:
+        """The two-phase solution as ONE solve of the single-grid NLP on its mesh.
 
-__all__ = ["PhasedDocking", "PhasedSolution"]
+        The phases' nodes form a non-uniform mesh of ``N_approach + N_final`` intervals
+        (``T_1 / N_approach`` then ``T_2 / N_final``); the single-grid problem time-warped
+        onto it (:mod:`ocp.mesh`) with the keep-out on nodes ``1 .. N_approach`` and the
+        cone on ``N_approach .. N - 1`` is the two-phase NLP with its durations fixed in
+        ratio, so, started from the two-phase solution, it converges at once to the same
+        point, and everything that takes a single-grid result on a mesh (CVODES
+        verification with ``t_nodes``, the reference export, the plots) takes it.
+        """
+        res = sol.result
+        single, N1, N = self.single, self.N_approach, self.N_approach + self.N_final
+        first, second = res.phase(0), res.phase(1)
+        T = res.T
+        tau = np.concatenate([first.t, first.T + second.t[1:]]) / T
+        tau[0], tau[-1] = 0.0, 1.0
+        mesh = Mesh(tau)
+        prob = single.declare(False, name="docking_phased_grid")
+        warp_time(prob)
+        nlp = resized(single.nlp.transcription, N).transcribe(
+            prob, single.solver, build=single.spec.discretisation.build)  # fmt: skip
+        ko, cone = single._switches(N, N1)
+        vals: dict[str, Any] = {"x0": first.X[0], "keep_out_active": ko, "cone_active": cone}
+        vals.update(mesh.warp_parameters())
+        mid = 0.5 * (tau[:-1] + tau[1:])
+        frac = np.sort(np.concatenate([tau, mid]))
+        k = np.clip(np.searchsorted(tau, frac, side="right") - 1, 0, N - 1)
+        held = res.sample(mid[k] * T)
+        s = np.interp(frac, tau, np.linspace(0.0, 1.0, N + 1)) * T  # the warped NLP's time
+        guess = InitialGuess(s, res.sample(frac * T).states, held.controls)
+        out = nlp.solve(vals, guess=guess, allow_failure=allow_failure)
+        return PhasedGrid(out, mesh, N1, sol)
+
+
+@dataclass(frozen=True, eq=False)
+class PhasedGrid:
+    """:meth:`PhasedDocking.single_grid`: the two-phase solution on one non-uniform grid.
+
+    Attributes:
+        result: the single-grid NLP's solution, time-warped onto :attr:`mesh` (its ``t``
+            is the uniform time; physical node times: ``mesh.times(result.T)``).
+        mesh: the phases' nodes as node fractions of the horizon.
+        switch_node: the node where the final approach starts (``N_approach``).
+        phased: the two-phase solution it was started from.
+    """
+
+    result: OcpResult
+    mesh: Mesh
+    switch_node: int
+    phased: PhasedSolution
+
+    @property
+    def t_nodes(self) -> Arr:
+        """Physical node times [s]."""
+        return self.mesh.times(self.result.T)
+
+
+__all__ = ["PhasedDocking", "PhasedGrid", "PhasedSolution"]

@@ -693,7 +693,8 @@ class DockingProblem:
 
     # ------------------------------------------------------------------ verification
     def verify(self, result: OcpResult, per_interval: int = 20, *,
-               t_nodes: Arr | None = None) -> DockingVerification:  # fmt: skip
+               t_nodes: Arr | None = None, switch_node: int | None = None
+               ) -> DockingVerification:  # fmt: skip
         """Re-simulate ``result``'s controls with CVODES and measure every margin.
 
         The controls (piecewise constant on the NLP's intervals) drive the same ODE from
@@ -701,7 +702,9 @@ class DockingProblem:
         interval; margins are measured against the TRUE (uninflated / untightened)
         keep-out and cone (see :class:`DockingVerification`). ``t_nodes``: the node times
         [s] of a refined (non-uniform) mesh (:mod:`ocp.problems.docking.refined`);
-        ``None``: the uniform grid of ``result``.
+        ``None``: the uniform grid of ``result``. ``switch_node``: the node where the final
+        phase starts when it is not the spec's fraction (a free switch,
+        :meth:`ocp.problems.docking.phased.PhasedDocking.single_grid`).
         """
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
@@ -716,6 +719,8 @@ class DockingProblem:
             t_nodes, ks = np.linspace(0.0, T, N + 1), self.k_switch
         else:
             ks = self.mesh_switch_node(np.asarray(t_nodes) / T)
+        if switch_node is not None:
+            ks = int(switch_node)
         in_ko = t <= t_nodes[ks] + 1e-9 * T
         in_cone = t >= t_nodes[ks] - 1e-9 * T
         ko_t = np.full(t.size, np.inf)

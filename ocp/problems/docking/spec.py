@@ -322,6 +322,9 @@ class PathConstraints:
             the chaser port's outward axis (a sensor boresighted along it) at the nodes of
             the final phase (the cone's nodes ``k_s .. N - 1``), or ``None``; in
             ``(0, pi/2)``.
+        free_switch: ``arpo solve`` flies the approach and the final approach as two
+            phases of free durations (:mod:`ocp.problems.docking.phased`: the switching
+            time optimised, ``final_phase_fraction`` only places the first guess).
     """
 
     keep_out: KeepOutZone | None = None
@@ -331,6 +334,7 @@ class PathConstraints:
     body_rate_max_rad_s: float | None = None
     relative_rate_max_rad_s: float | None = None
     line_of_sight_half_angle_rad: float | None = None
+    free_switch: bool = False
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
@@ -359,6 +363,10 @@ class PathConstraints:
                     "or None (no limit)"
                 )
             object.__setattr__(self, name, w)
+        if not isinstance(self.free_switch, bool):
+            raise OcpDefinitionError(
+                f"constraints.free_switch = {self.free_switch!r} must be True or False"
+            )
         los = self.line_of_sight_half_angle_rad
         if los is not None:
             a = float(los)

@@ -411,11 +411,12 @@ class VscmgDockingProblem(DockingProblem):
         return np.asarray(f.outputs.map(X.shape[0])(X.T, U.T)[1], dtype=float).T
 
     def verify(self, result: OcpResult, per_interval: int = 20, *,
-               t_nodes: Arr | None = None) -> DockingVerification:  # fmt: skip
+               t_nodes: Arr | None = None, switch_node: int | None = None
+               ) -> DockingVerification:  # fmt: skip
         """The docking margins (:meth:`DockingProblem.verify`) of the CVODES
         re-simulation through the FULL model of ``truth_spacecraft``; the body-torque
         margin is that of ``L``. The VSCMG margins: :meth:`unit_margins`."""
-        return super().verify(result, per_interval, t_nodes=t_nodes)
+        return super().verify(result, per_interval, t_nodes=t_nodes, switch_node=switch_node)
 
     def unit_margins(self, v: DockingVerification, result: OcpResult) -> VscmgDockingMargins:
         """The VSCMG figures of ``v``'s re-simulation (of ``result``) against the TRUE

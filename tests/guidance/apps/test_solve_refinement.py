@@ -171,3 +171,46 @@ def test_refinement_of_other_families_is_read_and_roll_starts_stays_docking() ->
     assert sc.refinement is not None and sc.refinement[0].max_iterations == 2
     with pytest.raises(ScenarioError, match=r"\[refinement\] roll_starts = 3 .*docking"):
         scenario_from_dict(_transfer_table(roll_starts=3), "t.toml")
+
+
+def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: Path) -> None:
+    """``[approach_cone] switch = "free"``: ``arpo solve`` flies the approach and the final
+    approach as two phases of free durations (``ocp.problems.docking.phased``), from the
+    single-grid solve; the single-grid optimum is a feasible point of the two-phase NLP,
+    so the two-phase cost is not higher. The two phases are then one solve on their
+    non-uniform mesh (the same NLP: it converges at once to the same cost), which is
+    verified with the switch at the phases' junction, exported and plotted."""
+    from guidance.io.export import read_npz
+
+    raw = _table()
+    del raw["refinement"]
+    raw["approach_cone"]["switch"] = "free"
+    lines: list[str] = []
+    out = tmp_path / "out"
+    oc = solve_scenario(scenario_from_dict(raw, "free.toml"), out, progress=lines.append,
+                        cache=False)  # fmt: skip
+    assert oc.success, oc.failure
+    assert any(ln.startswith("[phases] approach and final approach") for ln in lines), lines
+    man = read_manifest(out / "manifest.json")
+    ph = man["phases"]
+    assert ph["two_phase_cost"] <= ph["single_grid_cost"] * (1 + 1e-6)
+    assert man["costs"]["total"] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
+    assert sum(ph["durations_s"]) == pytest.approx(120.0, rel=1e-9)
+    assert abs(ph["switch_time_s"] - 0.7 * 120.0) > 1.0  # not the node fraction's 84 s
+    frac = np.asarray(ph["node_fractions"])
+    assert frac[ph["N_approach"]] == pytest.approx(ph["switch_time_s"] / 120.0, rel=1e-9)
+    ref = read_npz(out / "reference.npz")
+    k = man["reference"]["knots_per_interval"]
+    np.testing.assert_allclose(ref.t[::k], frac * 120.0, rtol=0, atol=1e-9)
+    assert {"keep_out_margin", "cone_margin"} <= set(man["verification"]["checks"])
+
+
+def test_free_switch_refuses_what_the_phases_do_not_take() -> None:
+    raw = _table()
+    raw["approach_cone"]["switch"] = "free"
+    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*\[refinement\]"):
+        scenario_from_dict(raw, "free.toml")
+    del raw["refinement"]
+    raw["objective"] = {"type": "minimum_fuel"}
+    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*fuel"):
+        scenario_from_dict(raw, "free.toml")
