@@ -143,9 +143,9 @@ def _check_free_switch(raw: Mapping[str, Any], source: str, free: bool) -> None:
     if (raw.get("actuators") or {}).get("type", "ideal_torque") != "ideal_torque":
         raise ScenarioError(f"{where} = 'free' is solved with the ideal-torque chaser only: "
                             "use switch = 'fixed' with [actuators] type = 'vscmg'")
-    if (raw.get("refinement") or {}).get("enabled", False):
-        raise ScenarioError(f"{where} = 'free' does not take [refinement] yet: set "
-                            "[refinement] enabled = false or switch = 'fixed'")
+    if (raw.get("refinement") or {}).get("roll_starts", 1) != 1:
+        raise ScenarioError(f"{where} = 'free' refines the two phases' own solve: remove "
+                            "[refinement] roll_starts (or set it to 1), or use switch = 'fixed'")
 
 
 def _refinement(raw: Mapping[str, Any], source: str,

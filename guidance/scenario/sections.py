@@ -408,8 +408,9 @@ APPROACH_CONE = Section(
         Key("switch", C, "`fixed`: the final phase starts at `final_phase_fraction` of the "
             "horizon; `free` (`arpo solve`): the approach and the final approach are two "
             "phases of free durations, the switching time optimised "
-            "(`ocp.problems.docking.phased`; time or energy objectives, ideal torque, no "
-            "`[refinement]` yet)", default="fixed", choices=("fixed", "free")),
+            "(`ocp.problems.docking.phased`; time or energy objectives, ideal torque; "
+            "`[refinement]` refines the two phases' solve with their junction held)",
+            default="fixed", choices=("fixed", "free")),
     ),
     "Approach corridor for the final phase.",
     required=False,

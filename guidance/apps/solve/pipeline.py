@@ -60,6 +60,7 @@ from guidance.apps.solve.refine import (
     REFINEMENT_FILES,
     RefinementRun,
     refine_and_report,
+    switch_node_of,
     write_refinement_files,
 )
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
@@ -622,11 +623,13 @@ def solve_scenario(
     if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
-            run = refine_and_report(problem, result, scenario, progress)
+            run = refine_and_report(problem, result, scenario, progress, phased)
         timings["refine"] = time.perf_counter() - t0
         manifest["refinement"] = run.record
         # what follows (verification, reference, plots) is the refined solution's
         result, t_nodes, mesh = run.result, run.refined.t, run.mesh
+        if switch_node is not None and phased is not None:  # the junction, on the new mesh
+            switch_node = switch_node_of(run.mesh, float(phased.mesh.fractions[switch_node]))
         manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
         manifest["horizon_s"] = result.T
         manifest["violations"] = result.violations

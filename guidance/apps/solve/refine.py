@@ -35,9 +35,10 @@ from guidance.io.export.refinement import (
 from guidance.scenario.loader import Scenario
 from ocp.mesh import Mesh
 from ocp.problems import DockingProblem
+from ocp.problems.docking.phased import PhasedGrid
 from ocp.problems.docking.refined import solve_refined
 from ocp.problems.fuel import fuel_check
-from ocp.refinement import RefinedSolution, refine_result
+from ocp.refinement import RefinedSolution, RefinementOptions, refine_mesh, refine_result
 from ocp.result import OcpResult
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "RefinementRun",
     "record_of",
     "refine_and_report",
+    "switch_node_of",
     "write_refinement_files",
 ]
 
@@ -81,11 +83,35 @@ class RefinementRun:
         return dataclasses.replace(self.refined.result, t=self.refined.t)
 
 
-def _refine(problem: Any, result: OcpResult, scenario: Scenario
-            ) -> tuple[RefinedSolution, dict[str, Any]]:  # fmt: skip
+def switch_node_of(mesh: Mesh, fraction: float) -> int:
+    """The node of ``mesh`` at the horizon ``fraction`` of a two-phase junction (a refined
+    mesh keeps every node of the mesh it splits, so the junction stays a node)."""
+    return int(np.argmin(np.abs(mesh.fractions - fraction)))
+
+
+def _refine_phased(problem: DockingProblem, grid: PhasedGrid, opts: RefinementOptions
+                   ) -> RefinedSolution:  # fmt: skip
+    """The two phases' single-grid solve refined with the junction held at its horizon
+    fraction (the keep-out on the nodes before it, the cone from it)."""
+    f_s = float(grid.mesh.fractions[grid.switch_node])
+    x0 = grid.result.X[0]
+
+    def parameters(mesh: Mesh) -> dict[str, Any]:
+        ko, cone = problem._switches(mesh.N, switch_node_of(mesh, f_s))
+        return {"x0": x0, "keep_out_active": ko, "cone_active": cone}
+
+    return refine_mesh(lambda: problem.declare(False, name="docking_phased_refined"),
+                       problem.nlp.transcription, parameters, grid.result,
+                       solver=problem.solver, options=opts, mesh=grid.mesh)  # fmt: skip
+
+
+def _refine(problem: Any, result: OcpResult, scenario: Scenario,
+            phased: PhasedGrid | None = None) -> tuple[RefinedSolution, dict[str, Any]]:
     if scenario.refinement is None:
         raise ValueError("refine_and_report: the scenario has no enabled [refinement]")
     opts, rolls = scenario.refinement
+    if phased is not None:
+        return _refine_phased(problem, phased, opts), {}
     if isinstance(problem, DockingProblem):
         out = solve_refined(problem, opts, roll_starts=rolls,
                             start=result if rolls == 1 else None,
@@ -104,11 +130,14 @@ def _refine(problem: Any, result: OcpResult, scenario: Scenario
 
 
 def refine_and_report(problem: Any, result: OcpResult, scenario: Scenario,
-                      progress: Callable[[str], Any]) -> RefinementRun:  # fmt: skip
+                      progress: Callable[[str], Any],
+                      phased: PhasedGrid | None = None) -> RefinementRun:  # fmt: skip
     """Refine ``result`` of ``problem`` (any family of :func:`guidance.apps.solve.pipeline.
-    build_problem`) as ``scenario``'s ``[refinement]`` says; print the history."""
+    build_problem`) as ``scenario``'s ``[refinement]`` says; print the history. ``phased``:
+    the docking's two phases on one grid (``[approach_cone] switch = "free"``), refined
+    from their mesh with the junction held at its fraction of the horizon."""
     t0 = time.perf_counter()
-    ref, extra = _refine(problem, result, scenario)
+    ref, extra = _refine(problem, result, scenario, phased)
     wall = time.perf_counter() - t0
     state = "converged" if ref.converged else "NOT converged"
     first = ref.history[0]

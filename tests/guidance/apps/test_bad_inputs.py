@@ -857,9 +857,10 @@ ROWS += [
          ("[line_of_sight] half_angle_deg = 90.0 deg",)),
     _scn("solve", "approach-cone-switch", {"approach_cone.switch": "optimal"},
          ("[approach_cone] switch", "'optimal'")),
-    _scn("solve", "approach-cone-free-switch-with-refinement",
-         {"approach_cone.switch": "free", "refinement.enabled": True},
-         ("[approach_cone] switch = 'free'", "[refinement]")),
+    _scn("solve", "approach-cone-free-switch-with-roll-starts",
+         {"approach_cone.switch": "free", "refinement.enabled": True,
+          "refinement.roll_starts": 2},
+         ("[approach_cone] switch = 'free'", "roll_starts")),
 ]
 
 

@@ -179,11 +179,12 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     single-grid solve; the single-grid optimum is a feasible point of the two-phase NLP,
     so the two-phase cost is not higher. The two phases are then one solve on their
     non-uniform mesh (the same NLP: it converges at once to the same cost), which is
-    verified with the switch at the phases' junction, exported and plotted."""
+    refined from that mesh with the junction held (a refined mesh keeps its nodes),
+    verified with the switch at the junction, exported and plotted."""
     from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
 
-    raw = _table()
-    del raw["refinement"]
+    raw = _table(max_iterations=1, defect_tol=1e-3, strategy="h")
     raw["approach_cone"]["switch"] = "free"
     lines: list[str] = []
     out = tmp_path / "out"
@@ -194,21 +195,25 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     man = read_manifest(out / "manifest.json")
     ph = man["phases"]
     assert ph["two_phase_cost"] <= ph["single_grid_cost"] * (1 + 1e-6)
-    assert man["costs"]["total"] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
     assert sum(ph["durations_s"]) == pytest.approx(120.0, rel=1e-9)
     assert abs(ph["switch_time_s"] - 0.7 * 120.0) > 1.0  # not the node fraction's 84 s
     frac = np.asarray(ph["node_fractions"])
-    assert frac[ph["N_approach"]] == pytest.approx(ph["switch_time_s"] / 120.0, rel=1e-9)
+    f_s = ph["switch_time_s"] / 120.0
+    assert frac[ph["N_approach"]] == pytest.approx(f_s, rel=1e-9)
+    rec = read_refinement_npz(out / "refinement.npz")
+    np.testing.assert_allclose(rec.initial_node_fractions, frac, rtol=0, atol=1e-12)
+    assert rec.defects.size > frac.size - 1 and np.min(np.abs(rec.node_fractions - f_s)) < 1e-12
+    assert rec.history["objective"][0] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
     ref = read_npz(out / "reference.npz")
     k = man["reference"]["knots_per_interval"]
-    np.testing.assert_allclose(ref.t[::k], frac * 120.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ref.t[::k], rec.node_times_s, rtol=0, atol=1e-9)
     assert {"keep_out_margin", "cone_margin"} <= set(man["verification"]["checks"])
 
 
 def test_free_switch_refuses_what_the_phases_do_not_take() -> None:
-    raw = _table()
+    raw = _table(roll_starts=2)
     raw["approach_cone"]["switch"] = "free"
-    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*\[refinement\]"):
+    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*roll_starts"):
         scenario_from_dict(raw, "free.toml")
     del raw["refinement"]
     raw["objective"] = {"type": "minimum_fuel"}
