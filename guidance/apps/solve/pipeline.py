@@ -235,7 +235,13 @@ def _build_reports(problem: Problem) -> list[BuildReport]:
     return [n.build_report for n in nlps if n is not None]
 
 
-def _stage_label(problem: Problem, k: int, n: int) -> str:
+def _stage_label(problem: Problem, k: int, n: int, last_name: str = "") -> str:
+    if last_name == "docking_phased_grid" and n > 1:  # a free switch's stages
+        if k == n - 1:
+            return "two phases on one grid"
+        n -= 1  # the single-grid solve's own stages come first
+        if k == n - 1:
+            return "single grid"
     if isinstance(problem, DockingProblem) and problem.homotopy_nlp is not None and k < n - 1:
         return "homotopy (minimum energy, fixed T)"
     return "final" if n > 1 else "NLP"
@@ -243,8 +249,9 @@ def _stage_label(problem: Problem, k: int, n: int) -> str:
 
 def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
     parts = []
+    last = stages[-1].nlp.problem.name if stages else ""
     for k, r in enumerate(stages):
-        label = _stage_label(problem, k, len(stages))
+        label = _stage_label(problem, k, len(stages), last)
         parts.append(f"{label}: {r.iterations} it, {r.solve_time:.2f} s, T = {r.T:.4g} s"
                      + ("" if r.success else f" ({r.status})"))  # fmt: skip
     return "; ".join(parts)
@@ -485,10 +492,11 @@ def _checks_text(checks: dict[str, Check], scenario: Scenario) -> str:
 
 def _stage_stats(problem: Problem, stages: tuple[OcpResult, ...]) -> list[dict[str, Any]]:
     out = []
+    last = stages[-1].nlp.problem.name if stages else ""
     for k, r in enumerate(stages):
         worst, val = r.worst_violation
         out.append({
-            "stage": _stage_label(problem, k, len(stages)), "status": r.status,
+            "stage": _stage_label(problem, k, len(stages), last), "status": r.status,
             "success": r.success, "iterations": r.iterations, "solve_time_s": r.solve_time,
             "horizon_s": r.T, "cost": r.cost, "cost_terms": r.cost_terms,
             "worst_violation": {"group": worst, "value": val},
