@@ -491,6 +491,12 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
             "need a docking scenario (kind = \"docking\")"
         )
     spec = scenario.spec
+    if not spec.attitude_frame_rotation:
+        raise ScenarioError(
+            f"{_loc(source, '[model] attitude_frame_rotation')} = false propagates the "
+            "attitudes as if LVLH were inertial, which the truth plant does not: closed-loop "
+            "runs need true (the default); use it with arpo solve only"
+        )
     table = scenario.raw.get("closed_loop")
     if table is None:
         table = {}

@@ -571,6 +571,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             discretisation=_discretisation(raw, source), model=m["relative_motion"],
             target_gravity_gradient=m["target_gravity_gradient"],
             chaser_gravity_gradient=m["chaser_gravity_gradient"], terminal=terminal,
+            attitude_frame_rotation=m["attitude_frame_rotation"],
         )  # fmt: skip
     v = _read(raw, sec.DOCKING_VERIFICATION, source)
     ver = Verification(

@@ -475,6 +475,10 @@ DOCKING_MODEL = Section(
             default=False),
         Key("chaser_gravity_gradient", B, "gravity-gradient moment on the chaser",
             default=False),
+        Key("attitude_frame_rotation", B, "`true`: body rates are inertial and the attitude "
+            "kinematics subtract the LVLH rotation (exact); `false`: both attitudes move as "
+            "if LVLH were inertial (the model of Michael, Chudej, Gerdts & Pannek 2013; "
+            "`arpo solve` only, the closed-loop commands refuse it)", default=True),
     ),
     "Model options.",
     required=False,

@@ -219,3 +219,17 @@ def test_free_switch_refuses_what_the_phases_do_not_take() -> None:
     raw["objective"] = {"type": "minimum_fuel"}
     with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*fuel"):
         scenario_from_dict(raw, "free.toml")
+
+
+def test_the_papers_attitude_model_is_read_for_solve_and_refused_in_closed_loop() -> None:
+    """``[model] attitude_frame_rotation = false``: the attitudes move as if LVLH were
+    inertial (Michael et al. 2013's model); the OCP takes it, a closed loop against the
+    (inertial) truth plant cannot."""
+    from guidance.scenario.closed_loop import closed_loop_config
+
+    raw = _table()
+    raw["model"] = {"attitude_frame_rotation": False}
+    sc = scenario_from_dict(raw, "paper.toml")
+    assert sc.spec.attitude_frame_rotation is False
+    with pytest.raises(ScenarioError, match=r"\[model\] attitude_frame_rotation = false"):
+        closed_loop_config(sc)
