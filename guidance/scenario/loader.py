@@ -503,7 +503,8 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         ko_key = f"[keep_out] {key}"
         with _at(source, ko_key):
             keep_out = KeepOutZone(axes, k["frame"], k["margin_fraction"])
-    cone, fraction, free_switch = None, 0.3, False
+    # without a cone there is no final phase: the keep-out holds up to node N - 1
+    cone, fraction, free_switch = None, 0.0, False
     if "approach_cone" in raw:
         ac = _read(raw, sec.APPROACH_CONE, source)
         if ac["margin_deg"] >= ac["half_angle_deg"]:

@@ -387,7 +387,8 @@ KEEP_OUT = Section(
         Key("margin_fraction", F, "NLP inflation of the semi-axes so the motion between the "
             "nodes keeps out of the true region", default=0.03, minimum=0.0, maximum=0.5),
     ),
-    "Keep-out region, enforced before the final (cone) phase.",
+    "Keep-out region, enforced before the final (cone) phase; without `[approach_cone]` on "
+    "every node but the docking point.",
     required=False,
     one_of=(("radius_m", "semi_axes_m"),),
 )

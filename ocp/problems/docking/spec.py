@@ -309,7 +309,9 @@ class PathConstraints:
     Attributes:
         keep_out: the keep-out region, or ``None``.
         approach_cone: the cone, or ``None``.
-        final_phase_fraction: fraction of the nodes in the final phase, in ``(0, 1)``.
+        final_phase_fraction: fraction of the nodes in the final phase, in ``[0, 1)``; 0:
+            no final phase, the keep-out on nodes ``1 .. N - 1`` (what a scenario without a
+            cone gets).
         cone_holds_cm: the cone also holds the chaser's centre of mass (apex at the
             target port), as a closed loop's safety corridor does: without it only the
             chaser's port is in the cone, and a plan that turns the chaser late (minimum
@@ -338,10 +340,10 @@ class PathConstraints:
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
-        if not math.isfinite(f) or not 0.0 < f < 1.0:
+        if not math.isfinite(f) or not 0.0 <= f < 1.0:
             raise OcpDefinitionError(
                 f"constraints.final_phase_fraction = {self.final_phase_fraction!r} is "
-                "invalid: it must lie in (0, 1)"
+                "invalid: it must lie in [0, 1) (0: no final phase)"
             )
         object.__setattr__(self, "final_phase_fraction", f)
         if self.keep_out is not None and not isinstance(self.keep_out, KeepOutZone):

@@ -1,5 +1,5 @@
-"""Angular-speed limits (``[rate_limits]``) and the line of sight (``[line_of_sight]``) of
-the docking OCP.
+"""Path constraints of the docking OCP: angular-speed limits (``[rate_limits]``), the line
+of sight (``[line_of_sight]``) and the keep-out without a cone.
 
 The shipped tumbling docking (2.3 deg/s tumble; the chaser starts at rest w.r.t. inertial
 space, so its speed relative to the target starts at 2.3 deg/s and ends at 0 when
@@ -114,3 +114,20 @@ def test_line_of_sight_holds_in_the_final_phase() -> None:
     print(f"free plan's final phase up to {peak:.4g} deg off axis; limit {limit:.4g} deg: "
           f"nodes up to {np.max(nodes):.4g} deg, CVODES margin "
           f"{math.degrees(v.line_of_sight_margin_rad):+.3g} deg")
+
+
+def test_without_a_cone_the_keep_out_holds_up_to_the_docking_point() -> None:
+    """A scenario with a keep-out and no ``[approach_cone]`` has no final phase: the
+    keep-out is switched on at every node but the initial state and the docking point
+    (``final_phase_fraction = 0``; Michael et al. 2013's path constraint), not only on the
+    first 70 % of them."""
+    with open(ROOT / "scenarios" / "docking_tumbling.toml", "rb") as fh:
+        raw: dict[str, Any] = copy.deepcopy(tomllib.load(fh))
+    del raw["approach_cone"]
+    raw["discretisation"] = {"N": 12, "n_substeps": 1, "build": "stages"}
+    sc = scenario_from_dict(raw, "no_cone.toml")
+    assert sc.spec.constraints.final_phase_fraction == 0.0
+    prob = DockingProblem(sc.spec, sc.solver)
+    ko, cone = prob.default_switches()
+    np.testing.assert_array_equal(ko.reshape(-1), [0.0] + [1.0] * 11 + [0.0])
+    assert prob.k_switch == 11
