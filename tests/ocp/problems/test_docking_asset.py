@@ -150,3 +150,75 @@ def test_cold_start_with_roll_starts_and_mesh_refinement_reaches_asset() -> None
     assert v.keep_out_margin_m > -1e-4 and math.isfinite(v.safety_margin_m)
     assert v.terminal_position_error_m < 1e-3 and v.terminal_velocity_error_m_s < 1e-4
     assert v.thrust_margin_N > -1e-6 and v.torque_margin_Nm > -1e-6
+
+
+#: Michael et al. 2013 as a scenario file would state it (no Python needed).
+PAPER_TOML = """
+[scenario]
+kind = "docking"
+name = "michael2013"
+[orbit]
+semi_major_axis_km = 7071.0
+mu_m3_s2 = 3.986e14
+[chaser]
+mass_kg = 100.0
+inertia_kgm2 = [1000.0, 2000.0, 1000.0]
+position_lvlh_m = [0.0, -10.0, 0.0]
+rates_frame = "lvlh"
+[target]
+inertia_kgm2 = [1000.0, 2000.0, 1000.0]
+q_lvlh_wxyz = [0.998749217771909, 0.05, 0.0, 0.0]
+rate_deg_s = [0.0, 1.9996227050065731, 0.9999832398418258]
+rates_frame = "lvlh"
+[ports.chaser]
+position_m = [0.0, 1.01, 0.0]
+axis = [0.0, 1.0, 0.0]
+[ports.target]
+position_m = [0.0, 1.01, 0.0]
+axis = [0.0, 1.0, 0.0]
+[actuators]
+thrust_max_N = 0.1
+torque_max_Nm = 1.0
+[keep_out]
+radius_m = 2.0
+frame = "lvlh"
+margin_fraction = 0.0
+[objective]
+type = "minimum_time"
+[horizon]
+lower_s = 1.0
+upper_s = 600.0
+guess_s = 200.0
+[discretisation]
+N = 24
+n_substeps = 1
+build = "stages"
+[model]
+relative_motion = "cw"
+attitude_frame_rotation = false
+[terminal]
+set = "port"
+"""
+
+
+def test_the_papers_problem_is_posed_by_a_scenario_file() -> None:
+    """The scenario above (``[model] attitude_frame_rotation = false``, ``[terminal] set =
+    "port"``, rates relative to LVLH, no target mass, a keep-out and no cone) builds the
+    same NLP as :func:`paper_spec`: the same initial state, constraint groups with their
+    bounds, per-node switches (the keep-out on nodes 1 .. N - 1) and dynamics."""
+    import tomllib
+
+    from guidance.scenario.loader import scenario_from_dict
+
+    sc = scenario_from_dict(tomllib.loads(PAPER_TOML), "michael2013.toml")
+    a, b = DockingProblem(sc.spec, sc.solver), DockingProblem(paper_spec(24))
+    np.testing.assert_allclose(a.initial_state(), b.initial_state(), rtol=0, atol=1e-7)
+    ga = {c.name: (c.kind, c.lb.tolist(), c.ub.tolist()) for c in a.nlp.problem.constraints}
+    gb = {c.name: (c.kind, c.lb.tolist(), c.ub.tolist()) for c in b.nlp.problem.constraints}
+    assert ga == gb and "keep_out" in ga and "approach_cone" not in ga
+    for x, y in zip(a.default_switches(), b.default_switches(), strict=True):
+        np.testing.assert_array_equal(x, y)
+    rng = np.random.default_rng(3)
+    x, u = rng.normal(size=a.model.nx), rng.normal(size=6)
+    np.testing.assert_allclose(np.asarray(a.ode(x, u, [])), np.asarray(b.ode(x, u, [])),
+                               rtol=1e-12, atol=1e-15)  # fmt: skip
