@@ -522,11 +522,16 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     rl = _read(raw, sec.RATE_LIMITS, source)
     los = (_read(raw, sec.LINE_OF_SIGHT, source)["half_angle_deg"] if "line_of_sight" in raw
            else None)  # fmt: skip
+    plume = _read(raw, sec.PLUME, source) if "plume" in raw else None
     constraints = PathConstraints(keep_out, cone, fraction,
                                   body_rate_max_rad_s=rl["body_rate_max_deg_s"],
                                   relative_rate_max_rad_s=rl["relative_rate_max_deg_s"],
                                   line_of_sight_half_angle_rad=los,
-                                  free_switch=free_switch)  # fmt: skip
+                                  free_switch=free_switch,
+                                  plume_half_angle_rad=None if plume is None
+                                  else plume["half_angle_deg"],
+                                  plume_range_m=None if plume is None
+                                  else plume["range_m"])  # fmt: skip
     o = _read(raw, sec.DOCKING_OBJECTIVE, source)
     weights = _weights(o, ("time_weight", "fuel_weight", "energy_weight"), source)
     reg = o["regularisation"]

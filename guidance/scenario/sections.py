@@ -29,6 +29,7 @@ __all__ = [
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
     "LINE_OF_SIGHT",
+    "PLUME",
     "RATE_LIMITS",
     "REFINEMENT",
     "SCENARIO",
@@ -448,6 +449,22 @@ LINE_OF_SIGHT = Section(
     required=False,
 )
 
+PLUME = Section(
+    "plume",
+    (
+        Key("half_angle_deg", F, "within `range_m` of the target, the thrust exhaust (opposite "
+            "the body-fixed thrust) points at least this angle away from the direction to "
+            "the target", "deg", DEG, minimum=0.0, maximum=90.0, exclusive_minimum=True,
+            exclusive_maximum=True),
+        Key("range_m", F, "distance of the chaser's centre of mass from the target's within "
+            "which the plume constraint applies (a smooth gate, 5 % wide)", "m",
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
+    ),
+    "Plume impingement of the docking OCP (`arpo solve`): a path constraint at every node, "
+    "checked between the nodes by the CVODES verification (`plume_margin`).",
+    required=False,
+)
+
 DOCKING_OBJECTIVE = Section(
     "objective",
     (
@@ -738,7 +755,7 @@ DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
     *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT, RATE_LIMITS,
-    LINE_OF_SIGHT,
+    LINE_OF_SIGHT, PLUME,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

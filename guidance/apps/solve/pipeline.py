@@ -375,6 +375,9 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
     ):  # fmt: skip
         if limit is not None:
             out[name] = _limit_check(limit - peak, limit, tol, "rad/s")
+    if cons.plume_half_angle_rad is not None:
+        out["plume_margin"] = _limit_check(v.plume_margin_rad, cons.plume_half_angle_rad, tol,
+                                           "rad")  # fmt: skip
     if cons.line_of_sight_half_angle_rad is not None:
         out["line_of_sight_margin"] = _limit_check(v.line_of_sight_margin_rad,
                                                    cons.line_of_sight_half_angle_rad, tol,
@@ -465,7 +468,7 @@ _LABELS = {
     "gimbal_torque_margin": "gimbal torque", "wheel_torque_margin": "wheel torque",
     "stored_momentum_margin": "stored momentum",
     "body_rate_margin": "body rate", "relative_rate_margin": "relative rate",
-    "line_of_sight_margin": "line of sight",
+    "line_of_sight_margin": "line of sight", "plume_margin": "plume",
 }  # fmt: skip
 
 

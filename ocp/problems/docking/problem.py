@@ -61,6 +61,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from dynamics.batched import quat_to_rot as batched_quat_to_rot
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
 from ocp.errors import InfeasibleSpecError, OcpDefinitionError, OcpSolveError
@@ -123,6 +124,20 @@ def cone_expression(cone: ApproachCone, a_t: ca.SX, d: ca.SX) -> ca.SX:
 LOS_EPS_M = 1e-3
 
 
+def plume_expression(half_angle: float, range_m: float, rho: ca.SX, R_c: ca.SX, F: ca.SX,
+                     F_scale: float) -> ca.SX:  # fmt: skip
+    """Plume impingement, ``<= 0`` when the exhaust ``-R_c F`` points at least
+    ``half_angle`` away from the target (direction ``-rho``):
+    ``g(|rho|) ((R_c F).rho_hat - cos(half_angle) sqrt(|F|^2 + eps^2)) / F_scale`` with the
+    smooth range gate ``g = (1 - tanh((|rho| - range) / (0.05 range))) / 2`` (1 inside the
+    range, 0 beyond) and ``eps = 1e-3 F_scale`` (no thrust: satisfied)."""
+    r = ca.sqrt(ca.sumsqr(rho) + 1e-12)
+    along = ca.dot(ca.mtimes(R_c, F), rho) / r
+    eps = 1e-3 * F_scale
+    gate = 0.5 * (1.0 - ca.tanh((r - range_m) / (0.05 * range_m)))
+    return gate * (along - math.cos(half_angle) * ca.sqrt(ca.sumsqr(F) + eps**2)) / F_scale
+
+
 def cone_distance(half_angle: float, a: Arr, d: Arr) -> Arr:
     """Signed Euclidean distance [m] of points ``d`` (rows) to the cone surface (> 0 inside).
 
@@ -166,6 +181,9 @@ class DockingVerification:
         quaternion_norm_error: max ``| |q| - 1 |`` of the NLP node states.
         max_body_rate_rad_s: max of ``|Om_c|`` (inertial) on ``t`` [rad/s].
         max_relative_rate_rad_s: max of ``|R_c Om_c - R_t Om_t|`` on ``t`` [rad/s].
+        plume_margin_rad: min over the samples within the plume range (thrust on) of the
+            angle between the exhaust ``-R_c F`` and the direction to the target, minus
+            the plume half-angle [rad] (``inf`` without a plume constraint).
         line_of_sight_margin_rad: min over the final phase up to node ``N - 1`` of the
             half-angle minus the angle between the chaser port's axis and the direction to
             the target port [rad] (``inf`` without a line-of-sight constraint).
@@ -191,6 +209,7 @@ class DockingVerification:
     max_body_rate_rad_s: float = math.nan
     max_relative_rate_rad_s: float = math.nan
     line_of_sight_margin_rad: float = math.inf
+    plume_margin_rad: float = math.inf
 
     def summary(self) -> str:
         """One line per figure."""
@@ -437,6 +456,10 @@ class DockingProblem:
             los = ca.dot(geo["a_c"], -geo["d"]) - cos_los * ca.sqrt(
                 ca.sumsqr(geo["d"]) + LOS_EPS_M**2)  # fmt: skip
             prob.add_path_constraint("line_of_sight", cone_on * los + (1 - cone_on), lb=0.0)
+        if cons.plume_half_angle_rad is not None and cons.plume_range_m is not None:
+            prob.add_path_constraint("plume", plume_expression(
+                cons.plume_half_angle_rad, cons.plume_range_m, prob.x[model.slices["rho"]],
+                quat_to_rot(prob.x[model.slices["q_c"]]), F, float(np.max(Fm))), ub=0.0)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
@@ -781,7 +804,28 @@ class DockingProblem:
             max_body_rate_rad_s=float(np.max(np.linalg.norm(X[:, sl["Om_c"]], axis=1))),
             max_relative_rate_rad_s=float(np.max(np.linalg.norm(col("rate_err"), axis=1))),
             line_of_sight_margin_rad=self._line_of_sight_margin(t, t_nodes, in_cone, col),
+            plume_margin_rad=self._plume_margin(t, X, t_nodes, result.U),
         )
+
+    def _plume_margin(self, t: Arr, X: Arr, t_nodes: Arr, U: Arr) -> float:
+        """``min(angle(-R_c F, -rho) - half_angle)`` [rad] on the samples within the plume
+        range with the thrust on (the interval's held ``F``)."""
+        cons, sl = self.spec.constraints, self.model.slices
+        half, rng = cons.plume_half_angle_rad, cons.plume_range_m
+        if half is None or rng is None:
+            return math.inf
+        k = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, U.shape[0] - 1)
+        F = U[k, 0:3]
+        rho = X[:, sl["rho"]]
+        q = X[:, sl["q_c"]]
+        R = batched_quat_to_rot(q / np.linalg.norm(q, axis=1)[:, None])
+        e = -np.einsum("kij,kj->ki", R, F)
+        r, f = np.linalg.norm(rho, axis=1), np.linalg.norm(e, axis=1)
+        on = (r <= rng) & (f > 1e-9 * float(np.max(self.spec.actuators.thrust_max_N)))
+        if not on.any():
+            return math.inf
+        cosang = -np.einsum("ki,ki->k", e[on], rho[on]) / (f[on] * r[on])
+        return float(np.min(np.arccos(np.clip(cosang, -1.0, 1.0)) - half))
 
     def _line_of_sight_margin(self, t: Arr, t_nodes: Arr, in_cone: Arr, col: Any) -> float:
         """``min(half_angle - angle(a_c, -d))`` [rad] over the final phase up to node

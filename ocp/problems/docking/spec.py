@@ -324,6 +324,10 @@ class PathConstraints:
             the chaser port's outward axis (a sensor boresighted along it) at the nodes of
             the final phase (the cone's nodes ``k_s .. N - 1``), or ``None``; in
             ``(0, pi/2)``.
+        plume_half_angle_rad, plume_range_m: plume impingement: within ``plume_range_m``
+            [m] of the target's centre of mass, the chaser's thrust exhaust (``-R_c F``)
+            points at least ``plume_half_angle_rad`` [rad] away from the target (both or
+            neither; the angle in ``(0, pi/2)``).
         free_switch: ``arpo solve`` flies the approach and the final approach as two
             phases of free durations (:mod:`ocp.problems.docking.phased`: the switching
             time optimised, ``final_phase_fraction`` only places the first guess).
@@ -337,6 +341,8 @@ class PathConstraints:
     relative_rate_max_rad_s: float | None = None
     line_of_sight_half_angle_rad: float | None = None
     free_switch: bool = False
+    plume_half_angle_rad: float | None = None
+    plume_range_m: float | None = None
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
@@ -365,6 +371,22 @@ class PathConstraints:
                     "or None (no limit)"
                 )
             object.__setattr__(self, name, w)
+        plume = (self.plume_half_angle_rad, self.plume_range_m)
+        if (plume[0] is None) != (plume[1] is None):
+            raise OcpDefinitionError(
+                f"constraints.plume_half_angle_rad = {plume[0]!r} and plume_range_m = "
+                f"{plume[1]!r}: give both (a plume cone and the range it applies in) or neither"
+            )
+        if plume[0] is not None and plume[1] is not None:
+            a, r = float(plume[0]), float(plume[1])
+            if not (math.isfinite(a) and 0.0 < a < 0.5 * math.pi and math.isfinite(r)
+                    and r > 0.0):  # fmt: skip
+                raise OcpDefinitionError(
+                    f"constraints.plume_half_angle_rad = {plume[0]!r} rad must lie in (0, pi/2) "
+                    f"and plume_range_m = {plume[1]!r} m be finite and > 0"
+                )
+            object.__setattr__(self, "plume_half_angle_rad", a)
+            object.__setattr__(self, "plume_range_m", r)
         if not isinstance(self.free_switch, bool):
             raise OcpDefinitionError(
                 f"constraints.free_switch = {self.free_switch!r} must be True or False"

@@ -855,6 +855,8 @@ ROWS += [
          ("[rate_limits] body_rate_max_deg_s = 1 deg/s", "tumble", "synchronised")),
     _scn("solve", "line-of-sight-half-angle-90", {"line_of_sight.half_angle_deg": 90.0},
          ("[line_of_sight] half_angle_deg = 90.0 deg",)),
+    _scn("solve", "plume-range-zero", {"plume.half_angle_deg": 30.0, "plume.range_m": 0.0},
+         ("[plume] range_m = 0.0 m",)),
     _scn("nmpc", "nmpc-without-frame-rotation", {"model.attitude_frame_rotation": False},
          ("[model] attitude_frame_rotation = false", "arpo solve only")),
     _scn("solve", "approach-cone-switch", {"approach_cone.switch": "optimal"},

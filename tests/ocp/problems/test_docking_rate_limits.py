@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import tomllib
 
+from dynamics.quaternion import quat_to_rot
 from guidance.scenario.loader import scenario_from_dict
 from ocp.errors import InfeasibleSpecError
 from ocp.problems import DockingProblem
@@ -131,3 +132,46 @@ def test_without_a_cone_the_keep_out_holds_up_to_the_docking_point() -> None:
     ko, cone = prob.default_switches()
     np.testing.assert_array_equal(ko.reshape(-1), [0.0] + [1.0] * 11 + [0.0])
     assert prob.k_switch == 11
+
+
+def _worst_exhaust_angle(prob: DockingProblem, r: Any, within_m: float) -> float:
+    """Smallest angle [deg] between the exhaust ``-R_c F`` and the direction to the target
+    over the nodes within ``within_m`` of it with the thrust on."""
+    sl = prob.model.slices
+    worst = math.inf
+    for k in range(prob.N):
+        rho, F = r.X[k, sl["rho"]], r.U[k, 0:3]
+        if np.linalg.norm(rho) < within_m and np.linalg.norm(F) > 1e-3:
+            e = -np.asarray(quat_to_rot(r.X[k, sl["q_c"]]), dtype=float) @ F
+            c = -e @ rho / (np.linalg.norm(e) * np.linalg.norm(rho))
+            worst = min(worst, math.degrees(math.acos(float(np.clip(c, -1.0, 1.0)))))
+    return worst
+
+
+def test_plume_keeps_the_exhaust_off_the_target_within_its_range() -> None:
+    """``[plume] half_angle_deg, range_m``: within 10 m of the target the exhaust ``-R_c F``
+    points at least 45 deg away from the direction to the target at the nodes (checked
+    within 9 m, where the smooth gate is 0.98); the free plan brakes at 3.5 m with its
+    exhaust 35 deg from the target (measured). Between the nodes the thrust is held in
+    body axes while the chaser turns: the CVODES re-simulation of this coarse plan (10 s
+    intervals) finds the exhaust up to 8.5 deg inside the cone (measured), the error of
+    piecewise-constant body-fixed thrust that mesh refinement reduces."""
+    free = _problem()
+    assert _worst_exhaust_angle(free, free.solve(), 9.0) < 40.0
+    with open(ROOT / "scenarios" / "docking_tumbling.toml", "rb") as fh:
+        raw: dict[str, Any] = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 12, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages"}  # fmt: skip
+    raw["objective"] = {"type": "minimum_energy"}
+    raw["horizon"] = {"fixed_s": 120.0}
+    raw["plume"] = {"half_angle_deg": 45.0, "range_m": 10.0}
+    sc = scenario_from_dict(raw, "docking_plume.toml")
+    prob = DockingProblem(sc.spec, sc.solver)
+    r = prob.solve()
+    assert r.success and any(c.name == "plume" for c in prob.nlp.problem.constraints)
+    worst = _worst_exhaust_angle(prob, r, 9.0)
+    assert worst >= 45.0 - 0.5, worst
+    v = prob.verify(r)
+    assert -math.radians(15.0) < v.plume_margin_rad < math.inf
+    print(f"plume: nodes within 9 m at >= {worst:.4g} deg, CVODES margin "
+          f"{math.degrees(v.plume_margin_rad):+.3g} deg")
