@@ -12,6 +12,10 @@ per phase (what was done, how long it took, the figures that matter):
    iterations, the most violated constraint groups by name and a hint), writes
    ``manifest.json`` recording the failure and NO reference, and the outcome's
    :attr:`SolveOutcome.exit_code` is 1;
+2b. ``refine`` (with ``[refinement] enabled = true``, every family): the mesh refined by
+   :mod:`guidance.apps.solve.refine`; from here on the refined solution, on its
+   non-uniform mesh, is the one verified, exported and plotted, and
+   ``refinement.npz`` / ``.csv`` / ``.md`` / ``.png`` record the mesh and the history;
 3. ``verify``: the optimal controls re-simulated with CVODES between the nodes; every
    margin (keep-out, approach cone, actuator limits, terminal errors) against the
    scenario's ``[verification]`` tolerances (exit code 1 if one fails; the files are
@@ -35,6 +39,7 @@ old reference behind.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -51,7 +56,13 @@ from guidance.apps.solve.export_result import (
     reference_from_result,
     target_attitude_from_docking_result,
 )
-from guidance.apps.solve.refine import refine_and_report
+from guidance.apps.solve.refine import (
+    REFINEMENT_FILES,
+    RefinementRun,
+    refine_and_report,
+    switch_node_of,
+    write_refinement_files,
+)
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.apps.solve.vscmg_docking import (
     vscmg_docking_checks,
@@ -74,6 +85,7 @@ from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario, ScenarioKind
 from ocp.cache import cache_enabled, caching
 from ocp.errors import OcpSolveError
+from ocp.mesh import Mesh
 from ocp.nlp_cache import BuildReport
 from ocp.problems import (
     DockingProblem,
@@ -85,6 +97,7 @@ from ocp.problems import (
 )
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
+from ocp.problems.docking.phased import PhasedDocking, PhasedGrid
 from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.problems.slew import VscmgSlewSpec
 from ocp.result import OcpResult
@@ -99,7 +112,7 @@ OUTPUT_NAMES = (
     "manifest.json", "reference.npz", "reference.csv", "target_attitude.npz", "chaser.oem",
     "chaser.aem",
     "approach.png", "controls.png", "docking_errors.png", "margins.png", "trajectory.png",
-    "thrust.png", "slew.png", SOLVER_LOG_NAME, "vscmg.png",
+    "thrust.png", "slew.png", SOLVER_LOG_NAME, "vscmg.png", *REFINEMENT_FILES.values(),
 )  # fmt: skip
 
 
@@ -222,7 +235,13 @@ def _build_reports(problem: Problem) -> list[BuildReport]:
     return [n.build_report for n in nlps if n is not None]
 
 
-def _stage_label(problem: Problem, k: int, n: int) -> str:
+def _stage_label(problem: Problem, k: int, n: int, last_name: str = "") -> str:
+    if last_name == "docking_phased_grid" and n > 1:  # a free switch's stages
+        if k == n - 1:
+            return "two phases on one grid"
+        n -= 1  # the single-grid solve's own stages come first
+        if k == n - 1:
+            return "single grid"
     if isinstance(problem, DockingProblem) and problem.homotopy_nlp is not None and k < n - 1:
         return "homotopy (minimum energy, fixed T)"
     return "final" if n > 1 else "NLP"
@@ -230,8 +249,9 @@ def _stage_label(problem: Problem, k: int, n: int) -> str:
 
 def _stages_text(problem: Problem, stages: tuple[OcpResult, ...]) -> str:
     parts = []
+    last = stages[-1].nlp.problem.name if stages else ""
     for k, r in enumerate(stages):
-        label = _stage_label(problem, k, len(stages))
+        label = _stage_label(problem, k, len(stages), last)
         parts.append(f"{label}: {r.iterations} it, {r.solve_time:.2f} s, T = {r.T:.4g} s"
                      + ("" if r.success else f" ({r.status})"))  # fmt: skip
     return "; ".join(parts)
@@ -290,6 +310,40 @@ def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], s
     return result, stages, None
 
 
+def _solve_free_switch(problem: DockingProblem, progress: Progress
+                       ) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None,
+                                  PhasedGrid | None]:  # fmt: skip
+    """``[approach_cone] switch = "free"``: the single-grid solve, the two phases of free
+    durations from it, and that solution on one grid (its mesh: the phases' nodes)."""
+    phased = PhasedDocking(problem.spec, solver=problem.solver, single=problem)
+    try:
+        sol = phased.solve(allow_failure=True)
+    except OcpSolveError as exc:
+        stages = tuple(problem.last_stages)
+        last = stages[-1] if stages else None
+        return last, stages, str(exc) + _binding_text(problem, last), None
+    stages = tuple(problem.last_stages)
+    two = sol.result
+    if not two.success:
+        try:
+            two.raise_if_failed()
+        except OcpSolveError as exc:
+            return sol.start, stages, f"two-phase solve: {exc}", None
+    grid = phased.single_grid(sol, allow_failure=True)
+    stages = (*stages, grid.result)
+    if not grid.result.success:
+        try:
+            grid.result.raise_if_failed()
+        except OcpSolveError as exc:
+            return grid.result, stages, f"two-phase solution on one grid: {exc}", None
+    progress(f"[phases] approach and final approach as two phases of free durations: switch "
+             f"at {sol.switch_time_s:.4g} s of {two.T:.4g} s (the single grid's at "
+             f"{sol.start.t[problem.k_switch]:.4g} s), cost {sol.start.cost:.6g} -> "
+             f"{two.cost:.6g}; on one grid of {grid.mesh.N} intervals in "
+             f"{grid.result.iterations} iterations")  # fmt: skip
+    return grid.result, stages, None, grid
+
+
 def _limit_check(margin: float, limit: float, tol: float, unit: str) -> Check:
     return Check(margin, -tol * limit, "margin", unit)
 
@@ -315,6 +369,19 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
                                         tol, "N")  # fmt: skip
     out["torque_margin"] = _limit_check(v.torque_margin_Nm, float(np.max(act.torque_max_Nm)),
                                         tol, "N m")  # fmt: skip
+    for name, limit, peak in (
+        ("body_rate_margin", cons.body_rate_max_rad_s, v.max_body_rate_rad_s),
+        ("relative_rate_margin", cons.relative_rate_max_rad_s, v.max_relative_rate_rad_s),
+    ):  # fmt: skip
+        if limit is not None:
+            out[name] = _limit_check(limit - peak, limit, tol, "rad/s")
+    if cons.plume_half_angle_rad is not None:
+        out["plume_margin"] = _limit_check(v.plume_margin_rad, cons.plume_half_angle_rad, tol,
+                                           "rad")  # fmt: skip
+    if cons.line_of_sight_half_angle_rad is not None:
+        out["line_of_sight_margin"] = _limit_check(v.line_of_sight_margin_rad,
+                                                   cons.line_of_sight_half_angle_rad, tol,
+                                                   "rad")  # fmt: skip
     # the terminal set says which errors are docking conditions; a capture envelope
     # widens each by its tolerance (a box's corner: sqrt(3) x the per-axis tolerance)
     term = spec.terminal
@@ -367,23 +434,26 @@ def _slew_checks(problem: RigidBodySlew, v: Any, scenario: Scenario) -> dict[str
 
 
 def _verify(
-    problem: Problem, result: OcpResult, scenario: Scenario
+    problem: Problem, result: OcpResult, scenario: Scenario, t_nodes: Any = None,
+    switch_node: int | None = None,
 ) -> tuple[Any, dict[str, Check]]:
+    """CVODES verification; ``t_nodes``: the node times [s] of a refined mesh;
+    ``switch_node``: the docking's final-phase node of a free switch."""
     n = scenario.verification.per_interval
     if isinstance(problem, DockingProblem):
-        v = problem.verify(result, per_interval=n)
+        v = problem.verify(result, per_interval=n, t_nodes=t_nodes, switch_node=switch_node)
         checks = _docking_checks(problem, v, scenario)
         if isinstance(problem, VscmgDockingProblem):
             checks.update(vscmg_docking_checks(problem, problem.unit_margins(v, result),
                                                scenario, Check))  # fmt: skip
         return v, checks
     if isinstance(problem, TransferProblem):
-        vt = problem.verify(result, per_interval=n)
+        vt = problem.verify(result, per_interval=n, t_nodes=t_nodes)
         return vt, _transfer_checks(problem, vt, scenario)
     if isinstance(problem, VscmgSlew):
-        vv = problem.verify(result, per_interval=n)
+        vv = problem.verify(result, per_interval=n, t_nodes=t_nodes)
         return vv, vscmg_slew_checks(problem, vv, scenario, Check)
-    vs = problem.verify(result, per_interval=n)
+    vs = problem.verify(result, per_interval=n, t_nodes=t_nodes)
     return vs, _slew_checks(problem, vs, scenario)
 
 
@@ -397,6 +467,8 @@ _LABELS = {
     "singularity_margin": "singularity", "momentum_drift": "momentum drift",
     "gimbal_torque_margin": "gimbal torque", "wheel_torque_margin": "wheel torque",
     "stored_momentum_margin": "stored momentum",
+    "body_rate_margin": "body rate", "relative_rate_margin": "relative rate",
+    "line_of_sight_margin": "line of sight", "plume_margin": "plume",
 }  # fmt: skip
 
 
@@ -423,10 +495,11 @@ def _checks_text(checks: dict[str, Check], scenario: Scenario) -> str:
 
 def _stage_stats(problem: Problem, stages: tuple[OcpResult, ...]) -> list[dict[str, Any]]:
     out = []
+    last = stages[-1].nlp.problem.name if stages else ""
     for k, r in enumerate(stages):
         worst, val = r.worst_violation
         out.append({
-            "stage": _stage_label(problem, k, len(stages)), "status": r.status,
+            "stage": _stage_label(problem, k, len(stages), last), "status": r.status,
             "success": r.success, "iterations": r.iterations, "solve_time_s": r.solve_time,
             "horizon_s": r.T, "cost": r.cost, "cost_terms": r.cost_terms,
             "worst_violation": {"group": worst, "value": val},
@@ -457,11 +530,11 @@ def _manifest_head(scenario: Scenario) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------ driver
 def _write_target_attitude(
-    path: Path, problem: Any, result: Any, scenario: Scenario
+    path: Path, problem: Any, result: Any, scenario: Scenario, mesh: Any = None
 ) -> Path:
     """``target_attitude.npz``: ``t_s``, ``q_lvlh_wxyz`` (target body -> LVLH) and
     ``omega_body_rad_s`` (inertial rate, target axes) at the reference's knots."""
-    t, q, om = target_attitude_from_docking_result(problem, result, scenario)
+    t, q, om = target_attitude_from_docking_result(problem, result, scenario, mesh=mesh)
     with atomic_path(path) as tmp:
         np.savez(tmp, t_s=t, q_lvlh_wxyz=q, omega_body_rad_s=om)
     return path
@@ -499,8 +572,13 @@ def solve_scenario(
              f"({'; '.join(f'{r.name} {r.describe()}' for r in reports)})")  # fmt: skip
 
     t0 = time.perf_counter()
+    phased: PhasedGrid | None = None
     with capture_solver_output(log, "solve"):
-        result, stages, failure = _solve(problem)
+        if (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
+                and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
+            result, stages, failure, phased = _solve_free_switch(problem, progress)
+        else:
+            result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
     manifest["solver_stats"] = _stage_stats(problem, stages)
     manifest["build_time_s"] = timings["build"]
@@ -540,15 +618,36 @@ def solve_scenario(
     manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
     manifest["horizon_s"] = result.T
     manifest["violations"] = result.violations
-    if scenario.refinement is not None and isinstance(problem, DockingProblem):
+    run: RefinementRun | None = None
+    t_nodes = None
+    mesh: Mesh | None = None
+    switch_node: int | None = None
+    if phased is not None:  # the two phases on their mesh, like a refined solve
+        t_nodes, mesh, switch_node = phased.t_nodes, phased.mesh, phased.switch_node
+        two = phased.phased
+        manifest["phases"] = {
+            "switch_time_s": two.switch_time_s, "durations_s": two.result.durations.tolist(),
+            "N_approach": switch_node, "N_final": mesh.N - switch_node,
+            "single_grid_cost": two.start.cost, "two_phase_cost": two.result.cost,
+            "node_fractions": mesh.fractions.tolist(),
+        }  # fmt: skip
+    if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
-            manifest["refinement"] = refine_and_report(problem, result, scenario, progress)
+            run = refine_and_report(problem, result, scenario, progress, phased)
         timings["refine"] = time.perf_counter() - t0
+        manifest["refinement"] = run.record
+        # what follows (verification, reference, plots) is the refined solution's
+        result, t_nodes, mesh = run.result, run.refined.t, run.mesh
+        if switch_node is not None and phased is not None:  # the junction, on the new mesh
+            switch_node = switch_node_of(run.mesh, float(phased.mesh.fractions[switch_node]))
+        manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
+        manifest["horizon_s"] = result.T
+        manifest["violations"] = result.violations
 
     t0 = time.perf_counter()
     with capture_solver_output(log, "verify"):
-        verification, checks = _verify(problem, result, scenario)
+        verification, checks = _verify(problem, result, scenario, t_nodes, switch_node)
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "
@@ -561,12 +660,15 @@ def solve_scenario(
     }
 
     t0 = time.perf_counter()
-    ref = reference_from_result(problem, result, scenario)
+    ref = reference_from_result(problem, result, scenario, mesh=mesh)
     files["npz"] = write_npz(out / "reference.npz", ref)
     files["csv"] = write_csv(out / "reference.csv", ref)
     if scenario.kind is ScenarioKind.DOCKING:
         files["target"] = _write_target_attitude(out / "target_attitude.npz", problem, result,
-                                                 scenario)
+                                                 scenario, mesh)  # fmt: skip
+    do_plots = scenario.output.plots if plots is None else plots
+    if run is not None:
+        files.update(write_refinement_files(run.refined, out, scenario.name, do_plots))
     notes = ""
     if scenario.output.ccsds and scenario.epoch_utc is not None:
         grid = export_grid(ref, ExportTolerance())
@@ -591,16 +693,19 @@ def solve_scenario(
         "knots (Reference.consistency_error); within an interval (constant control) they "
         "are O(h^2) truncation, across the control switches O(h x jump)",
     }  # fmt: skip
-    written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem") if k in files)
+    written = ", ".join(files[k].name for k in ("npz", "csv", "oem", "aem", "refinement_npz",
+                                                "refinement_csv", "refinement_md",
+                                                "refinement_png") if k in files)
     progress(f"[export] {written}: {len(ref)} knots over {ref.t_span[1]:.4g} s"
              f"{notes} ({timings['export']:.1f} s)")  # fmt: skip
 
-    if scenario.output.plots if plots is None else plots:
+    if do_plots:
         from guidance.apps.solve.plots import plot_solution
 
         t0 = time.perf_counter()
+        shown = result if t_nodes is None else dataclasses.replace(result, t=np.asarray(t_nodes))
         try:
-            pngs = plot_solution(problem, result, verification, ref, scenario, out)
+            pngs = plot_solution(problem, shown, verification, ref, scenario, out)
         except (ArpoError, ValueError, RuntimeError) as exc:  # a plot must not lose the run
             pngs = {}
             progress(f"[plots] FAILED: {exc}")

@@ -61,12 +61,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from dynamics.batched import quat_to_rot as batched_quat_to_rot
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
-from ocp.errors import OcpDefinitionError, OcpSolveError
+from ocp.errors import InfeasibleSpecError, OcpDefinitionError, OcpSolveError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import default_solver, resimulate
+from ocp.problems._common import LieAttitude, default_solver, resimulate
 from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
 from ocp.problems.docking.precheck import check_docking_spec
 from ocp.problems.docking.spec import (
@@ -118,6 +119,25 @@ def cone_expression(cone: ApproachCone, a_t: ca.SX, d: ca.SX) -> ca.SX:
     return ca.dot(a_t, d) - c * ca.sqrt(ca.sumsqr(d) + eps**2)
 
 
+#: Smoothing length [m] of the line-of-sight constraint, as ``ApproachCone.smoothing_m``:
+#: ``a_c.(-d) - cos(th) sqrt(|d|^2 + eps^2) >= 0`` is strictly inside the sensor's cone.
+LOS_EPS_M = 1e-3
+
+
+def plume_expression(half_angle: float, range_m: float, rho: ca.SX, R_c: ca.SX, F: ca.SX,
+                     F_scale: float) -> ca.SX:  # fmt: skip
+    """Plume impingement, ``<= 0`` when the exhaust ``-R_c F`` points at least
+    ``half_angle`` away from the target (direction ``-rho``):
+    ``g(|rho|) ((R_c F).rho_hat - cos(half_angle) sqrt(|F|^2 + eps^2)) / F_scale`` with the
+    smooth range gate ``g = (1 - tanh((|rho| - range) / (0.05 range))) / 2`` (1 inside the
+    range, 0 beyond) and ``eps = 1e-3 F_scale`` (no thrust: satisfied)."""
+    r = ca.sqrt(ca.sumsqr(rho) + 1e-12)
+    along = ca.dot(ca.mtimes(R_c, F), rho) / r
+    eps = 1e-3 * F_scale
+    gate = 0.5 * (1.0 - ca.tanh((r - range_m) / (0.05 * range_m)))
+    return gate * (along - math.cos(half_angle) * ca.sqrt(ca.sumsqr(F) + eps**2)) / F_scale
+
+
 def cone_distance(half_angle: float, a: Arr, d: Arr) -> Arr:
     """Signed Euclidean distance [m] of points ``d`` (rows) to the cone surface (> 0 inside).
 
@@ -159,6 +179,14 @@ class DockingVerification:
         node_attitude_deviation_rad: max rotation angle between CVODES and NLP chaser
             attitudes over the nodes.
         quaternion_norm_error: max ``| |q| - 1 |`` of the NLP node states.
+        max_body_rate_rad_s: max of ``|Om_c|`` (inertial) on ``t`` [rad/s].
+        max_relative_rate_rad_s: max of ``|R_c Om_c - R_t Om_t|`` on ``t`` [rad/s].
+        plume_margin_rad: min over the samples within the plume range (thrust on) of the
+            angle between the exhaust ``-R_c F`` and the direction to the target, minus
+            the plume half-angle [rad] (``inf`` without a plume constraint).
+        line_of_sight_margin_rad: min over the final phase up to node ``N - 1`` of the
+            half-angle minus the angle between the chaser port's axis and the direction to
+            the target port [rad] (``inf`` without a line-of-sight constraint).
     """
 
     t: Arr
@@ -178,6 +206,10 @@ class DockingVerification:
     node_position_deviation_m: float
     node_attitude_deviation_rad: float
     quaternion_norm_error: float
+    max_body_rate_rad_s: float = math.nan
+    max_relative_rate_rad_s: float = math.nan
+    line_of_sight_margin_rad: float = math.inf
+    plume_margin_rad: float = math.inf
 
     def summary(self) -> str:
         """One line per figure."""
@@ -245,6 +277,7 @@ class DockingProblem:
         self.solver = solver if solver is not None else default_solver()
         self.model = docking_model(spec)
         check_docking_spec(spec, self.model)  # refuses what no control can do, before building
+        self._check_rate_limits()
         self.ode = self.model.ode()
         self.N = spec.discretisation.N
         self.k_switch = self._switch_node()
@@ -258,6 +291,46 @@ class DockingProblem:
             self.homotopy_nlp = self._build(pinned=True)
         self.build_time = time.perf_counter() - t0
         self.last_stages: tuple[OcpResult, ...] = ()
+
+    def _check_rate_limits(self) -> None:
+        """Refuse, before any build, angular-speed limits that the initial state already
+        exceeds, or (terminal set ``synchronised``: the docked chaser turns with the target)
+        a body-rate limit below the target's tumble, with
+        :class:`~ocp.errors.InfeasibleSpecError` naming the keys."""
+        cons = self.spec.constraints
+        if cons.body_rate_max_rad_s is None and cons.relative_rate_max_rad_s is None:
+            return
+        x0 = self.initial_state()
+        sl = self.model.slices
+        g = self.model.geometry_function(x=x0[: self.model.nx])
+        figures = (
+            ("body_rate_max_deg_s", cons.body_rate_max_rad_s,
+             float(np.linalg.norm(x0[sl["Om_c"]])), "the chaser's initial angular speed",
+             "[chaser] rate_deg_s"),
+            ("relative_rate_max_deg_s", cons.relative_rate_max_rad_s,
+             float(np.linalg.norm(np.asarray(g["rate_err"]))),
+             "the initial angular speed of the chaser relative to the target",
+             "[chaser] rate_deg_s, [target] rate_deg_s"),
+        )  # fmt: skip
+        for key, limit, start, what, given in figures:
+            if limit is not None and start > limit * (1.0 + 1e-9):
+                raise InfeasibleSpecError(
+                    f"[rate_limits] {key} = {math.degrees(limit):.4g} deg/s is below "
+                    f"{what} ({math.degrees(start):.4g} deg/s, from {given}): raise it above "
+                    f"{math.degrees(start):.4g} deg/s or change the initial rates",
+                    keys=(f"[rate_limits] {key}",),
+                )  # fmt: skip
+        tumble = float(np.linalg.norm(x0[sl["Om_t"]]))
+        limit = cons.body_rate_max_rad_s
+        if (limit is not None and TerminalSet(self.spec.terminal.set) is TerminalSet.SYNCHRONISED
+                and tumble > limit * (1.0 + 1e-9)):  # fmt: skip
+            raise InfeasibleSpecError(
+                f"[rate_limits] body_rate_max_deg_s = {math.degrees(limit):.4g} deg/s is below "
+                f"the target's tumble ({math.degrees(tumble):.4g} deg/s inertial), which the "
+                "chaser must match when docked with [terminal] set = 'synchronised': raise "
+                f"it above {math.degrees(tumble):.4g} deg/s or use another terminal set",
+                keys=("[rate_limits] body_rate_max_deg_s", "[terminal] set"),
+            )
 
     # ------------------------------------------------------------------ horizon
     def _switch_node(self) -> int:
@@ -307,7 +380,16 @@ class DockingProblem:
 
     def _build(self, pinned: bool) -> TranscribedOcp:
         prob = self.declare(pinned, name="docking_homotopy" if pinned else "docking")
-        return self.spec.discretisation.transcribe(prob, self.solver)
+        return self.spec.discretisation.transcribe(prob, self.solver, self.lie_attitude(prob))
+
+    def lie_attitude(self, prob: OptimalControlProblem) -> LieAttitude:
+        """Where a declaration of this family keeps its attitudes, for ``[discretisation]
+        integrator = "rkmk"``: the chaser's and the target's quaternions ``q_c``, ``q_t``
+        (RKMK on the product group SO(3) x SO(3), Munthe-Kaas 1998: both stay unit along
+        every interval to round-off). Their rates are read off the ODE
+        (``2 vec(q* (x) q')``: the rate relative to LVLH that the kinematics integrate)."""
+        sl = self.model.slices
+        return LieAttitude(prob.ode, "quaternion", (sl["q_c"].start, sl["q_t"].start))
 
     def declare(self, pinned: bool = False, *, name: str = "docking",
                 initial_state: bool = True, terminal: bool = True) -> OptimalControlProblem:
@@ -367,6 +449,17 @@ class DockingProblem:
                 expr_cm = cone_expression(cone, geo["a_t"], d_cm)
                 prob.add_path_constraint("approach_cone_cm", cone_on * expr_cm + (1 - cone_on),
                                          lb=0.0)  # fmt: skip
+        self._declare_rate_limits(prob, geo)
+        if cons.line_of_sight_half_angle_rad is not None:
+            # the target port seen from the chaser port, within the half-angle of its axis
+            cos_los = math.cos(cons.line_of_sight_half_angle_rad)
+            los = ca.dot(geo["a_c"], -geo["d"]) - cos_los * ca.sqrt(
+                ca.sumsqr(geo["d"]) + LOS_EPS_M**2)  # fmt: skip
+            prob.add_path_constraint("line_of_sight", cone_on * los + (1 - cone_on), lb=0.0)
+        if cons.plume_half_angle_rad is not None and cons.plume_range_m is not None:
+            prob.add_path_constraint("plume", plume_expression(
+                cons.plume_half_angle_rad, cons.plume_range_m, prob.x[model.slices["rho"]],
+                quat_to_rot(prob.x[model.slices["q_c"]]), F, float(np.max(Fm))), ub=0.0)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
@@ -389,6 +482,20 @@ class DockingProblem:
         prob.set_scaling(states=xs, controls=us, aux=aux_scale,
                          time=T_h, cost=T_h)  # fmt: skip
         return prob
+
+    def _declare_rate_limits(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
+        """The angular-speed limits of the spec at every node: ``|Om_c| <=
+        body_rate_max_rad_s`` (inertial) and ``|R_c Om_c - R_t Om_t| <=
+        relative_rate_max_rad_s`` (relative to the target), as squared norms over the
+        squared bound (smooth everywhere, 1 on the bound)."""
+        cons = self.spec.constraints
+        Om_c = prob.x[self.model.slices["Om_c"]]
+        for name, expr, limit in (
+            ("body_rate", Om_c, cons.body_rate_max_rad_s),
+            ("relative_rate", geo["rate_err"], cons.relative_rate_max_rad_s),
+        ):  # fmt: skip
+            if limit is not None:
+                prob.add_path_constraint(name, ca.sumsqr(expr) / limit**2, ub=1.0)
 
     def _declare_dynamics(self, name: str) -> OptimalControlProblem:
         """The OCP with the model's ODE, state and control names (no bounds yet). The
@@ -609,7 +716,8 @@ class DockingProblem:
 
     # ------------------------------------------------------------------ verification
     def verify(self, result: OcpResult, per_interval: int = 20, *,
-               t_nodes: Arr | None = None) -> DockingVerification:  # fmt: skip
+               t_nodes: Arr | None = None, switch_node: int | None = None
+               ) -> DockingVerification:  # fmt: skip
         """Re-simulate ``result``'s controls with CVODES and measure every margin.
 
         The controls (piecewise constant on the NLP's intervals) drive the same ODE from
@@ -617,7 +725,9 @@ class DockingProblem:
         interval; margins are measured against the TRUE (uninflated / untightened)
         keep-out and cone (see :class:`DockingVerification`). ``t_nodes``: the node times
         [s] of a refined (non-uniform) mesh (:mod:`ocp.problems.docking.refined`);
-        ``None``: the uniform grid of ``result``.
+        ``None``: the uniform grid of ``result``. ``switch_node``: the node where the final
+        phase starts when it is not the spec's fraction (a free switch,
+        :meth:`ocp.problems.docking.phased.PhasedDocking.single_grid`).
         """
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
@@ -632,6 +742,8 @@ class DockingProblem:
             t_nodes, ks = np.linspace(0.0, T, N + 1), self.k_switch
         else:
             ks = self.mesh_switch_node(np.asarray(t_nodes) / T)
+        if switch_node is not None:
+            ks = int(switch_node)
         in_ko = t <= t_nodes[ks] + 1e-9 * T
         in_cone = t >= t_nodes[ks] - 1e-9 * T
         ko_t = np.full(t.size, np.inf)
@@ -689,7 +801,43 @@ class DockingProblem:
             node_position_deviation_m=float(dpos),
             node_attitude_deviation_rad=datt,
             quaternion_norm_error=qn,
+            max_body_rate_rad_s=float(np.max(np.linalg.norm(X[:, sl["Om_c"]], axis=1))),
+            max_relative_rate_rad_s=float(np.max(np.linalg.norm(col("rate_err"), axis=1))),
+            line_of_sight_margin_rad=self._line_of_sight_margin(t, t_nodes, in_cone, col),
+            plume_margin_rad=self._plume_margin(t, X, t_nodes, result.U),
         )
+
+    def _plume_margin(self, t: Arr, X: Arr, t_nodes: Arr, U: Arr) -> float:
+        """``min(angle(-R_c F, -rho) - half_angle)`` [rad] on the samples within the plume
+        range with the thrust on (the interval's held ``F``)."""
+        cons, sl = self.spec.constraints, self.model.slices
+        half, rng = cons.plume_half_angle_rad, cons.plume_range_m
+        if half is None or rng is None:
+            return math.inf
+        k = np.clip(np.searchsorted(t_nodes, t, side="right") - 1, 0, U.shape[0] - 1)
+        F = U[k, 0:3]
+        rho = X[:, sl["rho"]]
+        q = X[:, sl["q_c"]]
+        R = batched_quat_to_rot(q / np.linalg.norm(q, axis=1)[:, None])
+        e = -np.einsum("kij,kj->ki", R, F)
+        r, f = np.linalg.norm(rho, axis=1), np.linalg.norm(e, axis=1)
+        on = (r <= rng) & (f > 1e-9 * float(np.max(self.spec.actuators.thrust_max_N)))
+        if not on.any():
+            return math.inf
+        cosang = -np.einsum("ki,ki->k", e[on], rho[on]) / (f[on] * r[on])
+        return float(np.min(np.arccos(np.clip(cosang, -1.0, 1.0)) - half))
+
+    def _line_of_sight_margin(self, t: Arr, t_nodes: Arr, in_cone: Arr, col: Any) -> float:
+        """``min(half_angle - angle(a_c, -d))`` [rad] over the final phase up to node
+        ``N - 1`` (the last node the constraint holds at; at ``T`` the ports meet)."""
+        half = self.spec.constraints.line_of_sight_half_angle_rad
+        if half is None:
+            return math.inf
+        d, a_c = col("d"), col("a_c")
+        norm = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+        angle = np.arccos(np.clip(-np.einsum("ki,ki->k", a_c, d) / norm, -1.0, 1.0))
+        mask = in_cone & (t <= t_nodes[-2] + 1e-9 * t_nodes[-1])
+        return float(np.min(half - angle[mask])) if mask.any() else math.inf
 
     def _resimulate(self, result: OcpResult, per_interval: int, t_nodes: Arr | None = None
                     ) -> tuple[Arr, Arr, Arr]:  # fmt: skip

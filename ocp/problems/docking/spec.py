@@ -309,24 +309,47 @@ class PathConstraints:
     Attributes:
         keep_out: the keep-out region, or ``None``.
         approach_cone: the cone, or ``None``.
-        final_phase_fraction: fraction of the nodes in the final phase, in ``(0, 1)``.
+        final_phase_fraction: fraction of the nodes in the final phase, in ``[0, 1)``; 0:
+            no final phase, the keep-out on nodes ``1 .. N - 1`` (what a scenario without a
+            cone gets).
         cone_holds_cm: the cone also holds the chaser's centre of mass (apex at the
             target port), as a closed loop's safety corridor does: without it only the
             chaser's port is in the cone, and a plan that turns the chaser late (minimum
             fuel) brings its CM inside the keep-out region off the axis.
+        body_rate_max_rad_s: bound on the chaser's angular speed ``|Om_c|`` w.r.t.
+            inertial space [rad/s] at every node, or ``None``.
+        relative_rate_max_rad_s: bound on the chaser's angular speed relative to the
+            target, ``|R_c Om_c - R_t Om_t|`` [rad/s], at every node, or ``None``.
+        line_of_sight_half_angle_rad: the target port stays within this angle [rad] of
+            the chaser port's outward axis (a sensor boresighted along it) at the nodes of
+            the final phase (the cone's nodes ``k_s .. N - 1``), or ``None``; in
+            ``(0, pi/2)``.
+        plume_half_angle_rad, plume_range_m: plume impingement: within ``plume_range_m``
+            [m] of the target's centre of mass, the chaser's thrust exhaust (``-R_c F``)
+            points at least ``plume_half_angle_rad`` [rad] away from the target (both or
+            neither; the angle in ``(0, pi/2)``).
+        free_switch: ``arpo solve`` flies the approach and the final approach as two
+            phases of free durations (:mod:`ocp.problems.docking.phased`: the switching
+            time optimised, ``final_phase_fraction`` only places the first guess).
     """
 
     keep_out: KeepOutZone | None = None
     approach_cone: ApproachCone | None = None
     final_phase_fraction: float = 0.3
     cone_holds_cm: bool = False
+    body_rate_max_rad_s: float | None = None
+    relative_rate_max_rad_s: float | None = None
+    line_of_sight_half_angle_rad: float | None = None
+    free_switch: bool = False
+    plume_half_angle_rad: float | None = None
+    plume_range_m: float | None = None
 
     def __post_init__(self) -> None:
         f = float(self.final_phase_fraction)
-        if not math.isfinite(f) or not 0.0 < f < 1.0:
+        if not math.isfinite(f) or not 0.0 <= f < 1.0:
             raise OcpDefinitionError(
                 f"constraints.final_phase_fraction = {self.final_phase_fraction!r} is "
-                "invalid: it must lie in (0, 1)"
+                "invalid: it must lie in [0, 1) (0: no final phase)"
             )
         object.__setattr__(self, "final_phase_fraction", f)
         if self.keep_out is not None and not isinstance(self.keep_out, KeepOutZone):
@@ -337,6 +360,46 @@ class PathConstraints:
             raise OcpDefinitionError(
                 f"constraints.cone_holds_cm = {self.cone_holds_cm!r} must be True or False"
             )
+        for name in ("body_rate_max_rad_s", "relative_rate_max_rad_s"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            w = float(v)
+            if not (math.isfinite(w) and w > 0.0):
+                raise OcpDefinitionError(
+                    f"constraints.{name} = {v!r} rad/s is invalid: give a finite bound > 0 "
+                    "or None (no limit)"
+                )
+            object.__setattr__(self, name, w)
+        plume = (self.plume_half_angle_rad, self.plume_range_m)
+        if (plume[0] is None) != (plume[1] is None):
+            raise OcpDefinitionError(
+                f"constraints.plume_half_angle_rad = {plume[0]!r} and plume_range_m = "
+                f"{plume[1]!r}: give both (a plume cone and the range it applies in) or neither"
+            )
+        if plume[0] is not None and plume[1] is not None:
+            a, r = float(plume[0]), float(plume[1])
+            if not (math.isfinite(a) and 0.0 < a < 0.5 * math.pi and math.isfinite(r)
+                    and r > 0.0):  # fmt: skip
+                raise OcpDefinitionError(
+                    f"constraints.plume_half_angle_rad = {plume[0]!r} rad must lie in (0, pi/2) "
+                    f"and plume_range_m = {plume[1]!r} m be finite and > 0"
+                )
+            object.__setattr__(self, "plume_half_angle_rad", a)
+            object.__setattr__(self, "plume_range_m", r)
+        if not isinstance(self.free_switch, bool):
+            raise OcpDefinitionError(
+                f"constraints.free_switch = {self.free_switch!r} must be True or False"
+            )
+        los = self.line_of_sight_half_angle_rad
+        if los is not None:
+            a = float(los)
+            if not (math.isfinite(a) and 0.0 < a < 0.5 * math.pi):
+                raise OcpDefinitionError(
+                    f"constraints.line_of_sight_half_angle_rad = {los!r} is invalid: give an "
+                    "angle in (0, pi/2) rad or None (no line-of-sight constraint)"
+                )
+            object.__setattr__(self, "line_of_sight_half_angle_rad", a)
 
 
 @dataclass(frozen=True)

@@ -836,6 +836,35 @@ ROWS += [
                                   "{tmp}/r.csv"), FOLDER, ("no such folder",)),
     Row("export-not-a-solve-folder", ("export", "{tmp}", "--to", "csv", "--out",
                                       "{tmp}/r.csv"), FOLDER, ("not a folder written by",)),
+    Row("export-refinement-of-an-unrefined-solve",
+        ("export", "{sv}", "--to", "refinement-md", "--out", "{tmp}/r.md"), INPUT,
+        ("no mesh refinement", "[refinement] enabled = true")),
+]
+ROWS.append(_scn("solve", "transfer-refinement-roll-starts",
+                 {"refinement.enabled": True, "refinement.roll_starts": 2},
+                 ("[refinement] roll_starts = 2", "docking"), TRANSFER))
+
+# --- [rate_limits] of the docking OCP: the keys' ranges, and limits the start already breaks
+ROWS += [
+    _scn("solve", "rate-limits-body-zero", {"rate_limits.body_rate_max_deg_s": 0.0},
+         ("[rate_limits] body_rate_max_deg_s = 0.0 deg/s",)),
+    _scn("solve", "rate-limits-relative-below-start",
+         {"rate_limits.relative_rate_max_deg_s": 0.1},
+         ("[rate_limits] relative_rate_max_deg_s = 0.1 deg/s", "initial", "raise it above")),
+    _scn("solve", "rate-limits-body-below-tumble", {"rate_limits.body_rate_max_deg_s": 1.0},
+         ("[rate_limits] body_rate_max_deg_s = 1 deg/s", "tumble", "synchronised")),
+    _scn("solve", "line-of-sight-half-angle-90", {"line_of_sight.half_angle_deg": 90.0},
+         ("[line_of_sight] half_angle_deg = 90.0 deg",)),
+    _scn("solve", "plume-range-zero", {"plume.half_angle_deg": 30.0, "plume.range_m": 0.0},
+         ("[plume] range_m = 0.0 m",)),
+    _scn("nmpc", "nmpc-without-frame-rotation", {"model.attitude_frame_rotation": False},
+         ("[model] attitude_frame_rotation = false", "arpo solve only")),
+    _scn("solve", "approach-cone-switch", {"approach_cone.switch": "optimal"},
+         ("[approach_cone] switch", "'optimal'")),
+    _scn("solve", "approach-cone-free-switch-with-roll-starts",
+         {"approach_cone.switch": "free", "refinement.enabled": True,
+          "refinement.roll_starts": 2},
+         ("[approach_cone] switch = 'free'", "roll_starts")),
 ]
 
 
@@ -982,3 +1011,4 @@ def test_bad_input(row: Row, tmp_path: Path, docking_run: Path,  # noqa: F811
     changed = sorted(str(p.relative_to(tmp_path)) for p in after
                      if p in before and after[p] != before[p])
     assert new == [] and changed == [], (new, changed)
+

@@ -1,4 +1,4 @@
-"""``arpo solve`` with ``[refinement]``: the docking mesh refined after the solve.
+"""``arpo solve`` with ``[refinement]``: the mesh refined after the solve (docking, transfer).
 
 The shipped docking scenario, as minimum energy over a fixed 120 s, on a coarse mesh (12
 intervals, 1 RK4 step each: CVODES defects ~1.5e-3 of the state scales) with refinement
@@ -14,6 +14,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import tomllib
 
@@ -54,6 +55,19 @@ def test_solve_prints_and_records_the_refinement_history(tmp_path: Path) -> None
     assert hist[-1]["max_defect"] < hist[0]["max_defect"] and hist[0]["max_defect"] > 1e-3
     assert "keep_out_margin_m" in rec["verification"]
     assert any(h["action"].startswith("split") for h in hist)
+    # the exported reference and the target's attitude are the refined solve's, on its mesh
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    out = tmp_path / "out"
+    mesh = read_refinement_npz(out / "refinement.npz")
+    assert mesh.defects.size == rec["N"] and mesh.initial_defects.size == 12
+    ref = read_npz(out / "reference.npz")
+    k = man["reference"]["knots_per_interval"]
+    np.testing.assert_allclose(ref.t[::k], mesh.node_times_s, rtol=0, atol=1e-9)
+    assert man["horizon_s"] == rec["horizon_s"] and man["costs"]["total"] == rec["cost"]
+    assert man["verification"]["passed"] in (True, False) and "terminal_position_error" in (
+        man["verification"]["checks"])  # fmt: skip
 
 
 def test_refinement_keys_are_validated() -> None:
@@ -63,3 +77,159 @@ def test_refinement_keys_are_validated() -> None:
         scenario_from_dict(_table(strategy="x"), "bad.toml")
     sc = scenario_from_dict(_table(roll_starts=3), "ok.toml")
     assert sc.refinement is not None and sc.refinement[1] == 3
+
+
+def _slew_table(**refinement: Any) -> dict[str, Any]:
+    """The shipped minimum-time slew on 12 intervals of one RKMK step, refined."""
+    with open(ROOT / "scenarios" / "min_time_slew.toml", "rb") as fh:
+        raw = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 12, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages", "integrator": "rkmk"}  # fmt: skip
+    raw["output"] = {"plots": False, "ccsds": False, "knots_per_interval": 2}
+    raw["refinement"] = {"enabled": True, **refinement}
+    return raw
+
+
+def test_refined_rkmk_slew_keeps_the_exported_attitude_unit(tmp_path: Path) -> None:
+    """A slew refined from ``arpo solve`` with the RKMK step: the refined mesh re-solves the
+    Lie-group map time-warped, so the node quaternions stay unit up to the solver's gap
+    residual (measured 3.5e-12), and the exported reference sits on the refined mesh."""
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    sc = scenario_from_dict(_slew_table(max_iterations=2, objective_rtol=1e-3), "slew.toml")
+    out = tmp_path / "out"
+    oc = solve_scenario(sc, out, progress=lambda _m: None, cache=False)
+    assert oc.success and oc.result is not None, oc.failure
+    assert "rkmk" in oc.result.nlp.transcription.describe()
+    rec = read_refinement_npz(out / "refinement.npz")
+    assert rec.defects.size > 12
+    q = oc.result.X[:, 0:4]
+    gap = oc.result.violations["dynamics"]
+    assert float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0))) <= 2.0 * gap + 1e-12
+    ref = read_npz(out / "reference.npz")
+    np.testing.assert_allclose(ref.t[::2], rec.node_times_s, rtol=0, atol=1e-9)
+
+
+def _transfer_table(**refinement: Any) -> dict[str, Any]:
+    """The shipped CW transfer as minimum energy on 6 intervals of one RK4 step (thrust
+    bound inactive), refined."""
+    with open(ROOT / "scenarios" / "cw_transfer.toml", "rb") as fh:
+        raw = copy.deepcopy(tomllib.load(fh))
+    raw["discretisation"] = {"N": 6, "method": "multiple_shooting", "n_substeps": 1,
+                             "build": "stages"}  # fmt: skip
+    raw["objective"] = {"type": "minimum_energy"}
+    raw["actuators"] = {"thrust_max_N": 10.0, "thrust_limit": "per_axis"}
+    raw["output"] = {"plots": True, "ccsds": False, "knots_per_interval": 3}
+    raw["refinement"] = {"enabled": True, **refinement}
+    return raw
+
+
+def test_refined_transfer_is_exported_on_its_mesh_with_the_history(tmp_path: Path) -> None:
+    """A transfer (no docking) refined from ``arpo solve``: the reference's knots sit on the
+    refined, non-uniform mesh (``knots_per_interval`` per interval), the NPZ carries the mesh
+    and the defects before and after, the history tables have one row per solve, the
+    figure is drawn, and ``arpo export`` writes the history again."""
+    from guidance.apps.cli import main
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    lines: list[str] = []
+    sc = scenario_from_dict(_transfer_table(defect_tol=1e-9, objective_rtol=1e-3,
+                                            max_iterations=6), "transfer.toml")  # fmt: skip
+    out = tmp_path / "out"
+    oc = solve_scenario(sc, out, progress=lines.append, cache=False)
+    assert oc.success and oc.verified, (oc.failure, oc.checks)
+    assert any(ln.startswith("[refine] converged") for ln in lines), lines
+    rec = read_refinement_npz(out / "refinement.npz")
+    assert rec.converged and rec.initial_defects.size == 6 and rec.defects.size > 6
+    assert float(np.max(rec.defects)) <= 1e-9 < float(np.max(rec.initial_defects))
+    # h-refinement only splits: the first mesh's nodes are nodes of the refined one
+    assert np.all(np.min(np.abs(rec.initial_node_fractions[:, None]
+                                - rec.node_fractions[None, :]), axis=1) < 1e-12)
+    ref = read_npz(out / "reference.npz")
+    np.testing.assert_allclose(ref.t[::3], rec.node_times_s, rtol=0, atol=1e-9)
+    man = read_manifest(out / "manifest.json")
+    assert man["costs"]["total"] == rec.history["objective"][-1]
+    assert man["refinement"]["N"] == rec.defects.size
+    for name in ("refinement.npz", "refinement.csv", "refinement.md", "refinement.png"):
+        assert name in man["checksums"] and (out / name).stat().st_size > 0
+    md = (out / "refinement.md").read_text(encoding="utf-8")
+    assert md.count("\n| ") == rec.rows + 1 and "converged" in md
+    csv_rows = (out / "refinement.csv").read_text(encoding="utf-8").splitlines()
+    assert len(csv_rows) == rec.rows + 1 and csv_rows[0].startswith("iteration,N,degree")
+    assert main(["export", str(out), "--to", "refinement-csv", "--out",
+                 str(tmp_path / "h.csv")]) == 0  # fmt: skip
+    assert (tmp_path / "h.csv").read_text(encoding="utf-8").splitlines() == csv_rows
+    assert main(["export", str(out), "--to", "refinement-md", "--out",
+                 str(tmp_path / "h.md")]) == 0  # fmt: skip
+    assert (tmp_path / "h.md").read_text(encoding="utf-8") == md
+
+
+def test_refinement_of_other_families_is_read_and_roll_starts_stays_docking() -> None:
+    sc = scenario_from_dict(_transfer_table(max_iterations=2), "t.toml")
+    assert sc.refinement is not None and sc.refinement[0].max_iterations == 2
+    with pytest.raises(ScenarioError, match=r"\[refinement\] roll_starts = 3 .*docking"):
+        scenario_from_dict(_transfer_table(roll_starts=3), "t.toml")
+
+
+def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: Path) -> None:
+    """``[approach_cone] switch = "free"``: ``arpo solve`` flies the approach and the final
+    approach as two phases of free durations (``ocp.problems.docking.phased``), from the
+    single-grid solve; the single-grid optimum is a feasible point of the two-phase NLP,
+    so the two-phase cost is not higher. The two phases are then one solve on their
+    non-uniform mesh (the same NLP: it converges at once to the same cost), which is
+    refined from that mesh with the junction held (a refined mesh keeps its nodes),
+    verified with the switch at the junction, exported and plotted."""
+    from guidance.io.export import read_npz
+    from guidance.io.export.refinement import read_refinement_npz
+
+    raw = _table(max_iterations=1, defect_tol=1e-3, strategy="h")
+    raw["approach_cone"]["switch"] = "free"
+    lines: list[str] = []
+    out = tmp_path / "out"
+    oc = solve_scenario(scenario_from_dict(raw, "free.toml"), out, progress=lines.append,
+                        cache=False)  # fmt: skip
+    assert oc.success, oc.failure
+    assert any(ln.startswith("[phases] approach and final approach") for ln in lines), lines
+    man = read_manifest(out / "manifest.json")
+    ph = man["phases"]
+    assert ph["two_phase_cost"] <= ph["single_grid_cost"] * (1 + 1e-6)
+    assert sum(ph["durations_s"]) == pytest.approx(120.0, rel=1e-9)
+    assert abs(ph["switch_time_s"] - 0.7 * 120.0) > 1.0  # not the node fraction's 84 s
+    frac = np.asarray(ph["node_fractions"])
+    f_s = ph["switch_time_s"] / 120.0
+    assert frac[ph["N_approach"]] == pytest.approx(f_s, rel=1e-9)
+    rec = read_refinement_npz(out / "refinement.npz")
+    np.testing.assert_allclose(rec.initial_node_fractions, frac, rtol=0, atol=1e-12)
+    assert rec.defects.size > frac.size - 1 and np.min(np.abs(rec.node_fractions - f_s)) < 1e-12
+    assert rec.history["objective"][0] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
+    ref = read_npz(out / "reference.npz")
+    k = man["reference"]["knots_per_interval"]
+    np.testing.assert_allclose(ref.t[::k], rec.node_times_s, rtol=0, atol=1e-9)
+    assert {"keep_out_margin", "cone_margin"} <= set(man["verification"]["checks"])
+
+
+def test_free_switch_refuses_what_the_phases_do_not_take() -> None:
+    raw = _table(roll_starts=2)
+    raw["approach_cone"]["switch"] = "free"
+    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*roll_starts"):
+        scenario_from_dict(raw, "free.toml")
+    del raw["refinement"]
+    raw["objective"] = {"type": "minimum_fuel"}
+    with pytest.raises(ScenarioError, match=r"\[approach_cone\] switch = 'free' .*fuel"):
+        scenario_from_dict(raw, "free.toml")
+
+
+def test_the_papers_attitude_model_is_read_for_solve_and_refused_in_closed_loop() -> None:
+    """``[model] attitude_frame_rotation = false``: the attitudes move as if LVLH were
+    inertial (Michael et al. 2013's model); the OCP takes it, a closed loop against the
+    (inertial) truth plant cannot."""
+    from guidance.scenario.closed_loop import closed_loop_config
+
+    raw = _table()
+    raw["model"] = {"attitude_frame_rotation": False}
+    sc = scenario_from_dict(raw, "paper.toml")
+    assert sc.spec.attitude_frame_rotation is False
+    with pytest.raises(ScenarioError, match=r"\[model\] attitude_frame_rotation = false"):
+        closed_loop_config(sc)
