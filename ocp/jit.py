@@ -51,11 +51,22 @@ class JitOptions:
             :func:`ocp.cache.cache_root`, read when compiling.
         compiler: C compiler executable.
         flags: compiler flags (``-O2`` builds quickly; ``-O3`` gains little here).
+        max_unit_mb: a library one of whose Functions generates more C than this [MB] is
+            not compiled (:class:`SourceTooLargeError`; its callers stay interpreted).
+            Measured with gcc 12 on 2 cores: the docking stage Hessian (4.4 MB of C)
+            compiles at ``-O1`` in about a minute; the VSCMG docking stage Hessian
+            (32.7 MB) ran over 50 min and 4.7 GB at ``-O1`` and took 4 min and 5.4 GB at
+            ``-O0``.
     """
 
     cache_dir: Path | None = None
     compiler: str = "gcc"
     flags: tuple[str, ...] = ("-O2",)
+    max_unit_mb: float = 16.0
+
+
+class SourceTooLargeError(OcpDefinitionError):
+    """The generated C of a Function exceeds :attr:`JitOptions.max_unit_mb`."""
 
 
 @dataclass(frozen=True)
@@ -199,6 +210,7 @@ def compile_library(
         with tempfile.TemporaryDirectory(dir=store.directory) as tmp:
             out = Path(tmp) / lib_name
             units = [(Path(tmp) / f"{fn.name()}.c", _source(fn)) for fn in fns]
+            _check_sizes(name, units, opts)
             _build(opts, units, out, jobs or max(1, os.cpu_count() or 1))
             lib = store.write_file(lib_name, key, out, made_with)
     loaded = tuple(ca.external(fn.name(), str(lib)) for fn in fns)
@@ -233,6 +245,19 @@ def compile_c_source(
             _build(opts, [(Path(tmp) / f"{name}.c", source)], out, 1)
             lib = store.write_file(lib_name, key, out, made_with)
     return lib
+
+
+def _check_sizes(name: str, units: list[tuple[Path, str]], opts: JitOptions) -> None:
+    """Refuse a library with a unit over ``opts.max_unit_mb`` (before any compiler runs)."""
+    big = max(units, key=lambda u: len(u[1]))
+    mb = len(big[1]) / 1e6
+    if mb > opts.max_unit_mb:
+        raise SourceTooLargeError(
+            f"{name}: the generated C of {big[0].stem} is {mb:.1f} MB, over the "
+            f"{opts.max_unit_mb:g} MB a compilation is allowed (JitOptions.max_unit_mb; gcc "
+            "needs tens of minutes and several GB for such a file); its Functions stay "
+            "interpreted (build='stages'), or raise max_unit_mb to compile it anyway"
+        )
 
 
 def _build(opts: JitOptions, units: list[tuple[Path, str]], out: Path, jobs: int) -> None:
@@ -303,6 +328,8 @@ def compile_in_background(
     store = ArtefactStore("jit", root=opts.cache_dir)
     if store.verified_path(lib_name, key, _made_with(opts, compiler))[0] is not None:
         return None
+    if store.path(lib_name + TOO_LARGE).exists() or _pending(store) >= MAX_PENDING:
+        return None
     lock = store.path(lib_name + ".lock")
     try:
         if time.time() - lock.stat().st_mtime < LOCK_TIMEOUT_S:
@@ -317,6 +344,7 @@ def compile_in_background(
     os.close(fd)
     job = {"name": name, "functions": [fn.serialize() for fn in fns],
            "compiler": opts.compiler, "flags": list(opts.flags),
+           "max_unit_mb": opts.max_unit_mb,
            "cache_dir": str(opts.cache_dir) if opts.cache_dir else None,
            "key_material": key_material, "lock": str(lock), "builder": builder}  # fmt: skip
     job_file = store.path(lib_name + ".job")
@@ -334,6 +362,29 @@ def compile_in_background(
 _WORKER = "import sys; from ocp.jit import _run_job; raise SystemExit(_run_job(sys.argv[1]))"
 #: A compilation lock older than this [s] is taken to belong to a dead worker.
 LOCK_TIMEOUT_S = 1800.0
+#: Background compilations queued at once at most (each waits its turn as a process of
+#: ~75 MB): a campaign whose runs each have another structure (numbers baked into a
+#: Function, e.g. dispersed inertias) would otherwise queue one per run.
+MAX_PENDING = 2
+#: The file whose ``flock`` background workers take turns on.
+TURN_LOCK = "background.lock"
+#: Suffix of the marker a worker leaves for a library it refused as too large, so that
+#: later builds of the same structure do not start it again.
+TOO_LARGE = ".too-large"
+
+
+def _pending(store: ArtefactStore) -> int:
+    """Background compilations queued or running in ``store`` (live lock files)."""
+    now = time.time()
+    count = 0
+    for lock in store.directory.glob("*.lock"):
+        if lock.name == TURN_LOCK:
+            continue
+        try:
+            count += now - lock.stat().st_mtime < LOCK_TIMEOUT_S
+        except FileNotFoundError:
+            pass
+    return count
 
 
 def _run_job(job_file: str) -> int:
@@ -354,16 +405,23 @@ def _run_job(job_file: str) -> int:
     job = json.loads(path.read_text(encoding="utf-8"))
     try:
         os.nice(19)
-        with open(path.parent / "background.lock", "a") as turn:
+        with open(path.parent / TURN_LOCK, "a") as turn:
             fcntl.flock(turn, fcntl.LOCK_EX)
             fns = [ca.Function.deserialize(s) for s in job["functions"]]
             if job.get("builder"):
                 module, func = job["builder"].split(":")
                 fns = getattr(importlib.import_module(module), func)(fns)
             opts = JitOptions(cache_dir=Path(job["cache_dir"]) if job["cache_dir"] else None,
-                              compiler=job["compiler"], flags=tuple(job["flags"]))  # fmt: skip
-            lib = compile_library(job["name"], fns, opts, key_material=job["key_material"],
-                                  jobs=1)  # fmt: skip
+                              compiler=job["compiler"], flags=tuple(job["flags"]),
+                              max_unit_mb=float(job.get("max_unit_mb", 16.0)))  # fmt: skip
+            try:
+                lib = compile_library(job["name"], fns, opts, key_material=job["key_material"],
+                                      jobs=1)  # fmt: skip
+            except SourceTooLargeError as err:
+                marker = Path(job["lock"]).with_suffix(TOO_LARGE)
+                atomic_write(marker, str(err).encode("utf-8"))
+                print(f"not compiled: {err}", flush=True)
+                return 3
         print(f"compiled {lib.library.name} in {lib.build_time_s:.1f} s", flush=True)
         return 0
     finally:
@@ -376,6 +434,8 @@ __all__ = [
     "CompiledLibrary",
     "JitOptions",
     "LOCK_TIMEOUT_S",
+    "MAX_PENDING",
+    "SourceTooLargeError",
     "compile_function",
     "compile_in_background",
     "compile_c_source",

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -51,7 +52,7 @@ from ocp.assembly import (
 from ocp.cache import cache_enabled
 from ocp.errors import OcpDefinitionError, OcpSolveError, SolverOptionError
 from ocp.initial_guess import InitialGuess
-from ocp.jit import CompiledLibrary, compiler_available
+from ocp.jit import CompiledLibrary, SourceTooLargeError, compiler_available
 from ocp.nlp_cache import BuildReport, cached_nlpsol
 from ocp.problem import (
     FixedHorizon,
@@ -345,7 +346,10 @@ class TranscribedOcp:
         loaded = load_stage_functions(model)
         want = os.environ.get("ARPO_COMPILE", "").strip()
         if loaded is None and want == "1":
-            loaded = compile_stage_functions(model)
+            try:
+                loaded = compile_stage_functions(model)
+            except SourceTooLargeError as err:
+                warnings.warn(str(err), stacklevel=2)
         if loaded is not None:
             self.build = BuildMode.COMPILED
             fns, self.compile_report = loaded

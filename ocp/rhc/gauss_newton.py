@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -43,6 +44,7 @@ from ocp.errors import OcpDefinitionError
 from ocp.jit import (
     CompiledFunction,
     JitOptions,
+    SourceTooLargeError,
     compile_function,
     compile_in_background,
     compile_library,
@@ -131,7 +133,11 @@ def _cached_linearisation(
     names = [stage_lin.name(), term_lin.name()]
     lib = load_library("nmpc_linearisation", names, key)
     if lib is None and os.environ.get("ARPO_COMPILE", "").strip() == "1":
-        lib = compile_library("nmpc_linearisation", [stage_lin, term_lin], key_material=key)
+        try:
+            lib = compile_library("nmpc_linearisation", [stage_lin, term_lin],
+                                  key_material=key)  # fmt: skip
+        except SourceTooLargeError as err:
+            warnings.warn(str(err), stacklevel=2)
     return None if lib is None else (lib.functions[0], lib.functions[1])
 
 

@@ -11,6 +11,7 @@ import os
 import re
 import shutil
 import stat
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -18,7 +19,14 @@ import numpy as np
 import pytest
 
 from ocp.cache import CacheSecurityError
-from ocp.jit import JitOptions, compile_function
+from ocp.jit import (
+    MAX_PENDING,
+    JitOptions,
+    SourceTooLargeError,
+    compile_function,
+    compile_in_background,
+    load_library,
+)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -95,3 +103,48 @@ def test_world_writable_jit_folder_is_refused(tmp_path: Path) -> None:
     os.chmod(tmp_path / "jit", 0o777)
     with pytest.raises(CacheSecurityError, match="jit.*chmod 700"):
         compile_function(F, JitOptions(cache_dir=tmp_path))
+
+
+def test_a_source_over_the_size_limit_is_refused_before_any_compiler_runs(
+    tmp_path: Path,
+) -> None:
+    # a limit below the few kB of F's generated C: refused with the size, nothing stored
+    opts = JitOptions(cache_dir=tmp_path, max_unit_mb=1e-4)
+    with pytest.raises(SourceTooLargeError, match=r"MB, over the 0\.0001 MB"):
+        compile_function(F, opts)
+    assert not list((tmp_path / "jit").glob("*.so"))
+
+
+def _finished(job: Path, timeout_s: float = 120.0) -> bool:
+    """Whether the detached worker of ``job`` ended (it deletes its job file) in time."""
+    end = time.monotonic() + timeout_s
+    while job.exists() and time.monotonic() < end:
+        time.sleep(0.2)
+    return not job.exists()
+
+
+def test_the_background_worker_leaves_a_marker_for_a_source_too_large(tmp_path: Path) -> None:
+    # the detached worker refuses, records why, and later builds of the same structure do
+    # not queue it again
+    opts = JitOptions(cache_dir=tmp_path, max_unit_mb=1e-4)
+    lib = compile_in_background("big", [F], opts, key_material="big-1")
+    assert lib is not None
+    assert _finished(lib.with_name(lib.name + ".job"))
+    marker = lib.with_name(lib.name + ".too-large")
+    assert "MB, over the" in marker.read_text()
+    assert not lib.exists() and not lib.with_name(lib.name + ".lock").exists()
+    assert compile_in_background("big", [F], opts, key_material="big-1") is None
+
+
+def test_background_compilations_queue_at_most_max_pending(tmp_path: Path) -> None:
+    # distinct structures (keys): with MAX_PENDING workers queued, the next is not started
+    opts = JitOptions(cache_dir=tmp_path)
+    store = tmp_path / "jit"
+    store.mkdir(mode=0o700)
+    for i in range(MAX_PENDING):  # the locks of queued workers
+        (store / f"lib{i}.so.lock").write_text("")
+    assert compile_in_background("next", [F], opts, key_material="next-1") is None
+    (store / "lib0.so.lock").unlink()
+    started = compile_in_background("next", [F], opts, key_material="next-1")
+    assert started is not None and _finished(started.with_name(started.name + ".job"))
+    assert load_library("next", ["jit_cache_probe"], "next-1", opts) is not None
