@@ -49,6 +49,31 @@ def _finite(value: Any, label: str, unit: str) -> float:
     return v
 
 
+def check_speed_range(bounds: Any, speed0: Any, owner: str, bounds_name: str,
+                      speed0_name: str) -> tuple[float, float]:  # fmt: skip
+    """The ``(min, max)`` wheel-speed range [rad/s] of a VSCMG specification, checked: both
+    finite with ``min < max``, and every initial speed ``speed0`` inside it.
+
+    ``owner``, ``bounds_name`` and ``speed0_name`` name the specification and its two fields
+    in the messages (``VscmgDockingSpec.wheel_speed_bounds_rad_s``).
+
+    Raises:
+        OcpDefinitionError: a bound not finite, ``min >= max``, or an initial speed outside.
+    """
+    lo, hi = (float(v) for v in bounds)
+    w0 = np.asarray(speed0, dtype=float)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise OcpDefinitionError(
+            f"{owner}.{bounds_name} = {bounds!r} is invalid: need finite min < max [rad/s]"
+        )
+    if np.any(w0 < lo) or np.any(w0 > hi):
+        raise OcpDefinitionError(
+            f"{owner}.{speed0_name} = {w0.tolist()} is outside {bounds_name} = "
+            f"({lo:g}, {hi:g}) rad/s"
+        )
+    return lo, hi
+
+
 def _int_at_least(value: Any, lo: int, label: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
         raise OcpDefinitionError(f"{label} = {value!r} is invalid: it must be an integer >= {lo}")
@@ -369,6 +394,7 @@ __all__ = [
     "LimitKind",
     "TargetOrbit",
     "TranscriptionMethod",
+    "check_speed_range",
     "default_solver",
     "fine_grid",
     "resimulate",

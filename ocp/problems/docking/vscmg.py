@@ -46,7 +46,7 @@ from dynamics.vscmg import VscmgSpacecraft
 from ocp.errors import OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import resimulate
+from ocp.problems._common import check_speed_range, resimulate
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
 from ocp.problems.docking.spec import DockingSpec, LimitKind
 from ocp.problems.docking.vscmg_model import (
@@ -149,19 +149,10 @@ class VscmgDockingSpec:
                     "number > 0"
                 )
             object.__setattr__(self, name, val)
-        lo, hi = (float(v) for v in self.wheel_speed_bounds_rad_s)
-        w0 = np.asarray(self.wheel_speed0_rad_s)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise OcpDefinitionError(
-                f"VscmgDockingSpec.wheel_speed_bounds_rad_s = {self.wheel_speed_bounds_rad_s!r}"
-                " is invalid: need finite min < max [rad/s]"
-            )
-        if np.any(w0 < lo) or np.any(w0 > hi):
-            raise OcpDefinitionError(
-                f"VscmgDockingSpec.wheel_speed0_rad_s = {w0.tolist()} is outside "
-                f"wheel_speed_bounds_rad_s = ({lo:g}, {hi:g}) rad/s"
-            )
-        object.__setattr__(self, "wheel_speed_bounds_rad_s", (lo, hi))
+        speeds = check_speed_range(self.wheel_speed_bounds_rad_s, self.wheel_speed0_rad_s,
+                                   "VscmgDockingSpec", "wheel_speed_bounds_rad_s",
+                                   "wheel_speed0_rad_s")  # fmt: skip
+        object.__setattr__(self, "wheel_speed_bounds_rad_s", speeds)
         f = float(self.singularity_floor)
         if not (math.isfinite(f) and f >= 0.0):
             raise OcpDefinitionError(

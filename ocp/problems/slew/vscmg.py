@@ -26,7 +26,7 @@ from dynamics.vscmg import VscmgSpacecraft
 from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import Discretisation, Horizon
+from ocp.problems._common import Discretisation, Horizon, check_speed_range
 from ocp.problems.bounds import HORIZON_MARGIN, horizon_window, rate_capped_minimum_time_s
 from ocp.problems.guesses import slerp, smoothstep
 from ocp.problems.slew.common import (
@@ -138,18 +138,9 @@ class VscmgSlewSpec:
                            ("rotor_accel_max_rad_s2", "rad/s^2")):  # fmt: skip
             val = per_axis_bound(getattr(self, name), f"VscmgSlewSpec.{name}", unit, 1)[0]
             object.__setattr__(self, name, float(val))
-        lo, hi = (float(v) for v in self.rotor_speed_bounds_rad_s)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise OcpDefinitionError(
-                f"VscmgSlewSpec.rotor_speed_bounds_rad_s = {self.rotor_speed_bounds_rad_s!r} "
-                "is invalid: need finite min < max [rad/s]"
-            )
-        if np.any(w0 < lo) or np.any(w0 > hi):
-            raise OcpDefinitionError(
-                f"VscmgSlewSpec.rotor_speed0_rad_s = {w0.tolist()} is outside "
-                f"rotor_speed_bounds_rad_s = ({lo:g}, {hi:g})"
-            )
-        object.__setattr__(self, "rotor_speed_bounds_rad_s", (lo, hi))
+        speeds = check_speed_range(self.rotor_speed_bounds_rad_s, w0, "VscmgSlewSpec",
+                                   "rotor_speed_bounds_rad_s", "rotor_speed0_rad_s")
+        object.__setattr__(self, "rotor_speed_bounds_rad_s", speeds)
         if self.singularity_floor is not None:
             f = float(self.singularity_floor)
             if not math.isfinite(f) or f < 0.0:
