@@ -647,6 +647,70 @@ class OptimalControlProblem:
             )
         return e
 
+    def adopt(self, other: OptimalControlProblem, x_other: Expr, u_other: Expr) -> None:
+        """Take over ``other``'s declaration on this problem's dynamics: its parameters and
+        auxiliary controls (the same symbols, so values and slacks keep their names and
+        order), its path and terminal constraint groups, cost terms and soft constraints,
+        each expression with ``other.x`` replaced by ``x_other`` and ``other.u`` by
+        ``u_other`` (expressions in this problem's ``x``, ``u``, parameters), and
+        ``other.t``, ``other.T`` by this problem's. One declaration then serves a model and
+        a refinement of it: e.g. a rigid chaser's docking terms on a VSCMG chaser whose
+        state starts with the rigid one and whose body torque is a function of its state
+        and servo accelerations.
+
+        Not taken: ``other``'s state / control bounds, initial state, horizon and ODE
+        parameter (they belong to its variables; declare what they become here). A terminal
+        term of ``other`` stays terminal, so ``x_other`` must not depend on ``u`` there.
+
+        Raises:
+            OcpDefinitionError: ``x_other`` / ``u_other`` of the wrong size, a name of
+                ``other`` already declared here, or a substituted expression that uses a
+                symbol its kind may not (a terminal term that now depends on ``u``).
+        """
+        if not isinstance(other, OptimalControlProblem):
+            raise OcpDefinitionError(f"adopt needs an OptimalControlProblem, got {type(other)}")
+        xo = self._as_expr(x_other, "adopt: x_other")
+        uo = self._as_expr(u_other, "adopt: u_other")
+        if xo.numel() != other.nx or uo.numel() != other.nu:
+            raise OcpDefinitionError(
+                f"adopt: x_other / u_other need {other.nx} / {other.nu} entries (the adopted "
+                f"problem's state / control), got {xo.numel()} / {uo.numel()}"
+            )
+        clash = sorted(self._names_taken & other._names_taken)
+        if clash:
+            raise OcpDefinitionError(
+                f"adopt: {clash} already declared in '{self.name}'; adopt before declaring "
+                "your own terms or rename them"
+            )
+        for par in other.parameters:
+            self.parameters.append(par)
+        self.aux = ca.vertcat(self.aux, other.aux)
+        self.aux_groups.extend(other.aux_groups)
+        self.aux_names.extend(other.aux_names)
+        self.aux_lb = np.concatenate([self.aux_lb, other.aux_lb])
+        self.aux_ub = np.concatenate([self.aux_ub, other.aux_ub])
+        self._names_taken |= other._names_taken
+
+        def sub(e: ca.SX) -> ca.SX:
+            return ca.substitute([e], [other.x, other.u, other.t, other.T],
+                                 [xo, uo, self.t, self.T])[0]  # fmt: skip
+
+        for grp in other.constraints:
+            e = sub(grp.expr)
+            allowed = (self._path_symbols() if grp.kind is ConstraintKind.PATH
+                       else self._terminal_symbols())  # fmt: skip
+            self._check_symbols(e, allowed, f"adopted {grp.kind.value} constraint '{grp.name}'")
+            self.constraints.append(ConstraintGroup(grp.name, grp.kind, e, grp.lb, grp.ub,
+                                                    grp.scale))  # fmt: skip
+        for term in other.costs:
+            e = sub(term.expr)
+            r = None if term.residual is None else sub(term.residual)
+            allowed = (self._terminal_symbols() if term.kind is CostKind.MAYER
+                       else self._path_symbols())  # fmt: skip
+            self._check_symbols(e, allowed, f"adopted cost term '{term.name}'")
+            self.costs.append(CostTerm(term.name, term.kind, e, term.weight, residual=r))
+        self.soft_constraints.extend(other.soft_constraints)
+
     @staticmethod
     def _check_weight(name: str, weight: float) -> None:
         w = float(weight)

@@ -72,6 +72,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["refined"],
         ["vscmg_model"],
         ["vscmg"],
+        ["vscmg_nmpc"],
     ],
     "ocp.rhc": [
         ["config", "layout", "riccati_qp"],
@@ -106,6 +107,7 @@ TIERS: dict[str, list[list[str]]] = {
          "impulse"],
         ["pd", "steering_chain", "arpos_mimicking", "vscmg_realisation", "fault_hold"],
         ["se3_tracker", "nmpc"],
+        ["vscmg_nmpc"],
     ],
     "guidance.sim": [
         ["status", "progress", "safety", "success", "log", "faults"],
@@ -113,6 +115,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["protocol"],
         ["runner", "state_plant"],
         ["loop", "continuous", "steering_loop", "arpos_loop", "vscmg_chaser_loop"],
+        ["vscmg_unit_loop"],
     ],
     "guidance.navigation": [
         ["config", "models", "mhe"], ["sensors", "ekf", "mhe_loop"],

@@ -184,6 +184,8 @@ class NmpcDockingController:
 
     measurement_size = MEASUREMENT_SIZE
     control_size = CONTROL_SIZE
+    #: the NMPC class the controller wraps (a subclass flying another NMPC sets its own)
+    nmpc_type: type = DockingNmpc
 
     def __init__(
         self,
@@ -196,7 +198,7 @@ class NmpcDockingController:
         check_reachability: bool = True,
         scale_approach: bool = True,
     ) -> None:
-        if not isinstance(nmpc, DockingNmpc):
+        if not isinstance(nmpc, self.nmpc_type):
             raise ModelParameterError(f"nmpc must be a DockingNmpc, got {type(nmpc).__name__}")
         self.nmpc = nmpc
         self.plan = plan if plan is not None else ApproachPlan()
@@ -286,7 +288,7 @@ class NmpcDockingController:
         """
         if not measurement_is_finite(measurement):
             raise ModelParameterError("the first measurement has NaN/inf: cannot initialise")
-        x = model_state(measurement)
+        x = self._model_state(measurement)
         self._pending = []
         if self.scale_approach:  # the approach scaled to the measured tumble
             self.plan, self._plan_reported = self.given_plan, False
@@ -356,7 +358,7 @@ class NmpcDockingController:
     def step(self, t: float, measurement: RelativeState) -> ControlDecision:
         """The command for ``[t, t + h)`` (module docstring)."""
         events, self._pending = self._pending, []
-        x = self._continuous(model_state(measurement))
+        x = self._continuous(self._model_state(measurement))
         if not np.all(np.isfinite(x)):
             bad = "measurement has NaN/inf"
             return self._fallback(t, None, bad, events, None)
@@ -408,6 +410,10 @@ class NmpcDockingController:
         self._prepare_next(t, x, sol)
         return decision
 
+    def _model_state(self, measurement: RelativeState) -> Arr:
+        """The NMPC's measured state of a measurement (:func:`model_state`)."""
+        return model_state(measurement)
+
     def _continuous(self, x: Arr) -> Arr:
         """``x`` with its quaternions in the hemisphere of the plan prepared for this sample
         (:func:`same_hemisphere`)."""
@@ -424,7 +430,7 @@ class NmpcDockingController:
         failed solve (shifted previous plan, then the safe PD hold), with ``cause`` logged.
         The approach phase is updated from a finite measurement as in :meth:`step`."""
         events, self._pending = self._pending, []
-        x = model_state(measurement)
+        x = self._model_state(measurement)
         if not np.all(np.isfinite(x)):
             return self._fallback(t, None, f"{cause}; measurement has NaN/inf", events, None)
         events += self.scheduler.update(t, x)
@@ -456,7 +462,8 @@ class NmpcDockingController:
         pred = None
         if sol is not None and sol.success:
             pred = np.hstack([sol.X[: self.nmpc.N], sol.U])
-        return ControlDecision(np.asarray(u, dtype=float), status, stats, events, pred)
+        return ControlDecision(np.asarray(u, dtype=float), status, stats, events, pred,
+                               control_size=self.control_size)
 
     def _fallback(
         self, t: float, x: Arr | None, cause: str, events: list[str],
@@ -467,7 +474,7 @@ class NmpcDockingController:
             not self._safe_mode)
         if plan_ok:
             plan = self.nmpc.plan
-            U = plan[1] if plan is not None else np.zeros((1, CONTROL_SIZE))
+            U = plan[1] if plan is not None else np.zeros((1, self.control_size))
             u = self.nmpc.clip_command(U[0])
             events.append(f"{cause}; using the shifted previous plan (sample "
                           f"{self._failures} of {self.policy.max_shifted_steps}, plan age "
@@ -493,13 +500,13 @@ class NmpcDockingController:
             events.append(cause)
         if x is None:
             events.append("no usable measurement: zero command (free drift)")
-            return self._decision(np.zeros(CONTROL_SIZE), ControlStatus.FALLBACK_SAFE, None,
+            return self._decision(np.zeros(self.control_size), ControlStatus.FALLBACK_SAFE, None,
                                   events)  # fmt: skip
         m = _measurement_of(t, x)
         pd = self.safe.step(t, m)
         u = np.clip(np.asarray(pd.u_body, dtype=float), *self.nmpc.command_bounds)
         if not np.all(np.isfinite(u)):
-            u = np.zeros(CONTROL_SIZE)
+            u = np.zeros(self.control_size)
             events.append("safe PD command not finite: zero command (free drift)")
         return self._decision(u, ControlStatus.FALLBACK_SAFE, None, events,
                               {k: float(v) for k, v in pd.stats.items()})

@@ -71,12 +71,15 @@ def vscmg_plant_ode(
     config: TruthPlantConfig, units: VscmgSpacecraft, motor_law: ca.Function,
     limits: VscmgDriveLimits,
 ) -> ca.Function:  # fmt: skip
-    """``ode(x[26 + 3n], u[3], p[15 + n]) -> xdot`` (module docstring), SX: ``u`` the thrust
-    ``phi_c`` [N], ``p = [disturbances (12), L (3) N m, alpha_noise (n) rad]``."""
+    """``ode(x[26 + 3n], u[3], p[12 + k + n]) -> xdot`` (module docstring), SX: ``u`` the
+    thrust ``phi_c`` [N], ``p = [disturbances (12), c (k), alpha_noise (n) rad]`` with ``c``
+    the input of ``motor_law(x_vscmg, c, alpha_noise)`` (the body torque ``L`` (3) N m of
+    the steering loop; :mod:`guidance.plant.vscmg_unit_truth` feeds servo accelerations)."""
     n = units.n
+    k = int(motor_law.size1_in(1))
     x = ca.SX.sym("x", 26 + 3 * n)
     u = ca.SX.sym("u", 3)
-    p = ca.SX.sym("p", 15 + n)
+    p = ca.SX.sym("p", 12 + k + n)
     g, cb = config.gravity, config.central_body
     xc = x[0:13]
     b, q = xc[0:3], xc[3:7]
@@ -84,7 +87,7 @@ def vscmg_plant_ode(
     F, M = _gravity(b, R, config.chaser, g, cb)
     v_dot = (F + ca.mtimes(R, u + p[0:3])) / config.chaser.mass_kg
     xv = ca.vertcat(q, xc[10:13], x[26:])
-    tau = motor_law(xv, p[12:15], p[15:])
+    tau = motor_law(xv, p[12 : 12 + k], p[12 + k :])
     tg, tr = limited_motor_torques(limits, x[26 + n : 26 + 2 * n], x[26 + 2 * n :],
                                    tau[0:n], tau[n:])  # fmt: skip
     pv = ca.vertcat(M + p[3:6], ca.SX.zeros(units.np - 3))
@@ -140,6 +143,8 @@ class VscmgTruthPlant(TruthPlant):
         self._stored = stored_momentum(units)
         #: Largest stored momentum ``|h|`` [N m s] at the samples so far.
         self.stored_momentum_max = float(np.linalg.norm(self.stored_momentum()))
+        #: Largest wheel speed ``max_i |Omega_i|`` [rad/s] at the samples so far.
+        self.wheel_speed_peak = float(np.max(np.abs(self._internal[2 * n :])))
 
     @property
     def internal(self) -> Arr:
@@ -167,16 +172,22 @@ class VscmgTruthPlant(TruthPlant):
         out = self.config.actuators.apply(u_body, dt)
         dt = check_positive(dt, "dt (sample period)", "s")
         d = np.zeros(12) if disturbance is None else as_vector(disturbance, 12, "disturbance")
-        n = self.units.n
-        sigma = self.limits.gimbal_angle_sigma_rad
-        noise = self._noise.normal(0.0, sigma, n) if sigma > 0.0 else np.zeros(n)
         L = np.asarray(out.u_applied[3:6], dtype=float)
         if self.desaturation is not None:  # thruster couple tau_d, the units take L - tau_d
             tau_d = self.desaturation.update(self.t, self.stored_momentum())
             d = d.copy()
             d[3:6] += tau_d
             L = L - tau_d
-        p = np.concatenate([d, L, noise])
+        return self._advance(out, L, d, dt)
+
+    def _advance(self, out: Any, law_input: Arr, d: Arr, dt: float) -> PlantState:
+        """Integrate one sample: the thrust of the actuator outcome ``out``, the on-board
+        loop's input ``law_input`` and the disturbances ``d`` (12) held over ``dt`` [s]; the
+        gimbal-angle sensor error drawn and held."""
+        n = self.units.n
+        sigma = self.limits.gimbal_angle_sigma_rad
+        noise = self._noise.normal(0.0, sigma, n) if sigma > 0.0 else np.zeros(n)
+        p = np.concatenate([d, np.asarray(law_input, dtype=float).reshape(-1), noise])
         x0 = np.concatenate([self.state.x, self._internal])
         t = self.t
         try:
@@ -194,6 +205,8 @@ class VscmgTruthPlant(TruthPlant):
         self.singularity_min = min(self.singularity_min, float(self._measure(x[26 : 26 + n])))
         self.stored_momentum_max = max(self.stored_momentum_max,
                                        float(np.linalg.norm(self.stored_momentum())))
+        self.wheel_speed_peak = max(self.wheel_speed_peak,
+                                    float(np.max(np.abs(self._internal[2 * n :]))))
         return self._state
 
     def reset(self, initial: PlantState | InitialConditions) -> PlantState:

@@ -235,6 +235,14 @@ CL_NMPC = Section(
             default=0.05, minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("deadline_s", F, "solve-time budget per sample (none: the sample time)", "s",
             default=None, minimum=0.0, maximum=3600.0, exclusive_minimum=True),
+        Key("model", C, "the NMPC's chaser model: `ideal_torque` plans a body torque (with "
+            "`[actuators] type = \"vscmg\"` realised by the steering law and the gimbal "
+            "servo); `vscmg` plans the units themselves (gimbal angles, rates and wheel "
+            "speeds as states, thrust and servo accelerations as controls, the singularity "
+            "floor, motor-torque, gimbal-rate, wheel-speed and stored-momentum limits; "
+            "`ocp.problems.docking.vscmg_nmpc`): needs `[actuators] type = \"vscmg\"` "
+            "without desaturation", default="ideal_torque",
+            choices=("ideal_torque", "vscmg")),
     ),
     "The NMPC of `arpo nmpc` (`guidance.control.nmpc.NmpcDockingController`, "
     "`ocp.problems.docking.nmpc.NmpcConfig`, `guidance.control.phases.ApproachPlan`): "
@@ -316,10 +324,13 @@ class NmpcSettings:
     Attributes:
         config: the NMPC configuration (sample time = ``[closed_loop] sample_time_s``).
         plan: the approach plan (hold standoff resolved).
+        model: the NMPC's chaser model, ``"ideal_torque"`` or ``"vscmg"`` (the units'
+            states and servo accelerations: :mod:`ocp.problems.docking.vscmg_nmpc`).
     """
 
     config: NmpcConfig
     plan: ApproachPlan
+    model: str = "ideal_torque"
 
 
 @dataclass(frozen=True)
@@ -607,7 +618,23 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
                        mode=NmpcMode(nm["mode"]), rti_feedback=RtiFeedback(nm["rti_feedback"]),
                        deadline_s=nm["deadline_s"]),
             ApproachPlan(hold_standoff_m=standoff, approach_speed_m_s=nm["approach_speed_m_s"]),
+            nm["model"],
         )  # fmt: skip
+    if nmpc.model == "vscmg":
+        units = scenario.actuators
+        if units is None or units.type.value != "vscmg":
+            raise ScenarioError(
+                f"{_loc(source, '[closed_loop.nmpc] model')} = \"vscmg\" plans the VSCMG "
+                "units: it needs [actuators] type = \"vscmg\" (this scenario has "
+                f"{'ideal torque' if units is None else units.type.value}); use model = "
+                "\"ideal_torque\""
+            )
+        if units.desaturation is not None:
+            raise ScenarioError(
+                f"{_loc(source, '[closed_loop.nmpc] model')} = \"vscmg\" keeps the stored "
+                "momentum within its bound in the plan and has no thruster desaturation: set "
+                "[actuators] desaturation = false, or model = \"ideal_torque\""
+            )
     tr = sub["track"]
     track = TrackSettings(
         tr["ocp_limit_fraction"],

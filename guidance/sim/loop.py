@@ -488,6 +488,7 @@ def run_closed_loop(
     guard: GuardOptions | None = None,
     record: RecordOptions | None = None,
     inputs: PlantInputs | None = None,
+    adapter_type: Callable[..., TruthPlantAdapter] | None = None,
 ) -> ClosedLoopResult:
     """Run ``controller`` against the truth ``plant`` until docked, aborted or ``t_final``.
 
@@ -507,6 +508,9 @@ def run_closed_loop(
         inputs: noise generator, measurement hook, disturbance, injected faults
             (:class:`PlantInputs`; with solver-failure or deadline-miss windows the
             controller is wrapped in :class:`~guidance.sim.faults.FaultInjectingController`).
+        adapter_type: the plant adapter's class, called ``(plant, inputs, checks)``
+            (default :class:`TruthPlantAdapter`; a VSCMG chaser commanded at its units:
+            :class:`~guidance.sim.vscmg_unit_loop.UnitCommandAdapter`).
 
     Raises:
         ModelParameterError: ``t_final`` or ``sample_time`` not finite and > 0, ``t_final``
@@ -517,7 +521,7 @@ def run_closed_loop(
             with the plant's.
         SolverError: the plant's integrator failed (the log and manifest are kept).
     """
-    adapter = TruthPlantAdapter(plant, inputs, checks)
+    adapter = (adapter_type or TruthPlantAdapter)(plant, inputs, checks)
     t_start = float(plant.t)
     Schedule.check_final(t_start, t_final)
     dt = resolve_sample_time(controller, sample_time)

@@ -113,10 +113,17 @@ METRIC_KEYS = (
 _FALLBACK_STATUSES = (ControlStatus.FALLBACK_SHIFTED_PLAN.value, ControlStatus.FALLBACK_SAFE.value)
 
 
-def build_plant(config: ClosedLoopConfig, scenario: Scenario) -> TruthPlant:
+def build_plant(config: ClosedLoopConfig, scenario: Scenario, *,
+                units_commanded: bool = False) -> TruthPlant:  # fmt: skip
     """The truth plant of a scenario's closed loop (module docstring, step 1); with
-    ``[actuators] type = "vscmg"`` the VSCMG chaser's (:mod:`guidance.apps.missions.vscmg`)."""
+    ``[actuators] type = "vscmg"`` the VSCMG chaser's (:mod:`guidance.apps.missions.vscmg`),
+    commanded at its units with ``units_commanded`` (the NMPC on the VSCMG model,
+    :mod:`guidance.apps.missions.vscmg_nmpc`)."""
     spec: Any = scenario.spec
+    if scenario.actuators is not None and units_commanded:
+        from guidance.apps.missions.vscmg_nmpc import build_unit_plant
+
+        return build_unit_plant(config, scenario, scenario.actuators)
     if scenario.actuators is not None:
         from guidance.apps.missions.vscmg import build_vscmg_plant
 
@@ -306,6 +313,14 @@ def _controller(mode: str, scenario: Scenario, config: ClosedLoopConfig, plant: 
                 progress: bool, solver_log: Any = None,
                 ) -> tuple[Controller, tuple[str, ...]]:  # fmt: skip
     spec: Any = scenario.spec
+    if mode == "nmpc" and config.nmpc.model == "vscmg":
+        from guidance.apps.missions.vscmg_nmpc import unit_nmpc_controller
+        from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
+
+        if not isinstance(plant, VscmgUnitTruthPlant):  # build_plant(units_commanded=True)
+            raise ScenarioError("[closed_loop.nmpc] model = \"vscmg\" flies the VSCMG chaser "
+                                "commanded at its units: [actuators] type = \"vscmg\"")
+        return unit_nmpc_controller(scenario, config, plant)
     if mode == "nmpc":
         from guidance.control.nmpc import NmpcDockingController
 
@@ -342,6 +357,27 @@ def _health_wiring(controller: Controller, safe: Any, config: ClosedLoopConfig,
                          FaultHoldConfig(float(max(radii))), n, config.sample_time_s)
     wrapped = HealthAwareController(controller, fdir, hold)
     return wrapped, (None if safe is None else HealthAwareController(safe, fdir))
+def _unit_adapter() -> Any:
+    from guidance.sim.vscmg_unit_loop import UnitCommandAdapter
+
+    return UnitCommandAdapter
+
+
+def _vscmg_notes(plant: TruthPlant, scenario: Scenario) -> tuple[str, ...]:
+    """With a VSCMG chaser: the smallest singularity measure against the floor, the peak
+    wheel speed against its bound and the peak stored momentum of the run (truth)."""
+    from guidance.plant.vscmg_truth import VscmgTruthPlant
+
+    units = scenario.actuators
+    if not isinstance(plant, VscmgTruthPlant) or units is None:
+        return ()
+    lo, hi = units.wheel_speed_bounds_rad_s
+    return (f"VSCMG units: smallest singularity measure m = {plant.singularity_min:.4g} "
+            f"(floor {units.singularity_floor:g}), peak wheel speed "
+            f"{plant.wheel_speed_peak:.1f} rad/s (bounds {lo:g} .. {hi:g}), peak stored "
+            f"momentum {plant.stored_momentum_max:.3g} N m s",)  # fmt: skip
+
+
 def _attach_hold(controller: Controller, config: ClosedLoopConfig,
                  nav: NavigationEstimator | None) -> CovarianceHold | None:
     """The covariance-driven hold of ``[navigation.hold]`` on a controller that supports
@@ -549,7 +585,8 @@ def run_closed_loop_scenario(
     out = None if out_dir is None else prepare_output_folder(out_dir, "closed_loop_run")
     if out is not None:
         _clean(out)
-    plant = build_plant(config, scenario)
+    units_commanded = mode == "nmpc" and config.nmpc.model == "vscmg"
+    plant = build_plant(config, scenario, units_commanded=units_commanded)
     t0 = time.perf_counter()
     from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog
 
@@ -583,7 +620,9 @@ def run_closed_loop_scenario(
         checks=DockingChecks(config.ports, config.success, config.safety),
         record=RecordOptions(out, progress=progress, metadata=metadata), guard=guard,
         inputs=PlantInputs(faults=config.faults, navigation=nav),
+        adapter_type=_unit_adapter() if units_commanded else None,
     )  # fmt: skip
+    notes = (*notes, *_vscmg_notes(plant, scenario))
     reference = getattr(controller, "reference", None)
     run_notes = getattr(controller, "run_notes", None)
     if callable(run_notes):  # the figures of the run itself (re-planning, impulse rule)

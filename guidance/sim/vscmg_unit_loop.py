@@ -1,0 +1,83 @@
+"""The docking closed loop with a VSCMG chaser commanded at its units (the NMPC on the
+VSCMG model): :class:`UnitCommandAdapter`, the truth-plant adapter of
+:class:`~guidance.plant.vscmg_unit_truth.VscmgUnitTruthPlant`.
+
+Everything of :class:`~guidance.sim.loop.TruthPlantAdapter` (measurement, success and
+safety checks, delta-v, faults, navigation) with the command ``[phi_c (3) N, alpha'' (n),
+Omega' (n) rad/s^2]``: the log's 6-entry command columns (``u_controller``,
+``u_command``, ...) hold the thrust and zero torque (no body torque is commanded), and the
+extra columns ``unit_command.*`` the servo accelerations sent to the plant.
+Pass it to :func:`~guidance.sim.loop.run_closed_loop` as ``adapter_type``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from dynamics.errors import ModelParameterError
+from dynamics.hints import Arr
+from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
+from guidance.sim.log import COLUMNS
+from guidance.sim.loop import DockingChecks, PlantInputs, TruthPlantAdapter
+from guidance.sim.protocol import Sample
+
+__all__ = ["UnitCommandAdapter", "unit_command_columns"]
+
+
+def unit_command_columns(n: int) -> tuple[str, ...]:
+    """The names of the extra log columns of ``n`` units."""
+    return (*(f"unit_command.alpha_ddot_rad_s2_{i}" for i in range(n)),
+            *(f"unit_command.Omega_dot_rad_s2_{i}" for i in range(n)))  # fmt: skip
+
+
+def _thrust_only(u: Arr | None) -> Arr | None:
+    if u is None:
+        return None
+    v = np.asarray(u, dtype=float).reshape(-1)
+    return np.concatenate([v[:3], np.zeros(3) if np.all(np.isfinite(v)) else np.full(3, np.nan)])
+
+
+class UnitCommandAdapter(TruthPlantAdapter):
+    """The truth-plant adapter of a VSCMG chaser commanded at its units (module docstring).
+
+    Raises:
+        ModelParameterError: not a :class:`VscmgUnitTruthPlant`.
+    """
+
+    def __init__(self, plant: VscmgUnitTruthPlant, inputs: PlantInputs | None = None,
+                 checks: DockingChecks | None = None) -> None:  # fmt: skip
+        if not isinstance(plant, VscmgUnitTruthPlant):
+            raise ModelParameterError(
+                f"UnitCommandAdapter needs a VscmgUnitTruthPlant, got {type(plant).__name__}"
+            )
+        super().__init__(plant, inputs, checks)
+        self.n = plant.units.n
+        self.log_columns = COLUMNS + unit_command_columns(self.n)  # type: ignore[misc]
+
+    @property  # type: ignore[override]
+    def control_size(self) -> int:
+        """``3 + 2 n``."""
+        return 3 + 2 * self.n
+
+    def log_row(self, sample: Sample) -> Arr:
+        """The docking row (thrust, zero torque in the command columns), then the servo
+        accelerations sent to the plant (NaN on the final row)."""
+        call = sample.call
+        if call is not None:
+            call = dataclasses.replace(call, u_controller=_thrust_only(call.u_controller))
+        row = super().log_row(dataclasses.replace(sample, command=_thrust_only(sample.command),
+                                                  call=call))  # fmt: skip
+        units = np.full(2 * self.n, np.nan)
+        if sample.command is not None:
+            units = np.asarray(sample.command, dtype=float).reshape(-1)[3:]
+        return np.concatenate([row, units])
+
+    def header(self) -> dict[str, Any]:
+        """The layouts."""
+        out = super().header()
+        out["control_layout"] = (f"[phi_c (3) N, alpha'' ({self.n}), Omega' ({self.n}) "
+                                 "rad/s^2] (log: thrust, zero torque, unit_command.*)")
+        return out

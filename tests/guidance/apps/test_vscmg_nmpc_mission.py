@@ -1,0 +1,62 @@
+"""``arpo nmpc`` with ``[closed_loop.nmpc] model = "vscmg"``: the NMPC on the VSCMG chaser
+model flown on the VSCMG truth plant commanded at its units
+(guidance.apps.missions.vscmg_nmpc, guidance.plant.vscmg_unit_truth,
+guidance.sim.vscmg_unit_loop).
+
+The shipped docking_vscmg scenario for the first 6 s (N = 40): the truth plant is the full
+Euler-Poincare chaser (rotor offset 2 mm, bearing friction) whose on-board computed-torque
+servo imposes the commanded accelerations. Physical check: while no motor torque is
+clipped and no gimbal-rate limit acts the servo is exact, so the gimbal rates and wheel
+speeds at the end are the start's plus the sum of the commanded accelerations times the
+sample time (a servo that lagged or a wrong sign in the realisation would miss it). The
+gimbals moved (the torque came from the units), the singularity measure stayed above its
+floor, every sample was the NMPC's own command, and the log's unit-command columns hold
+what was sent.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from guidance.apps.missions.run import run_closed_loop_scenario
+from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
+from guidance.scenario import read_toml, scenario_from_dict
+from guidance.scenario.closed_loop import with_closed_loop_values
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
+    raw = read_toml(ROOT / "scenarios" / "docking_vscmg.toml")
+    sc = with_closed_loop_values(scenario_from_dict(raw, "docking_vscmg.toml"),
+                                 {"nmpc.model": "vscmg"})  # fmt: skip
+    out = run_closed_loop_scenario(sc, None, "nmpc", t_final_s=6.0, progress=False,
+                                   compare_optimal=False)  # fmt: skip
+    plant = out.plant
+    assert isinstance(plant, VscmgUnitTruthPlant)
+    m = out.metrics()
+    assert m["fallback_count"] == 0 and m["guard_count"] == 0
+    units = sc.actuators
+    assert units is not None
+    n = plant.units.n
+    log = out.result.log
+    acc = np.asarray(log["unit_command"], dtype=float)[log.commanded_rows]
+    dt = out.result.sample_time
+    assert acc.shape == (out.result.steps, 2 * n) and np.all(np.isfinite(acc))
+    np.testing.assert_array_equal(acc[-1], plant.last_unit_command)
+    internal = plant.internal
+    rate_end = dt * acc[:, :n].sum(axis=0)
+    speed_end = units.wheel_speed0_rad_s + dt * acc[:, n:].sum(axis=0)
+    assert np.max(np.abs(rate_end)) > 1e-3  # the gimbals were driven
+    # 1e-5 rad/s: the plan reaches the 0.05 rad/s gimbal-rate limit, where the drive's
+    # limiter takes ~1e-6 off; a servo without the feed-forward would lag by alpha'' / k
+    # ~ 2.5e-3 rad/s (k = 20 rad/s)
+    np.testing.assert_allclose(internal[n : 2 * n], rate_end, atol=1e-5)
+    np.testing.assert_allclose(internal[2 * n :], speed_end, atol=1e-6)
+    assert np.max(np.abs(internal[:n] - units.gimbal0_rad)) > 1e-4
+    assert plant.singularity_min >= units.singularity_floor
+    assert any("VSCMG units: smallest singularity measure" in note for note in out.notes)
+    torque = np.asarray(log["u_command"], dtype=float)[log.commanded_rows][:, 3:]
+    assert np.all(torque == 0.0)  # no body torque is commanded: the units are
