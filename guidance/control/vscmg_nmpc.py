@@ -140,8 +140,8 @@ class VscmgNmpcController(NmpcDockingController):
         self.vscmg_nmpc = nmpc
         self.safe = VscmgSafeHold(self.safe, unit_sensor, nmpc)  # type: ignore[assignment]
 
-    @property  # type: ignore[override]
-    def control_size(self) -> int:
+    @property
+    def control_size(self) -> int:  # type: ignore[override]
         """``3 + 2 n``: ``[phi_c, alpha'', Omega']``."""
         return 3 + 2 * self.vscmg_nmpc.n
 

@@ -33,9 +33,9 @@ def unit_command_columns(n: int) -> tuple[str, ...]:
             *(f"unit_command.Omega_dot_rad_s2_{i}" for i in range(n)))  # fmt: skip
 
 
-def _thrust_only(u: Arr | None) -> Arr | None:
-    if u is None:
-        return None
+def _thrust_only(u: Arr) -> Arr:
+    """``[F, 0, 0, 0]`` of a unit command ``[F, alpha'', Omega']`` (NaN torque if any entry
+    is not finite, so the log still shows a bad command)."""
     v = np.asarray(u, dtype=float).reshape(-1)
     return np.concatenate([v[:3], np.zeros(3) if np.all(np.isfinite(v)) else np.full(3, np.nan)])
 
@@ -55,10 +55,10 @@ class UnitCommandAdapter(TruthPlantAdapter):
             )
         super().__init__(plant, inputs, checks)
         self.n = plant.units.n
-        self.log_columns = COLUMNS + unit_command_columns(self.n)  # type: ignore[misc]
+        self.log_columns = COLUMNS + unit_command_columns(self.n)
 
-    @property  # type: ignore[override]
-    def control_size(self) -> int:
+    @property
+    def control_size(self) -> int:  # type: ignore[override]
         """``3 + 2 n``."""
         return 3 + 2 * self.n
 
@@ -68,8 +68,8 @@ class UnitCommandAdapter(TruthPlantAdapter):
         call = sample.call
         if call is not None:
             call = dataclasses.replace(call, u_controller=_thrust_only(call.u_controller))
-        row = super().log_row(dataclasses.replace(sample, command=_thrust_only(sample.command),
-                                                  call=call))  # fmt: skip
+        cmd = None if sample.command is None else _thrust_only(sample.command)
+        row = super().log_row(dataclasses.replace(sample, command=cmd, call=call))
         units = np.full(2 * self.n, np.nan)
         if sample.command is not None:
             units = np.asarray(sample.command, dtype=float).reshape(-1)[3:]
