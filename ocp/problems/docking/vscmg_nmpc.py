@@ -26,8 +26,10 @@ states and the rigid torque ``tau`` replaced by the equivalent body torque ``L(x
 Om_c' - (J_c Om_c) x Om_c - M_gg`` that the units give the vehicle (so the torque effort of
 the tracking term prices ``L / tau_max``), plus
 
-* state bounds (hard, at nodes ``1 .. N``): ``|alpha'_i| <= alpha'_max``,
-  ``Omega_min <= Omega_i <= Omega_max``;
+* state bounds (hard, at nodes ``1 .. N``): ``|alpha'_i| <= (1 - b) alpha'_max``,
+  ``Omega_min <= Omega_i <= Omega_max`` (``b`` = ``limit_backoff``: the drives' gimbal-rate
+  limiter switches the gimbal torque off AT the limit, and a plan riding it made the truth
+  plant's ODE chatter until CVODES gave up, 10 s into the shipped docking);
 * control bounds: ``|F_j| <= F_max``, ``|alpha''_i| <= alpha''_max``,
   ``|Omega'_i| <= Omega'_max``;
 * ``motor_torques`` (hard, at node ``k`` with its control): ``|tau_gimbal| <= (1 - b)
@@ -236,7 +238,7 @@ def declare_vscmg_problem(model: DockingModel, spec: VscmgDockingSpec,
     amax = np.concatenate([np.full(n, ga), np.full(n, wa)])
     prob.set_control_bounds(np.concatenate([-Fm, -amax]), np.concatenate([Fm, amax]))
     lo, hi = spec.wheel_speed_bounds_rad_s
-    gr = spec.gimbal_rate_max_rad_s
+    gr = (1.0 - spec.limit_backoff) * spec.gimbal_rate_max_rad_s
     prob.set_state_bounds(np.concatenate([np.full(NX + n, -np.inf), np.full(n, -gr),
                                           np.full(n, lo)]),
                           np.concatenate([np.full(NX + n, np.inf), np.full(n, gr),
@@ -256,7 +258,7 @@ def declare_vscmg_problem(model: DockingModel, spec: VscmgDockingSpec,
     span = 0.5 * (hi - lo)
     prob.add_least_squares_term("units", ca.vertcat(
         ca.sqrt(uw[_UW["servo_effort"]]) * add / ga, ca.sqrt(uw[_UW["servo_effort"]]) * Ogd / wa,
-        ca.sqrt(uw[_UW["gimbal_rate"]]) * ald / gr,
+        ca.sqrt(uw[_UW["gimbal_rate"]]) * ald / spec.gimbal_rate_max_rad_s,
         ca.sqrt(uw[_UW["wheel_speed"]]) * (Og - w_nom) / span))  # fmt: skip
     return prob
 

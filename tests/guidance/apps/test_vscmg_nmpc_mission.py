@@ -50,10 +50,8 @@ def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     rate_end = dt * acc[:, :n].sum(axis=0)
     speed_end = units.wheel_speed0_rad_s + dt * acc[:, n:].sum(axis=0)
     assert np.max(np.abs(rate_end)) > 1e-3  # the gimbals were driven
-    # 1e-5 rad/s: the plan reaches the 0.05 rad/s gimbal-rate limit, where the drive's
-    # limiter takes ~1e-6 off; a servo without the feed-forward would lag by alpha'' / k
-    # ~ 2.5e-3 rad/s (k = 20 rad/s)
-    np.testing.assert_allclose(internal[n : 2 * n], rate_end, atol=1e-5)
+    # a servo without the feed-forward would lag by alpha'' / k ~ 2e-3 rad/s (k = 20 rad/s)
+    np.testing.assert_allclose(internal[n : 2 * n], rate_end, atol=1e-6)
     np.testing.assert_allclose(internal[2 * n :], speed_end, atol=1e-6)
     assert np.max(np.abs(internal[:n] - units.gimbal0_rad)) > 1e-4
     assert plant.singularity_min >= units.singularity_floor
