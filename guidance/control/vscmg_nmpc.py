@@ -26,7 +26,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
-from guidance.control.base import MEASUREMENT_SIZE, ControlDecision
+from guidance.control.base import MEASUREMENT_SIZE, ControlDecision, ControlStatus
 from guidance.control.nmpc import FallbackPolicy, NmpcDockingController, model_state
 from guidance.control.pd import PDRegulator
 from guidance.control.phases import ApproachPlan, ApproachScheduler
@@ -34,12 +34,34 @@ from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState
 from ocp.problems.docking.nmpc_stage import NX_MODEL
+from ocp.problems.docking.nmpc_types import NmpcSolution
 from ocp.problems.docking.vscmg_nmpc import VscmgDockingNmpc
 
-__all__ = ["UnitSensor", "VscmgNmpcController", "VscmgSafeHold", "servo_acceleration_law"]
+__all__ = [
+    "UnitSensor",
+    "VscmgNmpcController",
+    "VscmgSafeHold",
+    "servo_acceleration_law",
+    "unit_command_stat_names",
+    "unit_command_stats",
+]
 
 #: ``() -> [alpha (n) rad, alpha' (n) rad/s, Omega (n) rad/s]``: the units read now.
 UnitSensor = Callable[[], Arr]
+
+
+def unit_command_stat_names(n: int) -> tuple[str, ...]:
+    """The stats names of the servo accelerations of ``n`` units [rad/s^2]."""
+    return (*(f"alpha_ddot_{i}_rad_s2" for i in range(n)),
+            *(f"Omega_dot_{i}_rad_s2" for i in range(n)))  # fmt: skip
+
+
+def unit_command_stats(u: Arr) -> dict[str, float]:
+    """The stats of a unit command ``[F (3), alpha'' (n), Omega' (n)]``: its accelerations by
+    :func:`unit_command_stat_names`."""
+    v = np.asarray(u, dtype=float).reshape(-1)
+    n = (v.size - 3) // 2
+    return dict(zip(unit_command_stat_names(n), (float(a) for a in v[3:]), strict=True))
 
 
 def servo_acceleration_law(servo: GimbalRateServo) -> ca.Function:
@@ -105,7 +127,8 @@ class VscmgSafeHold:
         units = np.asarray(self.unit_sensor(), dtype=float).reshape(-1)
         brake = np.clip(-units[n : 2 * n] / self.h, -self.gimbal_accel_max, self.gimbal_accel_max)
         u = np.concatenate([np.asarray(d.u_body, dtype=float)[:3], brake, np.zeros(n)])
-        return ControlDecision(u, d.status, d.stats, d.events, None, control_size=3 + 2 * n)
+        return ControlDecision(u, d.status, {**d.stats, **unit_command_stats(u)}, d.events,
+                               None, control_size=3 + 2 * n)  # fmt: skip
 
 
 class _DockingStateScheduler(ApproachScheduler):
@@ -152,6 +175,13 @@ class VscmgNmpcController(NmpcDockingController):
         return _DockingStateScheduler(plan, self.nmpc.model, self.nmpc.N,
                                       self.nmpc.sample_time_s, cons.keep_out,
                                       cone.half_angle_rad if cone is not None else None)
+
+    def _decision(self, u: Arr, status: ControlStatus, sol: NmpcSolution | None,
+                  events: list[str], extra: dict[str, Any] | None = None) -> ControlDecision:
+        """The parent's decision with the servo accelerations in the stats
+        (:func:`unit_command_stats`)."""
+        return super()._decision(u, status, sol, events,
+                                 {**(extra or {}), **unit_command_stats(u)})  # fmt: skip
 
     def _model_state(self, measurement: RelativeState) -> Arr:
         """The relative state (:func:`model_state`) and the units read now."""

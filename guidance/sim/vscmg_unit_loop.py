@@ -3,11 +3,13 @@ VSCMG model): :class:`UnitCommandAdapter`, the truth-plant adapter of
 :class:`~guidance.plant.vscmg_unit_truth.VscmgUnitTruthPlant`.
 
 Everything of :class:`~guidance.sim.loop.TruthPlantAdapter` (measurement, success and
-safety checks, delta-v, faults, navigation) with the command ``[phi_c (3) N, alpha'' (n),
-Omega' (n) rad/s^2]``: the log's 6-entry command columns (``u_controller``,
-``u_command``, ...) hold the thrust and zero torque (no body torque is commanded), and the
-extra columns ``unit_command.*`` the servo accelerations sent to the plant.
-Pass it to :func:`~guidance.sim.loop.run_closed_loop` as ``adapter_type``.
+safety checks, delta-v, faults, navigation, the log format) with the command ``[phi_c (3)
+N, alpha'' (n), Omega' (n) rad/s^2]``: the log's 6-entry command columns (``u_controller``,
+``u_command``, ...) hold the thrust and zero torque (no body torque is commanded; a
+non-finite command shows NaN there), and the servo accelerations are in the controller's
+stats of each row (:func:`guidance.control.vscmg_nmpc.unit_command_stats`; the log keeps
+the docking loop's columns, so every reader of a run folder works on it). Pass it to
+:func:`~guidance.sim.loop.run_closed_loop` as ``adapter_type``.
 """
 
 from __future__ import annotations
@@ -20,17 +22,10 @@ import numpy as np
 from dynamics.errors import ModelParameterError
 from dynamics.hints import Arr
 from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
-from guidance.sim.log import COLUMNS
 from guidance.sim.loop import DockingChecks, PlantInputs, TruthPlantAdapter
 from guidance.sim.protocol import Sample
 
-__all__ = ["UnitCommandAdapter", "unit_command_columns"]
-
-
-def unit_command_columns(n: int) -> tuple[str, ...]:
-    """The names of the extra log columns of ``n`` units."""
-    return (*(f"unit_command.alpha_ddot_rad_s2_{i}" for i in range(n)),
-            *(f"unit_command.Omega_dot_rad_s2_{i}" for i in range(n)))  # fmt: skip
+__all__ = ["UnitCommandAdapter"]
 
 
 def _thrust_only(u: Arr) -> Arr:
@@ -55,7 +50,6 @@ class UnitCommandAdapter(TruthPlantAdapter):
             )
         super().__init__(plant, inputs, checks)
         self.n = plant.units.n
-        self.log_columns = COLUMNS + unit_command_columns(self.n)
 
     @property
     def control_size(self) -> int:  # type: ignore[override]
@@ -63,21 +57,17 @@ class UnitCommandAdapter(TruthPlantAdapter):
         return 3 + 2 * self.n
 
     def log_row(self, sample: Sample) -> Arr:
-        """The docking row (thrust, zero torque in the command columns), then the servo
-        accelerations sent to the plant (NaN on the final row)."""
+        """The docking row with the thrust and zero torque in the command columns."""
         call = sample.call
         if call is not None:
             call = dataclasses.replace(call, u_controller=_thrust_only(call.u_controller))
         cmd = None if sample.command is None else _thrust_only(sample.command)
-        row = super().log_row(dataclasses.replace(sample, command=cmd, call=call))
-        units = np.full(2 * self.n, np.nan)
-        if sample.command is not None:
-            units = np.asarray(sample.command, dtype=float).reshape(-1)[3:]
-        return np.concatenate([row, units])
+        return super().log_row(dataclasses.replace(sample, command=cmd, call=call))
 
     def header(self) -> dict[str, Any]:
         """The layouts."""
         out = super().header()
         out["control_layout"] = (f"[phi_c (3) N, alpha'' ({self.n}), Omega' ({self.n}) "
-                                 "rad/s^2] (log: thrust, zero torque, unit_command.*)")
+                                 "rad/s^2] (log: thrust and zero torque; the accelerations "
+                                 "in the stats)")
         return out

@@ -374,7 +374,7 @@ def _vscmg_notes(plant: TruthPlant, scenario: Scenario) -> tuple[str, ...]:
     lo, hi = units.wheel_speed_bounds_rad_s
     return (f"VSCMG units: smallest singularity measure m = {plant.singularity_min:.4g} "
             f"(floor {units.singularity_floor:g}), peak wheel speed "
-            f"{plant.wheel_speed_peak:.1f} rad/s (bounds {lo:g} .. {hi:g}), peak stored "
+            f"{plant.wheel_speed_peak:.1f} rad/s (bounds {lo:.1f} .. {hi:.1f}), peak stored "
             f"momentum {plant.stored_momentum_max:.3g} N m s",)  # fmt: skip
 
 

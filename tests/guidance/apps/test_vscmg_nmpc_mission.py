@@ -10,8 +10,8 @@ clipped and no gimbal-rate limit acts the servo is exact, so the gimbal rates an
 speeds at the end are the start's plus the sum of the commanded accelerations times the
 sample time (a servo that lagged or a wrong sign in the realisation would miss it). The
 gimbals moved (the torque came from the units), the singularity measure stayed above its
-floor, every sample was the NMPC's own command, and the log's unit-command columns hold
-what was sent.
+floor, every sample was the NMPC's own command, and the log's stats hold the
+accelerations sent.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from guidance.apps.missions.run import run_closed_loop_scenario
+from guidance.control.vscmg_nmpc import unit_command_stat_names
 from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
 from guidance.scenario import read_toml, scenario_from_dict
 from guidance.scenario.closed_loop import with_closed_loop_values
@@ -42,7 +43,7 @@ def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     assert units is not None
     n = plant.units.n
     log = out.result.log
-    acc = np.asarray(log["unit_command"], dtype=float)[log.commanded_rows]
+    acc = np.column_stack([log.stat(k) for k in unit_command_stat_names(n)])[log.commanded_rows]
     dt = out.result.sample_time
     assert acc.shape == (out.result.steps, 2 * n) and np.all(np.isfinite(acc))
     np.testing.assert_array_equal(acc[-1], plant.last_unit_command)
