@@ -9,7 +9,8 @@ Run from the repository root (``PYTHONPATH=.``)::
    ``VscmgDockingNmpc`` on the 25-state VSCMG chaser with ``[F, alpha'', Omega']``), RTI,
    ``N`` intervals of 1 s, built on the controller model of ``scenarios/docking_vscmg.toml``,
    each flown ``K`` samples on its own prediction model from the scenario's start towards
-   the hold point; prints the median and p95 of the step (preparation + feedback) and of
+   the hold point, the two interleaved sample by sample (so both see the same load of a
+   shared machine); prints the median and p95 of the step (preparation + feedback) and of
    the feedback (the latency), and their ratios.
 2. ``--closed-loop``: ``arpo nmpc`` on the shipped scenario both ways on the VSCMG truth
    plant (full Euler-Poincare units, rotor offset, friction): ``model = "vscmg"`` (way a)
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -42,22 +44,17 @@ from ocp.problems.docking.vscmg_nmpc import VscmgDockingNmpc
 SCENARIO = "scenarios/docking_vscmg.toml"
 
 
-def _fly(nmpc: Any, x: np.ndarray, sched: ApproachScheduler, steps: int) -> dict[str, Any]:
-    """``steps`` samples of ``nmpc`` on its own prediction model; step and feedback times."""
+def _fly(nmpc: Any, x: np.ndarray,
+         sched: ApproachScheduler) -> Iterator[tuple[float, float, float]]:  # fmt: skip
+    """Samples of ``nmpc`` on its own prediction model: yields ``(step, feedback, range)``
+    [s, s, m] of each sample after the first (the cold start)."""
     nmpc.reset()
     sched.reset()
-    total, fb = [], []
     t = 0.0
-    for _ in range(steps):
+    while True:
         sched.update(t, x[:NX_MODEL])
         sol = nmpc.step(x, sched.goal(t))
-        if t > 0.0:  # the first is the cold IPOPT solve
-            total.append(sol.solve_time_s)
-            fb.append(sol.feedback_time_s)
-        if isinstance(nmpc, VscmgDockingNmpc):
-            xc = nmpc.chaser_state(x)
-        else:
-            xc = x[CHASER_SLICE]
+        xc = nmpc.chaser_state(x) if isinstance(nmpc, VscmgDockingNmpc) else x[CHASER_SLICE]
         P = nmpc.prepared_parameters
         lay = nmpc.layout
         xn = np.asarray(nmpc.stages.step(xc, sol.u, lay.node_parameters(P)[0],
@@ -65,11 +62,9 @@ def _fly(nmpc: Any, x: np.ndarray, sched: ApproachScheduler, steps: int) -> dict
         xn[3:7] /= np.linalg.norm(xn[3:7])
         xt = nmpc.predict_target(x[TARGET_SLICE])[1]
         x = np.concatenate([xn[:NX], xt, xn[NX:]])
+        if t > 0.0:
+            yield sol.solve_time_s, sol.feedback_time_s, float(np.linalg.norm(x[:3]))
         t += nmpc.sample_time_s
-    q = np.percentile
-    return {"median": float(np.median(total)), "p95": float(q(total, 95)),
-            "fb_median": float(np.median(fb)), "fb_p95": float(q(fb, 95)),
-            "range": float(np.linalg.norm(x[:3]))}  # fmt: skip
 
 
 def step_times(N: int, steps: int) -> None:
@@ -102,12 +97,23 @@ def step_times(N: int, steps: int) -> None:
                             units.wheel_speed0_rad_s])  # fmt: skip
     cons = spec.constraints
     plan = ApproachPlan(hold_standoff_m=cfg.nmpc.plan.hold_standoff_m)
-    res = {}
+    flights = {}
     for name, nm, x in (("ideal torque", ideal, x0), ("VSCMG", vnmpc,
                                                        np.concatenate([x0, unit0]))):
         sched = ApproachScheduler(plan, model, N, 1.0, cons.keep_out,
                                   cons.approach_cone.half_angle_rad)  # fmt: skip
-        res[name] = r = _fly(nm, x, sched, steps)
+        flights[name] = _fly(nm, x, sched)
+    samples: dict[str, list[tuple[float, float, float]]] = {k: [] for k in flights}
+    for _ in range(steps):  # interleaved: both see the same machine load
+        for name, flight in flights.items():
+            samples[name].append(next(flight))
+    res = {}
+    for name, rows in samples.items():
+        a = np.array(rows)
+        res[name] = r = {"median": float(np.median(a[:, 0])),
+                         "p95": float(np.percentile(a[:, 0], 95)),
+                         "fb_median": float(np.median(a[:, 1])),
+                         "fb_p95": float(np.percentile(a[:, 1], 95)), "range": float(a[-1, 2])}
         print(f"{name:13s} step median {r['median'] * 1e3:7.2f} ms, p95 {r['p95'] * 1e3:7.2f} ms;"
               f" feedback median {r['fb_median'] * 1e3:6.2f} ms, p95 "
               f"{r['fb_p95'] * 1e3:6.2f} ms; range after {steps} samples {r['range']:.2f} m")

@@ -35,11 +35,19 @@ from guidance.control.steering.gimbal_servo import GimbalRateServo
 from guidance.control.steering.vscmg_steering import VscmgSteering
 
 __all__ = [
+    "RATE_LIMIT_MARGIN",
     "ForceTorqueLaw",
     "VscmgChaserController",
     "VscmgTorqueRealisation",
     "continuous_motor_law",
 ]
+
+#: The continuous on-board loop scales the gimbal-rate commands into this fraction of the
+#: drives' limit: AT the limit the drives' rate limiter switches the gimbal torque off
+#: (:func:`guidance.plant.vscmg_chaser.limited_motor_torques`), and a command riding it made
+#: the truth plant's ODE chatter (CVODES too much work 12 s into the shipped docking_vscmg
+#: under ``arpo nmpc``).
+RATE_LIMIT_MARGIN = 0.98
 
 #: ``(t [s], x) -> (F [N], L [N m])``, body frame, for a VscmgChaser state ``x``.
 ForceTorqueLaw = Callable[[float, NDArray[np.float64]], tuple[ArrayLike, ArrayLike]]
@@ -156,9 +164,9 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
     tau`` with ``x`` the ``VscmgSpacecraft`` state, ``torque`` the commanded body torque
     ``L`` [N m], ``alpha_noise`` (n) the gimbal-angle sensor error [rad] and ``tau`` the
     gimbal and wheel motor torques (2n) [N m]: the steering law and the gimbal servo
-    evaluated on the sensed state, the gimbal-rate command scaled into the limit (module
-    docstring), no feed-forward. A truth plant puts it inside its ODE
-    (:mod:`guidance.plant.vscmg_truth`)."""
+    evaluated on the sensed state, the gimbal-rate command scaled into
+    :data:`RATE_LIMIT_MARGIN` of the limit (module docstring), no feed-forward. A truth
+    plant puts it inside its ODE (:mod:`guidance.plant.vscmg_truth`)."""
     sc = realisation.chaser.spacecraft
     n = sc.n
     x = ca.SX.sym("x", sc.nx)
@@ -171,7 +179,8 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
     ad, gdd = out[0], out[1]
     peak = ca.mmax(ca.fabs(ad))
     gr = realisation.gimbal_rate_max_rad_s
-    scale = ca.if_else(peak > gr, gr / peak, 1.0)
+    cap = RATE_LIMIT_MARGIN * gr
+    scale = ca.if_else(peak > cap, cap / peak, 1.0)
     tau = realisation.servo.function(sensed, p0, scale * ad, scale * gdd, ca.DM.zeros(n))[0]
     return ca.Function("on_board_motor_law", [x, L, e], [tau], ["x", "torque", "alpha_noise"],
                        ["tau"])  # fmt: skip
