@@ -18,7 +18,16 @@ Run from the repository root (``PYTHONPATH=.``)::
    docked, time to dock, delta-v, the smallest singularity measure, the peak wheel speed,
    the peak stored momentum and the controller's step time.
 
-Measured figures are in the CHANGELOG entry of this script and in the report that added it.
+Measured on the shared 2-core machine (load average 8-11 from other jobs, so the absolute
+times are high; the step times interleaved, N = 40, 80 samples): ideal torque 43.0 ms median
+/ 60.1 ms p95 per step (feedback 12.3 ms), VSCMG 170.0 / 232.9 ms (feedback 46.0 ms): 3.95 x
+the median, 3.87 x the p95, 3.74 x the feedback (stage nx 13 -> 25, nu 8 -> 15, rows 2 ->
+20); both reach 8.5 m from the target in the 80 samples. Closed loop (the default
+``[closed_loop]``, seed of the file): (a) docked at 227 s, delta-v 4.390 m/s, port error
+0.74 cm, no fallback, smallest singularity measure 1.071, peak wheel speed 310.4 rad/s, peak
+stored momentum 2.59 N m s, controller step 103 / 169 ms (median / p95); (b) docked at 235 s,
+4.459 m/s, 0.83 cm, no fallback, 0.966, 300.0 rad/s, 4.73 N m s, 27.8 / 51.6 ms. About
+4 min of CPU in all.
 """
 
 from __future__ import annotations
