@@ -682,33 +682,38 @@ class OptimalControlProblem:
                 f"adopt: {clash} already declared in '{self.name}'; adopt before declaring "
                 "your own terms or rename them"
             )
-        for par in other.parameters:
-            self.parameters.append(par)
+
+        def sub(e: ca.SX) -> ca.SX:
+            return ca.substitute([e], [other.x, other.u, other.t, other.T],
+                                 [xo, uo, self.t, self.T])[0]  # fmt: skip
+
+        # everything substituted and checked first: a refused adoption changes nothing
+        p_all = ca.vertcat(self.p, other.p)
+        path = {"x": self.x, "u": self.u, "aux": ca.vertcat(self.aux, other.aux), "t": self.t,
+                "T": self.T, "p": p_all}  # fmt: skip
+        terminal = {"x": self.x, "T": self.T, "p": p_all}
+        groups: list[ConstraintGroup] = []
+        for grp in other.constraints:
+            e = sub(grp.expr)
+            allowed = path if grp.kind is ConstraintKind.PATH else terminal
+            self._check_symbols(e, allowed, f"adopted {grp.kind.value} constraint '{grp.name}'")
+            groups.append(ConstraintGroup(grp.name, grp.kind, e, grp.lb, grp.ub, grp.scale))
+        costs: list[CostTerm] = []
+        for term in other.costs:
+            e = sub(term.expr)
+            r = None if term.residual is None else sub(term.residual)
+            allowed = terminal if term.kind is CostKind.MAYER else path
+            self._check_symbols(e, allowed, f"adopted cost term '{term.name}'")
+            costs.append(CostTerm(term.name, term.kind, e, term.weight, residual=r))
+        self.parameters.extend(other.parameters)
         self.aux = ca.vertcat(self.aux, other.aux)
         self.aux_groups.extend(other.aux_groups)
         self.aux_names.extend(other.aux_names)
         self.aux_lb = np.concatenate([self.aux_lb, other.aux_lb])
         self.aux_ub = np.concatenate([self.aux_ub, other.aux_ub])
         self._names_taken |= other._names_taken
-
-        def sub(e: ca.SX) -> ca.SX:
-            return ca.substitute([e], [other.x, other.u, other.t, other.T],
-                                 [xo, uo, self.t, self.T])[0]  # fmt: skip
-
-        for grp in other.constraints:
-            e = sub(grp.expr)
-            allowed = (self._path_symbols() if grp.kind is ConstraintKind.PATH
-                       else self._terminal_symbols())  # fmt: skip
-            self._check_symbols(e, allowed, f"adopted {grp.kind.value} constraint '{grp.name}'")
-            self.constraints.append(ConstraintGroup(grp.name, grp.kind, e, grp.lb, grp.ub,
-                                                    grp.scale))  # fmt: skip
-        for term in other.costs:
-            e = sub(term.expr)
-            r = None if term.residual is None else sub(term.residual)
-            allowed = (self._terminal_symbols() if term.kind is CostKind.MAYER
-                       else self._path_symbols())  # fmt: skip
-            self._check_symbols(e, allowed, f"adopted cost term '{term.name}'")
-            self.costs.append(CostTerm(term.name, term.kind, e, term.weight, residual=r))
+        self.constraints.extend(groups)
+        self.costs.extend(costs)
         self.soft_constraints.extend(other.soft_constraints)
 
     @staticmethod

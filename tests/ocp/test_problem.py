@@ -165,3 +165,46 @@ def test_ode_parameter_fed_from_a_problem_parameter() -> None:
             res = nlp.solve({"rate": kv})
             t = np.linspace(0.0, 2.0, 9)
             np.testing.assert_allclose(res.sample(t).states[:, 0], 3.0 * np.exp(-kv * t), rtol=1e-5)
+
+
+def test_adopt_moves_a_declaration_onto_a_refined_model() -> None:
+    """``adopt`` (ocp.problem): a double integrator's terms (least-squares tracking of a
+    parameter goal, a soft speed limit, a terminal term) on a triple integrator whose
+    acceleration is a state (the jerk is the control): every adopted expression equals the
+    original at the mapped arguments ``x_old = x[:2]``, ``u_old = x[2]``; the parameters and
+    the slack are the same symbols in the same order; names may not clash; a terminal term
+    may not come to depend on the control."""
+    x2, u1 = ca.SX.sym("x", 2), ca.SX.sym("u", 1)
+    old = OptimalControlProblem(ca.Function("di", [x2, u1, ca.SX(0, 1)],
+                                            [ca.vertcat(x2[1], u1)], ["x", "u", "p"], ["xdot"]))
+    goal = old.parameter("goal", 1)
+    old.add_least_squares_term("track", ca.vertcat(old.x[0] - goal, 0.1 * old.u))
+    old.add_soft_path_constraint("speed", old.x[1], ub=2.0, l1=10.0, l2=1.0)
+    old.add_least_squares_terminal_term("end", old.x - ca.vertcat(goal, 0.0))
+    x3, j = ca.SX.sym("x", 3), ca.SX.sym("u", 1)
+    new = OptimalControlProblem(ca.Function("ti", [x3, j, ca.SX(0, 1)],
+                                            [ca.vertcat(x3[1], x3[2], j)], ["x", "u", "p"],
+                                            ["xdot"]))  # fmt: skip
+    new.adopt(old, new.x[:2], new.x[2])
+    assert [p.name for p in new.parameters] == ["goal"] and new.parameters[0].symbol is goal
+    assert new.aux_names == old.aux_names and new.soft_constraints == old.soft_constraints
+    rng = np.random.default_rng(1)
+    xv, jv, g, s = rng.normal(size=3), rng.normal(size=1), rng.normal(size=1), rng.random(1)
+    for a, b in zip(old.costs, new.costs, strict=True):
+        assert a.name == b.name and a.kind is b.kind and a.weight == b.weight
+        fa = ca.Function("a", [old.x, old.u, goal, old.aux], [a.expr])
+        fb = ca.Function("b", [new.x, new.u, goal, new.aux], [b.expr])
+        assert float(fa(xv[:2], xv[2], g, s)) == pytest.approx(float(fb(xv, jv, g, s)), rel=1e-14)
+    (ca_, cb), = zip(old.constraints, new.constraints, strict=True)
+    fa = ca.Function("a", [old.x, old.aux], [ca_.expr])
+    fb = ca.Function("b", [new.x, new.aux], [cb.expr])
+    assert float(fa(xv[:2], s)) == pytest.approx(float(fb(xv, s)), rel=1e-14)
+    assert np.array_equal(ca_.ub, cb.ub)
+    with pytest.raises(OcpDefinitionError, match=r"adopt: \['end', 'goal'"):
+        new.adopt(old, new.x[:2], new.x[2])
+    other = OptimalControlProblem(new.ode)
+    with pytest.raises(OcpDefinitionError, match="adopted cost term 'end'"):
+        other.adopt(old, ca.vertcat(other.x[0], other.u), other.x[2])
+    assert not other.parameters and not other.costs and other.n_aux == 0  # nothing taken
+    with pytest.raises(OcpDefinitionError, match="need 2 / 1 entries"):
+        OptimalControlProblem(new.ode).adopt(old, other.x, other.x[2])
