@@ -635,6 +635,12 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
                 "momentum within its bound in the plan and has no thruster desaturation: set "
                 "[actuators] desaturation = false, or model = \"ideal_torque\""
             )
+        if faults.actuators:
+            raise ScenarioError(
+                f"{_loc(source, '[closed_loop.nmpc] model')} = \"vscmg\" has no thruster "
+                "fault handling (the fault-tolerant hold commands a body torque): remove the "
+                "thruster faults of [closed_loop.faults], or use model = \"ideal_torque\""
+            )
     tr = sub["track"]
     track = TrackSettings(
         tr["ocp_limit_fraction"],

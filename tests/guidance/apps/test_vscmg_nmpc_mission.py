@@ -19,7 +19,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from dynamics.errors import ScenarioError
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.vscmg_nmpc import unit_command_stat_names
 from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
@@ -59,3 +61,23 @@ def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     assert any("VSCMG units: smallest singularity measure" in note for note in out.notes)
     torque = np.asarray(log["u_command"], dtype=float)[log.commanded_rows][:, 3:]
     assert np.all(torque == 0.0)  # no body torque is commanded: the units are
+
+
+def test_the_vscmg_model_is_refused_where_it_cannot_fly() -> None:
+    """One-line errors naming the key: without VSCMG units, with the thruster desaturation
+    (the plan keeps the momentum itself) and with thruster faults (the fault-tolerant hold
+    commands a body torque)."""
+    raw = read_toml(ROOT / "scenarios" / "docking_vscmg.toml")
+    base = scenario_from_dict(raw, "docking_vscmg.toml")
+    raw_ideal = read_toml(ROOT / "scenarios" / "docking_tumbling.toml")
+    cases = (
+        (scenario_from_dict(raw_ideal, "docking_tumbling.toml"), {}, "needs [actuators] type"),
+        (scenario_from_dict({**raw, "actuators": {**raw["actuators"], "desaturation": True}},
+                            "d.toml"), {}, "desaturation = false"),
+        (base, {"faults.stuck_thruster": [{"axis": "y", "t_start_s": 80.0, "force_N": 0.0}]},
+         "thruster faults"),
+    )  # fmt: skip
+    for sc, extra, words in cases:
+        with pytest.raises(ScenarioError, match=r"\[closed_loop\.nmpc\] model = \"vscmg\"") as e:
+            with_closed_loop_values(sc, {"nmpc.model": "vscmg", **extra})
+        assert words in str(e.value) and "\n" not in str(e.value)
