@@ -241,7 +241,7 @@ CL_NMPC = Section(
             "speeds as states, thrust and servo accelerations as controls, the singularity "
             "floor, motor-torque, gimbal-rate, wheel-speed and stored-momentum limits; "
             "`ocp.problems.docking.vscmg_nmpc`): needs `[actuators] type = \"vscmg\"` "
-            "without desaturation", default="ideal_torque",
+            "without desaturation and without thruster faults", default="ideal_torque",
             choices=("ideal_torque", "vscmg")),
     ),
     "The NMPC of `arpo nmpc` (`guidance.control.nmpc.NmpcDockingController`, "
