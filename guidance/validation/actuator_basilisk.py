@@ -33,7 +33,9 @@ __all__ = [
     "TorqueSchedule",
     "VscmgAttachment",
     "column3",
+    "padded_torques",
     "propagate_schedule",
+    "vscmg_effector",
 ]
 
 _NS = 1_000_000_000
@@ -176,6 +178,49 @@ def _padded(values: Arr) -> list[float]:
     return out
 
 
+def vscmg_effector(units: tuple[BasiliskVscmgUnit, ...], gimbal_angles: ArrayLike,
+                   gimbal_rates: ArrayLike, wheel_speeds: ArrayLike, keep: list[Any]) -> Any:
+    """A Basilisk ``VSCMGStateEffector`` (balanced, no friction, no Basilisk-side limits)
+    with ``units`` at their initial gimbal angles ``gamma = alpha`` [rad], rates
+    ``gammaDot = alpha'`` and wheel speeds ``Omega = gamma'`` [rad/s]; the configuration
+    payloads are appended to ``keep`` (SWIG objects must outlive the simulation)."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import vscmgStateEffector as vse
+
+    n = len(units)
+    eff = vse.VSCMGStateEffector()
+    eff.ModelTag = "vscmgs"
+    init = zip(
+        units,
+        np.asarray(gimbal_angles, dtype=float).reshape(n),
+        np.asarray(gimbal_rates, dtype=float).reshape(n),
+        np.asarray(wheel_speeds, dtype=float).reshape(n),
+        strict=True,
+    )
+    for u, gam, gam_dot, om in init:
+        c = messaging.VSCMGConfigMsgPayload()
+        c.gsHat0_B = column3(u.gsHat0_B)
+        c.gtHat0_B = column3(u.gtHat0_B)
+        c.ggHat_B = column3(u.ggHat_B)
+        c.rGB_B = column3(u.rGB_B)
+        c.IG1, c.IG2, c.IG3 = u.IG1, u.IG2, u.IG3
+        c.IW1, c.IW2, c.IW3 = u.IW1, u.IW2, u.IW3
+        c.massG, c.massW = u.massG, u.massW
+        c.gamma, c.gammaDot, c.Omega = float(gam), float(gam_dot), float(om)
+        c.VSCMGModel = vse.vscmgBalancedWheels
+        c.u_s_max, c.u_s_min, c.u_s_f, c.wheelLinearFrictionRatio = -1.0, -1.0, 0.0, -1.0
+        c.u_g_max, c.u_g_min, c.u_g_f, c.gimbalLinearFrictionRatio = -1.0, -1.0, 0.0, -1.0
+        c.Omega_max, c.gammaDot_max = -1.0, -1.0
+        eff.AddVSCMG(c)
+        keep.append(c)
+    return eff
+
+
+def padded_torques(values: ArrayLike) -> list[float]:
+    """``values`` as a Basilisk motor-torque array (``MAX_EFF_CNT`` entries, zero-padded)."""
+    return _padded(np.asarray(values, dtype=float).reshape(-1))
+
+
 @dataclass(eq=False)
 class ReactionWheelAttachment:
     """Basilisk ``reactionWheelStateEffector`` with a motor-torque schedule and a recorder.
@@ -258,36 +303,12 @@ class VscmgAttachment:
     def attach(self, sim: Any, spacecraft: Any, task_name: str) -> None:
         """Create the effector, the command module and the state recorder."""
         from Basilisk.architecture import messaging
-        from Basilisk.simulation import vscmgStateEffector as vse
 
         n = len(self.units)
         if self.schedule.size != 2 * n:
             raise DimensionError("VscmgAttachment: schedule rows are [tau_gimbal, tau_rotor]")
-        eff = vse.VSCMGStateEffector()
-        eff.ModelTag = "vscmgs"
-        init = zip(
-            self.units,
-            np.asarray(self.gimbal_angles, dtype=float).reshape(n),
-            np.asarray(self.gimbal_rates, dtype=float).reshape(n),
-            np.asarray(self.wheel_speeds, dtype=float).reshape(n),
-            strict=True,
-        )
-        for u, gam, gam_dot, om in init:
-            c = messaging.VSCMGConfigMsgPayload()
-            c.gsHat0_B = column3(u.gsHat0_B)
-            c.gtHat0_B = column3(u.gtHat0_B)
-            c.ggHat_B = column3(u.ggHat_B)
-            c.rGB_B = column3(u.rGB_B)
-            c.IG1, c.IG2, c.IG3 = u.IG1, u.IG2, u.IG3
-            c.IW1, c.IW2, c.IW3 = u.IW1, u.IW2, u.IW3
-            c.massG, c.massW = u.massG, u.massW
-            c.gamma, c.gammaDot, c.Omega = float(gam), float(gam_dot), float(om)
-            c.VSCMGModel = vse.vscmgBalancedWheels
-            c.u_s_max, c.u_s_min, c.u_s_f, c.wheelLinearFrictionRatio = -1.0, -1.0, 0.0, -1.0
-            c.u_g_max, c.u_g_min, c.u_g_f, c.gimbalLinearFrictionRatio = -1.0, -1.0, 0.0, -1.0
-            c.Omega_max, c.gammaDot_max = -1.0, -1.0
-            eff.AddVSCMG(c)
-            self._keep.append(c)
+        eff = vscmg_effector(self.units, self.gimbal_angles, self.gimbal_rates,
+                             self.wheel_speeds, self._keep)  # fmt: skip
         msg = messaging.VSCMGArrayTorqueMsg()
         payload = messaging.VSCMGArrayTorqueMsgPayload()
 

@@ -50,11 +50,16 @@ from guidance.validation.conventions import (
 )
 
 __all__ = [
+    "ERROR_NAMES",
     "BridgeRun",
     "TrackerAttachment",
+    "bridge_run_of",
+    "check_run_span",
     "make_tracker_module",
     "run_tracker_in_basilisk",
     "spacecraft_on_reference",
+    "tracking_errors_along",
+    "worst_errors",
 ]
 
 _NS = 1_000_000_000
@@ -196,16 +201,42 @@ class BridgeRun:
 
     def worst(self) -> dict[str, float]:
         """Maxima of the error arrays over the run."""
-        return {
-            name: float(np.max(getattr(self, name)))
-            for name in (
-                "position_error",
-                "velocity_error",
-                "attitude_error",
-                "rate_error",
-                "attitude_state",
-            )
-        }
+        return worst_errors(self)
+
+
+#: The error arrays of a flown run (:class:`BridgeRun`, the toolkit's own loop).
+ERROR_NAMES = ("position_error", "velocity_error", "attitude_error", "rate_error",
+               "attitude_state")  # fmt: skip
+
+
+def worst_errors(run: Any) -> dict[str, float]:
+    """Maxima over the run of each of ``run``'s :data:`ERROR_NAMES` arrays."""
+    return {name: float(np.max(getattr(run, name))) for name in ERROR_NAMES}
+
+
+def tracking_errors_along(tracker: SE3Tracker, reference: Any, t_ref: Arr,
+                          X: Arr) -> dict[str, Arr]:  # fmt: skip
+    """The tracking errors (thesis Table 3) of the states ``X`` (N, 13) ``[b, q_wxyz, nu,
+    Om]`` at the reference times ``t_ref`` (N,) [s]: the arrays of :class:`BridgeRun`
+    (``position_error``, ``velocity_error``, ``x_err``, ``x_err_dot``, ``attitude_error``,
+    ``rate_error``, ``attitude_state``), ``reference`` any ``ReferenceSource``."""
+    pos, vel, ang, rate, zatt, xs, xds = [], [], [], [], [], [], []
+    for tk, xk in zip(np.asarray(t_ref, dtype=float), np.asarray(X, dtype=float), strict=True):
+        s = reference.sample_at(float(tk))
+        e = tracker.errors(xk, s)
+        xs.append(e["x_err"])
+        xds.append(e["Q"] @ e["upsilon"])
+        pos.append(float(np.linalg.norm(e["x_err"])))
+        vel.append(float(np.linalg.norm(e["upsilon"])))
+        rate.append(float(np.linalg.norm(e["omega"])))
+        zatt.append(float(np.hypot(np.linalg.norm(e["e_R"]), np.linalg.norm(e["omega"]))))
+        ang.append(float(np.asarray(attitude_error_angle(_quat(s.R_r), xk[3:7])).reshape(-1)[0]))
+    return {
+        "position_error": np.array(pos), "velocity_error": np.array(vel),
+        "x_err": np.array(xs).reshape(-1, 3), "x_err_dot": np.array(xds).reshape(-1, 3),
+        "attitude_error": np.array(ang), "rate_error": np.array(rate),
+        "attitude_state": np.array(zatt),
+    }  # fmt: skip
 
 
 def spacecraft_on_reference(
@@ -265,7 +296,20 @@ def run_tracker_in_basilisk(
     ref = tracker.reference
     if ref is None:
         raise ModelParameterError("run_tracker_in_basilisk: the tracker has no reference")
-    span = getattr(ref, "t_span", None)
+    t_start = check_run_span(ref, run, t0)
+    att = TrackerAttachment(tracker, run.sample_ns, t_start)
+    traj = run_basilisk(craft, run, [att])
+    return bridge_run_of(tracker, ref, traj, att.module.log, t_start)
+
+
+def check_run_span(reference: Any, run: BasiliskRun, t0: float | None) -> float:
+    """The reference time [s] at Basilisk time 0 (``t0``, default the reference's start),
+    after checking that ``run`` ends within the reference.
+
+    Raises:
+        ModelParameterError: the run outlasts the reference.
+    """
+    span = getattr(reference, "t_span", None)
     t_start = (span[0] if span is not None else 0.0) if t0 is None else float(t0)
     if span is not None and t_start + run.stop_ns / _NS > span[1] + 1e-9:
         raise ModelParameterError(
@@ -273,33 +317,17 @@ def run_tracker_in_basilisk(
             f"{t_start + run.stop_ns / _NS:g} s, after the reference's end {span[1]:g} s; "
             "shorten duration_s or extend the reference"
         )
-    att = TrackerAttachment(tracker, run.sample_ns, t_start)
-    traj = run_basilisk(craft, run, [att])
+    return t_start
+
+
+def bridge_run_of(tracker: SE3Tracker, reference: Any, traj: BasiliskTrajectory,
+                  log: list[tuple[float, Arr]], t_start: float) -> BridgeRun:  # fmt: skip
+    """The :class:`BridgeRun` of a finished Basilisk trajectory ``traj`` whose module logged
+    ``log`` (``(t_ref, u)`` per command), the reference time ``t_start`` at Basilisk 0."""
     X = traj.to_ours()
-    pos, vel, ang, rate, zatt, xs, xds = [], [], [], [], [], [], []
-    for tk, xk in zip(traj.t, X, strict=True):
-        s = ref.sample_at(t_start + float(tk))
-        e = tracker.errors(xk, s)
-        xs.append(e["x_err"])
-        xds.append(e["Q"] @ e["upsilon"])
-        pos.append(float(np.linalg.norm(e["x_err"])))
-        vel.append(float(np.linalg.norm(e["upsilon"])))
-        rate.append(float(np.linalg.norm(e["omega"])))
-        zatt.append(float(np.hypot(np.linalg.norm(e["e_R"]), np.linalg.norm(e["omega"]))))
-        ang.append(float(np.asarray(attitude_error_angle(_quat(s.R_r), xk[3:7])).reshape(-1)[0]))
-    log = att.module.log
     return BridgeRun(
-        t=traj.t,
-        X=X,
-        trajectory=traj,
+        t=traj.t, X=X, trajectory=traj,
         command_t=np.array([a for a, _ in log]),
         command_u=np.array([u for _, u in log]).reshape(-1, 6),
-        position_error=np.array(pos),
-        velocity_error=np.array(vel),
-        x_err=np.array(xs),
-        x_err_dot=np.array(xds),
-        attitude_error=np.array(ang),
-        rate_error=np.array(rate),
-        attitude_state=np.array(zatt),
-        t0=t_start,
-    )
+        t0=t_start, **tracking_errors_along(tracker, reference, t_start + traj.t, X),
+    )  # fmt: skip
