@@ -124,6 +124,13 @@ TIERS: dict[str, list[list[str]]] = {
         ["campaign"],
         ["cli"],
     ],
+    "guidance.apps.bridge": [
+        ["bounds", "basilisk_tracker", "solved", "vscmg_actuation"],
+        ["own_loop", "basilisk_vscmg"],
+        ["comparison"],
+        ["scenario"],
+        ["__main__"],
+    ],
 }
 
 

@@ -212,8 +212,12 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
             "Run a Basilisk-bridge scenario (e.g. the shipped basilisk_bridge): Basilisk "
             "propagates the chaser (point mass + J2, extForceTorque) while our SE(3) tracker "
             "runs as a Basilisk Python module following the scenario's reference; prints the "
-            "tracking errors against the stated bound. Needs the 'validation' extra. Exit "
-            "status 1 when an error leaves its bound."
+            "tracking errors against the stated bound and against the same reference flown "
+            "by the toolkit's own loop. --solve DIR flies the reference of an arpo solve "
+            "docking folder; --attitude-actuator vscmg puts Basilisk's vscmgStateEffector "
+            "with the solved scenario's units on the chaser, our steering law and servo as "
+            "its torque allocation. Needs the 'validation' extra. Exit status 1 when an "
+            "error leaves its bound."
         ),
     )
     p.add_argument("scenario", help="bridge scenario: "
@@ -222,6 +226,13 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.add_argument(
         "--export-reference", metavar="PATH", default=None, help="write the reference (NPZ)"
     )
+    p.add_argument("--solve", metavar="DIR", default=None,
+                   help="fly the reference of this arpo solve folder (a docking scenario) "
+                   "with its chaser, instead of the scenario's ([reference] solve_dir)")
+    p.add_argument("--attitude-actuator", default=None, choices=("ideal", "vscmg"),
+                   help="ideal: extForceTorque applies the torque; vscmg: Basilisk's "
+                   "vscmgStateEffector with the solved scenario's units and our steering "
+                   "law as the allocation ([chaser] attitude_actuator)")
 
     def run(args: argparse.Namespace) -> int:
         from guidance.apps.bridge.__main__ import run_bridge
@@ -230,7 +241,8 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
         if args.export_reference:
             _output_file(args.export_reference, "--export-reference")
         try:
-            return run_bridge(args.scenario, args.duration, args.export_reference)
+            return run_bridge(args.scenario, args.duration, args.export_reference,
+                              args.solve, args.attitude_actuator)
         except ImportError as exc:
             print(f"arpo bridge: error: {_one_line(str(exc))} (the bridge needs Basilisk: "
                   "pip install '.[validation]')", file=sys.stderr)

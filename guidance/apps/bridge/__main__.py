@@ -2,8 +2,11 @@
 fly a Basilisk-bridge scenario, print the result.
 
 Options: ``--export-reference PATH`` writes the reference the run follows as NPZ
-(``guidance.io.export.write_npz``) and exits; ``--duration S`` shortens the run. Exit status 0
-when the errors stay within the stated bound, 1 otherwise, 2 on a usage or scenario error.
+(``guidance.io.export.write_npz``) and exits; ``--duration S`` shortens the run;
+``--solve DIR`` flies the reference of an ``arpo solve`` docking folder (``[reference]
+solve_dir``); ``--attitude-actuator ideal|vscmg`` overrides ``[chaser] attitude_actuator``.
+Exit status 0 when the errors stay within the stated bound, 1 otherwise, 2 on a usage or
+scenario error.
 """
 
 from __future__ import annotations
@@ -16,17 +19,30 @@ from dynamics.errors import ArpoError
 
 
 def run_bridge(scenario: str, duration_s: float | None = None,
-               export_reference: str | None = None) -> int:
+               export_reference: str | None = None, solve_dir: str | None = None,
+               attitude_actuator: str | None = None) -> int:  # fmt: skip
     """Fly (or, with ``export_reference``, export the reference of) the bridge scenario
     ``scenario`` (a file, or a shipped scenario's name); ``duration_s`` [s] shortens the
-    run. Returns the exit status (0 within the bound, 1 not); errors propagate
-    (``ArpoError``, ``ImportError`` without Basilisk, ``OSError``)."""
-    from guidance.apps.bridge.scenario import BridgeScenario
+    run; ``solve_dir`` (an ``arpo solve`` docking folder) and ``attitude_actuator``
+    (``ideal``, ``vscmg``) override the scenario's keys. Returns the exit status (0 within
+    the bound, 1 not); errors propagate (``ArpoError``, ``ImportError`` without Basilisk,
+    ``OSError``)."""
+    from pathlib import Path
+
+    from guidance.apps.bridge.scenario import AttitudeActuator, BridgeScenario
     from guidance.scenario.shipped import resolve_scenario
 
     scen = BridgeScenario.from_toml(resolve_scenario(scenario))
+    changes: dict[str, object] = {}
     if duration_s is not None:
-        scen = scen.with_options(duration_s=duration_s)
+        changes["duration_s"] = duration_s
+    if solve_dir is not None:
+        changes["solve_dir"] = Path(solve_dir)
+    if attitude_actuator is not None:
+        changes["attitude_actuator"] = AttitudeActuator.parse(attitude_actuator,
+                                                              "--attitude-actuator")
+    if changes:
+        scen = scen.with_options(**changes)
     if export_reference:
         from guidance.io.export import write_npz
 
@@ -45,9 +61,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("scenario", help="scenario TOML, or a shipped name (basilisk_bridge)")
     parser.add_argument("--export-reference", metavar="PATH", default=None)
     parser.add_argument("--duration", type=float, default=None, metavar="S")
+    parser.add_argument("--solve", default=None, metavar="DIR")
+    parser.add_argument("--attitude-actuator", default=None, choices=("ideal", "vscmg"))
     args = parser.parse_args(argv)
     try:
-        return run_bridge(args.scenario, args.duration, args.export_reference)
+        return run_bridge(args.scenario, args.duration, args.export_reference, args.solve,
+                          args.attitude_actuator)
     except (ArpoError, ValueError, ImportError, OSError) as exc:
         print(f"[bridge] error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

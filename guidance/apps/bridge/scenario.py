@@ -16,12 +16,25 @@ differentiation (``guidance.control.AnalyticReference``) and are stored at knots
 NPZ, gains, Basilisk settings); :meth:`BridgeScenario.from_toml` reads the documented keys
 of ``scenarios/basilisk_bridge.toml``; :meth:`BridgeScenario.run` flies it and returns the
 :class:`BridgeResult` (errors and the stated bound).
+
+**A reference from** ``arpo solve``: ``[reference] solve_dir`` (or ``arpo bridge --solve
+DIR``) names the output folder of ``arpo solve`` on a docking scenario
+(:mod:`guidance.apps.bridge.solved`): its ``reference.npz`` (target LVLH, placed in
+Basilisk's inertial frame with the target orbit of its metadata) is flown with the chaser
+of the solved scenario (mass and inertia; ``[chaser]`` and ``[orbit]`` of the bridge file
+are not used). ``[chaser] attitude_actuator = "vscmg"`` (``--attitude-actuator vscmg``)
+flies the solved scenario's VSCMG units with Basilisk's ``vscmgStateEffector`` and the
+toolkit's steering law and servo as the torque allocation, every ``[basilisk]
+allocation_step_s`` (:mod:`guidance.apps.bridge.basilisk_vscmg`). Every run is flown a
+second time by the toolkit's own loop (:mod:`guidance.apps.bridge.own_loop`) and the two
+are compared (:mod:`guidance.apps.bridge.comparison`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +43,7 @@ import numpy as np
 
 from dynamics.errors import ModelParameterError, ScenarioError
 from dynamics.gravity import EARTH, GravityModel
-from dynamics.hints import Arr
+from dynamics.hints import Arr, ParseableEnum
 from dynamics.orbits import OrbitElements, mean_motion
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
 from dynamics.so3 import exp_so3
@@ -40,15 +53,22 @@ from guidance.apps.bridge.basilisk_tracker import (
     run_tracker_in_basilisk,
     spacecraft_on_reference,
 )
+from guidance.apps.bridge.basilisk_vscmg import run_vscmg_tracker_in_basilisk
 from guidance.apps.bridge.bounds import TrackingBound, stated_bound
+from guidance.apps.bridge.comparison import LoopComparison, compare_loops
+from guidance.apps.bridge.own_loop import OwnLoopRun, fly_own_loop, rigid_loop_ode, vscmg_loop_ode
+from guidance.apps.bridge.solved import SolvedDocking, load_solved_docking
+from guidance.apps.bridge.vscmg_actuation import BridgeVscmg
 from guidance.control.se3_tracker import SE3Tracker, SE3TrackerGains, TranslationErrorFrame
 from guidance.reference.adapter import ReferenceAdapter
 from guidance.reference.analytic import AnalyticReference
 from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
+from guidance.scenario.actuators import MomentumActuators
 from guidance.scenario.loader import read_toml
-from guidance.validation.basilisk_sim import BasiliskGravity, BasiliskRun
+from guidance.validation.basilisk_sim import BasiliskGravity, BasiliskRun, BasiliskSpacecraft
+from guidance.validation.conventions import basilisk_to_ours
 
-__all__ = ["ApproachSlew", "BridgeResult", "BridgeScenario", "leo_orbit"]
+__all__ = ["ApproachSlew", "AttitudeActuator", "BridgeResult", "BridgeScenario", "leo_orbit"]
 
 
 def leo_orbit(
@@ -66,6 +86,18 @@ def leo_orbit(
         0.0,
         arg_latitude_rad,
     )
+
+
+class AttitudeActuator(ParseableEnum, error=ScenarioError,
+                       label="[chaser] attitude_actuator"):  # fmt: skip
+    """What turns the tracker's body torque into torque on the Basilisk hub."""
+
+    IDEAL = "ideal"
+    """``extForceTorque`` applies the commanded torque as it is."""
+    VSCMG = "vscmg"
+    """Basilisk's ``vscmgStateEffector`` with the solved scenario's units, the toolkit's
+    steering law and servo as the torque allocation (needs ``solve_dir`` of a scenario
+    with ``[actuators] type = "vscmg"``)."""
 
 
 def _smoothstep(tau: Any) -> Any:
@@ -172,32 +204,43 @@ class ApproachSlew:
 
 @dataclass(frozen=True, eq=False)
 class BridgeResult:
-    """One bridge run with its stated bound."""
+    """One bridge run with its stated bound and, when flown, the toolkit's own loop on the
+    same reference and the comparison of the two."""
 
     run: BridgeRun
     bound: TrackingBound
     scenario: BridgeScenario
+    own: OwnLoopRun | None = None
+    comparison: LoopComparison | None = None
 
     @property
     def within_bound(self) -> bool:
-        """Position, velocity and attitude errors all within the stated bound."""
+        """Position, velocity and attitude errors all within the stated bound. With VSCMG
+        actuation only the translational bound is stated (the thrust acts as commanded;
+        the units realise the torque through the steering law, the servo and the drive
+        limits, which the ideal-torque certificate does not cover)."""
         w = self.run.worst()
-        return (
-            w["position_error"] <= self.bound.position_m
-            and w["velocity_error"] <= self.bound.velocity_mps
-            and w["attitude_state"] <= self.bound.attitude
-        )
+        translation = (w["position_error"] <= self.bound.position_m
+                       and w["velocity_error"] <= self.bound.velocity_mps)  # fmt: skip
+        if self.scenario.attitude_actuator is AttitudeActuator.VSCMG:
+            return translation
+        return translation and w["attitude_state"] <= self.bound.attitude
 
     def summary(self) -> list[str]:
-        """Human-readable lines: worst errors against the bound."""
+        """Human-readable lines: what was flown, worst errors against the bound, the
+        comparison with the toolkit's own loop."""
         w = self.run.worst()
         b = self.bound
+        vscmg = self.scenario.attitude_actuator is AttitudeActuator.VSCMG
+        att = ("not stated with VSCMGs" if vscmg else f"bound {b.attitude:.3g}")
         return [
+            *self.scenario.describe(),
             f"worst position error {w['position_error']:.4g} m (bound {b.position_m:.4g}), "
             f"velocity error {w['velocity_error']:.4g} m/s (bound {b.velocity_mps:.4g}), "
-            f"attitude |(e_R, omega)| {w['attitude_state']:.3g} (bound {b.attitude:.3g}), "
+            f"attitude |(e_R, omega)| {w['attitude_state']:.3g} ({att}), "
             f"attitude angle {w['attitude_error']:.3g} rad",
             *b.describe(),
+            *(self.comparison.summary() if self.comparison is not None else []),
             "within the stated bound: " + ("yes" if self.within_bound else "NO"),
         ]
 
@@ -223,6 +266,14 @@ class BridgeScenario:
         step_s: Basilisk task step = control period [s]; sample_s: recorder interval [s].
         duration_s: run length [s] (default: the whole reference).
         position_offset_m: initial position error, reference body frame [m].
+        solve_dir: an ``arpo solve`` folder of a docking scenario whose reference (and
+            chaser) to fly instead (module docstring; takes precedence over
+            ``reference_npz``).
+        attitude_actuator: :class:`AttitudeActuator` (strings accepted).
+        allocation_step_s: with VSCMGs, the Basilisk task step [s] at which the module
+            runs the torque allocation (``step_s`` must be a whole multiple of it).
+        units: with VSCMGs, the units to fly (Python only, no TOML key); ``None``: the
+            solved scenario's ``[actuators]``.
     """
 
     mass_kg: float = 150.0
@@ -239,6 +290,10 @@ class BridgeScenario:
     sample_s: float = 0.5
     duration_s: float | None = None
     position_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    solve_dir: Path | None = None
+    attitude_actuator: AttitudeActuator = AttitudeActuator.IDEAL
+    allocation_step_s: float = 0.01
+    units: MomentumActuators | None = None
 
     def __post_init__(self) -> None:
         check_positive(self.mass_kg, "mass_kg", "kg")
@@ -247,19 +302,100 @@ class BridgeScenario:
         object.__setattr__(
             self, "translation_frame", TranslationErrorFrame.parse(self.translation_frame)
         )
+        act = AttitudeActuator.parse(self.attitude_actuator)
+        object.__setattr__(self, "attitude_actuator", act)
+        check_positive(self.step_s, "step_s", "s")
+        check_positive(self.allocation_step_s, "allocation_step_s", "s")
+        if act is AttitudeActuator.VSCMG:
+            if self.solve_dir is None:
+                raise ScenarioError(
+                    "[chaser] attitude_actuator = \"vscmg\" flies the units of a solved "
+                    "docking scenario: set [reference] solve_dir (or arpo bridge --solve DIR) "
+                    "to an arpo solve folder of a scenario with [actuators] type = \"vscmg\""
+                )
+            for big, small, why in (("step_s", "allocation_step_s", "the tracker runs every "
+                                     "so many allocation steps"),
+                                    ("sample_s", "step_s", "the own loop records on the "
+                                     "tracker's steps")):  # fmt: skip
+                ratio = getattr(self, big) / getattr(self, small)
+                if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+                    raise ScenarioError(
+                        f"[basilisk] {big} = {getattr(self, big):g} s must be a whole "
+                        f"multiple of {small} = {getattr(self, small):g} s ({why})"
+                    )
+
+    # -------------------------------------------------------------- the vehicle flown
+    @cached_property
+    def solved(self) -> SolvedDocking | None:
+        """The ``arpo solve`` folder's reference and scenario (``None`` without one)."""
+        return None if self.solve_dir is None else load_solved_docking(self.solve_dir)
+
+    @cached_property
+    def vscmg(self) -> BridgeVscmg | None:
+        """The VSCMG chaser flown (``attitude_actuator = "vscmg"``), else ``None``.
+
+        Raises:
+            ScenarioError: the solved scenario has no VSCMG units.
+        """
+        if self.attitude_actuator is not AttitudeActuator.VSCMG or self.solved is None:
+            return None
+        units = self.units if self.units is not None else self.solved.units
+        if units is None:
+            raise ScenarioError(
+                f"{self.solved.folder}: the solved scenario has an ideal torque (no "
+                "[actuators] type); attitude_actuator = \"vscmg\" needs one solved with "
+                "[actuators] type = \"vscmg\" (e.g. docking_vscmg), or use \"ideal\""
+            )
+        return BridgeVscmg.from_units(units)
+
+    def chaser_params(self) -> RigidBodyParams:
+        """The rigid body the tracker's model takes the chaser for: with VSCMGs the whole
+        vehicle at its initial gimbal angles, else the solved scenario's chaser, else
+        ``mass_kg`` and ``inertia_kgm2``."""
+        if self.vscmg is not None:
+            return self.vscmg.whole_vehicle()
+        if self.solved is not None:
+            return self.solved.chaser
+        return RigidBodyParams(self.mass_kg, self.inertia_kgm2, name="chaser")
+
+    def describe(self) -> list[str]:
+        """What is flown: the reference's source and the attitude actuation."""
+        p = self.chaser_params()
+        if self.solved is not None:
+            ref = self.solved.reference
+            span = ref.t_span[1] - ref.t_span[0]
+            ver = "verified" if self.solved.verified else "NOT verified by its CVODES check"
+            src = (f"reference of arpo solve folder {self.solved.folder} (scenario "
+                   f"{self.solved.scenario.name}, {ver}, {len(ref)} knots over {span:.4g} s, "
+                   "target LVLH placed in inertial space with its target orbit)")  # fmt: skip
+        elif self.reference_npz is not None:
+            src = f"reference {self.reference_npz}"
+        else:
+            src = "built-in approach-and-slew reference"
+        if self.vscmg is not None:
+            act = (f"Basilisk vscmgStateEffector with {self.vscmg.n} units, steering law + "
+                   f"servo allocation every {self.allocation_step_s:g} s, tracker every "
+                   f"{self.step_s:g} s")  # fmt: skip
+        else:
+            act = f"ideal torque (extForceTorque), tracker every {self.step_s:g} s"
+        return [f"flying the {src}", f"chaser {p.mass_kg:g} kg; attitude: {act}"]
 
     # -------------------------------------------------------------- construction
     def model(self) -> RigidBody6DOF:
-        """The tracker's model: point mass (+ J2 when ``compensate_j2``), controlled."""
+        """The tracker's model: point mass (+ J2 when ``compensate_j2``), controlled, with
+        :meth:`chaser_params`."""
         return RigidBody6DOF(
-            RigidBodyParams(self.mass_kg, self.inertia_kgm2, name="chaser"),
+            self.chaser_params(),
             gravity=GravityModel.J2 if self.compensate_j2 else GravityModel.POINT_MASS,
             controlled=True,
             disturbance=False,
         )
 
     def reference(self) -> Reference:
-        """The reference: the NPZ file if given, else the built-in approach."""
+        """The reference: the solve folder's, else the NPZ file, else the built-in
+        approach."""
+        if self.solved is not None:
+            return self.solved.reference
         if self.reference_npz is not None:
             from guidance.io.export import read_npz
 
@@ -275,24 +411,49 @@ class BridgeScenario:
             reference=adapter,
             translation_frame=self.translation_frame,
         )
+        p = self.chaser_params()
         craft = spacecraft_on_reference(
             adapter,
-            self.mass_kg,
-            self.inertia_kgm2,
+            p.mass_kg,
+            p.inertia_kgm2,
             position_offset_m=self.position_offset_m,
             gravity=self.plant_gravity,
         )
         t0, t1 = adapter.t_span
         duration = (t1 - t0) if self.duration_s is None else self.duration_s
-        run = BasiliskRun(duration_s=duration, step_s=self.step_s, sample_s=self.sample_s)
+        step = self.allocation_step_s if self.vscmg is not None else self.step_s
+        run = BasiliskRun(duration_s=duration, step_s=step, sample_s=self.sample_s)
         return tracker, adapter, craft, run
 
     def run(self) -> BridgeResult:
-        """Fly the scenario in Basilisk; the bound from :func:`stated_bound`."""
+        """Fly the scenario in Basilisk and in the toolkit's own loop; the bound from
+        :func:`stated_bound`."""
         tracker, adapter, craft, run = self.build()
-        result = run_tracker_in_basilisk(tracker, craft, run)
+        vscmg = self.vscmg
+        if vscmg is not None:
+            every = round(self.step_s / self.allocation_step_s)
+            result = run_vscmg_tracker_in_basilisk(tracker, vscmg, craft, run, every)
+        else:
+            result = run_tracker_in_basilisk(tracker, craft, run)
+        own = self.fly_own(tracker, craft, run, adapter.t_span[0])
         bound = stated_bound(tracker, adapter, self.step_s, self.plant_gravity)
-        return BridgeResult(result, bound, self)
+        return BridgeResult(result, bound, self, own, compare_loops(result, own, vscmg))
+
+    def fly_own(self, tracker: SE3Tracker, craft: BasiliskSpacecraft, run: BasiliskRun,
+                t0: float) -> OwnLoopRun:  # fmt: skip
+        """The toolkit's own loop (:func:`~guidance.apps.bridge.own_loop.fly_own_loop`) from
+        Basilisk's initial state, recorded at Basilisk's sample times."""
+        x0 = np.asarray(basilisk_to_ours(craft.sigma_BN, craft.omega_BN_B, craft.r_BN_N,
+                                         craft.v_BN_N), dtype=float).reshape(13)  # fmt: skip
+        vscmg = self.vscmg
+        if vscmg is not None:
+            ode = vscmg_loop_ode(vscmg, self.plant_gravity)
+            x0 = np.concatenate([x0, vscmg.internal0])
+        else:
+            ode = rigid_loop_ode(self.chaser_params(), self.plant_gravity)
+        n_steps = round(run.stop_ns / round(self.step_s * 1e9))
+        every = round(self.sample_s / self.step_s)
+        return fly_own_loop(tracker, ode, x0, t0, self.step_s, n_steps, every)
 
     def with_options(self, **changes: Any) -> BridgeScenario:
         """A copy with some fields replaced."""
@@ -309,10 +470,11 @@ class BridgeScenario:
         src = Path(path)
         data = read_toml(src)
         allowed = {
-            "chaser": {"mass_kg", "inertia_kgm2"},
+            "chaser": {"mass_kg", "inertia_kgm2", "attitude_actuator"},
             "orbit": {"altitude_km", "inclination_deg", "raan_deg", "arg_latitude_deg"},
             "reference": {
                 "npz",
+                "solve_dir",
                 "duration_s",
                 "knot_step_s",
                 "start_lvlh_m",
@@ -328,7 +490,7 @@ class BridgeScenario:
                 "translation_frame",
                 "compensate_j2",
             },
-            "basilisk": {"gravity", "step_s", "sample_s", "duration_s"},
+            "basilisk": {"gravity", "step_s", "sample_s", "duration_s", "allocation_step_s"},
             "initial_error": {"position_m"},
         }
         for table, body in data.items():
@@ -361,6 +523,7 @@ class BridgeScenario:
                 knot_step_s=float(rf.get("knot_step_s", 0.1)),
             )
             npz = rf.get("npz") or None
+            solve_dir = rf.get("solve_dir") or None
             gains = SE3TrackerGains.from_natural_frequencies(
                 float(tr.get("omega_translation_rad_s", 0.5)),
                 float(tr.get("zeta_translation", 1.0)),
@@ -384,6 +547,9 @@ class BridgeScenario:
                 sample_s=float(bs.get("sample_s", 0.5)),
                 duration_s=None if "duration_s" not in bs else float(bs["duration_s"]),
                 position_offset_m=_vec3(ie, "position_m", (0.0, 0.0, 0.0)),
+                solve_dir=None if solve_dir is None else (src.parent / str(solve_dir)),
+                attitude_actuator=AttitudeActuator.parse(ch.get("attitude_actuator", "ideal")),
+                allocation_step_s=float(bs.get("allocation_step_s", 0.01)),
             )
         except (ValueError, TypeError) as exc:
             raise ScenarioError(f"{src}: invalid scenario value: {exc}") from exc

@@ -178,6 +178,9 @@ for rid, argv, words in [
     ("simulate-duration-text", ("simulate", "--duration", "long"), ("--duration",)),
     ("validate-unknown-option", ("validate", "--all"), ("--all",)),
     ("bridge-no-scenario", ("bridge",), ("required", "scenario")),
+    ("bridge-bad-attitude-actuator", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                      "--attitude-actuator", "cmg"),
+     ("--attitude-actuator", "invalid choice")),
 ]:
     ROWS.append(Row(rid, argv, INPUT, words))
 
@@ -259,6 +262,15 @@ ROWS += [
     Row("bridge-export-into-a-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
                                         "--export-reference", "{tmp}"), FOLDER,
         ("--export-reference", "is a folder")),
+    Row("bridge-solve-not-a-solve-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                            "--solve", "{tmp}"), FOLDER,
+        ("not a folder written by",)),
+    Row("bridge-solve-missing-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                        "--solve", "{tmp}/nothere"), FOLDER,
+        ("no such folder",)),
+    Row("bridge-vscmg-without-solve", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                       "--attitude-actuator", "vscmg"), INPUT,
+        ("attitude_actuator", "solve_dir")),
 ]
 
 # --- one edit of a scenario table, every table (key and unit named as written)
