@@ -56,7 +56,7 @@ from guidance.apps.bridge.basilisk_tracker import (
 from guidance.apps.bridge.basilisk_vscmg import run_vscmg_tracker_in_basilisk
 from guidance.apps.bridge.bounds import TrackingBound, stated_bound
 from guidance.apps.bridge.comparison import LoopComparison, compare_loops
-from guidance.apps.bridge.own_loop import OwnLoopRun, fly_own_loop, rigid_loop_ode, vscmg_loop_ode
+from guidance.apps.bridge.own_loop import OwnLoopRun, fly_own_loop, rigid_loop_ode, vscmg_loop
 from guidance.apps.bridge.solved import SolvedDocking, load_solved_docking
 from guidance.apps.bridge.vscmg_actuation import BridgeVscmg
 from guidance.control.se3_tracker import SE3Tracker, SE3TrackerGains, TranslationErrorFrame
@@ -446,14 +446,16 @@ class BridgeScenario:
         x0 = np.asarray(basilisk_to_ours(craft.sigma_BN, craft.omega_BN_B, craft.r_BN_N,
                                          craft.v_BN_N), dtype=float).reshape(13)  # fmt: skip
         vscmg = self.vscmg
+        alloc = None
         if vscmg is not None:
-            ode = vscmg_loop_ode(vscmg, self.plant_gravity)
+            ode, alloc = vscmg_loop(vscmg, self.plant_gravity,
+                                    round(self.step_s / self.allocation_step_s))  # fmt: skip
             x0 = np.concatenate([x0, vscmg.internal0])
         else:
             ode = rigid_loop_ode(self.chaser_params(), self.plant_gravity)
         n_steps = round(run.stop_ns / round(self.step_s * 1e9))
         every = round(self.sample_s / self.step_s)
-        return fly_own_loop(tracker, ode, x0, t0, self.step_s, n_steps, every)
+        return fly_own_loop(tracker, ode, x0, t0, self.step_s, n_steps, every, alloc)
 
     def with_options(self, **changes: Any) -> BridgeScenario:
         """A copy with some fields replaced."""

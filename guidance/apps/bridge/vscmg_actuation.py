@@ -17,9 +17,9 @@ the gimbal servo (computed torque through the model's mass matrix, bandwidth
 ``SERVO_BANDWIDTH_RAD_S``) -> gimbal and wheel motor torques, then the drive limits
 (:func:`~guidance.plant.vscmg_chaser.limited_motor_torques`: motor torques clipped, no
 torque driving a wheel past a speed bound or a gimbal past its rate limit). One SX
-Function ``allocation(x, torque) -> tau``: evaluated each Basilisk task step by the bridge's
-module (sampled, held over the step) and inside the ODE of the toolkit's own loop
-(continuous), so both sides run the same law.
+Function ``allocation(x, torque) -> tau``, evaluated each Basilisk task step by the bridge's
+module and each allocation step of the toolkit's own loop, its output held over the step:
+both sides run the same law on the same steps.
 """
 
 from __future__ import annotations

@@ -8,16 +8,17 @@ minimum-energy objective: one IPOPT solve) is solved into a real ``arpo solve`` 
   inertial frame (the target orbit of its metadata) with the solved chaser (200 kg); the
   toolkit's own loop (the same tracker on ``RigidBody6DOF`` with Basilisk's gravity,
   CVODES) flies the same reference from the same state: the two flights are the same
-  physics integrated twice (RK4 at 0.1 s against CVODES at 1e-12), so they agree far below
+  physics integrated twice (RK4 at 0.1 s against CVODES at 1e-13), so they agree far below
   the tracking error the stated bound allows (a frame or unit error in placing the
   reference, e.g. the LVLH rate n = 1.1e-3 rad/s left in, would part them by metres).
 - VSCMG: Basilisk's ``vscmgStateEffector`` carries docking_vscmg's four units, the bridge's
   Python module runs the tracker every 0.1 s and the steering law + gimbal servo
-  allocation every task step; the own loop runs the same allocation continuously inside
-  its ODE. The allocation's zero-order hold is first order in its period, so the gap
-  between the flights halves with the Basilisk task step, and both keep the singularity
-  measure (1.185, floor 0.3) and the wheel speeds (300 rad/s) within 1e-5 and 1e-3 rad/s
-  of each other.
+  allocation every task step; the own loop (``VscmgChaser``, CVODES) runs the same
+  allocation on the same steps. The two are then the same flight up to Basilisk's RK4
+  error, which is fourth order in the task step: halving it shrinks the gap ~16x, while
+  the tracking error, set by the allocation's zero-order hold, shrinks ~2x (first
+  order); the singularity measure (1.185, floor 0.3) and the wheel speeds (300 rad/s)
+  agree to 1e-8 and 1e-7 rad/s.
 """
 
 from __future__ import annotations
@@ -153,13 +154,12 @@ def test_solved_reference_flies_in_basilisk_as_in_the_own_loop(solved: Path, tmp
 @needs_bsk
 def test_vscmg_effector_with_the_steering_allocation_matches_the_own_loop(solved: Path) -> None:
     """4 s of the solved reference on docking_vscmg's units (the same 200 kg, diag(30, 35,
-    25) vehicle): the tracker's torque realised by the steering law and the servo keeps the
-    attitude error below 1e-3 rad in both simulations; halving Basilisk's allocation step
-    (0.02 -> 0.01 s) halves the gap to the own loop's continuous allocation (zero-order
-    hold, first order: ratio 1.6-2.5); the singularity measures and wheel speeds of the
-    two flights agree to 1e-5 and 1e-3 rad/s."""
+    25) vehicle), allocation steps 0.02 and 0.01 s: Basilisk and the own loop part by RK4's
+    error only (gap / 16 +- 40 % when the step halves, below 1e-6 rad and 1e-6 m); the
+    attitude error of the held allocation halves (first order, ratio 1.5-2.5) and stays
+    below 1e-3 rad; singularity measures and wheel speeds agree to 1e-8 and 1e-7 rad/s."""
     units = load_scenario(SCENARIOS / "docking_vscmg.toml").actuators
-    gaps = []
+    gaps, errors = [], []
     for h in (0.02, 0.01):
         scen = BridgeScenario(solve_dir=solved, attitude_actuator="vscmg", units=units,
                               duration_s=4.0, sample_s=0.5, allocation_step_s=h)  # fmt: skip
@@ -167,10 +167,14 @@ def test_vscmg_effector_with_the_steering_allocation_matches_the_own_loop(solved
         c = res.comparison
         assert c is not None and c.vscmg is not None
         assert res.within_bound, res.summary()  # the translational bound
+        assert np.max(c.position_gap) < 1e-6 and np.max(c.attitude_gap) < 1e-6
         gaps.append(float(np.max(c.attitude_gap)))
-        assert max(c.worst_basilisk["attitude_error"], c.worst_own["attitude_error"]) < 1e-3
+        errors.append(c.worst_basilisk["attitude_error"])
+        assert c.worst_own["attitude_error"] == pytest.approx(errors[-1], rel=1e-2)
         np.testing.assert_allclose(c.vscmg.singularity_basilisk, c.vscmg.singularity_own,
-                                   atol=1e-5)  # fmt: skip
-        assert np.max(c.vscmg.wheel_speed_gap) < 1e-3
+                                   atol=1e-8)  # fmt: skip
+        assert np.min(c.vscmg.singularity_basilisk) > 1.0
+        assert np.max(c.vscmg.wheel_speed_gap) < 1e-7  # rad/s
         assert res.run.command_t.size == 41  # the tracker every 0.1 s, from t = 0
-    assert 1.6 < gaps[0] / gaps[1] < 2.5, gaps
+    assert 10.0 < gaps[0] / gaps[1] < 25.0, gaps
+    assert 1.5 < errors[0] / errors[1] < 2.5 and errors[0] < 1e-3, errors
