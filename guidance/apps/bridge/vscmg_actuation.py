@@ -9,8 +9,15 @@ own loop alike; the gimbal positions are kept (the mapping checks that they leav
 centre of mass at the hub's).
 
 The torque allocation is the toolkit's on-board attitude-actuator loop
-(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`): the commanded body
-torque ``L`` [N m] -> the singularity-robust steering law (Schaub, Vadali & Junkins 1998:
+(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`) fed the tracker's torque
+``tau`` plus the gyroscopic term of the units' momentum. The tracker models the vehicle as
+a rigid body, ``J Om' + Om x (J Om) = tau``; with units the rotation obeys ``J_lock(alpha)
+Om' + Om x Pi = L`` (steering-law equation (★), thesis eq. 63; ``Pi = J_lock Om + h`` the
+momentum of hub, gimbals and wheels, ``h`` the units' part, ``L`` the torque they exert),
+so the units are asked for ``L = tau + Om x (Pi - J_lock Om)`` and the vehicle turns as the
+rigid body the tracker was designed for (the compensation of the steering loop's
+:class:`~guidance.control.attitude.QuaternionPD`, ``+ Om x Pi``). Then: the commanded
+``L`` [N m] -> the singularity-robust steering law (Schaub, Vadali & Junkins 1998:
 weighted minimum-norm gimbal rates and wheel accelerations, the wheels taking over as
 ``delta = det(C C^T)/h^6`` falls) -> gimbal-rate commands scaled into the drive's limit ->
 the gimbal servo (computed torque through the model's mass matrix, bandwidth
@@ -115,8 +122,9 @@ class BridgeVscmg:
     def allocation(self) -> ca.Function:
         """``allocation(x, torque) -> tau`` (module docstring): ``x`` the
         ``VscmgSpacecraft`` state ``[q_wxyz, Om, alpha, alpha', gamma']``, ``torque`` the
-        body torque [N m], ``tau = [tau_gimbal (n), tau_rotor (n)]`` [N m] after the
-        drive limits."""
+        tracker's rigid-body torque [N m] (the gyroscopic term of the units' momentum is
+        added here), ``tau = [tau_gimbal (n), tau_rotor (n)]`` [N m] after the drive
+        limits."""
         sc, n = self.spacecraft, self.n
         real = VscmgTorqueRealisation(
             VscmgChaser(sc), VscmgSteering(sc),
@@ -126,8 +134,11 @@ class BridgeVscmg:
         law = continuous_motor_law(real)
         x = ca.SX.sym("x", sc.nx)
         L = ca.SX.sym("torque", 3)
-        tau = law(x, L, ca.DM.zeros(n))
         sl = sc.state_slices
+        Om = x[sl["omega"]]
+        Pi = sc.momenta(x, ca.DM.zeros(sc.np))[0]
+        J_lock = sc.mass_matrix(x[sl["alpha"]])[0:3, 0:3]
+        tau = law(x, L + ca.cross(Om, Pi - ca.mtimes(J_lock, Om)), ca.DM.zeros(n))
         tg, tr = limited_motor_torques(self.limits, x[sl["alpha_dot"]], x[sl["gamma_dot"]],
                                        tau[0:n], tau[n:])  # fmt: skip
         return ca.Function("bridge_allocation", [x, L], [ca.vertcat(tg, tr)],
