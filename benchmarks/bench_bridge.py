@@ -15,36 +15,60 @@ Run from the repository root (``PYTHONPATH=.``; needs Basilisk, the ``validation
    ``vscmgStateEffector`` carrying the scenario's four units (no rotor offset and
    friction: Basilisk's balanced model), the bridge module running the tracker every 0.1 s
    and the steering law + gimbal servo allocation every 0.01 s, and by the own loop (the
-   allocation continuous inside the ODE): errors, singularity measure and wheel speeds of
-   both, their gaps.
+   allocation on the same steps): errors, singularity measure and wheel speeds of both,
+   their gaps.
+3. **VSCMG, plan with margin.** The minimum-time VSCMG plan rides its gimbal-rate limit,
+   leaving the units no authority for feedback. As ``arpo track`` plans on a fraction of
+   the limits, docking_vscmg is solved again with ``--plan-fraction`` (0.8) of its thrust,
+   body-torque, gimbal-rate and motor-torque limits and flown with the shipped units.
 
-Prints the bridge's summary lines and the CPU time of each part.
+Prints the bridge's summary lines and the CPU time of each part. Measured (loaded 2-core
+machine, CPU: about 11 s for part 1, 83 s solve + 83 s flight for part 2, 87 + 96 s for
+part 3):
+
+- part 1: worst position error 5.65 cm (bound 33.7 cm), attitude 5.75 mrad; Basilisk and
+  the own loop 16 um and 3.4e-10 rad apart;
+- part 2: position 5.59 cm (bound 33.3 cm), attitude lost (3.14 rad) in both, 8e-8 m and
+  2.0e-5 rad apart, singularity measure >= 0.891 in both, wheel speeds 6e-8 rad/s apart;
+- part 3 (T = 118.1 s): position 5.59 cm, attitude 0.90 rad in both (the same reference
+  flown with an ideal torque: 0.80 mrad), 9e-8 m and 2.0e-5 rad apart, singularity
+  >= 0.471. The steering law does not deliver the plans' body torques (user guide,
+  "Inside Basilisk").
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import tempfile
 import time
 from pathlib import Path
 
 from guidance.apps.bridge import BridgeScenario
 from guidance.apps.solve import solve_scenario
-from guidance.scenario import load_scenario
+from guidance.scenario import load_scenario, read_toml, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
 
-def _solve(name: str, folder: str | None, tmp: Path) -> Path:
+#: The ``[actuators]`` limits a plan with margin scales (``--plan-fraction``).
+_SCALED = ("thrust_max_N", "torque_max_Nm", "gimbal_rate_max_deg_s", "gimbal_torque_max_Nm",
+           "wheel_torque_max_Nm")  # fmt: skip
+
+
+def _solve(name: str, folder: str | None, tmp: Path, fraction: float = 1.0) -> Path:
     if folder is not None:
         return Path(folder)
-    out = tmp / name
+    out = tmp / (name if fraction == 1.0 else f"{name}_{fraction:g}")
     if (out / "manifest.json").is_file():
         print(f"[{name}] using the solve folder {out}")
         return out
+    raw = copy.deepcopy(read_toml(SCENARIOS / f"{name}.toml"))
+    for key in _SCALED if fraction != 1.0 else ():
+        raw["actuators"][key] = fraction * float(raw["actuators"][key])
     t0 = time.process_time()
-    oc = solve_scenario(load_scenario(SCENARIOS / f"{name}.toml"), out,
+    oc = solve_scenario(scenario_from_dict(raw, f"{name}.toml"), out,
                         progress=lambda m: None, plots=False)  # fmt: skip
     if not oc.success:
         raise SystemExit(f"{name}: the solve failed: {oc.failure}")
@@ -73,6 +97,8 @@ def main() -> None:
     ap.add_argument("--work", default=None, metavar="DIR",
                     help="solve into (or reuse the solve folders of) DIR instead of a "
                     "temporary folder")
+    ap.add_argument("--plan-fraction", type=float, default=0.8, metavar="F",
+                    help="part 3: the fraction of the limits the VSCMG plan is solved on")
     ap.add_argument("--allocation-step", type=float, default=None, metavar="S",
                     help="Basilisk task step of the VSCMG allocation [s] (default: the "
                     "bridge scenario's 0.01 s)")
@@ -88,6 +114,11 @@ def main() -> None:
             vscmg = _solve("docking_vscmg", args.vscmg, work)
             _fly("vscmg", base.with_options(solve_dir=vscmg, duration_s=args.duration,
                                             attitude_actuator="vscmg"))  # fmt: skip
+            units = load_scenario(SCENARIOS / "docking_vscmg.toml").actuators
+            plan = _solve("docking_vscmg", None, work, args.plan_fraction)
+            _fly(f"vscmg, plan on {args.plan_fraction:.0%}",
+                 base.with_options(solve_dir=plan, duration_s=args.duration,
+                                   attitude_actuator="vscmg", units=units))  # fmt: skip
 
 
 if __name__ == "__main__":
