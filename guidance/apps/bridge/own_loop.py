@@ -171,8 +171,8 @@ def fly_own_loop(
             try:
                 x = np.asarray(F(x0=x, u=up, p=p)["xf"], dtype=float).reshape(-1)
             except RuntimeError as exc:
-                t = k * step_s + j * step_s / m
-                raise SolverError(f"own loop: CVODES failed from {t:g} s: "
+                t_fail = k * step_s + j * step_s / m
+                raise SolverError(f"own loop: CVODES failed from {t_fail:g} s: "
                                   f"{str(exc).splitlines()[-1]}") from exc
         if (k + 1) % sample_every == 0:
             ts.append((k + 1) * step_s)
