@@ -17,10 +17,12 @@ Run from the repository root (``PYTHONPATH=.``; needs Basilisk, the ``validation
    and the steering law + gimbal servo allocation every 0.01 s, and by the own loop (the
    allocation on the same steps): errors, singularity measure and wheel speeds of both,
    their gaps.
-3. **VSCMG, plan with margin.** The minimum-time VSCMG plan rides its gimbal-rate limit,
-   leaving the units no authority for feedback. As ``arpo track`` plans on a fraction of
-   the limits, docking_vscmg is solved again with ``--plan-fraction`` (0.8) of its thrust,
-   body-torque, gimbal-rate and motor-torque limits and flown with the shipped units.
+3. **VSCMG, plan within what the steering law delivers.** Through the steering law the
+   units deliver less body torque than the OCP's own gimbal motion (section "Inside
+   Basilisk" of the user guide), so docking_vscmg is solved again with ``[actuators]
+   torque_max_Nm = --plan-torque`` (0.15 N m per axis) and flown with the shipped units.
+   ``--plan-fraction F`` instead scales every limit (thrust, body torque, gimbal rate,
+   motor torques) by ``F``, as ``arpo track`` plans on a fraction of the limits.
 
 Prints the bridge's summary lines and the CPU time of each part. Measured (loaded 2-core
 machine, CPU: about 11 s for part 1, 83 s solve + 83 s flight for part 2, 87 + 96 s for
@@ -30,10 +32,14 @@ part 3):
   the own loop 16 um and 3.4e-10 rad apart;
 - part 2: position 5.59 cm (bound 33.3 cm), attitude lost (3.14 rad) in both, 8e-8 m and
   2.0e-5 rad apart, singularity measure >= 0.891 in both, wheel speeds 6e-8 rad/s apart;
-- part 3 (T = 118.1 s): position 5.59 cm, attitude 0.90 rad in both (the same reference
-  flown with an ideal torque: 0.80 mrad), 9e-8 m and 2.0e-5 rad apart, singularity
-  >= 0.471. The steering law does not deliver the plans' body torques (user guide,
-  "Inside Basilisk").
+- part 3 with ``--plan-fraction 0.8`` (T = 118.1 s): position 5.59 cm, attitude 0.90 rad
+  in both (the same reference flown with an ideal torque: 0.80 mrad), 9e-8 m and 2.0e-5
+  rad apart, singularity >= 0.471: the steering law does not deliver the plans' body
+  torques (user guide, "Inside Basilisk");
+- part 3 (default, ``torque_max_Nm = 0.15``; T = 105.6 s, 127 s of CPU to solve): position
+  5.59 cm (bound 28.5 cm), attitude 0.70 mrad, gimbal rates below 0.04 rad/s; Basilisk and
+  the own loop 8e-8 m and 1.7e-8 rad apart, singularity >= 1.147 in both, wheel speeds
+  5e-8 rad/s apart (89 s of CPU for the flight).
 """
 
 from __future__ import annotations
@@ -57,16 +63,21 @@ _SCALED = ("thrust_max_N", "torque_max_Nm", "gimbal_rate_max_deg_s", "gimbal_tor
            "wheel_torque_max_Nm")  # fmt: skip
 
 
-def _solve(name: str, folder: str | None, tmp: Path, fraction: float = 1.0) -> Path:
+def _solve(name: str, folder: str | None, tmp: Path, fraction: float = 1.0,
+           torque_Nm: float | None = None) -> Path:  # fmt: skip
     if folder is not None:
         return Path(folder)
-    out = tmp / (name if fraction == 1.0 else f"{name}_{fraction:g}")
+    tag = "" if fraction == 1.0 else f"_{fraction:g}"
+    tag += "" if torque_Nm is None else f"_torque_{torque_Nm:g}"
+    out = tmp / f"{name}{tag}"
     if (out / "manifest.json").is_file():
         print(f"[{name}] using the solve folder {out}")
         return out
     raw = copy.deepcopy(read_toml(SCENARIOS / f"{name}.toml"))
     for key in _SCALED if fraction != 1.0 else ():
         raw["actuators"][key] = fraction * float(raw["actuators"][key])
+    if torque_Nm is not None:
+        raw["actuators"]["torque_max_Nm"] = torque_Nm
     t0 = time.process_time()
     oc = solve_scenario(scenario_from_dict(raw, f"{name}.toml"), out,
                         progress=lambda m: None, plots=False)  # fmt: skip
@@ -97,8 +108,10 @@ def main() -> None:
     ap.add_argument("--work", default=None, metavar="DIR",
                     help="solve into (or reuse the solve folders of) DIR instead of a "
                     "temporary folder")
-    ap.add_argument("--plan-fraction", type=float, default=0.8, metavar="F",
-                    help="part 3: the fraction of the limits the VSCMG plan is solved on")
+    ap.add_argument("--plan-torque", type=float, default=0.15, metavar="NM",
+                    help="part 3: the body-torque bound [N m] the VSCMG plan is solved with")
+    ap.add_argument("--plan-fraction", type=float, default=None, metavar="F",
+                    help="part 3: scale every limit of the plan by F instead")
     ap.add_argument("--allocation-step", type=float, default=None, metavar="S",
                     help="Basilisk task step of the VSCMG allocation [s] (default: the "
                     "bridge scenario's 0.01 s)")
@@ -115,10 +128,14 @@ def main() -> None:
             _fly("vscmg", base.with_options(solve_dir=vscmg, duration_s=args.duration,
                                             attitude_actuator="vscmg"))  # fmt: skip
             units = load_scenario(SCENARIOS / "docking_vscmg.toml").actuators
-            plan = _solve("docking_vscmg", None, work, args.plan_fraction)
-            _fly(f"vscmg, plan on {args.plan_fraction:.0%}",
-                 base.with_options(solve_dir=plan, duration_s=args.duration,
-                                   attitude_actuator="vscmg", units=units))  # fmt: skip
+            if args.plan_fraction is not None:
+                plan = _solve("docking_vscmg", None, work, fraction=args.plan_fraction)
+                label = f"vscmg, plan on {args.plan_fraction:.0%} of the limits"
+            else:
+                plan = _solve("docking_vscmg", None, work, torque_Nm=args.plan_torque)
+                label = f"vscmg, plan with torque_max_Nm = {args.plan_torque:g}"
+            _fly(label, base.with_options(solve_dir=plan, duration_s=args.duration,
+                                          attitude_actuator="vscmg", units=units))  # fmt: skip
 
 
 if __name__ == "__main__":
