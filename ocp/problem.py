@@ -26,6 +26,7 @@ The ODE follows the project contract ``ode(x, u, p) -> xdot`` (named inputs ``x`
 
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -647,6 +648,75 @@ class OptimalControlProblem:
             )
         return e
 
+    def adopt(self, other: OptimalControlProblem, x_other: Expr, u_other: Expr) -> None:
+        """Take over ``other``'s declaration on this problem's dynamics: its parameters and
+        auxiliary controls (the same symbols, so values and slacks keep their names and
+        order), its path and terminal constraint groups, cost terms and soft constraints,
+        each expression with ``other.x`` replaced by ``x_other`` and ``other.u`` by
+        ``u_other`` (expressions in this problem's ``x``, ``u``, parameters), and
+        ``other.t``, ``other.T`` by this problem's. One declaration then serves a model and
+        a refinement of it: e.g. a rigid chaser's docking terms on a VSCMG chaser whose
+        state starts with the rigid one and whose body torque is a function of its state
+        and servo accelerations.
+
+        Not taken: ``other``'s state / control bounds, initial state, horizon and ODE
+        parameter (they belong to its variables; declare what they become here). A terminal
+        term of ``other`` stays terminal, so ``x_other`` must not depend on ``u`` there.
+
+        Raises:
+            OcpDefinitionError: ``x_other`` / ``u_other`` of the wrong size, a name of
+                ``other`` already declared here, or a substituted expression that uses a
+                symbol its kind may not (a terminal term that now depends on ``u``).
+        """
+        if not isinstance(other, OptimalControlProblem):
+            raise OcpDefinitionError(f"adopt needs an OptimalControlProblem, got {type(other)}")
+        xo = self._as_expr(x_other, "adopt: x_other")
+        uo = self._as_expr(u_other, "adopt: u_other")
+        if xo.numel() != other.nx or uo.numel() != other.nu:
+            raise OcpDefinitionError(
+                f"adopt: x_other / u_other need {other.nx} / {other.nu} entries (the adopted "
+                f"problem's state / control), got {xo.numel()} / {uo.numel()}"
+            )
+        clash = sorted(self._names_taken & other._names_taken)
+        if clash:
+            raise OcpDefinitionError(
+                f"adopt: {clash} already declared in '{self.name}'; adopt before declaring "
+                "your own terms or rename them"
+            )
+
+        def sub(e: ca.SX) -> ca.SX:
+            return ca.substitute([e], [other.x, other.u, other.t, other.T],
+                                 [xo, uo, self.t, self.T])[0]  # fmt: skip
+
+        # everything substituted and checked first: a refused adoption changes nothing
+        p_all = ca.vertcat(self.p, other.p)
+        path = {"x": self.x, "u": self.u, "aux": ca.vertcat(self.aux, other.aux), "t": self.t,
+                "T": self.T, "p": p_all}  # fmt: skip
+        terminal = {"x": self.x, "T": self.T, "p": p_all}
+        groups: list[ConstraintGroup] = []
+        for grp in other.constraints:
+            e = sub(grp.expr)
+            allowed = path if grp.kind is ConstraintKind.PATH else terminal
+            self._check_symbols(e, allowed, f"adopted {grp.kind.value} constraint '{grp.name}'")
+            groups.append(ConstraintGroup(grp.name, grp.kind, e, grp.lb, grp.ub, grp.scale))
+        costs: list[CostTerm] = []
+        for term in other.costs:
+            e = sub(term.expr)
+            r = None if term.residual is None else sub(term.residual)
+            allowed = terminal if term.kind is CostKind.MAYER else path
+            self._check_symbols(e, allowed, f"adopted cost term '{term.name}'")
+            costs.append(CostTerm(term.name, term.kind, e, term.weight, residual=r))
+        self.parameters.extend(other.parameters)
+        self.aux = ca.vertcat(self.aux, other.aux)
+        self.aux_groups.extend(other.aux_groups)
+        self.aux_names.extend(other.aux_names)
+        self.aux_lb = np.concatenate([self.aux_lb, other.aux_lb])
+        self.aux_ub = np.concatenate([self.aux_ub, other.aux_ub])
+        self._names_taken |= other._names_taken
+        self.constraints.extend(groups)
+        self.costs.extend(costs)
+        self.soft_constraints.extend(other.soft_constraints)
+
     @staticmethod
     def _check_weight(name: str, weight: float) -> None:
         w = float(weight)
@@ -694,6 +764,22 @@ class OptimalControlProblem:
             time=time,
             cost=cost,
         )
+
+    def copy(self) -> OptimalControlProblem:
+        """An independent declaration of the same problem.
+
+        The symbols, expressions and Functions are shared (CasADi expressions are
+        immutable); the lists of parameters, constraints, costs and auxiliary controls and
+        the scaling are the copy's own, so declaring more on it (e.g. the time warp of
+        :func:`ocp.mesh.warp_time`) leaves this problem as it is.
+        """
+        out = copy.copy(self)
+        for name in ("aux_names", "aux_groups", "parameters", "constraints", "costs",
+                     "soft_constraints"):  # fmt: skip
+            setattr(out, name, list(getattr(self, name)))
+        out._scaling_in = dict(self._scaling_in)
+        out._names_taken = set(self._names_taken)
+        return out
 
     def check_complete(self) -> None:
         """Raise :class:`OcpDefinitionError` if the problem cannot be transcribed yet."""

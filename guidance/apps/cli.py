@@ -212,8 +212,12 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
             "Run a Basilisk-bridge scenario (e.g. the shipped basilisk_bridge): Basilisk "
             "propagates the chaser (point mass + J2, extForceTorque) while our SE(3) tracker "
             "runs as a Basilisk Python module following the scenario's reference; prints the "
-            "tracking errors against the stated bound. Needs the 'validation' extra. Exit "
-            "status 1 when an error leaves its bound."
+            "tracking errors against the stated bound and against the same reference flown "
+            "by the toolkit's own loop. --solve DIR flies the reference of an arpo solve "
+            "docking folder; --attitude-actuator vscmg puts Basilisk's vscmgStateEffector "
+            "with the solved scenario's units on the chaser, our steering law and servo as "
+            "its torque allocation. Needs the 'validation' extra. Exit status 1 when an "
+            "error leaves its bound."
         ),
     )
     p.add_argument("scenario", help="bridge scenario: "
@@ -222,6 +226,13 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.add_argument(
         "--export-reference", metavar="PATH", default=None, help="write the reference (NPZ)"
     )
+    p.add_argument("--solve", metavar="DIR", default=None,
+                   help="fly the reference of this arpo solve folder (a docking scenario) "
+                   "with its chaser, instead of the scenario's ([reference] solve_dir)")
+    p.add_argument("--attitude-actuator", default=None, choices=("ideal", "vscmg"),
+                   help="ideal: extForceTorque applies the torque; vscmg: Basilisk's "
+                   "vscmgStateEffector with the solved scenario's units and our steering "
+                   "law as the allocation ([chaser] attitude_actuator)")
 
     def run(args: argparse.Namespace) -> int:
         from guidance.apps.bridge.__main__ import run_bridge
@@ -230,7 +241,8 @@ def _add_bridge(sub: argparse._SubParsersAction[_Parser]) -> None:
         if args.export_reference:
             _output_file(args.export_reference, "--export-reference")
         try:
-            return run_bridge(args.scenario, args.duration, args.export_reference)
+            return run_bridge(args.scenario, args.duration, args.export_reference,
+                              args.solve, args.attitude_actuator)
         except ImportError as exc:
             print(f"arpo bridge: error: {_one_line(str(exc))} (the bridge needs Basilisk: "
                   "pip install '.[validation]')", file=sys.stderr)
@@ -376,12 +388,15 @@ def _add_export(sub: argparse._SubParsersAction[_Parser]) -> None:
             "need the scenario's epoch_utc; they are sampled so that their stated two-point "
             "Hermite interpolation reproduces the reference within 1e-6 m, 1e-6 m/s and "
             "1e-6 rad (said in their COMMENT lines; docs/user-guide.md lists what a consumer "
-            "must assume)."
+            "must assume). refinement-csv and refinement-md write the mesh-refinement "
+            "history (RESULT_DIR/refinement.npz) of a solve with [refinement] as a table."
         ),
     )
     p.add_argument("result_dir", help="folder written by 'arpo solve'")
-    p.add_argument("--to", required=True, choices=("csv", "npz", "oem", "aem"),
-                   help="output format")
+    p.add_argument("--to", required=True,
+                   choices=("csv", "npz", "oem", "aem", "refinement-csv", "refinement-md"),
+                   help="output format (refinement-csv / refinement-md: the mesh-refinement "
+                   "history of a solve with [refinement], one row per solve)")  # fmt: skip
     p.add_argument("--out", required=True, metavar="FILE", help="output file")
     p.add_argument("--aem-version", choices=("2.0", "1.0"), default="2.0",
                    help="AEM version: 2.0 (CCSDS 504.0-B-2, QUATERNION/ANGVEL, default) or 1.0 "

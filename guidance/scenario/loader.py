@@ -128,11 +128,39 @@ class Verification:
     constraint_tolerance: float = 1e-6
 
 
-def _refinement(raw: Mapping[str, Any], source: str) -> tuple[RefinementOptions, int] | None:
-    """``[refinement]``: the options and the roll starts, or ``None`` when not enabled."""
+def _check_free_switch(raw: Mapping[str, Any], source: str, free: bool) -> None:
+    """``[approach_cone] switch = "free"`` solves two phases (ocp.problems.docking.phased):
+    refuse what those phases do not take yet, naming the keys."""
+    if not free:
+        return
+    where = _loc(source, "[approach_cone] switch")
+    objective = (raw.get("objective") or {}).get("type", "minimum_time")
+    weighted_fuel = objective == "weighted" and (raw.get("objective") or {}).get(
+        "fuel_weight", 0.0)  # fmt: skip
+    if objective == "minimum_fuel" or weighted_fuel:
+        raise ScenarioError(f"{where} = 'free' takes time or energy objectives, not a fuel "
+                            "term ([objective]): use switch = 'fixed' for minimum fuel")
+    if (raw.get("actuators") or {}).get("type", "ideal_torque") != "ideal_torque":
+        raise ScenarioError(f"{where} = 'free' is solved with the ideal-torque chaser only: "
+                            "use switch = 'fixed' with [actuators] type = 'vscmg'")
+    if (raw.get("refinement") or {}).get("roll_starts", 1) != 1:
+        raise ScenarioError(f"{where} = 'free' refines the two phases' own solve: remove "
+                            "[refinement] roll_starts (or set it to 1), or use switch = 'fixed'")
+
+
+def _refinement(raw: Mapping[str, Any], source: str,
+                kind: str = "docking") -> tuple[RefinementOptions, int] | None:  # fmt: skip
+    """``[refinement]``: the options and the roll starts, or ``None`` when not enabled
+    (``roll_starts`` explores the docked roll: docking scenarios only)."""
     if "refinement" not in raw:
         return None
     r = _read(raw, sec.REFINEMENT, source)
+    if kind != "docking" and r["roll_starts"] != 1:
+        raise ScenarioError(
+            f"{_loc(source, '[refinement] roll_starts')} = {r['roll_starts']} explores the "
+            f"docked roll of a docking scenario; a {kind} scenario has none: remove the key "
+            "(or set it to 1)"
+        )
     if not r["enabled"]:
         return None
     with _at(source, "[refinement]"):
@@ -166,8 +194,8 @@ class Scenario:
         source: the file the scenario came from (``""`` for a dict).
         actuators: the momentum-exchange units of ``[actuators] type`` (``None`` for
             ``ideal_torque``), :mod:`guidance.scenario.actuators`.
-        refinement: ``[refinement]`` (docking) when enabled: the options and the number of
-            roll starts; ``None`` otherwise.
+        refinement: ``[refinement]`` (every kind) when enabled: the options and the number
+            of roll starts (1 unless docking); ``None`` otherwise.
         raw: a deep copy of the parsed TOML table (campaigns apply overrides to it and
             call :func:`scenario_from_dict` again).
     """
@@ -475,7 +503,8 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         ko_key = f"[keep_out] {key}"
         with _at(source, ko_key):
             keep_out = KeepOutZone(axes, k["frame"], k["margin_fraction"])
-    cone, fraction = None, 0.3
+    # without a cone there is no final phase: the keep-out holds up to node N - 1
+    cone, fraction, free_switch = None, 0.0, False
     if "approach_cone" in raw:
         ac = _read(raw, sec.APPROACH_CONE, source)
         if ac["margin_deg"] >= ac["half_angle_deg"]:
@@ -488,7 +517,21 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
         with _at(source, "[approach_cone] margin_deg"):
             cone = ApproachCone(ac["half_angle_deg"], ac["margin_deg"], ac["smoothing_m"])
         fraction = ac["final_phase_fraction"]
-    constraints = PathConstraints(keep_out, cone, fraction)
+        free_switch = ac["switch"] == "free"
+        _check_free_switch(raw, source, free_switch)
+    rl = _read(raw, sec.RATE_LIMITS, source)
+    los = (_read(raw, sec.LINE_OF_SIGHT, source)["half_angle_deg"] if "line_of_sight" in raw
+           else None)  # fmt: skip
+    plume = _read(raw, sec.PLUME, source) if "plume" in raw else None
+    constraints = PathConstraints(keep_out, cone, fraction,
+                                  body_rate_max_rad_s=rl["body_rate_max_deg_s"],
+                                  relative_rate_max_rad_s=rl["relative_rate_max_deg_s"],
+                                  line_of_sight_half_angle_rad=los,
+                                  free_switch=free_switch,
+                                  plume_half_angle_rad=None if plume is None
+                                  else plume["half_angle_deg"],
+                                  plume_range_m=None if plume is None
+                                  else plume["range_m"])  # fmt: skip
     o = _read(raw, sec.DOCKING_OBJECTIVE, source)
     weights = _weights(o, ("time_weight", "fuel_weight", "energy_weight"), source)
     reg = o["regularisation"]
@@ -534,6 +577,7 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             discretisation=_discretisation(raw, source), model=m["relative_motion"],
             target_gravity_gradient=m["target_gravity_gradient"],
             chaser_gravity_gradient=m["chaser_gravity_gradient"], terminal=terminal,
+            attitude_frame_rotation=m["attitude_frame_rotation"],
         )  # fmt: skip
     v = _read(raw, sec.DOCKING_VERIFICATION, source)
     ver = Verification(
@@ -754,7 +798,7 @@ def scenario_from_dict(table: Mapping[str, Any], source: str = "") -> Scenario:
         target_name=extra["target"], orbit_elements=extra["elements"],
         chaser_mass_kg=extra["mass"], source=source, raw=copy.deepcopy(dict(table)),
         actuators=extra.get("actuators"),
-        refinement=_refinement(table, source) if kind == "docking" else None,
+        refinement=_refinement(table, source, kind),
     )  # fmt: skip
 
 

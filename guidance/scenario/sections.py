@@ -28,6 +28,9 @@ __all__ = [
     "KIND_SECTIONS",
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
+    "LINE_OF_SIGHT",
+    "PLUME",
+    "RATE_LIMITS",
     "REFINEMENT",
     "SCENARIO",
     "SLEW_SECTIONS",
@@ -121,7 +124,8 @@ DISCRETISATION = Section(
             choices=("auto", "stages", "compiled", "flat")),
         Key("integrator", C, "interval map of multiple shooting: `rk` (the explicit "
             "`rk_method`) or `rkmk` (Runge-Kutta-Munthe-Kaas with that tableau: the "
-            "attitude quaternion stays unit to round-off; slews only)", default="rk",
+            "attitude quaternions stay unit to round-off; slews and docking: the chaser's "
+            "and the target's)", default="rk",
             choices=("rk", "rkmk")),
     ),
     "How the continuous problem becomes an NLP.",
@@ -384,7 +388,8 @@ KEEP_OUT = Section(
         Key("margin_fraction", F, "NLP inflation of the semi-axes so the motion between the "
             "nodes keeps out of the true region", default=0.03, minimum=0.0, maximum=0.5),
     ),
-    "Keep-out region, enforced before the final (cone) phase.",
+    "Keep-out region, enforced before the final (cone) phase; without `[approach_cone]` on "
+    "every node but the docking point.",
     required=False,
     one_of=(("radius_m", "semi_axes_m"),),
 )
@@ -402,8 +407,61 @@ APPROACH_CONE = Section(
         Key("final_phase_fraction", F, "fraction of the nodes in the final phase (cone "
             "enforced; the keep-out holds before)", default=0.3, minimum=0.0, maximum=1.0,
             exclusive_minimum=True, exclusive_maximum=True),
+        Key("switch", C, "`fixed`: the final phase starts at `final_phase_fraction` of the "
+            "horizon; `free` (`arpo solve`): the approach and the final approach are two "
+            "phases of free durations, the switching time optimised "
+            "(`ocp.problems.docking.phased`; time or energy objectives, ideal torque; "
+            "`[refinement]` refines the two phases' solve with their junction held)",
+            default="fixed", choices=("fixed", "free")),
     ),
     "Approach corridor for the final phase.",
+    required=False,
+)
+
+RATE_LIMITS = Section(
+    "rate_limits",
+    (
+        Key("body_rate_max_deg_s", F, "largest angular speed of the chaser w.r.t. inertial "
+            "space, |Om_c|, at every node (docked `synchronised`: at least the target's "
+            "tumble)", "deg/s", DEG, default=None, minimum=0.0, maximum=180.0,
+            exclusive_minimum=True),
+        Key("relative_rate_max_deg_s", F, "largest angular speed of the chaser relative to "
+            "the target, |R_c Om_c - R_t Om_t|, at every node", "deg/s", DEG, default=None,
+            minimum=0.0, maximum=180.0, exclusive_minimum=True),
+    ),
+    "Angular-speed limits of the docking OCP (`arpo solve`): path constraints at every node, "
+    "checked between the nodes by the CVODES verification (`body_rate_margin`, "
+    "`relative_rate_margin`). An initial state over a limit is refused before any build.",
+    required=False,
+)
+
+LINE_OF_SIGHT = Section(
+    "line_of_sight",
+    (
+        Key("half_angle_deg", F, "the target port stays within this angle of the chaser "
+            "port's outward axis (a sensor boresighted along it) at the nodes of the final "
+            "phase (those of the approach cone, `[approach_cone] final_phase_fraction`)",
+            "deg", DEG, minimum=0.0, maximum=90.0, exclusive_minimum=True,
+            exclusive_maximum=True),
+    ),
+    "Line of sight of the docking OCP (`arpo solve`): a path constraint in the final phase, "
+    "checked between the nodes by the CVODES verification (`line_of_sight_margin`).",
+    required=False,
+)
+
+PLUME = Section(
+    "plume",
+    (
+        Key("half_angle_deg", F, "within `range_m` of the target, the thrust exhaust (opposite "
+            "the body-fixed thrust) points at least this angle away from the direction to "
+            "the target", "deg", DEG, minimum=0.0, maximum=90.0, exclusive_minimum=True,
+            exclusive_maximum=True),
+        Key("range_m", F, "distance of the chaser's centre of mass from the target's within "
+            "which the plume constraint applies (a smooth gate, 5 % wide)", "m",
+            minimum=0.0, maximum=1e5, exclusive_minimum=True),
+    ),
+    "Plume impingement of the docking OCP (`arpo solve`): a path constraint at every node, "
+    "checked between the nodes by the CVODES verification (`plume_margin`).",
     required=False,
 )
 
@@ -435,6 +493,10 @@ DOCKING_MODEL = Section(
             default=False),
         Key("chaser_gravity_gradient", B, "gravity-gradient moment on the chaser",
             default=False),
+        Key("attitude_frame_rotation", B, "`true`: body rates are inertial and the attitude "
+            "kinematics subtract the LVLH rotation (exact); `false`: both attitudes move as "
+            "if LVLH were inertial (the model of Michael, Chudej, Gerdts & Pannek 2013; "
+            "`arpo solve` only, the closed-loop commands refuse it)", default=True),
     ),
     "Model options.",
     required=False,
@@ -672,14 +734,17 @@ REFINEMENT = Section(
             "collocation degree, `hp` chooses per iteration", default="hp",
             choices=("h", "p", "hp")),
         Key("roll_starts", I, "docked rolls about the port axis tried on the first mesh "
-            "before refining the best (terminal sets `port`, `port_axis`); 1: the homotopy "
-            "solve", default=1, minimum=1, maximum=36),
+            "before refining the best (docking only; terminal sets `port`, `port_axis`); 1: "
+            "the homotopy solve", default=1, minimum=1, maximum=36),
     ),
-    "Mesh refinement of the docking solve: the CVODES defect of every interval and the "
-    "path constraints between the nodes drive h / p refinement, re-solved warm until they "
-    "and the objective change are within tolerance; `arpo solve` prints the history (one "
-    "row per solve) and the verification on the refined mesh and records both in the "
-    "manifest (`refinement`). The exported reference is the first mesh's solution.",
+    "Mesh refinement after the solve (docking, transfer, slew): the CVODES defect of every "
+    "interval and the path constraints between the nodes drive h / p refinement, re-solved "
+    "warm until they and the objective change are within tolerance; `arpo solve` prints "
+    "the history (one row per solve) and records it in the manifest (`refinement`), and "
+    "the refined solution, on its non-uniform mesh, is the one verified, exported and "
+    "plotted, with `refinement.npz` (the mesh, the defect per interval before and after, "
+    "the history), `refinement.csv` / `refinement.md` (the history table) and "
+    "`refinement.png`.",
     required=False,
 )
 
@@ -689,15 +754,17 @@ COMMON_OPTIONAL = (DISCRETISATION, SOLVER, OUTPUT)
 DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
-    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT,
+    *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT, RATE_LIMITS,
+    LINE_OF_SIGHT, PLUME,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,
     TRANSFER_OBJECTIVE, HORIZON, TRANSFER_MODEL, *COMMON_OPTIONAL, TRANSFER_VERIFICATION,
+    REFINEMENT,
 )  # fmt: skip
 SLEW_SECTIONS: tuple[Section, ...] = (
     SCENARIO, SLEW_SPACECRAFT, SLEW_INITIAL, SLEW_FINAL, SLEW_ACTUATORS, SLEW_OBJECTIVE,
-    HORIZON, *COMMON_OPTIONAL, SLEW_VERIFICATION,
+    HORIZON, *COMMON_OPTIONAL, SLEW_VERIFICATION, REFINEMENT,
 )  # fmt: skip
 
 #: Sections of each kind, in the order of the documentation.

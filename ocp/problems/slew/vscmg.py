@@ -26,7 +26,7 @@ from dynamics.vscmg import VscmgSpacecraft
 from ocp.errors import InfeasibleSpecError, OcpDefinitionError
 from ocp.initial_guess import InitialGuess
 from ocp.problem import OptimalControlProblem
-from ocp.problems._common import Discretisation, Horizon
+from ocp.problems._common import Discretisation, Horizon, check_speed_range
 from ocp.problems.bounds import HORIZON_MARGIN, horizon_window, rate_capped_minimum_time_s
 from ocp.problems.guesses import slerp, smoothstep
 from ocp.problems.slew.common import (
@@ -138,18 +138,9 @@ class VscmgSlewSpec:
                            ("rotor_accel_max_rad_s2", "rad/s^2")):  # fmt: skip
             val = per_axis_bound(getattr(self, name), f"VscmgSlewSpec.{name}", unit, 1)[0]
             object.__setattr__(self, name, float(val))
-        lo, hi = (float(v) for v in self.rotor_speed_bounds_rad_s)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise OcpDefinitionError(
-                f"VscmgSlewSpec.rotor_speed_bounds_rad_s = {self.rotor_speed_bounds_rad_s!r} "
-                "is invalid: need finite min < max [rad/s]"
-            )
-        if np.any(w0 < lo) or np.any(w0 > hi):
-            raise OcpDefinitionError(
-                f"VscmgSlewSpec.rotor_speed0_rad_s = {w0.tolist()} is outside "
-                f"rotor_speed_bounds_rad_s = ({lo:g}, {hi:g})"
-            )
-        object.__setattr__(self, "rotor_speed_bounds_rad_s", (lo, hi))
+        speeds = check_speed_range(self.rotor_speed_bounds_rad_s, w0, "VscmgSlewSpec",
+                                   "rotor_speed_bounds_rad_s", "rotor_speed0_rad_s")
+        object.__setattr__(self, "rotor_speed_bounds_rad_s", speeds)
         if self.singularity_floor is not None:
             f = float(self.singularity_floor)
             if not math.isfinite(f) or f < 0.0:
@@ -339,9 +330,11 @@ class VscmgSlew(SlewProblem):
         X[:, 0:4] = Q
         return InitialGuess(t, X)
 
-    def verify(self, result: OcpResult, per_interval: int = 10) -> SlewVerification:
+    def verify(self, result: OcpResult, per_interval: int = 10, *,
+               t_nodes: Arr | None = None) -> SlewVerification:  # fmt: skip
         """Re-simulate with CVODES through the FULL Euler-Poincare model (of
-        ``spec.truth_spacecraft`` when given: rotor offsets, gimbal positions, friction).
+        ``spec.truth_spacecraft`` when given: rotor offsets, gimbal positions, friction);
+        ``t_nodes``: the node times [s] of a refined mesh (``None``: uniform).
 
         The accelerations are held per interval; the motor torques follow from
         :func:`vscmg_servo_model_full` (the generic model, not the NLP's compact one).
@@ -355,7 +348,7 @@ class VscmgSlew(SlewProblem):
         sc = s.truth_spacecraft if s.truth_spacecraft is not None else s.spacecraft
         p = np.zeros(sc.np)
         full = vscmg_servo_model_full(sc)
-        sim = self.resimulate(xdot_only(full), result, per_interval, p)
+        sim = self.resimulate(xdot_only(full), result, per_interval, p, t_nodes)
         X, Uf = sim.X, sim.U
         lo, hi = s.rotor_speed_bounds_rad_s
         ald, Og = X[:, 7 + n : 7 + 2 * n], X[:, 7 + 2 * n :]

@@ -178,6 +178,9 @@ for rid, argv, words in [
     ("simulate-duration-text", ("simulate", "--duration", "long"), ("--duration",)),
     ("validate-unknown-option", ("validate", "--all"), ("--all",)),
     ("bridge-no-scenario", ("bridge",), ("required", "scenario")),
+    ("bridge-bad-attitude-actuator", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                      "--attitude-actuator", "cmg"),
+     ("--attitude-actuator", "invalid choice")),
 ]:
     ROWS.append(Row(rid, argv, INPUT, words))
 
@@ -259,6 +262,15 @@ ROWS += [
     Row("bridge-export-into-a-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
                                         "--export-reference", "{tmp}"), FOLDER,
         ("--export-reference", "is a folder")),
+    Row("bridge-solve-not-a-solve-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                            "--solve", "{tmp}"), FOLDER,
+        ("not a folder written by",)),
+    Row("bridge-solve-missing-folder", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                        "--solve", "{tmp}/nothere"), FOLDER,
+        ("no such folder",)),
+    Row("bridge-vscmg-without-solve", ("bridge", str(SCENARIOS / "basilisk_bridge.toml"),
+                                       "--attitude-actuator", "vscmg"), INPUT,
+        ("attitude_actuator", "solve_dir")),
 ]
 
 # --- one edit of a scenario table, every table (key and unit named as written)
@@ -432,6 +444,10 @@ _CL_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[closed_loop.nmpc] approach_speed_m_s = 1e+300 m/s",)),
     ("nmpc-deadline-zero", {"closed_loop.nmpc.deadline_s": 0.0},
      ("[closed_loop.nmpc] deadline_s = 0.0 s",)),
+    ("nmpc-model-unknown", {"closed_loop.nmpc.model": "rigid"},
+     ("[closed_loop.nmpc] model", "'rigid'", "'vscmg'")),
+    ("nmpc-model-vscmg-without-units", {"closed_loop.nmpc.model": "vscmg"},
+     ("[closed_loop.nmpc] model", "[actuators] type = \"vscmg\"")),
     ("track-fraction", {"closed_loop.track.ocp_limit_fraction": 2.0},
      ("[closed_loop.track] ocp_limit_fraction = 2.0",)),
     ("track-frequency-zero", {"closed_loop.track.position_frequency_rad_s": 0.0},
@@ -836,6 +852,35 @@ ROWS += [
                                   "{tmp}/r.csv"), FOLDER, ("no such folder",)),
     Row("export-not-a-solve-folder", ("export", "{tmp}", "--to", "csv", "--out",
                                       "{tmp}/r.csv"), FOLDER, ("not a folder written by",)),
+    Row("export-refinement-of-an-unrefined-solve",
+        ("export", "{sv}", "--to", "refinement-md", "--out", "{tmp}/r.md"), INPUT,
+        ("no mesh refinement", "[refinement] enabled = true")),
+]
+ROWS.append(_scn("solve", "transfer-refinement-roll-starts",
+                 {"refinement.enabled": True, "refinement.roll_starts": 2},
+                 ("[refinement] roll_starts = 2", "docking"), TRANSFER))
+
+# --- [rate_limits] of the docking OCP: the keys' ranges, and limits the start already breaks
+ROWS += [
+    _scn("solve", "rate-limits-body-zero", {"rate_limits.body_rate_max_deg_s": 0.0},
+         ("[rate_limits] body_rate_max_deg_s = 0.0 deg/s",)),
+    _scn("solve", "rate-limits-relative-below-start",
+         {"rate_limits.relative_rate_max_deg_s": 0.1},
+         ("[rate_limits] relative_rate_max_deg_s = 0.1 deg/s", "initial", "raise it above")),
+    _scn("solve", "rate-limits-body-below-tumble", {"rate_limits.body_rate_max_deg_s": 1.0},
+         ("[rate_limits] body_rate_max_deg_s = 1 deg/s", "tumble", "synchronised")),
+    _scn("solve", "line-of-sight-half-angle-90", {"line_of_sight.half_angle_deg": 90.0},
+         ("[line_of_sight] half_angle_deg = 90.0 deg",)),
+    _scn("solve", "plume-range-zero", {"plume.half_angle_deg": 30.0, "plume.range_m": 0.0},
+         ("[plume] range_m = 0.0 m",)),
+    _scn("nmpc", "nmpc-without-frame-rotation", {"model.attitude_frame_rotation": False},
+         ("[model] attitude_frame_rotation = false", "arpo solve only")),
+    _scn("solve", "approach-cone-switch", {"approach_cone.switch": "optimal"},
+         ("[approach_cone] switch", "'optimal'")),
+    _scn("solve", "approach-cone-free-switch-with-roll-starts",
+         {"approach_cone.switch": "free", "refinement.enabled": True,
+          "refinement.roll_starts": 2},
+         ("[approach_cone] switch = 'free'", "roll_starts")),
 ]
 
 
@@ -982,3 +1027,4 @@ def test_bad_input(row: Row, tmp_path: Path, docking_run: Path,  # noqa: F811
     changed = sorted(str(p.relative_to(tmp_path)) for p in after
                      if p in before and after[p] != before[p])
     assert new == [] and changed == [], (new, changed)
+
