@@ -14,8 +14,9 @@ uniformly random body axes, starts +-10 m per axis; the NMPC on the truth plant)
 - success, time to dock and delta-v per tumble-rate bin;
 - why the runs that did not dock did not (``not_docked_cause``).
 
-One run takes about 12 s of CPU (40 s of wall time on a loaded 2-core machine); a figure
-of 200 runs is about 40 min of CPU with one worker.
+One run takes about 6 s of CPU (18 s of wall time on a loaded 2-core machine, measured
+over the 200 runs with the direct approach's 0.1 m/s glide); a figure of 200 runs is about
+20 min of CPU with one worker.
 """
 
 from __future__ import annotations
