@@ -35,6 +35,7 @@ contract around :class:`ocp.problems.docking.nmpc.DockingNmpc`:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -223,6 +224,28 @@ class NmpcDockingController:
         #: Optional covariance-driven hold (:mod:`guidance.control.nav_hold`), updated at
         #: the start of every :meth:`step`; it sets the scheduler's ``hold_reason``.
         self.hold: CovarianceHold | None = None
+        #: Optional source of the estimated target inertia [kg m^2] (3x3, target body;
+        #: e.g. :meth:`guidance.navigation.estimator.NavigationEstimator.target_inertia_kgm2`),
+        #: read in :meth:`reset` and at the start of every :meth:`step`: the NMPC predicts
+        #: the tumble with it (:meth:`DockingNmpc.set_target_inertia`) instead of its
+        #: model's.
+        self.target_inertia: Callable[[], Arr] | None = None
+        self._inertia_reported: Arr | None = None
+
+    def _follow_inertia(self) -> list[str]:
+        """Set the NMPC's prediction inertia from :attr:`target_inertia`; an event when its
+        principal-moment ratios moved by 1 % or more since the last one reported."""
+        if self.target_inertia is None:
+            return []
+        self.nmpc.set_target_inertia(self.target_inertia())
+        J = np.diag(self.nmpc.target_inertia_kgm2)
+        ratios = J[0:2] / J[2]
+        last = self._inertia_reported
+        if last is not None and np.all(np.abs(ratios / last - 1.0) < 0.01):
+            return []
+        self._inertia_reported = ratios
+        return [f"tumble prediction: estimated target inertia ratios J1/J3 = {ratios[0]:.4g}, "
+                f"J2/J3 = {ratios[1]:.4g}"]
 
     def _rescale(self, x: Arr) -> list[str]:
         """Scale the plan to the tumble measured in ``x`` (``plan_for_tumble``); in
@@ -288,6 +311,8 @@ class NmpcDockingController:
             raise ModelParameterError("the first measurement has NaN/inf: cannot initialise")
         x = model_state(measurement)
         self._pending = []
+        self._inertia_reported = None
+        self._pending += self._follow_inertia()
         if self.scale_approach:  # the approach scaled to the measured tumble
             self.plan, self._plan_reported = self.given_plan, False
             self.scheduler = self._scheduler(self.plan)
@@ -365,6 +390,7 @@ class NmpcDockingController:
         if self.hold is not None:
             events += self.hold.update(t)
             self.scheduler.hold_reason = self.hold.reason
+        events += self._follow_inertia()
         if self.scale_approach and phase_before is DockingPhase.APPROACH:
             events += self._rescale(x)  # the tumble estimate may still be converging
         events += self.scheduler.update(t, x)

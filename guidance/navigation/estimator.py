@@ -21,8 +21,9 @@ calls at every loop sample ``k`` (time ``t_k``) when navigation is on:
 With ``mode = "mhe"`` an :class:`~guidance.navigation.mhe_loop.InertiaTracker` also takes
 one target attitude per relative-sensor period (the accepted measurements) and, when its
 inertia ratios are observable, the EKF predicts the tumble with them
-(:meth:`MultiplicativeEkf.set_target_inertia_scale`); :meth:`summary` carries its
-observability report. :meth:`uncertainty` gives the 1-sigma the covariance-driven hold
+(:meth:`MultiplicativeEkf.set_target_inertia_scale`) and so does the NMPC
+(:meth:`target_inertia_kgm2`); :meth:`summary` carries its observability report.
+:meth:`uncertainty` gives the 1-sigma the covariance-driven hold
 (:mod:`guidance.control.nav_hold`) watches.
 
 NEES ``e^T P^-1 e`` with ``e = x_true ⊟ x_hat`` (18 dof) and NIS (6 dof for a pose, 3 for
@@ -226,6 +227,17 @@ class NavigationEstimator:
             J3 = self._nominal_j[2]
             J = np.array([est.ratios[0] * J3, est.ratios[1] * J3, J3])
             self.ekf.set_target_inertia_scale(J / self._nominal_j)
+
+    def target_inertia_kgm2(self) -> Arr:
+        """The target inertia the filter predicts the tumble with [kg m^2] (3x3, target
+        body axes): the nominal one, its principal moments scaled by the EKF's
+        :attr:`~guidance.navigation.ekf.MultiplicativeEkf.target_inertia_scale` (``D J_0
+        D``, ``D = diag(sqrt(s))``: in ``mode = "mhe"`` the MHE's ratios once they are
+        observable). What the NMPC's tumble prediction is set to
+        (:attr:`guidance.control.nmpc.NmpcDockingController.target_inertia`)."""
+        d = np.sqrt(self.ekf.target_inertia_scale)
+        J0 = np.asarray(self.ekf.model.target.inertia_kgm2, dtype=float)
+        return d[:, None] * J0 * d[None, :]
 
     def uncertainty(self) -> tuple[float, float]:
         """``(sqrt(trace P_rho) [m], sqrt(trace P_th_t) [rad])``: the 1-sigma of the

@@ -354,6 +354,16 @@ def _attach_hold(controller: Controller, config: ClosedLoopConfig,
     return hold
 
 
+def _attach_inertia(controller: Controller, nav: NavigationEstimator | None) -> bool:
+    """With navigation on, the NMPC predicts the tumble with the estimator's target inertia
+    (:meth:`NavigationEstimator.target_inertia_kgm2`: the nominal one, or the MHE's ratios
+    once observable) instead of its model's; True when attached."""
+    if nav is None or not hasattr(controller, "target_inertia"):
+        return False
+    controller.target_inertia = nav.target_inertia_kgm2  # NmpcDockingController
+    return True
+
+
 def _fmt(v: float, scale: float = 1.0, spec: str = ".3g") -> str:
     return "n/a" if not math.isfinite(v) else format(v * scale, spec)
 
@@ -564,6 +574,8 @@ def run_closed_loop_scenario(
         nav = NavigationEstimator.for_plant(config.navigation, plant, config.sample_time_s,
                                             nav_seed)
     hold = _attach_hold(controller, config, nav)  # on the NMPC itself, before any wrapping
+    if _attach_inertia(controller, nav):
+        notes = (*notes, "tumble prediction: the navigation estimate's target inertia")
     if plant.config.actuators.faults:  # the thruster FDIR reports them to the controllers
         controller, safe = _health_wiring(controller, safe, config, scenario, plant)
     guard = GuardOptions(fallback=safe, forward_nonfinite_measurements=True)

@@ -169,6 +169,9 @@ class DockingNmpc(RecedingHorizonController):
         self._weights = cfg.weights.vector()
         self._eval = self._evaluation_function()
         self._XT: Arr | None = None
+        #: Scale ``s`` of the target's principal moments in the tumble prediction
+        #: (:meth:`set_target_inertia`; ones: the model's inertia).
+        self.target_inertia_scale = np.ones(3)
         self.build_time_s = time.perf_counter() - t0
 
     @property
@@ -209,9 +212,48 @@ class DockingNmpc(RecedingHorizonController):
         self.strategy.invalidate()
 
     def predict_target(self, xt: Arr) -> Arr:
-        """Target ``[q_t, Om_t]`` on the nodes, ``(N + 1, 7)``, from its state ``xt`` now."""
-        XT = self.sf.target_prediction(np.asarray(xt, dtype=float))  # CasADi: (7, N + 1)
+        """Target ``[q_t, Om_t]`` on the nodes, ``(N + 1, 7)``, from its state ``xt`` now
+        (with the inertia of :meth:`set_target_inertia`)."""
+        XT = self.sf.scaled_target_prediction(np.asarray(xt, dtype=float),
+                                              self.target_inertia_scale)  # (7, N + 1)
         return np.asarray(XT, dtype=float).T
+
+    @property
+    def target_inertia_kgm2(self) -> Arr:
+        """The target inertia the tumble prediction uses [kg m^2] (target body axes)."""
+        d = np.sqrt(self.target_inertia_scale)
+        return d[:, None] * np.asarray(self.model.target.inertia_kgm2, dtype=float) * d[None, :]
+
+    def set_target_inertia(self, inertia_kgm2: Arr) -> None:
+        """Predict the target's tumble with ``inertia_kgm2`` (3x3 [kg m^2], target body
+        axes; e.g. a navigation filter's estimate) from the next :meth:`prepare` on, without
+        a rebuild (an input of the prediction,
+        :attr:`~ocp.problems.docking.nmpc_stage.StageFunctions.scaled_target_prediction`).
+        It must be the model's inertia ``J_t`` with its principal moments rescaled, ``D J_t
+        D`` for a positive diagonal ``D`` (for a diagonal ``J_t``: any diagonal inertia):
+        the estimate of the ratios of a torque-free tumble. The cost's feed-forward thrust
+        (``NmpcWeights.thrust_feedforward``) keeps the model's inertia.
+
+        Raises:
+            OcpDefinitionError: not a finite 3x3 (or 3 principal moments) > 0, or not of
+                that form.
+        """
+        J = np.asarray(inertia_kgm2, dtype=float)
+        J = np.diag(J) if J.shape == (3,) else J
+        J0 = np.asarray(self.model.target.inertia_kgm2, dtype=float)
+        if J.shape != (3, 3) or not np.all(np.isfinite(J)) or np.any(np.diag(J) <= 0.0):
+            raise OcpDefinitionError(
+                f"target inertia = {np.asarray(inertia_kgm2).tolist()} kg m^2 must be 3 "
+                "principal moments or a 3x3 matrix, finite, with a positive diagonal")
+        scale = np.diag(J) / np.diag(J0)
+        d = np.sqrt(scale)
+        if not np.allclose(J, d[:, None] * J0 * d[None, :], rtol=1e-9,
+                           atol=1e-12 * float(np.trace(J0))):  # fmt: skip
+            raise OcpDefinitionError(
+                f"target inertia = {J.round(6).tolist()} kg m^2 is not the model's "
+                f"{J0.round(6).tolist()} kg m^2 with its principal moments rescaled (D J D, "
+                "D diagonal > 0): give the model's inertia axes")
+        self.target_inertia_scale = scale
 
     def parameters(self, XT: Arr, goal: NmpcGoal) -> Arr:
         """The NLP parameter vector for a target prediction ``XT (N + 1, 7)`` and a goal."""

@@ -208,11 +208,17 @@ class StageFunctions(RecedingHorizonStages):
         margins: ``margins(x, p) -> (keep_out_m, cone_m)`` at a node: radial distance of the
             chaser CM outside the TRUE keep-out zone [m] and signed distance of the chaser
             port inside the TRUE approach cone [m] (``+inf`` without the constraint).
+        scaled_target_prediction: ``(xt0, inertia_scale) -> XT (7, N + 1)``: the same
+            prediction with the target's inertia ``D J_t D``, ``D = diag(sqrt(s))`` (``s``
+            (3) > 0 scales the principal moments of the model's ``J_t``, e.g. to an
+            estimate of its ratios; :func:`_scaled_target_ode`). ``target_prediction`` is
+            it at ``s = (1, 1, 1)``.
     """
 
     chaser_step: ca.Function
     target_prediction: ca.Function
     margins: ca.Function
+    scaled_target_prediction: ca.Function
 
 
 def _chaser_ode(model: DockingModel) -> ca.Function:
@@ -238,6 +244,37 @@ def _target_ode(model: DockingModel) -> ca.Function:
     xdot = ode(model_state(xc, xt), ca.SX.zeros(NU_PHYS), ca.SX(0, 1))[TARGET_SLICE]
     xdot = ca.substitute(xdot, xc, ca.SX.zeros(NX))
     return ca.Function("target_ode", [xt, ca.SX(0, 1), ca.SX(0, 1)], [xdot],
+                       ["x", "u", "p"], ["xdot"])  # fmt: skip
+
+
+def _scaled_target_ode(model: DockingModel) -> ca.Function:
+    """``target_ode(x, u, p) -> xdot`` of ``[q_t, Om_t]`` with ``p = s`` (3): the model's
+    target dynamics (torque-free Euler equations, thesis eq. 6, plus its gravity-gradient
+    moment when the model has it) for the inertia ``J = D J_t D``, ``J^-1 = D^-1 J_t^-1
+    D^-1``, ``D = diag(sqrt(s))``, through :meth:`DockingModel.parametric_ode` (whose ``p``
+    holds the nonzeros of ``J_t`` and ``J_t^-1`` after the chaser's numbers). A torque-free
+    motion depends on the ratios of the principal moments only; ``s = 1`` is the model's."""
+    ode = model.parametric_ode()
+    p_num = model.body_parameters()
+    s = ca.SX.sym("inertia_scale", 3)
+    d = ca.sqrt(s)
+
+    def nonzeros(M: Arr) -> list[tuple[int, int]]:  # column-major, as p holds them
+        cols, rows = np.nonzero(np.asarray(M, dtype=float).T != 0.0)
+        return [(int(i), int(j)) for i, j in zip(rows, cols, strict=True)]
+
+    off = 1 + len(nonzeros(model.chaser.inertia_kgm2)) + len(
+        nonzeros(model.chaser.inertia_inv))
+    p = ca.SX(ca.DM(p_num))
+    for M, power in ((model.target.inertia_kgm2, 1), (model.target.inertia_inv, -1)):
+        for i, j in nonzeros(M):  # entry (i, j) of D J D is d_i d_j J_ij
+            p[off] = p_num[off] * (d[i] * d[j]) ** power
+            off += 1
+    xc = ca.SX.sym("x", NX)
+    xt = ca.SX.sym("x", NXT)
+    xdot = ode(model_state(xc, xt), ca.SX.zeros(NU_PHYS), p)[TARGET_SLICE]
+    xdot = ca.substitute(xdot, xc, ca.SX.zeros(NX))
+    return ca.Function("target_ode_scaled", [xt, ca.SX(0, 1), s], [xdot],
                        ["x", "u", "p"], ["xdot"])  # fmt: skip
 
 
@@ -379,21 +416,29 @@ def build_stage_functions(
                                            ca.DM.zeros(stages.n_global))],
                               ["x", "u"], ["x_next"])  # fmt: skip
 
-    # target prediction: RK4 with target_substeps per interval, accumulated over N
-    tstep = rk_integrator("target_rk4", _target_ode(model), float(dt), int(target_substeps))
+    # target prediction: RK4 with target_substeps per interval, accumulated over N, for a
+    # target inertia scale s (the model's inertia at s = 1)
+    tstep = rk_integrator("target_rk4", _scaled_target_ode(model), float(dt),
+                          int(target_substeps))  # fmt: skip
     xt = ca.SX.sym("xt", NXT)
-    xt_next = tstep(x0=xt, u=ca.SX(0, 1), p=ca.SX(0, 1))["xf"]
+    s = ca.SX.sym("inertia_scale", 3)
+    xt_next = tstep(x0=xt, u=ca.SX(0, 1), p=s)["xf"]
     q_next = xt_next[TARGET_STATE["q_t"]]
     xt_next[TARGET_STATE["q_t"]] = q_next / ca.norm_2(q_next)
-    tstep_fn = ca.Function("target_step", [xt], [xt_next])
+    tstep_fn = ca.Function("target_step", [xt, s], [xt_next])
     acc = tstep_fn.mapaccum("target_accum", int(N))
     xt0 = ca.MX.sym("xt0", NXT)
-    target_prediction = ca.Function("target_prediction", [xt0], [ca.horzcat(xt0, acc(xt0))],
+    s0 = ca.MX.sym("inertia_scale", 3)
+    scaled = ca.Function("scaled_target_prediction", [xt0, s0],
+                         [ca.horzcat(xt0, acc(xt0, ca.repmat(s0, 1, int(N))))],
+                         ["xt0", "inertia_scale"], ["XT"])  # fmt: skip
+    target_prediction = ca.Function("target_prediction", [xt0], [scaled(xt0, ca.DM.ones(3))],
                                     ["xt0"], ["XT"])  # fmt: skip
     fields_ = {f.name: getattr(stages, f.name) for f in fields(RecedingHorizonStages)}
     return StageFunctions(**fields_, chaser_step=chaser_step,
                           target_prediction=target_prediction,
-                          margins=_margins(model, constraints))  # fmt: skip
+                          margins=_margins(model, constraints),
+                          scaled_target_prediction=scaled)  # fmt: skip
 
 
 def _margins(model: DockingModel, constraints: PathConstraints) -> ca.Function:
