@@ -861,6 +861,9 @@ NAV_HOLD = Section(
     "Covariance-driven hold of `arpo nmpc` on the estimate: while the estimate is too "
     "uncertain the approach holds at its hold point outside the keep-out zone (it may not "
     "start, and leaves, its final phase) and resumes when the covariance has shrunk. "
+    "`arpo track` holds on the same rule: where its reference is inside the keep-out sphere "
+    "it leaves it for the hold point on the target port axis (`[closed_loop.nmpc] "
+    "hold_standoff_m`, at `approach_speed_m_s`), then docks along the axis at that speed. "
     "Without a threshold there is no hold.",
     required=False,
 )

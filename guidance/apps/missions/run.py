@@ -165,7 +165,7 @@ class MissionOutcome:
             (``compare_optimal``; ``None`` when not asked for, not docked, or not solved:
             the reason is in ``notes``).
         navigation_hold: the covariance-driven hold (``[navigation.hold]`` with a
-            threshold, NMPC on the estimate), else ``None``.
+            threshold, the NMPC or the tracker on the estimate), else ``None``.
     """
 
     result: ClosedLoopResult
@@ -329,29 +329,50 @@ def _health_wiring(controller: Controller, safe: Any, config: ClosedLoopConfig,
     ``[closed_loop.faults] fault_hold = false`` or there is no keep-out radius."""
     plan = config.faults
     fdir = ThrusterFdir(plant.config.actuators, plan.detection_latency_s)
-    spec: Any = scenario.spec
-    ko = getattr(getattr(spec, "constraints", None), "keep_out", None)
-    radii = [float(r) for r in (getattr(config.safety, "keep_out_radius_m", None),
-                                None if ko is None else float(np.max(ko.semi_axes_m)))
-             if r is not None]  # fmt: skip
+    radius = _keep_out_radius(config, scenario)
     hold = None
-    if plan.fault_hold and radii:
+    if plan.fault_hold and radius is not None:
         tg = plant.state.target
         n = math.sqrt(plant.config.central_body.mu / float(np.linalg.norm(tg.b)) ** 3)
         hold = FaultHold(plant.config.controller_params().chaser, config.ports[1],
-                         FaultHoldConfig(float(max(radii))), n, config.sample_time_s)
+                         FaultHoldConfig(radius), n, config.sample_time_s)
     wrapped = HealthAwareController(controller, fdir, hold)
     return wrapped, (None if safe is None else HealthAwareController(safe, fdir))
+
+
+def _keep_out_radius(config: ClosedLoopConfig, scenario: Scenario) -> float | None:
+    """The larger of the safety monitor's keep-out radius and the scenario's keep-out
+    zone's largest semi-axis [m]; ``None`` without either."""
+    ko = getattr(getattr(scenario.spec, "constraints", None), "keep_out", None)
+    radii = [float(r) for r in (getattr(config.safety, "keep_out_radius_m", None),
+                                None if ko is None else float(np.max(ko.semi_axes_m)))
+             if r is not None]  # fmt: skip
+    return max(radii) if radii else None
+
+
 def _attach_hold(controller: Controller, config: ClosedLoopConfig,
-                 nav: NavigationEstimator | None) -> CovarianceHold | None:
+                 nav: NavigationEstimator | None,
+                 scenario: Scenario | None = None) -> CovarianceHold | None:
     """The covariance-driven hold of ``[navigation.hold]`` on a controller that supports
-    it (the NMPC's ``hold``), watching the estimator's covariance; ``None`` otherwise."""
+    it, watching the estimator's covariance: the NMPC's ``hold``, or the tracker's
+    ``nav_hold`` (:mod:`guidance.apps.missions.track_hold`, with the scenario's keep-out
+    radius and the hold point and approach speed of ``[closed_loop.nmpc]``); ``None``
+    otherwise."""
     settings = config.navigation.hold
-    if nav is None or not settings.enabled or not hasattr(controller, "hold"):
+    if nav is None or not settings.enabled:
         return None
     hold = CovarianceHold(settings, nav.uncertainty)
-    controller.hold = hold  # NmpcDockingController.hold
-    return hold
+    if hasattr(controller, "hold"):
+        controller.hold = hold  # NmpcDockingController.hold
+        return hold
+    if scenario is None:
+        return None
+    from guidance.apps.missions.track_hold import tracker_hold
+
+    plan = config.nmpc.plan
+    attached = tracker_hold(controller, hold, _keep_out_radius(config, scenario),
+                            plan.hold_standoff_m, plan.approach_speed_m_s)  # fmt: skip
+    return hold if attached is not None else None
 
 
 def _attach_inertia(controller: Controller, nav: NavigationEstimator | None) -> bool:
@@ -573,7 +594,7 @@ def run_closed_loop_scenario(
                     else config.sensors.seed)
         nav = NavigationEstimator.for_plant(config.navigation, plant, config.sample_time_s,
                                             nav_seed)
-    hold = _attach_hold(controller, config, nav)  # on the NMPC itself, before any wrapping
+    hold = _attach_hold(controller, config, nav, scenario)  # before any wrapping
     if _attach_inertia(controller, nav):
         notes = (*notes, "tumble prediction: the navigation estimate's target inertia")
     if plant.config.actuators.faults:  # the thruster FDIR reports them to the controllers
@@ -583,13 +604,16 @@ def run_closed_loop_scenario(
         "scenario": scenario.name, "source": scenario.source, "mode": mode,
         "seed": config.sensors.seed, "closed_loop_table": dict(config.table),
         "notes": list(notes),
+        "navigation": {"mode": config.navigation.mode.value,
+                       "table": dict(scenario.raw.get("navigation", {})),
+                       "covariance_hold": hold is not None},
     }  # fmt: skip
     if nav is None and config.navigation.hold.enabled:
         notes = (*notes, "navigation hold: off ([navigation] mode = \"ideal\" has no "
                  "covariance to watch)")
     elif hold is None and config.navigation.hold.enabled:
-        notes = (*notes, f"navigation hold: not applied by mode {mode} (only arpo nmpc holds "
-                 "on the covariance)")
+        notes = (*notes, f"navigation hold: not applied by mode {mode} (this controller, or "
+                 "a scenario without a keep-out zone, has no hold on the covariance)")
     result = run_closed_loop(
         plant, controller, duration, config.sample_time_s,
         checks=DockingChecks(config.ports, config.success, config.safety),

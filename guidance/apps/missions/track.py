@@ -266,22 +266,29 @@ def _quat_mul(p: Arr, q: Arr) -> Arr:
 def target_hold_sample(
     m: RelativeState, orbit: TargetOrbit, target: RigidBodyParams,
     port_chaser: DockingPort, port_target: DockingPort,
+    standoff_m: float = 0.0, standoff_rate_m_s: float = 0.0,
 ) -> ReferenceSample:  # fmt: skip
     """The docked pose rigidly attached to the measured target, as an inertial
-    :class:`~guidance.control.ReferenceSample` (module docstring, step 3)."""
+    :class:`~guidance.control.ReferenceSample` (module docstring, step 3); with
+    ``standoff_m`` [m] the pose that far out on the target port axis ``a`` (target body,
+    :func:`~guidance.control.pd.docking_hold_pose`), moving out along it at
+    ``standoff_rate_m_s`` [m/s] (constant over the sample: ``r_h' = s' a``, adding
+    ``R_t s' a`` to ``b_r'`` and ``2 R_t (Om_t x s' a)`` to ``b_r''``)."""
     r, v, a, C, _, _ = orbit.kinematics(float(m.t))
     r, v, a, C = r[0], v[0], a[0], C[0]
     R_t = C @ quat_to_rot(np.asarray(m.q_target_to_lvlh, dtype=float))
     Om_t = np.asarray(m.Om_target, dtype=float)
     J = np.asarray(target.inertia_kgm2, dtype=float)
     Om_t_dot = np.linalg.solve(J, np.cross(J @ Om_t, Om_t))
-    hold = docking_hold_pose(port_chaser, port_target, 0.0)
+    hold = docking_hold_pose(port_chaser, port_target, standoff_m)
     r_h = np.asarray(hold.position_m)
+    r_h_dot = float(standoff_rate_m_s) * np.asarray(port_target.axis, dtype=float)
     R_ct = quat_to_rot(np.asarray(hold.q_wxyz))
     R_r = R_t @ R_ct
     b_r = r + R_t @ r_h
-    b_dot = v + R_t @ np.cross(Om_t, r_h)
-    b_ddot = a + R_t @ (np.cross(Om_t_dot, r_h) + np.cross(Om_t, np.cross(Om_t, r_h)))
+    b_dot = v + R_t @ (np.cross(Om_t, r_h) + r_h_dot)
+    b_ddot = a + R_t @ (np.cross(Om_t_dot, r_h) + np.cross(Om_t, np.cross(Om_t, r_h))
+                        + 2.0 * np.cross(Om_t, r_h_dot))  # fmt: skip
     Om_r = R_ct.T @ Om_t
     nu_r = R_r.T @ b_dot
     return ReferenceSample(R_r, b_r, Om_r, nu_r, R_ct.T @ Om_t_dot,
@@ -306,6 +313,9 @@ class ReferenceTrackingController:
             (:class:`guidance.apps.missions.replan.MinimumFuelReplanner`; ``None``: one plan).
         quantiser: the controller-side minimum impulse bit and quantum of the command
             (:class:`guidance.control.impulse.ImpulseQuantiser`; ``None``: none).
+        nav_hold: the covariance-driven hold of the approach
+            (:class:`guidance.apps.missions.track_hold.TrackerHold`; ``None``: none): while
+            it is raised the reference is left before it enters the keep-out zone.
     """
 
     tracker: SE3Tracker
@@ -318,6 +328,7 @@ class ReferenceTrackingController:
     dead_band_N: float = 0.0
     replanner: Any = None
     quantiser: ImpulseQuantiser | None = None
+    nav_hold: Any = None
 
     measurement_size = MEASUREMENT_SIZE
 
@@ -355,6 +366,8 @@ class ReferenceTrackingController:
             self.replanner.reset(t0)
         if self.quantiser is not None:
             self.quantiser.reset()
+        if self.nav_hold is not None:
+            self.nav_hold.reset()
         self._sample_cache(float(t0))
 
     def follow(self, reference: Reference, t: float) -> None:
@@ -411,11 +424,16 @@ class ReferenceTrackingController:
             t0 += replan_s
         x, _ = reconstruct_inertial_state(measurement, self.orbit)
         sample, holding = self.reference_sample(float(t), measurement)
+        departed = False
+        if self.nav_hold is not None:  # may leave the reference for the hold point
+            sample, notes = self.nav_hold.reference(float(t), measurement, sample, self.orbit)
+            events += notes
+            departed = self.nav_hold.departed
         if self._failures:
             events.append(f"tracker in control again after {self._failures} fallback "
                           "samples")  # fmt: skip
             self._failures = 0
-        if holding and not self._holding:
+        if holding and not self._holding and not departed:
             events.append(f"reference ended at t = {self.t_end:g} s: holding the docked pose "
                           "on the measured target")  # fmt: skip
         self._holding = holding
@@ -430,7 +448,7 @@ class ReferenceTrackingController:
         err = self.tracker.errors(x, sample)
         stats = {
             "solve_time_s": time.perf_counter() - t0,
-            "phase": 1.0 if holding else 0.0,
+            "phase": 1.0 if holding or departed else 0.0,
             "tracking_position_error_m": float(np.linalg.norm(err["x_err"])),
             "tracking_velocity_error_m_s": float(np.linalg.norm(err["upsilon"])),
             "tracking_attitude_error_rad": float(
@@ -438,6 +456,8 @@ class ReferenceTrackingController:
         }  # fmt: skip
         if self.replanner is not None:
             stats["replan_time_s"] = replan_s
+        if self.nav_hold is not None:  # 1 while the reference is left for the hold point
+            stats["navigation_hold"] = 1.0 if departed else 0.0
         self._last_u = np.asarray(u, dtype=float)
         return ControlDecision(u, ControlStatus.OK, stats, events)
 
@@ -446,6 +466,9 @@ class ReferenceTrackingController:
         out: list[str] = []
         if self.replanner is not None:
             out.append(self.replanner.stats.summary())
+        if self.nav_hold is not None and self.nav_hold.departed:
+            out.append(f"navigation hold: the reference was left {self.nav_hold.departures} "
+                       "time(s) for the hold point, then flew the glide slope along the port axis")
         if self.quantiser is not None and self.quantiser.active:
             asked, sent = self.quantiser.totals
             out.append(f"impulse rule {self.quantiser.rule.value}: the law asked for "
@@ -471,8 +494,9 @@ class ReferenceTrackingController:
         events, self._pending = self._pending, []
         self._failures += 1
         n = self._failures
+        departed = self.nav_hold is not None and self.nav_hold.departed
         if n <= self.max_open_loop_steps:
-            if t <= self.t_end + 1e-9:
+            if t <= self.t_end + 1e-9 and not departed:
                 s = self.reference_sample(float(t), m)[0] if m is not None else (
                     self._cache.get(self._key(t)) or self.adapter.sample_at(
                         min(max(t, self.reference.t_span[0]), self.t_end)))
