@@ -93,6 +93,9 @@ class PoseSensorModel:
         latency_s: measurement age when it arrives [s].
         outages_s: scheduled outages ``((t_start, t_end), ...)`` [s, plant time, inclusive]:
             no relative-sensor sample in them (the star tracker and gyro keep working).
+        outlier_bursts_s: scheduled outlier bursts ``((t_start, t_end), ...)`` [s, plant
+            time, inclusive]: every relative-sensor sample in them is an outlier (the
+            ``outlier_sigma_*`` error added), e.g. a reflection or a misidentified feature.
     """
 
     kind: PoseKind = PoseKind.POSE
@@ -109,11 +112,13 @@ class PoseSensorModel:
     outlier_sigma_rad: float = 10.0 * math.pi / 180.0
     latency_s: float = 0.0
     outages_s: tuple[tuple[float, float], ...] = ()
+    outlier_bursts_s: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         s = object.__setattr__
         s(self, "kind", PoseKind.parse(self.kind))
         s(self, "outages_s", _windows(self.outages_s, "outages_s"))
+        s(self, "outlier_bursts_s", _windows(self.outlier_bursts_s, "outlier_bursts_s"))
         s(self, "rate_hz", _positive(self.rate_hz, "rate_hz", "Hz"))
         if not 0.01 <= self.rate_hz <= 100.0:
             raise ModelParameterError(f"rate_hz = {self.rate_hz!r} Hz must be in [0.01, 100]")
@@ -143,6 +148,10 @@ class PoseSensorModel:
     def in_outage(self, t: float) -> bool:
         """True when plant time ``t`` [s] is inside a scheduled outage."""
         return any(a - 1e-9 <= t <= b + 1e-9 for a, b in self.outages_s)
+
+    def in_outlier_burst(self, t: float) -> bool:
+        """True when plant time ``t`` [s] is inside a scheduled outlier burst."""
+        return any(a - 1e-9 <= t <= b + 1e-9 for a, b in self.outlier_bursts_s)
 
     def period_samples(self, sample_time_s: float) -> int:
         """Loop samples per sensor sample; refuses a period that is not a multiple of the

@@ -39,14 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from dynamics.batched import quat_conj, quat_mul, quat_to_rot
+from dynamics.batched import quat_conj, quat_log, quat_mul, quat_to_rot
 from dynamics.errors import ModelParameterError
 from dynamics.gravity import EARTH
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBodyParams
 from guidance.io.atomic import atomic_open
 from guidance.navigation.config import NavigationConfig, NavigationMode, PoseKind
-from guidance.navigation.ekf import MultiplicativeEkf, UpdateOutcome
+from guidance.navigation.ekf import MultiplicativeEkf, UpdateOutcome, chi2_gate
 from guidance.navigation.mhe_loop import InertiaTracker, principal_ratios
 from guidance.navigation.models import DX, ERROR_SIZE, STATE_SIZE, NavigationModel, X, boxminus
 from guidance.navigation.sensors import NavigationSensors, bearing_point, range_bearing
@@ -95,6 +95,7 @@ class NavigationEstimator:
         self.rows: list[Arr] = []
         self.updates = {"accepted": 0, "rejected": 0, "dropouts": 0, "reinitialized": 0}
         self._rejects = 0
+        self._last_reject: tuple[float, Arr, Arr | None] | None = None
         self.tracker: InertiaTracker | None = None
         self.truth_ratios: tuple[float, float] | None = None
         if config.mode is NavigationMode.MHE:
@@ -179,7 +180,10 @@ class NavigationEstimator:
             self.updates[status] += 1
             self._rejects = 0 if outcome.accepted else self._rejects + 1
             n_re = self.config.estimator.reinitialize_after
-            if n_re and self._rejects >= n_re and self._star.get(j) is not None:
+            previous, self._last_reject = self._last_reject, (
+                None if outcome.accepted else self._in_lvlh(j, r_c, q_tc))
+            if (n_re and self._rejects >= n_re and self._star.get(j) is not None
+                    and self._agrees(previous, self._last_reject)):
                 self._reinitialize(j, k, (r_c, q_tc))
                 status = "accepted"
             if self.tracker is not None and outcome.accepted and q_tc is not None:
@@ -196,11 +200,50 @@ class NavigationEstimator:
         self._log(k, truth, outcome, status)
         return self.current(float(raw.t))
 
+    def _in_lvlh(self, j: int, r_c: Arr,
+                 q_tc: Arr | None) -> tuple[float, Arr, Arr | None] | None:
+        """``(t_j, rho, q_t)`` of a relative-sensor sample of ``t_j`` in LVLH (with the
+        star tracker's attitude then), ``None`` without it."""
+        q_st = self._star.get(j)
+        if q_st is None:
+            return None
+        p = r_c if self.config.pose.kind is PoseKind.POSE else _point(r_c)
+        q_t = quat_mul(q_st, q_tc) if q_tc is not None else None
+        return j * self.dt, -quat_to_rot(q_st) @ p, q_t
+
+    def _agrees(self, a: tuple[float, Arr, Arr | None] | None,
+                b: tuple[float, Arr, Arr | None] | None) -> bool:
+        """Whether two consecutive gated-out samples agree with each other: the change of
+        the relative position less the estimated velocity times their interval, and the
+        target's rotation between them less its estimated rate, within the gate (6 dof:
+        twice the sensor's noise plus the interval times the velocity and rate
+        covariances). Samples that agree are a track the estimate has lost (restart from
+        them); a burst of outliers, which scatter, is not."""
+        if a is None or b is None:
+            return False
+        dt = b[0] - a[0]
+        P, x, p = self.ekf.P, self.ekf.x, self.config.pose
+        sig = self.sensors.pose_sigma_m(float(np.linalg.norm(b[1])))
+        if p.kind is PoseKind.RANGE_BEARING:
+            sig = max(sig, p.bearing_sigma_rad * float(np.linalg.norm(b[1])))
+        d = b[1] - a[1] - x[X["v"]] * dt
+        nis = float(d @ np.linalg.solve(2.0 * sig**2 * np.eye(3) + dt**2 * P[DX["v"], DX["v"]],
+                                        d))  # fmt: skip
+        if a[2] is not None and b[2] is not None:
+            q_a, q_b = a[2], b[2]
+            w_L = np.array([0.0, 0.0, self.ekf.model.mean_motion_rad_s])
+            w = x[X["Om_t"]] - quat_to_rot(q_a).T @ w_L  # the target's rate w.r.t. LVLH
+            e = quat_log(quat_mul(quat_conj(q_a), q_b)) - w * dt
+            S = 2.0 * p.attitude_sigma_rad**2 * np.eye(3) + dt**2 * P[DX["Om_t"], DX["Om_t"]]
+            nis += float(e @ np.linalg.solve(S, e))
+        return nis <= chi2_gate(self.config.estimator.gate_probability, 6)
+
     def _reinitialize(self, j: int, k: int, pose: tuple[Arr, Arr | None]) -> None:
         """Restart the filter from the relative-sensor sample of ``t_j`` (and the star
         tracker's then), as at the first sample, and re-predict to ``t_k``: after
-        ``reinitialize_after`` consecutive samples gated out the estimate, not the
-        sensor, is taken to be wrong."""
+        ``reinitialize_after`` consecutive samples gated out, the last two agreeing with
+        each other (:meth:`_agrees`), the estimate, not the sensor, is taken to be
+        wrong."""
         q_st = self._star[j]
         if q_st is None:  # pragma: no cover - checked by the caller
             return
@@ -389,6 +432,7 @@ class NavigationEstimator:
             "final_target_rate_error_deg_s": math.degrees(norm("Om_t")),
             "final_chaser_attitude_error_deg": math.degrees(norm("th_c")),
             "pose_outage_samples": self.sensors.counts["outage"],
+            "pose_outlier_burst_samples": self.sensors.counts["burst"],
             "mode": self.config.mode.value,
             **({"mhe": self.tracker.summary(self.truth_ratios)}
                if self.tracker is not None else {}),

@@ -20,7 +20,8 @@ returns what the sensors output, as a :class:`RelativeState` *view* so that a fa
     ``q_target_to_lvlh`` is NaN;
 
   no sample inside a scheduled outage (``PoseSensorModel.outages_s``); with probability
-  ``outlier_probability`` a sample gets an extra error of
+  ``outlier_probability``, and always inside a scheduled outlier burst
+  (``PoseSensorModel.outlier_bursts_s``), a sample gets an extra error of
   ``outlier_sigma_m`` / ``outlier_sigma_rad`` (1 sigma);
 * ``rho_dot`` and ``Om_target``: not measured (NaN).
 
@@ -88,7 +89,8 @@ class NavigationSensors:
         self.period = config.pose.period_samples(self.dt)
         self.rng = np.random.default_rng(seed)
         self.bias = np.full(3, config.gyro.initial_bias_rad_s)
-        self.counts = {"pose_samples": 0, "dropouts": 0, "outliers": 0, "outage": 0}
+        self.counts = {"pose_samples": 0, "dropouts": 0, "outliers": 0, "outage": 0,
+                       "burst": 0}
 
     def pose_sigma_m(self, range_m: float) -> float:
         """Position (or range) noise at ``range_m`` [m]: ``sigma0 + k range``."""
@@ -114,8 +116,10 @@ class NavigationSensors:
             elif u[0] < cfg.pose.dropout_probability:
                 self.counts["dropouts"] += 1
             else:
-                outlier = u[1] < cfg.pose.outlier_probability
+                burst = cfg.pose.in_outlier_burst(float(truth.t))
+                outlier = burst or u[1] < cfg.pose.outlier_probability
                 self.counts["outliers"] += int(outlier)
+                self.counts["burst"] += int(burst)
                 r_c, q_tc = self._relative(truth, q_c, n[9:21], outlier)
                 rho = -quat_to_rot(q_st) @ r_c
                 q_t = _unit_pos(quat_mul(q_st, q_tc)) if q_tc is not None else _NAN4

@@ -73,7 +73,8 @@ def navigation_config(raw: Mapping[str, Any], source: str,
             dropout_probability=p["dropout_probability"],
             outlier_probability=p["outlier_probability"], outlier_sigma_m=p["outlier_sigma_m"],
             outlier_sigma_rad=p["outlier_sigma_deg"], latency_s=p["latency_s"],
-            outages_s=_pairs(p["outages_s"]))
+            outages_s=_pairs(p["outages_s"]),
+            outlier_bursts_s=_pairs(p["outlier_bursts_s"]))
     except ArpoError as exc:
         raise ScenarioError(f"{_loc(source, '[navigation.pose]')}: {exc}") from exc
     for key, check in (("rate_hz", pose.period_samples), ("latency_s", pose.latency_samples)):

@@ -763,6 +763,10 @@ NAV_POSE = Section(
             "keep working): `[t_start, t_end]` pairs of plant time, inclusive, e.g. "
             "`[[130.0, 170.0]]`", "s", default=None, minimum=0.0, maximum=1e7,
             sizes=(2, 4, 6, 8)),
+        Key("outlier_bursts_s", V, "scheduled outlier bursts: every sample of this sensor "
+            "in a `[t_start, t_end]` window of plant time (inclusive) is an outlier "
+            "(`outlier_sigma_m`, `outlier_sigma_deg` added), e.g. `[[100.0, 103.0]]`", "s",
+            default=None, minimum=0.0, maximum=1e7, sizes=(2, 4, 6, 8)),
     ),
     "The relative sensor on the chaser.",
     required=False,

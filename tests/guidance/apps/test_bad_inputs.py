@@ -537,6 +537,8 @@ _NAV_EDITS: list[tuple[str, dict[str, Any], tuple[str, ...]]] = [
      ("[navigation.hold] resume_fraction = 0.0",)),
     ("hold-sigma-negative", {"navigation.hold.position_sigma_m": -0.05},
      ("[navigation.hold] position_sigma_m = -0.05 m",)),
+    ("pose-burst-reversed", {"navigation.pose.outlier_bursts_s": [[17.0, 10.0]]},
+     ("[navigation.pose]", "outlier_bursts_s", "(17, 10)")),
 ]
 for i, (rid, edits, words) in enumerate(_NAV_EDITS):
     cmd = ("nmpc", "track")[i % 2]

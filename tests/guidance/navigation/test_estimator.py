@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 
 from dynamics.batched import quat_conj, quat_log, quat_mul
+from dynamics.errors import ModelParameterError
 from guidance.apps.missions.run import build_plant
 from guidance.navigation.config import NavigationConfig, NavigationMode, PoseSensorModel
 from guidance.navigation.estimator import COLUMNS, POSE_STATUS, NavigationEstimator
 from guidance.navigation.models import NavigationModel
 from guidance.plant.state import RelativeState
-from guidance.scenario import load_scenario
+from guidance.scenario import load_scenario, scenario_from_dict
 from guidance.scenario.closed_loop import closed_loop_config
 
 SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
@@ -152,3 +153,33 @@ def test_a_first_sample_outlier_is_recovered_by_reinitialising(recorded) -> None
     stuck = _fly(never, model, truths, first_outlier).summary()
     assert stuck["reinitializations"] == 0
     assert stuck["updates_rejected"] >= 30 and stuck["final_position_error_m"] > 1.0
+
+
+def test_an_outlier_burst_is_gated_out_without_a_restart_on_an_outlier(recorded) -> None:
+    """``[navigation.pose] outlier_bursts_s``: every pose sample from 10 s to 17 s is an
+    outlier (1 m / 10 deg, 1 sigma). All 8 are gated out and counted; though the streak is
+    longer than ``reinitialize_after`` (5), the filter does not restart from one of them
+    (consecutive outliers scatter: they fail the pair test that good samples of a lost
+    track pass, as in the first-sample outlier test above), so it predicts through the
+    burst (position error below 6 cm) and the first good sample is accepted. Measured:
+    the error peaks at 4.5 cm; before the pair test the filter restarted on the outlier
+    of 14 s and flew 1.48 m off for 5 s."""
+    truths, nav, model = recorded
+    raw = load_scenario(SCENARIO).raw
+    raw["navigation"]["pose"]["outlier_bursts_s"] = [[10.0, 17.0]]
+    burst = closed_loop_config(scenario_from_dict(raw, "burst.toml")).navigation
+    assert burst.pose.outlier_bursts_s == ((10.0, 17.0),)
+    assert dataclasses.replace(burst.pose, outlier_bursts_s=()) == nav.pose
+    est = _fly(burst, model, truths)
+    s = est.summary()
+    assert s["pose_outlier_burst_samples"] == 8 and s["sensor_outliers_injected"] >= 8
+    assert s["reinitializations"] == 0
+    tab = est.table()
+    c = {n: i for i, n in enumerate(COLUMNS)}
+    status = tab[:, c["pose_status"]]
+    assert np.all(status[10:18] == POSE_STATUS["rejected"])
+    assert status[18] == POSE_STATUS["accepted"]
+    err = np.linalg.norm(tab[:, [c[f"err_rho_{a}"] for a in "xyz"]], axis=1)
+    assert np.max(err[10:]) < 0.06 and s["final_position_error_m"] < 0.05
+    with pytest.raises(ModelParameterError, match="outlier_bursts_s"):
+        PoseSensorModel(outlier_bursts_s=((17.0, 10.0),))
