@@ -22,6 +22,7 @@ over the runs both campaigns have finished (paired):
   campaign's Wilson lower bound minus 2 points;
 - the terminal port error (true port-to-port distance at the last sample) of the docked
   runs, side by side: p50, p90, p95, max; and the runs that docked in one only;
+- the docked runs' median time to dock and delta-v;
 - the runs that did not dock, with ``not_docked_cause``;
 
 and writes ``port_errors.png`` (the two distributions as histograms and empirical CDFs).
@@ -109,6 +110,13 @@ def report(out: Path) -> str:
         lines.append(f"port error navigation - ideal, same run, both docked ({len(both)}): "
                      f"median {np.nanmedian(d):+.2f} cm, p5 {np.nanpercentile(d, 5):+.2f}, "
                      f"p95 {np.nanpercentile(d, 95):+.2f} cm")
+    for name, rows in runs.items():
+        docked = [r["metrics"] for r in rows.values() if r["success"]]
+        if docked:
+            t = np.nanmedian([float(m.get("time_to_dock_s", math.nan)) for m in docked])
+            dv = np.nanmedian([float(m.get("delta_v_m_s", math.nan)) for m in docked])
+            lines.append(f"{name}: docked runs' time to dock p50 {t:.0f} s, delta-v p50 "
+                         f"{dv:.2f} m/s")
     for name, rows in runs.items():
         for i, r in rows.items():
             if not r["success"]:
