@@ -830,6 +830,10 @@ NAV_POSE = Section(
             "keep working): `[t_start, t_end]` pairs of plant time, inclusive, e.g. "
             "`[[130.0, 170.0]]`", "s", default=None, minimum=0.0, maximum=1e7,
             sizes=(2, 4, 6, 8)),
+        Key("outlier_bursts_s", V, "scheduled outlier bursts: every sample of this sensor "
+            "in a `[t_start, t_end]` window of plant time (inclusive) is an outlier "
+            "(`outlier_sigma_m`, `outlier_sigma_deg` added), e.g. `[[100.0, 103.0]]`", "s",
+            default=None, minimum=0.0, maximum=1e7, sizes=(2, 4, 6, 8)),
     ),
     "The relative sensor on the chaser.",
     required=False,
@@ -928,6 +932,9 @@ NAV_HOLD = Section(
     "Covariance-driven hold of `arpo nmpc` on the estimate: while the estimate is too "
     "uncertain the approach holds at its hold point outside the keep-out zone (it may not "
     "start, and leaves, its final phase) and resumes when the covariance has shrunk. "
+    "`arpo track` holds on the same rule: where its reference is inside the keep-out sphere "
+    "it leaves it for the hold point on the target port axis (`[closed_loop.nmpc] "
+    "hold_standoff_m`, at `approach_speed_m_s`), then docks along the axis at that speed. "
     "Without a threshold there is no hold.",
     required=False,
 )
