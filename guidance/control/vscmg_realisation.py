@@ -150,7 +150,8 @@ class VscmgChaserController:
         return ControlDecision(u, stats=full, control_size=self.control_size)
 
 
-def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
+def continuous_motor_law(realisation: VscmgTorqueRealisation,
+                         rate_fraction: float = 1.0) -> ca.Function:  # fmt: skip
     """The realisation as the spacecraft's on-board attitude actuator loop in continuous time
     (its rate far above the guidance rate): SX Function ``(x, torque, alpha_noise) ->
     tau`` with ``x`` the ``VscmgSpacecraft`` state, ``torque`` the commanded body torque
@@ -158,7 +159,19 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
     gimbal and wheel motor torques (2n) [N m]: the steering law and the gimbal servo
     evaluated on the sensed state, the gimbal-rate command scaled into the limit (module
     docstring), no feed-forward. A truth plant puts it inside its ODE
-    (:mod:`guidance.plant.vscmg_truth`)."""
+    (:mod:`guidance.plant.vscmg_truth`).
+
+    ``rate_fraction`` in ``(0, 1]``: the commands are scaled into this fraction of the
+    limit (1: into the limit itself). Below 1 the servo holds the rates strictly inside
+    the limit, off the drive's hard stop (:func:`guidance.plant.vscmg_chaser.
+    limited_motor_torques` switches the gimbal torque off AT the limit): a servo holding a
+    gimbal at the stop switches its torque on and off there, a sliding mode on which CVODES
+    exhausts its step budget."""
+    rate_fraction = float(rate_fraction)
+    if not (0.0 < rate_fraction <= 1.0):
+        raise ModelParameterError(
+            f"continuous_motor_law: rate_fraction = {rate_fraction!r} must be in (0, 1]"
+        )
     sc = realisation.chaser.spacecraft
     n = sc.n
     x = ca.SX.sym("x", sc.nx)
@@ -170,7 +183,7 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
     out = realisation.steering.function(sensed, p0, L)
     ad, gdd = out[0], out[1]
     peak = ca.mmax(ca.fabs(ad))
-    gr = realisation.gimbal_rate_max_rad_s
+    gr = rate_fraction * realisation.gimbal_rate_max_rad_s
     scale = ca.if_else(peak > gr, gr / peak, 1.0)
     tau = realisation.servo.function(sensed, p0, scale * ad, scale * gdd, ca.DM.zeros(n))[0]
     return ca.Function("on_board_motor_law", [x, L, e], [tau], ["x", "torque", "alpha_noise"],

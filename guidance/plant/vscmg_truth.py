@@ -140,6 +140,15 @@ class VscmgTruthPlant(TruthPlant):
         self._stored = stored_momentum(units)
         #: Largest stored momentum ``|h|`` [N m s] at the samples so far.
         self.stored_momentum_max = float(np.linalg.norm(self.stored_momentum()))
+        w0 = np.abs(self._internal[2 * n :])
+        #: Largest and smallest wheel speed magnitude ``|Omega_i|`` [rad/s] at the samples so
+        #: far (every unit).
+        self.wheel_speed_peak = float(np.max(w0))
+        self.wheel_speed_low = float(np.min(w0))
+        #: Per-sample record ``(t, [alpha, alpha', Omega], h)`` from the start (SI, body
+        #: axes), one entry per :meth:`step` plus the initial one: the run's gimbal states
+        #: and stored momentum (:meth:`unit_history`).
+        self._history: list[Arr] = [self._history_row()]
 
     @property
     def internal(self) -> Arr:
@@ -194,7 +203,23 @@ class VscmgTruthPlant(TruthPlant):
         self.singularity_min = min(self.singularity_min, float(self._measure(x[26 : 26 + n])))
         self.stored_momentum_max = max(self.stored_momentum_max,
                                        float(np.linalg.norm(self.stored_momentum())))
+        w = np.abs(x[26 + 2 * n :])
+        self.wheel_speed_peak = max(self.wheel_speed_peak, float(np.max(w)))
+        self.wheel_speed_low = min(self.wheel_speed_low, float(np.min(w)))
+        self._history.append(self._history_row())
         return self._state
+
+    def _history_row(self) -> Arr:
+        n = self.units.n
+        m = float(self._measure(self._internal[:n]))
+        return np.concatenate([[self.t], self._internal, self.stored_momentum(), [m]])
+
+    def unit_history(self) -> Arr:
+        """``(samples, 1 + 3 n + 4)``: per sample ``[t, alpha (n), alpha' (n), Omega (n),
+        h (3), m]`` [s, rad, rad/s, rad/s, N m s, -]: the gimbal angles and rates, the wheel
+        speeds, the stored momentum (body axes, relative to the hub) and the singularity
+        measure ``m = det(C C^T)``, from the initial state to the current one."""
+        return np.vstack(self._history)
 
     def reset(self, initial: PlantState | InitialConditions) -> PlantState:
         """Not supported with the VSCMG internal state (build a new plant)."""

@@ -28,7 +28,10 @@ and its ``[closed_loop]`` table (:mod:`guidance.scenario.closed_loop`):
    :meth:`MissionOutcome.metrics` and the faults and fallbacks) next to the log, and in
    track mode the tracked reference (``tracked_reference.npz``,
    ``guidance.io.export.write_npz`` format) and ``solver.log`` (its reference solve's
-   solver output, when there was any).
+   solver output, when there was any); with VSCMG units (``[actuators] type = "vscmg"``)
+   ``vscmg.csv``, the units' gimbal angles and rates, wheel speeds, stored momentum and
+   singularity measure per sample (:mod:`guidance.plant.vscmg_record`), and the units'
+   metrics (:data:`guidance.apps.missions.vscmg.VSCMG_METRIC_KEYS`).
 
 The plots are written by :func:`guidance.apps.missions.plots.plot_mission` (the CLI does it
 unless ``--no-plots``).
@@ -65,6 +68,7 @@ from guidance.io.folders import prepare_output_folder
 from guidance.navigation.estimator import NavigationEstimator
 from guidance.plant import TruthPlant, TruthPlantConfig
 from guidance.plant.thruster_health import ThrusterFdir
+from guidance.plant.vscmg_truth import VscmgTruthPlant
 from guidance.reference.trajectory import Reference
 from guidance.scenario import Scenario
 from guidance.scenario.closed_loop import ClosedLoopConfig, closed_loop_config
@@ -260,6 +264,10 @@ class MissionOutcome:
         out["max_tumble_rate_deg_s"] = math.degrees(env.max_rate_rad_s) if env else nan
         out["max_tumble_rate_worst_axis_deg_s"] = (math.degrees(env.max_rate_worst_rad_s)
                                                    if env else nan)  # fmt: skip
+        if isinstance(self.plant, VscmgTruthPlant) and self.scenario.actuators is not None:
+            from guidance.apps.missions.vscmg import vscmg_metrics
+
+            out.update(vscmg_metrics(self.plant, self.scenario.actuators))
         return out
 
     def fault_summary(self) -> dict[str, Any]:
@@ -413,6 +421,10 @@ def summary_text(outcome: MissionOutcome) -> str:
         hs = outcome.navigation_hold.summary(r.t_end)
         lines.append(f"  navigation hold   {hs['holds']} holds, {hs['held_s']:.0f} s held"
                      + (" (still holding at the end)" if hs["active_at_end"] else ""))
+    if "min_singularity_measure" in m:
+        from guidance.apps.missions.vscmg import vscmg_summary_line
+
+        lines.append(vscmg_summary_line(m))
     if math.isfinite(m["max_tumble_rate_deg_s"]):
         lines.append(f"  envelope          tumble {m['tumble_rate_deg_s']:.3g} deg/s; dockable up "
                      f"to {m['max_tumble_rate_deg_s']:.3g} deg/s about this axis, "
@@ -430,7 +442,7 @@ def summary_text(outcome: MissionOutcome) -> str:
 #: rewrites its own): a failed or shorter run never leaves an old summary or plot behind.
 STALE_NAMES = ("summary.json", "tracked_reference.npz", "trajectory.png",
                "docking_errors.png", "commands.png", "solve_times.png", "navigation.csv",
-               "navigation.png", "solver.log")
+               "navigation.png", "solver.log", "vscmg.csv")
 
 
 def _clean(out: Path) -> None:
@@ -601,6 +613,11 @@ def run_closed_loop_scenario(
         files = {"summary": _write_summary(out / "summary.json", outcome)}
         if nav is not None:
             files["navigation"] = nav.write_csv(out / "navigation.csv")
+        if isinstance(plant, VscmgTruthPlant):  # the units' states for plots and animation
+            from guidance.plant.vscmg_record import UNIT_LOG_NAME, UnitLog, write_unit_log
+
+            files["vscmg"] = write_unit_log(out / UNIT_LOG_NAME, UnitLog.from_history(
+                plant.unit_history(), plant.units.n))
         written = solver_log.write()
         if written is not None:
             files["solver_log"] = written

@@ -20,12 +20,15 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dynamics.batched import quat_mul
 from guidance.apps.missions.run import build_plant
+from guidance.apps.missions.vscmg import vscmg_metrics
 from guidance.control.pd import HoldFrame, HoldPose, PDRegulator
 from guidance.plant.vscmg_truth import VscmgTruthPlant
 from guidance.scenario import read_toml, scenario_from_dict
+from guidance.scenario.actuators import MomentumActuators
 from guidance.scenario.closed_loop import closed_loop_config
 from guidance.sim.loop import run_closed_loop
 from guidance.sim.options import RecordOptions
@@ -68,3 +71,28 @@ def test_vscmg_realisation_flies_the_ideal_torque_attitude_history() -> None:
     alpha = pv.internal[: pv.units.n]
     assert np.max(np.abs(alpha - vscmg.actuators.gimbal0_rad)) > 1e-3  # the gimbals moved
     assert pv.singularity_min >= 0.3
+    _check_unit_record(pv, vscmg.actuators)
+
+
+def _check_unit_record(pv: VscmgTruthPlant, units: MomentumActuators) -> None:
+    """The plant's per-sample record of the same run (vscmg.csv and the run's metrics):
+    one row per sample from t = 0, its last row the plant's state now, h the stored
+    momentum sum_i (I_s Omega_i beta_i + G_g alpha'_i g_i) of that state, m = det(C C^T)
+    of its gimbal angles; the metrics are its extremes."""
+    H = pv.unit_history()
+    n = units.n
+    assert H.shape == (13, 1 + 3 * n + 4)
+    assert np.allclose(H[:, 0], np.arange(13.0))
+    assert np.array_equal(H[-1, 1 : 1 + 3 * n], pv.internal)
+    assert np.allclose(H[-1, 1 + 3 * n : 4 + 3 * n], pv.stored_momentum(), atol=1e-14)
+    assert min(H[:, -1]) == pytest.approx(pv.singularity_min, rel=1e-12)
+    m = vscmg_metrics(pv, units)
+    rpm = 60.0 / (2.0 * math.pi)
+    omega = np.abs(H[:, 1 + 2 * n : 1 + 3 * n])
+    assert m["peak_wheel_speed_rpm"] == pytest.approx(omega.max() * rpm, rel=1e-12)
+    assert m["min_wheel_speed_rpm"] == pytest.approx(omega.min() * rpm, rel=1e-12)
+    hn = np.linalg.norm(H[:, 1 + 3 * n : 4 + 3 * n], axis=1)
+    assert m["peak_stored_momentum_Nms"] == pytest.approx(hn.max(), rel=1e-12)
+    # the pyramid at zero gimbal angles and equal wheel speeds stores no momentum
+    assert m["initial_stored_momentum_Nms"] < 1e-12 < m["peak_stored_momentum_Nms"]
+    assert (m["singularity_floor"], m["wheel_speed_max_rpm"]) == pytest.approx((0.3, 5000.0))
