@@ -282,6 +282,13 @@ CL_TRACK = Section(
         Key("impulse_quantum_Ns", F, "thruster impulse resolution above the bit, per body "
             "axis (the controller rounds each force axis's impulse to it; none: continuous)",
             "N s", default=None, minimum=0.0, maximum=1e3, exclusive_minimum=True),
+        Key("reference_ocp", C, "the OCP whose reference is tracked: `actuators` (the "
+            "scenario's attitude actuation: with `[actuators] type = \"vscmg\"` the VSCMG "
+            "docking OCP, its gimbal-rate and motor-torque limits scaled by "
+            "ocp_limit_fraction too, the scenario's objective, re-simulated through the full "
+            "model) or `ideal_torque` (the ideal body-torque docking OCP, whose torque the "
+            "units realise on board: a faster plan)", default="actuators",
+            choices=("actuators", "ideal_torque")),
     ),
     "The tracker of `arpo track` (`guidance.control.SE3Tracker`): it follows the solved "
     "docking reference, then holds the docked pose on the measured target.",
@@ -340,6 +347,8 @@ class TrackSettings:
         impulse_rule: ``"none"``, ``"drop"`` or ``"accumulate"``
             (:class:`guidance.control.impulse.ImpulseRule`).
         impulse_quantum_Ns: thruster impulse resolution per force axis [N s] (``None``).
+        reference_ocp: ``"actuators"`` (the VSCMG docking OCP with VSCMG units) or
+            ``"ideal_torque"`` (:mod:`guidance.apps.missions.track`).
     """
 
     ocp_limit_fraction: float
@@ -352,6 +361,7 @@ class TrackSettings:
     replan_stop_s: float = 60.0
     impulse_rule: str = "none"
     impulse_quantum_Ns: float | None = None
+    reference_ocp: str = "actuators"
 
 
 @dataclass(frozen=True, eq=False)
@@ -617,7 +627,7 @@ def closed_loop_config(scenario: Scenario) -> ClosedLoopConfig:
         TranslationErrorFrame(tr["translation_frame"]),
         tr["minimum_fuel_time_s"], tr["dead_band_N"], tr["replan_period_s"],
         tr["replan_latency_s"], tr["replan_stop_s"], tr["impulse_rule"],
-        tr["impulse_quantum_Ns"],
+        tr["impulse_quantum_Ns"], tr["reference_ocp"],
     )  # fmt: skip
     if track.replan_period_s is not None and track.minimum_fuel_time_s is None:
         raise ScenarioError(

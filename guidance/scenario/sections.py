@@ -362,12 +362,12 @@ DOCKING_ACTUATORS = Section(
         Key("desaturation_torque_max_Nm", F, "per-axis limit of the thruster torque tau_d",
             "N m", default=0.1, minimum=0.0, maximum=1e4, exclusive_minimum=True),
     ),
-    "Chaser actuator limits (body axes). A `norm` limit takes one number. The closed "
-    "loops' docking OCP plans with the ideal `torque_max_Nm`; with `type = \"vscmg\"` "
-    "`arpo solve` solves the VSCMG docking OCP (the units' states and servo accelerations, "
-    "their limits, the equivalent body torque within `torque_max_Nm`) and the closed loops "
-    "(`arpo track`, `arpo nmpc`) realise the controller's body torque with the units "
-    "(steering law and gimbal servo on the full VSCMG dynamics); `[chaser]` mass and "
+    "Chaser actuator limits (body axes). A `norm` limit takes one number. With `type = "
+    "\"vscmg\"` `arpo solve` solves the VSCMG docking OCP (the units' states and servo "
+    "accelerations, their limits, the equivalent body torque within `torque_max_Nm`), "
+    "`arpo track` tracks that OCP's reference (`[closed_loop.track] reference_ocp`) and the "
+    "closed loops (`arpo track`, `arpo nmpc`) realise the controller's body torque with the "
+    "units (steering law and gimbal servo on the full VSCMG dynamics); `[chaser]` mass and "
     "inertia are then the whole vehicle's, units included.",
 )
 

@@ -8,7 +8,15 @@
    :class:`~guidance.reference.Reference` (:func:`guidance.apps.solve.reference_from_result`),
    sampled in the inertial frame at the controller's sample instants through
    :class:`~guidance.reference.adapter.ReferenceAdapter` (exact transport-theorem map with the
-   reference's Keplerian :class:`~guidance.reference.TargetOrbit`).
+   reference's Keplerian :class:`~guidance.reference.TargetOrbit`). With VSCMG units
+   (``[actuators] type = "vscmg"``, ``[closed_loop.track] reference_ocp = "actuators"``,
+   the default) the OCP is the VSCMG docking OCP
+   (:class:`~ocp.problems.docking.vscmg.VscmgDockingProblem`), the units' gimbal-rate and
+   motor-torque limits scaled by the same fraction, its plan re-simulated through the full
+   Euler-Poincare model (the units' margins in the run's notes); the reference's moment is
+   the units' equivalent body torque ``L``, which the truth plant's on-board steering law
+   and gimbal servo realise (:mod:`guidance.apps.missions.vscmg`). ``reference_ocp =
+   "ideal_torque"`` plans with the ideal body torque instead (faster: campaigns).
 2. **State reconstruction.** The SE(3) tracker works on the chaser's INERTIAL state
    ``(b, R, nu, Om)`` (thesis eqs. 1-4), but a real chaser only has its relative navigation
    (the noisy :class:`~guidance.plant.RelativeState` in the target's LVLH frame) and the
@@ -90,9 +98,11 @@ from guidance.reference.adapter import ReferenceAdapter
 from guidance.reference.protocol import ReferenceSample
 from guidance.reference.trajectory import Reference, TargetOrbit
 from guidance.scenario import Scenario
+from guidance.scenario.actuators import MomentumActuators
 from guidance.scenario.closed_loop import ClosedLoopConfig
 from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
 from ocp.problems.docking.problem import DockingProblem
+from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.result import OcpResult
 
 __all__ = [
@@ -122,13 +132,37 @@ def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
     )
 
 
+def _scaled_units(units: MomentumActuators, factor: float) -> MomentumActuators:
+    """``units`` with the gimbal-rate and motor-torque limits multiplied by ``factor`` (the
+    plan's share of the units' authority; the wheel-speed bounds, the stored-momentum
+    bound and the singularity floor are kept: they are states' limits, not authority)."""
+    return replace(units, gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s * factor,
+                   gimbal_torque_max_Nm=units.gimbal_torque_max_Nm * factor,
+                   wheel_torque_max_Nm=units.wheel_torque_max_Nm * factor)  # fmt: skip
+
+
 def solve_docking_reference(
     scenario: Scenario, limit_fraction: float = 1.0, progress: bool = False,
     minimum_fuel_time_s: float | None = None, config: ClosedLoopConfig | None = None,
+    *, unit_plan: bool = False,
 ) -> tuple[Reference, dict[str, Any]]:  # fmt: skip
     """Solve the scenario's docking OCP with ``limit_fraction`` of its ``[actuators]``
     limits and return its reference (``TARGET_LVLH``) and figures (``build_s``,
     ``solve_s``, ``T_s`` the docking time, ``iterations``, ``cost``, ``plan``).
+
+    With ``unit_plan`` and VSCMG units (``[actuators] type = "vscmg"``) the OCP is the
+    VSCMG docking OCP (:class:`~ocp.problems.docking.vscmg.VscmgDockingProblem`: the
+    units' gimbal angles, rates and wheel speeds as states, their limits, the singularity
+    floor, the equivalent body torque within ``limit_fraction`` of ``torque_max_Nm``), its
+    gimbal-rate and motor-torque limits scaled by ``limit_fraction`` too, flown with the
+    scenario's objective (``minimum_fuel_time_s`` is not used: the VSCMG docking NLP has no
+    minimum-fuel form). The reference is its ``g_r``, ``xi_r`` and feed-forward (thrust and
+    the units' equivalent body torque ``L``), and the plan is re-simulated with CVODES
+    through the full Euler-Poincare model (rotor offset, friction):
+    ``info['verification']`` (:class:`~ocp.problems.docking.problem.DockingVerification`)
+    and ``info['unit_margins']``
+    (:class:`~ocp.problems.docking.vscmg.VscmgDockingMargins`, against the plan's limits:
+    the scaled gimbal rate and motor torques, the true wheel-speed bounds and floor).
 
     With ``minimum_fuel_time_s`` [s] the objective is replaced by the Euclidean minimum
     fuel on that fixed horizon (:func:`guidance.apps.missions.optimal.minimum_fuel_spec`),
@@ -154,11 +188,14 @@ def solve_docking_reference(
             f"{scenario.source or scenario.name}: arpo track solves a docking scenario, "
             f"got a {type(spec).__name__}"
         )
+    units = scenario.actuators if unit_plan else None
     if limit_fraction != 1.0:
         spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
         sc = replace(scenario, spec=spec)
+        if units is not None:
+            sc = replace(sc, actuators=_scaled_units(units, limit_fraction))
     attempts: list[tuple[str, Scenario]] = [("objective", sc)]
-    if minimum_fuel_time_s is not None:
+    if minimum_fuel_time_s is not None and units is None:
         fuel = replace(sc, spec=minimum_fuel_spec(spec, minimum_fuel_time_s,
                                                   spec.discretisation.N))  # fmt: skip
         attempts = [("minimum_fuel", fuel), ("minimum_fuel_path", fuel), *attempts]
@@ -166,10 +203,11 @@ def solve_docking_reference(
     iters = 0
     for i, (plan, s_i) in enumerate(attempts):
         t0 = time.perf_counter()
-        problem = build_problem(s_i)
+        problem = build_problem(s_i, vscmg_docking=units is not None)
         build += time.perf_counter() - t0
         if progress:
-            print(f"[track] docking OCP ({plan.replace('_', ' ')}) built; solving with "
+            print(f"[track] {'VSCMG ' if units is not None else ''}docking OCP "
+                  f"({plan.replace('_', ' ')}) built; solving with "
                   f"{limit_fraction:.0%} of the actuator limits ...", file=sys.stderr,
                   flush=True)  # fmt: skip
         t0 = time.perf_counter()
@@ -189,6 +227,12 @@ def solve_docking_reference(
                             "iterations": float(iters), "cost": float(result.cost),
                             "plan": plan, "plan_keep_out_margin_m": margin,
                             "problem": problem, "result": result, "scenario": s_i}  # fmt: skip
+    if isinstance(problem, VscmgDockingProblem):  # the plan through the full model
+        t0 = time.perf_counter()
+        v = problem.verify(result, scenario.verification.per_interval)
+        info["verification"] = v
+        info["unit_margins"] = problem.unit_margins(v, result)
+        info["verify_s"] = time.perf_counter() - t0
     if progress:
         print(f"[track] OCP solved in {solve:.1f} s ({iters} iterations): docking time "
               f"T = {result.T:.4g} s, {len(ref)} reference knots", file=sys.stderr,
@@ -546,8 +590,9 @@ def tracking_controller(
     log = solver_log if solver_log is not None else SolverLog(None)
     with warnings.catch_warnings(record=True) as caught, capture_solver_output(log, "reference"):
         warnings.simplefilter("always")
-        ref, info = solve_docking_reference(scenario, ts.ocp_limit_fraction, progress,
-                                            ts.minimum_fuel_time_s, config)
+        ref, info = solve_docking_reference(
+            scenario, ts.ocp_limit_fraction, progress, ts.minimum_fuel_time_s, config,
+            unit_plan=scenario.actuators is not None and ts.reference_ocp == "actuators")
     pending = [f"{SETUP_WARNING}{w.category.__name__}: {str(w.message).splitlines()[0]}"
                for w in caught]  # fmt: skip
     summary = log.summary()
@@ -574,12 +619,30 @@ def tracking_controller(
             "(smoothing path: the direct optimum left the corridor)"}.get(
         info["plan"], "OCP" if ts.minimum_fuel_time_s is None else
         "OCP (scenario objective: the minimum-fuel optima left the corridor)")
-    notes = (
+    vscmg_plan = "unit_margins" in info
+    if vscmg_plan:
+        kind = "VSCMG docking OCP" + (" (scenario objective: the VSCMG NLP has no minimum-fuel"
+                                      " form)" if ts.minimum_fuel_time_s is not None else "")
+    notes: tuple[str, ...] = (
         f"{kind} ({ts.ocp_limit_fraction:.0%} of the limits) solved in {info['solve_s']:.1f} s "
         f"(build {info['build_s']:.1f} s, {int(info['iterations'])} iterations): docking "
         f"time T = {info['T_s']:.4g} s",
         f"SE(3) tracker ({ts.translation_frame.value}): rates {rates.translational:.3g} / "
         f"{rates.attitude_local:.3g} 1/s (translation / attitude)",
     )
+    if vscmg_plan:
+        notes = (*notes, _unit_plan_note(info))
     return ctrl, notes
+
+
+def _unit_plan_note(info: dict[str, Any]) -> str:
+    """One line: the VSCMG plan re-simulated through the full model (its port error at
+    ``T`` and the units' margins against the plan's limits)."""
+    v, mg = info["verification"], info["unit_margins"]
+    return (f"VSCMG plan re-simulated (CVODES, full model, {info['verify_s']:.1f} s): port "
+            f"error at T {v.terminal_position_error_m * 1e3:.2f} mm, singularity measure min "
+            f"{mg.singularity_min:.3g} (margin {mg.singularity_margin:.3g}), gimbal-rate "
+            f"margin {mg.gimbal_rate_margin_rad_s:.3g} rad/s, wheel-speed margin "
+            f"{mg.wheel_speed_margin_rad_s:.3g} rad/s, stored-momentum margin "
+            f"{mg.stored_momentum_margin_Nms:.3g} N m s")
 
