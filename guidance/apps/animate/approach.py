@@ -34,6 +34,7 @@ from dynamics.validation import (
     check_unit_vector,
 )
 from guidance.plant.ports import DockingPort
+from guidance.plant.vscmg_record import UnitLog
 
 __all__ = ["ApproachFrames", "DisplayFrame"]
 
@@ -85,6 +86,10 @@ class ApproachFrames:
             ``|thrust|`` of the series).
         title: headline of the animation.
         status: how the approach ended (e.g. ``"docked"``), shown on the last frames.
+        units: the VSCMG units' record at the samples ``t``
+            (:class:`~guidance.plant.vscmg_record.UnitLog`: gimbal angles and rates, wheel
+            speeds, stored momentum, singularity measure), drawn in an inset; ``None``
+            without units.
     """
 
     t: Any
@@ -105,6 +110,7 @@ class ApproachFrames:
     thrust_max_N: float | None = None
     title: str = ""
     status: str = ""
+    units: UnitLog | None = None
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -167,6 +173,17 @@ class ApproachFrames:
         for name in ("title", "status"):
             if not isinstance(getattr(self, name), str):
                 raise ModelParameterError(f"ApproachFrames.{name} must be a string")
+        if self.units is not None:
+            if not isinstance(self.units, UnitLog):
+                raise ModelParameterError(
+                    f"ApproachFrames.units must be a UnitLog or None, got "
+                    f"{type(self.units).__name__}"
+                )
+            if self.units.t.shape != (n,):
+                raise DimensionError(
+                    f"ApproachFrames.units has {self.units.t.size} samples, the approach {n}: "
+                    "sample the record at the approach's times (UnitLog.sample)"
+                )
 
     # -- derived series -----------------------------------------------------------------
 
@@ -267,4 +284,5 @@ class ApproachFrames:
             self.keep_out_radius_m, self.cone_half_angle_rad, self.cone_apex_m,
             self.cone_axis, self.frame, vel, self.chaser_box_m, self.target_box_m,
             self.thrust_scale_N, self.title, self.status,
+            None if self.units is None else self.units.sample(self.t[idx]),
         )

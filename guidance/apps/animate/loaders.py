@@ -4,7 +4,9 @@
   (``steps.csv`` + ``manifest.json``, :mod:`guidance.sim.log`): the TRUE states of
   both vehicles (plant layout ``[b, q_wxyz, v, Om]`` chaser then target, inertial position
   and velocity, body rates; :mod:`guidance.plant.truth`), the applied force, the ports and
-  the safety monitor's keep-out sphere and approach cone from the manifest.
+  the safety monitor's keep-out sphere and approach cone from the manifest; with VSCMG
+  units, the units' record ``vscmg.csv`` (:mod:`guidance.plant.vscmg_record`) for the
+  inset of gimbal angles and stored momentum.
 * :func:`load_solve`: an ``arpo solve`` output folder (``reference.npz``, the chaser's
   reference in the target's LVLH frame, + ``manifest.json`` with the scenario table). The
   reference holds the CHASER only: the target's attitude history must be given
@@ -54,6 +56,7 @@ from guidance.io.folders import (
 )
 from guidance.io.folders import manifest_number as _num
 from guidance.plant.ports import DockingPort
+from guidance.plant.vscmg_record import UNIT_LOG_NAME, read_unit_log
 from guidance.reference.trajectory import Reference, ReferenceFrame
 from guidance.sim.log import FILES, load_log
 
@@ -184,8 +187,10 @@ def load_closed_loop(
     (what acted on the chaser, after saturation and misalignment). Ports come from the
     manifest's ``ports``, the keep-out radius and approach cone from its ``safety``; box
     sizes from its ``metadata`` keys ``chaser_box_m`` / ``target_box_m`` [m] if present,
-    else from the port positions (:func:`~guidance.apps.animate.scene.box_from_ports`). The
-    outcome shown is the manifest's status. The folder is checked against its manifest
+    else from the port positions (:func:`~guidance.apps.animate.scene.box_from_ports`). A
+    run with VSCMG units has ``vscmg.csv`` (read strictly, sampled at the log's times) for
+    the inset of the gimbal angles and the stored momentum. The outcome shown is the
+    manifest's status. The folder is checked against its manifest
     first (:func:`guidance.io.folders.read_checked_manifest`: sizes and SHA-256 of the log
     files, then the row count and end time of ``steps.csv``), so a truncated or mixed
     folder is never drawn as the run the manifest describes. A run whose manifest still
@@ -237,6 +242,8 @@ def load_closed_loop(
     if status == "running":  # the manifest of a killed or still-running run
         status = "incomplete"
     title = f"{man.get('controller', 'closed loop')} run  {d.name}"
+    units = (read_unit_log(d / UNIT_LOG_NAME).sample(t) if (d / UNIT_LOG_NAME).is_file()
+             else None)  # fmt: skip
     try:
         return frames_from_states(
             t, x[ok, 0:13], x[ok, 13:26], thrust, frame,
@@ -245,7 +252,7 @@ def load_closed_loop(
             cone_axis=axis if half is not None else None,
             chaser_box_m=_box(meta, "chaser_box_m", port_c, (1.6, 1.2, 1.2)),
             target_box_m=_box(meta, "target_box_m", port_t, (3.0, 3.0, 3.0)),
-            title=title, status=status,
+            title=title, status=status, units=units,
         )
     except ExportFormatError:
         raise

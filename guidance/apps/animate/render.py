@@ -12,7 +12,10 @@ The scene, in the display frame of the :class:`~guidance.apps.animate.approach.A
   ``fraction * view half-width * |F| / F_max`` so it stays readable at every zoom;
 * a text overlay: time, playback speed-up, port distance (port to port; the CM range when
   the ports are unknown), speed seen in the display
-  frame, thrust, and the run's outcome on the last frames.
+  frame, thrust, and the run's outcome on the last frames;
+* with VSCMG units (a run's ``vscmg.csv``), an inset: the gimbal angles of every unit over
+  the run, the stored momentum ``|h|`` and the singularity measure ``m = det(C C^T)``, with
+  a cursor at the frame's time.
 
 Equal axis scaling (a cubic view box). The camera follows the pair and zooms in as the
 range shrinks (view half-width smoothed over a few frames so it never jumps), or, with
@@ -345,6 +348,7 @@ class _Scene:
         self._static()
         self._dynamic()
         self._overlay()
+        self._units_inset()
         self.update(0)
 
     # -- construction ---------------------------------------------------------------
@@ -428,6 +432,46 @@ class _Scene:
                                   label=f"keep-out {f.keep_out_radius_m:g} m"))
         fig.legend(handles=handles, loc="upper right", fontsize=7.5, frameon=True,
                    framealpha=0.85, bbox_to_anchor=(0.995, 0.985))
+
+    def _units_inset(self) -> None:
+        """With VSCMG units: gimbal angles [deg] over the run (top) and the stored momentum
+        |h| [N m s] with the singularity measure m (bottom), a cursor at the frame's time."""
+        u = self.f.units
+        self.cursors: list[Any] = []
+        self.unit_dots: list[Any] = []
+        if u is None:
+            return
+        tt = self.f.t - self.f.t[0]
+        top = self.fig.add_axes((0.63, 0.30, 0.27, 0.17))
+        bottom = self.fig.add_axes((0.63, 0.09, 0.27, 0.17), sharex=top)
+        for i in range(u.n):
+            top.plot(tt, np.degrees(u.alpha[:, i]), lw=0.9, label=f"unit {i}")
+        top.set_ylabel("gimbal [deg]", fontsize=7)
+        top.legend(fontsize=5.5, ncol=u.n, loc="upper left", frameon=False)
+        hn = np.linalg.norm(u.h, axis=1)
+        bottom.plot(tt, hn, color="tab:green", lw=1.0)
+        bottom.set_ylabel("|h| [N m s]", fontsize=7, color="tab:green")
+        twin = bottom.twinx()
+        twin.plot(tt, u.m, color="tab:purple", lw=1.0)
+        twin.set_ylabel("m = det(C C^T)", fontsize=7, color="tab:purple")
+        bottom.set_xlabel("t [s]", fontsize=7)
+        for a in (top, bottom, twin):
+            a.tick_params(labelsize=6)
+            a.patch.set_alpha(0.85)
+        top.tick_params(labelbottom=False)
+        self.cursors = [a.axvline(0.0, color="0.3", lw=0.8) for a in (top, bottom)]
+        (dot,) = bottom.plot([tt[0]], [hn[0]], "o", color="tab:green", ms=3)
+        (mdot,) = twin.plot([tt[0]], [u.m[0]], "o", color="tab:purple", ms=3)
+        self.unit_dots = [(dot, hn), (mdot, u.m)]
+
+    def _update_units(self, k: int) -> None:
+        if self.f.units is None:
+            return
+        x = float(self.f.t[k] - self.f.t[0])
+        for c in self.cursors:
+            c.set_xdata([x, x])
+        for dot, y in self.unit_dots:
+            dot.set_data([x], [float(y[k])])
 
     # -- per frame ------------------------------------------------------------------
 
@@ -527,6 +571,7 @@ class _Scene:
             f"thrust  = {thrust_txt}\n"
             f"view    = {2 * w:8.2f} m across"
         )
+        self._update_units(k)
         if jm == self.n_motion - 1 and f.status:
             self.status.set_text(f.status.replace("_", " ").upper())
             self.status.set_color(_STATUS_COLOURS.get(f.status, "0.2"))
