@@ -10,7 +10,11 @@
   docking runs), the envelope map: success rate in rate bins (95 % Wilson bars), time to
   dock and delta-v of each run over the tumble rate, with the physical limit (the largest
   dockable tumble about the worst body axis, :mod:`ocp.problems.docking.envelope`) drawn
-  as a vertical line.
+  as a vertical line;
+- ``vscmg.png``: with VSCMG runs (the ``min_singularity_measure`` metric,
+  :data:`guidance.apps.missions.vscmg.VSCMG_METRIC_KEYS`), the distributions of each run's
+  smallest singularity measure with the floor, of its largest and smallest wheel speed
+  with the bounds, and of its largest stored momentum, docked and not docked stacked.
 """
 
 from __future__ import annotations
@@ -185,6 +189,47 @@ def _envelope_map(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
     return save_figure(fig, path, tight_layout=False)
 
 
+def _stacked_hist(ax: Any, rows: Sequence[Mapping[str, Any]], name: str, color: str,
+                  label: str) -> None:  # fmt: skip
+    v, s = _values(rows, name)
+    bins = np.histogram_bin_edges(v, bins=min(30, max(5, int(np.sqrt(v.size)) + 1)))
+    ax.hist([v[s], v[~s]], bins=[float(b) for b in bins], stacked=True,
+            color=[color, _BAD], label=[f"{label} (docked)", f"{label} (not docked)"])
+
+
+def _vscmg_distributions(rows: Sequence[Mapping[str, Any]], path: Path) -> Path | None:
+    m, ok = _values(rows, "min_singularity_measure")
+    if m.size == 0:
+        return None
+    fig = Figure(figsize=(13.0, 3.8), layout="constrained")
+    ax = fig.add_subplot(1, 3, 1)
+    _stacked_hist(ax, rows, "min_singularity_measure", _OK, "runs")
+    floor, _ = _values(rows, "singularity_floor")
+    if floor.size:
+        ax.axvline(float(np.max(floor)), color="0.2", ls="--",
+                   label=f"floor {float(np.max(floor)):.3g}")
+    ax.set_xlabel("smallest singularity measure det(C C^T) of the run [-]")
+    ax = fig.add_subplot(1, 3, 2)
+    _stacked_hist(ax, rows, "peak_wheel_speed_rpm", _OK, "largest")
+    _stacked_hist(ax, rows, "min_wheel_speed_rpm", "tab:cyan", "smallest")
+    for name in ("wheel_speed_max_rpm", "wheel_speed_min_rpm"):
+        b, _ = _values(rows, name)
+        if b.size:
+            ax.axvline(float(np.median(b)), color="0.2", ls="--",
+                       label=f"{name.replace('_rpm', '').replace('_', ' ')} "
+                             f"{float(np.median(b)):.0f} rpm")
+    ax.set_xlabel("wheel speed |Omega_i| extremes of the run [rpm]")
+    ax = fig.add_subplot(1, 3, 3)
+    _stacked_hist(ax, rows, "peak_stored_momentum_Nms", "tab:green", "runs")
+    ax.set_xlabel("largest stored momentum |h| of the run [N m s]")
+    for a in fig.axes:
+        a.set_ylabel("runs")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(f"VSCMG units over the campaign: {int(ok.sum())}/{ok.size} docked")
+    return save_figure(fig, path, tight_layout=False)
+
+
 def plot_campaign(
     summary: CampaignSummary, rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike[str]
 ) -> list[Path]:
@@ -195,6 +240,7 @@ def plot_campaign(
         _histograms(ok_rows, root / "histograms.png"),
         _terminal_scatter(ok_rows, root / "terminal_errors.png"),
         _envelope_map(ok_rows, root / "envelope.png"),
+        _vscmg_distributions(ok_rows, root / "vscmg.png"),
     ]
     for key in summary.sweep_keys:
         safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in key)

@@ -65,6 +65,9 @@ NAMED_METRICS: dict[str, str] = {
     "fallback_count": "steps on the fallback controller [-]",
     "optimal_delta_v_m_s": "open-loop minimum-fuel delta-v, same start and docking time [m/s]",
     "delta_v_ratio_to_optimal": "delta-v / open-loop minimum-fuel delta-v (optimality gap) [-]",
+    "min_singularity_measure": "VSCMG: smallest singularity measure det(C C^T) of the run [-]",
+    "peak_wheel_speed_rpm": "VSCMG: largest wheel speed |Omega_i| of the run [rpm]",
+    "peak_stored_momentum_Nms": "VSCMG: largest stored momentum |h| of the run [N m s]",
 }
 
 _PERCENTILES = (5.0, 50.0, 95.0, 99.0)
@@ -210,6 +213,14 @@ class CampaignSummary:
                     f"{m.name:<{w}}  {m.count:>5}  {m.p05:>11.4g}  {m.p50:>11.4g}  "
                     f"{m.p95:>11.4g}  {m.max:>11.4g}"
                 )
+        sing, wheel = self.metrics.get("min_singularity_measure"), self.metrics.get(
+            "peak_wheel_speed_rpm")
+        if sing is not None and wheel is not None and sing.count:
+            lines.append(
+                f"VSCMG: smallest singularity measure of a run: min {sing.min:.4g}, p5 "
+                f"{sing.p05:.4g}, p50 {sing.p50:.4g}; largest wheel speed of a run: p50 "
+                f"{wheel.p50:.1f}, p95 {wheel.p95:.1f}, max {wheel.max:.1f} rpm"
+            )
         if len(self.points) > 1:
             for ps in self.points:
                 vals = ", ".join(f"{k}={v}" for k, v in ps.values.items())

@@ -50,6 +50,7 @@ DOCKING = SCENARIOS / "docking_tumbling.toml"
 TRANSFER = SCENARIOS / "cw_transfer.toml"
 SLEW = SCENARIOS / "min_time_slew.toml"
 VSCMG_SLEW = SCENARIOS / "slew_vscmg.toml"
+VSCMG_DOCKING = SCENARIOS / "docking_vscmg.toml"
 
 #: Wall-time bound of one row [s] (imports are warm after the first rows; a docking NLP
 #: build alone takes ~14 s on the shared 2-core machine).
@@ -669,6 +670,24 @@ ROWS += [
          ("[actuators] wheel_speeds_rpm is missing",)),
     Row("validate-scenario-not-vscmg", ("validate", "--scenario", "{scn}", "--out", "{out}"),
         INPUT, ("--scenario takes a VSCMG slew", "RigidSlewSpec", "slew_vscmg"), {}, SLEW),
+    _scn("track", "track-reference-ocp-unknown", {"closed_loop.track.reference_ocp": "vscmg"},
+         ("[closed_loop.track] reference_ocp", "'vscmg'", "'actuators'", "'ideal_torque'"),
+         VSCMG_DOCKING),
+    _scn("campaign", "campaign-vscmg-wheel-index-beyond-units",
+         {"dispersion/parameters/actuators.wheel_speeds_rpm.4": {"dist": "uniform",
+                                                                 "low": 2800.0,
+                                                                 "high": 2900.0}},
+         ("'actuators.wheel_speeds_rpm.4'", "has 4 components (0 .. 3)"), VSCMG_DOCKING),
+    _scn("campaign", "campaign-vscmg-law-draws-wheel-speed-beyond-bound",
+         {"dispersion/parameters/actuators.wheel_speeds_rpm.0": {"dist": "uniform",
+                                                                 "low": 2600.0,
+                                                                 "high": 4000.0}},
+         ("'actuators.wheel_speeds_rpm.0' can draw high = 4000.0",
+          "[actuators] wheel_speeds_rpm", "1910, 3820] rpm"), VSCMG_DOCKING),
+    _scn("campaign", "campaign-vscmg-dispersed-geometry-singular",
+         {"dispersion/parameters/actuators.geometry": "rooftop"},
+         ("[actuators] gimbal_angles_deg", "singularity measure", "singularity_floor"),
+         VSCMG_DOCKING),
 ]
 
 
@@ -795,6 +814,9 @@ ROWS += [
     Row("animate-manifest-garbage", ("animate", "{cl}", "--out", "{tmp}/a.gif"), FOLDER,
         ("manifest.json", "JSON"),
         setup=lambda d: (d / "cl" / "manifest.json").write_bytes(b"\x00{garbage")),
+    Row("animate-vscmg-record-garbage", ("animate", "{cl}", "--out", "{tmp}/a.gif"), FOLDER,
+        ("vscmg.csv", "not a VSCMG record's"),
+        setup=lambda d: (d / "cl" / "vscmg.csv").write_text("t,alpha\n0,nan\n")),
     Row("animate-still-running", ("animate", "{cl}", "--out", "{tmp}/a.gif"), FOLDER,
         ("incomplete folder", "running", "--incomplete"),
         setup=_manifest_edit("cl", status="running")),
