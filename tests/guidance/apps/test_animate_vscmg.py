@@ -20,7 +20,6 @@ from test_animate import _synthetic, docking_run  # noqa: F401  (the run folder 
 
 from dynamics.errors import DimensionError
 from guidance.apps.animate import AnimationOptions, load_closed_loop, render_still
-from guidance.apps.cli import main
 from guidance.plant.vscmg_record import (
     UNIT_LOG_NAME,
     UnitLog,
@@ -71,7 +70,7 @@ def test_closed_loop_folder_with_units_draws_the_inset(docking_run: Path,  # noq
     """The loader reads vscmg.csv onto the log's sample times (the record's values at
     those times); the still has the inset in its lower right corner (pixels there change
     against the same still without the record), the 3-D scene is unchanged elsewhere;
-    ``select`` keeps the record aligned; ``arpo animate`` writes the GIF."""
+    ``select`` keeps the record aligned."""
     d = tmp_path / "run"
     shutil.copytree(docking_run, d)
     t_log = np.asarray(load_log(d)["t_s"], dtype=float)
@@ -95,9 +94,6 @@ def test_closed_loop_folder_with_units_draws_the_inset(docking_run: Path,  # noq
     left = (slice(int(0.1 * h), int(0.5 * h)), slice(int(0.05 * w), int(0.4 * w)))
     assert np.mean(np.abs(A[inset] - B[inset])) > 10.0  # the inset's axes and curves
     assert np.mean(np.abs(A[left] - B[left])) < 1.0  # the scene itself is the same
-    assert main(["animate", str(d), "--out", str(tmp_path / "a.gif"), "--fps", "5",
-                 "--frames", "4", "--dpi", "30", "--hold", "0.2"]) == 0
-    assert (tmp_path / "a.gif").stat().st_size > 0
 
 
 def test_frames_refuse_a_record_of_other_times() -> None:

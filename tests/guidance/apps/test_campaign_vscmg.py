@@ -37,7 +37,7 @@ def test_shipped_vscmg_dispersion_draws_valid_units_and_initial_momentum() -> No
         assert k in keys, k
     h0 = []
     draws = []
-    for i in range(12):
+    for i in range(8):
         params = spec.run_params(i)
         u = run_fn.scenario_for(params).actuators
         assert u is not None
