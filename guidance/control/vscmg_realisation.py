@@ -45,9 +45,10 @@ __all__ = [
 #: The continuous on-board loop scales the gimbal-rate commands into this fraction of the
 #: drives' limit: AT the limit the drives' rate limiter switches the gimbal torque off
 #: (:func:`guidance.plant.vscmg_chaser.limited_motor_torques`), and a command riding it made
-#: the truth plant's ODE chatter (CVODES too much work 12 s into the shipped docking_vscmg
-#: under ``arpo nmpc``).
-RATE_LIMIT_MARGIN = 0.98
+#: the truth plant's ODE chatter: CVODES ran out of steps 12 s into ``arpo nmpc`` and 60 s
+#: into ``arpo track`` on the shipped docking_vscmg with the commands scaled to the limit
+#: itself (0.98 removed the first, 0.95 the second).
+RATE_LIMIT_MARGIN = 0.95
 
 #: ``(t [s], x) -> (F [N], L [N m])``, body frame, for a VscmgChaser state ``x``.
 ForceTorqueLaw = Callable[[float, NDArray[np.float64]], tuple[ArrayLike, ArrayLike]]
@@ -158,15 +159,28 @@ class VscmgChaserController:
         return ControlDecision(u, stats=full, control_size=self.control_size)
 
 
-def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
+def continuous_motor_law(realisation: VscmgTorqueRealisation,
+                         rate_fraction: float = RATE_LIMIT_MARGIN) -> ca.Function:  # fmt: skip
     """The realisation as the spacecraft's on-board attitude actuator loop in continuous time
     (its rate far above the guidance rate): SX Function ``(x, torque, alpha_noise) ->
     tau`` with ``x`` the ``VscmgSpacecraft`` state, ``torque`` the commanded body torque
     ``L`` [N m], ``alpha_noise`` (n) the gimbal-angle sensor error [rad] and ``tau`` the
     gimbal and wheel motor torques (2n) [N m]: the steering law and the gimbal servo
-    evaluated on the sensed state, the gimbal-rate command scaled into
-    :data:`RATE_LIMIT_MARGIN` of the limit (module docstring), no feed-forward. A truth
-    plant puts it inside its ODE (:mod:`guidance.plant.vscmg_truth`)."""
+    evaluated on the sensed state, the gimbal-rate command scaled into ``rate_fraction`` of
+    the limit (default :data:`RATE_LIMIT_MARGIN`; module docstring), no feed-forward. A
+    truth plant puts it inside its ODE (:mod:`guidance.plant.vscmg_truth`).
+
+    ``rate_fraction`` in ``(0, 1]``: the commands are scaled into this fraction of the
+    limit (1: into the limit itself). Below 1 the servo holds the rates strictly inside
+    the limit, off the drive's hard stop (:func:`guidance.plant.vscmg_chaser.
+    limited_motor_torques` switches the gimbal torque off AT the limit): a servo holding a
+    gimbal at the stop switches its torque on and off there, a sliding mode on which CVODES
+    exhausts its step budget."""
+    rate_fraction = float(rate_fraction)
+    if not (0.0 < rate_fraction <= 1.0):
+        raise ModelParameterError(
+            f"continuous_motor_law: rate_fraction = {rate_fraction!r} must be in (0, 1]"
+        )
     sc = realisation.chaser.spacecraft
     n = sc.n
     x = ca.SX.sym("x", sc.nx)
@@ -178,9 +192,8 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation) -> ca.Function:
     out = realisation.steering.function(sensed, p0, L)
     ad, gdd = out[0], out[1]
     peak = ca.mmax(ca.fabs(ad))
-    gr = realisation.gimbal_rate_max_rad_s
-    cap = RATE_LIMIT_MARGIN * gr
-    scale = ca.if_else(peak > cap, cap / peak, 1.0)
+    gr = rate_fraction * realisation.gimbal_rate_max_rad_s
+    scale = ca.if_else(peak > gr, gr / peak, 1.0)
     tau = realisation.servo.function(sensed, p0, scale * ad, scale * gdd, ca.DM.zeros(n))[0]
     return ca.Function("on_board_motor_law", [x, L, e], [tau], ["x", "torque", "alpha_noise"],
                        ["tau"])  # fmt: skip
