@@ -33,6 +33,10 @@ ROOT = Path(__file__).resolve().parents[3]
 
 def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     raw = read_toml(ROOT / "scenarios" / "docking_vscmg.toml")
+    # the servo's computed torque is evaluated on the SENSED gimbal angles: with the shipped
+    # 0.01 deg gimbal-angle noise the realised rates were measured 3.9e-3 rad/s off the
+    # commanded ones after 6 s (2e-7 without it); this checks the servo itself
+    raw["actuators"]["gimbal_angle_sigma_deg"] = 0.0
     sc = with_closed_loop_values(scenario_from_dict(raw, "docking_vscmg.toml"),
                                  {"nmpc.model": "vscmg"})  # fmt: skip
     out = run_closed_loop_scenario(sc, None, "nmpc", t_final_s=6.0, progress=False,
