@@ -42,7 +42,8 @@ from guidance.scenario.actuators import MomentumActuators
 from guidance.scenario.closed_loop import ClosedLoopConfig
 
 __all__ = ["RATE_COMMAND_FRACTION", "SERVO_BANDWIDTH_RAD_S", "VSCMG_METRIC_KEYS",
-           "build_vscmg_plant", "vscmg_metrics", "vscmg_summary_line"]  # fmt: skip
+           "build_vscmg_plant", "vscmg_metrics", "vscmg_summary_line",
+           "vscmg_truth_setup"]  # fmt: skip
 
 #: The VSCMG run's metrics (:func:`vscmg_metrics`), added to a mission's metrics when its
 #: plant has VSCMG units.
@@ -60,14 +61,14 @@ SERVO_BANDWIDTH_RAD_S = 20.0
 RATE_COMMAND_FRACTION = RATE_LIMIT_MARGIN
 
 
-def build_vscmg_plant(config: ClosedLoopConfig, scenario: Scenario,
-                      units: MomentumActuators) -> VscmgTruthPlant:  # fmt: skip
-    """The truth plant with the scenario's VSCMG chaser (module docstring)."""
+def vscmg_truth_setup(config: ClosedLoopConfig, scenario: Scenario,
+                      units: MomentumActuators) -> tuple[TruthPlantConfig, VscmgDriveLimits]:
+    """The truth plant's configuration (the scenario's chaser and target, the closed loop's
+    gravity, actuator effects, sensors and mismatch) and the units' drive limits."""
     spec: Any = scenario.spec
     cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
                            actuators=config.actuators, sensors=config.sensors,
                            mismatch=config.mismatch)  # fmt: skip
-    sc = units.spacecraft
     limits = VscmgDriveLimits(
         thrust_max_N=np.asarray(spec.actuators.thrust_max_N, dtype=float),
         gimbal_torque_max_Nm=units.gimbal_torque_max_Nm,
@@ -76,6 +77,14 @@ def build_vscmg_plant(config: ClosedLoopConfig, scenario: Scenario,
         wheel_speed_bounds_rad_s=units.wheel_speed_bounds_rad_s,
         gimbal_angle_sigma_rad=units.gimbal_angle_sigma_rad,
     )  # fmt: skip
+    return cfg, limits
+
+
+def build_vscmg_plant(config: ClosedLoopConfig, scenario: Scenario,
+                      units: MomentumActuators) -> VscmgTruthPlant:  # fmt: skip
+    """The truth plant with the scenario's VSCMG chaser (module docstring)."""
+    cfg, limits = vscmg_truth_setup(config, scenario, units)
+    sc = units.spacecraft
     realisation = VscmgTorqueRealisation(
         VscmgChaser(sc), VscmgSteering(sc),
         GimbalRateServo(sc, bandwidth_rad_s=SERVO_BANDWIDTH_RAD_S), units.gimbal_rate_max_rad_s,

@@ -17,18 +17,14 @@ servo, :mod:`guidance.apps.missions.vscmg`).
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from dynamics.errors import ScenarioError
-from guidance.apps.missions.vscmg import SERVO_BANDWIDTH_RAD_S
+from guidance.apps.missions.vscmg import SERVO_BANDWIDTH_RAD_S, vscmg_truth_setup
 from guidance.apps.solve.vscmg_docking import vscmg_docking_spec
 from guidance.control.nmpc import docking_model_for_plant
 from guidance.control.steering import GimbalRateServo
 from guidance.control.vscmg_nmpc import VscmgNmpcController, servo_acceleration_law
-from guidance.plant import TruthPlantConfig
-from guidance.plant.vscmg_chaser import VscmgDriveLimits
 from guidance.plant.vscmg_unit_truth import VscmgUnitTruthPlant
 from guidance.scenario import Scenario
 from guidance.scenario.actuators import MomentumActuators
@@ -41,19 +37,8 @@ __all__ = ["build_unit_plant", "unit_nmpc_controller"]
 def build_unit_plant(config: ClosedLoopConfig, scenario: Scenario,
                      units: MomentumActuators) -> VscmgUnitTruthPlant:  # fmt: skip
     """The truth plant of the VSCMG chaser commanded at its units (module docstring)."""
-    spec: Any = scenario.spec
-    cfg = TruthPlantConfig(spec.chaser, spec.target, gravity=config.gravity,
-                           actuators=config.actuators, sensors=config.sensors,
-                           mismatch=config.mismatch)  # fmt: skip
+    cfg, limits = vscmg_truth_setup(config, scenario, units)
     sc = units.spacecraft
-    limits = VscmgDriveLimits(
-        thrust_max_N=np.asarray(spec.actuators.thrust_max_N, dtype=float),
-        gimbal_torque_max_Nm=units.gimbal_torque_max_Nm,
-        wheel_torque_max_Nm=units.wheel_torque_max_Nm,
-        gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s,
-        wheel_speed_bounds_rad_s=units.wheel_speed_bounds_rad_s,
-        gimbal_angle_sigma_rad=units.gimbal_angle_sigma_rad,
-    )  # fmt: skip
     law = servo_acceleration_law(GimbalRateServo(sc, bandwidth_rad_s=SERVO_BANDWIDTH_RAD_S))
     internal0 = np.concatenate([units.gimbal0_rad, np.zeros(sc.n), units.wheel_speed0_rad_s])
     return VscmgUnitTruthPlant(cfg, config.initial, sc, internal0, limits, law,

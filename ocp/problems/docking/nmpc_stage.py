@@ -130,8 +130,33 @@ def model_state(xc: ca.SX, xt: ca.SX) -> ca.SX:
     return x
 
 
+class WeightVector:
+    """A frozen dataclass of non-negative weights fed to an NLP as one parameter vector:
+    each field is checked finite and >= 0 (one-line error naming it) and stored as float."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # type: ignore[arg-type]
+            v = float(getattr(self, f.name))
+            if not math.isfinite(v) or v < 0.0:
+                raise OcpDefinitionError(
+                    f"{type(self).__name__}.{f.name} = {getattr(self, f.name)!r} is invalid: "
+                    "it must be finite and >= 0"
+                )
+            object.__setattr__(self, f.name, v)
+
+    def vector(self) -> Arr:
+        """The weights in field order (the NLP parameter)."""
+        values = [float(getattr(self, f.name)) for f in fields(self)]  # type: ignore[arg-type]
+        return np.array(values, dtype=float)
+
+    @classmethod
+    def size(cls) -> int:
+        """Number of weights."""
+        return len(fields(cls))  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True)
-class NmpcWeights:
+class NmpcWeights(WeightVector):
     """Weights of the NMPC's least-squares cost (module docstring); all >= 0.
 
     Units: ``position`` per m^2 of port error, ``velocity`` per (m/s)^2, ``attitude`` per
@@ -170,25 +195,6 @@ class NmpcWeights:
     cone_l2: float = 1.0e2
     thrust_feedforward: float = 0.0
     propellant: float = 0.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = float(getattr(self, f.name))
-            if not math.isfinite(v) or v < 0.0:
-                raise OcpDefinitionError(
-                    f"NmpcWeights.{f.name} = {getattr(self, f.name)!r} is invalid: it must be "
-                    "finite and >= 0"
-                )
-            object.__setattr__(self, f.name, v)
-
-    def vector(self) -> Arr:
-        """The weights in field order (the NLP parameter ``weights``)."""
-        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
-
-    @classmethod
-    def size(cls) -> int:
-        """Number of weights."""
-        return len(fields(cls))
 
 
 _W = {f.name: i for i, f in enumerate(fields(NmpcWeights))}
@@ -485,6 +491,7 @@ def _margins(model: DockingModel, constraints: PathConstraints) -> ca.Function:
 
 __all__ = [
     "CHASER_STATE",
+    "WeightVector",
     "CHASER_LAYOUT",
     "CHASER_SLICE",
     "CONTROL",

@@ -77,6 +77,7 @@ from ocp.problems.docking.nmpc_stage import (
     TARGET_STATE,
     NmpcWeights,
     StageFunctions,
+    WeightVector,
     build_stage_functions,
     declare_problem,
     model_state,
@@ -107,7 +108,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class VscmgNmpcWeights:
+class VscmgNmpcWeights(WeightVector):
     """Weights of the VSCMG NMPC's own terms (module docstring); all >= 0, per sample.
 
     ``servo_effort`` per unit of ``(alpha'' / alpha''_max)^2 + (Omega' / Omega'_max)^2``,
@@ -124,25 +125,6 @@ class VscmgNmpcWeights:
     singularity_l2: float = 1.0e2
     momentum_l1: float = 1.0e3
     momentum_l2: float = 1.0e2
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = float(getattr(self, f.name))
-            if not math.isfinite(v) or v < 0.0:
-                raise OcpDefinitionError(
-                    f"VscmgNmpcWeights.{f.name} = {getattr(self, f.name)!r} is invalid: it "
-                    "must be finite and >= 0"
-                )
-            object.__setattr__(self, f.name, v)
-
-    def vector(self) -> Arr:
-        """The weights in field order (the NLP parameter ``unit_weights``)."""
-        return np.array([getattr(self, f.name) for f in fields(self)], dtype=float)
-
-    @classmethod
-    def size(cls) -> int:
-        """Number of weights."""
-        return len(fields(cls))
 
 
 _UW = {f.name: i for i, f in enumerate(fields(VscmgNmpcWeights))}

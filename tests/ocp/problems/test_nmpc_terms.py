@@ -116,3 +116,20 @@ def test_corridor_row_is_the_signed_distance_to_the_truth_corridor() -> None:
     assert value(outside, slack=0.5) == pytest.approx(value(outside) + 0.5)
     with pytest.raises(OcpDefinitionError, match="corridor_half_angle_rad"):
         NmpcConfig(corridor_half_angle_rad=math.radians(95.0))
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
+def test_both_nmpc_weight_sets_refuse_a_negative_or_non_finite_weight(bad: float) -> None:
+    # a weight multiplies a squared residual or an L1 slack: negative or non-finite values
+    # make the QP non-convex or undefined, so both weight vectors refuse them by name
+    from ocp.errors import OcpDefinitionError
+    from ocp.problems.docking.nmpc_stage import NmpcWeights
+    from ocp.problems.docking.vscmg_nmpc import VscmgNmpcWeights
+
+    with pytest.raises(OcpDefinitionError, match=r"NmpcWeights\.cone_l1 = .* finite and >= 0"):
+        NmpcWeights(cone_l1=bad)
+    with pytest.raises(OcpDefinitionError, match=r"VscmgNmpcWeights\.servo_effort = "):
+        VscmgNmpcWeights(servo_effort=bad)
+    w = VscmgNmpcWeights(servo_effort=2)
+    assert w.servo_effort == 2.0 and isinstance(w.servo_effort, float)
+    assert w.vector().shape == (VscmgNmpcWeights.size(),) and w.vector()[0] == 2.0
