@@ -114,7 +114,8 @@ def test_track_setup_warnings_reach_the_console_in_one_line_and_the_log(
     open loop, then the safe PD hold (the measurement is usable); never a NaN command."""
     import guidance.apps.missions.track as track
 
-    def fake(scenario: Any, fraction: float, progress: bool, *_: Any) -> tuple[Reference, dict]:
+    def fake(scenario: Any, fraction: float, progress: bool, *_: Any,
+             **__: Any) -> tuple[Reference, dict]:  # fmt: skip
         os.write(2, b'CasADi - 2025 WARNING("fake: Jacobian is singular")\n')
         os.write(2, b'CasADi - 2025 WARNING("fake: second")\n')
         warnings.warn("fake reference warning", UserWarning, stacklevel=1)
