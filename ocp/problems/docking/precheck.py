@@ -98,7 +98,7 @@ def _check_sync(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float) ->
 def _check_final_phase(spec: DockingSpec, model: DockingModel, c: Arr, a_max: float,
                        speed: float) -> None:  # fmt: skip
     ko = spec.constraints.keep_out
-    if ko is None:
+    if ko is None or spec.phases:  # phases: each has its own duration bounds
         return
     N = spec.discretisation.N
     f = spec.constraints.final_phase_fraction

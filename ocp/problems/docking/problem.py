@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -70,6 +70,7 @@ from ocp.problem import OptimalControlProblem
 from ocp.problems._common import LieAttitude, default_solver, resimulate
 from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
 from ocp.problems.docking.precheck import check_docking_spec
+from ocp.problems.docking.schedule import Mask, node_masks, sample_masks, sample_stations
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
@@ -96,15 +97,25 @@ HOMOTOPY_ATTEMPTS = 4
 
 
 def keep_out_level(ko: KeepOutZone, rho_l: ca.SX, rho_t: ca.SX, inflate: float) -> ca.SX:
-    """``sum_i (c_i / (s_i (1 + inflate)))^2`` (>= 1 outside) for the zone's frame.
+    """``sum_i ((c_i - o_i) / (s_i (1 + inflate)))^2`` (>= 1 outside) for the zone's frame
+    and centre ``o``.
 
-    A sphere uses the LVLH position (same norm, and no dependence on the target's
-    quaternion, whose norm is only preserved to the integration accuracy).
+    A sphere centred at the target's CM uses the LVLH position (same norm, and no
+    dependence on the target's quaternion, whose norm is only preserved to the
+    integration accuracy).
     """
-    body = ko.frame is KeepOutFrame.TARGET_BODY and not ko.is_sphere
-    c = rho_t if body else rho_l
+    body = ko.frame is KeepOutFrame.TARGET_BODY and not (ko.is_sphere and ko.is_centred)
+    c = (rho_t if body else rho_l) - ca.DM(ko.centre_m)
     s = ca.DM(ko.semi_axes_m * (1.0 + inflate))
     return ca.sumsqr(c / s)
+
+
+def keep_out_margins(ko: KeepOutZone, rho_l: Arr, rho_t: Arr) -> Arr:
+    """Radial margin [m] of points (rows) to the TRUE zone: ``(sqrt(sum ((c_i - o_i) /
+    s_i)^2) - 1) min_i s_i`` (the exact distance for a sphere; > 0 outside)."""
+    c = rho_t if ko.frame is KeepOutFrame.TARGET_BODY else rho_l
+    lvl = np.sqrt(np.sum(((c - ko.centre_m) / ko.semi_axes_m) ** 2, axis=1))
+    return np.asarray((lvl - 1.0) * float(np.min(ko.semi_axes_m)), dtype=float)
 
 
 def cone_expression(cone: ApproachCone, a_t: ca.SX, d: ca.SX) -> ca.SX:
@@ -187,6 +198,15 @@ class DockingVerification:
         line_of_sight_margin_rad: min over the final phase up to node ``N - 1`` of the
             half-angle minus the angle between the chaser port's axis and the direction to
             the target port [rad] (``inf`` without a line-of-sight constraint).
+        keep_out_margins_m: the keep-out margin of each zone by name (``keep_out`` and the
+            appendages) over the samples where the keep-out applies [m];
+            :attr:`keep_out_margin_m` is their minimum.
+        attitude_error_margin_rad: min over the samples where the limit applies of the
+            limit minus the angle between ``R_c a_c`` and ``-R_t a_t`` [rad] (``inf``
+            without an attitude-error limit).
+        hold_position_error_m, hold_velocity_error_m_s: max over the hold phases' samples
+            of ``|d_t - s|`` [m] and ``|d_t'|`` [m/s] (:class:`~ocp.problems.docking.spec.
+            HoldStation`; ``nan`` without a hold).
     """
 
     t: Arr
@@ -210,6 +230,10 @@ class DockingVerification:
     max_relative_rate_rad_s: float = math.nan
     line_of_sight_margin_rad: float = math.inf
     plume_margin_rad: float = math.inf
+    keep_out_margins_m: dict[str, float] = field(default_factory=dict)
+    attitude_error_margin_rad: float = math.inf
+    hold_position_error_m: float = math.nan
+    hold_velocity_error_m_s: float = math.nan
 
     def summary(self) -> str:
         """One line per figure."""
@@ -226,6 +250,11 @@ class DockingVerification:
             f"{self.node_position_deviation_m:.3g} m, "
             f"{math.degrees(self.node_attitude_deviation_rad):.3g} deg"
         )
+
+
+def _peak(v: Arr, mask: Mask) -> float:
+    """``max(v[mask])`` (``nan`` on an empty mask)."""
+    return float(np.max(v[mask])) if mask.any() else math.nan
 
 
 def _angle(u: Arr, v: Arr) -> float:
@@ -406,10 +435,8 @@ class DockingProblem:
         act, cons = spec.actuators, spec.constraints
         prob = self._declare_dynamics(name)
         x0 = prob.parameter("x0", prob.nx) if initial_state else None
-        ko_on = prob.parameter("keep_out_active", 1, per_node=True,
-                               default=self.default_switches()[0])  # fmt: skip
-        cone_on = prob.parameter("cone_active", 1, per_node=True,
-                                 default=self.default_switches()[1])  # fmt: skip
+        on = self._declare_masks(prob)
+        ko_on, cone_on = on["keep_out"], on["cone"]
         if x0 is not None:
             prob.set_initial_state(x0)
         T_h = self._homotopy_horizon()
@@ -436,10 +463,9 @@ class DockingProblem:
         geo = model.geometry(prob.x)
         if terminal:
             self._terminal_set(prob, geo)
-        if cons.keep_out is not None:
-            ko = cons.keep_out
+        for ko in cons.keep_out_zones:
             lvl = keep_out_level(ko, prob.x[model.slices["rho"]], geo["rho_t"], ko.margin_fraction)
-            prob.add_path_constraint("keep_out", ko_on * (lvl - 1.0) + (1 - ko_on), lb=0.0)
+            prob.add_path_constraint(ko.group, ko_on * (lvl - 1.0) + (1 - ko_on), lb=0.0)
         if cons.approach_cone is not None:
             cone = cons.approach_cone
             expr = cone_expression(cone, geo["a_t"], geo["d"])
@@ -449,17 +475,25 @@ class DockingProblem:
                 expr_cm = cone_expression(cone, geo["a_t"], d_cm)
                 prob.add_path_constraint("approach_cone_cm", cone_on * expr_cm + (1 - cone_on),
                                          lb=0.0)  # fmt: skip
-        self._declare_rate_limits(prob, geo)
+        self._declare_rate_limits(prob, geo, on["rate_limits"])
         if cons.line_of_sight_half_angle_rad is not None:
             # the target port seen from the chaser port, within the half-angle of its axis
             cos_los = math.cos(cons.line_of_sight_half_angle_rad)
             los = ca.dot(geo["a_c"], -geo["d"]) - cos_los * ca.sqrt(
                 ca.sumsqr(geo["d"]) + LOS_EPS_M**2)  # fmt: skip
-            prob.add_path_constraint("line_of_sight", cone_on * los + (1 - cone_on), lb=0.0)
+            los_on = on["line_of_sight"]
+            prob.add_path_constraint("line_of_sight", los_on * los + (1 - los_on), lb=0.0)
+        if cons.attitude_error_max_rad is not None:
+            # the chaser port's axis within the limit of the docked direction -a_t
+            att = -ca.dot(geo["a_c"], geo["a_t"]) - math.cos(cons.attitude_error_max_rad)
+            att_on = on["attitude_error"]
+            prob.add_path_constraint("attitude_error", att_on * att + (1 - att_on), lb=0.0)
         if cons.plume_half_angle_rad is not None and cons.plume_range_m is not None:
-            prob.add_path_constraint("plume", plume_expression(
+            prob.add_path_constraint("plume", on["plume"] * plume_expression(
                 cons.plume_half_angle_rad, cons.plume_range_m, prob.x[model.slices["rho"]],
                 quat_to_rot(prob.x[model.slices["q_c"]]), F, float(np.max(Fm))), ub=0.0)
+        if "hold" in on:
+            self._declare_hold(prob, geo, on)
         obj = spec.objective
         energy = ca.sumsqr(F / F_max) + ca.sumsqr(tau / tau_max)
         if pinned:
@@ -483,11 +517,12 @@ class DockingProblem:
                          time=T_h, cost=T_h)  # fmt: skip
         return prob
 
-    def _declare_rate_limits(self, prob: OptimalControlProblem, geo: dict[str, ca.SX]) -> None:
-        """The angular-speed limits of the spec at every node: ``|Om_c| <=
-        body_rate_max_rad_s`` (inertial) and ``|R_c Om_c - R_t Om_t| <=
-        relative_rate_max_rad_s`` (relative to the target), as squared norms over the
-        squared bound (smooth everywhere, 1 on the bound)."""
+    def _declare_rate_limits(self, prob: OptimalControlProblem, geo: dict[str, ca.SX],
+                             on: ca.SX | float = 1.0) -> None:  # fmt: skip
+        """The angular-speed limits of the spec at every node (of the phases that apply
+        them: the mask ``on``): ``|Om_c| <= body_rate_max_rad_s`` (inertial) and
+        ``|R_c Om_c - R_t Om_t| <= relative_rate_max_rad_s`` (relative to the target), as
+        squared norms over the squared bound (smooth everywhere, 1 on the bound)."""
         cons = self.spec.constraints
         Om_c = prob.x[self.model.slices["Om_c"]]
         for name, expr, limit in (
@@ -495,7 +530,63 @@ class DockingProblem:
             ("relative_rate", geo["rate_err"], cons.relative_rate_max_rad_s),
         ):  # fmt: skip
             if limit is not None:
-                prob.add_path_constraint(name, ca.sumsqr(expr) / limit**2, ub=1.0)
+                prob.add_path_constraint(name, on * ca.sumsqr(expr) / limit**2, ub=1.0)
+
+    def hold_rate(self, x: ca.SX, geo: dict[str, ca.SX]) -> ca.SX:
+        """``d_t' = R_t^T d' - w_t x d_t`` [m/s]: the rate of the port offset ``d_t``
+        seen in the rotating target body frame (:class:`~ocp.problems.docking.spec.
+        HoldStation`), ``w_t = Om_t - R_t^T w_L`` the target's rate relative to LVLH."""
+        s = self.model.split(x)
+        Rt = quat_to_rot(s["q_t"])
+        w_t = s["Om_t"] - ca.mtimes(Rt.T, self.model._frame_rate(s))
+        return ca.mtimes(Rt.T, geo["d_dot"]) - ca.cross(w_t, geo["d_t"])
+
+    def _declare_hold(self, prob: OptimalControlProblem, geo: dict[str, ca.SX],
+                      on: dict[str, ca.SX]) -> None:  # fmt: skip
+        """``hold_position``: ``|d_t - s|^2 / tol_p^2 <= 1``, ``hold_velocity``:
+        ``|d_t'|^2 / tol_v^2 <= 1`` at the hold's nodes (HoldStation)."""
+        m, st, tol = on["hold"], on["hold_station"], on["hold_tolerance"]
+        prob.add_path_constraint("hold_position",
+                                 m * ca.sumsqr(geo["d_t"] - st) / tol[0] ** 2, ub=1.0)
+        prob.add_path_constraint("hold_velocity",
+                                 m * ca.sumsqr(self.hold_rate(prob.x, geo)) / tol[1] ** 2,
+                                 ub=1.0)  # fmt: skip
+
+    def _declare_masks(self, prob: OptimalControlProblem) -> dict[str, Any]:
+        """The per-node masks (:mod:`ocp.problems.docking.schedule`). Without phases: the
+        node-fraction split's ``keep_out_active`` and ``cone_active`` (the line of sight
+        and the attitude-error limit on the cone's nodes, the rate limits and the plume at
+        every node); with phases, one mask per group and the hold's station."""
+        ko, cone = self.default_switches()
+        out: dict[str, Any] = {
+            "keep_out": prob.parameter("keep_out_active", 1, per_node=True, default=ko),
+            "cone": prob.parameter("cone_active", 1, per_node=True, default=cone),
+        }
+        if not self.spec.phases:
+            out.update(line_of_sight=out["cone"], attitude_error=out["cone"],
+                       rate_limits=1.0, plume=1.0)  # fmt: skip
+            return out
+        masks = node_masks(self.spec.phases)
+        for g in ("line_of_sight", "attitude_error", "rate_limits", "plume"):
+            out[g] = prob.parameter(f"{g}_active", 1, per_node=True,
+                                    default=masks[f"{g}_active"])  # fmt: skip
+        if any(p.hold is not None for p in self.spec.phases):
+            out["hold"] = prob.parameter("hold_active", 1, per_node=True,
+                                         default=masks["hold_active"])  # fmt: skip
+            out["hold_station"] = prob.parameter("hold_station", 3, per_node=True,
+                                                 default=masks["hold_station"])  # fmt: skip
+            out["hold_tolerance"] = prob.parameter("hold_tolerance", 2, per_node=True,
+                                                   default=masks["hold_tolerance"])  # fmt: skip
+        return out
+
+    def mask_parameters(self, masks: dict[str, Arr]) -> dict[str, Arr]:
+        """The entries of a :func:`~ocp.problems.docking.schedule.node_masks` dict that
+        this problem's NLPs declare (no hold parameters without a hold)."""
+        keep = {"keep_out_active", "cone_active", "line_of_sight_active",
+                "attitude_error_active", "rate_limits_active", "plume_active"}  # fmt: skip
+        if any(p.hold is not None for p in self.spec.phases):
+            keep |= {"hold_active", "hold_station", "hold_tolerance"}
+        return {k: v for k, v in masks.items() if k in keep}
 
     def _declare_dynamics(self, name: str) -> OptimalControlProblem:
         """The OCP with the model's ODE, state and control names (no bounds yet). The
@@ -565,7 +656,11 @@ class DockingProblem:
 
     # ------------------------------------------------------------------ parameters
     def default_switches(self) -> tuple[Arr, Arr]:
-        """Per-node ``(keep_out_active, cone_active)`` of shape ``(N + 1, 1)`` (0/1)."""
+        """Per-node ``(keep_out_active, cone_active)`` of shape ``(N + 1, 1)`` (0/1): the
+        node-fraction split, or the phases' masks."""
+        if self.spec.phases:
+            m = node_masks(self.spec.phases)
+            return m["keep_out_active"], m["cone_active"]
         return self._switches(self.N, self.k_switch)
 
     def mesh_switch_node(self, fractions: Arr) -> int:
@@ -620,10 +715,8 @@ class DockingProblem:
     def guess(self, x0: Arr, T: float, roll_rad: float = 0.0) -> InitialGuess:
         """The docking guess of :func:`ocp.problems.guesses.docking_guess` for ``T`` [s]
         (the docked attitude turned by ``roll_rad`` about the target port's axis)."""
-        ko = self.spec.constraints.keep_out
-        radius = None
-        if ko is not None:
-            radius = float(np.max(ko.semi_axes_m)) * (1.0 + ko.margin_fraction)
+        zones = self.spec.constraints.keep_out_zones
+        radius = max((z.bounding_radius_m for z in zones), default=None)
         return docking_guess(
             self.model, x0, T, keep_out_radius=radius,
             final_phase_fraction=self.spec.constraints.final_phase_fraction,
@@ -744,23 +837,24 @@ class DockingProblem:
             ks = self.mesh_switch_node(np.asarray(t_nodes) / T)
         if switch_node is not None:
             ks = int(switch_node)
-        in_ko = t <= t_nodes[ks] + 1e-9 * T
-        in_cone = t >= t_nodes[ks] - 1e-9 * T
+        masks = self._sample_masks(t, np.asarray(t_nodes, dtype=float), ks)
+        in_ko, in_cone = masks["keep_out"], masks["cone"]
         ko_t = np.full(t.size, np.inf)
         cone_t = np.full(t.size, np.inf)
         cons = spec.constraints
-        if cons.keep_out is not None:
-            ko = cons.keep_out
-            c = col("rho_t") if ko.frame is KeepOutFrame.TARGET_BODY else X[:, sl["rho"]]
-            lvl = np.sqrt(np.sum((c / ko.semi_axes_m) ** 2, axis=1))
-            ko_t = (lvl - 1.0) * float(np.min(ko.semi_axes_m))
+        zone_m: dict[str, float] = {}
+        for ko in cons.keep_out_zones:
+            zt = keep_out_margins(ko, X[:, sl["rho"]], col("rho_t"))
+            zone_m[ko.name] = float(np.min(zt[in_ko])) if in_ko.any() else math.inf
+            ko_t = np.minimum(ko_t, zt)
         if cons.approach_cone is not None:
             cone_t = cone_distance(cons.approach_cone.half_angle_rad, col("a_t"), col("d"))
-        ko_m = float(np.min(ko_t[in_ko])) if cons.keep_out is not None else math.inf
-        cone_m = float(np.min(cone_t[in_cone])) if cons.approach_cone is not None else math.inf
+        ko_m = min(zone_m.values(), default=math.inf)
+        cone_m = (float(np.min(cone_t[in_cone])) if cons.approach_cone is not None
+                  and in_cone.any() else math.inf)  # fmt: skip
         if cons.approach_cone is None:
             safety = ko_m  # the keep-out over its phase, between the nodes
-        elif cons.keep_out is None:
+        elif not cons.has_keep_out:
             safety = cone_m
         else:
             safety = float(np.min(np.maximum(ko_t, cone_t)))
@@ -801,15 +895,57 @@ class DockingProblem:
             node_position_deviation_m=float(dpos),
             node_attitude_deviation_rad=datt,
             quaternion_norm_error=qn,
-            max_body_rate_rad_s=float(np.max(np.linalg.norm(X[:, sl["Om_c"]], axis=1))),
-            max_relative_rate_rad_s=float(np.max(np.linalg.norm(col("rate_err"), axis=1))),
-            line_of_sight_margin_rad=self._line_of_sight_margin(t, t_nodes, in_cone, col),
-            plume_margin_rad=self._plume_margin(t, X, t_nodes, result.U),
+            max_body_rate_rad_s=_peak(np.linalg.norm(X[:, sl["Om_c"]], axis=1),
+                                      masks["rate_limits"]),
+            max_relative_rate_rad_s=_peak(np.linalg.norm(col("rate_err"), axis=1),
+                                          masks["rate_limits"]),
+            line_of_sight_margin_rad=self._line_of_sight_margin(masks["line_of_sight"], col),
+            plume_margin_rad=self._plume_margin(t, X, t_nodes, result.U, masks["plume"]),
+            keep_out_margins_m=zone_m,
+            attitude_error_margin_rad=self._attitude_error_margin(masks["attitude_error"], col),
+            **self._hold_errors(t, np.asarray(t_nodes, dtype=float), X, masks["hold"], col),
         )
 
-    def _plume_margin(self, t: Arr, X: Arr, t_nodes: Arr, U: Arr) -> float:
-        """``min(angle(-R_c F, -rho) - half_angle)`` [rad] on the samples within the plume
-        range with the thrust on (the interval's held ``F``)."""
+    def _sample_masks(self, t: Arr, t_nodes: Arr, ks: int) -> dict[str, Mask]:
+        """Where each constraint is checked between the nodes: the phases' samples
+        (:func:`~ocp.problems.docking.schedule.sample_masks`), or the node-fraction split
+        (keep-out up to node ``ks``, cone from it, line of sight and attitude error from
+        it up to node ``N - 1``, rates and plume everywhere)."""
+        if self.spec.phases:
+            return sample_masks(self.spec.phases, t, t_nodes)
+        eps = 1e-9 * float(t_nodes[-1])
+        cone = t >= t_nodes[ks] - eps
+        late = cone & (t <= t_nodes[-2] + eps)
+        every = np.ones(t.size, dtype=bool)
+        return {"keep_out": t <= t_nodes[ks] + eps, "cone": cone, "line_of_sight": late,
+                "attitude_error": late, "rate_limits": every, "plume": every,
+                "hold": np.zeros(t.size, dtype=bool)}  # fmt: skip
+
+    def _attitude_error_margin(self, mask: Mask, col: Any) -> float:
+        """``min(limit - angle(a_c, -a_t))`` [rad] over the samples ``mask``."""
+        limit = self.spec.constraints.attitude_error_max_rad
+        if limit is None or not mask.any():
+            return math.inf
+        dots = -np.einsum("ki,ki->k", col("a_c"), col("a_t"))
+        return float(np.min(limit - np.arccos(np.clip(dots[mask], -1.0, 1.0))))
+
+    def _hold_errors(self, t: Arr, t_nodes: Arr, X: Arr, mask: Mask,
+                     col: Any) -> dict[str, float]:  # fmt: skip
+        """The largest hold position and velocity errors on the hold samples ``mask``."""
+        if not mask.any():
+            return {}
+        x = ca.SX.sym("x", self.model.nx)
+        geo = self.model.geometry(x)
+        rate = ca.Function("hold_rate", [x], [self.hold_rate(x, geo)])
+        off = sample_stations(self.spec.phases, t, t_nodes)[mask]
+        d_t = col("d_t")[mask]
+        v = np.array([np.asarray(rate(xk[: self.model.nx])).ravel() for xk in X[mask]])
+        return {"hold_position_error_m": float(np.max(np.linalg.norm(d_t - off, axis=1))),
+                "hold_velocity_error_m_s": float(np.max(np.linalg.norm(v, axis=1)))}
+
+    def _plume_margin(self, t: Arr, X: Arr, t_nodes: Arr, U: Arr, mask: Mask) -> float:
+        """``min(angle(-R_c F, -rho) - half_angle)`` [rad] on the samples ``mask`` within
+        the plume range with the thrust on (the interval's held ``F``)."""
         cons, sl = self.spec.constraints, self.model.slices
         half, rng = cons.plume_half_angle_rad, cons.plume_range_m
         if half is None or rng is None:
@@ -821,22 +957,22 @@ class DockingProblem:
         R = batched_quat_to_rot(q / np.linalg.norm(q, axis=1)[:, None])
         e = -np.einsum("kij,kj->ki", R, F)
         r, f = np.linalg.norm(rho, axis=1), np.linalg.norm(e, axis=1)
-        on = (r <= rng) & (f > 1e-9 * float(np.max(self.spec.actuators.thrust_max_N)))
+        on = mask & (r <= rng) & (f > 1e-9 * float(np.max(self.spec.actuators.thrust_max_N)))
         if not on.any():
             return math.inf
         cosang = -np.einsum("ki,ki->k", e[on], rho[on]) / (f[on] * r[on])
         return float(np.min(np.arccos(np.clip(cosang, -1.0, 1.0)) - half))
 
-    def _line_of_sight_margin(self, t: Arr, t_nodes: Arr, in_cone: Arr, col: Any) -> float:
-        """``min(half_angle - angle(a_c, -d))`` [rad] over the final phase up to node
-        ``N - 1`` (the last node the constraint holds at; at ``T`` the ports meet)."""
+    def _line_of_sight_margin(self, mask: Mask, col: Any) -> float:
+        """``min(half_angle - angle(a_c, -d))`` [rad] over the samples ``mask`` (the final
+        phase up to node ``N - 1``, the last node the constraint holds at; at ``T`` the
+        ports meet)."""
         half = self.spec.constraints.line_of_sight_half_angle_rad
         if half is None:
             return math.inf
         d, a_c = col("d"), col("a_c")
         norm = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
         angle = np.arccos(np.clip(-np.einsum("ki,ki->k", a_c, d) / norm, -1.0, 1.0))
-        mask = in_cone & (t <= t_nodes[-2] + 1e-9 * t_nodes[-1])
         return float(np.min(half - angle[mask])) if mask.any() else math.inf
 
     def _resimulate(self, result: OcpResult, per_interval: int, t_nodes: Arr | None = None

@@ -206,25 +206,46 @@ class ActuatorLimits:
 
 @dataclass(frozen=True, eq=False)
 class KeepOutZone:
-    """Keep-out ellipsoid (or sphere) around the target's centre of mass, for the chaser's.
+    """Keep-out ellipsoid (or sphere) for the chaser's centre of mass, centred at
+    ``centre_m`` from the target's centre of mass (the target's body, or an appendage
+    such as a solar array: an elongated ellipsoid offset from the CM).
 
     The chaser's centre of mass ``c`` (in ``frame``) must satisfy
-    ``sum_i (c_i / s_i)^2 >= 1`` during the first phase (choose ``s`` to include the
-    chaser's own size). The NLP enforces it with the semi-axes inflated by
-    ``1 + margin_fraction`` so that the re-simulated motion BETWEEN the nodes keeps out of
-    the true ellipsoid.
+    ``sum_i ((c_i - o_i) / s_i)^2 >= 1`` (``o = centre_m``) wherever the keep-out applies
+    (choose ``s`` to include the chaser's own size). The NLP enforces it with the
+    semi-axes inflated by ``1 + margin_fraction`` so that the re-simulated motion BETWEEN
+    the nodes keeps out of the true ellipsoid.
 
     Attributes:
         semi_axes_m: one radius (sphere) or 3 semi-axes [m], > 0.
         frame: ``'target_body'`` (rotates with the tumble) or ``'lvlh'``.
         margin_fraction: NLP inflation of the semi-axes, in ``[0, 0.5]``.
+        centre_m: the ellipsoid's centre relative to the target's centre of mass, in
+            ``frame`` axes [m] (default: the CM).
+        name: identifier in the NLP's groups and the reported margins (``keep_out`` for
+            the zone of ``[keep_out]``; an appendage's constraint group is
+            ``keep_out_<name>``); letters, digits and ``_``.
     """
 
     semi_axes_m: Any
     frame: KeepOutFrame | str = KeepOutFrame.TARGET_BODY
     margin_fraction: float = 0.03
+    centre_m: Any = (0.0, 0.0, 0.0)
+    name: str = "keep_out"
 
     def __post_init__(self) -> None:
+        label = f"keep_out {self.name!r}"
+        if not (isinstance(self.name, str) and self.name.isidentifier()):
+            raise OcpDefinitionError(
+                f"keep-out zone name = {self.name!r} is invalid: give a name of letters, "
+                "digits and '_' (e.g. 'solar_array')"
+            )
+        c = np.asarray(self.centre_m, dtype=float).reshape(-1)
+        if c.size != 3 or np.any(~np.isfinite(c)):
+            raise OcpDefinitionError(
+                f"{label}.centre_m = {self.centre_m!r} is invalid: give 3 finite numbers [m]"
+            )
+        object.__setattr__(self, "centre_m", frozen_array(c))
         arr = np.asarray(self.semi_axes_m, dtype=float).reshape(-1)
         if arr.size == 1:
             arr = np.full(3, float(arr[0]))
@@ -246,6 +267,22 @@ class KeepOutZone:
     def is_sphere(self) -> bool:
         """All semi-axes equal."""
         return bool(np.ptp(self.semi_axes_m) == 0.0)
+
+    @property
+    def is_centred(self) -> bool:
+        """Centred at the target's centre of mass."""
+        return bool(np.all(self.centre_m == 0.0))
+
+    @property
+    def group(self) -> str:
+        """The NLP's constraint group: ``keep_out``, or ``keep_out_<name>``."""
+        return "keep_out" if self.name == "keep_out" else f"keep_out_{self.name}"
+
+    @property
+    def bounding_radius_m(self) -> float:
+        """Radius of a sphere about the target's CM that contains the inflated zone [m]."""
+        return float(np.linalg.norm(self.centre_m) + np.max(self.semi_axes_m)
+                     * (1.0 + self.margin_fraction))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -331,6 +368,14 @@ class PathConstraints:
         free_switch: ``arpo solve`` flies the approach and the final approach as two
             phases of free durations (:mod:`ocp.problems.docking.phased`: the switching
             time optimised, ``final_phase_fraction`` only places the first guess).
+        keep_out_ellipsoids: further keep-out zones (appendages: a solar array, an
+            antenna), each enforced wherever ``keep_out`` is (the first phase, or the
+            phases that list ``keep_out``); distinct names, none ``keep_out``.
+        attitude_error_max_rad: bound on the angle between the chaser port's axis
+            ``R_c a_c`` and the docked direction ``-R_t a_t`` (anti-parallel to the target
+            port's axis: the axis error the terminal set ``port_axis`` drives to zero),
+            ``-a_c . a_t >= cos(limit)``, at the nodes of the final phase (as the line of
+            sight), or of the phases that list ``attitude_error``; in ``(0, pi)`` [rad].
     """
 
     keep_out: KeepOutZone | None = None
@@ -343,8 +388,20 @@ class PathConstraints:
     free_switch: bool = False
     plume_half_angle_rad: float | None = None
     plume_range_m: float | None = None
+    keep_out_ellipsoids: tuple[KeepOutZone, ...] = ()
+    attitude_error_max_rad: float | None = None
 
     def __post_init__(self) -> None:
+        self._check_zones()
+        att = self.attitude_error_max_rad
+        if att is not None:
+            a = float(att)
+            if not (math.isfinite(a) and 0.0 < a < math.pi):
+                raise OcpDefinitionError(
+                    f"constraints.attitude_error_max_rad = {att!r} is invalid: give an angle "
+                    "in (0, pi) rad or None (no attitude-error limit)"
+                )
+            object.__setattr__(self, "attitude_error_max_rad", a)
         f = float(self.final_phase_fraction)
         if not math.isfinite(f) or not 0.0 <= f < 1.0:
             raise OcpDefinitionError(
@@ -400,6 +457,141 @@ class PathConstraints:
                     "angle in (0, pi/2) rad or None (no line-of-sight constraint)"
                 )
             object.__setattr__(self, "line_of_sight_half_angle_rad", a)
+
+    def _check_zones(self) -> None:
+        zones = tuple(self.keep_out_ellipsoids)
+        object.__setattr__(self, "keep_out_ellipsoids", zones)
+        names: set[str] = set()
+        for i, z in enumerate(zones):
+            if not isinstance(z, KeepOutZone):
+                raise OcpDefinitionError(
+                    f"constraints.keep_out_ellipsoids[{i}] must be a KeepOutZone, got "
+                    f"{type(z).__name__}"
+                )
+            if z.name == "keep_out" or z.name in names:
+                raise OcpDefinitionError(
+                    f"constraints.keep_out_ellipsoids[{i}].name = {z.name!r} is "
+                    f"{'reserved' if z.name == 'keep_out' else 'repeated'}: give each "
+                    "appendage its own name other than 'keep_out'"
+                )
+            names.add(z.name)
+
+    @property
+    def keep_out_zones(self) -> tuple[KeepOutZone, ...]:
+        """Every keep-out zone: ``keep_out`` (when given), then the appendages."""
+        main = () if self.keep_out is None else (self.keep_out,)
+        return main + self.keep_out_ellipsoids
+
+    @property
+    def has_keep_out(self) -> bool:
+        """Any keep-out zone."""
+        return bool(self.keep_out_zones)
+
+
+class PhaseConstraint(ParseableEnum, error=OcpDefinitionError, label="DockingPhase.constraints"):
+    """A constraint a docking phase may apply (its parameters come from
+    :class:`PathConstraints`)."""
+
+    KEEP_OUT = "keep_out"  #: every keep-out zone (``keep_out`` and the appendages)
+    CONE = "cone"  #: the approach cone
+    LINE_OF_SIGHT = "line_of_sight"  #: the target port in the chaser sensor's cone
+    PLUME = "plume"  #: no exhaust at the target within the plume range
+    RATE_LIMITS = "rate_limits"  #: body-rate and relative-rate limits
+    ATTITUDE_ERROR = "attitude_error"  #: the port-axis error limit
+
+
+@dataclass(frozen=True, eq=False)
+class HoldStation:
+    """A hold: the chaser's port kept at a station fixed in the target's port frame.
+
+    With ``d = P_c - P_t`` (LVLH) and ``R_t`` the target's attitude, the station in target
+    body axes is ``d_t = R_t^T d``, and its rate seen in the rotating target frame is
+    ``d_t' = R_t^T d' - w_t x d_t`` (``w_t`` the target's rate relative to LVLH in its
+    body axes, ``d'`` the LVLH rate: the transport theorem, equations.md §0). The hold
+    is ``|d_t - s| <= position_tolerance_m`` and ``|d_t'| <= velocity_tolerance_m_s``
+    at every node of the phase: the chaser's port rides with the tumbling port (for a
+    target spinning at ``w`` about a principal axis, its port on a circle: a centripetal
+    acceleration ``w^2 r`` to be supplied by the thrust).
+
+    Attributes:
+        station_m: ``s``, the chaser port relative to the target port in target body axes
+            [m] (e.g. ``h a_t``: ``h`` metres out along the target port's axis).
+        position_tolerance_m: ``> 0`` [m].
+        velocity_tolerance_m_s: ``> 0`` [m/s].
+    """
+
+    station_m: Any
+    position_tolerance_m: float = 0.05
+    velocity_tolerance_m_s: float = 0.005
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.station_m, dtype=float).reshape(-1)
+        if s.size != 3 or np.any(~np.isfinite(s)):
+            raise OcpDefinitionError(
+                f"hold.station_m = {self.station_m!r} is invalid: give 3 finite numbers [m] "
+                "(target body axes, from the target port)"
+            )
+        object.__setattr__(self, "station_m", frozen_array(s))
+        for name, unit in (("position_tolerance_m", "m"), ("velocity_tolerance_m_s", "m/s")):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v > 0.0):
+                raise OcpDefinitionError(
+                    f"hold.{name} = {getattr(self, name)!r} {unit} is invalid: give a finite "
+                    "tolerance > 0"
+                )
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True, eq=False)
+class DockingPhase:
+    """One phase of a docking flown as a sequence of phases
+    (:mod:`ocp.problems.docking.sequence`).
+
+    Attributes:
+        name: identifier (letters, digits, ``_``).
+        N: control intervals of the phase, >= 1.
+        duration_s: ``(lower, upper)`` bounds of its free duration [s] (equal: fixed).
+        constraints: the path constraints it applies (:class:`PhaseConstraint`, by value or
+            name); their parameters come from :class:`PathConstraints`.
+        hold: a station to hold during the whole phase, or ``None``.
+    """
+
+    name: str
+    N: int
+    duration_s: tuple[float, float]
+    constraints: frozenset[PhaseConstraint] | Any = frozenset()
+    hold: HoldStation | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and self.name.isidentifier()):
+            raise OcpDefinitionError(
+                f"phase name = {self.name!r} is invalid: give letters, digits and '_'"
+            )
+        if isinstance(self.N, bool) or not isinstance(self.N, (int, np.integer)) or self.N < 1:
+            raise OcpDefinitionError(
+                f"phase {self.name!r}: N = {self.N!r} is invalid: give an integer >= 1"
+            )
+        lo, hi = (float(v) for v in np.asarray(self.duration_s, dtype=float).reshape(2))
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+            raise OcpDefinitionError(
+                f"phase {self.name!r}: duration_s = {self.duration_s!r} is invalid: give "
+                "(lower, upper) with 0 < lower <= upper [s] (equal for a fixed duration)"
+            )
+        object.__setattr__(self, "N", int(self.N))
+        object.__setattr__(self, "duration_s", (lo, hi))
+        cons = frozenset(PhaseConstraint.parse(c) for c in self.constraints)
+        object.__setattr__(self, "constraints", cons)
+        if self.hold is not None and not isinstance(self.hold, HoldStation):
+            raise OcpDefinitionError(f"phase {self.name!r}: hold must be a HoldStation or None")
+
+    @property
+    def is_fixed(self) -> bool:
+        """Fixed duration (equal bounds)."""
+        return self.duration_s[0] == self.duration_s[1]
+
+    def applies(self, c: PhaseConstraint) -> bool:
+        """Whether the phase applies constraint ``c``."""
+        return c in self.constraints
 
 
 @dataclass(frozen=True)
@@ -609,6 +801,7 @@ class DockingSpec:
     chaser_gravity_gradient: bool = False
     terminal: TerminalConditions = field(default_factory=TerminalConditions)
     attitude_frame_rotation: bool = True
+    phases: tuple[DockingPhase, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.target, (RigidBodyParams, PrescribedTarget)):
@@ -642,9 +835,9 @@ class DockingSpec:
                 "DockingSpec.objective has a time term but the horizon is fixed: use "
                 "Horizon.free(lower_s, upper_s)"
             )
-        ko = self.constraints.keep_out
-        if ko is not None:
+        for ko in self.constraints.keep_out_zones:
             self._check_keep_out(ko)
+        self._check_phases()
         if self.terminal.needs_roll:
             missing = [p.label for p in (self.chaser_port, self.target_port)
                        if not p.has_roll_reference]  # fmt: skip
@@ -662,15 +855,65 @@ class DockingSpec:
             c = Rt.T @ rho
         else:
             c = rho
-        level = float(np.sqrt(np.sum((c / ko.semi_axes_m) ** 2)))
+        level = float(np.sqrt(np.sum(((c - ko.centre_m) / ko.semi_axes_m) ** 2)))
         if level * (1.0 - 1e-12) <= 1.0 + ko.margin_fraction:
             sep = float(np.linalg.norm(rho))
+            where = "keep_out" if ko.name == "keep_out" else f"keep_out {ko.name!r}"
             raise OcpDefinitionError(
-                f"keep_out.semi_axes_m = {ko.semi_axes_m.tolist()} m is too large: the "
+                f"{where}.semi_axes_m = {ko.semi_axes_m.tolist()} m is too large: the "
                 f"chaser starts {sep:.6g} m from the target, inside the keep-out region "
-                f"(inflated by margin_fraction = {ko.margin_fraction:g}); the keep-out radius "
-                "must be smaller than the initial separation"
+                f"(inflated by margin_fraction = {ko.margin_fraction:g}); the keep-out zone "
+                "must not contain the initial position"
             )
+
+    def _check_phases(self) -> None:
+        """The phases (when given) cover the grid and apply only constraints the spec
+        has."""
+        phases = tuple(self.phases)
+        object.__setattr__(self, "phases", phases)
+        if not phases:
+            return
+        names = [p.name for p in phases if isinstance(p, DockingPhase)]
+        if len(names) != len(phases):
+            raise OcpDefinitionError("DockingSpec.phases must hold DockingPhase objects")
+        if len(set(names)) != len(names):
+            raise OcpDefinitionError(f"DockingSpec.phases: the names {names} repeat; give "
+                                     "each phase its own name")
+        total = sum(p.N for p in phases)
+        if total != self.discretisation.N:
+            raise OcpDefinitionError(
+                f"DockingSpec.phases have {total} intervals in all but discretisation.N = "
+                f"{self.discretisation.N}: make N the sum of the phases' N"
+            )
+        lo = sum(p.duration_s[0] for p in phases)
+        hi = sum(p.duration_s[1] for p in phases)
+        hz = self.horizon
+        h_lo = hz.lower_s if hz.is_free else hz.fixed_s
+        h_hi = hz.upper_s if hz.is_free else hz.fixed_s
+        if lo < float(h_lo) * (1.0 - 1e-12) or hi > float(h_hi) * (1.0 + 1e-12):  # type: ignore[arg-type]
+            raise OcpDefinitionError(
+                f"DockingSpec.phases: their duration bounds add up to [{lo:g}, {hi:g}] s, "
+                f"not within the horizon [{float(h_lo):g}, {float(h_hi):g}] s "  # type: ignore[arg-type]
+                "(every total the phases allow must be a valid horizon): narrow the phases' "
+                "duration_s or widen the horizon"
+            )
+        cons = self.constraints
+        present = {
+            PhaseConstraint.KEEP_OUT: cons.has_keep_out,
+            PhaseConstraint.CONE: cons.approach_cone is not None,
+            PhaseConstraint.LINE_OF_SIGHT: cons.line_of_sight_half_angle_rad is not None,
+            PhaseConstraint.PLUME: cons.plume_half_angle_rad is not None,
+            PhaseConstraint.RATE_LIMITS: (cons.body_rate_max_rad_s is not None
+                                          or cons.relative_rate_max_rad_s is not None),
+            PhaseConstraint.ATTITUDE_ERROR: cons.attitude_error_max_rad is not None,
+        }  # fmt: skip
+        for p in phases:
+            for c in sorted(p.constraints, key=lambda c: c.value):
+                if not present[c]:
+                    raise OcpDefinitionError(
+                        f"phase {p.name!r} applies {c.value!r} but the spec has no such "
+                        "constraint: define it (its table) or remove it from the phase"
+                    )
 
     @property
     def initial_separation_m(self) -> float:
@@ -684,11 +927,14 @@ __all__ = [
     "CaptureTolerances",
     "ChaserInitialState",
     "DockingObjective",
+    "DockingPhase",
     "DockingSpec",
+    "HoldStation",
     "KeepOutFrame",
     "KeepOutZone",
     "LimitKind",
     "PathConstraints",
+    "PhaseConstraint",
     "PortGeometry",
     "PrescribedTarget",
     "RatesFrame",
