@@ -61,7 +61,7 @@ TIERS: dict[str, list[list[str]]] = {
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
-        ["envelope"],
+        ["envelope", "schedule"],
         ["precheck"],
         ["problem"],
         ["nmpc_stage"],
@@ -69,7 +69,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability"],
         ["nmpc"],
         ["phased"],
-        ["refined"],
+        ["refined", "sequence"],
         ["vscmg_model"],
         ["vscmg"],
         ["vscmg_nmpc"],
