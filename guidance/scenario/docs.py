@@ -36,7 +36,8 @@ A scenario is a TOML file that `arpo solve SCENARIO --out DIR` turns into a veri
 exported optimal trajectory. `[scenario] kind` selects the problem family (`docking`,
 `transfer` or `slew`) and so the tables below. Shipped examples: `scenarios/docking_tumbling.toml`,
 `scenarios/cw_transfer.toml`, `scenarios/min_time_slew.toml`, `scenarios/slew_vscmg.toml`,
-`scenarios/docking_vscmg.toml`;
+`scenarios/docking_vscmg.toml`, `scenarios/docking_phases.toml` (approach / hold / final as
+`[[phases]]`, with an appendage ellipsoid);
 every command that takes a
 SCENARIO also accepts their names (`arpo solve docking_tumbling`), `arpo examples list`
 lists them and `arpo examples copy NAME DIR` copies one to edit. `arpo schema` prints this

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
 import difflib
 import enum
 import importlib
@@ -50,7 +51,9 @@ from ocp.problems import (
     ChaserInitialState,
     Discretisation,
     DockingObjective,
+    DockingPhase,
     DockingSpec,
+    HoldStation,
     Horizon,
     KeepOutZone,
     PathConstraints,
@@ -311,8 +314,10 @@ def _check_tables(raw: Mapping[str, Any], sections: tuple[Section, ...], source:
         if not isinstance(table, Mapping):
             raise ScenarioError(f"{_loc(source, f'[{parent}]')} must be a table")
         subs = [n.split(".", 1)[1] for n in names if n.startswith(parent + ".")]
-        for key in table:
-            if key not in subs:
+        for key, value in table.items():
+            nested = isinstance(value, Mapping) or (
+                isinstance(value, list) and bool(value) and isinstance(value[0], Mapping))
+            if key not in subs and (nested or parent not in names):
                 hint = difflib.get_close_matches(key, subs, n=1, cutoff=0.5)
                 extra = f"; did you mean [{parent}.{hint[0]}]?" if hint else ""
                 raise ScenarioError(
@@ -446,6 +451,135 @@ def _port(raw: Mapping[str, Any], section: Section, source: str) -> PortGeometry
         return PortGeometry(d["position_m"], axis, roll, name)
 
 
+def _table_array(raw: Any, where: str, source: str) -> list[Mapping[str, Any]]:
+    """An array of tables (``[[...]]``): a list of tables (one table is taken as one)."""
+    if raw is None:
+        return []
+    if isinstance(raw, Mapping):
+        return [raw]
+    if not isinstance(raw, list) or not all(isinstance(v, Mapping) for v in raw):
+        raise ScenarioError(f"{_loc(source, where)} must be an array of tables: write each "
+                            f"as [{where}]")
+    return raw
+
+
+def _indexed(section: Section, i: int) -> Section:
+    return Section(f"{section.name}[{i}]", section.keys, section.doc, True)
+
+
+def _appendages(table: Any, q_t: Arr, rho0: Arr, source: str) -> tuple[KeepOutZone, ...]:
+    """``[[keep_out.ellipsoids]]``: the appendage zones, each refused when the chaser
+    starts inside it."""
+    if not isinstance(table, Mapping):
+        return ()
+    out = []
+    Rt = np.asarray(quat_to_rot(q_t), dtype=float)
+    for i, entry in enumerate(_table_array(table.get("ellipsoids"), "[keep_out.ellipsoids]",
+                                           source)):  # fmt: skip
+        e = read_section(entry, _indexed(sec.KEEP_OUT_ELLIPSOID, i), source)
+        where = f"[keep_out.ellipsoids[{i}]]"
+        axes = np.resize(e["semi_axes_m"], 3)
+        c = Rt.T @ rho0 if e["frame"] == "target_body" else rho0
+        if float(np.sqrt(np.sum(((c - e["centre_m"]) / axes) ** 2))) <= 1.0 + 1e-12:
+            raise ScenarioError(
+                f"{_loc(source, where + ' semi_axes_m')} = {format_array(axes)} m about "
+                f"centre_m = {format_array(e['centre_m'])} m contains the chaser's initial "
+                "position ([chaser] position_lvlh_m): shrink or move the ellipsoid"
+            )
+        with _at(source, where):
+            out.append(KeepOutZone(axes, e["frame"], e["margin_fraction"], e["centre_m"],
+                                   e["name"]))  # fmt: skip
+    names = [z.name for z in out]
+    for i, n in enumerate(names):
+        if n == "keep_out" or n in names[:i]:
+            raise ScenarioError(
+                f"{_loc(source, f'[keep_out.ellipsoids[{i}]] name')} = {n!r} is "
+                f"{'reserved' if n == 'keep_out' else 'repeated'}: give each ellipsoid its "
+                "own name other than 'keep_out'"
+            )
+    return tuple(out)
+
+
+_PHASE_FLAGS = ("keep_out", "cone", "line_of_sight", "plume", "rate_limits", "attitude_error")
+_PHASE_TABLES = {"keep_out": "keep_out", "cone": "approach_cone",
+                 "line_of_sight": "line_of_sight", "plume": "plume",
+                 "rate_limits": "rate_limits", "attitude_error": "attitude_error"}  # fmt: skip
+
+
+def _phases(raw: Mapping[str, Any], source: str, cons: PathConstraints,
+            horizon: Horizon) -> tuple[DockingPhase, ...]:  # fmt: skip
+    """``[[phases]]``: the docking's phases (module ocp.problems.docking.sequence)."""
+    out: list[DockingPhase] = []
+    for i, entry in enumerate(_table_array(raw.get("phases"), "[phases]", source)):
+        ph = read_section(entry, _indexed(sec.PHASES, i), source)
+        where = f"[phases[{i}]]"
+        flags = [f for f in _PHASE_FLAGS if ph[f]]
+        for f in flags:
+            if _PHASE_TABLES[f] not in raw:
+                raise ScenarioError(
+                    f"{_loc(source, f'{where} {f}')} = true but the scenario has no "
+                    f"[{_PHASE_TABLES[f]}] table: add it or set {f} = false"
+                )
+        dur = np.resize(ph["duration_s"], 2)
+        if dur[1] < dur[0]:
+            raise ScenarioError(
+                f"{_loc(source, f'{where} duration_s')} = {format_array(ph['duration_s'])} s: "
+                "the upper bound is below the lower; give [lower, upper]"
+            )
+        hold = None
+        if ph["hold_station_m"] is not None:
+            with _at(source, f"{where} hold_station_m"):
+                hold = HoldStation(ph["hold_station_m"], ph["hold_position_tolerance_m"],
+                                   ph["hold_velocity_tolerance_m_s"])  # fmt: skip
+        with _at(source, f"{where} name"):
+            out.append(DockingPhase(ph["name"], ph["N"], (float(dur[0]), float(dur[1])),
+                                    flags, hold))  # fmt: skip
+    names = [p.name for p in out]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise ScenarioError(f"{_loc(source, f'[phases[{i}]] name')} = {n!r} is repeated: "
+                                "give each phase its own name")
+    if out:
+        lo = sum(p.duration_s[0] for p in out)
+        hi = sum(p.duration_s[1] for p in out)
+        h_lo = horizon.lower_s if horizon.is_free else horizon.fixed_s
+        h_hi = horizon.upper_s if horizon.is_free else horizon.fixed_s
+        if lo < float(h_lo) * (1 - 1e-12) or hi > float(h_hi) * (1 + 1e-12):  # type: ignore[arg-type]
+            raise ScenarioError(
+                f"{_loc(source, '[phases] duration_s')}: the phases' bounds add up to "
+                f"[{lo:g}, {hi:g}] s, not within [horizon] [{float(h_lo):g}, "  # type: ignore[arg-type]
+                f"{float(h_hi):g}] s: narrow the phases' duration_s or widen the horizon"  # type: ignore[arg-type]
+            )
+    return tuple(out)
+
+
+def _phase_grid(raw: Mapping[str, Any], source: str, disc: Discretisation,
+                phases: tuple[DockingPhase, ...], objective: DockingObjective,
+                units: Any) -> Discretisation:  # fmt: skip
+    """The discretisation of a phased docking (N: the phases' sum), refusing what the
+    phases do not take yet, naming the keys."""
+    total = sum(p.N for p in phases)
+    given = (raw.get("discretisation") or {}).get("N")
+    if given is not None and given != total:
+        raise ScenarioError(
+            f"{_loc(source, '[discretisation] N')} = {given} but the [[phases]] have {total} "
+            "intervals in all: remove N (it becomes their sum) or make them agree"
+        )
+    refused = (
+        ("[objective] type", objective.fuel_weight > 0.0, "takes time or energy objectives, "
+         "not a fuel term"),
+        ("[actuators] type", units is not None, "is solved with the ideal-torque chaser only"),
+        ("[refinement] enabled", bool((raw.get("refinement") or {}).get("enabled", False)),
+         "is not refined yet (mesh refinement of a phased docking is to come)"),
+        ("[approach_cone] switch", (raw.get("approach_cone") or {}).get("switch") == "free",
+         "already places every phase's duration; remove switch = 'free'"),
+    )  # fmt: skip
+    for key, bad, why in refused:
+        if bad:
+            raise ScenarioError(f"{_loc(source, key)}: a docking with [[phases]] {why}")
+    return dataclasses.replace(disc, N=total)
+
+
 def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str, Any]]:
     orbit, elements = _orbit(raw, source)
     c = _read(raw, sec.DOCKING_CHASER, source)
@@ -484,8 +618,12 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
             "of them"
         )
     keep_out, ko_key = None, "[keep_out]"
-    if "keep_out" in raw:
-        k = _read(raw, sec.KEEP_OUT, source)
+    ko_table = raw.get("keep_out")
+    ko_main = ({k: v for k, v in ko_table.items() if k != "ellipsoids"}
+               if isinstance(ko_table, Mapping) else ko_table)  # fmt: skip
+    appendages = _appendages(ko_table, qt, np.asarray(cs.position_lvlh_m), source)
+    if "keep_out" in raw and (ko_main or not appendages):
+        k = read_section(ko_main, sec.KEEP_OUT, source)
         key = "radius_m" if k["radius_m"] is not None else "semi_axes_m"
         axes = np.full(3, k["radius_m"]) if k["radius_m"] is not None else k["semi_axes_m"]
         rho = np.asarray(cs.position_lvlh_m)
@@ -523,7 +661,20 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
     los = (_read(raw, sec.LINE_OF_SIGHT, source)["half_angle_deg"] if "line_of_sight" in raw
            else None)  # fmt: skip
     plume = _read(raw, sec.PLUME, source) if "plume" in raw else None
+    att, att_margin = None, math.radians(1.0)
+    if "attitude_error" in raw:
+        ae = _read(raw, sec.ATTITUDE_ERROR, source)
+        att, att_margin = ae["max_deg"], ae["margin_deg"]
+        if att_margin >= att:
+            raise ScenarioError(
+                f"{_loc(source, '[attitude_error] margin_deg')} = {math.degrees(att_margin):g} "
+                f"deg must be smaller than max_deg = {math.degrees(att):g} deg (the tightened "
+                "limit would be empty); lower margin_deg"
+            )
     constraints = PathConstraints(keep_out, cone, fraction,
+                                  keep_out_ellipsoids=appendages,
+                                  attitude_error_max_rad=att,
+                                  attitude_error_margin_rad=att_margin,
                                   body_rate_max_rad_s=rl["body_rate_max_deg_s"],
                                   relative_rate_max_rad_s=rl["relative_rate_max_deg_s"],
                                   line_of_sight_half_angle_rad=los,
@@ -569,15 +720,19 @@ def _docking(raw: Mapping[str, Any], source: str) -> tuple[DockingSpec, dict[str
                     f"{te['set']!r} aligns the roll; give a unit vector on the port face or "
                     "use set = 'port_axis' (or 'port')"
                 )
+    disc = _discretisation(raw, source)
+    phases = _phases(raw, source, constraints, horizon)
+    if phases:
+        disc = _phase_grid(raw, source, disc, phases, objective, units)
     with _at(source, ko_key):  # the spec's remaining check: the inflated keep-out region
         spec = DockingSpec(
             orbit=orbit, chaser=chaser, target=target, chaser_state=cs, target_state=ts,
             chaser_port=pc, target_port=pt, actuators=act, horizon=horizon,
             objective=objective, constraints=constraints,
-            discretisation=_discretisation(raw, source), model=m["relative_motion"],
+            discretisation=disc, model=m["relative_motion"],
             target_gravity_gradient=m["target_gravity_gradient"],
             chaser_gravity_gradient=m["chaser_gravity_gradient"], terminal=terminal,
-            attitude_frame_rotation=m["attitude_frame_rotation"],
+            attitude_frame_rotation=m["attitude_frame_rotation"], phases=phases,
         )  # fmt: skip
     v = _read(raw, sec.DOCKING_VERIFICATION, source)
     ver = Verification(

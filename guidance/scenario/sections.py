@@ -20,15 +20,18 @@ from guidance.scenario.schema import Key, KeyType, Section
 
 __all__ = [
     "ATTITUDE_ACTUATOR_KEYS",
+    "ATTITUDE_ERROR",
     "COMMON_OPTIONAL",
     "FAULT_KINDS",
     "FAULT_SECTIONS",
     "DOCKING_SECTIONS",
     "IGNORED_TABLES",
+    "KEEP_OUT_ELLIPSOID",
     "KIND_SECTIONS",
     "NAVIGATION_DOC",
     "NAVIGATION_SECTIONS",
     "LINE_OF_SIGHT",
+    "PHASES",
     "PLUME",
     "RATE_LIMITS",
     "REFINEMENT",
@@ -389,9 +392,92 @@ KEEP_OUT = Section(
             "nodes keeps out of the true region", default=0.03, minimum=0.0, maximum=0.5),
     ),
     "Keep-out region, enforced before the final (cone) phase; without `[approach_cone]` on "
-    "every node but the docking point.",
+    "every node but the docking point. Appendages (solar arrays, antennas) are further "
+    "ellipsoids `[[keep_out.ellipsoids]]` enforced on the same nodes; with them the table "
+    "may omit `radius_m` / `semi_axes_m` (then only the appendages are kept out of).",
     required=False,
     one_of=(("radius_m", "semi_axes_m"),),
+)
+
+KEEP_OUT_ELLIPSOID = Section(
+    "keep_out.ellipsoids",
+    (
+        Key("name", S, "identifier of the zone: its constraint group is `keep_out_<name>` "
+            "and its margin `keep_out_margin_<name>` (letters, digits, `_`)"),
+        Key("semi_axes_m", V, "semi-axes of the ellipsoid (one number: a sphere)", "m",
+            sizes=(1, 3), minimum=0.0, maximum=1e5, exclusive_minimum=True),
+        Key("centre_m", V, "centre of the ellipsoid from the target's centre of mass, in "
+            "`frame` axes", "m", default=[0.0, 0.0, 0.0], sizes=(3,), minimum=-1e5,
+            maximum=1e5),
+        Key("frame", C, "frame of the centre and the axes (`target_body`: fixed on the "
+            "tumbling target, as an appendage is)", default="target_body",
+            choices=("target_body", "lvlh")),
+        Key("margin_fraction", F, "NLP inflation of the semi-axes so the motion between the "
+            "nodes keeps out of the true ellipsoid", default=0.03, minimum=0.0, maximum=0.5),
+    ),
+    "Array of tables `[[keep_out.ellipsoids]]`: appendage keep-out ellipsoids (docking, "
+    "`arpo solve`), each enforced on the nodes where `[keep_out]` is (or on the phases "
+    "with `keep_out = true`); the CVODES verification reports each one's margin between "
+    "the nodes (`keep_out_margin_<name>`; `keep_out_margin` is the smallest of all).",
+    required=False,
+)
+
+ATTITUDE_ERROR = Section(
+    "attitude_error",
+    (
+        Key("max_deg", F, "largest angle between the chaser port's outward axis and the "
+            "docked direction, opposite the target port's axis (`-a_t`, the axis error the "
+            "terminal set `port_axis` drives to zero), at the nodes of the final phase (those "
+            "of the approach cone) or of the phases with `attitude_error = true`", "deg", DEG,
+            minimum=0.0, maximum=180.0, exclusive_minimum=True, exclusive_maximum=True),
+        Key("margin_deg", F, "NLP tightening of the limit (the motion between the nodes "
+            "stays within `max_deg`); smaller than `max_deg`", "deg", DEG, 1.0, minimum=0.0,
+            maximum=45.0),
+    ),
+    "Attitude-error limit of the docking OCP (`arpo solve`): `-a_c . a_t >= cos(max_deg)` "
+    "as a path constraint, checked between the nodes by the CVODES verification "
+    "(`attitude_error_margin`).",
+    required=False,
+)
+
+PHASES = Section(
+    "phases",
+    (
+        Key("name", S, "identifier of the phase (letters, digits, `_`)"),
+        Key("N", I, "control intervals of the phase (`[discretisation] N` becomes their "
+            "sum)", minimum=1, maximum=10000),
+        Key("duration_s", V, "duration: `[lower, upper]` (free within the bounds) or one "
+            "number (fixed); the bounds' sums must lie within `[horizon]`", "s",
+            sizes=(1, 2), minimum=0.0, maximum=1e7, exclusive_minimum=True),
+        Key("keep_out", B, "the keep-out zones (`[keep_out]` and its ellipsoids) hold on the "
+            "phase's nodes", default=False),
+        Key("cone", B, "the approach cone holds (`[approach_cone]`)", default=False),
+        Key("line_of_sight", B, "the line of sight holds (`[line_of_sight]`)", default=False),
+        Key("plume", B, "the plume constraint holds (`[plume]`)", default=False),
+        Key("rate_limits", B, "the angular-speed limits hold (`[rate_limits]`)",
+            default=False),
+        Key("attitude_error", B, "the attitude-error limit holds (`[attitude_error]`)",
+            default=False),
+        Key("hold_station_m", V, "a hold: the chaser port kept at this point of the target's "
+            "port frame (target body axes, from the target port; e.g. `[0, 10, 0]` 10 m out "
+            "on a +y port axis) during the whole phase", "m", default=None, sizes=(3,),
+            minimum=-1e5, maximum=1e5),
+        Key("hold_position_tolerance_m", F, "hold: largest distance of the chaser port from "
+            "the station at the nodes", "m", default=0.05, minimum=0.0, maximum=100.0,
+            exclusive_minimum=True),
+        Key("hold_velocity_tolerance_m_s", F, "hold: largest speed of the chaser port "
+            "relative to the rotating target port frame at the nodes", "m/s", default=0.005,
+            minimum=0.0, maximum=10.0, exclusive_minimum=True),
+    ),
+    "Array of tables `[[phases]]` (docking, `arpo solve`): the docking flown as this "
+    "ordered sequence of phases of free (or fixed) durations, each applying the "
+    "constraints it names (any subset; junction nodes take both neighbours' sets, the "
+    "keep-out skips the initial node and the cone, line of sight and attitude error the "
+    "docking node), the first from the initial state, the last to the terminal set "
+    "(`ocp.problems.docking.sequence`). Replaces the node-fraction split of "
+    "`[approach_cone] final_phase_fraction`; time or energy objectives, ideal torque, no "
+    "`[refinement]` yet.",
+    required=False,
 )
 
 APPROACH_CONE = Section(
@@ -755,7 +841,7 @@ DOCKING_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, DOCKING_CHASER, DOCKING_TARGET, PORT_CHASER, PORT_TARGET,
     DOCKING_ACTUATORS, KEEP_OUT, APPROACH_CONE, DOCKING_OBJECTIVE, HORIZON, DOCKING_MODEL,
     *COMMON_OPTIONAL, DOCKING_VERIFICATION, DOCKING_TERMINAL, REFINEMENT, RATE_LIMITS,
-    LINE_OF_SIGHT, PLUME,
+    LINE_OF_SIGHT, PLUME, KEEP_OUT_ELLIPSOID, ATTITUDE_ERROR, PHASES,
 )  # fmt: skip
 TRANSFER_SECTIONS: tuple[Section, ...] = (
     SCENARIO, ORBIT, TRANSFER_CHASER, TRANSFER_TARGET, TRANSFER_FINAL, TRANSFER_ACTUATORS,

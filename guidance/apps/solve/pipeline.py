@@ -98,6 +98,7 @@ from ocp.problems import (
 from ocp.problems._common import LimitKind
 from ocp.problems.bounds import ControlLimit, binding_limits
 from ocp.problems.docking.phased import PhasedDocking, PhasedGrid
+from ocp.problems.docking.sequence import PhaseSequenceDocking, SequenceSolution
 from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.problems.slew import VscmgSlewSpec
 from ocp.result import OcpResult
@@ -344,6 +345,53 @@ def _solve_free_switch(problem: DockingProblem, progress: Progress
     return grid.result, stages, None, grid
 
 
+def _hold_checks(spec: Any, v: Any) -> dict[str, Check]:
+    """A hold's largest position and velocity errors between the nodes, against twice its
+    tolerances (the NLP holds them at the nodes; between them the held thrust lets the
+    port drift by at most the interval's share, measured well inside a factor 2)."""
+    holds = [p.hold for p in spec.phases if p.hold is not None]
+    if not holds:
+        return {}
+    tol_p = max(h.position_tolerance_m for h in holds)
+    tol_v = max(h.velocity_tolerance_m_s for h in holds)
+    return {"hold_position_error": Check(v.hold_position_error_m, 2.0 * tol_p, "error", "m"),
+            "hold_velocity_error": Check(v.hold_velocity_error_m_s, 2.0 * tol_v, "error",
+                                         "m/s")}  # fmt: skip
+
+
+def _solve_sequence(problem: DockingProblem, progress: Progress
+                    ) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None,
+                               SequenceSolution | None]:  # fmt: skip
+    """``[[phases]]``: the single-grid solve, the phases of free durations from it, and
+    that solution on one grid (its mesh: the phases' nodes)."""
+    seq = PhaseSequenceDocking(problem.spec, solver=problem.solver, single=problem)
+    try:
+        sol = seq.solve(allow_failure=True)
+    except OcpSolveError as exc:
+        stages = tuple(problem.last_stages)
+        last = stages[-1] if stages else None
+        return last, stages, str(exc) + _binding_text(problem, last), None
+    stages = tuple(problem.last_stages)
+    grid = sol.grid
+    if not sol.phased.success or grid is None:
+        try:
+            sol.phased.raise_if_failed()
+        except OcpSolveError as exc:
+            return sol.start, stages, f"phased solve: {exc}", None
+        return sol.start, stages, "phased solve: no solution on one grid", None
+    stages = (*stages, grid)
+    if not grid.success:
+        try:
+            grid.raise_if_failed()
+        except OcpSolveError as exc:
+            return grid, stages, f"phased solution on one grid: {exc}", None
+    text = ", ".join(f"{k} {v:.4g} s" for k, v in sol.durations_s.items())
+    progress(f"[phases] {len(sol.durations_s)} phases of free durations: {text} (T = "
+             f"{sol.phased.T:.5g} s; the single grid's {sol.start.T:.5g} s); on one grid of "
+             f"{problem.N} intervals in {grid.iterations} iterations")  # fmt: skip
+    return grid, stages, None, sol
+
+
 def _limit_check(margin: float, limit: float, tol: float, unit: str) -> Check:
     return Check(margin, -tol * limit, "margin", unit)
 
@@ -358,8 +406,11 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
     far = dist > crit.capture_radius_m
     out: dict[str, Check] = {}
     cons = spec.constraints
-    if cons.keep_out is not None:
+    if cons.has_keep_out:
         out["keep_out_margin"] = Check(v.keep_out_margin_m, -tol, "margin", "m")
+    for zone in cons.keep_out_ellipsoids:
+        out[f"keep_out_margin_{zone.name}"] = Check(v.keep_out_margins_m[zone.name], -tol,
+                                                    "margin", "m")  # fmt: skip
     if cons.approach_cone is not None:
         cone = v.cone_margin_t[far & np.isfinite(v.cone_margin_t)]
         out["cone_margin"] = Check(float(np.min(cone)) if cone.size else math.inf, -tol,
@@ -382,6 +433,10 @@ def _docking_checks(problem: DockingProblem, v: Any, scenario: Scenario) -> dict
         out["line_of_sight_margin"] = _limit_check(v.line_of_sight_margin_rad,
                                                    cons.line_of_sight_half_angle_rad, tol,
                                                    "rad")  # fmt: skip
+    if cons.attitude_error_max_rad is not None:
+        out["attitude_error_margin"] = _limit_check(v.attitude_error_margin_rad,
+                                                    cons.attitude_error_max_rad, tol, "rad")
+    out.update(_hold_checks(spec, v))
     # the terminal set says which errors are docking conditions; a capture envelope
     # widens each by its tolerance (a box's corner: sqrt(3) x the per-axis tolerance)
     term = spec.terminal
@@ -469,7 +524,16 @@ _LABELS = {
     "stored_momentum_margin": "stored momentum",
     "body_rate_margin": "body rate", "relative_rate_margin": "relative rate",
     "line_of_sight_margin": "line of sight", "plume_margin": "plume",
+    "attitude_error_margin": "attitude error", "hold_position_error": "hold position",
+    "hold_velocity_error": "hold velocity",
 }  # fmt: skip
+
+
+def _label(name: str) -> str:
+    """The check's name in the ``[verify]`` line (an appendage: ``keep-out <name>``)."""
+    if name.startswith("keep_out_margin_"):
+        return f"keep-out {name[len('keep_out_margin_'):]}"
+    return _LABELS.get(name, name)
 
 
 def _fmt_check(name: str, c: Check) -> str:
@@ -480,7 +544,7 @@ def _fmt_check(name: str, c: Check) -> str:
         value, unit = math.degrees(value), "deg/s"
     sign = "+" if c.kind == "margin" and value >= 0 else ""
     flag = "" if c.ok else " (FAIL)"
-    return f"{_LABELS.get(name, name)} {sign}{value:.3g} {unit}{flag}"
+    return f"{_label(name)} {sign}{value:.3g} {unit}{flag}"
 
 
 def _checks_text(checks: dict[str, Check], scenario: Scenario) -> str:
@@ -573,8 +637,12 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     phased: PhasedGrid | None = None
+    sequence: SequenceSolution | None = None
     with capture_solver_output(log, "solve"):
-        if (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
+        if (isinstance(problem, DockingProblem) and problem.spec.phases
+                and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
+            result, stages, failure, sequence = _solve_sequence(problem, progress)
+        elif (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
                 and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
             result, stages, failure, phased = _solve_free_switch(problem, progress)
         else:
@@ -630,6 +698,15 @@ def solve_scenario(
             "N_approach": switch_node, "N_final": mesh.N - switch_node,
             "single_grid_cost": two.start.cost, "two_phase_cost": two.result.cost,
             "node_fractions": mesh.fractions.tolist(),
+        }  # fmt: skip
+    if sequence is not None and sequence.mesh is not None:  # the phases on their mesh
+        t_nodes, mesh = sequence.t_nodes, sequence.mesh
+        manifest["phases"] = {
+            "names": list(sequence.durations_s), "durations_s": list(
+                sequence.durations_s.values()),
+            "N": [p.N for p in problem.spec.phases],  # type: ignore[union-attr]
+            "single_grid_cost": sequence.start.cost, "phased_cost": sequence.phased.cost,
+            "node_fractions": sequence.mesh.fractions.tolist(),
         }  # fmt: skip
     if scenario.refinement is not None:
         t0 = time.perf_counter()

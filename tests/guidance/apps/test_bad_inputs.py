@@ -908,6 +908,62 @@ ROWS += [
 ]
 
 
+# --- phases, appendage ellipsoids and the attitude-error limit (scenarios/docking_phases.toml)
+PHASES = SCENARIOS / "docking_phases.toml"
+
+
+def _phase_edit(i: int, **changes: Any) -> list[dict[str, Any]]:
+    """The shipped ``[[phases]]`` with entry ``i`` changed (``DELETE`` removes a key)."""
+    phases = [dict(p) for p in read_toml(PHASES)["phases"]]
+    for k, v in changes.items():
+        if v is DELETE:
+            phases[i].pop(k, None)
+        else:
+            phases[i][k] = v
+    return phases
+
+
+_ARRAY = dict(read_toml(PHASES)["keep_out"]["ellipsoids"][0])
+ROWS += [
+    _scn("solve", "phases-duration-reversed", {"phases": _phase_edit(1, duration_s=[60.0, 10.0])},
+         ("[phases[1]] duration_s", "upper bound is below"), PHASES),
+    _scn("solve", "phases-duration-zero", {"phases": _phase_edit(0, duration_s=[0.0, 10.0])},
+         ("[phases[0]] duration_s[0] = 0.0 s",), PHASES),
+    _scn("solve", "phases-beyond-horizon", {"horizon.upper_s": 500.0},
+         ("[phases] duration_s", "760", "[horizon]"), PHASES),
+    _scn("solve", "phases-N-disagrees", {"discretisation.N": 40},
+         ("[discretisation] N = 40", "30 intervals"), PHASES),
+    _scn("solve", "phases-unknown-key", {"phases": _phase_edit(2, approach_cone=True)},
+         ("[phases[2]]", "unknown key 'approach_cone'"), PHASES),
+    _scn("solve", "phases-constraint-without-table",
+         {"phases": _phase_edit(0, plume=True)}, ("[phases[0]] plume = true", "[plume]"),
+         PHASES),
+    _scn("solve", "phases-repeated-name", {"phases": _phase_edit(1, name="approach")},
+         ("[phases[1]] name", "'approach'", "repeated"), PHASES),
+    _scn("solve", "phases-hold-tolerance-zero",
+         {"phases": _phase_edit(1, hold_velocity_tolerance_m_s=0.0)},
+         ("[phases[1]] hold_velocity_tolerance_m_s = 0.0 m/s",), PHASES),
+    _scn("solve", "phases-with-refinement", {"refinement.enabled": True},
+         ("[refinement] enabled", "[[phases]]"), PHASES),
+    _scn("solve", "phases-with-fuel", {"objective.type": "minimum_fuel"},
+         ("[objective] type", "[[phases]]", "fuel"), PHASES),
+    _scn("solve", "ellipsoid-contains-start",
+         {"keep_out.ellipsoids": [{**_ARRAY, "centre_m": [0.0, 0.0, 0.0],
+                                   "semi_axes_m": [70.0, 70.0, 70.0]}]},
+         ("[keep_out.ellipsoids[0]] semi_axes_m", "initial position"), PHASES),
+    _scn("solve", "ellipsoid-semi-axes-negative",
+         {"keep_out.ellipsoids": [{**_ARRAY, "semi_axes_m": [6.0, -1.0, 1.6]}]},
+         ("[keep_out.ellipsoids[0]] semi_axes_m[1] = -1.0 m",), PHASES),
+    _scn("solve", "ellipsoid-name-reserved",
+         {"keep_out.ellipsoids": [{**_ARRAY, "name": "keep_out"}]},
+         ("[keep_out.ellipsoids[0]] name", "reserved"), PHASES),
+    _scn("solve", "ellipsoid-not-a-table", {"keep_out.ellipsoids": [1.0, 2.0]},
+         ("[keep_out.ellipsoids]", "array of tables"), PHASES),
+    _scn("solve", "attitude-error-180", {"attitude_error.max_deg": 180.0},
+         ("[attitude_error] max_deg = 180.0 deg",), PHASES),
+]
+
+
 # ------------------------------------------------------------------------------ fixtures
 
 
@@ -1004,6 +1060,8 @@ def test_the_corpus_covers_every_command_and_table() -> None:
             "validate", "bridge"} <= commands
     tables_edited = {p.rsplit(".", 1)[0] for r in ROWS if r.edits for p in r.edits
                      if "/" not in p}
+    tables_edited |= {p for r in ROWS if r.edits for p, v in r.edits.items()  # [[a.b]]
+                      if isinstance(v, list) and v and isinstance(v[0], Mapping)}
     names = {s.name for sections in KIND_SECTIONS.values() for s in sections}
     names |= {s.name for s in CLOSED_LOOP_SECTIONS}
     assert names - tables_edited - {"target"} <= set(), names - tables_edited
