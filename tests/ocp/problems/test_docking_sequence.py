@@ -90,7 +90,9 @@ def test_hold_thrust_is_the_centripetal_requirement() -> None:
     chaser port at its CM so the station is the CM's). In LVLH the station turns at
     ``W = w - n`` on a circle of radius r = 11.5 m: ``rho'' = -W^2 rho``, so the thrust
     acceleration is ``-W^2 rho - f_CW(rho, v)`` (|.| ~ W^2 r = 0.0131 m/s^2). Measured,
-    per hold interval: relative error 1.2 % at most with tolerances 1 mm / 0.1 mm/s."""
+    per hold interval, with tolerances 1 mm / 0.1 mm/s: relative error 2.9 % on the first
+    interval (from the given start), 0.45 % on the others; between the nodes the hold is
+    kept to 1.2 mm and 0.58 mm/s."""
     w = math.radians(2.0)
     orbit = TargetOrbit.circular(6778e3)
     n = math.sqrt(orbit.mu_m3_s2 / orbit.semi_major_axis_m**3)
@@ -126,22 +128,23 @@ def test_hold_thrust_is_the_centripetal_requirement() -> None:
         f_cw = np.array([3 * n**2 * rho[0] + 2 * n * v[1], -2 * n * v[0], -(n**2) * rho[2]])
         need = -(W**2) * np.array([rho[0], rho[1], 0.0]) - f_cw
         errors.append(np.linalg.norm(a_thrust - need) / (W**2 * np.linalg.norm(rho[:2])))
-    assert max(errors) < 0.03
+    assert max(errors) < 0.05 and float(np.median(errors)) < 0.01
     v = p.verify(res, per_interval=20)  # the hold between the nodes (CVODES)
     assert v.hold_position_error_m < 5e-3 and v.hold_velocity_error_m_s < 1e-3
     assert v.terminal_position_error_m < 5e-3
 
 
 def test_approach_hold_final_is_no_faster_than_approach_final() -> None:
-    """Minimum time from (4, -25, 2) m, keep-out sphere 8 m, cone 20 deg; the hold 10 ... 60 s
-    at 10 m out on the tumbling port's axis. Measured (N = 6 + 2 + 4, RK4 x 4): two phases
-    T = 73.2 s; three phases T = 93.3 s (hold 10.0 s: its lower bound). CVODES, phase by
-    phase: keep-out > 0 in the approach and the hold, the cone holds in the final approach
-    up to its last interval, the terminal port error below 1 cm."""
+    """Minimum time from (3, -18, 1.5) m, keep-out sphere 8 m, cone 20 deg; the hold
+    10 ... 60 s at 10 m out on the tumbling port's axis. Measured (N = 6 + 2 + 4, RK4 x 3):
+    two phases T = 67.3 s (43.7 + 23.6 s); three phases T = 89.0 s (48.0 + 10.0 + 31.0 s:
+    the hold at its lower bound). CVODES, phase by phase: keep-out > 0 in the approach and
+    the hold, the cone holds in the final approach up to its last interval, the terminal
+    port error below 1 cm; 33 s in all on the loaded shared machine."""
     hz = Horizon.free(20.0, 1000.0)
-    start = ChaserInitialState([4.0, -25.0, 2.0])
+    start = ChaserInitialState([3.0, -18.0, 1.5])
     Na, Nh, Nf = 6, 2, 4
-    d = dict(method="multiple_shooting", n_substeps=4)
+    d = dict(method="multiple_shooting", n_substeps=3)
     cone = ApproachCone(math.radians(20.0))
     two = make_spec(chaser_state=start, horizon=hz, objective=DockingObjective.minimum_time(),
                     discretisation=Discretisation(N=Na + Nf, **d),
@@ -167,6 +170,9 @@ def test_approach_hold_final_is_no_faster_than_approach_final() -> None:
         ph = res.phase(name)
         _, X, _ = resimulate(p.ode, x, ph.T, ph.U, per_interval=20)
         x = X[-1]
+        if name == "hold":  # the station between the nodes: within twice its tolerance
+            d_t = np.array([np.asarray(G(x=xk)["d_t"]).ravel() for xk in X])
+            assert np.max(np.linalg.norm(d_t - [0.0, 10.0, 0.0], axis=1)) < 2 * 0.05
         if name != "final":
             assert np.min(np.linalg.norm(X[:, 0:3], axis=1)) > 8.0
             continue
@@ -196,20 +202,26 @@ def test_masks_put_each_constraint_on_its_phases_nodes() -> None:
     assert s["cone"].tolist() == [False, False, True, False]  # after node N - 1: the apex
 
 
-def test_attitude_error_limit_holds_in_the_final_phase() -> None:
-    """The port axis within 10 deg of the docked direction -a_t on the final phase's nodes
-    and CVODES samples (minimum energy, 200 s, N = 20: the unconstrained solution turns
-    late; measured margin +0.1 deg without the limit ... the limit binding)."""
-    limit = math.radians(10.0)
+def test_attitude_error_limit_binds_in_the_final_phase() -> None:
+    """The port axis within 10 deg of the docked direction -a_t on the final phase (minimum
+    energy, 200 s, N = 20). Measured: without the limit the final phase's nodes turn the
+    port axis up to 88.6 deg away; with it the largest node angle sits on the tightened
+    limit (10 - 1 deg margin: the constraint binds) and the CVODES samples stay within
+    10 deg."""
+    limit, margin = math.radians(10.0), math.radians(1.0)
     spec = make_spec(discretisation=Discretisation(N=20, n_substeps=2),
                      constraints=PathConstraints(KeepOutZone(8.0), ApproachCone(math.radians(20.0)),
-                                                 attitude_error_max_rad=limit))  # fmt: skip
+                                                 attitude_error_max_rad=limit,
+                                                 attitude_error_margin_rad=margin))  # fmt: skip
     p = DockingProblem(spec)
     res = p.solve()
+    G = p.model.geometry_function
+    dots = [-float(np.dot(np.asarray(G(x=x)["a_c"]).ravel(), np.asarray(G(x=x)["a_t"]).ravel()))
+            for x in res.X[p.k_switch : -1]]  # fmt: skip
+    worst = math.acos(min(1.0, min(dots)))
+    assert worst == pytest.approx(limit - margin, abs=1e-5)
     v = p.verify(res, per_interval=20)
-    assert "attitude_error" in res.violations
-    assert v.attitude_error_margin_rad >= -1e-3
-    assert v.attitude_error_margin_rad <= limit
+    assert 0.0 <= v.attitude_error_margin_rad <= margin + 1e-6
 
 
 @pytest.mark.parametrize(
