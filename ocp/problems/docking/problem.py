@@ -485,7 +485,8 @@ class DockingProblem:
             prob.add_path_constraint("line_of_sight", los_on * los + (1 - los_on), lb=0.0)
         if cons.attitude_error_max_rad is not None:
             # the chaser port's axis within the limit of the docked direction -a_t
-            att = -ca.dot(geo["a_c"], geo["a_t"]) - math.cos(cons.attitude_error_max_rad)
+            att = -ca.dot(geo["a_c"], geo["a_t"]) - math.cos(
+                cons.attitude_error_max_rad - cons.attitude_error_margin_rad)
             att_on = on["attitude_error"]
             prob.add_path_constraint("attitude_error", att_on * att + (1 - att_on), lb=0.0)
         if cons.plume_half_angle_rad is not None and cons.plume_range_m is not None:

@@ -16,8 +16,9 @@ solves it in three steps:
    NLP started from
    step 1 split at the phases' nodes (Betts 2010, sec. 4.7; Patterson & Rao 2014);
 3. that solution on ONE non-uniform grid (the phases' nodes as a mesh, :mod:`ocp.mesh`):
-   the single-grid NLP time-warped onto it with the same masks is the phased NLP with its
-   durations fixed in ratio, so it converges at once, and everything that takes a
+   the single-grid NLP time-warped onto it with the same masks and its horizon pinned to
+   the phased total is the phased NLP with its durations fixed, so the phased solution is
+   feasible and optimal for it and the solve stays there; everything that takes a
    single-grid result on a mesh (the CVODES verification with ``t_nodes``, the reference
    export, the plots) takes it.
 
@@ -163,6 +164,9 @@ class PhaseSequenceDocking:
         tau[0], tau[-1] = 0.0, 1.0
         mesh = Mesh(tau)
         prob = single.declare(False, name="docking_sequence_grid")
+        # the horizon pinned to the phased one: started from a feasible point that is
+        # optimal for the pinned problem, the solve only restores IPOPT's interior
+        prob.set_free_horizon(T * (1.0 - 1e-9), T * (1.0 + 1e-9), T)
         warp_time(prob)
         from ocp.refinement import resized
 

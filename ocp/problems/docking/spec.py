@@ -376,6 +376,8 @@ class PathConstraints:
             port's axis: the axis error the terminal set ``port_axis`` drives to zero),
             ``-a_c . a_t >= cos(limit)``, at the nodes of the final phase (as the line of
             sight), or of the phases that list ``attitude_error``; in ``(0, pi)`` [rad].
+        attitude_error_margin_rad: NLP tightening of that limit (so the motion between
+            the nodes stays within it), in ``[0, attitude_error_max_rad)`` [rad].
     """
 
     keep_out: KeepOutZone | None = None
@@ -390,6 +392,7 @@ class PathConstraints:
     plume_range_m: float | None = None
     keep_out_ellipsoids: tuple[KeepOutZone, ...] = ()
     attitude_error_max_rad: float | None = None
+    attitude_error_margin_rad: float = math.radians(1.0)
 
     def __post_init__(self) -> None:
         self._check_zones()
@@ -402,6 +405,13 @@ class PathConstraints:
                     "in (0, pi) rad or None (no attitude-error limit)"
                 )
             object.__setattr__(self, "attitude_error_max_rad", a)
+            m = float(self.attitude_error_margin_rad)
+            if not (math.isfinite(m) and 0.0 <= m < a):
+                raise OcpDefinitionError(
+                    f"constraints.attitude_error_margin_rad = {self.attitude_error_margin_rad!r}"
+                    f" is invalid: it must lie in [0, attitude_error_max_rad = {a:.6g}) rad"
+                )
+            object.__setattr__(self, "attitude_error_margin_rad", m)
         f = float(self.final_phase_fraction)
         if not math.isfinite(f) or not 0.0 <= f < 1.0:
             raise OcpDefinitionError(
@@ -863,7 +873,8 @@ class DockingSpec:
                 f"{where}.semi_axes_m = {ko.semi_axes_m.tolist()} m is too large: the "
                 f"chaser starts {sep:.6g} m from the target, inside the keep-out region "
                 f"(inflated by margin_fraction = {ko.margin_fraction:g}); the keep-out zone "
-                "must not contain the initial position"
+                "must not contain the initial position (about the CM: smaller than the "
+                "initial separation)"
             )
 
     def _check_phases(self) -> None:
