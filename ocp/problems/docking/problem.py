@@ -363,6 +363,10 @@ class DockingProblem:
 
     # ------------------------------------------------------------------ horizon
     def _switch_node(self) -> int:
+        """The first node of the final phase: the node-fraction split, or with phases
+        the first node of the last phase."""
+        if self.spec.phases:
+            return int(np.clip(self.N - self.spec.phases[-1].N, 1, max(self.N - 1, 1)))
         f = self.spec.constraints.final_phase_fraction
         return int(np.clip(round((1.0 - f) * self.N), 1, max(self.N - 1, 1)))
 
