@@ -166,14 +166,46 @@ class RefinementStep:
     solve_time_s: float
     success: bool
     action: str
+    phases: tuple[PhaseStep, ...] = ()
 
     def line(self) -> str:
-        """One row of :meth:`RefinedSolution.summary`."""
+        """One row of :meth:`RefinedSolution.summary` (and one indented row per phase)."""
         deg = "-" if self.degree is None else str(self.degree)
-        return (f"{self.iteration:4d} {self.N:6d} {deg:>3s} {self.max_defect:10.3e} "
+        head = (f"{self.iteration:4d} {self.N:6d} {deg:>3s} {self.max_defect:10.3e} "
                 f"{self.max_violation:9.2e} "
                 f"{self.intervals_over:5d} {self.objective:16.10g} {self.T:12.6f} "
                 f"{self.solver_iterations:5d} {self.solve_time_s:8.2f}  {self.action}")  # fmt: skip
+        return "\n".join([head] + [p.line() for p in self.phases])
+
+
+@dataclass(frozen=True)
+class PhaseStep:
+    """One phase of a multi-phase solve in the refinement history (:func:`refine_phases`).
+
+    Attributes:
+        name: the phase's name.
+        N: its intervals; degree: its collocation degree (``None``: multiple shooting).
+        max_defect: its largest interval defect ``e_k`` (scaled states, dimensionless).
+        max_violation: its largest path-constraint violation between the nodes (scaled).
+        intervals_over: its intervals over the defect or constraint tolerance.
+        objective: its share of the objective (SI); T: its duration [s].
+    """
+
+    name: str
+    N: int
+    degree: int | None
+    max_defect: float
+    max_violation: float
+    intervals_over: int
+    objective: float
+    T: float
+
+    def line(self) -> str:
+        """The phase's row under its solve's row of the history table."""
+        deg = "-" if self.degree is None else str(self.degree)
+        return (f"     {self.N:6d} {deg:>3s} {self.max_defect:10.3e} {self.max_violation:9.2e} "
+                f"{self.intervals_over:5d} {self.objective:16.10g} {self.T:12.6f}"
+                f"                  phase {self.name}")  # fmt: skip
 
 
 HISTORY_HEADER = ("iter      N deg max defect violation  over        objective          T s  iter"
@@ -194,6 +226,10 @@ class RefinedSolution:
         initial_mesh: the mesh the loop started from (``None``: not recorded).
         initial_defects: ``e_k`` per interval of the solve it started from (``None``: not
             recorded), so that the defects before and after can be compared.
+        phase_names, phase_intervals: when the mesh is the phases of a multi-phase problem
+            placed end to end (:meth:`ocp.refinement_phases.RefinedPhases.on_one_grid`),
+            the phases' names and their intervals on :attr:`mesh`, in order (empty for a
+            single phase).
     """
 
     result: OcpResult
@@ -203,6 +239,8 @@ class RefinedSolution:
     defects: Arr
     initial_mesh: Mesh | None = None
     initial_defects: Arr | None = None
+    phase_names: tuple[str, ...] = ()
+    phase_intervals: tuple[int, ...] = ()
 
     @property
     def T(self) -> float:
@@ -491,6 +529,23 @@ def _outcome(label: str, res: OcpResult) -> str:
     return f"{label} -> {res.cost:.10g}" if res.success else f"{label} failed ({res.status})"
 
 
+def _attempts(tries: list[tuple[str, Callable[[], Any], bool]], obj: float,
+              opts: RefinementOptions) -> tuple[Any, str]:  # fmt: skip
+    """Run the solve attempts in order; the first that converges without leaving the
+    basin (:func:`_left_basin`) wins, except a last resort (third entry true), which ends
+    the attempts either way. ``(result, note for the history)``."""
+    notes: list[str] = []
+    res: Any = None
+    for label, solve, last_resort in tries:
+        res = solve()
+        if not last_resort and res.success and not _left_basin(res.cost, obj, opts):
+            return res, ("; " + ", ".join(notes) + f", {label} used") if notes else ""
+        notes.append(_outcome(label, res))
+        if last_resort:
+            break
+    return res, "; " + ", ".join(notes)
+
+
 def _resolve(
     declare: Callable[[], OptimalControlProblem], tr: Transcription, cfg: SolverConfig,
     build: BuildMode | str, nlp: TranscribedOcp, vals: Mapping[str, Any], guess: InitialGuess,
@@ -503,25 +558,172 @@ def _resolve(
     wins: the primal-dual warm start of :func:`_dual_start` (same scheme and degree), the
     interpolated primal alone, and that with :data:`STAY_IPOPT`.
     """
-    notes: list[str] = []
-    res: OcpResult | None = None
+    tries: list[tuple[str, Callable[[], Any], bool]] = []
     if same_scheme:
         w0 = nlp.guess_vector(guess)
-        res = nlp.solve(vals, warm_start=_dual_start(old, old_mesh, new_mesh, nlp, w0),
-                        allow_failure=True)  # fmt: skip
-        if res.success and not _left_basin(res.cost, obj, opts):
-            return res, ""
-        notes.append(_outcome("primal-dual warm start", res))
-    res = nlp.solve(vals, guess=guess, allow_failure=True)
-    if res.success and not _left_basin(res.cost, obj, opts):
-        return res, ("; " + ", ".join(notes) + ", primal start used") if notes else ""
-    notes.append(_outcome("primal start", res))
+        tries.append(("primal-dual warm start", lambda: nlp.solve(
+            vals, warm_start=_dual_start(old, old_mesh, new_mesh, nlp, w0),
+            allow_failure=True), False))  # fmt: skip
+    tries.append(("primal start", lambda: nlp.solve(vals, guess=guess, allow_failure=True),
+                  False))  # fmt: skip
     if cfg.kind is SolverKind.IPOPT:
         stay = replace(cfg, options={**dict(cfg.options), **STAY_IPOPT})
-        res = tr.transcribe(prob_copy(declare), stay, build=build).solve(
-            vals, guess=guess, allow_failure=True)  # fmt: skip
-        notes.append(_outcome("small initial barrier", res))
-    return res, "; " + ", ".join(notes)
+        tries.append(("small initial barrier", lambda: tr.transcribe(
+            prob_copy(declare), stay, build=build).solve(vals, guess=guess,
+                                                         allow_failure=True), True))  # fmt: skip
+    return _attempts(tries, obj, opts)
+
+
+class _Target:
+    """What the refinement loop refines: one phase (:class:`_OnePhase`) or the phases of a
+    multi-phase problem (:class:`_Phases`). ``cur`` is the target's solve: an
+    :class:`~ocp.result.OcpResult`, or a :class:`~ocp.phases.MultiPhaseResult`."""
+
+    names: tuple[str, ...] = ()
+
+    def results(self, cur: Any) -> list[OcpResult]:
+        """The phases' results of ``cur`` (one for a single phase)."""
+        raise NotImplementedError
+
+    def resolve(self, cur: Any, old: list[Mesh], new: list[Mesh], trs: list[Transcription],
+                same_scheme: bool, obj: float, opts: RefinementOptions,
+                ) -> tuple[Any, str]:  # fmt: skip
+        """Transcribe on the meshes ``new`` with the schemes ``trs`` and solve warm."""
+        raise NotImplementedError
+
+
+class _OnePhase(_Target):
+    def __init__(self, declare: Callable[[], OptimalControlProblem], cfg: SolverConfig,
+                 parameters: Callable[[Mesh], Mapping[str, Any]],
+                 build: BuildMode | str) -> None:  # fmt: skip
+        self.declare, self.cfg, self.parameters, self.build = declare, cfg, parameters, build
+
+    def results(self, cur: Any) -> list[OcpResult]:
+        return [cur]
+
+    def resolve(self, cur: Any, old: list[Mesh], new: list[Mesh], trs: list[Transcription],
+                same_scheme: bool, obj: float, opts: RefinementOptions,
+                ) -> tuple[Any, str]:  # fmt: skip
+        tr, mesh = trs[0], new[0]
+        nlp = tr.transcribe(prob_copy(self.declare), self.cfg, build=self.build)
+        vals = dict(self.parameters(mesh))
+        vals.update(mesh.warp_parameters())
+        guess = _guess_in(RefinedSolution(cur, old[0], (), False, np.zeros(0)), mesh,
+                          physical=False)  # fmt: skip
+        return _resolve(self.declare, tr, self.cfg, self.build, nlp, vals, guess, cur, old[0],
+                        mesh, same_scheme, obj, opts)  # fmt: skip
+
+
+def _phase_label(names: tuple[str, ...], i: int) -> str:
+    return f"{names[i]}: " if names else ""
+
+
+def _refinement_loop(target: _Target, start: Any, meshes: list[Mesh],
+                     trs: list[Transcription], opts: RefinementOptions,
+                     ) -> tuple[Any, list[Mesh], tuple[RefinementStep, ...], bool,
+                                list[Arr], list[Arr]]:  # fmt: skip
+    """The one refinement loop of :func:`refine_mesh` and :func:`refine_phases` (module
+    docstring), over the phases of ``target`` (each with its own mesh, scheme, defects and
+    violations); ``(last solve, its meshes, history, converged, first defects, last
+    defects)``, the defects one array per phase."""
+    names = target.names
+    cur = start
+    history: list[RefinementStep] = []
+    prev_obj: float | None = None
+    checking = False  # whether the last re-solve was the objective check
+    converged = False
+    first_d = [interval_defects(r) for r in target.results(cur)]
+    last_d = first_d
+    for it in range(opts.max_iterations + 1):
+        parts = target.results(cur)
+        ds = first_d if it == 0 else [interval_defects(r) for r in parts]
+        last_d = ds
+        vs = [interval_violations(r) for r in parts]
+        overs = [(d > opts.defect_tol) | (v > opts.constraint_tol)
+                 for d, v in zip(ds, vs, strict=True)]  # fmt: skip
+        over = int(sum(int(np.sum(o)) for o in overs))
+        obj = cur.cost
+        # the objective test compares the solves before and after a refinement aimed at
+        # the controls (every defect and violation within tolerance, the intervals at the
+        # control switches split): the error of piecewise-constant controls shows there
+        settled = checking and prev_obj is not None and abs(obj - prev_obj) <= (
+            opts.objective_rtol * max(abs(obj), 1e-12))  # fmt: skip
+        degs = [tr.degree if isinstance(tr, DirectCollocation) else None for tr in trs]
+        row = _step(it, meshes, degs, ds, vs, overs, obj, cur, parts, names)
+        if over == 0 and settled:
+            history.append(dataclasses.replace(row, action="converged"))
+            converged = True
+            break
+        if it == opts.max_iterations:
+            history.append(dataclasses.replace(row, action="stopped: max_iterations reached"))
+            break
+        checking = not over
+        new_meshes, new_degs, acts = [], [], []
+        for i, (tr, mesh, d, v) in enumerate(zip(trs, meshes, ds, vs, strict=True)):
+            if over and not overs[i].any():
+                new_meshes.append(mesh)
+                new_degs.append(degs[i])
+                acts.append(f"{_phase_label(names, i)}unchanged")
+            elif over:
+                m, g, a = _next(tr, mesh, d, v, opts)
+                new_meshes.append(m)
+                new_degs.append(g)
+                acts.append(_phase_label(names, i) + a)
+            else:
+                new_meshes.append(_split_switches(parts[i], mesh, opts))
+                new_degs.append(degs[i])
+        N_old, N_new = sum(m.N for m in meshes), sum(m.N for m in new_meshes)
+        if over:
+            action = "; ".join(acts)
+        else:
+            action = (f"within tolerance, objective change {_rel(obj, prev_obj)}: check by "
+                      f"splitting {N_new - N_old} intervals at the control switches "
+                      f"-> N = {N_new}")
+        if N_new > opts.max_intervals:
+            stop = f"stopped: N = {N_new} would exceed max_intervals {opts.max_intervals}"
+            history.append(dataclasses.replace(row, action=stop))
+            break
+        history.append(dataclasses.replace(row, action=action))
+        new_trs = [resized(tr, m.N, g) for tr, m, g in zip(trs, new_meshes, new_degs, strict=True)]
+        t0 = time.perf_counter()
+        same = all(g == d for g, d in zip(new_degs, degs, strict=True))
+        nxt, note = target.resolve(cur, meshes, new_meshes, new_trs, same, obj, opts)
+        history[-1] = replace(history[-1], action=history[-1].action + note)
+        if not nxt.success or _left_basin(nxt.cost, obj, opts):
+            why = (f"the re-solve failed ({nxt.status})" if not nxt.success else
+                   "every re-solve on this mesh left the basin")  # fmt: skip
+            nparts = target.results(nxt)
+            d_new = [interval_defects(r) for r in nparts]
+            v_new = [interval_violations(r) for r in nparts]
+            o_new = [d > opts.defect_tol for d in d_new]
+            failed = _step(it + 1, new_meshes, new_degs, d_new, v_new, o_new, nxt.cost, nxt,
+                           nparts, names)  # fmt: skip
+            history.append(replace(failed, solve_time_s=time.perf_counter() - t0,
+                                   action=f"stopped: {why}; kept the previous mesh"))
+            break
+        prev_obj = obj
+        cur, meshes, trs = nxt, new_meshes, new_trs
+    # ``cur`` changes only at the end of an iteration, whose successor measures it again,
+    # so the last defects measured are the last solve's
+    return cur, meshes, tuple(history), converged, first_d, last_d
+
+
+def _step(it: int, meshes: list[Mesh], degs: list[int | None], ds: list[Arr],
+          vs: list[Arr], overs: list[Any], obj: float, cur: Any, parts: list[OcpResult],
+          names: tuple[str, ...]) -> RefinementStep:  # fmt: skip
+    """The history row of one solve (``action`` set by the caller); with named phases, one
+    :class:`PhaseStep` per phase too."""
+    d_all = np.concatenate(ds)
+    known = [g for g in degs if g is not None]
+    phases = tuple(
+        PhaseStep(names[i], meshes[i].N, degs[i], float(np.max(ds[i])), float(np.max(vs[i])),
+                  int(np.sum(overs[i])), float(parts[i].cost), float(parts[i].T))
+        for i in range(len(parts))) if names else ()  # fmt: skip
+    return RefinementStep(it, sum(m.N for m in meshes), max(known) if known else None,
+                          float(np.max(d_all)), float(np.max(np.concatenate(vs))),
+                          int(np.argmax(d_all)), int(sum(int(np.sum(o)) for o in overs)), obj,
+                          cur.T, cur.iterations, cur.solve_time, cur.success, "",
+                          phases)  # fmt: skip
 
 
 def refine_mesh(
@@ -561,75 +763,11 @@ def refine_mesh(
             f"refine_mesh: the mesh has {cur_mesh.N} intervals, the start solution {start.nlp.N}"
         )
     cfg = solver if solver is not None else start.nlp.solver_config
-    tr = resized(transcription, cur_mesh.N)
-    cur = start
-    history: list[RefinementStep] = []
-    prev_obj: float | None = None
-    checking = False  # whether the last re-solve was the objective check
-    converged = False
-    first_mesh, first_d = cur_mesh, interval_defects(cur)
-    for it in range(opts.max_iterations + 1):
-        d = first_d if it == 0 else interval_defects(cur)
-        v = interval_violations(cur)
-        over = int(np.sum((d > opts.defect_tol) | (v > opts.constraint_tol)))
-        obj = cur.cost
-        # the objective test compares the solves before and after a refinement aimed at
-        # the controls (every defect and violation within tolerance, the intervals at the
-        # control switches split): the error of piecewise-constant controls shows there
-        settled = checking and prev_obj is not None and abs(obj - prev_obj) <= (
-            opts.objective_rtol * max(abs(obj), 1e-12))  # fmt: skip
-        deg = tr.degree if isinstance(tr, DirectCollocation) else None
-        sol = RefinedSolution(cur, cur_mesh, (), False, d)
-        row = RefinementStep(it, cur_mesh.N, deg, float(np.max(d)), float(np.max(v)),
-                             int(np.argmax(d)), over, obj, cur.T, cur.iterations,
-                             cur.solve_time, cur.success, "")  # action set below
-        if over == 0 and settled:
-            history.append(dataclasses.replace(row, action="converged"))
-            converged = True
-            break
-        if it == opts.max_iterations:
-            history.append(dataclasses.replace(row, action="stopped: max_iterations reached"))
-            break
-        checking = not over
-        if over:
-            new_mesh, new_deg, action = _next(tr, cur_mesh, d, v, opts)
-        else:
-            new_mesh, new_deg = _split_switches(cur, cur_mesh, opts), deg
-            action = (f"within tolerance, objective change {_rel(obj, prev_obj)}: check by "
-                      f"splitting {new_mesh.N - cur_mesh.N} intervals at the control switches "
-                      f"-> N = {new_mesh.N}")
-        if new_mesh.N > opts.max_intervals:
-            stop = f"stopped: N = {new_mesh.N} would exceed max_intervals {opts.max_intervals}"
-            history.append(dataclasses.replace(row, action=stop))
-            break
-        history.append(dataclasses.replace(row, action=action))
-        new_tr = resized(tr, new_mesh.N, new_deg)
-        nlp = new_tr.transcribe(prob_copy(declare), cfg, build=build)
-        vals = dict(parameters(new_mesh))
-        vals.update(new_mesh.warp_parameters())
-        t0 = time.perf_counter()
-        guess = _guess_in(sol, new_mesh, physical=False)
-        nxt, note = _resolve(declare, new_tr, cfg, build, nlp, vals, guess, cur, cur_mesh,
-                             new_mesh, new_deg == deg, obj, opts)  # fmt: skip
-        history[-1] = replace(history[-1], action=history[-1].action + note)
-        if not nxt.success or _left_basin(nxt.cost, obj, opts):
-            d_new = interval_defects(nxt)
-            why = (f"the re-solve failed ({nxt.status})" if not nxt.success else
-                   "every re-solve on this mesh left the basin")  # fmt: skip
-            history.append(RefinementStep(
-                iteration=it + 1, N=new_mesh.N, degree=new_deg, max_defect=float(np.max(d_new)),
-                max_violation=float(np.max(interval_violations(nxt))),
-                worst_interval=int(np.argmax(d_new)),
-                intervals_over=int(np.sum(d_new > opts.defect_tol)), objective=nxt.cost,
-                T=nxt.T, solver_iterations=nxt.iterations,
-                solve_time_s=time.perf_counter() - t0, success=nxt.success,
-                action=f"stopped: {why}; kept the previous mesh"))
-            break
-        prev_obj = obj
-        cur, cur_mesh, tr = nxt, new_mesh, new_tr
-    final_d = interval_defects(cur)
-    return RefinedSolution(cur, cur_mesh, tuple(history), converged, final_d, first_mesh,
-                           first_d)  # fmt: skip
+    target = _OnePhase(declare, cfg, parameters, build)
+    cur, meshes, history, converged, first_d, final_d = _refinement_loop(
+        target, start, [cur_mesh], [resized(transcription, cur_mesh.N)], opts)
+    return RefinedSolution(cur, meshes[0], history, converged, final_d[0], cur_mesh,
+                           first_d[0])  # fmt: skip
 
 
 def solved_parameters(result: OcpResult) -> dict[str, Arr]:
@@ -690,6 +828,7 @@ def refine_result(
 
 __all__ = [
     "HISTORY_HEADER",
+    "PhaseStep",
     "RefinedSolution",
     "RefinementOptions",
     "RefinementStep",

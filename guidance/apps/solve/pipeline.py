@@ -310,12 +310,13 @@ def _solve(problem: Problem) -> tuple[OcpResult | None, tuple[OcpResult, ...], s
     return result, stages, None
 
 
-def _solve_free_switch(problem: DockingProblem, progress: Progress
-                       ) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None,
-                                  PhasedGrid | None]:  # fmt: skip
+def _solve_free_switch(problem: DockingProblem, progress: Progress,
+                       phased: PhasedDocking) -> tuple[OcpResult | None,
+                                                       tuple[OcpResult, ...], str | None,
+                                                       PhasedGrid | None]:  # fmt: skip
     """``[approach_cone] switch = "free"``: the single-grid solve, the two phases of free
-    durations from it, and that solution on one grid (its mesh: the phases' nodes)."""
-    phased = PhasedDocking(problem.spec, solver=problem.solver, single=problem)
+    durations from it (``phased``), and that solution on one grid (its mesh: the phases'
+    nodes)."""
     try:
         sol = phased.solve(allow_failure=True)
     except OcpSolveError as exc:
@@ -573,10 +574,12 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     phased: PhasedGrid | None = None
+    two_phase: PhasedDocking | None = None
     with capture_solver_output(log, "solve"):
         if (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
                 and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
-            result, stages, failure, phased = _solve_free_switch(problem, progress)
+            two_phase = PhasedDocking(problem.spec, solver=problem.solver, single=problem)
+            result, stages, failure, phased = _solve_free_switch(problem, progress, two_phase)
         else:
             result, stages, failure = _solve(problem)
     timings["solve"] = time.perf_counter() - t0
@@ -634,12 +637,14 @@ def solve_scenario(
     if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
-            run = refine_and_report(problem, result, scenario, progress, phased)
+            run = refine_and_report(problem, result, scenario, progress, phased, two_phase)
         timings["refine"] = time.perf_counter() - t0
         manifest["refinement"] = run.record
         # what follows (verification, reference, plots) is the refined solution's
         result, t_nodes, mesh = run.result, run.refined.t, run.mesh
-        if switch_node is not None and phased is not None:  # the junction, on the new mesh
+        if run.refined.phase_intervals:  # the phases refined on their own meshes
+            switch_node = run.refined.phase_intervals[0]
+        elif switch_node is not None and phased is not None:  # the junction, on the new mesh
             switch_node = switch_node_of(run.mesh, float(phased.mesh.fractions[switch_node]))
         manifest["costs"] = {"total": result.cost, "terms": result.cost_terms}
         manifest["horizon_s"] = result.T

@@ -3,7 +3,9 @@
 After the solve of any family the CLI solves (docking, transfer, slew) the mesh is refined
 by :mod:`ocp.refinement`: the docking by :func:`ocp.problems.docking.refined.solve_refined`
 (with ``roll_starts > 1`` the guessed docked rolls are solved first and the best refined,
-otherwise the solve's own result), the transfer and the slews by
+otherwise the solve's own result), the docking's two phases of a free switch as a
+multi-phase problem, each phase on its own mesh
+(:func:`ocp.problems.docking.refined.solve_refined_phased`), the transfer and the slews by
 :func:`ocp.refinement.refine_result` on their own NLP. The console gets one ``[refine]``
 line and the history table (one row per solve: intervals, degree, largest CVODES defect,
 constraint violation between the nodes, objective, horizon, iterations, what was done
@@ -35,10 +37,11 @@ from guidance.io.export.refinement import (
 from guidance.scenario.loader import Scenario
 from ocp.mesh import Mesh
 from ocp.problems import DockingProblem
-from ocp.problems.docking.phased import PhasedGrid
-from ocp.problems.docking.refined import solve_refined
+from ocp.problems.docking.phased import PhasedDocking, PhasedGrid
+from ocp.problems.docking.problem import DockingVerification
+from ocp.problems.docking.refined import solve_refined, solve_refined_phased
 from ocp.problems.fuel import fuel_check
-from ocp.refinement import RefinedSolution, RefinementOptions, refine_mesh, refine_result
+from ocp.refinement import RefinedSolution, RefinementOptions, refine_result
 from ocp.result import OcpResult
 
 __all__ = [
@@ -89,55 +92,66 @@ def switch_node_of(mesh: Mesh, fraction: float) -> int:
     return int(np.argmin(np.abs(mesh.fractions - fraction)))
 
 
-def _refine_phased(problem: DockingProblem, grid: PhasedGrid, opts: RefinementOptions
-                   ) -> RefinedSolution:  # fmt: skip
-    """The two phases' single-grid solve refined with the junction held at its horizon
-    fraction (the keep-out on the nodes before it, the cone from it)."""
-    f_s = float(grid.mesh.fractions[grid.switch_node])
-    x0 = grid.result.X[0]
+def _verification_record(v: DockingVerification) -> dict[str, float]:
+    return {
+        "keep_out_margin_m": v.keep_out_margin_m, "cone_margin_m": v.cone_margin_m,
+        "thrust_margin_N": v.thrust_margin_N, "torque_margin_Nm": v.torque_margin_Nm,
+        "terminal_position_error_m": v.terminal_position_error_m,
+        "terminal_velocity_error_m_s": v.terminal_velocity_error_m_s,
+    }  # fmt: skip
 
-    def parameters(mesh: Mesh) -> dict[str, Any]:
-        ko, cone = problem._switches(mesh.N, switch_node_of(mesh, f_s))
-        return {"x0": x0, "keep_out_active": ko, "cone_active": cone}
 
-    return refine_mesh(lambda: problem.declare(False, name="docking_phased_refined"),
-                       problem.nlp.transcription, parameters, grid.result,
-                       solver=problem.solver, options=opts, mesh=grid.mesh)  # fmt: skip
+def _refine_phased(two_phase: PhasedDocking, grid: PhasedGrid, scenario: Scenario,
+                   opts: RefinementOptions) -> tuple[RefinedSolution, dict[str, Any]]:  # fmt: skip
+    """The two phases refined as a multi-phase problem, each on its own mesh with its
+    duration free (:func:`ocp.problems.docking.refined.solve_refined_phased`), then on one
+    grid (the phases' meshes end to end)."""
+    out = solve_refined_phased(two_phase, grid.phased, opts,
+                               per_interval=scenario.verification.per_interval)  # fmt: skip
+    ph = out.phases
+    return out.refined, {
+        "phases": {
+            "names": list(ph.phase_names), "intervals": list(ph.phase_intervals),
+            "durations_s": ph.durations.tolist(), "switch_time_s": float(ph.durations[0]),
+            "max_defects": [float(np.max(d)) for d in ph.phase_defects],
+            "multi_phase_cost": ph.cost, "grid_cost": out.grid.result.cost,
+        },
+        "verification": _verification_record(out.verification),
+    }  # fmt: skip
 
 
 def _refine(problem: Any, result: OcpResult, scenario: Scenario,
-            phased: PhasedGrid | None = None) -> tuple[RefinedSolution, dict[str, Any]]:
+            phased: PhasedGrid | None = None, two_phase: PhasedDocking | None = None,
+            ) -> tuple[RefinedSolution, dict[str, Any]]:  # fmt: skip
     if scenario.refinement is None:
         raise ValueError("refine_and_report: the scenario has no enabled [refinement]")
     opts, rolls = scenario.refinement
     if phased is not None:
-        return _refine_phased(problem, phased, opts), {}
+        if two_phase is None:
+            raise ValueError("refine_and_report: a free switch needs its PhasedDocking")
+        return _refine_phased(two_phase, phased, scenario, opts)
     if isinstance(problem, DockingProblem):
         out = solve_refined(problem, opts, roll_starts=rolls,
                             start=result if rolls == 1 else None,
                             per_interval=scenario.verification.per_interval)  # fmt: skip
-        v = out.verification
         return out.refined, {
             "roll_starts": [dataclasses.asdict(s) for s in out.starts],
-            "verification": {
-                "keep_out_margin_m": v.keep_out_margin_m, "cone_margin_m": v.cone_margin_m,
-                "thrust_margin_N": v.thrust_margin_N, "torque_margin_Nm": v.torque_margin_Nm,
-                "terminal_position_error_m": v.terminal_position_error_m,
-                "terminal_velocity_error_m_s": v.terminal_velocity_error_m_s,
-            },
+            "verification": _verification_record(out.verification),
         }  # fmt: skip
     return refine_result(result, opts, solver=problem.nlp.solver_config), {}
 
 
 def refine_and_report(problem: Any, result: OcpResult, scenario: Scenario,
-                      progress: Callable[[str], Any],
-                      phased: PhasedGrid | None = None) -> RefinementRun:  # fmt: skip
+                      progress: Callable[[str], Any], phased: PhasedGrid | None = None,
+                      two_phase: PhasedDocking | None = None) -> RefinementRun:  # fmt: skip
     """Refine ``result`` of ``problem`` (any family of :func:`guidance.apps.solve.pipeline.
     build_problem`) as ``scenario``'s ``[refinement]`` says; print the history. ``phased``:
-    the docking's two phases on one grid (``[approach_cone] switch = "free"``), refined
-    from their mesh with the junction held at its fraction of the horizon."""
+    the docking's two phases on one grid (``[approach_cone] switch = "free"``) and
+    ``two_phase`` the :class:`~ocp.problems.docking.phased.PhasedDocking` that solved
+    them: the phases are refined as a multi-phase problem, each on its own mesh, their
+    durations free (:func:`ocp.problems.docking.refined.solve_refined_phased`)."""
     t0 = time.perf_counter()
-    ref, extra = _refine(problem, result, scenario, phased)
+    ref, extra = _refine(problem, result, scenario, phased, two_phase)
     wall = time.perf_counter() - t0
     state = "converged" if ref.converged else "NOT converged"
     first = ref.history[0]
@@ -185,8 +199,23 @@ def record_of(refined: RefinedSolution) -> RefinementRecord:
         "success": np.array([int(s.success) for s in h]),
         "action": np.array([s.action for s in h]),
     }  # fmt: skip
+    phases: dict[str, Any] = {}
+    if refined.phase_names:  # a multi-phase refinement: the phases' own history
+        rows = [s.phases for s in h]
+        phases = {
+            "phase_names": refined.phase_names, "phase_intervals": refined.phase_intervals,
+            "initial_phase_intervals": tuple(p.N for p in rows[0]),
+            "phase_history": {
+                "N": np.array([[p.N for p in r] for r in rows]),
+                "max_defect": np.array([[p.max_defect for p in r] for r in rows]),
+                "max_violation": np.array([[p.max_violation for p in r] for r in rows]),
+                "objective": np.array([[p.objective for p in r] for r in rows]),
+                "T_s": np.array([[p.T for p in r] for r in rows]),
+            },
+        }  # fmt: skip
     return RefinementRecord(refined.mesh.fractions, refined.T, refined.defects,
-                            first_mesh.fractions, first_d, refined.converged, cols)  # fmt: skip
+                            first_mesh.fractions, first_d, refined.converged, cols,
+                            **phases)  # fmt: skip
 
 
 def plot_refinement(rec: RefinementRecord, path: Path, title: str) -> Path:
@@ -208,6 +237,14 @@ def plot_refinement(rec: RefinementRecord, path: Path, title: str) -> Path:
         ax.stairs(np.maximum(np.asarray(d, dtype=float), floor),
                   np.asarray(frac, dtype=float) * T_, label=label, color=color, lw=1.0,
                   baseline=None)  # fmt: skip
+    if rec.phase_names:  # the junctions of the refined phases, and each phase's name
+        edges = np.concatenate([[0], np.cumsum(rec.phase_intervals)])
+        t_nodes = np.asarray(rec.node_fractions, dtype=float) * T
+        for j, name in enumerate(rec.phase_names):
+            if j:
+                ax.axvline(t_nodes[edges[j]], color="0.4", ls=":", lw=1.0)
+            ax.text(0.5 * (t_nodes[edges[j]] + t_nodes[edges[j + 1]]), 0.97, name,
+                    transform=ax.get_xaxis_transform(), ha="center", va="top", fontsize=8)
     ax.set_yscale("log")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("CVODES defect per interval (scaled)")
@@ -222,6 +259,12 @@ def plot_refinement(rec: RefinementRecord, path: Path, title: str) -> Path:
     ax3 = ax2.twinx()
     ax3.semilogy(it, np.maximum(np.asarray(rec.history["max_defect"], dtype=float), floor),
                  "s--", color="tab:blue")  # fmt: skip
+    for j, name in enumerate(rec.phase_names):  # each phase's largest defect per solve
+        ax3.semilogy(it, np.maximum(np.asarray(rec.phase_history["max_defect"],
+                                               dtype=float)[:, j], floor),
+                     ".:", lw=1.0, label=f"phase {name}")  # fmt: skip
+    if rec.phase_names:
+        ax3.legend(loc="upper right", fontsize=7)
     ax3.set_ylabel("largest defect", color="tab:blue")
     ax2.grid(True, alpha=0.3)
     state = "converged" if rec.converged else "not converged"

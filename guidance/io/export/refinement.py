@@ -19,6 +19,18 @@ field                      shape        meaning
 ``history_<column>``       (n,)         one entry per solve, :data:`HISTORY_COLUMNS`
 =========================  ===========  ====================================================
 
+A refinement of the phases of a multi-phase problem (:mod:`ocp.refinement_phases`) records
+the phases' meshes end to end as the mesh (fractions of the total duration) and adds:
+
+=============================  =======  ==================================================
+field                          shape    meaning
+=============================  =======  ==================================================
+``phase_names``                (m,)     the phases, in time order
+``phase_intervals``            (m,)     each phase's intervals on the refined mesh
+``initial_phase_intervals``    (m,)     ... on the first mesh
+``phase_history_<column>``     (n, m)   per solve and phase, :data:`PHASE_COLUMNS`
+=============================  =======  ==================================================
+
 A defect is ``max_i |x_CVODES(t_k+1) - x_k+1|_i / s_i`` over the interval (states divided by
 their NLP scaling: dimensionless). ``history_degree`` is -1 for multiple shooting.
 :func:`write_history_csv` and :func:`write_history_markdown` write the history as a table
@@ -31,7 +43,7 @@ import csv
 import io
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +55,7 @@ from guidance.io.export.errors import ExportFormatError
 
 __all__ = [
     "HISTORY_COLUMNS",
+    "PHASE_COLUMNS",
     "REFINEMENT_FORMAT",
     "RefinementRecord",
     "history_markdown",
@@ -72,6 +85,16 @@ HISTORY_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("action", "", "what was done next"),
 )
 _NAMES = tuple(c[0] for c in HISTORY_COLUMNS)
+
+#: Per-phase history columns of a multi-phase refinement: name, unit, description.
+PHASE_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("N", "", "the phase's intervals"),
+    ("max_defect", "", "its largest CVODES defect per interval (scaled states)"),
+    ("max_violation", "", "its largest path-constraint violation between the nodes"),
+    ("objective", "SI", "its share of the objective"),
+    ("T_s", "s", "its duration"),
+)
+_PHASE_NAMES = tuple(c[0] for c in PHASE_COLUMNS)
 _INT = frozenset({"iteration", "N", "degree", "worst_interval", "intervals_over",
                   "solver_iterations", "success"})  # fmt: skip
 
@@ -88,6 +111,10 @@ class RefinementRecord:
         initial_defects: defect per interval of the first solve ``(N0,)``.
         converged: whether the refinement met its tolerances.
         history: one array per :data:`HISTORY_COLUMNS` name, one entry per solve.
+        phase_names: a multi-phase refinement's phases (empty: one phase).
+        phase_intervals, initial_phase_intervals: their intervals on the refined and the
+            first mesh.
+        phase_history: one ``(solves, phases)`` array per :data:`PHASE_COLUMNS` name.
     """
 
     node_fractions: Arr
@@ -97,8 +124,34 @@ class RefinementRecord:
     initial_defects: Arr
     converged: bool
     history: dict[str, np.ndarray]
+    phase_names: tuple[str, ...] = ()
+    phase_intervals: tuple[int, ...] = ()
+    initial_phase_intervals: tuple[int, ...] = ()
+    phase_history: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        m = len(self.phase_names)
+        if m:
+            if len(self.phase_intervals) != m or len(self.initial_phase_intervals) != m:
+                raise DimensionError(
+                    f"RefinementRecord: {m} phases but {len(self.phase_intervals)} and "
+                    f"{len(self.initial_phase_intervals)} phase interval counts"
+                )
+            if sum(self.phase_intervals) != np.asarray(self.defects).size or sum(
+                    self.initial_phase_intervals) != np.asarray(self.initial_defects).size:
+                raise DimensionError(
+                    f"RefinementRecord: the phases' intervals {list(self.phase_intervals)} "
+                    f"(first mesh {list(self.initial_phase_intervals)}) do not add up to the "
+                    f"mesh's {np.asarray(self.defects).size} "
+                    f"({np.asarray(self.initial_defects).size})"
+                )  # fmt: skip
+            for n in _PHASE_NAMES:
+                shape = np.shape(self.phase_history.get(n, np.zeros(0)))
+                if len(shape) != 2 or shape[1] != m:
+                    raise DimensionError(
+                        f"RefinementRecord.phase_history[{n!r}] has shape {shape}, need "
+                        f"(solves, {m})"
+                    )
         missing = [n for n in _NAMES if n not in self.history]
         if missing:
             raise DimensionError(f"RefinementRecord.history lacks the columns {missing}")
@@ -150,6 +203,14 @@ def write_refinement_npz(path: str | os.PathLike[str], rec: RefinementRecord) ->
         col = np.asarray(rec.history[name])
         fields[f"history_{name}"] = (col.astype(str) if name == "action" else
                                      col.astype(np.int64 if name in _INT else float))  # fmt: skip
+    if rec.phase_names:
+        fields["phase_names"] = np.asarray(rec.phase_names, dtype=str)
+        fields["phase_intervals"] = np.asarray(rec.phase_intervals, dtype=np.int64)
+        fields["initial_phase_intervals"] = np.asarray(rec.initial_phase_intervals,
+                                                       dtype=np.int64)  # fmt: skip
+        for name in _PHASE_NAMES:
+            fields[f"phase_history_{name}"] = np.asarray(
+                rec.phase_history[name], dtype=np.int64 if name == "N" else float)
     with atomic_path(dest) as tmp:
         np.savez(tmp, **fields)  # type: ignore[arg-type]
     return dest
@@ -182,19 +243,45 @@ def read_refinement_npz(path: str | os.PathLike[str]) -> RefinementRecord:
     horizon = float(data["horizon_s"])
     if not (math.isfinite(horizon) and horizon > 0.0):
         raise ExportFormatError(f"{src}: horizon_s = {horizon!r} must be a finite time > 0")
+    phases: dict[str, object] = {}
+    if "phase_names" in data:  # a multi-phase refinement
+        need = ["phase_intervals", "initial_phase_intervals"] + [
+            f"phase_history_{n}" for n in _PHASE_NAMES]  # fmt: skip
+        missing = [k for k in need if k not in data]
+        if missing:
+            raise ExportFormatError(f"{src}: phase_names is given but {missing} are missing")
+        phases = {
+            "phase_names": tuple(str(v) for v in np.atleast_1d(data["phase_names"])),
+            "phase_intervals": tuple(int(v) for v in np.atleast_1d(data["phase_intervals"])),
+            "initial_phase_intervals": tuple(
+                int(v) for v in np.atleast_1d(data["initial_phase_intervals"])),
+            "phase_history": {n: data[f"phase_history_{n}"] for n in _PHASE_NAMES},
+        }  # fmt: skip
     try:
         return RefinementRecord(
             node_fractions=data["node_fractions"], horizon_s=horizon,
             defects=data["defects"], initial_node_fractions=data["initial_node_fractions"],
             initial_defects=data["initial_defects"], converged=bool(data["converged"]),
-            history={n: data[f"history_{n}"] for n in _NAMES},
+            history={n: data[f"history_{n}"] for n in _NAMES}, **phases,  # type: ignore[arg-type]
         )  # fmt: skip
     except ValueError as exc:
         raise ExportFormatError(f"{src}: {exc}") from exc
 
 
-def _header() -> list[str]:
-    return [f"{n} [{u}]" if u else n for n, u, _ in HISTORY_COLUMNS]
+def _header(rec: RefinementRecord) -> list[str]:
+    cols = [f"{n} [{u}]" if u else n for n, u, _ in HISTORY_COLUMNS]
+    return cols + [f"{n} ({p})" + (f" [{u}]" if u else "") for p in rec.phase_names
+                   for n, u, _ in PHASE_COLUMNS]  # fmt: skip
+
+
+def _row(rec: RefinementRecord, i: int) -> list[str]:
+    """Row ``i`` of the history, the phases' columns after the solve's."""
+    cells = [rec.cell(n, i) for n in _NAMES]
+    for j in range(len(rec.phase_names)):
+        for n in _PHASE_NAMES:
+            v = np.asarray(rec.phase_history[n])[i, j]
+            cells.append(str(int(v)) if n == "N" else f"{float(v):.10g}")
+    return cells
 
 
 def write_history_csv(path: str | os.PathLike[str], rec: RefinementRecord) -> Path:
@@ -202,9 +289,9 @@ def write_history_csv(path: str | os.PathLike[str], rec: RefinementRecord) -> Pa
     dest = Path(path)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(_header())
+    w.writerow(_header(rec))
     for i in range(rec.rows):
-        w.writerow([rec.cell(n, i) for n in _NAMES])
+        w.writerow(_row(rec, i))
     with atomic_open(dest) as fh:
         fh.write(buf.getvalue())
     return dest
@@ -217,12 +304,15 @@ def history_markdown(rec: RefinementRecord) -> str:
         f"Mesh refinement {state}: N {rec.initial_defects.size} -> {rec.defects.size}, "
         f"largest defect {float(np.max(rec.initial_defects)):.3e} -> "
         f"{float(np.max(rec.defects)):.3e}, T = {rec.horizon_s:.10g} s.",
-        "",
-        "| " + " | ".join(_header()) + " |",
-        "|" + "|".join("---" for _ in _NAMES) + "|",
     ]
+    if rec.phase_names:
+        lines.append("Phases (intervals, first mesh -> refined): " + ", ".join(
+            f"{p} {a} -> {b}" for p, a, b in zip(rec.phase_names, rec.initial_phase_intervals,
+                                                rec.phase_intervals, strict=True)) + ".")
+    head = _header(rec)
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     for i in range(rec.rows):
-        cells = [rec.cell(n, i).replace("|", "/") for n in _NAMES]
+        cells = [c.replace("|", "/") for c in _row(rec, i)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -35,6 +35,7 @@ from ocp.problems._common import Discretisation
 from ocp.problems.docking.problem import DockingProblem
 from ocp.problems.docking.spec import DockingSpec
 from ocp.refinement import resized
+from ocp.refinement_phases import RefinedPhases
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 
@@ -120,10 +121,14 @@ class PhasedDocking:
             phases, [Link.continuity(0, 1, (nx, nx)), total], name="docking_phased")
         self.nlp: TranscribedMultiPhase = self.problem.transcribe(self.single.solver)
 
-    def parameters(self, x0: Arr) -> dict[str, dict[str, Arr]]:
+    def parameters(self, x0: Arr, N_approach: int | None = None,
+                   N_final: int | None = None) -> dict[str, dict[str, Arr]]:  # fmt: skip
         """Per-phase parameters: the initial state, the keep-out switched on in the
-        approach (nodes ``1 ..``), the cone in the final approach (nodes ``.. N - 1``)."""
-        n1, n2 = self.N_approach, self.N_final
+        approach (nodes ``1 ..``), the cone in the final approach (nodes ``.. N - 1``);
+        ``N_approach``, ``N_final``: the phases' intervals on a refined mesh (default:
+        the NLP's)."""
+        n1 = self.N_approach if N_approach is None else int(N_approach)
+        n2 = self.N_final if N_final is None else int(N_final)
         ko = np.ones((n1 + 1, 1))
         ko[0] = 0.0
         cone = np.ones((n2 + 1, 1))
@@ -143,8 +148,14 @@ class PhasedDocking:
                              allow_failure=allow_failure)  # fmt: skip
         return PhasedSolution(res, start)
 
-    def single_grid(self, sol: PhasedSolution, *, allow_failure: bool = False) -> PhasedGrid:
-        """The two-phase solution as ONE solve of the single-grid NLP on its mesh.
+    def single_grid(self, sol: PhasedSolution, *, allow_failure: bool = False,
+                    refined: RefinedPhases | None = None,
+                    solver: SolverConfig | None = None) -> PhasedGrid:  # fmt: skip
+        """The two-phase solution as ONE solve of the single-grid NLP on its mesh
+        (``refined``: the phases refined on their own meshes from ``sol``,
+        :func:`ocp.refinement_phases.refine_phases`; their meshes end to end are then the
+        grid's, sampled in physical time; ``solver``: the grid NLP's, default the
+        problem's).
 
         The phases' nodes form a non-uniform mesh of ``N_approach + N_final`` intervals
         (``T_1 / N_approach`` then ``T_2 / N_final``); the single-grid problem time-warped
@@ -154,17 +165,21 @@ class PhasedDocking:
         point, and everything that takes a single-grid result on a mesh (CVODES
         verification with ``t_nodes``, the reference export, the plots) takes it.
         """
-        res = sol.result
+        res: MultiPhaseResult | RefinedPhases = sol.result
         single, N1, N = self.single, self.N_approach, self.N_approach + self.N_final
-        first, second = res.phase(0), res.phase(1)
+        first, second = sol.result.phase(0), sol.result.phase(1)
         T = res.T
-        tau = np.concatenate([first.t, first.T + second.t[1:]]) / T
-        tau[0], tau[-1] = 0.0, 1.0
-        mesh = Mesh(tau)
+        if refined is None:
+            tau = np.concatenate([first.t, first.T + second.t[1:]]) / T
+            tau[0], tau[-1] = 0.0, 1.0
+            mesh = Mesh(tau)
+        else:
+            res, mesh, T = refined, refined.mesh, refined.T
+            N1, N, tau = refined.meshes[0].N, refined.mesh.N, refined.mesh.fractions
         prob = single.declare(False, name="docking_phased_grid")
         warp_time(prob)
         nlp = resized(single.nlp.transcription, N).transcribe(
-            prob, single.solver, build=single.spec.discretisation.build)  # fmt: skip
+            prob, solver or single.solver, build=single.spec.discretisation.build)  # fmt: skip
         ko, cone = single._switches(N, N1)
         vals: dict[str, Any] = {"x0": first.X[0], "keep_out_active": ko, "cone_active": cone}
         vals.update(mesh.warp_parameters())

@@ -11,23 +11,32 @@ per interval, the path constraints between the nodes and the objective change ar
 the tolerances. ``roll_starts = 1`` starts from :meth:`DockingProblem.solve` (its homotopy)
 instead. A coarse mesh makes the exploration cheap; the refinement carries the chosen
 basin to the accuracy asked for.
+
+The two phases of a free switch (:class:`~ocp.problems.docking.phased.PhasedDocking`) are
+refined as a multi-phase problem (:func:`solve_refined_phased`, through
+:func:`ocp.refinement_phases.refine_phases`): each phase on its own mesh, the durations
+free, the re-solves of the two-phase NLP; the result is then put on one grid (the phases'
+meshes end to end) and verified with CVODES.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError, OcpSolveError
 from ocp.mesh import Mesh
+from ocp.problems.docking.phased import PhasedDocking, PhasedGrid, PhasedSolution
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
 from ocp.problems.docking.spec import TerminalSet
-from ocp.refinement import RefinedSolution, RefinementOptions, refine_mesh
+from ocp.refinement import STAY_IPOPT, RefinedSolution, RefinementOptions, refine_mesh
+from ocp.refinement_phases import RefinedPhases, refine_phases
 from ocp.result import OcpResult
+from ocp.solvers import SolverKind
 
 
 @dataclass(frozen=True)
@@ -151,4 +160,73 @@ def solve_refined(
     return RefinedDocking(refined, tuple(starts), v, time.perf_counter() - t0)
 
 
-__all__ = ["RefinedDocking", "RollStart", "solve_refined"]
+#: IPOPT options of the single-grid solve started at the refined phases' solution
+#: (:func:`solve_refined_phased`): :data:`ocp.refinement.STAY_IPOPT` with a monotone barrier
+#: from 1e-7, so that IPOPT converges where it starts.
+GRID_IPOPT: dict[str, object] = {**STAY_IPOPT, "mu_strategy": "monotone", "mu_init": 1e-7}
+
+
+@dataclass(frozen=True, eq=False)
+class RefinedPhasedDocking:
+    """The two docking phases refined on their own meshes, on one grid, verified.
+
+    Attributes:
+        phases: the multi-phase refinement (per-phase meshes, history, defects).
+        grid: its solution as one solve of the single-grid NLP on the phases' meshes end
+            to end (:meth:`~ocp.problems.docking.phased.PhasedDocking.single_grid`).
+        refined: :meth:`~ocp.refinement_phases.RefinedPhases.on_one_grid` of it (what the
+            exports take).
+        verification: CVODES margins on that grid, the switch at the junction.
+        time_s: wall time of the refinement and the grid solve [s].
+    """
+
+    phases: RefinedPhases
+    grid: PhasedGrid
+    refined: RefinedSolution
+    verification: DockingVerification
+    time_s: float
+
+
+def solve_refined_phased(
+    phased: PhasedDocking,
+    sol: PhasedSolution,
+    options: RefinementOptions | None = None,
+    *,
+    per_interval: int = 8,
+) -> RefinedPhasedDocking:
+    """Refine the two phases of ``sol`` (a :meth:`PhasedDocking.solve`) on their own meshes
+    (:func:`ocp.refinement_phases.refine_phases`: the keep-out and cone switches of each
+    phase follow its mesh), then solve the single-grid NLP on the refined meshes end to end
+    and verify it with CVODES (the switch at the junction).
+
+    Raises:
+        OcpSolveError: the single-grid solve on the refined mesh fails.
+    """
+    t0 = time.perf_counter()
+    x0 = sol.result.phase(0).X[0]
+    names = [p.name for p in phased.problem.phases]
+
+    def parameters(i: int, mesh: Mesh) -> dict[str, Arr]:
+        sizes = [phased.N_approach, phased.N_final]
+        sizes[i] = mesh.N
+        return phased.parameters(x0, *sizes)[names[i]]
+
+    ref = refine_phases(phased.problem, parameters, sol.result, solver=phased.single.solver,
+                        options=options)  # fmt: skip
+    # the grid NLP is the two-phase one with the durations' ratio fixed, so the refined
+    # solution is its optimum: started there (primal only) with a small monotone barrier,
+    # IPOPT stays (from the default barrier, or the adaptive one, it left for another
+    # local minimum of the non-convex problem: measured 98.22 s -> 98.76 s)
+    cfg = phased.single.solver
+    stay = replace(cfg, options={**dict(cfg.options), **GRID_IPOPT}) if (
+        cfg.kind is SolverKind.IPOPT) else cfg  # fmt: skip
+    grid = phased.single_grid(sol, refined=ref, allow_failure=True, solver=stay)
+    grid.result.raise_if_failed()
+    v = phased.single.verify(grid.result, per_interval=per_interval, t_nodes=grid.t_nodes,
+                             switch_node=grid.switch_node)  # fmt: skip
+    return RefinedPhasedDocking(ref, grid, ref.on_one_grid(grid.result), v,
+                                time.perf_counter() - t0)  # fmt: skip
+
+
+__all__ = ["GRID_IPOPT", "RefinedDocking", "RefinedPhasedDocking", "RollStart", "solve_refined",
+           "solve_refined_phased"]

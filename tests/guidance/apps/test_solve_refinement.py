@@ -178,9 +178,11 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     approach as two phases of free durations (``ocp.problems.docking.phased``), from the
     single-grid solve; the single-grid optimum is a feasible point of the two-phase NLP,
     so the two-phase cost is not higher. The two phases are then one solve on their
-    non-uniform mesh (the same NLP: it converges at once to the same cost), which is
-    refined from that mesh with the junction held (a refined mesh keeps its nodes),
-    verified with the switch at the junction, exported and plotted."""
+    non-uniform mesh (the same NLP: it converges at once to the same cost). With
+    ``[refinement]`` the two phases are refined as a multi-phase problem, each on its own
+    mesh with the switching time still free (``ocp.refinement_phases``), put on one grid
+    again (the same NLP with the durations' ratio fixed: the same cost), verified with the
+    switch at the junction, exported and plotted."""
     from guidance.io.export import read_npz
     from guidance.io.export.refinement import read_refinement_npz
 
@@ -202,8 +204,18 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     assert frac[ph["N_approach"]] == pytest.approx(f_s, rel=1e-9)
     rec = read_refinement_npz(out / "refinement.npz")
     np.testing.assert_allclose(rec.initial_node_fractions, frac, rtol=0, atol=1e-12)
-    assert rec.defects.size > frac.size - 1 and np.min(np.abs(rec.node_fractions - f_s)) < 1e-12
     assert rec.history["objective"][0] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
+    # the phases refined on their own meshes, the switching time still free: the record
+    # has both phases, the junction is the node after the approach's intervals
+    rp = man["refinement"]["phases"]
+    assert rec.phase_names == ("approach", "final") == tuple(rp["names"])
+    assert rec.initial_phase_intervals == (ph["N_approach"], ph["N_final"])
+    assert sum(rec.phase_intervals) == rec.defects.size > frac.size - 1
+    f_r = rp["switch_time_s"] / 120.0
+    assert rec.node_fractions[rec.phase_intervals[0]] == pytest.approx(f_r, rel=1e-9)
+    assert rp["grid_cost"] == pytest.approx(rp["multi_phase_cost"], rel=1e-5)
+    assert rec.phase_history["N"].shape == (rec.rows, 2)
+    assert "max_defect (approach)" in (out / "refinement.csv").read_text().splitlines()[0]
     ref = read_npz(out / "reference.npz")
     k = man["reference"]["knots_per_interval"]
     np.testing.assert_allclose(ref.t[::k], rec.node_times_s, rtol=0, atol=1e-9)
