@@ -53,6 +53,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["transcription"],
         ["multiple_shooting", "collocation", "phases", "mesh"],
         ["refinement"],
+        ["refinement_phases"],
         ["rhc"],
         ["problems"],
     ],
