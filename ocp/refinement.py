@@ -38,6 +38,11 @@ stays, 171.85 s). A re-solve whose objective rises above the coarser mesh's by m
 :attr:`RefinementOptions.basin_rtol` is retried from the primal alone, then with a small
 initial barrier, and the previous solution is kept if every attempt does. Every solve of
 the loop is one row of :attr:`RefinedSolution.history`.
+
+The loop (:func:`_refinement_loop`) runs over phases: one here, every phase of a
+:class:`~ocp.phases.MultiPhaseProblem` in :mod:`ocp.refinement_phases` (each phase with its
+own mesh, scheme, dynamics, defects and violations; a history row then carries one
+:class:`PhaseStep` per phase).
 """
 
 from __future__ import annotations
@@ -151,6 +156,10 @@ class RefinementStep:
         success: whether the solver converged.
         action: what was done next (``"split 12 intervals -> N = 60"``, ``"degree 3 -> 4"``,
             ``"converged"``, or why the loop stopped).
+        phases: one :class:`PhaseStep` per phase of a multi-phase refinement (empty for a
+            single phase; then ``N`` is the phases' total, ``degree`` the largest, the
+            defect, violation and worst interval over every phase end to end, ``action``
+            one clause per phase).
     """
 
     iteration: int

@@ -411,7 +411,7 @@ APPROACH_CONE = Section(
             "horizon; `free` (`arpo solve`): the approach and the final approach are two "
             "phases of free durations, the switching time optimised "
             "(`ocp.problems.docking.phased`; time or energy objectives, ideal torque; "
-            "`[refinement]` refines the two phases' solve with their junction held)",
+            "`[refinement]` refines the two phases as phases, each on its own mesh)",
             default="fixed", choices=("fixed", "free")),
     ),
     "Approach corridor for the final phase.",

@@ -146,3 +146,8 @@ def test_refinement_of_phases_is_validated() -> None:
                       meshes=[Mesh.uniform(5), Mesh.uniform(4)])  # fmt: skip
     with pytest.raises(OcpDefinitionError, match="one duration > 0 per mesh"):
         joined_mesh([Mesh.uniform(2)], [0.0])
+    mp = _waypoint_problem(4, 4)
+    mp.phases[0].problem.parameter("weight", per_node=True, default=np.ones(1))
+    res = mp.transcribe().solve()
+    with pytest.raises(OcpDefinitionError, match=r"phase 'a' has per-node parameters \['weight'\]"):
+        refine_multiphase_result(res)

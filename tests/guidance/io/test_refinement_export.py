@@ -68,3 +68,47 @@ def test_other_files_and_inconsistent_records_are_refused(tmp_path: Path) -> Non
     np.savez(tmp_path / "sizes.npz", **fields)
     with pytest.raises(ExportFormatError, match=r"7 nodes but 5 interval defects"):
         read_refinement_npz(tmp_path / "sizes.npz")
+
+
+def _two_phase_record(**changes: object) -> RefinementRecord:
+    """:func:`_record`'s mesh as two phases: 2 + 2 intervals first, 4 + 2 refined."""
+    kw: dict[str, object] = dict(
+        phase_names=("approach", "final"), phase_intervals=(4, 2),
+        initial_phase_intervals=(2, 2),
+        phase_history={"N": np.array([[2, 2], [4, 2]]),
+                       "max_defect": np.array([[1e-3, 1e-8], [1e-7, 1e-8]]),
+                       "max_violation": np.zeros((2, 2)),
+                       "objective": np.array([[1.0, 0.25], [0.95, 0.25]]),
+                       "T_s": np.array([[5.0, 5.0], [5.0, 5.0]])},
+    )  # fmt: skip
+    kw.update(changes)
+    r = _record()
+    return RefinementRecord(r.node_fractions, r.horizon_s, r.defects, r.initial_node_fractions,
+                            r.initial_defects, r.converged, r.history, **kw)  # type: ignore[arg-type]
+
+
+def test_a_two_phase_record_round_trips_with_its_phases(tmp_path: Path) -> None:
+    """The phases' names, intervals and per-phase history survive the NPZ; the tables get
+    one column per phase and history column; a single-phase file has no phase fields."""
+    rec = _two_phase_record()
+    back = read_refinement_npz(write_refinement_npz(tmp_path / "r.npz", rec))
+    assert back.phase_names == ("approach", "final") and back.phase_intervals == (4, 2)
+    assert back.initial_phase_intervals == (2, 2)
+    np.testing.assert_array_equal(back.phase_history["max_defect"],
+                                  rec.phase_history["max_defect"])  # fmt: skip
+    head = write_history_csv(tmp_path / "h.csv", back).read_text().splitlines()[0].split(",")
+    assert head[len(HISTORY_COLUMNS):] == [
+        f"{n} ({p})" + (f" [{u}]" if u else "") for p in ("approach", "final")
+        for n, u in (("N", ""), ("max_defect", ""), ("max_violation", ""), ("objective", "SI"),
+                     ("T_s", "s"))]  # fmt: skip
+    assert "approach 2 -> 4, final 2 -> 2" in history_markdown(back)
+    single = read_refinement_npz(write_refinement_npz(tmp_path / "s.npz", _record()))
+    assert single.phase_names == () and single.phase_history == {}
+
+
+def test_phase_intervals_must_add_up_to_the_mesh() -> None:
+    with pytest.raises(ValueError, match=r"phases' intervals \[3, 2\] .* mesh's 6"):
+        _two_phase_record(phase_intervals=(3, 2))
+    with pytest.raises(ValueError, match=r"phase_history\['T_s'\] has shape \(2,\)"):
+        _two_phase_record(phase_history={**_two_phase_record().phase_history,
+                                         "T_s": np.zeros(2)})  # fmt: skip
