@@ -42,6 +42,7 @@ from ocp.problems.docking.problem import DockingVerification
 from ocp.problems.docking.refined import solve_refined, solve_refined_phased
 from ocp.problems.fuel import fuel_check
 from ocp.refinement import RefinedSolution, RefinementOptions, refine_result
+from ocp.refinement_phases import RefinedPhases
 from ocp.result import OcpResult
 
 __all__ = [
@@ -178,8 +179,9 @@ def refine_and_report(problem: Any, result: OcpResult, scenario: Scenario,
     return RefinementRun(ref, record)
 
 
-def record_of(refined: RefinedSolution) -> RefinementRecord:
-    """The :class:`~guidance.io.export.refinement.RefinementRecord` of a refinement."""
+def record_of(refined: RefinedSolution | RefinedPhases) -> RefinementRecord:
+    """The :class:`~guidance.io.export.refinement.RefinementRecord` of a refinement (of a
+    multi-phase problem: its phases end to end, with the phases' fields)."""
     h = refined.history
     first_mesh = refined.initial_mesh if refined.initial_mesh is not None else Mesh.uniform(
         h[0].N)  # fmt: skip
@@ -272,9 +274,10 @@ def plot_refinement(rec: RefinementRecord, path: Path, title: str) -> Path:
     return save_figure(fig, path)
 
 
-def write_refinement_files(refined: RefinedSolution, out: Path, title: str,
+def write_refinement_files(refined: RefinedSolution | RefinedPhases, out: Path, title: str,
                            plots: bool) -> dict[str, Path]:  # fmt: skip
-    """``refinement.npz``, ``.csv``, ``.md`` (and ``.png`` when ``plots``) in ``out``."""
+    """``refinement.npz``, ``.csv``, ``.md`` (and ``.png`` when ``plots``) in ``out``, of a
+    single-phase or a multi-phase refinement."""
     rec = record_of(refined)
     names = REFINEMENT_FILES
     files = {

@@ -245,3 +245,43 @@ def test_the_papers_attitude_model_is_read_for_solve_and_refused_in_closed_loop(
     assert sc.spec.attitude_frame_rotation is False
     with pytest.raises(ScenarioError, match=r"\[model\] attitude_frame_rotation = false"):
         closed_loop_config(sc)
+
+
+def test_refinement_files_of_a_multi_phase_problem_show_its_phases(tmp_path: Path) -> None:
+    """Any multi-phase refinement (``ocp.refinement_phases``) writes the same files: the
+    phases end to end as the mesh, with their names, intervals and per-phase history."""
+    import casadi as ca
+
+    from guidance.apps.solve.refine import write_refinement_files
+    from guidance.io.export.refinement import read_refinement_npz
+    from ocp import DirectCollocation, MultipleShooting, OptimalControlProblem
+    from ocp.phases import MultiPhaseProblem, Phase
+    from ocp.refinement import RefinementOptions
+    from ocp.refinement_phases import refine_multiphase_result
+
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u", 1)  # the double integrator x'' = u
+    ode = ca.Function("di", [x, u, ca.SX(0, 1)], [ca.vertcat(x[1], u)], ["x", "u", "p"],
+                      ["xdot"])  # fmt: skip
+    legs = []
+    for T in (1.0, 1.5):  # s: to a waypoint at x = 2 m, then to (1 m, -0.5 m/s)
+        prob = OptimalControlProblem(ode, name=f"leg_{len(legs)}")
+        prob.set_horizon(T)
+        prob.add_lagrange_term("energy", ca.sumsqr(prob.u))
+        legs.append(prob)
+    legs[0].set_initial_state(np.array([0.0, 1.0]))
+    legs[0].add_terminal_constraint("waypoint", legs[0].x[0], 2.0, 2.0)
+    legs[1].add_terminal_constraint("arrive", legs[1].x - np.array([1.0, -0.5]), 0.0, 0.0)
+    mp = MultiPhaseProblem([Phase(legs[0], MultipleShooting(4), "a"),
+                            Phase(legs[1], DirectCollocation(6, degree=3), "b")])  # fmt: skip
+    start = mp.transcribe().solve()
+    ref = refine_multiphase_result(start, RefinementOptions(defect_tol=1e-8, max_iterations=2))
+    files = write_refinement_files(ref, tmp_path, "waypoint", plots=True)
+    assert files["refinement_png"].stat().st_size > 0
+    rec = read_refinement_npz(files["refinement_npz"])
+    assert rec.phase_names == ("a", "b") and rec.phase_intervals == ref.phase_intervals
+    assert rec.initial_phase_intervals == (4, 6) and rec.defects.size == sum(ref.phase_intervals)
+    np.testing.assert_allclose(rec.node_fractions, ref.mesh.fractions, rtol=0, atol=0)
+    np.testing.assert_allclose(rec.phase_history["objective"].sum(axis=1),
+                               rec.history["objective"], rtol=1e-9)  # fmt: skip
+    assert "Phases (intervals, first mesh -> refined): a 4 -> 16, b 6 -> 24." in (
+        files["refinement_md"].read_text())  # fmt: skip
