@@ -149,42 +149,21 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
           f"{e_att:.3f} deg")
 
 
-def _tumble(q0: np.ndarray, om0: np.ndarray, J: np.ndarray, n: int, sigma: float,
-            rng: np.random.Generator) -> np.ndarray:
-    """``n`` noisy attitude samples 1 s apart of the torque-free body (RK4 at 50 ms)."""
-    from dynamics.batched import quat_exp, quat_mul
-
-    q, om, out, h = q0 / np.linalg.norm(q0), om0.astype(float), [], 0.05
-
-    def f(q: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return 0.5 * quat_mul(q, np.r_[0.0, om]), np.cross(J * om, om) / J
-
-    for _ in range(n):
-        out.append(quat_mul(q, quat_exp(sigma * rng.standard_normal(3))))
-        for _ in range(20):
-            a = f(q, om)
-            b = f(q + h / 2 * a[0], om + h / 2 * a[1])
-            c = f(q + h / 2 * b[0], om + h / 2 * b[1])
-            d = f(q + h * c[0], om + h * c[1])
-            q = q + h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-            om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-            q /= np.linalg.norm(q)
-    return np.array(out)
-
-
 def _mhe_versus_dompc(steps: int, seed: int) -> None:
     """Both inertia-ratio MHEs on the shipped tumble, one window per sample."""
     from peers.dompc_nav import dompc_mhe, mhe_ratios
 
     from dynamics.batched import log_so3, quat_to_rot
     from guidance.navigation.mhe import InertiaMhe
+    from guidance.navigation.tumble import noisy_attitudes, torque_free_attitudes
 
     window, sigma, prior, prior_sig = 30, 0.005, (1.2346, 1.4615), 0.5  # nominal ratios
     J = np.array([600.0, 800.0, 500.0])
     axis = np.array([0.5, 2.0, 1.0])
     om0 = np.radians(2.3) * axis / np.linalg.norm(axis)
-    q = _tumble(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]), om0, J,
-                window + steps + 1, sigma, np.random.default_rng(seed))
+    q_true, _ = torque_free_attitudes(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]),
+                                      om0, J, window + steps + 1, dt_s=1.0, step_s=0.05)
+    q = noisy_attitudes(q_true, sigma, np.random.default_rng(seed))
     ours = InertiaMhe(window=window, dt=1.0, sigma_rad=sigma, n_substeps=2)
     R0, R1 = quat_to_rot(q[1]), quat_to_rot(q[2])
     peer = dompc_mhe(window, 1.0, sigma, 2, prior, prior_sig,

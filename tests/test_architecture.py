@@ -118,7 +118,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["vscmg_unit_loop"],
     ],
     "guidance.navigation": [
-        ["config", "models", "mhe"], ["sensors", "ekf", "mhe_loop"],
+        ["config", "models", "mhe", "tumble"], ["sensors", "ekf", "mhe_loop"],
         ["estimator", "consistency"],
     ],
     "guidance.apps": [

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from nav_common import MHE_SIGMA, MHE_WINDOW
 
-from dynamics.batched import quat_exp, quat_mul
 from guidance.navigation.mhe import InertiaMhe
+from guidance.navigation.tumble import noisy_attitudes, torque_free_attitudes
 
 J_TRUE = np.array([600.0, 800.0, 500.0])  # the shipped target, kg m^2
 SIGMA = MHE_SIGMA  # rad, the shipped pose sensor's attitude noise (0.3 deg)
@@ -17,31 +17,11 @@ WINDOW = MHE_WINDOW
 
 def _samples(om0: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Noisy attitude samples (1 s apart) of the torque-free body, integrated independently
-    of the MHE (quaternion kinematics, RK4 at 50 ms); the true rate at the window's end."""
-    rng = np.random.default_rng(seed)
-    q = np.array([0.98006658, 0.11920160, 0.0, 0.15893546])
-    q /= np.linalg.norm(q)
-    om = np.asarray(om0, dtype=float)
-    J = np.diag(J_TRUE)
-    out = []
-    h = 0.05
-
-    def f(q: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return 0.5 * quat_mul(q, np.r_[0.0, om]), np.linalg.solve(J, np.cross(J @ om, om))
-
-    for k in range(WINDOW + 1):
-        out.append(quat_mul(q, quat_exp(SIGMA * rng.standard_normal(3))))
-        if k == WINDOW:
-            break
-        for _ in range(20):
-            a = f(q, om)
-            b = f(q + h / 2 * a[0], om + h / 2 * a[1])
-            c = f(q + h / 2 * b[0], om + h / 2 * b[1])
-            d = f(q + h * c[0], om + h * c[1])
-            q = q + h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-            om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-            q /= np.linalg.norm(q)
-    return np.array(out), om
+    of the MHE (the project's TumblingTarget ODE, quaternion kinematics, RK4 at 50 ms:
+    guidance.navigation.tumble); the true rate at the window's end."""
+    q0 = np.array([0.98006658, 0.11920160, 0.0, 0.15893546])
+    q, om = torque_free_attitudes(q0, om0, J_TRUE, WINDOW + 1, dt_s=1.0, step_s=0.05)
+    return noisy_attitudes(q, SIGMA, np.random.default_rng(seed)), om[-1]
 
 
 def test_off_principal_spin_reveals_the_inertia_ratios(mhe: InertiaMhe) -> None:
