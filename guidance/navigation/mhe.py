@@ -43,7 +43,6 @@ import numpy as np
 from dynamics.batched import log_so3, quat_to_rot
 from dynamics.errors import DimensionError, ModelParameterError, SolverError
 from dynamics.hints import Arr
-from dynamics.integrators import RKMethod, explicit_rk_step
 from dynamics.so3 import exp_so3 as sx_exp_so3
 
 __all__ = ["LOG_RATIO_BOUND", "InertiaEstimate", "InertiaMhe"]
@@ -153,17 +152,20 @@ class InertiaMhe:
         """One sample interval of the torque-free rigid body, ``n_substeps`` RK4 steps
         (SX): ``(R (9, column-major), Om, eta) -> (R, Om)``."""
         R9, Om0, eta = ca.SX.sym("R", 9), ca.SX.sym("Om", 3), ca.SX.sym("eta", 2)
+        R, Om = ca.reshape(R9, 3, 3), Om0
         J = ca.vertcat(ca.exp(eta[0]), ca.exp(eta[1]), 1.0)
         h = self.dt / self.n_substeps
 
-        def f(y: ca.SX) -> ca.SX:  # y = [vec(R), Om]: R' = R Om^, J Om' = (J Om) x Om
-            R, Om = ca.reshape(y[0:9], 3, 3), y[9:12]
-            return ca.vertcat(ca.vec(ca.mtimes(R, ca.skew(Om))), ca.cross(J * Om, Om) / J)
+        def f(R: ca.SX, Om: ca.SX) -> tuple[ca.SX, ca.SX]:
+            return ca.mtimes(R, ca.skew(Om)), ca.cross(J * Om, Om) / J  # thesis eq. 6
 
-        y = ca.vertcat(R9, Om0)
         for _ in range(self.n_substeps):
-            y = explicit_rk_step(f, y, h, RKMethod.RK4.tableau)
-        R, Om = ca.reshape(y[0:9], 3, 3), y[9:12]
+            k1 = f(R, Om)
+            k2 = f(R + 0.5 * h * k1[0], Om + 0.5 * h * k1[1])
+            k3 = f(R + 0.5 * h * k2[0], Om + 0.5 * h * k2[1])
+            k4 = f(R + h * k3[0], Om + h * k3[1])
+            R = R + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            Om = Om + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
         return ca.Function("mhe_interval", [R9, Om0, eta], [ca.vec(R), Om])
 
     def _residuals(self, z: ca.MX, Rm: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX, ca.MX]:
