@@ -324,11 +324,17 @@ def plot_mission(outcome: Any, out_dir: Path | None = None) -> dict[str, Path]:
     out = {k: fn(outcome, folder / PLOT_NAMES[k]) for k, fn in fns.items()}
     nav = getattr(outcome, "navigation", None)
     if nav is not None:  # the run flew on the EKF's estimate: navigation.png too
-        from guidance.apps.missions.nav_plots import NAVIGATION_PLOT, plot_navigation
+        from guidance.apps.missions.nav_plots import (
+            NAVIGATION_PLOT,
+            navigation_windows,
+            plot_navigation,
+        )
         from guidance.navigation.ekf import chi2_gate
 
         dof = 3 if nav.config.pose.kind.value == "range_bearing" else 6
+        log = outcome.result.log
+        windows = navigation_windows(nav.config.pose, log.events, float(log["t_s"][-1]))
         out["navigation"] = plot_navigation(
             nav.table(), folder / NAVIGATION_PLOT, _title(outcome),
-            chi2_gate(nav.config.estimator.gate_probability, dof))
+            chi2_gate(nav.config.estimator.gate_probability, dof), windows)
     return out
