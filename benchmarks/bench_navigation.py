@@ -91,6 +91,20 @@ def _row(name: str, ours: list[float], peer: list[float]) -> None:
           f"p95 {p1:.3f} ms; do-mpc / ours {m1 / m0:.2f} x (median), {p1 / p0:.2f} x (p95)")
 
 
+def _state_variances(P18: np.ndarray) -> np.ndarray:
+    """The 20 per-component variances of the nominal state (do-mpc's additive EKF) with the
+    same variance per block as the 18 x 18 error-state ``P18``: a quaternion's scalar and
+    vector parts get ``(sigma / 2)^2`` of its rotation-vector block (``q ~ (1, dth / 2)``)."""
+    from guidance.navigation.models import DX, X
+
+    out = np.empty(20)
+    for name, sl in X.items():
+        quat = name in ("q_t", "q_c")
+        d = np.diag(P18)[DX["th_" + name[-1]] if quat else DX[name]]
+        out[sl] = np.r_[d[0] / 4.0, d / 4.0] if quat else d
+    return out
+
+
 def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro: GyroModel,
                       steps: int, seed: int) -> None:
     """Both EKFs on one simulated pass of the consistency case (module docstring)."""
@@ -98,7 +112,7 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
 
     from dynamics.batched import quat_exp, quat_log, quat_mul
     from guidance.navigation.ekf import MultiplicativeEkf
-    from guidance.navigation.models import DX, X, boxminus
+    from guidance.navigation.models import X, boxminus
 
     rng = np.random.default_rng(seed)
     case = _case()
@@ -106,19 +120,10 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
     ekf = MultiplicativeEkf(model, settings, gyro)
     P0 = ekf.initial_covariance()
     ekf.initialize(x_true, P0)
-    var = np.empty(20)
-    for name, sl in X.items():  # the same variances per block (a quaternion's: sigma / 2)
-        d = np.diag(P0)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
-        var[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
-    peer = dompc_ekf(model, x_true, var)
-    Q18 = ekf.process_noise(case.dt)
-    q20 = np.empty(20)
-    for name, sl in X.items():
-        d = np.diag(Q18)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
-        q20[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
+    peer = dompc_ekf(model, x_true, _state_variances(P0))
+    Q = np.diag(_state_variances(ekf.process_noise(case.dt)))
     sp, sa = case.pose_sigma_m, case.pose_sigma_rad
     R = np.diag([sp**2] * 3 + [(sa / 2) ** 2] * 4)
-    Q = np.diag(q20)
     cmd = np.asarray(case.command, dtype=float)
     t_ours: list[float] = []
     t_peer: list[float] = []
