@@ -91,6 +91,20 @@ def _row(name: str, ours: list[float], peer: list[float]) -> None:
           f"p95 {p1:.3f} ms; do-mpc / ours {m1 / m0:.2f} x (median), {p1 / p0:.2f} x (p95)")
 
 
+def _state_variances(P18: np.ndarray) -> np.ndarray:
+    """The 20 per-component variances of the nominal state (do-mpc's additive EKF) with the
+    same variance per block as the 18 x 18 error-state ``P18``: a quaternion's scalar and
+    vector parts get ``(sigma / 2)^2`` of its rotation-vector block (``q ~ (1, dth / 2)``)."""
+    from guidance.navigation.models import DX, X
+
+    out = np.empty(20)
+    for name, sl in X.items():
+        quat = name in ("q_t", "q_c")
+        d = np.diag(P18)[DX["th_" + name[-1]] if quat else DX[name]]
+        out[sl] = np.r_[d[0] / 4.0, d / 4.0] if quat else d
+    return out
+
+
 def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro: GyroModel,
                       steps: int, seed: int) -> None:
     """Both EKFs on one simulated pass of the consistency case (module docstring)."""
@@ -98,7 +112,7 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
 
     from dynamics.batched import quat_exp, quat_log, quat_mul
     from guidance.navigation.ekf import MultiplicativeEkf
-    from guidance.navigation.models import DX, X, boxminus
+    from guidance.navigation.models import X, boxminus
 
     rng = np.random.default_rng(seed)
     case = _case()
@@ -106,19 +120,10 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
     ekf = MultiplicativeEkf(model, settings, gyro)
     P0 = ekf.initial_covariance()
     ekf.initialize(x_true, P0)
-    var = np.empty(20)
-    for name, sl in X.items():  # the same variances per block (a quaternion's: sigma / 2)
-        d = np.diag(P0)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
-        var[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
-    peer = dompc_ekf(model, x_true, var)
-    Q18 = ekf.process_noise(case.dt)
-    q20 = np.empty(20)
-    for name, sl in X.items():
-        d = np.diag(Q18)[DX["th_" + name[-1]] if name in ("q_t", "q_c") else DX[name]]
-        q20[sl] = np.r_[d[0] / 4.0, d / 4.0] if name in ("q_t", "q_c") else d
+    peer = dompc_ekf(model, x_true, _state_variances(P0))
+    Q = np.diag(_state_variances(ekf.process_noise(case.dt)))
     sp, sa = case.pose_sigma_m, case.pose_sigma_rad
     R = np.diag([sp**2] * 3 + [(sa / 2) ** 2] * 4)
-    Q = np.diag(q20)
     cmd = np.asarray(case.command, dtype=float)
     t_ours: list[float] = []
     t_peer: list[float] = []
@@ -149,42 +154,21 @@ def _ekf_versus_dompc(model: NavigationModel, settings: EstimatorSettings, gyro:
           f"{e_att:.3f} deg")
 
 
-def _tumble(q0: np.ndarray, om0: np.ndarray, J: np.ndarray, n: int, sigma: float,
-            rng: np.random.Generator) -> np.ndarray:
-    """``n`` noisy attitude samples 1 s apart of the torque-free body (RK4 at 50 ms)."""
-    from dynamics.batched import quat_exp, quat_mul
-
-    q, om, out, h = q0 / np.linalg.norm(q0), om0.astype(float), [], 0.05
-
-    def f(q: np.ndarray, om: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return 0.5 * quat_mul(q, np.r_[0.0, om]), np.cross(J * om, om) / J
-
-    for _ in range(n):
-        out.append(quat_mul(q, quat_exp(sigma * rng.standard_normal(3))))
-        for _ in range(20):
-            a = f(q, om)
-            b = f(q + h / 2 * a[0], om + h / 2 * a[1])
-            c = f(q + h / 2 * b[0], om + h / 2 * b[1])
-            d = f(q + h * c[0], om + h * c[1])
-            q = q + h / 6 * (a[0] + 2 * b[0] + 2 * c[0] + d[0])
-            om = om + h / 6 * (a[1] + 2 * b[1] + 2 * c[1] + d[1])
-            q /= np.linalg.norm(q)
-    return np.array(out)
-
-
 def _mhe_versus_dompc(steps: int, seed: int) -> None:
     """Both inertia-ratio MHEs on the shipped tumble, one window per sample."""
     from peers.dompc_nav import dompc_mhe, mhe_ratios
 
     from dynamics.batched import log_so3, quat_to_rot
     from guidance.navigation.mhe import InertiaMhe
+    from guidance.navigation.tumble import noisy_attitudes, torque_free_attitudes
 
     window, sigma, prior, prior_sig = 30, 0.005, (1.2346, 1.4615), 0.5  # nominal ratios
     J = np.array([600.0, 800.0, 500.0])
     axis = np.array([0.5, 2.0, 1.0])
     om0 = np.radians(2.3) * axis / np.linalg.norm(axis)
-    q = _tumble(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]), om0, J,
-                window + steps + 1, sigma, np.random.default_rng(seed))
+    q_true, _ = torque_free_attitudes(np.array([0.98006658, 0.11920160, 0.0, 0.15893546]),
+                                      om0, J, window + steps + 1, dt_s=1.0, step_s=0.05)
+    q = noisy_attitudes(q_true, sigma, np.random.default_rng(seed))
     ours = InertiaMhe(window=window, dt=1.0, sigma_rad=sigma, n_substeps=2)
     R0, R1 = quat_to_rot(q[1]), quat_to_rot(q[2])
     peer = dompc_mhe(window, 1.0, sigma, 2, prior, prior_sig,
