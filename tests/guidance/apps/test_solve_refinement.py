@@ -178,9 +178,11 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     approach as two phases of free durations (``ocp.problems.docking.phased``), from the
     single-grid solve; the single-grid optimum is a feasible point of the two-phase NLP,
     so the two-phase cost is not higher. The two phases are then one solve on their
-    non-uniform mesh (the same NLP: it converges at once to the same cost), which is
-    refined from that mesh with the junction held (a refined mesh keeps its nodes),
-    verified with the switch at the junction, exported and plotted."""
+    non-uniform mesh (the same NLP: it converges at once to the same cost). With
+    ``[refinement]`` the two phases are refined as a multi-phase problem, each on its own
+    mesh with the switching time still free (``ocp.refinement_phases``), put on one grid
+    again (the same NLP with the durations' ratio fixed: the same cost), verified with the
+    switch at the junction, exported and plotted."""
     from guidance.io.export import read_npz
     from guidance.io.export.refinement import read_refinement_npz
 
@@ -202,8 +204,18 @@ def test_free_switch_solves_two_phases_and_exports_them_on_their_mesh(tmp_path: 
     assert frac[ph["N_approach"]] == pytest.approx(f_s, rel=1e-9)
     rec = read_refinement_npz(out / "refinement.npz")
     np.testing.assert_allclose(rec.initial_node_fractions, frac, rtol=0, atol=1e-12)
-    assert rec.defects.size > frac.size - 1 and np.min(np.abs(rec.node_fractions - f_s)) < 1e-12
     assert rec.history["objective"][0] == pytest.approx(ph["two_phase_cost"], rel=1e-6)
+    # the phases refined on their own meshes, the switching time still free: the record
+    # has both phases, the junction is the node after the approach's intervals
+    rp = man["refinement"]["phases"]
+    assert rec.phase_names == ("approach", "final") == tuple(rp["names"])
+    assert rec.initial_phase_intervals == (ph["N_approach"], ph["N_final"])
+    assert sum(rec.phase_intervals) == rec.defects.size > frac.size - 1
+    f_r = rp["switch_time_s"] / 120.0
+    assert rec.node_fractions[rec.phase_intervals[0]] == pytest.approx(f_r, rel=1e-9)
+    assert rp["grid_cost"] == pytest.approx(rp["multi_phase_cost"], rel=1e-5)
+    assert rec.phase_history["N"].shape == (rec.rows, 2)
+    assert "max_defect (approach)" in (out / "refinement.csv").read_text().splitlines()[0]
     ref = read_npz(out / "reference.npz")
     k = man["reference"]["knots_per_interval"]
     np.testing.assert_allclose(ref.t[::k], rec.node_times_s, rtol=0, atol=1e-9)
@@ -233,3 +245,43 @@ def test_the_papers_attitude_model_is_read_for_solve_and_refused_in_closed_loop(
     assert sc.spec.attitude_frame_rotation is False
     with pytest.raises(ScenarioError, match=r"\[model\] attitude_frame_rotation = false"):
         closed_loop_config(sc)
+
+
+def test_refinement_files_of_a_multi_phase_problem_show_its_phases(tmp_path: Path) -> None:
+    """Any multi-phase refinement (``ocp.refinement_phases``) writes the same files: the
+    phases end to end as the mesh, with their names, intervals and per-phase history."""
+    import casadi as ca
+
+    from guidance.apps.solve.refine import write_refinement_files
+    from guidance.io.export.refinement import read_refinement_npz
+    from ocp import DirectCollocation, MultipleShooting, OptimalControlProblem
+    from ocp.phases import MultiPhaseProblem, Phase
+    from ocp.refinement import RefinementOptions
+    from ocp.refinement_phases import refine_multiphase_result
+
+    x, u = ca.SX.sym("x", 2), ca.SX.sym("u", 1)  # the double integrator x'' = u
+    ode = ca.Function("di", [x, u, ca.SX(0, 1)], [ca.vertcat(x[1], u)], ["x", "u", "p"],
+                      ["xdot"])  # fmt: skip
+    legs = []
+    for T in (1.0, 1.5):  # s: to a waypoint at x = 2 m, then to (1 m, -0.5 m/s)
+        prob = OptimalControlProblem(ode, name=f"leg_{len(legs)}")
+        prob.set_horizon(T)
+        prob.add_lagrange_term("energy", ca.sumsqr(prob.u))
+        legs.append(prob)
+    legs[0].set_initial_state(np.array([0.0, 1.0]))
+    legs[0].add_terminal_constraint("waypoint", legs[0].x[0], 2.0, 2.0)
+    legs[1].add_terminal_constraint("arrive", legs[1].x - np.array([1.0, -0.5]), 0.0, 0.0)
+    mp = MultiPhaseProblem([Phase(legs[0], MultipleShooting(4), "a"),
+                            Phase(legs[1], DirectCollocation(6, degree=3), "b")])  # fmt: skip
+    start = mp.transcribe().solve()
+    ref = refine_multiphase_result(start, RefinementOptions(defect_tol=1e-8, max_iterations=2))
+    files = write_refinement_files(ref, tmp_path, "waypoint", plots=True)
+    assert files["refinement_png"].stat().st_size > 0
+    rec = read_refinement_npz(files["refinement_npz"])
+    assert rec.phase_names == ("a", "b") and rec.phase_intervals == ref.phase_intervals
+    assert rec.initial_phase_intervals == (4, 6) and rec.defects.size == sum(ref.phase_intervals)
+    np.testing.assert_allclose(rec.node_fractions, ref.mesh.fractions, rtol=0, atol=0)
+    np.testing.assert_allclose(rec.phase_history["objective"].sum(axis=1),
+                               rec.history["objective"], rtol=1e-9)  # fmt: skip
+    assert "Phases (intervals, first mesh -> refined): a 4 -> 16, b 6 -> 24." in (
+        files["refinement_md"].read_text())  # fmt: skip
