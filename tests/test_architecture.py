@@ -62,7 +62,7 @@ TIERS: dict[str, list[list[str]]] = {
     "ocp.problems.docking": [
         ["model"],
         ["spec"],
-        ["envelope"],
+        ["envelope", "schedule"],
         ["precheck"],
         ["problem"],
         ["nmpc_stage"],
@@ -70,7 +70,7 @@ TIERS: dict[str, list[list[str]]] = {
         ["nmpc_reachability"],
         ["nmpc"],
         ["phased"],
-        ["refined"],
+        ["refined", "sequence"],
         ["vscmg_model"],
         ["vscmg"],
         ["vscmg_nmpc"],
