@@ -429,6 +429,9 @@ class NmpcDockingController:
         elif not self.nmpc.has_plan:
             sol = self.nmpc.initialize(x, self.scheduler.goal(t))
         else:
+            # a plan turned over within a sample is made consistent in the final approach
+            # (NmpcConfig.rti_gap_tol), where the truth cone and corridor are at stake
+            self.nmpc.refine_gaps = self.scheduler.phase is DockingPhase.FINAL
             sol = self.nmpc.feedback(x)
         self.last_solution = sol
         if not sol.success:

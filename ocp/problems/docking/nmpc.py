@@ -22,7 +22,11 @@ bounds of ``x_0`` by the strategy of the :class:`NmpcMode`
   (linearisation at the shifted plan, :meth:`DockingNmpc.prepare`) runs before the
   measurement arrives, the feedback (:meth:`DockingNmpc.feedback`) is one HPIPM QP solve
   with the measured initial state, or (``RtiFeedback.SENSITIVITY``) the QP is solved in the
-  preparation for the predicted state and the feedback is its Riccati correction;
+  preparation for the predicted state and the feedback is its Riccati correction. With QP
+  feedback, a step that leaves the plan's shooting gaps above ``NmpcConfig.rti_gap_tol``
+  (the linearisation did not hold over the step: the plan turned over within a sample) is
+  followed by SQP iterations in the same sample (the ``SQP`` mode's, from the RTI's
+  iterate);
 * ``SQP``: the same Gauss-Newton SQP iterated to convergence (warm-started; backtracking
   on the exact L1 merit function);
 * ``IPOPT``: IPOPT warm-started in primal and dual variables, adaptive barrier, CPU-time
@@ -98,7 +102,8 @@ from ocp.problems.docking.nmpc_types import (
 )
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 from ocp.rhc.controller import RecedingHorizonController
-from ocp.rhc.strategies import Outcome
+from ocp.rhc.gauss_newton import l1_merit_function
+from ocp.rhc.strategies import Outcome, RealTimeIteration, SequentialQp, step_scale
 from ocp.solvers import QpConfig, SolverConfig  # noqa: F401
 
 __all__ = [
@@ -193,6 +198,20 @@ class DockingNmpc(RecedingHorizonController):
         #: Scale ``s`` of the target's principal moments in the tumble prediction
         #: (:meth:`set_target_inertia`; ones: the model's inertia).
         self.target_inertia_scale = np.ones(3)
+        #: The SQP that continues an RTI step whose plan has gaps above
+        #: ``NmpcConfig.rti_gap_tol`` (``None``: pure RTI, or not the RTI mode); it shares
+        #: the RTI's QP.
+        self.gap_refinement: SequentialQp | None = None
+        if (cfg.rti_gap_tol is not None and type(self.strategy) is RealTimeIteration):
+            merit = l1_merit_function(self.nlp, self.layout, self.bounds.lbg, self.bounds.ubg)
+            self.gap_refinement = SequentialQp(
+                self.strategy.qp, merit, step_scale(stages, self.layout, _state_scale()),
+                cfg.sqp_max_iter, cfg.sqp_tol, cfg.deadline)  # fmt: skip
+        #: Whether :attr:`gap_refinement` acts (a caller may keep it for some phases of a
+        #: mission: the docking controller refines in the final approach only).
+        self.refine_gaps = True
+        #: Samples whose RTI step was continued by SQP iterations (since construction).
+        self.gap_refinements = 0
         self.build_time_s = time.perf_counter() - t0
 
     @property
@@ -384,7 +403,37 @@ class DockingNmpc(RecedingHorizonController):
         if self._plan is None:
             goal = NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
             return self.initialize(xv, goal)
-        return self._apply(super().feedback(self.aligned(xv)[CHASER_SLICE]))
+        x0 = self.aligned(xv)[CHASER_SLICE]
+        out = super().feedback(x0)
+        return self._apply(self._refine_gaps(out, x0))
+
+    def _refine_gaps(self, out: Outcome, x0: Arr) -> Outcome:
+        """``out`` of an RTI step, continued by :attr:`gap_refinement`'s SQP iterations
+        from its iterate (which is the plan) when the plan's largest shooting gap exceeds
+        ``NmpcConfig.rti_gap_tol``, within what is left of the deadline. The RTI step's
+        status stands (its QP was solved); the iterations and times add up, and the
+        latency is the whole feedback's (the command waits for the iterations)."""
+        sqp, tol = self.gap_refinement, self.config.rti_gap_tol
+        if (sqp is None or tol is None or not self.refine_gaps or out.iterate is None
+                or self._P is None):
+            return out
+        gap = float(self._eval(out.iterate.w, self._P)[1])
+        left = self.config.deadline - (out.preparation_s + out.feedback_s)
+        if not gap > tol or left <= 0.0:
+            return out
+        sqp.deadline_s = left
+        sqp.invalidate()
+        more = sqp.feedback(out.iterate, self._P, x0)
+        if more.iterate is None:  # a failed QP: keep the RTI step
+            return out
+        self._plan = more.iterate
+        self.gap_refinements += 1
+        return Outcome(out.status, f"{out.message}; gap {gap:.2g} > {tol:g}: "
+                       f"{more.iterations} SQP iterations", more.iterate,
+                       out.preparation_s + more.preparation_s,
+                       out.feedback_s + more.feedback_s, None,
+                       out.iterations + more.iterations,
+                       out.qp_iterations + more.qp_iterations)  # fmt: skip
 
     def aligned(self, x: Arr) -> Arr:
         """The model state ``x`` (20) with its quaternions in the hemisphere of the current

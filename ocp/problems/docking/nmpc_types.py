@@ -73,6 +73,19 @@ class NmpcConfig(RhcConfig):
             stage); ``None``: not built. The cone constrains the chaser's port; a chaser
             turned off its docking attitude can keep its port in the cone while its CM, 0.8
             m behind it in the shipped scenarios, leaves the corridor.
+        rti_gap_tol: RTI mode with QP feedback: when the plan after the sample's one
+            Gauss-Newton step still has a shooting gap (the largest multiple-shooting
+            defect, in the units of the chaser state) above this, the same sample goes on
+            with SQP iterations from it (``sqp_max_iter``, ``sqp_tol``, within the
+            deadline), so the command comes from a dynamically consistent plan; ``None``:
+            pure RTI. One Gauss-Newton step leaves a gap of second order in the step: it
+            stays below 5e-4 while the plan only shifts, and grows to 0.01-0.2 where the
+            plan turns over within a few samples (a direct approach through the band
+            where the chaser cannot stay synchronised with a fast tumble: the attitude
+            swings by tens of degrees to put the thrust diagonals on the centripetal
+            demand); there the linearised plan promised a closer approach than the
+            chaser can fly, and the chaser lagged the cone until its centre of mass left
+            the corridor.
     """
 
     target_substeps: int = 4
@@ -80,6 +93,7 @@ class NmpcConfig(RhcConfig):
     cone_apex_offset_m: float = 0.2
     propellant_l1: bool = False
     corridor_half_angle_rad: float | None = None
+    rti_gap_tol: float | None = 1.0e-3
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -99,6 +113,14 @@ class NmpcConfig(RhcConfig):
                     "or None for no corridor constraint"
                 )
             object.__setattr__(self, "corridor_half_angle_rad", float(th))
+        tol = self.rti_gap_tol
+        if tol is not None:
+            if isinstance(tol, bool) or not (math.isfinite(float(tol)) and float(tol) > 0.0):
+                raise OcpDefinitionError(
+                    f"NmpcConfig.rti_gap_tol = {tol!r} must be finite and > 0, or None for "
+                    "the pure real-time iteration"
+                )
+            object.__setattr__(self, "rti_gap_tol", float(tol))
 
 
 #: The goal rows of ``p_k`` in the order of :class:`NmpcGoal`'s fields.

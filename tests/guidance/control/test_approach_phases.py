@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dynamics.quaternion import rot_to_quat
-from guidance.apps.campaign.docking_run import override_scenario
+from guidance.apps.campaign.docking_run import docking_campaign, override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.nmpc import CORRIDOR_MARGIN_RAD, nmpc_corridor
 from guidance.control.phases import (
@@ -34,6 +34,7 @@ from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.problem import docking_model
 
 SHIPPED = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
+ENVELOPE = SHIPPED.with_name("docking_envelope.toml")
 AXIS = np.array([0.5, 2.0, 1.0]) / np.linalg.norm([0.5, 2.0, 1.0])
 
 
@@ -113,6 +114,34 @@ def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
     assert any("phase final (direct approach)" in m for m in msgs)
     assert out.metrics()["min_keep_out_margin_m"] > 0.0
     assert out.not_docked_cause is None
+
+
+def test_the_envelope_campaigns_intermediate_axis_run_docks_inside_the_corridor() -> None:
+    """Run 82 of scenarios/docking_envelope.toml's campaign (its own draws and seed): 5.24
+    deg/s about the target's intermediate principal axis, perpendicular to the port axis
+    (0.88 of that axis' limit). Crossing the band where the chaser cannot stay synchronised
+    (CM 8 m to about 4.9 m from the target: omega^2 r above the 0.041 m/s^2 of the
+    thrust-box diagonal), the plan turns over within a sample; one real-time iteration per
+    sample left its shooting gaps at 0.01-0.2, the plan promised an approach the chaser
+    could not fly, and the chaser lagged the rotating cone until its centre of mass left
+    the 30 deg truth corridor inside the 8 m sphere (safety abort at 96 s, 4.2 m out).
+    With the final approach's gap-triggered SQP iterations (``NmpcConfig.rti_gap_tol``) it
+    docks, the keep-out rule never violated on the truth (measured: docked at 135 s,
+    delta-v 5.2 m/s, 19 samples refined)."""
+    spec, run = docking_campaign(ENVELOPE, t_final_s=200.0)
+    params = spec.run_params(82)
+    sc = run.scenario_for(params)
+    env = docking_envelope(docking_model(sc.spec), sc.spec.actuators,
+                           sc.spec.target_state.q_lvlh_wxyz,
+                           sc.spec.target_state.omega_body_rad_s)  # fmt: skip
+    w = np.asarray(sc.spec.target_state.omega_body_rad_s)
+    assert abs(w[0]) / np.linalg.norm(w) > 0.99  # about the intermediate axis (J = 600)
+    assert 0.85 < np.linalg.norm(w) / env.max_rate_rad_s < 0.9
+    res = run(params)
+    m = res.metrics
+    assert res.success, m["not_docked_cause"]
+    assert m["keep_out_violations"] == 0 and m["min_keep_out_margin_m"] > 0.0
+    assert m["terminal_position_error_m"] < 0.05  # the capture envelope: 5 cm
 
 
 def _state_with_port_at(m: Any, d_target: Any) -> np.ndarray:

@@ -282,9 +282,54 @@ def test_bad_configuration_raises() -> None:
         DockingNmpc(ecc, ACT, CONS, NmpcConfig(N=N))
     with pytest.raises(OcpDefinitionError, match="hold point"):
         ApproachScheduler(ApproachPlan(hold_standoff_m=1.0), MODEL, N, 1.0, KEEP_OUT)
+    for tol in (0.0, -1e-3, math.nan, math.inf, True):
+        with pytest.raises(OcpDefinitionError, match="rti_gap_tol"):
+            NmpcConfig(rti_gap_tol=tol)  # type: ignore[arg-type]
     nmpc = DockingNmpc(MODEL, ACT, None, NmpcConfig(N=N))
     with pytest.raises(OcpDefinitionError, match="entries"):
         nmpc.parameters(np.zeros((7, N + 1)), NmpcGoal.constant(N - 1, 1.0, False, False))
+
+
+def test_an_rti_step_that_leaves_shooting_gaps_goes_on_with_sqp_iterations() -> None:
+    """A goal that turns the plan over within one sample (the hold point 6 m out, then the
+    docking point with the cone) is beyond one Gauss-Newton step: the pure RTI's plan keeps
+    shooting gaps of second order in its step, well above ``rti_gap_tol``; with the
+    tolerance the same sample goes on with SQP iterations (on the RTI's QP) to a plan whose
+    gaps are within it: the solution that repeated real-time iterations of that sample
+    reach (the command to 1e-3 of the limits, the planned positions to 1 mm). A sample
+    whose RTI step keeps the gaps small is not refined, nor is any while ``refine_gaps``
+    is off."""
+    x = _x0((3.0, -12.0, 2.0))
+    hold = NmpcGoal.constant(N, 6.0, keep_out=True, cone=False)
+    dock = NmpcGoal.constant(N, 0.0, keep_out=False, cone=True)
+    rti = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, rti_gap_tol=None))
+    refined = DockingNmpc(MODEL, ACT, CONS, NmpcConfig(N=N, rti_gap_tol=1e-3))
+    assert rti.gap_refinement is None and refined.gap_refinement is not None
+    sols = []
+    for nm in (rti, refined):
+        assert nm.initialize(x, hold).success
+        nm.prepare(hold, x[TARGET_SLICE], shift=False)
+        assert nm.feedback(x).max_gap < 1e-3  # a settled plan: nothing to refine
+        assert nm.gap_refinements == 0
+        nm.prepare(dock, x[TARGET_SLICE], shift=False)
+        sols.append(nm.feedback(x))
+    one, ref = sols
+    assert one.success and one.iterations == 1
+    assert one.max_gap > 5e-3  # the linearisation did not hold over the step
+    assert ref.success and ref.status is SolveStatus.CONVERGED
+    assert refined.gap_refinements == 1 and ref.iterations > 1
+    assert ref.max_gap <= 1e-3
+    for _ in range(15):  # the RTI's own iterations on the same sample
+        rti.prepare(dock, x[TARGET_SLICE], shift=False)
+        fixed = rti.feedback(x)
+    lim = np.concatenate([ACT.thrust_max_N, ACT.torque_max_Nm])
+    assert np.max(np.abs(ref.u - fixed.u) / lim) < 1e-3
+    rho = CHASER_STATE["rho"]
+    assert np.max(np.abs(ref.X[:, rho] - fixed.X[:, rho])) < 1e-3  # m
+    assert np.max(np.abs(one.X[:, rho] - fixed.X[:, rho])) > 1e-2  # one step was not there
+    refined.refine_gaps = False
+    refined.prepare(hold, x[TARGET_SLICE], shift=False)
+    assert refined.feedback(x).max_gap > 1e-3 and refined.gap_refinements == 1
 
 
 def test_jit_compiles_once_and_matches(tmp_path: Path) -> None:
