@@ -54,7 +54,6 @@ the solve strategies in :mod:`ocp.rhc.strategies` and the authority check in
 
 from __future__ import annotations
 
-import math
 import time
 
 import casadi as ca
@@ -98,6 +97,7 @@ from ocp.problems.docking.nmpc_types import (
     NmpcSolution,
     RtiFeedback,
     SolveStatus,
+    nmpc_solution,
     rti_qp,
 )
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
@@ -466,29 +466,10 @@ class DockingNmpc(RecedingHorizonController):
         it: int,
         qp_it: int,
     ) -> NmpcSolution:
-        """The sample's solution; without ``w`` (failed) the command is the current
-        (shifted) plan's."""
-        lay = self.layout
-        success = w is not None
-        plan = w if w is not None else (self._plan.w if self._plan is not None else None)
-        nan = math.nan
-        if plan is not None and P is not None:
-            X, U = lay.split(plan)
-            u = self.clip_command(U[0, :NU_PHYS])
-            f, gap, ko, cone, slack = (float(v) for v in self._eval(plan, P))
-        else:
-            X = np.full((self.N + 1, NX), nan)
-            U = np.full((self.N, self.sf.nu), nan)
-            u = np.zeros(NU_PHYS)
-            f = gap = ko = cone = slack = nan
-        return NmpcSolution(
-            u=u, success=success, status=status, message=message, solve_time_s=total,
-            preparation_time_s=prep, feedback_time_s=fb, iterations=it, qp_iterations=qp_it,
-            cost=f, max_gap=gap, keep_out_margin_m=ko, cone_margin_m=cone, max_slack=slack,
-            plan_age=self.plan_age, X=X, U=U[:, :NU_PHYS],
-            XT=XT if XT is not None else np.full((self.N + 1, NXT), nan),
-            deadline_missed=total > self.config.deadline,
-        )  # fmt: skip
+        """The sample's solution (:func:`~ocp.problems.docking.nmpc_types.nmpc_solution`);
+        without ``w`` (failed) the command is the current (shifted) plan's."""
+        return nmpc_solution(self, self._eval, NXT, w, P, XT, status, message,
+                             (total, prep, fb), (it, qp_it))  # fmt: skip
 
     # ------------------------------------------------------------------ reachability
     def check_reachability(

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
+import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
@@ -33,6 +35,10 @@ from ocp.rhc.config import (
 )
 from ocp.solvers import QpConfig, SolverConfig  # noqa: F401
 
+if TYPE_CHECKING:
+    from ocp.rhc.declared import RecedingHorizonStages
+    from ocp.rhc.layout import PrimalDual, StageLayout
+
 __all__ = [
     "FATROP_WARM",
     "IPOPT_COLD",
@@ -46,6 +52,7 @@ __all__ = [
     "QpBackend",
     "RtiFeedback",
     "SolveStatus",
+    "nmpc_solution",
     "rti_qp",
 ]
 
@@ -230,3 +237,77 @@ class NmpcSolution:
             "plan_age": float(self.plan_age),
             "deadline_missed": float(self.deadline_missed),
         }
+
+
+class SampleSource(Protocol):
+    """What :func:`nmpc_solution` reads of a docking NMPC (a
+    :class:`~ocp.rhc.controller.RecedingHorizonController` with a command clip)."""
+
+    N: int
+    plan_age: int
+
+    @property
+    def layout(self) -> StageLayout: ...  # noqa: D102
+
+    @property
+    def stages(self) -> RecedingHorizonStages: ...  # noqa: D102
+
+    @property
+    def config(self) -> RhcConfig: ...  # noqa: D102
+
+    @property
+    def iterate(self) -> PrimalDual | None: ...  # noqa: D102
+
+    def clip_command(self, u: Arr) -> Arr: ...  # noqa: D102
+
+
+def nmpc_solution(
+    nmpc: SampleSource,
+    evaluate: ca.Function,
+    n_target: int,
+    w: Arr | None,
+    P: Arr | None,
+    XT: Arr | None,
+    status: SolveStatus,
+    message: str,
+    times: tuple[float, float, float],
+    iterations: tuple[int, int],
+) -> NmpcSolution:
+    """The :class:`NmpcSolution` of one sample of a docking NMPC (the rigid chaser's and the
+    VSCMG chaser's build it the same way).
+
+    Args:
+        nmpc: the controller (its layout, stages, current plan, command clipping, deadline).
+        evaluate: ``evaluate(w, P)``, whose first five outputs are the plan's cost, largest
+            shooting gap, keep-out and cone margins [m] and largest slack.
+        n_target: entries of the target state per node (the rows of ``XT``).
+        w: the new plan's primal variables; ``None`` (failed): the command, states and
+            figures are the current (shifted) plan's, or NaN (and a zero command)
+            without one.
+        P: the sample's parameters; XT: the target prediction ``(N + 1, n_target)``.
+        status, message: the solve's outcome.
+        times: ``(total, preparation, feedback)`` [s]; iterations: ``(solver, QP)``.
+    """
+    lay, st = nmpc.layout, nmpc.stages
+    nu = st.nu_ode
+    current = nmpc.iterate
+    plan = w if w is not None else (current.w if current is not None else None)
+    nan = math.nan
+    if plan is not None and P is not None:
+        X, U = lay.split(plan)
+        u = nmpc.clip_command(U[0, :nu])
+        f, gap, ko, cone, slack = (float(v) for v in evaluate(plan, P)[:5])
+    else:
+        X = np.full((nmpc.N + 1, st.nx), nan)
+        U = np.full((nmpc.N, st.nu), nan)
+        u = np.zeros(nu)
+        f = gap = ko = cone = slack = nan
+    total, prep, fb = times
+    return NmpcSolution(
+        u=u, success=w is not None, status=status, message=message, solve_time_s=total,
+        preparation_time_s=prep, feedback_time_s=fb, iterations=iterations[0],
+        qp_iterations=iterations[1], cost=f, max_gap=gap, keep_out_margin_m=ko,
+        cone_margin_m=cone, max_slack=slack, plan_age=nmpc.plan_age, X=X, U=U[:, :nu],
+        XT=XT if XT is not None else np.full((nmpc.N + 1, n_target), nan),
+        deadline_missed=total > nmpc.config.deadline,
+    )  # fmt: skip

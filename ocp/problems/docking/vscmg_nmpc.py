@@ -88,6 +88,7 @@ from ocp.problems.docking.nmpc_types import (
     NmpcMode,
     NmpcSolution,
     SolveStatus,
+    nmpc_solution,
 )
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 from ocp.problems.docking.vscmg import VscmgDockingSpec
@@ -562,27 +563,8 @@ class VscmgDockingNmpc(RecedingHorizonController):
     def _solution(self, w: Arr | None, P: Arr | None, XT: Arr | None, status: SolveStatus,
                   message: str, total: float, prep: float, fb: float, it: int,
                   qp_it: int) -> NmpcSolution:  # fmt: skip
-        success = w is not None
-        plan = w if w is not None else (self._plan.w if self._plan is not None else None)
-        nan = math.nan
-        nu = self.stages.nu_ode
-        if plan is not None and P is not None:
-            X, U = self.layout.split(plan)
-            u = self.clip_command(U[0, :nu])
-            f, gap, ko, cone, slack, _ = (float(v) for v in self._eval(plan, P))
-        else:
-            X = np.full((self.N + 1, self.stages.nx), nan)
-            U = np.full((self.N, self.stages.nu), nan)
-            u = np.zeros(nu)
-            f = gap = ko = cone = slack = nan
-        return NmpcSolution(
-            u=u, success=success, status=status, message=message, solve_time_s=total,
-            preparation_time_s=prep, feedback_time_s=fb, iterations=it, qp_iterations=qp_it,
-            cost=f, max_gap=gap, keep_out_margin_m=ko, cone_margin_m=cone, max_slack=slack,
-            plan_age=self.plan_age, X=X, U=U[:, :nu],
-            XT=XT if XT is not None else np.full((self.N + 1, NXT), nan),
-            deadline_missed=total > self.config.deadline,
-        )  # fmt: skip
+        return nmpc_solution(self, self._eval, NXT, w, P, XT, status, message,
+                             (total, prep, fb), (it, qp_it))  # fmt: skip
 
 
 def _slack_indices(prob: OptimalControlProblem) -> tuple[int, ...]:
