@@ -7,6 +7,7 @@ must survive ``python -O``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -66,6 +67,21 @@ def check_nonnegative(value: float, name: str, unit: str = "") -> float:
             f"{name} = {value!r}{u} is invalid: it must be a finite number >= 0"
         )
     return v
+
+
+def check_fields(
+    obj: object,
+    positive: Mapping[str, str] | None = None,
+    nonnegative: Mapping[str, str] | None = None,
+) -> None:
+    """Validate float fields of a (frozen) dataclass instance in place: each field named in
+    ``positive`` finite and > 0 (:func:`check_positive`), in ``nonnegative`` finite and >= 0
+    (:func:`check_nonnegative`); the mappings give each field's unit for the message, which
+    names it ``Class.field``. The fields are stored back as floats."""
+    cls = type(obj).__name__
+    for fields, check in ((positive or {}, check_positive), (nonnegative or {}, check_nonnegative)):
+        for name, unit in fields.items():
+            object.__setattr__(obj, name, check(getattr(obj, name), f"{cls}.{name}", unit))
 
 
 def check_eccentricity(value: float, name: str = "e (eccentricity)") -> float:

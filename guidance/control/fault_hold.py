@@ -54,7 +54,7 @@ from dynamics.batched import quat_to_rot
 from dynamics.errors import ModelParameterError
 from dynamics.hints import Arr
 from dynamics.rigid_body import RigidBodyParams
-from dynamics.validation import check_nonnegative, check_positive
+from dynamics.validation import check_fields, check_nonnegative
 from guidance.control.base import MEASUREMENT_SIZE, ControlDecision, ControlStatus
 from guidance.plant.ports import DockingPort
 from guidance.plant.state import RelativeState
@@ -105,15 +105,11 @@ class FaultHoldConfig:
     max_spin_rate_rad_s: float = 0.3
 
     def __post_init__(self) -> None:
-        for name, unit in (("keep_out_radius_m", "m"), ("clearance_m", "m"),
-                           ("retreat_speed_m_s", "m/s"), ("position_frequency_rad_s", "rad/s"),
-                           ("attitude_gain_1_s", "1/s"), ("rate_gain_1_s", "1/s"),
-                           ("max_slew_rate_rad_s", "rad/s"), ("ripple_m", "m"),
-                           ("max_spin_rate_rad_s", "rad/s")):  # fmt: skip
-            object.__setattr__(self, name, check_positive(getattr(self, name),
-                                                          f"FaultHoldConfig.{name}", unit))
-        object.__setattr__(self, "exit_margin_m", check_nonnegative(
-            self.exit_margin_m, "FaultHoldConfig.exit_margin_m", "m"))
+        check_fields(self, positive={
+            "keep_out_radius_m": "m", "clearance_m": "m", "retreat_speed_m_s": "m/s",
+            "position_frequency_rad_s": "rad/s", "attitude_gain_1_s": "1/s",
+            "rate_gain_1_s": "1/s", "max_slew_rate_rad_s": "rad/s", "ripple_m": "m",
+            "max_spin_rate_rad_s": "rad/s"}, nonnegative={"exit_margin_m": "m"})  # fmt: skip
         if self.exit_margin_m >= self.clearance_m:
             raise ModelParameterError(
                 f"FaultHoldConfig.exit_margin_m = {self.exit_margin_m:g} m must be below "

@@ -46,6 +46,7 @@ import numpy as np
 
 from dynamics.hints import Arr
 from dynamics.quaternion import quat_to_rot
+from dynamics.validation import check_fields
 from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.model import DockingModel
 from ocp.problems.docking.nmpc_reachability import hold_point_demand
@@ -129,22 +130,17 @@ class ApproachPlan:
     def __post_init__(self) -> None:
         if not isinstance(self.direct, bool):
             raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
-        for name in ("hold_standoff_m", "approach_speed_m_s", "switch_position_m",
-                     "switch_speed_m_s", "switch_attitude_rad", "abort_cone_margin_m",
-                     "direct_switch_m", "settle_timeout_s", "docking_within_m",
-                     "docking_bias_m"):
-            v = float(getattr(self, name))
-            if not math.isfinite(v) or v <= 0.0:
-                raise OcpDefinitionError(f"ApproachPlan.{name} = {v!r} must be finite and > 0")
-            object.__setattr__(self, name, v)
-        tb = float(self.brake_time_s)
-        if not math.isfinite(tb) or tb < 0.0:
-            raise OcpDefinitionError(f"ApproachPlan.brake_time_s = {tb!r} must be finite and >= 0")
-        object.__setattr__(self, "brake_time_s", tb)
-        co = float(self.cone_off_m)
-        if not math.isfinite(co) or co < 0.0:
-            raise OcpDefinitionError(f"ApproachPlan.cone_off_m = {co!r} must be finite and >= 0")
-        object.__setattr__(self, "cone_off_m", co)
+        check_fields(self, positive=_POSITIVE, nonnegative={"brake_time_s": "s",
+                                                            "cone_off_m": "m"})  # fmt: skip
+
+
+#: The fields of :class:`ApproachPlan` that must be finite and > 0, with their units.
+_POSITIVE = {
+    "hold_standoff_m": "m", "approach_speed_m_s": "m/s", "switch_position_m": "m",
+    "switch_speed_m_s": "m/s", "switch_attitude_rad": "rad", "abort_cone_margin_m": "m",
+    "direct_switch_m": "m", "settle_timeout_s": "s", "docking_within_m": "m",
+    "docking_bias_m": "m",
+}  # fmt: skip
 
 
 def docking_weights(

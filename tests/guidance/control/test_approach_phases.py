@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dynamics.errors import ModelParameterError
 from dynamics.quaternion import rot_to_quat
 from guidance.apps.campaign.docking_run import docking_campaign, override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
@@ -77,6 +78,20 @@ def test_the_plan_scales_hold_shorter_hold_direct(shipped: Any) -> None:
     fast = ApproachPlan(hold_standoff_m=7.0, approach_speed_m_s=0.2)
     fast_direct = plan_for_tumble(fast, m, a, q, math.radians(4.5) * AXIS, ko)[0]
     assert fast_direct.direct and fast_direct.approach_speed_m_s == 0.2
+
+
+def test_the_plan_refuses_non_physical_parameters_by_name() -> None:
+    """Every length, speed, angle and time of the plan is finite and > 0 (the braking time
+    and the cone release >= 0); the message names the field, its value and unit."""
+    for name, bad in (("hold_standoff_m", 0.0), ("approach_speed_m_s", math.nan),
+                      ("settle_timeout_s", -1.0), ("docking_bias_m", math.inf)):
+        with pytest.raises(ModelParameterError, match=rf"ApproachPlan\.{name} = .* > 0"):
+            ApproachPlan(**{name: bad})
+    for name in ("brake_time_s", "cone_off_m"):
+        with pytest.raises(ModelParameterError, match=rf"ApproachPlan\.{name} = .* >= 0"):
+            ApproachPlan(**{name: -0.1})
+        assert getattr(ApproachPlan(**{name: 0}), name) == 0.0
+    assert isinstance(ApproachPlan(hold_standoff_m=7).hold_standoff_m, float)
 
 
 def test_glide_slope_closes_at_the_speed_then_brakes_to_rest_at_the_port() -> None:
