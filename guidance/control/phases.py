@@ -31,6 +31,21 @@ docking weights wait for the port to come within ``docking_within_m`` (the chase
 stay synchronised far out and lags the time-scheduled goal; released by the goal, the cone
 went metres out and the chaser's centre of mass left the truth corridor).
 
+In ``FINAL`` the controller (:class:`guidance.control.nmpc.NmpcDockingController`) lets the
+NMPC continue a real-time iteration by SQP iterations in the same sample when its plan is
+left with shooting gaps above ``NmpcConfig.rti_gap_tol`` (``DockingNmpc.refine_gaps``). A
+direct approach near the limit crosses a band inside the keep-out sphere where the chaser
+cannot stay synchronised (``w^2 r`` above the thrust-box diagonal's acceleration, CM from
+8 m to about 4.9 m for 5.2 deg/s with the port axis perpendicular to the spin); there the
+plan turns over within a few samples (the chaser swings tens of degrees off its docking
+attitude to put the thrust diagonals on the centripetal demand). With one Gauss-Newton
+step per sample the plan's gaps grew from below 5e-4 to 0.01-0.2, it promised an approach
+the chaser could not fly (port 3.3 m out after 40 s where the converged plan says 5.0 m),
+and the chaser lagged the rotating cone until its centre of mass left the 30 deg truth
+corridor (envelope campaign run 82, safety abort 4.2 m out); refined, it docks. In
+``APPROACH`` the pure RTI stays: refined there, a 5.2 deg/s run stalled on the keep-out
+boundary and timed out, as the RTI did not.
+
 If, during ``FINAL``, the chaser port leaves the (true) cone by more than
 ``abort_cone_margin_m`` the scheduler falls back to ``APPROACH`` (back to the hold point).
 All quantities are evaluated with the controller's model (:meth:`DockingModel.geometry`).
