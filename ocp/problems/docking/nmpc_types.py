@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
 
+import casadi as ca
 import numpy as np
 
 from dynamics.hints import Arr
@@ -33,6 +35,10 @@ from ocp.rhc.config import (
 )
 from ocp.solvers import QpConfig, SolverConfig  # noqa: F401
 
+if TYPE_CHECKING:
+    from ocp.rhc.declared import RecedingHorizonStages
+    from ocp.rhc.layout import PrimalDual, StageLayout
+
 __all__ = [
     "FATROP_WARM",
     "IPOPT_COLD",
@@ -46,6 +52,7 @@ __all__ = [
     "QpBackend",
     "RtiFeedback",
     "SolveStatus",
+    "nmpc_solution",
     "rti_qp",
 ]
 
@@ -73,6 +80,19 @@ class NmpcConfig(RhcConfig):
             stage); ``None``: not built. The cone constrains the chaser's port; a chaser
             turned off its docking attitude can keep its port in the cone while its CM, 0.8
             m behind it in the shipped scenarios, leaves the corridor.
+        rti_gap_tol: RTI mode with QP feedback: when the plan after the sample's one
+            Gauss-Newton step still has a shooting gap (the largest multiple-shooting
+            defect, in the units of the chaser state) above this, the same sample goes on
+            with SQP iterations from it (``sqp_max_iter``, ``sqp_tol``, within the
+            deadline), so the command comes from a dynamically consistent plan; ``None``:
+            pure RTI. One Gauss-Newton step leaves a gap of second order in the step: it
+            stays below 5e-4 while the plan only shifts, and grows to 0.01-0.2 where the
+            plan turns over within a few samples (a direct approach through the band
+            where the chaser cannot stay synchronised with a fast tumble: the attitude
+            swings by tens of degrees to put the thrust diagonals on the centripetal
+            demand); there the linearised plan promised a closer approach than the
+            chaser can fly, and the chaser lagged the cone until its centre of mass left
+            the corridor.
     """
 
     target_substeps: int = 4
@@ -80,6 +100,7 @@ class NmpcConfig(RhcConfig):
     cone_apex_offset_m: float = 0.2
     propellant_l1: bool = False
     corridor_half_angle_rad: float | None = None
+    rti_gap_tol: float | None = 1.0e-3
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -99,6 +120,14 @@ class NmpcConfig(RhcConfig):
                     "or None for no corridor constraint"
                 )
             object.__setattr__(self, "corridor_half_angle_rad", float(th))
+        tol = self.rti_gap_tol
+        if tol is not None:
+            if isinstance(tol, bool) or not (math.isfinite(float(tol)) and float(tol) > 0.0):
+                raise OcpDefinitionError(
+                    f"NmpcConfig.rti_gap_tol = {tol!r} must be finite and > 0, or None for "
+                    "the pure real-time iteration"
+                )
+            object.__setattr__(self, "rti_gap_tol", float(tol))
 
 
 #: The goal rows of ``p_k`` in the order of :class:`NmpcGoal`'s fields.
@@ -208,3 +237,77 @@ class NmpcSolution:
             "plan_age": float(self.plan_age),
             "deadline_missed": float(self.deadline_missed),
         }
+
+
+class SampleSource(Protocol):
+    """What :func:`nmpc_solution` reads of a docking NMPC (a
+    :class:`~ocp.rhc.controller.RecedingHorizonController` with a command clip)."""
+
+    N: int
+    plan_age: int
+
+    @property
+    def layout(self) -> StageLayout: ...  # noqa: D102
+
+    @property
+    def stages(self) -> RecedingHorizonStages: ...  # noqa: D102
+
+    @property
+    def config(self) -> RhcConfig: ...  # noqa: D102
+
+    @property
+    def iterate(self) -> PrimalDual | None: ...  # noqa: D102
+
+    def clip_command(self, u: Arr) -> Arr: ...  # noqa: D102
+
+
+def nmpc_solution(
+    nmpc: SampleSource,
+    evaluate: ca.Function,
+    n_target: int,
+    w: Arr | None,
+    P: Arr | None,
+    XT: Arr | None,
+    status: SolveStatus,
+    message: str,
+    times: tuple[float, float, float],
+    iterations: tuple[int, int],
+) -> NmpcSolution:
+    """The :class:`NmpcSolution` of one sample of a docking NMPC (the rigid chaser's and the
+    VSCMG chaser's build it the same way).
+
+    Args:
+        nmpc: the controller (its layout, stages, current plan, command clipping, deadline).
+        evaluate: ``evaluate(w, P)``, whose first five outputs are the plan's cost, largest
+            shooting gap, keep-out and cone margins [m] and largest slack.
+        n_target: entries of the target state per node (the rows of ``XT``).
+        w: the new plan's primal variables; ``None`` (failed): the command, states and
+            figures are the current (shifted) plan's, or NaN (and a zero command)
+            without one.
+        P: the sample's parameters; XT: the target prediction ``(N + 1, n_target)``.
+        status, message: the solve's outcome.
+        times: ``(total, preparation, feedback)`` [s]; iterations: ``(solver, QP)``.
+    """
+    lay, st = nmpc.layout, nmpc.stages
+    nu = st.nu_ode
+    current = nmpc.iterate
+    plan = w if w is not None else (current.w if current is not None else None)
+    nan = math.nan
+    if plan is not None and P is not None:
+        X, U = lay.split(plan)
+        u = nmpc.clip_command(U[0, :nu])
+        f, gap, ko, cone, slack = (float(v) for v in evaluate(plan, P)[:5])
+    else:
+        X = np.full((nmpc.N + 1, st.nx), nan)
+        U = np.full((nmpc.N, st.nu), nan)
+        u = np.zeros(nu)
+        f = gap = ko = cone = slack = nan
+    total, prep, fb = times
+    return NmpcSolution(
+        u=u, success=w is not None, status=status, message=message, solve_time_s=total,
+        preparation_time_s=prep, feedback_time_s=fb, iterations=iterations[0],
+        qp_iterations=iterations[1], cost=f, max_gap=gap, keep_out_margin_m=ko,
+        cone_margin_m=cone, max_slack=slack, plan_age=nmpc.plan_age, X=X, U=U[:, :nu],
+        XT=XT if XT is not None else np.full((nmpc.N + 1, n_target), nan),
+        deadline_missed=total > nmpc.config.deadline,
+    )  # fmt: skip

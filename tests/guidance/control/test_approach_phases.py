@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from dynamics.errors import ModelParameterError
 from dynamics.quaternion import rot_to_quat
-from guidance.apps.campaign.docking_run import override_scenario
+from guidance.apps.campaign.docking_run import docking_campaign, override_scenario
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.nmpc import CORRIDOR_MARGIN_RAD, nmpc_corridor
 from guidance.control.phases import (
@@ -34,6 +35,7 @@ from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.problem import docking_model
 
 SHIPPED = Path(__file__).resolve().parents[3] / "scenarios" / "docking_tumbling.toml"
+ENVELOPE = SHIPPED.with_name("docking_envelope.toml")
 AXIS = np.array([0.5, 2.0, 1.0]) / np.linalg.norm([0.5, 2.0, 1.0])
 
 
@@ -78,6 +80,20 @@ def test_the_plan_scales_hold_shorter_hold_direct(shipped: Any) -> None:
     assert fast_direct.direct and fast_direct.approach_speed_m_s == 0.2
 
 
+def test_the_plan_refuses_non_physical_parameters_by_name() -> None:
+    """Every length, speed, angle and time of the plan is finite and > 0 (the braking time
+    and the cone release >= 0); the message names the field, its value and unit."""
+    for name, bad in (("hold_standoff_m", 0.0), ("approach_speed_m_s", math.nan),
+                      ("settle_timeout_s", -1.0), ("docking_bias_m", math.inf)):
+        with pytest.raises(ModelParameterError, match=rf"ApproachPlan\.{name} = .* > 0"):
+            ApproachPlan(**{name: bad})
+    for name in ("brake_time_s", "cone_off_m"):
+        with pytest.raises(ModelParameterError, match=rf"ApproachPlan\.{name} = .* >= 0"):
+            ApproachPlan(**{name: -0.1})
+        assert getattr(ApproachPlan(**{name: 0}), name) == 0.0
+    assert isinstance(ApproachPlan(hold_standoff_m=7).hold_standoff_m, float)
+
+
 def test_glide_slope_closes_at_the_speed_then_brakes_to_rest_at_the_port() -> None:
     """Constant speed, then constant deceleration v / t_b to s = 0 with zero rate; s is
     continuous and its rate is the derivative of s (central differences)."""
@@ -113,6 +129,34 @@ def test_a_fast_tumble_inside_the_envelope_docks_in_closed_loop() -> None:
     assert any("phase final (direct approach)" in m for m in msgs)
     assert out.metrics()["min_keep_out_margin_m"] > 0.0
     assert out.not_docked_cause is None
+
+
+def test_the_envelope_campaigns_intermediate_axis_run_docks_inside_the_corridor() -> None:
+    """Run 82 of scenarios/docking_envelope.toml's campaign (its own draws and seed): 5.24
+    deg/s about the target's intermediate principal axis, perpendicular to the port axis
+    (0.88 of that axis' limit). Crossing the band where the chaser cannot stay synchronised
+    (CM 8 m to about 4.9 m from the target: omega^2 r above the 0.041 m/s^2 of the
+    thrust-box diagonal), the plan turns over within a sample; one real-time iteration per
+    sample left its shooting gaps at 0.01-0.2, the plan promised an approach the chaser
+    could not fly, and the chaser lagged the rotating cone until its centre of mass left
+    the 30 deg truth corridor inside the 8 m sphere (safety abort at 96 s, 4.2 m out).
+    With the final approach's gap-triggered SQP iterations (``NmpcConfig.rti_gap_tol``) it
+    docks, the keep-out rule never violated on the truth (measured: docked at 135 s,
+    delta-v 5.2 m/s, 19 samples refined)."""
+    spec, run = docking_campaign(ENVELOPE, t_final_s=200.0)
+    params = spec.run_params(82)
+    sc = run.scenario_for(params)
+    env = docking_envelope(docking_model(sc.spec), sc.spec.actuators,
+                           sc.spec.target_state.q_lvlh_wxyz,
+                           sc.spec.target_state.omega_body_rad_s)  # fmt: skip
+    w = np.asarray(sc.spec.target_state.omega_body_rad_s)
+    assert abs(w[0]) / np.linalg.norm(w) > 0.99  # about the intermediate axis (J = 600)
+    assert 0.85 < np.linalg.norm(w) / env.max_rate_rad_s < 0.9
+    res = run(params)
+    m = res.metrics
+    assert res.success, m["not_docked_cause"]
+    assert m["keep_out_violations"] == 0 and m["min_keep_out_margin_m"] > 0.0
+    assert m["terminal_position_error_m"] < 0.05  # the capture envelope: 5 cm
 
 
 def _state_with_port_at(m: Any, d_target: Any) -> np.ndarray:
