@@ -569,8 +569,8 @@ def _phase_grid(raw: Mapping[str, Any], source: str, disc: Discretisation,
         ("[objective] type", objective.fuel_weight > 0.0, "takes time or energy objectives, "
          "not a fuel term"),
         ("[actuators] type", units is not None, "is solved with the ideal-torque chaser only"),
-        ("[refinement] enabled", bool((raw.get("refinement") or {}).get("enabled", False)),
-         "is not refined yet (mesh refinement of a phased docking is to come)"),
+        ("[refinement] roll_starts", (raw.get("refinement") or {}).get("roll_starts", 1) != 1,
+         "starts from its single grid's homotopy: remove roll_starts (or set it to 1)"),
         ("[approach_cone] switch", (raw.get("approach_cone") or {}).get("switch") == "free",
          "already places every phase's duration; remove switch = 'free'"),
     )  # fmt: skip

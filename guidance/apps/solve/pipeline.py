@@ -362,7 +362,8 @@ def _hold_checks(spec: Any, v: Any) -> dict[str, Check]:
 
 def _solve_sequence(problem: DockingProblem, progress: Progress
                     ) -> tuple[OcpResult | None, tuple[OcpResult, ...], str | None,
-                               SequenceSolution | None]:  # fmt: skip
+                               tuple[PhaseSequenceDocking, SequenceSolution] | None
+                               ]:  # fmt: skip
     """``[[phases]]``: the single-grid solve, the phases of free durations from it, and
     that solution on one grid (its mesh: the phases' nodes)."""
     seq = PhaseSequenceDocking(problem.spec, solver=problem.solver, single=problem)
@@ -390,7 +391,7 @@ def _solve_sequence(problem: DockingProblem, progress: Progress
     progress(f"[phases] {len(sol.durations_s)} phases of free durations: {text} (T = "
              f"{sol.phased.T:.5g} s; the single grid's {sol.start.T:.5g} s); on one grid of "
              f"{problem.N} intervals in {grid.iterations} iterations")  # fmt: skip
-    return grid, stages, None, sol
+    return grid, stages, None, (seq, sol)
 
 
 def _limit_check(margin: float, limit: float, tol: float, unit: str) -> Check:
@@ -491,11 +492,15 @@ def _slew_checks(problem: RigidBodySlew, v: Any, scenario: Scenario) -> dict[str
 
 def _verify(
     problem: Problem, result: OcpResult, scenario: Scenario, t_nodes: Any = None,
-    switch_node: int | None = None,
+    switch_node: int | None = None, phase_intervals: tuple[int, ...] | None = None,
 ) -> tuple[Any, dict[str, Check]]:
     """CVODES verification; ``t_nodes``: the node times [s] of a refined mesh;
-    ``switch_node``: the docking's final-phase node of a free switch."""
+    ``switch_node``: the docking's final-phase node of a free switch; ``phase_intervals``:
+    the ``[[phases]]``' intervals on a mesh refined per phase."""
     n = scenario.verification.per_interval
+    if isinstance(problem, DockingProblem) and phase_intervals is not None:
+        v = problem.verify_phases(result, phase_intervals, n, t_nodes=t_nodes)
+        return v, _docking_checks(problem, v, scenario)
     if isinstance(problem, DockingProblem):
         v = problem.verify(result, per_interval=n, t_nodes=t_nodes, switch_node=switch_node)
         checks = _docking_checks(problem, v, scenario)
@@ -638,12 +643,12 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     phased: PhasedGrid | None = None
-    sequence: SequenceSolution | None = None
+    seq_run: tuple[PhaseSequenceDocking, SequenceSolution] | None = None
     two_phase: PhasedDocking | None = None
     with capture_solver_output(log, "solve"):
         if (isinstance(problem, DockingProblem) and problem.spec.phases
                 and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
-            result, stages, failure, sequence = _solve_sequence(problem, progress)
+            result, stages, failure, seq_run = _solve_sequence(problem, progress)
         elif (isinstance(problem, DockingProblem) and problem.spec.constraints.free_switch
                 and not isinstance(problem, VscmgDockingProblem)):  # fmt: skip
             two_phase = PhasedDocking(problem.spec, solver=problem.solver, single=problem)
@@ -702,6 +707,8 @@ def solve_scenario(
             "single_grid_cost": two.start.cost, "two_phase_cost": two.result.cost,
             "node_fractions": mesh.fractions.tolist(),
         }  # fmt: skip
+    sequence = seq_run[1] if seq_run is not None else None
+    phase_intervals: tuple[int, ...] | None = None
     if sequence is not None and sequence.mesh is not None:  # the phases on their mesh
         t_nodes, mesh = sequence.t_nodes, sequence.mesh
         manifest["phases"] = {
@@ -714,12 +721,15 @@ def solve_scenario(
     if scenario.refinement is not None:
         t0 = time.perf_counter()
         with capture_solver_output(log, "refine"):
-            run = refine_and_report(problem, result, scenario, progress, phased, two_phase)
+            run = refine_and_report(problem, result, scenario, progress, phased, two_phase,
+                                    seq_run)  # fmt: skip
         timings["refine"] = time.perf_counter() - t0
         manifest["refinement"] = run.record
         # what follows (verification, reference, plots) is the refined solution's
         result, t_nodes, mesh = run.result, run.refined.t, run.mesh
-        if run.refined.phase_intervals:  # the phases refined on their own meshes
+        if seq_run is not None:  # the [[phases]] refined on their own meshes
+            phase_intervals = run.refined.phase_intervals
+        elif run.refined.phase_intervals:  # the phases refined on their own meshes
             switch_node = run.refined.phase_intervals[0]
         elif switch_node is not None and phased is not None:  # the junction, on the new mesh
             switch_node = switch_node_of(run.mesh, float(phased.mesh.fractions[switch_node]))
@@ -729,7 +739,8 @@ def solve_scenario(
 
     t0 = time.perf_counter()
     with capture_solver_output(log, "verify"):
-        verification, checks = _verify(problem, result, scenario, t_nodes, switch_node)
+        verification, checks = _verify(problem, result, scenario, t_nodes, switch_node,
+                                       phase_intervals)  # fmt: skip
     timings["verify"] = time.perf_counter() - t0
     verified = all(c.ok for c in checks.values())
     progress(f"[verify] CVODES, {scenario.verification.per_interval} points per interval: "

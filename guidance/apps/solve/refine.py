@@ -5,7 +5,9 @@ by :mod:`ocp.refinement`: the docking by :func:`ocp.problems.docking.refined.sol
 (with ``roll_starts > 1`` the guessed docked rolls are solved first and the best refined,
 otherwise the solve's own result), the docking's two phases of a free switch as a
 multi-phase problem, each phase on its own mesh
-(:func:`ocp.problems.docking.refined.solve_refined_phased`), the transfer and the slews by
+(:func:`ocp.problems.docking.refined.solve_refined_phased`), the docking's ``[[phases]]``
+likewise, any number of them (:func:`ocp.problems.docking.refined.solve_refined_sequence`),
+the transfer and the slews by
 :func:`ocp.refinement.refine_result` on their own NLP. The console gets one ``[refine]``
 line and the history table (one row per solve: intervals, degree, largest CVODES defect,
 constraint violation between the nodes, objective, horizon, iterations, what was done
@@ -39,7 +41,12 @@ from ocp.mesh import Mesh
 from ocp.problems import DockingProblem
 from ocp.problems.docking.phased import PhasedDocking, PhasedGrid
 from ocp.problems.docking.problem import DockingVerification
-from ocp.problems.docking.refined import solve_refined, solve_refined_phased
+from ocp.problems.docking.refined import (
+    solve_refined,
+    solve_refined_phased,
+    solve_refined_sequence,
+)
+from ocp.problems.docking.sequence import PhaseSequenceDocking, SequenceSolution
 from ocp.problems.fuel import fuel_check
 from ocp.refinement import RefinedSolution, RefinementOptions, refine_result
 from ocp.refinement_phases import RefinedPhases
@@ -121,12 +128,36 @@ def _refine_phased(two_phase: PhasedDocking, grid: PhasedGrid, scenario: Scenari
     }  # fmt: skip
 
 
+def _refine_sequence(sequence: tuple[PhaseSequenceDocking, SequenceSolution],
+                     scenario: Scenario, opts: RefinementOptions
+                     ) -> tuple[RefinedSolution, dict[str, Any]]:  # fmt: skip
+    """The ``[[phases]]`` refined as a multi-phase problem, each on its own mesh with its
+    duration free (:func:`ocp.problems.docking.refined.solve_refined_sequence`), then on
+    one grid (the phases' meshes end to end)."""
+    seq, sol = sequence
+    out = solve_refined_sequence(seq, sol, opts,
+                                 per_interval=scenario.verification.per_interval)  # fmt: skip
+    ph = out.phases
+    return out.refined, {
+        "phases": {
+            "names": list(ph.phase_names), "intervals": list(ph.phase_intervals),
+            "durations_s": ph.durations.tolist(),
+            "max_defects": [float(np.max(d)) for d in ph.phase_defects],
+            "multi_phase_cost": ph.cost, "grid_cost": out.grid.cost,
+        },
+        "verification": _verification_record(out.verification),
+    }  # fmt: skip
+
+
 def _refine(problem: Any, result: OcpResult, scenario: Scenario,
             phased: PhasedGrid | None = None, two_phase: PhasedDocking | None = None,
+            sequence: tuple[PhaseSequenceDocking, SequenceSolution] | None = None,
             ) -> tuple[RefinedSolution, dict[str, Any]]:  # fmt: skip
     if scenario.refinement is None:
         raise ValueError("refine_and_report: the scenario has no enabled [refinement]")
     opts, rolls = scenario.refinement
+    if sequence is not None:
+        return _refine_sequence(sequence, scenario, opts)
     if phased is not None:
         if two_phase is None:
             raise ValueError("refine_and_report: a free switch needs its PhasedDocking")
@@ -144,15 +175,19 @@ def _refine(problem: Any, result: OcpResult, scenario: Scenario,
 
 def refine_and_report(problem: Any, result: OcpResult, scenario: Scenario,
                       progress: Callable[[str], Any], phased: PhasedGrid | None = None,
-                      two_phase: PhasedDocking | None = None) -> RefinementRun:  # fmt: skip
+                      two_phase: PhasedDocking | None = None,
+                      sequence: tuple[PhaseSequenceDocking, SequenceSolution] | None = None,
+                      ) -> RefinementRun:  # fmt: skip
     """Refine ``result`` of ``problem`` (any family of :func:`guidance.apps.solve.pipeline.
     build_problem`) as ``scenario``'s ``[refinement]`` says; print the history. ``phased``:
     the docking's two phases on one grid (``[approach_cone] switch = "free"``) and
     ``two_phase`` the :class:`~ocp.problems.docking.phased.PhasedDocking` that solved
     them: the phases are refined as a multi-phase problem, each on its own mesh, their
-    durations free (:func:`ocp.problems.docking.refined.solve_refined_phased`)."""
+    durations free (:func:`ocp.problems.docking.refined.solve_refined_phased`).
+    ``sequence``: the ``[[phases]]``' :class:`~ocp.problems.docking.sequence.
+    PhaseSequenceDocking` and its solution, refined the same way, any number of phases."""
     t0 = time.perf_counter()
-    ref, extra = _refine(problem, result, scenario, phased, two_phase)
+    ref, extra = _refine(problem, result, scenario, phased, two_phase, sequence)
     wall = time.perf_counter() - t0
     state = "converged" if ref.converged else "NOT converged"
     first = ref.history[0]

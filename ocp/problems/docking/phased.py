@@ -21,8 +21,9 @@ Objectives with a fuel term are not supported yet (their slack controls are per 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -57,6 +58,46 @@ class PhasedSolution:
     def switch_time_s(self) -> float:
         """When the final approach starts [s]."""
         return float(self.result.durations[0])
+
+
+class _Sampled(Protocol):
+    """A solution sampled in physical time on ``[0, T]`` (a multi-phase result or its
+    refinement)."""
+
+    def sample(self, t: Any) -> Any: ...
+
+
+def solve_on_one_grid(single: DockingProblem, res: _Sampled, mesh: Mesh, T: float,
+                      values: Mapping[str, Any], *, solver: SolverConfig | None = None,
+                      pin_horizon: bool = False, allow_failure: bool = False,
+                      name: str = "docking_phased_grid") -> OcpResult:  # fmt: skip
+    """Phases of a docking as ONE solve of the single-grid NLP on ``mesh`` (the phases'
+    nodes end to end, fractions of the total ``T`` [s]), whatever their number.
+
+    The single-grid problem time-warped onto ``mesh`` (:mod:`ocp.mesh`) with the phases'
+    per-node masks on its nodes (``values``: the initial state ``x0`` and the masks, one
+    row per node of ``mesh``) is the phased NLP with its durations fixed in ratio, so
+    started from the phased solution ``res`` (states at the nodes and midpoints, each
+    interval's control held from its midpoint) it converges at once to the same point.
+    ``pin_horizon``: the horizon held within 1e-9 of ``T`` (the phased total); ``solver``:
+    the grid NLP's (default: ``single``'s).
+    """
+    N = mesh.N
+    tau = mesh.fractions
+    prob = single.declare(False, name=name)
+    if pin_horizon:  # a feasible, optimal start of the pinned problem: IPOPT only
+        prob.set_free_horizon(T * (1.0 - 1e-9), T * (1.0 + 1e-9), T)  # restores its interior
+    warp_time(prob)
+    nlp = resized(single.nlp.transcription, N).transcribe(
+        prob, solver or single.solver, build=single.spec.discretisation.build)  # fmt: skip
+    vals: dict[str, Any] = {**values, **mesh.warp_parameters()}
+    mid = 0.5 * (tau[:-1] + tau[1:])
+    frac = np.sort(np.concatenate([tau, mid]))
+    k = np.clip(np.searchsorted(tau, frac, side="right") - 1, 0, N - 1)
+    held = res.sample(mid[k] * T)
+    s = np.interp(frac, tau, np.linspace(0.0, 1.0, N + 1)) * T  # the warped NLP's time
+    guess = InitialGuess(s, res.sample(frac * T).states, held.controls)
+    return nlp.solve(vals, guess=guess, allow_failure=allow_failure)
 
 
 def _segment(res: OcpResult, k0: int, k1: int) -> InitialGuess:
@@ -166,31 +207,27 @@ class PhasedDocking:
         verification with ``t_nodes``, the reference export, the plots) takes it.
         """
         res: MultiPhaseResult | RefinedPhases = sol.result
-        single, N1, N = self.single, self.N_approach, self.N_approach + self.N_final
-        first, second = sol.result.phase(0), sol.result.phase(1)
-        T = res.T
+        N1 = self.N_approach
         if refined is None:
-            tau = np.concatenate([first.t, first.T + second.t[1:]]) / T
-            tau[0], tau[-1] = 0.0, 1.0
-            mesh = Mesh(tau)
+            mesh = phases_mesh(sol.result)
         else:
-            res, mesh, T = refined, refined.mesh, refined.T
-            N1, N, tau = refined.meshes[0].N, refined.mesh.N, refined.mesh.fractions
-        prob = single.declare(False, name="docking_phased_grid")
-        warp_time(prob)
-        nlp = resized(single.nlp.transcription, N).transcribe(
-            prob, solver or single.solver, build=single.spec.discretisation.build)  # fmt: skip
-        ko, cone = single._switches(N, N1)
-        vals: dict[str, Any] = {"x0": first.X[0], "keep_out_active": ko, "cone_active": cone}
-        vals.update(mesh.warp_parameters())
-        mid = 0.5 * (tau[:-1] + tau[1:])
-        frac = np.sort(np.concatenate([tau, mid]))
-        k = np.clip(np.searchsorted(tau, frac, side="right") - 1, 0, N - 1)
-        held = res.sample(mid[k] * T)
-        s = np.interp(frac, tau, np.linspace(0.0, 1.0, N + 1)) * T  # the warped NLP's time
-        guess = InitialGuess(s, res.sample(frac * T).states, held.controls)
-        out = nlp.solve(vals, guess=guess, allow_failure=allow_failure)
+            res, mesh, N1 = refined, refined.mesh, refined.meshes[0].N
+        ko, cone = self.single._switches(mesh.N, N1)
+        vals = {"x0": sol.result.phase(0).X[0], "keep_out_active": ko, "cone_active": cone}
+        out = solve_on_one_grid(self.single, res, mesh, res.T, vals, solver=solver,
+                                allow_failure=allow_failure)  # fmt: skip
         return PhasedGrid(out, mesh, N1, sol)
+
+
+def phases_mesh(res: MultiPhaseResult) -> Mesh:
+    """The nodes of every phase of ``res`` end to end, as fractions of its total duration
+    (each junction one node)."""
+    T = res.T
+    parts = [res.phases[0].t] + [t0 + r.t[1:] for t0, r in
+                                 zip(res.t0[1:], res.phases[1:], strict=True)]  # fmt: skip
+    tau = np.concatenate(parts) / T
+    tau[0], tau[-1] = 0.0, 1.0
+    return Mesh(tau)
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,4 +253,4 @@ class PhasedGrid:
         return self.mesh.times(self.result.T)
 
 
-__all__ = ["PhasedDocking", "PhasedGrid", "PhasedSolution"]
+__all__ = ["PhasedDocking", "PhasedGrid", "PhasedSolution", "phases_mesh", "solve_on_one_grid"]

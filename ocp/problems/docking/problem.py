@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,7 +71,13 @@ from ocp.problem import OptimalControlProblem
 from ocp.problems._common import LieAttitude, default_solver, resimulate
 from ocp.problems.docking.model import CONTROL_NAMES, DockingModel
 from ocp.problems.docking.precheck import check_docking_spec
-from ocp.problems.docking.schedule import Mask, node_masks, sample_masks, sample_stations
+from ocp.problems.docking.schedule import (
+    Mask,
+    node_masks,
+    phase_offsets,
+    sample_masks,
+    sample_stations,
+)
 from ocp.problems.docking.spec import (
     ActuatorLimits,
     ApproachCone,
@@ -676,9 +683,37 @@ class DockingProblem:
         k = int(np.argmin(np.abs(tau - (1.0 - self.spec.constraints.final_phase_fraction))))
         return int(np.clip(k, 1, max(N - 1, 1)))
 
+    def mesh_phase_intervals(self, fractions: Arr) -> tuple[int, ...]:
+        """Each phase's intervals on a mesh (node fractions, ``(N+1,)``) of the single grid
+        refined from its uniform one: a phase boundary is the node nearest its uniform
+        fraction ``k_i / N`` (a refined mesh keeps every node it splits, so the boundary
+        stays a node).
+
+        Raises:
+            OcpDefinitionError: a spec without phases, or a mesh on which two boundaries
+                fall on one node.
+        """
+        if not self.spec.phases:
+            raise OcpDefinitionError("mesh_phase_intervals: the spec has no phases")
+        tau = np.asarray(fractions, dtype=float).reshape(-1)
+        off = phase_offsets(self.spec.phases) / self.N
+        nodes = [0] + [int(np.argmin(np.abs(tau - f))) for f in off[1:-1]] + [tau.size - 1]
+        sizes = tuple(int(b - a) for a, b in zip(nodes[:-1], nodes[1:], strict=True))
+        if min(sizes) < 1:
+            raise OcpDefinitionError(
+                f"mesh_phase_intervals: the mesh of {tau.size - 1} intervals puts two phase "
+                f"boundaries on one node (intervals {list(sizes)}); give each phase at least "
+                "one interval of the mesh"
+            )
+        return sizes
+
     def mesh_parameters(self, x0: Arr, fractions: Arr) -> dict[str, Any]:
         """The parameter dict of a solve from ``x0`` on a mesh (node fractions, ``(N+1,)``):
-        the phase switch at :meth:`mesh_switch_node`."""
+        the phase switch at :meth:`mesh_switch_node`, or with phases their masks on the
+        mesh's phase intervals (:meth:`mesh_phase_intervals`)."""
+        if self.spec.phases:
+            masks = node_masks(self.spec.phases, self.mesh_phase_intervals(fractions))
+            return {"x0": x0, **self.mask_parameters(masks)}
         N = np.asarray(fractions).size - 1
         ko, cone = self._switches(N, self.mesh_switch_node(fractions))
         return {"x0": x0, "keep_out_active": ko, "cone_active": cone}
@@ -813,6 +848,14 @@ class DockingProblem:
         return self._checked(res, allow_failure)
 
     # ------------------------------------------------------------------ verification
+    def verify_phases(self, result: OcpResult, phase_intervals: Sequence[int],
+                      per_interval: int = 20, *, t_nodes: Arr | None = None
+                      ) -> DockingVerification:  # fmt: skip
+        """:meth:`verify` of a result whose phases lie on its mesh with
+        ``phase_intervals`` intervals each (the phases refined on their own meshes, end to
+        end): each phase's constraints checked on the samples of its own intervals."""
+        return self._verify(result, per_interval, t_nodes, None, phase_intervals)
+
     def verify(self, result: OcpResult, per_interval: int = 20, *,
                t_nodes: Arr | None = None, switch_node: int | None = None
                ) -> DockingVerification:  # fmt: skip
@@ -826,7 +869,15 @@ class DockingProblem:
         ``None``: the uniform grid of ``result``. ``switch_node``: the node where the final
         phase starts when it is not the spec's fraction (a free switch,
         :meth:`ocp.problems.docking.phased.PhasedDocking.single_grid`).
+        With phases, each phase's intervals on the mesh of ``t_nodes`` are the spec's ``N``
+        when the mesh has their sum, else :meth:`mesh_phase_intervals` (a single grid
+        refined; phases refined on their own meshes: :meth:`verify_phases`).
         """
+        return self._verify(result, per_interval, t_nodes, switch_node, None)
+
+    def _verify(self, result: OcpResult, per_interval: int, t_nodes: Arr | None,
+                switch_node: int | None, phase_intervals: Sequence[int] | None
+                ) -> DockingVerification:  # fmt: skip
         spec, model, sl = self.spec, self.model, self.model.slices
         T, N = result.T, result.nlp.N
         t, X, tau_t = self._resimulate(result, per_interval, t_nodes)
@@ -842,7 +893,8 @@ class DockingProblem:
             ks = self.mesh_switch_node(np.asarray(t_nodes) / T)
         if switch_node is not None:
             ks = int(switch_node)
-        masks = self._sample_masks(t, np.asarray(t_nodes, dtype=float), ks)
+        sizes = self._phase_intervals(N, t_nodes, T, phase_intervals)
+        masks = self._sample_masks(t, np.asarray(t_nodes, dtype=float), ks, sizes)
         in_ko, in_cone = masks["keep_out"], masks["cone"]
         ko_t = np.full(t.size, np.inf)
         cone_t = np.full(t.size, np.inf)
@@ -908,16 +960,35 @@ class DockingProblem:
             plume_margin_rad=self._plume_margin(t, X, t_nodes, result.U, masks["plume"]),
             keep_out_margins_m=zone_m,
             attitude_error_margin_rad=self._attitude_error_margin(masks["attitude_error"], col),
-            **self._hold_errors(t, np.asarray(t_nodes, dtype=float), X, masks["hold"], col),
+            **self._hold_errors(t, np.asarray(t_nodes, dtype=float), X, masks["hold"], col,
+                                sizes),
         )
 
-    def _sample_masks(self, t: Arr, t_nodes: Arr, ks: int) -> dict[str, Mask]:
+    def _phase_intervals(self, N: int, t_nodes: Arr, T: float,
+                         given: Sequence[int] | None) -> tuple[int, ...] | None:  # fmt: skip
+        """Each phase's intervals on the mesh of ``t_nodes`` (``None`` without phases)."""
+        if not self.spec.phases:
+            return None
+        if given is not None:
+            sizes = tuple(int(n) for n in given)
+            if sum(sizes) != N or len(sizes) != len(self.spec.phases):
+                raise OcpDefinitionError(
+                    f"verify: phase_intervals {list(sizes)} must give each of the "
+                    f"{len(self.spec.phases)} phases its intervals, {N} in all (the result's)"
+                )
+            return sizes
+        if N == self.N:
+            return tuple(p.N for p in self.spec.phases)
+        return self.mesh_phase_intervals(np.asarray(t_nodes, dtype=float) / T)
+
+    def _sample_masks(self, t: Arr, t_nodes: Arr, ks: int,
+                      sizes: Sequence[int] | None = None) -> dict[str, Mask]:  # fmt: skip
         """Where each constraint is checked between the nodes: the phases' samples
         (:func:`~ocp.problems.docking.schedule.sample_masks`), or the node-fraction split
         (keep-out up to node ``ks``, cone from it, line of sight and attitude error from
         it up to node ``N - 1``, rates and plume everywhere)."""
         if self.spec.phases:
-            return sample_masks(self.spec.phases, t, t_nodes)
+            return sample_masks(self.spec.phases, t, t_nodes, sizes)
         eps = 1e-9 * float(t_nodes[-1])
         cone = t >= t_nodes[ks] - eps
         late = cone & (t <= t_nodes[-2] + eps)
@@ -934,15 +1005,15 @@ class DockingProblem:
         dots = -np.einsum("ki,ki->k", col("a_c"), col("a_t"))
         return float(np.min(limit - np.arccos(np.clip(dots[mask], -1.0, 1.0))))
 
-    def _hold_errors(self, t: Arr, t_nodes: Arr, X: Arr, mask: Mask,
-                     col: Any) -> dict[str, float]:  # fmt: skip
+    def _hold_errors(self, t: Arr, t_nodes: Arr, X: Arr, mask: Mask, col: Any,
+                     sizes: Sequence[int] | None = None) -> dict[str, float]:  # fmt: skip
         """The largest hold position and velocity errors on the hold samples ``mask``."""
         if not mask.any():
             return {}
         x = ca.SX.sym("x", self.model.nx)
         geo = self.model.geometry(x)
         rate = ca.Function("hold_rate", [x], [self.hold_rate(x, geo)])
-        off = sample_stations(self.spec.phases, t, t_nodes)[mask]
+        off = sample_stations(self.spec.phases, t, t_nodes, sizes)[mask]
         d_t = col("d_t")[mask]
         v = np.array([np.asarray(rate(xk[: self.model.nx])).ravel() for xk in X[mask]])
         return {"hold_position_error_m": float(np.max(np.linalg.norm(d_t - off, axis=1))),

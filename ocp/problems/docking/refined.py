@@ -16,7 +16,9 @@ The two phases of a free switch (:class:`~ocp.problems.docking.phased.PhasedDock
 refined as a multi-phase problem (:func:`solve_refined_phased`, through
 :func:`ocp.refinement_phases.refine_phases`): each phase on its own mesh, the durations
 free, the re-solves of the two-phase NLP; the result is then put on one grid (the phases'
-meshes end to end) and verified with CVODES.
+meshes end to end) and verified with CVODES. The same holds for any number of phases
+(:class:`~ocp.problems.docking.sequence.PhaseSequenceDocking`, :func:`solve_refined_sequence`):
+each phase's per-node masks follow its refined mesh.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ocp.errors import OcpDefinitionError, OcpSolveError
 from ocp.mesh import Mesh
 from ocp.problems.docking.phased import PhasedDocking, PhasedGrid, PhasedSolution
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
+from ocp.problems.docking.sequence import PhaseSequenceDocking, SequenceSolution
 from ocp.problems.docking.spec import TerminalSet
 from ocp.refinement import STAY_IPOPT, RefinedSolution, RefinementOptions, refine_mesh
 from ocp.refinement_phases import RefinedPhases, refine_phases
@@ -228,5 +231,62 @@ def solve_refined_phased(
                                 time.perf_counter() - t0)  # fmt: skip
 
 
-__all__ = ["GRID_IPOPT", "RefinedDocking", "RefinedPhasedDocking", "RollStart", "solve_refined",
-           "solve_refined_phased"]
+@dataclass(frozen=True, eq=False)
+class RefinedSequenceDocking:
+    """The phases of a :class:`PhaseSequenceDocking` refined on their own meshes, on one
+    grid, verified.
+
+    Attributes:
+        phases: the multi-phase refinement (per-phase meshes, history, defects).
+        grid: its solution as one solve of the single-grid NLP on the phases' meshes end
+            to end (:meth:`PhaseSequenceDocking.one_grid`).
+        refined: :meth:`~ocp.refinement_phases.RefinedPhases.on_one_grid` of it (what the
+            exports take; its ``phase_intervals`` say where the phases lie).
+        verification: CVODES margins on that grid, each phase's constraints on its own
+            intervals (:meth:`DockingProblem.verify_phases`).
+        time_s: wall time of the refinement and the grid solve [s].
+    """
+
+    phases: RefinedPhases
+    grid: OcpResult
+    refined: RefinedSolution
+    verification: DockingVerification
+    time_s: float
+
+
+def solve_refined_sequence(
+    sequence: PhaseSequenceDocking,
+    sol: SequenceSolution,
+    options: RefinementOptions | None = None,
+    *,
+    per_interval: int = 8,
+) -> RefinedSequenceDocking:
+    """Refine every phase of ``sol`` (a :meth:`PhaseSequenceDocking.solve`) on its own mesh
+    (:func:`ocp.refinement_phases.refine_phases` with
+    :meth:`PhaseSequenceDocking.phase_parameters`: each phase's masks and hold follow its
+    mesh), then solve the single-grid NLP on the refined meshes end to end (the horizon
+    pinned to the refined total, started there with :data:`GRID_IPOPT`) and verify it with
+    CVODES, each phase's constraints between its own nodes.
+
+    Raises:
+        OcpSolveError: the single-grid solve on the refined mesh fails.
+    """
+    t0 = time.perf_counter()
+    x0 = sol.phased.phases[0].X[0]
+    single = sequence.single
+    ref = refine_phases(sequence.problem, sequence.phase_parameters(x0), sol.phased,
+                        solver=single.solver, options=options)  # fmt: skip
+    cfg = single.solver
+    stay = replace(cfg, options={**dict(cfg.options), **GRID_IPOPT}) if (
+        cfg.kind is SolverKind.IPOPT) else cfg  # fmt: skip
+    sizes = ref.phase_intervals
+    grid = sequence.one_grid(ref, ref.mesh, x0, intervals=sizes, solver=stay,
+                             allow_failure=True)  # fmt: skip
+    grid.raise_if_failed()
+    v = single.verify_phases(grid, sizes, per_interval, t_nodes=ref.t)
+    return RefinedSequenceDocking(ref, grid, ref.on_one_grid(grid), v,
+                                  time.perf_counter() - t0)  # fmt: skip
+
+
+__all__ = ["GRID_IPOPT", "RefinedDocking", "RefinedPhasedDocking", "RefinedSequenceDocking",
+           "RollStart", "solve_refined", "solve_refined_phased", "solve_refined_sequence"]

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dynamics.hints import Arr
+from ocp.errors import OcpDefinitionError
 from ocp.problems.docking.spec import DockingPhase, PhaseConstraint
 
 #: Mask groups, in declaration order: the phase constraints, then the hold.
@@ -36,9 +37,19 @@ Mask = NDArray[np.bool_]
 NOT_AT_DOCKING = ("cone", "line_of_sight", "attitude_error")
 
 
-def phase_offsets(phases: Sequence[DockingPhase]) -> Arr:
-    """``k_i``: the first node of each phase, and ``N`` last (``(m + 1,)`` integers)."""
-    return np.concatenate([[0], np.cumsum([p.N for p in phases])]).astype(int)
+#: Each phase's intervals on a mesh other than the spec's (a refined one), in phase order;
+#: ``None``: the phases' own ``N``.
+Intervals = Sequence[int] | None
+
+
+def phase_offsets(phases: Sequence[DockingPhase], intervals: Intervals = None) -> Arr:
+    """``k_i``: the first node of each phase, and ``N`` last (``(m + 1,)`` integers);
+    ``intervals``: each phase's intervals on a refined mesh (default: its ``N``)."""
+    sizes = [p.N for p in phases] if intervals is None else [int(n) for n in intervals]
+    if len(sizes) != len(phases) or min(sizes, default=1) < 1:
+        raise OcpDefinitionError(f"phase_offsets: need one interval count >= 1 per phase "
+                         f"({len(phases)}), got {sizes}")  # fmt: skip
+    return np.concatenate([[0], np.cumsum(sizes)]).astype(int)
 
 
 def _applies(p: DockingPhase, group: str) -> bool:
@@ -47,11 +58,12 @@ def _applies(p: DockingPhase, group: str) -> bool:
     return p.applies(PhaseConstraint(group))
 
 
-def node_masks(phases: Sequence[DockingPhase]) -> dict[str, Arr]:
+def node_masks(phases: Sequence[DockingPhase], intervals: Intervals = None) -> dict[str, Arr]:
     """Per-node parameters of the whole grid: ``<group>_active`` ``(N + 1, 1)`` for every
     group, ``hold_station`` ``(N + 1, 3)`` and ``hold_tolerance`` ``(N + 1, 2)`` (module
-    docstring; a junction between two holds takes the later station)."""
-    off = phase_offsets(phases)
+    docstring; a junction between two holds takes the later station); ``intervals``: each
+    phase's intervals on a refined mesh."""
+    off = phase_offsets(phases, intervals)
     N = int(off[-1])
     out = {f"{g}_active": np.zeros((N + 1, 1)) for g in GROUPS}
     station = np.zeros((N + 1, 3))
@@ -72,19 +84,23 @@ def node_masks(phases: Sequence[DockingPhase]) -> dict[str, Arr]:
     return out
 
 
-def phase_node_masks(phases: Sequence[DockingPhase], i: int) -> dict[str, Arr]:
-    """The rows of :func:`node_masks` on phase ``i``'s own nodes ``0 .. N_i``."""
-    off = phase_offsets(phases)
+def phase_node_masks(phases: Sequence[DockingPhase], i: int,
+                     intervals: Intervals = None) -> dict[str, Arr]:  # fmt: skip
+    """The rows of :func:`node_masks` on phase ``i``'s own nodes ``0 .. N_i``
+    (``intervals``: each phase's on a refined mesh)."""
+    off = phase_offsets(phases, intervals)
     k0, k1 = int(off[i]), int(off[i + 1])
-    return {k: v[k0 : k1 + 1] for k, v in node_masks(phases).items()}
+    return {k: v[k0 : k1 + 1] for k, v in node_masks(phases, intervals).items()}
 
 
-def sample_masks(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr) -> dict[str, Mask]:
+def sample_masks(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr,
+                 intervals: Intervals = None) -> dict[str, Mask]:  # fmt: skip
     """Boolean masks ``(len(t),)`` per group: the sample times ``t`` [s] that lie in a
     phase applying the group (a sample in interval ``k`` belongs to the phase of that
     interval; a node time, to both phases it joins). The groups of
-    :data:`NOT_AT_DOCKING` stop at node ``N - 1``, where they last hold."""
-    off = phase_offsets(phases)
+    :data:`NOT_AT_DOCKING` stop at node ``N - 1``, where they last hold. ``intervals``: each
+    phase's intervals on the mesh of ``t_nodes`` when it is not the spec's (refined)."""
+    off = phase_offsets(phases, intervals)
     tn = np.asarray(t_nodes, dtype=float)
     T = float(tn[-1])
     eps = 1e-9 * max(T, 1.0)
@@ -100,10 +116,11 @@ def sample_masks(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr) -> dict[s
     return out
 
 
-def sample_stations(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr) -> Arr:
+def sample_stations(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr,
+                    intervals: Intervals = None) -> Arr:  # fmt: skip
     """The hold station ``(len(t), 3)`` [m] of the hold phase each sample lies in (zeros
-    outside the holds)."""
-    off = phase_offsets(phases)
+    outside the holds; ``intervals`` as in :func:`sample_masks`)."""
+    off = phase_offsets(phases, intervals)
     tn = np.asarray(t_nodes, dtype=float)
     out = np.zeros((np.asarray(t).size, 3))
     eps = 1e-9 * max(float(tn[-1]), 1.0)
@@ -114,5 +131,5 @@ def sample_stations(phases: Sequence[DockingPhase], t: Arr, t_nodes: Arr) -> Arr
     return out
 
 
-__all__ = ["GROUPS", "NOT_AT_DOCKING", "Mask", "node_masks", "phase_node_masks", "phase_offsets",
-           "sample_masks", "sample_stations"]  # fmt: skip
+__all__ = ["GROUPS", "NOT_AT_DOCKING", "Intervals", "Mask", "node_masks", "phase_node_masks",
+           "phase_offsets", "sample_masks", "sample_stations"]  # fmt: skip

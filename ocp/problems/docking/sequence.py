@@ -28,21 +28,21 @@ Objectives with a fuel term are not supported (their slack controls are per phas
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
-from ocp.initial_guess import InitialGuess
-from ocp.mesh import Mesh, warp_time
+from ocp.mesh import Mesh
 from ocp.phases import Link, MultiPhaseProblem, MultiPhaseResult, Phase, TranscribedMultiPhase
 from ocp.problems._common import Discretisation
-from ocp.problems.docking.phased import _segment
+from ocp.problems.docking.phased import _segment, phases_mesh, solve_on_one_grid
 from ocp.problems.docking.problem import DockingProblem, DockingVerification
 from ocp.problems.docking.schedule import node_masks, phase_node_masks, phase_offsets
 from ocp.problems.docking.spec import DockingSpec
+from ocp.refinement_phases import PhaseParameters, RefinedPhases
 from ocp.result import OcpResult
 from ocp.solvers import SolverConfig
 
@@ -127,17 +127,34 @@ class PhaseSequenceDocking:
         self.problem = MultiPhaseProblem(phases, links, name="docking_sequence")
         self.nlp: TranscribedMultiPhase = self.problem.transcribe(self.single.solver)
 
-    def parameters(self, x0: Arr) -> dict[str, dict[str, Arr]]:
+    def parameters(self, x0: Arr, intervals: Sequence[int] | None = None
+                   ) -> dict[str, dict[str, Arr]]:  # fmt: skip
         """Per-phase parameters: the initial state in the first phase, each phase's masks
-        (:func:`~ocp.problems.docking.schedule.phase_node_masks`)."""
+        (:func:`~ocp.problems.docking.schedule.phase_node_masks`; ``intervals``: each
+        phase's intervals on refined meshes, default the spec's)."""
         out: dict[str, dict[str, Arr]] = {}
         for i, ph in enumerate(self.spec.phases):
-            vals: dict[str, Arr] = dict(
-                self.single.mask_parameters(phase_node_masks(self.spec.phases, i)))
+            vals: dict[str, Arr] = dict(self.single.mask_parameters(
+                phase_node_masks(self.spec.phases, i, intervals)))  # fmt: skip
             if i == 0:
                 vals["x0"] = x0
             out[ph.name] = vals
         return out
+
+    def phase_parameters(self, x0: Arr) -> PhaseParameters:
+        """``parameters(i, mesh)`` of :func:`ocp.refinement_phases.refine_phases`: phase
+        ``i``'s masks with one row per node of its (refined) ``mesh`` (a phase's rows
+        depend on its own intervals and on which constraints its neighbours apply at the
+        junctions, not on their intervals) and the initial state in the first phase."""
+        sizes = [p.N for p in self.spec.phases]
+        names = [p.name for p in self.spec.phases]
+
+        def parameters(i: int, mesh: Mesh) -> dict[str, Arr]:
+            n = list(sizes)
+            n[i] = mesh.N
+            return self.parameters(x0, n)[names[i]]
+
+        return parameters
 
     def solve(self, *, allow_failure: bool = False, one_grid: bool = True) -> SequenceSolution:
         """Steps 1-3 of the module docstring (``one_grid=False``: steps 1-2 only, and
@@ -155,34 +172,25 @@ class PhaseSequenceDocking:
 
     def _on_one_grid(self, res: MultiPhaseResult, allow_failure: bool
                      ) -> tuple[OcpResult, Mesh]:  # fmt: skip
-        """Step 3: the phased solution as one solve of the single-grid NLP on its mesh."""
-        single, N = self.single, self.single.N
-        T = res.T
-        parts = [res.phases[0].t] + [t0 + r.t[1:] for t0, r in
-                                     zip(res.t0[1:], res.phases[1:], strict=True)]
-        tau = np.concatenate(parts) / T
-        tau[0], tau[-1] = 0.0, 1.0
-        mesh = Mesh(tau)
-        prob = single.declare(False, name="docking_sequence_grid")
-        # the horizon pinned to the phased one: started from a feasible point that is
-        # optimal for the pinned problem, the solve only restores IPOPT's interior
-        prob.set_free_horizon(T * (1.0 - 1e-9), T * (1.0 + 1e-9), T)
-        warp_time(prob)
-        from ocp.refinement import resized
-
-        nlp = resized(single.nlp.transcription, N).transcribe(
-            prob, single.solver, build=single.spec.discretisation.build)  # fmt: skip
-        vals: dict[str, Any] = {"x0": res.phases[0].X[0]}
-        vals.update(single.mask_parameters(node_masks(self.spec.phases)))
-        vals.update(mesh.warp_parameters())
-        mid = 0.5 * (tau[:-1] + tau[1:])
-        frac = np.sort(np.concatenate([tau, mid]))
-        k = np.clip(np.searchsorted(tau, frac, side="right") - 1, 0, N - 1)
-        held = res.sample(mid[k] * T)
-        s = np.interp(frac, tau, np.linspace(0.0, 1.0, N + 1)) * T  # the warped NLP's time
-        guess = InitialGuess(s, res.sample(frac * T).states, held.controls)
-        out = nlp.solve(vals, guess=guess, allow_failure=allow_failure)
+        """Step 3: the phased solution as one solve of the single-grid NLP on its mesh
+        (:func:`~ocp.problems.docking.phased.solve_on_one_grid`, the horizon pinned to the
+        phased one)."""
+        mesh = phases_mesh(res)
+        out = self.one_grid(res, mesh, res.phases[0].X[0], allow_failure=allow_failure)
         return out, mesh
+
+    def one_grid(self, res: MultiPhaseResult | RefinedPhases, mesh: Mesh, x0: Arr, *,
+                 intervals: Sequence[int] | None = None, solver: SolverConfig | None = None,
+                 allow_failure: bool = False) -> OcpResult:  # fmt: skip
+        """The phases ``res`` (solved, or refined on their own meshes) as one solve of the
+        single-grid NLP on ``mesh`` (their nodes end to end; ``intervals``: each phase's
+        intervals on it, default the spec's), the phases' masks on its nodes and the
+        horizon pinned to ``res.T``."""
+        vals = {"x0": x0, **self.single.mask_parameters(node_masks(self.spec.phases,
+                                                                   intervals))}  # fmt: skip
+        return solve_on_one_grid(self.single, res, mesh, res.T, vals, solver=solver,
+                                 pin_horizon=True, allow_failure=allow_failure,
+                                 name="docking_sequence_grid")  # fmt: skip
 
     def verify(self, sol: SequenceSolution, per_interval: int = 20) -> DockingVerification:
         """The CVODES verification of :attr:`SequenceSolution.grid` on its mesh (every

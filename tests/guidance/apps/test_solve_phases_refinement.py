@@ -1,0 +1,98 @@
+"""``arpo solve`` of a docking with ``[[phases]]`` and ``[refinement]``: every phase refined
+on its own mesh (``ocp.refinement_phases``), its per-node masks and hold recomputed on it
+(``PhaseSequenceDocking.phase_parameters``), the refined phases put on one grid and
+verified with CVODES, each phase's constraints between its own nodes.
+
+The shipped ``scenarios/docking_phases.toml`` (approach / hold / final, the 8 m sphere, the
+solar-array ellipsoid, the 20 deg cone, the 15 deg attitude-error limit) from 18 m, on
+6 + 2 + 4 intervals of 2 RK4 steps so that the test stays short (19 s measured). Measured:
+largest CVODES defect 1.06e-3 of the state scales on the first mesh (in the final
+approach), 4.6e-5 after two refinements on 12 + 7 + 13 intervals, T = 93.50 s; the loop
+stops on its iteration limit (the hold's between-node deviation is still over the
+constraint tolerance: recorded in the history), the verification between the nodes
+passes.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomllib
+
+from guidance.apps.solve import solve_scenario
+from guidance.io.export import read_manifest
+from guidance.io.export.refinement import read_refinement_npz
+from guidance.scenario.loader import scenario_from_dict
+
+ROOT = Path(__file__).resolve().parents[3]
+DEFECT_TOL = 1e-4
+
+
+def small_phases(**refinement: Any) -> dict[str, Any]:
+    """``docking_phases.toml`` from (3, -18, 1.5) m on 6 + 2 + 4 intervals (RK4 x 2)."""
+    with open(ROOT / "scenarios" / "docking_phases.toml", "rb") as fh:
+        raw = copy.deepcopy(tomllib.load(fh))
+    raw["chaser"]["position_lvlh_m"] = [3.0, -18.0, 1.5]
+    for ph, n in zip(raw["phases"], (6, 2, 4), strict=True):
+        ph["N"] = n
+    raw["discretisation"] = {"method": "multiple_shooting", "n_substeps": 2}
+    raw["attitude_error"]["margin_deg"] = 3.0  # the tightening covers the coarse final mesh
+    raw["output"] = {"plots": False, "ccsds": False}
+    # 2 RK4 steps per interval: the CVODES port error accumulates to ~7 mm (measured 6.6)
+    raw["verification"]["position_tolerance_m"] = 0.01
+    if refinement:
+        raw["refinement"] = {"enabled": True, **refinement}
+    return raw
+
+
+def test_phases_are_refined_each_on_its_mesh_and_verified(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    sc = scenario_from_dict(small_phases(defect_tol=DEFECT_TOL, max_iterations=2),
+                            "phases.toml")  # fmt: skip
+    lines: list[str] = []
+    oc = solve_scenario(sc, out, progress=lines.append, cache=False)
+    assert oc.success, oc.failure
+    man = read_manifest(out / "manifest.json")
+    rec = man["refinement"]
+    names = ["approach", "hold", "final"]
+    assert rec["phases"]["names"] == names
+    first, last = rec["history"][0]["phases"], rec["history"][-1]["phases"]
+    assert [p["N"] for p in first] == [6, 2, 4]
+    for p0, p1, name in zip(first, last, names, strict=True):
+        # every phase refined: its largest CVODES defect below the tolerance, or the
+        # history says why the loop stopped
+        assert p1["max_defect"] < DEFECT_TOL or not rec["converged"], (name, p1)
+        assert p1["max_defect"] <= p0["max_defect"] * 1.05, (name, p0, p1)
+    assert max(rec["phases"]["max_defects"]) < DEFECT_TOL < rec["initial_max_defect"]
+    assert rec["history"][-1]["action"] and (rec["converged"] or "stopped" in
+                                             rec["history"][-1]["action"])  # fmt: skip
+    # the phases on one grid: the refined intervals, each phase's masks on them
+    sizes = rec["phases"]["intervals"]
+    assert sum(sizes) == rec["N"] and all(n >= n0 for n, n0 in zip(sizes, (6, 2, 4),
+                                                                   strict=True))  # fmt: skip
+    assert abs(rec["phases"]["grid_cost"] - rec["phases"]["multi_phase_cost"]) < 1e-6 * (
+        rec["phases"]["multi_phase_cost"])  # fmt: skip
+    # verified between the nodes on the refined mesh, each phase's constraints on its own
+    checks = man["verification"]["checks"]
+    for key in ("keep_out_margin", "keep_out_margin_solar_array", "cone_margin",
+                "attitude_error_margin", "hold_position_error", "hold_velocity_error",
+                "terminal_position_error"):  # fmt: skip
+        assert checks[key]["ok"], (key, checks[key])
+    assert man["verification"]["passed"], checks
+    # the refinement files: one row per solve, with each phase's own columns
+    npz = read_refinement_npz(out / "refinement.npz")
+    assert list(npz.phase_names) == names and list(npz.phase_intervals) == sizes
+    assert npz.phase_history["max_defect"].shape == (len(rec["history"]), 3)
+    np.testing.assert_allclose(npz.phase_history["max_defect"][-1],
+                               [p["max_defect"] for p in last], rtol=1e-12)  # fmt: skip
+    md = (out / "refinement.md").read_text(encoding="utf-8")
+    csv_rows = (out / "refinement.csv").read_text(encoding="utf-8").splitlines()
+    assert len(csv_rows) == len(rec["history"]) + 1
+    for text in (md, csv_rows[0]):
+        assert all(f"max_defect ({n})" in text for n in names), text
+    # the exported reference is the refined solution's, on its mesh
+    assert man["horizon_s"] == rec["horizon_s"]
+    np.testing.assert_allclose(npz.node_times_s[-1], rec["horizon_s"], rtol=1e-12)
