@@ -793,12 +793,17 @@ def solve_scenario(
              f"{notes} ({timings['export']:.1f} s)")  # fmt: skip
 
     if do_plots:
-        from guidance.apps.solve.plots import plot_solution
+        from guidance.apps.solve.plots import phase_marks, plot_solution
 
         t0 = time.perf_counter()
         shown = result if t_nodes is None else dataclasses.replace(result, t=np.asarray(t_nodes))
         try:
-            pngs = plot_solution(problem, shown, verification, ref, scenario, out)
+            marks = (phase_marks(problem, shown, phase_intervals=phase_intervals,
+                                 switch_node=switch_node)
+                     if isinstance(problem, DockingProblem) else None)  # fmt: skip
+            if marks:
+                manifest["phase_marks_s"] = dict(marks)
+            pngs = plot_solution(problem, shown, verification, ref, scenario, out, marks)
         except (ArpoError, ValueError, RuntimeError) as exc:  # a plot must not lose the run
             pngs = {}
             progress(f"[plots] FAILED: {exc}")

@@ -17,6 +17,10 @@ Docking (:func:`plot_docking`):
 - ``margins.png``: keep-out and cone margins vs time (CVODES), the phase switch and the
   capture radius.
 
+Every time plot marks where each phase starts (:func:`phase_marks`: the result's own node
+times at the phase boundaries, so right on a non-uniform or refined mesh; with
+``[[phases]]`` every boundary, named after the phase it starts).
+
 Transfer (:func:`plot_transfer`): ``trajectory.png`` (LVLH: along-track/radial and
 along-track/cross-track views), ``thrust.png`` (thrust per axis with the limits). Slew
 (:func:`plot_slew`): ``slew.png`` (angle to go, body rates, torques with limits); a VSCMG
@@ -50,7 +54,8 @@ from ocp.problems.docking.problem import cone_distance
 from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.result import OcpResult
 
-__all__ = ["equal_3d", "plot_docking", "plot_slew", "plot_solution", "plot_transfer"]
+__all__ = ["equal_3d", "phase_marks", "plot_docking", "plot_slew", "plot_solution",
+           "plot_transfer"]
 
 AXES = ("x", "y", "z")
 COLORS = ("tab:blue", "tab:orange", "tab:green")
@@ -120,20 +125,60 @@ def _docking_geometry(problem: DockingProblem, X: Arr) -> dict[str, Arr]:
     return {k: np.asarray(v, dtype=float).T for k, v in out.items()}
 
 
+def phase_marks(problem: DockingProblem, result: OcpResult, *,
+                phase_intervals: tuple[int, ...] | None = None,
+                switch_node: int | None = None) -> list[tuple[str, float]]:
+    """``(name, t [s])`` of every phase boundary of ``result`` (its ``t``: the physical node
+    times, uniform or not): with ``[[phases]]`` the start of each phase after the first
+    (``phase_intervals``: their intervals on a mesh refined per phase; default the spec's,
+    or the boundary nodes of a refined single grid,
+    :meth:`~ocp.problems.docking.problem.DockingProblem.mesh_phase_intervals`); otherwise
+    the start of the final approach (``switch_node``: a free switch's node; default the
+    node of the spec's fraction on this mesh)."""
+    t = np.asarray(result.t, dtype=float)
+    N = t.size - 1
+    phases = problem.spec.phases
+    if phases:
+        if phase_intervals is not None:
+            sizes = tuple(phase_intervals)
+        elif N == problem.N:
+            sizes = tuple(p.N for p in phases)
+        else:
+            sizes = problem.mesh_phase_intervals(t / t[-1])
+        off = np.cumsum(sizes)[:-1]
+        return [(p.name, float(t[k])) for p, k in zip(phases[1:], off, strict=True)]
+    if problem.spec.constraints.approach_cone is None:
+        return []
+    k = switch_node if switch_node is not None else problem.mesh_switch_node(t / t[-1])
+    return [("final approach", float(t[int(k)]))]
+
+
+def _mark(ax: Any, marks: list[tuple[str, float]], label: bool = False) -> None:
+    """Vertical lines at the phase boundaries ``marks`` (named in the legend when
+    ``label``)."""
+    for name, tm in marks:
+        ax.axvline(tm, color="0.4", ls="--", lw=1.0,
+                   label=f"{name} from {tm:.1f} s" if label else None)  # fmt: skip
+
+
 def plot_docking(
     problem: DockingProblem,
     result: OcpResult,
     verification: Any,
     scenario: Scenario,
     out: Path,
+    marks: list[tuple[str, float]] | None = None,
 ) -> dict[str, Path]:
-    """The four docking figures (module docstring); returns ``{name: path}``."""
+    """The four docking figures (module docstring); returns ``{name: path}``. ``result``'s
+    ``t``: its physical node times; ``marks``: the phase boundaries to draw (default
+    :func:`phase_marks` of ``result``)."""
     spec, sl = problem.spec, problem.model.slices
     v = verification
     t, X = v.t, v.X
     g = _docking_geometry(problem, X)
     T = result.T
-    t_sw = problem.k_switch * T / problem.N
+    bounds = phase_marks(problem, result) if marks is None else marks
+    t_sw = bounds[-1][1] if bounds else 0.0  # where the last (final) phase starts
     cons = spec.constraints
     ko, cone = cons.keep_out, cons.approach_cone
     files: dict[str, Path] = {}
@@ -216,7 +261,7 @@ def plot_docking(
     ):
         _steps(ax_, tn, U, tuple(f"{name}_{a} (body)" for a in AXES))
         _limits(ax_, lim, kind, unit)
-        ax_.axvline(t_sw, color="0.5", ls=":", lw=1.0, label="phase switch")
+        _mark(ax_, bounds, label=True)
         ax_.set_ylabel(f"{'thrust' if name == 'F' else 'torque'} [{unit}]")
         ax_.set_xlim(0.0, T)
         ax_.grid(alpha=0.3)
@@ -255,7 +300,7 @@ def plot_docking(
                      fontsize=10)  # fmt: skip
     axs[2].set_xlabel("time [s]")
     for a_ in axs:
-        a_.axvline(t_sw, color="0.5", ls=":", lw=1.0)
+        _mark(a_, bounds)
         a_.set_xlim(0.0, T)
         a_.grid(alpha=0.3, which="both")
     files["docking_errors"] = save_figure(fig, out / "docking_errors.png")
@@ -280,7 +325,7 @@ def plot_docking(
             a_.plot(t, np.where(active, raw, np.nan), color="tab:blue", lw=1.6,
                     label="enforced (CVODES between the nodes)")  # fmt: skip
             a_.axhline(0.0, color="tab:red", lw=1.0, label="constraint boundary")
-            a_.axvline(t_sw, color="0.4", ls="--", lw=1.0, label=f"phase switch {t_sw:.1f} s")
+            _mark(a_, bounds, label=True)
             a_.set_yscale("symlog", linthresh=1e-3)
             a_.set_ylabel(f"{label} margin [m]")
             a_.set_xlim(0.0, T)
@@ -403,11 +448,13 @@ def plot_solution(
     reference: Reference,
     scenario: Scenario,
     out: Path,
+    marks: list[tuple[str, float]] | None = None,
 ) -> dict[str, Path]:
-    """The figures of the scenario's family into ``out``; returns ``{name: path}``."""
+    """The figures of the scenario's family into ``out``; returns ``{name: path}``
+    (``marks``: a docking's phase boundaries, :func:`phase_marks`)."""
     del reference  # the figures use the CVODES re-simulation and the NLP controls
     if isinstance(problem, DockingProblem):
-        figs = plot_docking(problem, result, verification, scenario, Path(out))
+        figs = plot_docking(problem, result, verification, scenario, Path(out), marks)
         from guidance.apps.solve.vscmg_docking import plot_vscmg_docking
 
         if isinstance(problem, VscmgDockingProblem):

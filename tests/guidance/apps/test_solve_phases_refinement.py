@@ -16,16 +16,23 @@ passes.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
-from typing import Any
+from types import SimpleNamespace
+from typing import Any, cast
 
 import numpy as np
+import pytest
 import tomllib
 
 from guidance.apps.solve import solve_scenario
+from guidance.apps.solve.pipeline import build_problem
+from guidance.apps.solve.plots import phase_marks
 from guidance.io.export import read_manifest
 from guidance.io.export.refinement import read_refinement_npz
 from guidance.scenario.loader import scenario_from_dict
+from ocp.problems import DockingProblem
+from ocp.result import OcpResult
 
 ROOT = Path(__file__).resolve().parents[3]
 DEFECT_TOL = 1e-4
@@ -96,3 +103,34 @@ def test_phases_are_refined_each_on_its_mesh_and_verified(tmp_path: Path) -> Non
     # the exported reference is the refined solution's, on its mesh
     assert man["horizon_s"] == rec["horizon_s"]
     np.testing.assert_allclose(npz.node_times_s[-1], rec["horizon_s"], rtol=1e-12)
+    # the plots mark each phase's start at the refined phases' boundaries (the durations'
+    # partial sums), not at k / N of the horizon
+    assert isinstance(oc.problem, DockingProblem) and oc.result is not None
+    shown = dataclasses.replace(oc.result, t=npz.node_times_s)
+    marks = phase_marks(oc.problem, shown, phase_intervals=tuple(sizes))
+    starts = np.cumsum(rec["phases"]["durations_s"])[:-1]
+    assert [m[0] for m in marks] == ["hold", "final"]
+    np.testing.assert_allclose([m[1] for m in marks], starts, rtol=1e-7)  # to ~5 us
+
+
+def test_plots_mark_the_phase_boundaries_of_a_non_uniform_grid() -> None:
+    """The node times of a non-uniform grid (the phases' own steps: 16 approach intervals
+    over 75.6 s, 4 hold over 10 s, 10 final over 35.5 s, the shipped solve's durations):
+    the marks are the times of nodes 16 and 20, not 16 / 30 and 20 / 30 of the horizon
+    (64.6 s and 80.7 s)."""
+    with open(ROOT / "scenarios" / "docking_phases.toml", "rb") as fh:
+        raw = tomllib.load(fh)
+    sc = scenario_from_dict(raw, "docking_phases.toml")
+    problem = build_problem(sc)
+    assert isinstance(problem, DockingProblem)
+    t = np.concatenate([np.linspace(0.0, 75.6, 17), 75.6 + np.linspace(0.0, 10.0, 5)[1:],
+                        85.6 + np.linspace(0.0, 35.5, 11)[1:]])  # fmt: skip
+    shown = cast(OcpResult, SimpleNamespace(t=t))
+    marks = phase_marks(problem, shown)
+    assert marks == [("hold", pytest.approx(75.6)), ("final", pytest.approx(85.6))]
+    # the same phases refined to 20 + 6 + 14 intervals: the boundaries move with the mesh
+    t2 = np.concatenate([np.linspace(0.0, 75.0, 21), 75.0 + np.linspace(0.0, 12.0, 7)[1:],
+                         87.0 + np.linspace(0.0, 30.0, 15)[1:]])  # fmt: skip
+    marks2 = phase_marks(problem, cast(OcpResult, SimpleNamespace(t=t2)),
+                         phase_intervals=(20, 6, 14))  # fmt: skip
+    assert [m[1] for m in marks2] == [pytest.approx(75.0), pytest.approx(87.0)]
