@@ -382,6 +382,21 @@ def _vscmg_notes(plant: TruthPlant, scenario: Scenario) -> tuple[str, ...]:
             f"momentum {plant.stored_momentum_max:.3g} N m s",)  # fmt: skip
 
 
+def _refuse_appendages(spec: DockingSpec, mode: str) -> None:
+    """A scenario with ``[[keep_out.ellipsoids]]`` is refused: the closed loop's NMPC, its
+    safety monitor and the keep-out metric model the keep-out sphere only, so an appendage
+    would be neither avoided nor checked (``arpo solve`` plans around it and verifies it)."""
+    zones = spec.constraints.keep_out_ellipsoids
+    if zones:
+        names = ", ".join(z.name for z in zones)
+        raise ScenarioError(
+            f"[keep_out.ellipsoids] ({names}): the closed loop ({mode}) does not model "
+            "appendage keep-out ellipsoids yet (its NMPC, safety monitor and keep-out margin "
+            "see the [keep_out] sphere only): remove [[keep_out.ellipsoids]] to fly it in "
+            "closed loop, or plan around them with arpo solve"
+        )
+
+
 def _keep_out_radius(config: ClosedLoopConfig, scenario: Scenario) -> float | None:
     """The larger of the safety monitor's keep-out radius and the scenario's keep-out
     zone's largest semi-axis [m]; ``None`` without either."""
@@ -618,6 +633,7 @@ def run_closed_loop_scenario(
     spec: Any = scenario.spec
     envelope = None
     if isinstance(spec, DockingSpec):  # refuse what can never dock, before anything is built
+        _refuse_appendages(spec, mode)
         model = docking_model(spec)
         check_closed_loop(spec, model)
         ts = spec.target_state
