@@ -475,8 +475,8 @@ PHASES = Section(
     "keep-out skips the initial node and the cone, line of sight and attitude error the "
     "docking node), the first from the initial state, the last to the terminal set "
     "(`ocp.problems.docking.sequence`). Replaces the node-fraction split of "
-    "`[approach_cone] final_phase_fraction`; time or energy objectives, ideal torque, no "
-    "`[refinement]` yet.",
+    "`[approach_cone] final_phase_fraction`; time or energy objectives, ideal torque; "
+    "`[refinement]` refines each phase on its own mesh (`roll_starts` = 1).",
     required=False,
 )
 
