@@ -134,3 +134,23 @@ def test_plots_mark_the_phase_boundaries_of_a_non_uniform_grid() -> None:
     marks2 = phase_marks(problem, cast(OcpResult, SimpleNamespace(t=t2)),
                          phase_intervals=(20, 6, 14))  # fmt: skip
     assert [m[1] for m in marks2] == [pytest.approx(75.0), pytest.approx(87.0)]
+
+
+def test_a_refined_single_grid_keeps_each_phase_on_its_nodes() -> None:
+    """``DockingProblem.mesh_parameters`` with phases: the shipped 16 + 4 + 10 intervals,
+    one interval of each phase split in two (33 intervals): the boundaries stay at the
+    nodes of fractions 16 / 30 and 20 / 30, so the phases own 17 + 5 + 11 intervals and
+    the masks (the hold's station too) follow them, not the node-fraction split."""
+    with open(ROOT / "scenarios" / "docking_phases.toml", "rb") as fh:
+        raw = tomllib.load(fh)
+    problem = build_problem(scenario_from_dict(raw, "docking_phases.toml"))
+    assert isinstance(problem, DockingProblem)
+    tau = np.linspace(0.0, 1.0, 31)
+    tau = np.sort(np.concatenate([tau, 0.5 * (tau[[3, 17, 25]] + tau[[4, 18, 26]])]))
+    assert problem.mesh_phase_intervals(tau) == (17, 5, 11)
+    vals = problem.mesh_parameters(np.zeros(3), tau)
+    hold = vals["hold_active"].ravel()
+    assert hold.tolist() == [0.0] * 17 + [1.0] * 6 + [0.0] * 11
+    assert vals["cone_active"].ravel().tolist() == [0.0] * 22 + [1.0] * 11 + [0.0]
+    assert np.allclose(vals["hold_station"][17:23], [0.0, 10.0, 0.0])
+    assert vals["keep_out_active"].ravel().tolist() == [0.0] + [1.0] * 22 + [0.0] * 11
