@@ -20,7 +20,16 @@ project's interpolant within an :class:`ExportTolerance`:
   (normalised) and the modified Rodrigues parameters of the attitude; the largest is
   taken, because the writer does not know a consumer's chart;
 * ``m`` grows until each estimate is below :data:`SAFETY` times its tolerance (the
-  errors fall as ``m^-4`` for pose and ``m^-3`` for velocity, which sets each step).
+  errors fall as ``m^-4`` for pose and ``m^-3`` for velocity, which sets each step);
+* except for the velocity's float64 round-off floor: a consumer's velocity between two
+  lines is the derivative of the cubic, ``1.5 (p_1 - p_0) / h - (v_0 + v_1) / 4`` at
+  mid-interval, and the computed geocentric positions ``p`` (orbit plus rotated relative
+  position) carry a rounding of 1-2 ulp (``eps |p|``) each, so any float64 consumer (and
+  this estimate) sees a few ``eps |p| / h`` (measured 4.3 at ``h = 0.02 s``,
+  ``|p| = 6.8e6 m``: 3.2e-7 m/s), which GROWS as the lines get denser. A velocity estimate
+  within :data:`ROUNDOFF_FACTOR` ``eps max|p| / min h`` is accepted up to the tolerance
+  itself (not SAFETY times it), since no denser grid can lower it; above the tolerance
+  the export is refused naming the round-off.
 
 The margin :data:`SAFETY` covers the chart a consumer uses. Orekit 13 interpolates
 modified Rodrigues parameters after removing a constant-rate rotation; on the docking
@@ -44,6 +53,7 @@ from dynamics.validation import check_positive
 from guidance.reference.trajectory import Reference, ReferenceFrame
 
 __all__ = [
+    "ROUNDOFF_FACTOR",
     "SAFETY",
     "ExportGrid",
     "ExportTolerance",
@@ -54,6 +64,9 @@ __all__ = [
 
 #: Fraction of each tolerance the estimated errors must stay below.
 SAFETY = 0.05
+#: The velocity's round-off floor in units of ``eps max|p| / min h`` (module docstring:
+#: 1.5 x 2 positions of ~1.5 ulp each, measured 4.3; twice that for a margin).
+ROUNDOFF_FACTOR = 8.0
 
 
 @dataclass(frozen=True)
@@ -191,6 +204,15 @@ def _errors(ref: Reference, grid: Reference) -> tuple[float, float, float]:
     return pos, vel, att
 
 
+def _velocity_goal(grid: Reference, goal: float, tol: ExportTolerance) -> float:
+    """The velocity goal on ``grid``: ``SAFETY`` x tolerance, or the float64 round-off
+    floor ``ROUNDOFF_FACTOR eps max|p| / min h`` where that is larger, capped at the
+    tolerance itself (module docstring)."""
+    floor = (ROUNDOFF_FACTOR * np.finfo(float).eps * float(np.max(np.linalg.norm(grid.b, axis=1)))
+             / float(np.min(np.diff(grid.t))))  # fmt: skip
+    return max(goal, min(floor, tol.velocity_m_s))
+
+
 def export_grid(ref: Reference, tolerance: ExportTolerance | None = None) -> ExportGrid:
     """The smallest subdivision of ``ref``'s knots meeting ``tolerance`` (module docstring).
 
@@ -215,7 +237,7 @@ def export_grid(ref: Reference, tolerance: ExportTolerance | None = None) -> Exp
             )
         grid = ref.resample(_subdivide(ref.t, m)).to_frame(ReferenceFrame.INERTIAL)
         errs = np.array(_errors(ref, grid))
-        over = errs > goals
+        over = errs > np.array([goals[0], _velocity_goal(grid, goals[1], tol), goals[2]])
         if not np.any(over):
             return ExportGrid(grid, m, tol, *(float(e) for e in errs))
         if prev is not None and np.any(over & (errs >= prev)):

@@ -29,7 +29,7 @@ from guidance.io.export import (
     write_aem,
     write_oem,
 )
-from guidance.io.export.density import SAFETY, hermite_mrp, hermite_quaternion
+from guidance.io.export.density import ROUNDOFF_FACTOR, SAFETY, hermite_mrp, hermite_quaternion
 from guidance.reference.trajectory import Reference, ReferenceFrame, ReferenceMetadata, TargetOrbit
 
 EPOCH = "2025-03-01T12:00:00Z"
@@ -193,3 +193,29 @@ def test_v1_euler_rates_refused_near_gimbal_lock(tmp_path: Path) -> None:
         write_aem(tmp_path / "m.aem", ref, version="1.0", message_id="X")
     with pytest.raises(ModelParameterError, match="version"):
         write_aem(tmp_path / "m.aem", ref, version="3.0")
+
+
+def test_dense_knots_meet_the_velocity_tolerance_at_the_round_off_floor(tmp_path: Path) -> None:
+    """Knots 0.02 s apart (a refined hold) at a geocentric radius of 6.8e6 m: a consumer's
+    mid-line velocity ``1.5 (p_1 - p_0) / h - (v_0 + v_1) / 4`` carries the float64 rounding
+    of the positions (a few ``eps |p| / h`` ~ 3e-7 m/s), above SAFETY x 1e-6 m/s and growing
+    as lines are added, so no density meets the SAFETY goal (before, the export refused). The export accepts the floor up to
+    the tolerance itself: the OEM read back reproduces the reference between lines within
+    1e-6 m and 1e-6 m/s (the independent consumer check of the first test); the estimate
+    lies above SAFETY x tolerance (the case is the floor's, so the test can fail) and within
+    ROUNDOFF_FACTOR eps |p| / h."""
+    ref = _approach(n=2001, T=40.0)  # h = 0.02 s
+    grid = export_grid(ref)
+    h = float(np.min(np.diff(grid.reference.t)))
+    r = float(np.max(np.linalg.norm(grid.reference.b, axis=1)))
+    floor = ROUNDOFF_FACTOR * np.finfo(float).eps * r / h
+    assert SAFETY * 1e-6 < grid.velocity_m_s <= min(floor, 1e-6), (grid.velocity_m_s, floor)
+    eph = read_oem(write_oem(tmp_path / "dense.oem", ref, tolerance=ExportTolerance()))
+    t = eph.seconds_since(EPOCH)
+    pos, vel = eph.position_m, eph.velocity_m_s
+    hh = np.diff(t)
+    truth = ref.resample(t[:-1] + 0.5 * hh).to_frame(ReferenceFrame.INERTIAL)
+    p = _hermite(pos[:-1], vel[:-1], pos[1:], vel[1:], hh, 0.5)
+    v = 1.5 * (pos[1:] - pos[:-1]) / hh[:, None] - 0.25 * (vel[:-1] + vel[1:])
+    assert float(np.max(np.linalg.norm(p - truth.b, axis=1))) < 1e-6
+    assert float(np.max(np.linalg.norm(v - truth.velocity, axis=1))) < 1e-6
