@@ -199,8 +199,8 @@ def test_dense_knots_meet_the_velocity_tolerance_at_the_round_off_floor(tmp_path
     """Knots 0.02 s apart (a refined hold) at a geocentric radius of 6.8e6 m: a consumer's
     mid-line velocity ``1.5 (p_1 - p_0) / h - (v_0 + v_1) / 4`` carries the float64 rounding
     of the positions (a few ``eps |p| / h`` ~ 3e-7 m/s), above SAFETY x 1e-6 m/s and growing
-    as lines are added, so no density meets the SAFETY goal (before, the export refused). The export accepts the floor up to
-    the tolerance itself: the OEM read back reproduces the reference between lines within
+    as lines are added, so no density meets the SAFETY goal (before, the export refused).
+    The export accepts the floor up to the tolerance itself: the OEM read back reproduces the reference between lines within
     1e-6 m and 1e-6 m/s (the independent consumer check of the first test); the estimate
     lies above SAFETY x tolerance (the case is the floor's, so the test can fail) and within
     ROUNDOFF_FACTOR eps |p| / h."""
