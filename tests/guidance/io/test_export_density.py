@@ -200,10 +200,10 @@ def test_dense_knots_meet_the_velocity_tolerance_at_the_round_off_floor(tmp_path
     mid-line velocity ``1.5 (p_1 - p_0) / h - (v_0 + v_1) / 4`` carries the float64 rounding
     of the positions (a few ``eps |p| / h`` ~ 3e-7 m/s), above SAFETY x 1e-6 m/s and growing
     as lines are added, so no density meets the SAFETY goal (before, the export refused).
-    The export accepts the floor up to the tolerance itself: the OEM read back reproduces the reference between lines within
-    1e-6 m and 1e-6 m/s (the independent consumer check of the first test); the estimate
-    lies above SAFETY x tolerance (the case is the floor's, so the test can fail) and within
-    ROUNDOFF_FACTOR eps |p| / h."""
+    The export accepts the floor up to the tolerance itself: the OEM read back reproduces
+    the reference between lines within 1e-6 m and 1e-6 m/s (the independent consumer check
+    of the first test); the estimate lies above SAFETY x tolerance (the case is the
+    floor's, so the test can fail) and within ROUNDOFF_FACTOR eps |p| / h."""
     ref = _approach(n=2001, T=40.0)  # h = 0.02 s
     grid = export_grid(ref)
     h = float(np.min(np.diff(grid.reference.t)))
