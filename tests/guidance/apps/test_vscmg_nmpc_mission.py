@@ -8,7 +8,9 @@ Euler-Poincare chaser (rotor offset 2 mm, bearing friction) whose on-board compu
 servo imposes the commanded accelerations. Physical check: while no motor torque is
 clipped and no gimbal-rate limit acts the servo is exact, so the gimbal rates and wheel
 speeds at the end are the start's plus the sum of the commanded accelerations times the
-sample time (a servo that lagged or a wrong sign in the realisation would miss it). The
+sample time (a servo that lagged or a wrong sign in the realisation would miss it), within
+the drift the shipped 0.01 deg gimbal-angle sensor noise causes through the gyroscopic term
+of the servo's computed torque (bound derived in the test). The
 gimbals moved (the torque came from the units), the singularity measure stayed above its
 floor, every sample was the NMPC's own command, and the log's stats hold the
 accelerations sent.
@@ -33,10 +35,6 @@ ROOT = Path(__file__).resolve().parents[3]
 
 def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     raw = read_toml(ROOT / "scenarios" / "docking_vscmg.toml")
-    # the servo's computed torque is evaluated on the SENSED gimbal angles: with the shipped
-    # 0.01 deg gimbal-angle noise the realised rates were measured 3.9e-3 rad/s off the
-    # commanded ones after 6 s (2e-7 without it); this checks the servo itself
-    raw["actuators"]["gimbal_angle_sigma_deg"] = 0.0
     sc = with_closed_loop_values(scenario_from_dict(raw, "docking_vscmg.toml"),
                                  {"nmpc.model": "vscmg"})  # fmt: skip
     out = run_closed_loop_scenario(sc, None, "nmpc", t_final_s=6.0, progress=False,
@@ -57,9 +55,39 @@ def test_vscmg_nmpc_flies_the_units_on_the_truth_plant() -> None:
     rate_end = dt * acc[:, :n].sum(axis=0)
     speed_end = units.wheel_speed0_rad_s + dt * acc[:, n:].sum(axis=0)
     assert np.max(np.abs(rate_end)) > 1e-3  # the gimbals were driven
-    # a servo without the feed-forward would lag by alpha'' / k ~ 2e-3 rad/s (k = 20 rad/s)
-    np.testing.assert_allclose(internal[n : 2 * n], rate_end, atol=1e-6)
-    np.testing.assert_allclose(internal[2 * n :], speed_end, atol=1e-6)
+    # The gimbal-angle sensor noise (0.01 deg, drawn per sample and held) is physics, not a
+    # servo defect: the computed-torque servo inverts the gimbal row of the Euler-Poincare
+    # equations on the SENSED angle, whose gyroscopic term -I_s Omega_i (Om . t_i) (t_i =
+    # g_i x beta_i; Schaub & Junkins, Analytical Mechanics of Space Systems, sec. 4.8.3)
+    # has d/d alpha_i = I_s Omega_i (Om . beta_i). An angle error e_i therefore misplaces
+    # the gimbal torque by I_s Omega_i (Om . beta_i) e_i and the gimbal acceleration by that
+    # over the gimbal-axis inertia J_ax = J_g[g] + I_t (the hub, 25-35 kg m^2, absorbs the
+    # reaction). The rate loop is open on board (its rate command is the tachometer's rate;
+    # the NMPC closes it at 1 Hz on the measured rates), so the errors of the N samples,
+    # independent, add: std(delta alpha'_i) <= sigma dt I_s |Omega_i| / J_ax
+    # sqrt(sum_k |Om|_k^2) (|Om . beta_i| <= |Om|; |Om|_k over sample k: the larger of its
+    # ends). Checked at 4 sigma. Without the noise the servo is exact (2e-7 rad/s measured);
+    # a noise in degrees read as radians (57x), or one entering the dynamics rather than the
+    # sensor, would break the bound. A servo without the feed-forward would lag by
+    # alpha'' / k ~ 2e-3 rad/s per sample (k = 20 rad/s).
+    sigma = np.deg2rad(raw["actuators"]["gimbal_angle_sigma_deg"])
+    assert plant.limits.gimbal_angle_sigma_rad == pytest.approx(sigma)
+    unit = units.spacecraft.units[0]
+    j_ax = unit.gimbal_inertia[0, 0] + unit.rotor_transverse_inertia
+    om = log["x_truth"][:, 10:13]
+    om_norm = np.linalg.norm(om, axis=1)
+    om_sample = np.maximum(om_norm[:-1], om_norm[1:])  # |Om| over each sample, its ends
+    h_wheel = unit.rotor_spin_inertia * np.max(np.abs(internal[2 * n :]))
+    bound = 4.0 * sigma * dt * h_wheel / j_ax * float(np.sqrt(np.sum(om_sample**2)))
+    # the chaser turned (Om != 0) and the bound is well inside the rate range: not vacuous
+    assert 1e-4 < bound < 0.5 * units.gimbal_rate_max_rad_s
+    np.testing.assert_allclose(internal[n : 2 * n], rate_end, rtol=0.0, atol=bound)
+    # the wheel row I_s (Omega' + beta . Om') = tau_r sees the error through d(beta . Om')
+    # / d alpha = t . Om' (and alpha' Om . beta, 1e-3 smaller): |delta Omega'| <= e |Om'|,
+    # |Om'| taken as twice the largest sampled change of Om over a sample
+    om_dot_max = 2.0 * float(np.max(np.linalg.norm(np.diff(om, axis=0), axis=1))) / dt
+    wheel_bound = 4.0 * sigma * dt * np.sqrt(out.result.steps) * om_dot_max
+    np.testing.assert_allclose(internal[2 * n :], speed_end, rtol=0.0, atol=wheel_bound)
     assert np.max(np.abs(internal[:n] - units.gimbal0_rad)) > 1e-4
     assert plant.singularity_min >= units.singularity_floor
     assert any("VSCMG units: smallest singularity measure" in note for note in out.notes)
