@@ -164,11 +164,22 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation,
     """The realisation as the spacecraft's on-board attitude actuator loop in continuous time
     (its rate far above the guidance rate): SX Function ``(x, torque, alpha_noise) ->
     tau`` with ``x`` the ``VscmgSpacecraft`` state, ``torque`` the commanded body torque
-    ``L`` [N m], ``alpha_noise`` (n) the gimbal-angle sensor error [rad] and ``tau`` the
-    gimbal and wheel motor torques (2n) [N m]: the steering law and the gimbal servo
-    evaluated on the sensed state, the gimbal-rate command scaled into ``rate_fraction`` of
-    the limit (default :data:`RATE_LIMIT_MARGIN`; module docstring), no feed-forward. A
-    truth plant puts it inside its ODE (:mod:`guidance.plant.vscmg_truth`).
+    ``L`` [N m] of a controller that models the vehicle as a rigid body, ``alpha_noise`` (n)
+    the gimbal-angle sensor error [rad] and ``tau`` the gimbal and wheel motor torques (2n)
+    [N m]: the steering law and the gimbal servo evaluated on the sensed state, the
+    gimbal-rate command scaled into ``rate_fraction`` of the limit (default
+    :data:`RATE_LIMIT_MARGIN`; module docstring), no feed-forward. A truth plant puts it
+    inside its ODE (:mod:`guidance.plant.vscmg_truth`).
+
+    The units are steered to ``L + Om x h`` with ``h = Pi - J_lock Om`` the momentum they
+    store (body axes, relative to the hub; ``Pi`` the vehicle's body angular momentum,
+    ``J_lock`` its inertia with the gimbals locked): the vehicle's Euler equation is
+    ``J_lock Om' = -Om x (J_lock Om + h) - h'`` (thesis eq. 66; Schaub & Junkins,
+    Analytical Mechanics of Space Systems, sec. 4.8), so the units' torque ``-h' = L +
+    Om x h`` gives the rigid body's ``J_lock Om' = L - Om x J_lock Om`` the controller
+    models. Without the term the stored momentum acts as an unmodelled torque ``-Om x h``:
+    0.09 N m on a chaser turning with a 2.4 deg/s tumble with |h| = 2.1 N m s, which held
+    the docking_vscmg campaign's two misses 3.9-4.0 deg off the port axis.
 
     ``rate_fraction`` in ``(0, 1]``: the commands are scaled into this fraction of the
     limit (1: into the limit itself). Below 1 the servo holds the rates strictly inside
@@ -189,7 +200,10 @@ def continuous_motor_law(realisation: VscmgTorqueRealisation,
     a = sc.state_slices["alpha"]
     sensed = ca.vertcat(x[: a.start], x[a] + e, x[a.stop :])
     p0 = ca.DM.zeros(sc.np)
-    out = realisation.steering.function(sensed, p0, L)
+    Om = sensed[sc.state_slice("omega")]
+    J_lock = sc.mass_matrix(sensed[a])[0:3, 0:3]
+    h = sc.momenta(sensed, p0)[0] - ca.mtimes(J_lock, Om)
+    out = realisation.steering.function(sensed, p0, L + ca.cross(Om, h))
     ad, gdd = out[0], out[1]
     peak = ca.mmax(ca.fabs(ad))
     gr = rate_fraction * realisation.gimbal_rate_max_rad_s

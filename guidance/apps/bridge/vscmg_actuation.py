@@ -9,8 +9,9 @@ own loop alike; the gimbal positions are kept (the mapping checks that they leav
 centre of mass at the hub's).
 
 The torque allocation is the toolkit's on-board attitude-actuator loop
-(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`) fed the tracker's torque
-``tau`` plus the gyroscopic term of the units' momentum. The tracker models the vehicle as
+(:func:`~guidance.control.vscmg_realisation.continuous_motor_law`, which adds the gyroscopic
+term of the units' momentum, as on the docking truth plant) fed the tracker's torque
+``tau``. The tracker models the vehicle as
 a rigid body, ``J Om' + Om x (J Om) = tau``; with units the rotation obeys ``J_lock(alpha)
 Om' + Om x Pi = L`` (steering-law equation (★), thesis eq. 63; ``Pi = J_lock Om + h`` the
 momentum of hub, gimbals and wheels, ``h`` the units' part, ``L`` the torque they exert),
@@ -131,14 +132,11 @@ class BridgeVscmg:
             GimbalRateServo(sc, bandwidth_rad_s=SERVO_BANDWIDTH_RAD_S),
             self.limits.gimbal_rate_max_rad_s,
         )  # fmt: skip
-        law = continuous_motor_law(real)
+        law = continuous_motor_law(real)  # adds the units' gyroscopic term itself
         x = ca.SX.sym("x", sc.nx)
         L = ca.SX.sym("torque", 3)
         sl = sc.state_slices
-        Om = x[sl["omega"]]
-        Pi = sc.momenta(x, ca.DM.zeros(sc.np))[0]
-        J_lock = sc.mass_matrix(x[sl["alpha"]])[0:3, 0:3]
-        tau = law(x, L + ca.cross(Om, Pi - ca.mtimes(J_lock, Om)), ca.DM.zeros(n))
+        tau = law(x, L, ca.DM.zeros(n))
         tg, tr = limited_motor_torques(self.limits, x[sl["alpha_dot"]], x[sl["gamma_dot"]],
                                        tau[0:n], tau[n:])  # fmt: skip
         return ca.Function("bridge_allocation", [x, L], [ca.vertcat(tg, tr)],
