@@ -81,6 +81,9 @@ class MomentumActuators:
         stored_momentum_max_Nms: docking: bound of the stored momentum ``|h|`` [N m s], or
             ``None`` (the wheels' summed capacity).
         torque_backoff: docking NLP: tightening fraction of the body-torque bound.
+        plan_limit_fraction: docking plan (``arpo solve``): the share of the body-torque,
+            gimbal-rate and motor-torque limits the VSCMG docking OCP may use, in ``(0, 1]``
+            (:meth:`plan_share`).
         desaturation: closed loop: the momentum management's settings
             (:class:`~guidance.plant.desaturation.DesaturationSettings`), or ``None``.
     """
@@ -103,6 +106,7 @@ class MomentumActuators:
     stored_momentum_max_Nms: float | None = None
     desaturation: DesaturationSettings | None = None
     torque_backoff: float = 0.03
+    plan_limit_fraction: float = 1.0
 
     @property
     def momentum_capacity_Nms(self) -> float:
@@ -116,6 +120,25 @@ class MomentumActuators:
     def n(self) -> int:
         """Number of units."""
         return self.spacecraft.n
+
+    def plan_share(self, fraction: float) -> MomentumActuators:
+        """These units with the gimbal-rate and the gimbal and wheel motor-torque limits
+        multiplied by ``fraction`` in ``(0, 1]``: a plan's share of their authority, the rest
+        left to the feedback that tracks it. The wheel-speed bounds, the stored-momentum
+        bound and the singularity floor are kept (they bound states, not authority).
+
+        Raises:
+            ScenarioError: ``fraction`` outside ``(0, 1]``.
+        """
+        f = float(fraction)
+        if not (math.isfinite(f) and 0.0 < f <= 1.0):
+            raise ScenarioError(
+                f"the plan's share of the units' limits is {fraction!r}; it must be in (0, 1] "
+                "([actuators] plan_limit_fraction, [closed_loop.track] ocp_limit_fraction)"
+            )
+        return replace(self, gimbal_rate_max_rad_s=self.gimbal_rate_max_rad_s * f,
+                       gimbal_torque_max_Nm=self.gimbal_torque_max_Nm * f,
+                       wheel_torque_max_Nm=self.wheel_torque_max_Nm * f)  # fmt: skip
 
 
 def _loc(source: str, key: str) -> str:
@@ -282,6 +305,7 @@ def read_attitude_actuators(
         gimbal_angle_sigma_rad=d.get("gimbal_angle_sigma_deg", 0.0),
         stored_momentum_max_Nms=d.get("stored_momentum_max_Nms"),
         torque_backoff=d.get("torque_backoff_fraction", 0.03),
+        plan_limit_fraction=d.get("plan_limit_fraction", 1.0),
     )  # fmt: skip
     if not d.get("desaturation", False):
         return out

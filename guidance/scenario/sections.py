@@ -365,6 +365,13 @@ DOCKING_ACTUATORS = Section(
             default=0.05, minimum=0.0, maximum=100.0, exclusive_minimum=True),
         Key("desaturation_torque_max_Nm", F, "per-axis limit of the thruster torque tau_d",
             "N m", default=0.1, minimum=0.0, maximum=1e4, exclusive_minimum=True),
+        Key("plan_limit_fraction", F, "`type = \"vscmg\"`, `arpo solve`: the share of the "
+            "units' authority the VSCMG docking plan may use: its equivalent body-torque "
+            "bound torque_max_Nm, the gimbal-rate limit and the gimbal and wheel motor-torque "
+            "limits are multiplied by it in the OCP (the wheel-speed, stored-momentum and "
+            "singularity bounds are kept: they bound states, not authority); the rest is left "
+            "to the tracking feedback, which the steering law realises (`arpo bridge --solve`)",
+            default=0.3, minimum=0.0, maximum=1.0, exclusive_minimum=True),
     ),
     "Chaser actuator limits (body axes). A `norm` limit takes one number. With `type = "
     "\"vscmg\"` `arpo solve` solves the VSCMG docking OCP (the units' states and servo "

@@ -98,9 +98,8 @@ from guidance.reference.adapter import ReferenceAdapter
 from guidance.reference.protocol import ReferenceSample
 from guidance.reference.trajectory import Reference, TargetOrbit
 from guidance.scenario import Scenario
-from guidance.scenario.actuators import MomentumActuators
 from guidance.scenario.closed_loop import ClosedLoopConfig
-from ocp.problems import ActuatorLimits, DockingSpec, LimitKind
+from ocp.problems import DockingSpec
 from ocp.problems.docking.problem import DockingProblem
 from ocp.problems.docking.vscmg import VscmgDockingProblem
 from ocp.result import OcpResult
@@ -115,30 +114,6 @@ __all__ = [
     "tracking_controller",
 ]
 
-
-
-def _scaled_limits(limits: ActuatorLimits, factor: float) -> ActuatorLimits:
-    """``limits`` with the thrust [N] and torque [N m] bounds multiplied by ``factor``
-    (validated again by :class:`~ocp.problems.ActuatorLimits`)."""
-
-    def scale(values: Arr, kind: LimitKind) -> Arr | float:
-        # a 'norm' limit is stored as 3 equal entries but given as one number
-        return float(values[0]) * factor if kind is LimitKind.NORM else values * factor
-
-    return replace(
-        limits,
-        thrust_max_N=scale(limits.thrust_max_N, LimitKind.parse(limits.thrust_limit)),
-        torque_max_Nm=scale(limits.torque_max_Nm, LimitKind.parse(limits.torque_limit)),
-    )
-
-
-def _scaled_units(units: MomentumActuators, factor: float) -> MomentumActuators:
-    """``units`` with the gimbal-rate and motor-torque limits multiplied by ``factor`` (the
-    plan's share of the units' authority; the wheel-speed bounds, the stored-momentum
-    bound and the singularity floor are kept: they are states' limits, not authority)."""
-    return replace(units, gimbal_rate_max_rad_s=units.gimbal_rate_max_rad_s * factor,
-                   gimbal_torque_max_Nm=units.gimbal_torque_max_Nm * factor,
-                   wheel_torque_max_Nm=units.wheel_torque_max_Nm * factor)  # fmt: skip
 
 
 def solve_docking_reference(
@@ -180,6 +155,7 @@ def solve_docking_reference(
     """
     from guidance.apps.solve.export_result import reference_from_result
     from guidance.apps.solve.pipeline import build_problem
+    from guidance.apps.solve.vscmg_docking import plan_scenario
 
     sc = scenario
     spec = scenario.spec
@@ -189,11 +165,12 @@ def solve_docking_reference(
             f"got a {type(spec).__name__}"
         )
     units = scenario.actuators if unit_plan else None
-    if limit_fraction != 1.0:
-        spec = replace(spec, actuators=_scaled_limits(spec.actuators, limit_fraction))
-        sc = replace(scenario, spec=spec)
-        if units is not None:
-            sc = replace(sc, actuators=_scaled_units(units, limit_fraction))
+    if limit_fraction != 1.0:  # the one place a plan's limits are scaled
+        sc = plan_scenario(scenario, limit_fraction, thrust=True)
+        if units is None:  # the ideal-torque plan: the units (realising it) keep theirs
+            sc = replace(sc, actuators=scenario.actuators)
+        if isinstance(sc.spec, DockingSpec):  # the scaled thrust and torque
+            spec = sc.spec
     attempts: list[tuple[str, Scenario]] = [("objective", sc)]
     if minimum_fuel_time_s is not None and units is None:
         fuel = replace(sc, spec=minimum_fuel_spec(spec, minimum_fuel_time_s,
@@ -203,7 +180,7 @@ def solve_docking_reference(
     iters = 0
     for i, (plan, s_i) in enumerate(attempts):
         t0 = time.perf_counter()
-        problem = build_problem(s_i, vscmg_docking=units is not None)
+        problem = build_problem(s_i, vscmg_docking=units is not None, plan_fraction=1.0)
         build += time.perf_counter() - t0
         if progress:
             print(f"[track] {'VSCMG ' if units is not None else ''}docking OCP "

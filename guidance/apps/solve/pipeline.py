@@ -65,6 +65,7 @@ from guidance.apps.solve.refine import (
 )
 from guidance.apps.solve.solver_log import SOLVER_LOG_NAME, SolverLog, capture_solver_output
 from guidance.apps.solve.vscmg_docking import (
+    plan_scenario,
     vscmg_docking_checks,
     vscmg_docking_control_limits,
     vscmg_docking_spec,
@@ -193,18 +194,24 @@ class SolveOutcome:
 
 
 # ------------------------------------------------------------------------------ phases
-def build_problem(scenario: Scenario, vscmg_docking: bool = False) -> Problem:
+def build_problem(scenario: Scenario, vscmg_docking: bool = False,
+                  plan_fraction: float | None = None) -> Problem:  # fmt: skip
     """The problem object of the scenario's family (transcribes its NLP(s)).
 
     ``vscmg_docking``: a docking scenario with VSCMG units (``[actuators] type = "vscmg"``)
-    becomes the VSCMG docking OCP (what ``arpo solve`` solves); without it, the ideal-torque
-    docking OCP with ``torque_max_Nm`` (the plan the closed loops track, whose torque the
-    units realise on board)."""
+    becomes the VSCMG docking OCP (what ``arpo solve`` solves) on ``plan_fraction`` of the
+    units' authority (:func:`~guidance.apps.solve.vscmg_docking.plan_scenario`; ``None``:
+    ``[actuators] plan_limit_fraction``; a caller that scaled the limits itself passes 1);
+    without it, the ideal-torque docking OCP with ``torque_max_Nm`` (the plan the closed
+    loops track, whose torque the units realise on board)."""
     spec: Any = scenario.spec
     if scenario.kind is ScenarioKind.DOCKING:
         if vscmg_docking and scenario.actuators is not None:
-            return VscmgDockingProblem(vscmg_docking_spec(scenario, scenario.actuators),
-                                       scenario.solver)  # fmt: skip
+            share = (scenario.actuators.plan_limit_fraction if plan_fraction is None
+                     else plan_fraction)  # fmt: skip
+            plan = plan_scenario(scenario, share)
+            units = scenario.actuators if plan.actuators is None else plan.actuators
+            return VscmgDockingProblem(vscmg_docking_spec(plan, units), scenario.solver)
         return DockingProblem(spec, scenario.solver)
     if scenario.kind is ScenarioKind.TRANSFER:
         return TransferProblem(spec, scenario.solver)

@@ -5,6 +5,10 @@
   :class:`~ocp.problems.docking.vscmg.VscmgDockingSpec` (the NLP's units without mounting
   offsets, the verification's with them: ``MomentumActuators.nlp_spacecraft`` /
   ``spacecraft``);
+- :func:`plan_scenario`: the scenario a plan is solved on, with a share of the actuator
+  limits (``[actuators] plan_limit_fraction`` for ``arpo solve``'s VSCMG docking,
+  ``[closed_loop.track] ocp_limit_fraction`` for ``arpo track``'s plans): the one place
+  where a plan's limits are scaled;
 - :func:`vscmg_docking_checks`: the VSCMG figures of the CVODES re-simulation through the
   full Euler-Poincare model against the TRUE limits: gimbal rates, wheel speeds, gimbal and
   wheel motor torques, the singularity floor on ``m = det(C C^T)`` and the stored-momentum
@@ -16,28 +20,72 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from dynamics.errors import ScenarioError
+from dynamics.hints import Arr
 from guidance.apps.solve.vscmg_slew import RPM, UnitLimits, unit_panels
 from guidance.io.atomic import save_figure
 from guidance.scenario import Scenario
 from guidance.scenario.actuators import MomentumActuators
+from ocp.problems import ActuatorLimits, LimitKind
 from ocp.problems.bounds import ControlLimit
 from ocp.problems.docking.problem import DockingVerification
 from ocp.problems.docking.vscmg import VscmgDockingMargins, VscmgDockingProblem, VscmgDockingSpec
 from ocp.result import OcpResult
 
 __all__ = [
+    "plan_scenario",
     "plot_vscmg_docking",
     "vscmg_docking_checks",
     "vscmg_docking_control_limits",
     "vscmg_docking_spec",
 ]
 
+
+
+def _scaled_limits(limits: ActuatorLimits, factor: float, thrust: bool) -> ActuatorLimits:
+    """``limits`` with the torque [N m] bound (and with ``thrust`` the thrust [N] bound)
+    multiplied by ``factor`` (validated again by :class:`~ocp.problems.ActuatorLimits`)."""
+
+    def scale(values: Arr, kind: LimitKind) -> Arr | float:
+        # a 'norm' limit is stored as 3 equal entries but given as one number
+        return float(values[0]) * factor if kind is LimitKind.NORM else values * factor
+
+    out = replace(limits, torque_max_Nm=scale(limits.torque_max_Nm,
+                                              LimitKind.parse(limits.torque_limit)))
+    if thrust:
+        out = replace(out, thrust_max_N=scale(limits.thrust_max_N,
+                                              LimitKind.parse(limits.thrust_limit)))
+    return out
+
+
+def plan_scenario(scenario: Scenario, fraction: float, *, thrust: bool = False) -> Scenario:
+    """The scenario a plan is solved on: its body-torque bound ``torque_max_Nm`` (with
+    ``thrust``, its ``thrust_max_N`` too) and, with momentum-exchange units, their
+    gimbal-rate and motor-torque limits multiplied by ``fraction`` in ``(0, 1]``
+    (:meth:`~guidance.scenario.actuators.MomentumActuators.plan_share`); the rest of the
+    authority is the tracking feedback's. ``fraction = 1`` returns ``scenario`` itself.
+
+    Raises:
+        ScenarioError: ``fraction`` outside ``(0, 1]``.
+    """
+    units = scenario.actuators
+    if units is not None:
+        units = units.plan_share(fraction)  # validates the fraction
+    elif not (0.0 < float(fraction) <= 1.0):
+        raise ScenarioError(f"the plan's share of the actuator limits is {fraction!r}; it "
+                            "must be in (0, 1]")  # fmt: skip
+    if float(fraction) == 1.0:
+        return scenario
+    spec: Any = scenario.spec
+    spec = replace(spec, actuators=_scaled_limits(spec.actuators, float(fraction), thrust))
+    return replace(scenario, spec=spec, actuators=units)
 
 
 def vscmg_docking_spec(scenario: Scenario, units: MomentumActuators) -> VscmgDockingSpec:

@@ -706,6 +706,9 @@ ROWS += [
          {"dispersion/parameters/actuators.geometry": "rooftop"},
          ("[actuators] gimbal_angles_deg", "singularity measure", "singularity_floor"),
          VSCMG_DOCKING),
+    _scn("solve", "solve-vscmg-plan-limit-fraction-above-one",
+         {"actuators.plan_limit_fraction": 1.5}, ("[actuators] plan_limit_fraction", "1.5"),
+         VSCMG_DOCKING),
 ]
 
 

@@ -40,14 +40,21 @@ def test_shipped_vscmg_docking_builds_the_vscmg_ocp(monkeypatch: pytest.MonkeyPa
     # the closed loops' plan (arpo track) stays the ideal-torque docking OCP
     assert pipeline.build_problem(sc) == ("ideal", sc.spec)
     vs = built[0]
-    assert vs.docking is sc.spec
+    # the plan's share of the units (plan_limit_fraction) and of the body torque
+    f = sc.actuators.plan_limit_fraction
+    assert 0.0 < f < 1.0
+    np.testing.assert_allclose(vs.docking.actuators.torque_max_Nm,
+                               f * np.asarray(sc.spec.actuators.torque_max_Nm))
+    np.testing.assert_allclose(vs.docking.actuators.thrust_max_N, sc.spec.actuators.thrust_max_N)
     assert vscmg_docking_spec(sc, sc.actuators).spacecraft.n == 4
     assert np.allclose(vs.gimbal0_rad, 0.0) and np.allclose(vs.wheel_speed0_rad_s, 300.0,
                                                              rtol=1e-3)  # fmt: skip
     assert vs.truth_spacecraft is not None and vs.truth_spacecraft.units[0].rotor_offset == 0.002
     assert all(u.rotor_offset == 0.0 for u in vs.spacecraft.units)
     assert vs.momentum_capacity_Nms == 12.0
-    assert vs.gimbal_rate_max_rad_s == pytest.approx(0.05, rel=1e-3)
+    assert vs.gimbal_rate_max_rad_s == pytest.approx(f * 0.05, rel=1e-3)
+    assert vs.gimbal_torque_max_Nm == pytest.approx(f * sc.actuators.gimbal_torque_max_Nm)
+    assert vs.wheel_speed_bounds_rad_s == sc.actuators.wheel_speed_bounds_rad_s
     # the whole vehicle's inertia at alpha_0 is the [chaser] one (the hub is what remains)
     J_lock = np.asarray(vs.spacecraft.mass_matrix(vs.gimbal0_rad), dtype=float)[:3, :3]
     assert np.allclose(J_lock, np.diag([30.0, 35.0, 25.0]), atol=1e-9)
