@@ -11,35 +11,33 @@ Run from the repository root (``PYTHONPATH=.``; needs Basilisk, the ``validation
    every 0.1 s, uncompensated J2) and by the toolkit's own loop (the same tracker on
    ``RigidBody6DOF``, CVODES): the stated bound, both flights' worst errors, their gap.
 2. **VSCMG.** The reference of ``arpo solve scenarios/docking_vscmg.toml`` (``--vscmg
-   DIR``, else solved: about 1.5 min of CPU) is flown with Basilisk's
-   ``vscmgStateEffector`` carrying the scenario's four units (no rotor offset and
-   friction: Basilisk's balanced model), the bridge module running the tracker every 0.1 s
-   and the steering law + gimbal servo allocation every 0.01 s, and by the own loop (the
-   allocation on the same steps): errors, singularity measure and wheel speeds of both,
-   their gaps.
-3. **VSCMG, plan within what the steering law delivers.** Through the steering law the
-   units deliver less body torque than the OCP's own gimbal motion (section "Inside
-   Basilisk" of the user guide), so docking_vscmg is solved again with ``[actuators]
-   torque_max_Nm = --plan-torque`` (0.15 N m per axis) and flown with the shipped units.
-   ``--plan-fraction F`` instead scales every limit (thrust, body torque, gimbal rate,
-   motor torques) by ``F``, as ``arpo track`` plans on a fraction of the limits.
+   DIR``, else solved: its plan on ``[actuators] plan_limit_fraction = 0.3`` of the units'
+   body torque, gimbal rate and motor torques) is flown with Basilisk's
+   ``vscmgStateEffector`` carrying the scenario's four units with their TRUE limits (no
+   rotor offset and friction: Basilisk's balanced model), the bridge module running the
+   tracker every 0.1 s and the steering law + gimbal servo allocation every 0.01 s, and by
+   the own loop (the allocation on the same steps): errors, singularity measure and wheel
+   speeds of both, their gaps. The plan's largest gimbal rate and body torque at its
+   nodes are printed against the true limits.
+3. **VSCMG, another share.** docking_vscmg solved again with ``plan_limit_fraction =
+   --plan-fraction`` (default 1: the plan on the units' full limits) and flown the same way.
 
 Prints the bridge's summary lines and the CPU time of each part. Measured (loaded 2-core
-machine, CPU: about 11 s for part 1, 83 s solve + 83 s flight for part 2, 87 + 96 s for
-part 3):
+machine):
 
 - part 1: worst position error 5.65 cm (bound 33.7 cm), attitude 5.75 mrad; Basilisk and
-  the own loop 16 um and 3.4e-10 rad apart;
-- part 2: position 5.59 cm (bound 33.3 cm), attitude lost (3.14 rad) in both, 8e-8 m and
-  2.0e-5 rad apart, singularity measure >= 0.891 in both, wheel speeds 6e-8 rad/s apart;
-- part 3 with ``--plan-fraction 0.8`` (T = 118.1 s): position 5.59 cm, attitude 0.90 rad
-  in both (the same reference flown with an ideal torque: 0.80 mrad), 9e-8 m and 2.0e-5
-  rad apart, singularity >= 0.471: the steering law does not deliver the plans' body
-  torques (user guide, "Inside Basilisk");
-- part 3 (default, ``torque_max_Nm = 0.15``; T = 105.6 s, 127 s of CPU to solve): position
-  5.59 cm (bound 28.5 cm), attitude 0.70 mrad, gimbal rates below 0.04 rad/s; Basilisk and
-  the own loop 8e-8 m and 1.7e-8 rad apart, singularity >= 1.147 in both, wheel speeds
-  5e-8 rad/s apart (89 s of CPU for the flight).
+  the own loop 16 um and 3.4e-10 rad apart (11 s of CPU);
+- part 2 (the shipped plan, T = 107.4 s, gimbal rates within 30 % of the limit, body
+  torque 0.142 N m of 0.5 re-simulated; 400 s of wall time to solve on the loaded
+  machine): position 6.02 cm (bound 30.4 cm), attitude 0.30 mrad; Basilisk and the own
+  loop 6.2e-8 m and 1.6e-8 rad apart, singularity measure >= 1.179 in both, gimbal angles
+  1.1e-8 rad and wheel speeds 1.5e-8 rad/s apart (97 s of CPU for the flight);
+- part 3 with the default ``--plan-fraction 1`` (T = 103.6 s, the gimbal rates on their
+  0.05 rad/s limit; measured before plan_limit_fraction existed, same allocation):
+  position 5.59 cm (bound 33.3 cm), attitude lost (3.14 rad) in both, 8e-8 m and 2.0e-5
+  rad apart: the feedback has no authority left; on ``--plan-fraction 0.8`` of every limit
+  (thrust included, T = 118.1 s) the attitude was lost too (0.90 rad), and with the body
+  torque alone bounded at 0.15 N m (T = 105.6 s) it was tracked to 0.70 mrad.
 """
 
 from __future__ import annotations
@@ -50,41 +48,60 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from guidance.apps.bridge import BridgeScenario
 from guidance.apps.solve import solve_scenario
-from guidance.scenario import load_scenario, read_toml, scenario_from_dict
+from guidance.scenario import read_toml, scenario_from_dict
+from ocp.problems.docking.vscmg import VscmgDockingProblem
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
 
-#: The ``[actuators]`` limits a plan with margin scales (``--plan-fraction``).
-_SCALED = ("thrust_max_N", "torque_max_Nm", "gimbal_rate_max_deg_s", "gimbal_torque_max_Nm",
-           "wheel_torque_max_Nm")  # fmt: skip
-
-
-def _solve(name: str, folder: str | None, tmp: Path, fraction: float = 1.0,
-           torque_Nm: float | None = None) -> Path:  # fmt: skip
+def _solve(name: str, folder: str | None, tmp: Path,
+           plan_fraction: float | None = None) -> Path:  # fmt: skip
+    """The solve folder of scenario ``name`` (solved into ``tmp`` unless ``folder`` is
+    given), with ``[actuators] plan_limit_fraction = plan_fraction`` when given (the
+    folder's scenario keeps the units' true limits: the bridge flies those)."""
     if folder is not None:
         return Path(folder)
-    tag = "" if fraction == 1.0 else f"_{fraction:g}"
-    tag += "" if torque_Nm is None else f"_torque_{torque_Nm:g}"
+    tag = "" if plan_fraction is None else f"_plan_{plan_fraction:g}"
     out = tmp / f"{name}{tag}"
     if (out / "manifest.json").is_file():
         print(f"[{name}] using the solve folder {out}")
         return out
     raw = copy.deepcopy(read_toml(SCENARIOS / f"{name}.toml"))
-    for key in _SCALED if fraction != 1.0 else ():
-        raw["actuators"][key] = fraction * float(raw["actuators"][key])
-    if torque_Nm is not None:
-        raw["actuators"]["torque_max_Nm"] = torque_Nm
+    if plan_fraction is not None:
+        raw["actuators"]["plan_limit_fraction"] = plan_fraction
     t0 = time.process_time()
     oc = solve_scenario(scenario_from_dict(raw, f"{name}.toml"), out,
                         progress=lambda m: None, plots=False)  # fmt: skip
-    if not oc.success:
+    if not oc.success or oc.result is None:
         raise SystemExit(f"{name}: the solve failed: {oc.failure}")
-    print(f"[{name}] solved in {time.process_time() - t0:.1f} s of CPU into {out}")
+    print(f"[{name}] solved in {time.process_time() - t0:.1f} s of CPU into {out}: "
+          f"T = {oc.result.T:.4g} s, verified: {'yes' if oc.verified else 'no'}")
+    _node_margins(name, oc)
     return out
+
+
+def _node_margins(name: str, oc: object) -> None:
+    """The plan's largest gimbal rate and body torque over its nodes against the units'
+    TRUE limits: what it leaves to the tracking feedback."""
+    problem = getattr(oc, "problem", None)
+    result = getattr(oc, "result", None)
+    scenario = getattr(oc, "scenario", None)
+    if not isinstance(problem, VscmgDockingProblem) or result is None or scenario is None:
+        return
+    units = scenario.actuators
+    n, nxd = problem.n, problem.model.nx
+    rate = float(np.max(np.abs(result.X[:, nxd + n : nxd + 2 * n])))
+    torque = float(np.max(np.abs(problem.body_torque(result.X[:-1], result.U))))
+    tau_max = float(np.max(scenario.spec.actuators.torque_max_Nm))
+    gr = units.gimbal_rate_max_rad_s
+    print(f"[{name}] plan nodes: gimbal rate <= {rate:.4g} rad/s of {gr:.4g} "
+          f"({rate / gr:.0%}), body torque <= {torque:.4g} N m of {tau_max:g} "
+          f"({torque / tau_max:.0%})")
 
 
 def _fly(label: str, scen: BridgeScenario) -> None:
@@ -108,10 +125,9 @@ def main() -> None:
     ap.add_argument("--work", default=None, metavar="DIR",
                     help="solve into (or reuse the solve folders of) DIR instead of a "
                     "temporary folder")
-    ap.add_argument("--plan-torque", type=float, default=0.15, metavar="NM",
-                    help="part 3: the body-torque bound [N m] the VSCMG plan is solved with")
-    ap.add_argument("--plan-fraction", type=float, default=None, metavar="F",
-                    help="part 3: scale every limit of the plan by F instead")
+    ap.add_argument("--plan-fraction", type=float, default=1.0, metavar="F",
+                    help="part 3: the VSCMG plan solved with [actuators] plan_limit_fraction "
+                    "= F (default 1: on the units' full limits)")
     ap.add_argument("--allocation-step", type=float, default=None, metavar="S",
                     help="Basilisk task step of the VSCMG allocation [s] (default: the "
                     "bridge scenario's 0.01 s)")
@@ -127,16 +143,10 @@ def main() -> None:
             vscmg = _solve("docking_vscmg", args.vscmg, work)
             _fly("vscmg", base.with_options(solve_dir=vscmg, duration_s=args.duration,
                                             attitude_actuator="vscmg"))  # fmt: skip
-            units = load_scenario(SCENARIOS / "docking_vscmg.toml").actuators
-            if args.plan_fraction is not None:
-                plan = _solve("docking_vscmg", None, work, fraction=args.plan_fraction)
-                label = f"vscmg, plan on {args.plan_fraction:.0%} of the limits"
-            else:
-                plan = _solve("docking_vscmg", None, work, torque_Nm=args.plan_torque)
-                label = f"vscmg, plan with torque_max_Nm = {args.plan_torque:g}"
+            plan = _solve("docking_vscmg", None, work, plan_fraction=args.plan_fraction)
+            label = f"vscmg, plan on {args.plan_fraction:.0%} of the units' limits"
             _fly(label, base.with_options(solve_dir=plan, duration_s=args.duration,
-                                          attitude_actuator="vscmg", units=units))  # fmt: skip
-
+                                          attitude_actuator="vscmg"))  # fmt: skip
 
 if __name__ == "__main__":
     main()

@@ -52,6 +52,7 @@ from guidance.validation.conventions import (
 __all__ = [
     "ERROR_NAMES",
     "BridgeRun",
+    "TrackedFlight",
     "TrackerAttachment",
     "bridge_run_of",
     "check_run_span",
@@ -168,8 +169,10 @@ class TrackerAttachment:
 
 
 @dataclass(frozen=True, eq=False)
-class BridgeRun:
-    """A Basilisk run flown by the SE(3) tracker, with its tracking errors.
+class TrackedFlight:
+    """A flight of the SE(3) tracker at its sample times, with its tracking errors: the
+    record both bridge simulations return (:class:`BridgeRun`, Basilisk;
+    :class:`~guidance.apps.bridge.own_loop.OwnLoopRun`, the toolkit's own loop).
 
     Error arrays have one entry per sample (thesis Table 3): ``position_error`` ``|x|`` [m]
     with ``x = R_r^T (b - b_r)``; ``velocity_error`` ``|upsilon|`` [m/s];
@@ -179,13 +182,9 @@ class BridgeRun:
     """
 
     t: Arr
-    """Basilisk sample times [s] (reference time ``t0 + t``)."""
+    """Sample times [s] from the start (reference time ``t0 + t``)."""
     X: Arr
-    """Basilisk states in the project's layout ``[b, q_wxyz, nu, Om]``, (N, 13)."""
-    trajectory: BasiliskTrajectory
-    """The raw Basilisk trajectory (``extras``: ``force_B``, ``torque_B``)."""
-    command_t: Arr
-    """Reference times [s] of every command (one per task step)."""
+    """Chaser states in the project's layout ``[b, q_wxyz, nu, Om]``, (N, 13), inertial."""
     command_u: Arr
     """Every command ``[phi_c, tau_c]`` (K, 6) [N, N m], body frame."""
     position_error: Arr
@@ -197,14 +196,26 @@ class BridgeRun:
     attitude_error: Arr
     rate_error: Arr
     attitude_state: Arr
-    t0: float = 0.0
 
     def worst(self) -> dict[str, float]:
         """Maxima of the error arrays over the run."""
         return worst_errors(self)
 
 
-#: The error arrays of a flown run (:class:`BridgeRun`, the toolkit's own loop).
+@dataclass(frozen=True, eq=False)
+class BridgeRun(TrackedFlight):
+    """A Basilisk run flown by the SE(3) tracker, with its tracking errors
+    (:class:`TrackedFlight`: ``t`` are Basilisk's sample times, ``command_u`` one command
+    per task step)."""
+
+    trajectory: BasiliskTrajectory
+    """The raw Basilisk trajectory (``extras``: ``force_B``, ``torque_B``)."""
+    command_t: Arr
+    """Reference times [s] of every command (one per task step)."""
+    t0: float = 0.0
+
+
+#: The error arrays of a flown run (:class:`TrackedFlight`: Basilisk's, the own loop's).
 ERROR_NAMES = ("position_error", "velocity_error", "attitude_error", "rate_error",
                "attitude_state")  # fmt: skip
 

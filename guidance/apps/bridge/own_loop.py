@@ -46,7 +46,7 @@ from dynamics.hints import Arr
 from dynamics.integrators import cvodes_integrator
 from dynamics.rigid_body import RigidBody6DOF, RigidBodyParams
 from dynamics.vscmg_chaser import VscmgChaser
-from guidance.apps.bridge.basilisk_tracker import tracking_errors_along, worst_errors
+from guidance.apps.bridge.basilisk_tracker import TrackedFlight, tracking_errors_along
 from guidance.apps.bridge.vscmg_actuation import BridgeVscmg
 from guidance.control.se3_tracker import SE3Tracker
 from guidance.validation.basilisk_sim import BasiliskGravity
@@ -89,32 +89,17 @@ class StepwiseAllocation:
 
 
 @dataclass(frozen=True, eq=False)
-class OwnLoopRun:
-    """The own loop's flight at the Basilisk run's sample times; error arrays as in
-    :class:`~guidance.apps.bridge.basilisk_tracker.BridgeRun` (thesis Table 3).
+class OwnLoopRun(TrackedFlight):
+    """The own loop's flight at the Basilisk run's sample times: a
+    :class:`~guidance.apps.bridge.basilisk_tracker.TrackedFlight` (the record Basilisk's
+    :class:`~guidance.apps.bridge.basilisk_tracker.BridgeRun` is too, thesis Table 3
+    errors) with the units' internal state.
 
     Attributes:
-        t: sample times [s] from the start (reference time ``t0 + t``).
-        X: chaser states ``[b, q_wxyz, nu, Om]`` (N, 13), inertial position and attitude.
         internal: ``[alpha (n), alpha' (n), gamma' (n)]`` (N, 3n) with VSCMGs, else ``None``.
-        command_u: the tracker's command ``[phi_c, tau_c]`` at every control step (K, 6).
     """
 
-    t: Arr
-    X: Arr
-    internal: Arr | None
-    command_u: Arr
-    position_error: Arr
-    velocity_error: Arr
-    x_err: Arr
-    x_err_dot: Arr
-    attitude_error: Arr
-    rate_error: Arr
-    attitude_state: Arr
-
-    def worst(self) -> dict[str, float]:
-        """Maxima of the error arrays over the run."""
-        return worst_errors(self)
+    internal: Arr | None = None
 
 
 def rigid_loop_ode(params: RigidBodyParams, gravity: BasiliskGravity) -> ca.Function:
