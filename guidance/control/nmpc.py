@@ -88,6 +88,7 @@ __all__ = [
     "docking_model_for_plant",
     "model_state",
     "nmpc_corridor",
+    "truth_corridor",
     "same_hemisphere",
 ]
 
@@ -95,6 +96,14 @@ __all__ = [
 #: the truth corridor of the safety monitor (the soft constraint's slack and the
 #: prediction error use the rest).
 CORRIDOR_MARGIN_RAD = math.radians(5.0)
+
+
+def truth_corridor(nmpc_half_angle_rad: float | None) -> float | None:
+    """The truth safety corridor's half-angle [rad] that :func:`nmpc_corridor` tightened to
+    ``nmpc_half_angle_rad`` (``None`` without an NMPC corridor)."""
+    if nmpc_half_angle_rad is None:
+        return None
+    return float(nmpc_half_angle_rad) + CORRIDOR_MARGIN_RAD
 
 
 def nmpc_corridor(truth_half_angle_rad: float | None) -> float | None:
@@ -278,7 +287,8 @@ class NmpcDockingController:
         cone = cons.approach_cone
         return ApproachScheduler(plan, self.nmpc.model, self.nmpc.N, self.nmpc.sample_time_s,
                                  cons.keep_out, cone.half_angle_rad if cone is not None
-                                 else None)  # fmt: skip
+                                 else None, truth_corridor(
+                                     self.nmpc.config.corridor_half_angle_rad))  # fmt: skip
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -431,7 +441,7 @@ class NmpcDockingController:
         else:
             # a plan turned over within a sample is made consistent in the final approach
             # (NmpcConfig.rti_gap_tol), where the truth cone and corridor are at stake
-            self.nmpc.refine_gaps = self.scheduler.phase is DockingPhase.FINAL
+            self.nmpc.refine_gaps = self.scheduler.phase is not DockingPhase.APPROACH
             sol = self.nmpc.feedback(x)
         self.last_solution = sol
         if not sol.success:

@@ -47,7 +47,31 @@ corridor (envelope campaign run 82, safety abort 4.2 m out); refined, it docks. 
 boundary and timed out, as the RTI did not.
 
 If, during ``FINAL``, the chaser port leaves the (true) cone by more than
-``abort_cone_margin_m`` the scheduler falls back to ``APPROACH`` (back to the hold point).
+``abort_cone_margin_m`` the scheduler falls back to ``APPROACH`` (back to the hold point)
+when the chaser's centre of mass is outside the keep-out zone, and to ``RETREAT`` when it
+is inside.
+
+``RETREAT`` (the corridor guard). The truth safety rule (:mod:`guidance.sim.safety`) allows
+the chaser's CM inside the keep-out zone only inside the corridor, ``angle(r - c, k) <=
+alpha`` (``r`` the CM in the target body frame, ``c`` the target port, ``k`` its axis). Back
+in ``APPROACH`` inside the sphere the NMPC's keep-out constraint pushes the CM out along the
+zone's normal, across the rotating corridor's edge: an envelope run at 5.0 deg/s about the
+target's minor axis (0.84 of that axis' limit) was thrown out of the cone twice, rode the
+keep-out boundary for 300 s, and its CM left the corridor inside the sphere (a truth
+keep-out violation). The guard is predictive: while the CM is inside the keep-out zone
+(inflated by its ``margin_fraction``) and the corridor angle extrapolated
+``guard_lookahead_s`` ahead with the CM's velocity relative to the target's rotating frame,
+``angle(r + tau r' - c, k)``, exceeds the guard angle (the scheduler's
+``corridor_half_angle_rad``, the NMPC's corridor: the truth corridor less
+``CORRIDOR_MARGIN_RAD`` of :mod:`guidance.control.nmpc`), the approach is given up before
+the margin is gone: ``RETREAT`` puts the goal back out at the hold / entry point on the
+port axis (outside the zone, checked at construction) with the approach cone and the CM
+corridor enforced at every node and the keep-out released, i.e. the chaser backs out
+*along* the corridor. Once its CM is outside the inflated zone the scheduler returns to
+``APPROACH`` and retries the entry; after ``max_retreats`` retreats it holds there for good
+(``gave_up``; the run's ``not_docked_cause`` says so): a run that cannot dock safely
+ends outside the sphere instead of violating it.
+
 All quantities are evaluated with the controller's model (:meth:`DockingModel.geometry`).
 """
 
@@ -69,6 +93,10 @@ from ocp.problems.docking.nmpc_stage import NmpcWeights
 from ocp.problems.docking.nmpc_types import NmpcGoal
 from ocp.problems.docking.spec import KeepOutZone
 
+#: The event that starts the permanent hold outside the keep-out zone (``ApproachScheduler
+#: .gave_up``); :func:`guidance.apps.missions.verdict.not_docked_cause` quotes it.
+GAVE_UP = "approach given up"
+
 #: Fraction of the per-axis thrust acceleration a hold point may need (the rest is the
 #: NMPC's margin for the mismatch, noise and the attitude coupling).
 HOLD_THRUST_FRACTION = 0.7
@@ -88,6 +116,7 @@ class DockingPhase(enum.Enum):
 
     APPROACH = "approach"
     FINAL = "final"
+    RETREAT = "retreat"
 
 
 @dataclass(frozen=True)
@@ -126,6 +155,15 @@ class ApproachPlan:
         docking_bias_m: the offset of the docked equilibrium that the least-squares thrust
             term may cause, as :func:`docking_weights` estimates it [m] (> 0; the capture
             limit is 5 cm in the shipped scenarios).
+        guard_lookahead_s: the corridor guard extrapolates the CM's corridor angle this far
+            ahead [s] (> 0; module docstring, ``RETREAT``).
+        guard_margin_rad: the guard angle is the truth corridor's half-angle less this
+            [rad] (> 0).
+        radial_exit_m: in RETREAT, a CM at most this deep inside the inflated keep-out
+            zone leaves it radially (keep-out enforced), a deeper one along the corridor
+            (cone and corridor enforced) [m] (> 0).
+        max_retreats: after this many retreats out of the keep-out zone the chaser holds
+            outside it for good (>= 0).
     """
 
     hold_standoff_m: float = 6.0
@@ -141,10 +179,19 @@ class ApproachPlan:
     cone_off_m: float = 1.0
     docking_within_m: float = 1.0
     docking_bias_m: float = 0.005
+    guard_lookahead_s: float = 5.0
+    guard_margin_rad: float = math.radians(2.5)
+    radial_exit_m: float = 0.5
+    max_retreats: int = 5
 
     def __post_init__(self) -> None:
         if not isinstance(self.direct, bool):
             raise OcpDefinitionError(f"ApproachPlan.direct = {self.direct!r} must be a bool")
+        if isinstance(self.max_retreats, bool) or not isinstance(self.max_retreats, int) or (
+                self.max_retreats < 0):
+            raise OcpDefinitionError(
+                f"ApproachPlan.max_retreats = {self.max_retreats!r} must be an integer >= 0 "
+                "(the retreats out of the keep-out zone before the chaser holds outside it)")
         check_fields(self, positive=_POSITIVE, nonnegative={"brake_time_s": "s",
                                                             "cone_off_m": "m"})  # fmt: skip
 
@@ -154,7 +201,8 @@ _POSITIVE = {
     "hold_standoff_m": "m", "approach_speed_m_s": "m/s", "switch_position_m": "m",
     "switch_speed_m_s": "m/s", "switch_attitude_rad": "rad", "abort_cone_margin_m": "m",
     "direct_switch_m": "m", "settle_timeout_s": "s", "docking_within_m": "m",
-    "docking_bias_m": "m",
+    "docking_bias_m": "m", "guard_lookahead_s": "s", "guard_margin_rad": "rad",
+    "radial_exit_m": "m",
 }  # fmt: skip
 
 
@@ -279,6 +327,8 @@ class ApproachScheduler:
         N, sample_time_s: the NMPC's horizon and period.
         keep_out: the keep-out zone (checked: the hold point must lie outside it).
         cone_half_angle_rad: the true approach cone, for the abort test (``None``: no test).
+        corridor_half_angle_rad: the guard angle of the CM corridor [rad] (module
+            docstring, ``RETREAT``; ``None``: no guard).
     """
 
     def __init__(
@@ -289,9 +339,12 @@ class ApproachScheduler:
         sample_time_s: float,
         keep_out: KeepOutZone | None = None,
         cone_half_angle_rad: float | None = None,
+        corridor_half_angle_rad: float | None = None,
     ) -> None:
         self.plan, self.model, self.N, self.h = plan, model, int(N), float(sample_time_s)
         self.cone_half_angle = cone_half_angle_rad
+        self.corridor_half_angle = corridor_half_angle_rad
+        self.keep_out = keep_out
         r_t, a_t, _ = model.target_port
         c = r_t - model.docked_rotation @ model.chaser_port[0] + plan.hold_standoff_m * a_t
         if keep_out is not None:
@@ -314,6 +367,12 @@ class ApproachScheduler:
         self.s_start = plan.hold_standoff_m
         #: The chaser port's distance along the target port axis at the last update [m].
         self.port_distance_m = math.inf
+        #: Retreats out of the keep-out zone so far; ``gave_up``: ``max_retreats`` used up,
+        #: the chaser holds outside the zone for good.
+        self.retreats = 0
+        self.gave_up = False
+        #: The CM's depth inside the inflated keep-out zone at the last update [m].
+        self.keep_out_depth_m = -math.inf
 
     def reset(self) -> None:
         """Back to APPROACH."""
@@ -322,6 +381,45 @@ class ApproachScheduler:
         self.t_near = None
         self.s_start = self.plan.hold_standoff_m
         self.port_distance_m = math.inf
+        self.retreats = 0
+        self.gave_up = False
+
+    def corridor_state(self, x: Arr) -> tuple[float, float, float]:
+        """``(depth of the CM inside the inflated keep-out zone [m] (<= 0: outside), CM
+        corridor angle [rad], the angle extrapolated guard_lookahead_s ahead [rad])`` at the
+        model state ``x`` (module
+        docstring, ``RETREAT``; the angle is measured at the target port from its axis,
+        the CM's velocity taken relative to the target's rotating frame)."""
+        xv = np.asarray(x, dtype=float)
+        sl = self.model.slices
+        Rt = np.asarray(quat_to_rot(xv[sl["q_t"]]), dtype=float)
+        w_t = xv[sl["Om_t"]] - Rt.T @ np.array([0.0, 0.0, self.model.mean_motion])
+        r = Rt.T @ xv[sl["rho"]]
+        r_dot = Rt.T @ xv[sl["v"]] - np.cross(w_t, r)
+        depth = -math.inf
+        if self.keep_out is not None:
+            k = self.keep_out
+            rel = r - np.asarray(k.centre_m, dtype=float)
+            lvl = float(np.sqrt(np.sum((rel / k.semi_axes_m) ** 2)))
+            # along the ray from the zone's centre, to its inflated surface
+            depth = float(np.linalg.norm(rel)) * ((1.0 + k.margin_fraction) / max(lvl, 1e-9)
+                                                  - 1.0)  # fmt: skip
+        c, a_t, _ = self.model.target_port
+
+        def angle(v: Arr) -> float:
+            rel = v - c
+            return math.atan2(float(np.linalg.norm(np.cross(a_t, rel))), float(a_t @ rel))
+
+        return depth, angle(r), angle(r + self.plan.guard_lookahead_s * r_dot)
+
+    def _retreat(self, t: float, why: str) -> list[str]:
+        self.phase = DockingPhase.RETREAT
+        self.t_switch = None
+        self.t_near = None
+        self.retreats += 1
+        return [f"phase retreat {self.retreats} of {self.plan.max_retreats} at t = {t:g} s: "
+                f"{why}; backing out along the port axis to "
+                f"{self.plan.hold_standoff_m:g} m"]  # fmt: skip
 
     def _start_final(self, t: float, s_start: float) -> None:
         self.phase = DockingPhase.FINAL
@@ -368,6 +466,39 @@ class ApproachScheduler:
             return []
         ep, ev, att, cone, ad = self._measures(x)
         self.port_distance_m = ad
+        depth, ang, ang_ahead = self.corridor_state(x)
+        inside = depth >= 0.0
+        self.keep_out_depth_m = depth
+        if self.phase is DockingPhase.RETREAT:
+            guard_in = (math.inf if self.corridor_half_angle is None
+                        else self.corridor_half_angle - 2.0 * p.guard_margin_rad)
+            if (inside and depth > p.radial_exit_m and max(ang, ang_ahead) < guard_in
+                    and self.retreats < p.max_retreats):  # fmt: skip
+                self._start_final(t, min(ad, p.hold_standoff_m))
+                return [f"phase final: the CM's corridor angle back to {math.degrees(ang):.3g}"
+                        f" deg ({math.degrees(ang_ahead):.3g} deg in {p.guard_lookahead_s:g} "
+                        f"s) inside the keep-out zone at t = {t:g} s; closing again from "
+                        f"{ad:.3g} m out"]  # fmt: skip
+            if inside:
+                return []
+            self.phase = DockingPhase.APPROACH
+            if self.retreats >= p.max_retreats:
+                self.gave_up = True
+                return [f"{GAVE_UP}: {self.retreats} retreats out of the keep-out zone used "
+                        f"up; holding outside it at t = {t:g} s"]  # fmt: skip
+            return [f"phase approach: out of the keep-out zone at t = {t:g} s; retrying the "
+                    "entry"]  # fmt: skip
+        guard = (None if self.corridor_half_angle is None
+                 else self.corridor_half_angle - p.guard_margin_rad)
+        if (inside and guard is not None and self.phase is DockingPhase.FINAL
+                and max(ang, ang_ahead) > guard and p.max_retreats > 0
+                and ad > p.cone_off_m):  # fmt: skip
+            return self._retreat(t, f"the CM's corridor angle {math.degrees(ang):.3g} deg, "
+                                 f"{math.degrees(ang_ahead):.3g} deg in "
+                                 f"{p.guard_lookahead_s:g} s, beyond the guard "
+                                 f"{math.degrees(guard):.3g} deg inside the keep-out zone")
+        if self.gave_up:
+            return []
         if self.phase is DockingPhase.APPROACH:
             if p.direct and cone > 0.0 and (ep < p.direct_switch_m
                                             or ad < p.hold_standoff_m + p.direct_switch_m):
@@ -398,6 +529,9 @@ class ApproachScheduler:
                         f"{math.degrees(p.switch_attitude_rad):.3g} deg): glide slope from "
                         f"here at t = {t:g} s"]  # fmt: skip
         elif self.cone_half_angle is not None and cone < -p.abort_cone_margin_m:
+            if inside and p.max_retreats > 0:
+                return self._retreat(t, f"chaser port {-cone:.3g} m outside the approach "
+                                     "cone inside the keep-out zone")
             self.phase = DockingPhase.APPROACH
             self.t_switch = None
             self.t_near = None
@@ -413,6 +547,12 @@ class ApproachScheduler:
         if self.phase is DockingPhase.APPROACH:
             s = np.full(N + 1, p.hold_standoff_m)
             return NmpcGoal(s, np.zeros(N + 1), first.astype(float), np.zeros(N + 1))
+        if self.phase is DockingPhase.RETREAT:
+            s = np.full(N + 1, p.hold_standoff_m)
+            ko = first.astype(float)
+            if self.keep_out_depth_m <= p.radial_exit_m:  # out radially, the keep-out held
+                return NmpcGoal(s, np.zeros(N + 1), ko, np.zeros(N + 1))
+            return NmpcGoal(s, np.zeros(N + 1), np.zeros(N + 1), ko)  # along the corridor
         ts = self.t_switch if self.t_switch is not None else t
         s, rate = glide_slope(self.s_start, p.approach_speed_m_s, p.brake_time_s, tk - ts)
         cone = first & (s >= p.cone_off_m)
@@ -439,6 +579,7 @@ def glide_slope(s0: float, v: float, t_brake: float, tau: Arr) -> tuple[Arr, Arr
 
 __all__ = [
     "DIRECT_APPROACH_SPEED_M_S",
+    "GAVE_UP",
     "HOLD_THRUST_FRACTION",
     "ApproachPlan",
     "ApproachScheduler",

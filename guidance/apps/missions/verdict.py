@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from guidance.control.phases import GAVE_UP, DockingPhase
 from guidance.scenario.closed_loop import ClosedLoopConfig
 from guidance.sim.health import FAULT_HOLD
 from guidance.sim.loop import ClosedLoopResult
@@ -77,6 +78,15 @@ def not_docked_cause(result: ClosedLoopResult, spec: Any, config: ClosedLoopConf
     last = phases[-1] if phases else None
     if last is None or not math.isfinite(float(last)):
         return f"timed out after {duration:g} s with the port error {err}"
+    gave_up = next((str(e.get("message", "")) for e in result.log.events
+                    if str(e.get("message", "")).startswith(GAVE_UP)), None)  # fmt: skip
+    if gave_up is not None:
+        return (f"timed out after {duration:g} s holding outside the keep-out zone, the "
+                f"approach given up to keep the corridor rule ({gave_up}); port error {err} "
+                "at the end")  # fmt: skip
+    if float(last) == float(list(DockingPhase).index(DockingPhase.RETREAT)):
+        return (f"timed out after {duration:g} s retreating out of the keep-out zone along "
+                f"the corridor (the CM's corridor guard); port error {err} at the end")
     if float(last) == 0.0:
         return (f"timed out after {duration:g} s in the approach phase: the chaser never "
                 f"settled at the hold point (or, on a direct approach, entered the approach "

@@ -19,6 +19,7 @@ from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.control.nmpc import CORRIDOR_MARGIN_RAD, nmpc_corridor
 from guidance.control.phases import (
     DIRECT_APPROACH_SPEED_M_S,
+    GAVE_UP,
     HOLD_THRUST_FRACTION,
     ApproachPlan,
     ApproachScheduler,
@@ -283,3 +284,99 @@ def test_the_nmpc_corridor_is_the_truth_corridor_tightened() -> None:
     raw["closed_loop"]["safety"]["keep_out"] = False  # no truth keep-out check: no corridor
     off = closed_loop_config(scenario_from_dict(raw, str(SHIPPED)))
     assert off.nmpc.config.corridor_half_angle_rad is None
+
+
+def _cm_state(m: Any, cm: Any, v: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """The DockingModel state with the chaser's CM at ``cm`` moving at ``v`` (target at rest
+    along LVLH, chaser at the docked attitude)."""
+    x = _state_with_port_at(m, np.zeros(3))
+    x[:3], x[3:6] = np.asarray(cm, dtype=float), np.asarray(v, dtype=float)
+    return x
+
+
+def _corridor_angle(m: Any, cm: Any) -> float:
+    """The truth rule's angle (guidance.sim.safety): from the target port, off its axis."""
+    c, a_t, _ = m.target_port
+    rel = np.asarray(cm, dtype=float) - c
+    return math.degrees(math.acos(float(a_t @ rel) / float(np.linalg.norm(rel))))
+
+
+def test_the_corridor_guard_retreats_before_the_cm_leaves_the_corridor_inside_the_zone(
+    shipped: Any,
+) -> None:
+    """The corridor guard (guidance/control/phases.py, RETREAT): in FINAL, a CM inside the
+    keep-out zone whose corridor angle, now or extrapolated 5 s ahead, passes the truth
+    corridor less 2.5 deg (27.5 deg of 30) gives up the glide slope. Near the zone's
+    surface it leaves radially (keep-out enforced, cone off), deeper along the corridor
+    (cone and corridor enforced, keep-out off); a deep one whose angle comes back below
+    25 deg closes again; outside the zone it retries the entry, and after max_retreats it
+    holds outside for good. A CM on the axis, or outside the zone, is left alone."""
+    spec, m = shipped
+    ko, cone = spec.constraints.keep_out, spec.constraints.approach_cone.half_angle_rad
+    R = float(np.max(ko.semi_axes_m))
+    plan = ApproachPlan(hold_standoff_m=7.0, max_retreats=2)
+    sch = ApproachScheduler(plan, m, 40, 1.0, ko, cone, math.radians(30.0))
+    a_t = m.target_port[1]
+    off = np.cross(a_t, [0.0, 0.0, 1.0])
+    off /= np.linalg.norm(off)
+
+    def final() -> None:
+        sch.update(0.0, _state_with_port_at(m, 7.0 * a_t))  # settled at the hold point
+        assert sch.phase is DockingPhase.FINAL
+
+    def cm_at(r: float, deg: float) -> np.ndarray:  # CM r from the target CM, deg off axis
+        return r * (math.cos(math.radians(deg)) * a_t + math.sin(math.radians(deg)) * off)
+
+    final()
+    deep = cm_at(5.5, 10.0)  # 2.7 m inside the inflated 8.24 m zone, the port in the cone
+    assert 10.0 < _corridor_angle(m, deep) < 25.0  # inside the guard: the glide goes on
+    assert sch.update(1.0, _cm_state(m, deep)) == [] and sch.phase is DockingPhase.FINAL
+    # the same CM drifting across the corridor at 0.3 m/s: beyond the guard in 5 s
+    assert _corridor_angle(m, deep + 5.0 * 0.3 * off) > 27.5
+    ev = sch.update(2.0, _cm_state(m, deep, 0.3 * off))
+    assert sch.phase is DockingPhase.RETREAT and "retreat 1 of 2" in ev[0]
+    g = sch.goal(2.0)  # deep inside: out along the corridor
+    assert np.all(g.cone_active[1:] == 1.0) and np.all(g.keep_out_active == 0.0)
+    assert np.all(g.standoff_m == 7.0) and np.all(g.standoff_rate_m_s == 0.0)
+    # still beyond: no change; the margin recovered (at rest, below 25 deg): closes again
+    assert sch.update(3.0, _cm_state(m, deep, 0.3 * off)) == []
+    ev = sch.update(4.0, _cm_state(m, deep))
+    assert sch.phase is DockingPhase.FINAL and "closing again" in ev[0]
+    assert sch.goal(4.0).standoff_m[0] < 7.0
+    # near the surface (0.2 m inside the inflated zone, outside the truth sphere): radially
+    near = cm_at(R * (1.0 + ko.margin_fraction) - 0.2, 30.0)
+    assert _corridor_angle(m, near) > 27.5
+    ev = sch.update(5.0, _cm_state(m, near))
+    assert sch.phase is DockingPhase.RETREAT and "retreat 2 of 2" in ev[0]
+    g = sch.goal(5.0)
+    assert np.all(g.keep_out_active[1:] == 1.0) and np.all(g.cone_active == 0.0)
+    # out of the zone: the retreats are used up, it holds outside for good
+    out = cm_at(R * (1.0 + ko.margin_fraction) + 0.3, 40.0)
+    ev = sch.update(6.0, _cm_state(m, out))
+    assert sch.phase is DockingPhase.APPROACH and sch.gave_up and ev[0].startswith(GAVE_UP)
+    assert sch.update(7.0, _state_with_port_at(m, 7.0 * a_t)) == []  # no FINAL any more
+    assert sch.phase is DockingPhase.APPROACH
+    # with retreats left, out of the zone it retries the entry
+    sch.reset()
+    final()
+    sch.update(1.0, _cm_state(m, near))
+    assert sch.phase is DockingPhase.RETREAT
+    assert "retrying the entry" in sch.update(2.0, _cm_state(m, out))[0]
+    assert sch.phase is DockingPhase.APPROACH and not sch.gave_up
+    # on the axis deep inside, or off it outside the zone: no retreat
+    sch.reset()
+    final()
+    assert sch.update(1.0, _cm_state(m, cm_at(4.0, 0.0))) == []
+    sch.update(2.0, _cm_state(m, out))
+    assert sch.phase is not DockingPhase.RETREAT
+
+
+def test_the_corridor_guard_plan_fields_are_checked_by_name() -> None:
+    """The guard's settings are refused by name with what is valid."""
+    with pytest.raises(ValueError, match="max_retreats = -1 must be an integer >= 0"):
+        ApproachPlan(max_retreats=-1)
+    with pytest.raises(ValueError, match="guard_lookahead_s"):
+        ApproachPlan(guard_lookahead_s=0.0)
+    with pytest.raises(ValueError, match="radial_exit_m"):
+        ApproachPlan(radial_exit_m=-1.0)
+
