@@ -58,19 +58,37 @@ in ``APPROACH`` inside the sphere the NMPC's keep-out constraint pushes the CM o
 zone's normal, across the rotating corridor's edge: an envelope run at 5.0 deg/s about the
 target's minor axis (0.84 of that axis' limit) was thrown out of the cone twice, rode the
 keep-out boundary for 300 s, and its CM left the corridor inside the sphere (a truth
-keep-out violation). The guard is predictive: while the CM is inside the keep-out zone
-(inflated by its ``margin_fraction``) and the corridor angle extrapolated
-``guard_lookahead_s`` ahead with the CM's velocity relative to the target's rotating frame,
-``angle(r + tau r' - c, k)``, exceeds the guard angle (the scheduler's
-``corridor_half_angle_rad``, the NMPC's corridor: the truth corridor less
-``CORRIDOR_MARGIN_RAD`` of :mod:`guidance.control.nmpc`), the approach is given up before
-the margin is gone: ``RETREAT`` puts the goal back out at the hold / entry point on the
-port axis (outside the zone, checked at construction) with the approach cone and the CM
-corridor enforced at every node and the keep-out released, i.e. the chaser backs out
-*along* the corridor. Once its CM is outside the inflated zone the scheduler returns to
-``APPROACH`` and retries the entry; after ``max_retreats`` retreats it holds there for good
-(``gave_up``; the run's ``not_docked_cause`` says so): a run that cannot dock safely
-ends outside the sphere instead of violating it.
+keep-out violation). The guard is predictive. With ``r'`` the CM's velocity relative to
+the target's rotating frame and ``tau = guard_lookahead_s`` (5 s), while the CM is inside
+the keep-out zone inflated by its ``margin_fraction`` and in ``FINAL``:
+
+* *give up the glide slope* when ``max(angle(r - c, k), angle(r + tau r' - c, k))``
+  exceeds the guard angle ``alpha - guard_margin_rad`` (30 - 2.5 = 27.5 deg for the
+  shipped corridor; ``alpha`` is the scheduler's ``corridor_half_angle_rad``, the truth
+  corridor, i.e. the NMPC's corridor plus ``CORRIDOR_MARGIN_RAD`` of
+  :mod:`guidance.control.nmpc`), or when the port leaves the cone by
+  ``abort_cone_margin_m``: ``RETREAT``, the goal back at the hold / entry point on the port
+  axis (outside the zone, checked at construction), the glide slope stopped;
+* in ``RETREAT`` a CM at most ``radial_exit_m`` (0.5 m) deep inside the inflated zone
+  leaves it *radially* (keep-out enforced, cone off): 0.5 m at the 0.024 m/s^2 of the
+  shipped thrust takes about 6.5 s from rest, less than the corridor sweeps in the time
+  the guard leaves, and going out along the port axis there needs more than ``w^2 r`` (the
+  chaser cannot stay synchronised at 8 m beyond about 4 deg/s); a deeper CM backs out
+  *along the corridor* (approach cone and CM corridor enforced, keep-out off), and once its
+  corridor angle (now and ahead) is back below ``alpha - 2 guard_margin_rad`` (25 deg) it
+  closes again on the glide slope from where it is (a deep CM is where the synchronised
+  state is affordable: ``w^2 r`` falls with ``r``);
+* outside the inflated zone ``RETREAT`` returns to ``APPROACH`` and the entry is retried;
+  after ``max_retreats`` retreats (5) the chaser holds outside for good (``gave_up``; the
+  run's ``not_docked_cause`` says so): a run that cannot dock safely ends outside the
+  sphere instead of violating it.
+
+Measured on the envelope campaign's draws and seeds: run 141 (5.00 deg/s about the minor
+axis), a truth keep-out violation without the guard, docks at 553 s (23.0 m/s); run 82 and
+the ten fastest runs dock as before (time to dock and delta-v unchanged but for run 125:
+209 -> 210 s, 8.53 -> 8.58 m/s). A guard at the NMPC's 25 deg corridor itself (10 s
+ahead) fired on every fast direct approach (the NMPC holds the CM at its soft 25 deg
+bound for tens of seconds), and none of those ten docked.
 
 All quantities are evaluated with the controller's model (:meth:`DockingModel.geometry`).
 """
@@ -327,8 +345,9 @@ class ApproachScheduler:
         N, sample_time_s: the NMPC's horizon and period.
         keep_out: the keep-out zone (checked: the hold point must lie outside it).
         cone_half_angle_rad: the true approach cone, for the abort test (``None``: no test).
-        corridor_half_angle_rad: the guard angle of the CM corridor [rad] (module
-            docstring, ``RETREAT``; ``None``: no guard).
+        corridor_half_angle_rad: the truth safety corridor's half-angle on the chaser's CM
+            [rad], from which the guard angle is taken (module docstring, ``RETREAT``;
+            ``None``: no guard).
     """
 
     def __init__(

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from guidance.apps.missions.run import run_closed_loop_scenario
 from guidance.apps.missions.verdict import approach_time_bound_s, not_docked_cause
+from guidance.control.phases import GAVE_UP
 from guidance.scenario import load_scenario
 from ocp.problems.docking.spec import ActuatorLimits
 
@@ -40,3 +41,11 @@ def test_a_run_shorter_than_the_approach_time_bound_says_so(tmp_path: Path) -> N
     assert approach_time_bound_s(strong, out.config, "track")[0] < 8.0
     phase = not_docked_cause(out.result, strong, out.config, "track")
     assert phase is not None and "timed out after 8 s in the approach phase" in phase
+    # a run whose corridor guard used up its retreats (guidance.control.phases) says so
+    given_up = f"{GAVE_UP}: 5 retreats out of the keep-out zone used up; holding outside it"
+    log = dataclasses.replace(out.result.log, events=out.result.log.events + (
+        {"kind": "controller_event", "message": given_up},))  # fmt: skip
+    held = not_docked_cause(dataclasses.replace(out.result, log=log), strong, out.config,
+                            "track")  # fmt: skip
+    assert held is not None and "holding outside the keep-out zone" in held
+    assert given_up in held and "timed out after 8 s" in held
