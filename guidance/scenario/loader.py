@@ -68,6 +68,7 @@ from ocp.problems import (
     TransferSpec,
 )
 from ocp.problems._common import DEFAULT_IPOPT
+from ocp.problems.docking.spec import phases_outside_horizon
 from ocp.problems.slew import VscmgSlewSpec
 from ocp.refinement import RefinementOptions
 from ocp.solvers import QpSolver, SolverConfig
@@ -540,15 +541,13 @@ def _phases(raw: Mapping[str, Any], source: str, cons: PathConstraints,
             raise ScenarioError(f"{_loc(source, f'[phases[{i}]] name')} = {n!r} is repeated: "
                                 "give each phase its own name")
     if out:
-        lo = sum(p.duration_s[0] for p in out)
-        hi = sum(p.duration_s[1] for p in out)
-        h_lo = horizon.lower_s if horizon.is_free else horizon.fixed_s
-        h_hi = horizon.upper_s if horizon.is_free else horizon.fixed_s
-        if lo < float(h_lo) * (1 - 1e-12) or hi > float(h_hi) * (1 + 1e-12):  # type: ignore[arg-type]
+        bad = phases_outside_horizon(out, horizon)
+        if bad is not None:
+            lo, hi, h_lo, h_hi = bad
             raise ScenarioError(
                 f"{_loc(source, '[phases] duration_s')}: the phases' bounds add up to "
-                f"[{lo:g}, {hi:g}] s, not within [horizon] [{float(h_lo):g}, "  # type: ignore[arg-type]
-                f"{float(h_hi):g}] s: narrow the phases' duration_s or widen the horizon"  # type: ignore[arg-type]
+                f"[{lo:g}, {hi:g}] s, not within [horizon] [{h_lo:g}, {h_hi:g}] s: narrow "
+                "the phases' duration_s or widen the horizon"
             )
     return tuple(out)
 

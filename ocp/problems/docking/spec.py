@@ -23,6 +23,7 @@ default), each as equalities or within a capture envelope (:class:`CaptureTolera
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -771,6 +772,20 @@ class TerminalConditions:
         return TerminalSet(self.set).rank >= TerminalSet.PORT_ROLL.rank
 
 
+def phases_outside_horizon(phases: Sequence[DockingPhase], horizon: Horizon
+                           ) -> tuple[float, float, float, float] | None:  # fmt: skip
+    """``(lo, hi, h_lo, h_hi)`` [s] when the phases' summed duration bounds ``[lo, hi]``
+    leave the horizon's range ``[h_lo, h_hi]`` (its bounds, or the fixed value twice),
+    else ``None``: every total duration the phases allow must be a valid horizon."""
+    lo = sum(p.duration_s[0] for p in phases)
+    hi = sum(p.duration_s[1] for p in phases)
+    h_lo = float(horizon.lower_s if horizon.is_free else horizon.fixed_s)  # type: ignore[arg-type]
+    h_hi = float(horizon.upper_s if horizon.is_free else horizon.fixed_s)  # type: ignore[arg-type]
+    if lo < h_lo * (1.0 - 1e-12) or hi > h_hi * (1.0 + 1e-12):
+        return lo, hi, h_lo, h_hi
+    return None
+
+
 @dataclass(frozen=True, eq=False)
 class DockingSpec:
     """Complete specification of a docking problem (module docstring; SI units).
@@ -896,15 +911,12 @@ class DockingSpec:
                 f"DockingSpec.phases have {total} intervals in all but discretisation.N = "
                 f"{self.discretisation.N}: make N the sum of the phases' N"
             )
-        lo = sum(p.duration_s[0] for p in phases)
-        hi = sum(p.duration_s[1] for p in phases)
-        hz = self.horizon
-        h_lo = hz.lower_s if hz.is_free else hz.fixed_s
-        h_hi = hz.upper_s if hz.is_free else hz.fixed_s
-        if lo < float(h_lo) * (1.0 - 1e-12) or hi > float(h_hi) * (1.0 + 1e-12):  # type: ignore[arg-type]
+        bad = phases_outside_horizon(phases, self.horizon)
+        if bad is not None:
+            lo, hi, h_lo, h_hi = bad
             raise OcpDefinitionError(
                 f"DockingSpec.phases: their duration bounds add up to [{lo:g}, {hi:g}] s, "
-                f"not within the horizon [{float(h_lo):g}, {float(h_hi):g}] s "  # type: ignore[arg-type]
+                f"not within the horizon [{h_lo:g}, {h_hi:g}] s "
                 "(every total the phases allow must be a valid horizon): narrow the phases' "
                 "duration_s or widen the horizon"
             )
