@@ -55,6 +55,7 @@ the solve strategies in :mod:`ocp.rhc.strategies` and the authority check in
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -153,7 +154,73 @@ def _state_scale() -> Arr:
     return xs
 
 
-class DockingNmpc(RecedingHorizonController):
+class DockingSampleController(RecedingHorizonController):
+    """What both docking NMPCs (:class:`DockingNmpc` and the VSCMG one) do with a sample
+    around the engine's controller: refuse a non-finite state, align the measured
+    quaternions with the plan and turn a feedback's outcome into an
+    :class:`~ocp.problems.docking.nmpc_types.NmpcSolution`. A subclass sets ``_eval`` (the
+    plan evaluation of :func:`~ocp.problems.docking.nmpc_types.nmpc_solution`) and
+    ``_XT`` (the target prediction of the prepared sample)."""
+
+    _eval: ca.Function
+    _XT: Arr | None
+    clip_command: Callable[[Arr], Arr]
+
+    def _rejected(self, xv: Arr) -> NmpcSolution | None:
+        """The failed solution for a non-finite measured state ``xv`` (no solve), else
+        ``None``; raises before the first ``prepare``."""
+        if not np.all(np.isfinite(xv)):
+            return self._solution(None, self._P, self._XT, SolveStatus.FAILED,
+                                  "non-finite state given to the NMPC", 0.0, 0.0, 0.0, 0,
+                                  0)  # fmt: skip
+        if self._P is None or self._XT is None:
+            raise OcpDefinitionError("feedback() before prepare(): call prepare(goal, xt) first")
+        return None
+
+    def _prepared_goal(self) -> NmpcGoal:
+        """The goal of the prepared sample, read back from its node parameters."""
+        if self._P is None:
+            raise OcpDefinitionError("feedback() before prepare(): call prepare(goal, xt) first")
+        return NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
+
+    def aligned(self, x: Arr) -> Arr:
+        """The model state ``x`` (20) with its quaternions in the hemisphere of the current
+        plan's first node and of the target prediction (:func:`same_hemisphere`; unchanged
+        without a plan)."""
+        X0 = self.layout.split(self._plan.w)[0][0] if self._plan is not None else None
+        q_c = X0[CHASER_STATE["q_c"]] if X0 is not None else None
+        q_t = self._XT[0, TARGET_STATE["q_t"]] if self._XT is not None else None
+        return same_hemisphere(x, q_c, q_t)
+
+    def _apply(self, out: Outcome) -> NmpcSolution:
+        """The sample's solution of a feedback's outcome."""
+        w = out.iterate.w if out.iterate is not None else None
+        prep = out.preparation_s
+        return self._solution(w, self._P, self._XT, out.status, out.message,
+                              prep + out.feedback_s, prep, out.latency, out.iterations,
+                              out.qp_iterations)  # fmt: skip
+
+    # ------------------------------------------------------------------ results
+    def _solution(
+        self,
+        w: Arr | None,
+        P: Arr | None,
+        XT: Arr | None,
+        status: SolveStatus,
+        message: str,
+        total: float,
+        prep: float,
+        fb: float,
+        it: int,
+        qp_it: int,
+    ) -> NmpcSolution:
+        """The sample's solution (:func:`~ocp.problems.docking.nmpc_types.nmpc_solution`);
+        without ``w`` (failed) the command is the current (shifted) plan's."""
+        return nmpc_solution(self, self._eval, NXT, w, P, XT, status, message,
+                             (total, prep, fb), (it, qp_it))  # fmt: skip
+
+
+class DockingNmpc(DockingSampleController):
     """The docking NMPC (module docstring).
 
     Args:
@@ -394,15 +461,11 @@ class DockingNmpc(RecedingHorizonController):
         ``q`` and ``-q`` give the same command. Never raises on solver failure: see the
         module docstring."""
         xv = check_model_state(x)
-        if not np.all(np.isfinite(xv)):
-            return self._solution(None, self._P, self._XT, SolveStatus.FAILED,
-                                  "non-finite state given to the NMPC", 0.0, 0.0, 0.0, 0,
-                                  0)  # fmt: skip
-        if self._P is None or self._XT is None:
-            raise OcpDefinitionError("feedback() before prepare(): call prepare(goal, xt) first")
+        rejected = self._rejected(xv)
+        if rejected is not None:
+            return rejected
         if self._plan is None:
-            goal = NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
-            return self.initialize(xv, goal)
+            return self.initialize(xv, self._prepared_goal())
         x0 = self.aligned(xv)[CHASER_SLICE]
         out = super().feedback(x0)
         return self._apply(self._refine_gaps(out, x0))
@@ -434,42 +497,6 @@ class DockingNmpc(RecedingHorizonController):
                        out.feedback_s + more.feedback_s, None,
                        out.iterations + more.iterations,
                        out.qp_iterations + more.qp_iterations)  # fmt: skip
-
-    def aligned(self, x: Arr) -> Arr:
-        """The model state ``x`` (20) with its quaternions in the hemisphere of the current
-        plan's first node and of the target prediction (:func:`same_hemisphere`; unchanged
-        without a plan)."""
-        plan = self.plan
-        q_c = plan[0][0, CHASER_STATE["q_c"]] if plan is not None else None
-        q_t = self._XT[0, TARGET_STATE["q_t"]] if self._XT is not None else None
-        return same_hemisphere(x, q_c, q_t)
-
-    def _apply(self, out: Outcome) -> NmpcSolution:
-        """The sample's solution of a feedback's outcome."""
-        w = out.iterate.w if out.iterate is not None else None
-        prep = out.preparation_s
-        return self._solution(w, self._P, self._XT, out.status, out.message,
-                              prep + out.feedback_s, prep, out.latency, out.iterations,
-                              out.qp_iterations)  # fmt: skip
-
-    # ------------------------------------------------------------------ results
-    def _solution(
-        self,
-        w: Arr | None,
-        P: Arr | None,
-        XT: Arr | None,
-        status: SolveStatus,
-        message: str,
-        total: float,
-        prep: float,
-        fb: float,
-        it: int,
-        qp_it: int,
-    ) -> NmpcSolution:
-        """The sample's solution (:func:`~ocp.problems.docking.nmpc_types.nmpc_solution`);
-        without ``w`` (failed) the command is the current (shifted) plan's."""
-        return nmpc_solution(self, self._eval, NXT, w, P, XT, status, message,
-                             (total, prep, fb), (it, qp_it))  # fmt: skip
 
     # ------------------------------------------------------------------ reachability
     def check_reachability(

@@ -63,18 +63,16 @@ from dynamics.hints import Arr
 from ocp.errors import OcpDefinitionError
 from ocp.problem import OptimalControlProblem
 from ocp.problems.docking.model import DockingModel
-from ocp.problems.docking.nmpc import STEP_SCALE, same_hemisphere
+from ocp.problems.docking.nmpc import STEP_SCALE, DockingSampleController
 from ocp.problems.docking.nmpc_reachability import ReachabilityReport, check_reachability
 from ocp.problems.docking.nmpc_stage import (
     CHASER_LAYOUT,
     CHASER_SLICE,
-    CHASER_STATE,
     NODE,
     NX,
     NX_MODEL,
     NXT,
     TARGET_SLICE,
-    TARGET_STATE,
     NmpcWeights,
     StageFunctions,
     WeightVector,
@@ -87,14 +85,11 @@ from ocp.problems.docking.nmpc_types import (
     NmpcGoal,
     NmpcMode,
     NmpcSolution,
-    SolveStatus,
-    nmpc_solution,
 )
 from ocp.problems.docking.spec import ActuatorLimits, PathConstraints
 from ocp.problems.docking.vscmg import VscmgDockingSpec
 from ocp.problems.docking.vscmg_model import vscmg_docking_functions
 from ocp.problems.slew.vscmg_model import vscmg_servo_model, vscmg_singularity_measure
-from ocp.rhc.controller import RecedingHorizonController
 from ocp.rhc.declared import receding_horizon_stages
 from ocp.rhc.layout import PrimalDual
 from ocp.rhc.strategies import Outcome, SolveStrategy, make_strategy
@@ -248,7 +243,7 @@ def declare_vscmg_problem(model: DockingModel, spec: VscmgDockingSpec,
     return prob
 
 
-class VscmgDockingNmpc(RecedingHorizonController):
+class VscmgDockingNmpc(DockingSampleController):
     """The docking NMPC on the VSCMG chaser model (module docstring), on the engine's
     :class:`~ocp.rhc.controller.RecedingHorizonController`.
 
@@ -503,24 +498,13 @@ class VscmgDockingNmpc(RecedingHorizonController):
         """Solve the prepared sample at the measured state ``x``; never raises on solver
         failure (the command is then the shifted previous plan's, ``success`` False)."""
         xv = self.check_state(x)
-        if not np.all(np.isfinite(xv)):
-            return self._solution(None, self._P, self._XT, SolveStatus.FAILED,
-                                  "non-finite state given to the NMPC", 0.0, 0.0, 0.0, 0,
-                                  0)  # fmt: skip
-        if self._P is None or self._XT is None:
-            raise OcpDefinitionError("feedback() before prepare(): call prepare(goal, xt) first")
+        rejected = self._rejected(xv)
+        if rejected is not None:
+            return rejected
         if self._plan is None:
-            goal = NmpcGoal.from_node_parameters(self.layout.node_parameters(self._P))
-            return self.initialize(xv, goal)
-        plan, XT = self.plan, self._XT  # the measured quaternions in the plan's hemisphere
-        xv = same_hemisphere(xv, plan[0][0, CHASER_STATE["q_c"]] if plan is not None else None,
-                             XT[0, TARGET_STATE["q_t"]] if XT is not None else None)  # fmt: skip
-        out: Outcome = super().feedback(self.chaser_state(xv))
-        w = out.iterate.w if out.iterate is not None else None
-        prep = out.preparation_s
-        return self._solution(w, self._P, self._XT, out.status, out.message,
-                              prep + out.feedback_s, prep, out.latency, out.iterations,
-                              out.qp_iterations)  # fmt: skip
+            return self.initialize(xv, self._prepared_goal())
+        # the measured quaternions in the plan's hemisphere (the unit states unchanged)
+        return self._apply(super().feedback(self.chaser_state(self.aligned(xv))))
 
     def step(self, x: Arr, goal: NmpcGoal) -> NmpcSolution:
         """Prepare (from the measured target in ``x``) and solve in one call; the first call
@@ -560,11 +544,6 @@ class VscmgDockingNmpc(RecedingHorizonController):
             return math.nan
         return float(self._eval(self._plan.w, self._P)[5])
 
-    def _solution(self, w: Arr | None, P: Arr | None, XT: Arr | None, status: SolveStatus,
-                  message: str, total: float, prep: float, fb: float, it: int,
-                  qp_it: int) -> NmpcSolution:  # fmt: skip
-        return nmpc_solution(self, self._eval, NXT, w, P, XT, status, message,
-                             (total, prep, fb), (it, qp_it))  # fmt: skip
 
 
 def _slack_indices(prob: OptimalControlProblem) -> tuple[int, ...]:
